@@ -1,0 +1,5 @@
+# A DeepMimic clip from pybullet_data/data/motions (needs the 'motions' extra), looped with the root motion carried on.
+#   motion.clip=walk | run | humanoid3d_walk | /path/to/clip.txt
+_target_: synth.motion.deepmimic
+clip: walk
+heading_deg: 0.0

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# One-time set-up of a fresh checkout: Debian GL packages for headless rendering, a .venv with torch==2.13.0
+# installed before the package (so pip never resolves a CUDA torch), then the package with its extras.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+DEB_PKGS="libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6"
+
+missing=""
+for p in $DEB_PKGS; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "installing Debian packages:$missing"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq && apt-get install -y -qq --no-install-recommends $missing >/dev/null
+  else
+    echo "error: missing Debian packages for headless rendering; run: sudo apt-get install -y$missing" >&2
+    exit 1
+  fi
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q torch==2.13.0
+.venv/bin/python -m pip install -q -e ".[dev,motions]"
+touch .venv/.installed

@@ -1,0 +1,152 @@
+"""The default 9-segment, 24-DOF grid suit, built from body dimensions.
+
+Rest pose (DESIGN.md): standing upright, facing +x, left side towards +y, arms hanging down, root (pelvis,
+the midpoint of the hip centres) at the origin of rest-root coordinates. Segment frames: the torso's is
+the root frame (x forward, y left, z up); every limb's local z runs along its bone from the proximal joint
+(down, at rest), local x forward, local y = z cross x (towards -y at rest).
+
+Pose order: root translation (3), root rotation vector (3), hip_l (flex, abd, rot), hip_r, knee_l (flex),
+knee_r, shoulder_l (abd, flex, twist), shoulder_r, elbow_l (flex, twist), elbow_r. Signs are mirrored so
+that positive means the same for both sides: flexion brings the thigh or arm forward and bends the knee
+back and the elbow forward; abduction moves the limb outward; rotation/twist is internal (medial).
+Each three-axis joint has its middle axis near 0 in both walking and the arms-out calibration pose.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import Joint, Segment, Skeleton
+from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
+from suittrack.errors import SuitTrackError
+
+__all__ = ["build_humanoid", "DEFAULTS", "JOINT_NAMES", "SEGMENTS"]
+
+SEGMENTS = ["torso", "thigh_l", "thigh_r", "shank_l", "shank_r", "upperarm_l", "upperarm_r", "forearm_l", "forearm_r"]
+JOINT_NAMES = ["pelvis", "neck", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r",
+               "shoulder_l", "shoulder_r", "elbow_l", "elbow_r", "wrist_l", "wrist_r"]
+
+# Dimensions at ``ref_height`` (metres). Profiles are knots ``[h / length, rx, ry]``: rx front-back, ry lateral.
+DEFAULTS: dict[str, Any] = {
+    "name": "suit",
+    "ref_height": 1.75,
+    "height": 1.75,
+    "lengths": {"torso": 0.52, "thigh": 0.43, "shank": 0.42, "upperarm": 0.29, "forearm": 0.26,
+                "hip_width": 0.18, "shoulder_width": 0.40, "shoulder_drop": 0.05, "pelvis_below": 0.12},
+    "profiles": {
+        "torso": [[-0.23, 0.10, 0.155], [0.0, 0.105, 0.16], [0.35, 0.095, 0.135], [0.80, 0.11, 0.15], [1.0, 0.07, 0.08]],
+        "thigh": [[0.0, 0.085, 0.08], [1.0, 0.055, 0.05]],
+        "shank": [[0.0, 0.055, 0.05], [0.5, 0.05, 0.045], [1.0, 0.037, 0.035]],
+        "upperarm": [[0.0, 0.05, 0.048], [1.0, 0.04, 0.038]],
+        "forearm": [[0.0, 0.04, 0.038], [1.0, 0.03, 0.026]],
+    },
+    "grid": {"ring_spacing": 0.08, "line_width": 0.016, "margin": 0.03,
+             "meridians": {"torso": 16, "thigh": 8, "shank": 8, "upperarm": 6, "forearm": 6}},
+    "limits_deg": {"hip_flex": [-40, 120], "hip_abd": [-30, 50], "hip_rot": [-45, 45], "knee_flex": [-5, 150],
+                   "shoulder_abd": [-25, 175], "shoulder_flex": [-70, 170], "shoulder_twist": [-90, 90],
+                   "elbow_flex": [-5, 155], "elbow_twist": [-90, 90]},
+}
+
+_LIMB_FRAME = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # columns: local x, y, z in rest-root coords
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any] | None) -> dict[str, Any]:
+    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in base.items()}
+    for k, v in (over or {}).items():
+        if k not in base:
+            raise SuitTrackError(f"body config: unknown key {k!r}; expected one of {sorted(base)}")
+        out[k] = _merge(base[k], v) if isinstance(base[k], Mapping) and isinstance(v, Mapping) else v
+    return out
+
+
+def _frame(rot: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    f = np.eye(4)
+    f[:3, :3], f[:3, 3] = rot, origin
+    return f
+
+
+def _grid(profile: np.ndarray, meridians: int, spacing: float, margin: float, width: float, name: str) -> SegmentGrid:
+    lo, hi = profile[0, 0] + margin, profile[-1, 0] - margin
+    if hi - lo < spacing:
+        raise SuitTrackError(f"body config: segment {name} is too short for rings every {spacing} m")
+    n = int(round((hi - lo) / spacing)) + 1
+    return SegmentGrid(np.linspace(lo, hi, n), np.arange(meridians) * 2 * np.pi / meridians, width)
+
+
+def build_humanoid(config: Mapping[str, Any] | None = None) -> BodyModel:
+    """Build the 24-DOF suit.
+
+    Args:
+        config: overrides of :data:`DEFAULTS` (nested); ``lengths`` and ``profiles`` are given at
+            ``ref_height`` and everything is scaled by ``height / ref_height``.
+
+    Returns:
+        The body model (``D = 24`` pose entries, 14 evaluation points named :data:`JOINT_NAMES`).
+    """
+    cfg = _merge(DEFAULTS, config)
+    if not cfg["height"] > 0.5:
+        raise SuitTrackError(f"body config: height: expected metres > 0.5, got {cfg['height']}")
+    k = float(cfg["height"]) / float(cfg["ref_height"])
+    L = {n: float(v) * k for n, v in cfg["lengths"].items()}
+    lim = {n: np.radians(np.asarray(v, float)) for n, v in cfg["limits_deg"].items()}
+    g = cfg["grid"]
+    X, Y, Z = np.eye(3)
+
+    def profile(kind: str, length: float) -> np.ndarray:
+        p = np.asarray(cfg["profiles"][kind], float).copy()
+        p[:, 0] *= length
+        p[:, 1:] *= k
+        return p
+
+    segments: list[Segment] = []
+    dresses: list[SuitSegment] = []
+
+    def add(name: str, parent: str | None, joint: Joint | None, frame: np.ndarray, kind: str, length: float) -> None:
+        prof = profile(kind, length)
+        segments.append(Segment(name, parent, joint, frame))
+        dresses.append(SuitSegment(name, CylinderShape(prof), _grid(prof, int(g["meridians"][kind]), float(g["ring_spacing"]) * k,
+                                                                   float(g["margin"]) * k, float(g["line_width"]), name)))
+
+    torso_prof = np.asarray(cfg["profiles"]["torso"], float)
+    torso_prof[0, 0] = -L["pelvis_below"] / L["torso"]
+    cfg["profiles"]["torso"] = torso_prof.tolist()
+    add("torso", None, None, np.eye(4), "torso", L["torso"])
+
+    hips = {s: np.array([0.0, sign * L["hip_width"] / 2, 0.0]) for s, sign in (("l", 1), ("r", -1))}
+    shoulders = {s: np.array([0.0, sign * L["shoulder_width"] / 2, L["torso"] - L["shoulder_drop"]]) for s, sign in (("l", 1), ("r", -1))}
+    mirror = {"l": 1.0, "r": -1.0}
+    for s in ("l", "r"):
+        m = mirror[s]
+        add(f"thigh_{s}", "torso", Joint(f"hip_{s}", hips[s], [-Y, m * X, -m * Z],
+                                         [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
+                                         [lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
+            _frame(_LIMB_FRAME, hips[s]), "thigh", L["thigh"])
+    for s in ("l", "r"):
+        knee = hips[s] - L["thigh"] * Z
+        add(f"shank_{s}", f"thigh_{s}", Joint(f"knee_{s}", knee, [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
+            _frame(_LIMB_FRAME, knee), "shank", L["shank"])
+    for s in ("l", "r"):
+        m = mirror[s]
+        add(f"upperarm_{s}", "torso", Joint(f"shoulder_{s}", shoulders[s], [m * X, -Y, -m * Z],
+                                            [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
+                                            [lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
+            _frame(_LIMB_FRAME, shoulders[s]), "upperarm", L["upperarm"])
+    for s in ("l", "r"):
+        m = mirror[s]
+        elbow = shoulders[s] - L["upperarm"] * Z
+        add(f"forearm_{s}", f"upperarm_{s}", Joint(f"elbow_{s}", elbow, [-Y, -m * Z],
+                                                   [f"elbow_{s}_flex", f"elbow_{s}_twist"],
+                                                   [lim["elbow_flex"], lim["elbow_twist"]]),
+            _frame(_LIMB_FRAME, elbow), "forearm", L["forearm"])
+
+    points = {"pelvis": ("torso", np.zeros(3)), "neck": ("torso", L["torso"] * Z)}
+    for joint, seg, h in (("hip", "thigh", 0.0), ("knee", "shank", 0.0), ("ankle", "shank", L["shank"]),
+                          ("shoulder", "upperarm", 0.0), ("elbow", "forearm", 0.0), ("wrist", "forearm", L["forearm"])):
+        for s in ("l", "r"):
+            points[f"{joint}_{s}"] = (f"{seg}_{s}", h * Z)
+    points = {n: points[n] for n in JOINT_NAMES}
+    return BodyModel(str(cfg["name"]), Skeleton(segments, 6, np.eye(4), points), Suit(dresses))
+

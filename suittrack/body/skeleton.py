@@ -1,0 +1,275 @@
+"""Kinematic trees of rigid segments and revolute joints, with product-of-exponentials kinematics (eq. 4).
+
+Matrix convention: every transform is ``(*, 4, 4)`` and maps local coordinates to world coordinates.
+All joint twists are defined once, in the *rest configuration* and in *rest-root coordinates* (the root
+segment's frame at the rest pose, with its origin at the root joint). For a segment ``s`` whose path from
+the root crosses the revolute axes ``xi_1 .. xi_k`` (unit twists ``(-omega x q, omega)``), the chain transform
+
+    C_s(pose) = G_root(pose) exp(theta_1 xi_1^) ... exp(theta_k xi_k^)
+
+maps rest-root coordinates of a point on ``s`` to world coordinates; ``C_s @ frame_s`` is the segment's
+local frame in the world. ``G_root`` is ``[rotvec_to_rotmat(pose[3:6]), pose[0:3]]`` for a 6-DOF root (so
+``pose[0:3]`` is the world position of the root joint) or a fixed transform for a fixed root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.se3 import make_transform, revolute_exp, rotvec_to_rotmat
+
+__all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points"]
+
+ROOT_DOF_NAMES = ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
+
+
+@dataclass
+class Joint:
+    """A joint with ``k >= 0`` revolute axes through one centre, applied in order.
+
+    Attributes:
+        name: joint name (``hip_l``).
+        center: ``(3,)`` joint centre in rest-root coordinates, metres.
+        axes: ``(k, 3)`` unit axes in rest-root coordinates.
+        dof_names: ``k`` names of the angles, in pose order.
+        limits: ``(k, 2)`` lower and upper limits, radians.
+    """
+
+    name: str
+    center: np.ndarray
+    axes: np.ndarray
+    dof_names: list[str]
+    limits: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.center = np.asarray(self.center, float).reshape(3)
+        self.axes = np.asarray(self.axes, float).reshape(-1, 3)
+        self.limits = np.asarray(self.limits, float).reshape(-1, 2)
+        k = len(self.axes)
+        if len(self.dof_names) != k or len(self.limits) != k:
+            raise SuitTrackError(f"joint {self.name}: {k} axes but {len(self.dof_names)} dof names and {len(self.limits)} limits")
+        norms = np.linalg.norm(self.axes, axis=1)
+        if k and np.abs(norms - 1).max() > 1e-6:
+            raise SuitTrackError(f"joint {self.name}: axes must be unit vectors, got norms {norms.tolist()}")
+        if (self.limits[:, 0] > self.limits[:, 1]).any():
+            raise SuitTrackError(f"joint {self.name}: a lower limit exceeds its upper limit")
+
+
+@dataclass
+class Segment:
+    """A rigid segment.
+
+    Attributes:
+        name: segment name (``thigh_l``).
+        parent: name of the parent segment, ``None`` for the root.
+        joint: the joint to the parent (``None`` for the root).
+        frame: ``(4, 4)`` rest pose of the segment's local frame in rest-root coordinates.
+    """
+
+    name: str
+    parent: str | None
+    joint: Joint | None
+    frame: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.frame = np.asarray(self.frame, float).reshape(4, 4)
+
+
+@dataclass
+class Skeleton:
+    """A kinematic tree; segments in topological order (the root first).
+
+    Attributes:
+        segments: the segments.
+        root_dof: 6 (free root: translation then rotation vector lead the pose) or 0 (fixed root).
+        root_transform: ``(4, 4)`` the root's world pose when ``root_dof == 0``.
+        points: named points attached to segments, ``name -> (segment name, (3,) local coordinates)``;
+            these are the evaluation joints of :meth:`point_positions`.
+    """
+
+    segments: list[Segment]
+    root_dof: int = 6
+    root_transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+    points: dict[str, tuple[str, np.ndarray]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.segments:
+            raise SuitTrackError("skeleton: expected at least one segment")
+        if self.root_dof not in (0, 6):
+            raise SuitTrackError(f"skeleton: root dof must be 6 or 0 (fixed), got {self.root_dof}")
+        self.root_transform = np.asarray(self.root_transform, float).reshape(4, 4)
+        names = [s.name for s in self.segments]
+        if len(set(names)) != len(names):
+            raise SuitTrackError(f"skeleton: segment names must be unique, got {names}")
+        if self.segments[0].parent is not None or any(s.parent is None for s in self.segments[1:]):
+            raise SuitTrackError("skeleton: exactly one root segment, listed first")
+        seen: set[str] = set()
+        for s in self.segments:
+            if s.parent is not None and s.parent not in seen:
+                raise SuitTrackError(f"skeleton: segment {s.name}: parent {s.parent!r} must be listed before it")
+            if s.parent is not None and s.joint is None:
+                raise SuitTrackError(f"skeleton: segment {s.name} needs a joint to its parent")
+            seen.add(s.name)
+        self.points = {k: (seg, np.asarray(p, float).reshape(3)) for k, (seg, p) in self.points.items()}
+        for k, (seg, _) in self.points.items():
+            if seg not in seen:
+                raise SuitTrackError(f"skeleton: point {k} is attached to unknown segment {seg!r}")
+        self._index = {n: i for i, n in enumerate(names)}
+        # flat tables of the revolute axes: for each segment, (dof index, axis, centre) in chain order
+        dof = self.root_dof
+        self._dofs: list[list[int]] = []
+        for s in self.segments:
+            k = 0 if s.joint is None else len(s.joint.axes)
+            self._dofs.append(list(range(dof, dof + k)))
+            dof += k
+        self._num_dofs = dof
+        self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
+
+    # ------------------------------------------------------------------ description
+    @property
+    def num_dofs(self) -> int:
+        """``D``, the length of a pose vector."""
+        return self._num_dofs
+
+    @property
+    def segment_names(self) -> list[str]:
+        return [s.name for s in self.segments]
+
+    @property
+    def point_names(self) -> list[str]:
+        return list(self.points)
+
+    def segment_index(self, name: str) -> int:
+        if name not in self._index:
+            raise SuitTrackError(f"unknown segment {name!r}; segments are {self.segment_names}")
+        return self._index[name]
+
+    @property
+    def dof_names(self) -> list[str]:
+        names = list(ROOT_DOF_NAMES) if self.root_dof == 6 else []
+        for s in self.segments:
+            if s.joint is not None:
+                names += s.joint.dof_names
+        return names
+
+    @property
+    def limits(self) -> np.ndarray:
+        """``(D, 2)`` lower and upper bounds; the root is unbounded."""
+        rows = [np.full((self.root_dof, 2), [-np.inf, np.inf])]
+        rows += [s.joint.limits for s in self.segments if s.joint is not None]
+        return np.concatenate(rows, axis=0)
+
+    def parent_index(self, i: int) -> int:
+        """Index of segment ``i``'s parent, ``-1`` for the root."""
+        p = self.segments[i].parent
+        return -1 if p is None else self._index[p]
+
+    def dof_segments(self) -> list[list[int]]:
+        """For each pose entry, the indices of the segments it moves (root entries move all)."""
+        moved: list[list[int]] = [list(range(len(self.segments))) for _ in range(self.root_dof)]
+        for i, s in enumerate(self.segments):
+            for _ in self._dofs[i]:
+                subtree = [j for j in range(len(self.segments)) if self._is_descendant(j, i)]
+                moved.append(subtree)
+        return moved
+
+    def _is_descendant(self, j: int, i: int) -> bool:
+        while j != -1:
+            if j == i:
+                return True
+            j = self.parent_index(j)
+        return False
+
+    def rest_pose(self, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None) -> torch.Tensor:
+        """``(D,)`` zeros (the rest configuration with the root at the world origin)."""
+        return torch.zeros(self.num_dofs, dtype=dtype, device=device)
+
+    # ------------------------------------------------------------------ kinematics
+    def _tensors(self, dtype: torch.dtype, device: torch.device) -> dict[str, torch.Tensor]:
+        key = (dtype, str(device))
+        if key not in self._cache:
+            t = lambda a: torch.as_tensor(np.asarray(a, float), dtype=dtype, device=device)  # noqa: E731
+            self._cache[key] = {
+                "frames": t(np.stack([s.frame for s in self.segments])),
+                "root": t(self.root_transform),
+                **{f"axes{i}": t(s.joint.axes) for i, s in enumerate(self.segments) if s.joint is not None},
+                **{f"center{i}": t(s.joint.center) for i, s in enumerate(self.segments) if s.joint is not None},
+            }
+        return self._cache[key]
+
+    def check_pose(self, pose: torch.Tensor, name: str = "pose") -> None:
+        """Raise :class:`SuitTrackError` unless ``pose`` is ``(*, D)`` and finite."""
+        if pose.ndim < 1 or pose.shape[-1] != self.num_dofs:
+            raise SuitTrackError(f"{name}: expected shape (*, {self.num_dofs}), got {tuple(pose.shape)}")
+        if not torch.isfinite(pose).all():
+            raise SuitTrackError(f"{name}: contains NaN or infinite values")
+
+    def chain_transforms(self, pose: torch.Tensor) -> torch.Tensor:
+        """Product-of-exponentials chain transforms ``C_s`` (module docstring).
+
+        Args:
+            pose: ``(*, D)``.
+
+        Returns:
+            ``(*, S, 4, 4)`` maps from rest-root coordinates of each segment's points to world coordinates.
+        """
+        self.check_pose(pose)
+        tens = self._tensors(pose.dtype, pose.device)
+        batch = pose.shape[:-1]
+        if self.root_dof == 6:
+            root = make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
+        else:
+            root = tens["root"].expand(*batch, 4, 4)
+        chains: list[torch.Tensor] = []
+        for i, s in enumerate(self.segments):
+            T = root if s.parent is None else chains[self._index[s.parent]]
+            if s.joint is not None and self._dofs[i]:
+                axes, center = tens[f"axes{i}"], tens[f"center{i}"]
+                for k, d in enumerate(self._dofs[i]):
+                    T = T @ revolute_exp(axes[k].expand(*batch, 3), center.expand(*batch, 3), pose[..., d])
+            chains.append(T)
+        return torch.stack(chains, dim=-3)
+
+    def segment_transforms(self, pose: torch.Tensor) -> torch.Tensor:
+        """World poses of the segments' local frames.
+
+        Args:
+            pose: ``(*, D)``.
+
+        Returns:
+            ``(*, S, 4, 4)`` world-from-local transforms.
+        """
+        return self.chain_transforms(pose) @ self._tensors(pose.dtype, pose.device)["frames"]
+
+    def point_positions(self, pose: torch.Tensor) -> torch.Tensor:
+        """World positions of the named points (the evaluation joints).
+
+        Args:
+            pose: ``(*, D)``.
+
+        Returns:
+            ``(*, P, 3)`` in the order of :attr:`point_names`.
+        """
+        seg = torch.tensor([self._index[s] for s, _ in self.points.values()], device=pose.device)
+        local = torch.as_tensor(np.stack([p for _, p in self.points.values()]), dtype=pose.dtype, device=pose.device)
+        return transform_local_points(self.segment_transforms(pose), seg, local)
+
+
+def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """Map points given in their segments' local frames to the world.
+
+    Args:
+        frames: ``(*, S, 4, 4)`` world-from-local segment transforms.
+        segment: ``(N,)`` segment index of each point (long).
+        local: ``(N, 3)`` local coordinates.
+
+    Returns:
+        ``(*, N, 3)``.
+    """
+    T = frames[..., segment, :, :]  # (*, N, 4, 4)
+    return (T[..., :3, :3] @ local[..., None])[..., 0] + T[..., :3, 3]
+

@@ -1,0 +1,186 @@
+"""The printed grid of the suit: segment shapes, grid lines, wireframe curves and crosses.
+
+Everything here is in segment-local coordinates (metres). A segment's shape is a tapered elliptic cylinder
+about its local z axis (the bone): the surface point at height ``h`` and parametric angle ``phi`` is
+``(rx(h) cos phi, ry(h) sin phi, h)`` with ``rx, ry`` piecewise linear in ``h`` (the *profile*). The grid is
+*rings* (constant ``h``) and *meridians* (constant ``phi``, running from the first ring to the last); the
+model curve of a grid line is the line's centre; *crosses* are ring-meridian intersections.
+One :class:`Suit` yields both the render mesh and texture (``synth``) and the tracker's wireframe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from suittrack.errors import SuitTrackError
+
+__all__ = ["CylinderShape", "SegmentGrid", "SuitSegment", "Suit"]
+
+
+@dataclass
+class CylinderShape:
+    """Tapered elliptic cylinder.
+
+    Attributes:
+        profile: ``(K, 3)`` knots ``(h, rx, ry)`` with strictly increasing ``h`` and positive radii, ``K >= 2``.
+    """
+
+    profile: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.profile = np.asarray(self.profile, float).reshape(-1, 3)
+        if len(self.profile) < 2 or (np.diff(self.profile[:, 0]) <= 0).any() or (self.profile[:, 1:] <= 0).any():
+            raise SuitTrackError("shape.profile: expected >= 2 knots [h, rx, ry], h increasing, radii > 0")
+
+    @property
+    def h_range(self) -> tuple[float, float]:
+        return float(self.profile[0, 0]), float(self.profile[-1, 0])
+
+    def radii(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Radii and their derivatives along ``h``.
+
+        Args:
+            h: ``(*)`` heights (clamped to the profile's range).
+
+        Returns:
+            ``rx, ry, drx/dh, dry/dh``, each ``(*)``.
+        """
+        hs, rx, ry = self.profile.T
+        h = np.clip(np.asarray(h, float), hs[0], hs[-1])
+        seg = np.clip(np.searchsorted(hs, h, side="right") - 1, 0, len(hs) - 2)
+        slope_x = np.diff(rx) / np.diff(hs)
+        slope_y = np.diff(ry) / np.diff(hs)
+        dh = h - hs[seg]
+        return rx[seg] + slope_x[seg] * dh, ry[seg] + slope_y[seg] * dh, slope_x[seg], slope_y[seg]
+
+    def surface(self, h: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Surface points with outward unit normals and the two surface tangents.
+
+        Args:
+            h: ``(*)`` heights; phi: ``(*)`` parametric angles (broadcast together).
+
+        Returns:
+            ``points, normals, d/dphi, d/dh``, each ``(*, 3)`` (tangents not normalised).
+        """
+        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
+        rx, ry, drx, dry = self.radii(h)
+        c, s = np.cos(phi), np.sin(phi)
+        pts = np.stack([rx * c, ry * s, h], axis=-1)
+        t_phi = np.stack([-rx * s, ry * c, np.zeros_like(h)], axis=-1)
+        t_h = np.stack([drx * c, dry * s, np.ones_like(h)], axis=-1)
+        n = np.cross(t_phi, t_h)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        return pts, n, t_phi, t_h
+
+    def scaled(self, radial: float, axial: float = 1.0) -> "CylinderShape":
+        """A copy with radii times ``radial`` and heights times ``axial``."""
+        return CylinderShape(self.profile * np.array([axial, radial, radial]))
+
+
+@dataclass
+class SegmentGrid:
+    """The grid printed on one segment.
+
+    Attributes:
+        rings: ``(R,)`` ring heights, increasing, inside the shape's range.
+        meridians: ``(M,)`` meridian parametric angles in ``[0, 2 pi)``, increasing.
+        line_width: printed line width, metres.
+    """
+
+    rings: np.ndarray
+    meridians: np.ndarray
+    line_width: float
+
+    def __post_init__(self) -> None:
+        self.rings = np.asarray(self.rings, float).reshape(-1)
+        self.meridians = np.asarray(self.meridians, float).reshape(-1)
+        if len(self.rings) < 2 or (np.diff(self.rings) <= 0).any():
+            raise SuitTrackError("grid.rings: expected >= 2 increasing heights")
+        if len(self.meridians) < 3 or (np.diff(self.meridians) <= 0).any() or self.meridians[-1] - self.meridians[0] >= 2 * np.pi:
+            raise SuitTrackError("grid.meridians: expected >= 3 increasing angles spanning less than 2 pi")
+        if not self.line_width > 0:
+            raise SuitTrackError(f"grid.line_width: expected > 0 metres, got {self.line_width}")
+
+
+@dataclass
+class SuitSegment:
+    """Shape and grid of one segment (named as the skeleton's segment)."""
+
+    name: str
+    shape: CylinderShape
+    grid: SegmentGrid
+
+    def __post_init__(self) -> None:
+        lo, hi = self.shape.h_range
+        if self.grid.rings[0] < lo - 1e-9 or self.grid.rings[-1] > hi + 1e-9:
+            raise SuitTrackError(f"suit segment {self.name}: rings must lie inside the shape's height range [{lo}, {hi}]")
+
+
+@dataclass
+class Suit:
+    """The grid suit: one :class:`SuitSegment` per skeleton segment, in the skeleton's order."""
+
+    segments: list[SuitSegment]
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.segments]
+
+    def crosses(self) -> dict[str, np.ndarray]:
+        """All ring-meridian intersections.
+
+        Returns:
+            ``local (C, 3)``, ``normal (C, 3)`` (outward unit), ``segment (C,)``, ``ring (C,)`` and ``meridian (C,)``
+            indices; crosses ordered by segment, then ring, then meridian.
+        """
+        out: dict[str, list] = {k: [] for k in ("local", "normal", "segment", "ring", "meridian")}
+        for i, seg in enumerate(self.segments):
+            ri, mi = np.meshgrid(np.arange(len(seg.grid.rings)), np.arange(len(seg.grid.meridians)), indexing="ij")
+            pts, nrm, _, _ = seg.shape.surface(seg.grid.rings[ri], seg.grid.meridians[mi])
+            out["local"].append(pts.reshape(-1, 3))
+            out["normal"].append(nrm.reshape(-1, 3))
+            out["segment"].append(np.full(ri.size, i))
+            out["ring"].append(ri.reshape(-1))
+            out["meridian"].append(mi.reshape(-1))
+        return {k: np.concatenate(v) for k, v in out.items()}
+
+    def curves(self, step: float) -> dict[str, np.ndarray]:
+        """Sample every grid line's centre curve about every ``step`` metres.
+
+        Args:
+            step: sampling interval along each curve, metres.
+
+        Returns:
+            ``local (N, 3)``, ``tangent (N, 3)`` (unit, along the curve), ``normal (N, 3)`` (outward surface
+            normal), ``segment (N,)``, ``kind (N,)`` (0 ring, 1 meridian) and ``line (N,)`` (ring or meridian index).
+        """
+        if not step > 0:
+            raise SuitTrackError(f"curve step: expected > 0 metres, got {step}")
+        out: dict[str, list] = {k: [] for k in ("local", "tangent", "normal", "segment", "kind", "line")}
+
+        def add(pts, nrm, tan, seg, kind, line):
+            out["local"].append(pts)
+            out["normal"].append(nrm)
+            out["tangent"].append(tan / np.linalg.norm(tan, axis=-1, keepdims=True))
+            out["segment"].append(np.full(len(pts), seg))
+            out["kind"].append(np.full(len(pts), kind))
+            out["line"].append(np.full(len(pts), line))
+
+        for i, seg in enumerate(self.segments):
+            g, shape = seg.grid, seg.shape
+            for r, h in enumerate(g.rings):
+                rx, ry, _, _ = shape.radii(np.array(h))
+                perimeter = np.pi * (3 * (rx + ry) - np.sqrt((3 * rx + ry) * (rx + 3 * ry)))  # Ramanujan
+                n = max(8, int(np.ceil(perimeter / step)))
+                phi = np.arange(n) * 2 * np.pi / n
+                pts, nrm, t_phi, _ = shape.surface(np.full(n, h), phi)
+                add(pts, nrm, t_phi, i, 0, r)
+            length = g.rings[-1] - g.rings[0]
+            n = max(2, int(np.ceil(length / step)) + 1)
+            hs = np.linspace(g.rings[0], g.rings[-1], n)
+            for m, phi in enumerate(g.meridians):
+                pts, nrm, _, t_h = shape.surface(hs, np.full(n, phi))
+                add(pts, nrm, t_h, i, 1, m)
+        return {k: np.concatenate(v) for k, v in out.items()}

@@ -1,0 +1,122 @@
+"""Calibration files in the anipose / Pose2Sim TOML schema.
+
+One ``[cam_N]`` table per camera with ``name``, ``size = [w, h]``, ``matrix`` (3x3 K), ``distortions``
+(``k1, k2, p1, p2, k3``), ``rotation`` (Rodrigues vector, world to camera), ``translation`` (metres) and
+``fisheye = false``, plus a ``[metadata]`` table. Files we write load in ``aniposelib.cameras.CameraGroup.load``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["load_calibration", "save_calibration"]
+
+
+def _numbers(path: Path, table: str, key: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    where = f"{path}: [{table}].{key}"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SuitTrackError(f"{where}: expected numbers of shape {list(shape)}, got {value!r}") from None
+    if arr.shape != shape:
+        raise SuitTrackError(f"{where}: expected shape {list(shape)}, got {list(arr.shape)}")
+    if not np.isfinite(arr).all():
+        raise SuitTrackError(f"{where}: expected finite numbers, got {value!r}")
+    return arr
+
+
+def load_calibration(path: str | os.PathLike) -> Cameras:
+    """Read a rig from an anipose / Pose2Sim calibration TOML.
+
+    Args:
+        path: the ``.toml`` file.
+
+    Returns:
+        :class:`Cameras` in file order (``cam_0, cam_1, ...`` sorted by their number), float32.
+
+    Raises:
+        SuitTrackError: missing file, invalid TOML, or a missing / malformed field (named in the message).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SuitTrackError(f"{path}: calibration file not found")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SuitTrackError(f"{path}: not valid TOML ({exc})") from None
+    tables = [k for k, v in data.items() if k != "metadata" and isinstance(v, dict)]
+    if not tables:
+        raise SuitTrackError(f"{path}: no camera tables (expected [cam_0], [cam_1], ...)")
+
+    def order(key: str) -> tuple[int, str]:
+        tail = key.rsplit("_", 1)[-1]
+        return (int(tail), key) if tail.isdigit() else (math.inf, key)  # type: ignore[return-value]
+
+    names, Ks, dists, rvecs, ts, sizes = [], [], [], [], [], []
+    for key in sorted(tables, key=order):
+        cam = data[key]
+        for field in ("size", "matrix", "distortions", "rotation", "translation"):
+            if field not in cam:
+                raise SuitTrackError(f"{path}: [{key}] has no '{field}'")
+        if cam.get("fisheye", False):
+            raise SuitTrackError(f"{path}: [{key}].fisheye = true is not supported (pinhole cameras only)")
+        size = _numbers(path, key, "size", cam["size"], (2,))
+        if (size <= 0).any() or (size != np.round(size)).any():
+            raise SuitTrackError(f"{path}: [{key}].size: expected [width, height] positive integers, got {cam['size']}")
+        K = _numbers(path, key, "matrix", cam["matrix"], (3, 3))
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise SuitTrackError(f"{path}: [{key}].matrix: focal lengths must be positive, got {K[0, 0]}, {K[1, 1]}")
+        raw = cam["distortions"]
+        if not isinstance(raw, list) or len(raw) > 5:
+            raise SuitTrackError(f"{path}: [{key}].distortions: expected a list of up to 5 numbers (k1, k2, p1, p2, k3)")
+        dist = np.pad(_numbers(path, key, "distortions", raw, (len(raw),)), (0, 5 - len(raw)))
+        names.append(str(cam.get("name", key)))
+        Ks.append(K)
+        dists.append(dist)
+        rvecs.append(_numbers(path, key, "rotation", cam["rotation"], (3,)))
+        ts.append(_numbers(path, key, "translation", cam["translation"], (3,)))
+        sizes.append(size.astype(np.int64))
+    if len(set(names)) != len(names):
+        raise SuitTrackError(f"{path}: camera names must be unique, got {names}")
+    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes))
+    cams.metadata = dict(data.get("metadata", {}))
+    return cams
+
+
+def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict | None = None) -> None:
+    """Write a rig as an anipose / Pose2Sim calibration TOML (``[cam_0] ... [metadata]``).
+
+    Args:
+        cameras: the rig.
+        path: output file; written to a temporary name first, then renamed.
+        metadata: extra entries for the ``[metadata]`` table.
+    """
+    path = Path(path)
+    doc: dict = {}
+    rv = cameras.rotvec.double().cpu().numpy()
+    for i, name in enumerate(cameras.names):
+        doc[f"cam_{i}"] = {
+            "name": name,
+            "size": [int(s) for s in cameras.sizes[i].tolist()],
+            "matrix": cameras.K[i].double().cpu().numpy().tolist(),
+            "distortions": cameras.dist[i].double().cpu().numpy().tolist(),
+            "rotation": rv[i].tolist(),
+            "translation": cameras.t[i].double().cpu().numpy().tolist(),
+            "fisheye": False,
+        }
+    meta = {"adjusted": False, "error": 0.0}
+    meta.update(cameras.metadata)
+    meta.update(metadata or {})
+    doc["metadata"] = meta
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(tomli_w.dumps(doc))
+    os.replace(tmp, path)

@@ -1,0 +1,252 @@
+"""Pinhole cameras in the OpenCV convention, batched in torch.
+
+Convention (DESIGN.md): ``x_cam = R @ X_world + t``; normalised ``(x/z, y/z)`` are distorted with the OpenCV
+model ``(k1, k2, p1, p2, k3)`` and mapped to pixels by ``K``. Pixel ``(0, 0)`` is the centre of the top-left
+pixel, as in ``cv2.projectPoints``. ``R`` is stored as a matrix; calibration files hold its Rodrigues vector.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
+
+__all__ = ["Cameras", "distort", "look_at_rotation"]
+
+
+def distort(xy: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """Apply OpenCV radial-tangential distortion to normalised image coordinates.
+
+    Args:
+        xy: ``(*, N, 2)`` normalised coordinates ``(x/z, y/z)``.
+        dist: ``(*, 5)`` coefficients ``(k1, k2, p1, p2, k3)``; ``dist[..., i, None]`` must broadcast
+            against ``xy[..., 0]`` (one row of coefficients per leading index of ``N``).
+
+    Returns:
+        ``(*, N, 2)`` distorted normalised coordinates.
+    """
+    k1, k2, p1, p2, k3 = (dist[..., i, None] for i in range(5))
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return torch.stack([xd, yd], dim=-1)
+
+
+def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """World-to-camera rotation of an OpenCV camera at ``eye`` looking at ``target``.
+
+    The camera's z axis points at the target, its y axis points down in the image (towards ``-up``).
+
+    Args:
+        eye: ``(3,)`` camera centre, world metres.
+        target: ``(3,)`` point to look at.
+        up: ``(3,)`` world up direction.
+
+    Returns:
+        ``(3, 3)`` rotation ``R`` with rows the camera axes in world coordinates.
+    """
+    z = np.asarray(target, float) - np.asarray(eye, float)
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        raise SuitTrackError("camera looks along the up direction: cannot define its image axes")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.stack([x, y, z])
+
+
+@dataclass
+class Cameras:
+    """A rig of ``V`` pinhole cameras.
+
+    Attributes:
+        names: ``V`` camera names.
+        K: ``(V, 3, 3)`` intrinsics.
+        dist: ``(V, 5)`` distortion ``(k1, k2, p1, p2, k3)``.
+        R: ``(V, 3, 3)`` world-to-camera rotations.
+        t: ``(V, 3)`` world-to-camera translations, metres.
+        sizes: ``(V, 2)`` image sizes ``(width, height)`` in pixels (int64).
+    """
+
+    names: list[str]
+    K: torch.Tensor
+    dist: torch.Tensor
+    R: torch.Tensor
+    t: torch.Tensor
+    sizes: torch.Tensor
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        v = len(self.names)
+        expected = {"K": (v, 3, 3), "dist": (v, 5), "R": (v, 3, 3), "t": (v, 3), "sizes": (v, 2)}
+        for name, shape in expected.items():
+            if tuple(getattr(self, name).shape) != shape:
+                raise SuitTrackError(f"Cameras.{name}: expected shape {shape}, got {tuple(getattr(self, name).shape)}")
+        if len(set(self.names)) != v:
+            raise SuitTrackError(f"camera names must be unique, got {self.names}")
+
+    @classmethod
+    def from_numpy(
+        cls,
+        names: Sequence[str],
+        K: np.ndarray,
+        dist: np.ndarray,
+        rotvec: np.ndarray,
+        t: np.ndarray,
+        sizes: np.ndarray,
+        dtype: torch.dtype = torch.float32,
+    ) -> "Cameras":
+        """Build from arrays with Rodrigues rotation vectors ``rotvec: (V, 3)``."""
+        rv = torch.as_tensor(np.asarray(rotvec, float), dtype=torch.float64)
+        return cls(
+            names=list(names),
+            K=torch.as_tensor(np.asarray(K, float), dtype=dtype),
+            dist=torch.as_tensor(np.asarray(dist, float), dtype=dtype),
+            R=rotvec_to_rotmat(rv).to(dtype),
+            t=torch.as_tensor(np.asarray(t, float), dtype=dtype),
+            sizes=torch.as_tensor(np.asarray(sizes), dtype=torch.int64),
+        )
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def rotvec(self) -> torch.Tensor:
+        """``(V, 3)`` Rodrigues vectors of ``R``."""
+        return rotmat_to_rotvec(self.R.double()).to(self.R.dtype)
+
+    @property
+    def centers(self) -> torch.Tensor:
+        """``(V, 3)`` camera centres in world coordinates, ``-R^T t``."""
+        return -(self.R.transpose(-1, -2) @ self.t[..., None])[..., 0]
+
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "Cameras":
+        """Copy to a device and/or floating dtype (sizes stay int64)."""
+        conv = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
+        return Cameras(self.names, conv(self.K), conv(self.dist), conv(self.R), conv(self.t),
+                       self.sizes.to(device=device), dict(self.metadata))
+
+    def select(self, index: Sequence[int]) -> "Cameras":
+        """The sub-rig of the cameras at ``index``."""
+        idx = torch.as_tensor(list(index), dtype=torch.long)
+        return Cameras([self.names[i] for i in idx.tolist()], self.K[idx], self.dist[idx], self.R[idx],
+                       self.t[idx], self.sizes[idx], dict(self.metadata))
+
+    def rescaled(self, image_size: Sequence[int]) -> "Cameras":
+        """The same rig at another image size ``(width, height)``: ``K`` is scaled about pixel centres.
+
+        A pixel centre ``u`` maps to ``(u + 0.5) * s - 0.5``, so the principal point moves accordingly.
+        """
+        if len(image_size) != 2 or min(int(s) for s in image_size) <= 0:
+            raise SuitTrackError(f"image_size: expected [width, height] of positive integers, got {list(image_size)}")
+        new = torch.tensor([int(image_size[0]), int(image_size[1])], dtype=torch.int64)
+        scale = new.to(self.K.dtype) / self.sizes.to(self.K.dtype)  # (V, 2)
+        K = self.K.clone()
+        K[:, 0, 0] *= scale[:, 0]
+        K[:, 0, 1] *= scale[:, 0]
+        K[:, 1, 1] *= scale[:, 1]
+        K[:, 0, 2] = (K[:, 0, 2] + 0.5) * scale[:, 0] - 0.5
+        K[:, 1, 2] = (K[:, 1, 2] + 0.5) * scale[:, 1] - 0.5
+        return Cameras(list(self.names), K, self.dist.clone(), self.R.clone(), self.t.clone(),
+                       new.expand(len(self), 2).clone(), dict(self.metadata))
+
+    def world_to_camera(self, points: torch.Tensor) -> torch.Tensor:
+        """Transform world points into every camera frame.
+
+        Args:
+            points: ``(*, N, 3)`` world metres.
+
+        Returns:
+            ``(*, V, N, 3)`` camera-frame coordinates.
+        """
+        pts = points[..., None, :, :]  # (*, 1, N, 3)
+        return pts @ self.R.transpose(-1, -2) + self.t[:, None, :]
+
+    def camera_to_pixels(self, xyz: torch.Tensor) -> torch.Tensor:
+        """Project camera-frame points of each camera to its pixels (distortion included).
+
+        Args:
+            xyz: ``(*, V, N, 3)``, ``z > 0`` in front of the camera.
+
+        Returns:
+            ``(*, V, N, 2)`` pixel coordinates ``(u, v)``.
+        """
+        xy = xyz[..., :2] / xyz[..., 2:3]
+        xy = distort(xy, self.dist)
+        K = self.K[:, None]  # (V, 1, 3, 3)
+        u = K[..., 0, 0] * xy[..., 0] + K[..., 0, 1] * xy[..., 1] + K[..., 0, 2]
+        v = K[..., 1, 1] * xy[..., 1] + K[..., 1, 2]
+        return torch.stack([u, v], dim=-1)
+
+    def project(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Project world points into every view.
+
+        Args:
+            points: ``(*, N, 3)`` world metres.
+
+        Returns:
+            Pixels ``(*, V, N, 2)`` and depths ``z`` in each camera ``(*, V, N)``.
+        """
+        xyz = self.world_to_camera(points)
+        return self.camera_to_pixels(xyz), xyz[..., 2]
+
+    def in_image(self, pixels: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """Whether pixels lie inside each view's image, ``margin`` pixels from the border.
+
+        Args:
+            pixels: ``(*, V, N, 2)``.
+
+        Returns:
+            ``(*, V, N)`` bool.
+        """
+        size = self.sizes.to(pixels.dtype)[:, None, :]
+        return ((pixels >= -0.5 + margin) & (pixels <= size - 0.5 - margin)).all(dim=-1)
+
+    @staticmethod
+    def ring(
+        n: int,
+        radius: float,
+        height: float,
+        target: Sequence[float] = (0.0, 0.0, 1.0),
+        image_size: Sequence[int] = (640, 480),
+        hfov_deg: float = 60.0,
+        azimuth0_deg: float = 0.0,
+        names: Sequence[str] | None = None,
+    ) -> "Cameras":
+        """``n`` cameras equally spaced on a horizontal circle, all aimed at ``target``.
+
+        Args:
+            n: number of cameras (>= 1).
+            radius: circle radius about the vertical through ``target``, metres.
+            height: camera height above the floor (world z), metres.
+            target: ``(3,)`` aim point, world metres.
+            image_size: ``(width, height)`` pixels.
+            hfov_deg: horizontal field of view, degrees (sets ``fx = fy``).
+            azimuth0_deg: azimuth of the first camera, degrees from +x towards +y.
+            names: camera names; default ``cam0 .. cam{n-1}``.
+        """
+        if n < 1 or radius <= 0:
+            raise SuitTrackError(f"rig: expected n >= 1 cameras and radius > 0, got n={n}, radius={radius}")
+        w, h = int(image_size[0]), int(image_size[1])
+        f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
+        K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+        target = np.asarray(target, float)
+        rotvecs, ts = [], []
+        for i in range(n):
+            az = math.radians(azimuth0_deg) + 2 * math.pi * i / n
+            eye = np.array([target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), height])
+            R = look_at_rotation(eye, target)
+            rv = rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float64)).numpy()
+            rotvecs.append(rv)
+            ts.append(-R @ eye)
+        names = list(names) if names is not None else [f"cam{i}" for i in range(n)]
+        return Cameras.from_numpy(names, np.repeat(K[None], n, 0), np.zeros((n, 5)), np.array(rotvecs),
+                                  np.array(ts), np.tile([w, h], (n, 1)))

@@ -1,0 +1,1 @@
+"""suittrack's synthetic generator: renders the grid suit with ground truth (the ``suittrack-synth`` app)."""

@@ -1,0 +1,56 @@
+"""The ``suittrack-synth`` app: render a grid-suit sequence with ground truth into a dataset folder.
+
+Example: ``suittrack-synth motion=walk rig=ring5 frames=100 out=data/walk``. The config is
+``configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/`` and ``render/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from suittrack.body.humanoid import build_humanoid
+from suittrack.errors import SuitTrackError
+from suittrack.hydra_app import hydra_entry
+from synth.render import RenderConfig, SuitRenderer
+from synth.rigs import make_rig
+from synth.writer import check_output_folder, write_dataset
+
+__all__ = ["generate", "main"]
+
+
+def generate(cfg: DictConfig | dict[str, Any]) -> Path:
+    """Generate the dataset described by a composed ``synth`` config (also usable from Python).
+
+    Returns:
+        The written dataset folder.
+    """
+    cfg = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
+    frames, fps = cfg.frames, cfg.fps
+    if not isinstance(frames, int) or frames < 1:
+        raise SuitTrackError(f"frames={frames}: expected a positive integer")
+    if not float(fps) > 0:
+        raise SuitTrackError(f"fps={fps}: expected > 0")
+    out = check_output_folder(cfg.out, bool(cfg.overwrite))
+    model = build_humanoid(OmegaConf.to_container(cfg.body, resolve=True))
+    cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
+    poses = instantiate(cfg.motion, _partial_=True)(model=model, frames=frames, fps=float(fps))
+    renderer = SuitRenderer(model, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed))
+    try:
+        meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
+        return write_dataset(out, model, cameras, renderer, poses, float(fps), meta,
+                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress))
+    finally:
+        renderer.close()
+
+
+@hydra_entry("synth")
+def main(cfg: DictConfig) -> None:
+    out = generate(cfg)
+    print(f"wrote {out} ({cfg.frames} frames)")

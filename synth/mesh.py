@@ -1,0 +1,151 @@
+"""Render meshes and grid textures of the suit, built from the same :class:`~suittrack.body.suit.Suit` spec
+that the tracker uses as its wireframe model.
+
+Each segment becomes a textured tube in its local frame: texture ``u = phi / (2 pi)``, ``v`` linear in the
+height ``h`` over the shape's range (row 0 of the texture image is ``v = 1``, the top, as glTF/pyrender
+sample it). The texture is rasterised analytically: a texel is white where its distance *on the surface*
+(metres) to a grid-line centre is under half the line width, with one texel of anti-aliasing. A cross
+jitter (the model-mismatch knob) moves each cross tangentially; ring and meridian centres then run
+piecewise linearly between the moved crosses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from suittrack.body.suit import CylinderShape, SegmentGrid, SuitSegment
+
+__all__ = ["CrossJitter", "tube_mesh", "grid_texture", "jittered_crosses"]
+
+
+@dataclass
+class CrossJitter:
+    """Tangential displacement of each cross of one segment.
+
+    Attributes:
+        dh: ``(R, M)`` displacement along the bone, metres.
+        dphi: ``(R, M)`` displacement in parametric angle, radians.
+    """
+
+    dh: np.ndarray
+    dphi: np.ndarray
+
+    @staticmethod
+    def none(grid: SegmentGrid) -> "CrossJitter":
+        z = np.zeros((len(grid.rings), len(grid.meridians)))
+        return CrossJitter(z, z.copy())
+
+    @staticmethod
+    def random(segment: SuitSegment, sigma_m: float, rng: np.random.Generator) -> "CrossJitter":
+        """Gaussian jitter of ``sigma_m`` metres in each tangential direction."""
+        g = segment.grid
+        hh, pp = np.meshgrid(g.rings, g.meridians, indexing="ij")
+        _, _, t_phi, _ = segment.shape.surface(hh, pp)
+        dh = rng.normal(0.0, sigma_m, hh.shape)
+        dphi = rng.normal(0.0, sigma_m, hh.shape) / np.linalg.norm(t_phi, axis=-1)
+        return CrossJitter(dh, dphi)
+
+
+def jittered_crosses(segment: SuitSegment, jitter: CrossJitter) -> np.ndarray:
+    """Local positions of a segment's (possibly jittered) crosses, ``(R * M, 3)``, ring-major."""
+    g = segment.grid
+    hh, pp = np.meshgrid(g.rings, g.meridians, indexing="ij")
+    pts, _, _, _ = segment.shape.surface(hh + jitter.dh, pp + jitter.dphi)
+    return pts.reshape(-1, 3)
+
+
+def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> trimesh.Trimesh:
+    """A closed, UV-mapped tube for one segment (local coordinates).
+
+    Args:
+        shape: the segment's shape.
+        n_phi: facets around the tube.
+        h_step: maximum ring spacing of the mesh along the bone, metres (profile knots are always rings).
+
+    Returns:
+        Mesh whose ``visual.uv`` is ``(n_vertices, 2)``; the end caps map to a black texel.
+    """
+    lo, hi = shape.h_range
+    hs = np.unique(np.concatenate([shape.profile[:, 0], np.linspace(lo, hi, int(np.ceil((hi - lo) / h_step)) + 1)]))
+    phis = np.linspace(0, 2 * np.pi, n_phi + 1)  # seam duplicated for the texture
+    H, P = np.meshgrid(hs, phis, indexing="ij")
+    pts, _, _, _ = shape.surface(H, P)
+    verts = pts.reshape(-1, 3)
+    uv = np.stack([P / (2 * np.pi), (H - lo) / (hi - lo)], axis=-1).reshape(-1, 2)
+    nh, np_ = H.shape
+    idx = np.arange(nh * np_).reshape(nh, np_)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    # outward winding: the surface normal is d/dphi x d/dh
+    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    # caps: own vertices (a centre and a copy of each end ring) mapped to a black texel below the grid
+    caps = []
+    for ring, h in ((idx[0], lo), (idx[-1], hi)):
+        start = len(verts)
+        verts = np.concatenate([verts, [[0.0, 0.0, h]], verts[ring[:-1]]])
+        ring_ids = start + 1 + np.arange(n_phi)
+        nxt = np.roll(ring_ids, -1)
+        fan = np.stack([np.full(n_phi, start), nxt, ring_ids], -1) if h == lo else np.stack([np.full(n_phi, start), ring_ids, nxt], -1)
+        caps.append(fan)
+    uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
+    faces = np.concatenate([faces] + caps)
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    mesh.visual = trimesh.visual.TextureVisuals(uv=uv)
+    return mesh
+
+
+def grid_texture(
+    segment: SuitSegment,
+    jitter: CrossJitter | None = None,
+    texel_m: float = 0.0015,
+    base: float = 0.06,
+    line: float = 0.94,
+) -> np.ndarray:
+    """Rasterise a segment's grid into its texture.
+
+    Args:
+        segment: shape and grid.
+        jitter: cross displacements (default none).
+        texel_m: texel size on the widest part of the surface, metres.
+        base: suit grey level in ``[0, 1]``; line: line grey level.
+
+    Returns:
+        ``(Ht, Wt)`` uint8 texture, row 0 at the top (``v = 1``).
+    """
+    shape, g = segment.shape, segment.grid
+    jitter = jitter or CrossJitter.none(g)
+    lo, hi = shape.h_range
+    rx, ry, _, _ = shape.radii(shape.profile[:, 0])
+    perim = 2 * np.pi * np.sqrt((rx**2 + ry**2) / 2).max()
+    wt = int(np.ceil(perim / texel_m / 8)) * 8
+    ht = int(np.ceil((hi - lo) / texel_m / 8)) * 8
+    u = (np.arange(wt) + 0.5) / wt
+    v = 1.0 - (np.arange(ht) + 0.5) / ht
+    P, H = np.meshgrid(u * 2 * np.pi, lo + v * (hi - lo))  # (ht, wt)
+    _, _, t_phi, t_h = shape.surface(H, P)
+    m_per_rad = np.linalg.norm(t_phi, axis=-1)  # metres of surface per radian of phi
+    m_per_h = np.linalg.norm(t_h, axis=-1)
+    tex_phi = (2 * np.pi / wt) * m_per_rad  # texel footprint, metres
+    tex_h = ((hi - lo) / ht) * m_per_h
+    half = g.line_width / 2
+
+    # periodic interpolation in phi of the ring heights between (jittered) meridians
+    mer_phi = g.meridians[None, :] + jitter.dphi  # (R, M)
+    cover = np.zeros_like(H)
+    for r in range(len(g.rings)):
+        xp = np.concatenate([mer_phi[r] - 2 * np.pi, mer_phi[r], mer_phi[r] + 2 * np.pi])
+        fp = np.tile(g.rings[r] + jitter.dh[r], 3)
+        order = np.argsort(xp)
+        h_line = np.interp(P[0], xp[order], fp[order])[None, :]  # (1, wt)
+        d = np.abs(H - h_line) * m_per_h
+        cover = np.maximum(cover, np.clip((half - d) / tex_h + 0.5, 0, 1))
+    ring_h = g.rings[:, None] + jitter.dh  # (R, M)
+    for m in range(len(g.meridians)):
+        phi_line = np.interp(H[:, 0], ring_h[:, m], mer_phi[:, m])[:, None]  # (ht, 1)
+        dphi = np.angle(np.exp(1j * (P - phi_line)))
+        d = np.abs(dphi) * m_per_rad
+        inside = (H >= ring_h[0, m] - half) & (H <= ring_h[-1, m] + half)
+        cover = np.maximum(cover, np.where(inside, np.clip((half - d) / tex_phi + 0.5, 0, 1), 0))
+    return np.round(255 * (base + (line - base) * cover)).astype(np.uint8)

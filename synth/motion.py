@@ -1,0 +1,246 @@
+"""Motions for the generator: pose sequences ``(T, D)`` for a body model, in the pose order of DESIGN.md.
+
+* :func:`walk` - procedural gait: periodic hip, knee, shoulder and elbow curves from keyframes of normal
+  gait (sagittal angles after Winter's *Biomechanics and Motor Control of Human Movement*), pelvis bob,
+  sway and yaw, and forward progression at a given speed, centred on the capture volume.
+* :func:`turn` - a smooth turn about the vertical (the paper's natural sequence: 90 degrees in 40 frames).
+* :func:`calibration` - the arms-out pose for model acquisition, held still.
+* :func:`from_file` - a user's own ``npz`` with ``pose (T, D)`` and ``fps``, resampled to the requested rate.
+* DeepMimic clips: :mod:`synth.deepmimic`.
+
+Motion functions take the body model (for its dimensions, DOF names and joint limits) and return float64
+arrays clipped to the joint limits.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from suittrack.body.model import BodyModel
+from suittrack.errors import SuitTrackError
+
+__all__ = ["walk", "turn", "calibration", "from_file", "standing_root_height", "random_poses"]
+
+# Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic.
+_HIP_FLEX = [(0, 28), (10, 25), (30, 8), (50, -10), (60, -5), (75, 20), (87, 32), (100, 28)]
+_KNEE_FLEX = [(0, 4), (15, 18), (30, 10), (42, 5), (60, 38), (72, 62), (85, 35), (95, 6), (100, 4)]
+_HIP_ABD = [(0, 2), (15, -3), (50, 2), (65, 5), (85, 2), (100, 2)]
+
+
+def _periodic(keys: list[tuple[float, float]], phase: np.ndarray) -> np.ndarray:
+    """Smooth periodic interpolation of keyframes (Catmull-Rom through the keys), degrees -> radians."""
+    x = np.array([k[0] for k in keys[:-1]], float) / 100.0
+    y = np.array([k[1] for k in keys[:-1]], float)
+    n = len(x)
+    ph = np.mod(phase, 1.0)
+    i = np.searchsorted(x, ph, side="right") - 1
+    x0, x1 = x[i], np.where(i + 1 < n, x[(i + 1) % n], 1.0)
+    s = (ph - x0) / (x1 - x0)
+    p0, p1, p2, p3 = y[(i - 1) % n], y[i], y[(i + 1) % n], y[(i + 2) % n]
+    val = 0.5 * (2 * p1 + (-p0 + p2) * s + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s**2 + (-p0 + 3 * p1 - 3 * p2 + p3) * s**3)
+    return np.radians(val)
+
+
+def _index(model: BodyModel) -> dict[str, int]:
+    names = model.skeleton.dof_names
+    required = ["root_tx", "hip_l_flex", "knee_l_flex", "shoulder_l_flex", "elbow_l_flex"]
+    missing = [n for n in required if n not in names]
+    if missing:
+        raise SuitTrackError(f"motion: this motion needs the humanoid suit's DOFs; the body has no {missing}")
+    return {n: i for i, n in enumerate(names)}
+
+
+def _clip_limits(model: BodyModel, pose: np.ndarray) -> np.ndarray:
+    lim = model.skeleton.limits
+    return np.clip(pose, lim[:, 0], lim[:, 1])
+
+
+def standing_root_height(model: BodyModel, ankle_height: float = 0.08) -> float:
+    """Root height above the floor when standing straight: the rest hip-to-ankle drop plus ``ankle_height``."""
+    pts = model.skeleton.point_positions(torch.zeros(model.num_dofs, dtype=torch.float64)).numpy()
+    names = model.skeleton.point_names
+    return float(-pts[names.index("ankle_l"), 2] + ankle_height)
+
+
+def _check_frames(frames: int, fps: float) -> None:
+    if int(frames) < 1:
+        raise SuitTrackError(f"frames: expected a positive number of frames, got {frames}")
+    if not float(fps) > 0:
+        raise SuitTrackError(f"fps: expected > 0, got {fps}")
+
+
+def _set_root_yaw(pose: np.ndarray, yaw: np.ndarray) -> None:
+    pose[:, 3:6] = 0.0
+    pose[:, 5] = yaw
+
+
+def walk(
+    model: BodyModel,
+    frames: int,
+    fps: float,
+    speed: float = 0.9,
+    cycle_s: float = 1.1,
+    heading_deg: float = 0.0,
+    phase0: float = 0.0,
+    arm_swing: float = 0.6,
+    ankle_height: float = 0.08,
+    centre: tuple[float, float] = (0.0, 0.0),
+) -> np.ndarray:
+    """Procedural walking, centred on ``centre`` (the path's midpoint is at frame ``T/2``).
+
+    Args:
+        model: the humanoid body.
+        frames: ``T``; fps: frame rate.
+        speed: forward speed, m/s (0 walks on the spot).
+        cycle_s: duration of one gait cycle (two steps), seconds.
+        heading_deg: walking direction, degrees from +x towards +y.
+        phase0: gait phase of frame 0, in cycles.
+        arm_swing: shoulder flexion as a fraction of the opposite hip's flexion swing.
+        ankle_height: height of the ankle above the floor in stance, metres.
+        centre: ``(x, y)`` of the path's midpoint.
+
+    Returns:
+        ``(T, D)`` poses.
+    """
+    _check_frames(frames, fps)
+    ix = _index(model)
+    t = np.arange(frames) / fps
+    phase = phase0 + t / cycle_s
+    pose = np.zeros((frames, model.num_dofs))
+    for side, shift in (("l", 0.0), ("r", 0.5)):
+        ph = phase + shift
+        opp = phase + (0.5 - shift)
+        pose[:, ix[f"hip_{side}_flex"]] = _periodic(_HIP_FLEX, ph)
+        pose[:, ix[f"hip_{side}_abd"]] = _periodic(_HIP_ABD, ph)
+        pose[:, ix[f"hip_{side}_rot"]] = np.radians(3.0) * np.sin(2 * np.pi * ph)
+        pose[:, ix[f"knee_{side}_flex"]] = _periodic(_KNEE_FLEX, ph)
+        hip_opp = _periodic(_HIP_FLEX, opp)
+        pose[:, ix[f"shoulder_{side}_flex"]] = arm_swing * (hip_opp - np.radians(9.0))
+        pose[:, ix[f"shoulder_{side}_abd"]] = np.radians(9.0) + np.radians(2.0) * np.sin(2 * np.pi * opp)
+        pose[:, ix[f"shoulder_{side}_twist"]] = np.radians(5.0)
+        pose[:, ix[f"elbow_{side}_flex"]] = np.radians(22.0) + 0.5 * np.maximum(arm_swing * hip_opp, 0.0)
+        pose[:, ix[f"elbow_{side}_twist"]] = np.radians(10.0)
+    heading = np.radians(heading_deg)
+    yaw = heading + np.radians(4.0) * np.sin(2 * np.pi * phase)  # pelvis rotation, opposite the swing leg
+    _set_root_yaw(pose, yaw)
+    pose[:, 3] = np.radians(1.0) * np.cos(2 * np.pi * phase)  # pelvic obliquity (roll)
+    s = speed * (t - t[-1] / 2)
+    fwd = np.array([np.cos(heading), np.sin(heading)])
+    left = np.array([-fwd[1], fwd[0]])
+    sway = 0.02 * np.sin(2 * np.pi * phase + np.pi / 2)
+    xy = np.asarray(centre, float) + s[:, None] * fwd + sway[:, None] * left
+    pose[:, 0:2] = xy
+    knee_drop = 0.03 * (1 - np.cos(4 * np.pi * phase)) / 2  # double-frequency bob, 3 cm
+    pose[:, 2] = standing_root_height(model, ankle_height) - 0.015 - knee_drop
+    return _clip_limits(model, pose)
+
+
+def turn(
+    model: BodyModel,
+    frames: int,
+    fps: float,
+    angle_deg: float = 90.0,
+    turn_frames: int | None = None,
+    heading_deg: float = 0.0,
+    ankle_height: float = 0.08,
+) -> np.ndarray:
+    """Turn on the spot about the vertical: ``angle_deg`` over ``turn_frames`` (default all frames), with a
+    smooth (cosine) speed profile, small shifts of weight and relaxed, slowly moving arms.
+
+    Returns:
+        ``(T, D)`` poses.
+    """
+    _check_frames(frames, fps)
+    ix = _index(model)
+    n = int(turn_frames or frames)
+    s = np.clip(np.arange(frames) / max(n - 1, 1), 0, 1)
+    progress = 0.5 - 0.5 * np.cos(np.pi * s)
+    pose = np.zeros((frames, model.num_dofs))
+    _set_root_yaw(pose, np.radians(heading_deg) + np.radians(angle_deg) * progress)
+    wave = np.sin(np.pi * s)
+    for side, sgn in (("l", 1.0), ("r", -1.0)):
+        pose[:, ix[f"hip_{side}_abd"]] = np.radians(4.0)
+        pose[:, ix[f"hip_{side}_flex"]] = np.radians(4.0) + np.radians(6.0) * wave * (sgn > 0)
+        pose[:, ix[f"knee_{side}_flex"]] = np.radians(6.0) + np.radians(10.0) * wave * (sgn > 0)
+        pose[:, ix[f"shoulder_{side}_abd"]] = np.radians(12.0) + np.radians(6.0) * wave
+        pose[:, ix[f"shoulder_{side}_flex"]] = np.radians(8.0) * sgn * wave
+        pose[:, ix[f"elbow_{side}_flex"]] = np.radians(25.0) + np.radians(15.0) * wave
+    pose[:, 2] = standing_root_height(model, ankle_height) - 0.01
+    return _clip_limits(model, pose)
+
+
+def calibration(
+    model: BodyModel,
+    frames: int,
+    fps: float,
+    shoulder_abd_deg: float = 85.0,
+    hip_abd_deg: float = 8.0,
+    elbow_flex_deg: float = 5.0,
+    heading_deg: float = 0.0,
+    ankle_height: float = 0.08,
+) -> np.ndarray:
+    """The calibration pose for model acquisition: arms out, legs apart, held still.
+
+    Returns:
+        ``(T, D)`` identical poses.
+    """
+    _check_frames(frames, fps)
+    ix = _index(model)
+    pose = np.zeros(model.num_dofs)
+    for side in ("l", "r"):
+        pose[ix[f"shoulder_{side}_abd"]] = np.radians(shoulder_abd_deg)
+        pose[ix[f"hip_{side}_abd"]] = np.radians(hip_abd_deg)
+        pose[ix[f"elbow_{side}_flex"]] = np.radians(elbow_flex_deg)
+    pose[5] = np.radians(heading_deg)
+    pose[2] = standing_root_height(model, ankle_height) - (1 - np.cos(np.radians(hip_abd_deg))) * 0.9
+    return np.repeat(_clip_limits(model, pose)[None], int(frames), 0)
+
+
+def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float) -> np.ndarray:
+    """A user's pose array, resampled (linearly) from its own ``fps`` to ``fps``; the last pose is held.
+
+    Args:
+        path: ``npz`` with ``pose (T, D)`` (D = the model's DOFs) and ``fps``.
+
+    Returns:
+        ``(frames, D)`` poses.
+    """
+    _check_frames(frames, fps)
+    path = Path(path)
+    if not path.is_file():
+        raise SuitTrackError(f"motion.path: {path}: file not found")
+    try:
+        data = np.load(path, allow_pickle=False)
+        pose, src_fps = np.asarray(data["pose"], float), float(data["fps"])
+    except KeyError as exc:
+        raise SuitTrackError(f"{path}: missing array {exc}; expected 'pose' (T, {model.num_dofs}) and 'fps'") from None
+    except (ValueError, OSError) as exc:
+        raise SuitTrackError(f"{path}: not a readable npz file ({exc})") from None
+    if pose.ndim != 2 or pose.shape[1] != model.num_dofs or len(pose) < 1:
+        raise SuitTrackError(f"{path}: pose: expected shape (T, {model.num_dofs}), got {list(pose.shape)}")
+    if not np.isfinite(pose).all() or not src_fps > 0:
+        raise SuitTrackError(f"{path}: pose must be finite and fps > 0")
+    t_src = np.arange(len(pose)) / src_fps
+    t = np.minimum(np.arange(int(frames)) / fps, t_src[-1])
+    out = np.stack([np.interp(t, t_src, pose[:, d]) for d in range(pose.shape[1])], axis=1)
+    return out
+
+
+def random_poses(model: BodyModel, n: int, rng: np.random.Generator, heading_range_deg: float = 180.0,
+                 ankle_height: float = 0.08) -> np.ndarray:
+    """Random plausible standing/walking poses: gait-like angles with random phase plus noise, random heading.
+
+    Returns:
+        ``(n, D)`` poses clipped to the joint limits.
+    """
+    poses = np.concatenate([walk(model, 1, 30.0, speed=0.0, phase0=float(rng.uniform()),
+                                 heading_deg=float(rng.uniform(-heading_range_deg, heading_range_deg)),
+                                 arm_swing=float(rng.uniform(0.2, 1.2)), ankle_height=ankle_height) for _ in range(n)])
+    joints = np.arange(6, model.num_dofs)
+    poses[:, joints] += rng.normal(0.0, np.radians(8.0), (n, len(joints)))
+    poses[:, 0:2] += rng.uniform(-0.5, 0.5, (n, 2))
+    return _clip_limits(model, poses)

@@ -1,0 +1,270 @@
+"""Offscreen rendering of the grid suit with pyrender (EGL by default, OSMesa as a fallback).
+
+Camera convention: our cameras are OpenCV pinholes (DESIGN.md) with pixel ``(0, 0)`` at the *centre* of the
+top-left pixel; OpenGL puts pixel centres at half-integers, so the principal point handed to
+``pyrender.IntrinsicsCamera`` is ``(cx + 0.5, cy + 0.5)``. The OpenGL camera looks down its ``-z`` with
+``+y`` up, i.e. its pose is ``[R^T diag(1, -1, -1) | C]``. Lens distortion, which OpenGL cannot render, is
+applied afterwards by remapping the pinhole image (``cv2.undistortPoints`` gives, for every distorted pixel,
+where it lies in the pinhole image). Output images are 8-bit grey, ``(H, W)``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import transform_local_points
+from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+from synth.mesh import CrossJitter, grid_texture, jittered_crosses, tube_mesh
+
+__all__ = ["RenderConfig", "SuitRenderer", "clutter_background", "import_pyrender"]
+
+
+def import_pyrender():
+    """Import pyrender headless: ``PYOPENGL_PLATFORM`` (default ``egl``) is set before the import."""
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    try:
+        import pyrender
+    except Exception as exc:  # pragma: no cover - depends on the machine's GL
+        raise SuitTrackError(f"cannot import pyrender with PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']} ({exc}); "
+                             "install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1, or set PYOPENGL_PLATFORM=osmesa "
+                             "with libosmesa6") from None
+    return pyrender
+
+
+@dataclass
+class RenderConfig:
+    """How frames are rendered.
+
+    Attributes:
+        shading: ``flat`` (texture only) or ``lit`` (a key light and ambient).
+        background: ``plain`` (uniform ``background_level``) or ``cluttered`` (random shapes and lines).
+        background_level: grey of the plain background, ``[0, 1]``.
+        suit_level / line_level: grey of the suit and of its lines, ``[0, 1]``.
+        noise_sigma: Gaussian image noise, grey levels (0..255 scale).
+        blur_px: Gaussian blur sigma, pixels (applied before the noise).
+        cross_jitter_mm: model mismatch, tangential jitter of each rendered cross (sigma, mm).
+        dim_error_pct: model mismatch, each rendered segment's radii and ring heights scaled by 1 +/- this.
+        texel_mm: texture resolution on the surface.
+    """
+
+    shading: str = "flat"
+    background: str = "plain"
+    background_level: float = 0.45
+    suit_level: float = 0.06
+    line_level: float = 0.94
+    noise_sigma: float = 0.0
+    blur_px: float = 0.0
+    cross_jitter_mm: float = 0.0
+    dim_error_pct: float = 0.0
+    texel_mm: float = 1.5
+
+    def __post_init__(self) -> None:
+        if self.shading not in ("flat", "lit"):
+            raise SuitTrackError(f"render.shading: expected 'flat' or 'lit', got {self.shading!r}")
+        if self.background not in ("plain", "cluttered"):
+            raise SuitTrackError(f"render.background: expected 'plain' or 'cluttered', got {self.background!r}")
+        for name in ("noise_sigma", "blur_px", "cross_jitter_mm", "dim_error_pct"):
+            if not float(getattr(self, name)) >= 0:
+                raise SuitTrackError(f"render.{name}: expected a number >= 0, got {getattr(self, name)}")
+
+
+def clutter_background(width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """A cluttered grey background: smooth shading, rectangles, discs and thin bright lines.
+
+    Returns:
+        ``(height, width)`` uint8.
+    """
+    small = rng.uniform(40, 200, (6, 8)).astype(np.float32)
+    img = cv2.resize(small, (width, height), interpolation=cv2.INTER_CUBIC)
+    for _ in range(25):
+        x, y = rng.integers(0, width), rng.integers(0, height)
+        w, h = rng.integers(10, width // 3), rng.integers(10, height // 3)
+        cv2.rectangle(img, (int(x), int(y)), (int(x + w), int(y + h)), float(rng.uniform(0, 255)), -1)
+    for _ in range(12):
+        c = (int(rng.integers(0, width)), int(rng.integers(0, height)))
+        cv2.circle(img, c, int(rng.integers(5, 60)), float(rng.uniform(0, 255)), -1)
+    for _ in range(20):
+        p, q = rng.integers(0, [width, height], 2), rng.integers(0, [width, height], 2)
+        cv2.line(img, tuple(int(a) for a in p), tuple(int(a) for a in q), float(rng.uniform(180, 255)),
+                 int(rng.integers(1, 4)), cv2.LINE_AA)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+class SuitRenderer:
+    """Renders a body model dressed in its suit from a rig of cameras.
+
+    The rendered suit may depart from the model (``RenderConfig.cross_jitter_mm``, ``dim_error_pct``): the
+    renderer then dresses the skeleton with a perturbed suit, and :meth:`crosses` gives the true (rendered)
+    cross positions. An OpenGL context is created lazily on the first render, in the calling process, so an
+    instance can be built in a parent process and used in DataLoader workers.
+
+    Args:
+        model: skeleton and suit of the person.
+        cameras: the rig; every camera must have zero skew.
+        config: rendering options.
+        seed: seeds the mismatch, the clutter and the noise.
+    """
+
+    def __init__(self, model: BodyModel, cameras: Cameras, config: RenderConfig | None = None, seed: int = 0) -> None:
+        self.model, self.cameras, self.config = model, cameras, config or RenderConfig()
+        if (cameras.K[:, 0, 1].abs() > 1e-9).any():
+            raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
+        self.seed = seed
+        rng = np.random.default_rng([seed, 1])
+        self.suit, self.jitter = self._perturbed_suit(rng)
+        self._cross_local = [jittered_crosses(s, j) for s, j in zip(self.suit.segments, self.jitter)]
+        self._cross_segment = np.concatenate([np.full(len(c), i) for i, c in enumerate(self._cross_local)])
+        self._backgrounds = [self._background(i, np.random.default_rng([seed, 2, i])) for i in range(len(cameras))]
+        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        self._gl: dict | None = None
+        self._pid: int | None = None
+
+    # ------------------------------------------------------------------ set-up
+    def _perturbed_suit(self, rng: np.random.Generator) -> tuple[Suit, list[CrossJitter]]:
+        cfg = self.config
+        segments, jitters = [], []
+        for seg in self.model.suit.segments:
+            if cfg.dim_error_pct > 0:
+                radial, axial = 1 + cfg.dim_error_pct / 100 * rng.choice([-1.0, 1.0], 2)
+                shape = seg.shape.scaled(radial, axial)
+                seg = SuitSegment(seg.name, shape, SegmentGrid(seg.grid.rings * axial, seg.grid.meridians, seg.grid.line_width))
+            segments.append(seg)
+            jitters.append(CrossJitter.random(seg, cfg.cross_jitter_mm / 1000, rng) if cfg.cross_jitter_mm > 0
+                           else CrossJitter.none(seg.grid))
+        return Suit(segments), jitters
+
+    def _background(self, i: int, rng: np.random.Generator) -> np.ndarray:
+        w, h = (int(s) for s in self.cameras.sizes[i].tolist())
+        if self.config.background == "cluttered":
+            return clutter_background(w, h, rng)
+        return np.full((h, w), round(255 * self.config.background_level), np.uint8)
+
+    def _distortion_map(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
+        dist = self.cameras.dist[i].double().numpy()
+        if not np.abs(dist).max() > 0:
+            return None
+        w, h = (int(s) for s in self.cameras.sizes[i].tolist())
+        K = self.cameras.K[i].double().numpy()
+        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        pix = np.stack([uu, vv], -1).reshape(-1, 1, 2)
+        ideal = cv2.undistortPoints(pix, K, dist, P=K).reshape(h, w, 2).astype(np.float32)
+        return ideal[..., 0], ideal[..., 1]
+
+    def _setup_gl(self) -> dict:
+        pyrender = import_pyrender()
+        cfg = self.config
+        scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[1.0, 1.0, 1.0] if cfg.shading == "flat" else [0.35] * 3)
+        nodes = []
+        for seg, jit in zip(self.suit.segments, self.jitter):
+            tex = grid_texture(seg, jit, texel_m=cfg.texel_mm / 1000, base=cfg.suit_level, line=cfg.line_level)
+            texture = pyrender.Texture(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
+            material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+                                                          metallicFactor=0.0, roughnessFactor=1.0)
+            mesh = pyrender.Mesh.from_trimesh(tube_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
+            nodes.append(scene.add(mesh))
+        if cfg.shading == "lit":
+            light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
+            scene.add(light, pose=_look_down_pose())
+        cam_nodes = []
+        for i in range(len(self.cameras)):
+            K = self.cameras.K[i].double().numpy()
+            cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
+            R = self.cameras.R[i].double().numpy()
+            C = self.cameras.centers[i].double().numpy()
+            pose = np.eye(4)
+            pose[:3, :3] = R.T @ np.diag([1.0, -1.0, -1.0])
+            pose[:3, 3] = C
+            cam_nodes.append(scene.add(cam, pose=pose))
+        renderers = {}
+        for w, h in {tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()}:
+            renderers[(w, h)] = pyrender.OffscreenRenderer(w, h)
+        flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
+        return {"scene": scene, "nodes": nodes, "cams": cam_nodes, "renderers": renderers, "flags": flags}
+
+    # ------------------------------------------------------------------ rendering
+    def crosses(self, pose: np.ndarray) -> np.ndarray:
+        """World positions of the rendered crosses (jitter and scaling included).
+
+        Args:
+            pose: ``(D,)`` or ``(T, D)``.
+
+        Returns:
+            ``(C, 3)`` or ``(T, C, 3)``, in the order of ``model.suit.crosses()``.
+        """
+        pose_t = torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)
+        frames = self.model.skeleton.segment_transforms(pose_t)
+        local = torch.as_tensor(np.concatenate(self._cross_local))
+        return transform_local_points(frames, torch.as_tensor(self._cross_segment), local).numpy()
+
+    def render(self, pose: np.ndarray, frame_index: int = 0, views: list[int] | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Render one pose in every view.
+
+        Args:
+            pose: ``(D,)`` pose vector.
+            frame_index: seeds this frame's image noise.
+            views: camera indices to render (default all).
+
+        Returns:
+            Grey images ``(H, W)`` uint8 and depth maps ``(H, W)`` float32 (metres along the optical axis, 0 where
+            nothing of the suit is seen), one per view; after distortion where the camera has any.
+        """
+        if self._gl is None or self._pid != os.getpid():
+            self._gl, self._pid = self._setup_gl(), os.getpid()
+        gl, cfg = self._gl, self.config
+        frames = self.model.skeleton.segment_transforms(torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)).numpy()
+        for node, T in zip(gl["nodes"], frames):
+            gl["scene"].set_pose(node, T)
+        images, depths = [], []
+        for i in (range(len(self.cameras)) if views is None else views):
+            gl["scene"].main_camera_node = gl["cams"][i]
+            size = tuple(int(s) for s in self.cameras.sizes[i].tolist())
+            rgba, depth = gl["renderers"][size].render(gl["scene"], flags=gl["flags"])
+            if cfg.shading == "flat":
+                grey = rgba[..., 0].astype(np.float32)
+            else:
+                grey = rgba[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
+            alpha = rgba[..., 3].astype(np.float32) / 255.0
+            img = grey * alpha + self._backgrounds[i] * (1.0 - alpha)
+            if self._distort_maps[i] is not None:
+                mx, my = self._distort_maps[i]
+                img = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderValue=float(self._backgrounds[i].mean()))
+                depth = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+            if cfg.blur_px > 0:
+                img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
+            if cfg.noise_sigma > 0:
+                rng = np.random.default_rng([self.seed, 3, frame_index, i])
+                img = img + rng.normal(0.0, cfg.noise_sigma, img.shape).astype(np.float32)
+            images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+            depths.append(depth.astype(np.float32))
+        return images, depths
+
+    def close(self) -> None:
+        """Release the OpenGL renderers."""
+        if self._gl is not None and self._pid == os.getpid():
+            for r in self._gl["renderers"].values():
+                r.delete()
+        self._gl = None
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_gl"], state["_pid"] = None, None  # GL contexts do not cross processes
+        return state
+
+
+def _look_down_pose() -> np.ndarray:
+    """A light pose shining from above, in front and to the side."""
+    d = np.array([-0.4, -0.3, -1.0])
+    z = -d / np.linalg.norm(d)
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([x, np.cross(z, x), z], 1)
+    return pose

@@ -1,0 +1,31 @@
+"""Camera rigs from config: a ring of cameras aimed at the capture volume, or any rig from a calibration TOML."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.calibration import load_calibration
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["make_rig"]
+
+
+def make_rig(cfg: Mapping[str, Any]) -> Cameras:
+    """Build the rig described by a ``rig/`` config.
+
+    ``type: ring`` takes ``n, radius, height, target, hfov_deg, azimuth0_deg, image_size``; ``type: file`` takes
+    ``path`` (an anipose / Pose2Sim TOML, any resolution) and an optional ``image_size = [w, h]`` that rescales
+    every camera's ``K`` to that size.
+    """
+    kind = cfg.get("type")
+    size = cfg.get("image_size")
+    if kind == "ring":
+        return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), float(cfg["height"]), tuple(cfg["target"]),
+                            tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)))
+    if kind == "file":
+        if not cfg.get("path"):
+            raise SuitTrackError("rig.path: a calibration TOML is required with rig=file (rig.path=<toml>)")
+        cams = load_calibration(cfg["path"])
+        return cams.rescaled(tuple(size)) if size else cams
+    raise SuitTrackError(f"rig.type: expected 'ring' or 'file', got {kind!r}")

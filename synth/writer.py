@@ -1,0 +1,105 @@
+"""Writes the dataset folder of DESIGN.md atomically: everything goes to a hidden temporary folder next to
+the target, which is renamed into place only once complete (an interrupted run leaves no dataset behind)."""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from tqdm import tqdm
+
+import suittrack
+from suittrack.body.model import BodyModel, save_body
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.calibration import save_calibration
+from suittrack.geometry.camera import Cameras
+from synth.render import SuitRenderer
+
+__all__ = ["write_dataset", "check_output_folder"]
+
+
+def check_output_folder(out: str | os.PathLike, overwrite: bool) -> Path:
+    """Fail early (before any rendering) if ``out`` exists and ``overwrite`` is false."""
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+    if out.exists() and not out.is_dir():
+        raise SuitTrackError(f"out={out}: exists and is not a folder")
+    return out
+
+
+def write_dataset(
+    out: str | os.PathLike,
+    model: BodyModel,
+    cameras: Cameras,
+    renderer: SuitRenderer,
+    poses: np.ndarray,
+    fps: float,
+    meta: dict[str, Any],
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Render ``poses`` in every view and write the dataset folder.
+
+    Args:
+        out: target folder.
+        model: the body model written to ``body.json`` (the tracker's model; the rendered suit may depart from
+            it, see :class:`~synth.render.RenderConfig`).
+        cameras: the rig, written to ``calibration.toml``.
+        renderer: renders the frames and gives the true crosses.
+        poses: ``(T, D)``.
+        fps: frame rate written to ``gt.npz``.
+        meta: resolved config and provenance for ``meta.json``.
+        overwrite: replace an existing ``out``.
+        progress: show a progress bar.
+
+    Returns:
+        The folder.
+    """
+    out = check_output_folder(out, overwrite)
+    poses = np.asarray(poses, float)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    try:
+        tmp.mkdir()
+        save_calibration(cameras, tmp / "calibration.toml", metadata={"generator": "suittrack-synth"})
+        save_body(model, tmp / "body.json")
+        dirs = [tmp / "frames" / name for name in cameras.names]
+        for d in dirs:
+            d.mkdir(parents=True)
+        for t in tqdm(range(len(poses)), desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False):
+            images, _ = renderer.render(poses[t], frame_index=t)
+            for d, img in zip(dirs, images):
+                if not cv2.imwrite(str(d / f"{t:06d}.png"), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                    raise SuitTrackError(f"{d}: cannot write frame {t}")
+        joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
+        crosses = model.suit.crosses()
+        np.savez_compressed(
+            tmp / "gt.npz", pose=poses, joints=joints, joint_names=np.array(model.skeleton.point_names),
+            dof_names=np.array(model.skeleton.dof_names), fps=np.float64(fps), crosses=renderer.crosses(poses),
+            cross_segment=crosses["segment"], cross_ring=crosses["ring"], cross_meridian=crosses["meridian"],
+        )
+        meta = {"package": "suittrack", "version": suittrack.__version__,
+                "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "frames": int(len(poses)), "cameras": cameras.names, **meta}
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
+        if out.exists():
+            trash = out.parent / f".{out.name}.old-{os.getpid()}"
+            os.rename(out, trash)
+            os.rename(tmp, out)
+            shutil.rmtree(trash)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
