@@ -250,7 +250,8 @@ def _motions_dir() -> Path:
     try:
         import pybullet_data  # noqa: PLC0415
     except ImportError as e:
-        raise SuitTrackError("DeepMimic clips need pybullet: install the motions extra (pip install -e .[motions])") from e
+        raise SuitTrackError("DeepMimic clips need pybullet: install the motions extra "
+                             "(pip install -e .[motions])") from e
     root = Path(pybullet_data.getDataPath())
     for folder in (root / "data" / "motions", root / "motions"):  # the wheel ships data/motions
         if folder.is_dir():
@@ -412,7 +413,8 @@ def _dof_index(model: BodyModel) -> tuple[dict[str, int], dict[str, tuple[np.nda
     names = sk.dof_names
     index = {n: i for i, n in enumerate(names)}
     joints = {s.joint.name: s.joint for s in sk.segments if s.joint is not None}
-    need = {"hip_l": 3, "hip_r": 3, "shoulder_l": 3, "shoulder_r": 3, "knee_l": 1, "knee_r": 1, "elbow_l": 1, "elbow_r": 1}
+    need = {"hip_l": 3, "hip_r": 3, "shoulder_l": 3, "shoulder_r": 3,
+            "knee_l": 1, "knee_r": 1, "elbow_l": 1, "elbow_r": 1}
     out = {}
     for name, k in need.items():
         jt = joints.get(name)
@@ -483,6 +485,9 @@ def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading
     if not (isinstance(loop_blend, (int, float, np.number)) and 0.0 <= loop_blend <= 0.5 * clip.cycle_time + 1e-12):
         raise SuitTrackError(f"clip_to_poses: loop_blend: expected seconds in [0, {0.5 * clip.cycle_time:g}] "
                              f"(half the cycle), got {loop_blend!r}")
+    if accumulate_heading and loop_blend > 0:
+        raise SuitTrackError("clip_to_poses: accumulate_heading and loop_blend exclude each other (the blend "
+                             "brings each cycle's end back to the first frame's heading)")
     index, joints = _dof_index(model)
     D = model.skeleton.num_dofs
     pose = np.zeros((frames, D))

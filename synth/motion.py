@@ -23,7 +23,7 @@ import torch
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 
-__all__ = ["walk", "turn", "calibration", "from_file", "standing_root_height", "random_poses"]
+__all__ = ["walk", "turn", "calibration", "deepmimic", "from_file", "standing_root_height", "random_poses"]
 
 # Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic.
 _HIP_FLEX = [(0, 28), (10, 25), (30, 8), (50, -10), (60, -5), (75, 20), (87, 32), (100, 28)]
@@ -198,6 +198,25 @@ def calibration(
     pose[5] = np.radians(heading_deg)
     pose[2] = standing_root_height(model, ankle_height) - (1 - np.cos(np.radians(hip_abd_deg))) * 0.9
     return np.repeat(_clip_limits(model, pose)[None], int(frames), 0)
+
+
+def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", heading_deg: float = 0.0,
+              loop_blend: float = 0.25, ankle_height: float = 0.08) -> np.ndarray:
+    """A DeepMimic clip (``walk``, ``run``, ... or a path) mapped onto the suit, looped with its root motion carried
+    on and centred on the capture volume; ``loop_blend`` seconds ease each loop's seam (the shipped clips jump
+    there by up to 28 degrees at a shoulder). See :mod:`synth.deepmimic`.
+
+    Returns:
+        ``(T, D)`` poses.
+    """
+    from synth.deepmimic import clip_to_poses, load_clip, resolve_clip
+
+    _check_frames(frames, fps)
+    clip_data = load_clip(resolve_clip(clip))
+    poses = clip_to_poses(model, clip_data, int(frames), float(fps), heading_deg=heading_deg,
+                          root_height=standing_root_height(model, ankle_height), loop_blend=loop_blend)
+    poses[:, 0:2] -= (poses[0, 0:2] + poses[-1, 0:2]) / 2
+    return poses
 
 
 def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float) -> np.ndarray:

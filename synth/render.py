@@ -165,7 +165,7 @@ class SuitRenderer:
         nodes = []
         for seg, jit in zip(self.suit.segments, self.jitter):
             tex = grid_texture(seg, jit, texel_m=cfg.texel_mm / 1000, base=cfg.suit_level, line=cfg.line_level)
-            texture = pyrender.Texture(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
+            texture = _anisotropic_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
             material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
                                                           metallicFactor=0.0, roughnessFactor=1.0)
             mesh = pyrender.Mesh.from_trimesh(tube_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
@@ -173,21 +173,38 @@ class SuitRenderer:
         if cfg.shading == "lit":
             light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
             scene.add(light, pose=_look_down_pose())
-        cam_nodes = []
+        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderers": {}}
+        self._add_cameras(gl, pyrender)
+        flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
+        gl["flags"] = flags
+        return gl
+
+    def _add_cameras(self, gl: dict, pyrender) -> None:
+        for node in gl["cams"]:
+            gl["scene"].remove_node(node)
+        gl["cams"] = []
         for i in range(len(self.cameras)):
             K = self.cameras.K[i].double().numpy()
             cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
-            R = self.cameras.R[i].double().numpy()
-            C = self.cameras.centers[i].double().numpy()
             pose = np.eye(4)
-            pose[:3, :3] = R.T @ np.diag([1.0, -1.0, -1.0])
-            pose[:3, 3] = C
-            cam_nodes.append(scene.add(cam, pose=pose))
-        renderers = {}
+            pose[:3, :3] = self.cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
+            pose[:3, 3] = self.cameras.centers[i].double().numpy()
+            gl["cams"].append(gl["scene"].add(cam, pose=pose))
         for w, h in {tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()}:
-            renderers[(w, h)] = pyrender.OffscreenRenderer(w, h)
-        flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
-        return {"scene": scene, "nodes": nodes, "cams": cam_nodes, "renderers": renderers, "flags": flags}
+            if (w, h) not in gl["renderers"]:
+                gl["renderers"][(w, h)] = pyrender.OffscreenRenderer(w, h)
+
+    def set_cameras(self, cameras: Cameras) -> None:
+        """Render from another rig from now on (the suit, its mismatch and the seed stay)."""
+        if (cameras.K[:, 0, 1].abs() > 1e-9).any():
+            raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
+        same_sizes = len(cameras) == len(self.cameras) and bool((cameras.sizes == self.cameras.sizes).all())
+        self.cameras = cameras
+        if not same_sizes:
+            self._backgrounds = [self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))]
+        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        if self._gl is not None and self._pid == os.getpid():
+            self._add_cameras(self._gl, import_pyrender())
 
     # ------------------------------------------------------------------ rendering
     def crosses(self, pose: np.ndarray) -> np.ndarray:
@@ -247,16 +264,61 @@ class SuitRenderer:
         return images, depths
 
     def close(self) -> None:
-        """Release the OpenGL renderers."""
+        """Release the OpenGL renderers (also done when the renderer is garbage-collected)."""
         if self._gl is not None and self._pid == os.getpid():
             for r in self._gl["renderers"].values():
-                r.delete()
+                _release(r)
         self._gl = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_gl"], state["_pid"] = None, None  # GL contexts do not cross processes
         return state
+
+
+def _release(renderer) -> None:
+    """Free an ``OffscreenRenderer``'s context without ``eglTerminate``: pyrender's ``delete`` terminates the
+    process-wide EGL display, which breaks every other renderer still alive in the process."""
+    platform = renderer._platform
+    if platform is None:
+        return
+    platform.make_current()
+    renderer._renderer.delete()
+    context = getattr(platform, "_egl_context", None)
+    if context is not None:
+        from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglDestroyContext, eglMakeCurrent
+
+        eglMakeCurrent(platform._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
+        eglDestroyContext(platform._egl_display, context)
+        platform._egl_context = None
+        platform._egl_display = None  # never eglTerminate: the display is shared by the whole process
+    else:
+        platform.delete_context()
+    renderer._renderer = renderer._platform = None
+
+
+def _anisotropic_texture_class(pyrender):
+    """``pyrender.Texture`` with 16x anisotropic filtering.
+
+    With pyrender's isotropic trilinear mipmaps, a grid line seen at a grazing angle is averaged with the black
+    suit along the direction that is *not* foreshortened, and fades to grey; anisotropic filtering keeps it.
+    """
+    from OpenGL import GL
+
+    class AnisotropicTexture(pyrender.Texture):
+        def _add_to_context(self):
+            super()._add_to_context()
+            GL.glBindTexture(self.tex_type, self._texid)
+            GL.glTexParameterf(self.tex_type, 0x84FE, 16.0)  # GL_TEXTURE_MAX_ANISOTROPY
+            GL.glBindTexture(self.tex_type, 0)
+
+    return AnisotropicTexture
 
 
 def _look_down_pose() -> np.ndarray:

@@ -3,3 +3,4 @@
 _target_: synth.motion.deepmimic
 clip: walk
 heading_deg: 0.0
+loop_blend: 0.25    # seconds over which each loop's seam is eased in

@@ -171,10 +171,13 @@ class Suit:
         for i, seg in enumerate(self.segments):
             g, shape = seg.grid, seg.shape
             for r, h in enumerate(g.rings):
-                rx, ry, _, _ = shape.radii(np.array(h))
-                perimeter = np.pi * (3 * (rx + ry) - np.sqrt((3 * rx + ry) * (rx + 3 * ry)))  # Ramanujan
-                n = max(8, int(np.ceil(perimeter / step)))
-                phi = np.arange(n) * 2 * np.pi / n
+                # even spacing in arc length (the ellipse's parametric angle is not)
+                dense = np.linspace(0, 2 * np.pi, 1025)
+                _, _, t_dense, _ = shape.surface(np.full(len(dense), h), dense)
+                speed = np.linalg.norm(t_dense, axis=-1)
+                arc = np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2 * np.diff(dense))])
+                n = max(8, int(np.ceil(arc[-1] / step)))
+                phi = np.interp(np.arange(n) * arc[-1] / n, arc, dense)
                 pts, nrm, t_phi, _ = shape.surface(np.full(n, h), phi)
                 add(pts, nrm, t_phi, i, 0, r)
             length = g.rings[-1] - g.rings[0]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import tomli_w
+import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
@@ -34,14 +35,15 @@ def _numbers(path: Path, table: str, key: str, value: object, shape: tuple[int, 
     return arr
 
 
-def load_calibration(path: str | os.PathLike) -> Cameras:
+def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32) -> Cameras:
     """Read a rig from an anipose / Pose2Sim calibration TOML.
 
     Args:
         path: the ``.toml`` file.
+        dtype: floating dtype of the returned tensors.
 
     Returns:
-        :class:`Cameras` in file order (``cam_0, cam_1, ...`` sorted by their number), float32.
+        :class:`Cameras` in file order (``cam_0, cam_1, ...`` sorted by their number).
 
     Raises:
         SuitTrackError: missing file, invalid TOML, or a missing / malformed field (named in the message).
@@ -87,7 +89,7 @@ def load_calibration(path: str | os.PathLike) -> Cameras:
         sizes.append(size.astype(np.int64))
     if len(set(names)) != len(names):
         raise SuitTrackError(f"{path}: camera names must be unique, got {names}")
-    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes))
+    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes), dtype=dtype)
     cams.metadata = dict(data.get("metadata", {}))
     return cams
 

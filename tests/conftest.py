@@ -1,0 +1,34 @@
+"""Shared fixtures: the default suit and one tiny rendered dataset per test session."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from suittrack.body.humanoid import build_humanoid
+from suittrack.hydra_app import CONFIG_DIR
+
+
+@pytest.fixture(scope="session")
+def suit_model():
+    return build_humanoid()
+
+
+def compose_synth(overrides: list[str]):
+    """The ``synth`` config composed as the app would (outside a Hydra run, so no ``hydra:`` resolvers)."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="synth", overrides=overrides)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A 4-frame, 5-view (ring5, 640x480) walking sequence written by the generator."""
+    from synth.generate import generate
+
+    out = tmp_path_factory.mktemp("data") / "walk"
+    cfg = compose_synth(["frames=4", f"out={out}", "progress=false"])
+    return generate(cfg)
