@@ -1,7 +1,9 @@
 """An on-the-fly torch dataset: random plausible poses rendered from randomised rigs, for training loops.
 
 Sample ``i`` is a pure function of ``(seed, i)``, so results do not depend on the number of workers. The
-OpenGL context of each worker is created on its first sample (renderers never cross a fork).
+OpenGL context of each worker is created on its first sample. OpenGL does not survive ``fork``: if the main
+process has rendered anything, workers must be started with ``multiprocessing_context='spawn'`` (or use
+:meth:`RandomRenderDataset.loader`, which always does).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import DataLoader, Dataset
 
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
@@ -59,6 +61,13 @@ class RandomRenderDataset(Dataset):
 
     def __len__(self) -> int:
         return self.length
+
+    def loader(self, batch_size: int, num_workers: int = 2, **kwargs: Any) -> DataLoader:
+        """A ``DataLoader`` whose workers are spawned (safe whatever the main process rendered before)."""
+        if num_workers > 0:
+            kwargs.setdefault("multiprocessing_context", "spawn")
+            kwargs.setdefault("persistent_workers", True)
+        return DataLoader(self, batch_size=batch_size, num_workers=num_workers, **kwargs)
 
     def _rig(self, rng: np.random.Generator) -> Cameras:
         return Cameras.ring(self.views, float(rng.uniform(*self.radius)), float(rng.uniform(*self.height)),

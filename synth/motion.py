@@ -25,8 +25,9 @@ from suittrack.errors import SuitTrackError
 
 __all__ = ["walk", "turn", "calibration", "deepmimic", "from_file", "standing_root_height", "random_poses"]
 
-# Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic.
-_HIP_FLEX = [(0, 28), (10, 25), (30, 8), (50, -10), (60, -5), (75, 20), (87, 32), (100, 28)]
+# Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic. Hip flexion is that of a slow
+# walk (about 0.9 m/s), so that the pelvis bobs about 5 cm.
+_HIP_FLEX = [(0, 22), (10, 20), (30, 5), (50, -11), (60, -6), (75, 16), (87, 26), (100, 22)]
 _KNEE_FLEX = [(0, 4), (15, 18), (30, 10), (42, 5), (60, 38), (72, 62), (85, 35), (95, 6), (100, 4)]
 _HIP_ABD = [(0, 2), (15, -3), (50, 2), (65, 5), (85, 2), (100, 2)]
 
@@ -134,9 +135,14 @@ def walk(
     sway = 0.02 * np.sin(2 * np.pi * phase + np.pi / 2)
     xy = np.asarray(centre, float) + s[:, None] * fwd + sway[:, None] * left
     pose[:, 0:2] = xy
-    knee_drop = 0.03 * (1 - np.cos(4 * np.pi * phase)) / 2  # double-frequency bob, 3 cm
-    pose[:, 2] = standing_root_height(model, ankle_height) - 0.015 - knee_drop
-    return _clip_limits(model, pose)
+    pose = _clip_limits(model, pose)
+    # foot contact: the lower ankle stays at ankle_height (this gives the pelvis its double-frequency bob)
+    pose[:, 2] = 0.0
+    pts = model.skeleton.point_positions(torch.as_tensor(pose)).numpy()
+    names = model.skeleton.point_names
+    lowest = np.minimum(pts[:, names.index("ankle_l"), 2], pts[:, names.index("ankle_r"), 2])
+    pose[:, 2] = ankle_height - lowest
+    return pose
 
 
 def turn(

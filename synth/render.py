@@ -26,6 +26,8 @@ from synth.mesh import CrossJitter, grid_texture, jittered_crosses, tube_mesh
 
 __all__ = ["RenderConfig", "SuitRenderer", "clutter_background", "import_pyrender"]
 
+_GL_PID: int | None = None  # the process that created this module's first OpenGL context
+
 
 def import_pyrender():
     """Import pyrender headless: ``PYOPENGL_PLATFORM`` (default ``egl``) is set before the import."""
@@ -159,7 +161,12 @@ class SuitRenderer:
         return ideal[..., 0], ideal[..., 1]
 
     def _setup_gl(self) -> dict:
+        global _GL_PID
+        if _GL_PID is not None and _GL_PID != os.getpid():
+            raise SuitTrackError("render: this process was forked from one that already rendered (OpenGL does not "
+                                 "survive fork); use DataLoader(..., multiprocessing_context='spawn')")
         pyrender = import_pyrender()
+        _GL_PID = os.getpid()
         cfg = self.config
         scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[1.0, 1.0, 1.0] if cfg.shading == "flat" else [0.35] * 3)
         nodes = []
