@@ -172,7 +172,7 @@ class SuitRenderer:
         nodes = []
         for seg, jit in zip(self.suit.segments, self.jitter):
             tex = grid_texture(seg, jit, texel_m=cfg.texel_mm / 1000, base=cfg.suit_level, line=cfg.line_level)
-            texture = _anisotropic_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
+            texture = _sharp_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
             material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
                                                           metallicFactor=0.0, roughnessFactor=1.0)
             mesh = pyrender.Mesh.from_trimesh(tube_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
@@ -310,22 +310,24 @@ def _release(renderer) -> None:
     renderer._renderer = renderer._platform = None
 
 
-def _anisotropic_texture_class(pyrender):
-    """``pyrender.Texture`` with 16x anisotropic filtering.
+def _sharp_texture_class(pyrender):
+    """``pyrender.Texture`` sampled one mipmap level sharper (``GL_TEXTURE_LOD_BIAS = -1``).
 
-    With pyrender's isotropic trilinear mipmaps, a grid line seen at a grazing angle is averaged with the black
-    suit along the direction that is *not* foreshortened, and fades to grey; anisotropic filtering keeps it.
+    Isotropic trilinear mipmapping picks the level from the most foreshortened direction, so a grid line seen
+    at a grazing angle is averaged with the black suit and fades to grey. The bias keeps those lines (visible
+    crosses on white: 92.5 % -> 95.3 % on a walking sequence); 16x anisotropic filtering does as well (95.7 %)
+    but costs 30-40 % of the render time on Mesa's llvmpipe.
     """
     from OpenGL import GL
 
-    class AnisotropicTexture(pyrender.Texture):
+    class SharpTexture(pyrender.Texture):
         def _add_to_context(self):
             super()._add_to_context()
             GL.glBindTexture(self.tex_type, self._texid)
-            GL.glTexParameterf(self.tex_type, 0x84FE, 16.0)  # GL_TEXTURE_MAX_ANISOTROPY
+            GL.glTexParameterf(self.tex_type, GL.GL_TEXTURE_LOD_BIAS, -1.0)
             GL.glBindTexture(self.tex_type, 0)
 
-    return AnisotropicTexture
+    return SharpTexture
 
 
 def _look_down_pose() -> np.ndarray:

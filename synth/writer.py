@@ -7,6 +7,7 @@ import datetime
 import json
 import os
 import shutil
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,37 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
 from synth.render import SuitRenderer
 
-__all__ = ["write_dataset", "check_output_folder"]
+__all__ = ["write_dataset", "check_output_folder", "PngWriter"]
+
+
+class PngWriter:
+    """Encodes and writes 8-bit PNGs on a background thread (OpenCV releases the GIL), so that encoding
+    overlaps the next frame's rendering. Use as a context manager; errors surface at the latest on exit."""
+
+    def __init__(self, workers: int = 1) -> None:
+        self._pool = ThreadPoolExecutor(max_workers=workers)
+        self._pending: list[Future] = []
+
+    @staticmethod
+    def _write(path: Path, image: np.ndarray) -> None:
+        if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+            raise SuitTrackError(f"{path}: cannot write image")
+
+    def write(self, path: Path, image: np.ndarray) -> None:
+        """Queue ``image (H, W) uint8`` for ``path``."""
+        self._pending.append(self._pool.submit(self._write, path, image))
+        if len(self._pending) > 64:
+            self._pending.pop(0).result()
+
+    def __enter__(self) -> "PngWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            for f in self._pending:
+                f.result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def check_output_folder(out: str | os.PathLike, overwrite: bool) -> Path:
@@ -76,11 +107,11 @@ def write_dataset(
         dirs = [tmp / "frames" / name for name in cameras.names]
         for d in dirs:
             d.mkdir(parents=True)
-        for t in tqdm(range(len(poses)), desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False):
-            images, _ = renderer.render(poses[t], frame_index=t)
-            for d, img in zip(dirs, images):
-                if not cv2.imwrite(str(d / f"{t:06d}.png"), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                    raise SuitTrackError(f"{d}: cannot write frame {t}")
+        with PngWriter() as png:
+            for t in tqdm(range(len(poses)), desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False):
+                images, _ = renderer.render(poses[t], frame_index=t)
+                for d, img in zip(dirs, images):
+                    png.write(d / f"{t:06d}.png", img)
         joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
         crosses = model.suit.crosses()
         np.savez_compressed(

@@ -64,6 +64,8 @@ def test_pixel_centre_convention_has_no_half_pixel_bias(suit_model):
                 continue
             win = img[v0 - 3:v0 + 4, u0 - 3:u0 + 4] - 15.0
             win = np.clip(win, 0, None) ** 2
+            if win.max() < 100.0**2:  # hidden by an interpenetrating segment within the depth tolerance
+                continue
             ys, xs = np.mgrid[-3:4, -3:4]
             offsets.append([(win * xs).sum() / win.sum() + u0 - pix[v, k, 0].item(),
                             (win * ys).sum() / win.sum() + v0 - pix[v, k, 1].item()])
