@@ -20,9 +20,9 @@ import numpy as np
 import torch
 
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.se3 import make_transform, revolute_exp, rotvec_to_rotmat
+from suittrack.geometry.se3 import make_transform, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
 
-__all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points"]
+__all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points", "point_jacobian"]
 
 ROOT_DOF_NAMES = ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
 
@@ -217,6 +217,26 @@ class Skeleton:
         Returns:
             ``(*, S, 4, 4)`` maps from rest-root coordinates of each segment's points to world coordinates.
         """
+        return self._chain(pose, with_twists=False)[0]
+
+    def chain_and_twists(self, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Chain transforms and the spatial (world-frame) twist of every pose-update coordinate (eq. 4).
+
+        The update coordinates are those of :meth:`apply_update`: for a 6-DOF root, a left twist
+        ``delta_xi = (v, omega)`` of the whole body (``G <- exp(delta_xi^) G``, eq. 3); then one angle per revolute
+        axis. For axis ``k`` with unit twist ``xi_k`` and ``T_k`` the product of everything before its exponential
+        in the chain (root included), the spatial twist is ``Ad_{T_k} xi_k``, so a world point ``X`` on a segment
+        moved by that axis has ``dX/dtheta_k = v' + omega' x X``.
+
+        Args:
+            pose: ``(*, D)``.
+
+        Returns:
+            ``(*, S, 4, 4)`` chain transforms and ``(*, D, 6)`` spatial twists ``(v, omega)``.
+        """
+        return self._chain(pose, with_twists=True)
+
+    def _chain(self, pose: torch.Tensor, with_twists: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
         self.check_pose(pose)
         tens = self._tensors(pose.dtype, pose.device)
         batch = pose.shape[:-1]
@@ -224,15 +244,49 @@ class Skeleton:
             root = make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
         else:
             root = tens["root"].expand(*batch, 4, 4)
+        twists: list[torch.Tensor] = []
+        if with_twists and self.root_dof == 6:
+            twists = list(torch.eye(6, dtype=pose.dtype, device=pose.device).expand(*batch, 6, 6).unbind(-2))
         chains: list[torch.Tensor] = []
         for i, s in enumerate(self.segments):
             T = root if s.parent is None else chains[self._index[s.parent]]
             if s.joint is not None and self._dofs[i]:
                 axes, center = tens[f"axes{i}"], tens[f"center{i}"]
                 for k, d in enumerate(self._dofs[i]):
+                    if with_twists:
+                        omega = (T[..., :3, :3] @ axes[k].expand(*batch, 3)[..., None])[..., 0]
+                        q = (T[..., :3, :3] @ center.expand(*batch, 3)[..., None])[..., 0] + T[..., :3, 3]
+                        twists.append(torch.cat([-torch.cross(omega, q, dim=-1), omega], dim=-1))
                     T = T @ revolute_exp(axes[k].expand(*batch, 3), center.expand(*batch, 3), pose[..., d])
             chains.append(T)
-        return torch.stack(chains, dim=-3)
+        return torch.stack(chains, dim=-3), (torch.stack(twists, dim=-2) if with_twists else None)
+
+    def dof_mask(self, device: torch.device | str | None = None) -> torch.Tensor:
+        """``(S, D)`` bool: entry ``(s, d)`` is true when update coordinate ``d`` moves segment ``s``."""
+        mask = torch.zeros(len(self.segments), self.num_dofs, dtype=torch.bool, device=device)
+        for d, segs in enumerate(self.dof_segments()):
+            mask[segs, d] = True
+        return mask
+
+    def apply_update(self, pose: torch.Tensor, delta: torch.Tensor, clamp: bool = True) -> torch.Tensor:
+        """Apply update coordinates (see :meth:`chain_and_twists`) to a pose.
+
+        Args:
+            pose: ``(*, D)``.
+            delta: ``(*, D)``; for a 6-DOF root ``delta[..., :6]`` is a left twist ``(v, omega)``.
+            clamp: clip the joint angles to their limits.
+
+        Returns:
+            ``(*, D)`` the new pose.
+        """
+        out = pose + delta
+        if self.root_dof == 6:
+            G = se3_exp(delta[..., :6]) @ make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
+            out = torch.cat([G[..., :3, 3], rotmat_to_rotvec(G[..., :3, :3]), out[..., 6:]], dim=-1)
+        if clamp:
+            lim = torch.as_tensor(self.limits, dtype=pose.dtype, device=pose.device)
+            out = torch.maximum(torch.minimum(out, lim[:, 1]), lim[:, 0])
+        return out
 
     def segment_transforms(self, pose: torch.Tensor) -> torch.Tensor:
         """World poses of the segments' local frames.
@@ -257,6 +311,25 @@ class Skeleton:
         seg = torch.tensor([self._index[s] for s, _ in self.points.values()], device=pose.device)
         local = torch.as_tensor(np.stack([p for _, p in self.points.values()]), dtype=pose.dtype, device=pose.device)
         return transform_local_points(self.segment_transforms(pose), seg, local)
+
+
+def point_jacobian(twists: torch.Tensor, points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Jacobian of world points with respect to the update coordinates (eq. 4).
+
+    Args:
+        twists: ``(*, D, 6)`` spatial twists from :meth:`Skeleton.chain_and_twists`.
+        points: ``(*, N, 3)`` world points.
+        mask: ``(*, N, D)`` or ``(N, D)`` bool, which coordinates move each point's segment
+            (``Skeleton.dof_mask()[segment]``).
+
+    Returns:
+        ``(*, N, 3, D)`` with column ``d`` equal to ``v'_d + omega'_d x X``.
+    """
+    v = twists[..., None, :, :3]  # (*, 1, D, 3)
+    w = twists[..., None, :, 3:]
+    x = points[..., :, None, :].expand(*w.shape[:-3], points.shape[-2], w.shape[-2], 3)
+    cols = v + torch.cross(w.expand_as(x), x, dim=-1)  # (*, N, D, 3)
+    return (cols * mask[..., None].to(cols.dtype)).transpose(-1, -2)
 
 
 def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
