@@ -17,7 +17,7 @@ import torch
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
-__all__ = ["Cameras", "distort", "look_at_rotation"]
+__all__ = ["Cameras", "distort", "look_at_rotation", "project_with_jacobian"]
 
 
 def distort(xy: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
@@ -61,6 +61,40 @@ def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.ar
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.stack([x, y, z])
+
+
+def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Tensor, R: torch.Tensor,
+                          t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """OpenCV projection with its Jacobian, for camera parameters broadcast against the points.
+
+    Args:
+        points: ``(*, 3)`` world points.
+        K: ``(*, 3, 3)``; dist: ``(*, 5)``; R: ``(*, 3, 3)``; t: ``(*, 3)`` (broadcastable to the points' ``*``).
+
+    Returns:
+        Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
+    """
+    xyz = (R @ points[..., None])[..., 0] + t
+    z = xyz[..., 2]
+    x, y = xyz[..., 0] / z, xyz[..., 1] / z
+    k1, k2, p1, p2, k3 = dist.unbind(-1)
+    r2 = x * x + y * y
+    rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    fx, skew, cx, fy, cy = K[..., 0, 0], K[..., 0, 1], K[..., 0, 2], K[..., 1, 1], K[..., 1, 2]
+    pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
+    # d(xd, yd) / d(x, y)
+    a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
+    b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
+    d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
+    j00, j01, j10, j11 = fx * a + skew * b, fx * b + skew * d, fy * b, fy * d
+    # d (x, y) / d xyz_cam = [[1/z, 0, -x/z], [0, 1/z, -y/z]]
+    iz = 1 / z
+    row0 = torch.stack([j00 * iz, j01 * iz, -(j00 * x + j01 * y) * iz], dim=-1)
+    row1 = torch.stack([j10 * iz, j11 * iz, -(j10 * x + j11 * y) * iz], dim=-1)
+    return pix, z, torch.stack([row0, row1], dim=-2) @ R
 
 
 @dataclass
@@ -208,31 +242,18 @@ class Cameras:
             Pixels ``(*, V, N, 2)``, depths ``(*, V, N)`` and ``d pixel / d X_world`` ``(*, V, N, 2, 3)``,
             lens distortion included.
         """
-        xyz = self.world_to_camera(points)
-        z = xyz[..., 2]
-        x, y = xyz[..., 0] / z, xyz[..., 1] / z
-        k1, k2, p1, p2, k3 = (self.dist[:, i, None] for i in range(5))
-        r2 = x * x + y * y
-        rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
-        xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-        yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        K = self.K[:, None]  # (V, 1, 3, 3)
-        fx, skew, cx, fy, cy = K[..., 0, 0], K[..., 0, 1], K[..., 0, 2], K[..., 1, 1], K[..., 1, 2]
-        pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
-        # d(xd, yd) / d(x, y)
-        a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
-        b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
-        d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
-        # d pixel / d (x, y)
-        j00, j01 = fx * a + skew * b, fx * b + skew * d
-        j10, j11 = fy * b, fy * d
-        # d (x, y) / d xyz_cam = [[1/z, 0, -x/z], [0, 1/z, -y/z]]
-        iz = 1 / z
-        row0 = torch.stack([j00 * iz, j01 * iz, -(j00 * x + j01 * y) * iz], dim=-1)
-        row1 = torch.stack([j10 * iz, j11 * iz, -(j10 * x + j11 * y) * iz], dim=-1)
-        jac_cam = torch.stack([row0, row1], dim=-2)  # (*, V, N, 2, 3)
-        return pix, z, jac_cam @ self.R[:, None]
+        return project_with_jacobian(points[..., None, :, :], self.K[:, None], self.dist[:, None], self.R[:, None], self.t[:, None])
+
+    def project_sites(self, points: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Like :meth:`project_with_jacobian` for points that each belong to one view.
+
+        Args:
+            points: ``(M, 3)`` world metres; view: ``(M,)`` long camera index of each point.
+
+        Returns:
+            Pixels ``(M, 2)``, depths ``(M,)``, ``d pixel / d X_world`` ``(M, 2, 3)``.
+        """
+        return project_with_jacobian(points, self.K[view], self.dist[view], self.R[view], self.t[view])
 
     def in_image(self, pixels: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         """Whether pixels lie inside each view's image, ``margin`` pixels from the border.

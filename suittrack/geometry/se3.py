@@ -15,6 +15,7 @@ __all__ = [
     "rotvec_to_rotmat",
     "rotmat_to_rotvec",
     "se3_exp",
+    "se3_log",
     "se3_adjoint",
     "revolute_exp",
     "make_transform",
@@ -67,7 +68,22 @@ def se3_exp(xi: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(*, 4, 4)`` homogeneous transform ``exp(xi^)``.
     """
-    return Se3.exp(xi).matrix()
+    out = Se3.exp(xi).matrix()
+    # kornia wraps the translation in an nn.Parameter, which would attach a graph to constant inputs
+    return out if xi.requires_grad else out.detach()
+
+
+def se3_log(transform: torch.Tensor) -> torch.Tensor:
+    """Twist ``xi = (v, omega)`` of a transform, the inverse of :func:`se3_exp`.
+
+    Args:
+        transform: ``(*, 4, 4)``.
+
+    Returns:
+        ``(*, 6)``.
+    """
+    out = Se3.from_matrix(transform).log()
+    return out if transform.requires_grad else out.detach()
 
 
 def se3_adjoint(transform: torch.Tensor) -> torch.Tensor:

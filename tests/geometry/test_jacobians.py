@@ -95,3 +95,13 @@ def test_batched_twists_match_single(suit_model):
     assert tw.shape == (3, 24, 6)
     ch1, tw1 = sk.chain_and_twists(pose[1])
     assert torch.allclose(tw[1], tw1) and torch.allclose(ch[1], ch1) and torch.allclose(ch, sk.chain_transforms(pose))
+
+
+def test_project_sites_matches_per_view():
+    cams = _rig()
+    X = torch.randn(10, 3, dtype=torch.float64) * 0.4
+    view = torch.tensor([0, 1] * 5)
+    pix, z, J = cams.project_sites(X, view)
+    P, Z, JJ = cams.project_with_jacobian(X)
+    idx = torch.arange(10)
+    assert torch.allclose(pix, P[view, idx]) and torch.allclose(z, Z[view, idx]) and torch.allclose(J, JJ[view, idx])

@@ -1,0 +1,154 @@
+"""Moving edges along the normals of the projected model curves (paper section 3.1, eq. 1; ViSP's
+``vpMeSite::track``), evaluated only at the candidate positions.
+
+A *site* is a projected sample of a model curve: a position ``p`` (pixels), the unit image normal ``n`` of the
+curve there and the index of the mask whose orientation is the curve's. Candidates along the normal are
+``p + j n`` for ``j`` in ``[-J_i, J_i]`` (``J_i`` per site, at most ``J``). The mask response at a fractional
+position is the bilinear interpolation of the responses at the four surrounding pixels, each computed from
+one gathered 6x6 patch, so responses are continuous in the pose. For each site the candidate maximising
+
+    zeta_j = zeta_prev + (I^{t+1} * M)(p + j n)               (eq. 1)
+
+is kept among those that pass ViSP's contrast test ``1 - mu1 < (I^{t+1} * M)(p + j n) / zeta_prev < 1 + mu2``
+(skipped when the site had no previous response) and the threshold; a parabola through the neighbouring
+candidates refines it to sub-pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["PaddedMaps", "mask_responses", "SearchResult", "search_along_normals"]
+
+
+@dataclass
+class PaddedMaps:
+    """Edge maps ``(I, H, W)`` zero-padded by ``pad`` pixels and flattened, for gathers.
+
+    Attributes:
+        flat: ``(I * (H + 2 pad) * (W + 2 pad),)``.
+        height, width: unpadded size; pad: padding.
+    """
+
+    flat: torch.Tensor
+    height: int
+    width: int
+    pad: int
+
+    @classmethod
+    def from_maps(cls, maps: torch.Tensor, pad: int = 3) -> "PaddedMaps":
+        """``maps``: ``(*, H, W)`` float edge maps (leading dims are flattened into the image index)."""
+        h, w = maps.shape[-2:]
+        padded = torch.nn.functional.pad(maps.reshape(-1, h, w), (pad, pad, pad, pad))
+        return cls(padded.reshape(-1), h, w, pad)
+
+
+def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Responses of per-site masks at fractional positions.
+
+    Args:
+        maps: padded edge maps.
+        image: ``(M,)`` long image index of each site.
+        positions: ``(M, C, 2)`` candidate pixel positions ``(u, v)``.
+        kernels: ``(M, k, k)`` each site's mask (``k = 5``).
+
+    Returns:
+        ``(M, C)`` responses and ``(M, C)`` bool: whether the candidate lies inside its image.
+    """
+    k = kernels.shape[-1]
+    r = k // 2
+    hp, wp = maps.height + 2 * maps.pad, maps.width + 2 * maps.pad
+    inside = ((positions[..., 0] >= 0) & (positions[..., 0] <= maps.width - 1)
+              & (positions[..., 1] >= 0) & (positions[..., 1] <= maps.height - 1))
+    pos = torch.stack([positions[..., 0].clamp(0, maps.width - 1), positions[..., 1].clamp(0, maps.height - 1)], dim=-1)
+    q0 = pos.floor()
+    f = pos - q0
+    q0 = q0.long()
+    offs = torch.arange(-r, r + 2, device=positions.device)  # k + 1 taps: the patch of the four responses
+    rows = q0[..., 1, None] + offs + maps.pad  # (M, C, k+1)
+    cols = q0[..., 0, None] + offs + maps.pad
+    base = (image * (hp * wp))[:, None, None, None]
+    idx = base + rows[..., :, None] * wp + cols[..., None, :]  # (M, C, k+1, k+1)
+    patch = maps.flat[idx]
+    kern = kernels[:, None].to(patch.dtype)
+    r00 = (patch[..., :k, :k] * kern).sum(dim=(-1, -2))
+    r01 = (patch[..., :k, 1:] * kern).sum(dim=(-1, -2))
+    r10 = (patch[..., 1:, :k] * kern).sum(dim=(-1, -2))
+    r11 = (patch[..., 1:, 1:] * kern).sum(dim=(-1, -2))
+    fx, fy = f[..., 0].to(patch.dtype), f[..., 1].to(patch.dtype)
+    resp = (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11)
+    return resp, inside
+
+
+@dataclass
+class SearchResult:
+    """Outcome of the 1-D searches.
+
+    Attributes:
+        offset: ``(M,)`` sub-pixel displacement along the normal of the best candidate, pixels.
+        valid: ``(M,)`` bool, a candidate passed the tests.
+        response: ``(M,)`` the new response at the best candidate (becomes ``zeta_prev`` of the next search).
+    """
+
+    offset: torch.Tensor
+    valid: torch.Tensor
+    response: torch.Tensor
+
+
+def search_along_normals(
+    maps: PaddedMaps,
+    image: torch.Tensor,
+    centres: torch.Tensor,
+    normals: torch.Tensor,
+    kernels: torch.Tensor,
+    ranges: torch.Tensor,
+    max_range: int,
+    previous: torch.Tensor | None = None,
+    threshold: float = 0.2,
+    mu: tuple[float, float] = (0.5, 0.5),
+    absolute: bool = False,
+) -> SearchResult:
+    """1-D searches along the normals (module docstring).
+
+    Args:
+        maps: padded edge maps of the new frame.
+        image: ``(M,)`` image index of each site.
+        centres: ``(M, 2)`` predicted site positions.
+        normals: ``(M, 2)`` unit image normals.
+        kernels: ``(M, k, k)`` masks.
+        ranges: ``(M,)`` long per-site search range ``J_i <= max_range``.
+        max_range: ``J``.
+        previous: ``(M,)`` ``zeta_prev`` (response of the site in the previous image), or None.
+        threshold: minimum new response.
+        mu: ViSP's contrast bounds ``(mu1, mu2)``.
+        absolute: use ``|response|`` (step masks of unknown polarity).
+
+    Returns:
+        :class:`SearchResult`.
+    """
+    j = torch.arange(-max_range, max_range + 1, device=centres.device, dtype=centres.dtype)
+    cand = centres[:, None, :] + j[None, :, None] * normals[:, None, :]
+    resp, inside = mask_responses(maps, image, cand, kernels)
+    if absolute:
+        resp = resp.abs()
+    ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > threshold)
+    score = resp
+    if previous is not None:
+        prev = previous[:, None]
+        has_prev = prev > threshold
+        ratio = resp / prev.clamp(min=1e-6)
+        ok = ok & (~has_prev | ((ratio > 1 - mu[0]) & (ratio < 1 + mu[1])))
+        score = resp + torch.where(has_prev, prev, torch.zeros_like(prev))
+    score = torch.where(ok, score, torch.full_like(score, -torch.inf))
+    best = score.argmax(dim=1)
+    valid = ok.gather(1, best[:, None])[:, 0]
+    # sub-pixel: a parabola through the responses of the neighbours (when inside the window)
+    c = resp.shape[1]
+    lo, hi = (best - 1).clamp(min=0), (best + 1).clamp(max=c - 1)
+    r0, rm, rp = resp.gather(1, best[:, None])[:, 0], resp.gather(1, lo[:, None])[:, 0], resp.gather(1, hi[:, None])[:, 0]
+    denom = rm - 2 * r0 + rp
+    delta = torch.where((best > 0) & (best < c - 1) & (denom < -1e-9), 0.5 * (rm - rp) / denom, torch.zeros_like(r0))
+    offset = j[best] + delta.clamp(-0.5, 0.5)
+    return SearchResult(offset, valid, r0)

@@ -1,0 +1,83 @@
+"""Edge maps of the grid, per view, restricted to the region around the projected body.
+
+Two modes (DESIGN.md, paper section 3):
+
+* ``binary``: threshold the grey image, then thin the white grid lines to one-pixel skeletons with
+  ``cv2.ximgproc.thinning`` (Zhang-Suen), as the paper does. Output 0/1.
+* ``grey``: the grey levels themselves, scaled to ``[0, 1]``, as ViSP's moving edges use them.
+
+Only pixels inside each view's region of interest (``rois``: the bounding box of the projected body plus a
+margin) are processed; the rest of the map is zero.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from suittrack.errors import SuitTrackError
+
+__all__ = ["edge_maps", "body_rois"]
+
+
+def body_rois(pixels: torch.Tensor, valid: torch.Tensor, sizes: torch.Tensor, margin: int) -> torch.Tensor:
+    """Bounding boxes of projected body points, grown by ``margin`` and clipped to the images.
+
+    Args:
+        pixels: ``(*, V, N, 2)``.
+        valid: ``(*, V, N)`` bool, points to include (e.g. in front of the camera).
+        sizes: ``(V, 2)`` image ``(width, height)``.
+        margin: pixels added on every side.
+
+    Returns:
+        ``(*, V, 4)`` int64 boxes ``(x0, y0, x1, y1)``, half-open; empty boxes have ``x1 <= x0``.
+    """
+    big = torch.finfo(pixels.dtype).max
+    lo = torch.where(valid[..., None], pixels, torch.full_like(pixels, big)).amin(dim=-2)
+    hi = torch.where(valid[..., None], pixels, torch.full_like(pixels, -big)).amax(dim=-2)
+    size = sizes.to(pixels.device)
+    x0 = (lo[..., 0].floor() - margin).clamp(min=0, max=None)
+    y0 = (lo[..., 1].floor() - margin).clamp(min=0, max=None)
+    x1 = torch.minimum(hi[..., 0].ceil() + margin + 1, size[:, 0].to(pixels.dtype))
+    y1 = torch.minimum(hi[..., 1].ceil() + margin + 1, size[:, 1].to(pixels.dtype))
+    boxes = torch.stack([x0, y0, x1, y1], dim=-1).nan_to_num(0.0).clamp(min=0, max=1e6)
+    return boxes.long()
+
+
+def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", threshold: float = 150.0,
+              blur_px: float = 0.0) -> np.ndarray:
+    """Edge maps of one frame's views.
+
+    Args:
+        images: ``(*, H, W)`` uint8 grey images (any leading dims, e.g. ``(B, V)``).
+        rois: ``(*, 4)`` int boxes ``(x0, y0, x1, y1)`` per image.
+        mode: ``binary`` (threshold + thinning) or ``grey``.
+        threshold: grey level separating the white lines from the black suit (binary mode).
+        blur_px: Gaussian blur sigma of the grey mode (0: none). Blurring by about half the grid's spacing
+            averages the grid away and leaves the segments' outlines.
+
+    Returns:
+        ``(*, H, W)`` float32 maps, 0 outside the boxes.
+    """
+    if mode not in ("binary", "grey"):
+        raise SuitTrackError(f"tracker.edge_mode: expected 'binary' or 'grey', got {mode!r}")
+    images = np.asarray(images)
+    if images.dtype != np.uint8:
+        raise SuitTrackError(f"edge_maps: expected uint8 images, got {images.dtype}")
+    lead = images.shape[:-2]
+    flat = images.reshape(-1, *images.shape[-2:])
+    boxes = np.asarray(rois).reshape(-1, 4)
+    out = np.zeros(flat.shape, np.float32)
+    for i, (img, (x0, y0, x1, y1)) in enumerate(zip(flat, boxes)):
+        if x1 <= x0 or y1 <= y0:
+            continue
+        crop = img[y0:y1, x0:x1]
+        if mode == "binary":
+            _, binary = cv2.threshold(crop, threshold, 255, cv2.THRESH_BINARY)
+            out[i, y0:y1, x0:x1] = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) / 255.0
+        elif blur_px > 0:
+            out[i, y0:y1, x0:x1] = cv2.GaussianBlur(crop.astype(np.float32), (0, 0), blur_px) / 255.0
+        else:
+            out[i, y0:y1, x0:x1] = crop / 255.0
+    return out.reshape(*lead, *images.shape[-2:])

@@ -1,0 +1,547 @@
+"""The articulated moving-edge tracker (paper sections 3 and 4).
+
+Per frame and batch item: predict the pose (constant velocity by default), then ``rounds`` times:
+
+1. sample the model's wireframe curves at the current pose, every ``site_step_px`` pixels in every view,
+   keeping the sites that face the camera and that no segment hides (analytic, ``body/visibility.py``), whose
+   neighbouring grid lines are far enough on screen, and that lie away from crosses;
+2. search each site's edge along its image normal in the new frame's edge map with the oriented mask of its
+   direction (eq. 1, ``edges/moving_edges.py``); the search range of a site is at most ``search_range`` and less
+   than half the projected spacing of the grid there, so the search cannot reach the neighbouring line;
+3. hold the matches fixed and take ``gn_iters`` robust Gauss-Newton / Levenberg-Marquardt steps on the normal
+   residuals of all views stacked (eq. 3 through the chain, eq. 4), with Tukey weights and joint limits.
+
+A frame is *lost* when the fraction of good sites (matched and not rejected by the robust weights) is below
+``lost_good_fraction`` or the mean inlier residual exceeds ``lost_residual_px``. Items of the batch are
+independent; the device follows the inputs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+
+from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import point_jacobian, transform_local_points
+from suittrack.body.visibility import ShapeTable, ray_hits, site_visibility
+from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
+from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
+from suittrack.edges.preprocess import body_rois, edge_maps
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
+from suittrack.solve.irls import damped_step, tukey_weights
+
+__all__ = ["TrackerConfig", "Tracker", "TrackState", "TrackResult", "STATUS_OK", "STATUS_LOST"]
+
+STATUS_OK, STATUS_LOST = 0, 1
+
+
+@dataclass
+class TrackerConfig:
+    """Tracker options (the ``tracker`` config group).
+
+    Attributes:
+        edge_mode: ``binary`` (threshold + thinning, as the paper) or ``grey`` (ViSP's grey-level masks).
+        threshold: grey level of the binary threshold.
+        orientations: number of masks in the oriented bank (the paper's 72).
+        mask_size: mask size (5).
+        line_width_px: line width on screen assumed by the grey masks.
+        mask_threshold: minimum mask response of a match; ``None``: 0.3 (binary) or 0.08 (grey).
+        mu: ViSP's contrast bounds ``(mu1, mu2)`` on the ratio of new to previous response.
+        search_range: ``J``, the largest search half-range along a normal, pixels.
+        spacing_fraction: a site's range is at most this fraction of the projected spacing of its grid lines.
+        min_spacing_px: sites whose neighbouring line is closer on screen are not used.
+        site_step_px: distance between sites along a projected curve.
+        curve_step_m: sampling of the model curves before the on-screen selection, metres.
+        cross_margin: sites closer to a cross than this many line widths are not used.
+        min_cos: sites must face the camera: ``cos(normal, view ray) > min_cos``.
+        rounds: new-site rounds per frame; gn_iters: Gauss-Newton steps per round, matches held fixed.
+        prior: ``constant_velocity`` or ``none`` (prediction between frames).
+        damping: Levenberg-Marquardt relative damping; ridge: absolute damping.
+        robust: use Tukey weights (else least squares); min_sigma_px: floor of the robust scale.
+        prior_weight: pull of every joint angle towards its predicted value (px^2 per rad^2): it holds limbs that
+            few sites see. max_step_rad: largest change of a joint angle per Gauss-Newton step.
+        lost_good_fraction, lost_residual_px: failure thresholds.
+        roi_margin_px: margin of the edge-map region around the projected body.
+        outlines: also track the segments' outlines (occluding contours) with step masks on the grey image;
+            they are not periodic, so their search may reach ``outline_range`` pixels and tell one grid line
+            from the next. outline_step_m: their spacing along the bone; outline_threshold: minimum |response|;
+            outline_blur_px: blur of the grey image they are matched in (it averages the grid away).
+            Off by default: on the default renders (suit mean grey ~85 against a 115 background) the blurred
+            outline is too weak and the matches scatter (measured: median |offset| 5.7 px from the predicted
+            contour, which is within 0.4 px of the rendered silhouette).
+    """
+
+    edge_mode: str = "binary"
+    threshold: float = 150.0
+    orientations: int = 72
+    mask_size: int = 5
+    line_width_px: float = 2.0
+    mask_threshold: float | None = None
+    mu: tuple[float, float] = (0.5, 0.5)
+    search_range: int = 6
+    spacing_fraction: float = 0.45
+    min_spacing_px: float = 4.0
+    site_step_px: float = 5.0
+    curve_step_m: float = 0.004
+    cross_margin: float = 1.0
+    min_cos: float = 0.25
+    rounds: int = 3
+    gn_iters: int = 3
+    prior: str = "constant_velocity"
+    damping: float = 1e-3
+    ridge: float = 1e-3
+    robust: bool = True
+    prior_weight: float = 200.0
+    max_step_rad: float = 0.15
+    min_sigma_px: float = 0.3
+    lost_good_fraction: float = 0.4
+    lost_residual_px: float = 2.5
+    roi_margin_px: int = 24
+    outlines: bool = False
+    outline_range: int = 10
+    outline_step_m: float = 0.02
+    outline_threshold: float = 0.04
+    outline_blur_px: float = 3.0
+
+    @classmethod
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "TrackerConfig":
+        """From a (Hydra) mapping; unknown keys are an error naming them."""
+        cfg = dict(cfg or {})
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(cfg) - names)
+        if unknown:
+            raise SuitTrackError(f"tracker: unknown option(s) {unknown}; expected some of {sorted(names)}")
+        if "mu" in cfg:
+            cfg["mu"] = tuple(cfg["mu"])
+        out = cls(**cfg)
+        if out.prior not in ("constant_velocity", "none"):
+            raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
+        if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:
+            raise SuitTrackError("tracker: search_range, orientations, rounds and gn_iters must be >= 1")
+        return out
+
+
+@dataclass
+class TrackState:
+    """What the tracker carries from frame to frame.
+
+    Attributes:
+        pose: ``(B, D)`` last estimate; previous: ``(B, D)`` the one before (for the motion prior) or None.
+        maps: padded edge maps of the last frame (``None`` before the first frame).
+        frame: index of the next frame.
+    """
+
+    pose: torch.Tensor
+    previous: torch.Tensor | None = None
+    maps: PaddedMaps | None = None
+    frame: int = 0
+
+
+@dataclass
+class TrackResult:
+    """A tracked sequence.
+
+    Attributes:
+        pose: ``(B, T, D)``; status: ``(B, T)`` int (0 ok, 1 lost); residual: ``(B, T)`` mean inlier |normal
+        residual| in pixels; good_fraction: ``(B, T)``; sites: ``(B, T)`` sites used; seconds: ``(T,)`` time
+        per frame (edge maps included).
+    """
+
+    pose: torch.Tensor
+    status: torch.Tensor
+    residual: torch.Tensor
+    good_fraction: torch.Tensor
+    sites: torch.Tensor
+    seconds: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
+
+
+class Tracker:
+    """Tracks a body model in multi-view images.
+
+    Args:
+        model: the body (skeleton + suit grid).
+        cameras: the rig (shared by all batch items).
+        cfg: :class:`TrackerConfig` or a mapping of its fields.
+    """
+
+    def __init__(self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig | Mapping[str, Any] | None = None) -> None:
+        self.model = model
+        self.cfg = cfg if isinstance(cfg, TrackerConfig) else TrackerConfig.from_dict(cfg)
+        self.cameras = cameras
+        self.sizes = cameras.sizes
+        if len({tuple(s) for s in cameras.sizes.tolist()}) != 1:
+            raise SuitTrackError("tracker: all cameras must share one image size")
+        self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
+        c = self.cfg
+        self.mask_threshold = c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+        self._build_sites()
+        self._device_cache: dict[tuple, dict[str, Any]] = {}
+
+    # ------------------------------------------------------------------ model sites
+    def _build_sites(self) -> None:
+        """Fine samples of every curve, their neighbour-line points (for the on-screen spacing) and curve ids."""
+        c = self.cfg
+        suit = self.model.suit
+        cv = suit.curves(c.curve_step_m)
+        keep = np.ones(len(cv["local"]), bool)
+        # away from crosses: the other line of a cross lies along the search direction
+        for i, seg in enumerate(suit.segments):
+            sel = cv["segment"] == i
+            h, loc = cv["local"][sel, 2], cv["local"][sel]
+            phi = np.arctan2(loc[:, 1] / seg.shape.radii(h)[1], loc[:, 0] / seg.shape.radii(h)[0])
+            _, _, t_phi, t_h = seg.shape.surface(h, phi)
+            margin = c.cross_margin * seg.grid.line_width
+            kind = cv["kind"][sel]
+            d_ring = np.abs(h[:, None] - seg.grid.rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
+            d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - seg.grid.meridians[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
+            near = np.where(kind == 0, d_mer, d_ring) < margin
+            keep[np.flatnonzero(sel)[near]] = False
+        # neighbour lines: a ring's neighbours are the adjacent rings at the same angle, a meridian's the adjacent
+        # meridians at the same height (a missing neighbour at the grid's end repeats the other one)
+        nb = np.zeros((len(cv["local"]), 2, 3))
+        for i, seg in enumerate(suit.segments):
+            sel = cv["segment"] == i
+            loc = cv["local"][sel]
+            h = loc[:, 2]
+            phi = np.arctan2(loc[:, 1] / seg.shape.radii(h)[1], loc[:, 0] / seg.shape.radii(h)[0])
+            rings, mers = seg.grid.rings, seg.grid.meridians
+            line = cv["line"][sel]
+            ring_site = cv["kind"][sel] == 0
+            lo_r = rings[np.clip(line - 1, 0, len(rings) - 1)]
+            hi_r = rings[np.clip(line + 1, 0, len(rings) - 1)]
+            lo_r = np.where(line - 1 < 0, hi_r, lo_r)
+            hi_r = np.where(line + 1 >= len(rings), lo_r, hi_r)
+            lo_m = mers[(line - 1) % len(mers)] - np.where(line - 1 < 0, 2 * np.pi, 0)
+            hi_m = mers[(line + 1) % len(mers)] + np.where(line + 1 >= len(mers), 2 * np.pi, 0)
+            for k, (hh, pp) in enumerate(((np.where(ring_site, lo_r, h), np.where(ring_site, phi, lo_m)),
+                                          (np.where(ring_site, hi_r, h), np.where(ring_site, phi, hi_m)))):
+                nb[np.flatnonzero(sel), k] = seg.shape.surface(hh, pp)[0]
+        curve_id = cv["segment"] * 100000 + cv["kind"] * 10000 + cv["line"]
+        self._sites = {k: v[keep] for k, v in cv.items()}
+        self._sites["neighbours"] = nb[keep]
+        _, first = np.unique(curve_id[keep], return_index=True)
+        start = np.zeros(keep.sum(), bool)
+        start[first] = True
+        self._sites["curve_start"] = start
+        # outline samples: heights along every segment (the contour angles depend on the camera, per frame)
+        hs, segs = [], []
+        for i, seg in enumerate(suit.segments):
+            lo, hi = seg.grid.rings[0], seg.grid.rings[-1]
+            n = max(2, int(np.ceil((hi - lo) / c.outline_step_m)) + 1)
+            hs.append(np.linspace(lo, hi, n))
+            segs.append(np.full(n, i))
+        h = np.concatenate(hs)
+        seg_o = np.concatenate(segs)
+        rad = np.zeros((len(h), 4))
+        for i, seg in enumerate(suit.segments):
+            sel = seg_o == i
+            rad[sel] = np.stack(seg.shape.radii(h[sel]), axis=-1)
+        self._outline = {"h": h, "segment": seg_o, "radii": rad}
+
+    def _tensors(self, dtype: torch.dtype, device: torch.device) -> dict[str, Any]:
+        key = (dtype, str(device))
+        if key not in self._device_cache:
+            t = lambda a, dt=dtype: torch.as_tensor(np.asarray(a), dtype=dt, device=device)  # noqa: E731
+            s = self._sites
+            self._device_cache[key] = {
+                "local": t(s["local"]), "normal": t(s["normal"]), "tangent": t(s["tangent"]),
+                "neighbours": t(s["neighbours"]), "segment": t(s["segment"], torch.long),
+                "curve_start": t(s["curve_start"], torch.bool),
+                "dof_mask": self.model.skeleton.dof_mask(device),
+                "bank": ridge_kernel_bank(self.cfg.orientations, self.cfg.mask_size, self.cfg.edge_mode,
+                                          self.cfg.line_width_px, dtype=torch.float32, device=device),
+                "cams": self.cameras.to(device=device, dtype=dtype),
+                "shapes": ShapeTable.from_suit(self.model.suit, dtype=dtype, device=device),
+                "step_bank": step_kernel_bank(self.cfg.orientations, self.cfg.mask_size, dtype=torch.float32, device=device),
+                "o_h": t(self._outline["h"]), "o_segment": t(self._outline["segment"], torch.long),
+                "o_radii": t(self._outline["radii"]),
+            }
+        return self._device_cache[key]
+
+    # ------------------------------------------------------------------ public API
+    def init_state(self, init_pose: torch.Tensor) -> TrackState:
+        """Start a sequence at ``init_pose (B, D)`` (the pose of frame 0, refined on it by the first step)."""
+        if init_pose.ndim != 2:
+            raise SuitTrackError(f"init pose: expected shape (B, {self.model.num_dofs}), got {tuple(init_pose.shape)}")
+        self.model.skeleton.check_pose(init_pose, "init pose")
+        return TrackState(pose=init_pose.clone())
+
+    def track(self, images: torch.Tensor | np.ndarray, init_pose: torch.Tensor, progress: bool = False) -> TrackResult:
+        """Track whole sequences.
+
+        Args:
+            images: ``(B, T, V, H, W)`` uint8 grey frames.
+            init_pose: ``(B, D)`` pose of frame 0; its dtype and device are the tracker's for this call.
+            progress: show a tqdm bar.
+
+        Returns:
+            :class:`TrackResult` with ``pose (B, T, D)``.
+        """
+        images = torch.as_tensor(images)
+        if images.ndim != 5:
+            raise SuitTrackError(f"images: expected shape (B, T, V, H, W), got {tuple(images.shape)}")
+        state = self.init_state(init_pose)
+        out = []
+        from tqdm import tqdm
+
+        for t in tqdm(range(images.shape[1]), desc="tracking", unit="frame", disable=not progress, leave=False):
+            out.append(self.step(state, images[:, t]))
+        return TrackResult(
+            pose=torch.stack([o["pose"] for o in out], 1), status=torch.stack([o["status"] for o in out], 1),
+            residual=torch.stack([o["residual"] for o in out], 1), good_fraction=torch.stack([o["good_fraction"] for o in out], 1),
+            sites=torch.stack([o["sites"] for o in out], 1), seconds=torch.tensor([o["seconds"] for o in out]))
+
+    def step(self, state: TrackState, images: torch.Tensor | np.ndarray) -> dict[str, torch.Tensor]:
+        """Track one frame and advance ``state``.
+
+        Args:
+            state: from :meth:`init_state` (updated in place).
+            images: ``(B, V, H, W)`` uint8 frame of every view.
+
+        Returns:
+            ``pose (B, D)``, ``status (B,)``, ``residual (B,)``, ``good_fraction (B,)``, ``sites (B,)`` and
+            ``seconds`` (float, this frame's time).
+        """
+        t0 = time.perf_counter()
+        c = self.cfg
+        images = torch.as_tensor(images)
+        B, V = state.pose.shape[0], len(self.cameras)
+        if images.shape != (B, V, self.height, self.width):
+            raise SuitTrackError(f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}")
+        dtype, device = state.pose.dtype, state.pose.device
+        tens = self._tensors(dtype, device)
+        sk = self.model.skeleton
+        pose = state.pose
+        if c.prior == "constant_velocity" and state.previous is not None:
+            delta = _pose_difference(sk, state.previous, state.pose)
+            pose = sk.apply_update(state.pose, delta)
+
+        predicted = pose
+        # edge maps in the region of the projected body (predicted pose)
+        X = transform_local_points(sk.segment_transforms(pose), tens["segment"], tens["local"])
+        pix, depth = tens["cams"].project(X)
+        rois = body_rois(pix, depth > 0, self.sizes, c.roi_margin_px + max(c.search_range, c.outline_range)).cpu().numpy()
+        frame_np = images.cpu().numpy()
+        pad = c.mask_size // 2 + 2
+        maps = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, c.edge_mode, c.threshold)).to(device), pad)
+        grey = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.outline_blur_px)).to(device), pad) \
+            if c.outlines else None
+
+        stats = None
+        for _ in range(c.rounds):
+            matched = []
+            sites = self._select_sites(pose, tens, B, V)
+            if sites is not None:
+                prev_resp = None
+                if state.maps is not None:  # zeta_prev: the site's response in the previous frame at the previous pose
+                    prev_resp = self._responses(state.maps, state.pose, sites, tens)
+                res = search_along_normals(maps, sites["image"], sites["pix"], sites["normal"], sites["kernel"],
+                                           sites["range"], c.search_range, prev_resp, self.mask_threshold, c.mu)
+                matched.append((sites, res))
+            if c.outlines:
+                outline = self._select_outline_sites(pose, tens, B, V)
+                if outline is not None:
+                    res = search_along_normals(grey, outline["image"], outline["pix"], outline["normal"], outline["kernel"],
+                                               outline["range"], c.outline_range, None, c.outline_threshold, c.mu, absolute=True)
+                    matched.append((outline, res))
+            if not matched:
+                break
+            candidates = sum(torch.bincount(m[0]["b"], minlength=B) for m in matched).to(dtype)
+            keep = [(m, r.valid) for m, r in matched]
+            sub = {k: torch.cat([m[k][v] for m, v in keep]) for k in ("b", "v", "image", "pix", "normal", "local", "seg")}
+            if len(sub["b"]) == 0:
+                break
+            offset = torch.cat([r.offset[r.valid] for _, r in matched]).to(dtype)
+            target = sub["pix"] + offset[:, None] * sub["normal"]
+            pose, stats = self._gauss_newton(pose, sub, target, tens, B, predicted)
+            stats["candidates"] = candidates
+        if stats is None:
+            zeros = torch.zeros(B, dtype=dtype, device=device)
+            stats = {"good": zeros, "candidates": zeros, "residual": torch.full_like(zeros, torch.inf)}
+        good_fraction = stats["good"] / stats["candidates"].clamp(min=1)
+        lost = (good_fraction < c.lost_good_fraction) | (stats["residual"] > c.lost_residual_px)
+        state.previous, state.pose, state.maps = state.pose, pose, maps
+        state.frame += 1
+        return {"pose": pose, "status": torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
+                "residual": stats["residual"], "good_fraction": good_fraction, "sites": stats["candidates"],
+                "seconds": time.perf_counter() - t0}
+
+    # ------------------------------------------------------------------ internals
+    def _select_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int) -> dict[str, torch.Tensor] | None:
+        """Visible, well-separated sites at ``pose``, flattened over (item, view, sample)."""
+        c = self.cfg
+        sk = self.model.skeleton
+        cams: Cameras = tens["cams"]
+        frames = sk.segment_transforms(pose)  # (B, S, 4, 4)
+        seg = tens["segment"]
+        rot = frames[:, seg, :3, :3]  # (B, N, 3, 3)
+        X = (rot @ tens["local"][..., None])[..., 0] + frames[:, seg, :3, 3]
+        normal_w = (rot @ tens["normal"][..., None])[..., 0]
+        tangent_w = (rot @ tens["tangent"][..., None])[..., 0]
+        visible = site_visibility(tens["shapes"], frames, X, normal_w, seg, cams.centers, min_cos=c.min_cos)  # (B, V, N)
+        pix, depth, J = cams.project_with_jacobian(X)  # (B, V, N, 2), (B, V, N), (B, V, N, 2, 3)
+        tan_img = (J @ tangent_w[:, None, :, :, None])[..., 0]  # (B, V, N, 2)
+        tan_len = tan_img.norm(dim=-1).clamp(min=1e-9)
+        normal_img = torch.stack([-tan_img[..., 1], tan_img[..., 0]], dim=-1) / tan_len[..., None]
+        # one site every site_step_px along each projected curve
+        step = (pix[..., 1:, :] - pix[..., :-1, :]).norm(dim=-1)
+        step = torch.cat([torch.zeros_like(step[..., :1]), step], dim=-1)
+        step = torch.where(tens["curve_start"], torch.zeros_like(step), step)
+        cum = torch.cumsum(step, dim=-1)
+        curve_index = torch.cumsum(tens["curve_start"].long(), 0) - 1
+        offset = cum.gather(-1, torch.nonzero(tens["curve_start"])[:, 0].expand(*cum.shape[:-1], -1))
+        cum = cum - offset[..., curve_index]
+        bucket = torch.floor(cum / c.site_step_px)
+        prev_bucket = torch.cat([torch.full_like(bucket[..., :1], -1), bucket[..., :-1]], dim=-1)
+        pick = tens["curve_start"] | (bucket != prev_bucket)
+        # on-screen spacing of the neighbouring lines along the normal
+        nbw = (rot[:, :, None] @ tens["neighbours"][..., None])[..., 0] + frames[:, seg, None, :3, 3]  # (B, N, 2, 3)
+        nb_pix, _ = cams.project(nbw.reshape(B, -1, 3))
+        nb_pix = nb_pix.reshape(B, V, -1, 2, 2)
+        spacing = ((nb_pix - pix[..., None, :]) * normal_img[..., None, :]).sum(-1).abs().amin(-1)  # (B, V, N)
+        rng = torch.clamp(torch.floor(c.spacing_fraction * spacing), max=c.search_range).long()
+        margin = c.search_range + c.mask_size
+        inside = ((pix[..., 0] > margin) & (pix[..., 0] < self.width - 1 - margin)
+                  & (pix[..., 1] > margin) & (pix[..., 1] < self.height - 1 - margin))
+        ok = visible & pick & inside & (depth > 0) & (spacing >= c.min_spacing_px) & (rng >= 1)
+        idx = torch.nonzero(ok)
+        if len(idx) == 0:
+            return None
+        b, v, n = idx.unbind(1)
+        kernel_idx = orientation_index(tan_img[b, v, n], c.orientations)
+        return {"b": b, "v": v, "image": b * V + v, "pix": pix[b, v, n], "normal": normal_img[b, v, n],
+                "kernel": tens["bank"][kernel_idx], "range": rng[b, v, n], "local": tens["local"][n], "seg": seg[n]}
+
+    def _select_outline_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int) -> dict[str, torch.Tensor] | None:
+        """Points of the segments' occluding contours seen by each camera, flattened over (item, view, sample).
+
+        On the surface ``(rx(h) cos phi, ry(h) sin phi, h)`` the contour seen from a centre ``C`` (local
+        coordinates) solves ``n(h, phi) . (C - X(h, phi)) = 0``; the untapered solution
+        ``A cos phi + B sin phi = rx ry`` (``A = ry Cx``, ``B = rx Cy``) starts two Newton steps that add the taper.
+        """
+        c = self.cfg
+        sk = self.model.skeleton
+        cams: Cameras = tens["cams"]
+        frames = sk.segment_transforms(pose)  # (B, S, 4, 4)
+        seg, h = tens["o_segment"], tens["o_h"]
+        rx, ry, drx, dry = tens["o_radii"].unbind(-1)
+        F = frames[:, seg]  # (B, K, 4, 4)
+        R, t = F[..., :3, :3], F[..., :3, 3]
+        C = cams.centers.to(pose.dtype)  # (V, 3)
+        Cl = ((C[None, :, None, :] - t[:, None]) [..., None, :] @ R[:, None]).squeeze(-2)  # (B, V, K, 3) = R^T (C - t)
+        Cx, Cy, Cz = Cl.unbind(-1)
+        A, Bc = ry * Cx, rx * Cy
+        rho = torch.sqrt(A * A + Bc * Bc)
+        seen = rho > rx * ry * 1.0001  # the camera is outside the segment's cylinder
+        base = torch.atan2(Bc, A)
+        half = torch.acos((rx * ry / rho.clamp(min=1e-9)).clamp(-1, 1))
+        phis = torch.stack([base + half, base - half], dim=-1)  # (B, V, K, 2)
+
+        def f(phi):
+            cs, sn = torch.cos(phi), torch.sin(phi)
+            e = lambda x: x[..., None]  # noqa: E731
+            return (e(ry) * cs * (e(Cx) - e(rx) * cs) + e(rx) * sn * (e(Cy) - e(ry) * sn)
+                    - (e(rx) * e(dry) * sn * sn + e(ry) * e(drx) * cs * cs) * (e(Cz) - e(h)))
+
+        for _ in range(2):
+            d = 1e-4
+            slope = (f(phis + d) - f(phis - d)) / (2 * d)
+            phis = phis - f(phis) / torch.where(slope.abs() > 1e-12, slope, torch.ones_like(slope))
+        cs, sn = torch.cos(phis), torch.sin(phis)
+        local = torch.stack([rx[..., None] * cs, ry[..., None] * sn, h[:, None].expand_as(cs)], dim=-1)  # (B, V, K, 2, 3)
+        along = torch.stack([drx[..., None] * cs, dry[..., None] * sn, torch.ones_like(cs)], dim=-1)
+        Xw = (R[:, None, :, None] @ local[..., None])[..., 0] + t[:, None, :, None]  # (B, V, K, 2, 3)
+        Aw = (R[:, None, :, None] @ along[..., None])[..., 0]
+        K = h.shape[0]
+        Xf = Xw.reshape(B, V, K * 2, 3)
+        view = torch.arange(V, device=pose.device)[None, :, None].expand(B, V, K * 2)
+        pix, depth, J = cams.project_sites(Xf.reshape(-1, 3), view.reshape(-1))
+        tan = (J @ Aw.reshape(-1, 3, 1))[..., 0]
+        tan_len = tan.norm(dim=-1).clamp(min=1e-9)
+        normal = torch.stack([-tan[:, 1], tan[:, 0]], dim=-1) / tan_len[:, None]
+        ray = Xf - C[None, :, None, :]
+        length = ray.norm(dim=-1)
+        hidden = ray_hits(tens["shapes"], frames, C[None, :, None, :].expand_as(ray).reshape(B, -1, 3), ray.reshape(B, -1, 3),
+                          (1.0 - 0.01 / length.clamp(min=1e-6)).reshape(B, -1)).reshape(B, V, K * 2)
+        margin = c.outline_range + c.mask_size
+        pix = pix.reshape(B, V, K * 2, 2)
+        inside = ((pix[..., 0] > margin) & (pix[..., 0] < self.width - 1 - margin)
+                  & (pix[..., 1] > margin) & (pix[..., 1] < self.height - 1 - margin))
+        ok = seen.repeat_interleave(2, dim=-1) & ~hidden & inside & (depth.reshape(B, V, K * 2) > 0) & (tan_len.reshape(B, V, K * 2) > 1e-3)
+        idx = torch.nonzero(ok)
+        if len(idx) == 0:
+            return None
+        b, v, n = idx.unbind(1)
+        flat = (b * V + v) * (K * 2) + n
+        tan_sel = tan[flat]
+        return {"b": b, "v": v, "image": b * V + v, "pix": pix[b, v, n], "normal": normal[flat],
+                "kernel": tens["step_bank"][orientation_index(tan_sel, c.orientations)],
+                "range": torch.full_like(b, c.outline_range), "local": local.reshape(B, V, K * 2, 3)[b, v, n],
+                "seg": seg.repeat_interleave(2)[n]}
+
+    def _responses(self, maps: PaddedMaps, pose: torch.Tensor, sites: dict[str, torch.Tensor], tens: dict[str, Any]) -> torch.Tensor:
+        """Mask responses of the sites at their projections under ``pose`` (one value each)."""
+        sk = self.model.skeleton
+        frames = sk.segment_transforms(pose)
+        F = frames[sites["b"], sites["seg"]]
+        X = (F[:, :3, :3] @ sites["local"][..., None])[..., 0] + F[:, :3, 3]
+        pix, _, _ = tens["cams"].project_sites(X, sites["v"])
+        resp, inside = mask_responses(maps, sites["image"], pix[:, None, :], sites["kernel"])
+        return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
+
+    def _gauss_newton(self, pose: torch.Tensor, sites: dict[str, torch.Tensor], target: torch.Tensor,
+                      tens: dict[str, Any], B: int, predicted: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Robust GN/LM steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed."""
+        c = self.cfg
+        sk = self.model.skeleton
+        b, v = sites["b"], sites["v"]
+        seg, local = sites["seg"], sites["local"]
+        mask = tens["dof_mask"][seg]  # (M, D)
+        normal = sites["normal"]
+        w = torch.ones(len(b), dtype=pose.dtype, device=pose.device)
+        root = sk.root_dof
+        prior_w = torch.full((sk.num_dofs,), c.prior_weight, dtype=torch.float64, device=pose.device)
+        prior_w[:root] = 0.0
+        for _ in range(c.gn_iters):
+            chains, twists = sk.chain_and_twists(pose)
+            frames = chains @ sk._tensors(pose.dtype, pose.device)["frames"]
+            F = frames[b, seg]
+            X = (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+            pix, _, Jp = tens["cams"].project_sites(X, v)
+            r = ((pix - target) * normal).sum(-1)
+            JX = point_jacobian(twists[b], X[:, None, :], mask[:, None, :])[:, 0]  # (M, 3, D)
+            Jr = ((normal[:, :, None] * Jp).sum(1)[:, None, :] @ JX)[:, 0]  # (M, D)
+            if c.robust:
+                w, _ = tukey_weights(r, b, B, min_sigma=c.min_sigma_px)
+            offset = torch.zeros(B, sk.num_dofs, dtype=torch.float64, device=pose.device)
+            offset[:, root:] = (pose - predicted)[:, root:].double()
+            delta, _ = damped_step(Jr, r, w, b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w, prior_offset=offset)
+            delta[:, root:] = delta[:, root:].clamp(-c.max_step_rad, c.max_step_rad)
+            pose = sk.apply_update(pose, delta.to(pose.dtype))
+        # final residuals and weights at the new pose, for the failure test
+        frames = sk.segment_transforms(pose)
+        F = frames[b, seg]
+        X = (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+        pix, _, _ = tens["cams"].project_sites(X, v)
+        r = ((pix - target) * normal).sum(-1)
+        w, _ = tukey_weights(r, b, B, min_sigma=c.min_sigma_px) if c.robust else (torch.ones_like(r), None)
+        good = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, (w > 0).to(pose.dtype))
+        wsum = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w)
+        resid = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w * r.abs()) / wsum.clamp(min=1e-9)
+        return pose, {"good": good, "residual": torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf))}
+
+
+def _pose_difference(skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Update coordinates ``delta`` with ``apply_update(a, delta) = b`` (root: left twist ``log(G_b G_a^-1)``)."""
+    delta = b - a
+    if skeleton.root_dof == 6:
+        Ga = make_transform(rotvec_to_rotmat(a[..., 3:6]), a[..., 0:3])
+        Gb = make_transform(rotvec_to_rotmat(b[..., 3:6]), b[..., 0:3])
+        delta = torch.cat([se3_log(Gb @ torch.linalg.inv(Ga)), delta[..., 6:]], dim=-1)
+    return delta

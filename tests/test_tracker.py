@@ -1,0 +1,63 @@
+"""The tracker on rendered frames: it stays on the truth, pulls a perturbed pose back, batches, and rejects bad input."""
+
+import numpy as np
+import pytest
+import torch
+
+from suittrack.errors import SuitTrackError
+from suittrack.io.dataset import load_sequence
+from suittrack.tracker import Tracker, TrackerConfig
+
+
+def _mpjpe_mm(seq, pose, t):
+    J = seq.body.skeleton.point_positions(pose.double()).numpy()
+    return float(np.linalg.norm(J - seq.gt["joints"][t], axis=-1).mean() * 1000)
+
+
+@pytest.fixture(scope="module")
+def seq(tiny_dataset):
+    return load_sequence(tiny_dataset)
+
+
+@pytest.mark.parametrize("mode", ["binary", "grey"])
+def test_one_frame_from_truth_and_from_a_perturbed_pose(seq, mode):
+    t = 2
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
+    images = torch.from_numpy(seq.read_frame(t))[None]
+    trk = Tracker(seq.body, seq.cameras, {"edge_mode": mode})
+    out = trk.step(trk.init_state(gt), images)
+    assert _mpjpe_mm(seq, out["pose"][0], t) < 5.0
+    assert out["status"].item() == 0 and out["good_fraction"].item() > 0.6 and out["sites"].item() > 500
+    start = gt.clone()
+    start[0, 0] += 0.015  # 15 mm, about 2.6 px: inside the search ranges
+    start[0, 6] += 0.04
+    before = _mpjpe_mm(seq, start[0], t)
+    out = trk.step(trk.init_state(start), images)
+    assert _mpjpe_mm(seq, out["pose"][0], t) < 0.5 * before
+
+
+def test_batch_items_are_independent(seq):
+    t = 1
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)
+    images = torch.from_numpy(seq.read_frame(t))
+    trk = Tracker(seq.body, seq.cameras, {})
+    other = gt.clone()
+    other[0] += 0.01
+    both = trk.step(trk.init_state(torch.stack([gt, other])), torch.stack([images, images]))
+    one = trk.step(trk.init_state(gt[None]), images[None])
+    assert torch.allclose(both["pose"][0], one["pose"][0], atol=1e-4)
+    seqs = trk.track(torch.stack([images, images])[:, None].expand(2, 2, *images.shape), torch.stack([gt, gt]))
+    assert seqs.pose.shape == (2, 2, 24) and seqs.status.shape == (2, 2) and torch.allclose(seqs.pose[0], seqs.pose[1])
+
+
+def test_bad_input(seq):
+    trk = Tracker(seq.body, seq.cameras, {})
+    bad = torch.zeros(1, 24)
+    bad[0, 3] = float("nan")
+    with pytest.raises(SuitTrackError, match="init pose: contains NaN"):
+        trk.init_state(bad)
+    state = trk.init_state(torch.zeros(1, 24))
+    with pytest.raises(SuitTrackError, match=r"images: expected shape \(1, 5, 480, 640\)"):
+        trk.step(state, torch.zeros(1, 5, 240, 320, dtype=torch.uint8))
+    with pytest.raises(SuitTrackError, match="unknown option"):
+        TrackerConfig.from_dict({"serch_range": 3})
