@@ -106,8 +106,8 @@ class TrackerConfig:
     outlines: bool = False
     outline_range: int = 10
     outline_step_m: float = 0.02
-    outline_threshold: float = 0.04
-    outline_blur_px: float = 3.0
+    outline_threshold: float = 0.02
+    outline_blur_px: float = 4.0
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any] | None) -> "TrackerConfig":
@@ -348,7 +348,8 @@ class Tracker:
                 outline = self._select_outline_sites(pose, tens, B, V)
                 if outline is not None:
                     res = search_along_normals(grey, outline["image"], outline["pix"], outline["normal"], outline["kernel"],
-                                               outline["range"], c.outline_range, None, c.outline_threshold, c.mu, absolute=True)
+                                               outline["range"], c.outline_range, None, c.outline_threshold, c.mu, absolute=True,
+                                               nearest=True)
                     matched.append((outline, res))
             if not matched:
                 break

@@ -10,16 +10,25 @@ end caps included, with ``rx, ry`` piecewise linear in ``h`` (the profile). A si
 camera centre ``C`` when it faces the camera (``dot(n, unit(C - X)) > min_cos``) and no segment's solid,
 its own included, meets the segment from ``C`` to ``X`` before the ray parameter ``|X - C| - eps``.
 
-Method. Every linear interval of every profile (a *piece*: an elliptic cone frustum) is tested on its own.
-Rays are first culled against each piece's bounding sphere; each surviving (ray, piece) pair is brought into
-the segment's frame, clipped to the piece's height slab and to ``[0, max_t)``, and the frustum is replaced by
-the elliptic cone of constant aspect ``ry / rx`` (exactly a quadratic along the ray). The minimiser of that
-quadratic over the clipped range is where the ray is deepest inside; the aspect is re-evaluated at that
-height and the minimiser recomputed (one fixed-point step). The exact solid is then tested at the candidate
-points (the two minimisers and the two ends of the clipped range, which catch rays that enter through a cap
-or a slab boundary). A reported hit is therefore always a true hit; a hit can only be missed where the ray
-grazes a frustum whose aspect ratio changes along it (sub-millimetre chords for the default suit), and it is
-exact for cylinders and for frusta whose two radii taper in proportion.
+Method (no loop over rays or views; ``B`` frames, ``V`` views and ``N`` sites are one batch). Every linear
+interval of every profile is an elliptic cone frustum, a *piece*; an interval whose aspect ``ry / rx`` changes
+by more than ``max_aspect_step`` (log) is cut into several pieces (:meth:`ShapeTable.from_suit`).
+
+1. Cull: a (ray, piece) pair survives when the ray's direction lies in the cone from its origin around the
+   piece's bounding sphere (one batched matmul over all pairs, then one ``nonzero``).
+2. Each surviving pair is brought into the piece's segment frame and clipped to the piece's height slab and to
+   the ray's range ``[0, max)`` (``max = |X - C| - eps`` for a site).
+3. The frustum is replaced by the elliptic cone of constant aspect (then ``x^2 + (y rx / ry)^2 - rx(h)^2`` is a
+   quadratic along the ray); its minimiser over the clipped range is where the ray is deepest inside. The
+   aspect is taken at mid-range, then again at that point (one fixed-point step).
+4. The exact solid is tested at four candidate points: the two ends of the clipped range (rays entering
+   through an end cap or a slab boundary) and the two minimisers.
+
+A reported hit is therefore always a true hit (a point of the ray inside the exact solid, up to round-off); a hit can only be
+missed where the ray grazes a piece whose aspect changes along it, by a chord a fraction of a millimetre deep
+for the default suit. The test is exact for elliptic cylinders and for frusta whose radii taper in proportion.
+Data are laid out component-first (``(3, ...)``) inside, which is what CPU kernels are fast at; the device and
+dtype follow ``frames``. Results carry no gradient.
 """
 
 from __future__ import annotations

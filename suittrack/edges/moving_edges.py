@@ -109,6 +109,7 @@ def search_along_normals(
     threshold: float = 0.2,
     mu: tuple[float, float] = (0.5, 0.5),
     absolute: bool = False,
+    nearest: bool = False,
 ) -> SearchResult:
     """1-D searches along the normals (module docstring).
 
@@ -124,6 +125,8 @@ def search_along_normals(
         threshold: minimum new response.
         mu: ViSP's contrast bounds ``(mu1, mu2)``.
         absolute: use ``|response|`` (step masks of unknown polarity).
+        nearest: keep the local maximum of the response nearest to the prediction instead of the largest
+            (for features that are not periodic, where a stronger edge further away is another feature).
 
     Returns:
         :class:`SearchResult`.
@@ -142,6 +145,12 @@ def search_along_normals(
         ok = ok & (~has_prev | ((ratio > 1 - mu[0]) & (ratio < 1 + mu[1])))
         score = resp + torch.where(has_prev, prev, torch.zeros_like(prev))
     score = torch.where(ok, score, torch.full_like(score, -torch.inf))
+    if nearest:
+        left = torch.cat([torch.full_like(score[:, :1], -torch.inf), score[:, :-1]], dim=1)
+        right = torch.cat([score[:, 1:], torch.full_like(score[:, :1], -torch.inf)], dim=1)
+        interior = (j.abs() < ranges[:, None].to(j.dtype))  # a maximum at the window's end may lie beyond it
+        peak = ok & interior & (score >= left) & (score >= right)
+        score = torch.where(peak, -j.abs()[None, :].expand_as(score), torch.full_like(score, -torch.inf))
     best = score.argmax(dim=1)
     valid = ok.gather(1, best[:, None])[:, 0]
     # sub-pixel: a parabola through the responses of the neighbours (when inside the window)

@@ -1,0 +1,26 @@
+# suittrack-track: track a dataset folder, evaluate against its ground truth, plot and overlay.
+#   suittrack-track data=data/walk out=outputs/walk
+defaults:
+  - tracker: default
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+  - _self_
+
+data: ???
+out: ???
+model: gt       # gt (the dataset's body.json) or a path to a suit model file
+init: gt        # gt (frame 0 of gt.npz) or an npz with 'pose'
+device: cpu
+video: true
+overwrite: true
+progress: true
+
+hydra:
+  run:
+    dir: .
+  sweep:
+    dir: .
+    subdir: .
+  output_subdir: null
+  job:
+    chdir: false

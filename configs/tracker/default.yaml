@@ -1,0 +1,32 @@
+# The moving-edge tracker (suittrack/tracker.py: TrackerConfig documents every field).
+edge_mode: binary
+threshold: 150.0
+orientations: 72
+mask_size: 5
+line_width_px: 2.0
+mask_threshold: null
+mu: [0.5, 0.5]
+search_range: 6
+spacing_fraction: 0.45
+min_spacing_px: 4.0
+site_step_px: 5.0
+curve_step_m: 0.004
+cross_margin: 1.0
+min_cos: 0.25
+rounds: 3
+gn_iters: 3
+prior: constant_velocity
+damping: 0.001
+ridge: 0.001
+robust: true
+prior_weight: 200.0
+max_step_rad: 0.15
+min_sigma_px: 0.3
+lost_good_fraction: 0.4
+lost_residual_px: 2.5
+roi_margin_px: 24
+outlines: false
+outline_range: 10
+outline_step_m: 0.02
+outline_threshold: 0.02
+outline_blur_px: 4.0

@@ -1,0 +1,141 @@
+"""Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay).
+
+    suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
+                    [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
+
+Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
+``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``),
+``metrics.json`` when the dataset has ground truth, the plots ``error_per_frame.png``, ``error_per_joint.png``,
+``angle_errors.png`` and the overlay video ``overlay.mp4``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from suittrack.body.model import BodyModel, load_body
+from suittrack.errors import SuitTrackError
+from suittrack.hydra_app import hydra_entry
+from suittrack.io.dataset import Sequence, load_sequence
+from suittrack.tracker import Tracker, TrackerConfig
+
+__all__ = ["track_folder", "main"]
+
+
+def _resolve_model(seq: Sequence, model: str) -> BodyModel:
+    if model == "gt":
+        return seq.body
+    body = load_body(model)
+    if body.skeleton.dof_names != seq.body.skeleton.dof_names:
+        raise SuitTrackError(f"model={model}: its DOFs differ from the dataset's body.json")
+    return body
+
+
+def _resolve_init(seq: Sequence, init: str, num_dofs: int) -> np.ndarray:
+    if init == "gt":
+        if seq.gt is None:
+            raise SuitTrackError(f"init=gt: {seq.path} has no gt.npz; pass init=<npz with 'pose'>")
+        pose = seq.gt["pose"][0]
+    else:
+        path = Path(init)
+        if not path.is_file():
+            raise SuitTrackError(f"init={init}: file not found")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                pose = np.asarray(data["pose"], float)
+        except (KeyError, ValueError, OSError) as exc:
+            raise SuitTrackError(f"init={init}: expected an npz with 'pose' ({exc})") from None
+        pose = pose[0] if pose.ndim == 2 else pose
+    if pose.shape != (num_dofs,):
+        raise SuitTrackError(f"init={init}: pose: expected {num_dofs} values, got shape {list(pose.shape)}")
+    if not np.isfinite(pose).all():
+        raise SuitTrackError(f"init={init}: the initial pose contains NaN or infinite values")
+    return pose
+
+
+def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
+                 model: str = "gt", init: str = "gt", device: str = "cpu", video: bool = True,
+                 overwrite: bool = True, progress: bool = True) -> dict[str, Any]:
+    """Track a dataset folder and write the tracker output folder (module docstring).
+
+    Returns:
+        The metrics (``{}`` without ground truth) plus ``tracker_fps``.
+    """
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+    if device not in ("cpu", "cuda"):
+        raise SuitTrackError(f"device={device}: expected cpu or cuda")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise SuitTrackError("device=cuda: no CUDA device is available")
+    seq = load_sequence(data)
+    body = _resolve_model(seq, model)
+    pose0 = _resolve_init(seq, init, body.num_dofs)
+    trk = Tracker(body, seq.cameras, TrackerConfig.from_dict(tracker))
+    state = trk.init_state(torch.as_tensor(pose0, dtype=torch.float32, device=device)[None])
+    rows = []
+    for t in tqdm(range(seq.num_frames), desc=f"tracking {seq.path.name}", unit="frame", disable=not progress, leave=False):
+        images = torch.from_numpy(seq.read_frame(t)).to(device)[None]
+        rows.append(trk.step(state, images))
+    pose = torch.stack([r["pose"][0] for r in rows]).double().cpu()
+    status = torch.stack([r["status"][0] for r in rows]).cpu().numpy()
+    seconds = np.array([r["seconds"] for r in rows])
+    fps = float(1.0 / np.median(seconds[1:] if len(seconds) > 1 else seconds))
+    joints = body.skeleton.point_positions(pose).numpy()
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        tmp.mkdir()
+        np.savez(tmp / "poses.npz", pose=pose.numpy(), joints=joints, joint_names=np.array(body.skeleton.point_names),
+                 dof_names=np.array(body.skeleton.dof_names), status=status,
+                 residual=torch.stack([r["residual"][0] for r in rows]).cpu().numpy(),
+                 good_fraction=torch.stack([r["good_fraction"][0] for r in rows]).cpu().numpy(),
+                 seconds=seconds, fps=np.float64(seq.fps))
+        metrics: dict[str, Any] = {}
+        if seq.gt is not None:
+            from suittrack.eval.metrics import evaluate
+            from suittrack.eval.plots import plot_angle_errors, plot_error_per_frame, plot_error_per_joint
+
+            metrics = evaluate(pose, seq.gt["pose"], seq.body, status)
+            plot_error_per_frame(metrics, tmp / "error_per_frame.png", title=f"{seq.path.name}: MPJPE per frame")
+            plot_error_per_joint(metrics, tmp / "error_per_joint.png", title=f"{seq.path.name}: MPJPE per joint")
+            plot_angle_errors(metrics, tmp / "angle_errors.png", title=f"{seq.path.name}: joint-angle RMSE")
+        metrics["tracker_fps"] = fps
+        metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        if video:
+            from suittrack.io.video import write_overlay_video
+
+            write_overlay_video(seq, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
+        if out.exists():
+            shutil.rmtree(out)
+        os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return metrics
+
+
+@hydra_entry("track")
+def main(cfg: DictConfig) -> None:
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
+    start = time.perf_counter()
+    metrics = track_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.tracker, resolve=True), str(cfg.model),
+                           str(cfg.init), str(cfg.device), bool(cfg.video), bool(cfg.overwrite), bool(cfg.progress))
+    keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
+    summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)
+    print(f"wrote {cfg.out} in {time.perf_counter() - start:.1f} s: {summary}")
