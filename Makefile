@@ -1,4 +1,4 @@
-# make demo   render a 100-frame, 5-view walking sequence into data/demo (tracking joins it in a later issue)
+# make demo   paper_walk end to end: render 100 frames x 5 views, track, metrics, plots, overlay video (outputs/paper_walk)
 # make test   run the test suite (fast tests; `make test-slow` for the long ones)
 # make bench  generation speed benchmark
 VENV := .venv
@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh
 setup: $(VENV)/.installed
 
 demo: setup
-	$(BIN)/suittrack-synth motion=walk rig=ring5 frames=100 out=data/demo overwrite=true
+	$(BIN)/suittrack-run experiment=paper_walk out=outputs/paper_walk
 
 test: setup
 	$(BIN)/python -m pytest

@@ -1,0 +1,33 @@
+# suittrack-run: generate a sequence, track it and evaluate it.   suittrack-run experiment=paper_walk out=outputs/paper_walk
+defaults:
+  - body: suit
+  - motion: walk
+  - rig: ring5
+  - render: flat
+  - tracker: default
+  - _self_
+  - experiment: null   # after _self_: an experiment overrides everything above
+  - override hydra/hydra_logging: disabled
+  - override hydra/job_logging: disabled
+
+name: custom
+frames: 100
+fps: 30
+seed: 0
+out: outputs/${name}
+overwrite: true
+progress: true
+model: gt
+init: gt
+device: cpu
+video: true
+
+hydra:
+  run:
+    dir: .
+  sweep:
+    dir: .
+    subdir: .
+  output_subdir: null
+  job:
+    chdir: false
