@@ -18,6 +18,7 @@ independent; the device follows the inputs.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
@@ -68,6 +69,13 @@ class TrackerConfig:
             few sites see. max_step_rad: largest change of a joint angle per Gauss-Newton step.
         lost_good_fraction, lost_residual_px: failure thresholds.
         roi_margin_px: margin of the edge-map region around the projected body.
+        coarse_search: before the fine rounds, correct the prediction by exhaustive search: the root translation on a
+            horizontal grid (+-coarse_translation_m, step coarse_translation_step_m), then every other coordinate in
+            chain order (+-coarse_angle_deg, step coarse_angle_step_deg; the root rotation about the vertical
+            included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their
+            exact projections, in all views. A shift of one grid period fits one view but not the others, so
+            the multi-view score tells the periods apart where a local search cannot.
+            coarse_site_stride: use every k-th site for the scores.
         outlines: also track the segments' outlines (occluding contours) with step masks on the grey image;
             they are not periodic, so their search may reach ``outline_range`` pixels and tell one grid line
             from the next. outline_step_m: their spacing along the bone; outline_threshold: minimum |response|;
@@ -103,6 +111,12 @@ class TrackerConfig:
     lost_good_fraction: float = 0.4
     lost_residual_px: float = 2.5
     roi_margin_px: int = 24
+    coarse_search: bool = True
+    coarse_translation_m: float = 0.06
+    coarse_translation_step_m: float = 0.01
+    coarse_angle_deg: float = 12.0
+    coarse_angle_step_deg: float = 2.0
+    coarse_site_stride: int = 2
     outlines: bool = False
     outline_range: int = 10
     outline_step_m: float = 0.02
@@ -258,6 +272,8 @@ class Tracker:
                                           self.cfg.line_width_px, dtype=torch.float32, device=device),
                 "cams": self.cameras.to(device=device, dtype=dtype),
                 "shapes": ShapeTable.from_suit(self.model.suit, dtype=dtype, device=device),
+                "grey_bank": ridge_kernel_bank(self.cfg.orientations, self.cfg.mask_size, "grey", self.cfg.line_width_px,
+                                               dtype=torch.float32, device=device),
                 "step_bank": step_kernel_bank(self.cfg.orientations, self.cfg.mask_size, dtype=torch.float32, device=device),
                 "o_h": t(self._outline["h"]), "o_segment": t(self._outline["segment"], torch.long),
                 "o_radii": t(self._outline["radii"]),
@@ -332,6 +348,12 @@ class Tracker:
         maps = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, c.edge_mode, c.threshold)).to(device), pad)
         grey = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.outline_blur_px)).to(device), pad) \
             if c.outlines else None
+        grey_maps = maps
+
+        if c.coarse_search:
+            score_maps = grey_maps if c.edge_mode == "grey" else PaddedMaps.from_maps(
+                torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=1.0)).to(device), pad)
+            pose = self._coarse_search(pose, score_maps, tens, B, V)
 
         stats = None
         for _ in range(c.rounds):
@@ -486,6 +508,61 @@ class Tracker:
                 "range": torch.full_like(b, c.outline_range), "local": local.reshape(B, V, K * 2, 3)[b, v, n],
                 "seg": seg.repeat_interleave(2)[n]}
 
+    def _coarse_search(self, pose: torch.Tensor, maps: PaddedMaps, tens: dict[str, Any], B: int, V: int) -> torch.Tensor:
+        """Exhaustive multi-view template search around the prediction (``coarse_search`` in the config)."""
+        c = self.cfg
+        sk = self.model.skeleton
+        sites = self._select_sites(pose, tens, B, V)
+        if sites is None:
+            return pose
+        stride = max(1, c.coarse_site_stride)
+        sites = {k: v[::stride] for k, v in sites.items()}
+        grey_bank = tens["grey_bank"]
+        kernels = grey_bank[orientation_index(torch.stack([sites["normal"][:, 1], -sites["normal"][:, 0]], -1), c.orientations)]
+        dof_mask = tens["dof_mask"][sites["seg"]]  # (M, D)
+
+        def best_of(hyps: torch.Tensor, moved: torch.Tensor) -> torch.Tensor:
+            """hyps (B, H, D) poses; moved (M,) bool sites scored. Returns the best pose per item (B, D)."""
+            H = hyps.shape[1]
+            frames = sk.segment_transforms(hyps)  # (B, H, S, 4, 4)
+            sel = torch.nonzero(moved)[:, 0]
+            if len(sel) == 0:
+                return hyps[:, H // 2]
+            b, seg, v = sites["b"][sel], sites["seg"][sel], sites["v"][sel]
+            F = frames[b, :, seg]  # (m, H, 4, 4)
+            X = (F[..., :3, :3] @ sites["local"][sel][:, None, :, None])[..., 0] + F[..., :3, 3]
+            pix, _, _ = tens["cams"].project_sites(X.reshape(-1, 3), v.repeat_interleave(H))
+            resp, inside = mask_responses(maps, sites["image"][sel].repeat_interleave(H), pix[:, None, :],
+                                          kernels[sel].repeat_interleave(H, 0))
+            resp = torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0])).reshape(-1, H)
+            score = torch.zeros(B, H, dtype=resp.dtype, device=resp.device).index_add_(0, b, resp)
+            return hyps[torch.arange(B, device=hyps.device), score.argmax(dim=1)]
+
+        D = sk.num_dofs
+        if sk.root_dof == 6:
+            r, st = c.coarse_translation_m, c.coarse_translation_step_m
+            steps = torch.arange(-r, r + 1e-9, st, dtype=pose.dtype, device=pose.device)
+            dx, dy = torch.meshgrid(steps, steps, indexing="ij")
+            hyps = pose[:, None].repeat(1, dx.numel(), 1)
+            hyps[..., 0] += dx.reshape(-1)
+            hyps[..., 1] += dy.reshape(-1)
+            pose = best_of(hyps, torch.ones(len(sites["b"]), dtype=torch.bool, device=pose.device))
+        a, st = math.radians(c.coarse_angle_deg), math.radians(c.coarse_angle_step_deg)
+        deltas = torch.arange(-a, a + 1e-9, st, dtype=pose.dtype, device=pose.device)
+        coords = ([5] if sk.root_dof == 6 else []) + list(range(sk.root_dof, D))
+        for d in coords:
+            if d == 5:  # yaw about the vertical: a left rotation of the whole body about its root
+                hyps = torch.stack([sk.apply_update(pose, _yaw_twist(pose, float(x))) for x in deltas], dim=1)
+                moved = torch.ones(len(sites["b"]), dtype=torch.bool, device=pose.device)
+            else:
+                hyps = pose[:, None].repeat(1, len(deltas), 1)
+                hyps[..., d] += deltas
+                lim = torch.as_tensor(sk.limits[d], dtype=pose.dtype, device=pose.device)
+                hyps[..., d] = hyps[..., d].clamp(lim[0], lim[1])
+                moved = dof_mask[:, d]
+            pose = best_of(hyps, moved)
+        return pose
+
     def _responses(self, maps: PaddedMaps, pose: torch.Tensor, sites: dict[str, torch.Tensor], tens: dict[str, Any]) -> torch.Tensor:
         """Mask responses of the sites at their projections under ``pose`` (one value each)."""
         sk = self.model.skeleton
@@ -536,6 +613,15 @@ class Tracker:
         wsum = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w)
         resid = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w * r.abs()) / wsum.clamp(min=1e-9)
         return pose, {"good": good, "residual": torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf))}
+
+
+def _yaw_twist(pose: torch.Tensor, angle: float) -> torch.Tensor:
+    """Update coordinates rotating the body by ``angle`` about the vertical through its root position."""
+    delta = torch.zeros_like(pose)
+    omega = torch.tensor([0.0, 0.0, angle], dtype=pose.dtype, device=pose.device)
+    delta[:, 3:6] = omega
+    delta[:, 0:3] = -torch.cross(omega.expand_as(pose[:, 0:3]), pose[:, 0:3], dim=-1)
+    return delta
 
 
 def _pose_difference(skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

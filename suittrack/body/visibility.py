@@ -24,9 +24,10 @@ by more than ``max_aspect_step`` (log) is cut into several pieces (:meth:`ShapeT
 4. The exact solid is tested at four candidate points: the two ends of the clipped range (rays entering
    through an end cap or a slab boundary) and the two minimisers.
 
-A reported hit is therefore always a true hit (a point of the ray inside the exact solid, up to round-off); a hit can only be
-missed where the ray grazes a piece whose aspect changes along it, by a chord a fraction of a millimetre deep
-for the default suit. The test is exact for elliptic cylinders and for frusta whose radii taper in proportion.
+A reported hit is therefore always a true hit (a point of the ray inside the exact solid, up to round-off);
+a hit can only be missed where the ray grazes a piece whose aspect changes along it, by a chord a fraction of
+a millimetre deep for the default suit. The test is exact for elliptic cylinders and for frusta whose radii
+taper in proportion.
 Data are laid out component-first (``(3, ...)``) inside, which is what CPU kernels are fast at; the device and
 dtype follow ``frames``. Results carry no gradient.
 """
@@ -111,7 +112,8 @@ class ShapeTable:
                     sphere.append([0.5 * (lo + hi), np.hypot(0.5 * (hi - lo), r)])
         f = lambda x: torch.as_tensor(np.asarray(x, float), dtype=dtype, device=device)  # noqa: E731
         return cls(h0=f(knots[:, 0, 0]), h1=f([p[-1, 0] for p in profiles]), knots=f(knots),
-                   mask=torch.as_tensor(mask, device=device), piece_segment=torch.as_tensor(seg, dtype=torch.long, device=device),
+                   mask=torch.as_tensor(mask, device=device),
+                   piece_segment=torch.as_tensor(seg, dtype=torch.long, device=device),
                    piece_h=f(hh), piece_coef=f(coef), piece_sphere=f(sphere))
 
     @property
@@ -269,7 +271,8 @@ def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, di
     if frames.shape[-3:] != (shapes.num_segments, 4, 4):
         raise SuitTrackError(f"frames: expected (*, {shapes.num_segments}, 4, 4), got {tuple(frames.shape)}")
     if origins.shape[-1] != 3 or directions.shape[-1] != 3:
-        raise SuitTrackError(f"origins, directions: expected (*, R, 3), got {tuple(origins.shape)}, {tuple(directions.shape)}")
+        raise SuitTrackError(f"origins, directions: expected (*, R, 3), got {tuple(origins.shape)}, "
+                             f"{tuple(directions.shape)}")
     with torch.no_grad():
         dtype = frames.dtype
         origins, directions, max_t = (x.to(dtype) for x in (origins, directions, max_t))
@@ -283,8 +286,8 @@ def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, di
         tm = _flatten_batch(max_t.expand(*max_t.shape[:-1], R), batch, 1)[..., None]
         act = _flatten_batch(active.expand(*active.shape[:-1], R), batch, 1)[..., None]
         d_c = d.permute(3, 0, 1, 2).contiguous()  # (3, F, R, 1)
-        hit = _occlusion(shapes.like(frames), _flatten_batch(frames, batch, 3), o, o.permute(2, 0, 1)[..., None] + d_c, d_c,
-                         d.norm(dim=-1), tm, act)
+        targets = o.permute(2, 0, 1)[..., None] + d_c
+        hit = _occlusion(shapes.like(frames), _flatten_batch(frames, batch, 3), o, targets, d_c, d.norm(dim=-1), tm, act)
         return hit.view(*batch, R)
 
 
@@ -362,5 +365,5 @@ def visible_points(model: BodyModel, pose: torch.Tensor, segment: torch.Tensor, 
         frames = model.skeleton.segment_transforms(pose)
         points = transform_local_points(frames, segment, local_points)
         normals = (frames[..., segment, :3, :3] @ local_normals[..., None])[..., 0]
-        return site_visibility(shapes, frames, points, normals, segment, torch.as_tensor(centers, dtype=pose.dtype, device=pose.device),
-                               min_cos=min_cos, eps=eps)
+        centers = torch.as_tensor(centers, dtype=pose.dtype, device=pose.device)
+        return site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)

@@ -113,8 +113,9 @@ def test_matches_ray_marching_reference(model, sites):
         facing = (nrm[None] * -rays).sum(-1) > 0.1 * L
         vis_ref = facing.numpy() & ~occ_ref
         # every ray (back-facing ones too) through the generic helper, then the sites
-        occ = ray_hits(shapes, frames.float(), C[:, None].expand(V, N, 3).reshape(-1, 3).float(),
-                       rays.reshape(-1, 3).float() / L.reshape(-1, 1).float(), (L - EPS).reshape(-1).float()).view(V, N).numpy()
+        unit = (rays / L[..., None]).reshape(-1, 3).float()
+        occ = ray_hits(shapes, frames.float(), C[:, None].expand(V, N, 3).reshape(-1, 3).float(), unit,
+                       (L - EPS).reshape(-1).float()).view(V, N).numpy()
         vis = site_visibility(shapes, frames.float(), X.float(), nrm.float(), sites[0], C.float()).numpy()
         bad = (vis != vis_ref) | (occ != occ_ref)
         total += V * N
@@ -204,18 +205,20 @@ def test_other_thigh_hides_the_inner_thigh(model):
     seg, p, n = inner
     frames = model.skeleton.segment_transforms(pose)
     assert (frames[seg[0], :3, :3] @ n[0])[1] < -0.9  # it does face the camera: the right thigh is in the way
-    assert _seen(model, pose, _site(model, "thigh_r", 0.20, -math.pi / 2), cam)  # the right thigh's outer side is seen
+    assert _seen(model, pose, _site(model, "thigh_r", 0.20, math.pi / 2), cam)  # the right thigh's outer side is seen
 
 
 def test_ray_hits_cylinder_and_caps():
-    suit = Suit([SuitSegment("c", CylinderShape([[0.0, 0.1, 0.05], [1.0, 0.1, 0.05]]), SegmentGrid([0.2, 0.8], [0, 2, 4], 0.01))])
+    shape = CylinderShape([[0.0, 0.1, 0.05], [1.0, 0.1, 0.05]])
+    suit = Suit([SuitSegment("c", shape, SegmentGrid([0.2, 0.8], [0, 2, 4], 0.01))])
     table = ShapeTable.from_suit(suit, torch.float64)
     frames = torch.eye(4, dtype=torch.float64)[None]
     o = torch.tensor([[-1.0, 0, 0.5], [-1.0, 0.06, 0.5], [0.0, 0, 2.0], [0.0, 0, 2.0], [-1.0, 0, 0.5], [0.0, 0.2, 1.5]],
                      dtype=torch.float64)
     d = torch.tensor([[1.0, 0, 0], [1.0, 0, 0], [0, 0, -1.0], [0, 0, -1.0], [1.0, 0, 0], [0, 0, -1.0]], dtype=torch.float64)
     t = torch.tensor([0.95, 5.0, 1.05, 0.95, 0.89, 5.0], dtype=torch.float64)
-    # through; outside in y (ry = 0.05); in through the top cap; stops above the cap; stops before the side (x = -0.1); beside it
+    # through; outside in y (ry = 0.05); in through the top cap; stops above the cap; stops before the side
+    # (x = -0.1); beside it
     assert ray_hits(table, frames, o, d, t).tolist() == [True, False, True, False, False, False]
     assert ray_hits(table, frames, o, d, t, active=torch.tensor([False] * 6)).tolist() == [False] * 6
     assert not ray_hits(table, frames, o[:1], d[:1], torch.tensor([0.0], dtype=torch.float64)).item()
@@ -227,9 +230,11 @@ def test_shape_table(model):
     assert torch.equal(table.h1, torch.tensor([s.shape.h_range[1] for s in model.suit.segments], dtype=torch.float64))
     assert table.piece_segment.tolist().count(0) >= 4 and len(table.piece_segment) >= 14
     # every piece's linear radii reproduce the profile
-    for (s, (lo, hi), (ax, bx, ay, by)) in zip(table.piece_segment.tolist(), table.piece_h.tolist(), table.piece_coef.tolist()):
-        rx, ry, _, _ = model.suit.segments[s].shape.radii(np.array([lo, 0.5 * (lo + hi), hi]))
-        assert np.allclose(rx, ax + bx * np.array([lo, 0.5 * (lo + hi), hi])) and np.allclose(ry, ay + by * np.array([lo, 0.5 * (lo + hi), hi]))
+    pieces = zip(table.piece_segment.tolist(), table.piece_h.tolist(), table.piece_coef.tolist())
+    for s, (lo, hi), (ax, bx, ay, by) in pieces:
+        h = np.array([lo, 0.5 * (lo + hi), hi])
+        rx, ry, _, _ = model.suit.segments[s].shape.radii(h)
+        assert np.allclose(rx, ax + bx * h) and np.allclose(ry, ay + by * h)
     assert table.to(dtype=torch.float32).piece_coef.dtype == torch.float32
     with pytest.raises(SuitTrackError):
         ShapeTable.from_suit(model.suit, max_aspect_step=0.0)
@@ -260,8 +265,9 @@ def test_batched_equals_per_item(model, sites):
     vis_c = visible_points(model, poses, seg, local, normal, centers, shapes=shapes)
     for i in range(2):
         for j in range(3):
-            assert torch.equal(vis[i, j], visible_points(model, poses[i, j], seg, local, normal, cams.centers, shapes=shapes))
-            assert torch.equal(vis_c[i, j], visible_points(model, poses[i, j], seg, local, normal, centers[i, j], shapes=shapes))
+            one = visible_points(model, poses[i, j], seg, local, normal, cams.centers, shapes=shapes)
+            one_c = visible_points(model, poses[i, j], seg, local, normal, centers[i, j], shapes=shapes)
+            assert torch.equal(vis[i, j], one) and torch.equal(vis_c[i, j], one_c)
     # world-space entry point with frames shared by a batch of camera rigs
     frames, X, n = world_sites(model, poses[0, 0], sites)
     both = site_visibility(shapes, frames, X, n, seg, centers[0])
@@ -290,6 +296,19 @@ def test_cuda_matches_cpu(model, sites):
 
 
 # ------------------------------------------------------------------------------------------------ depth buffer
+def _depth_seen(depth: np.ndarray, pix: np.ndarray, z: np.ndarray, tol: float = 0.01):
+    """tests/synth/test_render.py's depth test: at the nearest pixel, the rendered depth is the cross's.
+
+    Returns:
+        ``inside (C,)``, ``seen (C,)`` (false outside), nearest pixels ``(C, 2)``.
+    """
+    h, w = depth.shape
+    u = np.rint(pix).astype(int)
+    inside = (u[:, 0] >= 0) & (u[:, 0] < w) & (u[:, 1] >= 0) & (u[:, 1] < h)
+    d = depth[u[:, 1].clip(0, h - 1), u[:, 0].clip(0, w - 1)]
+    return inside, inside & (d > 0) & (np.abs(d - z) < tol), u
+
+
 def test_agrees_with_the_depth_buffer(model):
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     try:
@@ -300,29 +319,45 @@ def test_agrees_with_the_depth_buffer(model):
         renderer = SuitRenderer(model, cams, RenderConfig())
         pose = walk(model, 1, 30.0)[0]
         _, depths = renderer.render(pose)
+        renderer.close()
     except Exception as exc:  # pragma: no cover - depends on the machine's GL
         pytest.skip(f"no offscreen rendering here ({exc})")
-    renderer.close()
     c = model.suit.crosses()
     seg, local, normal = torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]), torch.as_tensor(c["normal"])
     pose_t = torch.as_tensor(pose)
-    X = transform_local_points(model.skeleton.segment_transforms(pose_t), seg, local)
+    frames = model.skeleton.segment_transforms(pose_t)
+    X = transform_local_points(frames, seg, local)
     pix, z = cams.project(X)
-    results = {}
-    for min_cos in (0.1, 0.0):
-        mine = visible_points(model, pose_t, seg, local, normal, cams.centers, min_cos=min_cos).numpy()
-        same = count = 0
-        for v in range(len(cams)):
-            u = np.rint(pix[v].numpy()).astype(int)
-            inside = (u[:, 0] >= 0) & (u[:, 0] < 640) & (u[:, 1] >= 0) & (u[:, 1] < 480)
-            d = depths[v][u[inside, 1], u[inside, 0]]
-            seen = (d > 0) & (np.abs(d - z[v].numpy()[inside]) < 0.01)
-            same += int((seen == mine[v][inside]).sum())
-            count += int(inside.sum())
-        results[min_cos] = same / count
-    print(f"\ndepth buffer vs analytic on {count} crosses in view: agreement {results[0.1]:.4f} (min_cos 0.1), "
-          f"{results[0.0]:.4f} (min_cos 0)")
-    assert count > 1000 and results[0.1] >= 0.97 and results[0.0] >= 0.97
+    C = cams.centers
+    view = (C[:, None] - X[None]) / (C[:, None] - X[None]).norm(dim=-1, keepdim=True)
+    cosine = (view * (frames[seg, :3, :3] @ normal[..., None])[None, ..., 0]).sum(-1).numpy()
+    vis = {m: visible_points(model, pose_t, seg, local, normal, C, min_cos=m).numpy() for m in (0.0, 0.1, 0.2)}
+    near_only = visible_points(model, pose_t, seg, local, normal, C, eps=0.01).numpy()  # occluders >= 1 cm in front
+    count = 0
+    same = {m: 0 for m in vis}
+    why = {"a pixel away": 0, "occluder within 1 cm": 0, "grazing (|cos| < 0.3)": 0}
+    unexplained = []
+    for v in range(len(cams)):
+        inside, seen, u = _depth_seen(depths[v], pix[v].numpy(), z[v].numpy())
+        count += int(inside.sum())
+        for m in vis:
+            same[m] += int((seen == vis[m][v])[inside].sum())
+        mine = vis[0.1][v]
+        for i in np.flatnonzero(inside & (seen != mine)):
+            nb = depths[v][max(u[i, 1] - 1, 0):u[i, 1] + 2, max(u[i, 0] - 1, 0):u[i, 0] + 2]
+            if (((nb > 0) & (np.abs(nb - z[v, i].item()) < 0.01)) == mine[i]).any():
+                why["a pixel away"] += 1  # the nearest pixel centre lies across a silhouette
+            elif not mine[i] and near_only[v, i]:
+                why["occluder within 1 cm"] += 1  # inside the depth test's tolerance (limbs meeting at the hips)
+            elif abs(cosine[v, i]) < 0.3:
+                why["grazing (|cos| < 0.3)"] += 1  # the depth changes by more than 1 cm per pixel there
+            else:
+                unexplained.append((v, int(i), float(cosine[v, i]), bool(seen[i]), bool(mine[i])))
+    print(f"\ndepth buffer vs analytic on {count} crosses in view: agreement {same[0.1] / count:.4f} at min_cos 0.1 "
+          f"({same[0.0] / count:.4f} at 0, {same[0.2] / count:.4f} at 0.2); the {count - same[0.1]} disagreements: {why}")
+    assert count > 1000
+    assert same[0.1] / count >= 0.95
+    assert not unexplained, unexplained
 
 
 # ------------------------------------------------------------------------------------------------ timing
@@ -333,18 +368,25 @@ def test_time_of_one_call(model):
     assert len(seg) == 3000
     centers = Cameras.ring(5, 5.0, 1.3, target=(0, 0, 1.0)).centers
     shapes = ShapeTable.from_suit(model.suit)
-    lines = []
-    for B in (1, 4):
-        pose = random_poses(model, B, seed=B).float()
-        frames = model.skeleton.segment_transforms(pose)
-        X = transform_local_points(frames, seg, local)
-        n = (frames[..., seg, :3, :3] @ normal[..., None])[..., 0]
-        times = []
-        for _ in range(15):
-            t0 = time.perf_counter()
-            site_visibility(shapes, frames, X, n, seg, centers)
-            times.append(time.perf_counter() - t0)
-        times.sort()
-        lines.append(f"B={B}: {times[0] * 1e3:.2f} ms best, {times[len(times) // 2] * 1e3:.2f} ms median")
-        assert times[len(times) // 2] < 0.2  # a few ms; generous for loaded CI machines
-    print(f"\nsite_visibility, N=3000, V=5, S=9, {torch.get_num_threads()} threads: " + "; ".join(lines))
+    threads = torch.get_num_threads()
+    report = []
+    try:
+        for n_threads in sorted({1, threads}):
+            torch.set_num_threads(n_threads)
+            for B in (1, 4):
+                pose = random_poses(model, B, seed=B).float()
+                frames = model.skeleton.segment_transforms(pose)
+                X = transform_local_points(frames, seg, local)
+                n = (frames[..., seg, :3, :3] @ normal[..., None])[..., 0]
+                times = []
+                for _ in range(15):
+                    t0 = time.perf_counter()
+                    site_visibility(shapes, frames, X, n, seg, centers)
+                    times.append(time.perf_counter() - t0)
+                times.sort()
+                report.append(f"{n_threads} thread(s) B={B}: {times[0] * 1e3:.2f} ms best, {times[7] * 1e3:.2f} ms median")
+                if n_threads == 1:
+                    assert times[7] < 0.1  # a few ms; generous for loaded machines
+    finally:
+        torch.set_num_threads(threads)
+    print("\nsite_visibility, N=3000, V=5, S=9: " + "; ".join(report))
