@@ -23,6 +23,7 @@ test-slow: setup
 
 bench: setup
 	$(BIN)/python -m experiments.bench_synth
+	$(BIN)/python -m experiments.bench_tracker --batch 1 4
 
 clean:
 	rm -rf data outputs multirun .pytest_cache

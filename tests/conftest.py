@@ -13,6 +13,21 @@ from suittrack.body.humanoid import build_humanoid
 from suittrack.hydra_app import CONFIG_DIR
 
 
+def rigid_cylinder():
+    """A one-segment body: a grid cylinder (radius 0.15 m, height 0.6 m, 12 rings, 16 meridians) with a 6-DOF root."""
+    import numpy as np
+
+    from suittrack.body.model import BodyModel
+
+    doc = {"format": "suittrack-body/1", "name": "cyl", "root": {"dof": 6, "transform": None},
+           "segments": [{"name": "body", "parent": None, "frame": np.eye(4).tolist(), "joint": None,
+                         "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
+                         "grid": {"rings": np.linspace(0.025, 0.575, 12).tolist(),
+                                  "meridians": (np.arange(16) * np.pi / 8).tolist(), "line_width": 0.012}}],
+           "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}}}
+    return BodyModel.from_dict(doc)
+
+
 @pytest.fixture(scope="session")
 def suit_model():
     return build_humanoid()

@@ -25,6 +25,12 @@ min_sigma_px: 0.3
 lost_good_fraction: 0.4
 lost_residual_px: 2.5
 roi_margin_px: 24
+coarse_search: true
+coarse_translation_m: 0.06
+coarse_translation_step_m: 0.01
+coarse_angle_deg: 12.0
+coarse_angle_step_deg: 2.0
+coarse_site_stride: 2
 outlines: false
 outline_range: 10
 outline_step_m: 0.02

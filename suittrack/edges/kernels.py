@@ -23,6 +23,23 @@ from suittrack.errors import SuitTrackError
 __all__ = ["ridge_kernel_bank", "step_kernel_bank", "orientation_index"]
 
 
+def _tap_geometry(orientations: int, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Signed distance across, and distance along, each bank line of every supersampled tap.
+
+    Returns:
+        ``(K, size, size, 8, 8)`` signed distances to the line (along its normal ``(-sin, cos)``) and absolute
+        distances along it, float64.
+    """
+    r = size // 2
+    sub = (torch.arange(8, dtype=torch.float64) + 0.5) / 8 - 0.5
+    offs = torch.arange(-r, r + 1, dtype=torch.float64)
+    y = offs[:, None, None, None] + sub[None, None, :, None]
+    x = offs[None, :, None, None] + sub[None, None, None, :]
+    theta = torch.arange(orientations, dtype=torch.float64) * math.pi / orientations
+    nx, ny = (v[:, None, None, None, None] for v in (-torch.sin(theta), torch.cos(theta)))
+    return x[None] * nx + y[None] * ny, (x[None] * ny - y[None] * nx).abs()
+
+
 def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary", line_width_px: float = 2.0,
                       dtype: torch.dtype = torch.float32, device: torch.device | str | None = None) -> torch.Tensor:
     """Build the bank once.
@@ -41,15 +58,8 @@ def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary
     if mode not in ("binary", "grey"):
         raise SuitTrackError(f"tracker.edge_mode: expected 'binary' or 'grey', got {mode!r}")
     r = size // 2
-    sub = (torch.arange(8, dtype=torch.float64) + 0.5) / 8 - 0.5
-    offs = torch.arange(-r, r + 1, dtype=torch.float64)
-    # supersampled tap coordinates: (size, size, 8, 8)
-    y = offs[:, None, None, None] + sub[None, None, :, None]
-    x = offs[None, :, None, None] + sub[None, None, None, :]
-    theta = torch.arange(orientations, dtype=torch.float64) * math.pi / orientations
-    nx, ny = -torch.sin(theta), torch.cos(theta)  # normal of a line of direction theta
-    d = (x[None] * nx[:, None, None, None, None] + y[None] * ny[:, None, None, None, None]).abs()
-    along = (x[None] * ny[:, None, None, None, None] - y[None] * nx[:, None, None, None, None]).abs()
+    signed, along = _tap_geometry(orientations, size)
+    d = signed.abs()
     window = (along <= r + 0.5).double()  # a disc-like support: the bar's length is the mask's
     if mode == "binary":
         w = (1 - d).clamp(min=0) * window
@@ -73,14 +83,7 @@ def step_kernel_bank(orientations: int = 72, size: int = 5, dtype: torch.dtype =
         ``(K, size, size)`` masks whose positive weights sum to 1.
     """
     r = size // 2
-    sub = (torch.arange(8, dtype=torch.float64) + 0.5) / 8 - 0.5
-    offs = torch.arange(-r, r + 1, dtype=torch.float64)
-    y = offs[:, None, None, None] + sub[None, None, :, None]
-    x = offs[None, :, None, None] + sub[None, None, None, :]
-    theta = torch.arange(orientations, dtype=torch.float64) * math.pi / orientations
-    nx, ny = -torch.sin(theta), torch.cos(theta)
-    d = x[None] * nx[:, None, None, None, None] + y[None] * ny[:, None, None, None, None]
-    along = (x[None] * ny[:, None, None, None, None] - y[None] * nx[:, None, None, None, None]).abs()
+    d, along = _tap_geometry(orientations, size)
     w = torch.sign(d) * (d.abs() <= r + 0.5).double() * (along <= r + 0.5).double()
     bank = w.mean(dim=(-1, -2))
     bank = bank / bank.clamp(min=0).sum(dim=(-1, -2), keepdim=True)

@@ -6,6 +6,7 @@ import torch
 
 from suittrack.body.model import BodyModel, load_body, save_body
 from suittrack.errors import SuitTrackError
+from tests.conftest import rigid_cylinder
 
 
 def test_crosses_on_surface_with_outward_normals(suit_model):
@@ -78,13 +79,7 @@ def test_malformed_body_json(tmp_path, suit_model, mutate, field):
 
 
 def test_one_segment_rigid_body():
-    doc = {"format": "suittrack-body/1", "name": "cyl", "root": {"dof": 6, "transform": None},
-           "segments": [{"name": "body", "parent": None, "frame": np.eye(4).tolist(), "joint": None,
-                         "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
-                         "grid": {"rings": np.linspace(0.025, 0.575, 12).tolist(),
-                                  "meridians": (np.arange(16) * np.pi / 8).tolist(), "line_width": 0.012}}],
-           "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}}}
-    model = BodyModel.from_dict(doc)
+    model = rigid_cylinder()
     assert model.num_dofs == 6 and model.skeleton.dof_names[:3] == ["root_tx", "root_ty", "root_tz"]
     p = model.skeleton.point_positions(torch.tensor([1.0, 0, 0, 0, 0, 0]))
     assert torch.allclose(p, torch.tensor([[1.0, 0, 0.3]]))

@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 import torch
 
+from tests.conftest import rigid_cylinder
+
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import evaluate, geodesic_angle, mpjpe
@@ -21,13 +23,7 @@ def _poses(model, T=5, seed=0):
 
 
 def _rigid():
-    doc = {"format": "suittrack-body/1", "name": "cyl", "root": {"dof": 6, "transform": None},
-           "segments": [{"name": "body", "parent": None, "frame": np.eye(4).tolist(), "joint": None,
-                         "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
-                         "grid": {"rings": np.linspace(0.025, 0.575, 12).tolist(),
-                                  "meridians": (np.arange(16) * np.pi / 8).tolist(), "line_width": 0.012}}],
-           "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}}}
-    return BodyModel.from_dict(doc)
+    return rigid_cylinder()
 
 
 def test_identical_inputs_give_zero_error(suit_model):
