@@ -383,6 +383,49 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
     return Clip(frames, durations, loop == "wrap", path)
 
 
+def repair_seams(clip: Clip, factor: float = 3.0, min_jump_deg: float = 8.0, window_s: float = 0.25) -> tuple[Clip, list[int]]:
+    """Ease the clip's internal discontinuities into ramps.
+
+    Some shipped clips are stitched: ``humanoid3d_walk`` jumps between keys 18 and 19 (t = 0.6 s) by 29 degrees at
+    the left shoulder and 7 degrees of root yaw, which no body does in 1/30 s. A key step is a seam when some
+    joint's rotation between consecutive keys exceeds ``min_jump_deg`` and ``factor`` times both neighbouring
+    steps of that joint (a lone jump, not fast motion). The rotation of every quaternion joint and the angle of every hinge at the seam is then
+    taken out of the following keys with a weight that falls smoothly from 1 to 0 over ``window_s`` seconds,
+    so the motion after the ramp is the clip's own. Root positions are left as they are.
+
+    Returns:
+        The repaired clip and the indices ``i`` of the seams (between keys ``i`` and ``i + 1``).
+    """
+    f = clip.frames.copy()
+    n = len(f)
+    if n < 4:
+        return clip, []
+    steps = []
+    for i in _QUATS.values():
+        d = np.abs(np.sum(f[1:, i:i + 4] * f[:-1, i:i + 4], axis=1)).clip(max=1.0)
+        steps.append(np.degrees(2 * np.arccos(d)))
+    for i in _ANGLES.values():
+        steps.append(np.degrees(np.abs(np.diff(f[:, i]))))
+    steps = np.stack(steps)  # (joints, n - 1)
+    before = np.concatenate([steps[:, -1:], steps[:, :-1]], axis=1)  # neighbouring steps (the clip wraps)
+    after_ = np.concatenate([steps[:, 1:], steps[:, :1]], axis=1)
+    seam = ((steps > factor * np.maximum(np.maximum(before, after_), 0.5)) & (steps > min_jump_deg)).any(axis=0)
+    seams = [int(i) for i in np.flatnonzero(seam)]
+    times = np.concatenate([[0.0], np.cumsum(clip.durations[:-1])])
+    for i in seams:
+        after = np.arange(i + 1, n)
+        x = np.clip((times[after] - times[i + 1]) / window_s, 0.0, 1.0)
+        w = 1 - x * x * (3 - 2 * x)
+        keep = w > 0
+        after, w = after[keep], w[keep]
+        for k in _QUATS.values():
+            delta = np.broadcast_to(_qmul(f[i, k:k + 4], _qconj(f[i + 1, k:k + 4])), (len(after), 4))
+            f[after, k:k + 4] = _qmul(_qslerp(np.broadcast_to([1.0, 0, 0, 0], delta.shape), delta, w), f[after, k:k + 4])
+        for k in _ANGLES.values():
+            f[after, k] += w * (f[i, k] - f[i + 1, k])
+    return Clip(f, clip.durations, clip.loop, clip.path), seams
+
+
 # ---------------------------------------------------------------------------------------------- poses
 
 

@@ -207,18 +207,21 @@ def calibration(
 
 
 def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", heading_deg: float = 0.0,
-              loop_blend: float = 0.25, ankle_height: float = 0.08) -> np.ndarray:
+              loop_blend: float = 0.25, repair: bool = True, ankle_height: float = 0.08) -> np.ndarray:
     """A DeepMimic clip (``walk``, ``run``, ... or a path) mapped onto the suit, looped with its root motion carried
     on and centred on the capture volume; ``loop_blend`` seconds ease each loop's seam (the shipped clips jump
-    there by up to 28 degrees at a shoulder). See :mod:`synth.deepmimic`.
+    there by up to 28 degrees at a shoulder) and ``repair`` eases the clip's internal discontinuities
+    (:func:`synth.deepmimic.repair_seams`). See :mod:`synth.deepmimic`.
 
     Returns:
         ``(T, D)`` poses.
     """
-    from synth.deepmimic import clip_to_poses, load_clip, resolve_clip
+    from synth.deepmimic import clip_to_poses, load_clip, repair_seams, resolve_clip
 
     _check_frames(frames, fps)
     clip_data = load_clip(resolve_clip(clip))
+    if repair:
+        clip_data, _ = repair_seams(clip_data)
     poses = clip_to_poses(model, clip_data, int(frames), float(fps), heading_deg=heading_deg,
                           root_height=standing_root_height(model, ankle_height), loop_blend=loop_blend)
     poses[:, 0:2] -= (poses[0, 0:2] + poses[-1, 0:2]) / 2

@@ -4,3 +4,4 @@ _target_: synth.motion.deepmimic
 clip: walk
 heading_deg: 0.0
 loop_blend: 0.25    # seconds over which each loop's seam is eased in
+repair: true       # ease the clip's internal discontinuities (humanoid3d_walk jumps at t = 0.6 s)

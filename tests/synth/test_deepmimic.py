@@ -265,3 +265,18 @@ def test_without_pybullet(monkeypatch):
     monkeypatch.setitem(sys.modules, "pybullet_data", None)  # import now raises ImportError
     with pytest.raises(SuitTrackError, match=r"motions"):
         resolve_clip("walk")
+
+
+def test_repair_seams_eases_the_walk_clips_internal_jump(suit_model):
+    from synth.deepmimic import repair_seams
+    from synth.motion import deepmimic
+
+    clip = load_clip(resolve_clip("walk"))
+    repaired, seams = repair_seams(clip)
+    assert seams == [18]  # t = 0.6 s: 29 degrees at the left shoulder, 7 of root yaw in one key
+    assert repair_seams(load_clip(resolve_clip("jump")))[1] == []
+    raw = np.degrees(np.abs(np.diff(deepmimic(suit_model, 60, 30.0, repair=False)[:, 3:], axis=0))).max()
+    fixed = np.degrees(np.abs(np.diff(deepmimic(suit_model, 60, 30.0)[:, 3:], axis=0))).max()
+    assert raw > 15 and fixed < 14
+    # away from the seam's window the clip is untouched
+    assert np.allclose(repaired.frames[:19], clip.frames[:19]) and np.allclose(repaired.frames[30:], clip.frames[30:])
