@@ -75,7 +75,9 @@ class TrackerConfig:
             included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their
             exact projections, in all views. A shift of one grid period fits one view but not the others, so
             the multi-view score tells the periods apart where a local search cannot.
-            coarse_site_stride: use every k-th site for the scores.
+            coarse_site_stride: use every k-th site for the scores; coarse_blur_px: blur of the grey image they are
+            scored in: 3 px tolerates a model that departs from the suit (10 mm cross jitter and 3 % dimension
+            error: MPJPE 17.5 mm, against 137 mm at 1 px) and costs nothing on the exact model (2.46 against 2.43 mm).
         outlines: also track the segments' outlines (occluding contours) with step masks on the grey image;
             they are not periodic, so their search may reach ``outline_range`` pixels and tell one grid line
             from the next. outline_step_m: their spacing along the bone; outline_threshold: minimum |response|;
@@ -117,6 +119,7 @@ class TrackerConfig:
     coarse_angle_deg: float = 12.0
     coarse_angle_step_deg: float = 2.0
     coarse_site_stride: int = 2
+    coarse_blur_px: float = 3.0
     outlines: bool = False
     outline_range: int = 10
     outline_step_m: float = 0.02
@@ -352,7 +355,7 @@ class Tracker:
 
         if c.coarse_search:
             score_maps = grey_maps if c.edge_mode == "grey" else PaddedMaps.from_maps(
-                torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=1.0)).to(device), pad)
+                torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.coarse_blur_px)).to(device), pad)
             pose = self._coarse_search(pose, score_maps, tens, B, V)
 
         stats = None

@@ -36,3 +36,4 @@ outline_range: 10
 outline_step_m: 0.02
 outline_threshold: 0.02
 outline_blur_px: 4.0
+coarse_blur_px: 3.0
