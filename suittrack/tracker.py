@@ -351,10 +351,9 @@ class Tracker:
         maps = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, c.edge_mode, c.threshold)).to(device), pad)
         grey = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.outline_blur_px)).to(device), pad) \
             if c.outlines else None
-        grey_maps = maps
 
         if c.coarse_search:
-            score_maps = grey_maps if c.edge_mode == "grey" else PaddedMaps.from_maps(
+            score_maps = PaddedMaps.from_maps(
                 torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.coarse_blur_px)).to(device), pad)
             pose = self._coarse_search(pose, score_maps, tens, B, V)
 
