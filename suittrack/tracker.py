@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import point_jacobian, transform_local_points
@@ -33,13 +34,13 @@ from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_k
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
 from suittrack.edges.preprocess import body_rois, edge_maps
 from suittrack.errors import SuitTrackError
+from suittrack.eval.metrics import STATUS_LOST, STATUS_OK
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.solve.irls import damped_step, tukey_weights
 
 __all__ = ["TrackerConfig", "Tracker", "TrackState", "TrackResult", "STATUS_OK", "STATUS_LOST"]
 
-STATUS_OK, STATUS_LOST = 0, 1
 
 
 @dataclass
@@ -151,13 +152,11 @@ class TrackState:
     Attributes:
         pose: ``(B, D)`` last estimate; previous: ``(B, D)`` the one before (for the motion prior) or None.
         maps: padded edge maps of the last frame (``None`` before the first frame).
-        frame: index of the next frame.
     """
 
     pose: torch.Tensor
     previous: torch.Tensor | None = None
     maps: PaddedMaps | None = None
-    frame: int = 0
 
 
 @dataclass
@@ -191,7 +190,6 @@ class Tracker:
         self.model = model
         self.cfg = cfg if isinstance(cfg, TrackerConfig) else TrackerConfig.from_dict(cfg)
         self.cameras = cameras
-        self.sizes = cameras.sizes
         if len({tuple(s) for s in cameras.sizes.tolist()}) != 1:
             raise SuitTrackError("tracker: all cameras must share one image size")
         self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
@@ -207,38 +205,26 @@ class Tracker:
         suit = self.model.suit
         cv = suit.curves(c.curve_step_m)
         keep = np.ones(len(cv["local"]), bool)
-        # away from crosses: the other line of a cross lies along the search direction
-        for i, seg in enumerate(suit.segments):
-            sel = cv["segment"] == i
-            h, loc = cv["local"][sel, 2], cv["local"][sel]
-            phi = np.arctan2(loc[:, 1] / seg.shape.radii(h)[1], loc[:, 0] / seg.shape.radii(h)[0])
-            _, _, t_phi, t_h = seg.shape.surface(h, phi)
-            margin = c.cross_margin * seg.grid.line_width
-            kind = cv["kind"][sel]
-            d_ring = np.abs(h[:, None] - seg.grid.rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
-            d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - seg.grid.meridians[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
-            near = np.where(kind == 0, d_mer, d_ring) < margin
-            keep[np.flatnonzero(sel)[near]] = False
-        # neighbour lines: a ring's neighbours are the adjacent rings at the same angle, a meridian's the adjacent
-        # meridians at the same height (a missing neighbour at the grid's end repeats the other one)
         nb = np.zeros((len(cv["local"]), 2, 3))
         for i, seg in enumerate(suit.segments):
-            sel = cv["segment"] == i
-            loc = cv["local"][sel]
-            h = loc[:, 2]
-            phi = np.arctan2(loc[:, 1] / seg.shape.radii(h)[1], loc[:, 0] / seg.shape.radii(h)[0])
+            sel = np.flatnonzero(cv["segment"] == i)
+            h, phi, line, ring_site = cv["local"][sel, 2], cv["phi"][sel], cv["line"][sel], cv["kind"][sel] == 0
             rings, mers = seg.grid.rings, seg.grid.meridians
-            line = cv["line"][sel]
-            ring_site = cv["kind"][sel] == 0
+            # away from crosses: the other line of a cross lies along the search direction
+            _, _, t_phi, t_h = seg.shape.surface(h, phi)
+            d_ring = np.abs(h[:, None] - rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
+            d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - mers[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
+            keep[sel[np.where(ring_site, d_mer, d_ring) < c.cross_margin * seg.grid.line_width]] = False
+            # neighbour lines: a ring's are the adjacent rings at the same angle, a meridian's the adjacent
+            # meridians at the same height (a missing neighbour at the grid's end repeats the other one)
             lo_r = rings[np.clip(line - 1, 0, len(rings) - 1)]
             hi_r = rings[np.clip(line + 1, 0, len(rings) - 1)]
             lo_r = np.where(line - 1 < 0, hi_r, lo_r)
             hi_r = np.where(line + 1 >= len(rings), lo_r, hi_r)
             lo_m = mers[(line - 1) % len(mers)] - np.where(line - 1 < 0, 2 * np.pi, 0)
             hi_m = mers[(line + 1) % len(mers)] + np.where(line + 1 >= len(mers), 2 * np.pi, 0)
-            for k, (hh, pp) in enumerate(((np.where(ring_site, lo_r, h), np.where(ring_site, phi, lo_m)),
-                                          (np.where(ring_site, hi_r, h), np.where(ring_site, phi, hi_m)))):
-                nb[np.flatnonzero(sel), k] = seg.shape.surface(hh, pp)[0]
+            for k, (ring_h, mer_phi) in enumerate(((lo_r, lo_m), (hi_r, hi_m))):
+                nb[sel, k] = seg.shape.surface(np.where(ring_site, ring_h, h), np.where(ring_site, phi, mer_phi))[0]
         curve_id = cv["segment"] * 100000 + cv["kind"] * 10000 + cv["line"]
         self._sites = {k: v[keep] for k, v in cv.items()}
         self._sites["neighbours"] = nb[keep]
@@ -247,18 +233,14 @@ class Tracker:
         start[first] = True
         self._sites["curve_start"] = start
         # outline samples: heights along every segment (the contour angles depend on the camera, per frame)
-        hs, segs = [], []
+        hs, segs, rads = [], [], []
         for i, seg in enumerate(suit.segments):
             lo, hi = seg.grid.rings[0], seg.grid.rings[-1]
-            n = max(2, int(np.ceil((hi - lo) / c.outline_step_m)) + 1)
-            hs.append(np.linspace(lo, hi, n))
-            segs.append(np.full(n, i))
-        h = np.concatenate(hs)
-        seg_o = np.concatenate(segs)
-        rad = np.zeros((len(h), 4))
-        for i, seg in enumerate(suit.segments):
-            sel = seg_o == i
-            rad[sel] = np.stack(seg.shape.radii(h[sel]), axis=-1)
+            h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / c.outline_step_m)) + 1))
+            hs.append(h)
+            segs.append(np.full(len(h), i))
+            rads.append(np.stack(seg.shape.radii(h), axis=-1))
+        h, seg_o, rad = np.concatenate(hs), np.concatenate(segs), np.concatenate(rads)
         self._outline = {"h": h, "segment": seg_o, "radii": rad}
 
     def _tensors(self, dtype: torch.dtype, device: torch.device) -> dict[str, Any]:
@@ -307,8 +289,6 @@ class Tracker:
             raise SuitTrackError(f"images: expected shape (B, T, V, H, W), got {tuple(images.shape)}")
         state = self.init_state(init_pose)
         out = []
-        from tqdm import tqdm
-
         for t in tqdm(range(images.shape[1]), desc="tracking", unit="frame", disable=not progress, leave=False):
             out.append(self.step(state, images[:, t]))
         return TrackResult(
@@ -345,7 +325,7 @@ class Tracker:
         # edge maps in the region of the projected body (predicted pose)
         X = transform_local_points(sk.segment_transforms(pose), tens["segment"], tens["local"])
         pix, depth = tens["cams"].project(X)
-        rois = body_rois(pix, depth > 0, self.sizes, c.roi_margin_px + max(c.search_range, c.outline_range)).cpu().numpy()
+        rois = body_rois(pix, depth > 0, self.cameras.sizes, c.roi_margin_px + max(c.search_range, c.outline_range)).cpu().numpy()
         frame_np = images.cpu().numpy()
         pad = c.mask_size // 2 + 2
         maps = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, c.edge_mode, c.threshold)).to(device), pad)
@@ -357,6 +337,7 @@ class Tracker:
                 torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.coarse_blur_px)).to(device), pad)
             pose = self._coarse_search(pose, score_maps, tens, B, V)
 
+        prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         stats = None
         for _ in range(c.rounds):
             matched = []
@@ -364,7 +345,7 @@ class Tracker:
             if sites is not None:
                 prev_resp = None
                 if state.maps is not None:  # zeta_prev: the site's response in the previous frame at the previous pose
-                    prev_resp = self._responses(state.maps, state.pose, sites, tens)
+                    prev_resp = self._responses(state.maps, prev_frames, sites, tens)
                 res = search_along_normals(maps, sites["image"], sites["pix"], sites["normal"], sites["kernel"],
                                            sites["range"], c.search_range, prev_resp, self.mask_threshold, c.mu)
                 matched.append((sites, res))
@@ -392,7 +373,6 @@ class Tracker:
         good_fraction = stats["good"] / stats["candidates"].clamp(min=1)
         lost = (good_fraction < c.lost_good_fraction) | (stats["residual"] > c.lost_residual_px)
         state.previous, state.pose, state.maps = state.pose, pose, maps
-        state.frame += 1
         return {"pose": pose, "status": torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
                 "residual": stats["residual"], "good_fraction": good_fraction, "sites": stats["candidates"],
                 "seconds": time.perf_counter() - t0}
@@ -554,7 +534,7 @@ class Tracker:
         coords = ([5] if sk.root_dof == 6 else []) + list(range(sk.root_dof, D))
         for d in coords:
             if d == 5:  # yaw about the vertical: a left rotation of the whole body about its root
-                hyps = torch.stack([sk.apply_update(pose, _yaw_twist(pose, float(x))) for x in deltas], dim=1)
+                hyps = sk.apply_update(pose[:, None].expand(-1, len(deltas), -1), _yaw_twist(pose, deltas))
                 moved = torch.ones(len(sites["b"]), dtype=torch.bool, device=pose.device)
             else:
                 hyps = pose[:, None].repeat(1, len(deltas), 1)
@@ -565,12 +545,9 @@ class Tracker:
             pose = best_of(hyps, moved)
         return pose
 
-    def _responses(self, maps: PaddedMaps, pose: torch.Tensor, sites: dict[str, torch.Tensor], tens: dict[str, Any]) -> torch.Tensor:
-        """Mask responses of the sites at their projections under ``pose`` (one value each)."""
-        sk = self.model.skeleton
-        frames = sk.segment_transforms(pose)
-        F = frames[sites["b"], sites["seg"]]
-        X = (F[:, :3, :3] @ sites["local"][..., None])[..., 0] + F[:, :3, 3]
+    def _responses(self, maps: PaddedMaps, frames: torch.Tensor, sites: dict[str, torch.Tensor], tens: dict[str, Any]) -> torch.Tensor:
+        """Mask responses of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``."""
+        X = _site_points(frames, sites["b"], sites["seg"], sites["local"])
         pix, _, _ = tens["cams"].project_sites(X, sites["v"])
         resp, inside = mask_responses(maps, sites["image"], pix[:, None, :], sites["kernel"])
         return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
@@ -584,45 +561,47 @@ class Tracker:
         seg, local = sites["seg"], sites["local"]
         mask = tens["dof_mask"][seg]  # (M, D)
         normal = sites["normal"]
-        w = torch.ones(len(b), dtype=pose.dtype, device=pose.device)
         root = sk.root_dof
         prior_w = torch.full((sk.num_dofs,), c.prior_weight, dtype=torch.float64, device=pose.device)
         prior_w[:root] = 0.0
-        for _ in range(c.gn_iters):
-            chains, twists = sk.chain_and_twists(pose)
-            frames = chains @ sk._tensors(pose.dtype, pose.device)["frames"]
-            F = frames[b, seg]
-            X = (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+        for it in range(c.gn_iters + 1):  # the last pass only measures the residuals, for the failure test
+            frames, twists = sk.segment_transforms_and_twists(pose)
+            X = _site_points(frames, b, seg, local)
             pix, _, Jp = tens["cams"].project_sites(X, v)
             r = ((pix - target) * normal).sum(-1)
+            w = tukey_weights(r, b, B, min_sigma=c.min_sigma_px)[0] if c.robust else torch.ones_like(r)
+            if it == c.gn_iters:
+                break
             JX = point_jacobian(twists[b], X[:, None, :], mask[:, None, :])[:, 0]  # (M, 3, D)
             Jr = ((normal[:, :, None] * Jp).sum(1)[:, None, :] @ JX)[:, 0]  # (M, D)
-            if c.robust:
-                w, _ = tukey_weights(r, b, B, min_sigma=c.min_sigma_px)
             offset = torch.zeros(B, sk.num_dofs, dtype=torch.float64, device=pose.device)
             offset[:, root:] = (pose - predicted)[:, root:].double()
             delta, _ = damped_step(Jr, r, w, b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w, prior_offset=offset)
             delta[:, root:] = delta[:, root:].clamp(-c.max_step_rad, c.max_step_rad)
             pose = sk.apply_update(pose, delta.to(pose.dtype))
-        # final residuals and weights at the new pose, for the failure test
-        frames = sk.segment_transforms(pose)
-        F = frames[b, seg]
-        X = (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
-        pix, _, _ = tens["cams"].project_sites(X, v)
-        r = ((pix - target) * normal).sum(-1)
-        w, _ = tukey_weights(r, b, B, min_sigma=c.min_sigma_px) if c.robust else (torch.ones_like(r), None)
         good = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, (w > 0).to(pose.dtype))
         wsum = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w)
         resid = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w * r.abs()) / wsum.clamp(min=1e-9)
         return pose, {"good": good, "residual": torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf))}
 
 
-def _yaw_twist(pose: torch.Tensor, angle: float) -> torch.Tensor:
-    """Update coordinates rotating the body by ``angle`` about the vertical through its root position."""
-    delta = torch.zeros_like(pose)
-    omega = torch.tensor([0.0, 0.0, angle], dtype=pose.dtype, device=pose.device)
-    delta[:, 3:6] = omega
-    delta[:, 0:3] = -torch.cross(omega.expand_as(pose[:, 0:3]), pose[:, 0:3], dim=-1)
+def _site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """World points of sites: ``frames (B, S, 4, 4)``, item ``b (M,)``, segment ``seg (M,)``, ``local (M, 3)`` -> ``(M, 3)``."""
+    F = frames[b, seg]
+    return (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+
+
+def _yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
+    """Update coordinates rotating the body by each of ``angles (H,)`` about the vertical through its root position.
+
+    Returns:
+        ``(B, H, D)`` for ``pose (B, D)``.
+    """
+    omega = torch.zeros(len(angles), 3, dtype=pose.dtype, device=pose.device)
+    omega[:, 2] = angles
+    delta = torch.zeros(pose.shape[0], len(angles), pose.shape[1], dtype=pose.dtype, device=pose.device)
+    delta[..., 3:6] = omega
+    delta[..., 0:3] = -torch.cross(omega.expand(pose.shape[0], -1, -1), pose[:, None, 0:3].expand(-1, len(angles), -1), dim=-1)
     return delta
 
 

@@ -236,6 +236,15 @@ class Skeleton:
         """
         return self._chain(pose, with_twists=True)
 
+    def segment_transforms_and_twists(self, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`segment_transforms` and the twists of :meth:`chain_and_twists` from one pass over the chain.
+
+        Returns:
+            ``(*, S, 4, 4)`` world-from-local transforms and ``(*, D, 6)`` spatial twists.
+        """
+        chains, twists = self._chain(pose, with_twists=True)
+        return chains @ self._tensors(pose.dtype, pose.device)["frames"], twists
+
     def _chain(self, pose: torch.Tensor, with_twists: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
         self.check_pose(pose)
         tens = self._tensors(pose.dtype, pose.device)

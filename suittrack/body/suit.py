@@ -154,13 +154,15 @@ class Suit:
 
         Returns:
             ``local (N, 3)``, ``tangent (N, 3)`` (unit, along the curve), ``normal (N, 3)`` (outward surface
-            normal), ``segment (N,)``, ``kind (N,)`` (0 ring, 1 meridian) and ``line (N,)`` (ring or meridian index).
+            normal), ``segment (N,)``, ``kind (N,)`` (0 ring, 1 meridian), ``line (N,)`` (ring or meridian index)
+            and ``phi (N,)`` (parametric angle; the height is ``local[:, 2]``).
         """
         if not step > 0:
             raise SuitTrackError(f"curve step: expected > 0 metres, got {step}")
-        out: dict[str, list] = {k: [] for k in ("local", "tangent", "normal", "segment", "kind", "line")}
+        out: dict[str, list] = {k: [] for k in ("local", "tangent", "normal", "segment", "kind", "line", "phi")}
 
-        def add(pts, nrm, tan, seg, kind, line):
+        def add(pts, nrm, tan, seg, kind, line, phi):
+            out["phi"].append(np.broadcast_to(phi, (len(pts),)))
             out["local"].append(pts)
             out["normal"].append(nrm)
             out["tangent"].append(tan / np.linalg.norm(tan, axis=-1, keepdims=True))
@@ -179,11 +181,11 @@ class Suit:
                 n = max(8, int(np.ceil(arc[-1] / step)))
                 phi = np.interp(np.arange(n) * arc[-1] / n, arc, dense)
                 pts, nrm, t_phi, _ = shape.surface(np.full(n, h), phi)
-                add(pts, nrm, t_phi, i, 0, r)
+                add(pts, nrm, t_phi, i, 0, r, phi)
             length = g.rings[-1] - g.rings[0]
             n = max(2, int(np.ceil(length / step)) + 1)
             hs = np.linspace(g.rings[0], g.rings[-1], n)
             for m, phi in enumerate(g.meridians):
                 pts, nrm, _, t_h = shape.surface(hs, np.full(n, phi))
-                add(pts, nrm, t_h, i, 1, m)
+                add(pts, nrm, t_h, i, 1, m, phi)
         return {k: np.concatenate(v) for k, v in out.items()}

@@ -2,8 +2,9 @@
 
 The model is drawn as in the paper's figures: every grid line's centre curve (``Suit.curves``) is
 transformed by the pose, projected into each view and drawn as a thin anti-aliased polyline, one colour per
-segment, only between consecutive visible samples. Visibility is back-face culling (``n . (C - X) > 0``)
-unless a ``visible_fn`` is given. Views are tiled in a grid (3 columns by default) into one frame.
+segment, only between consecutive visible samples. Visibility is the tracker's analytic self-occlusion
+(:func:`~suittrack.body.visibility.site_visibility`: facing the camera and hidden by no segment) unless a
+``visible_fn`` is given. Views are tiled in a grid (3 columns by default) into one frame.
 Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-left pixel (as
 :class:`~suittrack.geometry.camera.Cameras`).
 """
@@ -20,6 +21,7 @@ import torch
 
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import transform_local_points
+from suittrack.body.visibility import ShapeTable, site_visibility
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
@@ -180,6 +182,7 @@ class _Projector:
         self.normal = torch.as_tensor(c["normal"], dtype=torch.float64)
         self.segment = torch.as_tensor(c["segment"], dtype=torch.long)
         self.kind, self.line = c["kind"], c["line"]
+        self.shapes = ShapeTable.from_suit(model.suit, dtype=torch.float64)
 
     def __call__(self, pose: Any, skeleton: bool) -> dict[str, np.ndarray]:
         pose = torch.as_tensor(np.asarray(pose.detach().cpu() if isinstance(pose, torch.Tensor) else pose, float))
@@ -187,9 +190,8 @@ class _Projector:
         X = transform_local_points(frames, self.segment, self.local)  # (N, 3)
         n = (frames[self.segment, :3, :3] @ self.normal[..., None])[..., 0]
         pix, depth = self.cameras.project(X)  # (V, N, 2), (V, N)
-        if self.visible_fn is None:
-            to_cam = self.cameras.centers[:, None, :] - X[None]  # (V, N, 3)
-            vis = (to_cam * n[None]).sum(-1) > 0
+        if self.visible_fn is None:  # facing the camera and not hidden by any segment
+            vis = site_visibility(self.shapes, frames, X, n, self.segment, self.cameras.centers, min_cos=0.0)
         else:
             vis = torch.as_tensor(self.visible_fn(pose, X, n)).to(torch.bool)
             if vis.shape != depth.shape:
@@ -273,7 +275,7 @@ def overlay_frame(
         step: curve sampling interval, metres.
         views: the views to draw (indices or camera names), default all.
         visible_fn: ``visible_fn(pose (D,), points (N, 3), normals (N, 3)) -> (V, N)`` bool over all cameras;
-            default back-face culling.
+            default the analytic self-occlusion test.
         skeleton: also draw the evaluation joints and their bones.
         labels: write each camera's name in its corner.
         tile: tile the views (see :func:`tile_views`); else return the list of per-view images.
