@@ -11,6 +11,10 @@ from suittrack.geometry.camera import Cameras
 __all__ = ["make_rig"]
 
 
+def _height(value: Any) -> float | list[float]:
+    return [float(h) for h in value] if isinstance(value, (list, tuple)) or hasattr(value, "__len__") and not isinstance(value, str) else float(value)
+
+
 def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     """Build the rig described by a ``rig/`` config.
 
@@ -21,7 +25,7 @@ def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     kind = cfg.get("type")
     size = cfg.get("image_size")
     if kind == "ring":
-        return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), float(cfg["height"]), tuple(cfg["target"]),
+        return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), _height(cfg["height"]), tuple(cfg["target"]),
                             tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)))
     if kind == "file":
         if not cfg.get("path"):

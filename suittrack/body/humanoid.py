@@ -23,7 +23,7 @@ from suittrack.body.skeleton import Joint, Segment, Skeleton
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 
-__all__ = ["build_humanoid", "DEFAULTS", "JOINT_NAMES", "SEGMENTS"]
+__all__ = ["build_humanoid", "assemble_humanoid", "DEFAULTS", "JOINT_NAMES", "SEGMENTS"]
 
 SEGMENTS = ["torso", "thigh_l", "thigh_r", "shank_l", "shank_r", "upperarm_l", "upperarm_r", "forearm_l", "forearm_r"]
 JOINT_NAMES = ["pelvis", "neck", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r",
@@ -91,62 +91,91 @@ def build_humanoid(config: Mapping[str, Any] | None = None) -> BodyModel:
         raise SuitTrackError(f"body config: height: expected metres > 0.5, got {cfg['height']}")
     k = float(cfg["height"]) / float(cfg["ref_height"])
     L = {n: float(v) * k for n, v in cfg["lengths"].items()}
-    lim = {n: np.radians(np.asarray(v, float)) for n, v in cfg["limits_deg"].items()}
     g = cfg["grid"]
-    X, Y, Z = np.eye(3)
-
-    def profile(kind: str, length: float) -> np.ndarray:
+    lengths = {"torso": L["torso"]}
+    shapes: dict[str, CylinderShape] = {}
+    grids: dict[str, SegmentGrid] = {}
+    for name in SEGMENTS:
+        kind = name.split("_")[0]
+        length = L[kind]
         p = np.asarray(cfg["profiles"][kind], float).copy()
+        if kind == "torso":
+            p[0, 0] = -L["pelvis_below"] / L["torso"]
         p[:, 0] *= length
         p[:, 1:] *= k
-        return p
+        lengths[name] = length
+        shapes[name] = CylinderShape(p)
+        grids[name] = _grid(p, int(g["meridians"][kind]), float(g["ring_spacing"]) * k, float(g["margin"]) * k,
+                            float(g["line_width"]), name)
+    hips = {s: np.array([0.0, sign * L["hip_width"] / 2, 0.0]) for s, sign in (("l", 1), ("r", -1))}
+    shoulders = {s: np.array([0.0, sign * L["shoulder_width"] / 2, L["torso"] - L["shoulder_drop"]])
+                 for s, sign in (("l", 1), ("r", -1))}
+    limits = {n: np.radians(np.asarray(v, float)) for n, v in cfg["limits_deg"].items()}
+    return assemble_humanoid(str(cfg["name"]), hips, shoulders, lengths, shapes, grids, limits)
 
+
+def assemble_humanoid(name: str, hips: Mapping[str, np.ndarray], shoulders: Mapping[str, np.ndarray],
+                      lengths: Mapping[str, float], shapes: Mapping[str, CylinderShape],
+                      grids: Mapping[str, SegmentGrid], limits: Mapping[str, np.ndarray] | None = None) -> BodyModel:
+    """The 24-DOF chain from measured parts (what :func:`build_humanoid` and model acquisition both produce).
+
+    Args:
+        name: model name.
+        hips, shoulders: ``{"l": (3,), "r": (3,)}`` joint centres in rest-root coordinates (the torso frame:
+            origin at the pelvis, x forward, y left, z up).
+        lengths: ``torso`` (pelvis to neck) and every limb segment's length (``thigh_l`` ...), metres; limbs hang
+            straight down at rest.
+        shapes, grids: per segment name (:data:`SEGMENTS`), in segment-local coordinates.
+        limits: joint limits in radians keyed as :data:`DEFAULTS` ``limits_deg`` (default: those).
+
+    Returns:
+        The body model.
+    """
+    lim = {n: np.radians(np.asarray(v, float)) for n, v in DEFAULTS["limits_deg"].items()}
+    lim.update(limits or {})
+    missing = [n for n in SEGMENTS if n not in shapes or n not in grids or n not in lengths]
+    if missing:
+        raise SuitTrackError(f"humanoid parts: no shape, grid or length for segments {missing}")
+    X, Y, Z = np.eye(3)
     segments: list[Segment] = []
     dresses: list[SuitSegment] = []
 
-    def add(name: str, parent: str | None, joint: Joint | None, frame: np.ndarray, kind: str, length: float) -> None:
-        prof = profile(kind, length)
-        segments.append(Segment(name, parent, joint, frame))
-        dresses.append(SuitSegment(name, CylinderShape(prof), _grid(prof, int(g["meridians"][kind]), float(g["ring_spacing"]) * k,
-                                                                   float(g["margin"]) * k, float(g["line_width"]), name)))
+    def add(seg: str, parent: str | None, joint: Joint | None, frame: np.ndarray) -> None:
+        segments.append(Segment(seg, parent, joint, frame))
+        dresses.append(SuitSegment(seg, shapes[seg], grids[seg]))
 
-    torso_prof = np.asarray(cfg["profiles"]["torso"], float)
-    torso_prof[0, 0] = -L["pelvis_below"] / L["torso"]
-    cfg["profiles"]["torso"] = torso_prof.tolist()
-    add("torso", None, None, np.eye(4), "torso", L["torso"])
-
-    hips = {s: np.array([0.0, sign * L["hip_width"] / 2, 0.0]) for s, sign in (("l", 1), ("r", -1))}
-    shoulders = {s: np.array([0.0, sign * L["shoulder_width"] / 2, L["torso"] - L["shoulder_drop"]]) for s, sign in (("l", 1), ("r", -1))}
+    hips = {s: np.asarray(hips[s], float) for s in ("l", "r")}
+    shoulders = {s: np.asarray(shoulders[s], float) for s in ("l", "r")}
+    add("torso", None, None, np.eye(4))
     mirror = {"l": 1.0, "r": -1.0}
     for s in ("l", "r"):
         m = mirror[s]
         add(f"thigh_{s}", "torso", Joint(f"hip_{s}", hips[s], [-Y, m * X, -m * Z],
                                          [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
                                          [lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
-            _frame(_LIMB_FRAME, hips[s]), "thigh", L["thigh"])
+            _frame(_LIMB_FRAME, hips[s]))
+    knees = {s: hips[s] - lengths[f"thigh_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
-        knee = hips[s] - L["thigh"] * Z
-        add(f"shank_{s}", f"thigh_{s}", Joint(f"knee_{s}", knee, [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
-            _frame(_LIMB_FRAME, knee), "shank", L["shank"])
+        add(f"shank_{s}", f"thigh_{s}", Joint(f"knee_{s}", knees[s], [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
+            _frame(_LIMB_FRAME, knees[s]))
     for s in ("l", "r"):
         m = mirror[s]
         add(f"upperarm_{s}", "torso", Joint(f"shoulder_{s}", shoulders[s], [m * X, -Y, -m * Z],
                                             [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
                                             [lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
-            _frame(_LIMB_FRAME, shoulders[s]), "upperarm", L["upperarm"])
+            _frame(_LIMB_FRAME, shoulders[s]))
+    elbows = {s: shoulders[s] - lengths[f"upperarm_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
         m = mirror[s]
-        elbow = shoulders[s] - L["upperarm"] * Z
-        add(f"forearm_{s}", f"upperarm_{s}", Joint(f"elbow_{s}", elbow, [-Y, -m * Z],
+        add(f"forearm_{s}", f"upperarm_{s}", Joint(f"elbow_{s}", elbows[s], [-Y, -m * Z],
                                                    [f"elbow_{s}_flex", f"elbow_{s}_twist"],
                                                    [lim["elbow_flex"], lim["elbow_twist"]]),
-            _frame(_LIMB_FRAME, elbow), "forearm", L["forearm"])
+            _frame(_LIMB_FRAME, elbows[s]))
 
-    points = {"pelvis": ("torso", np.zeros(3)), "neck": ("torso", L["torso"] * Z)}
-    for joint, seg, h in (("hip", "thigh", 0.0), ("knee", "shank", 0.0), ("ankle", "shank", L["shank"]),
-                          ("shoulder", "upperarm", 0.0), ("elbow", "forearm", 0.0), ("wrist", "forearm", L["forearm"])):
+    points = {"pelvis": ("torso", np.zeros(3)), "neck": ("torso", lengths["torso"] * Z)}
+    for joint, seg, end in (("hip", "thigh", False), ("knee", "shank", False), ("ankle", "shank", True),
+                            ("shoulder", "upperarm", False), ("elbow", "forearm", False), ("wrist", "forearm", True)):
         for s in ("l", "r"):
-            points[f"{joint}_{s}"] = (f"{seg}_{s}", h * Z)
+            points[f"{joint}_{s}"] = (f"{seg}_{s}", (lengths[f"{seg}_{s}"] if end else 0.0) * Z)
     points = {n: points[n] for n in JOINT_NAMES}
-    return BodyModel(str(cfg["name"]), Skeleton(segments, 6, np.eye(4), points), Suit(dresses))
-
+    return BodyModel(name, Skeleton(segments, 6, np.eye(4), points), Suit(dresses))

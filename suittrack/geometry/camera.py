@@ -271,7 +271,7 @@ class Cameras:
     def ring(
         n: int,
         radius: float,
-        height: float,
+        height: float | Sequence[float],
         target: Sequence[float] = (0.0, 0.0, 1.0),
         image_size: Sequence[int] = (640, 480),
         hfov_deg: float = 60.0,
@@ -283,7 +283,8 @@ class Cameras:
         Args:
             n: number of cameras (>= 1).
             radius: circle radius about the vertical through ``target``, metres.
-            height: camera height above the floor (world z), metres.
+            height: camera height above the floor (world z), metres; a list gives the heights of cameras
+                ``0, 1, ...`` in turn, cycled (``[0.6, 2.2]``: alternately low and high).
             target: ``(3,)`` aim point, world metres.
             image_size: ``(width, height)`` pixels.
             hfov_deg: horizontal field of view, degrees (sets ``fx = fy``).
@@ -296,10 +297,13 @@ class Cameras:
         f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
         K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
         target = np.asarray(target, float)
+        heights = np.atleast_1d(np.asarray(height, float))
+        if heights.ndim != 1 or len(heights) == 0:
+            raise SuitTrackError(f"rig.height: expected a number or a list of numbers, got {height!r}")
         rotvecs, ts = [], []
         for i in range(n):
             az = math.radians(azimuth0_deg) + 2 * math.pi * i / n
-            eye = np.array([target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), height])
+            eye = np.array([target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), heights[i % len(heights)]])
             R = look_at_rotation(eye, target)
             rv = rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float64)).numpy()
             rotvecs.append(rv)
