@@ -1,0 +1,657 @@
+"""Multi-view matching and triangulation of the grid's crosses (paper section 5.1).
+
+The grid is periodic, so the epipolar constraint alone is ambiguous: a cross's epipolar line in another view
+runs along a ring (or a meridian) and meets several crosses. The ambiguity is lifted by an approximate depth
+for every detection: the point where its viewing ray enters the *visual hull* of the suit (the intersection of
+the silhouette cones of all views, :func:`hull_entry_points`), a few millimetres to centimetres in front of
+the true surface point, against a grid spacing of 3 to 8 cm. Then, for every pair of views:
+
+1. candidate pairs: symmetric epipolar distance under ``max_epipolar_px`` and hull points closer than
+   ``max_hull_dist``; cost = the sum of both, normalised; mutual best candidates are matched;
+2. the pairwise matches are merged into tracks (union-find); a track seen twice in one view, or whose
+   observations do not agree, is cleaned by dropping its worst observations (:func:`clean_tracks`);
+3. each track is triangulated by the N-view DLT on undistorted normalised coordinates
+   (:func:`triangulate_dlt`), then refined by Gauss-Newton on the reprojection error over every view that
+   sees it (:func:`refine_points`); observations over ``max_reproj_px`` are dropped and the point refined again;
+4. unmatched detections that a point projects onto (and whose hull point agrees) join its track;
+5. the 3-D grid graph: two points are linked when a view links their detections (the 2-D grid graph of
+   :mod:`suittrack.acquire.crosses`); a link whose views disagree (its detections are linked in fewer than
+   half of the views that see both ends) is dropped.
+
+Everything is float64 NumPy / torch on the CPU: a capture has a few hundred crosses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import torch
+
+from suittrack.acquire.crosses import ViewCrosses
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["MatchConfig", "Reconstruction", "silhouette", "hull_entry_points", "undistort_normalized",
+           "triangulate_dlt", "refine_points", "reconstruct"]
+
+
+@dataclass
+class MatchConfig:
+    """Parameters of :func:`reconstruct`.
+
+    Attributes:
+        silhouette_delta: grey levels from the background's level (the image median) that count as suit.
+        silhouette_close_px: closing radius that fills the silhouette between the grid's lines, pixels.
+        hull_dilate_px: silhouettes are grown by this many pixels before carving (tolerance), pixels.
+        depth_range: ``(near, far)`` metres along each viewing ray searched for the hull.
+        hull_step: depth step of the hull search, metres (refined ten times finer).
+        max_epipolar_px: symmetric epipolar distance of a candidate pair, pixels.
+        max_view_angle_deg: largest angle between the two viewing rays of a candidate pair at its point.
+        new_track_angle_deg: views whose optical axes are farther apart only extend existing tracks.
+        hull_front_tol: how far a point may lie in front of a viewing ray's hull entry, metres.
+        hull_back_tol: how far behind it, metres (the hull of a few views is loose).
+        min_link_support: matched neighbour pairs that confirm a two-view match.
+        max_link_length: farthest two linked crosses may lie apart, metres.
+        max_reproj_px: reprojection error above which an observation is dropped, pixels.
+        min_views: views a point needs.
+        refine_iters: Gauss-Newton iterations per refinement.
+    """
+
+    silhouette_delta: float = 40.0
+    silhouette_close_px: int = 4
+    hull_dilate_px: int = 3
+    depth_range: tuple[float, float] = (0.3, 12.0)
+    hull_step: float = 0.02
+    max_epipolar_px: float = 1.0
+    max_view_angle_deg: float = 140.0
+    new_track_angle_deg: float = 90.0
+    hull_front_tol: float = 0.02
+    hull_back_tol: float = 0.5
+    hull_depth_scale: float = 0.05
+    min_link_support: int = 2
+    max_link_length: float = 0.12
+    max_reproj_px: float = 1.5
+    min_views: int = 2
+    refine_iters: int = 5
+
+
+@dataclass
+class Reconstruction:
+    """The triangulated grid.
+
+    Attributes:
+        points: ``(P, 3)`` world metres.
+        obs: ``(P, V)`` int64, index of the detection in view ``v`` that sees point ``p`` (``-1``: none).
+        xy: ``(P, V, 2)`` the observed pixels (NaN where ``obs < 0``).
+        residual: ``(P, V)`` reprojection error, pixels (NaN where ``obs < 0``).
+        links: ``(L, 2)`` int64 pairs ``p < q`` of points joined by a grid line.
+        link_votes: ``(L,)`` views in which the link was seen.
+        hull: per view ``(N_v, 3)`` hull entry point of every detection (NaN where the ray misses the hull).
+    """
+
+    points: np.ndarray
+    obs: np.ndarray
+    xy: np.ndarray
+    residual: np.ndarray
+    links: np.ndarray
+    link_votes: np.ndarray
+    hull: list[np.ndarray] = field(default_factory=list)
+
+    @property
+    def num_views(self) -> np.ndarray:
+        """``(P,)`` views seeing each point."""
+        return (self.obs >= 0).sum(axis=1)
+
+
+def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.ndarray:
+    """The suit's silhouette on a plain background: pixels far from the background level, closed and filled.
+
+    Args:
+        image: ``(H, W)`` uint8.
+        delta: grey levels from the background level (the image median) that count as suit.
+        close_px: morphological closing radius, pixels.
+
+    Returns:
+        ``(H, W)`` bool.
+    """
+    bg = float(np.median(image))
+    fg = (np.abs(image.astype(np.float32) - bg) > delta).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
+    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
+    # fill holes: what the background flood from the border does not reach
+    h, w = fg.shape
+    flood = np.pad(fg, 1) * 255
+    cv2.floodFill(flood, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 128)
+    return (flood[1:-1, 1:-1] != 128)
+
+
+def _rays(cameras: Cameras, view: int, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera centre ``(3,)`` and unit world directions ``(N, 3)`` of the rays through pixels ``xy (N, 2)``."""
+    n = undistort_normalized(cameras, view, xy)
+    R = cameras.R[view].double().numpy()
+    d = np.concatenate([n, np.ones((len(n), 1))], axis=1) @ R  # R^T @ [x, y, 1]
+    return cameras.centers[view].double().numpy(), d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def undistort_normalized(cameras: Cameras, view: int, xy: np.ndarray) -> np.ndarray:
+    """Pixels of one view to undistorted normalised image coordinates.
+
+    Args:
+        cameras: the rig; view: camera index; xy: ``(N, 2)`` pixels.
+
+    Returns:
+        ``(N, 2)`` ``(x/z, y/z)`` in the camera frame.
+    """
+    if len(xy) == 0:
+        return np.zeros((0, 2))
+    K = cameras.K[view].double().numpy()
+    dist = cameras.dist[view].double().numpy()
+    out = cv2.undistortPoints(np.asarray(xy, np.float64).reshape(-1, 1, 2), K, dist, None, None, None,
+                              (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12))
+    return out.reshape(-1, 2)
+
+
+def hull_entry_points(cameras: Cameras, masks: list[np.ndarray], view: int, xy: np.ndarray,
+                      depth_range: tuple[float, float] = (0.3, 12.0), step: float = 0.02) -> np.ndarray:
+    """Where the viewing rays of one view's pixels enter the visual hull of the silhouettes.
+
+    A point is inside the hull when it falls in the images of at least ``max(2, ceil(V / 2))`` views and
+    inside the silhouette in every one of them (views it falls outside of do not carve, so a camera whose
+    field of view cuts the person off does not remove them). The first inside sample along the ray,
+    refined by a second pass ten times finer, is returned.
+
+    Args:
+        cameras: the rig (``V`` views); masks: ``V`` silhouettes ``(H_v, W_v)`` bool (already dilated by the
+            tolerance); view: the camera of the pixels; xy: ``(N, 2)`` pixels.
+        depth_range: ``(near, far)`` metres along the ray; step: coarse depth step, metres.
+
+    Returns:
+        ``(N, 3)`` world points, NaN where the ray never enters the hull.
+    """
+    centre, dirs = _rays(cameras, view, xy)
+    out = np.full((len(xy), 3), np.nan)
+    if len(xy) == 0:
+        return out
+    cams = cameras.to(dtype=torch.float64)
+    min_seen = max(2, -(-len(masks) // 2))
+
+    def inside(points: np.ndarray) -> np.ndarray:  # (N, S, 3) -> (N, S) bool
+        pix, z = cams.project(torch.from_numpy(points.reshape(-1, 3)))
+        ok = np.ones(points.shape[0] * points.shape[1], bool)
+        count = np.zeros(len(ok), np.int64)
+        for v, mask in enumerate(masks):
+            h, w = mask.shape
+            u = np.rint(pix[v].numpy()).astype(np.int64)
+            seen = (z[v].numpy() > 0) & (u[:, 0] >= 0) & (u[:, 0] < w) & (u[:, 1] >= 0) & (u[:, 1] < h)
+            hit = np.zeros_like(ok)
+            hit[seen] = mask[u[seen, 1], u[seen, 0]]
+            ok &= hit | ~seen
+            count += seen
+        return (ok & (count >= min_seen)).reshape(points.shape[:2])
+
+    near, far = depth_range
+    depths = np.arange(near, far, step)
+    coarse = inside(centre + dirs[:, None, :] * depths[None, :, None])
+    found = coarse.any(axis=1)
+    first = coarse.argmax(axis=1)
+    fine = (depths[first] - step)[:, None] + np.arange(11)[None, :] * (step / 10)
+    fine_in = inside(centre + dirs[:, None, :] * fine[:, :, None])
+    # a ray grazing the hull may only touch it at the coarse sample: fall back to it
+    depth = np.where(fine_in.any(axis=1), fine[np.arange(len(xy)), fine_in.argmax(axis=1)], depths[first])
+    out[found] = centre + dirs[found] * depth[found, None]
+    return out
+
+
+def _essential(cameras: Cameras, i: int, j: int) -> np.ndarray:
+    """``E`` with ``x_j^T E x_i = 0`` for normalised coordinates of views ``i`` and ``j``."""
+    Ri, Rj = cameras.R[i].double().numpy(), cameras.R[j].double().numpy()
+    ti, tj = cameras.t[i].double().numpy(), cameras.t[j].double().numpy()
+    R = Rj @ Ri.T
+    t = tj - R @ ti
+    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    return tx @ R
+
+
+def _epipolar_px(cameras: Cameras, i: int, j: int, ni: np.ndarray, nj: np.ndarray) -> np.ndarray:
+    """Symmetric epipolar distance in pixels between all pairs, ``(N_i, N_j)``."""
+    E = _essential(cameras, i, j)
+    hi = np.concatenate([ni, np.ones((len(ni), 1))], axis=1)
+    hj = np.concatenate([nj, np.ones((len(nj), 1))], axis=1)
+    lj = hi @ E.T  # lines in view j, (N_i, 3)
+    li = hj @ E  # lines in view i, (N_j, 3)
+    alg = hi @ E.T @ hj.T  # (N_i, N_j)  x_j^T E x_i
+    fi = float(cameras.K[i, 0, 0])
+    fj = float(cameras.K[j, 0, 0])
+    dj = np.abs(alg) / np.linalg.norm(lj[:, :2], axis=1, keepdims=True) * fj
+    di = np.abs(alg) / np.linalg.norm(li[:, :2], axis=1)[None, :] * fi
+    return 0.5 * (di + dj)
+
+
+def _projection_matrices(cameras: Cameras) -> np.ndarray:
+    """``(V, 3, 4)`` ``[R | t]`` of every camera (for normalised coordinates)."""
+    R = cameras.R.double().numpy()
+    t = cameras.t.double().numpy()
+    return np.concatenate([R, t[:, :, None]], axis=2)
+
+
+def triangulate_dlt(cameras: Cameras, normalized: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """N-view linear triangulation (DLT), batched over points.
+
+    Args:
+        cameras: the rig (``V`` views).
+        normalized: ``(P, V, 2)`` undistorted normalised coordinates (:func:`undistort_normalized`).
+        mask: ``(P, V)`` bool, observations to use (at least two per point).
+
+    Returns:
+        ``(P, 3)`` world points (NaN for points with fewer than two observations).
+    """
+    Pm = _projection_matrices(cameras)  # (V, 3, 4)
+    x = np.nan_to_num(normalized)
+    rows_u = x[..., 0:1] * Pm[None, :, 2] - Pm[None, :, 0]  # (P, V, 4)
+    rows_v = x[..., 1:2] * Pm[None, :, 2] - Pm[None, :, 1]
+    w = mask.astype(float)[..., None]
+    A = np.concatenate([rows_u * w, rows_v * w], axis=1)  # (P, 2V, 4)
+    _, _, vt = np.linalg.svd(A)
+    X = vt[:, -1]
+    out = X[:, :3] / X[:, 3:4]
+    out[mask.sum(axis=1) < 2] = np.nan
+    return out
+
+
+def refine_points(cameras: Cameras, points: np.ndarray, xy: np.ndarray, mask: np.ndarray,
+                  iters: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """Minimise each point's reprojection error over the views that see it (Gauss-Newton, distortion included).
+
+    Args:
+        cameras: the rig; points: ``(P, 3)`` initial world points; xy: ``(P, V, 2)`` observed pixels;
+        mask: ``(P, V)`` bool observations; iters: Gauss-Newton iterations.
+
+    Returns:
+        Refined points ``(P, 3)`` and reprojection errors ``(P, V)`` in pixels (NaN where not observed).
+    """
+    cams = cameras.to(dtype=torch.float64)
+    X = torch.from_numpy(np.nan_to_num(points)).double()
+    obs = torch.from_numpy(np.nan_to_num(xy)).double()
+    m = torch.from_numpy(mask).double()
+    for _ in range(iters):
+        pix, _, J = cams.project_with_jacobian(X)  # (V, P, 2), (V, P, 2, 3)
+        r = (pix.transpose(0, 1) - obs) * m[..., None]  # (P, V, 2)
+        J = J.transpose(0, 1) * m[..., None, None]  # (P, V, 2, 3)
+        H = torch.einsum("pvki,pvkj->pij", J, J) + 1e-9 * torch.eye(3, dtype=X.dtype)
+        g = torch.einsum("pvki,pvk->pi", J, r)
+        X = X - torch.linalg.solve(H, g[..., None])[..., 0]
+    pix, _ = cams.project(X)
+    err = (pix.transpose(0, 1) - obs).norm(dim=-1).numpy()
+    err[~mask] = np.nan
+    out = X.numpy()
+    out[mask.sum(axis=1) < 2] = np.nan
+    return out, err
+
+
+def _pair_candidates(cameras: Cameras, i: int, j: int, norm: list[np.ndarray], hull: list[np.ndarray],
+                     cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate pairs of views ``i < j``: epipolar-consistent, triangulating behind neither hull entry by much.
+
+    Returns:
+        ``pairs (M, 2)`` (detection in view i, detection in view j) and their costs ``(M,)``: the epipolar
+        distance over ``max_epipolar_px`` plus the mean depth behind the two hull entries over
+        ``hull_depth_scale``. Of the crosses on one epipolar line, the wrong ones triangulate in front of
+        the suit (outside the hull) or inside it, behind the visible surface: the cost prefers the front.
+    """
+    if len(norm[i]) == 0 or len(norm[j]) == 0:
+        return np.zeros((0, 2), np.int64), np.zeros(0)
+    epi = _epipolar_px(cameras, i, j, norm[i], norm[j])
+    a, b = np.nonzero(epi < cfg.max_epipolar_px)
+    nrm = np.stack([norm[i][a], norm[j][b]], axis=1)
+    X = triangulate_dlt(cameras.select([i, j]), nrm, np.ones((len(a), 2), bool))
+    C = cameras.centers.double().numpy()
+    ri, rj = C[i] - X, C[j] - X
+    cos = (ri * rj).sum(axis=1) / (np.linalg.norm(ri, axis=1) * np.linalg.norm(rj, axis=1))
+    ok = cos > np.cos(np.radians(cfg.max_view_angle_deg))  # a surface point is not seen from opposite sides
+    behind = np.zeros(len(a))
+    for v, d in ((i, a), (j, b)):
+        entry = np.linalg.norm(hull[v][d] - C[v], axis=1)  # NaN (no hull) compares false
+        depth = np.linalg.norm(X - C[v], axis=1)
+        ok &= (depth > entry - cfg.hull_front_tol) & (depth < entry + cfg.hull_back_tol)
+        behind += np.clip(depth - entry, 0, None)
+    cost = epi[a, b] / cfg.max_epipolar_px + behind / (2 * cfg.hull_depth_scale)
+    return np.stack([a[ok], b[ok]], axis=1), cost[ok]
+
+
+def _match_pairs(cameras: Cameras, xy: list[np.ndarray], norm: list[np.ndarray], hull: list[np.ndarray],
+                 detections: list[ViewCrosses], cfg: MatchConfig) -> list[list[tuple[int, int]]]:
+    """Mutual best candidates of the pairs of views, merged into verified groups.
+
+    Pairs of views are taken from the closest (smallest angle between the optical axes) to the farthest, and
+    within a pair from the lowest cost; pairs whose axes are more than ``new_track_angle_deg`` apart are
+    skipped (their shared crosses are few and most of their mutual best candidates accidental). A match
+    joins two groups only when they share no view and, when the union has three or more views, its
+    triangulation reprojects within ``max_reproj_px`` in every one of them, so a wrong match cannot chain two
+    crosses together. A two-view group must then be confirmed by the grid's topology: at least
+    ``min_link_support`` of its crosses' linked neighbours (the 2-D grid graphs) must be matched to each
+    other too; an accidental pair has neighbours that belong to different crosses.
+
+    Returns:
+        Groups of ``(view, detection)`` that see one cross.
+    """
+    V = len(cameras)
+    cams = cameras.to(dtype=torch.float64)
+    offsets = np.concatenate([[0], np.cumsum([len(x) for x in xy])])
+    n = int(offsets[-1])
+    parent = np.arange(n)
+    members: dict[int, dict[int, int]] = {}
+    for v in range(V):
+        for d in range(len(xy[v])):
+            members[int(offsets[v] + d)] = {v: d}
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    def consistent(track: dict[int, int]) -> bool:
+        X = _track_point(cameras, norm, track)
+        views = sorted(track)
+        pix, z = cams.select(views).project(torch.from_numpy(X[None]))
+        err = np.linalg.norm(pix[:, 0].numpy() - np.stack([xy[v][track[v]] for v in views]), axis=1)
+        return bool((z.numpy() > 0).all() and err.max() <= cfg.max_reproj_px)
+
+    axes = cameras.R[:, 2].double().numpy()  # optical axes in the world
+    order = sorted(((float(axes[i] @ axes[j]), i, j) for i in range(V) for j in range(i + 1, V)), reverse=True)
+    for cos, i, j in order:
+        if cos < np.cos(np.radians(cfg.new_track_angle_deg)):
+            continue
+        pairs, cost = _pair_candidates(cameras, i, j, norm, hull, cfg)
+        if len(pairs) == 0:
+            continue
+        table = np.full((len(xy[i]), len(xy[j])), np.inf)
+        table[pairs[:, 0], pairs[:, 1]] = cost
+        bj, bi = table.argmin(axis=1), table.argmin(axis=0)
+        a = np.arange(len(xy[i]))
+        mutual = (bi[bj] == a) & np.isfinite(table[a, bj])
+        for k in np.argsort(table[a, bj]):
+            if not mutual[k]:
+                continue
+            ra, rb = find(int(offsets[i] + k)), find(int(offsets[j] + bj[k]))
+            if ra == rb or set(members[ra]) & set(members[rb]):
+                continue
+            union = {**members[ra], **members[rb]}
+            if len(union) >= 3 and not consistent(union):
+                continue
+            lo, hi = min(ra, rb), max(ra, rb)
+            parent[hi] = lo
+            members[lo] = union
+            del members[hi]
+    tracks = [t for t in members.values() if len(t) >= 2]
+
+    tracks = _confirm_by_topology(cameras, tracks, xy, norm, detections, cfg)
+    return [sorted(t.items()) for t in _grow(cameras, tracks, xy, norm, hull, detections, cfg)]
+
+
+def _neighbours(xy: list[np.ndarray], detections: list[ViewCrosses]) -> list[list[set[int]]]:
+    """Per view, per detection, the detections it is linked to in the 2-D grid graph."""
+    nbrs: list[list[set[int]]] = [[set() for _ in range(len(x))] for x in xy]
+    for v, det in enumerate(detections):
+        for p, q in det.links:
+            nbrs[v][int(p)].add(int(q))
+            nbrs[v][int(q)].add(int(p))
+    return nbrs
+
+
+def _confirm_by_topology(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray],
+                         norm: list[np.ndarray], detections: list[ViewCrosses], cfg: MatchConfig) -> list[dict[int, int]]:
+    """Keep the tracks that the grid's topology confirms.
+
+    A neighbour track supports a track when, in two of the track's views, it holds a detection linked to the
+    track's detection (the same grid neighbour in both views) and its point lies within ``max_link_length``.
+    Two-view tracks need ``min_link_support`` supporting neighbours, tracks of three or more views one.
+    Accidental matches (a cross paired with a cross of another segment, or of the mirror-image limb) have
+    neighbours that belong to different crosses. Repeated until nothing more is dropped.
+    """
+    nbrs = _neighbours(xy, detections)
+    points = [_track_point(cameras, norm, t) for t in tracks]
+    while True:
+        owner = {(v, d): k for k, tr in enumerate(tracks) for v, d in tr.items()}
+        keep = []
+        for k, tr in enumerate(tracks):
+            views = sorted(tr)
+            support = set()
+            for a, v in enumerate(views):
+                left = {owner.get((v, x)) for x in nbrs[v][tr[v]]} - {None}
+                for u in views[a + 1:]:
+                    right = {owner.get((u, x)) for x in nbrs[u][tr[u]]} - {None}
+                    support |= {q for q in left & right
+                                if np.linalg.norm(points[q] - points[k]) < cfg.max_link_length}
+            if len(support) >= (cfg.min_link_support if len(tr) == 2 else 1):
+                keep.append(k)
+        if len(keep) == len(tracks):
+            return tracks
+        tracks = [tracks[k] for k in keep]
+        points = [points[k] for k in keep]
+
+
+def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], norm: list[np.ndarray],
+          hull: list[np.ndarray], detections: list[ViewCrosses], cfg: MatchConfig) -> list[dict[int, int]]:
+    """Grow the tracks along the grid: the free neighbours of one track in two of its views are matched.
+
+    A cross next to a matched one is one of its (at most four) grid neighbours in every view, so its match
+    is sought among the neighbours of the matched cross only, in any pair of the views that see that one
+    (wide pairs included), with the epipolar and hull tests of :func:`_pair_candidates`. The new track is
+    extended to the track's other views by the free neighbour that keeps it consistent.
+    """
+    V = len(cameras)
+    cams = cameras.to(dtype=torch.float64)
+    nbrs = _neighbours(xy, detections)
+    costs: dict[tuple[int, int], dict[tuple[int, int], float]] = {}
+    for i in range(V):
+        for j in range(i + 1, V):
+            pairs, cost = _pair_candidates(cameras, i, j, norm, hull, cfg)
+            costs[(i, j)] = {(int(a), int(b)): float(c) for (a, b), c in zip(pairs, cost)}
+
+    def consistent(track: dict[int, int]) -> bool:
+        X = _track_point(cameras, norm, track)
+        views = sorted(track)
+        pix, z = cams.select(views).project(torch.from_numpy(X[None]))
+        err = np.linalg.norm(pix[:, 0].numpy() - np.stack([xy[v][track[v]] for v in views]), axis=1)
+        return bool((z.numpy() > 0).all() and err.max() <= cfg.max_reproj_px)
+
+    owner: set[tuple[int, int]] = {(v, d) for t in tracks for v, d in t.items()}
+    queue = list(tracks)
+    out = list(tracks)
+    while queue:
+        t = queue.pop()
+        views = sorted(t)
+        options = []
+        for a_i, v in enumerate(views):
+            for u in views[a_i + 1:]:
+                table = costs[(v, u)]
+                for d in nbrs[v][t[v]]:
+                    for e in nbrs[u][t[u]]:
+                        c = table.get((d, e))
+                        if c is not None and (v, d) not in owner and (u, e) not in owner:
+                            options.append((c, v, d, u, e))
+        for c, v, d, u, e in sorted(options):
+            if (v, d) in owner or (u, e) in owner:
+                continue
+            new = {v: d, u: e}
+            for w in views:
+                if w in new:
+                    continue
+                for f in nbrs[w][t[w]]:
+                    if (w, f) not in owner and consistent({**new, w: f}):
+                        new[w] = f
+                        break
+            if len(new) >= 3 and not consistent(new):
+                continue
+            if np.linalg.norm(_track_point(cameras, norm, new) - _track_point(cameras, norm, t)) > cfg.max_link_length:
+                continue
+            owner.update(new.items())
+            out.append(new)
+            queue.append(new)
+    return out
+
+
+def _track_point(cameras: Cameras, norm: list[np.ndarray], track: dict[int, int]) -> np.ndarray:
+    """DLT point ``(3,)`` of one track (view -> detection)."""
+    views = sorted(track)
+    nrm = np.stack([norm[v][track[v]] for v in views])[None]
+    return triangulate_dlt(cameras.select(views), nrm, np.ones((1, len(views)), bool))[0]
+
+
+def clean_tracks(cameras: Cameras, groups: list[list[tuple[int, int]]], norm: list[np.ndarray],
+                 xy: list[np.ndarray], cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Turn groups of matched detections into consistent tracks.
+
+    Each group is triangulated from all its observations; while the worst observation reprojects over
+    ``max_reproj_px`` (or a view appears twice), it is dropped and the rest re-triangulated.
+
+    Args:
+        cameras: the rig; groups: lists of ``(view, detection)``; norm, xy: per view ``(N_v, 2)`` normalised
+            and pixel coordinates; cfg: the thresholds.
+
+    Returns:
+        ``obs (P, V)`` detection indices (``-1``: none) and ``points (P, 3)`` of the tracks with at least
+        ``min_views`` views.
+    """
+    V = len(cameras)
+    P = len(groups)
+    size = max((len(g) for g in groups), default=0)
+    # padded observation lists: (P, S) view, detection
+    gv = np.full((P, size), -1)
+    gd = np.full((P, size), -1)
+    for p, g in enumerate(groups):
+        gv[p, :len(g)] = [v for v, _ in g]
+        gd[p, :len(g)] = [d for _, d in g]
+    active = gv >= 0
+    cams = cameras.to(dtype=torch.float64)
+    for _ in range(size):
+        # one observation per view: duplicates are resolved by the error below (both kept for now, DLT uses all)
+        nrm = np.zeros((P, size, 2))
+        pix = np.zeros((P, size, 2))
+        for v in range(V):
+            sel = active & (gv == v)
+            nrm[sel] = norm[v][gd[sel]]
+            pix[sel] = xy[v][gd[sel]]
+        X = _dlt_lists(cameras, gv, nrm, active)
+        proj, z = cams.project(torch.from_numpy(np.nan_to_num(X)))  # (V, P, 2)
+        proj = proj.numpy()
+        err = np.full((P, size), -np.inf)
+        rows, cols = np.nonzero(active)
+        err[rows, cols] = np.linalg.norm(proj[gv[rows, cols], rows] - pix[rows, cols], axis=-1)
+        dup = np.zeros_like(active)
+        for v in range(V):
+            dup |= (((gv == v) & active).sum(axis=1, keepdims=True) > 1) & (gv == v) & active
+        worst = err.argmax(axis=1)
+        bad = (err.max(axis=1) > cfg.max_reproj_px) | dup.any(axis=1)
+        bad &= active.sum(axis=1) > 0
+        if not bad.any():
+            break
+        active[np.nonzero(bad)[0], worst[bad]] = False
+    keep = active.sum(axis=1) >= cfg.min_views
+    obs = np.full((int(keep.sum()), V), -1)
+    for k, p in enumerate(np.nonzero(keep)[0]):
+        for s in np.nonzero(active[p])[0]:
+            obs[k, gv[p, s]] = gd[p, s]
+    return obs, X[keep]
+
+
+def _dlt_lists(cameras: Cameras, gv: np.ndarray, nrm: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """DLT over padded observation lists: ``gv (P, S)`` views, ``nrm (P, S, 2)``, ``active (P, S)``."""
+    Pm = _projection_matrices(cameras)[np.clip(gv, 0, None)]  # (P, S, 3, 4)
+    w = active.astype(float)[..., None]
+    rows_u = (nrm[..., 0:1] * Pm[..., 2, :] - Pm[..., 0, :]) * w
+    rows_v = (nrm[..., 1:2] * Pm[..., 2, :] - Pm[..., 1, :]) * w
+    A = np.concatenate([rows_u, rows_v], axis=1)
+    _, _, vt = np.linalg.svd(A)
+    X = vt[:, -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = X[:, :3] / X[:, 3:4]
+    out[active.sum(axis=1) < 2] = np.nan
+    return out
+
+
+def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detections: list[ViewCrosses],
+                cfg: MatchConfig | None = None) -> Reconstruction:
+    """Match the crosses of all views, triangulate them and link them into the 3-D grid graph.
+
+    Args:
+        cameras: the rig (``V >= 2`` views).
+        images: ``V`` grey images ``(H_v, W_v)`` uint8 (for the silhouettes).
+        detections: ``V`` per-view crosses (:func:`suittrack.acquire.crosses.detect_crosses`).
+        cfg: thresholds (:class:`MatchConfig`).
+
+    Returns:
+        The :class:`Reconstruction`.
+
+    Raises:
+        SuitTrackError: fewer than two cameras, or no cross seen by two views.
+    """
+    cfg = cfg or MatchConfig()
+    V = len(cameras)
+    if V < 2:
+        raise SuitTrackError(f"acquisition needs at least two calibrated cameras, got {V}")
+    if len(images) != V or len(detections) != V:
+        raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images and {len(detections)} detection sets")
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cfg.hull_dilate_px + 1,) * 2)
+    masks = [cv2.dilate(silhouette(im, cfg.silhouette_delta, cfg.silhouette_close_px).astype(np.uint8), kernel) > 0
+             for im in images]
+    xy = [d.xy for d in detections]
+    norm = [undistort_normalized(cameras, v, xy[v]) for v in range(V)]
+    hull = [hull_entry_points(cameras, masks, v, xy[v], cfg.depth_range, cfg.hull_step) for v in range(V)]
+
+    groups = _match_pairs(cameras, xy, norm, hull, detections, cfg)
+    if not groups:
+        raise SuitTrackError("acquisition: no cross was matched between two views (is the suit in the images?)")
+    obs, X = clean_tracks(cameras, groups, norm, xy, cfg)
+    if len(obs) == 0:
+        raise SuitTrackError("acquisition: no cross was triangulated consistently in two or more views")
+    obs, X, err = _refine(cameras, obs, X, xy, cfg)
+    links, votes = _link(obs, detections, X)
+    pix = _gather(obs, xy)
+    return Reconstruction(X, obs, pix, err, links, votes, hull)
+
+
+def _gather(obs: np.ndarray, xy: list[np.ndarray]) -> np.ndarray:
+    """``(P, V, 2)`` observed pixels of the tracks (NaN where unobserved)."""
+    out = np.full(obs.shape + (2,), np.nan)
+    for v, pts in enumerate(xy):
+        sel = obs[:, v] >= 0
+        out[sel, v] = pts[obs[sel, v]]
+    return out
+
+
+def _refine(cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarray],
+            cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Refine the points, drop observations that reproject over ``max_reproj_px``, refine again."""
+    X, err = refine_points(cameras, X, _gather(obs, xy), obs >= 0, cfg.refine_iters)
+    obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
+    keep = (obs >= 0).sum(axis=1) >= cfg.min_views
+    obs = obs[keep]
+    X, err = refine_points(cameras, X[keep], _gather(obs, xy), obs >= 0, cfg.refine_iters)
+    return obs, X, err
+
+
+def _link(obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """3-D links from the views' 2-D links, kept when at least half of the views that see both ends link them."""
+    votes: dict[tuple[int, int], int] = {}
+    point_of = []
+    for v, det in enumerate(detections):
+        lut = np.full(len(det.xy), -1)
+        sel = obs[:, v] >= 0
+        lut[obs[sel, v]] = np.nonzero(sel)[0]
+        point_of.append(lut)
+        for a, b in det.links:
+            p, q = lut[a], lut[b]
+            if p >= 0 and q >= 0 and p != q:
+                key = (int(min(p, q)), int(max(p, q)))
+                votes[key] = votes.get(key, 0) + 1
+    if not votes:
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
+    links = np.array(list(votes.keys()), np.int64)
+    count = np.array(list(votes.values()), np.int64)
+    both = ((obs[links[:, 0]] >= 0) & (obs[links[:, 1]] >= 0)).sum(axis=1)
+    keep = 2 * count >= both
+    return links[keep], count[keep]

@@ -1,0 +1,642 @@
+"""The suit model from the triangulated grid of a capture in the calibration pose (paper section 5.1).
+
+Input: the 3-D crosses of one frame (:class:`suittrack.acquire.matching.Reconstruction`), optionally already
+labelled with their segment, ring and meridian. Steps (all in world metres unless noted):
+
+1. **Segments.** Without labels, the crosses are split into the connected components of the 3-D grid graph
+   (no grid line crosses a joint), and each component goes to the segment of a template in the calibration
+   pose that its crosses lie closest to (the default humanoid, scaled to the capture's height and placed on
+   the torso, the largest component; both headings along the torso's lateral axis are tried).
+2. **Bones.** Each segment's axis is fitted through the centres of its rings (crosses grouped by height
+   along the axis, a circle fitted to each), refined three times.
+3. **Joint centres** follow from the grid's ends: the first and last rings of a segment lie ``margin`` from
+   its joints, and the margin is measured as half the gap between the rings at the knees and elbows. The
+   tops of the thighs hide under the torso's lower edge, so the hips are where the thighs' bones meet the
+   pelvis plane, placed with the template's proportion above the torso's first ring.
+4. **Front and back.** The grid is symmetric; the calibration pose bends the elbows a few degrees forward,
+   so the side to which the forearms bend is the front (or ``forward`` is given).
+5. **Chain and pose.** The 24-DOF chain is assembled with the measured joint centres and lengths
+   (:func:`suittrack.body.humanoid.assemble_humanoid`) and its calibration pose is fitted to the measured
+   joint centres (Gauss-Newton; the twists about the bones are not observable in one static pose and are
+   taken as zero, as in any static calibration trial).
+6. **Grid.** In each segment's local frame at that pose, crosses are grouped into rings (height) and
+   meridians (parametric angle); each ring's ellipse ``x^2/rx^2 + y^2/ry^2 = 1`` is fitted by linear least
+   squares; the rings' radii are the knots of the profile (extended linearly to the segment's ends); ring
+   heights and meridian angles are the groups' means: the paper's "curves and conics".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from suittrack.body.humanoid import SEGMENTS, assemble_humanoid, build_humanoid
+from suittrack.body.model import BodyModel
+from suittrack.body.suit import CylinderShape, SegmentGrid
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.se3 import rotmat_to_rotvec
+
+__all__ = ["ModelConfig", "AcquiredModel", "build_model", "fit_pose", "calibration_pose"]
+
+_LIMBS = {"thigh": "shank", "upperarm": "forearm"}  # proximal -> distal segment kind
+_TWISTS = ("hip_l_rot", "hip_r_rot", "shoulder_l_twist", "shoulder_r_twist", "elbow_l_twist", "elbow_r_twist")
+
+
+@dataclass
+class ModelConfig:
+    """Parameters of :func:`build_model`.
+
+    Attributes:
+        name: name of the acquired model.
+        line_width: printed width of the grid's lines, metres (the crosses do not measure it).
+        margin: distance from a segment's joint to its first ring, metres; ``None`` measures it.
+        ring_gap: a gap in height larger than this separates two rings, metres.
+        meridian_gap_deg: a gap in angle larger than this separates two meridians, degrees.
+        min_ring_points: crosses a ring needs; min_meridian_points: crosses a meridian needs.
+        min_component: crosses a grid component needs to be assigned a segment.
+        min_segment_points: crosses a segment needs to be measured (a shank or forearm with fewer is placed in
+            line with its parent, with the template's proportions, until a labelled pass measures it).
+        min_bend_deg: elbow bend that tells the front, degrees.
+        max_torso_aspect: the torso's lateral direction comes from its cross-section's long axis when its depth
+            over width is under this, else from the hips.
+        forward: ``None`` (from the elbows' bend) or a world direction ``[x, y, z]`` the person faces.
+        shoulder_abd_deg, hip_abd_deg, elbow_flex_deg: the calibration pose the template is placed in.
+    """
+
+    name: str = "acquired"
+    line_width: float = 0.016
+    margin: float | None = None
+    ring_gap: float = 0.025
+    meridian_gap_deg: float = 8.0
+    min_ring_points: int = 3
+    min_meridian_points: int = 2
+    min_component: int = 4
+    min_segment_points: int = 6
+    min_bend_deg: float = 1.0
+    max_torso_aspect: float = 0.9
+    forward: list[float] | None = None
+    shoulder_abd_deg: float = 85.0
+    hip_abd_deg: float = 8.0
+    elbow_flex_deg: float = 5.0
+
+
+@dataclass
+class AcquiredModel:
+    """The result of :func:`build_model`.
+
+    Attributes:
+        model: the body model (rest pose as the default suit's, so pose vectors mean the same).
+        pose: ``(D,)`` its calibration pose in the capture.
+        segment, ring, meridian: ``(P,)`` labels of the input points (``-1``: not used).
+        joints: ``{name: (3,)}`` measured world joint centres.
+        margin: the grid margin used, metres.
+        info: diagnostics: ``forward_from`` (``config``, ``elbows`` or ``provisional`` when the forearms are not
+            measured yet and the sides come from the template's heading or the input labels), ``elbow_bend_deg``,
+            ``weak_segments``, the pose fit's residual ...
+    """
+
+    model: BodyModel
+    pose: np.ndarray
+    segment: np.ndarray
+    ring: np.ndarray
+    meridian: np.ndarray
+    joints: dict[str, np.ndarray]
+    margin: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def calibration_pose(model: BodyModel, cfg: ModelConfig, heading: float = 0.0,
+                     root: np.ndarray | None = None) -> np.ndarray:
+    """The nominal calibration pose ``(D,)`` of a humanoid (arms out, legs apart), at ``heading`` radians."""
+    ix = {n: i for i, n in enumerate(model.skeleton.dof_names)}
+    pose = np.zeros(model.num_dofs)
+    for s in ("l", "r"):
+        pose[ix[f"shoulder_{s}_abd"]] = np.radians(cfg.shoulder_abd_deg)
+        pose[ix[f"hip_{s}_abd"]] = np.radians(cfg.hip_abd_deg)
+        pose[ix[f"elbow_{s}_flex"]] = np.radians(cfg.elbow_flex_deg)
+    pose[5] = heading
+    if root is not None:
+        pose[:3] = root
+    return pose
+
+
+def fit_pose(model: BodyModel, targets: dict[str, np.ndarray], init: np.ndarray, fixed: tuple[str, ...] = _TWISTS,
+             iters: int = 30, weights: dict[str, float] | None = None) -> tuple[np.ndarray, float]:
+    """Fit the pose to target positions of named points (Levenberg-Marquardt, autograd Jacobian).
+
+    Args:
+        model: the body model; targets: ``{point name: (3,)}`` world positions; init: ``(D,)`` start pose;
+        fixed: DOF names kept at their initial values; iters: iterations; weights: ``{point name: w}``
+            (default 1).
+
+    Returns:
+        The pose ``(D,)`` and the weighted RMS distance to the targets, metres.
+    """
+    names = model.skeleton.point_names
+    sel = [names.index(n) for n in targets]
+    target = torch.as_tensor(np.stack(list(targets.values())), dtype=torch.float64)
+    w = torch.tensor([(weights or {}).get(n, 1.0) for n in targets], dtype=torch.float64).sqrt()[:, None]
+    free = torch.tensor([n not in fixed for n in model.skeleton.dof_names])
+    q = torch.as_tensor(init, dtype=torch.float64).clone()
+    lam = 1e-3
+
+    def residual(p: torch.Tensor) -> torch.Tensor:
+        return ((model.skeleton.point_positions(p)[sel] - target) * w).reshape(-1)
+
+    r = residual(q)
+    for _ in range(iters):
+        J = torch.autograd.functional.jacobian(residual, q)[:, free]
+        H = J.T @ J
+        g = J.T @ r
+        step = torch.linalg.solve(H + lam * torch.diag(H.diagonal() + 1e-9), -g)
+        trial = q.clone()
+        trial[free] += step
+        rt = residual(trial)
+        if rt.square().sum() < r.square().sum():
+            q, r, lam = trial, rt, lam * 0.3
+            if step.abs().max() < 1e-10:
+                break
+        else:
+            lam *= 10
+    return q.numpy(), float(r.reshape(-1, 3).norm(dim=1).square().sum().div(w.square().sum()).sqrt())
+
+
+def _gaps(values: np.ndarray, gap: float) -> np.ndarray:
+    """Cluster 1-D values: a new cluster starts wherever sorted values jump by more than ``gap``; ``(N,)`` ids."""
+    order = np.argsort(values)
+    ids = np.zeros(len(values), np.int64)
+    ids[order] = np.concatenate([[0], np.cumsum(np.diff(values[order]) > gap)]) if len(values) else []
+    return ids
+
+
+def _circular_gaps(angles: np.ndarray, gap: float) -> np.ndarray:
+    """Cluster angles (radians) by gaps on the circle; ``(N,)`` ids."""
+    a = np.mod(angles, 2 * np.pi)
+    order = np.argsort(a)
+    s = a[order]
+    d = np.diff(np.concatenate([s, [s[0] + 2 * np.pi]]))
+    start = int(np.argmax(d)) + 1  # cut the circle at its largest gap
+    rolled = np.roll(order, -start)
+    vals = np.unwrap(a[rolled])
+    ids = np.zeros(len(a), np.int64)
+    ids[rolled] = np.concatenate([[0], np.cumsum(np.diff(vals) > gap)])
+    return ids
+
+
+def _circle_centre(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
+                   radius: float | None = None) -> tuple[np.ndarray, float, bool]:
+    """Centre of the circle through ``points (N, 3)`` in the plane normal to ``axis``.
+
+    A Kasa fit; when the points cover less than half of the circle seen from that centre and a ``radius`` is
+    given, the centre is refitted with that radius (Gauss-Newton): an arc fixes a circle's centre only when
+    its radius is known.
+
+    Returns:
+        ``centre (3,)``, the radius, and whether the points went half way round.
+    """
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    w = np.cross(axis, u)
+    d = points - origin
+    x, y = d @ u, d @ w
+    sol = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), x * x + y * y, rcond=None)[0]
+    c = sol[:2] / 2
+    r = float(np.sqrt(max(sol[2] + c @ c, 1e-12)))
+    ang = np.sort(np.arctan2(y - c[1], x - c[0]))
+    around = (2 * np.pi - np.diff(np.concatenate([ang, [ang[0] + 2 * np.pi]])).max()) > np.pi
+    if not around and radius is not None:
+        r = radius
+        for _ in range(10):
+            q = np.stack([x - c[0], y - c[1]], axis=1)
+            dist = np.linalg.norm(q, axis=1).clip(1e-9)
+            J = -q / dist[:, None]
+            c = c - np.linalg.lstsq(J, dist - r, rcond=None)[0]
+    h = float(np.mean(d @ axis))
+    return origin + axis * h + u * c[0] + w * c[1], r, bool(around)
+
+
+def _fit_axis(points: np.ndarray, direction: np.ndarray, cfg: ModelConfig,
+              radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A segment's bone line through its ring centres.
+
+    Args:
+        points: ``(N, 3)`` the segment's crosses; direction: ``(3,)`` roughly along the bone (its sign is kept);
+        cfg: the grouping thresholds; radius: a fallback radius for rings seen from one side only (the median
+            radius of the rings seen all round is used first).
+
+    Returns:
+        ``origin (3,)``, unit ``direction (3,)`` and ring ids ``(N,)``.
+    """
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c)
+    axis = vt[0] * np.sign(vt[0] @ direction)
+    origin = c
+    rings = np.zeros(len(points), np.int64)
+    for _ in range(4):
+        rings = _gaps((points - origin) @ axis, cfg.ring_gap)
+        groups = [rings == r for r in np.unique(rings) if (rings == r).sum() >= cfg.min_ring_points]
+        fits = [_circle_centre(points[g], origin, axis) for g in groups]
+        full = [r for _, r, ok in fits if ok]
+        prior = float(np.median(full)) if full else radius
+        fits = [f if f[2] else _circle_centre(points[g], origin, axis, prior) for f, g in zip(fits, groups)]
+        if len(fits) < 2:
+            break
+        C = np.stack([f[0] for f in fits])
+        wts = np.array([g.sum() * (1.0 if f[2] else 0.5) for f, g in zip(fits, groups)])
+        origin = (C * wts[:, None]).sum(axis=0) / wts.sum()
+        _, _, vt = np.linalg.svd((C - origin) * np.sqrt(wts)[:, None])
+        axis = vt[0] * np.sign(vt[0] @ axis)
+    return origin, axis, rings
+
+
+def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) -> tuple[np.ndarray, float]:
+    """Segment index ``(P,)`` of every point (``-1``: unassigned), and the template heading used."""
+    P = len(points)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(P, P)) if len(links) else coo_matrix((P, P))
+    _, comp = connected_components(graph, directed=False)
+    sizes = np.bincount(comp, minlength=comp.max() + 1 if P else 0)
+    if P == 0 or sizes.max() < cfg.min_component:
+        raise SuitTrackError("acquisition: no connected piece of the grid was reconstructed")
+    torso = np.nonzero(comp == sizes.argmax())[0]
+    c = points[torso].mean(axis=0)
+    _, _, vt = np.linalg.svd(points[torso] - c)
+    up = vt[0] * np.sign(vt[0][2])
+    lateral = vt[1] - (vt[1] @ up) * up
+    height = points[:, 2].max() - points[:, 2].min()
+    # the template's crosses span ~1.32 m for a 1.75 m suit (lowest shank ring to highest torso ring)
+    template = build_humanoid({"height": float(np.clip(height * 1.75 / 1.32, 0.6, 2.5))})
+    tc = template.suit.crosses()
+    best = None
+    for sign in (1.0, -1.0):
+        forward = np.cross(sign * lateral, up)  # the template's y (left) along +-lateral
+        heading = float(np.arctan2(forward[1], forward[0]))
+        pose = calibration_pose(template, cfg, heading)
+        frames = template.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
+        X = np.einsum("cij,cj->ci", frames[tc["segment"], :3, :3], tc["local"]) + frames[tc["segment"], :3, 3]
+        torso_t = X[tc["segment"] == 0].mean(axis=0)
+        X = X + (c - torso_t)
+        d = np.linalg.norm(points[:, None] - X[None], axis=-1)
+        nearest = tc["segment"][d.argmin(axis=1)]
+        cost = float(np.median(d.min(axis=1)))
+        if best is None or cost < best[0]:
+            best = (cost, nearest, heading)
+    _, nearest, heading = best
+    seg = np.full(P, -1)
+    for k in np.unique(comp):
+        members = np.nonzero(comp == k)[0]
+        if len(members) < cfg.min_component:
+            continue
+        seg[members] = np.bincount(nearest[members], minlength=len(SEGMENTS)).argmax()
+    return seg, heading
+
+
+def _major_axis(points: np.ndarray, rings: np.ndarray, origin: np.ndarray, axis: np.ndarray,
+                min_points: int = 6) -> tuple[np.ndarray | None, float]:
+    """Direction ``(3,)`` of the long axis of a segment's elliptic cross-section, and its aspect ratio.
+
+    A centred conic ``A x^2 + B xy + C y^2 = 1`` is fitted to every ring with crosses all around it, in the plane
+    normal to ``axis`` through the bone line ``origin + h axis``; the result is the median over those rings
+    (``None, 1.0`` when none qualifies).
+    """
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    w = np.cross(axis, u)
+    angles, aspects = [], []
+    for r in np.unique(rings):
+        d = points[rings == r] - origin
+        d -= np.outer(d @ axis, axis)
+        x, y = d @ u, d @ w
+        if len(x) < min_points or not _covers(np.stack([x, y], axis=1)):
+            continue
+        A, B, C = np.linalg.lstsq(np.stack([x * x, x * y, y * y], axis=1), np.ones(len(x)), rcond=None)[0]
+        ev = np.linalg.eigvalsh([[A, B / 2], [B / 2, C]])
+        if ev.min() <= 0:
+            continue
+        angles.append(0.5 * np.arctan2(B, A - C) + np.pi / 2)  # the small eigenvalue's direction: the long axis
+        aspects.append(np.sqrt(ev.min() / ev.max()))
+    if not angles:
+        return None, 1.0
+    t = 0.5 * np.angle(np.median(np.exp(2j * np.asarray(angles)).real) + 1j * np.median(np.exp(2j * np.asarray(angles)).imag))
+    return np.cos(t) * u + np.sin(t) * w, float(np.median(aspects))
+
+
+def _ellipse(local: np.ndarray, prior: tuple[float, float] | None = None, weight: float = 0.05) -> tuple[float, float]:
+    """Radii ``rx, ry`` of the axis-aligned ellipse ``x^2/rx^2 + y^2/ry^2 = 1`` through ``local (N, >=2)`` points.
+
+    Linear least squares in ``(1/rx^2, 1/ry^2)``, pulled towards ``prior`` radii with ``weight``: a ring seen only
+    from the front and the back fixes ``rx`` and leaves ``ry`` to the prior (the segment's other rings). Without
+    a prior, a circle through the points.
+    """
+    x2, y2 = local[:, 0] ** 2, local[:, 1] ** 2
+    if prior is None:
+        r = float(np.sqrt(x2 + y2).mean())
+        return r, r
+    a0, b0 = 1 / prior[0] ** 2, 1 / prior[1] ** 2
+    A = np.concatenate([np.stack([x2 * a0, y2 * b0], axis=1), np.sqrt(weight) * np.eye(2)])
+    rhs = np.concatenate([np.ones(len(local)), np.sqrt(weight) * np.ones(2)])
+    sol = np.linalg.lstsq(A, rhs, rcond=None)[0] * [a0, b0]
+    if (sol <= 0).any():
+        return prior
+    return float(1 / np.sqrt(sol[0])), float(1 / np.sqrt(sol[1]))
+
+
+def _covers(local: np.ndarray) -> bool:
+    """Whether points ``(N, >=2)`` lie near all four axis directions (a well-posed ellipse fit)."""
+    ang = np.arctan2(local[:, 1], local[:, 0])
+    return all(np.any(np.abs(np.angle(np.exp(1j * (ang - t)))) < np.radians(35)) for t in (0, np.pi / 2, np.pi, -np.pi / 2))
+
+
+def _meridian_groups(rings: np.ndarray, links: np.ndarray) -> np.ndarray:
+    """Meridian ids ``(N,)`` of a segment's crosses: connected through links between adjacent rings.
+
+    Args:
+        rings: ``(N,)`` ring index of each cross, ordered by height (``-1``: none).
+        links: ``(L, 2)`` links between the segment's crosses (local indices).
+
+    Returns:
+        ``(N,)`` group ids (a cross without such a link is its own group).
+    """
+    n = len(rings)
+    along = [(a, b) for a, b in links if rings[a] >= 0 and rings[b] >= 0 and abs(rings[a] - rings[b]) == 1]
+    if not along:
+        return np.arange(n)
+    g = coo_matrix((np.ones(len(along)), tuple(np.array(along).T)), shape=(n, n))
+    return connected_components(g, directed=False)[1]
+
+
+def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
+    """Insert evenly spaced values into gaps wider than 1.5 times the median spacing (an unseen ring or meridian:
+    the inner side of a thigh). ``values (N,)`` sorted; ``period`` for angles (``2 pi``), ``None`` for heights."""
+    gaps = np.diff(np.concatenate([values, [values[0] + period]]) if period else values)
+    step = float(np.median(gaps))
+    out = [values]
+    for k, g in enumerate(gaps):
+        n = int(round(g / step))
+        if g > 1.5 * step and n >= 2:
+            out.append(values[k] + g * np.arange(1, n) / n)
+    filled = np.sort(np.concatenate(out))
+    return np.sort(np.mod(filled, period)) if period else filled
+
+
+def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
+                     rings: np.ndarray | None = None, meridians: np.ndarray | None = None,
+                     links: np.ndarray | None = None) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
+    """Shape and grid of one segment from its crosses in local coordinates ``(N, 3)``.
+
+    Rings are the given ids or groups by height; meridians the given ids or the crosses joined by ``links``
+    ``(L, 2)`` (local indices) between adjacent rings, groups at one angle merged.
+
+    Returns:
+        The shape, the grid, and the ring and meridian index of every cross (``-1``: dropped).
+    """
+    if rings is None:
+        rings = _gaps(local[:, 2], cfg.ring_gap)
+    ring_ids = [r for r in np.unique(rings) if r >= 0 and (rings == r).sum() >= cfg.min_ring_points]
+    if len(ring_ids) < 2:
+        raise SuitTrackError(f"acquisition: fewer than two rings of crosses on a segment ({len(local)} crosses)")
+    covered = [r for r in ring_ids if _covers(local[rings == r])]
+    prior = None
+    if covered:
+        free = np.array([_ellipse(local[rings == r], _ellipse(local[rings == r]), 1e-6) for r in covered])
+        prior = tuple(np.median(free, axis=0))
+    heights, radii = [], []
+    for r in ring_ids:
+        sel = rings == r
+        heights.append(local[sel, 2].mean())
+        radii.append(_ellipse(local[sel], prior, 1e-6 if r in covered else 0.05))
+    order = np.argsort(heights)
+    heights = np.asarray(heights)[order]
+    radii = np.asarray(radii)[order]
+    ring_index = np.full(len(local), -1)
+    for k, r in enumerate(np.asarray(ring_ids)[order]):
+        ring_index[rings == r] = k
+    # meridians: parametric angle on each cross's ring ellipse
+    used = ring_index >= 0
+    rx = np.where(used, radii[np.clip(ring_index, 0, None), 0], 1.0)
+    ry = np.where(used, radii[np.clip(ring_index, 0, None), 1], 1.0)
+    phi = np.arctan2(local[:, 1] / ry, local[:, 0] / rx)
+    if meridians is None:  # crosses linked along a meridian, then groups at one angle merged
+        groups = _meridian_groups(ring_index, links if links is not None else np.zeros((0, 2), np.int64))
+        ids = np.unique(groups[used])
+        means = np.array([np.angle(np.exp(1j * phi[used & (groups == g)]).mean()) for g in ids])
+        merged = dict(zip(ids, _circular_gaps(means, np.radians(cfg.meridian_gap_deg))))
+        meridians = np.array([merged[g] if u else -1 for g, u in zip(groups, used)])
+    mer_ids = [m for m in np.unique(meridians) if m >= 0 and ((meridians == m) & used).sum() >= cfg.min_meridian_points]
+    if len(mer_ids) < 3:
+        raise SuitTrackError(f"acquisition: fewer than three meridians of crosses on a segment ({len(local)} crosses)")
+    angles = np.array([np.mod(np.angle(np.exp(1j * phi[(meridians == m) & used]).mean()), 2 * np.pi) for m in mer_ids])
+    order = np.argsort(angles)
+    mer_index = np.full(len(local), -1)
+    for k, m in enumerate(np.asarray(mer_ids)[order]):
+        mer_index[(meridians == m) & used] = k
+    # profile: knots at the rings, extended linearly (clamped) to the segment's ends
+    lo, hi = length_range
+    def extend(h: float, a: int, b: int) -> np.ndarray:
+        slope = (radii[b] - radii[a]) / (heights[b] - heights[a])
+        return np.clip(radii[a] + slope * (h - heights[a]), 0.5 * radii[a], 1.5 * radii[a])
+    knots = [np.concatenate([[lo], extend(lo, 0, 1)])] if lo < heights[0] else []
+    knots += [np.concatenate([[h], r]) for h, r in zip(heights, radii)]
+    if hi > heights[-1]:
+        knots.append(np.concatenate([[hi], extend(hi, -1, -2)]))
+    shape = CylinderShape(np.stack(knots))
+    grid = SegmentGrid(_fill_gaps(heights, None), _fill_gaps(np.sort(angles), 2 * np.pi), cfg.line_width)
+    return shape, grid, np.where(mer_index >= 0, ring_index, -1), np.where(ring_index >= 0, mer_index, -1)
+
+
+def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None = None,
+                labels: dict[str, np.ndarray] | None = None) -> AcquiredModel:
+    """Build the suit model from the 3-D crosses of a capture in the calibration pose (module docstring).
+
+    Args:
+        points: ``(P, 3)`` world crosses.
+        links: ``(L, 2)`` grid links between them (used to split the grid into segments when unlabelled).
+        cfg: :class:`ModelConfig`.
+        labels: optional ``segment``, ``ring``, ``meridian`` ``(P,)`` int arrays (``-1``: unknown); with them the
+            grouping steps are skipped.
+
+    Returns:
+        The :class:`AcquiredModel`.
+
+    Raises:
+        SuitTrackError: a segment without enough crosses, or an ambiguous front.
+    """
+    cfg = cfg or ModelConfig()
+    points = np.asarray(points, float)
+    links = np.asarray(links, np.int64).reshape(-1, 2)
+    P = len(points)
+    if labels is None:
+        seg, heading = _assign_segments(points, links, cfg)
+    else:
+        seg, heading = np.asarray(labels["segment"]), None
+    # bones in the world: lines through the ring centres, pointing away from the torso
+    axes: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    centre = points[seg == 0].mean(axis=0) if (seg == 0).any() else points.mean(axis=0)
+    ends: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    template = build_humanoid()
+    t_rings = template.suit.segments[0].grid.rings
+    scale = 1.0
+    for i, name in enumerate(SEGMENTS):  # the torso first: it scales the template's radii for the limbs
+        pts = points[seg == i]
+        if len(pts) < cfg.min_segment_points:
+            continue
+        distal = np.array([0, 0, 1.0]) if name == "torso" else pts.mean(axis=0) - centre
+        prof = template.suit.segments[i].shape.profile
+        o, a, rings = _fit_axis(pts, distal, cfg, float(prof[:, 1:].mean()) * scale)
+        h = (pts - o) @ a
+        hs = sorted(h[rings == r].mean() for r in np.unique(rings) if (rings == r).sum() >= cfg.min_ring_points)
+        if len(hs) >= 2:
+            axes[name] = (o, a, rings)
+            ends[name] = (o + a * hs[0], o + a * hs[-1])
+            if name == "torso":
+                scale = (hs[-1] - hs[0]) / float(t_rings[-1] - t_rings[0])
+    weak = {n for n in SEGMENTS if n not in axes}
+    required = sorted(n for n in weak if n.split("_")[0] in ("torso", "thigh"))
+    if required:
+        counts = np.bincount(seg[seg >= 0], minlength=len(SEGMENTS))
+        raise SuitTrackError(f"acquisition: too few crosses were reconstructed on segments {required} "
+                             f"({[int(counts[SEGMENTS.index(n)]) for n in required]} crosses, need two rings of "
+                             f"{cfg.min_ring_points})")
+    gaps = [0.5 * np.linalg.norm(ends[f"{dist}_{s}"][0] - ends[f"{prox}_{s}"][1])
+            for prox, dist in _LIMBS.items() for s in ("l", "r") if f"{dist}_{s}" in ends and f"{prox}_{s}" in ends]
+    if cfg.margin is not None:
+        margin = float(cfg.margin)
+    elif gaps:
+        margin = float(np.median(gaps))
+    else:
+        raise SuitTrackError("acquisition: no knee or elbow with both segments reconstructed to measure the grid's "
+                             "margin; pass acquire.model.margin=<metres>")
+    # hips: the top of a thigh's grid hides under the torso's lower edge, so its grid end is not seen; the hip
+    # centre is where the thigh's bone meets the pelvis plane, the template's distance above the torso's first
+    # ring (the one proportion a static capture cannot measure; the template is scaled by the torso's rings)
+    up = axes["torso"][1]
+    template = build_humanoid({"height": 1.75 * scale})
+    plane = ends["torso"][0] - up * float(template.suit.segments[0].grid.rings[0])
+    joints: dict[str, np.ndarray] = {}
+    for s in ("l", "r"):
+        o, a, _ = axes[f"thigh_{s}"]
+        joints[f"hip_{s}"] = o + a * float((plane - o) @ up) / float(a @ up)
+    joints["pelvis"] = ends["torso"][0] + up * float((plane - ends["torso"][0]) @ up)  # on the torso's axis
+    joints["neck"] = ends["torso"][1] + margin * up
+    left = joints["hip_l"] - joints["hip_r"]
+    left -= (left @ up) * up
+    left /= np.linalg.norm(left)
+    # the torso is wider than deep: its cross-section's long axis is the lateral direction, more precise than
+    # the line through the hips
+    major, aspect = _major_axis(points[seg == 0], axes["torso"][2], axes["torso"][0], up)
+    if major is not None and aspect < cfg.max_torso_aspect:
+        left = major * np.sign(major @ left)
+    forward = np.cross(left, up)
+
+    # a segment with too few crosses (an arm seen edge-on) keeps the template's proportions and calibration
+    # pose; a later pass (labels from this model) measures it
+    tpose = calibration_pose(template, cfg, root=joints["pelvis"])
+    tpose[3:6] = rotmat_to_rotvec(torch.as_tensor(np.stack([forward, left, up], axis=1))).numpy()
+    tj = dict(zip(template.skeleton.point_names, template.skeleton.point_positions(torch.as_tensor(tpose)).numpy()))
+    derived: set[str] = set()  # joints placed by the template, weighted down in the pose fit
+    for s in ("l", "r"):
+        for prox, dist, j0, j1, j2 in (("thigh", "shank", "hip", "knee", "ankle"), ("upperarm", "forearm", "shoulder", "elbow", "wrist")):
+            pn, dn = f"{prox}_{s}", f"{dist}_{s}"
+            a, b, c_ = f"{j0}_{s}", f"{j1}_{s}", f"{j2}_{s}"
+            if prox == "thigh":
+                pass  # the hips, above
+            elif pn in ends:
+                joints[a] = ends[pn][0] - margin * axes[pn][1]
+            else:
+                joints[a] = tj[a]
+                derived.add(a)
+            if pn in ends and dn in ends:
+                joints[b] = 0.5 * (ends[pn][1] + ends[dn][0])
+            elif pn in ends:
+                joints[b] = ends[pn][1] + margin * axes[pn][1]
+            elif dn in ends:
+                joints[b] = ends[dn][0] - margin * axes[dn][1]
+            else:
+                joints[b] = joints[a] + tj[b] - tj[a]
+                derived.add(b)
+            if dn in ends:
+                joints[c_] = ends[dn][1] + margin * axes[dn][1]
+            else:
+                joints[c_] = joints[b] + tj[c_] - tj[b]
+                derived.add(c_)
+
+    # front from the elbows' bend (the calibration pose flexes them forward)
+    bends = []
+    for s in ("l", "r"):
+        if f"forearm_{s}" in axes and f"upperarm_{s}" in axes:
+            upper, fore = axes[f"upperarm_{s}"][1], axes[f"forearm_{s}"][1]
+            bends.append(float(np.degrees(np.arcsin(np.clip((fore - (fore @ upper) * upper) @ forward, -1, 1)))))
+    info: dict[str, Any] = {"elbow_bend_deg": bends, "weak_segments": sorted(weak), "margin_gaps_mm": [g * 1e3 for g in gaps]}
+    flip = False
+    if cfg.forward is not None:
+        flip = float(np.asarray(cfg.forward, float) @ forward) < 0
+        info["forward_from"] = "config"
+    elif bends and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg):
+        flip = max(bends) < -cfg.min_bend_deg
+        info["forward_from"] = "elbows"
+    else:
+        info["forward_from"] = "provisional"  # the template's heading or the labels' sides; see AcquiredModel
+    if flip:  # the person faces the other way: left and right swap
+        swap = {n: n[:-1] + ("r" if n.endswith("l") else "l") for n in SEGMENTS[1:]}
+        remap = np.array([SEGMENTS.index(swap.get(n, n)) for n in SEGMENTS])
+        seg = np.where(seg >= 0, remap[np.clip(seg, 0, None)], -1)
+        weak = {swap.get(n, n) for n in weak}
+        joints = {(k[:-1] + ("r" if k.endswith("l") else "l")) if k[-2:] in ("_l", "_r") else k: v for k, v in joints.items()}
+        left, forward = -left, -forward
+    R_torso = np.stack([forward, left, up], axis=1)  # columns: torso x, y, z in the world
+    pelvis = joints["pelvis"]
+    to_torso = lambda p: R_torso.T @ (p - pelvis)  # noqa: E731
+    lengths = {"torso": float(to_torso(joints["neck"])[2])}
+    for s in ("l", "r"):
+        lengths[f"thigh_{s}"] = float(np.linalg.norm(joints[f"knee_{s}"] - joints[f"hip_{s}"]))
+        lengths[f"shank_{s}"] = float(np.linalg.norm(joints[f"ankle_{s}"] - joints[f"knee_{s}"]))
+        lengths[f"upperarm_{s}"] = float(np.linalg.norm(joints[f"elbow_{s}"] - joints[f"shoulder_{s}"]))
+        lengths[f"forearm_{s}"] = float(np.linalg.norm(joints[f"wrist_{s}"] - joints[f"elbow_{s}"]))
+    hips = {s: to_torso(joints[f"hip_{s}"]) for s in ("l", "r")}
+    shoulders = {s: to_torso(joints[f"shoulder_{s}"]) for s in ("l", "r")}
+
+    # chain with placeholder dress, calibration pose fitted to the joint centres
+    template = build_humanoid()
+    shapes = {n: template.suit.segments[i].shape for i, n in enumerate(SEGMENTS)}
+    grids = {n: template.suit.segments[i].grid for i, n in enumerate(SEGMENTS)}
+    bare = assemble_humanoid(cfg.name, hips, shoulders, lengths, shapes, grids)
+    init = calibration_pose(bare, cfg, root=pelvis)
+    init[3:6] = rotmat_to_rotvec(torch.as_tensor(R_torso)).numpy()
+    # the torso's frame is measured (its axis and the hips); the limbs' angles are fitted to the joint centres
+    pose, rms = fit_pose(bare, joints, init, fixed=_TWISTS + tuple(bare.skeleton.dof_names[:6]),
+                         weights={n: 0.01 for n in derived})
+    info["pose_fit_rms_mm"] = rms * 1e3
+    frames = bare.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
+
+    ring = np.full(P, -1)
+    meridian = np.full(P, -1)
+    for s, name in enumerate(SEGMENTS):
+        idx = np.nonzero(seg == s)[0]
+        if name in weak:
+            seg[idx] = -1
+            k = lengths[name] / template.suit.segments[s].shape.h_range[1]
+            shapes[name] = template.suit.segments[s].shape.scaled(k, k)
+            g = template.suit.segments[s].grid
+            grids[name] = SegmentGrid(g.rings * k, g.meridians, g.line_width)
+            continue
+        F = frames[s]
+        local = (points[idx] - F[:3, 3]) @ F[:3, :3]
+        # the torso's grid starts ``margin`` above its lower end (below the pelvis)
+        span = (min(local[:, 2].min(), 0.0) - margin, lengths["torso"]) if name == "torso" else (0.0, lengths[name])
+        rl = None if labels is None else np.asarray(labels["ring"])[idx]
+        ml = None if labels is None else np.asarray(labels["meridian"])[idx]
+        lut = np.full(P, -1)
+        lut[idx] = np.arange(len(idx))
+        seg_links = lut[links[(lut[links] >= 0).all(axis=1)]] if len(links) else np.zeros((0, 2), np.int64)
+        shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links)
+        shapes[name], grids[name] = shape, grid
+        ring[idx], meridian[idx] = r_idx, m_idx
+    model = assemble_humanoid(cfg.name, hips, shoulders, lengths, shapes, grids)
+    info["heading_template"] = heading
+    info["crosses"] = {n: int((seg == i).sum()) for i, n in enumerate(SEGMENTS)}
+    info["rings"] = {n: len(grids[n].rings) for n in SEGMENTS}
+    return AcquiredModel(model, pose, np.where(ring >= 0, seg, -1), ring, meridian, joints, margin, info)

@@ -1,0 +1,275 @@
+"""Model acquisition end to end: crosses in every view -> 3-D grid -> suit model, refined by the model itself.
+
+1. :func:`suittrack.acquire.crosses.detect_crosses` in every view.
+2. :func:`suittrack.acquire.matching.reconstruct`: matched, triangulated, linked crosses (the *bootstrap*:
+   conservative, so it misses crosses seen at grazing angles and parts of the arms, but few of its points are
+   wrong).
+3. :func:`suittrack.acquire.model.build_model` on the bootstrap.
+4. ``passes`` times: the model's crosses at its calibration pose are projected into every view that sees them
+   (analytic self-occlusion, :func:`suittrack.body.visibility.visible_points`) and each takes the mutually
+   nearest detection within ``assoc_px``; every cross with two or more detections is triangulated (DLT, then
+   Gauss-Newton on the reprojection error, observations over ``matching.max_reproj_px`` dropped) and the model
+   is rebuilt from these labelled crosses. The labels come from the model, so the grid's periodicity no longer
+   matters: only the model's error (a few millimetres after the bootstrap) has to stay under half the spacing.
+5. The 3-D grid graph: two crosses are linked when they are neighbours on a ring or a meridian and some view
+   links their detections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from suittrack.acquire.crosses import CrossConfig, ViewCrosses, detect_crosses
+from suittrack.acquire.matching import MatchConfig, Reconstruction, reconstruct, refine_points, triangulate_dlt, undistort_normalized
+from suittrack.acquire.model import AcquiredModel, ModelConfig, build_model
+from suittrack.body.model import BodyModel
+from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
+from suittrack.body.visibility import visible_points
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["AcquireConfig", "Acquisition", "acquire", "associate", "grid_links", "model_crosses", "with_end_rings"]
+
+
+@dataclass
+class AcquireConfig:
+    """Parameters of :func:`acquire`: the three stages' configs plus the refinement passes.
+
+    Attributes:
+        crosses, matching, model: :class:`CrossConfig`, :class:`MatchConfig`, :class:`ModelConfig`.
+        assoc_px: per refinement pass (step 4), the largest distance from a model cross's projection to its
+            detection, pixels; the last value also serves the final measurement.
+        assoc_mm: per pass, the largest distance from a model cross to its triangulated point, millimetres.
+        weak_assoc_px, weak_assoc_mm: the same for segments not measured yet (placed by the template).
+        assoc_min_cos: facing threshold of the model's crosses for association.
+    """
+
+    crosses: CrossConfig = field(default_factory=CrossConfig)
+    matching: MatchConfig = field(default_factory=MatchConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    assoc_px: tuple[float, ...] = (6.0, 4.0, 3.0, 3.0)
+    assoc_mm: tuple[float, ...] = (25.0, 12.0, 8.0, 8.0)
+    weak_assoc_px: float = 8.0
+    weak_assoc_mm: float = 60.0
+    assoc_min_cos: float = 0.05
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any] | None) -> "AcquireConfig":
+        """From a nested dict (a Hydra ``acquire`` group); unknown keys raise :class:`SuitTrackError`."""
+        doc = dict(doc or {})
+        parts = {"crosses": CrossConfig, "matching": MatchConfig, "model": ModelConfig}
+        kwargs: dict[str, Any] = {}
+        for key, value in doc.items():
+            if key in parts:
+                try:
+                    kwargs[key] = parts[key](**dict(value or {}))
+                except TypeError as exc:
+                    raise SuitTrackError(f"acquire.{key}: {exc}") from None
+            elif key in ("assoc_px", "assoc_mm"):
+                kwargs[key] = tuple(float(x) for x in value)
+            elif key in ("weak_assoc_px", "weak_assoc_mm", "assoc_min_cos"):
+                kwargs[key] = float(value)
+            else:
+                raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, "
+                                     "assoc_px, assoc_mm, weak_assoc_px, weak_assoc_mm or assoc_min_cos")
+        return cls(**kwargs)
+
+
+@dataclass
+class Acquisition:
+    """What :func:`acquire` found.
+
+    Attributes:
+        model: the acquired body model; pose: ``(D,)`` its calibration pose in the capture.
+        points: ``(P, 3)`` the final 3-D crosses; segment, ring, meridian: ``(P,)`` their labels in ``model``.
+        obs: ``(P, V)`` detection index per view (``-1``: none); residual: ``(P, V)`` reprojection errors, px.
+        links: ``(L, 2)`` grid links between the points.
+        detections: the per-view crosses; bootstrap: the model-free reconstruction of step 2.
+        info: diagnostics of the model fits.
+    """
+
+    model: BodyModel
+    pose: np.ndarray
+    points: np.ndarray
+    segment: np.ndarray
+    ring: np.ndarray
+    meridian: np.ndarray
+    obs: np.ndarray
+    residual: np.ndarray
+    links: np.ndarray
+    detections: list[ViewCrosses]
+    bootstrap: Reconstruction
+    info: dict[str, Any]
+
+
+def model_crosses(model: BodyModel, pose: np.ndarray) -> np.ndarray:
+    """World positions ``(C, 3)`` of the model's crosses (order of ``model.suit.crosses()``) at ``pose (D,)``."""
+    c = model.suit.crosses()
+    frames = model.skeleton.segment_transforms(torch.as_tensor(pose, dtype=torch.float64)).numpy()
+    return np.einsum("cij,cj->ci", frames[c["segment"], :3, :3], c["local"]) + frames[c["segment"], :3, 3]
+
+
+def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses],
+              max_px: float | np.ndarray, min_cos: float = 0.05) -> np.ndarray:
+    """Detections of the model's crosses: per view, mutual nearest neighbours within ``max_px``.
+
+    Args:
+        model: the body model; pose: ``(D,)``; cameras: the rig; detections: ``V`` per-view crosses.
+        max_px: largest distance, pixels, for all crosses or per cross ``(C,)``; min_cos: facing threshold.
+
+    Returns:
+        ``(C, V)`` detection index of model cross ``c`` in view ``v`` (``-1``: none); crosses in the order of
+        ``model.suit.crosses()``.
+    """
+    c = model.suit.crosses()
+    cams = cameras.to(dtype=torch.float64)
+    q = torch.as_tensor(pose, dtype=torch.float64)
+    vis = visible_points(model, q, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
+                         torch.as_tensor(c["normal"]), cams.centers, min_cos=min_cos).numpy()
+    X = model_crosses(model, pose)
+    pix = cams.project(torch.from_numpy(X))[0].numpy()
+    obs = np.full((len(X), len(cameras)), -1)
+    for v, det in enumerate(detections):
+        ids = np.nonzero(vis[v])[0]
+        if len(ids) == 0 or len(det.xy) == 0:
+            continue
+        d = np.linalg.norm(pix[v, ids][:, None] - det.xy[None], axis=-1)
+        bd, bc = d.argmin(axis=1), d.argmin(axis=0)
+        mutual = (bc[bd] == np.arange(len(ids))) & (d[np.arange(len(ids)), bd] < np.broadcast_to(max_px, (len(X),))[ids])
+        obs[ids[mutual], v] = bd[mutual]
+    return obs
+
+
+FREE_ENDS = {"torso": "last", "shank_l": "last", "shank_r": "last", "forearm_l": "last", "forearm_r": "last"}
+
+
+def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
+    """A copy with one more ring beyond the free end of the segments in :data:`FREE_ENDS` (the neck, the ankles,
+    the wrists; not those in ``skip``), at the segment's median ring spacing.
+
+    Association with this model finds the crosses of an end ring the previous step missed; a ring that gets too
+    few crosses is dropped again by the rebuild. Ends next to another segment (the thighs' tops under the
+    torso's lower edge, the knees, the elbows) get none: the neighbour's crosses would be taken for them.
+    """
+    segments = []
+    for seg in model.suit.segments:
+        if seg.name in skip or seg.name not in FREE_ENDS:
+            segments.append(seg)
+            continue
+        g, shape = seg.grid, seg.shape
+        rings = np.concatenate([g.rings, [g.rings[-1] + float(np.median(np.diff(g.rings)))]])
+        prof = shape.profile
+        if rings[-1] > shape.h_range[1]:
+            prof = np.concatenate([prof, [[rings[-1], *prof[-1, 1:]]]])
+        segments.append(SuitSegment(seg.name, CylinderShape(prof), SegmentGrid(rings, g.meridians, g.line_width)))
+    return BodyModel(model.name, model.skeleton, Suit(segments))
+
+
+def grid_links(segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray, obs: np.ndarray, model: BodyModel,
+               detections: list[ViewCrosses]) -> np.ndarray:
+    """Links ``(L, 2)`` between labelled points that are ring or meridian neighbours and linked in some view."""
+    key = {(int(s), int(r), int(m)): p for p, (s, r, m) in enumerate(zip(segment, ring, meridian)) if s >= 0}
+    seen: set[tuple[int, int, int]] = set()
+    for v, det in enumerate(detections):
+        lut = {int(d): p for p, d in enumerate(obs[:, v]) if d >= 0}
+        for a, b in det.links:
+            p, q = lut.get(int(a)), lut.get(int(b))
+            if p is not None and q is not None:
+                seen.add((min(p, q), max(p, q), 0))
+    links = []
+    counts = [len(s.grid.meridians) for s in model.suit.segments]
+    for (s, r, m), p in key.items():
+        for nb in ((s, r, (m + 1) % counts[s]), (s, r + 1, m)):
+            q = key.get(nb)
+            if q is not None and (min(p, q), max(p, q), 0) in seen:
+                links.append((min(p, q), max(p, q)))
+    return np.array(sorted(set(links)), np.int64).reshape(-1, 2)
+
+
+def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[ViewCrosses], cfg: MatchConfig,
+                          predicted: np.ndarray, max_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Triangulate model crosses from their associated detections; a point farther than ``max_dist (C,)`` metres
+    from the model's ``predicted (C, 3)`` cross is dropped. Returns kept indices, points, obs and errors."""
+    xy = np.full(obs.shape + (2,), np.nan)
+    nrm = np.full(obs.shape + (2,), np.nan)
+    for v, det in enumerate(detections):
+        sel = obs[:, v] >= 0
+        xy[sel, v] = det.xy[obs[sel, v]]
+        nrm[sel, v] = undistort_normalized(cameras, v, det.xy[obs[sel, v]])
+    keep = np.nonzero((obs >= 0).sum(axis=1) >= cfg.min_views)[0]
+    obs, xy, nrm = obs[keep], xy[keep], nrm[keep]
+    X = triangulate_dlt(cameras, nrm, obs >= 0)
+    for _ in range(2):
+        X, err = refine_points(cameras, X, xy, obs >= 0, cfg.refine_iters)
+        obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
+        xy[obs < 0] = np.nan
+    good = ((obs >= 0).sum(axis=1) >= cfg.min_views) & (np.linalg.norm(X - predicted[keep], axis=1) < max_dist[keep])
+    X, err = refine_points(cameras, X[good], xy[good], obs[good] >= 0, cfg.refine_iters)
+    return keep[good], X, obs[good], err
+
+
+def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig | None = None,
+            progress: bool = False) -> Acquisition:
+    """Acquire the suit model from one multi-view frame of the calibration pose (module docstring).
+
+    Args:
+        cameras: the calibrated rig (``V`` views).
+        images: ``V`` grey images ``(H, W)`` uint8, one per camera.
+        cfg: :class:`AcquireConfig`.
+        progress: print one line per stage.
+
+    Returns:
+        The :class:`Acquisition`.
+
+    Raises:
+        SuitTrackError: fewer than two cameras, no crosses in any view, too little of the grid reconstructed.
+    """
+    cfg = cfg or AcquireConfig()
+    V = len(cameras)
+    if V < 2:
+        raise SuitTrackError(f"acquisition needs at least two calibrated cameras, got {V}")
+    if len(images) != V:
+        raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images")
+    detections = [detect_crosses(np.asarray(im), cfg.crosses) for im in images]
+    counts = [len(d) for d in detections]
+    if sum(counts) == 0:
+        raise SuitTrackError("acquisition: no grid crosses were found in any view (is the suit in the images, "
+                             f"lines brighter than acquire.crosses.threshold={cfg.crosses.threshold}?)")
+    if sum(1 for n in counts if n) < 2:
+        raise SuitTrackError(f"acquisition: grid crosses were found in only one view ({counts}); two are needed")
+    say = print if progress else (lambda *a, **k: None)
+    say(f"crosses per view: {counts}")
+    boot = reconstruct(cameras, images, detections, cfg.matching)
+    say(f"bootstrap: {len(boot.points)} crosses, {len(boot.links)} links")
+    am: AcquiredModel = build_model(boot.points, boot.links, cfg.model)
+    info = {"bootstrap": am.info}
+
+    def measure(model: BodyModel, pose: np.ndarray, weak: list[str], k: int) -> tuple[np.ndarray, ...]:
+        c = model.suit.crosses()
+        loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
+        obs_all = associate(model, pose, cameras, detections, np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k]),
+                            cfg.assoc_min_cos)
+        kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, model_crosses(model, pose),
+                                                  np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3)
+        return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
+
+    if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:
+        raise SuitTrackError(f"acquire.assoc_px, acquire.assoc_mm: expected lists of one length, got {cfg.assoc_px}, {cfg.assoc_mm}")
+    for k in range(len(cfg.assoc_px)):
+        X, obs, err, seg, ring, mer = measure(with_end_rings(am.model, am.info["weak_segments"]), am.pose,
+                                              am.info["weak_segments"], k)
+        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer})
+        info[f"pass{k + 1}"] = am.info
+        say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
+            f"rings {am.info['rings']}")
+    if am.info["forward_from"] == "provisional":
+        bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
+        raise SuitTrackError(f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
+                             "pass acquire.model.forward=[x, y, z], the direction the person faces")
+    X, obs, err, seg, ring, mer = measure(am.model, am.pose, am.info["weak_segments"], len(cfg.assoc_px) - 1)
+    links = grid_links(seg, ring, mer, obs, am.model, detections)
+    return Acquisition(am.model, am.pose, X, seg, ring, mer, obs, err, links, detections, boot, info)

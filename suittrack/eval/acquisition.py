@@ -1,0 +1,165 @@
+"""An acquired suit model against the ground truth of a synthetic capture, and the paper's figure 3 (row 1).
+
+Crosses are compared without the labels (the acquired model numbers its rings and meridians its own way):
+every recovered point is matched to the nearest ground-truth cross within ``match_mm``; a ground-truth cross
+counts as *seen* by a view when it faces the camera with ``cos >= min_cos`` and nothing occludes it
+(:func:`suittrack.body.visibility.visible_points`), and as *recovered* when a point was matched to it.
+A link is wrong when the crosses its ends matched are not neighbours on a ring or a meridian.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from suittrack.acquire.pipeline import Acquisition
+from suittrack.body.model import BodyModel
+from suittrack.body.visibility import visible_points
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["evaluate_acquisition", "draw_wireframe", "report_markdown"]
+
+
+def _gt_links(body: BodyModel) -> set[tuple[int, int]]:
+    c = body.suit.crosses()
+    counts = [len(s.grid.meridians) for s in body.suit.segments]
+    key = {(int(s), int(r), int(m)): i for i, (s, r, m) in enumerate(zip(c["segment"], c["ring"], c["meridian"]))}
+    out = set()
+    for (s, r, m), i in key.items():
+        for nb in ((s, r, (m + 1) % counts[s]), (s, r + 1, m)):
+            if nb in key:
+                out.add((min(i, key[nb]), max(i, key[nb])))
+    return out
+
+
+def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, crosses: np.ndarray, joints: np.ndarray,
+                         cameras: Cameras, min_cos: float = 0.3, match_mm: float = 10.0) -> dict[str, Any]:
+    """Accuracy of an acquisition.
+
+    Args:
+        acq: the :class:`~suittrack.acquire.pipeline.Acquisition`.
+        body: the true body model; pose: ``(D,)`` the true pose; crosses: ``(C, 3)`` true world crosses (in the
+            order of ``body.suit.crosses()``); joints: ``(J, 3)`` true joints (``body.skeleton.point_names``).
+        cameras: the rig; min_cos: facing threshold of *seen*; match_mm: matching radius, millimetres.
+
+    Returns:
+        A JSON-ready dict: ``crosses_seen_2plus``, ``crosses_recovered``, ``recovered_fraction``, ``false_points``,
+        ``rmse_mm``, ``max_error_mm``, ``links``, ``wrong_links``, ``wrong_link_fraction``, ``joint_errors_mm``,
+        ``joint_error_max_mm``, ``joint_error_mean_mm``, ``segments`` (per segment: length, radius, ring and
+        meridian errors and counts) and ``pose_errors_deg`` of the calibration pose.
+    """
+    c = body.suit.crosses()
+    vis = visible_points(body, torch.as_tensor(pose, dtype=torch.float64), torch.as_tensor(c["segment"]),
+                         torch.as_tensor(c["local"]), torch.as_tensor(c["normal"]),
+                         cameras.centers.double(), min_cos=min_cos).numpy()
+    seen2 = vis.sum(axis=0) >= 2
+    d = np.linalg.norm(acq.points[:, None] - crosses[None], axis=-1) if len(acq.points) else np.zeros((0, len(crosses)))
+    nearest = d.argmin(axis=1) if len(d) else np.zeros(0, np.int64)
+    dist = d[np.arange(len(d)), nearest] if len(d) else np.zeros(0)
+    good = dist < match_mm * 1e-3
+    recovered = np.zeros(len(crosses), bool)
+    recovered[nearest[good]] = True
+    gl = _gt_links(body)
+    wrong = sum((min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
+                for a, b in acq.links)
+    J = acq.model.skeleton.point_positions(torch.as_tensor(acq.pose, dtype=torch.float64)).numpy()
+    names = body.skeleton.point_names
+    jerr = np.linalg.norm(J[[acq.model.skeleton.point_names.index(n) for n in names]] - joints, axis=1) * 1e3
+    segments = {}
+    for a, g in zip(acq.model.suit.segments, body.suit.segments):
+        h = g.grid.rings
+        ra, rg = a.shape.radii(h), g.shape.radii(h)
+        entry = {
+            "length_error_mm": (a.shape.h_range[1] - g.shape.h_range[1]) * 1e3,
+            "radius_x_error_mm": float(np.mean(np.abs(ra[0] - rg[0])) * 1e3),
+            "radius_y_error_mm": float(np.mean(np.abs(ra[1] - rg[1])) * 1e3),
+            "rings": [len(a.grid.rings), len(g.grid.rings)],
+            "meridians": [len(a.grid.meridians), len(g.grid.meridians)],
+        }
+        if len(a.grid.rings) == len(g.grid.rings):
+            entry["ring_height_error_mm"] = float(np.mean(np.abs(a.grid.rings - g.grid.rings)) * 1e3)
+        diff = np.angle(np.exp(1j * (a.grid.meridians[:, None] - g.grid.meridians[None])))
+        entry["meridian_angle_error_deg"] = float(np.degrees(np.abs(diff).min(axis=1).mean()))
+        segments[a.name] = entry
+    return {
+        "crosses_total": int(len(crosses)),
+        "crosses_seen_2plus": int(seen2.sum()),
+        "crosses_recovered": int(recovered[seen2].sum()),
+        "recovered_fraction": float(recovered[seen2].mean()) if seen2.any() else 0.0,
+        "crosses_recovered_all": int(recovered.sum()),
+        "points": int(len(acq.points)),
+        "false_points": int((~good).sum()),
+        "rmse_mm": float(np.sqrt(np.mean(dist[good] ** 2)) * 1e3) if good.any() else float("nan"),
+        "max_error_mm": float(dist[good].max() * 1e3) if good.any() else float("nan"),
+        "links": int(len(acq.links)),
+        "wrong_links": int(wrong),
+        "wrong_link_fraction": float(wrong / max(len(acq.links), 1)),
+        "joint_errors_mm": dict(zip(names, np.round(jerr, 2).tolist())),
+        "joint_error_max_mm": float(jerr.max()),
+        "joint_error_mean_mm": float(jerr.mean()),
+        "segments": segments,
+        "pose_errors_deg": dict(zip(body.skeleton.dof_names[3:], np.round(np.degrees(acq.pose[3:] - pose[3:]), 3).tolist())),
+        "root_error_mm": float(np.linalg.norm(acq.pose[:3] - pose[:3]) * 1e3),
+        "seen_min_cos": min_cos,
+    }
+
+
+def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: int, step: float = 0.01) -> np.ndarray:
+    """The recovered wireframe over one view (the paper's figure 3, row 1).
+
+    Draws the acquired model's grid curves at its calibration pose (red, self-occluded parts hidden), the grid
+    links between recovered crosses (yellow), the recovered crosses reprojected (green) and the detections
+    (blue dots).
+
+    Args:
+        image: ``(H, W)`` uint8 grey view; acq: the acquisition; cameras: the rig; view: camera index;
+        step: curve sampling, metres.
+
+    Returns:
+        ``(H, W, 3)`` uint8 BGR image.
+    """
+    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    cams = cameras.to(dtype=torch.float64)
+    model = acq.model
+    q = torch.as_tensor(acq.pose, dtype=torch.float64)
+    cur = model.suit.curves(step)
+    vis = visible_points(model, q, torch.as_tensor(cur["segment"]), torch.as_tensor(cur["local"]),
+                         torch.as_tensor(cur["normal"]), cams.centers[view:view + 1], min_cos=0.0).numpy()[0]
+    frames = model.skeleton.segment_transforms(q).numpy()
+    X = np.einsum("cij,cj->ci", frames[cur["segment"], :3, :3], cur["local"]) + frames[cur["segment"], :3, 3]
+    pix = cams.project(torch.from_numpy(X))[0][view].numpy()
+    for p in np.rint(pix[vis]).astype(int):
+        cv2.circle(out, (int(p[0]), int(p[1])), 0, (0, 0, 255), -1)
+    P = cams.project(torch.from_numpy(acq.points))[0][view].numpy() if len(acq.points) else np.zeros((0, 2))
+    seen = acq.obs[:, view] >= 0
+    for a, b in acq.links:
+        if seen[a] and seen[b]:
+            cv2.line(out, tuple(np.rint(P[a]).astype(int)), tuple(np.rint(P[b]).astype(int)), (0, 220, 255), 1, cv2.LINE_AA)
+    for p in acq.detections[view].xy:
+        cv2.circle(out, (int(round(p[0])), int(round(p[1]))), 1, (255, 80, 0), -1)
+    for p in P[seen]:
+        cv2.circle(out, (int(round(p[0])), int(round(p[1]))), 2, (0, 200, 0), 1, cv2.LINE_AA)
+    return out
+
+
+def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -> str:
+    """A markdown report of :func:`evaluate_acquisition`'s metrics."""
+    m = metrics
+    lines = [f"# {title}", "",
+             f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): {m['crosses_seen_2plus']} of {m['crosses_total']}",
+             f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
+             f"- 3-D RMSE: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm)",
+             f"- links: {m['links']}, wrong: {m['wrong_links']} ({100 * m['wrong_link_fraction']:.2f} %)",
+             f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; root {m['root_error_mm']:.1f} mm",
+             "", "| joint | error (mm) |", "|---|---|"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in m["joint_errors_mm"].items()]
+    lines += ["", "| segment | length (mm) | rx (mm) | ry (mm) | rings (ours/true) | ring heights (mm) | meridians (ours/true) | meridian angles (deg) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for name, s in m["segments"].items():
+        rh = f"{s['ring_height_error_mm']:.2f}" if "ring_height_error_mm" in s else "-"
+        lines.append(f"| {name} | {s['length_error_mm']:+.1f} | {s['radius_x_error_mm']:.2f} | {s['radius_y_error_mm']:.2f} | "
+                     f"{s['rings'][0]}/{s['rings'][1]} | {rh} | {s['meridians'][0]}/{s['meridians'][1]} | {s['meridian_angle_error_deg']:.2f} |")
+    return "\n".join(lines) + "\n"
