@@ -1,4 +1,5 @@
-"""Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay).
+"""Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay) and
+``suittrack-acquire`` (the suit model from a capture of the calibration pose).
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
@@ -29,7 +30,7 @@ from suittrack.hydra_app import hydra_entry
 from suittrack.io.dataset import Sequence, load_sequence
 from suittrack.tracker import Tracker, TrackerConfig
 
-__all__ = ["track_folder", "main"]
+__all__ = ["track_folder", "acquire_folder", "main", "main_acquire"]
 
 
 def _resolve_model(seq: Sequence, model: str) -> BodyModel:
@@ -139,3 +140,77 @@ def main(cfg: DictConfig) -> None:
     keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)
     print(f"wrote {cfg.out} in {time.perf_counter() - start:.1f} s: {summary}")
+
+
+def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dict[str, Any] | None = None,
+                   frame: int = 0, overwrite: bool = True, progress: bool = True) -> dict[str, Any]:
+    """Acquire the suit model from one frame of a capture folder and write it (``suittrack-acquire``).
+
+    Writes ``out`` (the model, ``suittrack-body/1``) and next to it ``<stem>_acquisition.npz`` (the 3-D crosses
+    ``points (P, 3)``, their ``segment``, ``ring``, ``meridian`` labels, ``obs (P, V)``, ``residual (P, V)``,
+    ``links (L, 2)`` and the calibration ``pose``) and ``<stem>_wireframe.png`` (the recovered wireframe over
+    the first view); with ground truth in the folder also ``<stem>_report.md`` and ``<stem>_report.json``. Every
+    file is written under a temporary name and renamed when all are complete, the model last.
+
+    Returns:
+        The report's metrics (``{}`` without ground truth), plus ``seconds``.
+    """
+    import cv2
+
+    from suittrack.acquire.pipeline import AcquireConfig, acquire as run_acquire
+    from suittrack.body.model import save_body
+
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+    cfg = AcquireConfig.from_dict(acquire)
+    seq = load_sequence(data, require_body=False)
+    if not 0 <= frame < seq.num_frames:
+        raise SuitTrackError(f"frame={frame}: the capture has frames 0 to {seq.num_frames - 1}")
+    images = [seq.read_view(v, frame) for v in range(seq.num_views)]
+    start = time.perf_counter()
+    acq = run_acquire(seq.cameras, images, cfg, progress=progress)
+    seconds = time.perf_counter() - start
+    stem = out.with_suffix("")
+    files = {"npz": Path(f"{stem}_acquisition.npz"), "png": Path(f"{stem}_wireframe.png"),
+             "md": Path(f"{stem}_report.md"), "json": Path(f"{stem}_report.json")}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = {k: p.with_name(f".tmp-{os.getpid()}-{p.name}") for k, p in files.items()}  # keeps the extension
+    tmp_model = out.with_name(f".tmp-{os.getpid()}-{out.name}")
+    metrics: dict[str, Any] = {}
+    try:
+        with open(tmp["npz"], "wb") as f:
+            np.savez(f, points=acq.points, segment=acq.segment, ring=acq.ring, meridian=acq.meridian, obs=acq.obs,
+                     residual=acq.residual, links=acq.links, pose=acq.pose,
+                     camera_names=np.array(seq.cameras.names))
+        from suittrack.eval.acquisition import draw_wireframe, evaluate_acquisition, report_markdown
+
+        cv2.imwrite(str(tmp["png"]), draw_wireframe(images[0], acq, seq.cameras, 0))
+        if seq.gt is not None and seq.body is not None and "crosses" in seq.gt:
+            metrics = evaluate_acquisition(acq, seq.body, seq.gt["pose"][frame], seq.gt["crosses"][frame],
+                                           seq.gt["joints"][frame], seq.cameras)
+            metrics["seconds"] = seconds
+            metrics["info"] = acq.info
+            tmp["md"].write_text(report_markdown(metrics, f"Model acquisition: {seq.path.name}"))
+            tmp["json"].write_text(json.dumps(metrics, indent=1, default=float))
+        save_body(acq.model, tmp_model)
+        for k, p in tmp.items():
+            if p.exists():
+                os.replace(p, files[k])
+        os.replace(tmp_model, out)
+    finally:
+        for p in list(tmp.values()) + [tmp_model]:
+            p.unlink(missing_ok=True)
+    metrics.setdefault("seconds", seconds)
+    return metrics
+
+
+@hydra_entry("acquire")
+def main_acquire(cfg: DictConfig) -> None:
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
+    m = acquire_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.acquire, resolve=True), int(cfg.frame),
+                       bool(cfg.overwrite), bool(cfg.progress))
+    keys = ["crosses_recovered", "recovered_fraction", "rmse_mm", "wrong_link_fraction", "joint_error_max_mm", "seconds"]
+    print(f"wrote {cfg.out}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m))

@@ -108,11 +108,16 @@ class CrossConfig:
     arm_samples: int = 32
     max_bend_deg: float = 45.0
     corner_deg: tuple[float, float] = (50.0, 130.0)
+    corner_seed_deg: tuple[float, float] = (50.0, 130.0)
     tee_distance: float = 3.0
     ell_distances: tuple[float, float] = (2.0, 3.5)
     refine_iterations: int = 2
     max_link_deviation: float = 1.5
     min_score: float = 0.1
+    profile_seeds: bool = False
+    ray_check: bool = False
+    ray_slack: float = 0.0
+    ray_width: float = 0.8
 
 
 @dataclass
@@ -208,6 +213,28 @@ def _profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.
     ang = theta[order]
     level = np.maximum((prof.max(axis=1, keepdims=True) + prof.min(axis=1, keepdims=True)) / 2, config.threshold)
     above = prof > level
+    arms, angle, score, arc = _arcs(prof, ang, above, level)
+    if config.ray_check and n:
+        radii = np.arange(1.0, config.arm_radius, 1.0)
+        u = np.nan_to_num(np.stack([np.cos(angle), np.sin(angle)], axis=-1))  # (N, A, 2)
+        nrm = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+        side = np.array([-config.ray_width, 0.0, config.ray_width])
+        pts = (xy[:, None, None, None, :] + radii[None, None, :, None, None] * u[:, :, None, None, :]
+               + side[None, None, None, :, None] * nrm[:, :, None, None, :])
+        ray = _sample(blur, pts).max(axis=3)  # (N, A, R)
+        broken = ~(ray.min(axis=2) > level - config.ray_slack) & ~np.isnan(angle)  # (N, A)
+        if broken.any():
+            bad = np.concatenate([np.zeros((n, 1), bool), broken], axis=1)
+            above &= ~np.take_along_axis(bad, arc, axis=1)
+            arms, angle, score, arc = _arcs(prof, ang, above, level)
+    return arms.astype(np.int64), angle, score
+
+
+def _arcs(prof: np.ndarray, ang: np.ndarray, above: np.ndarray,
+          level: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Arcs of the ``above`` samples of circle profiles that start in a gap: ``arms, angle, score`` as in
+    :func:`_profile` and ``arc (N, S)`` the 1-based arc of each bright sample (a gap's, that of the preceding arc)."""
+    n = len(prof)
     rise = above & ~np.concatenate([np.zeros((n, 1), bool), above[:, :-1]], axis=1)
     arc = np.cumsum(rise, axis=1)  # 1-based arc of each bright sample; a gap carries the preceding arc's number
     arms = arc[:, -1]
@@ -229,14 +256,16 @@ def _profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.
     dim = np.where(valid, peak, np.inf).min(axis=1)
     bright_gap = np.where(valid, gap[:, :-1], -np.inf).max(axis=1)
     score = np.where(arms >= 2, (dim - bright_gap) / 255.0, 0.0)
-    return arms.astype(np.int64), angle, score
+    return arms, angle, score, arc
 
 
-def _is_corner(arms: np.ndarray, angle: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Two-armed points whose arms meet at ``corner_deg``: ``(N,)`` bool and ``(N,)`` angle between arms (deg)."""
+def _is_corner(arms: np.ndarray, angle: np.ndarray, config: CrossConfig,
+               limits: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two-armed points whose arms meet at ``limits`` (default ``corner_deg``): ``(N,)`` bool and ``(N,)`` angle
+    between arms (deg)."""
     sep = np.degrees(np.abs(np.angle(np.exp(1j * (angle[:, 1] - angle[:, 0])))))
     sep = np.where(arms == 2, sep, 180.0)
-    lo, hi = config.corner_deg
+    lo, hi = config.corner_deg if limits is None else limits
     return (sep >= lo) & (sep <= hi), sep
 
 
@@ -254,7 +283,10 @@ def _corner_seeds(skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, conf
     if len(xs) == 0:
         return seeds
     arms, angle, score = _profile(blur, np.stack([xs, ys], axis=1).astype(np.float64), config)
-    corner, sep = _is_corner(arms, angle, config)
+    corner, sep = _is_corner(arms, angle, config, config.corner_seed_deg)
+    if config.profile_seeds:
+        sep = np.where((arms == 3) | (arms == 4), 180.0 - 100 * score, sep)
+        corner |= (arms == 3) | (arms == 4)
     corner &= score >= config.min_score
     if not corner.any():
         return seeds

@@ -15,8 +15,8 @@ the true surface point, against a grid spacing of 3 to 8 cm. Then, for every pai
    sees it (:func:`refine_points`); observations over ``max_reproj_px`` are dropped and the point refined again;
 4. unmatched detections that a point projects onto (and whose hull point agrees) join its track;
 5. the 3-D grid graph: two points are linked when a view links their detections (the 2-D grid graph of
-   :mod:`suittrack.acquire.crosses`); a link whose views disagree (its detections are linked in fewer than
-   half of the views that see both ends) is dropped.
+   :mod:`suittrack.acquire.crosses`); a link whose views disagree (its detections are linked in at most
+   half of the views that see both ends) or longer than ``max_link_length`` (a grid cell) is dropped.
 
 Everything is float64 NumPy / torch on the CPU: a capture has a few hundred crosses.
 """
@@ -71,7 +71,7 @@ class MatchConfig:
     hull_back_tol: float = 0.5
     hull_depth_scale: float = 0.05
     min_link_support: int = 2
-    max_link_length: float = 0.12
+    max_link_length: float = 0.09
     max_reproj_px: float = 1.5
     min_views: int = 2
     refine_iters: int = 5
@@ -609,7 +609,7 @@ def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detecti
     if len(obs) == 0:
         raise SuitTrackError("acquisition: no cross was triangulated consistently in two or more views")
     obs, X, err = _refine(cameras, obs, X, xy, cfg)
-    links, votes = _link(obs, detections, X)
+    links, votes = _link(obs, detections, X, cfg.max_link_length)
     pix = _gather(obs, xy)
     return Reconstruction(X, obs, pix, err, links, votes, hull)
 
@@ -634,8 +634,10 @@ def _refine(cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarra
     return obs, X, err
 
 
-def _link(obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """3-D links from the views' 2-D links, kept when at least half of the views that see both ends link them."""
+def _link(obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray,
+          max_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """3-D links from the views' 2-D links, kept when more than half of the views that see both ends link them
+    and the two points lie closer than ``max_length``."""
     votes: dict[tuple[int, int], int] = {}
     point_of = []
     for v, det in enumerate(detections):
@@ -653,5 +655,5 @@ def _link(obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray) -> tupl
     links = np.array(list(votes.keys()), np.int64)
     count = np.array(list(votes.values()), np.int64)
     both = ((obs[links[:, 0]] >= 0) & (obs[links[:, 1]] >= 0)).sum(axis=1)
-    keep = 2 * count >= both
+    keep = (2 * count > both) & (np.linalg.norm(X[links[:, 0]] - X[links[:, 1]], axis=1) < max_length)
     return links[keep], count[keep]

@@ -254,6 +254,117 @@ def _fit_axis(points: np.ndarray, direction: np.ndarray, cfg: ModelConfig,
     return origin, axis, rings
 
 
+def _fit_cylinder(points: np.ndarray, origin: np.ndarray, direction: np.ndarray, radius: float, cfg: ModelConfig,
+                  prior_weight: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A limb's bone line: a tapered cylinder fitted to all of its crosses at once.
+
+    A ring seen from one side is an arc that fixes neither its centre nor its radius; all rings together fix
+    the line (4 DOF) and a radius linear in height (2). Least squares (soft-L1 loss against false crosses) from
+    ``origin``, ``direction``, with the mean radius pulled towards ``radius`` by ``prior_weight``.
+
+    Returns:
+        ``origin (3,)``, unit ``direction (3,)`` and ring ids ``(N,)`` (groups by height, any size).
+    """
+    from scipy.optimize import least_squares
+
+    a0 = direction / np.linalg.norm(direction)
+    c0 = origin + a0 * float((points - origin).mean(axis=0) @ a0)
+    u = np.cross(a0, [1.0, 0, 0] if abs(a0[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    w = np.cross(a0, u)
+
+    def line(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = a0 + x[2] * u + x[3] * w
+        return c0 + x[0] * u + x[1] * w, a / np.linalg.norm(a)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        o, a = line(x)
+        d = points - o
+        h = d @ a
+        radial = np.linalg.norm(d - np.outer(h, a), axis=1) - (x[4] + x[5] * h)
+        return np.concatenate([radial, [prior_weight * (x[4] - radius)]])
+
+    d = points - c0
+    r_init = float(np.median(np.linalg.norm(d - np.outer(d @ a0, a0), axis=1)))
+    sol = least_squares(residual, np.array([0, 0, 0, 0, r_init, 0.0]), loss="soft_l1", f_scale=0.003)
+    o, a = line(sol.x)
+    return o, a, _gaps((points - o) @ a, cfg.ring_gap)
+
+
+def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndarray, origin: np.ndarray,
+                          axis: np.ndarray, x_axis: np.ndarray, radius: float, smooth: float = 1.0,
+                          ) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
+    """Fit one segment's grid to its labelled crosses: the paper's curves (rings, meridians) and conics (ellipses).
+
+    The model: cross ``(r, m)`` at ``origin + R (rx_r cos phi_m, ry_r sin phi_m, h_r)``, with the frame ``R``
+    (axis tilt and position across the axis free; its twist and the position along the axis are the gauge),
+    ring heights ``h_r``, meridian angles ``phi_m`` and per-ring radii. All rings share the meridians and the
+    axis, so rings seen from one side are fixed by the others. The radii are pulled towards a smooth taper
+    (second differences, weight ``smooth``) and towards ``radius`` (weakly); soft-L1 loss against false crosses.
+
+    Args:
+        points: ``(N, 3)`` world crosses; ring, meridian: ``(N,)`` their labels.
+        origin, axis, x_axis: ``(3,)`` the initial bone line and the frame's x direction (normal to ``axis``).
+        radius: prior mean radius, metres.
+
+    Returns:
+        ``origin (3,)`` and ``axis (3,)`` of the fitted line, ``{ring label: h}`` and the fitted grid
+        ``(K, 5)`` rows ``(x, y, z, ring label, meridian label)`` in world coordinates for every ring and
+        meridian with crosses.
+    """
+    from scipy.optimize import least_squares
+
+    rl, ri = np.unique(ring, return_inverse=True)
+    ml, mi = np.unique(meridian, return_inverse=True)
+    R_, M_ = len(rl), len(ml)
+    a0 = axis / np.linalg.norm(axis)
+    x0 = x_axis - (x_axis @ a0) * a0
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(a0, x0)
+    d = points - origin
+    loc = np.stack([d @ x0, d @ y0, d @ a0], axis=1)
+    h_init = np.array([loc[ri == k, 2].mean() for k in range(R_)])
+    phi_init = np.array([np.angle(np.exp(1j * np.arctan2(loc[mi == k, 1], loc[mi == k, 0])).mean()) for k in range(M_)])
+    r_init = np.full(R_, float(np.median(np.linalg.norm(loc[:, :2], axis=1))))
+
+    def unpack(x: np.ndarray):
+        tx, ty, ox, oy = x[:4]
+        h, phi = x[4:4 + R_], x[4 + R_:4 + R_ + M_]
+        rx, ry = x[4 + R_ + M_:4 + 2 * R_ + M_], x[4 + 2 * R_ + M_:]
+        a = a0 + tx * x0 + ty * y0
+        a /= np.linalg.norm(a)
+        xa = x0 - (x0 @ a) * a
+        xa /= np.linalg.norm(xa)
+        return origin + ox * x0 + oy * y0, np.stack([xa, np.cross(a, xa), a], axis=1), h, phi, rx, ry
+
+    def model(x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
+        o, R, h, phi, rx, ry = unpack(x)
+        q = np.stack([rx[r_idx] * np.cos(phi[m_idx]), ry[r_idx] * np.sin(phi[m_idx]), h[r_idx]], axis=1)
+        return o + q @ R.T
+
+    order = np.argsort(h_init)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        _, _, h, _, rx, ry = unpack(x)
+        res = [(model(x, ri, mi) - points).ravel()]
+        for r in (rx, ry):
+            rs = r[order]
+            if R_ >= 3:
+                hs = h[order]
+                slope = np.diff(rs) / np.maximum(np.diff(hs), 1e-3)
+                res.append(smooth * 0.05 * np.diff(slope))  # second differences of the taper
+            res.append(0.02 * (r - radius))
+        return np.concatenate(res)
+
+    x_init = np.concatenate([[0, 0, 0, 0], h_init, phi_init, r_init, r_init])
+    sol = least_squares(residual, x_init, loss="soft_l1", f_scale=0.003)
+    o, R, h, phi, rx, ry = unpack(sol.x)
+    rr, mm = np.meshgrid(np.arange(R_), np.arange(M_), indexing="ij")
+    grid = model(sol.x, rr.ravel(), mm.ravel())
+    return o, R[:, 2], dict(zip(rl.tolist(), h.tolist())), np.concatenate(
+        [grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1)
+
+
 def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) -> tuple[np.ndarray, float]:
     """Segment index ``(P,)`` of every point (``-1``: unassigned), and the template heading used."""
     P = len(points)
@@ -385,30 +496,43 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
 
 def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
                      rings: np.ndarray | None = None, meridians: np.ndarray | None = None,
-                     links: np.ndarray | None = None) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
+                     links: np.ndarray | None = None, sparse: bool = False, default_meridians: int | None = None,
+                     exact: bool = False) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
     """Shape and grid of one segment from its crosses in local coordinates ``(N, 3)``.
 
     Rings are the given ids or groups by height; meridians the given ids or the crosses joined by ``links``
-    ``(L, 2)`` (local indices) between adjacent rings, groups at one angle merged.
+    ``(L, 2)`` (local indices) between adjacent rings, groups at one angle merged. A ``sparse`` segment (a thin
+    limb with a few crosses) keeps rings and meridians of a single cross, and with fewer than three meridians
+    seen takes ``default_meridians`` evenly spaced ones in phase with those. ``exact``: the crosses are a fitted
+    grid (every ring's ellipse is fitted freely, whatever its coverage).
 
     Returns:
         The shape, the grid, and the ring and meridian index of every cross (``-1``: dropped).
     """
     if rings is None:
         rings = _gaps(local[:, 2], cfg.ring_gap)
-    ring_ids = [r for r in np.unique(rings) if r >= 0 and (rings == r).sum() >= cfg.min_ring_points]
+    min_ring, min_mer = (1, 1) if sparse or exact else (cfg.min_ring_points, cfg.min_meridian_points)
+    ring_ids = [r for r in np.unique(rings) if r >= 0 and (rings == r).sum() >= min_ring]
     if len(ring_ids) < 2:
         raise SuitTrackError(f"acquisition: fewer than two rings of crosses on a segment ({len(local)} crosses)")
-    covered = [r for r in ring_ids if _covers(local[rings == r])]
+    covered = [r for r in ring_ids if exact or _covers(local[rings == r])]
     prior = None
     if covered:
-        free = np.array([_ellipse(local[rings == r], _ellipse(local[rings == r]), 1e-6) for r in covered])
+        free = np.array([_ellipse(local[rings == r], _ellipse(local[rings == r]), 1e-9) for r in covered])
         prior = tuple(np.median(free, axis=0))
+    # rings not seen all round take the radius of a taper fitted to all the segment's crosses, with the
+    # aspect of the rings that are
+    rad = np.linalg.norm(local[:, :2], axis=1)
+    taper = np.polyfit(local[:, 2], rad, 1) if np.ptp(local[:, 2]) > 0 else np.array([0.0, rad.mean()])
+    aspect = np.array(prior) / np.mean(prior) if prior is not None else np.ones(2)
     heights, radii = [], []
     for r in ring_ids:
         sel = rings == r
         heights.append(local[sel, 2].mean())
-        radii.append(_ellipse(local[sel], prior, 1e-6 if r in covered else 0.05))
+        if r in covered:
+            radii.append(_ellipse(local[sel], _ellipse(local[sel]) if exact else prior, 1e-9 if exact else 1e-6))
+        else:
+            radii.append(tuple(float(np.polyval(taper, heights[-1])) * aspect))
     order = np.argsort(heights)
     heights = np.asarray(heights)[order]
     radii = np.asarray(radii)[order]
@@ -426,10 +550,20 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
         means = np.array([np.angle(np.exp(1j * phi[used & (groups == g)]).mean()) for g in ids])
         merged = dict(zip(ids, _circular_gaps(means, np.radians(cfg.meridian_gap_deg))))
         meridians = np.array([merged[g] if u else -1 for g, u in zip(groups, used)])
-    mer_ids = [m for m in np.unique(meridians) if m >= 0 and ((meridians == m) & used).sum() >= cfg.min_meridian_points]
+    mer_ids = [m for m in np.unique(meridians) if m >= 0 and ((meridians == m) & used).sum() >= min_mer]
+    angles = np.array([np.mod(np.angle(np.exp(1j * phi[(meridians == m) & used]).mean()), 2 * np.pi) for m in mer_ids])
+    if len(mer_ids) < 3 and sparse and default_meridians and mer_ids:
+        # evenly spaced as the template's, in phase with the meridians seen
+        step = 2 * np.pi / default_meridians
+        phase = np.angle(np.exp(1j * default_meridians * angles).mean()) / default_meridians
+        measured = np.mod(phase + step * np.arange(default_meridians), 2 * np.pi)
+        near = np.abs(np.angle(np.exp(1j * (angles[:, None] - measured[None])))).argmin(axis=1)
+        remap = dict(zip(mer_ids, near))
+        meridians = np.array([remap.get(m, -1) for m in meridians])
+        mer_ids = list(range(default_meridians))
+        angles = measured
     if len(mer_ids) < 3:
         raise SuitTrackError(f"acquisition: fewer than three meridians of crosses on a segment ({len(local)} crosses)")
-    angles = np.array([np.mod(np.angle(np.exp(1j * phi[(meridians == m) & used]).mean()), 2 * np.pi) for m in mer_ids])
     order = np.argsort(angles)
     mer_index = np.full(len(local), -1)
     for k, m in enumerate(np.asarray(mer_ids)[order]):
@@ -480,15 +614,39 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     template = build_humanoid()
     t_rings = template.suit.segments[0].grid.rings
     scale = 1.0
+    sparse: set[str] = set()  # segments measured from a few crosses (their rings and meridians may have one)
+    fitted: dict[str, np.ndarray] = {}  # labelled mode: each segment's fitted grid (K, 5)
     for i, name in enumerate(SEGMENTS):  # the torso first: it scales the template's radii for the limbs
         pts = points[seg == i]
         if len(pts) < cfg.min_segment_points:
             continue
         distal = np.array([0, 0, 1.0]) if name == "torso" else pts.mean(axis=0) - centre
         prof = template.suit.segments[i].shape.profile
-        o, a, rings = _fit_axis(pts, distal, cfg, float(prof[:, 1:].mean()) * scale)
+        radius = float(prof[:, 1:].mean()) * scale
+        o, a, rings = _fit_axis(pts, distal, cfg, radius)
+        if name != "torso":  # limbs are seen from some sides only: fit all their rings at once
+            o, a, rings = _fit_cylinder(pts, o, a, radius, cfg)
+        if labels is not None:  # the grid model fitted to the labelled crosses
+            rlab, mlab = np.asarray(labels["ring"])[seg == i], np.asarray(labels["meridian"])[seg == i]
+            if name == "torso":
+                major, _ = _major_axis(pts, rings, o, a)
+                x_dir = np.cross(major, a) if major is not None else np.cross(a, [0, 1.0, 0])
+            else:
+                x_dir = np.cross(a, [0, 0, 1.0]) if abs(a[2]) < 0.9 else np.cross(a, [1.0, 0, 0])
+            o, a, ring_h, fitted[name] = _fit_labelled_segment(pts, rlab, mlab, o, a, x_dir, radius)
+            rings = rlab
+            if len(ring_h) >= 2:
+                axes[name] = (o, a, rings)
+                ends[name] = (o + a * min(ring_h.values()), o + a * max(ring_h.values()))
+                if name == "torso":
+                    scale = (max(ring_h.values()) - min(ring_h.values())) / float(t_rings[-1] - t_rings[0])
+            continue
         h = (pts - o) @ a
         hs = sorted(h[rings == r].mean() for r in np.unique(rings) if (rings == r).sum() >= cfg.min_ring_points)
+        if len(hs) < 2 and name != "torso":  # a thin limb with one or two crosses per ring
+            hs = sorted(h[rings == r].mean() for r in np.unique(rings))
+            if len(hs) >= 2:
+                sparse.add(name)
         if len(hs) >= 2:
             axes[name] = (o, a, rings)
             ends[name] = (o + a * hs[0], o + a * hs[-1])
@@ -570,7 +728,7 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         if f"forearm_{s}" in axes and f"upperarm_{s}" in axes:
             upper, fore = axes[f"upperarm_{s}"][1], axes[f"forearm_{s}"][1]
             bends.append(float(np.degrees(np.arcsin(np.clip((fore - (fore @ upper) * upper) @ forward, -1, 1)))))
-    info: dict[str, Any] = {"elbow_bend_deg": bends, "weak_segments": sorted(weak), "margin_gaps_mm": [g * 1e3 for g in gaps]}
+    info: dict[str, Any] = {"elbow_bend_deg": bends, "weak_segments": sorted(weak), "sparse_segments": sorted(sparse), "margin_gaps_mm": [g * 1e3 for g in gaps]}
     flip = False
     if cfg.forward is not None:
         flip = float(np.asarray(cfg.forward, float) @ forward) < 0
@@ -585,6 +743,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         remap = np.array([SEGMENTS.index(swap.get(n, n)) for n in SEGMENTS])
         seg = np.where(seg >= 0, remap[np.clip(seg, 0, None)], -1)
         weak = {swap.get(n, n) for n in weak}
+        sparse = {swap.get(n, n) for n in sparse}
+        fitted = {swap.get(n, n): v for n, v in fitted.items()}
         joints = {(k[:-1] + ("r" if k.endswith("l") else "l")) if k[-2:] in ("_l", "_r") else k: v for k, v in joints.items()}
         left, forward = -left, -forward
     R_torso = np.stack([forward, left, up], axis=1)  # columns: torso x, y, z in the world
@@ -614,16 +774,38 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
 
     ring = np.full(P, -1)
     meridian = np.full(P, -1)
+    def from_template(s: int, name: str) -> None:
+        k = lengths[name] / template.suit.segments[s].shape.h_range[1]
+        shapes[name] = template.suit.segments[s].shape.scaled(k, k)
+        g = template.suit.segments[s].grid
+        grids[name] = SegmentGrid(g.rings * k, g.meridians, g.line_width)
+
     for s, name in enumerate(SEGMENTS):
         idx = np.nonzero(seg == s)[0]
         if name in weak:
             seg[idx] = -1
-            k = lengths[name] / template.suit.segments[s].shape.h_range[1]
-            shapes[name] = template.suit.segments[s].shape.scaled(k, k)
-            g = template.suit.segments[s].grid
-            grids[name] = SegmentGrid(g.rings * k, g.meridians, g.line_width)
+            from_template(s, name)
             continue
         F = frames[s]
+        n_mer = len(template.suit.segments[s].grid.meridians)
+        if name in fitted:  # labelled: the fitted grid, complete and exactly on its ellipses
+            fg = fitted[name]
+            local = (fg[:, :3] - F[:3, 3]) @ F[:3, :3]
+            span = (min(local[:, 2].min(), 0.0) - margin, lengths["torso"]) if name == "torso" else (0.0, lengths[name])
+            fr, fm = fg[:, 3].astype(np.int64), fg[:, 4].astype(np.int64)
+            try:
+                shape, grid, r_f, m_f = _grid_of_segment(local, span, cfg, fr, fm, sparse=True,
+                                                         default_meridians=n_mer, exact=True)
+            except SuitTrackError:
+                weak.add(name)
+                seg[idx] = -1
+                from_template(s, name)
+                continue
+            shapes[name], grids[name] = shape, grid
+            rmap, mmap = dict(zip(fr.tolist(), r_f.tolist())), dict(zip(fm.tolist(), m_f.tolist()))
+            ring[idx] = [rmap.get(int(v), -1) for v in np.asarray(labels["ring"])[idx]]
+            meridian[idx] = [mmap.get(int(v), -1) for v in np.asarray(labels["meridian"])[idx]]
+            continue
         local = (points[idx] - F[:3, 3]) @ F[:3, :3]
         # the torso's grid starts ``margin`` above its lower end (below the pelvis)
         span = (min(local[:, 2].min(), 0.0) - margin, lengths["torso"]) if name == "torso" else (0.0, lengths[name])
@@ -632,11 +814,18 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         lut = np.full(P, -1)
         lut[idx] = np.arange(len(idx))
         seg_links = lut[links[(lut[links] >= 0).all(axis=1)]] if len(links) else np.zeros((0, 2), np.int64)
-        shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links)
+        try:
+            shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links, name in sparse, n_mer)
+        except SuitTrackError:  # too few rings or meridians in its own frame: the template's grid, to be measured
+            weak.add(name)
+            seg[idx] = -1
+            from_template(s, name)
+            continue
         shapes[name], grids[name] = shape, grid
         ring[idx], meridian[idx] = r_idx, m_idx
     model = assemble_humanoid(cfg.name, hips, shoulders, lengths, shapes, grids)
     info["heading_template"] = heading
+    info["weak_segments"] = sorted(weak)
     info["crosses"] = {n: int((seg == i).sum()) for i, n in enumerate(SEGMENTS)}
     info["rings"] = {n: len(grids[n].rings) for n in SEGMENTS}
     return AcquiredModel(model, pose, np.where(ring >= 0, seg, -1), ring, meridian, joints, margin, info)

@@ -43,7 +43,8 @@ class AcquireConfig:
         crosses, matching, model: :class:`CrossConfig`, :class:`MatchConfig`, :class:`ModelConfig`.
         assoc_px: per refinement pass (step 4), the largest distance from a model cross's projection to its
             detection, pixels; the last value also serves the final measurement.
-        assoc_mm: per pass, the largest distance from a model cross to its triangulated point, millimetres.
+        assoc_mm: per pass, the smallest 3-D gate, millimetres: a triangulated cross farther from its model cross
+            than three times its segment's median distance (at least this, at most ``max_assoc_mm``) is dropped.
         weak_assoc_px, weak_assoc_mm: the same for segments not measured yet (placed by the template).
         assoc_min_cos: facing threshold of the model's crosses for association.
     """
@@ -53,6 +54,7 @@ class AcquireConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     assoc_px: tuple[float, ...] = (6.0, 4.0, 3.0, 3.0)
     assoc_mm: tuple[float, ...] = (25.0, 12.0, 8.0, 8.0)
+    max_assoc_mm: float = 30.0
     weak_assoc_px: float = 8.0
     weak_assoc_mm: float = 60.0
     assoc_min_cos: float = 0.05
@@ -71,11 +73,11 @@ class AcquireConfig:
                     raise SuitTrackError(f"acquire.{key}: {exc}") from None
             elif key in ("assoc_px", "assoc_mm"):
                 kwargs[key] = tuple(float(x) for x in value)
-            elif key in ("weak_assoc_px", "weak_assoc_mm", "assoc_min_cos"):
+            elif key in ("max_assoc_mm", "weak_assoc_px", "weak_assoc_mm", "assoc_min_cos"):
                 kwargs[key] = float(value)
             else:
                 raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, "
-                                     "assoc_px, assoc_mm, weak_assoc_px, weak_assoc_mm or assoc_min_cos")
+                                     "assoc_px, assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm or assoc_min_cos")
         return cls(**kwargs)
 
 
@@ -253,8 +255,17 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
         obs_all = associate(model, pose, cameras, detections, np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k]),
                             cfg.assoc_min_cos)
-        kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, model_crosses(model, pose),
-                                                  np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3)
+        predicted = model_crosses(model, pose)
+        # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
+        kept, X, _, _ = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted,
+                                              np.full(len(predicted), np.inf))
+        dist = np.linalg.norm(X - predicted[kept], axis=1)
+        gate = np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3
+        for s in range(len(model.suit.segments)):
+            sel = c["segment"][kept] == s
+            if sel.any() and not loose[c["segment"] == s].any():
+                gate[c["segment"] == s] = np.clip(3 * np.median(dist[sel]), cfg.assoc_mm[k] * 1e-3, cfg.max_assoc_mm * 1e-3)
+        kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted, gate)
         return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
 
     if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:
@@ -266,6 +277,9 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         info[f"pass{k + 1}"] = am.info
         say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
             f"rings {am.info['rings']}")
+    if am.info["weak_segments"]:
+        raise SuitTrackError(f"acquisition: too few crosses were reconstructed to measure {am.info['weak_segments']} "
+                             f"(crosses per segment: {am.info['crosses']})")
     if am.info["forward_from"] == "provisional":
         bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
         raise SuitTrackError(f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "

@@ -38,7 +38,7 @@ class Sequence:
     Attributes:
         path: the folder.
         cameras: the rig, in calibration-file order.
-        body: the body model from ``body.json``.
+        body: the body model from ``body.json`` (``None`` for a capture opened with ``require_body=False``).
         frame_paths: ``frame_paths[v][t]`` the PNG of view ``v`` at frame ``t``.
         gt: ground truth arrays from ``gt.npz`` (``pose (T, D)``, ``joints (T, J, 3)``, ``joint_names``, ``fps``,
             ``crosses (T, C, 3)`` ...) or ``None``.
@@ -48,7 +48,7 @@ class Sequence:
 
     path: Path
     cameras: Cameras
-    body: BodyModel
+    body: BodyModel | None
     frame_paths: list[list[Path]]
     gt: dict[str, np.ndarray] | None
     fps: float
@@ -96,8 +96,13 @@ def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) ->
     return img
 
 
-def load_sequence(path: str | os.PathLike) -> Sequence:
+def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequence:
     """Open and validate a dataset folder.
+
+    Args:
+        path: the folder.
+        require_body: a capture for model acquisition has no ``body.json`` yet; pass ``False`` to allow that
+            (``Sequence.body`` is then ``None`` and ground truth, if any, is not checked against it).
 
     Raises:
         SuitTrackError: naming the missing or inconsistent file (no calibration, a camera without frames, frame
@@ -110,7 +115,7 @@ def load_sequence(path: str | os.PathLike) -> Sequence:
     if not calib.is_file():
         raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
     cameras = load_calibration(calib)
-    body = load_body(path / "body.json")
+    body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
     frame_paths: list[list[Path]] = []
     names: list[str] | None = None
     for cam in cameras.names:
@@ -140,7 +145,8 @@ def load_sequence(path: str | os.PathLike) -> Sequence:
                 gt = {k: data[k] for k in data.files}
         except (ValueError, OSError) as exc:
             raise SuitTrackError(f"{path / 'gt.npz'}: not readable ({exc})") from None
-        T, D = len(frame_paths[0]), body.num_dofs
+        T = len(frame_paths[0])
+        D = body.num_dofs if body is not None else gt.get("pose", np.empty((0, 0))).shape[-1]
         if "pose" not in gt or gt["pose"].shape != (T, D):
             raise SuitTrackError(f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}), got {list(gt.get('pose', np.empty(0)).shape)}")
         if "joints" in gt and gt["joints"].shape[0] != T:
