@@ -481,17 +481,35 @@ def _meridian_groups(rings: np.ndarray, links: np.ndarray) -> np.ndarray:
 
 
 def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
-    """Insert evenly spaced values into gaps wider than 1.5 times the median spacing (an unseen ring or meridian:
-    the inner side of a thigh). ``values (N,)`` sorted; ``period`` for angles (``2 pi``), ``None`` for heights."""
+    """Insert evenly spaced values into gaps that hold whole multiples of the grid's spacing (an unseen ring or
+    meridian: the inner side of a thigh).
+
+    The spacing is the smallest gap that is not a near-duplicate (under a third of the median gap).
+
+    Args:
+        values: ``(N,)`` sorted ring heights, or meridian angles in ``[0, period)``.
+        period: ``2 pi`` for angles, ``None`` for heights.
+
+    Returns:
+        ``(M,)`` sorted, ``M >= N``.
+    """
+    if len(values) < 2:
+        return values
     gaps = np.diff(np.concatenate([values, [values[0] + period]]) if period else values)
-    step = float(np.median(gaps))
+    real = gaps[gaps > np.median(gaps) / 3]
+    step = float(real.min()) if len(real) else float(np.median(gaps))
     out = [values]
     for k, g in enumerate(gaps):
         n = int(round(g / step))
-        if g > 1.5 * step and n >= 2:
+        if n >= 2 and abs(g / n - step) < 0.25 * step:
             out.append(values[k] + g * np.arange(1, n) / n)
     filled = np.sort(np.concatenate(out))
-    return np.sort(np.mod(filled, period)) if period else filled
+    if period:
+        filled = np.sort(np.mod(filled, period))
+        filled = filled[np.concatenate([[True], np.diff(filled) > 1e-6])]
+        if len(filled) > 1 and filled[-1] - filled[0] > period - 1e-6:
+            filled = filled[:-1]
+    return filled
 
 
 def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
