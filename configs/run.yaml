@@ -5,6 +5,7 @@ defaults:
   - rig: ring5
   - render: flat
   - tracker: default
+  - acquire: default
   - _self_
   - experiment: null   # after _self_: an experiment overrides everything above
   - override hydra/hydra_logging: disabled
@@ -17,8 +18,9 @@ seed: 0
 out: outputs/${name}
 overwrite: true
 progress: true
-model: gt
+model: gt          # gt, a suit model file, or (with a capture section) the acquired model
 init: gt
+capture: null      # {rig, motion, frames}: acquire the model from this capture first (experiment=paper_acquire)
 device: cpu
 video: true
 

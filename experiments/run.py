@@ -1,8 +1,13 @@
 """``suittrack-run experiment=NAME out=DIR``: generate a sequence, track it and evaluate it in one go.
 
-The config is ``configs/run.yaml``: the generator's groups (``body``, ``motion``, ``rig``, ``render``) and the
-``tracker`` group, overridden by ``configs/experiment/NAME.yaml`` (``# @package _global_``). Writes
-``out/data`` (the dataset folder) and ``out/track`` (the tracker output folder with ``metrics.json``).
+The config is ``configs/run.yaml``: the generator's groups (``body``, ``motion``, ``rig``, ``render``), the
+``tracker`` and ``acquire`` groups, overridden by ``configs/experiment/NAME.yaml`` (``# @package _global_``).
+Writes ``out/data`` (the dataset folder) and ``out/track`` (the tracker output folder with ``metrics.json``).
+
+With a ``capture`` section (``capture.rig``, ``capture.motion``, ``capture.frames``; ``paper_acquire``) it first
+renders that capture of the same body into ``out/capture``, acquires the suit model from it into
+``out/acquire/model.json`` (with its report) and tracks the sequence with the acquired model instead of the
+generator's.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from suittrack.cli import track_folder
+from suittrack.cli import acquire_folder, track_folder
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from synth.generate import generate
@@ -26,17 +31,32 @@ def run_experiment(cfg: DictConfig) -> dict:
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     out = Path(cfg.out)
+    model = str(cfg.model)
+    record: dict = {"experiment": cfg.get("name"), "config": OmegaConf.to_container(cfg, resolve=True)}
+    if cfg.get("capture") is not None:
+        capture = cfg.capture
+        cap_cfg = OmegaConf.merge(cfg, {"motion": capture.motion, "rig": capture.rig, "frames": int(capture.frames),
+                                        "out": str(out / "capture"), "overwrite": True})
+        cap = generate(cap_cfg)
+        model = str(out / "acquire" / "model.json")
+        acq = acquire_folder(cap, model, OmegaConf.to_container(cfg.acquire, resolve=True), 0, True, bool(cfg.progress))
+        record["acquisition"] = {k: acq.get(k) for k in ("crosses_seen_2plus", "crosses_recovered", "recovered_fraction",
+                                                           "false_points", "rmse_mm", "wrong_link_fraction",
+                                                           "joint_error_mean_mm", "joint_error_max_mm", "seconds")}
     synth_cfg = OmegaConf.merge(cfg, {"out": str(out / "data"), "overwrite": True})
     data = generate(synth_cfg)
-    metrics = track_folder(data, out / "track", OmegaConf.to_container(cfg.tracker, resolve=True), str(cfg.model),
+    metrics = track_folder(data, out / "track", OmegaConf.to_container(cfg.tracker, resolve=True), model,
                            str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress))
-    (out / "experiment.json").write_text(json.dumps({"experiment": cfg.get("name"), "config": OmegaConf.to_container(cfg, resolve=True),
-                                                    "metrics": {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps")}}, indent=1))
+    record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps")}
+    (out / "experiment.json").write_text(json.dumps(record, indent=1))
+    if "acquisition" in record:
+        metrics = {**metrics, **{f"acquire_{k}": v for k, v in record["acquisition"].items() if v is not None}}
     return metrics
 
 
 @hydra_entry("run")
 def main(cfg: DictConfig) -> None:
     m = run_experiment(cfg)
-    keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
+    keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
+            "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")
