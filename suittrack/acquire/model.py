@@ -403,6 +403,27 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
         if len(members) < cfg.min_component:
             continue
         seg[members] = np.bincount(nearest[members], minlength=len(SEGMENTS)).argmax()
+    # the joint between a limb's two segments is where their rings are closest: the gap across a knee or an
+    # elbow (twice the grid's margin) is shorter than the rings' spacing; the template's proportions only
+    # seed the split
+    for prox, dist in _LIMBS.items():
+        for side in ("l", "r"):
+            p_i, d_i = SEGMENTS.index(f"{prox}_{side}"), SEGMENTS.index(f"{dist}_{side}")
+            idx = np.nonzero((seg == p_i) | (seg == d_i))[0]
+            if len(idx) < 2 * cfg.min_segment_points:
+                continue
+            c = points[idx].mean(axis=0)
+            _, _, vt = np.linalg.svd(points[idx] - c)
+            axis = vt[0] * np.sign(vt[0] @ (points[seg == d_i].mean(axis=0) - points[seg == p_i].mean(axis=0))) \
+                if (seg == d_i).any() and (seg == p_i).any() else vt[0]
+            h = (points[idx] - c) @ axis
+            rings = _gaps(h, cfg.ring_gap)
+            heights = np.array([h[rings == r].mean() for r in range(rings.max() + 1)])
+            gaps = np.diff(heights)
+            if len(gaps) >= 3:
+                k = int(np.argmin(gaps))
+                if gaps[k] < 0.85 * np.median(gaps):
+                    seg[idx] = np.where(rings <= k, p_i, d_i)
     return seg, heading
 
 
@@ -515,14 +536,17 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
 def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
                      rings: np.ndarray | None = None, meridians: np.ndarray | None = None,
                      links: np.ndarray | None = None, sparse: bool = False, default_meridians: int | None = None,
-                     exact: bool = False) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
+                     exact: bool = False, margin: float | None = None
+                     ) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
     """Shape and grid of one segment from its crosses in local coordinates ``(N, 3)``.
 
     Rings are the given ids or groups by height; meridians the given ids or the crosses joined by ``links``
     ``(L, 2)`` (local indices) between adjacent rings, groups at one angle merged. A ``sparse`` segment (a thin
     limb with a few crosses) keeps rings and meridians of a single cross, and with fewer than three meridians
     seen takes ``default_meridians`` evenly spaced ones in phase with those. ``exact``: the crosses are a fitted
-    grid (every ring's ellipse is fitted freely, whatever its coverage).
+    grid (every ring's ellipse is fitted freely, whatever its coverage). With ``margin``, rings the crosses
+    missed are added at the rings' spacing as far as ``margin`` from the ends of ``length_range`` (the grid's
+    design: the hidden tops of the thighs, a forearm's last ring).
 
     Returns:
         The shape, the grid, and the ring and meridian index of every cross (``-1``: dropped).
@@ -596,7 +620,14 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
     if hi > heights[-1]:
         knots.append(np.concatenate([[hi], extend(hi, -1, -2)]))
     shape = CylinderShape(np.stack(knots))
-    grid = SegmentGrid(_fill_gaps(heights, None), _fill_gaps(np.sort(angles), 2 * np.pi), cfg.line_width)
+    ring_heights = _fill_gaps(heights, None)
+    if margin is not None and len(ring_heights) >= 2:  # the grid runs from ``margin`` past one joint to the other
+        step = float(np.median(np.diff(ring_heights)))
+        while ring_heights[0] - step >= lo + 0.5 * margin:
+            ring_heights = np.concatenate([[ring_heights[0] - step], ring_heights])
+        while ring_heights[-1] + step <= hi - 0.5 * margin:
+            ring_heights = np.concatenate([ring_heights, [ring_heights[-1] + step]])
+    grid = SegmentGrid(ring_heights, _fill_gaps(np.sort(angles), 2 * np.pi), cfg.line_width)
     return shape, grid, np.where(mer_index >= 0, ring_index, -1), np.where(ring_index >= 0, mer_index, -1)
 
 
@@ -608,8 +639,9 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         points: ``(P, 3)`` world crosses.
         links: ``(L, 2)`` grid links between them (used to split the grid into segments when unlabelled).
         cfg: :class:`ModelConfig`.
-        labels: optional ``segment``, ``ring``, ``meridian`` ``(P,)`` int arrays (``-1``: unknown); with them the
-            grouping steps are skipped.
+        labels: optional ``segment``, ``ring``, ``meridian`` ``(P,)`` int arrays (``-1``: unknown) and
+            ``ring_count`` (``{segment name: rings}`` of the model that labelled them); with them the grouping
+            steps are skipped and a joint next to a segment whose end ring has no cross is placed from the other.
 
     Returns:
         The :class:`AcquiredModel`.
@@ -634,6 +666,7 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     scale = 1.0
     sparse: set[str] = set()  # segments measured from a few crosses (their rings and meridians may have one)
     fitted: dict[str, np.ndarray] = {}  # labelled mode: each segment's fitted grid (K, 5)
+    seen_rings: dict[str, tuple[int, int]] = {}  # labelled mode: first and last ring label with crosses
     for i, name in enumerate(SEGMENTS):  # the torso first: it scales the template's radii for the limbs
         pts = points[seg == i]
         if len(pts) < cfg.min_segment_points:
@@ -654,6 +687,7 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             o, a, ring_h, fitted[name] = _fit_labelled_segment(pts, rlab, mlab, o, a, x_dir, radius)
             rings = rlab
             if len(ring_h) >= 2:
+                seen_rings[name] = (min(ring_h), max(ring_h))
                 axes[name] = (o, a, rings)
                 ends[name] = (o + a * min(ring_h.values()), o + a * max(ring_h.values()))
                 if name == "torso":
@@ -665,7 +699,11 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             hs = sorted(h[rings == r].mean() for r in np.unique(rings))
             if len(hs) >= 2:
                 sparse.add(name)
-        if len(hs) >= 2:
+        if len(hs) >= 2:  # the grid's ends: rings of one or two crosses count, when in step with the others
+            step = float(np.median(np.diff(hs)))
+            for e in sorted((h[rings == r].mean() for r in np.unique(rings)), key=lambda e: min(abs(e - hs[0]), abs(e - hs[-1]))):
+                if hs[0] - 1.6 * step <= e < hs[0] or hs[-1] < e <= hs[-1] + 1.6 * step:
+                    hs = sorted(hs + [e])
             axes[name] = (o, a, rings)
             ends[name] = (o + a * hs[0], o + a * hs[-1])
             if name == "torso":
@@ -726,7 +764,15 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
                 joints[a] = tj[a]
                 derived.add(a)
             if pn in ends and dn in ends:
-                joints[b] = 0.5 * (ends[pn][1] + ends[dn][0])
+                e1, e2 = ends[pn][1] + margin * axes[pn][1], ends[dn][0] - margin * axes[dn][1]
+                joints[b] = 0.5 * (e1 + e2)
+                counts = (labels or {}).get("ring_count", {})
+                if np.linalg.norm(e1 - e2) > margin and pn in counts and pn in seen_rings:
+                    # one side misses its end ring (an upper arm's last ring under the forearm): trust the other
+                    p_missing = seen_rings[pn][1] < counts[pn] - 1
+                    d_missing = seen_rings[dn][0] > 0
+                    if p_missing != d_missing:
+                        joints[b] = e2 if p_missing else e1
             elif pn in ends:
                 joints[b] = ends[pn][1] + margin * axes[pn][1]
             elif dn in ends:
@@ -812,8 +858,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             span = (min(local[:, 2].min(), 0.0) - margin, lengths["torso"]) if name == "torso" else (0.0, lengths[name])
             fr, fm = fg[:, 3].astype(np.int64), fg[:, 4].astype(np.int64)
             try:
-                shape, grid, r_f, m_f = _grid_of_segment(local, span, cfg, fr, fm, sparse=True,
-                                                         default_meridians=n_mer, exact=True)
+                shape, grid, r_f, m_f = _grid_of_segment(local, span, cfg, fr, fm, sparse=True, default_meridians=n_mer,
+                                                         exact=True, margin=None if name == "torso" else margin)
             except SuitTrackError:
                 weak.add(name)
                 seg[idx] = -1
@@ -833,7 +879,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         lut[idx] = np.arange(len(idx))
         seg_links = lut[links[(lut[links] >= 0).all(axis=1)]] if len(links) else np.zeros((0, 2), np.int64)
         try:
-            shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links, name in sparse, n_mer)
+            shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links, name in sparse, n_mer,
+                                                         margin=None if name == "torso" else margin)
         except SuitTrackError:  # too few rings or meridians in its own frame: the template's grid, to be measured
             weak.add(name)
             seg[idx] = -1

@@ -32,7 +32,7 @@ from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["AcquireConfig", "Acquisition", "acquire", "associate", "grid_links", "model_crosses", "with_end_rings"]
+__all__ = ["AcquireConfig", "Acquisition", "acquire", "align_segments", "associate", "grid_links", "model_crosses", "with_end_rings"]
 
 
 @dataclass
@@ -115,17 +115,73 @@ def model_crosses(model: BodyModel, pose: np.ndarray) -> np.ndarray:
     return np.einsum("cij,cj->ci", frames[c["segment"], :3, :3], c["local"]) + frames[c["segment"], :3, 3]
 
 
+def align_segments(X: np.ndarray, segment: np.ndarray, vis: np.ndarray, cameras: Cameras,
+                   detections: list[ViewCrosses], max_px: float | np.ndarray, iters: int = 6) -> np.ndarray:
+    """Move each segment's predicted crosses rigidly onto the detections of all views (ICP in the images).
+
+    Per segment, ``iters`` times: every visible cross takes its nearest detection within ``max_px``, and the
+    small rotation (about the crosses' centroid) and translation that best reduce those distances (Huber
+    weights, Gauss-Newton through the projection Jacobians) are applied. A segment a few pixels off (a limb
+    whose model is still the template's) comes onto its own crosses before they are paired, instead of each
+    cross pairing with whatever neighbour is closest.
+
+    Args:
+        X: ``(C, 3)`` predicted world crosses; segment: ``(C,)``; vis: ``(V, C)`` which views see which;
+        cameras, detections: the rig and its ``V`` per-view crosses; max_px: gate, pixels (scalar or ``(C,)``).
+
+    Returns:
+        ``(C, 3)`` the moved crosses.
+    """
+    cams = cameras.to(dtype=torch.float64)
+    gate = np.broadcast_to(np.asarray(max_px, float), (len(X),))
+    X = X.copy()
+    for s in np.unique(segment):
+        idx = np.nonzero(segment == s)[0]
+        for _ in range(iters):
+            pix, _, J = cams.project_with_jacobian(torch.from_numpy(X[idx]))
+            pix, J = pix.numpy(), J.numpy()  # (V, n, 2), (V, n, 2, 3)
+            c = X[idx].mean(axis=0)
+            rows, res = [], []
+            for v, det in enumerate(detections):
+                sel = np.nonzero(vis[v, idx])[0]
+                if len(sel) == 0 or len(det.xy) == 0:
+                    continue
+                d = det.xy[None] - pix[v, sel][:, None]
+                dist = np.linalg.norm(d, axis=-1)
+                k = dist.argmin(axis=1)
+                near = dist[np.arange(len(sel)), k] < gate[idx[sel]]
+                for n in np.nonzero(near)[0]:
+                    i = sel[n]
+                    arm = X[idx[i]] - c
+                    skew = np.array([[0, arm[2], -arm[1]], [-arm[2], 0, arm[0]], [arm[1], -arm[0], 0]])  # d(w x arm)/dw
+                    rows.append(np.concatenate([J[v, i], J[v, i] @ skew], axis=1))  # (2, 6): translation, rotation
+                    res.append(d[n, k[n]])
+            if len(rows) < 6:
+                break
+            A, b = np.concatenate(rows), np.concatenate(res)
+            w = np.minimum(1.0, 1.0 / np.maximum(np.abs(b), 1e-9))  # Huber, 1 px
+            step = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)[0]
+            t, omega = step[:3], step[3:]
+            X[idx] = X[idx] + t + np.cross(omega, X[idx] - c)
+            if np.abs(t).max() < 1e-5 and np.abs(omega).max() < 1e-5:
+                break
+    return X
+
+
 def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses],
-              max_px: float | np.ndarray, min_cos: float = 0.05) -> np.ndarray:
+              max_px: float | np.ndarray, min_cos: float = 0.05, align_px: float | np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Detections of the model's crosses: per view, mutual nearest neighbours within ``max_px``.
 
     Args:
         model: the body model; pose: ``(D,)``; cameras: the rig; detections: ``V`` per-view crosses.
         max_px: largest distance, pixels, for all crosses or per cross ``(C,)``; min_cos: facing threshold.
+        align_px: when given, each segment is first aligned onto the detections (:func:`align_segments`) with
+            this gate.
 
     Returns:
-        ``(C, V)`` detection index of model cross ``c`` in view ``v`` (``-1``: none); crosses in the order of
-        ``model.suit.crosses()``.
+        ``(C, V)`` detection index of model cross ``c`` in view ``v`` (``-1``: none), crosses in the order of
+        ``model.suit.crosses()``, and the ``(C, 3)`` predicted (aligned) world crosses.
     """
     c = model.suit.crosses()
     cams = cameras.to(dtype=torch.float64)
@@ -133,6 +189,8 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
     vis = visible_points(model, q, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
                          torch.as_tensor(c["normal"]), cams.centers, min_cos=min_cos).numpy()
     X = model_crosses(model, pose)
+    if align_px is not None:
+        X = align_segments(X, c["segment"], vis, cameras, detections, align_px)
     pix = cams.project(torch.from_numpy(X))[0].numpy()
     obs = np.full((len(X), len(cameras)), -1)
     for v, det in enumerate(detections):
@@ -143,7 +201,7 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
         bd, bc = d.argmin(axis=1), d.argmin(axis=0)
         mutual = (bc[bd] == np.arange(len(ids))) & (d[np.arange(len(ids)), bd] < np.broadcast_to(max_px, (len(X),))[ids])
         obs[ids[mutual], v] = bd[mutual]
-    return obs
+    return obs, X
 
 
 FREE_ENDS = {"torso": "last", "shank_l": "last", "shank_r": "last", "forearm_l": "last", "forearm_r": "last"}
@@ -253,9 +311,9 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     def measure(model: BodyModel, pose: np.ndarray, weak: list[str], k: int) -> tuple[np.ndarray, ...]:
         c = model.suit.crosses()
         loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
-        obs_all = associate(model, pose, cameras, detections, np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k]),
-                            cfg.assoc_min_cos)
-        predicted = model_crosses(model, pose)
+        gate_px = np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k])
+        obs_all, predicted = associate(model, pose, cameras, detections, gate_px, cfg.assoc_min_cos,
+                                       align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]))
         # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
         kept, X, _, _ = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted,
                                               np.full(len(predicted), np.inf))
@@ -273,7 +331,9 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     for k in range(len(cfg.assoc_px)):
         X, obs, err, seg, ring, mer = measure(with_end_rings(am.model, am.info["weak_segments"]), am.pose,
                                               am.info["weak_segments"], k)
-        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer})
+        counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
+        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model,
+                         {"segment": seg, "ring": ring, "meridian": mer, "ring_count": counts})
         info[f"pass{k + 1}"] = am.info
         say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
             f"rings {am.info['rings']}")
