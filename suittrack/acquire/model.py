@@ -58,10 +58,14 @@ class ModelConfig:
         ring_gap: a gap in height larger than this separates two rings, metres.
         meridian_gap_deg: a gap in angle larger than this separates two meridians, degrees.
         min_ring_points: crosses a ring needs; min_meridian_points: crosses a meridian needs.
-        min_component: crosses a grid component needs to be assigned a segment.
+        min_component, majority: a piece of grid of at least ``min_component`` crosses of which ``majority`` lie
+            nearest one segment of the template is all that segment's; other crosses go to their nearest.
         min_segment_points: crosses a segment needs to be measured (a shank or forearm with fewer is placed in
             line with its parent, with the template's proportions, until a labelled pass measures it).
-        min_bend_deg: elbow bend that tells the front, degrees.
+        min_bend_deg: elbow bend that tells the front, degrees (both forearms must bend that way; one measured
+            forearm must bend twice as much).
+        min_free_fit_points: labelled crosses a segment needs for a free fit of its rings, meridians and radii;
+            with fewer, they are taken evenly spaced, circular and tapered (the grid's design).
         max_torso_aspect: the torso's lateral direction comes from its cross-section's long axis when its depth
             over width is under this, else from the hips.
         forward: ``None`` (from the elbows' bend) or a world direction ``[x, y, z]`` the person faces.
@@ -76,8 +80,10 @@ class ModelConfig:
     min_ring_points: int = 3
     min_meridian_points: int = 2
     min_component: int = 4
+    majority: float = 0.8
     min_segment_points: int = 6
     min_bend_deg: float = 1.0
+    min_free_fit_points: int = 20
     max_torso_aspect: float = 0.9
     forward: list[float] | None = None
     shoulder_abd_deg: float = 85.0
@@ -365,6 +371,70 @@ def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.nda
         [grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1)
 
 
+def _surface_distance(model: BodyModel, frames: np.ndarray, points: np.ndarray | None) -> np.ndarray:
+    """Distance ``(P, S)`` of points to every segment's surface (its tapered elliptic cylinder, ends capped);
+    with ``points=None`` the torso's centre ``(3,)`` instead (the mid-height of its grid on its axis)."""
+    if points is None:
+        g = model.suit.segments[0].grid.rings
+        return frames[0, :3, 3] + frames[0, :3, 2] * 0.5 * (g[0] + g[-1])
+    out = np.empty((len(points), len(model.suit.segments)))
+    for s, dress in enumerate(model.suit.segments):
+        local = (points - frames[s, :3, 3]) @ frames[s, :3, :3]
+        lo, hi = dress.shape.h_range
+        z = np.clip(local[:, 2], lo, hi)
+        rx, ry, _, _ = dress.shape.radii(z)
+        radial = np.linalg.norm(local[:, :2], axis=1)
+        r = 0.5 * (rx + ry)
+        out[:, s] = np.hypot(local[:, 2] - z, radial - r)
+    return out
+
+
+def _fit_regular_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndarray, n_meridians: int,
+                         origin: np.ndarray, axis: np.ndarray, x_axis: np.ndarray, radius: float
+                         ) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
+    """:func:`_fit_labelled_segment` for a segment with few crosses (a forearm seen edge-on), with the grid's
+    design as the model: rings evenly spaced (``h = h0 + step * label``), ``n_meridians`` evenly spaced meridians
+    (``phi = phi0 + 2 pi label / n``) and a circular section whose radius is linear in height: 9 unknowns
+    instead of one per ring and meridian. Same arguments and returns (the labels must be the indices of the
+    model that labelled the crosses, whose rings and meridians are in order)."""
+    from scipy.optimize import least_squares
+
+    a0 = axis / np.linalg.norm(axis)
+    x0 = x_axis - (x_axis @ a0) * a0
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(a0, x0)
+    d = points - origin
+    loc = np.stack([d @ x0, d @ y0, d @ a0], axis=1)
+    A = np.stack([np.ones(len(ring)), ring], axis=1).astype(float)
+    h0, step = np.linalg.lstsq(A, loc[:, 2], rcond=None)[0] if len(np.unique(ring)) > 1 else (loc[:, 2].mean(), 0.08)
+    phi0 = np.angle(np.exp(1j * (np.arctan2(loc[:, 1], loc[:, 0]) - 2 * np.pi * meridian / n_meridians)).mean())
+
+    def unpack(x: np.ndarray):
+        a = a0 + x[0] * x0 + x[1] * y0
+        a /= np.linalg.norm(a)
+        xa = x0 - (x0 @ a) * a
+        xa /= np.linalg.norm(xa)
+        return origin + x[2] * x0 + x[3] * y0, np.stack([xa, np.cross(a, xa), a], axis=1), x[4], x[5], x[6], x[7], x[8]
+
+    def model(x: np.ndarray, r: np.ndarray, m: np.ndarray) -> np.ndarray:
+        o, R, h0_, step_, phi0_, r0, r1 = unpack(x)
+        h = h0_ + step_ * r
+        phi = phi0_ + 2 * np.pi * m / n_meridians
+        rad = r0 + r1 * (h - h0_)
+        return o + np.stack([rad * np.cos(phi), rad * np.sin(phi), h], axis=1) @ R.T
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([(model(x, ring, meridian) - points).ravel(), [0.02 * (x[7] - radius), 0.05 * x[8]]])
+
+    sol = least_squares(residual, np.array([0, 0, 0, 0, h0, step, phi0, radius, 0.0]), loss="soft_l1", f_scale=0.003)
+    o, R, h0_, step_, *_ = unpack(sol.x)
+    rl, ml = np.unique(ring), np.arange(n_meridians)
+    rr, mm = np.meshgrid(rl, ml, indexing="ij")
+    grid = model(sol.x, rr.ravel(), mm.ravel())
+    return o, R[:, 2], {int(r): float(h0_ + step_ * r) for r in rl}, np.concatenate(
+        [grid, rr.ravel()[:, None], mm.ravel()[:, None]], axis=1)
+
+
 def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) -> tuple[np.ndarray, float]:
     """Segment index ``(P,)`` of every point (``-1``: unassigned), and the template heading used."""
     P = len(points)
@@ -374,35 +444,40 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
     if P == 0 or sizes.max() < cfg.min_component:
         raise SuitTrackError("acquisition: no connected piece of the grid was reconstructed")
     torso = np.nonzero(comp == sizes.argmax())[0]
-    c = points[torso].mean(axis=0)
-    _, _, vt = np.linalg.svd(points[torso] - c)
-    up = vt[0] * np.sign(vt[0][2])
-    lateral = vt[1] - (vt[1] @ up) * up
     height = points[:, 2].max() - points[:, 2].min()
     # the template's crosses span ~1.32 m for a 1.75 m suit (lowest shank ring to highest torso ring)
     template = build_humanoid({"height": float(np.clip(height * 1.75 / 1.32, 0.6, 2.5))})
-    tc = template.suit.crosses()
-    best = None
-    for sign in (1.0, -1.0):
-        forward = np.cross(sign * lateral, up)  # the template's y (left) along +-lateral
-        heading = float(np.arctan2(forward[1], forward[0]))
-        pose = calibration_pose(template, cfg, heading)
-        frames = template.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
-        X = np.einsum("cij,cj->ci", frames[tc["segment"], :3, :3], tc["local"]) + frames[tc["segment"], :3, 3]
-        torso_t = X[tc["segment"] == 0].mean(axis=0)
-        X = X + (c - torso_t)
-        d = np.linalg.norm(points[:, None] - X[None], axis=-1)
-        nearest = tc["segment"][d.argmin(axis=1)]
-        cost = float(np.median(d.min(axis=1)))
-        if best is None or cost < best[0]:
-            best = (cost, nearest, heading)
-    _, nearest, heading = best
-    seg = np.full(P, -1)
+    for _ in range(3):  # place the template on the torso, assign, re-place on the crosses now called torso
+        c = points[torso].mean(axis=0)
+        _, _, vt = np.linalg.svd(points[torso] - c)
+        up = vt[0] * np.sign(vt[0][2])
+        lateral = vt[1] - (vt[1] @ up) * up
+        best = None
+        for sign in (1.0, -1.0):
+            forward = np.cross(sign * lateral, up)  # the template's y (left) along +-lateral
+            heading = float(np.arctan2(forward[1], forward[0]))
+            pose = calibration_pose(template, cfg, heading)
+            frames = template.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
+            shift = c - _surface_distance(template, frames, None)  # torso centre onto the data's
+            frames[:, :3, 3] += shift
+            d = _surface_distance(template, frames, points)
+            cost = float(np.median(d.min(axis=1)))
+            if best is None or cost < best[0]:
+                tj = template.skeleton.point_positions(torch.as_tensor(pose)).numpy() + shift
+                best = (cost, d.argmin(axis=1), heading, dict(zip(template.skeleton.point_names, tj)))
+        _, nearest, heading, tjoints = best
+        if (nearest == 0).sum() < cfg.min_component:
+            break
+        torso = np.nonzero(nearest == 0)[0]
+    # a piece of grid (crosses joined by links) that is mostly one segment's is all that segment's (the template's
+    # proportions misplace crosses near the joints); a mixed piece (one segment's line touching another's at an
+    # occlusion boundary joined them) keeps the crosses' own nearest segments
+    seg = nearest.copy()
     for k in np.unique(comp):
         members = np.nonzero(comp == k)[0]
-        if len(members) < cfg.min_component:
-            continue
-        seg[members] = np.bincount(nearest[members], minlength=len(SEGMENTS)).argmax()
+        counts = np.bincount(nearest[members], minlength=len(SEGMENTS))
+        if len(members) >= cfg.min_component and counts.max() >= cfg.majority * len(members):
+            seg[members] = counts.argmax()
     # the joint between a limb's two segments is where their rings are closest: the gap across a knee or an
     # elbow (twice the grid's margin) is shorter than the rings' spacing; the template's proportions only
     # seed the split
@@ -414,16 +489,20 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
                 continue
             c = points[idx].mean(axis=0)
             _, _, vt = np.linalg.svd(points[idx] - c)
-            axis = vt[0] * np.sign(vt[0] @ (points[seg == d_i].mean(axis=0) - points[seg == p_i].mean(axis=0))) \
-                if (seg == d_i).any() and (seg == p_i).any() else vt[0]
+            axis = vt[0] * np.sign(vt[0] @ (c - points[seg == 0].mean(axis=0)))  # away from the torso
             h = (points[idx] - c) @ axis
             rings = _gaps(h, cfg.ring_gap)
             heights = np.array([h[rings == r].mean() for r in range(rings.max() + 1)])
             gaps = np.diff(heights)
-            if len(gaps) >= 3:
-                k = int(np.argmin(gaps))
-                if gaps[k] < 0.85 * np.median(gaps):
-                    seg[idx] = np.where(rings <= k, p_i, d_i)
+            if len(gaps) < 3:
+                continue
+            med = float(np.median(gaps[gaps > 0.5 * gaps.max()]))
+            ok = np.nonzero((gaps > 0.5 * med) & (gaps < 0.92 * med))[0]  # short, but not a ring split in two
+            if len(ok):
+                joint = float((tjoints[f"{'knee' if prox == 'thigh' else 'elbow'}_{side}"] - c) @ axis)
+                mid = 0.5 * (heights[ok] + heights[ok + 1])
+                k = int(ok[np.argmin(np.abs(mid - joint))])  # the short gap nearest the template's joint
+                seg[idx] = np.where(h < 0.5 * (heights[k] + heights[k + 1]), p_i, d_i)
     return seg, heading
 
 
@@ -505,7 +584,8 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
     """Insert evenly spaced values into gaps that hold whole multiples of the grid's spacing (an unseen ring or
     meridian: the inner side of a thigh).
 
-    The spacing is the smallest gap that is not a near-duplicate (under a third of the median gap).
+    The spacing is the largest gap of which every gap is a whole multiple (within a fifth); gaps under 0.4 of
+    the median (a ring split in two, a stray cross) are ignored; without such a spacing nothing is inserted.
 
     Args:
         values: ``(N,)`` sorted ring heights, or meridian angles in ``[0, period)``.
@@ -517,12 +597,15 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
     if len(values) < 2:
         return values
     gaps = np.diff(np.concatenate([values, [values[0] + period]]) if period else values)
-    real = gaps[gaps > np.median(gaps) / 3]
-    step = float(real.min()) if len(real) else float(np.median(gaps))
+    real = gaps[gaps >= 0.4 * np.median(gaps)]
+    consistent = [g for g in real if np.all(np.abs(real / g - np.round(real / g)) < 0.2)]
+    if not consistent:
+        return values
+    step = float(max(consistent))
     out = [values]
     for k, g in enumerate(gaps):
         n = int(round(g / step))
-        if n >= 2 and abs(g / n - step) < 0.25 * step:
+        if n >= 2 and abs(g / n - step) < 0.2 * step:
             out.append(values[k] + g * np.arange(1, n) / n)
     filled = np.sort(np.concatenate(out))
     if period:
@@ -554,7 +637,10 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
     if rings is None:
         rings = _gaps(local[:, 2], cfg.ring_gap)
     min_ring, min_mer = (1, 1) if sparse or exact else (cfg.min_ring_points, cfg.min_meridian_points)
-    ring_ids = [r for r in np.unique(rings) if r >= 0 and (rings == r).sum() >= min_ring]
+    sizes = {r: int((rings == r).sum()) for r in np.unique(rings) if r >= 0}
+    if not (sparse or exact) and sizes:  # a ring has about as many crosses as the others: a small group is strays
+        min_ring = max(min_ring, int(np.ceil(0.4 * np.median(list(sizes.values())))))
+    ring_ids = [r for r, n in sizes.items() if n >= min_ring]
     if len(ring_ids) < 2:
         raise SuitTrackError(f"acquisition: fewer than two rings of crosses on a segment ({len(local)} crosses)")
     covered = [r for r in ring_ids if exact or _covers(local[rings == r])]
@@ -640,7 +726,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         links: ``(L, 2)`` grid links between them (used to split the grid into segments when unlabelled).
         cfg: :class:`ModelConfig`.
         labels: optional ``segment``, ``ring``, ``meridian`` ``(P,)`` int arrays (``-1``: unknown) and
-            ``ring_count`` (``{segment name: rings}`` of the model that labelled them); with them the grouping
+            ``ring_count`` and ``meridian_count`` (``{segment name: count}`` of the model that labelled them); with
+            them the grouping
             steps are skipped and a joint next to a segment whose end ring has no cross is placed from the other.
 
     Returns:
@@ -684,7 +771,11 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
                 x_dir = np.cross(major, a) if major is not None else np.cross(a, [0, 1.0, 0])
             else:
                 x_dir = np.cross(a, [0, 0, 1.0]) if abs(a[2]) < 0.9 else np.cross(a, [1.0, 0, 0])
-            o, a, ring_h, fitted[name] = _fit_labelled_segment(pts, rlab, mlab, o, a, x_dir, radius)
+            n_mer = (labels.get("meridian_count") or {}).get(name)
+            if len(pts) < cfg.min_free_fit_points and n_mer:
+                o, a, ring_h, fitted[name] = _fit_regular_segment(pts, rlab, mlab, n_mer, o, a, x_dir, radius)
+            else:
+                o, a, ring_h, fitted[name] = _fit_labelled_segment(pts, rlab, mlab, o, a, x_dir, radius)
             rings = rlab
             if len(ring_h) >= 2:
                 seen_rings[name] = (min(ring_h), max(ring_h))
@@ -797,7 +888,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     if cfg.forward is not None:
         flip = float(np.asarray(cfg.forward, float) @ forward) < 0
         info["forward_from"] = "config"
-    elif bends and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg):
+    elif (len(bends) == 2 and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg)) or \
+            (len(bends) == 1 and abs(bends[0]) > 2 * cfg.min_bend_deg):  # one forearm: a clearer bend
         flip = max(bends) < -cfg.min_bend_deg
         info["forward_from"] = "elbows"
     else:

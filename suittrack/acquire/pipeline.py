@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +33,7 @@ from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["AcquireConfig", "Acquisition", "acquire", "align_segments", "associate", "grid_links", "model_crosses", "with_end_rings"]
+__all__ = ["AcquireConfig", "Acquisition", "acquire", "align_segments", "associate", "measure", "grid_links", "model_crosses", "with_end_rings"]
 
 
 @dataclass
@@ -272,6 +273,36 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
     return keep[good], X, obs[good], err
 
 
+def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], cfg: AcquireConfig,
+            weak: list[str], k: int) -> tuple[np.ndarray, ...]:
+    """One pass of step 4: align, associate, triangulate and gate the model's crosses.
+
+    Args:
+        model, pose: the current model and its calibration pose; cameras, detections: the capture;
+        cfg: the thresholds; weak: segments placed by the template (loose gates); k: the pass (its gates).
+
+    Returns:
+        ``points (P, 3)``, ``obs (P, V)``, ``residual (P, V)`` and the ``segment``, ``ring``, ``meridian`` labels.
+    """
+    c = model.suit.crosses()
+    loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
+    gate_px = np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k])
+    obs_all, predicted = associate(model, pose, cameras, detections, gate_px, cfg.assoc_min_cos,
+                                   align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]))
+    # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
+    kept, X, _, _ = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted,
+                                          np.full(len(predicted), np.inf))
+    dist = np.linalg.norm(X - predicted[kept], axis=1)
+    gate = np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3
+    for s in range(len(model.suit.segments)):
+        sel = c["segment"][kept] == s
+        if sel.any() and not loose[c["segment"] == s].any():
+            gate[c["segment"] == s] = np.clip(3 * np.median(dist[sel]), cfg.assoc_mm[k] * 1e-3, cfg.max_assoc_mm * 1e-3)
+    kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted, gate)
+    return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
+
+
+
 def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig | None = None,
             progress: bool = False) -> Acquisition:
     """Acquire the suit model from one multi-view frame of the calibration pose (module docstring).
@@ -308,42 +339,29 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     am: AcquiredModel = build_model(boot.points, boot.links, cfg.model)
     info = {"bootstrap": am.info}
 
-    def measure(model: BodyModel, pose: np.ndarray, weak: list[str], k: int) -> tuple[np.ndarray, ...]:
-        c = model.suit.crosses()
-        loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
-        gate_px = np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k])
-        obs_all, predicted = associate(model, pose, cameras, detections, gate_px, cfg.assoc_min_cos,
-                                       align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]))
-        # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
-        kept, X, _, _ = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted,
-                                              np.full(len(predicted), np.inf))
-        dist = np.linalg.norm(X - predicted[kept], axis=1)
-        gate = np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3
-        for s in range(len(model.suit.segments)):
-            sel = c["segment"][kept] == s
-            if sel.any() and not loose[c["segment"] == s].any():
-                gate[c["segment"] == s] = np.clip(3 * np.median(dist[sel]), cfg.assoc_mm[k] * 1e-3, cfg.max_assoc_mm * 1e-3)
-        kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted, gate)
-        return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
-
     if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:
         raise SuitTrackError(f"acquire.assoc_px, acquire.assoc_mm: expected lists of one length, got {cfg.assoc_px}, {cfg.assoc_mm}")
     for k in range(len(cfg.assoc_px)):
-        X, obs, err, seg, ring, mer = measure(with_end_rings(am.model, am.info["weak_segments"]), am.pose,
-                                              am.info["weak_segments"], k)
+        X, obs, err, seg, ring, mer = measure(with_end_rings(am.model, am.info["weak_segments"]), am.pose, cameras,
+                                              detections, cfg, am.info["weak_segments"], k)
         counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
-        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model,
-                         {"segment": seg, "ring": ring, "meridian": mer, "ring_count": counts})
+        mcounts = {sg.name: len(sg.grid.meridians) for sg in am.model.suit.segments}
+        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer,
+                                                                      "ring_count": counts, "meridian_count": mcounts})
         info[f"pass{k + 1}"] = am.info
         say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
             f"rings {am.info['rings']}")
-    if am.info["weak_segments"]:
+    if {"torso", "thigh_l", "thigh_r"} & set(am.info["weak_segments"]):
         raise SuitTrackError(f"acquisition: too few crosses were reconstructed to measure {am.info['weak_segments']} "
                              f"(crosses per segment: {am.info['crosses']})")
+    if am.info["weak_segments"]:  # kept with the template's proportions, and said so
+        warnings.warn(f"acquisition: segments {am.info['weak_segments']} had too few crosses to be measured and keep "
+                      f"the template's proportions (crosses per segment: {am.info['crosses']})", stacklevel=2)
     if am.info["forward_from"] == "provisional":
         bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
         raise SuitTrackError(f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
                              "pass acquire.model.forward=[x, y, z], the direction the person faces")
-    X, obs, err, seg, ring, mer = measure(am.model, am.pose, am.info["weak_segments"], len(cfg.assoc_px) - 1)
+    X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, am.info["weak_segments"],
+                                          len(cfg.assoc_px) - 1)
     links = grid_links(seg, ring, mer, obs, am.model, detections)
     return Acquisition(am.model, am.pose, X, seg, ring, mer, obs, err, links, detections, boot, info)
