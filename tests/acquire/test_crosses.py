@@ -24,21 +24,24 @@ TOL = 1.5  # px: a detection this close to a projected ground-truth cross matche
 
 
 def _truth(path):
-    """Per view: projected crosses, visibility at facing cosines 0.1 / 0.5 / 0.7, and the GT link matrix."""
+    """Per view: projected crosses, visibility at facing cosines 0.1 / 0.3 / 0.5 / 0.7, which crosses are on the
+    arms (upper arms and forearms), and the GT link matrix."""
     seq = load_sequence(path)
     cams = seq.cameras.to(dtype=torch.float64)
     pix, _ = cams.project(torch.as_tensor(seq.gt["crosses"][0]))
     c = seq.body.suit.crosses()
     args = (seq.body, torch.as_tensor(seq.gt["pose"][0]), torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
             torch.as_tensor(c["normal"]), cams.centers)
-    vis = {k: visible_points(*args, min_cos=k).numpy() for k in (0.1, 0.5, 0.7)}
+    vis = {k: visible_points(*args, min_cos=k).numpy() for k in (0.1, 0.3, 0.5, 0.7)}
     seg, ring, mer = c["segment"], c["ring"], c["meridian"]
     n_mer = np.array([len(s.grid.meridians) for s in seq.body.suit.segments])[seg]
     dm = (mer[:, None] - mer[None]) % n_mer[:, None]
     along_ring = (ring[:, None] == ring[None]) & ((dm == 1) | (dm == n_mer[:, None] - 1))
     along_mer = (mer[:, None] == mer[None]) & (np.abs(ring[:, None] - ring[None]) == 1)
     link = (seg[:, None] == seg[None]) & (along_ring | along_mer)
-    return {"images": seq.read_frame(0), "pix": pix.numpy(), "vis": vis, "link": link}
+    names = [s.name for s in seq.body.suit.segments]
+    on_arm = np.isin(seg, [names.index(n) for n in ("upperarm_l", "upperarm_r", "forearm_l", "forearm_r")])
+    return {"images": seq.read_frame(0), "pix": pix.numpy(), "vis": vis, "arm": on_arm, "link": link}
 
 
 def _detect_all(images: np.ndarray) -> tuple[list[ViewCrosses], list[float]]:
@@ -51,14 +54,18 @@ def _detect_all(images: np.ndarray) -> tuple[list[ViewCrosses], list[float]]:
 
 
 def _figures(truth: dict, detections: list[ViewCrosses]) -> dict[str, float]:
-    """Recall, precision, sub-pixel error and link precision / recall over all views."""
-    hit = want = good = found = 0
+    """Recall (all crosses facing the camera at cos >= 0.5 and 0.3, arm crosses at cos >= 0.3), precision,
+    sub-pixel error and link precision / recall over all views."""
+    hits = {"recall": [0, 0], "recall_03": [0, 0], "arm_recall_03": [0, 0]}
+    good = found = 0
     errors, link_ok, link_n, gt_found, gt_n = [], 0, 0, 0, 0
     for v, det in enumerate(detections):
         pix, vis = truth["pix"][v], {k: m[v] for k, m in truth["vis"].items()}
         tree = cKDTree(det.xy) if len(det) else None
-        d5 = tree.query(pix[vis[0.5]])[0] if tree else np.full(vis[0.5].sum(), np.inf)
-        hit, want = hit + (d5 < TOL).sum(), want + len(d5)
+        dist = tree.query(pix)[0] if tree else np.full(len(pix), np.inf)
+        for key, want in (("recall", vis[0.5]), ("recall_03", vis[0.3]), ("arm_recall_03", vis[0.3] & truth["arm"])):
+            hits[key][0] += (dist[want] < TOL).sum()
+            hits[key][1] += want.sum()
         if tree is None:
             continue
         d7 = tree.query(pix[vis[0.7]])[0]
@@ -78,7 +85,8 @@ def _figures(truth: dict, detections: list[ViewCrosses]) -> dict[str, float]:
         pairs = [tuple(sorted((owner[int(cs[i])], owner[int(cs[k])]))) for i, k in zip(a, b)]
         gt_found, gt_n = gt_found + sum(p in have for p in pairs), gt_n + len(pairs)
     e = np.array(errors)
-    return {"recall": hit / want, "precision": good / max(found, 1), "median_px": float(np.median(e)),
+    return {**{k: h / max(n, 1) for k, (h, n) in hits.items()}, "precision": good / max(found, 1),
+            "median_px": float(np.median(e)),
             "p90_px": float(np.percentile(e, 90)), "link_precision": link_ok / max(link_n, 1),
             "link_recall": gt_found / max(gt_n, 1), "detections": int(found)}
 
@@ -100,7 +108,8 @@ def captures(tmp_path_factory):
 
 
 def _report(name: str, fig: dict[str, float]) -> None:
-    print(f"\n{name}: recall {fig['recall']:.3f}  precision {fig['precision']:.3f}  sub-pixel median "
+    print(f"\n{name}: recall {fig['recall']:.3f} (cos >= 0.5), {fig['recall_03']:.3f} (cos >= 0.3), arms "
+          f"{fig['arm_recall_03']:.3f} (cos >= 0.3)  precision {fig['precision']:.3f}  sub-pixel median "
           f"{fig['median_px']:.3f} px  p90 {fig['p90_px']:.3f} px  links precision {fig['link_precision']:.3f}  "
           f"recall {fig['link_recall']:.3f}  ({fig['detections']} detections)")
 
@@ -109,29 +118,31 @@ def test_noise_free_capture(captures):
     truth, detections, _ = captures["clean"]
     fig = _figures(truth, detections)
     _report("noise-free", fig)
-    # measured: recall 0.950, precision 0.965, median 0.132 px, p90 0.375 px, links 0.990 / 0.986
-    assert fig["recall"] > 0.90
-    assert fig["precision"] > 0.93
-    assert fig["median_px"] < 0.2 and fig["p90_px"] < 0.6
-    assert fig["link_precision"] > 0.97 and fig["link_recall"] > 0.95
+    # measured: recall 0.981 (cos >= 0.5), 0.952 (cos >= 0.3), arms 0.905 (cos >= 0.3), precision 0.973,
+    # median 0.125 px, p90 0.31 px, links 0.988 / 0.981
+    assert fig["recall"] > 0.95 and fig["recall_03"] > 0.92 and fig["arm_recall_03"] > 0.86
+    assert fig["precision"] >= 0.95
+    assert fig["median_px"] < 0.15 and fig["p90_px"] < 0.4
+    assert fig["link_precision"] > 0.97 and fig["link_recall"] > 0.96
 
 
 def test_noise_sigma8_capture(captures):
     truth, detections, _ = captures["noise8"]
     fig = _figures(truth, detections)
     _report("noise sigma 8", fig)
-    # measured: recall 0.943, precision 0.963, median 0.135 px, p90 0.392 px, links 0.988 / 0.980
-    assert fig["recall"] > 0.88
-    assert fig["precision"] > 0.91
-    assert fig["median_px"] < 0.25 and fig["p90_px"] < 0.7
-    assert fig["link_precision"] > 0.96 and fig["link_recall"] > 0.93
+    # measured: recall 0.976 (cos >= 0.5), 0.943 (cos >= 0.3), arms 0.886 (cos >= 0.3), precision 0.973,
+    # median 0.133 px, p90 0.375 px, links 0.990 / 0.983
+    assert fig["recall"] > 0.94 and fig["recall_03"] > 0.91 and fig["arm_recall_03"] > 0.84
+    assert fig["precision"] >= 0.95
+    assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
+    assert fig["link_precision"] > 0.97 and fig["link_recall"] > 0.96
 
 
 def test_time_per_view(captures):
     times = sorted(captures["clean"][2] + captures["noise8"][2])
     median_ms = 1000 * times[len(times) // 2]
     print(f"\ntime per 640x480 view: median {median_ms:.1f} ms over {len(times)} views")
-    assert median_ms < 200  # measured ~15 ms on 2 CPU cores; a loose bound against pathological slow-downs
+    assert median_ms < 200  # measured 25-40 ms on 2 shared CPU cores; a loose bound against pathological slow-downs
 
 
 def test_output_layout(captures):
@@ -172,17 +183,19 @@ def _drawn_grid(n: int, spacing: float, width: float, angle_deg: float, centre: 
 
 
 @pytest.mark.parametrize("angle_deg, spacing, width",
-                         [(0.0, 12.0, 3.0), (20.0, 10.0, 2.5), (45.0, 12.0, 3.0), (60.0, 14.0, 3.5)])
+                         [(0.0, 12.0, 3.0), (20.0, 10.0, 2.5), (45.0, 12.0, 3.0), (60.0, 14.0, 3.5), (0.0, 14.0, 3.5),
+                          (40.0, 14.0, 3.5), (45.0, 8.0, 2.5), (85.0, 14.0, 3.5)])
 def test_drawn_grid_positions_arms_and_links(angle_deg, spacing, width):
     n = 6
     image, true_xy, ij = _drawn_grid(n, spacing, width, angle_deg, centre=(75.3, 74.6))
     det = detect_crosses(image)
     assert len(det) == n * n
     d, j = cKDTree(det.xy).query(true_xy)
-    assert len(np.unique(j)) == n * n and d.max() < 1.2
+    assert len(np.unique(j)) == n * n and d.max() < 1.0
     on_edge = ((ij == 0) | (ij == n - 1)).sum(axis=1)  # 0 inner cross, 1 T on the border, 2 corner
     assert (det.arms[j] == np.array([4, 3, 2])[on_edge]).all()
-    # measured maxima over rotations 0-80 deg: crosses 0.16 px, T-junctions 0.9 px, corners 0.9 px
+    # measured maxima over rotations 0-85 deg in 5 deg steps, spacings 8-14 px, lines 2.5-3.5 px: crosses 0.16 px,
+    # T-junctions 0.55 px, corners 0.76 px
     assert d[on_edge == 0].max() < 0.25
     # the links are exactly the lattice's edges
     want = {tuple(sorted((j[a], j[b]))) for a in range(n * n) for b in range(n * n)
