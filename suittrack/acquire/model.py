@@ -619,7 +619,7 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
 def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
                      rings: np.ndarray | None = None, meridians: np.ndarray | None = None,
                      links: np.ndarray | None = None, sparse: bool = False, default_meridians: int | None = None,
-                     exact: bool = False, margin: float | None = None
+                     exact: bool = False, margin: float | None = None, extend_start: bool = True
                      ) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
     """Shape and grid of one segment from its crosses in local coordinates ``(N, 3)``.
 
@@ -629,7 +629,8 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
     seen takes ``default_meridians`` evenly spaced ones in phase with those. ``exact``: the crosses are a fitted
     grid (every ring's ellipse is fitted freely, whatever its coverage). With ``margin``, rings the crosses
     missed are added at the rings' spacing as far as ``margin`` from the ends of ``length_range`` (the grid's
-    design: the hidden tops of the thighs, a forearm's last ring).
+    design: a forearm's last ring), at the start only with ``extend_start`` (not where another segment hides
+    them: the tops of the thighs, whose crosses there would be the torso's).
 
     Returns:
         The shape, the grid, and the ring and meridian index of every cross (``-1``: dropped).
@@ -709,7 +710,7 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
     ring_heights = _fill_gaps(heights, None)
     if margin is not None and len(ring_heights) >= 2:  # the grid runs from ``margin`` past one joint to the other
         step = float(np.median(np.diff(ring_heights)))
-        while ring_heights[0] - step >= lo + 0.5 * margin:
+        while extend_start and ring_heights[0] - step >= lo + 0.5 * margin:
             ring_heights = np.concatenate([[ring_heights[0] - step], ring_heights])
         while ring_heights[-1] + step <= hi - 0.5 * margin:
             ring_heights = np.concatenate([ring_heights, [ring_heights[-1] + step]])
@@ -790,11 +791,13 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             hs = sorted(h[rings == r].mean() for r in np.unique(rings))
             if len(hs) >= 2:
                 sparse.add(name)
-        if len(hs) >= 2:  # the grid's ends: rings of one or two crosses count, when in step with the others
-            step = float(np.median(np.diff(hs)))
-            for e in sorted((h[rings == r].mean() for r in np.unique(rings)), key=lambda e: min(abs(e - hs[0]), abs(e - hs[-1]))):
-                if hs[0] - 1.6 * step <= e < hs[0] or hs[-1] < e <= hs[-1] + 1.6 * step:
-                    hs = sorted(hs + [e])
+        if len(hs) >= 2:
+            if name != "torso":  # a limb's ends: rings of one or two crosses count, when in step with the others
+                step = float(np.median(np.diff(hs)))
+                for e in sorted((h[rings == r].mean() for r in np.unique(rings)),
+                                key=lambda e: min(abs(e - hs[0]), abs(e - hs[-1]))):
+                    if hs[0] - 1.6 * step <= e < hs[0] or hs[-1] < e <= hs[-1] + 1.6 * step:
+                        hs = sorted(hs + [e])
             axes[name] = (o, a, rings)
             ends[name] = (o + a * hs[0], o + a * hs[-1])
             if name == "torso":
@@ -951,7 +954,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             fr, fm = fg[:, 3].astype(np.int64), fg[:, 4].astype(np.int64)
             try:
                 shape, grid, r_f, m_f = _grid_of_segment(local, span, cfg, fr, fm, sparse=True, default_meridians=n_mer,
-                                                         exact=True, margin=None if name == "torso" else margin)
+                                                         exact=True, margin=None if name == "torso" else margin,
+                                                         extend_start=not name.startswith("thigh"))
             except SuitTrackError:
                 weak.add(name)
                 seg[idx] = -1
@@ -972,7 +976,8 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         seg_links = lut[links[(lut[links] >= 0).all(axis=1)]] if len(links) else np.zeros((0, 2), np.int64)
         try:
             shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links, name in sparse, n_mer,
-                                                         margin=None if name == "torso" else margin)
+                                                         margin=None if name == "torso" else margin,
+                                                         extend_start=not name.startswith("thigh"))
         except SuitTrackError:  # too few rings or meridians in its own frame: the template's grid, to be measured
             weak.add(name)
             seg[idx] = -1

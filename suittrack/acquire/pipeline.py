@@ -205,27 +205,35 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
     return obs, X
 
 
-FREE_ENDS = {"torso": "last", "shank_l": "last", "shank_r": "last", "forearm_l": "last", "forearm_r": "last"}
+FREE_ENDS = {"torso": ("first", "last"), "shank_l": ("last",), "shank_r": ("last",), "forearm_l": ("last",),
+             "forearm_r": ("last",)}
 
 
 def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
-    """A copy with one more ring beyond the free end of the segments in :data:`FREE_ENDS` (the neck, the ankles,
-    the wrists; not those in ``skip``), at the segment's median ring spacing.
+    """A copy with one more ring beyond the free ends of the segments in :data:`FREE_ENDS` (the torso's both
+    ends, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
 
-    Association with this model finds the crosses of an end ring the previous step missed; a ring that gets too
-    few crosses is dropped again by the rebuild. Ends next to another segment (the thighs' tops under the
-    torso's lower edge, the knees, the elbows) get none: the neighbour's crosses would be taken for them.
+    Association with this model finds the crosses of an end ring the previous step missed (a model measured
+    from such rings is too short, and every joint placed from it is off by a ring); a ring that gets too few
+    crosses is dropped again by the rebuild. Ends next to another segment (the thighs' tops under the torso's
+    lower edge, the knees, the elbows) get none: the neighbour's crosses would be taken for them.
     """
     segments = []
     for seg in model.suit.segments:
         if seg.name in skip or seg.name not in FREE_ENDS:
             segments.append(seg)
             continue
-        g, shape = seg.grid, seg.shape
-        rings = np.concatenate([g.rings, [g.rings[-1] + float(np.median(np.diff(g.rings)))]])
-        prof = shape.profile
-        if rings[-1] > shape.h_range[1]:
-            prof = np.concatenate([prof, [[rings[-1], *prof[-1, 1:]]]])
+        g, prof = seg.grid, seg.shape.profile
+        step = float(np.median(np.diff(g.rings)))
+        rings = g.rings
+        if "first" in FREE_ENDS[seg.name]:
+            rings = np.concatenate([[rings[0] - step], rings])
+            if rings[0] < prof[0, 0]:
+                prof = np.concatenate([[[rings[0], *prof[0, 1:]]], prof])
+        if "last" in FREE_ENDS[seg.name]:
+            rings = np.concatenate([rings, [rings[-1] + step]])
+            if rings[-1] > prof[-1, 0]:
+                prof = np.concatenate([prof, [[rings[-1], *prof[-1, 1:]]]])
         segments.append(SuitSegment(seg.name, CylinderShape(prof), SegmentGrid(rings, g.meridians, g.line_width)))
     return BodyModel(model.name, model.skeleton, Suit(segments))
 
@@ -255,6 +263,13 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
                           predicted: np.ndarray, max_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Triangulate model crosses from their associated detections; a point farther than ``max_dist (C,)`` metres
     from the model's ``predicted (C, 3)`` cross is dropped. Returns kept indices, points, obs and errors."""
+    obs = obs.copy()
+    four = np.zeros(obs.shape, bool)
+    for v, det in enumerate(detections):
+        sel = obs[:, v] >= 0
+        four[sel, v] = det.arms[obs[sel, v]] == 4
+    # T-junctions and corners sit up to 1-2 px off a half-hidden line: used only where fewer than two crosses are
+    obs[(four.sum(axis=1) >= 2)[:, None] & ~four] = -1
     xy = np.full(obs.shape + (2,), np.nan)
     nrm = np.full(obs.shape + (2,), np.nan)
     for v, det in enumerate(detections):
