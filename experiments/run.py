@@ -35,8 +35,9 @@ def run_experiment(cfg: DictConfig) -> dict:
     record: dict = {"experiment": cfg.get("name"), "config": OmegaConf.to_container(cfg, resolve=True)}
     if cfg.get("capture") is not None:
         capture = cfg.capture
-        cap_cfg = OmegaConf.merge(cfg, {"motion": capture.motion, "rig": capture.rig, "frames": int(capture.frames),
-                                        "out": str(out / "capture"), "overwrite": True})
+        cap_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))  # the capture's own motion and rig
+        cap_cfg.motion, cap_cfg.rig = capture.motion, capture.rig
+        cap_cfg.frames, cap_cfg.out, cap_cfg.overwrite = int(capture.frames), str(out / "capture"), True
         cap = generate(cap_cfg)
         model = str(out / "acquire" / "model.json")
         acq = acquire_folder(cap, model, OmegaConf.to_container(cfg.acquire, resolve=True), 0, True, bool(cfg.progress))

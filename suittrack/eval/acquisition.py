@@ -47,7 +47,8 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
 
     Returns:
         A JSON-ready dict: ``crosses_seen_2plus``, ``crosses_recovered``, ``recovered_fraction``, ``false_points``,
-        ``rmse_mm``, ``max_error_mm``, ``links``, ``wrong_links``, ``wrong_link_fraction``, ``joint_errors_mm``,
+        ``rmse_mm``, ``max_error_mm`` (triangulated crosses), ``model_rmse_mm`` (the acquired model's crosses at its
+        pose against the true crosses seen by two views), ``links``, ``wrong_links``, ``wrong_link_fraction``, ``joint_errors_mm``,
         ``joint_error_max_mm``, ``joint_error_mean_mm``, ``segments`` (per segment: length, radius, ring and
         meridian errors and counts) and ``pose_errors_deg`` of the calibration pose.
     """
@@ -65,6 +66,11 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
     gl = _gt_links(body)
     wrong = sum((min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
                 for a, b in acq.links)
+    # the fitted wireframe itself: the acquired model's crosses at its calibration pose, nearest to each true cross
+    from suittrack.acquire.pipeline import model_crosses
+
+    M = model_crosses(acq.model, acq.pose)
+    dm = np.linalg.norm(crosses[seen2][:, None] - M[None], axis=-1).min(axis=1)
     J = acq.model.skeleton.point_positions(torch.as_tensor(acq.pose, dtype=torch.float64)).numpy()
     names = body.skeleton.point_names
     jerr = np.linalg.norm(J[[acq.model.skeleton.point_names.index(n) for n in names]] - joints, axis=1) * 1e3
@@ -94,6 +100,8 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
         "false_points": int((~good).sum()),
         "rmse_mm": float(np.sqrt(np.mean(dist[good] ** 2)) * 1e3) if good.any() else float("nan"),
         "max_error_mm": float(dist[good].max() * 1e3) if good.any() else float("nan"),
+        "model_rmse_mm": float(np.sqrt(np.mean(dm[dm < match_mm * 1e-3] ** 2)) * 1e3) if (dm < match_mm * 1e-3).any() else float("nan"),
+        "model_crosses_within_match": float((dm < match_mm * 1e-3).mean()) if len(dm) else 0.0,
         "links": int(len(acq.links)),
         "wrong_links": int(wrong),
         "wrong_link_fraction": float(wrong / max(len(acq.links), 1)),
@@ -107,21 +115,21 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
     }
 
 
-def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: int, step: float = 0.01) -> np.ndarray:
+def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: int, step: float = 0.01,
+                   zoom: int = 3) -> np.ndarray:
     """The recovered wireframe over one view (the paper's figure 3, row 1).
 
-    Draws the acquired model's grid curves at its calibration pose (red, self-occluded parts hidden), the grid
-    links between recovered crosses (yellow), the recovered crosses reprojected (green) and the detections
-    (blue dots).
+    The view is cropped to the suit and enlarged ``zoom`` times; drawn on it are the acquired model's grid
+    curves at its calibration pose (red dots, self-occluded parts hidden), the grid links between recovered
+    crosses (yellow), the recovered crosses reprojected (green circles) and the detections (blue dots).
 
     Args:
         image: ``(H, W)`` uint8 grey view; acq: the acquisition; cameras: the rig; view: camera index;
-        step: curve sampling, metres.
+        step: curve sampling, metres; zoom: enlargement of the crop.
 
     Returns:
-        ``(H, W, 3)`` uint8 BGR image.
+        ``(h, w, 3)`` uint8 BGR image.
     """
-    out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     cams = cameras.to(dtype=torch.float64)
     model = acq.model
     q = torch.as_tensor(acq.pose, dtype=torch.float64)
@@ -130,18 +138,28 @@ def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: 
                          torch.as_tensor(cur["normal"]), cams.centers[view:view + 1], min_cos=0.0).numpy()[0]
     frames = model.skeleton.segment_transforms(q).numpy()
     X = np.einsum("cij,cj->ci", frames[cur["segment"], :3, :3], cur["local"]) + frames[cur["segment"], :3, 3]
-    pix = cams.project(torch.from_numpy(X))[0][view].numpy()
-    for p in np.rint(pix[vis]).astype(int):
-        cv2.circle(out, (int(p[0]), int(p[1])), 0, (0, 0, 255), -1)
+    curve = cams.project(torch.from_numpy(X))[0][view].numpy()
+    h, w = image.shape
+    lo = np.clip(np.floor(curve.min(axis=0)) - 10, 0, [w - 1, h - 1]).astype(int)
+    hi = np.clip(np.ceil(curve.max(axis=0)) + 10, 0, [w - 1, h - 1]).astype(int)
+    crop = image[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1]
+    out = cv2.cvtColor(cv2.resize(crop, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST), cv2.COLOR_GRAY2BGR)
+
+    def px(p: np.ndarray) -> tuple[int, int]:  # image pixel -> crop pixel (pixel centres at integers)
+        z = (p - lo + 0.5) * zoom - 0.5
+        return int(round(z[0])), int(round(z[1]))
+
+    for p in curve[vis]:
+        cv2.circle(out, px(p), 0, (0, 0, 255), -1)
     P = cams.project(torch.from_numpy(acq.points))[0][view].numpy() if len(acq.points) else np.zeros((0, 2))
     seen = acq.obs[:, view] >= 0
     for a, b in acq.links:
         if seen[a] and seen[b]:
-            cv2.line(out, tuple(np.rint(P[a]).astype(int)), tuple(np.rint(P[b]).astype(int)), (0, 220, 255), 1, cv2.LINE_AA)
+            cv2.line(out, px(P[a]), px(P[b]), (0, 220, 255), 1, cv2.LINE_AA)
     for p in acq.detections[view].xy:
-        cv2.circle(out, (int(round(p[0])), int(round(p[1]))), 1, (255, 80, 0), -1)
+        cv2.circle(out, px(p), 1, (255, 80, 0), -1)
     for p in P[seen]:
-        cv2.circle(out, (int(round(p[0])), int(round(p[1]))), 2, (0, 200, 0), 1, cv2.LINE_AA)
+        cv2.circle(out, px(p), zoom + 1, (0, 200, 0), 1, cv2.LINE_AA)
     return out
 
 
@@ -151,7 +169,8 @@ def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -
     lines = [f"# {title}", "",
              f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): {m['crosses_seen_2plus']} of {m['crosses_total']}",
              f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
-             f"- 3-D RMSE: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm)",
+             f"- 3-D RMSE of the triangulated crosses: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm); of the fitted "
+             f"model's crosses: {m['model_rmse_mm']:.2f} mm ({100 * m['model_crosses_within_match']:.1f} % of the seen crosses within 10 mm)",
              f"- links: {m['links']}, wrong: {m['wrong_links']} ({100 * m['wrong_link_fraction']:.2f} %)",
              f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; root {m['root_error_mm']:.1f} mm",
              "", "| joint | error (mm) |", "|---|---|"]
