@@ -756,6 +756,12 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     fitted: dict[str, np.ndarray] = {}  # labelled mode: each segment's fitted grid (K, 5)
     seen_rings: dict[str, tuple[int, int]] = {}  # labelled mode: first and last ring label with crosses
     for i, name in enumerate(SEGMENTS):  # the torso first: it scales the template's radii for the limbs
+        if labels is not None and (seg == i).sum() >= cfg.min_free_fit_points:
+            # a labelled ring with far fewer crosses than the others is strays (another segment's crosses)
+            rl_all = np.asarray(labels["ring"])[seg == i]
+            sizes = np.bincount(rl_all[rl_all >= 0])
+            few = np.nonzero((sizes > 0) & (sizes < 0.3 * np.median(sizes[sizes > 0])))[0]
+            seg[np.nonzero(seg == i)[0][np.isin(rl_all, few)]] = -1
         pts = points[seg == i]
         if len(pts) < cfg.min_segment_points:
             continue

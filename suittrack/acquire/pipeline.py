@@ -205,18 +205,19 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
     return obs, X
 
 
-FREE_ENDS = {"torso": ("first", "last"), "shank_l": ("last",), "shank_r": ("last",), "forearm_l": ("last",),
+FREE_ENDS = {"torso": ("first",), "shank_l": ("last",), "shank_r": ("last",), "forearm_l": ("last",),
              "forearm_r": ("last",)}
 
 
 def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
-    """A copy with one more ring beyond the free ends of the segments in :data:`FREE_ENDS` (the torso's both
-    ends, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
+    """A copy with one more ring beyond the free ends of the segments in :data:`FREE_ENDS` (the torso's lower
+    edge, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
 
     Association with this model finds the crosses of an end ring the previous step missed (a model measured
     from such rings is too short, and every joint placed from it is off by a ring); a ring that gets too few
     crosses is dropped again by the rebuild. Ends next to another segment (the thighs' tops under the torso's
-    lower edge, the knees, the elbows) get none: the neighbour's crosses would be taken for them.
+    lower edge, the knees, the elbows, the torso's top between the shoulders) get none: the neighbour's crosses
+    would be taken for them.
     """
     segments = []
     for seg in model.suit.segments:
@@ -236,6 +237,13 @@ def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
                 prof = np.concatenate([prof, [[rings[-1], *prof[-1, 1:]]]])
         segments.append(SuitSegment(seg.name, CylinderShape(prof), SegmentGrid(rings, g.meridians, g.line_width)))
     return BodyModel(model.name, model.skeleton, Suit(segments))
+
+
+def _added_rings(model: BodyModel, probe: BodyModel) -> np.ndarray:
+    """``(C,)`` bool over ``probe``'s crosses: those on rings that ``model`` does not have."""
+    c = probe.suit.crosses()
+    added = [~np.isin(np.round(p.grid.rings, 9), np.round(m.grid.rings, 9)) for p, m in zip(probe.suit.segments, model.suit.segments)]
+    return np.array([added[s][r] for s, r in zip(c["segment"], c["ring"])], bool)
 
 
 def grid_links(segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray, obs: np.ndarray, model: BodyModel,
@@ -289,12 +297,13 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
 
 
 def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], cfg: AcquireConfig,
-            weak: list[str], k: int) -> tuple[np.ndarray, ...]:
+            weak: list[str], k: int, extra: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """One pass of step 4: align, associate, triangulate and gate the model's crosses.
 
     Args:
         model, pose: the current model and its calibration pose; cameras, detections: the capture;
-        cfg: the thresholds; weak: segments placed by the template (loose gates); k: the pass (its gates).
+        cfg: the thresholds; weak: segments placed by the template (loose gates); k: the pass (its gates);
+        extra: ``(C,)`` bool, crosses of rings added beyond the segments' ends (the tightest gate).
 
     Returns:
         ``points (P, 3)``, ``obs (P, V)``, ``residual (P, V)`` and the ``segment``, ``ring``, ``meridian`` labels.
@@ -313,6 +322,8 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
         sel = c["segment"][kept] == s
         if sel.any() and not loose[c["segment"] == s].any():
             gate[c["segment"] == s] = np.clip(3 * np.median(dist[sel]), cfg.assoc_mm[k] * 1e-3, cfg.max_assoc_mm * 1e-3)
+    if extra is not None:  # rings searched beyond a segment's ends must be where the grid continues, closely
+        gate[extra] = cfg.assoc_mm[-1] * 1e-3
     kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted, gate)
     return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
 
@@ -357,8 +368,9 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:
         raise SuitTrackError(f"acquire.assoc_px, acquire.assoc_mm: expected lists of one length, got {cfg.assoc_px}, {cfg.assoc_mm}")
     for k in range(len(cfg.assoc_px)):
-        X, obs, err, seg, ring, mer = measure(with_end_rings(am.model, am.info["weak_segments"]), am.pose, cameras,
-                                              detections, cfg, am.info["weak_segments"], k)
+        probe = with_end_rings(am.model, am.info["weak_segments"])
+        X, obs, err, seg, ring, mer = measure(probe, am.pose, cameras, detections, cfg, am.info["weak_segments"], k,
+                                              _added_rings(am.model, probe))
         counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
         mcounts = {sg.name: len(sg.grid.meridians) for sg in am.model.suit.segments}
         am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer,
