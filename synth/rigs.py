@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Mapping
 
 from suittrack.errors import SuitTrackError
@@ -12,7 +13,8 @@ __all__ = ["make_rig"]
 
 
 def _height(value: Any) -> float | list[float]:
-    return [float(h) for h in value] if isinstance(value, (list, tuple)) or hasattr(value, "__len__") and not isinstance(value, str) else float(value)
+    """A camera height, or a list of heights taken in turn (config lists arrive as ``ListConfig``)."""
+    return [float(h) for h in value] if isinstance(value, Sequence) and not isinstance(value, str) else float(value)
 
 
 def make_rig(cfg: Mapping[str, Any]) -> Cameras:

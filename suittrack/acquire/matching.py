@@ -1,22 +1,24 @@
 """Multi-view matching and triangulation of the grid's crosses (paper section 5.1).
 
 The grid is periodic, so the epipolar constraint alone is ambiguous: a cross's epipolar line in another view
-runs along a ring (or a meridian) and meets several crosses. The ambiguity is lifted by an approximate depth
-for every detection: the point where its viewing ray enters the *visual hull* of the suit (the intersection of
-the silhouette cones of all views, :func:`hull_entry_points`), a few millimetres to centimetres in front of
-the true surface point, against a grid spacing of 3 to 8 cm. Then, for every pair of views:
+can run along a ring and meet its neighbours too (with all cameras at one height it always does; the ``ring6``
+rig alternates heights for that reason). What lifts the ambiguity:
 
-1. candidate pairs: symmetric epipolar distance under ``max_epipolar_px`` and hull points closer than
-   ``max_hull_dist``; cost = the sum of both, normalised; mutual best candidates are matched;
-2. the pairwise matches are merged into tracks (union-find); a track seen twice in one view, or whose
-   observations do not agree, is cleaned by dropping its worst observations (:func:`clean_tracks`);
-3. each track is triangulated by the N-view DLT on undistorted normalised coordinates
-   (:func:`triangulate_dlt`), then refined by Gauss-Newton on the reprojection error over every view that
-   sees it (:func:`refine_points`); observations over ``max_reproj_px`` are dropped and the point refined again;
-4. unmatched detections that a point projects onto (and whose hull point agrees) join its track;
-5. the 3-D grid graph: two points are linked when a view links their detections (the 2-D grid graph of
-   :mod:`suittrack.acquire.crosses`); a link whose views disagree (its detections are linked in at most
-   half of the views that see both ends) or longer than ``max_link_length`` (a grid cell) is dropped.
+1. candidate pairs (:func:`_pair_candidates`): symmetric epipolar distance under ``max_epipolar_px``, the two
+   viewing rays less than ``max_view_angle_deg`` apart at the point, and the point not in front of either ray's
+   entry into the *visual hull* of the silhouettes (:func:`hull_entry_points`), nor far behind it; the cost
+   prefers the front (the wrong crosses on an epipolar line triangulate outside the suit or inside it);
+2. mutual best candidates of the close pairs of views (optical axes under ``new_track_angle_deg`` apart), from
+   the closest pair and the lowest cost on, merged into groups only when they share no view and, from three
+   views on, reproject within ``max_reproj_px`` (:func:`_match_pairs`);
+3. the grid's topology (:func:`_confirm_by_topology`): a two-view group needs ``min_link_support`` neighbours
+   (linked in both views' 2-D grid graphs) matched to each other within ``max_link_length``; then the tracks
+   grow along the links into the neighbours' matches, wide pairs of views included (:func:`_grow`);
+4. each track is triangulated by the N-view DLT on undistorted normalised coordinates (:func:`triangulate_dlt`),
+   cleaned of observations that do not agree (:func:`clean_tracks`) and refined by Gauss-Newton on the
+   reprojection error (:func:`refine_points`);
+5. the 3-D grid graph: two points are linked when more than half of the views that see both link their
+   detections and they lie closer than ``max_link_length``.
 
 Everything is float64 NumPy / torch on the CPU: a capture has a few hundred crosses.
 """
@@ -353,11 +355,7 @@ def _match_pairs(cameras: Cameras, xy: list[np.ndarray], norm: list[np.ndarray],
         return a
 
     def consistent(track: dict[int, int]) -> bool:
-        X = _track_point(cameras, norm, track)
-        views = sorted(track)
-        pix, z = cams.select(views).project(torch.from_numpy(X[None]))
-        err = np.linalg.norm(pix[:, 0].numpy() - np.stack([xy[v][track[v]] for v in views]), axis=1)
-        return bool((z.numpy() > 0).all() and err.max() <= cfg.max_reproj_px)
+        return _consistent(cams, norm, xy, track, cfg.max_reproj_px)
 
     axes = cameras.R[:, 2].double().numpy()  # optical axes in the world
     order = sorted(((float(axes[i] @ axes[j]), i, j) for i in range(V) for j in range(i + 1, V)), reverse=True)
@@ -452,11 +450,7 @@ def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], 
             costs[(i, j)] = {(int(a), int(b)): float(c) for (a, b), c in zip(pairs, cost)}
 
     def consistent(track: dict[int, int]) -> bool:
-        X = _track_point(cameras, norm, track)
-        views = sorted(track)
-        pix, z = cams.select(views).project(torch.from_numpy(X[None]))
-        err = np.linalg.norm(pix[:, 0].numpy() - np.stack([xy[v][track[v]] for v in views]), axis=1)
-        return bool((z.numpy() > 0).all() and err.max() <= cfg.max_reproj_px)
+        return _consistent(cams, norm, xy, track, cfg.max_reproj_px)
 
     owner: set[tuple[int, int]] = {(v, d) for t in tracks for v, d in t.items()}
     queue = list(tracks)
@@ -492,6 +486,16 @@ def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], 
             out.append(new)
             queue.append(new)
     return out
+
+
+def _consistent(cameras: Cameras, norm: list[np.ndarray], xy: list[np.ndarray], track: dict[int, int],
+                max_px: float) -> bool:
+    """Whether a track's DLT point lies in front of its views and reprojects within ``max_px`` in each."""
+    X = _track_point(cameras, norm, track)
+    views = sorted(track)
+    pix, z = cameras.select(views).project(torch.from_numpy(X[None]))
+    err = np.linalg.norm(pix[:, 0].numpy() - np.stack([xy[v][track[v]] for v in views]), axis=1)
+    return bool((z.numpy() > 0).all() and err.max() <= max_px)
 
 
 def _track_point(cameras: Cameras, norm: list[np.ndarray], track: dict[int, int]) -> np.ndarray:
