@@ -97,3 +97,10 @@ def test_rescaled_keeps_rays():
     assert half.sizes.tolist() == [[320, 240]] * 3
     with pytest.raises(SuitTrackError):
         cams.rescaled((0, 240))
+
+
+def test_ring_with_alternating_heights_aims_every_camera_at_the_target():
+    cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0.0, 0.0, 0.9), hfov_deg=50).to(dtype=torch.float64)
+    assert torch.allclose(cams.centers[:, 2], torch.tensor([0.6, 2.2] * 3, dtype=torch.float64), atol=1e-6)
+    pix, z = cams.project(torch.tensor([[0.0, 0.0, 0.9]], dtype=torch.float64))
+    assert (z > 0).all() and torch.allclose(pix[:, 0], torch.tensor([319.5, 239.5], dtype=torch.float64), atol=1e-4)
