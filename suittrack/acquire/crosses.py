@@ -40,15 +40,11 @@ Method (Karlekar et al.: crosses are found in each view from the thresholded and
 
    * four arms: the points where opposite arms cross the circle lie on one grid line whatever the circle's
      centre, so the cross is the intersection of the two lines through them;
-   * three arms (a T: a segment's first or last ring, a silhouette, or an occlusion boundary): the cross is
-     the intersection of the through line's and the stem's centre lines, each a least-squares line through
-     line centres measured across the arm at ``tee_fit_distances`` (both sides) and ``stem_fit_distances``
-     (a centre is the middle of the profile's two half-level edges; samples widened by a crossing line are
-     dropped). An end ring or a line at a silhouette shows only its inner part, narrower than the stem, so
-     the through line is moved outwards by ``clip_gain`` times half the difference in width. Where too few
-     samples are good, the lines through two ridge centres (``tee_distance``, ``stem_distances``) are used;
-   * two arms at a corner (an L): the same fitted centre lines at ``ell_fit_distances`` (fallback: the lines
-     through the ridge centres at ``ell_distances``); the cross is their intersection.
+   * three arms (a T: a segment's first or last ring, a silhouette, or an occlusion boundary): the through
+     line goes through its ridge centres ``tee_distance`` px to either side, the stem's line through its
+     ridge centres at ``stem_distances``; the cross is their intersection;
+   * two arms at a corner (an L): each arm's line through its ridge centres at ``ell_distances`` px; the cross
+     is their intersection.
 
    A ridge centre is the parabola vertex through the brightest sample across the line and its neighbours, or
    the middle of the line's flat top where it is wider than the blur. An intersection is taken when the lines
@@ -73,13 +69,12 @@ Measured on rendered 640 x 480 views (calibration pose, arms out, 6 cameras at a
 and image noise sigma 8 alike; see the tests): of the ground-truth crosses facing the camera at cos >= 0.5,
 0.3 and 0.1, about 98 %, 94-95 % and 82 % are found within 1.5 px (arms alone: 98 %, 88-90 %, 71-74 %);
 96-97 % of detections are within 1.5 px of a visible cross. Four-armed crosses are within about 0.12 px
-(median) of the projected ground truth, T-junctions 0.26 px (p90 0.7; 0.31-0.37 / 1.0 with two-point ridge
-lines), corners 0.42-0.44 px (p90 0.95-1.05); 93-97 % of T's and corners are within 1.5 px. 25-35 ms per view on 2 (shared) CPU cores. (The remaining T error is mostly across the stem, ~0.18 px.)
+(median) of the projected ground truth, T-junctions 0.35 px, corners 0.5 px; 93-97 % of T's and corners are
+within 1.5 px. 25-35 ms per view on 2 (shared) CPU cores.
 
 Known false crosses (``arms`` tells them apart from the four-armed majority): T-junctions where a line of
 one segment ends against a line of another at an occlusion boundary, and corners where a limb's outline
-bends; a T or corner on a half-occluded line sits on the visible half, 1-2 px off the line's centre (the width correction above
-takes back part of that for T's). True
+bends; a T or corner on a half-occluded line sits on the visible half, 1-2 px off the line's centre. True
 T-junctions and corners are the crosses of segments' end rings and of the last meridian before a
 silhouette, so neither kind is dropped.
 """
@@ -138,13 +133,6 @@ class CrossConfig:
         tee_distance: distance (px) from a T at which the through line's ridge centres are measured.
         stem_distances: distances (px) from a T at which its stem's ridge centres are measured.
         ell_distances: distances (px) from a corner at which each arm's ridge centres are measured.
-        tee_fit_distances, stem_fit_distances, ell_fit_distances: distances (px, at ``arm_radius`` 3.5; scaled with
-            the radius) at which a T's through line, its stem and a corner's arms are measured across for the
-            fitted centre lines (see :func:`_tee_crossings`); ``tee_distance``, ``stem_distances`` and
-            ``ell_distances`` are the two-point fallback where too few of these samples are good.
-        fit_width_slack: a line's sample counts when its width is within this many px of the arm's narrowest.
-        clip_gain: a T's through line is moved away from its stem by this times half the amount it is narrower
-            than the stem (an end ring or a line at a silhouette shows only its inner part).
         refine_iterations: arm-and-intersection refinement passes.
         max_link_deviation: a link's skeleton path may stray this far (px) from the segment between its crosses.
         min_score: candidates whose score is below this are rejected.
@@ -175,11 +163,6 @@ class CrossConfig:
     tee_distance: float = 3.0
     stem_distances: tuple[float, float] = (2.0, 3.5)
     ell_distances: tuple[float, float] = (1.5, 3.0)
-    tee_fit_distances: tuple[float, ...] = (1.5, 2.0, 2.5, 3.0, 3.5)
-    stem_fit_distances: tuple[float, ...] = (1.5, 2.0, 2.5, 3.0)
-    ell_fit_distances: tuple[float, ...] = (1.5, 2.0, 2.5, 3.0)
-    fit_width_slack: float = 0.75
-    clip_gain: float = 0.5
     refine_iterations: int = 2
     max_link_deviation: float = 1.5
     min_score: float = 0.1
@@ -599,75 +582,6 @@ def _four_crossings(xy: np.ndarray, angle: np.ndarray, config: CrossConfig) -> t
     return _accept(xy, hit, sin, bend < np.deg2rad(config.max_bend_deg), config)
 
 
-def _edge_centres(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, distance: np.ndarray,
-                  threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Line centres across arms from their two half-level edges, at several distances along each arm.
-
-    Each profile (``+-3`` px across the arm, steps of 0.25 px) has its peak within 1.5 px of the arm's axis;
-    on either side the edge is where it falls to halfway between that peak and the side's minimum (linearly
-    interpolated), and the centre is the middle of the two edges (unbiased for flat-topped lines and for
-    different levels on the two sides: black suit on one, grey background on the other).
-
-    Args:
-        blur: ``(H, W)`` float32. xy: ``(N, 2)``. angle: ``(N, A)`` radians. distance: ``(K,)`` px.
-
-    Returns:
-        ``points (N, A, K, 2)``, ``width (N, A, K)`` (px between the edges) and ``ok (N, A, K)`` bool: both
-        edges found and the peak above ``threshold``.
-    """
-    step = 0.25
-    t = np.arange(-12, 13) * step
-    u = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-    nrm = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-    centre = xy[:, None, None, :] + np.asarray(distance, np.float64)[None, None, :, None] * u[:, :, None, :]
-    prof = _sample(blur, centre[..., None, :] + t[:, None] * nrm[:, :, None, None, :])
-    shape = prof.shape[:-1]
-    pr = prof.reshape(-1, len(t))
-    n_t, r = len(t), np.arange(len(pr))
-    best = np.where((np.abs(t) <= 1.5)[None], pr, -np.inf).argmax(axis=1)
-    peak = pr[r, best]
-    idx = np.arange(n_t)[None]
-    left_side, right_side = idx < best[:, None], idx > best[:, None]
-    lvl_l = (peak + np.where(left_side, pr, np.inf).min(axis=1)) / 2
-    lvl_r = (peak + np.where(right_side, pr, np.inf).min(axis=1)) / 2
-    il = np.where(left_side & (pr < lvl_l[:, None]), idx, -1).max(axis=1)
-    ir = np.where(right_side & (pr < lvl_r[:, None]), idx, n_t).min(axis=1)
-    ok = (il >= 0) & (ir < n_t) & (peak > threshold)
-    il, ir = np.clip(il, 0, n_t - 2), np.clip(ir, 1, n_t - 1)
-    a0, a1, b0, b1 = pr[r, il], pr[r, il + 1], pr[r, ir - 1], pr[r, ir]
-    xl = t[il] + (lvl_l - a0) / np.where(a1 != a0, a1 - a0, 1.0) * step
-    xr = t[ir - 1] + (b0 - lvl_r) / np.where(b0 != b1, b0 - b1, 1.0) * step
-    off = ((xl + xr) / 2).reshape(shape)
-    return centre + off[..., None] * nrm[:, :, None, :], (xr - xl).reshape(shape), ok.reshape(shape)
-
-
-def _good_samples(width: np.ndarray, ok: np.ndarray, slack: float) -> np.ndarray:
-    """``ok`` samples within ``slack`` px of their arm's narrowest (wider ones are widened by a crossing line)."""
-    narrowest = np.where(ok, width, np.inf).min(axis=-1, keepdims=True)
-    return ok & (width <= narrowest + slack)
-
-
-def _fit_line(pts: np.ndarray, use: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Total least-squares lines through ``pts (N, M, 2)`` where ``use (N, M)``: point, unit direction, and
-    ``(N,)`` bool where at least two samples were used."""
-    w = use.astype(np.float64)
-    n = w.sum(axis=1)
-    mean = (pts * w[..., None]).sum(axis=1) / np.maximum(n, 1)[:, None]
-    d = (pts - mean[:, None]) * w[..., None]
-    cxx, cyy, cxy = (d[..., 0] ** 2).sum(1), (d[..., 1] ** 2).sum(1), (d[..., 0] * d[..., 1]).sum(1)
-    a = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
-    return mean, np.stack([np.cos(a), np.sin(a)], axis=1), n >= 2
-
-
-def _median_width(width: np.ndarray, use: np.ndarray) -> np.ndarray:
-    w = np.where(use, width, np.nan).reshape(len(width), -1)
-    have = use.reshape(len(width), -1).any(axis=1)
-    out = np.zeros(len(width))
-    if have.any():
-        out[have] = np.nanmedian(w[have], axis=1)
-    return out
-
-
 def _tee_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
                    config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
     """T-junctions: where the stem's line meets the through line.
@@ -691,25 +605,7 @@ def _tee_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
     p, q, near, far = _ridge_points(blur, xy, np.stack([angle[r, i], angle[r, j], angle[r, stem], angle[r, stem]], 1),
                                     np.array([d_tee, d_tee, d_near, d_far])).transpose(1, 0, 2)
     hit, sin = _intersect(p, _unit(q - p), near, _unit(far - near))
-    straight = bend[r, choice] < np.deg2rad(config.max_bend_deg)
-    old, old_taken = _accept(xy, hit, sin, straight, config)
-    # fitted centre lines: the through line from both sides, the stem from its own samples
-    f = config.arm_radius / 3.5
-    pt, wt, okt = _edge_centres(blur, xy, np.stack([angle[r, i], angle[r, j]], 1),
-                                np.array(config.tee_fit_distances) * f, config.threshold)
-    ps, ws, oks = _edge_centres(blur, xy, angle[r, stem][:, None], np.array(config.stem_fit_distances) * f,
-                                config.threshold)
-    ut, us = _good_samples(wt, okt, config.fit_width_slack), _good_samples(ws, oks, config.fit_width_slack)
-    p1, d1, ok1 = _fit_line(pt.reshape(len(xy), -1, 2), ut.reshape(len(xy), -1))
-    ok1 &= ut.any(axis=2).all(axis=1)
-    p2, d2, ok2 = _fit_line(ps[:, 0], us[:, 0])
-    # a through line narrower than its stem shows its inner part only: move it outwards
-    shift = config.clip_gain * np.clip(_median_width(ws, us) - _median_width(wt, ut), 0, None) / 2
-    n1 = np.stack([-d1[:, 1], d1[:, 0]], axis=1)
-    n1 *= np.where((n1 * np.stack([np.cos(angle[r, stem]), np.sin(angle[r, stem])], 1)).sum(1) < 0, -1.0, 1.0)[:, None]
-    hit, sin = _intersect(p1 - n1 * shift[:, None], d1, p2, d2)
-    new, taken = _accept(xy, hit, sin, ok1 & ok2 & straight, config)
-    return np.where(taken[:, None], new, old), taken | old_taken
+    return _accept(xy, hit, sin, bend[r, choice] < np.deg2rad(config.max_bend_deg), config)
 
 
 def _ell_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
@@ -726,15 +622,7 @@ def _ell_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
     ridge = _ridge_points(blur, xy, np.concatenate([angle, angle], axis=1), np.array([d_near, d_near, d_far, d_far]))
     near, far = ridge[:, :2], ridge[:, 2:]  # (N, 2, 2) each
     hit, sin = _intersect(near[:, 0], _unit(far[:, 0] - near[:, 0]), near[:, 1], _unit(far[:, 1] - near[:, 1]))
-    old, old_taken = _accept(xy, hit, sin, np.ones(len(xy), bool), config)
-    pts, width, ok = _edge_centres(blur, xy, angle, np.array(config.ell_fit_distances) * (config.arm_radius / 3.5),
-                                   config.threshold)
-    use = _good_samples(width, ok, config.fit_width_slack)
-    p1, d1, ok1 = _fit_line(pts[:, 0], use[:, 0])
-    p2, d2, ok2 = _fit_line(pts[:, 1], use[:, 1])
-    hit, sin = _intersect(p1, d1, p2, d2)
-    new, taken = _accept(xy, hit, sin, ok1 & ok2, config)
-    return np.where(taken[:, None], new, old), taken | old_taken
+    return _accept(xy, hit, sin, np.ones(len(xy), bool), config)
 
 
 def _refine(blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray,

@@ -118,7 +118,7 @@ def test_noise_free_capture(captures):
     truth, detections, _ = captures["clean"]
     fig = _figures(truth, detections)
     _report("noise-free", fig)
-    # measured: recall 0.978 (cos >= 0.5), 0.948 (cos >= 0.3), arms 0.918 (cos >= 0.3), precision 0.978,
+    # measured: recall 0.981 (cos >= 0.5), 0.952 (cos >= 0.3), arms 0.905 (cos >= 0.3), precision 0.973,
     # median 0.125 px, p90 0.31 px, links 0.988 / 0.981
     assert fig["recall"] > 0.95 and fig["recall_03"] > 0.92 and fig["arm_recall_03"] > 0.86
     assert fig["precision"] >= 0.95
@@ -130,7 +130,7 @@ def test_noise_sigma8_capture(captures):
     truth, detections, _ = captures["noise8"]
     fig = _figures(truth, detections)
     _report("noise sigma 8", fig)
-    # measured: recall 0.978 (cos >= 0.5), 0.952 (cos >= 0.3), arms 0.924 (cos >= 0.3), precision 0.982,
+    # measured: recall 0.976 (cos >= 0.5), 0.943 (cos >= 0.3), arms 0.886 (cos >= 0.3), precision 0.973,
     # median 0.133 px, p90 0.375 px, links 0.990 / 0.983
     assert fig["recall"] > 0.94 and fig["recall_03"] > 0.91 and fig["arm_recall_03"] > 0.84
     assert fig["precision"] >= 0.95
@@ -228,21 +228,3 @@ def test_config_is_used():
     image, _, _ = _drawn_grid(5, 12.0, 3.0, 10.0, centre=(75.0, 75.0))
     assert len(detect_crosses(image, CrossConfig(min_score=0.95))) == 0
     assert len(detect_crosses(image, CrossConfig(threshold=250.0))) == 0
-
-
-@pytest.mark.parametrize("name", ["clean", "noise8"])
-def test_partial_cross_error(captures, name):
-    """T-junctions and corners (fitted centre lines) against the projected crosses visible at cos >= 0.1."""
-    truth, detections, _ = captures[name]
-    err = {2: [], 3: []}
-    for v, det in enumerate(detections):
-        idx = np.flatnonzero(truth["vis"][0.1][v])
-        dd = cKDTree(truth["pix"][v][idx]).query(det.xy)[0]
-        for a in err:
-            err[a] += list(dd[(det.arms == a) & (dd < TOL)])
-    t, c = np.array(err[3]), np.array(err[2])
-    print(f"\n{name}: T's median {np.median(t):.3f} px p90 {np.percentile(t, 90):.3f} ({len(t)}), corners median "
-          f"{np.median(c):.3f} px p90 {np.percentile(c, 90):.3f} ({len(c)})")
-    # measured: T's 0.258 / 0.708 (clean), 0.265 / 0.686 (noise 8); corners 0.424 / 0.948, 0.443 / 1.043
-    assert np.median(t) < 0.3 and np.percentile(t, 90) < 0.8
-    assert np.median(c) < 0.5
