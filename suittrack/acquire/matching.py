@@ -36,7 +36,7 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
 __all__ = ["MatchConfig", "Reconstruction", "silhouette", "hull_entry_points", "undistort_normalized",
-           "triangulate_dlt", "refine_points", "reconstruct"]
+           "triangulate_dlt", "refine_points", "clean_tracks", "gather_observations", "reconstruct"]
 
 
 @dataclass
@@ -509,8 +509,8 @@ def clean_tracks(cameras: Cameras, groups: list[list[tuple[int, int]]], norm: li
                  xy: list[np.ndarray], cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
     """Turn groups of matched detections into consistent tracks.
 
-    Each group is triangulated from all its observations; while the worst observation reprojects over
-    ``max_reproj_px`` (or a view appears twice), it is dropped and the rest re-triangulated.
+    Each group (one detection per view at most) is triangulated from all its observations; while its worst
+    observation reprojects over ``max_reproj_px``, that one is dropped and the rest re-triangulated.
 
     Args:
         cameras: the rig; groups: lists of ``(view, detection)``; norm, xy: per view ``(N_v, 2)`` normalised
@@ -521,60 +521,25 @@ def clean_tracks(cameras: Cameras, groups: list[list[tuple[int, int]]], norm: li
         ``min_views`` views.
     """
     V = len(cameras)
-    P = len(groups)
-    size = max((len(g) for g in groups), default=0)
-    # padded observation lists: (P, S) view, detection
-    gv = np.full((P, size), -1)
-    gd = np.full((P, size), -1)
+    obs = np.full((len(groups), V), -1)
     for p, g in enumerate(groups):
-        gv[p, :len(g)] = [v for v, _ in g]
-        gd[p, :len(g)] = [d for _, d in g]
-    active = gv >= 0
+        for v, d in g:
+            obs[p, v] = d
     cams = cameras.to(dtype=torch.float64)
-    for _ in range(size):
-        # one observation per view: duplicates are resolved by the error below (both kept for now, DLT uses all)
-        nrm = np.zeros((P, size, 2))
-        pix = np.zeros((P, size, 2))
-        for v in range(V):
-            sel = active & (gv == v)
-            nrm[sel] = norm[v][gd[sel]]
-            pix[sel] = xy[v][gd[sel]]
-        X = _dlt_lists(cameras, gv, nrm, active)
-        proj, z = cams.project(torch.from_numpy(np.nan_to_num(X)))  # (V, P, 2)
-        proj = proj.numpy()
-        err = np.full((P, size), -np.inf)
-        rows, cols = np.nonzero(active)
-        err[rows, cols] = np.linalg.norm(proj[gv[rows, cols], rows] - pix[rows, cols], axis=-1)
-        dup = np.zeros_like(active)
-        for v in range(V):
-            dup |= (((gv == v) & active).sum(axis=1, keepdims=True) > 1) & (gv == v) & active
-        worst = err.argmax(axis=1)
-        bad = (err.max(axis=1) > cfg.max_reproj_px) | dup.any(axis=1)
-        bad &= active.sum(axis=1) > 0
-        if not bad.any():
+    pix, nrm = gather_observations(obs, xy), gather_observations(obs, norm)
+    for _ in range(V):
+        mask = obs >= 0
+        X = triangulate_dlt(cameras, nrm, mask)
+        proj = cams.project(torch.from_numpy(np.nan_to_num(X)))[0].numpy().transpose(1, 0, 2)  # (P, V, 2)
+        err = np.where(mask, np.linalg.norm(proj - np.nan_to_num(pix), axis=-1), -np.inf)
+        bad = np.nonzero((err.max(axis=1) > cfg.max_reproj_px) & mask.any(axis=1))[0]
+        if not len(bad):
             break
-        active[np.nonzero(bad)[0], worst[bad]] = False
-    keep = active.sum(axis=1) >= cfg.min_views
-    obs = np.full((int(keep.sum()), V), -1)
-    for k, p in enumerate(np.nonzero(keep)[0]):
-        for s in np.nonzero(active[p])[0]:
-            obs[k, gv[p, s]] = gd[p, s]
-    return obs, X[keep]
-
-
-def _dlt_lists(cameras: Cameras, gv: np.ndarray, nrm: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """DLT over padded observation lists: ``gv (P, S)`` views, ``nrm (P, S, 2)``, ``active (P, S)``."""
-    Pm = _projection_matrices(cameras)[np.clip(gv, 0, None)]  # (P, S, 3, 4)
-    w = active.astype(float)[..., None]
-    rows_u = (nrm[..., 0:1] * Pm[..., 2, :] - Pm[..., 0, :]) * w
-    rows_v = (nrm[..., 1:2] * Pm[..., 2, :] - Pm[..., 1, :]) * w
-    A = np.concatenate([rows_u, rows_v], axis=1)
-    _, _, vt = np.linalg.svd(A)
-    X = vt[:, -1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = X[:, :3] / X[:, 3:4]
-    out[active.sum(axis=1) < 2] = np.nan
-    return out
+        worst = err[bad].argmax(axis=1)
+        obs[bad, worst] = -1
+        pix[bad, worst] = nrm[bad, worst] = np.nan
+    keep = (obs >= 0).sum(axis=1) >= cfg.min_views
+    return obs[keep], X[keep]
 
 
 def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detections: list[ViewCrosses],
@@ -614,12 +579,20 @@ def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detecti
         raise SuitTrackError("acquisition: no cross was triangulated consistently in two or more views")
     obs, X, err = _refine(cameras, obs, X, xy, cfg)
     links, votes = _link(obs, detections, X, cfg.max_link_length)
-    pix = _gather(obs, xy)
+    pix = gather_observations(obs, xy)
     return Reconstruction(X, obs, pix, err, links, votes, hull)
 
 
-def _gather(obs: np.ndarray, xy: list[np.ndarray]) -> np.ndarray:
-    """``(P, V, 2)`` observed pixels of the tracks (NaN where unobserved)."""
+def gather_observations(obs: np.ndarray, xy: list[np.ndarray]) -> np.ndarray:
+    """Per-view coordinates of tracks' detections.
+
+    Args:
+        obs: ``(P, V)`` detection index per view (``-1``: none); xy: per view ``(N_v, 2)`` coordinates
+            (pixels or normalised).
+
+    Returns:
+        ``(P, V, 2)``, NaN where unobserved.
+    """
     out = np.full(obs.shape + (2,), np.nan)
     for v, pts in enumerate(xy):
         sel = obs[:, v] >= 0
@@ -630,11 +603,11 @@ def _gather(obs: np.ndarray, xy: list[np.ndarray]) -> np.ndarray:
 def _refine(cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarray],
             cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Refine the points, drop observations that reproject over ``max_reproj_px``, refine again."""
-    X, err = refine_points(cameras, X, _gather(obs, xy), obs >= 0, cfg.refine_iters)
+    X, err = refine_points(cameras, X, gather_observations(obs, xy), obs >= 0, cfg.refine_iters)
     obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
     keep = (obs >= 0).sum(axis=1) >= cfg.min_views
     obs = obs[keep]
-    X, err = refine_points(cameras, X[keep], _gather(obs, xy), obs >= 0, cfg.refine_iters)
+    X, err = refine_points(cameras, X[keep], gather_observations(obs, xy), obs >= 0, cfg.refine_iters)
     return obs, X, err
 
 

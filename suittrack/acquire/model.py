@@ -194,6 +194,36 @@ def _circular_gaps(angles: np.ndarray, gap: float) -> np.ndarray:
     return ids
 
 
+def _plane_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``(3,)`` spanning the plane normal to the unit ``axis (3,)``."""
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    return u, np.cross(axis, u)
+
+
+def _local_frame(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, x_axis: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The frame ``axis`` (z), ``x_axis`` made normal to it (x), z cross x (y), and ``points (N, 3)`` in it
+    about ``origin``. Returns the three unit axes ``(3,)`` and the local points ``(N, 3)``."""
+    a0 = axis / np.linalg.norm(axis)
+    x0 = x_axis - (x_axis @ a0) * a0
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(a0, x0)
+    d = points - origin
+    return a0, x0, y0, np.stack([d @ x0, d @ y0, d @ a0], axis=1)
+
+
+def _moved_frame(origin: np.ndarray, a0: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The frame of :func:`_local_frame` tilted by ``x[0:2]`` (along x0, y0) and moved across its axis by
+    ``x[2:4]``: origin ``(3,)`` and rotation ``(3, 3)`` (columns x, y, z; the twist follows x0)."""
+    a = a0 + x[0] * x0 + x[1] * y0
+    a /= np.linalg.norm(a)
+    xa = x0 - (x0 @ a) * a
+    xa /= np.linalg.norm(xa)
+    return origin + x[2] * x0 + x[3] * y0, np.stack([xa, np.cross(a, xa), a], axis=1)
+
+
 def _circle_centre(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
                    radius: float | None = None) -> tuple[np.ndarray, float, bool]:
     """Centre of the circle through ``points (N, 3)`` in the plane normal to ``axis``.
@@ -205,9 +235,7 @@ def _circle_centre(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
     Returns:
         ``centre (3,)``, the radius, and whether the points went half way round.
     """
-    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
-    u /= np.linalg.norm(u)
-    w = np.cross(axis, u)
+    u, w = _plane_basis(axis)
     d = points - origin
     x, y = d @ u, d @ w
     sol = np.linalg.lstsq(np.stack([x, y, np.ones_like(x)], axis=1), x * x + y * y, rcond=None)[0]
@@ -275,9 +303,7 @@ def _fit_cylinder(points: np.ndarray, origin: np.ndarray, direction: np.ndarray,
 
     a0 = direction / np.linalg.norm(direction)
     c0 = origin + a0 * float((points - origin).mean(axis=0) @ a0)
-    u = np.cross(a0, [1.0, 0, 0] if abs(a0[0]) < 0.9 else [0, 1.0, 0])
-    u /= np.linalg.norm(u)
-    w = np.cross(a0, u)
+    u, w = _plane_basis(a0)
 
     def line(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a = a0 + x[2] * u + x[3] * w
@@ -323,25 +349,15 @@ def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.nda
     rl, ri = np.unique(ring, return_inverse=True)
     ml, mi = np.unique(meridian, return_inverse=True)
     R_, M_ = len(rl), len(ml)
-    a0 = axis / np.linalg.norm(axis)
-    x0 = x_axis - (x_axis @ a0) * a0
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(a0, x0)
-    d = points - origin
-    loc = np.stack([d @ x0, d @ y0, d @ a0], axis=1)
+    a0, x0, y0, loc = _local_frame(points, origin, axis, x_axis)
     h_init = np.array([loc[ri == k, 2].mean() for k in range(R_)])
     phi_init = np.array([np.angle(np.exp(1j * np.arctan2(loc[mi == k, 1], loc[mi == k, 0])).mean()) for k in range(M_)])
     r_init = np.full(R_, float(np.median(np.linalg.norm(loc[:, :2], axis=1))))
 
     def unpack(x: np.ndarray):
-        tx, ty, ox, oy = x[:4]
         h, phi = x[4:4 + R_], x[4 + R_:4 + R_ + M_]
         rx, ry = x[4 + R_ + M_:4 + 2 * R_ + M_], x[4 + 2 * R_ + M_:]
-        a = a0 + tx * x0 + ty * y0
-        a /= np.linalg.norm(a)
-        xa = x0 - (x0 @ a) * a
-        xa /= np.linalg.norm(xa)
-        return origin + ox * x0 + oy * y0, np.stack([xa, np.cross(a, xa), a], axis=1), h, phi, rx, ry
+        return (*_moved_frame(origin, a0, x0, y0, x[:4]), h, phi, rx, ry)
 
     def model(x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
         o, R, h, phi, rx, ry = unpack(x)
@@ -399,22 +415,13 @@ def _fit_regular_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndar
     model that labelled the crosses, whose rings and meridians are in order)."""
     from scipy.optimize import least_squares
 
-    a0 = axis / np.linalg.norm(axis)
-    x0 = x_axis - (x_axis @ a0) * a0
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(a0, x0)
-    d = points - origin
-    loc = np.stack([d @ x0, d @ y0, d @ a0], axis=1)
+    a0, x0, y0, loc = _local_frame(points, origin, axis, x_axis)
     A = np.stack([np.ones(len(ring)), ring], axis=1).astype(float)
     h0, step = np.linalg.lstsq(A, loc[:, 2], rcond=None)[0] if len(np.unique(ring)) > 1 else (loc[:, 2].mean(), 0.08)
     phi0 = np.angle(np.exp(1j * (np.arctan2(loc[:, 1], loc[:, 0]) - 2 * np.pi * meridian / n_meridians)).mean())
 
     def unpack(x: np.ndarray):
-        a = a0 + x[0] * x0 + x[1] * y0
-        a /= np.linalg.norm(a)
-        xa = x0 - (x0 @ a) * a
-        xa /= np.linalg.norm(xa)
-        return origin + x[2] * x0 + x[3] * y0, np.stack([xa, np.cross(a, xa), a], axis=1), x[4], x[5], x[6], x[7], x[8]
+        return (*_moved_frame(origin, a0, x0, y0, x[:4]), x[4], x[5], x[6], x[7], x[8])
 
     def model(x: np.ndarray, r: np.ndarray, m: np.ndarray) -> np.ndarray:
         o, R, h0_, step_, phi0_, r0, r1 = unpack(x)
@@ -514,9 +521,7 @@ def _major_axis(points: np.ndarray, rings: np.ndarray, origin: np.ndarray, axis:
     normal to ``axis`` through the bone line ``origin + h axis``; the result is the median over those rings
     (``None, 1.0`` when none qualifies).
     """
-    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
-    u /= np.linalg.norm(u)
-    w = np.cross(axis, u)
+    u, w = _plane_basis(axis)
     angles, aspects = [], []
     for r in np.unique(rings):
         d = points[rings == r] - origin

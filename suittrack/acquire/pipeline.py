@@ -25,13 +25,15 @@ import numpy as np
 import torch
 
 from suittrack.acquire.crosses import CrossConfig, ViewCrosses, detect_crosses
-from suittrack.acquire.matching import MatchConfig, Reconstruction, reconstruct, refine_points, triangulate_dlt, undistort_normalized
+from suittrack.acquire.matching import (MatchConfig, Reconstruction, gather_observations, reconstruct, refine_points,
+                                        triangulate_dlt, undistort_normalized)
 from suittrack.acquire.model import AcquiredModel, ModelConfig, build_model
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.se3 import hat
 
 __all__ = ["AcquireConfig", "Acquisition", "acquire", "align_segments", "associate", "measure", "grid_links", "model_crosses", "with_end_rings"]
 
@@ -150,16 +152,14 @@ def align_segments(X: np.ndarray, segment: np.ndarray, vis: np.ndarray, cameras:
                 d = det.xy[None] - pix[v, sel][:, None]
                 dist = np.linalg.norm(d, axis=-1)
                 k = dist.argmin(axis=1)
-                near = dist[np.arange(len(sel)), k] < gate[idx[sel]]
-                for n in np.nonzero(near)[0]:
-                    i = sel[n]
-                    arm = X[idx[i]] - c
-                    skew = np.array([[0, arm[2], -arm[1]], [-arm[2], 0, arm[0]], [arm[1], -arm[0], 0]])  # d(w x arm)/dw
-                    rows.append(np.concatenate([J[v, i], J[v, i] @ skew], axis=1))  # (2, 6): translation, rotation
-                    res.append(d[n, k[n]])
-            if len(rows) < 6:
+                near = np.nonzero(dist[np.arange(len(sel)), k] < gate[idx[sel]])[0]
+                i = sel[near]
+                skew = -hat(torch.from_numpy(X[idx[i]] - c)).numpy()  # d(w x arm)/dw, (n, 3, 3)
+                rows.append(np.concatenate([J[v, i], J[v, i] @ skew], axis=2).reshape(-1, 6))  # translation, rotation
+                res.append(d[near, k[near]].reshape(-1))
+            A, b = (np.concatenate(rows), np.concatenate(res)) if rows else (np.zeros((0, 6)), np.zeros(0))
+            if len(A) < 12:  # six crosses
                 break
-            A, b = np.concatenate(rows), np.concatenate(res)
             w = np.minimum(1.0, 1.0 / np.maximum(np.abs(b), 1e-9))  # Huber, 1 px
             step = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)[0]
             t, omega = step[:3], step[3:]
@@ -249,28 +249,27 @@ def _added_rings(model: BodyModel, probe: BodyModel) -> np.ndarray:
 def grid_links(segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray, obs: np.ndarray, model: BodyModel,
                detections: list[ViewCrosses]) -> np.ndarray:
     """Links ``(L, 2)`` between labelled points that are ring or meridian neighbours and linked in some view."""
-    key = {(int(s), int(r), int(m)): p for p, (s, r, m) in enumerate(zip(segment, ring, meridian)) if s >= 0}
-    seen: set[tuple[int, int, int]] = set()
+    seen: set[tuple[int, int]] = set()
     for v, det in enumerate(detections):
         lut = {int(d): p for p, d in enumerate(obs[:, v]) if d >= 0}
         for a, b in det.links:
             p, q = lut.get(int(a)), lut.get(int(b))
             if p is not None and q is not None:
-                seen.add((min(p, q), max(p, q), 0))
-    links = []
-    counts = [len(s.grid.meridians) for s in model.suit.segments]
-    for (s, r, m), p in key.items():
-        for nb in ((s, r, (m + 1) % counts[s]), (s, r + 1, m)):
-            q = key.get(nb)
-            if q is not None and (min(p, q), max(p, q), 0) in seen:
-                links.append((min(p, q), max(p, q)))
-    return np.array(sorted(set(links)), np.int64).reshape(-1, 2)
+                seen.add((min(p, q), max(p, q)))
+    sizes = [len(sg.grid.rings) * len(sg.grid.meridians) for sg in model.suit.segments]
+    base = np.concatenate([[0], np.cumsum(sizes)])
+    counts = np.array([len(sg.grid.meridians) for sg in model.suit.segments])
+    point_of = dict(zip((base[segment] + ring * counts[segment] + meridian).tolist(), range(len(segment))))
+    links = {tuple(sorted((point_of[i], point_of[j]))) for i, j in model.suit.cross_links().tolist()
+             if i in point_of and j in point_of}
+    return np.array(sorted(links & seen), np.int64).reshape(-1, 2)
 
 
-def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[ViewCrosses], cfg: MatchConfig,
-                          predicted: np.ndarray, max_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Triangulate model crosses from their associated detections; a point farther than ``max_dist (C,)`` metres
-    from the model's ``predicted (C, 3)`` cross is dropped. Returns kept indices, points, obs and errors."""
+def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[ViewCrosses], cfg: MatchConfig
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Triangulate model crosses from their associated detections ``obs (C, V)``, dropping observations over
+    ``max_reproj_px``. Returns the indices of the crosses kept (``min_views`` views left), their points, obs and
+    reprojection errors."""
     obs = obs.copy()
     four = np.zeros(obs.shape, bool)
     for v, det in enumerate(detections):
@@ -278,12 +277,8 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
         four[sel, v] = det.arms[obs[sel, v]] == 4
     # T-junctions and corners sit up to 1-2 px off a half-hidden line: used only where fewer than two crosses are
     obs[(four.sum(axis=1) >= 2)[:, None] & ~four] = -1
-    xy = np.full(obs.shape + (2,), np.nan)
-    nrm = np.full(obs.shape + (2,), np.nan)
-    for v, det in enumerate(detections):
-        sel = obs[:, v] >= 0
-        xy[sel, v] = det.xy[obs[sel, v]]
-        nrm[sel, v] = undistort_normalized(cameras, v, det.xy[obs[sel, v]])
+    xy = gather_observations(obs, [det.xy for det in detections])
+    nrm = gather_observations(obs, [undistort_normalized(cameras, v, det.xy) for v, det in enumerate(detections)])
     keep = np.nonzero((obs >= 0).sum(axis=1) >= cfg.min_views)[0]
     obs, xy, nrm = obs[keep], xy[keep], nrm[keep]
     X = triangulate_dlt(cameras, nrm, obs >= 0)
@@ -291,7 +286,7 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
         X, err = refine_points(cameras, X, xy, obs >= 0, cfg.refine_iters)
         obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
         xy[obs < 0] = np.nan
-    good = ((obs >= 0).sum(axis=1) >= cfg.min_views) & (np.linalg.norm(X - predicted[keep], axis=1) < max_dist[keep])
+    good = (obs >= 0).sum(axis=1) >= cfg.min_views
     X, err = refine_points(cameras, X[good], xy[good], obs[good] >= 0, cfg.refine_iters)
     return keep[good], X, obs[good], err
 
@@ -314,8 +309,7 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
     obs_all, predicted = associate(model, pose, cameras, detections, gate_px, cfg.assoc_min_cos,
                                    align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]))
     # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
-    kept, X, _, _ = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted,
-                                          np.full(len(predicted), np.inf))
+    kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching)
     dist = np.linalg.norm(X - predicted[kept], axis=1)
     gate = np.where(loose, cfg.weak_assoc_mm, cfg.assoc_mm[k]) * 1e-3
     for s in range(len(model.suit.segments)):
@@ -324,8 +318,9 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
             gate[c["segment"] == s] = np.clip(3 * np.median(dist[sel]), cfg.assoc_mm[k] * 1e-3, cfg.max_assoc_mm * 1e-3)
     if extra is not None:  # rings searched beyond a segment's ends must be where the grid continues, closely
         gate[extra] = cfg.assoc_mm[-1] * 1e-3
-    kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching, predicted, gate)
-    return X, obs, err, c["segment"][kept], c["ring"][kept], c["meridian"][kept]
+    near = dist < gate[kept]
+    kept = kept[near]
+    return X[near], obs[near], err[near], c["segment"][kept], c["ring"][kept], c["meridian"][kept]
 
 
 

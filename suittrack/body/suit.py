@@ -146,6 +146,22 @@ class Suit:
             out["meridian"].append(mi.reshape(-1))
         return {k: np.concatenate(v) for k, v in out.items()}
 
+    def cross_links(self) -> np.ndarray:
+        """The grid's line segments between crosses: ring neighbours (meridians wrap round) and meridian
+        neighbours (adjacent rings).
+
+        Returns:
+            ``(L, 2)`` int64 pairs ``i < j`` of indices into :meth:`crosses`.
+        """
+        out, base = [], 0
+        for seg in self.segments:
+            R, M = len(seg.grid.rings), len(seg.grid.meridians)
+            idx = base + np.arange(R * M).reshape(R, M)
+            out += [np.stack([idx.ravel(), np.roll(idx, -1, axis=1).ravel()], 1),
+                    np.stack([idx[:-1].ravel(), idx[1:].ravel()], 1)]
+            base += R * M
+        return np.sort(np.concatenate(out), axis=1)
+
     def curves(self, step: float) -> dict[str, np.ndarray]:
         """Sample every grid line's centre curve about every ``step`` metres.
 

@@ -23,18 +23,6 @@ from suittrack.geometry.camera import Cameras
 __all__ = ["evaluate_acquisition", "draw_wireframe", "report_markdown"]
 
 
-def _gt_links(body: BodyModel) -> set[tuple[int, int]]:
-    c = body.suit.crosses()
-    counts = [len(s.grid.meridians) for s in body.suit.segments]
-    key = {(int(s), int(r), int(m)): i for i, (s, r, m) in enumerate(zip(c["segment"], c["ring"], c["meridian"]))}
-    out = set()
-    for (s, r, m), i in key.items():
-        for nb in ((s, r, (m + 1) % counts[s]), (s, r + 1, m)):
-            if nb in key:
-                out.add((min(i, key[nb]), max(i, key[nb])))
-    return out
-
-
 def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, crosses: np.ndarray, joints: np.ndarray,
                          cameras: Cameras, min_cos: float = 0.3, match_mm: float = 10.0) -> dict[str, Any]:
     """Accuracy of an acquisition.
@@ -63,7 +51,7 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
     good = dist < match_mm * 1e-3
     recovered = np.zeros(len(crosses), bool)
     recovered[nearest[good]] = True
-    gl = _gt_links(body)
+    gl = set(map(tuple, body.suit.cross_links().tolist()))
     wrong = sum((min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
                 for a, b in acq.links)
     # the fitted wireframe itself: the acquired model's crosses at its calibration pose, nearest to each true cross
