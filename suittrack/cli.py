@@ -6,6 +6,8 @@
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
 ``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``),
+``run.json`` (the absolute ``data`` folder, ``model`` and ``init`` as ``gt`` or an absolute path, ``device``, the
+package ``version``: what ``suittrack-export`` needs to find the calibration and the body model again),
 ``metrics.json`` when the dataset has ground truth, the plots ``error_per_frame.png``, ``error_per_joint.png``,
 ``angle_errors.png`` and the overlay video ``overlay.mp4``.
 """
@@ -24,6 +26,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from suittrack import __version__
 from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
@@ -62,6 +65,13 @@ def _resolve_init(seq: Sequence, init: str, num_dofs: int) -> np.ndarray:
     if not np.isfinite(pose).all():
         raise SuitTrackError(f"init={init}: the initial pose contains NaN or infinite values")
     return pose
+
+
+def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, Any]:
+    """``run.json``: where the poses came from, so that exports find the dataset and the body model again."""
+    resolved = lambda v: v if v == "gt" else str(Path(v).resolve())  # noqa: E731
+    return {"format": "suittrack-run/1", "data": str(seq.path.resolve()), "model": resolved(model),
+            "init": resolved(init), "device": device, "version": __version__}
 
 
 def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
@@ -104,6 +114,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
                  residual=torch.stack([r["residual"][0] for r in rows]).cpu().numpy(),
                  good_fraction=torch.stack([r["good_fraction"][0] for r in rows]).cpu().numpy(),
                  seconds=seconds, fps=np.float64(seq.fps))
+        (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
         if seq.gt is not None:
             from suittrack.eval.metrics import evaluate

@@ -24,7 +24,9 @@ def test_track_writes_poses_metrics_plots_and_video(tmp_path, tiny_dataset):
     res = run_track(f"data={tiny_dataset}", f"out={out}")
     assert res.returncode == 0, res.stderr
     assert sorted(p.name for p in out.iterdir()) == ["angle_errors.png", "error_per_frame.png", "error_per_joint.png",
-                                                     "metrics.json", "overlay.mp4", "poses.npz"]
+                                                     "metrics.json", "overlay.mp4", "poses.npz", "run.json"]
+    run = json.loads((out / "run.json").read_text())
+    assert run["data"] == str(Path(tiny_dataset).resolve()) and run["model"] == "gt" and run["init"] == "gt"
     poses = np.load(out / "poses.npz")
     assert poses["pose"].shape == (4, 24) and poses["joints"].shape == (4, 14, 3) and poses["status"].shape == (4,)
     m = json.loads((out / "metrics.json").read_text())
