@@ -66,10 +66,10 @@ def _group(cams: Cameras, tmp_path: Path) -> CameraGroup:
     return CameraGroup.load(str(path))
 
 
-@pytest.mark.parametrize("distorted", [False, True])
-def test_aniposelib_loads_our_calibration_and_projects_identically(tmp_path, distorted):
-    cams = _rig(distorted)
-    group = _group(cams, tmp_path)
+def assert_aniposelib_reads(path: Path, cams: Cameras) -> None:
+    """aniposelib loads the calibration TOML ``path`` as the rig ``cams`` (float64) and projects points as we do
+    (also used by tests/io/test_export.py on the exported TOML)."""
+    group = CameraGroup.load(str(path))
     assert [c.get_name() for c in group.cameras] == cams.names
     for v, cam in enumerate(group.cameras):
         assert list(cam.get_size()) == cams.sizes[v].tolist()
@@ -80,9 +80,16 @@ def test_aniposelib_loads_our_calibration_and_projects_identically(tmp_path, dis
     X, _, _ = _scene(cams, 0.0)
     theirs = group.project(X)  # (C, N, 2)
     ours, _ = cams.project(torch.from_numpy(X))
-    back, _ = load_calibration(tmp_path / "calibration.toml", dtype=torch.float64).project(torch.from_numpy(X))
+    back, _ = load_calibration(path, dtype=torch.float64).project(torch.from_numpy(X))
     assert np.abs(theirs - ours.numpy()).max() < 1e-6
     assert np.abs(theirs - back.numpy()).max() < 1e-6
+
+
+@pytest.mark.parametrize("distorted", [False, True])
+def test_aniposelib_loads_our_calibration_and_projects_identically(tmp_path, distorted):
+    cams = _rig(distorted)
+    save_calibration(cams, tmp_path / "calibration.toml")
+    assert_aniposelib_reads(tmp_path / "calibration.toml", cams)
 
 
 @pytest.mark.parametrize("distorted", [False, True])
