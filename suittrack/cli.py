@@ -1,8 +1,11 @@
-"""Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay) and
-``suittrack-acquire`` (the suit model from a capture of the calibration pose).
+"""Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay),
+``suittrack-acquire`` (the suit model from a capture of the calibration pose) and ``suittrack-export`` (a tracker
+output folder as BVH, TRC, CSV or calibration TOML, :mod:`suittrack.io.export`).
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
+    suittrack-export run=DIR [format=bvh|trc|csv|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR] [model=<body.json>]
+                     [bvh_units=m|cm]
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
 ``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``),
@@ -33,7 +36,7 @@ from suittrack.hydra_app import hydra_entry
 from suittrack.io.dataset import Sequence, load_sequence
 from suittrack.tracker import Tracker, TrackerConfig
 
-__all__ = ["track_folder", "acquire_folder", "main", "main_acquire"]
+__all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export"]
 
 
 def _resolve_model(seq: Sequence, model: str) -> BodyModel:
@@ -225,3 +228,17 @@ def main_acquire(cfg: DictConfig) -> None:
                        bool(cfg.overwrite), bool(cfg.progress))
     keys = ["crosses_recovered", "recovered_fraction", "rmse_mm", "wrong_link_fraction", "joint_error_max_mm", "seconds"]
     print(f"wrote {cfg.out}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m))
+
+
+@hydra_entry("export")
+def main_export(cfg: DictConfig) -> None:
+    from suittrack.io.export import export_run
+
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
+    formats = cfg.format if isinstance(cfg.format, str) else list(OmegaConf.to_container(cfg.format))
+    opt = lambda v: None if v is None else str(v)  # noqa: E731
+    paths = export_run(str(cfg.run), formats, opt(cfg.out), opt(cfg.data), opt(cfg.model), str(cfg.bvh_units),
+                       bool(cfg.overwrite))
+    print("wrote " + ", ".join(str(p) for p in paths))

@@ -1,4 +1,4 @@
-"""Exports of a tracker output folder (suittrack.io.export): BVH read back by bvhio, TRC in
+"""Exports of a tracker output folder (suittrack.io.export, suittrack-export): BVH read back by bvhio, TRC in
 Pose2Sim's format, the wide CSV, the calibration TOML read by aniposelib, and the errors.
 
 The tracker output folder is made synthetically: random poses within the joint limits (plus a T-pose and a
@@ -11,6 +11,10 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +29,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.io.export import BVH_FROM_WORLD, TRC_FROM_WORLD, bvh_text, export_run, load_run, run_body
 from tests.conftest import rigid_cylinder
 
+ROOT = Path(__file__).resolve().parents[2]
 FPS = 25.0
 
 
@@ -327,3 +332,41 @@ def test_failed_export_writes_nothing(tmp_path, suit):
     with pytest.raises(SuitTrackError, match="poses.trc: already exists"):
         export_run(run_dir, "trc", overwrite=False)
     assert not [p for p in run_dir.iterdir() if ".tmp-" in p.name]
+
+
+# ---------------------------------------------------------------------------------------------------- the app
+def run_export(*args: str) -> subprocess.CompletedProcess:
+    """``suittrack-export`` (the console script's target, so it runs without reinstalling the package)."""
+    code = "from suittrack.cli import main_export; main_export()"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_console_script_is_registered():
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["suittrack-export"] == "suittrack.cli:main_export"
+
+
+def test_app_writes_every_format(run_dir, tmp_path):
+    out = tmp_path / "exports"
+    res = run_export(f"run={run_dir}", "format=[bvh,trc,csv,toml]", f"out={out}")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["calibration.toml", "poses.bvh", "poses.csv", "poses.trc"]
+    assert res.stdout.startswith("wrote ") and str(out / "poses.bvh") in res.stdout
+
+
+@pytest.mark.parametrize("case, needle", [
+    ("missing", "error: run="),
+    ("corrupt", "poses.npz: not a readable npz file"),
+])
+def test_app_bad_run_folder(run_dir, case, needle):
+    if case == "missing":
+        args = [f"run={run_dir / 'nope'}"]
+    else:
+        (run_dir / "poses.npz").write_bytes(b"\x00" * 64)
+        args = [f"run={run_dir}", "format=bvh"]
+    res = run_export(*args)
+    assert res.returncode != 0
+    lines = [x for x in res.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], res.stderr
+    assert not list(run_dir.glob("poses.bvh")) and not list(run_dir.glob(".*tmp-*"))
