@@ -27,6 +27,9 @@ def test_track_writes_poses_metrics_plots_and_video(tmp_path, tiny_dataset):
                                                      "metrics.json", "overlay.mp4", "poses.npz", "run.json"]
     run = json.loads((out / "run.json").read_text())
     assert run["data"] == str(Path(tiny_dataset).resolve()) and run["model"] == "gt" and run["init"] == "gt"
+    from suittrack.io.export import export_run  # run.json leads the exports to the dataset's body and calibration
+
+    assert [p.name for p in export_run(out, ["bvh", "toml"])] == ["poses.bvh", "calibration.toml"]
     poses = np.load(out / "poses.npz")
     assert poses["pose"].shape == (4, 24) and poses["joints"].shape == (4, 14, 3) and poses["status"].shape == (4,)
     m = json.loads((out / "metrics.json").read_text())
