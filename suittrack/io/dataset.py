@@ -5,16 +5,30 @@ Folder layout::
     calibration.toml   body.json   gt.npz (optional)   meta.json (optional)
     frames/<camera name>/000000.png ...
 
-:func:`load_sequence` validates the folder once (every camera has a frames folder with the same frame
-numbers; ground truth, when present, has one row per frame) and :class:`FrameDataset` reads frames lazily,
-so it works with ``DataLoader(batch_size > 1, num_workers > 0)``.
+:func:`load_sequence` validates the folder once (every camera has a frames folder; ground truth, when present,
+has one row per frame) and :class:`FrameDataset` reads frames lazily, so it works with
+``DataLoader(batch_size > 1, num_workers > 0)``.
+
+Bad input is either one :class:`~suittrack.errors.SuitTrackError` or, where the other views can carry a frame,
+a per-view problem that the tracker works around:
+
+* the frames of a sequence are the numbers ``0 .. last`` found in any camera's folder (numeric file names; other
+  names: the union of all cameras' names), so a PNG absent from one camera, or a camera whose folder stops early,
+  is a *missing* view of those frames, not an error;
+* :meth:`Sequence.read_frame_masked` reads a frame with a ``(V,)`` mask of the usable views and one
+  :class:`InputProblem` per unusable view (``missing``, ``corrupt``: zero bytes, not a PNG, truncated, bad CRC;
+  ``wrong_size``: a single PNG whose size is not the calibration's); :meth:`Sequence.read_frame` raises instead;
+* a camera all of whose readable frames have another size than the calibration's ``size``, or a folder where no
+  camera has a single readable frame, is an error of :func:`load_sequence`.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+import struct
+import zlib
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +42,54 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["Sequence", "load_sequence", "read_image", "FrameDataset", "camera_tensors"]
+__all__ = ["Sequence", "FrameRead", "InputProblem", "ImageReadError", "load_sequence", "read_image", "png_size",
+           "summarize_problems", "FrameDataset", "camera_tensors"]
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+class ImageReadError(SuitTrackError):
+    """An image that cannot be used; ``reason`` is ``missing``, ``corrupt`` or ``wrong_size``."""
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class InputProblem:
+    """One unusable view of one frame.
+
+    Attributes:
+        frame: frame index ``t``; view: view index ``v``; camera: the camera's name.
+        reason: ``missing``, ``corrupt`` or ``wrong_size``.
+        detail: what was wrong, for a human (names the file).
+    """
+
+    frame: int
+    view: int
+    camera: str
+    reason: str
+    detail: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready ``{"frame", "view", "camera", "reason", "detail"}``."""
+        return {"frame": self.frame, "view": self.view, "camera": self.camera, "reason": self.reason, "detail": self.detail}
+
+
+@dataclass
+class FrameRead:
+    """A frame read with :meth:`Sequence.read_frame_masked`.
+
+    Attributes:
+        images: ``(V, H, W)`` uint8, zeros in the views that are not usable.
+        valid: ``(V,)`` bool, the usable views.
+        problems: one :class:`InputProblem` per unusable view, in view order.
+    """
+
+    images: np.ndarray
+    valid: np.ndarray
+    problems: list[InputProblem] = field(default_factory=list)
 
 
 @dataclass
@@ -39,7 +100,8 @@ class Sequence:
         path: the folder.
         cameras: the rig, in calibration-file order.
         body: the body model from ``body.json`` (``None`` for a capture opened with ``require_body=False``).
-        frame_paths: ``frame_paths[v][t]`` the PNG of view ``v`` at frame ``t``.
+        frame_paths: ``frame_paths[v][t]`` the PNG of view ``v`` at frame ``t`` (a path that may not exist: a missing
+            view of that frame).
         gt: ground truth arrays from ``gt.npz`` (``pose (T, D)``, ``joints (T, J, 3)``, ``joint_names``, ``fps``,
             ``crosses (T, C, 3)`` ...) or ``None``.
         fps: frame rate (from ``gt.npz`` or ``meta.json``, default 30).
@@ -62,8 +124,16 @@ class Sequence:
     def num_views(self) -> int:
         return len(self.cameras)
 
+    def _shape(self, v: int) -> tuple[int, int]:
+        w, h = (int(s) for s in self.cameras.sizes[v].tolist())
+        return h, w
+
     def read_frame(self, t: int) -> np.ndarray:
-        """All views of frame ``t`` as ``(V, H, W)`` uint8 (views must share a size; else use :meth:`read_view`)."""
+        """All views of frame ``t`` as ``(V, H, W)`` uint8 (views must share a size; else use :meth:`read_view`).
+
+        Raises:
+            SuitTrackError: a view is missing, corrupt or of the wrong size (:meth:`read_frame_masked` tolerates it).
+        """
         views = [self.read_view(v, t) for v in range(self.num_views)]
         if len({im.shape for im in views}) != 1:
             raise SuitTrackError(f"{self.path}: views have different image sizes; read them one at a time")
@@ -71,8 +141,118 @@ class Sequence:
 
     def read_view(self, v: int, t: int) -> np.ndarray:
         """View ``v`` of frame ``t`` as ``(H, W)`` uint8, checked against the calibrated image size."""
-        w, h = (int(s) for s in self.cameras.sizes[v].tolist())
-        return read_image(self.frame_paths[v][t], (h, w))
+        return read_image(self.frame_paths[v][t], self._shape(v))
+
+    def read_frame_masked(self, t: int) -> FrameRead:
+        """All views of frame ``t``, the unusable ones (missing, corrupt, wrong size) masked out instead of raising.
+
+        Args:
+            t: frame index in ``[0, num_frames)``.
+
+        Returns:
+            :class:`FrameRead`: ``images (V, H, W)`` uint8 (zeros where not usable), ``valid (V,)`` bool and the
+            problems.
+
+        Raises:
+            SuitTrackError: ``t`` out of range, or views of different calibrated sizes.
+        """
+        if not 0 <= t < self.num_frames:
+            raise SuitTrackError(f"frame {t}: the sequence has frames 0 to {self.num_frames - 1}")
+        shapes = {self._shape(v) for v in range(self.num_views)}
+        if len(shapes) != 1:
+            raise SuitTrackError(f"{self.path}: views have different image sizes; read them one at a time")
+        images = np.zeros((self.num_views, *shapes.pop()), np.uint8)
+        valid = np.zeros(self.num_views, bool)
+        problems = []
+        for v in range(self.num_views):
+            path = self.frame_paths[v][t]
+            try:
+                images[v] = read_image(path, self._shape(v))
+                valid[v] = True
+            except ImageReadError as exc:
+                problems.append(InputProblem(t, v, self.cameras.names[v], exc.reason, str(exc)))
+        return FrameRead(images, valid, problems)
+
+
+def summarize_problems(problems: list[InputProblem], num_frames: int, num_views: int) -> list[str]:
+    """Human lines for a list of input problems, one per camera and reason with its frames as ranges.
+
+    Args:
+        problems: from :meth:`Sequence.read_frame_masked` over a sequence.
+        num_frames, num_views: the sequence's ``T`` and ``V`` (for the totals).
+
+    Returns:
+        ``[]`` without problems; else a first line with the totals (``"3 of 20 views unusable in 2 of 4 frames:
+        missing 2, corrupt 1"``), then lines like ``"cam1: missing in frames 2-3 (2 frames)"``.
+    """
+    if not problems:
+        return []
+    groups: dict[tuple[int, str], list[int]] = {}
+    for p in problems:
+        groups.setdefault((p.view, p.reason), []).append(p.frame)
+    names = {p.view: p.camera for p in problems}
+    counts: dict[str, int] = {}
+    for p in problems:
+        counts[p.reason] = counts.get(p.reason, 0) + 1
+    frames = {p.frame for p in problems}
+    lines = [f"{len(problems)} of {num_frames * num_views} views unusable in {len(frames)} of {num_frames} frames: "
+             + ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))]
+    for (v, reason), ts in sorted(groups.items()):
+        ts = sorted(set(ts))
+        runs, start = [], ts[0]
+        for a, b in zip(ts, ts[1:] + [None]):
+            if b != a + 1:
+                runs.append(f"{start}" if start == a else f"{start}-{a}")
+                start = b
+        lines.append(f"{names[v]}: {reason} in frame{'s' if len(ts) > 1 else ''} {', '.join(runs)}"
+                     + (f" ({len(ts)} frames)" if len(ts) > 1 else ""))
+    return lines
+
+
+def png_size(data: bytes, path: str | os.PathLike = "image", complete: bool = True) -> tuple[int, int]:
+    """Check the structure of a PNG and return its size, without decoding the pixels.
+
+    Args:
+        data: the file's bytes (with ``complete=False`` its first 33 bytes suffice: signature and header chunk).
+        path: named in the error.
+        complete: also walk every chunk: lengths inside the file, CRCs, and an ``IEND`` at the end (a truncated or
+            damaged file fails here, before a decoder can print libpng's messages on stderr).
+
+    Returns:
+        ``(width, height)``.
+
+    Raises:
+        SuitTrackError: ``{path}: cannot read image (corrupt: ...)`` (an :class:`ImageReadError`, reason ``corrupt``).
+    """
+
+    def bad(why: str) -> ImageReadError:
+        return ImageReadError(f"{path}: cannot read image (corrupt: {why})", "corrupt")
+
+    if len(data) == 0:
+        raise bad("zero bytes")
+    if data[:8] != _PNG_SIGNATURE:
+        raise bad("not a PNG file")
+    if len(data) < 33 or data[12:16] != b"IHDR":
+        raise bad("truncated header")
+    width, height = struct.unpack(">II", data[16:24])
+    if width == 0 or height == 0:
+        raise bad(f"size {width}x{height}")
+    if complete:
+        pos, end = 8, len(data)
+        while True:
+            if pos + 12 > end:
+                raise bad("truncated (no IEND chunk)")
+            (length,) = struct.unpack(">I", data[pos:pos + 4])
+            kind = data[pos + 4:pos + 8]
+            if pos + 12 + length > end:
+                raise bad(f"truncated ({end} bytes, its {kind.decode('latin-1')} chunk runs past the end)")
+            (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
+            if zlib.crc32(data[pos + 4:pos + 8 + length]) != crc:
+                raise bad(f"CRC error in its {kind.decode('latin-1')} chunk")
+            pos += 12 + length
+            if kind == b"IEND":
+                break
+    return int(width), int(height)
 
 
 def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) -> np.ndarray:
@@ -86,13 +266,21 @@ def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) ->
         ``(H, W)`` uint8.
 
     Raises:
-        SuitTrackError: unreadable or corrupt image, or a size other than ``shape``.
+        SuitTrackError: an :class:`ImageReadError` whose ``reason`` is ``missing`` (no such file, or unreadable),
+            ``corrupt`` (zero bytes, not a PNG, truncated, CRC error, undecodable) or ``wrong_size`` (not ``shape``).
     """
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ImageReadError(f"{path}: cannot read image (missing)", "missing") from None
+    except OSError as exc:
+        raise ImageReadError(f"{path}: cannot read image ({exc.strerror or exc})", "missing") from None
+    width, height = png_size(data, path)
+    if shape is not None and (height, width) != tuple(shape):
+        raise ImageReadError(f"{path}: image is {width}x{height}, the calibration says {shape[1]}x{shape[0]}", "wrong_size")
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     if img is None:
-        raise SuitTrackError(f"{path}: cannot read image (missing or corrupt)")
-    if shape is not None and img.shape != tuple(shape):
-        raise SuitTrackError(f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration says {shape[1]}x{shape[0]}")
+        raise ImageReadError(f"{path}: cannot read image (corrupt: the decoder failed)", "corrupt")
     return img
 
 
@@ -104,9 +292,14 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
         require_body: a capture for model acquisition has no ``body.json`` yet; pass ``False`` to allow that
             (``Sequence.body`` is then ``None`` and ground truth, if any, is not checked against it).
 
+    A PNG absent from some cameras is not an error here: the frames are the numbers ``0 .. last`` found in any
+    camera's folder (numeric names; else the union of the names), and the absent views are reported when read
+    (:meth:`Sequence.read_frame_masked`).
+
     Raises:
-        SuitTrackError: naming the missing or inconsistent file (no calibration, a camera without frames, frame
-            numbers that differ between cameras, ground truth of the wrong length ...).
+        SuitTrackError: naming the missing or inconsistent file (no calibration, a camera without frames folder or
+            without any PNG, a camera whose every readable frame has another size than the calibration's, no
+            readable frame at all, ground truth of the wrong length ...).
     """
     path = Path(path)
     if not path.is_dir():
@@ -116,21 +309,8 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
         raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
     cameras = load_calibration(calib)
     body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
-    frame_paths: list[list[Path]] = []
-    names: list[str] | None = None
-    for cam in cameras.names:
-        folder = path / "frames" / cam
-        if not folder.is_dir():
-            raise SuitTrackError(f"{path}: camera {cam!r} of calibration.toml has no frames folder frames/{cam}/")
-        files = sorted(folder.glob("*.png"))
-        if not files:
-            raise SuitTrackError(f"{folder}: no PNG frames")
-        stems = [f.name for f in files]
-        if names is None:
-            names = stems
-        elif stems != names:
-            raise SuitTrackError(f"{folder}: frame files differ from frames/{cameras.names[0]}/ ({len(stems)} vs {len(names)} frames)")
-        frame_paths.append(files)
+    frame_paths = _frame_paths(path, cameras)
+    _check_image_sizes(path, cameras, frame_paths)
     meta: dict[str, Any] = {}
     if (path / "meta.json").is_file():
         try:
@@ -154,6 +334,57 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
         if "fps" in gt:
             fps = float(gt["fps"])
     return Sequence(path, cameras, body, frame_paths, gt, fps, meta)
+
+
+def _frame_paths(path: Path, cameras: Cameras) -> list[list[Path]]:
+    """``frame_paths[v][t]`` for every camera over the frames found in any camera's folder (see :func:`load_sequence`)."""
+    listed: list[list[Path]] = []
+    for cam in cameras.names:
+        folder = path / "frames" / cam
+        if not folder.is_dir():
+            raise SuitTrackError(f"{path}: camera {cam!r} of calibration.toml has no frames folder frames/{cam}/")
+        files = sorted(folder.glob("*.png"))
+        if not files:
+            raise SuitTrackError(f"{folder}: no PNG frames (expected frames/{cam}/000000.png ...)")
+        listed.append(files)
+    if all(f.stem.isdigit() for files in listed for f in files):  # the file number is the frame index
+        last = max(int(f.stem) for files in listed for f in files)
+        out = []
+        for cam, files in zip(cameras.names, listed):
+            by_number = {int(f.stem): f for f in files}
+            width = len(files[0].stem)
+            out.append([by_number.get(t, path / "frames" / cam / f"{t:0{width}d}.png") for t in range(last + 1)])
+        return out
+    names = sorted({f.name for files in listed for f in files})
+    return [[path / "frames" / cam / name for name in names] for cam in cameras.names]
+
+
+def _check_image_sizes(path: Path, cameras: Cameras, frame_paths: list[list[Path]]) -> None:
+    """From the PNG headers: a camera all of whose readable frames have a size other than the calibration's is an
+    error (a wrong calibration or a wrong folder), and so is a folder without a single usable frame; single bad
+    frames are left to :meth:`Sequence.read_frame_masked`."""
+    usable = 0
+    for v, cam in enumerate(cameras.names):
+        w, h = (int(s) for s in cameras.sizes[v].tolist())
+        readable, wrong = 0, None
+        for f in frame_paths[v]:
+            try:
+                with open(f, "rb") as stream:
+                    size = png_size(stream.read(33), f, complete=False)
+            except (OSError, SuitTrackError):
+                continue
+            readable += 1
+            if size == (w, h):
+                usable += 1
+                break
+            wrong = wrong or (f, size)
+        else:
+            if wrong is not None:
+                first, (fw, fh) = wrong
+                raise SuitTrackError(f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
+                                     f"(all {readable} readable frames of camera {cam!r} have a wrong size)")
+    if usable == 0:
+        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every PNG is missing, corrupt or of the wrong size)")
 
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:

@@ -7,7 +7,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.dataset import FrameDataset, load_sequence
+from suittrack.io.dataset import FrameDataset, InputProblem, load_sequence, summarize_problems
 
 
 def test_reader_matches_ground_truth(tiny_dataset, suit_model):
@@ -52,11 +52,96 @@ def test_camera_without_frames_folder(tmp_path, tiny_dataset):
         load_sequence(d)
 
 
-def test_missing_frame_in_one_camera(tmp_path, tiny_dataset):
+def test_missing_frame_in_one_camera_is_a_masked_view(tmp_path, tiny_dataset):
     d = _copy(tiny_dataset, tmp_path / "d")
     (d / "frames" / "cam1" / "000002.png").unlink()
-    with pytest.raises(SuitTrackError, match="cam1"):
+    seq = load_sequence(d)
+    assert seq.num_frames == 4
+    fr = seq.read_frame_masked(2)
+    assert fr.valid.tolist() == [True, False, True, True, True]
+    assert [(p.frame, p.view, p.camera, p.reason) for p in fr.problems] == [(2, 1, "cam1", "missing")]
+    assert "cam1/000002.png" in fr.problems[0].detail
+    full = load_sequence(tiny_dataset).read_frame(2)
+    assert np.array_equal(fr.images[[0, 2, 3, 4]], full[[0, 2, 3, 4]]) and not fr.images[1].any()
+    assert seq.read_frame_masked(1).valid.all() and not seq.read_frame_masked(1).problems
+    with pytest.raises(SuitTrackError, match=r"cam1/000002.png: cannot read image \(missing\)"):
+        seq.read_frame(2)  # the strict reader still raises
+
+
+def test_camera_that_drops_out_mid_sequence(tmp_path, tiny_dataset):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    for t in (2, 3):
+        (d / "frames" / "cam3" / f"{t:06d}.png").unlink()  # its folder is shorter than the others
+    seq = load_sequence(d)
+    assert seq.num_frames == 4
+    masks = [seq.read_frame_masked(t).valid[3] for t in range(4)]
+    assert masks == [True, True, False, False]
+    # the frames are the numbers found in any camera: when every camera stops early the sequence is shorter and
+    # a ground truth of the old length is an error naming it
+    for cam in seq.cameras.names:
+        (d / "frames" / cam / "000003.png").unlink(missing_ok=True)
+    with pytest.raises(SuitTrackError, match=r"gt.npz: pose: expected shape \(3, 24\)"):
         load_sequence(d)
+
+
+def test_single_frame_of_the_wrong_size_is_a_masked_view(tmp_path, tiny_dataset):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    cv2.imwrite(str(d / "frames" / "cam2" / "000001.png"), np.zeros((240, 320), np.uint8))
+    fr = load_sequence(d).read_frame_masked(1)
+    assert fr.valid.tolist() == [True, True, False, True, True]
+    assert fr.problems[0].reason == "wrong_size"
+    assert "000001.png: image is 320x240, the calibration says 640x480" in fr.problems[0].detail
+
+
+def test_a_whole_camera_of_the_wrong_size_is_an_error(tmp_path, tiny_dataset):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    for t in range(4):
+        cv2.imwrite(str(d / "frames" / "cam2" / f"{t:06d}.png"), np.zeros((240, 320), np.uint8))
+    (d / "frames" / "cam2" / "000000.png").write_bytes(b"")  # unreadable frames do not count for or against
+    with pytest.raises(SuitTrackError, match=r"cam2/000001.png: image is 320x240, the calibration says 640x480 "
+                                             r"\(all 3 readable frames of camera 'cam2' have a wrong size\)"):
+        load_sequence(d)
+
+
+def test_corrupt_pngs_are_masked_views_without_decoder_noise(tmp_path, tiny_dataset, capfd):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    good = (d / "frames" / "cam0" / "000001.png").read_bytes()
+    flipped = bytearray(good)
+    flipped[len(good) // 2] ^= 0xFF
+    damage = {"cam0": b"", "cam1": b"not a png", "cam2": good[: len(good) // 2], "cam3": bytes(flipped)}
+    for cam, data in damage.items():
+        (d / "frames" / cam / "000001.png").write_bytes(data)
+    fr = load_sequence(d).read_frame_masked(1)
+    assert fr.valid.tolist() == [False, False, False, False, True]
+    assert [p.reason for p in fr.problems] == ["corrupt"] * 4
+    details = [p.detail for p in fr.problems]
+    for needle, detail in zip(["zero bytes", "not a PNG file", "truncated", "CRC error"], details):
+        assert needle in detail and "cannot read image (corrupt" in detail
+    assert capfd.readouterr().err == ""  # libpng / OpenCV print nothing: the PNG is checked before decoding
+    assert [x.split(":")[0] for x in summarize_problems(fr.problems, 4, 5)[1:]] == ["cam0", "cam1", "cam2", "cam3"]
+
+
+def test_no_usable_frame_at_all_is_an_error(tmp_path, tiny_dataset):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    for f in (d / "frames").glob("*/*.png"):
+        f.write_bytes(b"")
+    with pytest.raises(SuitTrackError, match="no usable frame in any camera"):
+        load_sequence(d)
+
+
+def test_missing_body_json(tmp_path, tiny_dataset):
+    d = _copy(tiny_dataset, tmp_path / "d")
+    (d / "body.json").unlink()
+    with pytest.raises(SuitTrackError, match="body.json: body model file not found"):
+        load_sequence(d)
+    assert load_sequence(d, require_body=False).body is None
+
+
+def test_summarize_problems_groups_frames_into_ranges():
+    P = [InputProblem(t, 3, "cam3", "missing", "") for t in (2, 3, 4, 7)] + [InputProblem(5, 0, "cam0", "corrupt", "")]
+    assert summarize_problems(P, 10, 5) == ["5 of 50 views unusable in 5 of 10 frames: corrupt 1, missing 4",
+                                            "cam0: corrupt in frame 5", "cam3: missing in frames 2-4, 7 (4 frames)"]
+    assert summarize_problems([], 10, 5) == []
 
 
 def test_wrong_image_size_and_corrupt_png(tmp_path, tiny_dataset):
