@@ -14,6 +14,10 @@ Per frame and batch item: predict the pose (constant velocity by default), then 
 A frame is *lost* when the fraction of good sites (matched and not rejected by the robust weights) is below
 ``lost_good_fraction`` or the mean inlier residual exceeds ``lost_residual_px``. Items of the batch are
 independent; the device follows the inputs.
+
+Views that are not usable in a frame (a missing or corrupt image, ``valid`` false in :meth:`Tracker.step`) give no
+sites: their edge maps are not computed, and neither the coarse search nor Gauss-Newton sees them. An item with no
+usable view keeps the predicted pose and is lost.
 """
 
 from __future__ import annotations
@@ -273,13 +277,15 @@ class Tracker:
         self.model.skeleton.check_pose(init_pose, "init pose")
         return TrackState(pose=init_pose.clone())
 
-    def track(self, images: torch.Tensor | np.ndarray, init_pose: torch.Tensor, progress: bool = False) -> TrackResult:
+    def track(self, images: torch.Tensor | np.ndarray, init_pose: torch.Tensor, progress: bool = False,
+              valid: torch.Tensor | np.ndarray | None = None) -> TrackResult:
         """Track whole sequences.
 
         Args:
             images: ``(B, T, V, H, W)`` uint8 grey frames.
             init_pose: ``(B, D)`` pose of frame 0; its dtype and device are the tracker's for this call.
             progress: show a tqdm bar.
+            valid: ``(B, T, V)`` bool, the usable views of every frame (see :meth:`step`); ``None``: all.
 
         Returns:
             :class:`TrackResult` with ``pose (B, T, D)``.
@@ -287,25 +293,33 @@ class Tracker:
         images = torch.as_tensor(images)
         if images.ndim != 5:
             raise SuitTrackError(f"images: expected shape (B, T, V, H, W), got {tuple(images.shape)}")
+        if valid is not None:
+            valid = torch.as_tensor(valid)
+            if valid.shape != images.shape[:3]:
+                raise SuitTrackError(f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}")
         state = self.init_state(init_pose)
         out = []
         for t in tqdm(range(images.shape[1]), desc="tracking", unit="frame", disable=not progress, leave=False):
-            out.append(self.step(state, images[:, t]))
+            out.append(self.step(state, images[:, t], None if valid is None else valid[:, t]))
         return TrackResult(
             pose=torch.stack([o["pose"] for o in out], 1), status=torch.stack([o["status"] for o in out], 1),
             residual=torch.stack([o["residual"] for o in out], 1), good_fraction=torch.stack([o["good_fraction"] for o in out], 1),
             sites=torch.stack([o["sites"] for o in out], 1), seconds=torch.tensor([o["seconds"] for o in out]))
 
-    def step(self, state: TrackState, images: torch.Tensor | np.ndarray) -> dict[str, torch.Tensor]:
+    def step(self, state: TrackState, images: torch.Tensor | np.ndarray,
+             valid: torch.Tensor | np.ndarray | None = None) -> dict[str, torch.Tensor]:
         """Track one frame and advance ``state``.
 
         Args:
             state: from :meth:`init_state` (updated in place).
             images: ``(B, V, H, W)`` uint8 frame of every view.
+            valid: ``(B, V)`` bool, the usable views (a missing or corrupt image is false: its pixels are ignored,
+                it gives no sites); ``None``: all views. An item without a usable view keeps the predicted pose and
+                is lost. With every view usable the result is the same as with ``None``.
 
         Returns:
-            ``pose (B, D)``, ``status (B,)``, ``residual (B,)``, ``good_fraction (B,)``, ``sites (B,)`` and
-            ``seconds`` (float, this frame's time).
+            ``pose (B, D)``, ``status (B,)``, ``residual (B,)``, ``good_fraction (B,)``, ``sites (B,)``, ``views (B,)``
+            (usable views) and ``seconds`` (float, this frame's time).
         """
         t0 = time.perf_counter()
         c = self.cfg
@@ -314,6 +328,12 @@ class Tracker:
         if images.shape != (B, V, self.height, self.width):
             raise SuitTrackError(f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}")
         dtype, device = state.pose.dtype, state.pose.device
+        if valid is not None:
+            valid = torch.as_tensor(valid)
+            if valid.shape != (B, V) or valid.dtype != torch.bool:
+                raise SuitTrackError(f"valid: expected a ({B}, {V}) bool mask of the usable views, got "
+                                     f"{tuple(valid.shape)} {valid.dtype}")
+            valid = valid.to(device)
         tens = self._tensors(dtype, device)
         sk = self.model.skeleton
         pose = state.pose
@@ -326,6 +346,8 @@ class Tracker:
         X = transform_local_points(sk.segment_transforms(pose), tens["segment"], tens["local"])
         pix, depth = tens["cams"].project(X)
         rois = body_rois(pix, depth > 0, self.cameras.sizes, c.roi_margin_px + max(c.search_range, c.outline_range)).cpu().numpy()
+        if valid is not None:
+            rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
         frame_np = images.cpu().numpy()
         pad = c.mask_size // 2 + 2
         maps = PaddedMaps.from_maps(torch.from_numpy(edge_maps(frame_np, rois, c.edge_mode, c.threshold)).to(device), pad)
@@ -335,13 +357,13 @@ class Tracker:
         if c.coarse_search:
             score_maps = PaddedMaps.from_maps(
                 torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.coarse_blur_px)).to(device), pad)
-            pose = self._coarse_search(pose, score_maps, tens, B, V)
+            pose = self._coarse_search(pose, score_maps, tens, B, V, valid)
 
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         stats = None
         for _ in range(c.rounds):
             matched = []
-            sites = self._select_sites(pose, tens, B, V)
+            sites = self._select_sites(pose, tens, B, V, valid)
             if sites is not None:
                 prev_resp = None
                 if state.maps is not None:  # zeta_prev: the site's response in the previous frame at the previous pose
@@ -350,7 +372,7 @@ class Tracker:
                                            sites["range"], c.search_range, prev_resp, self.mask_threshold, c.mu)
                 matched.append((sites, res))
             if c.outlines:
-                outline = self._select_outline_sites(pose, tens, B, V)
+                outline = self._select_outline_sites(pose, tens, B, V, valid)
                 if outline is not None:
                     res = search_along_normals(grey, outline["image"], outline["pix"], outline["normal"], outline["kernel"],
                                                outline["range"], c.outline_range, None, c.outline_threshold, c.mu, absolute=True,
@@ -372,14 +394,20 @@ class Tracker:
             stats = {"good": zeros, "candidates": zeros, "residual": torch.full_like(zeros, torch.inf)}
         good_fraction = stats["good"] / stats["candidates"].clamp(min=1)
         lost = (good_fraction < c.lost_good_fraction) | (stats["residual"] > c.lost_residual_px)
+        views = torch.full((B,), V, dtype=torch.int64, device=device) if valid is None else valid.sum(1)
+        if valid is not None:  # nothing seen: keep the prediction
+            pose = torch.where((views > 0)[:, None], pose, predicted)
+            lost = lost | (views == 0)
         state.previous, state.pose, state.maps = state.pose, pose, maps
         return {"pose": pose, "status": torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
                 "residual": stats["residual"], "good_fraction": good_fraction, "sites": stats["candidates"],
-                "seconds": time.perf_counter() - t0}
+                "views": views, "seconds": time.perf_counter() - t0}
 
     # ------------------------------------------------------------------ internals
-    def _select_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int) -> dict[str, torch.Tensor] | None:
-        """Visible, well-separated sites at ``pose``, flattened over (item, view, sample)."""
+    def _select_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int,
+                      valid: torch.Tensor | None = None) -> dict[str, torch.Tensor] | None:
+        """Visible, well-separated sites at ``pose`` in the usable views (``valid (B, V)``, None: all), flattened over
+        (item, view, sample)."""
         c = self.cfg
         sk = self.model.skeleton
         cams: Cameras = tens["cams"]
@@ -415,6 +443,8 @@ class Tracker:
         inside = ((pix[..., 0] > margin) & (pix[..., 0] < self.width - 1 - margin)
                   & (pix[..., 1] > margin) & (pix[..., 1] < self.height - 1 - margin))
         ok = visible & pick & inside & (depth > 0) & (spacing >= c.min_spacing_px) & (rng >= 1)
+        if valid is not None:
+            ok = ok & valid[:, :, None]
         idx = torch.nonzero(ok)
         if len(idx) == 0:
             return None
@@ -423,8 +453,10 @@ class Tracker:
         return {"b": b, "v": v, "image": b * V + v, "pix": pix[b, v, n], "normal": normal_img[b, v, n],
                 "kernel": tens["bank"][kernel_idx], "range": rng[b, v, n], "local": tens["local"][n], "seg": seg[n]}
 
-    def _select_outline_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int) -> dict[str, torch.Tensor] | None:
-        """Points of the segments' occluding contours seen by each camera, flattened over (item, view, sample).
+    def _select_outline_sites(self, pose: torch.Tensor, tens: dict[str, Any], B: int, V: int,
+                              valid: torch.Tensor | None = None) -> dict[str, torch.Tensor] | None:
+        """Points of the segments' occluding contours seen by each usable camera (``valid (B, V)``, None: all),
+        flattened over (item, view, sample).
 
         On the surface ``(rx(h) cos phi, ry(h) sin phi, h)`` the contour seen from a centre ``C`` (local
         coordinates) solves ``n(h, phi) . (C - X(h, phi)) = 0``; the untapered solution
@@ -479,6 +511,8 @@ class Tracker:
         inside = ((pix[..., 0] > margin) & (pix[..., 0] < self.width - 1 - margin)
                   & (pix[..., 1] > margin) & (pix[..., 1] < self.height - 1 - margin))
         ok = seen.repeat_interleave(2, dim=-1) & ~hidden & inside & (depth.reshape(B, V, K * 2) > 0) & (tan_len.reshape(B, V, K * 2) > 1e-3)
+        if valid is not None:
+            ok = ok & valid[:, :, None]
         idx = torch.nonzero(ok)
         if len(idx) == 0:
             return None
@@ -490,11 +524,13 @@ class Tracker:
                 "range": torch.full_like(b, c.outline_range), "local": local.reshape(B, V, K * 2, 3)[b, v, n],
                 "seg": seg.repeat_interleave(2)[n]}
 
-    def _coarse_search(self, pose: torch.Tensor, maps: PaddedMaps, tens: dict[str, Any], B: int, V: int) -> torch.Tensor:
-        """Exhaustive multi-view template search around the prediction (``coarse_search`` in the config)."""
+    def _coarse_search(self, pose: torch.Tensor, maps: PaddedMaps, tens: dict[str, Any], B: int, V: int,
+                       valid: torch.Tensor | None = None) -> torch.Tensor:
+        """Exhaustive multi-view template search around the prediction (``coarse_search`` in the config), scored in
+        the usable views (``valid (B, V)``, None: all)."""
         c = self.cfg
         sk = self.model.skeleton
-        sites = self._select_sites(pose, tens, B, V)
+        sites = self._select_sites(pose, tens, B, V, valid)
         if sites is None:
             return pose
         stride = max(1, c.coarse_site_stride)
@@ -518,7 +554,9 @@ class Tracker:
                                           kernels[sel].repeat_interleave(H, 0))
             resp = torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0])).reshape(-1, H)
             score = torch.zeros(B, H, dtype=resp.dtype, device=resp.device).index_add_(0, b, resp)
-            return hyps[torch.arange(B, device=hyps.device), score.argmax(dim=1)]
+            scored = torch.zeros(B, dtype=torch.bool, device=b.device).index_fill_(0, b, True)
+            best = torch.where(scored, score.argmax(dim=1), H // 2)  # an item without a scored site keeps its pose
+            return hyps[torch.arange(B, device=hyps.device), best]
 
         D = sk.num_dofs
         if sk.root_dof == 6:

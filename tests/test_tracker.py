@@ -62,3 +62,52 @@ def test_bad_input(seq):
         trk.step(state, torch.zeros(1, 5, 240, 320, dtype=torch.uint8))
     with pytest.raises(SuitTrackError, match="unknown option"):
         TrackerConfig.from_dict({"serch_range": 3})
+
+
+def test_all_valid_mask_is_bit_for_bit_the_unmasked_step(seq):
+    t = 2
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
+    images = torch.from_numpy(seq.read_frame(t))[None]
+    trk = Tracker(seq.body, seq.cameras, {})
+    a = trk.step(trk.init_state(gt), images)
+    b = trk.step(trk.init_state(gt), images, torch.ones(1, 5, dtype=torch.bool))
+    for k in ("pose", "status", "residual", "good_fraction", "sites", "views"):
+        assert torch.equal(a[k], b[k]), k
+    assert a["views"].tolist() == [5]
+
+
+def test_an_invalid_view_is_not_looked_at(seq):
+    """The pixels of a masked view do not matter (noise gives the same result as black), its sites are gone, and
+    the other four views still hold the truth."""
+    t = 2
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
+    images = torch.from_numpy(seq.read_frame(t))[None]
+    trk = Tracker(seq.body, seq.cameras, {})
+    full = trk.step(trk.init_state(gt), images)
+    valid = torch.tensor([[True, False, True, True, True]])
+    black, noise = images.clone(), images.clone()
+    black[0, 1] = 0
+    noise[0, 1] = torch.randint(0, 256, noise.shape[2:], dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
+    a = trk.step(trk.init_state(gt), black, valid)
+    b = trk.step(trk.init_state(gt), noise, valid)
+    assert torch.equal(a["pose"], b["pose"]) and torch.equal(a["sites"], b["sites"])
+    assert 0.6 * full["sites"].item() < a["sites"].item() < full["sites"].item()
+    assert a["status"].item() == 0 and a["views"].tolist() == [4]
+    assert _mpjpe_mm(seq, a["pose"][0], t) < 5.0
+
+
+def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
+    t = 2
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)
+    images = torch.from_numpy(seq.read_frame(t))
+    trk = Tracker(seq.body, seq.cameras, {"prior": "none"})
+    start = gt.clone()
+    start[0] += 0.01  # off the truth: with no view the step must not pull it back
+    out = trk.step(trk.init_state(torch.stack([gt, start])), torch.stack([images, images]),
+                   torch.tensor([[True] * 5, [False] * 5]))
+    assert out["status"].tolist() == [0, 1] and out["views"].tolist() == [5, 0] and out["sites"][1].item() == 0
+    assert torch.equal(out["pose"][1], start)
+    one = trk.step(trk.init_state(gt[None]), images[None])
+    assert torch.allclose(out["pose"][0], one["pose"][0], atol=1e-3)  # the blind item does not disturb the other
+    with pytest.raises(SuitTrackError, match=r"valid: expected a \(2, 5\) bool mask"):
+        trk.step(trk.init_state(torch.stack([gt, gt])), torch.stack([images, images]), torch.ones(2, 4, dtype=torch.bool))
