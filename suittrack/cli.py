@@ -8,11 +8,17 @@ output folder as BVH, TRC, CSV or calibration TOML, :mod:`suittrack.io.export`).
                      [bvh_units=m|cm]
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
-``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``),
-``run.json`` (the absolute ``data`` folder, ``model`` and ``init`` as ``gt`` or an absolute path, ``device``, the
-package ``version``: what ``suittrack-export`` needs to find the calibration and the body model again),
-``metrics.json`` when the dataset has ground truth, the plots ``error_per_frame.png``, ``error_per_joint.png``,
-``angle_errors.png`` and the overlay video ``overlay.mp4``.
+``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``,
+``views_used (T, V)`` bool, ``camera_names (V,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and
+``init`` as ``gt`` or an absolute path, ``device``, the package ``version``: what ``suittrack-export`` needs to find
+the calibration and the body model again), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``,
+``tracker_config``, ``input_problems``: one ``{frame, view, camera, reason, detail}`` per unusable view, and
+``frames_without_views``), the plots ``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the
+overlay video ``overlay.mp4`` (unusable views black).
+
+Unusable input views (a PNG missing, corrupt, or of the wrong size in a single frame) are skipped for that frame,
+tracked on the other views, and reported on stderr (a summary and one line per camera and reason); a frame with no
+usable view keeps the predicted pose and is lost.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -33,7 +40,7 @@ from suittrack import __version__
 from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
-from suittrack.io.dataset import Sequence, load_sequence
+from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
 from suittrack.tracker import Tracker, TrackerConfig
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export"]
@@ -77,6 +84,27 @@ def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, 
             "init": resolved(init), "device": device, "version": __version__}
 
 
+def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines: int = 10) -> None:
+    """Print the input problems of a tracked sequence on stderr: a summary line, then one line per camera and reason.
+
+    Args:
+        problems: the :class:`~suittrack.io.dataset.InputProblem` of all frames.
+        views_used: ``(T, V)`` bool, the views the tracker used.
+        max_lines: at most this many per-camera lines.
+    """
+    lines = summarize_problems(problems, *views_used.shape)
+    if not lines:
+        return
+    blind = int((~views_used.any(1)).sum())
+    print(f"warning: {lines[0]}; skipped, tracked on the other views"
+          + (f"; {blind} frame(s) without any usable view kept the predicted pose (lost)" if blind else "")
+          + " (metrics.json: input_problems)", file=sys.stderr)
+    for line in lines[1:max_lines + 1]:
+        print(f"warning:   {line}", file=sys.stderr)
+    if len(lines) > max_lines + 1:
+        print(f"warning:   ... and {len(lines) - max_lines - 1} more", file=sys.stderr)
+
+
 def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
                  model: str = "gt", init: str = "gt", device: str = "cpu", video: bool = True,
                  overwrite: bool = True, progress: bool = True) -> dict[str, Any]:
@@ -97,10 +125,17 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
     pose0 = _resolve_init(seq, init, body.num_dofs)
     trk = Tracker(body, seq.cameras, TrackerConfig.from_dict(tracker))
     state = trk.init_state(torch.as_tensor(pose0, dtype=torch.float32, device=device)[None])
-    rows = []
+    rows, used, problems = [], [], []
     for t in tqdm(range(seq.num_frames), desc=f"tracking {seq.path.name}", unit="frame", disable=not progress, leave=False):
-        images = torch.from_numpy(seq.read_frame(t)).to(device)[None]
-        rows.append(trk.step(state, images))
+        frame = seq.read_frame_masked(t)
+        used.append(frame.valid)
+        problems += frame.problems
+        images = torch.from_numpy(frame.images).to(device)[None]
+        rows.append(trk.step(state, images, torch.from_numpy(frame.valid).to(device)[None]))
+    views_used = np.stack(used)
+    if not views_used.any():
+        raise SuitTrackError(f"{seq.path / 'frames'}: no frame has a usable view (every PNG is missing, corrupt or of the wrong size)")
+    _warn_input_problems(problems, views_used)
     pose = torch.stack([r["pose"][0] for r in rows]).double().cpu()
     status = torch.stack([r["status"][0] for r in rows]).cpu().numpy()
     seconds = np.array([r["seconds"] for r in rows])
@@ -116,7 +151,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
                  dof_names=np.array(body.skeleton.dof_names), status=status,
                  residual=torch.stack([r["residual"][0] for r in rows]).cpu().numpy(),
                  good_fraction=torch.stack([r["good_fraction"][0] for r in rows]).cpu().numpy(),
-                 seconds=seconds, fps=np.float64(seq.fps))
+                 seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
         if seq.gt is not None:
@@ -129,11 +164,14 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             plot_angle_errors(metrics, tmp / "angle_errors.png", title=f"{seq.path.name}: joint-angle RMSE")
         metrics["tracker_fps"] = fps
         metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
+        metrics["input_problems"] = [p.as_dict() for p in problems]
+        metrics["frames_without_views"] = [int(t) for t in np.flatnonzero(~views_used.any(1))]
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
         if video:
             from suittrack.io.video import write_overlay_video
 
-            write_overlay_video(seq, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
+            frames = (seq.read_frame_masked(t).images for t in range(seq.num_frames))
+            write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
         if out.exists():
             shutil.rmtree(out)
         os.rename(tmp, out)
