@@ -26,7 +26,7 @@ def full_run(tmp_path_factory, tiny_dataset):
     return run_track(f"data={tiny_dataset}", f"out={out}"), out
 
 
-def test_track_writes_poses_metrics_plots_and_video(full_run):
+def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     res, out = full_run
     assert res.returncode == 0, res.stderr
     assert sorted(p.name for p in out.iterdir()) == ["angle_errors.png", "error_per_frame.png", "error_per_joint.png",
