@@ -19,7 +19,9 @@ out: outputs/${name}
 overwrite: true
 progress: true
 model: gt          # gt, a suit model file, or (with a capture section) the acquired model
-init: gt
+init: gt           # gt, auto (from the images; see suittrack-track) or an npz with 'pose'
+recover: true      # re-initialise lost frames from their images
+auto: {}           # suittrack.initialize.InitConfig options
 capture: null      # {rig, motion, frames}: acquire the model from this capture first (experiment=paper_acquire)
 device: cpu
 video: true

@@ -9,7 +9,10 @@ defaults:
 data: ???
 out: ???
 model: gt       # gt (the dataset's body.json) or a path to a suit model file
-init: gt        # gt (frame 0 of gt.npz) or an npz with 'pose'
+init: null      # gt (frame 0 of gt.npz), auto (from the images), an npz with 'pose'; null: gt if the data has it, else auto
+recover: true   # a lost frame is initialised again from its images (init=auto's machinery)
+max_recoveries: 20
+auto: {}        # suittrack.initialize.InitConfig options, e.g. {yaw_steps: 16}
 device: cpu
 video: true
 overwrite: true

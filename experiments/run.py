@@ -47,9 +47,16 @@ def run_experiment(cfg: DictConfig) -> dict:
     synth_cfg = OmegaConf.merge(cfg, {"out": str(out / "data"), "overwrite": True})
     data = generate(synth_cfg)
     metrics = track_folder(data, out / "track", OmegaConf.to_container(cfg.tracker, resolve=True), model,
-                           str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress))
-    record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps")}
+                           str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress), bool(cfg.recover),
+                           OmegaConf.to_container(cfg.auto, resolve=True))
+    record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
+                                                      "tracker_fps", "recovered_frames")}
+    if metrics["init"] == "auto":
+        first = metrics["initialisations"][0]
+        record["metrics"]["init_seconds"] = first["seconds"]
+        record["metrics"]["init_mpjpe_mm"] = first.get("mpjpe_mm")
     (out / "experiment.json").write_text(json.dumps(record, indent=1))
+    metrics = {**metrics, **{k: v for k, v in record["metrics"].items() if k.startswith("init_") and v is not None}}
     if "acquisition" in record:
         metrics = {**metrics, **{f"acquire_{k}": v for k, v in record["acquisition"].items() if v is not None}}
     return metrics
@@ -59,5 +66,5 @@ def run_experiment(cfg: DictConfig) -> dict:
 def main(cfg: DictConfig) -> None:
     m = run_experiment(cfg)
     keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
-            "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
+            "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")

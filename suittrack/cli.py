@@ -40,8 +40,9 @@ from suittrack import __version__
 from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
+from suittrack.initialize import InitConfig, InitResult, auto_init
 from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
-from suittrack.tracker import Tracker, TrackerConfig
+from suittrack.tracker import STATUS_LOST, Tracker, TrackerConfig
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export"]
 
@@ -56,6 +57,7 @@ def _resolve_model(seq: Sequence, model: str) -> BodyModel:
 
 
 def _resolve_init(seq: Sequence, init: str, num_dofs: int) -> np.ndarray:
+    """The initial pose ``(D,)`` of ``init=gt`` or ``init=<npz>`` (``init=auto`` is :func:`_auto_pose`)."""
     if init == "gt":
         if seq.gt is None:
             raise SuitTrackError(f"init=gt: {seq.path} has no gt.npz; pass init=<npz with 'pose'>")
@@ -77,9 +79,22 @@ def _resolve_init(seq: Sequence, init: str, num_dofs: int) -> np.ndarray:
     return pose
 
 
+def _auto_pose(seq: Sequence, body: BodyModel, frame: Any, t: int, cfg: InitConfig, tracker: dict[str, Any] | None
+               ) -> tuple[InitResult, dict[str, Any]]:
+    """:func:`suittrack.initialize.auto_init` on frame ``t`` (a :class:`FrameRead`) and its report entry (with the
+    pose's MPJPE against the ground truth where there is one)."""
+    res = auto_init(body, seq.cameras, frame.images, cfg, tracker, frame.valid)
+    entry: dict[str, Any] = {"frame": t, "ok": res.ok, "seconds": round(res.seconds, 2), "reason": res.reason,
+                             "good_fraction": res.good_fraction, "residual_px": res.residual_px}
+    if seq.gt is not None and res.pose is not None:
+        joints = body.skeleton.point_positions(torch.as_tensor(res.pose)).numpy()
+        entry["mpjpe_mm"] = float(np.linalg.norm(joints - seq.gt["joints"][t], axis=-1).mean() * 1e3)
+    return res, entry
+
+
 def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, Any]:
     """``run.json``: where the poses came from, so that exports find the dataset and the body model again."""
-    resolved = lambda v: v if v == "gt" else str(Path(v).resolve())  # noqa: E731
+    resolved = lambda v: v if v in ("gt", "auto") else str(Path(v).resolve())  # noqa: E731
     return {"format": "suittrack-run/1", "data": str(seq.path.resolve()), "model": resolved(model),
             "init": resolved(init), "device": device, "version": __version__}
 
@@ -106,12 +121,20 @@ def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines:
 
 
 def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
-                 model: str = "gt", init: str = "gt", device: str = "cpu", video: bool = True,
-                 overwrite: bool = True, progress: bool = True) -> dict[str, Any]:
+                 model: str = "gt", init: str | None = None, device: str = "cpu", video: bool = True,
+                 overwrite: bool = True, progress: bool = True, recover: bool = True,
+                 auto: dict[str, Any] | None = None, max_recoveries: int = 20) -> dict[str, Any]:
     """Track a dataset folder and write the tracker output folder (module docstring).
 
+    Args:
+        init: ``gt`` (frame 0 of the ground truth), ``auto`` (from the images, :mod:`suittrack.initialize`), a
+            path to an npz with ``pose``, or None: ``gt`` where the folder has ground truth, else ``auto``.
+        recover: on a lost frame, initialise again from that frame's images and track it again; where that
+            fails, the next frame starts from the last pose that was not lost.
+        auto: :class:`~suittrack.initialize.InitConfig` options; max_recoveries: most re-initialisations.
+
     Returns:
-        The metrics (``{}`` without ground truth) plus ``tracker_fps``.
+        The metrics (``{}`` without ground truth) plus ``tracker_fps`` and the initialisation report.
     """
     out = Path(out)
     if out.exists() and not overwrite:
@@ -122,16 +145,45 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         raise SuitTrackError("device=cuda: no CUDA device is available")
     seq = load_sequence(data)
     body = _resolve_model(seq, model)
-    pose0 = _resolve_init(seq, init, body.num_dofs)
     trk = Tracker(body, seq.cameras, TrackerConfig.from_dict(tracker))
-    state = trk.init_state(torch.as_tensor(pose0, dtype=torch.float32, device=device)[None])
-    rows, used, problems = [], [], []
+    init = init or ("gt" if seq.gt is not None else "auto")
+    auto_cfg = InitConfig.from_dict(auto)
+    inits: list[dict[str, Any]] = []
+    if init == "auto":
+        res, entry = _auto_pose(seq, body, seq.read_frame_masked(0), 0, auto_cfg, tracker)
+        inits.append(entry)
+        if not res.ok:
+            raise SuitTrackError(f"init=auto: the body was not found in frame 0 ({res.reason}); pass init=<npz with 'pose'>")
+        pose0 = res.pose
+    else:
+        pose0 = _resolve_init(seq, init, body.num_dofs)
+    as_state = lambda q: trk.init_state(torch.as_tensor(q, dtype=torch.float32, device=device).reshape(1, -1))  # noqa: E731
+    state = as_state(pose0)
+    rows, used, problems, recovered = [], [], [], []
+    last_good = state.pose
     for t in tqdm(range(seq.num_frames), desc=f"tracking {seq.path.name}", unit="frame", disable=not progress, leave=False):
         frame = seq.read_frame_masked(t)
         used.append(frame.valid)
         problems += frame.problems
         images = torch.from_numpy(frame.images).to(device)[None]
-        rows.append(trk.step(state, images, torch.from_numpy(frame.valid).to(device)[None]))
+        valid = torch.from_numpy(frame.valid).to(device)[None]
+        row = trk.step(state, images, valid)
+        if bool(row["status"][0] == STATUS_LOST) and recover and len(inits) < max_recoveries + (init == "auto"):
+            res, entry = _auto_pose(seq, body, frame, t, auto_cfg, tracker)
+            inits.append(entry)
+            if res.ok:
+                state = as_state(res.pose)
+                again = trk.step(state, images, valid)
+                again["seconds"] += row["seconds"] + res.seconds
+                entry["recovered"] = bool(again["status"][0] != STATUS_LOST)
+                if entry["recovered"]:
+                    row = again
+                    recovered.append(t)
+            if bool(row["status"][0] == STATUS_LOST):  # the next frame starts from the last pose that held
+                state = trk.init_state(last_good)
+        if bool(row["status"][0] != STATUS_LOST):
+            last_good = row["pose"]
+        rows.append(row)
     views_used = np.stack(used)
     if not views_used.any():
         raise SuitTrackError(f"{seq.path / 'frames'}: no frame has a usable view (every PNG is missing, corrupt or of the wrong size)")
@@ -166,6 +218,9 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
         metrics["input_problems"] = [p.as_dict() for p in problems]
         metrics["frames_without_views"] = [int(t) for t in np.flatnonzero(~views_used.any(1))]
+        metrics["init"] = init
+        metrics["initialisations"] = inits
+        metrics["recovered_frames"] = recovered
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
         if video:
             from suittrack.io.video import write_overlay_video
@@ -188,9 +243,16 @@ def main(cfg: DictConfig) -> None:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     start = time.perf_counter()
     metrics = track_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.tracker, resolve=True), str(cfg.model),
-                           str(cfg.init), str(cfg.device), bool(cfg.video), bool(cfg.overwrite), bool(cfg.progress))
+                           None if cfg.init is None else str(cfg.init), str(cfg.device), bool(cfg.video),
+                           bool(cfg.overwrite), bool(cfg.progress), bool(cfg.recover),
+                           OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries))
     keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)
+    first = metrics["initialisations"][0] if metrics["init"] == "auto" else None
+    if first is not None:
+        summary += f", init=auto in {first['seconds']:.1f} s" + (f" ({first['mpjpe_mm']:.1f} mm)" if "mpjpe_mm" in first else "")
+    if metrics["recovered_frames"]:
+        summary += f", recovered frames {metrics['recovered_frames']}"
     print(f"wrote {cfg.out} in {time.perf_counter() - start:.1f} s: {summary}")
 
 

@@ -1,0 +1,396 @@
+"""Initialisation from the images alone: the pose of a frame without any prior (``init=auto``).
+
+1. **Where the body is, roughly:** the silhouettes of all views carve a voxel visual hull; its surface voxels
+   are an unlabelled point cloud of the body's outside (with the hull's phantom parts where few views see).
+2. **Global fit of the chain to the hull:** a robust iterative-closest-point Levenberg-Marquardt on all
+   ``D`` coordinates, batched over hypotheses: ``yaw_steps`` headings times a few leg configurations, each
+   started with the model's centroid on the hull's. The cost is a symmetric truncated chamfer distance between
+   the hull's surface points and points sampled on the model's surface (the truncation shrinks over the
+   iterations), so phantom volumes and merged limbs cost a constant, not a pull.
+3. **Refinement on the grid:** the best fit (after a limb-by-limb search on the ``keep`` best) and its turn by
+   180 degrees (the suit is nearly
+   symmetric front to back: only the knees' and elbows' bend tells the front) go through the tracker on the same
+   frame, first with a wide exhaustive search (``wide``: the tracker's ``coarse_*`` options), then with its own
+   options; the fit with the best tracker score (good-site fraction over mean residual) wins, and it is accepted
+   when the tracker would not call it lost.
+
+Why not the acquisition's cross triangulation: measured on ``paper_walk`` frame 50 (5 views), it reconstructs
+51 crosses of which 27 are more than 1 cm from any true cross (two-view matches shifted by a grid period, which
+topology cannot reject on a walking body seen from 72 degrees apart), and a fit started at the true pose drifts
+to 72 mm MPJPE on them. The tracker's multi-view edge search uses the same grid without matching anything.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+
+from suittrack.acquire.matching import silhouette
+from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import point_jacobian, transform_local_points
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+
+__all__ = ["InitConfig", "InitResult", "visual_hull", "fit_chain_to_points", "auto_init"]
+
+
+@dataclass
+class InitConfig:
+    """Options of :func:`auto_init` (the ``init`` section of the tracker app).
+
+    Attributes:
+        voxel_m: voxel size of the visual hull, metres; hull_points: surface voxels used (random subset).
+        volume: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` world box carved, metres (the capture volume).
+        silhouette_delta: grey levels from the background level (the image median) that count as suit.
+        min_views: views with a silhouette needed.
+        surface_step_m: spacing of the model's surface samples, metres.
+        yaw_steps: headings tried, evenly spaced over the full turn.
+        truncation_m: ``(start, end)`` chamfer truncation, metres, shrinking geometrically over ``iters``.
+        iters: ICP-LM iterations of the global fit.
+        keep: best global fits refined limb by limb; the best of them and its turn by 180 degrees go on to the
+            grid.
+        limb_grid_deg: spacing of the grid of each limb's two widest-ranging angles, degrees.
+        wide: tracker options of the first refinement passes (a wide exhaustive search); wide_passes: how many.
+        passes: further passes with the tracker's own options.
+        prior_weight: the tracker's pull towards the start in these passes (its ``prior_weight``; the start is
+            only a fit to the hull, so it pulls little).
+    """
+
+    voxel_m: float = 0.025
+    hull_points: int = 500
+    volume: tuple[float, float, float, float, float, float] = (-2.5, 2.5, -2.5, 2.5, -0.1, 2.4)
+    silhouette_delta: float = 40.0
+    min_views: int = 2
+    surface_step_m: float = 0.05
+    yaw_steps: int = 12
+    truncation_m: tuple[float, float] = (0.2, 0.04)
+    iters: int = 20
+    keep: int = 2
+    limb_grid_deg: float = 20.0
+    wide: dict[str, Any] = field(default_factory=lambda: {"coarse_translation_m": 0.1, "coarse_translation_step_m": 0.01,
+                                                          "coarse_angle_deg": 24.0, "coarse_angle_step_deg": 3.0})
+    wide_passes: int = 1
+    passes: int = 2
+    prior_weight: float = 5.0
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any] | None) -> "InitConfig":
+        """From a (Hydra) mapping; unknown keys raise :class:`SuitTrackError` naming them."""
+        doc = dict(doc or {})
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(doc) - names)
+        if unknown:
+            raise SuitTrackError(f"init: unknown option(s) {unknown}; expected some of {sorted(names)}")
+        for key in ("volume", "truncation_m"):
+            if key in doc:
+                doc[key] = tuple(float(x) for x in doc[key])
+        if "wide" in doc:
+            doc["wide"] = dict(doc["wide"] or {})
+        return cls(**doc)
+
+
+@dataclass
+class InitResult:
+    """The outcome of :func:`auto_init`.
+
+    Attributes:
+        pose: ``(D,)`` float64, the chosen pose (None when nothing could be fitted).
+        ok: the tracker accepts the pose (not lost).
+        reason: why ``ok`` is false ('' otherwise).
+        good_fraction, residual_px: the tracker's statistics of the chosen pose on the frame.
+        candidates: global fits refined on the grid; seconds: wall time.
+    """
+
+    pose: np.ndarray | None
+    ok: bool
+    reason: str = ""
+    good_fraction: float = 0.0
+    residual_px: float = math.inf
+    candidates: int = 0
+    seconds: float = 0.0
+
+
+def _carve(cameras: Cameras, masks: list[np.ndarray | None], X: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: points ``X (N, 3)`` inside the silhouette of every view that sees them (``None``: a view
+    not used), and seen by all but one of the used views (else the corners of the volume that few views see
+    stay full)."""
+    occ = np.ones(len(X), bool)
+    seen = np.zeros(len(X), np.int64)
+    pix, depth = cameras.to(dtype=torch.float64).project(torch.as_tensor(X))
+    pix, depth = pix.numpy(), depth.numpy()
+    for v, mask in enumerate(masks):
+        if mask is None:
+            continue
+        h, w = mask.shape
+        u = np.round(pix[v]).astype(np.int64)
+        inside = (u[:, 0] >= 0) & (u[:, 0] < w) & (u[:, 1] >= 0) & (u[:, 1] < h) & (depth[v] > 0)
+        keep = ~inside
+        keep[inside] = mask[u[inside, 1], u[inside, 0]]
+        occ &= keep
+        seen += inside
+    used = sum(m is not None for m in masks)
+    return occ & (seen >= max(2, used - 1))
+
+
+def _grid(lo: np.ndarray, hi: np.ndarray, step: float) -> tuple[np.ndarray, tuple[int, int, int]]:
+    axes = [np.arange(a, b + 1e-9, step) for a, b in zip(lo, hi)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3), tuple(len(a) for a in axes)
+
+
+def visual_hull(cameras: Cameras, images: list[np.ndarray] | np.ndarray, voxel_m: float,
+                volume: tuple[float, ...], delta: float = 40.0, valid: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Voxel visual hull of the silhouettes, carved coarse (4 voxels) then fine inside the coarse hull's box.
+
+    Args:
+        cameras: the rig (``V`` views); images: ``V`` grey ``(H, W)`` uint8.
+        voxel_m: voxel size, metres; volume: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` metres.
+        delta: silhouette threshold (:func:`suittrack.acquire.matching.silhouette`).
+        valid: ``(V,)`` bool, views to use (default all); a voxel outside a view's image is not carved by it.
+
+    Returns:
+        ``surface (N, 3)`` occupied voxels with an empty neighbour and ``occupied (M, 3)``, world metres.
+    """
+    V = len(cameras)
+    valid = np.ones(V, bool) if valid is None else np.asarray(valid, bool)
+    masks = [silhouette(np.asarray(images[v]), delta) if valid[v] else None for v in range(V)]
+    vol = np.asarray(volume, float).reshape(3, 2)
+    coarse = 4 * voxel_m
+    X, _ = _grid(vol[:, 0], vol[:, 1], coarse)
+    occ = _carve(cameras, masks, X)
+    if not occ.any():
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    lo = np.maximum(X[occ].min(axis=0) - coarse, vol[:, 0])
+    hi = np.minimum(X[occ].max(axis=0) + coarse, vol[:, 1])
+    X, shape = _grid(lo, hi, voxel_m)
+    occ = _carve(cameras, masks, X)
+    grid = occ.reshape(shape)
+    pad = np.pad(grid, 1)
+    interior = grid.copy()
+    for axis in range(3):
+        for shift in (-1, 1):
+            interior &= np.roll(pad, shift, axis=axis)[1:-1, 1:-1, 1:-1]
+    surface = (grid & ~interior).reshape(-1)
+    return X[surface], X[occ]
+
+
+def _surface_samples(model: BodyModel, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points on every segment's surface about ``step`` apart: ``segment (N,)`` and ``local (N, 3)``."""
+    segs, local = [], []
+    for i, seg in enumerate(model.suit.segments):
+        lo, hi = seg.shape.h_range
+        h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / step)) + 1))
+        rx, ry, _, _ = seg.shape.radii(h)
+        n_phi = max(6, int(np.ceil(2 * np.pi * max(rx.max(), ry.max()) / step)))
+        hh, pp = np.meshgrid(h, np.linspace(0, 2 * np.pi, n_phi, endpoint=False), indexing="ij")
+        pts = seg.shape.surface(hh.reshape(-1), pp.reshape(-1))[0]
+        segs.append(np.full(len(pts), i))
+        local.append(pts)
+    return np.concatenate(segs), np.concatenate(local)
+
+
+class _ChamferFit:
+    """Batched robust symmetric-chamfer fits of the model's surface samples to a point cloud (float64, CPU)."""
+
+    def __init__(self, model: BodyModel, points: np.ndarray, step: float) -> None:
+        self.sk = model.skeleton
+        seg, local = _surface_samples(model, step)
+        self.seg = torch.as_tensor(seg, dtype=torch.long)
+        self.local = torch.as_tensor(local, dtype=torch.float64)
+        self.points = torch.as_tensor(points, dtype=torch.float64)
+        self.mask = self.sk.dof_mask()[self.seg]  # (C, D)
+
+    def _distances(self, pose: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        frames, twists = self.sk.segment_transforms_and_twists(pose)
+        X = transform_local_points(frames, self.seg, self.local)  # (H, C, 3)
+        d = torch.cdist(self.points[None].expand(len(pose), -1, -1), X)  # (H, P, C)
+        d_pm, nn_pm = d.min(dim=2)
+        d_mp, nn_mp = d.min(dim=1)
+        return X, twists, d_pm, nn_pm, d_mp, nn_mp
+
+    def cost(self, pose: torch.Tensor, tau: float) -> torch.Tensor:
+        """``(H,)`` truncated symmetric chamfer cost (mean squared distance, m^2) of poses ``(H, D)``."""
+        _, _, d_pm, _, d_mp, _ = self._distances(pose)
+        return d_pm.clamp(max=tau).square().mean(dim=1) + d_mp.clamp(max=tau).square().mean(dim=1)
+
+    def fit(self, pose: torch.Tensor, iters: int, taus: tuple[float, float]) -> torch.Tensor:
+        """ICP-LM from ``pose (H, D)`` with the truncation shrinking from ``taus[0]`` to ``taus[1]``."""
+        H, D = pose.shape
+        C = len(self.seg)
+        eye = torch.eye(D, dtype=torch.float64)
+        for it in range(iters):
+            tau = taus[0] * (taus[1] / taus[0]) ** (it / max(iters - 1, 1))
+            X, twists, d_pm, nn_pm, d_mp, nn_mp = self._distances(pose)
+            # rows: every cloud point with its nearest sample, every sample with its nearest cloud point
+            sample = torch.cat([nn_pm, torch.arange(C).expand(H, -1)], dim=1)  # (H, M)
+            target = torch.cat([self.points.expand(H, -1, -1), self.points[nn_mp]], dim=1)  # (H, M, 3)
+            use_pm, use_mp = d_pm < tau, d_mp < tau
+            w = torch.cat([use_pm / use_pm.sum(1, keepdim=True).clamp(min=1),
+                           use_mp / use_mp.sum(1, keepdim=True).clamp(min=1)], dim=1)
+            Xs = torch.gather(X, 1, sample[..., None].expand(-1, -1, 3))
+            J = point_jacobian(twists, Xs, self.mask[sample])  # (H, M, 3, D)
+            A = torch.einsum("hmkd,hm,hmke->hde", J, w, J)
+            g = torch.einsum("hmkd,hm,hmk->hd", J, w, Xs - target)
+            A = A + 1e-2 * torch.diag_embed(torch.diagonal(A, dim1=1, dim2=2)) + 1e-7 * eye
+            delta = -torch.linalg.solve(A, g)
+            delta[:, 6:] = delta[:, 6:].clamp(-0.3, 0.3)
+            pose = self.sk.apply_update(pose, delta)
+        return pose
+
+
+def _rot_z(yaw: float) -> torch.Tensor:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+
+
+def _starts(model: BodyModel, centroid: np.ndarray, yaw_steps: int, centre_local: torch.Tensor) -> torch.Tensor:
+    """``(H, D)`` start poses: ``yaw_steps`` headings x (legs together, either leg forward), arms slightly out,
+    the model's centroid ``centre_local (3,)`` (rest pose, world) on ``centroid (3,)``."""
+    sk = model.skeleton
+    idx = {n: i for i, n in enumerate(sk.dof_names)}
+    rest = sk.rest_pose(torch.float64)
+    configs = []
+    for leg in (0.0, 0.35, -0.35):
+        q = rest.clone()
+        for side, sign in (("l", 1.0), ("r", -1.0)):
+            if f"hip_{side}_flex" in idx:
+                q[idx[f"hip_{side}_flex"]] = sign * leg
+            if f"knee_{side}_flex" in idx:
+                q[idx[f"knee_{side}_flex"]] = 0.3 if sign * leg < 0 else 0.1
+            if f"shoulder_{side}_abd" in idx:
+                q[idx[f"shoulder_{side}_abd"]] = 0.15
+            if f"elbow_{side}_flex" in idx:
+                q[idx[f"elbow_{side}_flex"]] = 0.3
+        configs.append(q)
+    out = []
+    for k in range(yaw_steps):
+        yaw = 2 * math.pi * k / yaw_steps
+        for q in configs:
+            p = q.clone()
+            if sk.root_dof == 6:
+                p[3:6] = torch.tensor([0.0, 0.0, yaw], dtype=torch.float64)
+                p[0:3] = torch.as_tensor(centroid, dtype=torch.float64) - _rot_z(yaw) @ centre_local
+            out.append(p)
+    return sk.apply_update(torch.stack(out), torch.zeros(len(out), sk.num_dofs, dtype=torch.float64))
+
+
+def _turned(model: BodyModel, pose: torch.Tensor) -> torch.Tensor:
+    """``pose (D,)`` turned by 180 degrees about the vertical through its pelvis."""
+    sk = model.skeleton
+    delta = torch.zeros(sk.num_dofs, dtype=torch.float64)
+    omega = torch.tensor([0.0, 0.0, math.pi], dtype=torch.float64)
+    delta[3:6] = omega
+    delta[0:3] = -torch.cross(omega, pose[0:3], dim=0)
+    return sk.apply_update(pose, delta)
+
+
+def _limb_dofs(model: BodyModel) -> list[list[int]]:
+    """Pose indices of the angles of each limb (the subtree under each child of the root)."""
+    sk = model.skeleton
+    moved = sk.dof_segments()
+    limbs = []
+    for child in (i for i, s in enumerate(sk.segments) if s.parent == sk.segments[0].name):
+        below = {j for j in range(len(sk.segments)) if sk._is_descendant(j, child)}
+        limbs.append([d for d in range(sk.root_dof, sk.num_dofs) if set(moved[d]) <= below])
+    return [dofs for dofs in limbs if dofs]
+
+
+def _limb_grid(model: BodyModel, pose: torch.Tensor, dofs: list[int], step_deg: float, axes: int = 2) -> torch.Tensor:
+    """``(H, D)`` copies of ``pose (D,)`` with the ``axes`` widest-ranging angles of a limb on a grid within their
+    limits (a hip's flexion and its knee, a shoulder's abduction and flexion)."""
+    lim = model.skeleton.limits
+    wide = sorted(dofs, key=lambda d: lim[d, 0] - lim[d, 1])[:axes]
+    values = [torch.arange(lim[d, 0], lim[d, 1] + 1e-9, math.radians(step_deg), dtype=torch.float64) for d in wide]
+    grids = torch.meshgrid(*values, indexing="ij")
+    hyps = pose[None].repeat(grids[0].numel(), 1)
+    for d, g in zip(wide, grids):
+        hyps[:, d] = g.reshape(-1)
+    return hyps
+
+
+def fit_chain_to_points(model: BodyModel, points: np.ndarray, cfg: InitConfig | None = None
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Global robust fit of the chain's surface to an unlabelled point cloud of the body's outside (step 2).
+
+    Args:
+        model: the body model (a 6-DOF root); points: ``(P, 3)`` world points (e.g. the hull's surface).
+        cfg: :class:`InitConfig`.
+
+    Returns:
+        ``poses (keep, D)`` float64, the best fits, sorted by ``cost (keep,)`` (m^2), best first.
+    """
+    cfg = cfg or InitConfig()
+    if model.skeleton.root_dof != 6:
+        raise SuitTrackError("init=auto: the body's root must have 6 degrees of freedom")
+    fitter = _ChamferFit(model, points, cfg.surface_step_m)
+    rest = model.skeleton.rest_pose(torch.float64)
+    centre = transform_local_points(model.skeleton.segment_transforms(rest), fitter.seg, fitter.local).mean(dim=0)
+    starts = _starts(model, points.mean(axis=0), cfg.yaw_steps, centre)
+    tau = cfg.truncation_m[1]
+    fits = fitter.fit(starts, cfg.iters, cfg.truncation_m)
+    cost = fitter.cost(fits, tau)
+    order = torch.argsort(cost)[: cfg.keep]
+    # limb by limb: the two widest angles of each limb on a grid, the others held; then all together
+    out = []
+    for q in fits[order]:
+        for dofs in _limb_dofs(model):
+            hyps = _limb_grid(model, q, dofs, cfg.limb_grid_deg)
+            hyps = torch.cat([q[None], hyps[torch.argsort(fitter.cost(hyps, tau))[:3]]])
+            hyps = fitter.fit(hyps, 6, (2 * tau, tau))
+            q = hyps[fitter.cost(hyps, tau).argmin()]
+        out.append(q)
+    fits = fitter.fit(torch.stack(out), 8, (tau, tau))
+    cost = fitter.cost(fits, tau)
+    order = torch.argsort(cost)
+    return fits[order], cost[order]
+
+
+def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.ndarray],
+              cfg: InitConfig | None = None, tracker: Mapping[str, Any] | None = None,
+              valid: np.ndarray | None = None) -> InitResult:
+    """The pose of one multi-view frame from its images alone (module docstring).
+
+    Args:
+        model: the body model; cameras: the rig (``V`` views); images: ``V`` grey ``(H, W)`` uint8.
+        cfg: :class:`InitConfig`; tracker: the tracker options (``TrackerConfig`` fields) of the refinement.
+        valid: ``(V,)`` bool, the usable views (default all).
+
+    Returns:
+        An :class:`InitResult`. A frame without a body (too few silhouettes, an empty hull) gives ``ok`` false
+        and the reason; nothing raises for a bad image.
+    """
+    from suittrack.tracker import Tracker, TrackerConfig
+
+    start = time.perf_counter()
+    cfg = cfg or InitConfig()
+    V = len(cameras)
+    valid = np.ones(V, bool) if valid is None else np.asarray(valid, bool)
+    images = np.asarray(images)
+    if valid.sum() < cfg.min_views:
+        return InitResult(None, False, f"{int(valid.sum())} usable views, init.min_views={cfg.min_views}",
+                          seconds=time.perf_counter() - start)
+    surface, occupied = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
+    if len(surface) < 50 or len(occupied) * cfg.voxel_m ** 3 > 1.0:  # a body is ~0.07 m^3
+        return InitResult(None, False, f"no body in the silhouettes (hull of {len(occupied) * cfg.voxel_m ** 3:.3f} m^3)",
+                          seconds=time.perf_counter() - start)
+    rng = np.random.default_rng(0)
+    cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
+    best = fit_chain_to_points(model, cloud, cfg)[0][0]
+    cand = torch.stack([best, _turned(model, best)]).float()
+    frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
+    mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
+    base = {**dict(tracker or {}), "prior": "none", "prior_weight": cfg.prior_weight}
+    for k in range(cfg.wide_passes + cfg.passes):
+        trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < cfg.wide_passes else base))
+        out = trk.step(trk.init_state(cand), frame, valid=mask)
+        cand = out["pose"]
+    score = out["good_fraction"] * out["sites"] / out["residual"].clamp(min=0.1)
+    k = int(torch.argmax(score))
+    ok = bool(out["status"][k] == 0)
+    return InitResult(cand[k].double().numpy(), ok, "" if ok else "the tracker loses every fitted pose",
+                      float(out["good_fraction"][k]), float(out["residual"][k]), len(cand), time.perf_counter() - start)
