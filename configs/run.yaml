@@ -4,6 +4,7 @@ defaults:
   - motion: walk
   - rig: ring5
   - render: flat
+  - occluders: none
   - tracker: default
   - acquire: default
   - _self_

@@ -5,6 +5,7 @@ defaults:
   - motion: walk
   - rig: ring5
   - render: flat
+  - occluders: none
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
   - _self_

@@ -7,12 +7,17 @@ Writes ``out/data`` (the dataset folder) and ``out/track`` (the tracker output f
 With a ``capture`` section (``capture.rig``, ``capture.motion``, ``capture.frames``; ``paper_acquire``) it first
 renders that capture of the same body into ``out/capture``, acquires the suit model from it into
 ``out/acquire/model.json`` (with its report) and tracks the sequence with the acquired model instead of the
-generator's.
+generator's. The capture is rendered without the sequence's occluders.
+
+With occluders (``occluders=box|clutter``, ``paper_walk_occluded``) the occluded fractions measured on the
+render (``meta.json`` ``occlusion``) go into ``experiment.json`` and the printed line (``occluded_mean``: the mean
+over the occluded views and frames).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -37,6 +42,8 @@ def run_experiment(cfg: DictConfig) -> dict:
         capture = cfg.capture
         cap_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))  # the capture's own motion and rig
         cap_cfg.motion, cap_cfg.rig = capture.motion, capture.rig
+        if cap_cfg.get("occluders") is not None:
+            cap_cfg.occluders.views = []
         cap_cfg.frames, cap_cfg.out, cap_cfg.overwrite = int(capture.frames), str(out / "capture"), True
         cap = generate(cap_cfg)
         model = str(out / "acquire" / "model.json")
@@ -49,6 +56,11 @@ def run_experiment(cfg: DictConfig) -> dict:
     metrics = track_folder(data, out / "track", OmegaConf.to_container(cfg.tracker, resolve=True), model,
                            str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress))
     record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps")}
+    occlusion = json.loads((data / "meta.json").read_text()).get("occlusion")
+    if occlusion is not None:
+        record["occlusion"] = occlusion
+        means = [v["mean"] for v in occlusion["views"].values() if v is not None]
+        metrics = {**metrics, "occluded_mean": sum(means) / len(means) if means else math.nan}
     (out / "experiment.json").write_text(json.dumps(record, indent=1))
     if "acquisition" in record:
         metrics = {**metrics, **{f"acquire_{k}": v for k, v in record["acquisition"].items() if v is not None}}
@@ -59,5 +71,5 @@ def run_experiment(cfg: DictConfig) -> dict:
 def main(cfg: DictConfig) -> None:
     m = run_experiment(cfg)
     keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
-            "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
+            "occluded_mean", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")

@@ -1,7 +1,8 @@
 """The ``suittrack-synth`` app: render a grid-suit sequence with ground truth into a dataset folder.
 
 Example: ``suittrack-synth motion=walk rig=ring5 frames=100 out=data/walk``. The config is
-``configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/`` and ``render/``.
+``configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/``, ``render/`` and ``occluders/``
+(``occluders=box occluders.views=[1,3] occluders.fraction=0.2``: an object in front of the suit in those views).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from suittrack.body.humanoid import build_humanoid
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
+from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
 from synth.writer import check_output_folder, write_dataset
@@ -41,7 +43,10 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
     model = build_humanoid(OmegaConf.to_container(cfg.body, resolve=True))
     cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
     poses = instantiate(cfg.motion, _partial_=True)(model=model, frames=frames, fps=float(fps))
-    renderer = SuitRenderer(model, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed))
+    occ = cfg.get("occluders")
+    occluders = OccluderConfig(**OmegaConf.to_container(occ, resolve=True)) if occ is not None else None
+    renderer = SuitRenderer(model, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed),
+                            occluders=occluders)
     try:
         meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
         return write_dataset(out, model, cameras, renderer, poses, float(fps), meta,

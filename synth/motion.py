@@ -9,7 +9,11 @@
 * DeepMimic clips: :mod:`synth.deepmimic`.
 
 Motion functions take the body model (for its dimensions, DOF names and joint limits) and return float64
-arrays clipped to the joint limits.
+arrays clipped to the joint limits. ``time_scale`` (walk, turn, DeepMimic clips, files) plays the motion
+faster at the same frame rate: frame ``i`` is the motion at time ``time_scale * i / fps`` (for the walk:
+speed and cadence both scaled; ``turn_frames`` counts frames of the unscaled motion), so ``time_scale=2`` gives
+at frame ``i`` the pose of frame ``2 i``. Scaling the motion of a sequence of ``T`` frames covers
+``time_scale`` times its path: the walk, centred, then spans ``time_scale`` times the distance.
 """
 
 from __future__ import annotations
@@ -74,6 +78,12 @@ def _check_frames(frames: int, fps: float) -> None:
         raise SuitTrackError(f"fps: expected > 0, got {fps}")
 
 
+def _check_time_scale(time_scale: float) -> float:
+    if not (isinstance(time_scale, (int, float, np.number)) and np.isfinite(time_scale) and time_scale > 0):
+        raise SuitTrackError(f"motion.time_scale: expected a number > 0, got {time_scale!r}")
+    return float(time_scale)
+
+
 def _set_root_yaw(pose: np.ndarray, yaw: np.ndarray) -> None:
     pose[:, 3:6] = 0.0
     pose[:, 5] = yaw
@@ -90,6 +100,7 @@ def walk(
     arm_swing: float = 0.6,
     ankle_height: float = 0.08,
     centre: tuple[float, float] = (0.0, 0.0),
+    time_scale: float = 1.0,
 ) -> np.ndarray:
     """Procedural walking, centred on ``centre`` (the path's midpoint is at frame ``T/2``).
 
@@ -103,13 +114,14 @@ def walk(
         arm_swing: shoulder flexion as a fraction of the opposite hip's flexion swing.
         ankle_height: height of the ankle above the floor in stance, metres.
         centre: ``(x, y)`` of the path's midpoint.
+        time_scale: frame ``i`` is the walk at ``time_scale * i / fps`` seconds (``speed`` and cadence scaled).
 
     Returns:
         ``(T, D)`` poses.
     """
     _check_frames(frames, fps)
     ix = _index(model)
-    t = np.arange(frames) / fps
+    t = _check_time_scale(time_scale) * np.arange(frames) / fps
     phase = phase0 + t / cycle_s
     pose = np.zeros((frames, model.num_dofs))
     for side, shift in (("l", 0.0), ("r", 0.5)):
@@ -153,9 +165,13 @@ def turn(
     turn_frames: int | None = None,
     heading_deg: float = 0.0,
     ankle_height: float = 0.08,
+    time_scale: float = 1.0,
 ) -> np.ndarray:
     """Turn on the spot about the vertical: ``angle_deg`` over ``turn_frames`` (default all frames), with a
     smooth (cosine) speed profile, small shifts of weight and relaxed, slowly moving arms.
+
+    ``time_scale`` plays it faster: the turn then takes ``turn_frames / time_scale`` frames and the last pose is
+    held.
 
     Returns:
         ``(T, D)`` poses.
@@ -163,7 +179,7 @@ def turn(
     _check_frames(frames, fps)
     ix = _index(model)
     n = int(turn_frames or frames)
-    s = np.clip(np.arange(frames) / max(n - 1, 1), 0, 1)
+    s = np.clip(_check_time_scale(time_scale) * np.arange(frames) / max(n - 1, 1), 0, 1)
     progress = 0.5 - 0.5 * np.cos(np.pi * s)
     pose = np.zeros((frames, model.num_dofs))
     _set_root_yaw(pose, np.radians(heading_deg) + np.radians(angle_deg) * progress)
@@ -207,11 +223,13 @@ def calibration(
 
 
 def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", heading_deg: float = 0.0,
-              loop_blend: float = 0.25, repair: bool = True, ankle_height: float = 0.08) -> np.ndarray:
+              loop_blend: float = 0.25, repair: bool = True, ankle_height: float = 0.08,
+              time_scale: float = 1.0) -> np.ndarray:
     """A DeepMimic clip (``walk``, ``run``, ... or a path) mapped onto the suit, looped with its root motion carried
     on and centred on the capture volume; ``loop_blend`` seconds ease each loop's seam (the shipped clips jump
     there by up to 28 degrees at a shoulder) and ``repair`` eases the clip's internal discontinuities
-    (:func:`synth.deepmimic.repair_seams`). See :mod:`synth.deepmimic`.
+    (:func:`synth.deepmimic.repair_seams`). See :mod:`synth.deepmimic`. ``time_scale`` resamples the clip faster
+    (frame ``i`` at ``time_scale * i / fps`` seconds of the clip; ``loop_blend`` stays in clip seconds).
 
     Returns:
         ``(T, D)`` poses.
@@ -219,6 +237,7 @@ def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", hea
     from synth.deepmimic import clip_to_poses, load_clip, repair_seams, resolve_clip
 
     _check_frames(frames, fps)
+    fps = float(fps) / _check_time_scale(time_scale)  # frame i at time_scale * i / fps
     clip_data = load_clip(resolve_clip(clip))
     if repair:
         clip_data, _ = repair_seams(clip_data)
@@ -228,16 +247,18 @@ def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", hea
     return poses
 
 
-def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float) -> np.ndarray:
+def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float, time_scale: float = 1.0) -> np.ndarray:
     """A user's pose array, resampled (linearly) from its own ``fps`` to ``fps``; the last pose is held.
 
     Args:
         path: ``npz`` with ``pose (T, D)`` (D = the model's DOFs) and ``fps``.
+        time_scale: frame ``i`` is the file's motion at ``time_scale * i / fps`` seconds.
 
     Returns:
         ``(frames, D)`` poses.
     """
     _check_frames(frames, fps)
+    scale = _check_time_scale(time_scale)
     path = Path(path)
     if not path.is_file():
         raise SuitTrackError(f"motion.path: {path}: file not found")
@@ -253,7 +274,7 @@ def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float
     if not np.isfinite(pose).all() or not src_fps > 0:
         raise SuitTrackError(f"{path}: pose must be finite and fps > 0")
     t_src = np.arange(len(pose)) / src_fps
-    t = np.minimum(np.arange(int(frames)) / fps, t_src[-1])
+    t = np.minimum(scale * np.arange(int(frames)) / fps, t_src[-1])
     out = np.stack([np.interp(t, t_src, pose[:, d]) for d in range(pose.shape[1])], axis=1)
     return out
 

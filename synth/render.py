@@ -6,6 +6,10 @@ top-left pixel; OpenGL puts pixel centres at half-integers, so the principal poi
 ``+y`` up, i.e. its pose is ``[R^T diag(1, -1, -1) | C]``. Lens distortion, which OpenGL cannot render, is
 applied afterwards by remapping the pinhole image (``cv2.undistortPoints`` gives, for every distorted pixel,
 where it lies in the pinhole image). Output images are 8-bit grey, ``(H, W)``.
+
+Occluders (:mod:`synth.occluders`) are extra meshes of the same scene, made visible only while their own view is
+drawn; a view with an occluder is rendered twice per frame (the body alone, to place the occluder and to
+measure what it hides, then the whole scene).
 """
 
 from __future__ import annotations
@@ -23,8 +27,9 @@ from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, tube_mesh
+from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
 
-__all__ = ["RenderConfig", "SuitRenderer", "clutter_background", "import_pyrender"]
+__all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "clutter_background", "import_pyrender"]
 
 _GL_PID: int | None = None  # the process that created this module's first OpenGL context
 
@@ -78,6 +83,26 @@ class RenderConfig:
                 raise SuitTrackError(f"render.{name}: expected a number >= 0, got {getattr(self, name)}")
 
 
+@dataclass
+class RenderedViews:
+    """One pose rendered in some views (:meth:`SuitRenderer.render_views`), one entry per rendered view.
+
+    Attributes:
+        images: ``(H, W)`` uint8 grey images.
+        depths: ``(H, W)`` float32 depth of the whole scene (suit and occluder), metres along the optical axis,
+            0 where nothing is seen.
+        body_depths: ``(H, W)`` float32 depth of the suit alone (the same array as ``depths`` in a view without an
+            occluder).
+        occluded: ``(V,)`` part of the suit's silhouette hidden by the occluder, measured on the render (0 in a
+            view without one, NaN where the suit is not seen at all).
+    """
+
+    images: list[np.ndarray]
+    depths: list[np.ndarray]
+    body_depths: list[np.ndarray]
+    occluded: np.ndarray
+
+
 def clutter_background(width: int, height: int, rng: np.random.Generator) -> np.ndarray:
     """A cluttered grey background: smooth shading, rectangles, discs and thin bright lines.
 
@@ -113,13 +138,24 @@ class SuitRenderer:
         cameras: the rig; every camera must have zero skew.
         config: rendering options.
         seed: seeds the mismatch, the clutter and the noise.
+        occluders: objects in front of the suit in some views (:mod:`synth.occluders`; seeded by their own
+            ``seed``), or ``None``.
     """
 
-    def __init__(self, model: BodyModel, cameras: Cameras, config: RenderConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, model: BodyModel, cameras: Cameras, config: RenderConfig | None = None, seed: int = 0,
+                 occluders: OccluderConfig | None = None) -> None:
         self.model, self.cameras, self.config = model, cameras, config or RenderConfig()
         if (cameras.K[:, 0, 1].abs() > 1e-9).any():
             raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
         self.seed = seed
+        self.occluders = occluders if occluders is not None and occluders.views else None
+        self._occ_pieces, self._occ_offsets = {}, {}
+        if self.occluders is not None:
+            self.occluders.check_views(len(cameras))
+            for v in self.occluders.views:
+                occ_rng = np.random.default_rng([self.occluders.seed, v])
+                self._occ_offsets[v] = occ_rng.uniform(-1.0, 1.0, 2) * np.asarray(self.occluders.offset)
+                self._occ_pieces[v] = occluder_pieces(self.occluders.kind, occ_rng)
         rng = np.random.default_rng([seed, 1])
         self.suit, self.jitter = self._perturbed_suit(rng)
         self._cross_local = [jittered_crosses(s, j) for s, j in zip(self.suit.segments, self.jitter)]
@@ -180,7 +216,16 @@ class SuitRenderer:
         if cfg.shading == "lit":
             light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
             scene.add(light, pose=_look_down_pose())
-        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderers": {}}
+        occluder_nodes = {}
+        for v, pieces in self._occ_pieces.items():
+            occluder_nodes[v] = []
+            for piece in pieces:
+                texture = pyrender.Texture(source=np.repeat(piece.texture[..., None], 3, -1), source_channels="RGB")
+                material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+                                                              metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True)
+                mesh = pyrender.Mesh([pyrender.Primitive(**piece_mesh(piece), material=material)], is_visible=False)
+                occluder_nodes[v].append((scene.add(mesh), piece))
+        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderers": {}, "occluders": occluder_nodes}
         self._add_cameras(gl, pyrender)
         flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
         gl["flags"] = flags
@@ -205,6 +250,8 @@ class SuitRenderer:
         """Render from another rig from now on (the suit, its mismatch and the seed stay)."""
         if (cameras.K[:, 0, 1].abs() > 1e-9).any():
             raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
+        if self.occluders is not None:
+            self.occluders.check_views(len(cameras))
         same_sizes = len(cameras) == len(self.cameras) and bool((cameras.sizes == self.cameras.sizes).all())
         self.cameras = cameras
         if not same_sizes:
@@ -238,7 +285,22 @@ class SuitRenderer:
 
         Returns:
             Grey images ``(H, W)`` uint8 and depth maps ``(H, W)`` float32 (metres along the optical axis, 0 where
-            nothing of the suit is seen), one per view; after distortion where the camera has any.
+            nothing of the suit, or of an occluder, is seen), one per view; after distortion where the camera has
+            any. :meth:`render_views` also gives the suit's own depth and the occluded fractions.
+        """
+        out = self.render_views(pose, frame_index, views)
+        return out.images, out.depths
+
+    def render_views(self, pose: np.ndarray, frame_index: int = 0, views: list[int] | None = None) -> RenderedViews:
+        """Render one pose in every view, with the occluders of :attr:`occluders` in their views.
+
+        Args:
+            pose: ``(D,)`` pose vector.
+            frame_index: seeds this frame's image noise.
+            views: camera indices to render (default all).
+
+        Returns:
+            Images, depths, the suit's own depths and the measured occluded fractions ``(V,)``.
         """
         if self._gl is None or self._pid != os.getpid():
             self._gl, self._pid = self._setup_gl(), os.getpid()
@@ -246,11 +308,15 @@ class SuitRenderer:
         frames = self.model.skeleton.segment_transforms(torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)).numpy()
         for node, T in zip(gl["nodes"], frames):
             gl["scene"].set_pose(node, T)
-        images, depths = [], []
-        for i in (range(len(self.cameras)) if views is None else views):
+        views = list(range(len(self.cameras))) if views is None else list(views)
+        images, depths, body_depths, occluded = [], [], [], np.zeros(len(views))
+        for k, i in enumerate(views):
             gl["scene"].main_camera_node = gl["cams"][i]
             size = tuple(int(s) for s in self.cameras.sizes[i].tolist())
             rgba, depth = gl["renderers"][size].render(gl["scene"], flags=gl["flags"])
+            body_depth = depth
+            if i in gl["occluders"]:
+                rgba, depth = self._render_occluded(gl, i, size, body_depth, rgba, depth)
             if cfg.shading == "flat":
                 grey = rgba[..., 0].astype(np.float32)
             else:
@@ -260,7 +326,11 @@ class SuitRenderer:
             if self._distort_maps[i] is not None:
                 mx, my = self._distort_maps[i]
                 img = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderValue=float(self._backgrounds[i].mean()))
-                depth = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+                remapped = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+                body_depth = remapped if body_depth is depth else cv2.remap(body_depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+                depth = remapped
+            if i in gl["occluders"]:
+                occluded[k] = hidden_fraction(body_depth, depth)
             if cfg.blur_px > 0:
                 img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
             if cfg.noise_sigma > 0:
@@ -268,7 +338,27 @@ class SuitRenderer:
                 img = img + rng.normal(0.0, cfg.noise_sigma, img.shape).astype(np.float32)
             images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
             depths.append(depth.astype(np.float32))
-        return images, depths
+            body_depths.append(depths[-1] if body_depth is depth else body_depth.astype(np.float32))
+        return RenderedViews(images, depths, body_depths, occluded)
+
+    def _render_occluded(self, gl: dict, i: int, size: tuple[int, int], body_depth: np.ndarray, rgba: np.ndarray,
+                         depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Place view ``i``'s occluder on the suit's silhouette and render the scene again with it."""
+        nodes = gl["occluders"][i]
+        placed = place_occluder([p for _, p in nodes], body_depth > 0, self._occ_offsets[i], float(self.occluders.fraction))
+        if placed is None:  # the suit is not in this view: nothing to hide
+            return rgba, depth
+        anchor, scale = placed
+        K, R = self.cameras.K[i].double().numpy(), self.cameras.R[i].double().numpy()
+        centre = self.cameras.centers[i].double().numpy()
+        for node, piece in nodes:
+            gl["scene"].set_pose(node, piece_pose(K, R, centre, anchor, scale, float(self.occluders.distance) * piece.depth))
+            node.mesh.is_visible = True
+        try:
+            return gl["renderers"][size].render(gl["scene"], flags=gl["flags"])
+        finally:
+            for node, _ in nodes:
+                node.mesh.is_visible = False
 
     def close(self) -> None:
         """Release the OpenGL renderers (also done when the renderer is garbage-collected)."""

@@ -1,5 +1,9 @@
 """Writes the dataset folder of DESIGN.md atomically: everything goes to a hidden temporary folder next to
-the target, which is renamed into place only once complete (an interrupted run leaves no dataset behind)."""
+the target, which is renamed into place only once complete (an interrupted run leaves no dataset behind).
+
+Besides the ground truth of DESIGN.md, ``gt.npz`` holds ``occluded (T, V)``: the part of the suit's silhouette
+hidden by an occluder (:mod:`synth.occluders`) in each frame and view, measured on the render (0 without
+occluders, NaN where the suit is out of view); ``meta.json`` then summarises it under ``occlusion``."""
 
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
 from synth.render import SuitRenderer
 
-__all__ = ["write_dataset", "check_output_folder", "PngWriter"]
+__all__ = ["write_dataset", "check_output_folder", "occlusion_summary", "PngWriter"]
 
 
 class PngWriter:
@@ -66,6 +70,27 @@ def check_output_folder(out: str | os.PathLike, overwrite: bool) -> Path:
     return out
 
 
+def occlusion_summary(occluded: np.ndarray, names: list[str], views: list[int], requested: float, kind: str) -> dict[str, Any]:
+    """The ``occlusion`` entry of ``meta.json``: per occluded camera, the measured fraction's mean, min and max.
+
+    Args:
+        occluded: ``(T, V)`` measured fractions (NaN where the suit is out of view).
+        names: the ``V`` camera names; views: the occluded camera indices.
+        requested: the configured fraction; kind: the occluder kind.
+
+    Returns:
+        ``{"kind", "requested", "views": {name: {"mean", "min", "max", "frames_seen"}}}`` (``None`` for a camera that
+        never sees the suit).
+    """
+    per_view: dict[str, Any] = {}
+    for v in views:
+        col = occluded[:, v]
+        seen = col[np.isfinite(col)]
+        per_view[names[v]] = ({"mean": float(seen.mean()), "min": float(seen.min()), "max": float(seen.max()),
+                               "frames_seen": int(len(seen))} if len(seen) else None)
+    return {"kind": kind, "requested": requested, "views": per_view}
+
+
 def write_dataset(
     out: str | os.PathLike,
     model: BodyModel,
@@ -84,7 +109,7 @@ def write_dataset(
         model: the body model written to ``body.json`` (the tracker's model; the rendered suit may depart from
             it, see :class:`~synth.render.RenderConfig`).
         cameras: the rig, written to ``calibration.toml``.
-        renderer: renders the frames and gives the true crosses.
+        renderer: renders the frames (with its occluders) and gives the true crosses.
         poses: ``(T, D)``.
         fps: frame rate written to ``gt.npz``.
         meta: resolved config and provenance for ``meta.json``.
@@ -107,10 +132,12 @@ def write_dataset(
         dirs = [tmp / "frames" / name for name in cameras.names]
         for d in dirs:
             d.mkdir(parents=True)
+        occluded = np.zeros((len(poses), len(cameras)))
         with PngWriter() as png:
             for t in tqdm(range(len(poses)), desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False):
-                images, _ = renderer.render(poses[t], frame_index=t)
-                for d, img in zip(dirs, images):
+                views = renderer.render_views(poses[t], frame_index=t)
+                occluded[t] = views.occluded
+                for d, img in zip(dirs, views.images):
                     png.write(d / f"{t:06d}.png", img)
         joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
         crosses = model.suit.crosses()
@@ -118,7 +145,11 @@ def write_dataset(
             tmp / "gt.npz", pose=poses, joints=joints, joint_names=np.array(model.skeleton.point_names),
             dof_names=np.array(model.skeleton.dof_names), fps=np.float64(fps), crosses=renderer.crosses(poses),
             cross_segment=crosses["segment"], cross_ring=crosses["ring"], cross_meridian=crosses["meridian"],
+            occluded=occluded,
         )
+        if renderer.occluders is not None:
+            meta = {**meta, "occlusion": occlusion_summary(occluded, cameras.names, renderer.occluders.views,
+                                                            float(renderer.occluders.fraction), renderer.occluders.kind)}
         meta = {"package": "suittrack", "version": suittrack.__version__,
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "frames": int(len(poses)), "cameras": cameras.names, **meta}

@@ -42,6 +42,7 @@ def test_dataset_folder_layout(tiny_dataset):
     (["out={existing}"], "already exists"),
     (["motion=file", "motion.path={tmp}/missing.npz"], "missing.npz"),
     (["motion=file"], "motion.path"),
+    (["occluders=box", "occluders.fraction=1.5"], "occluders.fraction"),
 ])
 def test_bad_input_is_one_line_and_leaves_nothing(tmp_path, args, needle):
     bad = tmp_path / "bad.toml"

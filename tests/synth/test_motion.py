@@ -74,3 +74,27 @@ def test_random_poses_within_limits(suit_model):
 def test_frames_must_be_positive(suit_model):
     with pytest.raises(SuitTrackError, match="frames"):
         walk(suit_model, 0, 30.0)
+
+
+def test_time_scale_plays_the_motion_faster(suit_model, tmp_path):
+    """time_scale=k: frame t is the pose at time k t, i.e. frame k t of the unscaled motion (same fps)."""
+    for k in (2, 3):
+        fast = walk(suit_model, 20, 30.0, time_scale=k)
+        slow = walk(suit_model, k * 19 + 1, 30.0)  # same last time, so the same centring of the path
+        assert np.allclose(fast, slow[::k], atol=1e-9)
+        j = _joints(suit_model, fast)
+        assert abs((j["pelvis"][-1, 0] - j["pelvis"][0, 0]) / (19 / 30.0) - 0.9 * k) < 0.03  # k times the speed
+    assert np.allclose(turn(suit_model, 20, 30.0, turn_frames=40, time_scale=2), turn(suit_model, 40, 30.0)[::2])
+    src = walk(suit_model, 60, 60.0)
+    np.savez(tmp_path / "m.npz", pose=src, fps=60.0)
+    assert np.allclose(from_file(suit_model, tmp_path / "m.npz", 10, 30.0, time_scale=2.0), src[::4][:10])
+    with pytest.raises(SuitTrackError, match="time_scale"):
+        walk(suit_model, 10, 30.0, time_scale=0.0)
+
+
+def test_time_scale_resamples_deepmimic_clips(suit_model):
+    pytest.importorskip("pybullet_data")
+    from synth.motion import deepmimic
+
+    fast = deepmimic(suit_model, 15, 30.0, clip="walk", time_scale=2.0)
+    assert np.allclose(fast, deepmimic(suit_model, 29, 30.0, clip="walk")[::2], atol=1e-9)
