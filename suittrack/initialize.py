@@ -8,11 +8,11 @@
    the hull's surface points and points sampled on the model's surface (the truncation shrinks over the
    iterations), so phantom volumes and merged limbs cost a constant, not a pull.
 3. **Refinement on the grid:** the best fit (after a limb-by-limb search on the ``keep`` best) and its turn by
-   180 degrees (the suit is nearly
-   symmetric front to back: only the knees' and elbows' bend tells the front) go through the tracker on the same
-   frame, first with a wide exhaustive search (``wide``: the tracker's ``coarse_*`` options), then with its own
-   options; the fit with the best tracker score (good-site fraction over mean residual) wins, and it is accepted
-   when the tracker would not call it lost.
+   180 degrees (the suit is nearly symmetric front to back: only the knees' and elbows' bend tells the front) go
+   through the tracker on the same frame, first with a wide exhaustive search (``wide``: the tracker's
+   ``coarse_*`` options), then with its own options. The candidate that explains the most of the crosses
+   detected in the views (:func:`suittrack.acquire.crosses.detect_crosses`, within ``explain_px`` of a model
+   cross facing that camera) wins, and it is accepted when the tracker would not call it lost.
 
 Why not the acquisition's cross triangulation: measured on ``paper_walk`` frame 50 (5 views), it reconstructs
 51 crosses of which 27 are more than 1 cm from any true cross (two-view matches shifted by a grid period, which
@@ -30,9 +30,11 @@ from typing import Any, Mapping
 import numpy as np
 import torch
 
+from suittrack.acquire.crosses import detect_crosses
 from suittrack.acquire.matching import silhouette
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import point_jacobian, transform_local_points
+from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
@@ -57,6 +59,8 @@ class InitConfig:
         limb_grid_deg: spacing of the grid of each limb's two widest-ranging angles, degrees.
         wide: tracker options of the first refinement passes (a wide exhaustive search); wide_passes: how many.
         passes: further passes with the tracker's own options.
+        explain_px: a detected cross within this many pixels of a model cross is explained by the pose; the
+            candidate that explains the most wins.
         prior_weight: the tracker's pull towards the start in these passes (its ``prior_weight``; the start is
             only a fit to the hull, so it pulls little).
     """
@@ -77,6 +81,7 @@ class InitConfig:
     wide_passes: int = 1
     passes: int = 2
     prior_weight: float = 5.0
+    explain_px: float = 2.0
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any] | None) -> "InitConfig":
@@ -103,7 +108,8 @@ class InitResult:
         ok: the tracker accepts the pose (not lost).
         reason: why ``ok`` is false ('' otherwise).
         good_fraction, residual_px: the tracker's statistics of the chosen pose on the frame.
-        candidates: global fits refined on the grid; seconds: wall time.
+        candidates: global fits refined on the grid; seconds: wall time; explained: per candidate, the detected
+            crosses it explains (the choice).
     """
 
     pose: np.ndarray | None
@@ -113,6 +119,7 @@ class InitResult:
     residual_px: float = math.inf
     candidates: int = 0
     seconds: float = 0.0
+    explained: list[int] = field(default_factory=list)
 
 
 def _carve(cameras: Cameras, masks: list[np.ndarray | None], X: np.ndarray) -> np.ndarray:
@@ -381,6 +388,7 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     rng = np.random.default_rng(0)
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
+    detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
     cand = torch.stack([best, _turned(model, best)]).float()
     frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
     mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
@@ -389,8 +397,32 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
         trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < cfg.wide_passes else base))
         out = trk.step(trk.init_state(cand), frame, valid=mask)
         cand = out["pose"]
-    score = out["good_fraction"] * out["sites"] / out["residual"].clamp(min=0.1)
-    k = int(torch.argmax(score))
+    explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
+    k = int(torch.argmax(explained))
     ok = bool(out["status"][k] == 0)
     return InitResult(cand[k].double().numpy(), ok, "" if ok else "the tracker loses every fitted pose",
-                      float(out["good_fraction"][k]), float(out["residual"][k]), len(cand), time.perf_counter() - start)
+                      float(out["good_fraction"][k]), float(out["residual"][k]), len(cand), time.perf_counter() - start,
+                      explained.tolist())
+
+
+def _explained_crosses(model: BodyModel, cameras: Cameras, detections: list[np.ndarray], valid: np.ndarray,
+                       poses: torch.Tensor, cfg: InitConfig) -> torch.Tensor:
+    """``(H,)`` how many of the crosses detected in the usable views lie within ``explain_px`` of a model cross
+    that faces that camera at ``poses (H, D)``: one fixed set of data for every hypothesis, so the counts compare
+    (the tracker's own statistics are over each hypothesis's own sites)."""
+    c = model.suit.crosses()
+    cams = cameras.to(dtype=torch.float64)
+    vis = visible_points(model, poses, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
+                         torch.as_tensor(c["normal"]), cams.centers, min_cos=0.1)  # (H, V, C)
+    frames = model.skeleton.segment_transforms(poses)
+    X = transform_local_points(frames, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"], dtype=torch.float64))
+    pix = cams.project(X)[0]  # (H, V, C, 2)
+    count = torch.zeros(len(poses), dtype=torch.long)
+    for v in np.flatnonzero(valid):
+        xy = torch.as_tensor(detections[v], dtype=torch.float64)
+        if len(xy) == 0:
+            continue
+        d = torch.cdist(xy[None].expand(len(poses), -1, -1), pix[:, v])  # (H, N, C)
+        d = torch.where(vis[:, v, None, :], d, torch.full_like(d, torch.inf))
+        count += (d.min(dim=2).values < cfg.explain_px).sum(dim=1)
+    return count

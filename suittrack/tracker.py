@@ -80,6 +80,11 @@ class TrackerConfig:
             included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their
             exact projections, in all views. A shift of one grid period fits one view but not the others, so
             the multi-view score tells the periods apart where a local search cannot.
+            coarse_vertical_m: before the horizontal grid, the root's height on a line from the last frame's
+            height to the predicted one, +-this (steps of half ``coarse_translation_step_m``; 0: off). At twice the
+            walking speed the pelvis's bob departs from a constant-velocity prediction by up to 52 mm at a heel
+            strike, but never from the last height by more than ~20 mm. The margin stays under half the ring
+            spacing: every view sees a vertical shift by one ring alike, so the score cannot tell.
             coarse_site_stride: use every k-th site for the scores; coarse_blur_px: blur of the grey image they are
             scored in: 3 px tolerates a model that departs from the suit (10 mm cross jitter and 3 % dimension
             error: MPJPE 17.5 mm, against 137 mm at 1 px) and costs nothing on the exact model (2.46 against 2.43 mm).
@@ -124,6 +129,7 @@ class TrackerConfig:
     coarse_angle_deg: float = 12.0
     coarse_angle_step_deg: float = 2.0
     coarse_site_stride: int = 2
+    coarse_vertical_m: float = 0.03
     coarse_blur_px: float = 3.0
     outlines: bool = False
     outline_range: int = 10
@@ -357,7 +363,8 @@ class Tracker:
         if c.coarse_search:
             score_maps = PaddedMaps.from_maps(
                 torch.from_numpy(edge_maps(frame_np, rois, "grey", blur_px=c.coarse_blur_px)).to(device), pad)
-            pose = self._coarse_search(pose, score_maps, tens, B, V, valid)
+            pose = self._coarse_search(pose, score_maps, tens, B, V, valid,
+                                       state.pose[:, 2] if state.previous is not None else None)
 
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         stats = None
@@ -525,9 +532,9 @@ class Tracker:
                 "seg": seg.repeat_interleave(2)[n]}
 
     def _coarse_search(self, pose: torch.Tensor, maps: PaddedMaps, tens: dict[str, Any], B: int, V: int,
-                       valid: torch.Tensor | None = None) -> torch.Tensor:
+                       valid: torch.Tensor | None = None, last_height: torch.Tensor | None = None) -> torch.Tensor:
         """Exhaustive multi-view template search around the prediction (``coarse_search`` in the config), scored in
-        the usable views (``valid (B, V)``, None: all)."""
+        the usable views (``valid (B, V)``, None: all); ``last_height (B,)``: the root's height in the last frame."""
         c = self.cfg
         sk = self.model.skeleton
         sites = self._select_sites(pose, tens, B, V, valid)
@@ -559,6 +566,16 @@ class Tracker:
             return hyps[torch.arange(B, device=hyps.device), best]
 
         D = sk.num_dofs
+        if sk.root_dof == 6 and c.coarse_vertical_m > 0:
+            # the root's height first, between the last frame's and the predicted one, +- coarse_vertical_m
+            last = pose[:, 2] if last_height is None else last_height
+            lo = torch.minimum(pose[:, 2], last) - c.coarse_vertical_m
+            hi = torch.maximum(pose[:, 2], last) + c.coarse_vertical_m
+            n = max(2, int(math.ceil(float((hi - lo).max()) / (c.coarse_translation_step_m / 2))) + 1)
+            u = torch.linspace(0, 1, n, dtype=pose.dtype, device=pose.device)
+            hyps = pose[:, None].repeat(1, n, 1)
+            hyps[..., 2] = lo[:, None] + (hi - lo)[:, None] * u
+            pose = best_of(hyps, torch.ones(len(sites["b"]), dtype=torch.bool, device=pose.device))
         if sk.root_dof == 6:
             r, st = c.coarse_translation_m, c.coarse_translation_step_m
             steps = torch.arange(-r, r + 1e-9, st, dtype=pose.dtype, device=pose.device)

@@ -31,6 +31,7 @@ coarse_translation_step_m: 0.01
 coarse_angle_deg: 12.0
 coarse_angle_step_deg: 2.0
 coarse_site_stride: 2
+coarse_vertical_m: 0.03   # search the root's height +- this first (under half the ring spacing); 0: off
 outlines: false
 outline_range: 10
 outline_step_m: 0.02

@@ -1,0 +1,122 @@
+"""Automatic initialisation (suittrack.initialize) and the tracker app's init=auto and loss recovery."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from suittrack.cli import track_folder
+from suittrack.initialize import InitConfig, _surface_samples, _turned, auto_init, fit_chain_to_points, visual_hull
+from suittrack.io.dataset import load_sequence
+
+FAST = {"rounds": 2, "gn_iters": 2}
+
+
+def _mpjpe_mm(model, pose, joints) -> float:
+    est = model.skeleton.point_positions(torch.as_tensor(pose, dtype=torch.float64)).numpy()
+    return float(np.linalg.norm(est - joints, axis=-1).mean() * 1e3)
+
+
+def _surface_world(model, pose: np.ndarray, step: float) -> np.ndarray:
+    seg, local = _surface_samples(model, step)
+    frames = model.skeleton.segment_transforms(torch.as_tensor(pose, dtype=torch.float64)).numpy()
+    return np.einsum("nij,nj->ni", frames[seg, :3, :3], local) + frames[seg, :3, 3]
+
+
+def test_visual_hull_contains_the_body_and_is_tight(tiny_dataset):
+    seq = load_sequence(tiny_dataset)
+    cfg = InitConfig()
+    surface, occupied = visual_hull(seq.cameras, seq.read_frame(0), cfg.voxel_m, cfg.volume)
+    truth = _surface_world(seq.body, seq.gt["pose"][0], 0.03)
+    # every true surface point has an occupied voxel within a voxel diagonal; the hull is a body, not the room
+    d = np.sqrt(((truth[:, None] - occupied[None]) ** 2).sum(-1)).min(axis=1)
+    assert np.percentile(d, 95) < cfg.voxel_m * 1.8, np.percentile(d, 95)
+    volume = len(occupied) * cfg.voxel_m ** 3
+    assert 0.04 < volume < 0.3, volume
+    assert len(surface) < len(occupied)
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 130.0, 250.0])
+def test_chamfer_fit_finds_a_posed_body_at_any_heading(suit_model, heading_deg):
+    """Points on the surface of a walking pose (noise, 20 % outliers): one of the best fit and its turn by 180
+    degrees (the suit is nearly symmetric front to back; the tracker's refinement chooses) is within 30 mm."""
+    sk = suit_model.skeleton
+    idx = {n: i for i, n in enumerate(sk.dof_names)}
+    pose = np.zeros(sk.num_dofs)
+    yaw = math.radians(heading_deg)
+    pose[0:3] = [0.3, -0.2, 0.95]
+    pose[5] = yaw
+    for name, value in {"hip_l_flex": 0.4, "hip_r_flex": -0.25, "knee_l_flex": 0.2, "knee_r_flex": 0.6,
+                        "shoulder_l_flex": -0.3, "shoulder_r_flex": 0.35, "elbow_l_flex": 0.5, "elbow_r_flex": 0.3,
+                        "shoulder_l_abd": 0.2, "shoulder_r_abd": 0.2}.items():
+        pose[idx[name]] = value
+    rng = np.random.default_rng(1)
+    pts = _surface_world(suit_model, pose, 0.05)
+    pts = pts[rng.choice(len(pts), 400, replace=False)] + rng.normal(0, 0.008, (400, 3))
+    outliers = pts[:80] + rng.normal(0, 0.15, (80, 3))
+    fits, cost = fit_chain_to_points(suit_model, np.concatenate([pts, outliers]), InitConfig())
+    assert torch.all(cost[:-1] <= cost[1:])
+    joints = sk.point_positions(torch.as_tensor(pose)).numpy()
+    errors = [_mpjpe_mm(suit_model, q, joints) for q in (fits[0], _turned(suit_model, fits[0]))]
+    assert min(errors) < 30.0, errors
+
+
+def test_auto_init_on_a_rendered_frame(tiny_dataset):
+    seq = load_sequence(tiny_dataset)
+    res = auto_init(seq.body, seq.cameras, seq.read_frame(2), InitConfig())
+    assert res.ok, res.reason
+    assert _mpjpe_mm(seq.body, res.pose, seq.gt["joints"][2]) < 30.0
+    assert res.good_fraction > 0.6 and res.candidates == 2
+
+
+def test_auto_init_on_noise_fails_cleanly(tiny_dataset):
+    seq = load_sequence(tiny_dataset)
+    noise = np.random.default_rng(0).integers(0, 256, seq.read_frame(0).shape).astype(np.uint8)
+    res = auto_init(seq.body, seq.cameras, noise, InitConfig())
+    assert not res.ok and res.pose is None and res.reason
+    one_view = np.zeros(len(seq.cameras), bool)
+    one_view[0] = True
+    res = auto_init(seq.body, seq.cameras, seq.read_frame(0), InitConfig(), valid=one_view)
+    assert not res.ok and "usable views" in res.reason
+
+
+def test_init_config_rejects_unknown_options():
+    from suittrack.errors import SuitTrackError
+
+    with pytest.raises(SuitTrackError, match="init: unknown option"):
+        InitConfig.from_dict({"yaw_step": 3})
+    assert InitConfig.from_dict({"volume": [-1, 1, -1, 1, 0, 2]}).volume == (-1.0, 1.0, -1.0, 1.0, 0.0, 2.0)
+
+
+def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset):
+    metrics = track_folder(tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False)
+    assert metrics["init"] == "auto" and metrics["initialisations"][0]["ok"]
+    assert metrics["initialisations"][0]["mpjpe_mm"] < 30.0
+    assert metrics["mpjpe_mm"] < 15.0 and metrics["frames_lost"] == 0
+    # a folder without gt.npz defaults to init=auto
+    data = tmp_path / "nogt"
+    shutil.copytree(tiny_dataset, data)
+    (data / "gt.npz").unlink()
+    track_folder(data, tmp_path / "nogt_out", tracker=FAST, video=False, progress=False)
+    saved = json.loads((tmp_path / "nogt_out" / "metrics.json").read_text())
+    assert saved["init"] == "auto" and saved["initialisations"][0]["ok"]
+
+
+def test_a_frame_of_pure_noise_is_lost_and_tracking_recovers(tmp_path, tiny_dataset):
+    data = tmp_path / "data"
+    shutil.copytree(tiny_dataset, data)
+    rng = np.random.default_rng(0)
+    for png in sorted(data.glob("frames/*/000001.png")):
+        h, w = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).shape
+        cv2.imwrite(str(png), rng.integers(0, 256, (h, w), dtype=np.uint8))
+    metrics = track_folder(data, tmp_path / "out", tracker=FAST, video=False, progress=False)
+    per_frame = metrics["mpjpe_per_frame_mm"]
+    assert metrics["status"][1] == 1, "the noise frame must be reported lost"
+    assert [e["frame"] for e in metrics["initialisations"]][:1] == [1] and not metrics["initialisations"][0]["ok"]
+    assert max(per_frame[2:]) < 15.0, per_frame
