@@ -12,7 +12,8 @@ Per frame and batch item: predict the pose (constant velocity by default), then 
    residuals of all views stacked (eq. 3 through the chain, eq. 4), with Tukey weights and joint limits.
 
 A frame is *lost* when the fraction of good sites (matched and not rejected by the robust weights) is below
-``lost_good_fraction`` or the mean inlier residual exceeds ``lost_residual_px``. Items of the batch are
+``lost_good_fraction``, the mean inlier residual exceeds ``lost_residual_px`` or the robust scale of the residuals
+exceeds ``lost_sigma_px``. Items of the batch are
 independent; the device follows the inputs.
 
 Views that are not usable in a frame (a missing or corrupt image, ``valid`` false in :meth:`Tracker.step`) give no
@@ -72,7 +73,10 @@ class TrackerConfig:
         robust: use Tukey weights (else least squares); min_sigma_px: floor of the robust scale.
         prior_weight: pull of every joint angle towards its predicted value (px^2 per rad^2): it holds limbs that
             few sites see. max_step_rad: largest change of a joint angle per Gauss-Newton step.
-        lost_good_fraction, lost_residual_px: failure thresholds.
+        lost_good_fraction, lost_residual_px: failure thresholds. lost_sigma_px: a frame is also lost when the
+            robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of pure noise every site
+            finds some "edge" and the weights keep most, but the residuals spread over the search range (a tracked
+            frame: 0.3 px, the floor).
         roi_margin_px: margin of the edge-map region around the projected body.
         coarse_search: before the fine rounds, correct the prediction by exhaustive search: the root translation on a
             horizontal grid (+-coarse_translation_m, step coarse_translation_step_m), then every other coordinate in
@@ -122,6 +126,7 @@ class TrackerConfig:
     min_sigma_px: float = 0.3
     lost_good_fraction: float = 0.4
     lost_residual_px: float = 2.5
+    lost_sigma_px: float = 1.5
     roi_margin_px: int = 24
     coarse_search: bool = True
     coarse_translation_m: float = 0.06
@@ -398,9 +403,11 @@ class Tracker:
             stats["candidates"] = candidates
         if stats is None:
             zeros = torch.zeros(B, dtype=dtype, device=device)
-            stats = {"good": zeros, "candidates": zeros, "residual": torch.full_like(zeros, torch.inf)}
+            stats = {"good": zeros, "candidates": zeros, "residual": torch.full_like(zeros, torch.inf),
+                     "sigma": torch.full_like(zeros, torch.inf)}
         good_fraction = stats["good"] / stats["candidates"].clamp(min=1)
-        lost = (good_fraction < c.lost_good_fraction) | (stats["residual"] > c.lost_residual_px)
+        lost = ((good_fraction < c.lost_good_fraction) | (stats["residual"] > c.lost_residual_px)
+                | (stats["sigma"].to(dtype) > c.lost_sigma_px))
         views = torch.full((B,), V, dtype=torch.int64, device=device) if valid is None else valid.sum(1)
         if valid is not None:  # nothing seen: keep the prediction
             pose = torch.where((views > 0)[:, None], pose, predicted)
@@ -624,7 +631,8 @@ class Tracker:
             X = _site_points(frames, b, seg, local)
             pix, _, Jp = tens["cams"].project_sites(X, v)
             r = ((pix - target) * normal).sum(-1)
-            w = tukey_weights(r, b, B, min_sigma=c.min_sigma_px)[0] if c.robust else torch.ones_like(r)
+            w, sigma = tukey_weights(r, b, B, min_sigma=c.min_sigma_px)
+            w = w if c.robust else torch.ones_like(r)
             if it == c.gn_iters:
                 break
             JX = point_jacobian(twists[b], X[:, None, :], mask[:, None, :])[:, 0]  # (M, 3, D)
@@ -637,7 +645,8 @@ class Tracker:
         good = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, (w > 0).to(pose.dtype))
         wsum = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w)
         resid = torch.zeros(B, dtype=pose.dtype, device=pose.device).index_add_(0, b, w * r.abs()) / wsum.clamp(min=1e-9)
-        return pose, {"good": good, "residual": torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf))}
+        return pose, {"good": good, "residual": torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
+                      "sigma": sigma.nan_to_num(torch.inf)}
 
 
 def _site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
