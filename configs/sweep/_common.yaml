@@ -1,0 +1,23 @@
+# @package _global_
+# Shared by every configs/sweep/*.yaml (not a sweep itself): a Hydra multirun of suittrack-run with the joblib
+# launcher, short sequences, no video, each run under experiments/results/<name>/runs/<override_dirname>.
+# Full length: suittrack-run sweep=views frames=100 name=views_full  (then suittrack-report sweep=experiments/results/views_full)
+defaults:
+  - override /hydra/launcher: joblib
+
+frames: 30
+progress: false
+video: false
+out: ${hydra:sweep.dir}/${hydra:sweep.subdir}
+
+hydra:
+  mode: MULTIRUN          # `suittrack-run sweep=NAME` is a multirun without -m
+  sweep:
+    dir: experiments/results/${name}
+    subdir: runs/${hydra:job.override_dirname}
+  launcher:
+    n_jobs: 1             # 2 on a machine with cores to spare (each run renders and tracks with torch threads)
+  job:
+    config:
+      override_dirname:
+        exclude_keys: [sweep, experiment, name, frames, progress, video, out, device, hydra.launcher.n_jobs]
