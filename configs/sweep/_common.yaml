@@ -3,7 +3,7 @@
 # launcher, short sequences, no video, each run under experiments/results/<name>/runs/<override_dirname>.
 # Full length: suittrack-run sweep=views frames=100 name=views_full  (then suittrack-report sweep=experiments/results/views_full)
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local    # joblib, n_jobs 1; hydra/launcher=cluster: Slurm through submitit
 
 frames: 30
 progress: false
@@ -15,8 +15,6 @@ hydra:
   sweep:
     dir: experiments/results/${name}
     subdir: runs/${hydra:job.override_dirname}
-  launcher:
-    n_jobs: 1             # 2 on a machine with cores to spare (each run renders and tracks with torch threads)
   job:
     config:
       override_dirname:
