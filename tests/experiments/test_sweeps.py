@@ -1,0 +1,92 @@
+"""The ablation sweeps (configs/sweep/*.yaml) compose, each swept value composes, and the launchers resolve;
+submitit's local executor runs one trivial Hydra job."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from suittrack.hydra_app import CONFIG_DIR
+
+SWEEPS = sorted(p.stem for p in (CONFIG_DIR / "sweep").glob("*.yaml") if not p.stem.startswith("_"))
+HAS_SUBMITIT = importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is not None
+
+
+def _compose(overrides):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="run", overrides=overrides, return_hydra_config=True)
+
+
+def test_the_issue_ablations_are_there():
+    assert set(SWEEPS) >= {"views", "noise", "blur", "mismatch", "speed", "edge_mode", "orientations", "robust",
+                           "search_range"}
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_sweep_composes(name):
+    cfg = _compose([f"sweep={name}"])
+    assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher") and cfg.hydra.launcher.n_jobs == 1
+    assert cfg.name == name and cfg.frames == 30 and not cfg.video
+    assert cfg.hydra.sweep.dir == f"experiments/results/{name}"
+    assert OmegaConf.to_container(cfg.hydra.sweep)["subdir"] == "runs/${hydra:job.override_dirname}"
+    params = cfg.hydra.sweeper.params
+    assert params
+    for key, values in params.items():
+        assert OmegaConf.select(cfg, key) is not None, key   # a key of the run config, not a typo
+        for value in str(values).split(","):
+            run = _compose([f"sweep={name}", f"{key}={value}"])   # every swept value composes
+            assert str(OmegaConf.select(run, key)).lower() == value.strip().lower()
+
+
+def test_sweep_after_experiment_and_full_length():
+    cfg = _compose(["experiment=paper_turn", "sweep=views", "frames=100", "name=views_turn"])
+    assert cfg.frames == 100 and cfg.motion._target_ == "synth.motion.turn" and cfg.hydra.sweep.dir == "experiments/results/views_turn"
+
+
+@pytest.mark.skipif(not HAS_SUBMITIT, reason="hydra-submitit-launcher not installed (pip install -e .[dev])")
+def test_cluster_launcher_composes():
+    cfg = _compose(["sweep=views", "hydra/launcher=cluster", "hydra.launcher.partition=gpu"])
+    assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
+    assert cfg.hydra.launcher.partition == "gpu" and cfg.hydra.launcher.cpus_per_task == 4
+
+
+@pytest.mark.skipif(not HAS_SUBMITIT, reason="hydra-submitit-launcher not installed (pip install -e .[dev])")
+@pytest.mark.timeout(180)
+def test_submitit_local_executor_runs_a_job(tmp_path):
+    (tmp_path / "conf").mkdir()
+    (tmp_path / "conf" / "app.yaml").write_text(textwrap.dedent("""\
+        defaults:
+          - override hydra/launcher: submitit_local
+        x: 0
+        hydra:
+          sweep: {dir: SWEEP, subdir: "x=${x}"}
+          launcher: {timeout_min: 2, cpus_per_task: 1}
+        """).replace("SWEEP", str(tmp_path / "multirun")))
+    (tmp_path / "app.py").write_text(textwrap.dedent("""\
+        import pathlib
+        import hydra
+
+        @hydra.main(version_base="1.3", config_path="conf", config_name="app")
+        def main(cfg):
+            from hydra.core.hydra_config import HydraConfig
+
+            d = pathlib.Path(HydraConfig.get().runtime.output_dir)
+            (d / "done.txt").write_text(str(cfg.x * 10))
+            return cfg.x * 10
+
+        if __name__ == "__main__":
+            main()
+        """))
+    proc = subprocess.run([sys.executable, str(tmp_path / "app.py"), "-m", "x=1,2"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=170)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "multirun" / "x=1" / "done.txt").read_text() == "10"
+    assert (tmp_path / "multirun" / "x=2" / "done.txt").read_text() == "20"
+    assert any((tmp_path / "multirun" / ".submitit").rglob("*_result.pkl"))   # it went through submitit
