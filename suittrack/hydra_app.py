@@ -37,7 +37,7 @@ def _check_group_choices(argv: list[str]) -> None:
         folder = CONFIG_DIR / group
         if not folder.is_dir():
             continue
-        choices = sorted(p.stem for p in folder.glob("*.yaml"))
+        choices = sorted(p.stem for p in folder.glob("*.yaml") if not p.stem.startswith("_"))  # _name: shared parts
         for choice in value.split(","):
             if choice and not (folder / f"{choice}.yaml").is_file():
                 fail(f"{group}={choice}: unknown {group}; choose one of {', '.join(choices)}", code=2)

@@ -90,3 +90,24 @@ def test_submitit_local_executor_runs_a_job(tmp_path):
     assert (tmp_path / "multirun" / "x=1" / "done.txt").read_text() == "10"
     assert (tmp_path / "multirun" / "x=2" / "done.txt").read_text() == "20"
     assert any((tmp_path / "multirun" / ".submitit").rglob("*_result.pkl"))   # it went through submitit
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_views_sweep_end_to_end(tmp_path):
+    """``suittrack-run sweep=views`` (2 and 3 views, 2 frames) then ``suittrack-report`` on its folder."""
+    import os
+    from pathlib import Path
+
+    from experiments.report import write_report
+
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": root, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
+    proc = subprocess.run([sys.executable, "-c", "from experiments.run import main; main()", "sweep=views", "frames=2",
+                           "rig.n=2,3"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=590)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    sweep = tmp_path / "experiments" / "results" / "views"
+    assert sorted(p.name for p in (sweep / "runs").iterdir()) == ["rig.n=2", "rig.n=3"]
+    res = write_report(sweep)
+    assert res["params"] == ["rig.n"] and [r["rig.n"] for r in res["rows"]] == [2, 3]
+    assert all(r["mpjpe_mm"] is not None and r["mpjpe_mm"] < 50 for r in res["rows"])
