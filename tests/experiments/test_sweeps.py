@@ -111,3 +111,13 @@ def test_views_sweep_end_to_end(tmp_path):
     res = write_report(sweep)
     assert res["params"] == ["rig.n"] and [r["rig.n"] for r in res["rows"]] == [2, 3]
     assert all(r["mpjpe_mm"] is not None and r["mpjpe_mm"] < 50 for r in res["rows"])
+
+
+def test_unknown_sweep_is_one_line(capsys):
+    from suittrack.hydra_app import _check_group_choices
+
+    with pytest.raises(SystemExit) as exc:
+        _check_group_choices(["sweep=nope"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err == f"error: sweep=nope: unknown sweep; choose one of {', '.join(SWEEPS)}\n"   # _common is no choice
