@@ -163,6 +163,8 @@ def _plot(rows: list[dict], params: list[str], path: Path, title: str) -> None:
                     alpha=0.6, label=(f"{label} max" if label else "max"))
         if not numeric:
             ax.set_xticks(range(len(cats)), [_fmt(c) for c in cats])
+        elif len(cats) <= 12:
+            ax.set_xticks([float(c) for c in cats], [_fmt(c) for c in cats])
         ax.set_xlabel(x_key)
     else:
         xs = list(range(len(rows)))
@@ -171,7 +173,10 @@ def _plot(rows: list[dict], params: list[str], path: Path, title: str) -> None:
         ax.set_xticks(xs, [r["run"] for r in rows], rotation=30, ha="right", fontsize=7)
         ax.set_xlabel("run")
     ax.set_ylabel("MPJPE (mm)")
-    ax.set_yscale("symlog", linthresh=10.0)
+    ys = [v for r in rows for v in (_num(r["metrics"].get("mpjpe_mm")), _num(r["metrics"].get("mpjpe_max_mm")))
+          if v > 0 and math.isfinite(v)]
+    if ys and max(ys) / min(ys) > 50:   # a failure beside mm-level runs: log scale
+        ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title)
