@@ -103,10 +103,11 @@ def _sweeper_order(root: Path) -> list[str]:
 
 
 def swept_keys(runs: list[dict], order: list[str] | None = None) -> list[str]:
-    """The config keys whose values differ between ``runs`` (``out`` aside), ``order``'s first."""
+    """The config keys whose values differ between ``runs`` (``out`` aside), after the keys of ``order`` (the
+    sweeper's parameters) that the runs have, which count even where the runs do not differ in them (one run)."""
     keys = sorted({k for r in runs for k in r["config"]} - _IGNORED)
     differ = [k for k in keys if len({repr(r["config"].get(k)) for r in runs}) > 1]
-    first = [k for k in (order or []) if k in differ]
+    first = [k for k in (order or []) if k in keys]
     return first + [k for k in differ if k not in first]
 
 

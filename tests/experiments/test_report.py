@@ -72,8 +72,10 @@ def test_metrics_json_only_and_missing_values(tmp_path):
     assert "n/a" in (tmp_path / "report.md").read_text()
 
 
-def test_swept_keys_none_when_one_run():
-    assert swept_keys([{"run": "a", "config": {"x": 1, "out": "a"}, "metrics": {}}]) == []
+def test_one_run():
+    run = [{"run": "a", "config": {"x": 1, "rig.n": 2, "out": "a"}, "metrics": {}}]
+    assert swept_keys(run) == []
+    assert swept_keys(run, ["rig.n", "not.there"]) == ["rig.n"]   # the sweeper's parameter, from multirun.yaml
 
 
 @pytest.mark.parametrize("make", ["missing", "empty", "file"])
