@@ -10,6 +10,7 @@ aside), in the order of the sweep's ``multirun.yaml`` ``hydra.sweeper.params`` w
 
 * ``report.md``: one row per run (its folder, the swept parameters, MPJPE mean and max in mm, joint-angle RMSE in
   degrees, PCK@50 mm, frames lost, tracker frames/s), sorted by the parameters;
+  a ``runs/*`` folder without results is listed as incomplete;
 * ``report.json``: the same rows;
 * ``mpjpe.png``: MPJPE mean (solid) and max (dashed) against the first swept parameter, one line per value of
   the second where there are two; against the run's folder where there is none or more than two.
@@ -204,6 +205,11 @@ def write_report(sweep: str | Path, out: str | Path | None = None) -> dict:
     frames = {r["config"].get("frames") for r in rows} - {None}
     if frames:
         lines += ["", f"frames: {', '.join(_fmt(f) for f in sorted(frames))}"]
+    done = {r["run"] for r in rows}
+    incomplete = sorted(str(p.relative_to(root)) for p in (root / "runs").glob("*")
+                        if p.is_dir() and not p.name.startswith(".") and str(p.relative_to(root)) not in done)
+    if incomplete:   # a run that failed or is still running
+        lines += ["", f"incomplete (no experiment.json): {', '.join(incomplete)}"]
     (dest / "report.md").write_text("\n".join(lines) + "\n")
     table = [{"run": r["run"], **{k: r["config"].get(k) for k in params}, **{k: r["metrics"].get(k) for k, _ in METRICS}}
              for r in rows]

@@ -32,13 +32,14 @@ def _views_sweep(root):
 
 def test_one_parameter_table_and_plot(tmp_path):
     _views_sweep(tmp_path)
+    (tmp_path / "runs" / "rig.n=5" / "data").mkdir(parents=True)   # a run that died before its results
     res = write_report(tmp_path)
     assert res["params"] == ["rig.n"]   # 'out' differs too but is never a parameter
     assert [r["rig.n"] for r in res["rows"]] == [2, 3, 4, 6]   # sorted numerically
     md = (tmp_path / "report.md").read_text().splitlines()
     assert md[2] == ("| run | rig.n | MPJPE mean (mm) | MPJPE max (mm) | angle RMSE (deg) | PCK@50 | frames lost | fps |")
     assert md[4] == "| runs/rig.n=2 | 2 | 40 | 120 | 20 | 1 | 1 | 2.5 |"
-    assert "frames: 20" in md[-1]
+    assert md[-3] == "frames: 20" and md[-1] == "incomplete (no experiment.json): runs/rig.n=5"
     assert (tmp_path / "mpjpe.png").stat().st_size > 1000
     assert json.loads((tmp_path / "report.json").read_text())["params"] == ["rig.n"]
     assert len(gather(tmp_path)) == 4   # the metrics.json inside a run with experiment.json is not a second run
