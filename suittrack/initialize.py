@@ -400,7 +400,7 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
     k = int(torch.argmax(explained))
     ok = bool(out["status"][k] == 0)
-    return InitResult(cand[k].double().numpy(), ok, "" if ok else "the tracker loses every fitted pose",
+    return InitResult(cand[k].double().numpy(), ok, "" if ok else "the tracker loses the chosen pose on this frame",
                       float(out["good_fraction"][k]), float(out["residual"][k]), len(cand), time.perf_counter() - start,
                       explained.tolist())
 
