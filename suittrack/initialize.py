@@ -37,6 +37,8 @@ from suittrack.body.skeleton import point_jacobian, transform_local_points
 from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.se3 import rotvec_to_rotmat
+from suittrack.tracker import Tracker, TrackerConfig, _yaw_twist
 
 __all__ = ["InitConfig", "InitResult", "visual_hull", "fit_chain_to_points", "auto_init"]
 
@@ -250,11 +252,6 @@ class _ChamferFit:
         return pose
 
 
-def _rot_z(yaw: float) -> torch.Tensor:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
-
-
 def _starts(model: BodyModel, centroid: np.ndarray, yaw_steps: int, centre_local: torch.Tensor) -> torch.Tensor:
     """``(H, D)`` start poses: ``yaw_steps`` headings x (legs together, either leg forward), arms slightly out,
     the model's centroid ``centre_local (3,)`` (rest pose, world) on ``centroid (3,)``."""
@@ -281,19 +278,16 @@ def _starts(model: BodyModel, centroid: np.ndarray, yaw_steps: int, centre_local
             p = q.clone()
             if sk.root_dof == 6:
                 p[3:6] = torch.tensor([0.0, 0.0, yaw], dtype=torch.float64)
-                p[0:3] = torch.as_tensor(centroid, dtype=torch.float64) - _rot_z(yaw) @ centre_local
+                rot = rotvec_to_rotmat(torch.tensor([0.0, 0.0, yaw], dtype=torch.float64))
+                p[0:3] = torch.as_tensor(centroid, dtype=torch.float64) - rot @ centre_local
             out.append(p)
     return sk.apply_update(torch.stack(out), torch.zeros(len(out), sk.num_dofs, dtype=torch.float64))
 
 
 def _turned(model: BodyModel, pose: torch.Tensor) -> torch.Tensor:
     """``pose (D,)`` turned by 180 degrees about the vertical through its pelvis."""
-    sk = model.skeleton
-    delta = torch.zeros(sk.num_dofs, dtype=torch.float64)
-    omega = torch.tensor([0.0, 0.0, math.pi], dtype=torch.float64)
-    delta[3:6] = omega
-    delta[0:3] = -torch.cross(omega, pose[0:3], dim=0)
-    return sk.apply_update(pose, delta)
+    angle = torch.tensor([math.pi], dtype=pose.dtype)
+    return model.skeleton.apply_update(pose[None, None], _yaw_twist(pose[None], angle))[0, 0]
 
 
 def _limb_dofs(model: BodyModel) -> list[list[int]]:
@@ -371,8 +365,6 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
         An :class:`InitResult`. A frame without a body (too few silhouettes, an empty hull) gives ``ok`` false
         and the reason; nothing raises for a bad image.
     """
-    from suittrack.tracker import Tracker, TrackerConfig
-
     start = time.perf_counter()
     cfg = cfg or InitConfig()
     V = len(cameras)
