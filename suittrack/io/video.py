@@ -29,6 +29,8 @@ __all__ = [
     "PALETTE",
     "segment_color",
     "draw_overlay",
+    "visible_polylines",
+    "WireframeProjector",
     "default_bones",
     "overlay_frame",
     "tile_views",
@@ -101,38 +103,8 @@ def draw_overlay(
     if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
         raise SuitTrackError(f"draw_overlay: expected pix (N, 2) and visible, segment, kind, line (N,), got "
                              f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
-    H, W = out.shape[:2]
-    ok = visible & np.isfinite(pix).all(axis=1)
-    ok &= (pix[:, 0] > -_BOUND) & (pix[:, 0] < W + _BOUND) & (pix[:, 1] > -_BOUND) & (pix[:, 1] < H + _BOUND)
-    if N >= 1:
-        key = np.stack([segment, kind, line], axis=1)
-        new_curve = np.ones(N, bool)
-        new_curve[1:] = (key[1:] != key[:-1]).any(axis=1)
-        starts = np.flatnonzero(new_curve)
-        stops = np.append(starts[1:], N)
-        # edges (a, b) between consecutive samples of one curve, plus the closing edge of each ring
-        a = np.arange(N - 1)[~new_curve[1:]]
-        b = a + 1
-        ring = (kind[starts] == 0) & (stops - starts >= 3)
-        a = np.concatenate([a, stops[ring] - 1])
-        b = np.concatenate([b, starts[ring]])
-        keep = ok[a] & ok[b]
-        a, b = a[keep], b[keep]
-        fixed = _fixed(np.where(np.isfinite(pix), pix, 0.0))
-        for s in np.unique(segment[a]):
-            sel = segment[a] == s
-            polys = [np.stack([fixed[i], fixed[j]]) for i, j in zip(a[sel], b[sel])]
-            # join chained edges into longer polylines (fewer overlapping anti-aliased ends)
-            merged: list[list[np.ndarray]] = []
-            prev = -2
-            for (i, j), p in zip(zip(a[sel], b[sel]), polys):
-                if i == prev and merged:
-                    merged[-1].append(p[1])
-                else:
-                    merged.append([p[0], p[1]])
-                prev = j
-            cv2.polylines(out, [np.asarray(m, np.int32).reshape(-1, 1, 2) for m in merged], False,
-                          segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
+    for s, poly in visible_polylines(pix, visible, segment, kind, line, out.shape[:2]):
+        cv2.polylines(out, [_fixed(poly).reshape(-1, 1, 2)], False, segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
     if joints_pix is not None:
         jp = tonp(joints_pix).astype(np.float64).reshape(-1, 2)
         jv = np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1)
@@ -148,6 +120,72 @@ def draw_overlay(
             c = tuple(jf[k].tolist())
             cv2.circle(out, c, 3 << _SHIFT, (255, 255, 255), -1, cv2.LINE_AA, _SHIFT)
             cv2.circle(out, c, 2 << _SHIFT, (255, 0, 0), -1, cv2.LINE_AA, _SHIFT)
+    return out
+
+
+def visible_polylines(
+    pix: Any,
+    visible: Any,
+    segment: Any,
+    kind: Any,
+    line: Any,
+    image_shape: tuple[int, int] | None = None,
+) -> list[tuple[int, np.ndarray]]:
+    """The visible pieces of projected wireframe curves, as polylines (what :func:`draw_overlay` draws).
+
+    Consecutive samples of one curve (same ``segment``, ``kind`` and ``line``, in order) are joined when both are
+    visible and finite; rings (``kind == 0``) are closed curves, so their last sample also joins their first.
+    Chained edges are merged into one polyline; a ring's closing edge is a polyline of its own.
+
+    Args:
+        pix: ``(N, 2)`` pixel coordinates of the curve samples.
+        visible: ``(N,)`` bool.
+        segment: ``(N,)`` segment index of each sample; kind: ``(N,)`` 0 ring, 1 meridian; line: ``(N,)`` ring or
+            meridian index.
+        image_shape: ``(H, W)``: samples further than ``1e5`` pixels outside the image are dropped (int32 safety of
+            cv2's fixed-point drawing); default no bound.
+
+    Returns:
+        ``[(segment index, (K, 2) float64 pixels with K >= 2), ...]``, grouped by segment in increasing order.
+    """
+    tonp = lambda x: np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)  # noqa: E731
+    pix, visible = tonp(pix).astype(np.float64), tonp(visible).astype(bool)
+    segment, kind, line = (tonp(a).astype(np.int64) for a in (segment, kind, line))
+    N = len(pix)
+    if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
+        raise SuitTrackError(f"visible_polylines: expected pix (N, 2) and visible, segment, kind, line (N,), got "
+                             f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
+    if N == 0:
+        return []
+    ok = visible & np.isfinite(pix).all(axis=1)
+    if image_shape is not None:
+        H, W = image_shape
+        ok &= (pix[:, 0] > -_BOUND) & (pix[:, 0] < W + _BOUND) & (pix[:, 1] > -_BOUND) & (pix[:, 1] < H + _BOUND)
+    key = np.stack([segment, kind, line], axis=1)
+    new_curve = np.ones(N, bool)
+    new_curve[1:] = (key[1:] != key[:-1]).any(axis=1)
+    starts = np.flatnonzero(new_curve)
+    stops = np.append(starts[1:], N)
+    # edges (a, b) between consecutive samples of one curve, plus the closing edge of each ring
+    a = np.arange(N - 1)[~new_curve[1:]]
+    b = a + 1
+    ring = (kind[starts] == 0) & (stops - starts >= 3)
+    a = np.concatenate([a, stops[ring] - 1])
+    b = np.concatenate([b, starts[ring]])
+    keep = ok[a] & ok[b]
+    a, b = a[keep], b[keep]
+    out: list[tuple[int, np.ndarray]] = []
+    for s in np.unique(segment[a]):
+        sel = segment[a] == s
+        merged: list[list[int]] = []  # chained edges joined into longer polylines (fewer overlapping line ends)
+        prev = -2
+        for i, j in zip(a[sel], b[sel]):
+            if i == prev and merged:
+                merged[-1].append(int(j))
+            else:
+                merged.append([int(i), int(j)])
+            prev = j
+        out += [(int(s), pix[m]) for m in merged]
     return out
 
 
@@ -171,8 +209,15 @@ def default_bones(model: BodyModel) -> list[tuple[int, int]]:
     return [(p[k], p[k + 1]) for p in by_seg.values() for k in range(len(p) - 1)]
 
 
-class _Projector:
-    """Poses the model's curves and projects them into the cameras (float64)."""
+class WireframeProjector:
+    """Poses the model's grid curves and projects them into the cameras, with their visibility (float64).
+
+    ``WireframeProjector(model, cameras, step, visible_fn)(pose, skeleton)`` returns ``pix (V, N, 2)`` and
+    ``visible (V, N)`` for the ``N`` curve samples of ``model.suit.curves(step)`` (their ``segment (N,)``, ``kind``
+    and ``line`` are attributes), plus ``joints_pix (V, J, 2)`` and ``joints_visible (V, J)`` with ``skeleton``.
+    Visibility is :func:`~suittrack.body.visibility.site_visibility` (facing the camera, hidden by no segment)
+    unless ``visible_fn`` is given; samples behind a camera are never visible.
+    """
 
     def __init__(self, model: BodyModel, cameras: Cameras, step: float, visible_fn: VisibleFn | None) -> None:
         self.model, self.visible_fn = model, visible_fn
@@ -265,7 +310,7 @@ def overlay_frame(
     labels: bool = True,
     tile: bool = True,
     columns: int = 3,
-    _projector: _Projector | None = None,
+    _projector: WireframeProjector | None = None,
 ) -> np.ndarray | list[np.ndarray]:
     """The overlay of one multi-view frame.
 
@@ -286,7 +331,7 @@ def overlay_frame(
     """
     if len(images) != len(cameras):
         raise SuitTrackError(f"overlay: got {len(images)} views for a rig of {len(cameras)} cameras")
-    proj = _projector or _Projector(model, cameras, step, visible_fn)
+    proj = _projector or WireframeProjector(model, cameras, step, visible_fn)
     p = proj(pose, skeleton)
     bones = default_bones(model) if skeleton else None
     drawn = []
@@ -360,7 +405,7 @@ def write_overlay_video(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.mp4'}")
-    proj = _Projector(model, cameras, step, visible_fn)
+    proj = WireframeProjector(model, cameras, step, visible_fn)
     count = 0
     try:
         writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=float(fps), codec="libx264",
@@ -416,7 +461,7 @@ def write_overlay_frames(
         raise SuitTrackError(f"overlay frames: indices must lie in [0, {len(P)}), got {wanted}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    proj = _Projector(model, cameras, step, visible_fn)
+    proj = WireframeProjector(model, cameras, step, visible_fn)
     vidx = _view_indices(cameras, views)
     written: list[Path] = []
 
