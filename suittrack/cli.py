@@ -1,11 +1,14 @@
 """Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay),
-``suittrack-acquire`` (the suit model from a capture of the calibration pose) and ``suittrack-export`` (a tracker
-output folder as BVH, TRC, CSV or calibration TOML, :mod:`suittrack.io.export`).
+``suittrack-acquire`` (the suit model from a capture of the calibration pose), ``suittrack-export`` (a tracker
+output folder as BVH, TRC, CSV or calibration TOML, :mod:`suittrack.io.export`) and ``suittrack-view`` (a tracker
+output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer`; needs ``suittrack[viewer]``).
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
     suittrack-export run=DIR [format=bvh|trc|csv|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR] [model=<body.json>]
                      [bvh_units=m|cm]
+    suittrack-view run=DIR [data=DIR] [save=FILE.rrd] [spawn=auto|true|false] [frames=N|[start,stop]] [stride=K]
+                   [images=true] [downscale=1] [jpeg_quality=null]
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
 ``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``,
@@ -44,7 +47,7 @@ from suittrack.initialize import InitConfig, InitResult, auto_init
 from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
 from suittrack.tracker import STATUS_LOST, Tracker, TrackerConfig
 
-__all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export"]
+__all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export", "main_view"]
 
 
 def _resolve_model(seq: Sequence, model: str) -> BodyModel:
@@ -342,3 +345,28 @@ def main_export(cfg: DictConfig) -> None:
     paths = export_run(str(cfg.run), formats, opt(cfg.out), opt(cfg.data), opt(cfg.model), str(cfg.bvh_units),
                        bool(cfg.overwrite))
     print("wrote " + ", ".join(str(p) for p in paths))
+
+
+@hydra_entry("view")
+def main_view(cfg: DictConfig) -> None:
+    from suittrack.io.viewer import import_rerun, view_run
+
+    import_rerun()  # before anything else: without rerun-sdk, one line naming the extra
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
+    opt = lambda v: None if v is None else str(v)  # noqa: E731
+    frames = cfg.frames if cfg.frames is None or isinstance(cfg.frames, int) else list(OmegaConf.to_container(cfg.frames))
+    spawn = cfg.spawn if isinstance(cfg.spawn, bool) else str(cfg.spawn)
+    path, summary = view_run(str(cfg.run), opt(cfg.data), opt(cfg.save), spawn, frames=frames, stride=cfg.stride,
+                             images=bool(cfg.images), downscale=cfg.downscale, jpeg_quality=cfg.jpeg_quality,
+                             curve_step=cfg.curve_step, progress=bool(cfg.progress))
+    for note in summary.notes:
+        print(f"warning: {note}", file=sys.stderr)
+    n = len(summary.frames)
+    what = (f"{n} frame{'s' * (n != 1)} x {len(summary.views)} views ({summary.images} images"
+            f"{', ground truth' if summary.ground_truth else ''}) in {summary.seconds:.1f} s")
+    if path is None:
+        print(f"sent {what} to the rerun viewer")
+    else:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): {what}; open it with: rerun {path}")
