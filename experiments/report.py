@@ -8,10 +8,11 @@ config, as ``tracker.*``). The swept parameters are the config keys whose values
 aside), in the order of the sweep's ``multirun.yaml`` ``hydra.sweeper.params`` where it has one. Writes, under
 ``DIR`` (or ``--out``):
 
-* ``report.md``: one row per run (its folder, the swept parameters, MPJPE mean and max in mm, joint-angle RMSE in
-  degrees, PCK@50 mm, frames lost, tracker frames/s), sorted by the parameters;
-  a ``runs/*`` folder without results is listed as incomplete;
-* ``report.json``: the same rows;
+* ``report.md``: one row per run (its folder, the swept parameters, its status: ``ok`` or ``failed: <the one-line
+  error>`` for a run whose ``experiment.json`` says ``"status": "failed"``, MPJPE mean and max in mm, joint-angle RMSE
+  in degrees, PCK@50 mm, frames lost, tracker frames/s; ``n/a`` where a failed run has none), sorted by the
+  parameters; a ``runs/*`` folder without results is listed as incomplete;
+* ``report.json``: the same rows (``status`` ``ok`` or ``failed``, and ``error``);
 * ``mpjpe.png``: MPJPE mean (solid) and max (dashed) against the first swept parameter, one line per value of
   the second where there are two; against the run's folder where there is none or more than two.
 
@@ -57,7 +58,8 @@ def _visible(path: Path, root: Path) -> bool:
 
 
 def gather(sweep: str | Path) -> list[dict]:
-    """The runs under ``sweep``: ``[{"run": folder relative to sweep, "config": {dotted key: value}, "metrics": {...}}]``.
+    """The runs under ``sweep``: ``[{"run": folder relative to sweep, "config": {dotted key: value}, "metrics": {...},
+    "status": "ok" | "failed", "error": the one-line reason or None}]``.
 
     Raises:
         SuitTrackError: ``sweep`` is missing, not a folder, or holds no run.
@@ -75,15 +77,17 @@ def gather(sweep: str | Path) -> list[dict]:
         rec = _read_json(path)
         folder = path.parent
         covered.add(folder)
+        failed = rec.get("status") == "failed"
         runs.append({"run": str(folder.relative_to(root)), "config": _flatten(rec.get("config") or {}),
-                     "metrics": rec.get("metrics") or {}})
+                     "metrics": rec.get("metrics") or {}, "status": "failed" if failed else "ok",
+                     "error": (rec.get("error") or "unknown error") if failed else None})
     for path in sorted(root.rglob("metrics.json")):
         if not _visible(path, root) or any(p in covered for p in path.parents):
             continue
         rec = _read_json(path)
         runs.append({"run": str(path.parent.relative_to(root)),
                      "config": _flatten({"tracker": rec.get("tracker_config") or {}}),
-                     "metrics": {k: rec.get(k) for k, _ in METRICS}})
+                     "metrics": {k: rec.get(k) for k, _ in METRICS}, "status": "ok", "error": None})
     if not runs:
         raise SuitTrackError(f"{root}: no experiment.json or metrics.json under it (run a sweep first: "
                              f"suittrack-run sweep=NAME)")
@@ -196,11 +200,14 @@ def write_report(sweep: str | Path, out: str | Path | None = None) -> dict:
     rows = sorted(runs, key=lambda r: tuple(_sort_key(r["config"].get(k)) for k in params) + (r["run"],))
     dest = Path(out) if out is not None else root
     dest.mkdir(parents=True, exist_ok=True)
-    header = ["run", *params, *(label for _, label in METRICS)]
-    lines = [f"# {root.name}: {len(rows)} runs", "",
+    header = ["run", *params, "status", *(label for _, label in METRICS)]
+    failed = sum(r["status"] == "failed" for r in rows)
+    lines = [f"# {root.name}: {len(rows)} runs" + (f", {failed} failed" if failed else ""), "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
-        cells = [r["run"], *(_fmt(r["config"].get(k)) for k in params), *(_fmt(r["metrics"].get(k)) for k, _ in METRICS)]
+        status = "ok" if r["status"] == "ok" else "failed: " + r["error"].replace("|", "\\|")
+        cells = [r["run"], *(_fmt(r["config"].get(k)) for k in params), status,
+                 *(_fmt(r["metrics"].get(k)) for k, _ in METRICS)]
         lines.append("| " + " | ".join(cells) + " |")
     frames = {r["config"].get("frames") for r in rows} - {None}
     if frames:
@@ -211,8 +218,8 @@ def write_report(sweep: str | Path, out: str | Path | None = None) -> dict:
     if incomplete:   # a run that failed or is still running
         lines += ["", f"incomplete (no experiment.json): {', '.join(incomplete)}"]
     (dest / "report.md").write_text("\n".join(lines) + "\n")
-    table = [{"run": r["run"], **{k: r["config"].get(k) for k in params}, **{k: r["metrics"].get(k) for k, _ in METRICS}}
-             for r in rows]
+    table = [{"run": r["run"], **{k: r["config"].get(k) for k in params}, "status": r["status"], "error": r["error"],
+              **{k: r["metrics"].get(k) for k, _ in METRICS}} for r in rows]
     (dest / "report.json").write_text(json.dumps({"sweep": str(root), "params": params, "rows": table}, indent=1))
     _plot(rows, params, dest / "mpjpe.png", root.name)
     return {"params": params, "rows": table, "files": [str(dest / n) for n in ("report.md", "report.json", "mpjpe.png")]}

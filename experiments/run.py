@@ -12,22 +12,36 @@ generator's. The capture is rendered without the sequence's occluders.
 With occluders (``occluders=box|clutter``, ``paper_walk_occluded``) the occluded fractions measured on the
 render (``meta.json`` ``occlusion``) go into ``experiment.json`` and the printed line (``occluded_mean``: the mean
 over the occluded views and frames).
+
+``experiment.json`` has ``"status": "ok"``, or ``"failed"`` with ``error`` (one line) and, for an exception that is
+not bad input (a bug), its ``traceback``: a run that raises records its failure in ``out/experiment.json`` (where
+``out`` can be resolved). A single run then exits with the one ``error: ...`` line and status 1 as before; inside a
+multirun (``suittrack-run sweep=NAME``) the failure is one ``error: ...`` line on stderr and the sweep goes on with
+its other runs. At the end of a sweep :class:`SweepSummary` (a Hydra callback of ``configs/sweep/_common.yaml``)
+prints how many of its runs failed, naming them, and exits with status 1 if any did; ``suittrack-report`` lists the
+failed runs with their reason.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
+import time
+import traceback
 from pathlib import Path
+from typing import Any
 
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from suittrack.cli import acquire_folder, track_folder
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from synth.generate import generate
 
-__all__ = ["run_experiment", "main"]
+__all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main"]
 
 
 def run_experiment(cfg: DictConfig) -> dict:
@@ -37,7 +51,7 @@ def run_experiment(cfg: DictConfig) -> dict:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     out = Path(cfg.out)
     model = str(cfg.model)
-    record: dict = {"experiment": cfg.get("name"), "config": OmegaConf.to_container(cfg, resolve=True)}
+    record: dict = {"experiment": cfg.get("name"), "status": "ok", "config": OmegaConf.to_container(cfg, resolve=True)}
     if cfg.get("capture") is not None:
         capture = cfg.capture
         cap_cfg = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))  # the capture's own motion and rig
@@ -74,9 +88,99 @@ def run_experiment(cfg: DictConfig) -> dict:
     return metrics
 
 
+def error_line(exc: BaseException) -> str:
+    """The one-line reason of a failed run: the message of bad input (a :class:`SuitTrackError`, the first line of an
+    OmegaConf error), else ``ExceptionType: message``."""
+    if isinstance(exc, SuitTrackError):
+        text = str(exc)
+    elif isinstance(exc, OmegaConfBaseException):
+        text = (str(exc).splitlines() or [type(exc).__name__])[0]
+    else:
+        text = f"{type(exc).__name__}: {exc}"
+    return " ".join(text.split())
+
+
+def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
+    """Write ``out/experiment.json`` of a run that raised ``exc``: ``status: failed``, ``error`` (:func:`error_line`),
+    the config (resolved where it resolves) and, for an exception that is not bad input, the ``traceback``.
+
+    Returns:
+        The file written, or ``None`` where ``out`` itself cannot be resolved or written.
+    """
+    try:
+        out = Path(str(cfg.out))
+    except OmegaConfBaseException:
+        return None
+    try:
+        config: Any = OmegaConf.to_container(cfg, resolve=True)
+    except OmegaConfBaseException:
+        config = OmegaConf.to_container(cfg, resolve=False)
+    record: dict[str, Any] = {"experiment": cfg.get("name"), "status": "failed", "error": error_line(exc),
+                              "error_type": type(exc).__name__, "config": config}
+    if not isinstance(exc, (SuitTrackError, OmegaConfBaseException)):
+        record["traceback"] = traceback.format_exception(exc)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "experiment.json").write_text(json.dumps(record, indent=1, default=str))
+    except OSError:
+        return None
+    return out / "experiment.json"
+
+
+def _multirun_job() -> str | None:
+    """The job's ``override_dirname`` inside a Hydra multirun, else ``None``."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized() or HydraConfig.get().mode != RunMode.MULTIRUN:
+        return None
+    return str(HydraConfig.get().job.override_dirname)
+
+
+class SweepSummary(Callback):
+    """At the end of a sweep: one line with the number of runs and the failed ones (their folder and reason, from
+    the ``experiment.json`` files written since the sweep started), and exit status 1 if any run failed."""
+
+    def __init__(self) -> None:
+        self.start = time.time()
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self.start = time.time()
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        root = Path(str(config.hydra.sweep.dir))
+        ok, failed = [], []
+        for path in sorted(root.rglob("experiment.json")):
+            rel = path.parent.relative_to(root)
+            if any(part.startswith(".") for part in rel.parts) or path.stat().st_mtime < self.start - 2.0:
+                continue   # a temporary folder, or a run of an earlier sweep into the same folder
+            try:
+                rec = json.loads(path.read_text())
+            except (OSError, ValueError):
+                continue
+            (failed if rec.get("status") == "failed" else ok).append((str(rel), rec.get("error")))
+        total = len(ok) + len(failed)
+        report = f"suittrack-report sweep={root}"
+        if failed:
+            names = "; ".join(f"{run}: {error}" for run, error in failed)
+            print(f"error: {config.get('name')}: {len(failed)} of {total} runs failed ({names}); {report} lists them",
+                  file=sys.stderr)
+            sys.exit(1)
+        print(f"{config.get('name')}: {total} runs, all ok; {report}")
+
+
 @hydra_entry("run")
 def main(cfg: DictConfig) -> None:
-    m = run_experiment(cfg)
+    try:
+        m = run_experiment(cfg)
+    except Exception as exc:
+        written = record_failure(cfg, exc)
+        job = _multirun_job()
+        if job is None:
+            raise   # a single run: one error line and exit status 1 (hydra_entry), a traceback for a bug
+        where = f" (recorded in {written})" if written else " (not recorded: out= cannot be written)"
+        print(f"error: {cfg.get('name')} {job}: {error_line(exc)}{where}", file=sys.stderr)
+        return
     keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
             "occluded_mean", "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
             "tracker_fps"]

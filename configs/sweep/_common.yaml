@@ -12,6 +12,9 @@ out: ${hydra:sweep.dir}/${hydra:sweep.subdir}
 
 hydra:
   mode: MULTIRUN          # `suittrack-run sweep=NAME` is a multirun without -m
+  callbacks:
+    summary:              # at the end: the failed runs in one line, exit status 1 if any (a failed run does not stop the sweep)
+      _target_: experiments.run.SweepSummary
   sweep:
     dir: experiments/results/${name}
     subdir: runs/${hydra:job.override_dirname}

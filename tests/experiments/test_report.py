@@ -37,8 +37,8 @@ def test_one_parameter_table_and_plot(tmp_path):
     assert res["params"] == ["rig.n"]   # 'out' differs too but is never a parameter
     assert [r["rig.n"] for r in res["rows"]] == [2, 3, 4, 6]   # sorted numerically
     md = (tmp_path / "report.md").read_text().splitlines()
-    assert md[2] == ("| run | rig.n | MPJPE mean (mm) | MPJPE max (mm) | angle RMSE (deg) | PCK@50 | frames lost | fps |")
-    assert md[4] == "| runs/rig.n=2 | 2 | 40 | 120 | 20 | 1 | 1 | 2.5 |"
+    assert md[2] == ("| run | rig.n | status | MPJPE mean (mm) | MPJPE max (mm) | angle RMSE (deg) | PCK@50 | frames lost | fps |")
+    assert md[4] == "| runs/rig.n=2 | 2 | ok | 40 | 120 | 20 | 1 | 1 | 2.5 |"
     assert md[-3] == "frames: 20" and md[-1] == "incomplete (no experiment.json): runs/rig.n=5"
     assert (tmp_path / "mpjpe.png").stat().st_size > 1000
     assert json.loads((tmp_path / "report.json").read_text())["params"] == ["rig.n"]
@@ -98,4 +98,27 @@ def test_errors_are_one_line(tmp_path, capsys, make):
 def test_main_accepts_a_plain_folder(tmp_path, capsys):
     _views_sweep(tmp_path)
     main([str(tmp_path)])
-    assert "| runs/rig.n=6 | 6 |" in capsys.readouterr().out
+    assert "| runs/rig.n=6 | 6 | ok |" in capsys.readouterr().out
+
+
+def test_failed_runs_are_rows_with_their_reason(tmp_path):
+    """A run whose experiment.json says "status": "failed" (suittrack-run inside a sweep) is a row: its parameters,
+    "failed: <reason>" and no metrics; it counts as a run for the parameters and is not 'incomplete'."""
+    _views_sweep(tmp_path)
+    bad = tmp_path / "runs" / "rig.n=5"
+    bad.mkdir(parents=True)
+    (bad / "experiment.json").write_text(json.dumps({
+        "experiment": "views", "status": "failed", "error": "tracker: search_range | must be > 0",
+        "error_type": "SuitTrackError", "config": {"name": "views", "frames": 20, "out": f"{bad}",
+                                                  "rig": {"n": 5, "radius": 5.0, "target": [0, 0, 1]},
+                                                  "tracker": {"robust": True}}}))
+    res = write_report(tmp_path)
+    assert [(r["rig.n"], r["status"]) for r in res["rows"]] == [(2, "ok"), (3, "ok"), (4, "ok"), (5, "failed"), (6, "ok")]
+    failed = res["rows"][3]
+    assert failed["error"] == "tracker: search_range | must be > 0" and failed["mpjpe_mm"] is None
+    md = (tmp_path / "report.md").read_text().splitlines()
+    assert md[0] == "# " + tmp_path.name + ": 5 runs, 1 failed"
+    assert "| runs/rig.n=5 | 5 | failed: tracker: search_range \\| must be > 0 | n/a | n/a | n/a | n/a | n/a | n/a |" in md
+    assert not any(line.startswith("incomplete") for line in md)
+    assert json.loads((tmp_path / "report.json").read_text())["rows"][3]["status"] == "failed"
+    assert (tmp_path / "mpjpe.png").is_file()

@@ -4,6 +4,7 @@ submitit's local executor runs one trivial Hydra job."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import subprocess
 import sys
 import textwrap
@@ -111,6 +112,69 @@ def test_views_sweep_end_to_end(tmp_path):
     res = write_report(sweep)
     assert res["params"] == ["rig.n"] and [r["rig.n"] for r in res["rows"]] == [2, 3]
     assert all(r["mpjpe_mm"] is not None and r["mpjpe_mm"] < 50 for r in res["rows"])
+
+
+def _suittrack_run(args, cwd, timeout=300):
+    import os
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": root, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
+    return subprocess.run([sys.executable, "-c", "from experiments.run import main; main()", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.timeout(300)
+def test_a_failed_run_does_not_stop_the_sweep(tmp_path):
+    """sweep=views with rig.n=0 (composes, fails when the rig is built) first and rig.n=2 (2 frames): the failure is
+    recorded and one error line, the other run is done, the sweep ends with a summary line and exit status 1, and
+    the report has one failed and one ok row."""
+    from experiments.report import write_report
+
+    proc = _suittrack_run(["sweep=views", "frames=2", "rig.n=0,2"], tmp_path)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    reason = "rig: expected n >= 1 cameras and radius > 0, got n=0, radius=5.0"
+    sweep = tmp_path / "experiments" / "results" / "views"
+    lines = proc.stderr.strip().splitlines()
+    assert lines[0] == f"error: views rig.n=0: {reason} (recorded in experiments/results/views/runs/rig.n=0/experiment.json)"
+    assert lines[-1] == (f"error: views: 1 of 2 runs failed (runs/rig.n=0: {reason}); "
+                         f"suittrack-report sweep=experiments/results/views lists them")
+    assert "Traceback" not in proc.stderr
+    rec = json.loads((sweep / "runs" / "rig.n=0" / "experiment.json").read_text())
+    assert rec["status"] == "failed" and rec["error"] == reason and rec["config"]["rig"]["n"] == 0
+    assert json.loads((sweep / "runs" / "rig.n=2" / "experiment.json").read_text())["status"] == "ok"
+    res = write_report(sweep)
+    assert [(r["rig.n"], r["status"]) for r in res["rows"]] == [(0, "failed"), (2, "ok")]
+    assert res["rows"][0]["error"] == reason and res["rows"][0]["mpjpe_mm"] is None
+    assert res["rows"][1]["mpjpe_mm"] < 50 and res["rows"][1]["frames_lost"] == 0
+    md = (sweep / "report.md").read_text()
+    assert f"| runs/rig.n=0 | 0 | failed: {reason} | n/a |" in md and "| runs/rig.n=2 | 2 | ok | " in md
+
+
+def test_a_failed_single_run_is_one_line_and_exit_1(tmp_path):
+    proc = _suittrack_run(["experiment=paper_walk", "rig.n=0", f"out={tmp_path / 'x'}", "progress=false"], tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr == "error: rig: expected n >= 1 cameras and radius > 0, got n=0, radius=5.0\n" and proc.stdout == ""
+    rec = json.loads((tmp_path / "x" / "experiment.json").read_text())
+    assert rec["status"] == "failed" and rec["experiment"] == "paper_walk" and "traceback" not in rec
+
+
+def test_record_failure_of_a_bug_keeps_its_traceback(tmp_path):
+    from omegaconf import OmegaConf
+
+    from experiments.run import error_line, record_failure
+
+    cfg = OmegaConf.create({"name": "x", "out": str(tmp_path / "o"), "rig": {"n": "${nope}"}})
+    try:
+        raise RuntimeError("boom\n  second line")
+    except RuntimeError as exc:
+        path = record_failure(cfg, exc)
+        assert error_line(exc) == "RuntimeError: boom second line"
+    rec = json.loads(path.read_text())
+    assert rec["status"] == "failed" and rec["error"] == "RuntimeError: boom second line"
+    assert rec["config"]["rig"]["n"] == "${nope}"   # unresolvable: recorded as written
+    assert any("raise RuntimeError" in line for line in rec["traceback"])
+    assert record_failure(OmegaConf.create({"out": "${nope}"}), RuntimeError("x")) is None
 
 
 def test_unknown_sweep_is_one_line(capsys):
