@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import cv2
 import numpy as np
-import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import STATUS_LOST, mpjpe
