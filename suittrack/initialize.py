@@ -12,7 +12,15 @@
    through the tracker on the same frame, first with a wide exhaustive search (``wide``: the tracker's
    ``coarse_*`` options), then with its own options. The candidate that explains the most of the crosses
    detected in the views (:func:`suittrack.acquire.crosses.detect_crosses`, within ``explain_px`` of a model
-   cross facing that camera) wins, and it is accepted when the tracker would not call it lost.
+   cross facing that camera) wins.
+4. **Limb by limb on the grid:** the hull cannot tell a limb from a phantom volume or from the other limb, so
+   around the chosen pose each limb is put on two grids of its angles (the three that move it most; the two
+   that swing its lower part with the upper one held: a knee and the hip's rotation, an elbow and the
+   shoulder's twist), the ``limb_hypotheses`` best fits to the hull of each grid (at least 10 cm apart) go
+   through the tracker, and the one that explains the most crosses becomes the pose. Rounds go on while they
+   explain ``limb_min_gain`` more. Measured on ``experiments.init_random``'s failures (a running arm or leg on
+   the wrong side, 35-97 mm): all four fall to 1.7-3.9 mm, at 35-60 s per frame instead of 8 s. The pose is
+   accepted when the tracker would not call it lost.
 
 Why not the acquisition's cross triangulation: measured on ``paper_walk`` frame 50 (5 views), it reconstructs
 51 crosses of which 27 are more than 1 cm from any true cross (two-view matches shifted by a grid period, which
@@ -65,6 +73,8 @@ class InitConfig:
             candidate that explains the most wins.
         prior_weight: the tracker's pull towards the start in these passes (its ``prior_weight``; the start is
             only a fit to the hull, so it pulls little).
+        limb_rounds: rounds of the limb search on the grid (step 4; 0: none); limb_hypotheses: hypotheses kept
+            per limb grid; limb_min_gain: a round must explain this fraction more crosses, or the search stops.
     """
 
     voxel_m: float = 0.025
@@ -84,6 +94,9 @@ class InitConfig:
     passes: int = 2
     prior_weight: float = 5.0
     explain_px: float = 2.0
+    limb_rounds: int = 3
+    limb_hypotheses: int = 4
+    limb_min_gain: float = 0.01
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any] | None) -> "InitConfig":
@@ -110,8 +123,8 @@ class InitResult:
         ok: the tracker accepts the pose (not lost).
         reason: why ``ok`` is false ('' otherwise).
         good_fraction, residual_px: the tracker's statistics of the chosen pose on the frame.
-        candidates: global fits refined on the grid; seconds: wall time; explained: per candidate, the detected
-            crosses it explains (the choice).
+        candidates: poses refined on the grid (the global fit, its turn, the limb hypotheses); seconds: wall time;
+        explained: per candidate, the detected crosses it explains; score: those of the chosen pose.
     """
 
     pose: np.ndarray | None
@@ -122,6 +135,7 @@ class InitResult:
     candidates: int = 0
     seconds: float = 0.0
     explained: list[int] = field(default_factory=list)
+    score: int = 0
 
 
 def _carve(cameras: Cameras, masks: list[np.ndarray | None], X: np.ndarray) -> np.ndarray:
@@ -227,6 +241,23 @@ class _ChamferFit:
         _, _, d_pm, _, d_mp, _ = self._distances(pose)
         return d_pm.clamp(max=tau).square().mean(dim=1) + d_mp.clamp(max=tau).square().mean(dim=1)
 
+    def cost_moving(self, pose: torch.Tensor, segments: list[int], tau: float, chunk: int = 256) -> torch.Tensor:
+        """:meth:`cost` of poses ``(H, D)`` that differ only in where ``segments`` are (one limb's hypotheses):
+        the distances to the other segments' samples are computed once, so a large grid costs a fraction."""
+        moving = torch.isin(self.seg, torch.as_tensor(segments))
+        X0 = transform_local_points(self.sk.segment_transforms(pose[:1]), self.seg, self.local)[0]
+        d_fixed = torch.cdist(self.points, X0[~moving]).min(dim=1).values if (~moving).any() \
+            else torch.full((len(self.points),), torch.inf, dtype=torch.float64)
+        d_mp_fixed = torch.cdist(X0[~moving], self.points).min(dim=1).values.clamp(max=tau).square().sum()
+        out = []
+        for q in pose.split(chunk):
+            X = transform_local_points(self.sk.segment_transforms(q), self.seg[moving], self.local[moving])
+            d = torch.cdist(self.points[None].expand(len(q), -1, -1), X)  # (h, P, Cm)
+            d_pm = torch.minimum(d.min(dim=2).values, d_fixed)
+            d_mp = d.min(dim=1).values.clamp(max=tau).square().sum(dim=1)
+            out.append(d_pm.clamp(max=tau).square().mean(dim=1) + (d_mp + d_mp_fixed) / len(self.seg))
+        return torch.cat(out)
+
     def fit(self, pose: torch.Tensor, iters: int, taus: tuple[float, float]) -> torch.Tensor:
         """ICP-LM from ``pose (H, D)`` with the truncation shrinking from ``taus[0]`` to ``taus[1]``."""
         H, D = pose.shape
@@ -290,28 +321,60 @@ def _turned(model: BodyModel, pose: torch.Tensor) -> torch.Tensor:
     return model.skeleton.apply_update(pose[None, None], _yaw_twist(pose[None], angle))[0, 0]
 
 
-def _limb_dofs(model: BodyModel) -> list[list[int]]:
-    """Pose indices of the angles of each limb (the subtree under each child of the root)."""
+def _limbs(model: BodyModel) -> list[tuple[list[int], list[int]]]:
+    """Each limb (the subtree under a child of the root) as ``(segment indices, pose indices of its angles)``."""
     sk = model.skeleton
     moved = sk.dof_segments()
     limbs = []
     for child in (i for i, s in enumerate(sk.segments) if s.parent == sk.segments[0].name):
-        below = {j for j in range(len(sk.segments)) if sk._is_descendant(j, child)}
-        limbs.append([d for d in range(sk.root_dof, sk.num_dofs) if set(moved[d]) <= below])
-    return [dofs for dofs in limbs if dofs]
+        below = [j for j in range(len(sk.segments)) if sk._is_descendant(j, child)]
+        dofs = [d for d in range(sk.root_dof, sk.num_dofs) if set(moved[d]) <= set(below)]
+        if dofs:
+            limbs.append((below, dofs))
+    return limbs
 
 
-def _limb_grid(model: BodyModel, pose: torch.Tensor, dofs: list[int], step_deg: float, axes: int = 2) -> torch.Tensor:
-    """``(H, D)`` copies of ``pose (D,)`` with the ``axes`` widest-ranging angles of a limb on a grid within their
-    limits (a hip's flexion and its knee, a shoulder's abduction and flexion)."""
+def _angle_grid(model: BodyModel, pose: torch.Tensor, dofs: list[int], step_deg: float) -> torch.Tensor:
+    """``(H, D)`` copies of ``pose (D,)`` with the angles ``dofs`` on a grid of ``step_deg`` within their limits."""
     lim = model.skeleton.limits
-    wide = sorted(dofs, key=lambda d: lim[d, 0] - lim[d, 1])[:axes]
-    values = [torch.arange(lim[d, 0], lim[d, 1] + 1e-9, math.radians(step_deg), dtype=torch.float64) for d in wide]
+    values = [torch.arange(lim[d, 0], lim[d, 1] + 1e-9, math.radians(step_deg), dtype=torch.float64) for d in dofs]
     grids = torch.meshgrid(*values, indexing="ij")
     hyps = pose[None].repeat(grids[0].numel(), 1)
-    for d, g in zip(wide, grids):
+    for d, g in zip(dofs, grids):
         hyps[:, d] = g.reshape(-1)
     return hyps
+
+
+def _widest(model: BodyModel, dofs: list[int], axes: int = 2) -> list[int]:
+    """The ``axes`` angles of ``dofs`` with the widest limits (a hip's flexion and its knee, a shoulder's two)."""
+    lim = model.skeleton.limits
+    return sorted(dofs, key=lambda d: float(lim[d, 0] - lim[d, 1]))[:axes]
+
+
+def _search_dofs(model: BodyModel, pose: torch.Tensor, segments: list[int], dofs: list[int],
+                 still_m: float = 0.02) -> list[list[int]]:
+    """The angle sets of a limb searched on a grid around ``pose (D,)``: the three that move the limb's named
+    points (knee and ankle, elbow and wrist) the most over their range, and the two that move its end point the
+    most while its other points stay within ``still_m`` (a knee and the hip's rotation, an elbow and the shoulder's
+    twist: where the lower limb points, with the upper one held)."""
+    sk = model.skeleton
+    points = [k for k, (seg, _) in enumerate(sk.points.values()) if sk.segment_index(seg) in segments]
+    lim = torch.as_tensor(sk.limits, dtype=pose.dtype)
+    if not points or not bool(torch.isfinite(lim[dofs]).all()):
+        return [_widest(model, dofs)]
+    q = pose[None].repeat(3 * len(dofs), 1)
+    for i, d in enumerate(dofs):
+        q[3 * i:3 * i + 3, d] = torch.stack([lim[d, 0], lim[d].mean(), lim[d, 1]])
+    P = sk.point_positions(q)[:, points].reshape(len(dofs), 3, len(points), 3)
+    lever = (P - P[:, 1:2]).norm(dim=-1).amax(dim=1)  # (dofs, points): the largest move of each point
+    sets = [[dofs[i] for i in torch.argsort(lever.amax(dim=1), descending=True)[:3].tolist()]]
+    end = int(lever.sum(dim=0).argmax())
+    others = [p for p in range(len(points)) if p != end]
+    held = [i for i in range(len(dofs)) if not others or bool((lever[i, others] < still_m).all())]
+    held = sorted(held, key=lambda i: -float(lever[i, end]))[:2]
+    if held and float(lever[held[0], end]) > still_m:
+        sets.append([dofs[i] for i in held])
+    return sets
 
 
 def fit_chain_to_points(model: BodyModel, points: np.ndarray, cfg: InitConfig | None = None
@@ -339,8 +402,8 @@ def fit_chain_to_points(model: BodyModel, points: np.ndarray, cfg: InitConfig | 
     # limb by limb: the two widest angles of each limb on a grid, the others held; then all together
     out = []
     for q in fits[order]:
-        for dofs in _limb_dofs(model):
-            hyps = _limb_grid(model, q, dofs, cfg.limb_grid_deg)
+        for _, dofs in _limbs(model):
+            hyps = _angle_grid(model, q, _widest(model, dofs), cfg.limb_grid_deg)
             hyps = torch.cat([q[None], hyps[torch.argsort(fitter.cost(hyps, tau))[:3]]])
             hyps = fitter.fit(hyps, 6, (2 * tau, tau))
             q = hyps[fitter.cost(hyps, tau).argmin()]
@@ -349,6 +412,63 @@ def fit_chain_to_points(model: BodyModel, points: np.ndarray, cfg: InitConfig | 
     cost = fitter.cost(fits, tau)
     order = torch.argsort(cost)
     return fits[order], cost[order]
+
+
+def _limb_hypotheses(model: BodyModel, fitter: _ChamferFit, pose: torch.Tensor, cfg: InitConfig) -> torch.Tensor:
+    """``(N, D)`` float64 variants of ``pose (D,)``, one limb changed in each: for every grid of
+    :func:`_search_dofs`, the ``limb_hypotheses`` best fits to the hull that differ by more than 10 cm in a named
+    point (the hull alone cannot tell a limb from a phantom or the other limb; the grid then decides)."""
+    tau = cfg.truncation_m[1]
+    out = []
+    for segments, dofs in _limbs(model):
+        for grid_dofs in _search_dofs(model, pose, segments, dofs):
+            hyps = _angle_grid(model, pose, grid_dofs, cfg.limb_grid_deg)
+            hyps = hyps[torch.argsort(fitter.cost_moving(hyps, segments, tau))[: 4 * cfg.limb_hypotheses]]
+            hyps = fitter.fit(hyps, 6, (2 * tau, tau))
+            hyps = hyps[torch.argsort(fitter.cost(hyps, tau))]
+            points = model.skeleton.point_positions(hyps)
+            picked: list[int] = []
+            for n in range(len(hyps)):
+                if all(float((points[n] - points[m]).norm(dim=-1).max()) > 0.1 for m in picked):
+                    picked.append(n)
+                if len(picked) == cfg.limb_hypotheses:
+                    break
+            out.append(hyps[picked])
+    return torch.cat(out)
+
+
+def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray, poses: torch.Tensor,
+            base: dict[str, Any], cfg: InitConfig, wide_passes: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The tracker's passes on one frame from each of ``poses (H, D)``: ``wide_passes`` with ``cfg.wide``, then
+    ``cfg.passes`` with ``base``; returns the poses ``(H, D)`` float32 and the last step's output."""
+    cand = poses.float()
+    frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
+    mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
+    for k in range(wide_passes + cfg.passes):
+        trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < wide_passes else base))
+        out = trk.step(trk.init_state(cand), frame, valid=mask)
+        cand = out["pose"]
+    return cand, out
+
+
+def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray,
+                 detections: list[np.ndarray], cloud: np.ndarray, pose: torch.Tensor, score: int,
+                 stats: dict[str, float], base: dict[str, Any], cfg: InitConfig) -> dict[str, Any]:
+    """Step 4 from ``pose (D,)`` (which explains ``score`` crosses, with the tracker's ``stats``): rounds of
+    :func:`_limb_hypotheses` through the tracker while the best of them explains ``limb_min_gain`` more.
+    Returns ``pose``, ``score``, ``stats`` of the result and ``explained``, the counts of every hypothesis."""
+    fitter = _ChamferFit(model, cloud, cfg.surface_step_m)
+    counts: list[int] = []
+    for _ in range(cfg.limb_rounds):
+        hyps = _limb_hypotheses(model, fitter, pose.double(), cfg)
+        cand, out = _refine(model, cameras, images, valid, hyps, base, cfg, 0)
+        explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
+        counts += explained.tolist()
+        k = int(torch.argmax(explained))
+        if explained[k] < score * (1 + cfg.limb_min_gain):
+            break
+        pose, score, stats = cand[k], int(explained[k]), {key: float(out[key][k]) for key in stats}
+    return {"pose": pose, "score": score, "stats": stats, "explained": counts}
 
 
 def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.ndarray],
@@ -381,20 +501,19 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
     detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
-    cand = torch.stack([best, _turned(model, best)]).float()
-    frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
-    mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
     base = {**dict(tracker or {}), "prior": "none", "prior_weight": cfg.prior_weight}
-    for k in range(cfg.wide_passes + cfg.passes):
-        trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < cfg.wide_passes else base))
-        out = trk.step(trk.init_state(cand), frame, valid=mask)
-        cand = out["pose"]
+    cand, out = _refine(model, cameras, images, valid, torch.stack([best, _turned(model, best)]), base, cfg,
+                        cfg.wide_passes)
     explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
     k = int(torch.argmax(explained))
-    ok = bool(out["status"][k] == 0)
-    return InitResult(cand[k].double().numpy(), ok, "" if ok else "the tracker loses the chosen pose on this frame",
-                      float(out["good_fraction"][k]), float(out["residual"][k]), len(cand), time.perf_counter() - start,
-                      explained.tolist())
+    stats = {key: float(out[key][k]) for key in ("status", "good_fraction", "residual")}
+    pose, score = cand[k], int(explained[k])
+    limbs = _limb_search(model, cameras, images, valid, detections, cloud, pose, score, stats, base, cfg)
+    pose, score, stats = limbs["pose"], limbs["score"], limbs["stats"]
+    counts, tried = explained.tolist() + limbs["explained"], len(cand) + len(limbs["explained"])
+    ok = stats["status"] == 0
+    return InitResult(pose.double().numpy(), ok, "" if ok else "the tracker loses the chosen pose on this frame",
+                      stats["good_fraction"], stats["residual"], tried, time.perf_counter() - start, counts, score)
 
 
 def _explained_crosses(model: BodyModel, cameras: Cameras, detections: list[np.ndarray], valid: np.ndarray,

@@ -12,7 +12,10 @@ import pytest
 import torch
 
 from suittrack.cli import track_folder
-from suittrack.initialize import InitConfig, _surface_samples, _turned, auto_init, fit_chain_to_points, visual_hull
+from suittrack.acquire.crosses import detect_crosses
+from suittrack.initialize import (InitConfig, _angle_grid, _ChamferFit, _explained_crosses, _limb_search, _limbs,
+                                  _refine, _search_dofs, _surface_samples, _turned, auto_init, fit_chain_to_points,
+                                  visual_hull)
 from suittrack.io.dataset import load_sequence
 
 FAST = {"rounds": 2, "gn_iters": 2}
@@ -72,7 +75,64 @@ def test_auto_init_on_a_rendered_frame(tiny_dataset):
     res = auto_init(seq.body, seq.cameras, seq.read_frame(2), InitConfig())
     assert res.ok, res.reason
     assert _mpjpe_mm(seq.body, res.pose, seq.gt["joints"][2]) < 30.0
-    assert res.good_fraction > 0.6 and res.candidates == 2
+    assert res.good_fraction > 0.6 and res.candidates >= 2 and res.score == max(res.explained)
+
+
+def test_cost_of_one_limb_moving_equals_the_full_cost(suit_model):
+    rng = np.random.default_rng(3)
+    pose = suit_model.skeleton.rest_pose(torch.float64)
+    pose[2] = 0.95
+    cloud = _surface_world(suit_model, pose.numpy(), 0.05) + rng.normal(0, 0.03, (1, 3))
+    fitter = _ChamferFit(suit_model, cloud[rng.choice(len(cloud), 300, replace=False)], 0.05)
+    for segments, dofs in _limbs(suit_model):
+        hyps = _angle_grid(suit_model, pose, dofs[:2], 40.0)
+        np.testing.assert_allclose(fitter.cost_moving(hyps, segments, 0.04, chunk=7), fitter.cost(hyps, 0.04),
+                                   rtol=1e-12)
+
+
+def test_limb_search_grids_swing_the_upper_and_the_lower_limb(suit_model):
+    sk = suit_model.skeleton
+    idx = {n: i for i, n in enumerate(sk.dof_names)}
+    pose = sk.rest_pose(torch.float64)
+    pose[[idx["elbow_r_flex"], idx["knee_l_flex"]]] = 0.8
+    names = {}
+    for segments, dofs in _limbs(suit_model):
+        sets = _search_dofs(suit_model, pose, segments, dofs)
+        names[sk.segments[segments[0]].name] = [sorted(sk.dof_names[d] for d in g) for g in sets]
+    assert len(names) == 4 and all(len(sets) == 2 and len(sets[0]) == 3 for sets in names.values())
+    lower = sorted(sets[1] for sets in names.values())
+    assert lower == [["elbow_l_flex", "shoulder_l_twist"], ["elbow_r_flex", "shoulder_r_twist"],
+                     ["hip_l_rot", "knee_l_flex"], ["hip_r_rot", "knee_r_flex"]], names
+
+
+def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
+    """A pose with the right arm swung forward and bent, refined by the tracker (which keeps the arm on the wrong
+    grid lines), is put right by the limb search: the arm's joints within 30 mm, more crosses explained."""
+    seq = load_sequence(tiny_dataset)
+    sk, images, valid = seq.body.skeleton, seq.read_frame(2), np.ones(len(seq.cameras), bool)
+    idx = {n: i for i, n in enumerate(sk.dof_names)}
+    cfg = InitConfig()
+    wrong = torch.as_tensor(seq.gt["pose"][2], dtype=torch.float64).clone()
+    wrong[idx["shoulder_r_flex"]] += 1.4
+    wrong[idx["elbow_r_flex"]] += 1.0
+    base = {"prior": "none", "prior_weight": cfg.prior_weight}
+    cand, out = _refine(seq.body, seq.cameras, images, valid, wrong[None], base, cfg, 0)
+    arm = [sk.point_names.index(n) for n in ("elbow_r", "wrist_r")]
+    truth = seq.gt["joints"][2][arm]
+
+    def arm_error(q: torch.Tensor) -> np.ndarray:
+        return np.linalg.norm(sk.point_positions(q.double()).numpy()[arm] - truth, axis=-1)
+
+    assert arm_error(cand[0]).max() > 0.1, "the tracker alone must not fix this arm"
+    detections = [detect_crosses(im).xy for im in images]
+    score = int(_explained_crosses(seq.body, seq.cameras, detections, valid, cand.double(), cfg)[0])
+    surface, _ = visual_hull(seq.cameras, images, cfg.voxel_m, cfg.volume)
+    stats = {key: float(out[key][0]) for key in ("status", "good_fraction", "residual")}
+    found = _limb_search(seq.body, seq.cameras, images, valid, detections, surface[::2], cand[0], score, stats, base,
+                         cfg)
+    assert found["score"] > score and len(found["explained"]) > 0
+    assert arm_error(found["pose"]).max() < 0.03, arm_error(found["pose"])
+    assert found["stats"]["status"] == 0
 
 
 def test_auto_init_on_noise_fails_cleanly(tiny_dataset):
@@ -95,7 +155,9 @@ def test_init_config_rejects_unknown_options():
 
 
 def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset):
-    metrics = track_folder(tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False)
+    one_round = {"limb_rounds": 1}
+    metrics = track_folder(tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False,
+                           auto=one_round)
     assert metrics["init"] == "auto" and metrics["initialisations"][0]["ok"]
     assert metrics["initialisations"][0]["mpjpe_mm"] < 30.0
     assert metrics["mpjpe_mm"] < 15.0 and metrics["frames_lost"] == 0
@@ -103,7 +165,7 @@ def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset
     data = tmp_path / "nogt"
     shutil.copytree(tiny_dataset, data)
     (data / "gt.npz").unlink()
-    track_folder(data, tmp_path / "nogt_out", tracker=FAST, video=False, progress=False)
+    track_folder(data, tmp_path / "nogt_out", tracker=FAST, video=False, progress=False, auto=one_round)
     saved = json.loads((tmp_path / "nogt_out" / "metrics.json").read_text())
     assert saved["init"] == "auto" and saved["initialisations"][0]["ok"]
 
