@@ -185,3 +185,7 @@ def main(cfg: DictConfig) -> None:
             "occluded_mean", "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
             "tracker_fps"]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")
+
+
+if __name__ == "__main__":  # python -m experiments.run (the console script runs main too)
+    main()

@@ -3,6 +3,8 @@
 Example: ``suittrack-synth motion=walk rig=ring5 frames=100 out=data/walk``. The config is
 ``configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/``, ``render/`` and ``occluders/``
 (``occluders=box occluders.views=[1,3] occluders.fraction=0.2``: an object in front of the suit in those views).
+The body is any spec of :func:`suittrack.body.build.build_body`: ``body=suit`` (the 24-DOF humanoid, the default),
+``body=rigid_cylinder``, ``body=file body.path=<body.json>`` or a ``type: segments`` tree.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from suittrack.body.humanoid import build_humanoid
+from suittrack.body.build import build_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from synth.occluders import OccluderConfig
@@ -40,7 +42,7 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
     if not float(fps) > 0:
         raise SuitTrackError(f"fps={fps}: expected > 0")
     out = check_output_folder(cfg.out, bool(cfg.overwrite))
-    model = build_humanoid(OmegaConf.to_container(cfg.body, resolve=True))
+    model = build_body(OmegaConf.to_container(cfg.body, resolve=True))
     cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
     poses = instantiate(cfg.motion, _partial_=True)(model=model, frames=frames, fps=float(fps))
     occ = cfg.get("occluders")
@@ -59,3 +61,7 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
 def main(cfg: DictConfig) -> None:
     out = generate(cfg)
     print(f"wrote {out} ({cfg.frames} frames)")
+
+
+if __name__ == "__main__":  # python -m synth.generate (the console script runs main too)
+    main()

@@ -1,5 +1,7 @@
 # The 9-segment, 24-DOF grid suit (suittrack/body/humanoid.py holds the defaults; override any key here).
 # Lengths and profiles are given for ref_height and scaled by height / ref_height.
+# No type key: the humanoid; body=rigid_cylinder, body=file or a type: segments tree choose another builder
+# (suittrack/body/build.py).
 name: suit
 height: 1.75
 ref_height: 1.75
