@@ -6,6 +6,9 @@
 * :func:`turn` - a smooth turn about the vertical (the paper's natural sequence: 90 degrees in 40 frames).
 * :func:`calibration` - the arms-out pose for model acquisition, held still.
 * :func:`from_file` - a user's own ``npz`` with ``pose (T, D)`` and ``fps``, resampled to the requested rate.
+* :func:`rigid` - a smooth 6-DOF motion of the root (a rigid object, or any body carried rigidly): translation,
+  a spin about the body's own axis and a tilt about a horizontal axis, on minimum-jerk or raised-cosine profiles
+  that start and end at rest.
 * DeepMimic clips: :mod:`synth.deepmimic`.
 
 Motion functions take the body model (for its dimensions, DOF names and joint limits) and return float64
@@ -26,8 +29,10 @@ import torch
 
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
+from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
-__all__ = ["walk", "turn", "calibration", "deepmimic", "from_file", "standing_root_height", "random_poses"]
+__all__ = ["walk", "turn", "calibration", "deepmimic", "from_file", "rigid", "smooth_profile", "standing_root_height",
+           "random_poses"]
 
 # Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic. Hip flexion is that of a slow
 # walk (about 0.9 m/s), so that the pelvis bobs about 5 cm.
@@ -277,6 +282,82 @@ def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float
     t = np.minimum(scale * np.arange(int(frames)) / fps, t_src[-1])
     out = np.stack([np.interp(t, t_src, pose[:, d]) for d in range(pose.shape[1])], axis=1)
     return out
+
+
+def smooth_profile(s: np.ndarray, kind: str = "min_jerk") -> np.ndarray:
+    """A smooth ramp from 0 to 1 with zero velocity (and, for ``min_jerk``, zero acceleration) at both ends.
+
+    Args:
+        s: ``(*)`` normalised time, clipped to ``[0, 1]``.
+        kind: ``min_jerk`` (``10 s^3 - 15 s^4 + 6 s^5``) or ``raised_cosine`` (``(1 - cos(pi s)) / 2``).
+
+    Returns:
+        ``(*)`` progress in ``[0, 1]``.
+    """
+    s = np.clip(np.asarray(s, float), 0.0, 1.0)
+    if kind == "min_jerk":
+        return s**3 * (10 - 15 * s + 6 * s * s)
+    if kind == "raised_cosine":
+        return 0.5 - 0.5 * np.cos(np.pi * s)
+    raise SuitTrackError(f"motion.profile: expected 'min_jerk' or 'raised_cosine', got {kind!r}")
+
+
+def rigid(
+    model: BodyModel,
+    frames: int,
+    fps: float,
+    start: tuple[float, float, float] = (0.0, 0.0, 1.0),
+    start_rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    translation: tuple[float, float, float] = (0.15, 0.2, 0.15),
+    spin_deg: float = 40.0,
+    tilt_deg: float = 15.0,
+    tilt_axis: tuple[float, float, float] = (1.0, 1.0, 0.0),
+    profile: str = "min_jerk",
+    round_trip: bool = False,
+    time_scale: float = 1.0,
+) -> np.ndarray:
+    """A smooth rigid motion of the root, from rest to rest; every joint angle stays 0.
+
+    At progress ``p`` (a :func:`smooth_profile` of ``s = time_scale * i / (T - 1)``; with ``round_trip`` the profile
+    of ``2 s`` and back, so the body returns to its start), the root is at ``start + p * translation`` and its
+    rotation is ``R_tilt(p * tilt_deg) @ R_start @ R_z(p * spin_deg)``: a spin about the body's own z axis (a
+    cylinder's axis) and a tilt about the world axis ``tilt_axis`` through the root (normalised; keep it
+    horizontal for "about a horizontal axis").
+
+    Args:
+        model: a body with a 6-DOF root.
+        frames: ``T``; fps: frame rate (only checked: the motion spans the ``T`` frames).
+        start: root position of frame 0, world metres; start_rotation_deg: its rotation vector, degrees.
+        translation: displacement at the end (or the far point of a round trip), metres.
+        spin_deg, tilt_deg: rotations at the end (or the far point), degrees.
+        profile: ``min_jerk`` or ``raised_cosine``.
+        round_trip: go and come back (rest at both ends and at the far point).
+        time_scale: play it this many times faster (the rest of the ``T`` frames holds the last pose).
+
+    Returns:
+        ``(T, D)`` poses.
+    """
+    _check_frames(frames, fps)
+    if model.skeleton.root_dof != 6:
+        raise SuitTrackError("motion=rigid: the body's root must have 6 DOF (body.root_dof: 6)")
+    scale = _check_time_scale(time_scale)
+    T = int(frames)
+    s = np.clip(scale * np.arange(T) / max(T - 1, 1), 0.0, 1.0)
+    p = np.where(s <= 0.5, smooth_profile(2 * s, profile), smooth_profile(2 - 2 * s, profile)) if round_trip \
+        else smooth_profile(s, profile)
+    axis = np.asarray(tilt_axis, float).reshape(3)
+    if not np.linalg.norm(axis) > 1e-9:
+        raise SuitTrackError(f"motion.tilt_axis: expected a non-zero 3-vector, got {list(tilt_axis)}")
+    axis = axis / np.linalg.norm(axis)
+    rv = lambda a: torch.as_tensor(np.asarray(a, float), dtype=torch.float64)  # noqa: E731
+    spin = np.zeros((T, 3))
+    spin[:, 2] = np.radians(spin_deg) * p
+    R = (rotvec_to_rotmat(rv(np.radians(tilt_deg) * p[:, None] * axis)) @ rotvec_to_rotmat(rv(np.radians(start_rotation_deg)))
+         @ rotvec_to_rotmat(rv(spin)))
+    pose = np.zeros((T, model.num_dofs))
+    pose[:, 0:3] = np.asarray(start, float) + p[:, None] * np.asarray(translation, float)
+    pose[:, 3:6] = rotmat_to_rotvec(R).numpy()
+    return _clip_limits(model, pose)
 
 
 def random_poses(model: BodyModel, n: int, rng: np.random.Generator, heading_range_deg: float = 180.0,

@@ -17,10 +17,15 @@ def _height(value: Any) -> float | list[float]:
     return [float(h) for h in value] if isinstance(value, Sequence) and not isinstance(value, str) else float(value)
 
 
+def _focal(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
 def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     """Build the rig described by a ``rig/`` config.
 
-    ``type: ring`` takes ``n, radius, height, target, hfov_deg, azimuth0_deg, image_size``; ``type: file`` takes
+    ``type: ring`` takes ``n, radius, height, target, hfov_deg, azimuth0_deg, image_size`` and optional ``fx, fy``
+    (pixels, instead of ``hfov_deg``; ``n: 1`` is a single camera, ``rig=mono``); ``type: file`` takes
     ``path`` (an anipose / Pose2Sim TOML, any resolution) and an optional ``image_size = [w, h]`` that rescales
     every camera's ``K`` to that size.
     """
@@ -28,7 +33,8 @@ def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     size = cfg.get("image_size")
     if kind == "ring":
         return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), _height(cfg["height"]), tuple(cfg["target"]),
-                            tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)))
+                            tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)),
+                            fx=_focal(cfg.get("fx")), fy=_focal(cfg.get("fy")))
     if kind == "file":
         if not cfg.get("path"):
             raise SuitTrackError("rig.path: a calibration TOML is required with rig=file (rig.path=<toml>)")

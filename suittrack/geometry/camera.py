@@ -277,6 +277,8 @@ class Cameras:
         hfov_deg: float = 60.0,
         azimuth0_deg: float = 0.0,
         names: Sequence[str] | None = None,
+        fx: float | None = None,
+        fy: float | None = None,
     ) -> "Cameras":
         """``n`` cameras equally spaced on a horizontal circle, all aimed at ``target``.
 
@@ -287,15 +289,20 @@ class Cameras:
                 ``0, 1, ...`` in turn, cycled (``[0.6, 2.2]``: alternately low and high).
             target: ``(3,)`` aim point, world metres.
             image_size: ``(width, height)`` pixels.
-            hfov_deg: horizontal field of view, degrees (sets ``fx = fy``).
+            hfov_deg: horizontal field of view, degrees (sets ``fx = fy``) unless ``fx`` is given.
             azimuth0_deg: azimuth of the first camera, degrees from +x towards +y.
             names: camera names; default ``cam0 .. cam{n-1}``.
+            fx, fy: focal lengths in pixels (``fy`` defaults to ``fx``); they override ``hfov_deg``. The
+                principal point is the image centre, ``((w - 1) / 2, (h - 1) / 2)``.
         """
         if n < 1 or radius <= 0:
             raise SuitTrackError(f"rig: expected n >= 1 cameras and radius > 0, got n={n}, radius={radius}")
         w, h = int(image_size[0]), int(image_size[1])
-        f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
-        K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1]])
+        f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2) if fx is None else float(fx)
+        f_y = f if fy is None else float(fy)
+        if not (f > 0 and f_y > 0):
+            raise SuitTrackError(f"rig: focal lengths must be > 0 pixels, got fx={f}, fy={f_y}")
+        K = np.array([[f, 0, (w - 1) / 2], [0, f_y, (h - 1) / 2], [0, 0, 1]])
         target = np.asarray(target, float)
         heights = np.atleast_1d(np.asarray(height, float))
         if heights.ndim != 1 or len(heights) == 0:

@@ -104,3 +104,17 @@ def test_ring_with_alternating_heights_aims_every_camera_at_the_target():
     assert torch.allclose(cams.centers[:, 2], torch.tensor([0.6, 2.2] * 3, dtype=torch.float64), atol=1e-6)
     pix, z = cams.project(torch.tensor([[0.0, 0.0, 0.9]], dtype=torch.float64))
     assert (z > 0).all() and torch.allclose(pix[:, 0], torch.tensor([319.5, 239.5], dtype=torch.float64), atol=1e-4)
+
+
+def test_ring_with_focal_lengths_is_the_mono_rig():
+    from synth.rigs import make_rig
+    from omegaconf import OmegaConf
+    from suittrack.hydra_app import CONFIG_DIR
+
+    cams = make_rig(OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "rig" / "mono.yaml"))).to(dtype=torch.float64)
+    assert len(cams) == 1 and cams.sizes.tolist() == [[640, 480]]
+    assert torch.allclose(cams.K[0], torch.tensor([[600.0, 0, 319.5], [0, 600, 239.5], [0, 0, 1]], dtype=torch.float64))
+    assert torch.allclose(cams.centers[0], torch.tensor([3.0, 0, 1.5], dtype=torch.float64))
+    pix, _ = cams.project(torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64))
+    assert torch.allclose(pix[0, 0], torch.tensor([319.5, 239.5], dtype=torch.float64))   # aimed at the target
+    assert Cameras.ring(1, 3.0, 1.0, fx=500.0, fy=510.0).K[0, 1, 1] == 510.0

@@ -98,3 +98,41 @@ def test_time_scale_resamples_deepmimic_clips(suit_model):
 
     fast = deepmimic(suit_model, 15, 30.0, clip="walk", time_scale=2.0)
     assert np.allclose(fast, deepmimic(suit_model, 29, 30.0, clip="walk")[::2], atol=1e-9)
+
+
+def test_rigid_motion_starts_and_ends_at_rest_within_its_bounds():
+    from suittrack.body.build import build_body
+    from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
+    from synth.motion import rigid, smooth_profile
+
+    model = build_body({"type": "rigid_cylinder"})
+    pose = rigid(model, 100, 30.0)
+    assert pose.shape == (100, 6) and np.allclose(pose[0], [0, 0, 1, 0, 0, 0])
+    assert np.allclose(pose[-1, :3], [0.15, 0.2, 1.15]) and np.linalg.norm(pose[-1, :3] - pose[0, :3]) <= 0.3
+    v = np.diff(pose, axis=0)
+    assert np.abs(v[0]).max() < 1e-4 and np.abs(v[-1]).max() < 1e-4            # at rest at both ends
+    assert np.abs(np.diff(v, axis=0)).max() < 2e-3                              # smooth: small accelerations
+    R = rotvec_to_rotmat(torch.as_tensor(pose[:, 3:6]))
+    axis = R[:, :, 2].numpy()                                                   # the cylinder's axis in the world
+    tilt = np.degrees(np.arccos(np.clip(axis[:, 2], -1, 1)))
+    assert tilt.max() == pytest.approx(15.0, abs=1e-6) and np.allclose(axis[-1, :2] / np.linalg.norm(axis[-1, :2]),
+                                                                       [np.sqrt(0.5), -np.sqrt(0.5)])
+    # the spin about the body's own axis: the rotation left after undoing the tilt
+    tilt_R = rotvec_to_rotmat(torch.as_tensor(np.radians(15.0) * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)))
+    spin = rotmat_to_rotvec(tilt_R.T @ R[-1]).numpy()
+    assert np.allclose(spin, [0, 0, np.radians(40.0)])
+    back = rigid(model, 101, 30.0, round_trip=True, profile="raised_cosine")
+    assert np.allclose(back[0], back[-1]) and np.allclose(back[50, :3], [0.15, 0.2, 1.15])
+    assert smooth_profile(np.array([0.0, 0.5, 1.0])).tolist() == [0.0, 0.5, 1.0]
+    with pytest.raises(SuitTrackError, match="motion.profile"):
+        rigid(model, 10, 30.0, profile="linear")
+
+
+def test_humanoid_motions_refuse_a_rigid_body_and_rigid_refuses_a_fixed_root():
+    from suittrack.body.build import build_body
+    from synth.motion import rigid
+
+    with pytest.raises(SuitTrackError, match="needs the humanoid suit's DOFs"):
+        walk(build_body({"type": "rigid_cylinder"}), 5, 30.0)
+    with pytest.raises(SuitTrackError, match="root must have 6 DOF"):
+        rigid(build_body({"type": "rigid_cylinder", "root_dof": 0}), 5, 30.0)

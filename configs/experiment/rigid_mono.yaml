@@ -1,0 +1,11 @@
+# @package _global_
+# issue 7: a rigid grid cylinder (r 0.15 m, 0.6 m, 12 rings at 5 cm, 16 meridians, 12 mm lines) seen by one camera
+# at 3 m (640x480, fx = fy = 600), 100 frames of a smooth 6-DOF motion (0.29 m, 40 deg spin, 15 deg tilt).
+defaults:
+  - override /body: rigid_cylinder
+  - override /motion: rigid
+  - override /rig: mono
+  - override /render: flat
+name: rigid_mono
+frames: 100
+fps: 30
