@@ -10,7 +10,7 @@ aside), in the order of the sweep's ``multirun.yaml`` ``hydra.sweeper.params`` w
 
 * ``report.md``: one row per run (its folder, the swept parameters, its status: ``ok`` or ``failed: <the one-line
   error>`` for a run whose ``experiment.json`` says ``"status": "failed"``, MPJPE mean and max in mm, joint-angle RMSE
-  in degrees, PCK@50 mm, frames lost, tracker frames/s; ``n/a`` where a failed run has none), sorted by the
+  in degrees, the segments' pose error (translation mean and max in mm, rotation mean and max in degrees), PCK@50 mm, frames lost, tracker frames/s; ``n/a`` where a failed run has none), sorted by the
   parameters; a ``runs/*`` folder without results is listed as incomplete;
 * ``report.json``: the same rows (``status`` ``ok`` or ``failed``, and ``error``);
 * ``mpjpe.png``: MPJPE mean (solid) and max (dashed) against the first swept parameter, one line per value of
@@ -33,6 +33,8 @@ from suittrack.errors import SuitTrackError
 __all__ = ["gather", "swept_keys", "write_report", "main"]
 
 METRICS = [("mpjpe_mm", "MPJPE mean (mm)"), ("mpjpe_max_mm", "MPJPE max (mm)"), ("angle_rmse_deg", "angle RMSE (deg)"),
+           ("seg_trans_mean_mm", "segment trans. mean (mm)"), ("seg_trans_max_mm", "segment trans. max (mm)"),
+           ("seg_rot_mean_deg", "segment rot. mean (deg)"), ("seg_rot_max_deg", "segment rot. max (deg)"),
            ("pck50", "PCK@50"), ("frames_lost", "frames lost"), ("tracker_fps", "fps")]
 _IGNORED = {"out"}
 

@@ -41,7 +41,10 @@ from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from synth.generate import generate
 
-__all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main"]
+__all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main", "SEGMENT_KEYS"]
+
+SEGMENT_KEYS = ("seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg", "seg_rot_max_deg")
+"""Per-segment pose error over all segments and frames (:func:`suittrack.eval.metrics.evaluate`), recorded and printed."""
 
 
 def run_experiment(cfg: DictConfig) -> dict:
@@ -71,7 +74,7 @@ def run_experiment(cfg: DictConfig) -> dict:
                            str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress), bool(cfg.recover),
                            OmegaConf.to_container(cfg.auto, resolve=True))
     record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
-                                                      "tracker_fps", "recovered_frames")}
+                                                      "tracker_fps", "recovered_frames", *SEGMENT_KEYS)}
     if metrics["init"] == "auto":
         first = metrics["initialisations"][0]
         record["metrics"]["init_seconds"] = first["seconds"]
@@ -182,8 +185,8 @@ def main(cfg: DictConfig) -> None:
         print(f"error: {cfg.get('name')} {job}: {error_line(exc)}{where}", file=sys.stderr)
         return
     keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
-            "occluded_mean", "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
-            "tracker_fps"]
+            "occluded_mean", "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", *SEGMENT_KEYS, "pck50",
+            "frames_lost", "tracker_fps"]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")
 
 

@@ -107,7 +107,8 @@ def evaluate(
         ``angle_rmse_per_dof_deg {dof: rmse}`` over the non-root DOFs (0 and ``{}`` for a body without
         joints), ``root_rot_error_deg`` / ``root_rot_error_max_deg`` / ``root_rot_error_per_frame_deg`` and
         ``root_trans_error_mm`` / ``root_trans_error_max_mm`` (0 for a fixed root), ``segment_trans_error_mm``
-        and ``segment_rot_error_deg {segment: mean}`` (segment frame origins and orientations),
+        and ``segment_rot_error_deg {segment: mean}``, ``segment_trans_error_max_mm`` and
+        ``segment_rot_error_max_deg {segment: max}`` (segment frame origins and orientations, over the frames),
         ``seg_trans_mean_mm``, ``seg_trans_max_mm``, ``seg_rot_mean_deg``, ``seg_rot_max_deg``,
         ``frames_lost`` and ``lost_frames`` (indices) and ``status [T]``. Joint metrics use
         ``model.skeleton.point_names`` (the 14 evaluation joints of the suit).
@@ -185,6 +186,8 @@ def evaluate(
     segs = sk.segment_names
     out["segment_trans_error_mm"] = {s: float(e) * 1e3 for s, e in zip(segs, seg_t.mean(dim=0))}
     out["segment_rot_error_deg"] = {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.mean(dim=0))}
+    out["segment_trans_error_max_mm"] = {s: float(e) * 1e3 for s, e in zip(segs, seg_t.amax(dim=0))}
+    out["segment_rot_error_max_deg"] = {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.amax(dim=0))}
     mean, mx = _stats(seg_t)
     out["seg_trans_mean_mm"], out["seg_trans_max_mm"] = mean * 1e3, mx * 1e3
     mean, mx = _stats(seg_r)

@@ -191,3 +191,31 @@ def test_bad_shapes_raise(suit_model):
             evaluate(P[:4], P, suit_model)
         except SuitTrackError as exc:
             assert "\n" not in str(exc) and msg in str(exc)
+
+
+def test_per_segment_pose_error_of_the_suit_by_hand(suit_model):
+    """A 10-degree error of the left hip's flexion in frame 1 of 2: the thigh turns about its own origin (the hip), so
+    its translation error is 0 and its rotation error 10 degrees; the shank's origin (the knee) swings on the thigh's
+    chord, 2 L sin(5 deg), and the shank turns by 10 degrees too; every other segment is exact."""
+    sk = suit_model.skeleton
+    gt = torch.zeros(2, 24, dtype=torch.float64)
+    gt[:, 2] = 1.0
+    gt[:, sk.dof_names.index("hip_l_flex")] = math.radians(20.0)
+    pred = gt.clone()
+    pred[1, sk.dof_names.index("hip_l_flex")] += math.radians(10.0)
+    m = evaluate(pred, gt, suit_model)
+    thigh = float(np.linalg.norm(sk.segments[sk.segment_index("shank_l")].joint.center
+                                 - sk.segments[sk.segment_index("thigh_l")].joint.center))
+    chord = 2 * thigh * math.sin(math.radians(5.0)) * 1e3
+    assert m["segment_trans_error_max_mm"]["thigh_l"] == pytest.approx(0.0, abs=1e-9)
+    assert m["segment_rot_error_max_deg"]["thigh_l"] == pytest.approx(10.0, abs=1e-9)
+    assert m["segment_rot_error_deg"]["thigh_l"] == pytest.approx(5.0, abs=1e-9)        # mean over the 2 frames
+    assert m["segment_trans_error_max_mm"]["shank_l"] == pytest.approx(chord, abs=1e-9)
+    assert m["segment_trans_error_mm"]["shank_l"] == pytest.approx(chord / 2, abs=1e-9)
+    assert m["segment_rot_error_max_deg"]["shank_l"] == pytest.approx(10.0, abs=1e-9)
+    others = [s for s in sk.segment_names if s not in ("thigh_l", "shank_l")]
+    assert all(m["segment_trans_error_max_mm"][s] == pytest.approx(0.0, abs=1e-9) for s in others)
+    assert all(m["segment_rot_error_max_deg"][s] == pytest.approx(0.0, abs=1e-6) for s in others)
+    assert m["seg_trans_max_mm"] == pytest.approx(chord, abs=1e-9) and m["seg_rot_max_deg"] == pytest.approx(10.0, abs=1e-9)
+    assert m["seg_trans_mean_mm"] == pytest.approx(chord / 18, abs=1e-9)     # one of 9 segments in one of 2 frames
+    assert m["seg_rot_mean_deg"] == pytest.approx(20.0 / 18, abs=1e-9)

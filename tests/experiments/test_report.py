@@ -19,7 +19,8 @@ def _run(root, sub, config, metrics):
 
 def _metrics(mpjpe, lost=0):
     return {"mpjpe_mm": mpjpe, "mpjpe_max_mm": 3 * mpjpe, "angle_rmse_deg": mpjpe / 2, "pck50": 1.0,
-            "frames_lost": lost, "tracker_fps": 2.5}
+            "seg_trans_mean_mm": mpjpe / 2, "seg_trans_max_mm": 1.5 * mpjpe, "seg_rot_mean_deg": mpjpe / 10,
+            "seg_rot_max_deg": mpjpe / 5, "frames_lost": lost, "tracker_fps": 2.5}
 
 
 def _views_sweep(root):
@@ -37,8 +38,9 @@ def test_one_parameter_table_and_plot(tmp_path):
     assert res["params"] == ["rig.n"]   # 'out' differs too but is never a parameter
     assert [r["rig.n"] for r in res["rows"]] == [2, 3, 4, 6]   # sorted numerically
     md = (tmp_path / "report.md").read_text().splitlines()
-    assert md[2] == ("| run | rig.n | status | MPJPE mean (mm) | MPJPE max (mm) | angle RMSE (deg) | PCK@50 | frames lost | fps |")
-    assert md[4] == "| runs/rig.n=2 | 2 | ok | 40 | 120 | 20 | 1 | 1 | 2.5 |"
+    assert md[2] == ("| run | rig.n | status | MPJPE mean (mm) | MPJPE max (mm) | angle RMSE (deg) | segment trans. mean (mm) "
+                     "| segment trans. max (mm) | segment rot. mean (deg) | segment rot. max (deg) | PCK@50 | frames lost | fps |")
+    assert md[4] == "| runs/rig.n=2 | 2 | ok | 40 | 120 | 20 | 20 | 60 | 4 | 8 | 1 | 1 | 2.5 |"
     assert md[-3] == "frames: 20" and md[-1] == "incomplete (no experiment.json): runs/rig.n=5"
     assert (tmp_path / "mpjpe.png").stat().st_size > 1000
     assert json.loads((tmp_path / "report.json").read_text())["params"] == ["rig.n"]
@@ -118,7 +120,7 @@ def test_failed_runs_are_rows_with_their_reason(tmp_path):
     assert failed["error"] == "tracker: search_range | must be > 0" and failed["mpjpe_mm"] is None
     md = (tmp_path / "report.md").read_text().splitlines()
     assert md[0] == "# " + tmp_path.name + ": 5 runs, 1 failed"
-    assert "| runs/rig.n=5 | 5 | failed: tracker: search_range \\| must be > 0 | n/a | n/a | n/a | n/a | n/a | n/a |" in md
+    assert "| runs/rig.n=5 | 5 | failed: tracker: search_range \\| must be > 0 |" + " n/a |" * 10 in md
     assert not any(line.startswith("incomplete") for line in md)
     assert json.loads((tmp_path / "report.json").read_text())["rows"][3]["status"] == "failed"
     assert (tmp_path / "mpjpe.png").is_file()
