@@ -61,6 +61,10 @@ class TrackerConfig:
         mask_threshold: minimum mask response of a match; ``None``: 0.3 (binary) or 0.08 (grey).
         mu: ViSP's contrast bounds ``(mu1, mu2)`` on the ratio of new to previous response.
         search_range: ``J``, the largest search half-range along a normal, pixels.
+        site_choice: which candidate of a site's search wins: ``strongest`` (eq. 1, ViSP: the largest response plus
+            the previous one) or ``nearest`` (the local maximum of the response nearest to the prediction). On a
+            periodic grid ``strongest`` picks any line in reach; ``nearest`` keeps the line the prediction is on
+            as long as the prediction is off by less than half the spacing, however far the search reaches.
         spacing_fraction: a site's range is at most this fraction of the projected spacing of its grid lines.
         min_spacing_px: sites whose neighbouring line is closer on screen are not used.
         site_step_px: distance between sites along a projected curve.
@@ -109,6 +113,7 @@ class TrackerConfig:
     mask_threshold: float | None = None
     mu: tuple[float, float] = (0.5, 0.5)
     search_range: int = 6
+    site_choice: str = "strongest"
     spacing_fraction: float = 0.45
     min_spacing_px: float = 4.0
     site_step_px: float = 5.0
@@ -153,6 +158,8 @@ class TrackerConfig:
         if "mu" in cfg:
             cfg["mu"] = tuple(cfg["mu"])
         out = cls(**cfg)
+        if out.site_choice not in ("strongest", "nearest"):
+            raise SuitTrackError(f"tracker.site_choice: expected 'strongest' or 'nearest', got {out.site_choice!r}")
         if out.prior not in ("constant_velocity", "none"):
             raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
         if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:
@@ -381,7 +388,8 @@ class Tracker:
                 if state.maps is not None:  # zeta_prev: the site's response in the previous frame at the previous pose
                     prev_resp = self._responses(state.maps, prev_frames, sites, tens)
                 res = search_along_normals(maps, sites["image"], sites["pix"], sites["normal"], sites["kernel"],
-                                           sites["range"], c.search_range, prev_resp, self.mask_threshold, c.mu)
+                                           sites["range"], c.search_range, prev_resp, self.mask_threshold, c.mu,
+                                           nearest=c.site_choice == "nearest")
                 matched.append((sites, res))
             if c.outlines:
                 outline = self._select_outline_sites(pose, tens, B, V, valid)

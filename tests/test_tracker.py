@@ -62,6 +62,8 @@ def test_bad_input(seq):
         trk.step(state, torch.zeros(1, 5, 240, 320, dtype=torch.uint8))
     with pytest.raises(SuitTrackError, match="unknown option"):
         TrackerConfig.from_dict({"serch_range": 3})
+    with pytest.raises(SuitTrackError, match="tracker.site_choice: expected 'strongest' or 'nearest'"):
+        TrackerConfig.from_dict({"site_choice": "best"})
 
 
 def test_all_valid_mask_is_bit_for_bit_the_unmasked_step(seq):

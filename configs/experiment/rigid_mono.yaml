@@ -9,3 +9,6 @@ defaults:
 name: rigid_mono
 frames: 100
 fps: 30
+tracker:
+  edge_mode: grey          # the grey ridge masks: Zhang-Suen skeletons of these 2.4 px lines sit ~0.5 px off centre
+  site_choice: nearest     # the response peak nearest to the prediction: a search reaching the next ring stays on its own

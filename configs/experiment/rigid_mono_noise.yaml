@@ -10,3 +10,6 @@ frames: 100
 fps: 30
 render:
   noise_sigma: 8.0
+tracker:
+  edge_mode: grey
+  site_choice: nearest

@@ -7,6 +7,7 @@ line_width_px: 2.0
 mask_threshold: null
 mu: [0.5, 0.5]
 search_range: 6
+site_choice: strongest  # or nearest: the response maximum nearest to the prediction
 spacing_fraction: 0.45
 min_spacing_px: 4.0
 site_step_px: 5.0

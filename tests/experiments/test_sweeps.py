@@ -16,6 +16,7 @@ from omegaconf import OmegaConf
 from suittrack.hydra_app import CONFIG_DIR
 
 SWEEPS = sorted(p.stem for p in (CONFIG_DIR / "sweep").glob("*.yaml") if not p.stem.startswith("_"))
+FRAMES = {"rigid_search_range": 100}   # the sweeps that run a whole sequence (30 frames of the walk otherwise)
 HAS_SUBMITIT = importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is not None
 
 
@@ -34,7 +35,7 @@ def test_sweep_composes(name):
     cfg = _compose([f"sweep={name}"])
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher") and cfg.hydra.launcher.n_jobs == 1
-    assert cfg.name == name and cfg.frames == 30 and not cfg.video
+    assert cfg.name == name and cfg.frames == FRAMES.get(name, 30) and not cfg.video
     assert cfg.hydra.sweep.dir == f"experiments/results/{name}"
     assert OmegaConf.to_container(cfg.hydra.sweep)["subdir"] == "runs/${hydra:job.override_dirname}"
     params = cfg.hydra.sweeper.params
@@ -44,6 +45,13 @@ def test_sweep_composes(name):
         for value in str(values).split(","):
             run = _compose([f"sweep={name}", f"{key}={value}"])   # every swept value composes
             assert str(OmegaConf.select(run, key)).lower() == value.strip().lower()
+
+
+def test_rigid_search_range_sweep_runs_the_rigid_mono_experiment():
+    cfg = _compose(["sweep=rigid_search_range"])
+    assert cfg.body.type == "rigid_cylinder" and cfg.rig.n == 1 and cfg.motion._target_ == "synth.motion.rigid"
+    assert cfg.tracker.edge_mode == "grey" and cfg.name == "rigid_search_range"
+    assert cfg.hydra.sweeper.params["tracker.search_range"] == "4,6,8,10,12,14,16"
 
 
 def test_sweep_after_experiment_and_full_length():
