@@ -314,11 +314,13 @@ def rigid(
     tilt_axis: tuple[float, float, float] = (1.0, 1.0, 0.0),
     profile: str = "min_jerk",
     round_trip: bool = False,
+    duration_frames: int | None = None,
     time_scale: float = 1.0,
 ) -> np.ndarray:
     """A smooth rigid motion of the root, from rest to rest; every joint angle stays 0.
 
-    At progress ``p`` (a :func:`smooth_profile` of ``s = time_scale * i / (T - 1)``; with ``round_trip`` the profile
+    At progress ``p`` (a :func:`smooth_profile` of ``s = time_scale * i / (n - 1)``, ``n = duration_frames`` or ``T``,
+    so frame ``i`` is the same pose whatever ``T``; with ``round_trip`` the profile
     of ``2 s`` and back, so the body returns to its start), the root is at ``start + p * translation`` and its
     rotation is ``R_tilt(p * tilt_deg) @ R_start @ R_z(p * spin_deg)``: a spin about the body's own z axis (a
     cylinder's axis) and a tilt about the world axis ``tilt_axis`` through the root (normalised; keep it
@@ -332,7 +334,9 @@ def rigid(
         spin_deg, tilt_deg: rotations at the end (or the far point), degrees.
         profile: ``min_jerk`` or ``raised_cosine``.
         round_trip: go and come back (rest at both ends and at the far point).
-        time_scale: play it this many times faster (the rest of the ``T`` frames holds the last pose).
+        duration_frames: frames the motion lasts (default ``T``, the whole sequence); a shorter sequence plays its
+            beginning, a longer one holds the last pose.
+        time_scale: play it this many times faster (the motion then lasts ``duration_frames / time_scale`` frames).
 
     Returns:
         ``(T, D)`` poses.
@@ -342,7 +346,10 @@ def rigid(
         raise SuitTrackError("motion=rigid: the body's root must have 6 DOF (body.root_dof: 6)")
     scale = _check_time_scale(time_scale)
     T = int(frames)
-    s = np.clip(scale * np.arange(T) / max(T - 1, 1), 0.0, 1.0)
+    n = T if duration_frames is None else int(duration_frames)
+    if n < 1:
+        raise SuitTrackError(f"motion.duration_frames: expected a positive number of frames, got {duration_frames}")
+    s = np.clip(scale * np.arange(T) / max(n - 1, 1), 0.0, 1.0)
     p = np.where(s <= 0.5, smooth_profile(2 * s, profile), smooth_profile(2 - 2 * s, profile)) if round_trip \
         else smooth_profile(s, profile)
     axis = np.asarray(tilt_axis, float).reshape(3)

@@ -10,4 +10,5 @@ tilt_deg: 15.0                     # about tilt_axis, through the root
 tilt_axis: [1.0, 1.0, 0.0]         # horizontal, 45 degrees between the camera's viewing direction and its side
 profile: min_jerk                  # or raised_cosine
 round_trip: false                  # true: out and back, at rest at both ends
-time_scale: 1.0
+duration_frames: null              # frames the motion lasts (null: the whole sequence; fewer frames play its start)
+time_scale: 1.0                    # k times faster: the motion lasts duration_frames / k frames, then holds

@@ -1,0 +1,62 @@
+"""The tracker on a rigid object: the grid cylinder of experiment=rigid_mono, one camera, rendered and tracked."""
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from suittrack.eval.metrics import evaluate
+from suittrack.hydra_app import CONFIG_DIR
+from suittrack.io.dataset import load_sequence
+from suittrack.tracker import Tracker
+
+
+def _experiment(overrides):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="run", overrides=["experiment=rigid_mono", *overrides])
+
+
+@pytest.fixture(scope="module")
+def rigid(tmp_path_factory):
+    """The first 10 frames of experiment=rigid_mono played twice as fast (the first fifth of its motion: 1.3 cm,
+    1.8 degrees about the axis, 0.7 about the horizontal axis) and the experiment's tracker options."""
+    from synth.generate import generate
+
+    cfg = _experiment([f"out={tmp_path_factory.mktemp('rigid') / 'data'}", "progress=false", "frames=10",
+                       "motion.duration_frames=100", "motion.time_scale=2"])
+    seq = load_sequence(generate(cfg))
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
+    return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)
+
+
+def test_the_dataset_is_one_camera_one_segment(rigid):
+    seq, images, _ = rigid
+    assert seq.body.num_dofs == 6 and seq.body.skeleton.segment_names == ["cylinder"] and len(seq.cameras) == 1
+    assert images.shape == (1, 10, 1, 480, 640)
+    assert seq.gt["joints"].shape == (10, 3, 3) and list(seq.gt["joint_names"]) == ["centre", "top", "bottom"]
+    assert np.allclose(seq.gt["pose"][0], [0, 0, 1, 0, 0, 0])
+
+
+def test_tracks_the_cylinder_within_tolerance(rigid):
+    seq, images, cfg = rigid
+    res = Tracker(seq.body, seq.cameras, cfg).track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
+    m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
+    assert m["frames_lost"] == 0
+    assert m["seg_trans_mean_mm"] < 3.0 and m["seg_rot_mean_deg"] < 0.3, (m["seg_trans_mean_mm"], m["seg_rot_mean_deg"])
+    assert m["seg_trans_max_mm"] < 6.0 and m["seg_rot_max_deg"] < 0.8
+
+
+def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
+    """Started one ring (5 cm) up the axis, every ring but the last lies on a ring: the height search of the
+    experiment (+-6 cm) moves the grid's end back onto the cylinder; the suit's +-3 cm cannot reach it and the pose
+    stays one ring off, with nothing in the residuals to show it."""
+    seq, images, cfg = rigid
+    start = torch.as_tensor(seq.gt["pose"][:1]).float().clone()
+    start[0, 2] += 0.05
+    frames = images[:, :3]
+    res = Tracker(seq.body, seq.cameras, cfg).track(frames, start)
+    assert abs(float(res.pose[0, -1, 2]) - seq.gt["pose"][2, 2]) < 0.003
+    slipped = Tracker(seq.body, seq.cameras, {**cfg, "coarse_vertical_m": 0.03}).track(frames, start)
+    assert abs(float(slipped.pose[0, -1, 2]) - seq.gt["pose"][2, 2] - 0.05) < 0.005
+    assert int(slipped.status[0].sum()) == 0   # not lost: a slip by one period leaves no residual
