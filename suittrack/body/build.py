@@ -153,7 +153,7 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
         raise SuitTrackError(f"body.root.dof: expected 6 (free) or 0 (fixed), got {root_dof}")
     if root_dof == 6 and ("position" in root or "rotation_deg" in root):
         raise SuitTrackError("body.root: position and rotation_deg are for a fixed root (dof: 0)")
-    root_T = _transform(root.get("position"), root.get("rotation_deg"), "body.root")
+    root_T = _transform(root.get("position"), root.get("rotation_deg"), "body.root", "position")
     specs = cfg.get("segments")
     if not isinstance(specs, Sequence) or isinstance(specs, str) or not specs:
         raise SuitTrackError("body.segments: expected a non-empty list of segments")
@@ -164,7 +164,7 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
             raise SuitTrackError(f"{where}: expected a mapping with name, shape and grid")
         _check_keys(sd, _SEGMENT_KEYS, where)
         name = str(_need(sd, "name", where))
-        frame = _transform(sd.get("origin"), sd.get("rotation_deg"), where)
+        frame = _transform(sd.get("origin"), sd.get("rotation_deg"), where, "origin")
         joint = None
         if sd.get("joint") is not None:
             joint = _joint(sd["joint"], frame[:3, 3], f"{where}.joint")
@@ -217,14 +217,14 @@ def _vector(v: Any, n: int, where: str) -> np.ndarray:
     return a
 
 
-def _transform(position: Any, rotation_deg: Any, where: str) -> np.ndarray:
-    """``(4, 4)`` from an origin and a rotation vector in degrees (both optional)."""
+def _transform(position: Any, rotation_deg: Any, where: str, position_key: str) -> np.ndarray:
+    """``(4, 4)`` from a position (the field ``position_key``) and a rotation vector in degrees (both optional)."""
     T = np.eye(4)
     if rotation_deg is not None:
         rv = np.radians(_vector(rotation_deg, 3, f"{where}.rotation_deg"))
         T[:3, :3] = rotvec_to_rotmat(torch.as_tensor(rv, dtype=torch.float64)).numpy()
     if position is not None:
-        T[:3, 3] = _vector(position, 3, f"{where}.origin" if "segments" in where else f"{where}.position")
+        T[:3, 3] = _vector(position, 3, f"{where}.{position_key}")
     return T
 
 

@@ -104,6 +104,11 @@ def test_general_tree_with_a_two_axis_joint(tmp_path):
     ({"type": "segments", "segments": [{"name": "a", "parent": "b", "shape": {"radius": 0.1, "height": 0.5},
                                         "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
      "body: skeleton: exactly one root segment"),
+    ({"type": "segments", "segments": [{"name": "a", "origin": [0, 0], "shape": {"radius": 0.1, "height": 0.5},
+                                        "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
+     "body.segments[0].origin: expected 3 finite numbers"),
+    ({"type": "segments", "root": {"dof": 6, "position": [0, 0, 1]}, "segments": [{"name": "a"}]},
+     "body.root: position and rotation_deg are for a fixed root"),
     ({"suit_height": 2.0}, "body config: unknown key 'suit_height'"),
 ])
 def test_bad_config_is_one_clear_error(cfg, needle):
