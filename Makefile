@@ -14,6 +14,7 @@ setup: $(VENV)/.installed
 
 demo: setup
 	$(BIN)/suittrack-run experiment=paper_walk out=outputs/paper_walk
+	$(BIN)/suittrack-export run=outputs/paper_walk/track format=[bvh,trc,csv,toml] out=outputs/paper_walk/exports
 
 test: setup
 	$(BIN)/python -m pytest
