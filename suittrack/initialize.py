@@ -434,7 +434,7 @@ def _limb_hypotheses(model: BodyModel, fitter: _ChamferFit, pose: torch.Tensor, 
                 if len(picked) == cfg.limb_hypotheses:
                     break
             out.append(hyps[picked])
-    return torch.cat(out)
+    return torch.cat(out) if out else pose.new_zeros((0, len(pose)))
 
 
 def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray, poses: torch.Tensor,
@@ -461,6 +461,8 @@ def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: 
     counts: list[int] = []
     for _ in range(cfg.limb_rounds):
         hyps = _limb_hypotheses(model, fitter, pose.double(), cfg)
+        if not len(hyps):  # a body without limbs (a rigid object)
+            break
         cand, out = _refine(model, cameras, images, valid, hyps, base, cfg, 0)
         explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
         counts += explained.tolist()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -19,6 +20,7 @@ from suittrack.initialize import (InitConfig, _angle_grid, _ChamferFit, _explain
 from suittrack.io.dataset import load_sequence
 
 FAST = {"rounds": 2, "gn_iters": 2}
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def _mpjpe_mm(model, pose, joints) -> float:
@@ -182,3 +184,18 @@ def test_a_frame_of_pure_noise_is_lost_and_tracking_recovers(tmp_path, tiny_data
     assert metrics["status"][1] == 1, "the noise frame must be reported lost"
     assert [e["frame"] for e in metrics["initialisations"]][:1] == [1] and not metrics["initialisations"][0]["ok"]
     assert max(per_frame[2:]) < 15.0, per_frame
+
+
+def test_limb_search_has_nothing_to_do_on_a_rigid_body():
+    """A one-segment body has no limbs: no hypotheses, and the search returns the pose it was given."""
+    import yaml
+
+    from suittrack.body.build import build_body
+    from suittrack.initialize import _limb_hypotheses
+
+    body = build_body(yaml.safe_load((CONFIGS / "body" / "rigid_cylinder.yaml").read_text()))
+    pose = body.skeleton.rest_pose(torch.float64)
+    fitter = _ChamferFit(body, np.random.default_rng(0).normal(size=(50, 3)) * 0.1, 0.05)
+    assert _limbs(body) == [] and _limb_hypotheses(body, fitter, pose, InitConfig()).shape == (0, 6)
+    found = _limb_search(body, None, None, None, [], fitter.points.numpy(), pose, 7, {"status": 0.0}, {}, InitConfig())
+    assert found["pose"] is pose and found["score"] == 7 and found["explained"] == []
