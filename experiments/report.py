@@ -119,9 +119,7 @@ def swept_keys(runs: list[dict], order: list[str] | None = None) -> list[str]:
 
 
 def _sort_key(value: Any) -> tuple:
-    if isinstance(value, bool):
-        return (0, float(value), "")
-    if isinstance(value, (int, float)):
+    if isinstance(value, (int, float)):  # bools too
         return (0, float(value), "")
     return (1, 0.0, repr(value))
 

@@ -60,6 +60,24 @@ def _fixed(p: np.ndarray) -> np.ndarray:
     return np.round(p * (1 << _SHIFT)).astype(np.int32)
 
 
+def _np(x: Any) -> np.ndarray:
+    """A tensor (any device) or array-like as a numpy array."""
+    return np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)
+
+
+def _curve_arrays(caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any
+                  ) -> tuple[np.ndarray, ...]:
+    """``pix (N, 2)`` float64, ``visible (N,)`` bool and ``segment, kind, line (N,)`` int64, checked; errors name
+    ``caller``."""
+    pix, visible = _np(pix).astype(np.float64), _np(visible).astype(bool)
+    segment, kind, line = (_np(a).astype(np.int64) for a in (segment, kind, line))
+    N = len(pix)
+    if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
+        raise SuitTrackError(f"{caller}: expected pix (N, 2) and visible, segment, kind, line (N,), got "
+                             f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
+    return pix, visible, segment, kind, line
+
+
 def draw_overlay(
     image: np.ndarray,
     pix: Any,
@@ -96,20 +114,14 @@ def draw_overlay(
     if image.dtype != np.uint8 or not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
         raise SuitTrackError(f"draw_overlay: image: expected (H, W) or (H, W, 3) uint8, got {image.shape} {image.dtype}")
     out = np.ascontiguousarray(np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image.copy())
-    tonp = lambda x: np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)  # noqa: E731
-    pix, visible = tonp(pix).astype(np.float64), tonp(visible).astype(bool)
-    segment, kind, line = (tonp(a).astype(np.int64) for a in (segment, kind, line))
-    N = len(pix)
-    if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
-        raise SuitTrackError(f"draw_overlay: expected pix (N, 2) and visible, segment, kind, line (N,), got "
-                             f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
-    for s, poly in visible_polylines(pix, visible, segment, kind, line, out.shape[:2]):
+    curves = _curve_arrays("draw_overlay", pix, visible, segment, kind, line)
+    for s, poly in _polylines(*curves, out.shape[:2]):
         cv2.polylines(out, [_fixed(poly).reshape(-1, 1, 2)], False, segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
     if joints_pix is not None:
-        jp = tonp(joints_pix).astype(np.float64).reshape(-1, 2)
+        jp = _np(joints_pix).astype(np.float64).reshape(-1, 2)
         jv = np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1)
         if joints_visible is not None:
-            jv &= tonp(joints_visible).astype(bool).reshape(-1)
+            jv &= _np(joints_visible).astype(bool).reshape(-1)
         jf = _fixed(np.where(np.isfinite(jp), jp, 0.0))
         for i, j in bones or []:
             if not (0 <= i < len(jp) and 0 <= j < len(jp)):
@@ -148,13 +160,13 @@ def visible_polylines(
     Returns:
         ``[(segment index, (K, 2) float64 pixels with K >= 2), ...]``, grouped by segment in increasing order.
     """
-    tonp = lambda x: np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)  # noqa: E731
-    pix, visible = tonp(pix).astype(np.float64), tonp(visible).astype(bool)
-    segment, kind, line = (tonp(a).astype(np.int64) for a in (segment, kind, line))
+    return _polylines(*_curve_arrays("visible_polylines", pix, visible, segment, kind, line), image_shape)
+
+
+def _polylines(pix: np.ndarray, visible: np.ndarray, segment: np.ndarray, kind: np.ndarray, line: np.ndarray,
+               image_shape: tuple[int, int] | None) -> list[tuple[int, np.ndarray]]:
+    """:func:`visible_polylines` on arrays already checked by :func:`_curve_arrays`."""
     N = len(pix)
-    if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
-        raise SuitTrackError(f"visible_polylines: expected pix (N, 2) and visible, segment, kind, line (N,), got "
-                             f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
     if N == 0:
         return []
     ok = visible & np.isfinite(pix).all(axis=1)
