@@ -266,9 +266,11 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
 
     Writes ``out`` (the model, ``suittrack-body/1``) and next to it ``<stem>_acquisition.npz`` (the 3-D crosses
     ``points (P, 3)``, their ``segment``, ``ring``, ``meridian`` labels, ``obs (P, V)``, ``residual (P, V)``,
-    ``links (L, 2)`` and the calibration ``pose``) and ``<stem>_wireframe.png`` (the recovered wireframe over
+    the detector ``bias (P, V, 2)`` subtracted from each observation, ``links (L, 2)`` and the calibration ``pose``) and ``<stem>_wireframe.png`` (the recovered wireframe over
     the first view); with ground truth in the folder also ``<stem>_report.md`` and ``<stem>_report.json``. Every
-    file is written under a temporary name and renamed when all are complete, the model last.
+    file is written under a temporary name and renamed when all are complete, the model last. With
+    ``acquire.debias_passes`` (the default) the acquisition's bias correction renders look-alike images of its
+    model (:func:`synth.render.capture_renderer`).
 
     Returns:
         The report's metrics (``{}`` without ground truth), plus ``seconds``.
@@ -287,7 +289,12 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
         raise SuitTrackError(f"frame={frame}: the capture has frames 0 to {seq.num_frames - 1}")
     images = [seq.read_view(v, frame) for v in range(seq.num_views)]
     start = time.perf_counter()
-    acq = run_acquire(seq.cameras, images, cfg, progress=progress)
+    renderer = None
+    if cfg.debias_passes:
+        from synth.render import capture_renderer
+
+        renderer = capture_renderer(seq.cameras, images, cfg.debias_blur_px)
+    acq = run_acquire(seq.cameras, images, cfg, progress=progress, renderer=renderer)
     seconds = time.perf_counter() - start
     stem = out.with_suffix("")
     files = {"npz": Path(f"{stem}_acquisition.npz"), "png": Path(f"{stem}_wireframe.png"),
@@ -299,7 +306,7 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     try:
         with open(tmp["npz"], "wb") as f:
             np.savez(f, points=acq.points, segment=acq.segment, ring=acq.ring, meridian=acq.meridian, obs=acq.obs,
-                     residual=acq.residual, links=acq.links, pose=acq.pose,
+                     residual=acq.residual, bias=acq.bias, links=acq.links, pose=acq.pose,
                      camera_names=np.array(seq.cameras.names))
         from suittrack.eval.acquisition import draw_wireframe, evaluate_acquisition, report_markdown
 

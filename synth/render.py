@@ -15,6 +15,7 @@ measure what it hides, then the whole scene).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -29,7 +30,8 @@ from suittrack.geometry.camera import Cameras
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, tube_mesh
 from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
 
-__all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "clutter_background", "import_pyrender"]
+__all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "appearance_levels", "capture_renderer", "clutter_background",
+           "import_pyrender"]
 
 _GL_PID: int | None = None  # the process that created this module's first OpenGL context
 
@@ -377,6 +379,59 @@ class SuitRenderer:
         state = dict(self.__dict__)
         state["_gl"], state["_pid"] = None, None  # GL contexts do not cross processes
         return state
+
+
+def appearance_levels(images: list[np.ndarray]) -> dict[str, float]:
+    """Estimate the grey levels of a capture of the suit, for rendering look-alike images.
+
+    The background is the commonest grey (it fills most of each frame), the suit the commonest grey darker than
+    the background by more than 30 levels, the lines the median of the greys brighter than halfway from the
+    background to white. A level with no pixels keeps :class:`RenderConfig`'s default.
+
+    Args:
+        images: ``V`` grey ``(H, W)`` uint8 images.
+
+    Returns:
+        ``background_level``, ``suit_level`` and ``line_level`` in ``[0, 1]``.
+    """
+    if not images:
+        raise SuitTrackError("appearance_levels: no images")
+    hist = sum(np.bincount(np.asarray(im, np.uint8).ravel(), minlength=256) for im in images)
+    default = RenderConfig()
+    background = int(np.argmax(hist))
+    dark = hist[:max(background - 30, 0)]
+    suit = int(np.argmax(dark)) if dark.sum() else round(default.suit_level * 255)
+    bright = hist[(background + 256) // 2:]
+    if bright.sum():
+        line = (background + 256) // 2 + int(np.searchsorted(np.cumsum(bright), bright.sum() / 2))
+    else:
+        line = round(default.line_level * 255)
+    return {"background_level": background / 255, "suit_level": suit / 255, "line_level": line / 255}
+
+
+def capture_renderer(cameras: Cameras, images: list[np.ndarray], blur_px: float = 0.0
+                     ) -> Callable[[BodyModel, np.ndarray], list[np.ndarray]]:
+    """A renderer of body models that look like a capture (flat shading, plain background, the capture's grey
+    levels from :func:`appearance_levels`), for the acquisition's bias correction
+    (:func:`suittrack.acquire.pipeline.debias`).
+
+    Args:
+        cameras: the capture's rig; images: its ``V`` grey ``(H, W)`` uint8 images; blur_px: Gaussian blur of the
+            renders, pixels (the capture's optical blur, where known).
+
+    Returns:
+        ``render(model, pose (D,)) -> V`` grey ``(H, W)`` uint8 images.
+    """
+    config = RenderConfig(shading="flat", background="plain", blur_px=blur_px, **appearance_levels(images))
+
+    def render(model: BodyModel, pose: np.ndarray) -> list[np.ndarray]:
+        renderer = SuitRenderer(model, cameras, config)
+        try:
+            return renderer.render(np.asarray(pose, float))[0]
+        finally:
+            renderer.close()
+
+    return render
 
 
 def _release(renderer) -> None:

@@ -13,3 +13,6 @@ model:                # ModelConfig
   min_component: 1
 assoc_px: [6.0, 4.0, 3.0, 3.0]
 assoc_mm: [25.0, 12.0, 8.0, 8.0]
+debias_passes: 2      # bias correction by synthesis (render the model, detect, subtract each cross's bias); 0: off
+debias_px: 2.0        # a rendered detection within this of its model cross's projection gives that cross's bias
+debias_blur_px: 0.0   # the capture's optical blur (Gaussian sigma, px), given to those renders

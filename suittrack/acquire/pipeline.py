@@ -11,13 +11,22 @@
    Gauss-Newton on the reprojection error, observations over ``matching.max_reproj_px`` dropped) and the model
    is rebuilt from these labelled crosses. The labels come from the model, so the grid's periodicity no longer
    matters: only the model's error (a few millimetres after the bootstrap) has to stay under half the spacing.
-5. The 3-D grid graph: two crosses are linked when they are neighbours on a ring or a meridian and some view
+5. *Bias correction by synthesis* (with a ``renderer``, ``debias_passes`` times): the detector is biased where the
+   grid is not a symmetric cross: a T-junction at a segment's end ring or at a silhouette, a cross seen at a
+   grazing angle, an oblique corner (measured: T's along their stem up to 1.3 px, at facing cos 0.4-0.6). The
+   bias depends on the local geometry, which the model now knows to a millimetre or two. So the model is
+   rendered at its calibration pose, the same detector is run on those images, and each rendered detection
+   matched to a model cross (same number of arms, within ``debias_px`` of its projection) gives that cross's
+   bias in that view: its detection minus its projection. The capture's detections are corrected by it and the
+   crosses re-triangulated; all but the last pass rebuild the model from them and measure again.
+6. The 3-D grid graph: two crosses are linked when they are neighbours on a ring or a meridian and some view
    links their detections.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,7 +44,11 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import hat
 
-__all__ = ["AcquireConfig", "Acquisition", "acquire", "align_segments", "associate", "measure", "grid_links", "model_crosses", "with_end_rings"]
+__all__ = ["AcquireConfig", "Acquisition", "Renderer", "acquire", "align_segments", "associate", "debias", "measure",
+           "grid_links", "model_crosses", "with_end_rings"]
+
+# renders a body model at a pose in every camera of the capture: ``V`` grey ``(H, W)`` uint8 images
+Renderer = Callable[[BodyModel, np.ndarray], list[np.ndarray]]
 
 
 @dataclass
@@ -50,6 +63,10 @@ class AcquireConfig:
             than three times its segment's median distance (at least this, at most ``max_assoc_mm``) is dropped.
         weak_assoc_px, weak_assoc_mm: the same for segments not measured yet (placed by the template).
         assoc_min_cos: facing threshold of the model's crosses for association.
+        debias_passes: bias-correction passes (step 5; 0 turns it off; it needs a renderer).
+        debias_px: largest distance from a model cross's projection to its rendered detection, pixels.
+        debias_blur_px: the capture's optical blur (Gaussian sigma, pixels) given to the renders that
+            :func:`synth.render.capture_renderer` builds for the CLI.
     """
 
     crosses: CrossConfig = field(default_factory=CrossConfig)
@@ -61,6 +78,9 @@ class AcquireConfig:
     weak_assoc_px: float = 8.0
     weak_assoc_mm: float = 60.0
     assoc_min_cos: float = 0.05
+    debias_passes: int = 2
+    debias_px: float = 2.0
+    debias_blur_px: float = 0.0
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any] | None) -> "AcquireConfig":
@@ -76,11 +96,20 @@ class AcquireConfig:
                     raise SuitTrackError(f"acquire.{key}: {exc}") from None
             elif key in ("assoc_px", "assoc_mm"):
                 kwargs[key] = tuple(float(x) for x in value)
-            elif key in ("max_assoc_mm", "weak_assoc_px", "weak_assoc_mm", "assoc_min_cos"):
+            elif key in ("max_assoc_mm", "weak_assoc_px", "weak_assoc_mm", "assoc_min_cos", "debias_px",
+                         "debias_blur_px"):
                 kwargs[key] = float(value)
+            elif key == "debias_passes":
+                kwargs[key] = int(value)
             else:
-                raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, "
-                                     "assoc_px, assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm or assoc_min_cos")
+                raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, assoc_px, "
+                                     "assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm, assoc_min_cos, debias_passes, "
+                                     "debias_px or debias_blur_px")
+        if kwargs.get("debias_passes", 0) < 0:
+            raise SuitTrackError(f"acquire.debias_passes: expected >= 0, got {kwargs['debias_passes']}")
+        if not kwargs.get("debias_px", 1.0) > 0 or not kwargs.get("debias_blur_px", 0.0) >= 0:
+            raise SuitTrackError("acquire.debias_px: expected > 0 and acquire.debias_blur_px: expected >= 0, got "
+                                 f"{kwargs.get('debias_px')} and {kwargs.get('debias_blur_px')}")
         return cls(**kwargs)
 
 
@@ -92,6 +121,8 @@ class Acquisition:
         model: the acquired body model; pose: ``(D,)`` its calibration pose in the capture.
         points: ``(P, 3)`` the final 3-D crosses; segment, ring, meridian: ``(P,)`` their labels in ``model``.
         obs: ``(P, V)`` detection index per view (``-1``: none); residual: ``(P, V)`` reprojection errors, px.
+        bias: ``(P, V, 2)`` the detector bias subtracted from each observation (step 5), pixels; NaN where none was
+            (no renderer, or no rendered detection matched).
         links: ``(L, 2)`` grid links between the points.
         detections: the per-view crosses; bootstrap: the model-free reconstruction of step 2.
         info: diagnostics of the model fits.
@@ -105,6 +136,7 @@ class Acquisition:
     meridian: np.ndarray
     obs: np.ndarray
     residual: np.ndarray
+    bias: np.ndarray
     links: np.ndarray
     detections: list[ViewCrosses]
     bootstrap: Reconstruction
@@ -281,14 +313,67 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
     nrm = gather_observations(obs, [undistort_normalized(cameras, v, det.xy) for v, det in enumerate(detections)])
     keep = np.nonzero((obs >= 0).sum(axis=1) >= cfg.min_views)[0]
     obs, xy, nrm = obs[keep], xy[keep], nrm[keep]
-    X = triangulate_dlt(cameras, nrm, obs >= 0)
+    good, X, obs, err = _refine_gated(cameras, triangulate_dlt(cameras, nrm, obs >= 0), xy, obs, cfg)
+    return keep[good], X, obs, err
+
+
+def _refine_gated(cameras: Cameras, X: np.ndarray, xy: np.ndarray, obs: np.ndarray, cfg: MatchConfig
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Refine points ``X (P, 3)`` on their observations ``xy (P, V, 2)`` (``obs (P, V)`` ``>= 0``), twice dropping
+    those over ``max_reproj_px``. Returns the indices of the points left with ``min_views`` views, their refined
+    points, obs and reprojection errors."""
+    xy, obs = xy.copy(), obs.copy()
+    xy[obs < 0] = np.nan
     for _ in range(2):
         X, err = refine_points(cameras, X, xy, obs >= 0, cfg.refine_iters)
         obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
         xy[obs < 0] = np.nan
-    good = (obs >= 0).sum(axis=1) >= cfg.min_views
+    good = np.nonzero((obs >= 0).sum(axis=1) >= cfg.min_views)[0]
     X, err = refine_points(cameras, X[good], xy[good], obs[good] >= 0, cfg.refine_iters)
-    return keep[good], X, obs[good], err
+    return good, X, obs[good], err
+
+
+def debias(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], points: np.ndarray,
+           obs: np.ndarray, labels: tuple[np.ndarray, np.ndarray, np.ndarray], renderer: Renderer,
+           cfg: AcquireConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Correct the detector's bias by synthesis and re-triangulate (step 5 of the module docstring).
+
+    Args:
+        model, pose: the acquired model and its calibration pose ``(D,)``, whose numbering ``labels`` use.
+        cameras, detections: the capture's rig and its ``V`` per-view crosses.
+        points: ``(P, 3)`` triangulated crosses; obs: ``(P, V)`` their detections (``-1``: none).
+        labels: ``segment, ring, meridian``, each ``(P,)``, of the points in ``model``.
+        renderer: renders ``model`` at ``pose`` in every camera.
+        cfg: ``debias_px`` and the matching thresholds.
+
+    Returns:
+        ``keep (P',)`` indices of the points left (``matching.min_views`` views within ``max_reproj_px``), their
+        re-triangulated points ``(P', 3)``, obs ``(P', V)``, reprojection errors ``(P', V)`` and the subtracted bias
+        ``(P', V, 2)`` (NaN where no rendered detection matched: that observation is used as detected).
+    """
+    images = renderer(model, pose)
+    if len(images) != len(cameras):
+        raise SuitTrackError(f"acquisition: the renderer gave {len(images)} images for {len(cameras)} cameras")
+    rendered = [detect_crosses(np.asarray(im), cfg.crosses) for im in images]
+    seg, ring, mer = labels
+    sizes = [len(sg.grid.rings) * len(sg.grid.meridians) for sg in model.suit.segments]
+    base = np.concatenate([[0], np.cumsum(sizes)])
+    counts = np.array([len(sg.grid.meridians) for sg in model.suit.segments])
+    proj = cameras.to(dtype=torch.float64).project(torch.from_numpy(model_crosses(model, pose)))[0].numpy()
+    proj = proj[:, base[seg] + ring * counts[seg] + mer]  # (V, P, 2)
+    xy = gather_observations(obs, [det.xy for det in detections])
+    bias = np.full(xy.shape, np.nan)
+    for v, (det, ren) in enumerate(zip(detections, rendered)):
+        ids = np.nonzero(obs[:, v] >= 0)[0]
+        if len(ids) == 0 or len(ren) == 0:
+            continue
+        d = np.linalg.norm(proj[v, ids][:, None] - ren.xy[None], axis=-1)  # mutual nearest, same kind of cross
+        bd, bc = d.argmin(axis=1), d.argmin(axis=0)
+        ok = ((bc[bd] == np.arange(len(ids))) & (d[np.arange(len(ids)), bd] < cfg.debias_px)
+              & (ren.arms[bd] == det.arms[obs[ids, v]]))
+        bias[ids[ok], v] = ren.xy[bd[ok]] - proj[v, ids[ok]]
+    good, X, obs, err = _refine_gated(cameras, points, xy - np.nan_to_num(bias), obs, cfg.matching)
+    return good, X, obs, err, bias[good]
 
 
 def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], cfg: AcquireConfig,
@@ -325,7 +410,7 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
 
 
 def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig | None = None,
-            progress: bool = False) -> Acquisition:
+            progress: bool = False, renderer: Renderer | None = None) -> Acquisition:
     """Acquire the suit model from one multi-view frame of the calibration pose (module docstring).
 
     Args:
@@ -333,6 +418,8 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         images: ``V`` grey images ``(H, W)`` uint8, one per camera.
         cfg: :class:`AcquireConfig`.
         progress: print one line per stage.
+        renderer: renders a body model at a pose in every camera, for the bias correction (step 5); ``None``
+            skips it (the CLI passes :func:`synth.render.capture_renderer`).
 
     Returns:
         The :class:`Acquisition`.
@@ -383,7 +470,21 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
         raise SuitTrackError(f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
                              "pass acquire.model.forward=[x, y, z], the direction the person faces")
-    X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, am.info["weak_segments"],
-                                          len(cfg.assoc_px) - 1)
+    weak, last = am.info["weak_segments"], len(cfg.assoc_px) - 1
+    X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, weak, last)
+    bias = np.full(obs.shape + (2,), np.nan)
+    passes = cfg.debias_passes if renderer is not None else 0
+    for k in range(passes):
+        keep, X, obs, err, bias = debias(am.model, am.pose, cameras, detections, X, obs, (seg, ring, mer), renderer, cfg)
+        seg, ring, mer = seg[keep], ring[keep], mer[keep]
+        say(f"bias correction {k + 1}: {len(X)} crosses, {np.isfinite(bias[..., 0]).sum()} of "
+            f"{(obs >= 0).sum()} observations corrected, median reprojection error {np.nanmedian(err):.3f} px")
+        if k + 1 < passes:  # a model from the corrected crosses, and its crosses measured again
+            counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
+            mcounts = {sg.name: len(sg.grid.meridians) for sg in am.model.suit.segments}
+            am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer,
+                                                                          "ring_count": counts, "meridian_count": mcounts})
+            info[f"debias{k + 1}"] = am.info
+            X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, weak, last)
     links = grid_links(seg, ring, mer, obs, am.model, detections)
-    return Acquisition(am.model, am.pose, X, seg, ring, mer, obs, err, links, detections, boot, info)
+    return Acquisition(am.model, am.pose, X, seg, ring, mer, obs, err, bias, links, detections, boot, info)
