@@ -373,7 +373,18 @@ def debias(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: lis
               & (ren.arms[bd] == det.arms[obs[ids, v]]))
         bias[ids[ok], v] = ren.xy[bd[ok]] - proj[v, ids[ok]]
     good, X, obs, err = _refine_gated(cameras, points, xy - np.nan_to_num(bias), obs, cfg.matching)
-    return good, X, obs, err, bias[good]
+    bias = bias[good]
+    bias[obs < 0] = np.nan
+    return good, X, obs, err, bias
+
+
+def _rebuild(model: BodyModel, X: np.ndarray, seg: np.ndarray, ring: np.ndarray, mer: np.ndarray,
+             cfg: ModelConfig) -> AcquiredModel:
+    """The model rebuilt from crosses ``X (P, 3)`` labelled in ``model``'s numbering."""
+    counts = {sg.name: len(sg.grid.rings) for sg in model.suit.segments}
+    mcounts = {sg.name: len(sg.grid.meridians) for sg in model.suit.segments}
+    return build_model(X, np.zeros((0, 2), np.int64), cfg, {"segment": seg, "ring": ring, "meridian": mer,
+                                                            "ring_count": counts, "meridian_count": mcounts})
 
 
 def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], cfg: AcquireConfig,
@@ -453,10 +464,7 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         probe = with_end_rings(am.model, am.info["weak_segments"])
         X, obs, err, seg, ring, mer = measure(probe, am.pose, cameras, detections, cfg, am.info["weak_segments"], k,
                                               _added_rings(am.model, probe))
-        counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
-        mcounts = {sg.name: len(sg.grid.meridians) for sg in am.model.suit.segments}
-        am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer,
-                                                                      "ring_count": counts, "meridian_count": mcounts})
+        am = _rebuild(am.model, X, seg, ring, mer, cfg.model)
         info[f"pass{k + 1}"] = am.info
         say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
             f"rings {am.info['rings']}")
@@ -480,10 +488,7 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         say(f"bias correction {k + 1}: {len(X)} crosses, {np.isfinite(bias[..., 0]).sum()} of "
             f"{(obs >= 0).sum()} observations corrected, median reprojection error {np.nanmedian(err):.3f} px")
         if k + 1 < passes:  # a model from the corrected crosses, and its crosses measured again
-            counts = {sg.name: len(sg.grid.rings) for sg in am.model.suit.segments}
-            mcounts = {sg.name: len(sg.grid.meridians) for sg in am.model.suit.segments}
-            am = build_model(X, np.zeros((0, 2), np.int64), cfg.model, {"segment": seg, "ring": ring, "meridian": mer,
-                                                                          "ring_count": counts, "meridian_count": mcounts})
+            am = _rebuild(am.model, X, seg, ring, mer, cfg.model)
             info[f"debias{k + 1}"] = am.info
             X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, weak, last)
     links = grid_links(seg, ring, mer, obs, am.model, detections)
