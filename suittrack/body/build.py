@@ -1,4 +1,5 @@
-"""Body models from a ``body/`` config: the humanoid suit, a rigid grid cylinder, any tree of segments, or a file.
+"""Body models from a ``body/`` config: the humanoid suit, a rigid grid cylinder or box, any tree of segments, or a
+file.
 
 The config's ``type`` picks the builder (the generator and ``suittrack-run`` call :func:`build_body` on the
 ``body`` group):
@@ -9,6 +10,12 @@ The config's ``type`` picks the builder (the generator and ``suittrack-run`` cal
   (or ``[rx, ry]``), ``height``, ``rings`` (count) every ``ring_spacing`` metres centred on the height,
   ``meridians`` (count), ``line_width``, ``root_dof``. Local frame: origin at the cylinder's centre, z along
   its axis. Named points ``centre``, ``top`` and ``bottom`` (on the axis) are its evaluation joints.
+* ``type: rigid_box`` - one grid-printed box (:func:`build_rigid_box`): ``size`` ``[x, y, z]`` (full side lengths),
+  ``rings`` every ``ring_spacing`` metres centred on the height, ``meridians`` (count, evenly spaced along the
+  perimeter from ``meridian_offset_deg``; phi is linear in perimeter length, so 20 meridians on a 0.3 x 0.2 m box
+  are 5 cm apart and an offset of 9 degrees puts every corner midway between two), ``line_width``, ``root_dof``.
+  Local frame: origin at the box's centre, z along its height, x across its ``size[0]``. Points ``centre``,
+  ``top``, ``bottom`` (on the axis).
 * ``type: segments`` - any kinematic tree (:func:`build_segments`).
 * ``type: file`` + ``path`` - any ``body.json`` (``suittrack-body/1``).
 
@@ -26,17 +33,23 @@ import torch
 
 from suittrack.body.model import BodyModel, load_body
 from suittrack.body.skeleton import Joint, Segment, Skeleton
-from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
+from suittrack.body.suit import SHAPE_KINDS, SegmentGrid, SegmentShape, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotvec_to_rotmat
 
-__all__ = ["build_body", "build_segments", "build_rigid_cylinder", "BODY_TYPES", "RIGID_CYLINDER_DEFAULTS"]
+__all__ = ["build_body", "build_segments", "build_rigid_cylinder", "build_rigid_box", "BODY_TYPES",
+           "RIGID_CYLINDER_DEFAULTS", "RIGID_BOX_DEFAULTS"]
 
-BODY_TYPES = ("humanoid", "rigid_cylinder", "segments", "file")
+BODY_TYPES = ("humanoid", "rigid_cylinder", "rigid_box", "segments", "file")
 
 RIGID_CYLINDER_DEFAULTS: dict[str, Any] = {
     "name": "rigid_cylinder", "radius": 0.15, "height": 0.6, "rings": 12, "ring_spacing": 0.05,
     "meridians": 16, "meridian_offset_deg": 0.0, "line_width": 0.012, "root_dof": 6,
+}
+
+RIGID_BOX_DEFAULTS: dict[str, Any] = {
+    "name": "rigid_box", "size": [0.3, 0.2, 0.5], "rings": 10, "ring_spacing": 0.05,
+    "meridians": 20, "meridian_offset_deg": 9.0, "line_width": 0.012, "root_dof": 6,
 }
 
 
@@ -57,6 +70,8 @@ def build_body(config: Mapping[str, Any] | None = None) -> BodyModel:
         return build_humanoid(cfg)
     if kind == "rigid_cylinder":
         return build_rigid_cylinder(cfg)
+    if kind == "rigid_box":
+        return build_rigid_box(cfg)
     if kind == "segments":
         return build_segments(cfg)
     if kind == "file":
@@ -108,9 +123,52 @@ def build_rigid_cylinder(config: Mapping[str, Any] | None = None) -> BodyModel:
     })
 
 
+def build_rigid_box(config: Mapping[str, Any] | None = None) -> BodyModel:
+    """A one-segment body: a grid-printed box.
+
+    Args:
+        config: overrides of :data:`RIGID_BOX_DEFAULTS`: ``size`` (``[x, y, z]`` side lengths, metres), ``rings``
+            (count, every ``ring_spacing`` metres, centred on the height), ``meridians`` (count, evenly spaced in
+            perimeter length from ``meridian_offset_deg``), ``line_width``, ``root_dof`` (6: free, 0: fixed at the
+            origin).
+
+    Returns:
+        The body model: segment ``box`` with its frame's origin at the box's centre, z along its height and
+        half-widths ``size[0] / 2`` along x, ``size[1] / 2`` along y; points ``centre``, ``top``, ``bottom``.
+    """
+    cfg = dict(RIGID_BOX_DEFAULTS)
+    _check_keys(config or {}, set(RIGID_BOX_DEFAULTS), "body")
+    cfg.update(config or {})
+    try:
+        size = np.asarray(cfg["size"], float).reshape(-1)
+    except (TypeError, ValueError):
+        size = np.zeros(0)
+    if size.shape != (3,) or not (np.isfinite(size).all() and (size > 0).all()):
+        raise SuitTrackError(f"body.size: expected the box's side lengths [x, y, z] > 0 metres, got {cfg['size']!r}")
+    n_rings, spacing = int(cfg["rings"]), float(cfg["ring_spacing"])
+    if n_rings < 2 or not spacing > 0 or (n_rings - 1) * spacing > size[2] + 1e-9:
+        raise SuitTrackError(f"body.rings: {n_rings} rings every {spacing} m do not fit on a box {size[2]} m high "
+                             "(expected rings >= 2, ring_spacing > 0)")
+    if int(cfg["root_dof"]) not in (0, 6):
+        raise SuitTrackError(f"body.root_dof: expected 6 (free) or 0 (fixed at the origin), got {cfg['root_dof']}")
+    half = float(size[2]) / 2
+    return build_segments({
+        "name": cfg["name"], "root": {"dof": int(cfg["root_dof"])},
+        "segments": [{"name": "box",
+                      "shape": {"type": "box", "half_width": [float(size[0]) / 2, float(size[1]) / 2],
+                                "height": [-half, half]},
+                      "grid": {"rings": n_rings, "ring_spacing": spacing, "meridians": int(cfg["meridians"]),
+                               "meridian_offset_deg": float(cfg["meridian_offset_deg"]),
+                               "line_width": float(cfg["line_width"])}}],
+        "points": {"centre": {"segment": "box", "local": [0.0, 0.0, 0.0]},
+                   "top": {"segment": "box", "local": [0.0, 0.0, half]},
+                   "bottom": {"segment": "box", "local": [0.0, 0.0, -half]}},
+    })
+
+
 _SEGMENT_KEYS = {"name", "parent", "origin", "rotation_deg", "joint", "shape", "grid"}
 _JOINT_KEYS = {"name", "center", "axes", "dof_names", "limits_deg"}
-_SHAPE_KEYS = {"type", "profile", "radius", "height"}
+_SHAPE_KEYS = {"type", "profile", "radius", "half_width", "height"}
 _GRID_KEYS = {"rings", "ring_spacing", "meridians", "meridian_offset_deg", "line_width"}
 
 
@@ -127,6 +185,8 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
             rotation_deg: [0, 0, 0]       # the frame's rotation vector in rest-root coordinates (default none)
             shape: {type: cylinder, radius: 0.1, height: [0, 0.5]}    # or radius: [rx, ry], or
                                                                       # profile: [[h, rx, ry], ...] (local z = h)
+                                                 # or {type: box, half_width: [ax, ay], height: [h0, h1]}, or
+                                                 # {type: box, profile: [[h0, ax, ay], [h1, ax, ay]]} (a frustum)
             grid: {rings: 6, ring_spacing: 0.08, meridians: 8, line_width: 0.016}  # or rings/meridians as lists
                                                                                    # (heights m, angles deg)
           - name: arm
@@ -136,7 +196,8 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
             ...
         points: {tip: {segment: arm, local: [0, 0, 0.4]}}   # evaluation points (default: every segment's origin)
 
-    Joint axes are unit vectors in rest-root coordinates (one revolute DOF each, applied in order); ``center``
+    A box's meridians given as a count are evenly spaced in its perimeter length (its ``phi``,
+    :class:`~suittrack.body.suit.BoxShape`). Joint axes are unit vectors in rest-root coordinates (one revolute DOF each, applied in order); ``center``
     defaults to the segment's ``origin``; ``limits_deg`` defaults to +-180 degrees. Rings given as a count are
     spaced ``ring_spacing`` apart and centred on the shape's height range; meridians as a count are equally
     spaced from ``meridian_offset_deg``.
@@ -245,26 +306,32 @@ def _joint(jd: Any, origin: np.ndarray, where: str) -> Joint:
         raise SuitTrackError(f"{where}: {exc}") from None
 
 
-def _shape(sd: Any, where: str) -> CylinderShape:
+def _shape(sd: Any, where: str) -> SegmentShape:
     _check_keys(sd, _SHAPE_KEYS, where)
-    if sd.get("type", "cylinder") != "cylinder":
-        raise SuitTrackError(f"{where}.type: expected 'cylinder' (tapered elliptic cylinder), got {sd.get('type')!r}")
+    kind = sd.get("type", "cylinder")
+    if kind not in SHAPE_KINDS:
+        raise SuitTrackError(f"{where}.type: expected 'cylinder' (tapered elliptic cylinder) or 'box' (rectangular "
+                             f"frustum), got {kind!r}")
+    size_key, wrong_key = ("radius", "half_width") if kind == "cylinder" else ("half_width", "radius")
+    if sd.get(wrong_key) is not None:
+        raise SuitTrackError(f"{where}.{wrong_key}: not a field of a {kind} (give {size_key}, or profile)")
     if sd.get("profile") is not None:
-        if sd.get("radius") is not None or sd.get("height") is not None:
-            raise SuitTrackError(f"{where}: give either profile or radius and height, not both")
-        return CylinderShape(sd["profile"])
-    radius = _need(sd, "radius", where)
+        if sd.get(size_key) is not None or sd.get("height") is not None:
+            raise SuitTrackError(f"{where}: give either profile or {size_key} and height, not both")
+        return SHAPE_KINDS[kind](sd["profile"])
+    radius = _need(sd, size_key, where)
     r = np.asarray(radius, float).reshape(-1)
     r = np.repeat(r, 2) if r.size == 1 else r
     h = np.asarray(_need(sd, "height", where), float).reshape(-1)
     h = np.array([0.0, h[0]]) if h.size == 1 else h
     if r.shape != (2,) or h.shape != (2,):
-        raise SuitTrackError(f"{where}: radius: a number or [rx, ry]; height: a length or [h0, h1], got {radius!r}, "
+        pair = "[rx, ry]" if kind == "cylinder" else "[ax, ay]"
+        raise SuitTrackError(f"{where}: {size_key}: a number or {pair}; height: a length or [h0, h1], got {radius!r}, "
                              f"{sd.get('height')!r}")
-    return CylinderShape([[h[0], r[0], r[1]], [h[1], r[0], r[1]]])
+    return SHAPE_KINDS[kind]([[h[0], r[0], r[1]], [h[1], r[0], r[1]]])
 
 
-def _grid(gd: Any, shape: CylinderShape, where: str) -> SegmentGrid:
+def _grid(gd: Any, shape: SegmentShape, where: str) -> SegmentGrid:
     _check_keys(gd, _GRID_KEYS, where)
     rings = _need(gd, "rings", where)
     if isinstance(rings, (int, np.integer)) and not isinstance(rings, bool):

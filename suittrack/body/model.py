@@ -7,12 +7,14 @@
      "segments": [{"name", "parent", "frame": 4x4 (rest, in rest-root coordinates),
                    "offset": [3] (joint centre relative to the parent's joint centre, informative),
                    "joint": null | {"name", "center", "axes", "dof_names", "limits"},
-                   "shape": {"type": "cylinder", "profile": [[h, rx, ry], ...]},
+                   "shape": {"type": "cylinder", "profile": [[h, rx, ry], ...]}
+                            | {"type": "box", "profile": [[h0, ax, ay], [h1, ax, ay]]},
                    "grid": {"rings": [...], "meridians": [...], "line_width": m}}, ...],
      "points": {"pelvis": {"segment": "torso", "local": [x, y, z]}, ...}}
 
-Units are metres and radians. Any tree works: the 24-DOF suit and a one-segment rigid object are both
-instances.
+A shape is a tapered elliptic cylinder (radii) or a rectangular frustum (half-widths, two knots), both about the
+segment's local z axis (:mod:`suittrack.body.suit`). Units are metres and radians. Any tree works: the 24-DOF
+suit and a one-segment rigid object are both instances.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from suittrack.body.skeleton import Joint, Segment, Skeleton
-from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
+from suittrack.body.suit import SegmentGrid, Suit, SuitSegment, shape_from_dict
 from suittrack.errors import SuitTrackError
 
 __all__ = ["BodyModel", "load_body", "save_body", "FORMAT"]
@@ -68,7 +70,7 @@ class BodyModel:
             segs.append({
                 "name": s.name, "parent": s.parent, "frame": s.frame.tolist(),
                 "offset": (center - parent_center).tolist(), "joint": joint,
-                "shape": {"type": "cylinder", "profile": dress.shape.profile.tolist()},
+                "shape": dress.shape.to_dict(),
                 "grid": {"rings": dress.grid.rings.tolist(), "meridians": dress.grid.meridians.tolist(),
                          "line_width": float(dress.grid.line_width)},
             })
@@ -103,11 +105,9 @@ class BodyModel:
                                   need(jd, "axes", f"{where}.joint"), list(need(jd, "dof_names", f"{where}.joint")),
                                   need(jd, "limits", f"{where}.joint"))
                 segments.append(Segment(name, sd.get("parent"), joint, need(sd, "frame", where)))
-                shape = need(sd, "shape", where)
-                if shape.get("type") != "cylinder":
-                    raise SuitTrackError(f"{source}: {where}.shape.type: expected 'cylinder', got {shape.get('type')!r}")
+                shape = shape_from_dict(need(sd, "shape", where), f"{where}.shape")
                 gd = need(sd, "grid", where)
-                dresses.append(SuitSegment(name, CylinderShape(need(shape, "profile", f"{where}.shape")),
+                dresses.append(SuitSegment(name, shape,
                                            SegmentGrid(need(gd, "rings", f"{where}.grid"),
                                                        need(gd, "meridians", f"{where}.grid"),
                                                        float(need(gd, "line_width", f"{where}.grid")))))

@@ -1,4 +1,5 @@
-"""Body models from configs: the humanoid unchanged, the rigid cylinder, a general tree, a file, and bad configs."""
+"""Body models from configs: the humanoid unchanged, the rigid cylinder and box, a general tree (boxes and cylinders
+mixed), a file, and bad configs."""
 
 import hashlib
 import json
@@ -58,6 +59,42 @@ def test_rigid_cylinder_fixed_root_and_elliptic():
     assert np.allclose(model.suit.segments[0].shape.profile[:, 1:], [[0.2, 0.1], [0.2, 0.1]])
 
 
+def test_rigid_box_from_its_config(tmp_path):
+    model = build_body(_body_config("rigid_box"))
+    sk, seg = model.skeleton, model.suit.segments[0]
+    assert model.name == "rigid_box" and model.num_dofs == 6 and sk.segment_names == ["box"]
+    assert seg.shape.kind == "box" and np.allclose(seg.shape.profile, [[-0.25, 0.15, 0.1], [0.25, 0.15, 0.1]])
+    assert np.allclose(seg.grid.rings, -0.225 + 0.05 * np.arange(10)) and seg.grid.line_width == 0.012
+    assert np.allclose(seg.grid.meridians, np.radians(9.0 + 18.0 * np.arange(20)))
+    # 5 cm apart along the 1 m perimeter; every corner midway between two meridians (2.5 cm from each)
+    corners = np.degrees(seg.shape.corner_phi(0.0))
+    gaps = np.abs(corners[:, None] - np.degrees(seg.grid.meridians)[None]).min(1)
+    assert np.allclose(gaps, 9.0)
+    assert sk.point_names == ["centre", "top", "bottom"]
+    pose = torch.tensor([1.0, 2.0, 3.0, math.pi / 2, 0.0, 0.0], dtype=torch.float64)
+    assert torch.allclose(sk.point_positions(pose), torch.tensor([[1.0, 2, 3], [1, 1.75, 3], [1, 2.25, 3]], dtype=torch.float64))
+    save_body(model, tmp_path / "body.json")
+    assert build_body({"type": "file", "path": str(tmp_path / "body.json")}).to_dict() == model.to_dict()
+    fixed = build_body({"type": "rigid_box", "size": [0.4, 0.4, 0.2], "rings": 3, "ring_spacing": 0.05, "root_dof": 0})
+    assert fixed.num_dofs == 0 and np.allclose(fixed.suit.segments[0].shape.profile, [[-0.1, 0.2, 0.2], [0.1, 0.2, 0.2]])
+
+
+def test_a_tree_of_boxes_and_cylinders(tmp_path):
+    grid = {"rings": 3, "ring_spacing": 0.1, "meridians": 8, "line_width": 0.01}
+    model = build_body({"type": "segments", "name": "lamp", "segments": [
+        {"name": "base", "shape": {"type": "box", "half_width": [0.2, 0.1], "height": [0, 0.3]}, "grid": grid},
+        {"name": "pole", "parent": "base", "origin": [0, 0, 0.3], "joint": {"name": "swivel", "axes": [[0, 0, 1]]},
+         "shape": {"radius": 0.03, "height": 0.5}, "grid": grid},
+        {"name": "head", "parent": "pole", "origin": [0, 0, 0.8], "joint": {"name": "nod", "axes": [[0, 1, 0]]},
+         "shape": {"type": "box", "profile": [[0, 0.08, 0.06], [0.2, 0.04, 0.06]]}, "grid": grid}]})
+    assert [s.shape.kind for s in model.suit.segments] == ["box", "cylinder", "box"]
+    assert np.allclose(model.suit.segments[0].shape.profile, [[0, 0.2, 0.1], [0.3, 0.2, 0.1]])
+    assert model.num_dofs == 8 and model.skeleton.dof_names[6:] == ["swivel_0", "nod_0"]
+    save_body(model, tmp_path / "lamp.json")
+    back = load_body(tmp_path / "lamp.json")
+    assert back.to_dict() == model.to_dict() and [s.shape.kind for s in back.suit.segments] == ["box", "cylinder", "box"]
+
+
 def test_general_tree_with_a_two_axis_joint(tmp_path):
     cfg = {"type": "segments", "name": "arm",
            "root": {"dof": 0, "position": [0.0, 0.0, 1.0]},
@@ -85,7 +122,7 @@ def test_general_tree_with_a_two_axis_joint(tmp_path):
 
 
 @pytest.mark.parametrize("cfg, needle", [
-    ({"type": "box"}, "body.type: expected one of humanoid, rigid_cylinder, segments, file, got 'box'"),
+    ({"type": "box"}, "body.type: expected one of humanoid, rigid_cylinder, rigid_box, segments, file, got 'box'"),
     ({"type": "rigid_cylinder", "radus": 0.1}, "body: unknown key(s) ['radus']"),
     ({"type": "rigid_cylinder", "rings": 20}, "20 rings every 0.05 m do not fit"),
     ({"type": "rigid_cylinder", "height": -1}, "radius and height must be > 0"),
@@ -95,9 +132,27 @@ def test_general_tree_with_a_two_axis_joint(tmp_path):
     ({"type": "segments", "segments": []}, "body.segments: expected a non-empty list"),
     ({"type": "segments", "segments": [{"name": "a", "shape": {"radius": 0.1, "height": 0.5}}]},
      "body.segments[0]: missing 'grid'"),
+    ({"type": "segments", "segments": [{"name": "a", "shape": {"type": "sphere", "radius": 0.1, "height": 0.5},
+                                        "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
+     "body.segments[0].shape.type: expected 'cylinder' (tapered elliptic cylinder) or 'box'"),
     ({"type": "segments", "segments": [{"name": "a", "shape": {"type": "box", "radius": 0.1, "height": 0.5},
                                         "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
-     "body.segments[0].shape.type: expected 'cylinder'"),
+     "body.segments[0].shape.radius: not a field of a box (give half_width, or profile)"),
+    ({"type": "segments", "segments": [{"name": "a", "shape": {"radius": 0.1, "half_width": 0.1, "height": 0.5},
+                                        "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
+     "body.segments[0].shape.half_width: not a field of a cylinder"),
+    ({"type": "segments", "segments": [{"name": "a", "shape": {"type": "box", "half_width": [0.1, 0.2, 0.3], "height": 0.5},
+                                        "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
+     "body.segments[0].shape: half_width: a number or [ax, ay]"),
+    ({"type": "segments", "segments": [{"name": "a", "shape": {"type": "box", "profile": [[0, 0.1, 0.1], [0.2, 0.1, 0.1],
+                                                                                         [0.3, 0.1, 0.1]]},
+                                        "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 4, "line_width": 0.01}}]},
+     "body.segments[0]: shape.profile: a box has exactly 2 knots"),
+    ({"type": "rigid_box", "size": [0.3, 0.2]}, "body.size: expected the box's side lengths [x, y, z] > 0 metres"),
+    ({"type": "rigid_box", "size": [0.3, -0.2, 0.5]}, "body.size: expected the box's side lengths"),
+    ({"type": "rigid_box", "rings": 12}, "body.rings: 12 rings every 0.05 m do not fit on a box 0.5 m high"),
+    ({"type": "rigid_box", "radius": 0.1}, "body: unknown key(s) ['radius']"),
+    ({"type": "rigid_box", "root_dof": 1}, "body.root_dof: expected 6 (free) or 0"),
     ({"type": "segments", "segments": [{"name": "a", "shape": {"radius": 0.1, "height": 0.5},
                                         "grid": {"rings": 2, "ring_spacing": 0.1, "meridians": 2, "line_width": 0.01}}]},
      "body.segments[0].grid: grid.meridians: expected >= 3"),
