@@ -2,11 +2,16 @@
 
 Conventions (DESIGN.md): metres, world frame right-handed with Z up; ``frames`` are the rigid
 world-from-local segment transforms of :meth:`Skeleton.segment_transforms`, ``(*, S, 4, 4)``; every segment's
-solid is its tapered elliptic cylinder of :mod:`suittrack.body.suit` in segment-local coordinates,
+solid is its shape of :mod:`suittrack.body.suit` in segment-local coordinates, end caps included: a tapered
+elliptic cylinder
 
     {(x, y, h) : h0 <= h <= h1, (x / rx(h))^2 + (y / ry(h))^2 <= 1},
 
-end caps included, with ``rx, ry`` piecewise linear in ``h`` (the profile). A site ``X`` is *visible* from a
+with ``rx, ry`` piecewise linear in ``h`` (the profile), or a box (rectangular frustum)
+
+    {(x, y, h) : h0 <= h <= h1, |x| <= ax(h), |y| <= ay(h)},
+
+``ax, ay`` linear in ``h``. Cylinders and boxes mix freely in one body. A site ``X`` is *visible* from a
 camera centre ``C`` when it faces the camera (``dot(n, unit(C - X)) > min_cos``) and no segment's solid,
 its own included, meets the segment from ``C`` to ``X`` before the ray parameter ``|X - C| - eps``.
 
@@ -23,6 +28,9 @@ by more than ``max_aspect_step`` (log) is cut into several pieces (:meth:`ShapeT
    aspect is taken at mid-range, then again at that point (one fixed-point step).
 4. The exact solid is tested at four candidate points: the two ends of the clipped range (rays entering
    through an end cap or a slab boundary) and the two minimisers.
+5. A box piece is convex and bounded by six planes: its pairs are clipped (after step 2's caps and range) by
+   the four side half-spaces ``+-x <= ax(h)``, ``+-y <= ay(h)``, each linear along the ray (Kay-Kajiya slabs),
+   and hit when an open interval of the ray is left: exact.
 
 A reported hit is therefore always a true hit (a point of the ray inside the exact solid, up to round-off);
 a hit can only be missed where the ray grazes a piece whose aspect changes along it, by a chord a fraction of
@@ -65,6 +73,8 @@ class ShapeTable:
         piece_h: ``(P, 2)`` the piece's height slab ``[h_lo, h_hi]``.
         piece_coef: ``(P, 4)`` ``(ax, bx, ay, by)`` with ``rx(h) = ax + bx h`` and ``ry(h) = ay + by h``.
         piece_sphere: ``(P, 2)`` bounding sphere of the piece: centre height on the local z axis and radius.
+        piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``).
+        has_box: whether any piece is a box (a suit of cylinders never runs the box test).
     """
 
     h0: torch.Tensor
@@ -75,6 +85,12 @@ class ShapeTable:
     piece_h: torch.Tensor
     piece_coef: torch.Tensor
     piece_sphere: torch.Tensor
+    piece_box: torch.Tensor | None = None
+    has_box: bool = False
+
+    def __post_init__(self) -> None:
+        if self.piece_box is None:
+            self.piece_box = torch.zeros(self.piece_segment.shape, dtype=torch.bool, device=self.piece_segment.device)
 
     @classmethod
     def from_suit(cls, suit: Suit, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
@@ -87,7 +103,8 @@ class ShapeTable:
             device: their device.
             max_aspect_step: a profile interval whose aspect ``ry / rx`` changes by more than this (in log)
                 is split into equal pieces that each stay within it (the pieces are the same frustum, cut
-                at intermediate heights); the occlusion test is exact for constant aspect.
+                at intermediate heights); the occlusion test is exact for constant aspect. A box is one piece
+                (its test is exact).
         """
         if not max_aspect_step > 0:
             raise SuitTrackError(f"ShapeTable: max_aspect_step: expected > 0, got {max_aspect_step}")
@@ -97,24 +114,30 @@ class ShapeTable:
         k = max(len(p) for p in profiles)
         knots = np.stack([np.concatenate([p, np.repeat(p[-1:], k - len(p), 0)]) for p in profiles])
         mask = np.arange(k)[None, :] < np.array([len(p) for p in profiles])[:, None]
-        seg, hh, coef, sphere = [], [], [], []
-        for i, p in enumerate(profiles):
+        seg, hh, coef, sphere, box = [], [], [], [], []
+        for i, (p, dress) in enumerate(zip(profiles, suit.segments)):
+            is_box = dress.shape.kind == "box"
             for a, b in zip(p[:-1], p[1:]):
                 bx, by = (b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0])
                 ax, ay = a[1] - bx * a[0], a[2] - by * a[0]
-                cuts = int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
+                cuts = 1 if is_box else int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
                 hs = np.linspace(a[0], b[0], max(cuts, 1) + 1)
                 for lo, hi in zip(hs[:-1], hs[1:]):
                     seg.append(i)
                     hh.append([lo, hi])
                     coef.append([ax, bx, ay, by])
-                    r = max(ax + bx * lo, ax + bx * hi, ay + by * lo, ay + by * hi)
+                    box.append(is_box)
+                    if is_box:  # the farthest corner
+                        r = max(np.hypot(ax + bx * lo, ay + by * lo), np.hypot(ax + bx * hi, ay + by * hi))
+                    else:
+                        r = max(ax + bx * lo, ax + bx * hi, ay + by * lo, ay + by * hi)
                     sphere.append([0.5 * (lo + hi), np.hypot(0.5 * (hi - lo), r)])
         f = lambda x: torch.as_tensor(np.asarray(x, float), dtype=dtype, device=device)  # noqa: E731
         return cls(h0=f(knots[:, 0, 0]), h1=f([p[-1, 0] for p in profiles]), knots=f(knots),
                    mask=torch.as_tensor(mask, device=device),
                    piece_segment=torch.as_tensor(seg, dtype=torch.long, device=device),
-                   piece_h=f(hh), piece_coef=f(coef), piece_sphere=f(sphere))
+                   piece_h=f(hh), piece_coef=f(coef), piece_sphere=f(sphere),
+                   piece_box=torch.as_tensor(box, dtype=torch.bool, device=device), has_box=any(box))
 
     @property
     def num_segments(self) -> int:
@@ -124,7 +147,8 @@ class ShapeTable:
         """A copy on ``device`` with floating tables in ``dtype`` (index and mask tensors keep theirs)."""
         f = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
         return ShapeTable(f(self.h0), f(self.h1), f(self.knots), self.mask.to(device), self.piece_segment.to(device),
-                          f(self.piece_h), f(self.piece_coef), f(self.piece_sphere))
+                          f(self.piece_h), f(self.piece_coef), f(self.piece_sphere), self.piece_box.to(device),
+                          self.has_box)
 
     def like(self, x: torch.Tensor) -> "ShapeTable":
         """This table with the dtype and device of ``x`` (itself when they already match)."""
@@ -245,9 +269,37 @@ def _occlusion(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, 
         rx, ry = torch.addcmul(ax, bx, z), torch.addcmul(ay, by, z)
         val = (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())  # < 0 strictly inside
         deepest_val = val if deepest_val is None else torch.fmin(deepest_val, val)
+    pair_hit = ok & (deepest_val < 0)
+    if shapes.has_box:
+        is_box = shapes.piece_box.index_select(0, fgp - _floordiv(fgp, P) * P)
+        pair_hit = torch.where(is_box, _box_clip(lo, hi, ox, oy, oz, dx, dy, dz, ax, bx, ay, by), pair_hit)
     hit = torch.zeros(F * G * N, dtype=torch.bool, device=device)
-    hit.index_fill_(0, ray[ok & (deepest_val < 0)], True)
+    hit.index_fill_(0, ray[pair_hit], True)
     return hit.view(F, G, N) & active
+
+
+def _box_clip(lo: torch.Tensor, hi: torch.Tensor, ox: torch.Tensor, oy: torch.Tensor, oz: torch.Tensor,
+              dx: torch.Tensor, dy: torch.Tensor, dz: torch.Tensor, ax: torch.Tensor, bx: torch.Tensor,
+              ay: torch.Tensor, by: torch.Tensor) -> torch.Tensor:
+    """Whether the ray ``o + u d`` (segment-local, already clipped to the caps and its range: ``[lo, hi]``) keeps an
+    open interval inside the four side half-spaces ``+-x < ax + bx z``, ``+-y < ay + by z`` of a box piece.
+
+    Args:
+        lo, hi, ox, oy, oz, dx, dy, dz, ax, bx, ay, by: ``(M,)`` per (ray, piece) pair.
+
+    Returns:
+        ``(M,)`` bool.
+    """
+    empty = torch.zeros_like(lo, dtype=torch.bool)
+    w_x, w_y = torch.addcmul(ax, bx, oz), torch.addcmul(ay, by, oz)  # half-widths along the ray: w + dw u
+    dw_x, dw_y = bx * dz, by * dz
+    for c0, c1 in ((ox - w_x, dx - dw_x), (-ox - w_x, -dx - dw_x), (oy - w_y, dy - dw_y), (-oy - w_y, -dy - dw_y)):
+        # inside where c0 + u c1 < 0
+        t = -c0 / torch.where(c1 == 0, torch.ones_like(c1), c1)
+        hi = torch.where(c1 > 0, torch.minimum(hi, t), hi)
+        lo = torch.where(c1 < 0, torch.maximum(lo, t), lo)
+        empty = empty | ((c1 == 0) & (c0 >= 0))
+    return (lo < hi) & ~empty
 
 
 def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, directions: torch.Tensor,

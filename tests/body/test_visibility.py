@@ -13,7 +13,8 @@ import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.body.skeleton import transform_local_points
-from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
+from suittrack.body.build import build_body
+from suittrack.body.suit import BoxShape, CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.body.visibility import ShapeTable, ray_hits, site_visibility, visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
@@ -52,10 +53,12 @@ def world_sites(model, pose, sites):
         (frames[..., seg, :3, :3] @ normal.to(pose.dtype)[..., None])[..., 0]
 
 
-def _signed_depth(shape: CylinderShape, p: np.ndarray) -> np.ndarray:
-    """Approximate signed distance to the exact solid (< 0 inside), from CylinderShape.radii."""
+def _signed_depth(shape: CylinderShape | BoxShape, p: np.ndarray) -> np.ndarray:
+    """Approximate signed distance to the exact solid (< 0 inside), from the shape's radii (a box's half-widths)."""
     h0, h1 = shape.h_range
     rx, ry, _, _ = shape.radii(p[..., 2])
+    if shape.kind == "box":
+        return np.maximum.reduce([np.abs(p[..., 0]) - rx, np.abs(p[..., 1]) - ry, h0 - p[..., 2], p[..., 2] - h1])
     e = np.sqrt((p[..., 0] / rx) ** 2 + (p[..., 1] / ry) ** 2)
     return np.maximum((e - 1) * np.minimum(rx, ry), np.maximum(h0 - p[..., 2], p[..., 2] - h1))
 
@@ -76,7 +79,7 @@ def march_reference(model, frames: np.ndarray, origins: np.ndarray, ends: np.nda
         h0, h1 = shape.h_range
         R, t = frames[s, :3, :3], frames[s, :3, 3]
         o, dl = (origins - t) @ R, dh @ R
-        rad = math.hypot(0.5 * (h1 - h0), shape.profile[:, 1:].max()) + 0.01  # bounding sphere, only for speed
+        rad = math.hypot(0.5 * (h1 - h0), np.hypot(*shape.profile[:, 1:].T).max()) + 0.01  # bounding sphere, for speed
         w = np.array([0.0, 0.0, 0.5 * (h0 + h1)]) - o
         tc = (dl * w).sum(1)
         dist2 = (w * w).sum(1) - tc ** 2
@@ -159,6 +162,120 @@ def build_suit_model(suit):
     return type("M", (), {"suit": suit})()
 
 
+def _box_and_cylinder():
+    """A body of two segments side by side: a box (0.3 x 0.2 x 0.5 m, tapering to 0.2 x 0.2 at the top) at the origin
+    and a cylinder (r 0.1 m, 0.6 m) at x = 0.5 m, both upright from z = 0, with a 6-DOF root."""
+    grid = {"rings": 3, "ring_spacing": 0.1, "meridians": 8, "line_width": 0.01}
+    return build_body({"type": "segments", "segments": [
+        {"name": "box", "shape": {"type": "box", "profile": [[0.0, 0.15, 0.1], [0.5, 0.1, 0.1]]}, "grid": grid},
+        {"name": "cyl", "parent": "box", "origin": [0.5, 0.0, 0.0], "joint": {"name": "j", "axes": [[0, 0, 1]], "center": [0, 0, 0]},
+         "shape": {"radius": 0.1, "height": [0.0, 0.6]}, "grid": grid}]})
+
+
+@pytest.mark.parametrize("profile", [[[0.0, 0.15, 0.1], [0.5, 0.15, 0.1]], [[0.0, 0.15, 0.03], [0.4, 0.04, 0.12]]])
+def test_ray_box_against_marching(profile):
+    """A straight box and a frustum whose aspect swings from 5 to 1/3, in a rotated and moved frame: exact."""
+    suit = Suit([SuitSegment("b", BoxShape(profile), SegmentGrid([0.1, 0.3], [0, 2, 4], 0.01))])
+    table = ShapeTable.from_suit(suit, torch.float64)
+    assert table.has_box and table.piece_box.tolist() == [True] and len(table.piece_segment) == 1
+    frame = np.eye(4)
+    frame[:3, :3] = torch.linalg.matrix_exp(torch.tensor([[0, -0.4, 0.3], [0.4, 0, -1.1], [-0.3, 1.1, 0]])).double().numpy()
+    frame[:3, 3] = [0.2, -0.1, 1.0]
+    rng = np.random.default_rng(2)
+    R = 6000
+    o_loc = rng.normal(size=(R, 3))
+    o_loc = o_loc / np.linalg.norm(o_loc, axis=1, keepdims=True) * 0.7 + [0, 0, 0.25]
+    end_loc = np.c_[rng.uniform(-0.2, 0.2, (R, 2)), rng.uniform(-0.05, 0.55, R)]
+    o, end = o_loc @ frame[:3, :3].T + frame[:3, 3], end_loc @ frame[:3, :3].T + frame[:3, 3]
+    hits = ray_hits(table, torch.as_tensor(frame)[None], torch.as_tensor(o), torch.as_tensor(end - o),
+                    torch.ones(R, dtype=torch.float64)).numpy()
+    depth = march_reference(build_suit_model(suit), frame[None], o, end, np.linalg.norm(end - o, axis=1), step=0.0005)
+    bad = hits != (depth < 0)
+    print(f"\nbox {profile}: {(depth < 0).mean():.3f} of rays hit; {int(bad.sum())} disagreements, largest |depth| "
+          f"{np.abs(depth[bad]).max(initial=0) * 1e3:.3f} mm")
+    assert 0.2 < (depth < 0).mean() < 0.8
+    assert np.abs(depth[bad]).max(initial=0) < 2e-4  # only rays that graze within the marching step
+
+
+def test_box_by_hand():
+    suit = Suit([SuitSegment("b", BoxShape([[0.0, 0.15, 0.1], [0.5, 0.15, 0.1]]), SegmentGrid([0.1, 0.3], [0, 2, 4], 0.01))])
+    table = ShapeTable.from_suit(suit, torch.float64)
+    frames = torch.eye(4, dtype=torch.float64)[None]
+    o = torch.tensor([[-1.0, 0, 0.25], [-1.0, 0.11, 0.25], [0.0, 0, 1.0], [0.0, 0, 1.0], [-1.0, 0, 0.25],
+                      [-1.0, -1.0, 0.25], [-0.8, -1.0, 0.25], [-0.7, -1.0, 0.25], [0.15, -1.0, 0.25]], dtype=torch.float64)
+    d = torch.tensor([[1.0, 0, 0], [1.0, 0, 0], [0, 0, -1.0], [0, 0, -1.0], [1.0, 0, 0], [1.0, 1.0, 0], [1.0, 1.0, 0],
+                      [1.0, 1.0, 0], [0, 1.0, 0]], dtype=torch.float64)
+    t = torch.tensor([1.0, 5.0, 0.55, 0.45, 0.84, 5.0, 5.0, 5.0, 5.0], dtype=torch.float64)
+    # through; beside it in y (ay = 0.1); in through the top cap; stops above it; stops before the -x face (x = -0.15);
+    # diagonals y = x (through the centre), y = x - 0.2 (clips the corner (0.15, -0.1)), y = x - 0.3 (passes it);
+    # along the +x face's plane (grazing: no point strictly inside)
+    assert ray_hits(table, frames, o, d, t).tolist() == [True, False, True, False, False, True, True, False, False]
+
+
+def test_box_and_cylinder_hide_each_other():
+    model = _box_and_cylinder()
+    shapes = ShapeTable.from_suit(model.suit, torch.float64)
+    assert shapes.piece_box.tolist() == [True, False]
+    pose = torch.zeros(7, dtype=torch.float64)
+    box, cyl = model.suit.segments
+    # the cylinder's -x side (phi = pi) faces the box: a camera beyond the box on -x sees the box's -x face, not it
+    site_c = cyl.shape.surface(np.array([0.3]), np.array([math.pi]))
+    site_b = box.shape.surface(np.array([0.25]), np.array([0.0]))  # the box's +x face centre, towards the cylinder
+    seg = torch.tensor([1, 0])
+    local = torch.as_tensor(np.concatenate([site_c[0], site_b[0]]))
+    normal = torch.as_tensor(np.concatenate([site_c[1], site_b[1]]))
+    far_left, far_right = (-4.0, 0.0, 0.3), (4.0, 0.0, 0.25)
+    vis = visible_points(model, pose, seg, local, normal, torch.tensor([far_left, far_right], dtype=torch.float64),
+                         min_cos=-2.0)  # facing off: occlusion alone
+    assert vis[0].tolist() == [False, False]  # from -x: the box hides the cylinder's -x side; the box's +x face is its back
+    assert vis[1].tolist() == [False, False]  # from +x: the cylinder hides the box's +x face; the cylinder's back side
+    assert not visible_points(model, pose, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64),
+                              min_cos=-2.0)[0, 0]
+    # turned by 90 degrees about the root, the cylinder stands on +y and no longer hides the box's +x face
+    turned = pose.clone()
+    turned[6] = math.pi / 2
+    assert visible_points(model, turned, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64))[0, 0]
+    # from above the box (its top cap) the box hides nothing of the cylinder's -x side up high
+    assert visible_points(model, pose, seg[:1], local[:1], normal[:1], torch.tensor([[-0.2, 0.0, 3.0]], dtype=torch.float64),
+                          min_cos=-2.0)[0, 0]
+
+
+def test_box_and_cylinder_against_marching():
+    """Random rays through a body of a box and a cylinder at random poses: the mixed table agrees with marching."""
+    model = _box_and_cylinder()
+    shapes = ShapeTable.from_suit(model.suit, torch.float64)
+    rng = np.random.default_rng(4)
+    R = 3000
+    worst, bad_total = 0.0, 0
+    for k in range(3):
+        pose = torch.as_tensor(np.r_[rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.5, 0.5, 3), rng.uniform(-2, 2, 1)])
+        frames = model.skeleton.segment_transforms(pose)
+        o = rng.normal(size=(R, 3))
+        o = o / np.linalg.norm(o, axis=1, keepdims=True) * 1.5 + [0.25, 0, 0.3]
+        end = rng.uniform([-0.4, -0.6, -0.1], [0.8, 0.6, 0.7], (R, 3))
+        hits = ray_hits(shapes, frames, torch.as_tensor(o), torch.as_tensor(end - o), torch.ones(R, dtype=torch.float64)).numpy()
+        depth = march_reference(model, frames.numpy(), o, end, np.linalg.norm(end - o, axis=1), step=0.0005)
+        bad = hits != (depth < 0)
+        assert 0.1 < (depth < 0).mean() < 0.9
+        bad_total += int(bad.sum())
+        worst = max(worst, float(np.abs(depth[bad]).max(initial=0)))
+    print(f"\nbox + cylinder: {bad_total} of {3 * R} rays disagree with marching, largest |depth| {worst * 1e3:.3f} mm")
+    assert bad_total <= 0.002 * 3 * R and worst < 2e-4
+
+
+def test_box_sites_face_with_their_face_normal():
+    model = build_body({"type": "rigid_box"})
+    box = model.suit.segments[0].shape
+    phi = np.radians([0.0, 90.0, 180.0, 270.0, 30.0, 40.0])  # +x, +y, -x, -y face centres; +x and +y near the corner
+    p, n, _, _ = box.surface(np.zeros(6), phi)
+    seg = torch.zeros(6, dtype=torch.long)
+    cams = torch.tensor([[3.0, 0.0, 0.0], [3.0, 3.0, 0.0]], dtype=torch.float64)
+    vis = visible_points(model, torch.zeros(6, dtype=torch.float64), seg, torch.as_tensor(p), torch.as_tensor(n), cams,
+                         min_cos=0.1)
+    assert vis[0].tolist() == [True, False, False, False, True, False]  # square on: only the +x face
+    assert vis[1].tolist() == [True, True, False, False, True, True]  # at 45 degrees: the +x and +y faces
+
+
 # ------------------------------------------------------------------------------------------------ hand cases
 def _rest(model):
     pose = torch.zeros(model.num_dofs, dtype=torch.float64)
@@ -236,6 +353,7 @@ def test_shape_table(model):
         rx, ry, _, _ = model.suit.segments[s].shape.radii(h)
         assert np.allclose(rx, ax + bx * h) and np.allclose(ry, ay + by * h)
     assert table.to(dtype=torch.float32).piece_coef.dtype == torch.float32
+    assert not table.has_box and not table.piece_box.any() and not table.to(dtype=torch.float32).has_box
     with pytest.raises(SuitTrackError):
         ShapeTable.from_suit(model.suit, max_aspect_step=0.0)
 
