@@ -1,9 +1,10 @@
 """Render meshes and grid textures of the suit, built from the same :class:`~suittrack.body.suit.Suit` spec
 that the tracker uses as its wireframe model.
 
-Each segment becomes a textured tube in its local frame: texture ``u = phi / (2 pi)``, ``v`` linear in the
-height ``h`` over the shape's range (row 0 of the texture image is ``v = 1``, the top, as glTF/pyrender
-sample it). The texture is rasterised analytically: a texel is white where its distance *on the surface*
+Each segment becomes a textured tube (a cylinder) or box in its local frame (:func:`segment_mesh`): texture
+``u = phi / (2 pi)``, ``v`` linear in the height ``h`` over the shape's range (row 0 of the texture image is
+``v = 1``, the top, as glTF/pyrender sample it); a box's ``phi`` is linear in perimeter length, so its texels stay
+square on every face. The texture is rasterised analytically: a texel is white where its distance *on the surface*
 (metres) to a grid-line centre is under half the line width, with one texel of anti-aliasing. A cross
 jitter (the model-mismatch knob) moves each cross tangentially; ring and meridian centres then run
 piecewise linearly between the moved crosses.
@@ -16,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from suittrack.body.suit import CylinderShape, SegmentGrid, SuitSegment
+from suittrack.body.suit import BoxShape, CylinderShape, SegmentGrid, SegmentShape, SuitSegment
 
-__all__ = ["CrossJitter", "tube_mesh", "grid_texture", "jittered_crosses"]
+__all__ = ["CrossJitter", "segment_mesh", "tube_mesh", "box_mesh", "grid_texture", "jittered_crosses"]
 
 
 @dataclass
@@ -57,6 +58,34 @@ def jittered_crosses(segment: SuitSegment, jitter: CrossJitter) -> np.ndarray:
     return pts.reshape(-1, 3)
 
 
+def segment_mesh(shape: SegmentShape) -> trimesh.Trimesh:
+    """The closed, UV-mapped render mesh of a segment's shape: :func:`tube_mesh` or :func:`box_mesh`."""
+    if isinstance(shape, BoxShape):
+        return box_mesh(shape)
+    if isinstance(shape, CylinderShape):
+        return tube_mesh(shape)
+    raise TypeError(f"no render mesh for a {type(shape).__name__}")
+
+
+def _mesh_heights(shape: SegmentShape, h_step: float) -> np.ndarray:
+    """Mesh ring heights: the profile knots and at most ``h_step`` apart, ``(nh,)`` increasing."""
+    lo, hi = shape.h_range
+    return np.unique(np.concatenate([shape.profile[:, 0], np.linspace(lo, hi, int(np.ceil((hi - lo) / h_step)) + 1)]))
+
+
+def _textured(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> trimesh.Trimesh:
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    mesh.visual = trimesh.visual.TextureVisuals(uv=uv)
+    return mesh
+
+
+def _grid_faces(idx: np.ndarray) -> np.ndarray:
+    """Two triangles per cell of a vertex grid ``idx (nh, ncol)`` (rows along h, columns along phi), wound outward
+    (the surface normal is d/dphi x d/dh): ``(2 (nh - 1) (ncol - 1), 3)``."""
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    return np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+
+
 def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> trimesh.Trimesh:
     """A closed, UV-mapped tube for one segment (local coordinates).
 
@@ -69,7 +98,7 @@ def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> tr
         Mesh whose ``visual.uv`` is ``(n_vertices, 2)``; the end caps map to a black texel.
     """
     lo, hi = shape.h_range
-    hs = np.unique(np.concatenate([shape.profile[:, 0], np.linspace(lo, hi, int(np.ceil((hi - lo) / h_step)) + 1)]))
+    hs = _mesh_heights(shape, h_step)
     phis = np.linspace(0, 2 * np.pi, n_phi + 1)  # seam duplicated for the texture
     H, P = np.meshgrid(hs, phis, indexing="ij")
     pts, _, _, _ = shape.surface(H, P)
@@ -77,9 +106,7 @@ def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> tr
     uv = np.stack([P / (2 * np.pi), (H - lo) / (hi - lo)], axis=-1).reshape(-1, 2)
     nh, np_ = H.shape
     idx = np.arange(nh * np_).reshape(nh, np_)
-    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
-    # outward winding: the surface normal is d/dphi x d/dh
-    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    faces = _grid_faces(idx)
     # caps: own vertices (a centre and a copy of each end ring) mapped to a black texel below the grid
     caps = []
     for ring, h in ((idx[0], lo), (idx[-1], hi)):
@@ -91,9 +118,50 @@ def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> tr
         caps.append(fan)
     uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
     faces = np.concatenate([faces] + caps)
-    mesh = trimesh.Trimesh(verts, faces, process=False)
-    mesh.visual = trimesh.visual.TextureVisuals(uv=uv)
-    return mesh
+    return _textured(verts, faces, uv)
+
+
+def box_mesh(shape: BoxShape, h_step: float = 0.02) -> trimesh.Trimesh:
+    """A closed, UV-mapped box (rectangular frustum) for one segment (local coordinates).
+
+    Five strips, each with its own vertices (duplicated at the four vertical edges, so smooth shading keeps the
+    face normals, and at the seam ``phi = 0`` in the middle of the +x face): +x from the seam to the first corner,
+    +y, -x, -y, and +x from the last corner back to the seam. Vertices lie exactly on the corners at every mesh
+    height; ``u = phi / (2 pi)`` is linear along each face (exactly affine on a straight box), ``v`` as for the tube.
+
+    Args:
+        shape: the segment's box.
+        h_step: maximum row spacing of the mesh along the box, metres.
+
+    Returns:
+        Mesh whose ``visual.uv`` is ``(n_vertices, 2)``; the end caps map to a black texel.
+    """
+    lo, hi = shape.h_range
+    hs = _mesh_heights(shape, h_step)
+    corners = shape.corner_phi(hs)  # (nh, 4)
+    bounds = np.concatenate([np.zeros((len(hs), 1)), corners, np.full((len(hs), 1), 2 * np.pi)], axis=1)  # (nh, 6)
+    verts, uvs, faces = [], [], []
+    for k in range(5):
+        P = bounds[:, k:k + 2]  # (nh, 2): the strip's two edges at every height
+        H = np.repeat(hs[:, None], 2, axis=1)
+        pts, _, _, _ = shape.surface(H, P)  # phi = 2 pi is the seam (ax, 0) again
+        base = sum(len(v) for v in verts)
+        verts.append(pts.reshape(-1, 3))
+        uvs.append(np.stack([P / (2 * np.pi), (H - lo) / (hi - lo)], axis=-1).reshape(-1, 2))
+        faces.append(_grid_faces(base + np.arange(2 * len(hs)).reshape(len(hs), 2)))
+    verts, uv = np.concatenate(verts), np.concatenate(uvs)
+    # caps: a centre, the seam point and the four corners (own vertices, black texel; the seam point too, so
+    # the caps' edges meet the sides' without a T-junction), wound outward
+    for h, row in ((lo, 0), (hi, -1)):
+        start = len(verts)
+        rim = shape.surface(np.full(5, h), bounds[row, :5])[0]
+        verts = np.concatenate([verts, [[0.0, 0.0, h]], rim])
+        ring_ids = start + 1 + np.arange(5)
+        nxt = np.roll(ring_ids, -1)
+        fan = np.stack([np.full(5, start), nxt, ring_ids], -1) if h == lo else np.stack([np.full(5, start), ring_ids, nxt], -1)
+        faces.append(fan)
+    uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
+    return _textured(verts, np.concatenate(faces), uv)
 
 
 def grid_texture(
@@ -117,8 +185,7 @@ def grid_texture(
     shape, g = segment.shape, segment.grid
     jitter = jitter or CrossJitter.none(g)
     lo, hi = shape.h_range
-    rx, ry, _, _ = shape.radii(shape.profile[:, 0])
-    perim = 2 * np.pi * np.sqrt((rx**2 + ry**2) / 2).max()
+    perim = shape.perimeter(shape.profile[:, 0]).max()  # a box's exactly: its texels stay square
     wt = int(np.ceil(perim / texel_m / 8)) * 8
     ht = int(np.ceil((hi - lo) / texel_m / 8)) * 8
     u = (np.arange(wt) + 0.5) / wt

@@ -26,7 +26,7 @@ from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
-from synth.mesh import CrossJitter, grid_texture, jittered_crosses, tube_mesh
+from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
 from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
 
 __all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "clutter_background", "import_pyrender"]
@@ -211,7 +211,7 @@ class SuitRenderer:
             texture = _sharp_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
             material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
                                                           metallicFactor=0.0, roughnessFactor=1.0)
-            mesh = pyrender.Mesh.from_trimesh(tube_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
+            mesh = pyrender.Mesh.from_trimesh(segment_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
             nodes.append(scene.add(mesh))
         if cfg.shading == "lit":
             light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
