@@ -283,6 +283,10 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
         raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
     cfg = AcquireConfig.from_dict(acquire)
     seq = load_sequence(data, require_body=False)
+    boxes = [] if seq.body is None else [s.name for s in seq.body.suit.segments if s.shape.kind != "cylinder"]
+    if boxes:
+        raise SuitTrackError(f"data={data}: model acquisition fits the humanoid suit of tapered cylinders; the "
+                             f"capture's body.json has box segment(s) {boxes}")
     if not 0 <= frame < seq.num_frames:
         raise SuitTrackError(f"frame={frame}: the capture has frames 0 to {seq.num_frames - 1}")
     images = [seq.read_view(v, frame) for v in range(seq.num_views)]

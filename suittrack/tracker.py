@@ -70,6 +70,8 @@ class TrackerConfig:
         site_step_px: distance between sites along a projected curve.
         curve_step_m: sampling of the model curves before the on-screen selection, metres.
         cross_margin: sites closer to a cross than this many line widths are not used.
+        crease_margin: sites closer to a crease of the surface (a box's vertical edge, where the projected line
+            bends) than this many line widths, along the perimeter, are not used (no effect on cylinders).
         min_cos: sites must face the camera: ``cos(normal, view ray) > min_cos``.
         rounds: new-site rounds per frame; gn_iters: Gauss-Newton steps per round, matches held fixed.
         prior: ``constant_velocity`` or ``none`` (prediction between frames).
@@ -119,6 +121,7 @@ class TrackerConfig:
     site_step_px: float = 5.0
     curve_step_m: float = 0.004
     cross_margin: float = 1.0
+    crease_margin: float = 1.5
     min_cos: float = 0.25
     rounds: int = 3
     gn_iters: int = 3
@@ -217,6 +220,10 @@ class Tracker:
         self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
         c = self.cfg
         self.mask_threshold = c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+        boxes = [s.name for s in model.suit.segments if s.shape.kind != "cylinder"]
+        if c.outlines and boxes:
+            raise SuitTrackError(f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
+                                 f"box segment(s) {boxes} (set tracker.outlines=false)")
         self._build_sites()
         self._device_cache: dict[tuple, dict[str, Any]] = {}
 
@@ -237,6 +244,8 @@ class Tracker:
             d_ring = np.abs(h[:, None] - rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
             d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - mers[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
             keep[sel[np.where(ring_site, d_mer, d_ring) < c.cross_margin * seg.grid.line_width]] = False
+            # away from a box's vertical edges: the projected line bends there (inf on a cylinder)
+            keep[sel[seg.shape.crease_distance(h, phi) < c.crease_margin * seg.grid.line_width]] = False
             # neighbour lines: a ring's are the adjacent rings at the same angle, a meridian's the adjacent
             # meridians at the same height (a missing neighbour at the grid's end repeats the other one)
             lo_r = rings[np.clip(line - 1, 0, len(rings) - 1)]

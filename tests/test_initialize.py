@@ -199,3 +199,19 @@ def test_limb_search_has_nothing_to_do_on_a_rigid_body():
     assert _limbs(body) == [] and _limb_hypotheses(body, fitter, pose, InitConfig()).shape == (0, 6)
     found = _limb_search(body, None, None, None, [], fitter.points.numpy(), pose, 7, {"status": 0.0}, {}, InitConfig())
     assert found["pose"] is pose and found["score"] == 7 and found["explained"] == []
+
+
+def test_surface_samples_cover_a_box_all_round():
+    """The chamfer fit's samples of a box: on its faces, about ``step`` apart all round its 1 m perimeter (a
+    cylinder's count would give 2 pi max(ax, ay) = 0.94 m)."""
+    from suittrack.body.build import build_body
+
+    body = build_body({"type": "rigid_box"})
+    seg, local = _surface_samples(body, 0.02)
+    shape = body.suit.segments[0].shape
+    ax, ay, _, _ = shape.radii(local[:, 2])
+    assert (seg == 0).all() and np.allclose(np.maximum(np.abs(local[:, 0]) / ax, np.abs(local[:, 1]) / ay), 1.0)
+    ring = local[np.isclose(local[:, 2], local[0, 2])]
+    assert len(ring) == 50  # 1 m / 2 cm
+    gaps = np.linalg.norm(np.diff(np.concatenate([ring, ring[:1]]), axis=0), axis=1)
+    assert gaps.max() <= 0.0201

@@ -13,6 +13,7 @@ min_spacing_px: 4.0
 site_step_px: 5.0
 curve_step_m: 0.004
 cross_margin: 1.0
+crease_margin: 1.5     # line widths from a box's vertical edge (no effect on cylinders)
 min_cos: 0.25
 rounds: 3
 gn_iters: 3
