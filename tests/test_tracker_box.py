@@ -1,0 +1,82 @@
+"""The tracker on a rigid box: experiment=rigid_box_mono (one camera, one box segment), rendered and tracked; the
+sites keep off the box's vertical edges; outlines and model acquisition refuse a box with one clear error."""
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from suittrack.errors import SuitTrackError
+from suittrack.eval.metrics import evaluate
+from suittrack.hydra_app import CONFIG_DIR
+from suittrack.io.dataset import load_sequence
+from suittrack.tracker import Tracker
+
+
+def _experiment(overrides):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="run", overrides=["experiment=rigid_box_mono", *overrides])
+
+
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    """The first 10 frames of experiment=rigid_box_mono played twice as fast (the first fifth of its motion) and the
+    experiment's tracker options."""
+    from synth.generate import generate
+
+    cfg = _experiment([f"out={tmp_path_factory.mktemp('box') / 'data'}", "progress=false", "frames=10",
+                       "motion.duration_frames=100", "motion.time_scale=2"])
+    seq = load_sequence(generate(cfg))
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
+    return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)
+
+
+def test_the_dataset_is_one_camera_one_box(box):
+    seq, images, _ = box
+    assert seq.body.num_dofs == 6 and seq.body.skeleton.segment_names == ["box"] and len(seq.cameras) == 1
+    assert seq.body.suit.segments[0].shape.kind == "box"
+    assert images.shape == (1, 10, 1, 480, 640)
+    assert list(seq.gt["joint_names"]) == ["centre", "top", "bottom"]
+    assert np.allclose(seq.gt["pose"][0], [0, 0, 1, 0, 0, np.radians(25.0)])
+
+
+def test_tracks_the_box_within_tolerance(box):
+    seq, images, cfg = box
+    res = Tracker(seq.body, seq.cameras, cfg).track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
+    m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
+    print(f"\nbox, 10 frames: {m['seg_trans_mean_mm']:.2f} mm / {m['seg_rot_mean_deg']:.3f} deg mean, "
+          f"{m['seg_trans_max_mm']:.2f} mm / {m['seg_rot_max_deg']:.3f} deg max, {int(res.sites.min())} sites at least")
+    assert m["frames_lost"] == 0
+    assert m["seg_trans_mean_mm"] < 3.0 and m["seg_rot_mean_deg"] < 0.3, (m["seg_trans_mean_mm"], m["seg_rot_mean_deg"])
+    assert m["seg_trans_max_mm"] < 6.0 and m["seg_rot_max_deg"] < 0.8
+
+
+def test_the_grid_ends_tell_one_ring_from_the_next(box):
+    """Started one ring (5 cm) up, the experiment's height search (+-6 cm) moves the grid's end back onto the box."""
+    seq, images, cfg = box
+    start = torch.as_tensor(seq.gt["pose"][:1]).float().clone()
+    start[0, 2] += 0.05
+    res = Tracker(seq.body, seq.cameras, cfg).track(images[:, :3], start)
+    assert abs(float(res.pose[0, -1, 2]) - seq.gt["pose"][2, 2]) < 0.003
+
+
+def test_sites_keep_off_the_vertical_edges(box):
+    seq, _, cfg = box
+    tracker = Tracker(seq.body, seq.cameras, cfg)
+    shape, lw = seq.body.suit.segments[0].shape, seq.body.suit.segments[0].grid.line_width
+    s = tracker._sites
+    d = shape.crease_distance(s["local"][:, 2], s["phi"])
+    assert d.min() >= 1.5 * lw - 1e-9
+    wide = Tracker(seq.body, seq.cameras, {**cfg, "crease_margin": 0.0})._sites
+    assert len(wide["local"]) > len(s["local"])  # the rings' samples next to the corners are back
+
+
+def test_outlines_and_acquisition_refuse_a_box(box):
+    from suittrack.cli import acquire_folder
+
+    seq, _, cfg = box
+    with pytest.raises(SuitTrackError, match=r"tracker.outlines: .*cylinder segments only.*\['box'\]"):
+        Tracker(seq.body, seq.cameras, {**cfg, "outlines": True})
+    with pytest.raises(SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"):
+        acquire_folder(seq.path, seq.path.parent / "model.json", progress=False)
