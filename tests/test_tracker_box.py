@@ -74,9 +74,12 @@ def test_sites_keep_off_the_vertical_edges(box):
 
 def test_outlines_and_acquisition_refuse_a_box(box):
     from suittrack.cli import acquire_folder
+    from suittrack.eval.acquisition import evaluate_acquisition
 
     seq, _, cfg = box
     with pytest.raises(SuitTrackError, match=r"tracker.outlines: .*cylinder segments only.*\['box'\]"):
         Tracker(seq.body, seq.cameras, {**cfg, "outlines": True})
     with pytest.raises(SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"):
         acquire_folder(seq.path, seq.path.parent / "model.json", progress=False)
+    with pytest.raises(SuitTrackError, match=r"evaluate_acquisition: the acquisition fits tapered cylinders.*\['box'\]"):
+        evaluate_acquisition(None, seq.body, seq.gt["pose"][0], np.zeros((0, 3)), seq.gt["joints"][0], seq.cameras)

@@ -18,6 +18,7 @@ import torch
 from suittrack.acquire.pipeline import Acquisition
 from suittrack.body.model import BodyModel
 from suittrack.body.visibility import visible_points
+from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
 __all__ = ["evaluate_acquisition", "draw_wireframe", "report_markdown"]
@@ -39,7 +40,14 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
         pose against the true crosses seen by two views), ``links``, ``wrong_links``, ``wrong_link_fraction``, ``joint_errors_mm``,
         ``joint_error_max_mm``, ``joint_error_mean_mm``, ``segments`` (per segment: length, radius, ring and
         meridian errors and counts) and ``pose_errors_deg`` of the calibration pose.
+
+    Raises:
+        SuitTrackError: when the true body has box segments (the acquisition fits tapered cylinders only).
     """
+    boxes = [s.name for s in body.suit.segments if s.shape.kind != "cylinder"]
+    if boxes:
+        raise SuitTrackError(f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box "
+                             f"segment(s) {boxes}")
     c = body.suit.crosses()
     vis = visible_points(body, torch.as_tensor(pose, dtype=torch.float64), torch.as_tensor(c["segment"]),
                          torch.as_tensor(c["local"]), torch.as_tensor(c["normal"]),
