@@ -209,7 +209,8 @@ def _surface_samples(model: BodyModel, step: float) -> tuple[np.ndarray, np.ndar
         lo, hi = seg.shape.h_range
         h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / step)) + 1))
         rx, ry, _, _ = seg.shape.radii(h)
-        around = max(2 * np.pi * max(rx.max(), ry.max()), float(seg.shape.perimeter(h).max()))  # a box's is longer
+        # all round: a box's perimeter may exceed 2 pi max(ax, ay); a cylinder's never does (its count is unchanged)
+        around = max(2 * np.pi * max(rx.max(), ry.max()), float(seg.shape.perimeter(h).max()))
         n_phi = max(6, int(np.ceil(around / step)))
         hh, pp = np.meshgrid(h, np.linspace(0, 2 * np.pi, n_phi, endpoint=False), indexing="ij")
         pts = seg.shape.surface(hh.reshape(-1), pp.reshape(-1))[0]

@@ -4,7 +4,8 @@ Per frame and batch item: predict the pose (constant velocity by default), then 
 
 1. sample the model's wireframe curves at the current pose, every ``site_step_px`` pixels in every view,
    keeping the sites that face the camera and that no segment hides (analytic, ``body/visibility.py``), whose
-   neighbouring grid lines are far enough on screen, and that lie away from crosses;
+   neighbouring grid lines are far enough on screen, and that lie away from crosses (and from a box's vertical
+   edges, where a line bends);
 2. search each site's edge along its image normal in the new frame's edge map with the oriented mask of its
    direction (eq. 1, ``edges/moving_edges.py``); the search range of a site is at most ``search_range`` and less
    than half the projected spacing of the grid there, so the search cannot reach the neighbouring line;
