@@ -68,6 +68,10 @@ class ModelConfig:
             with fewer, they are taken evenly spaced, circular and tapered (the grid's design).
         max_torso_aspect: the torso's lateral direction comes from its cross-section's long axis when its depth
             over width is under this, else from the hips.
+        max_sparse_bend_deg, max_sparse_offset: a shank or forearm with fewer than ``min_free_fit_points`` crosses
+            counts as measured only when its axis is within this angle (degrees) of its parent's and its first
+            ring's centre within this distance (metres) of the parent's bone line (the calibration pose: straight
+            knees, elbows bent a few degrees); else it is placed from its parent (``info["implausible_segments"]``).
         forward: ``None`` (from the elbows' bend) or a world direction ``[x, y, z]`` the person faces.
         shoulder_abd_deg, hip_abd_deg, elbow_flex_deg: the calibration pose the template is placed in.
     """
@@ -85,6 +89,8 @@ class ModelConfig:
     min_bend_deg: float = 1.0
     min_free_fit_points: int = 20
     max_torso_aspect: float = 0.9
+    max_sparse_bend_deg: float = 20.0
+    max_sparse_offset: float = 0.025
     forward: list[float] | None = None
     shoulder_abd_deg: float = 85.0
     hip_abd_deg: float = 8.0
@@ -813,6 +819,25 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             ends[name] = (o + a * hs[0], o + a * hs[-1])
             if name == "torso":
                 scale = (hs[-1] - hs[0]) / float(t_rings[-1] - t_rings[0])
+    # a distal segment measured from a few crosses (a shank seen edge-on) must sit where the calibration pose puts
+    # it: in line with its parent (straight knees, elbows bent a few degrees) and starting on the parent's bone
+    # line; a few crosses of the wrong grid line, or an axis fitted to one side's arcs, fail that and the segment
+    # is placed from its parent instead, as one not measured
+    implausible = {}
+    for prox, dist in _LIMBS.items():
+        for side in ("l", "r"):
+            pn, dn = f"{prox}_{side}", f"{dist}_{side}"
+            n_dist = int((seg == SEGMENTS.index(dn)).sum())
+            if pn not in axes or dn not in axes or n_dist >= cfg.min_free_fit_points:
+                continue
+            bend = float(np.degrees(np.arccos(np.clip(axes[pn][1] @ axes[dn][1], -1, 1))))
+            off = float(np.linalg.norm(np.cross(ends[dn][0] - ends[pn][1], axes[pn][1])))
+            if bend > cfg.max_sparse_bend_deg or off > cfg.max_sparse_offset:
+                implausible[dn] = {"crosses": n_dist, "bend_deg": round(bend, 1), "offset_mm": round(off * 1e3, 1)}
+                del axes[dn], ends[dn]
+                seen_rings.pop(dn, None)
+                fitted.pop(dn, None)
+                sparse.discard(dn)
     weak = {n for n in SEGMENTS if n not in axes}
     required = sorted(n for n in weak if n.split("_")[0] in ("torso", "thigh"))
     if required:
@@ -897,7 +922,7 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         if f"forearm_{s}" in axes and f"upperarm_{s}" in axes:
             upper, fore = axes[f"upperarm_{s}"][1], axes[f"forearm_{s}"][1]
             bends.append(float(np.degrees(np.arcsin(np.clip((fore - (fore @ upper) * upper) @ forward, -1, 1)))))
-    info: dict[str, Any] = {"elbow_bend_deg": bends, "weak_segments": sorted(weak), "sparse_segments": sorted(sparse), "margin_gaps_mm": [g * 1e3 for g in gaps]}
+    info: dict[str, Any] = {"implausible_segments": implausible, "elbow_bend_deg": bends, "weak_segments": sorted(weak), "sparse_segments": sorted(sparse), "margin_gaps_mm": [g * 1e3 for g in gaps]}
     flip = False
     if cfg.forward is not None:
         flip = float(np.asarray(cfg.forward, float) @ forward) < 0
