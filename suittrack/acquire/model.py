@@ -68,8 +68,8 @@ class ModelConfig:
             with fewer, they are taken evenly spaced, circular and tapered (the grid's design).
         max_torso_aspect: the torso's lateral direction comes from its cross-section's long axis when its depth
             over width is under this, else from the hips.
-        max_sparse_bend_deg, max_sparse_offset: a shank or forearm with fewer than ``min_free_fit_points`` crosses
-            counts as measured only when its axis is within this angle (degrees) of its parent's and its first
+        max_sparse_bend_deg, max_sparse_offset: in the bootstrap (unlabelled crosses), a shank or forearm with
+            fewer than ``min_free_fit_points`` crosses counts as measured only when its axis is within this angle (degrees) of its parent's and its first
             ring's centre within this distance (metres) of the parent's bone line (the calibration pose: straight
             knees, elbows bent a few degrees); else it is placed from its parent (``info["implausible_segments"]``).
         forward: ``None`` (from the elbows' bend) or a world direction ``[x, y, z]`` the person faces.
@@ -448,6 +448,69 @@ def _fit_regular_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndar
         [grid, rr.ravel()[:, None], mm.ravel()[:, None]], axis=1)
 
 
+def _rot_z(angle: float) -> np.ndarray:
+    """Rotation ``(3, 3)`` by ``angle`` radians about the world's z (up)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _template_points(points: np.ndarray, centre: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """World ``points (P, 3)`` in the frame of a placed template that :func:`_register_template` moved by
+    ``x[:3]``, turned by ``x[3]`` about the vertical through ``centre (3,)`` and scaled by ``exp(x[4])`` about it."""
+    return centre + (points - centre - x[:3]) @ _rot_z(float(x[3])) / np.exp(x[4])
+
+
+def _register_template(template: BodyModel, frames: np.ndarray, points: np.ndarray, centre: np.ndarray,
+                       scale: float = 0.01) -> np.ndarray:
+    """Register the placed template (segment frames ``(S, 4, 4)``) to the crosses ``points (P, 3)``.
+
+    Its position, heading and size ``x = (dx, dy, dz, heading, log scale)`` minimise every cross's distance to
+    its nearest segment surface (soft-L1, ``scale`` metres: crosses of limbs posed unlike the template's do not
+    pull it). The torso's crosses are the side the cameras see, so their mean is off the torso's axis (by up to
+    its radius when the person turns a side to the cameras), and the height of the crosses is the person's only
+    when the feet's rings are seen; the registration corrects both.
+    """
+    from scipy.optimize import least_squares
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return np.exp(x[4]) * _surface_distance(template, frames, _template_points(points, centre, x)).min(axis=1)
+
+    return least_squares(residual, np.zeros(5), loss="soft_l1", f_scale=scale, diff_step=1e-3).x
+
+
+def _split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, cfg: ModelConfig) -> np.ndarray:
+    """Pieces of grid ``(P,)`` with the mixed ones cut at their bridges between segments.
+
+    A wrong link at an occlusion boundary (a thigh's line touching the torso's lower edge in one view) joins two
+    segments' grids by that one link; the grid within a segment is a mesh, where one link rarely holds two large
+    parts together. So a piece that is not mostly one segment's (``majority`` of its crosses ``nearest (P,)`` one
+    segment of the template) is cut at a link whose removal leaves two parts of at least ``min_component``
+    crosses that lie mostly nearest different segments, until no such link is left.
+    """
+    comp = comp.copy()
+    P = len(comp)
+    todo = list(np.unique(comp))
+    while todo:
+        k = todo.pop()
+        members = np.nonzero(comp == k)[0]
+        counts = np.bincount(nearest[members], minlength=len(SEGMENTS))
+        if len(members) < 2 * cfg.min_component or counts.max() >= cfg.majority * len(members):
+            continue
+        inner = np.nonzero(np.isin(links[:, 0], members) & np.isin(links[:, 1], members))[0]
+        for j in inner:
+            rest = links[np.setdiff1d(inner, [j])]
+            g = coo_matrix((np.ones(len(rest)), (rest[:, 0], rest[:, 1])), shape=(P, P))
+            parts = connected_components(g, directed=False)[1][members]
+            a, b = parts == parts[members == links[j, 0]], parts == parts[members == links[j, 1]]
+            if a.any() and b.any() and not (a & b).any() and min(a.sum(), b.sum()) >= cfg.min_component and \
+                    np.bincount(nearest[members[a]]).argmax() != np.bincount(nearest[members[b]]).argmax():
+                new = comp.max() + 1
+                comp[members[b]] = new
+                todo += [k, new]
+                break
+    return comp
+
+
 def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) -> tuple[np.ndarray, float]:
     """Segment index ``(P,)`` of every point (``-1``: unassigned), and the template heading used."""
     P = len(points)
@@ -473,11 +536,14 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
             frames = template.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
             shift = c - _surface_distance(template, frames, None)  # torso centre onto the data's
             frames[:, :3, 3] += shift
-            d = _surface_distance(template, frames, points)
+            # registered to all the crosses: moved, turned and scaled onto them
+            x = _register_template(template, frames, points, c)
+            d = np.exp(x[4]) * _surface_distance(template, frames, _template_points(points, c, x))
             cost = float(np.median(d.min(axis=1)))
             if best is None or cost < best[0]:
                 tj = template.skeleton.point_positions(torch.as_tensor(pose)).numpy() + shift
-                best = (cost, d.argmin(axis=1), heading, dict(zip(template.skeleton.point_names, tj)))
+                tj = c + x[:3] + np.exp(x[4]) * (tj - c) @ _rot_z(float(x[3])).T
+                best = (cost, d.argmin(axis=1), heading + float(x[3]), dict(zip(template.skeleton.point_names, tj)))
         _, nearest, heading, tjoints = best
         if (nearest == 0).sum() < cfg.min_component:
             break
@@ -486,6 +552,7 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
     # proportions misplace crosses near the joints); a mixed piece (one segment's line touching another's at an
     # occlusion boundary joined them) keeps the crosses' own nearest segments
     seg = nearest.copy()
+    comp = _split_at_bridges(comp, links, nearest, cfg)
     for k in np.unique(comp):
         members = np.nonzero(comp == k)[0]
         counts = np.bincount(nearest[members], minlength=len(SEGMENTS))
@@ -515,7 +582,11 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
                 joint = float((tjoints[f"{'knee' if prox == 'thigh' else 'elbow'}_{side}"] - c) @ axis)
                 mid = 0.5 * (heights[ok] + heights[ok + 1])
                 k = int(ok[np.argmin(np.abs(mid - joint))])  # the short gap nearest the template's joint
+                import os
+                os.environ.get("H4DBG") and print("SPLIT", prox, side, np.round(heights, 3), np.round(gaps, 3), round(med, 3), ok, round(joint, 3))
                 seg[idx] = np.where(h < 0.5 * (heights[k] + heights[k + 1]), p_i, d_i)
+    import os
+    os.environ.get("H4DBG") and print("TJ", {k: np.round(v, 3).tolist() for k, v in tjoints.items() if k.startswith(("knee", "hip", "pelvis"))})
     return seg, heading
 
 
@@ -819,16 +890,18 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             ends[name] = (o + a * hs[0], o + a * hs[-1])
             if name == "torso":
                 scale = (hs[-1] - hs[0]) / float(t_rings[-1] - t_rings[0])
-    # a distal segment measured from a few crosses (a shank seen edge-on) must sit where the calibration pose puts
-    # it: in line with its parent (straight knees, elbows bent a few degrees) and starting on the parent's bone
-    # line; a few crosses of the wrong grid line, or an axis fitted to one side's arcs, fail that and the segment
-    # is placed from its parent instead, as one not measured
+    # bootstrap: a distal segment measured from a few crosses (a shank seen edge-on) must sit where the calibration
+    # pose puts it: in line with its parent (straight knees, elbows bent a few degrees) and starting on the parent's
+    # bone line; a few crosses of the wrong grid line, or an axis fitted to one side's arcs, fail that and the
+    # segment is placed from its parent instead, as one not measured, for the labelled passes to measure. Those
+    # passes are not checked: their forearms, of a few crosses each, carry the elbows' bend (the front), which a
+    # few degrees of noise in their axes must not remove
     implausible = {}
     for prox, dist in _LIMBS.items():
         for side in ("l", "r"):
             pn, dn = f"{prox}_{side}", f"{dist}_{side}"
             n_dist = int((seg == SEGMENTS.index(dn)).sum())
-            if pn not in axes or dn not in axes or n_dist >= cfg.min_free_fit_points:
+            if labels is not None or pn not in axes or dn not in axes or n_dist >= cfg.min_free_fit_points:
                 continue
             bend = float(np.degrees(np.arccos(np.clip(axes[pn][1] @ axes[dn][1], -1, 1))))
             off = float(np.linalg.norm(np.cross(ends[dn][0] - ends[pn][1], axes[pn][1])))
