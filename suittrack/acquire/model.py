@@ -576,17 +576,13 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
             gaps = np.diff(heights)
             if len(gaps) < 3:
                 continue
-            med = float(np.median(gaps[gaps > 0.5 * gaps.max()]))
+            med = float(np.median(gaps[gaps > 0.5 * np.median(gaps)]))  # the spacing: no split ring, no missed ring
             ok = np.nonzero((gaps > 0.5 * med) & (gaps < 0.92 * med))[0]  # short, but not a ring split in two
             if len(ok):
                 joint = float((tjoints[f"{'knee' if prox == 'thigh' else 'elbow'}_{side}"] - c) @ axis)
                 mid = 0.5 * (heights[ok] + heights[ok + 1])
                 k = int(ok[np.argmin(np.abs(mid - joint))])  # the short gap nearest the template's joint
-                import os
-                os.environ.get("H4DBG") and print("SPLIT", prox, side, np.round(heights, 3), np.round(gaps, 3), round(med, 3), ok, round(joint, 3))
                 seg[idx] = np.where(h < 0.5 * (heights[k] + heights[k + 1]), p_i, d_i)
-    import os
-    os.environ.get("H4DBG") and print("TJ", {k: np.round(v, 3).tolist() for k, v in tjoints.items() if k.startswith(("knee", "hip", "pelvis"))})
     return seg, heading
 
 
@@ -666,7 +662,8 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
     """Insert evenly spaced values into gaps that hold whole multiples of the grid's spacing (an unseen ring or
     meridian: the inner side of a thigh).
 
-    The spacing is the largest gap of which every gap is a whole multiple (within a fifth); gaps under 0.4 of
+    The spacing is the largest gap of which every gap is a whole multiple (one or more, within a fifth: three
+    meridians seen 45 degrees apart leave a gap of 270 degrees, and the spacing is 45, not 270); gaps under 0.4 of
     the median (a ring split in two, a stray cross) are ignored; without such a spacing nothing is inserted.
 
     Args:
@@ -680,7 +677,7 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
         return values
     gaps = np.diff(np.concatenate([values, [values[0] + period]]) if period else values)
     real = gaps[gaps >= 0.4 * np.median(gaps)]
-    consistent = [g for g in real if np.all(np.abs(real / g - np.round(real / g)) < 0.2)]
+    consistent = [g for g in real if np.all((np.round(real / g) >= 1) & (np.abs(real / g - np.round(real / g)) < 0.2))]
     if not consistent:
         return values
     step = float(max(consistent))
