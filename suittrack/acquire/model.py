@@ -6,11 +6,18 @@ labelled with their segment, ring and meridian. Steps (all in world metres unles
 1. **Segments.** Without labels, the crosses are split into the connected components of the 3-D grid graph
    (no grid line crosses a joint), and each component goes to the segment of a template in the calibration
    pose that its crosses lie closest to (the default humanoid, scaled to the capture's height and placed on
-   the torso, the largest component; both headings along the torso's lateral axis are tried).
+   the torso, the largest component; both headings along the torso's lateral axis are tried, and from each the
+   template is registered to all the crosses: moved, turned about the vertical and scaled, since the seen side
+   of the torso is off its axis and the lowest crosses are the feet's only when those are seen). A component
+   whose crosses lie nearest different segments is first cut at a bridge between them (one wrong link at an
+   occlusion boundary). A limb's crosses are split between its two segments at the short gap across the knee
+   or elbow.
 2. **Bones.** Each segment's axis is fitted through the centres of its rings (crosses grouped by height
    along the axis, a circle fitted to each), refined three times.
 3. **Joint centres** follow from the grid's ends: the first and last rings of a segment lie ``margin`` from
-   its joints, and the margin is measured as half the gap between the rings at the knees and elbows. The
+   its joints, and the margin is measured as half the gap between the rings at the knees and elbows. In the
+   bootstrap, a shank or forearm of a few crosses whose bone is not in line with its parent's, starting on it
+   (the calibration pose's straight knees and slightly bent elbows), is placed from its parent instead. The
    tops of the thighs hide under the torso's lower edge, so the hips are where the thighs' bones meet the
    pelvis plane, placed with the template's proportion above the torso's first ring.
 4. **Front and back.** The grid is symmetric; the calibration pose bends the elbows a few degrees forward,
