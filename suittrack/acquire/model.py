@@ -800,7 +800,19 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
             ring_heights = np.concatenate([[ring_heights[0] - step], ring_heights])
         while ring_heights[-1] + step <= hi - 0.5 * margin:
             ring_heights = np.concatenate([ring_heights, [ring_heights[-1] + step]])
-    grid = SegmentGrid(ring_heights, _fill_gaps(np.sort(angles), 2 * np.pi), cfg.line_width)
+    mer_angles = _fill_gaps(np.sort(angles), 2 * np.pi)
+    if default_meridians and not (exact or sparse) and len(angles) >= 3 and len(local) >= 2 * cfg.min_segment_points \
+            and len(mer_angles) < default_meridians:
+        # bootstrap: three or more meridians seen on one side only (a far thigh), their spacing mis-measured by the
+        # arc's radius: when it is the design's (the template's count, within a fifth of a step), the grid is the
+        # design's, in phase (a labelled pass then measures its angles; a model of three meridians would stay
+        # one). Not for a segment of a few crosses (an arm seen edge-on), whose angles are not worth as much
+        step = 2 * np.pi / default_meridians
+        q = np.diff(np.sort(angles)) / step
+        if np.all((np.round(q) >= 1) & (np.abs(q - np.round(q)) < 0.2 * np.maximum(np.round(q), 1))):
+            phase = np.angle(np.exp(1j * default_meridians * angles).mean()) / default_meridians
+            mer_angles = np.sort(np.mod(phase + step * np.arange(default_meridians), 2 * np.pi))
+    grid = SegmentGrid(ring_heights, mer_angles, cfg.line_width)
     return shape, grid, np.where(mer_index >= 0, ring_index, -1), np.where(ring_index >= 0, mer_index, -1)
 
 
