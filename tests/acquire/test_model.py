@@ -100,3 +100,13 @@ def test_too_few_crosses_is_one_clear_error():
     points, links, _, _ = _capture(body)
     with pytest.raises(SuitTrackError, match="too few crosses|no connected piece"):
         build_model(points[:5], np.zeros((0, 2), np.int64), ModelConfig())
+
+
+def test_fill_gaps_takes_the_smallest_spacing_that_fits():
+    """Three meridians seen 45 degrees apart are three of eight (a far thigh seen from one side), and a missed
+    ring is put back at the rings' spacing."""
+    from suittrack.acquire.model import _fill_gaps
+
+    seen = np.radians([10.0, 55.0, 100.0])
+    assert np.allclose(_fill_gaps(seen, 2 * np.pi), np.radians(10.0 + 45.0 * np.arange(8)))
+    assert np.allclose(_fill_gaps(np.array([0.0, 0.08, 0.24, 0.32]), None), [0.0, 0.08, 0.16, 0.24, 0.32])

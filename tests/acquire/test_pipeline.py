@@ -97,3 +97,18 @@ def test_capture_renderer_gives_one_image_per_camera(capture):
     assert len(out) == seq.num_views and all(im.shape == images[0].shape and im.dtype == np.uint8 for im in out)
     # the same body at the same pose, rendered with the same levels: the same picture up to antialiasing
     assert np.mean([np.mean(np.abs(a.astype(int) - b.astype(int)) > 40) for a, b in zip(out, images)]) < 0.002
+
+
+@pytest.mark.parametrize("heading_deg", [20, 45])
+def test_acquisition_of_a_person_turned_on_the_spot(heading_deg, tmp_path):
+    """The same person turned 20 and 45 degrees: a side to the cameras hides a shank or a leg's crosses from the
+    bootstrap (measured before the template's registration and the sparse segments' check: 80 % recovered and
+    3.8 % wrong links at 20 degrees, a leg 141-176 mm off at 45)."""
+    from synth.generate import generate
+
+    path = generate(compose_synth(["motion=calibration", "rig=ring6", "frames=1", f"motion.heading_deg={heading_deg}",
+                                   f"out={tmp_path / 'capture'}", "progress=false"]))
+    m = acquire_folder(path, tmp_path / "model.json", None, 0, True, False)
+    print({k: m[k] for k in ("recovered_fraction", "rmse_mm", "wrong_link_fraction", "joint_error_max_mm", "seconds")})
+    assert m["recovered_fraction"] >= 0.88 and m["rmse_mm"] <= 2.5
+    assert m["wrong_link_fraction"] <= 0.01 and m["joint_error_max_mm"] <= 15.0
