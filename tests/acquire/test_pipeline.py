@@ -99,11 +99,11 @@ def test_capture_renderer_gives_one_image_per_camera(capture):
     assert np.mean([np.mean(np.abs(a.astype(int) - b.astype(int)) > 40) for a, b in zip(out, images)]) < 0.002
 
 
-@pytest.mark.parametrize("heading_deg", [20, 45])
+@pytest.mark.parametrize("heading_deg", [20, 45, 90])
 def test_acquisition_of_a_person_turned_on_the_spot(heading_deg, tmp_path):
-    """The same person turned 20 and 45 degrees: a side to the cameras hides a shank or a leg's crosses from the
+    """The same person turned 20, 45 and 90 degrees: a side to the cameras hides a shank or a leg's crosses from the
     bootstrap (measured before the template's registration and the sparse segments' check: 80 % recovered and
-    3.8 % wrong links at 20 degrees, a leg 141-176 mm off at 45)."""
+    3.8 % wrong links at 20 degrees, a leg 141-176 mm off at 45, 66 % and 10 % wrong links at 90)."""
     from synth.generate import generate
 
     path = generate(compose_synth(["motion=calibration", "rig=ring6", "frames=1", f"motion.heading_deg={heading_deg}",
