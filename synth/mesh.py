@@ -79,6 +79,23 @@ def _textured(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> trimesh.T
     return mesh
 
 
+def _capped(verts: np.ndarray, uv: np.ndarray, faces: list[np.ndarray], bottom: np.ndarray,
+            top: np.ndarray) -> trimesh.Trimesh:
+    """The side mesh ``verts (N, 3)``, ``uv (N, 2)``, ``faces`` closed by two fans, wound outward: each cap has its
+    own vertices (a centre on the axis and a copy of its rim ``(R, 3)``, in increasing ``phi``), mapped to the
+    black texel ``uv = (0, 0)`` below the grid."""
+    faces = list(faces)
+    for rim, up in ((bottom, False), (top, True)):
+        start = len(verts)
+        verts = np.concatenate([verts, [[0.0, 0.0, rim[0, 2]]], rim])
+        ring_ids = start + 1 + np.arange(len(rim))
+        nxt = np.roll(ring_ids, -1)
+        centre = np.full(len(rim), start)
+        faces.append(np.stack([centre, ring_ids, nxt] if up else [centre, nxt, ring_ids], -1))
+    uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
+    return _textured(verts, np.concatenate(faces), uv)
+
+
 def _grid_faces(idx: np.ndarray) -> np.ndarray:
     """Two triangles per cell of a vertex grid ``idx (nh, ncol)`` (rows along h, columns along phi), wound outward
     (the surface normal is d/dphi x d/dh): ``(2 (nh - 1) (ncol - 1), 3)``."""
@@ -106,19 +123,8 @@ def tube_mesh(shape: CylinderShape, n_phi: int = 72, h_step: float = 0.02) -> tr
     uv = np.stack([P / (2 * np.pi), (H - lo) / (hi - lo)], axis=-1).reshape(-1, 2)
     nh, np_ = H.shape
     idx = np.arange(nh * np_).reshape(nh, np_)
-    faces = _grid_faces(idx)
-    # caps: own vertices (a centre and a copy of each end ring) mapped to a black texel below the grid
-    caps = []
-    for ring, h in ((idx[0], lo), (idx[-1], hi)):
-        start = len(verts)
-        verts = np.concatenate([verts, [[0.0, 0.0, h]], verts[ring[:-1]]])
-        ring_ids = start + 1 + np.arange(n_phi)
-        nxt = np.roll(ring_ids, -1)
-        fan = np.stack([np.full(n_phi, start), nxt, ring_ids], -1) if h == lo else np.stack([np.full(n_phi, start), ring_ids, nxt], -1)
-        caps.append(fan)
-    uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
-    faces = np.concatenate([faces] + caps)
-    return _textured(verts, faces, uv)
+    # caps: a copy of each end ring (the seam's duplicate left out)
+    return _capped(verts, uv, [_grid_faces(idx)], verts[idx[0, :-1]], verts[idx[-1, :-1]])
 
 
 def box_mesh(shape: BoxShape, h_step: float = 0.02) -> trimesh.Trimesh:
@@ -149,19 +155,10 @@ def box_mesh(shape: BoxShape, h_step: float = 0.02) -> trimesh.Trimesh:
         verts.append(pts.reshape(-1, 3))
         uvs.append(np.stack([P / (2 * np.pi), (H - lo) / (hi - lo)], axis=-1).reshape(-1, 2))
         faces.append(_grid_faces(base + np.arange(2 * len(hs)).reshape(len(hs), 2)))
-    verts, uv = np.concatenate(verts), np.concatenate(uvs)
-    # caps: a centre, the seam point and the four corners (own vertices, black texel; the seam point too, so
-    # the caps' edges meet the sides' without a T-junction), wound outward
-    for h, row in ((lo, 0), (hi, -1)):
-        start = len(verts)
-        rim = shape.surface(np.full(5, h), bounds[row, :5])[0]
-        verts = np.concatenate([verts, [[0.0, 0.0, h]], rim])
-        ring_ids = start + 1 + np.arange(5)
-        nxt = np.roll(ring_ids, -1)
-        fan = np.stack([np.full(5, start), nxt, ring_ids], -1) if h == lo else np.stack([np.full(5, start), ring_ids, nxt], -1)
-        faces.append(fan)
-    uv = np.concatenate([uv, np.zeros((len(verts) - len(uv), 2))])
-    return _textured(verts, np.concatenate(faces), uv)
+    # caps: the seam point and the four corners (the seam point too, so the caps' edges meet the sides' without a
+    # T-junction)
+    rims = [shape.surface(np.full(5, h), bounds[row, :5])[0] for h, row in ((lo, 0), (hi, -1))]
+    return _capped(np.concatenate(verts), np.concatenate(uvs), faces, *rims)
 
 
 def grid_texture(

@@ -39,6 +39,25 @@ def compose_synth(overrides: list[str]):
         return compose(config_name="synth", overrides=overrides)
 
 
+def rigid_mono_clip(experiment: str, out):
+    """The first 10 frames of ``experiment`` (``rigid_mono`` or ``rigid_box_mono``) played twice as fast (the first
+    fifth of its motion), rendered into ``out``: the sequence, its frames ``(1, 10, 1, H, W)`` and the experiment's
+    tracker options."""
+    import numpy as np
+    import torch
+    from omegaconf import OmegaConf
+
+    from suittrack.io.dataset import load_sequence
+    from synth.generate import generate
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="run", overrides=[f"experiment={experiment}", f"out={out}", "progress=false",
+                                                    "frames=10", "motion.duration_frames=100", "motion.time_scale=2"])
+    seq = load_sequence(generate(cfg))
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
+    return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)
+
+
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):
     """A 4-frame, 5-view (ring5, 640x480) walking sequence written by the generator."""

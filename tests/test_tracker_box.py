@@ -4,32 +4,18 @@ sites keep off the box's vertical edges; outlines and model acquisition refuse a
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import evaluate
-from suittrack.hydra_app import CONFIG_DIR
-from suittrack.io.dataset import load_sequence
 from suittrack.tracker import Tracker
-
-
-def _experiment(overrides):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="run", overrides=["experiment=rigid_box_mono", *overrides])
+from tests.conftest import rigid_mono_clip
 
 
 @pytest.fixture(scope="module")
 def box(tmp_path_factory):
     """The first 10 frames of experiment=rigid_box_mono played twice as fast (the first fifth of its motion) and the
     experiment's tracker options."""
-    from synth.generate import generate
-
-    cfg = _experiment([f"out={tmp_path_factory.mktemp('box') / 'data'}", "progress=false", "frames=10",
-                       "motion.duration_frames=100", "motion.time_scale=2"])
-    seq = load_sequence(generate(cfg))
-    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
-    return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)
+    return rigid_mono_clip("rigid_box_mono", tmp_path_factory.mktemp("box") / "data")
 
 
 def test_the_dataset_is_one_camera_one_box(box):

@@ -3,31 +3,17 @@
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from suittrack.eval.metrics import evaluate
-from suittrack.hydra_app import CONFIG_DIR
-from suittrack.io.dataset import load_sequence
 from suittrack.tracker import Tracker
-
-
-def _experiment(overrides):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="run", overrides=["experiment=rigid_mono", *overrides])
+from tests.conftest import rigid_mono_clip
 
 
 @pytest.fixture(scope="module")
 def rigid(tmp_path_factory):
     """The first 10 frames of experiment=rigid_mono played twice as fast (the first fifth of its motion: 1.3 cm,
     1.8 degrees about the axis, 0.7 about the horizontal axis) and the experiment's tracker options."""
-    from synth.generate import generate
-
-    cfg = _experiment([f"out={tmp_path_factory.mktemp('rigid') / 'data'}", "progress=false", "frames=10",
-                       "motion.duration_frames=100", "motion.time_scale=2"])
-    seq = load_sequence(generate(cfg))
-    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
-    return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)
+    return rigid_mono_clip("rigid_mono", tmp_path_factory.mktemp("rigid") / "data")
 
 
 def test_the_dataset_is_one_camera_one_segment(rigid):

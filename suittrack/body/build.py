@@ -103,24 +103,7 @@ def build_rigid_cylinder(config: Mapping[str, Any] | None = None) -> BodyModel:
     if len(radii) != 2 or min(radii) <= 0 or not height > 0:
         raise SuitTrackError(f"body: radius and height must be > 0 metres (radius a number or [rx, ry]), got "
                              f"radius={radius}, height={height}")
-    n_rings, spacing = int(cfg["rings"]), float(cfg["ring_spacing"])
-    if n_rings < 2 or not spacing > 0 or (n_rings - 1) * spacing > height + 1e-9:
-        raise SuitTrackError(f"body: {n_rings} rings every {spacing} m do not fit on a cylinder {height} m high "
-                             "(expected rings >= 2, ring_spacing > 0)")
-    if int(cfg["root_dof"]) not in (0, 6):
-        raise SuitTrackError(f"body.root_dof: expected 6 (free) or 0 (fixed at the origin), got {cfg['root_dof']}")
-    half = height / 2
-    return build_segments({
-        "name": cfg["name"], "root": {"dof": int(cfg["root_dof"])},
-        "segments": [{"name": "cylinder",
-                      "shape": {"type": "cylinder", "radius": radii, "height": [-half, half]},
-                      "grid": {"rings": n_rings, "ring_spacing": spacing, "meridians": int(cfg["meridians"]),
-                               "meridian_offset_deg": float(cfg["meridian_offset_deg"]),
-                               "line_width": float(cfg["line_width"])}}],
-        "points": {"centre": {"segment": "cylinder", "local": [0.0, 0.0, 0.0]},
-                   "top": {"segment": "cylinder", "local": [0.0, 0.0, half]},
-                   "bottom": {"segment": "cylinder", "local": [0.0, 0.0, -half]}},
-    })
+    return _rigid_body(cfg, "cylinder", {"type": "cylinder", "radius": radii}, height)
 
 
 def build_rigid_box(config: Mapping[str, Any] | None = None) -> BodyModel:
@@ -145,24 +128,30 @@ def build_rigid_box(config: Mapping[str, Any] | None = None) -> BodyModel:
         size = np.zeros(0)
     if size.shape != (3,) or not (np.isfinite(size).all() and (size > 0).all()):
         raise SuitTrackError(f"body.size: expected the box's side lengths [x, y, z] > 0 metres, got {cfg['size']!r}")
+    return _rigid_body(cfg, "box", {"type": "box", "half_width": [float(size[0]) / 2, float(size[1]) / 2]},
+                       float(size[2]))
+
+
+def _rigid_body(cfg: Mapping[str, Any], name: str, shape: dict[str, Any], height: float) -> BodyModel:
+    """The one-segment body ``name`` of :func:`build_rigid_cylinder` and :func:`build_rigid_box`: ``shape`` (its
+    ``segments`` entry without the height) centred on the origin over ``height`` metres along z, the grid and root
+    from ``cfg``; points ``centre``, ``top``, ``bottom``."""
     n_rings, spacing = int(cfg["rings"]), float(cfg["ring_spacing"])
-    if n_rings < 2 or not spacing > 0 or (n_rings - 1) * spacing > size[2] + 1e-9:
-        raise SuitTrackError(f"body.rings: {n_rings} rings every {spacing} m do not fit on a box {size[2]} m high "
+    if n_rings < 2 or not spacing > 0 or (n_rings - 1) * spacing > height + 1e-9:
+        raise SuitTrackError(f"body.rings: {n_rings} rings every {spacing} m do not fit on a {name} {height} m high "
                              "(expected rings >= 2, ring_spacing > 0)")
     if int(cfg["root_dof"]) not in (0, 6):
         raise SuitTrackError(f"body.root_dof: expected 6 (free) or 0 (fixed at the origin), got {cfg['root_dof']}")
-    half = float(size[2]) / 2
+    half = height / 2
     return build_segments({
         "name": cfg["name"], "root": {"dof": int(cfg["root_dof"])},
-        "segments": [{"name": "box",
-                      "shape": {"type": "box", "half_width": [float(size[0]) / 2, float(size[1]) / 2],
-                                "height": [-half, half]},
+        "segments": [{"name": name, "shape": {**shape, "height": [-half, half]},
                       "grid": {"rings": n_rings, "ring_spacing": spacing, "meridians": int(cfg["meridians"]),
                                "meridian_offset_deg": float(cfg["meridian_offset_deg"]),
                                "line_width": float(cfg["line_width"])}}],
-        "points": {"centre": {"segment": "box", "local": [0.0, 0.0, 0.0]},
-                   "top": {"segment": "box", "local": [0.0, 0.0, half]},
-                   "bottom": {"segment": "box", "local": [0.0, 0.0, -half]}},
+        "points": {"centre": {"segment": name, "local": [0.0, 0.0, 0.0]},
+                   "top": {"segment": name, "local": [0.0, 0.0, half]},
+                   "bottom": {"segment": name, "local": [0.0, 0.0, -half]}},
     })
 
 
