@@ -13,8 +13,8 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh
 setup: $(VENV)/.installed
 
 demo: setup
-	$(BIN)/suittrack-run experiment=paper_walk out=outputs/paper_walk
-	$(BIN)/suittrack-export run=outputs/paper_walk/track format=[bvh,trc,csv,toml] out=outputs/paper_walk/exports
+	$(BIN)/suittrack-run experiment=paper_walk out=outputs/paper_walk overwrite=true
+	$(BIN)/suittrack-export run=outputs/paper_walk/track format=[bvh,trc,csv,toml] out=outputs/paper_walk/exports overwrite=true
 
 test: setup
 	$(BIN)/python -m pytest

@@ -9,7 +9,7 @@ defaults:
 data: ???
 out: ???
 frame: 0          # the frame of the capture to use
-overwrite: true
+overwrite: false
 progress: true
 
 hydra:

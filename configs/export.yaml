@@ -12,7 +12,7 @@ out: null         # a file (one format, its extension) or a folder; default: the
 data: null        # the dataset folder (default: run.json's): calibration for toml, body.json for bvh with model gt
 model: null       # the body model for bvh (default: run.json's; gt = the dataset's body.json)
 bvh_units: m      # m (Blender imports at scale 1) or cm
-overwrite: true
+overwrite: false
 
 hydra:
   run:

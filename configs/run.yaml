@@ -18,7 +18,7 @@ frames: 100
 fps: 30
 seed: 0
 out: outputs/${name}
-overwrite: true
+overwrite: false
 progress: true
 model: gt          # gt, a suit model file, or (with a capture section) the acquired model
 init: gt           # gt, auto (from the images; see suittrack-track) or an npz with 'pose'

@@ -15,7 +15,7 @@ max_recoveries: 20
 auto: {}        # suittrack.initialize.InitConfig options, e.g. {yaw_steps: 16}
 device: cpu
 video: true
-overwrite: true
+overwrite: false
 progress: true
 
 hydra:

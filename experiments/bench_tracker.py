@@ -24,7 +24,7 @@ import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.tracker import Tracker
+from suittrack.track import Tracker
 from synth.motion import walk
 from synth.render import SuitRenderer
 
@@ -55,7 +55,7 @@ def main() -> None:
             out = trk.step(state, images)
             if prof is not None:
                 prof.disable()
-            seconds.append(out["seconds"])
+            seconds.append(out.seconds)
         med = statistics.median(seconds[1:])
         err = np.linalg.norm(model.skeleton.point_positions(state.pose.double().cpu())[0].numpy()
                              - model.skeleton.point_positions(torch.as_tensor(poses[-1]))[None].numpy()[0], axis=-1).mean() * 1000

@@ -22,7 +22,7 @@ from hydra import compose, initialize_config_dir
 
 from suittrack.initialize import InitConfig, auto_init
 from suittrack.io.dataset import load_sequence
-from suittrack.tracker import Tracker, TrackerConfig
+from suittrack.track import Tracker, TrackerConfig
 from synth.generate import generate
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -57,9 +57,9 @@ def sample(clip: str, heading: float, frame: int, shift: np.ndarray, out: Path, 
         trk = Tracker(seq.body, seq.cameras, tracker)
         out_step = trk.step(trk.init_state(torch.as_tensor(res.pose, dtype=torch.float32)[None]),
                             torch.from_numpy(read.images)[None], torch.from_numpy(read.valid)[None])
-        joints = seq.body.skeleton.point_positions(out_step["pose"][0].double()).numpy()
+        joints = seq.body.skeleton.point_positions(out_step.pose[0].double()).numpy()
         err = np.linalg.norm(joints - gt, axis=-1) * 1e3
-        rec.update(mpjpe_mm=float(err.mean()), max_joint_mm=float(err.max()), lost=bool(out_step["status"][0] != 0))
+        rec.update(mpjpe_mm=float(err.mean()), max_joint_mm=float(err.max()), lost=bool(out_step.status[0] != 0))
     return rec
 
 

@@ -39,6 +39,7 @@ from omegaconf.errors import OmegaConfBaseException
 from suittrack.cli import acquire_folder, track_folder
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
+from suittrack.io.output import MARKER, check_output_folder, is_output_of, mark_complete
 from synth.generate import generate
 
 __all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main", "SEGMENT_KEYS"]
@@ -52,8 +53,9 @@ def run_experiment(cfg: DictConfig) -> dict:
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-    out = Path(cfg.out)
     model = str(cfg.model)
+    out = check_output_folder(cfg.out, "run", [model] if model != "gt" else [], bool(cfg.overwrite))
+    (out / MARKER).unlink(missing_ok=True)  # unfinished until this run marks it again
     record: dict = {"experiment": cfg.get("name"), "status": "ok", "config": OmegaConf.to_container(cfg, resolve=True)}
     if cfg.get("capture") is not None:
         capture = cfg.capture
@@ -85,6 +87,7 @@ def run_experiment(cfg: DictConfig) -> dict:
         means = [v["mean"] for v in occlusion["views"].values() if v is not None]
         metrics = {**metrics, "occluded_mean": sum(means) / len(means) if means else math.nan}
     (out / "experiment.json").write_text(json.dumps(record, indent=1))
+    mark_complete(out, "run")
     metrics = {**metrics, **{k: v for k, v in record["metrics"].items() if k.startswith("init_") and v is not None}}
     if "acquisition" in record:
         metrics = {**metrics, **{f"acquire_{k}": v for k, v in record["acquisition"].items() if v is not None}}
@@ -114,6 +117,8 @@ def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
         out = Path(str(cfg.out))
     except OmegaConfBaseException:
         return None
+    if out.exists() and not (out.is_dir() and (is_output_of(out, "run") or not any(out.iterdir()))):
+        return None  # not ours: never write into (or mark as ours) a folder the run refused
     try:
         config: Any = OmegaConf.to_container(cfg, resolve=True)
     except OmegaConfBaseException:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -45,7 +44,8 @@ from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from suittrack.initialize import InitConfig, InitResult, auto_init
 from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
-from suittrack.tracker import STATUS_LOST, Tracker, TrackerConfig
+from suittrack.io.output import check_output_file, check_output_folder, os_error_line, write_folder
+from suittrack.track import STATUS_LOST, Tracker, TrackerConfig
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export", "main_view"]
 
@@ -125,7 +125,7 @@ def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines:
 
 def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
                  model: str = "gt", init: str | None = None, device: str = "cpu", video: bool = True,
-                 overwrite: bool = True, progress: bool = True, recover: bool = True,
+                 overwrite: bool = False, progress: bool = True, recover: bool = True,
                  auto: dict[str, Any] | None = None, max_recoveries: int = 20) -> dict[str, Any]:
     """Track a dataset folder and write the tracker output folder (module docstring).
 
@@ -139,9 +139,8 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
     Returns:
         The metrics (``{}`` without ground truth) plus ``tracker_fps`` and the initialisation report.
     """
-    out = Path(out)
-    if out.exists() and not overwrite:
-        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+    inputs = [data] + [p for p in (model, init) if p not in (None, "gt", "auto")]
+    out = check_output_folder(out, "track", inputs, overwrite)
     if device not in ("cpu", "cuda"):
         raise SuitTrackError(f"device={device}: expected cpu or cuda")
     if device == "cuda" and not torch.cuda.is_available():
@@ -171,41 +170,37 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         images = torch.from_numpy(frame.images).to(device)[None]
         valid = torch.from_numpy(frame.valid).to(device)[None]
         row = trk.step(state, images, valid)
-        if bool(row["status"][0] == STATUS_LOST) and recover and len(inits) < max_recoveries + (init == "auto"):
+        if bool(row.status[0] == STATUS_LOST) and recover and len(inits) < max_recoveries + (init == "auto"):
             res, entry = _auto_pose(seq, body, frame, t, auto_cfg, tracker)
             inits.append(entry)
             if res.ok:
                 state = as_state(res.pose)
                 again = trk.step(state, images, valid)
-                again["seconds"] += row["seconds"] + res.seconds
-                entry["recovered"] = bool(again["status"][0] != STATUS_LOST)
+                again.seconds += row.seconds + res.seconds
+                entry["recovered"] = bool(again.status[0] != STATUS_LOST)
                 if entry["recovered"]:
                     row = again
                     recovered.append(t)
-            if bool(row["status"][0] == STATUS_LOST):  # the next frame starts from the last pose that held
+            if bool(row.status[0] == STATUS_LOST):  # the next frame starts from the last pose that held
                 state = trk.init_state(last_good)
-        if bool(row["status"][0] != STATUS_LOST):
-            last_good = row["pose"]
+        if bool(row.status[0] != STATUS_LOST):
+            last_good = row.pose
         rows.append(row)
     views_used = np.stack(used)
     if not views_used.any():
         raise SuitTrackError(f"{seq.path / 'frames'}: no frame has a usable view (every PNG is missing, corrupt or of the wrong size)")
     _warn_input_problems(problems, views_used)
-    pose = torch.stack([r["pose"][0] for r in rows]).double().cpu()
-    status = torch.stack([r["status"][0] for r in rows]).cpu().numpy()
-    seconds = np.array([r["seconds"] for r in rows])
+    pose = torch.stack([r.pose[0] for r in rows]).double().cpu()
+    status = torch.stack([r.status[0] for r in rows]).cpu().numpy()
+    seconds = np.array([r.seconds for r in rows])
     fps = float(1.0 / np.median(seconds[1:] if len(seconds) > 1 else seconds))
     joints = body.skeleton.point_positions(pose).numpy()
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    try:
-        tmp.mkdir()
+    with write_folder(out, "track", inputs, overwrite) as tmp:
         np.savez(tmp / "poses.npz", pose=pose.numpy(), joints=joints, joint_names=np.array(body.skeleton.point_names),
                  dof_names=np.array(body.skeleton.dof_names), status=status,
-                 residual=torch.stack([r["residual"][0] for r in rows]).cpu().numpy(),
-                 good_fraction=torch.stack([r["good_fraction"][0] for r in rows]).cpu().numpy(),
+                 residual=torch.stack([r.residual[0] for r in rows]).cpu().numpy(),
+                 good_fraction=torch.stack([r.good_fraction[0] for r in rows]).cpu().numpy(),
                  seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
@@ -230,12 +225,6 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
 
             frames = (seq.read_frame_masked(t).images for t in range(seq.num_frames))
             write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
-        if out.exists():
-            shutil.rmtree(out)
-        os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return metrics
 
 
@@ -261,7 +250,7 @@ def main(cfg: DictConfig) -> None:
 
 
 def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dict[str, Any] | None = None,
-                   frame: int = 0, overwrite: bool = True, progress: bool = True) -> dict[str, Any]:
+                   frame: int = 0, overwrite: bool = False, progress: bool = True) -> dict[str, Any]:
     """Acquire the suit model from one frame of a capture folder and write it (``suittrack-acquire``).
 
     Writes ``out`` (the model, ``suittrack-body/1``) and next to it ``<stem>_acquisition.npz`` (the 3-D crosses
@@ -280,9 +269,8 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     from suittrack.acquire.pipeline import AcquireConfig, acquire as run_acquire
     from suittrack.body.model import save_body
 
-    out = Path(out)
-    if out.exists() and not overwrite:
-        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+    out = check_output_file(out, "suittrack-body/", [Path(data) / "body.json", Path(data) / "calibration.toml"],
+                            overwrite)
     cfg = AcquireConfig.from_dict(acquire)
     seq = load_sequence(data, require_body=False)
     boxes = [] if seq.body is None else [s.name for s in seq.body.suit.segments if s.shape.kind != "cylinder"]
@@ -323,10 +311,12 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
             tmp["md"].write_text(report_markdown(metrics, f"Model acquisition: {seq.path.name}"))
             tmp["json"].write_text(json.dumps(metrics, indent=1, default=float))
         save_body(acq.model, tmp_model)
+        os.replace(tmp_model, out)  # the model first: side files never stand without it
         for k, p in tmp.items():
             if p.exists():
                 os.replace(p, files[k])
-        os.replace(tmp_model, out)
+    except OSError as exc:
+        raise SuitTrackError(f"out={out}: {os_error_line(exc.filename or out, exc)}") from None
     finally:
         for p in list(tmp.values()) + [tmp_model]:
             p.unlink(missing_ok=True)

@@ -46,7 +46,8 @@ from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import rotvec_to_rotmat
-from suittrack.tracker import Tracker, TrackerConfig, _yaw_twist
+from suittrack.track import Tracker, TrackerConfig
+from suittrack.track.coarse import yaw_twist
 
 __all__ = ["InitConfig", "InitResult", "visual_hull", "fit_chain_to_points", "auto_init"]
 
@@ -320,7 +321,7 @@ def _starts(model: BodyModel, centroid: np.ndarray, yaw_steps: int, centre_local
 def _turned(model: BodyModel, pose: torch.Tensor) -> torch.Tensor:
     """``pose (D,)`` turned by 180 degrees about the vertical through its pelvis."""
     angle = torch.tensor([math.pi], dtype=pose.dtype)
-    return model.skeleton.apply_update(pose[None, None], _yaw_twist(pose[None], angle))[0, 0]
+    return model.skeleton.apply_update(pose[None, None], yaw_twist(pose[None], angle))[0, 0]
 
 
 def _limbs(model: BodyModel) -> list[tuple[list[int], list[int]]]:
@@ -449,7 +450,7 @@ def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.nd
     for k in range(wide_passes + cfg.passes):
         trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < wide_passes else base))
         out = trk.step(trk.init_state(cand), frame, valid=mask)
-        cand = out["pose"]
+        cand = out.pose
     return cand, out
 
 
@@ -471,7 +472,7 @@ def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: 
         k = int(torch.argmax(explained))
         if explained[k] < score * (1 + cfg.limb_min_gain):
             break
-        pose, score, stats = cand[k], int(explained[k]), {key: float(out[key][k]) for key in stats}
+        pose, score, stats = cand[k], int(explained[k]), {key: float(getattr(out, key)[k]) for key in stats}
     return {"pose": pose, "score": score, "stats": stats, "explained": counts}
 
 
@@ -510,7 +511,7 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
                         cfg.wide_passes)
     explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
     k = int(torch.argmax(explained))
-    stats = {key: float(out[key][k]) for key in ("status", "good_fraction", "residual")}
+    stats = {key: float(getattr(out, key)[k]) for key in ("status", "good_fraction", "residual")}
     pose, score = cand[k], int(explained[k])
     limbs = _limb_search(model, cameras, images, valid, detections, cloud, pose, score, stats, base, cfg)
     pose, score, stats = limbs["pose"], limbs["score"], limbs["stats"]

@@ -21,7 +21,8 @@ from suittrack.hydra_app import hydra_entry
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
-from synth.writer import check_output_folder, write_dataset
+from suittrack.io.output import check_output_folder
+from synth.writer import write_dataset
 
 __all__ = ["generate", "main"]
 
@@ -41,7 +42,9 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
         raise SuitTrackError(f"frames={frames}: expected a positive integer")
     if not float(fps) > 0:
         raise SuitTrackError(f"fps={fps}: expected > 0")
-    out = check_output_folder(cfg.out, bool(cfg.overwrite))
+    inputs = [str(g.path) for g in (cfg.get("motion"), cfg.get("rig"), cfg.get("body"))
+              if g is not None and g.get("path") is not None]
+    out = check_output_folder(cfg.out, "synth", inputs, bool(cfg.overwrite))
     model = build_body(OmegaConf.to_container(cfg.body, resolve=True))
     cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
     poses = instantiate(cfg.motion, _partial_=True)(model=model, frames=frames, fps=float(fps))
@@ -52,7 +55,7 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
     try:
         meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
         return write_dataset(out, model, cameras, renderer, poses, float(fps), meta,
-                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress))
+                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress), inputs=inputs)
     finally:
         renderer.close()
 

@@ -10,10 +10,9 @@ from __future__ import annotations
 import datetime
 import json
 import os
-import shutil
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -25,9 +24,10 @@ from suittrack.body.model import BodyModel, save_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.io.output import write_folder
 from synth.render import SuitRenderer
 
-__all__ = ["write_dataset", "check_output_folder", "occlusion_summary", "PngWriter"]
+__all__ = ["write_dataset", "occlusion_summary", "PngWriter"]
 
 
 class PngWriter:
@@ -58,16 +58,6 @@ class PngWriter:
                 f.result()
         finally:
             self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-def check_output_folder(out: str | os.PathLike, overwrite: bool) -> Path:
-    """Fail early (before any rendering) if ``out`` exists and ``overwrite`` is false."""
-    out = Path(out)
-    if out.exists() and not overwrite:
-        raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
-    if out.exists() and not out.is_dir():
-        raise SuitTrackError(f"out={out}: exists and is not a folder")
-    return out
 
 
 def occlusion_summary(occluded: np.ndarray, names: list[str], views: list[int], requested: float, kind: str) -> dict[str, Any]:
@@ -101,6 +91,7 @@ def write_dataset(
     meta: dict[str, Any],
     overwrite: bool = False,
     progress: bool = True,
+    inputs: Sequence[str | os.PathLike] = (),
 ) -> Path:
     """Render ``poses`` in every view and write the dataset folder.
 
@@ -113,20 +104,16 @@ def write_dataset(
         poses: ``(T, D)``.
         fps: frame rate written to ``gt.npz``.
         meta: resolved config and provenance for ``meta.json``.
-        overwrite: replace an existing ``out``.
+        overwrite: replace an existing ``out`` that is a previous dataset of the generator
+            (:func:`suittrack.io.output.check_output_folder`).
         progress: show a progress bar.
+        inputs: files the config reads (motion, rig, body files), which ``out`` must not be or contain.
 
     Returns:
         The folder.
     """
-    out = check_output_folder(out, overwrite)
     poses = np.asarray(poses, float)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    try:
-        tmp.mkdir()
+    with write_folder(out, "synth", inputs, overwrite) as tmp:
         save_calibration(cameras, tmp / "calibration.toml", metadata={"generator": "suittrack-synth"})
         save_body(model, tmp / "body.json")
         dirs = [tmp / "frames" / name for name in cameras.names]
@@ -154,14 +141,4 @@ def write_dataset(
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "frames": int(len(poses)), "cameras": cameras.names, **meta}
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
-        if out.exists():
-            trash = out.parent / f".{out.name}.old-{os.getpid()}"
-            os.rename(out, trash)
-            os.rename(tmp, out)
-            shutil.rmtree(trash)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    return Path(out)

@@ -29,7 +29,7 @@ def full_run(tmp_path_factory, tiny_dataset):
 def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     res, out = full_run
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["angle_errors.png", "error_per_frame.png", "error_per_joint.png",
+    assert sorted(p.name for p in out.iterdir()) == [".suittrack-output.json", "angle_errors.png", "error_per_frame.png", "error_per_joint.png",
                                                      "metrics.json", "overlay.mp4", "poses.npz", "run.json"]
     run = json.loads((out / "run.json").read_text())
     assert run["data"] == str(Path(tiny_dataset).resolve()) and run["model"] == "gt" and run["init"] == "gt"
@@ -182,7 +182,7 @@ def test_corrupt_pngs_are_skipped_counted_and_reported(damaged_run):
 
 def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_dataset, capsys):
     from suittrack.cli import track_folder
-    from suittrack.tracker import _pose_difference
+    from suittrack.track import pose_difference
 
     data = _copy(tiny_dataset, tmp_path / "data")
     _damage(data, {(f"cam{v}", 2): "delete" if v % 2 else "garbage" for v in range(5)})
@@ -196,7 +196,7 @@ def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_
 
     sk = load_body(data / "body.json").skeleton
     p = torch.as_tensor(poses["pose"], dtype=torch.float32)
-    predicted = sk.apply_update(p[1:2], _pose_difference(sk, p[0:1], p[1:2]))
+    predicted = sk.apply_update(p[1:2], pose_difference(sk, p[0:1], p[1:2]))
     assert np.allclose(poses["pose"][2], predicted[0].double().numpy(), atol=1e-5)
     assert m["mpjpe_per_frame_mm"][3] < 10
     assert "1 frame(s) without any usable view kept the predicted pose (lost)" in capsys.readouterr().err
@@ -206,7 +206,7 @@ def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_
 def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, where):
     import suittrack.eval.plots
     from suittrack.cli import track_folder
-    from suittrack.tracker import Tracker
+    from suittrack.track import Tracker
 
     calls = []
 
@@ -229,9 +229,12 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
         track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False)
     assert calls and not out.exists() and list(tmp_path.iterdir()) == []
     # a previous result is left as it was, never half replaced
+    from suittrack.io.output import mark_complete
+
     out.mkdir()
     (out / "poses.npz").write_bytes(b"old")
+    mark_complete(out, "track")
     calls.clear()
     with pytest.raises(KeyboardInterrupt):
-        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False)
+        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, overwrite=True)
     assert calls and [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "poses.npz").read_bytes() == b"old"

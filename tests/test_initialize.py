@@ -129,7 +129,7 @@ def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
     detections = [detect_crosses(im).xy for im in images]
     score = int(_explained_crosses(seq.body, seq.cameras, detections, valid, cand.double(), cfg)[0])
     surface, _ = visual_hull(seq.cameras, images, cfg.voxel_m, cfg.volume)
-    stats = {key: float(out[key][0]) for key in ("status", "good_fraction", "residual")}
+    stats = {key: float(getattr(out, key)[0]) for key in ("status", "good_fraction", "residual")}
     found = _limb_search(seq.body, seq.cameras, images, valid, detections, surface[::2], cand[0], score, stats, base,
                          cfg)
     assert found["score"] > score and len(found["explained"]) > 0

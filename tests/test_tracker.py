@@ -6,7 +6,7 @@ import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.io.dataset import load_sequence
-from suittrack.tracker import Tracker, TrackerConfig
+from suittrack.track import Tracker, TrackerConfig
 
 
 def _mpjpe_mm(seq, pose, t):
@@ -26,14 +26,14 @@ def test_one_frame_from_truth_and_from_a_perturbed_pose(seq, mode):
     images = torch.from_numpy(seq.read_frame(t))[None]
     trk = Tracker(seq.body, seq.cameras, {"edge_mode": mode})
     out = trk.step(trk.init_state(gt), images)
-    assert _mpjpe_mm(seq, out["pose"][0], t) < 5.0
-    assert out["status"].item() == 0 and out["good_fraction"].item() > 0.6 and out["sites"].item() > 500
+    assert _mpjpe_mm(seq, out.pose[0], t) < 5.0
+    assert out.status.item() == 0 and out.good_fraction.item() > 0.6 and out.sites.item() > 500
     start = gt.clone()
     start[0, 0] += 0.015  # 15 mm, about 2.6 px: inside the search ranges
     start[0, 6] += 0.04
     before = _mpjpe_mm(seq, start[0], t)
     out = trk.step(trk.init_state(start), images)
-    assert _mpjpe_mm(seq, out["pose"][0], t) < 0.5 * before
+    assert _mpjpe_mm(seq, out.pose[0], t) < 0.5 * before
 
 
 def test_batch_items_are_independent(seq):
@@ -45,7 +45,7 @@ def test_batch_items_are_independent(seq):
     other[0] += 0.01
     both = trk.step(trk.init_state(torch.stack([gt, other])), torch.stack([images, images]))
     one = trk.step(trk.init_state(gt[None]), images[None])
-    assert torch.allclose(both["pose"][0], one["pose"][0], atol=1e-3)
+    assert torch.allclose(both.pose[0], one.pose[0], atol=1e-3)
     seqs = trk.track(torch.stack([images, images])[:, None].expand(2, 2, *images.shape), torch.stack([gt, gt]))
     assert seqs.pose.shape == (2, 2, 24) and seqs.status.shape == (2, 2)
     assert torch.allclose(seqs.pose[0], seqs.pose[1], atol=1e-3)  # float32 batched reductions differ in the last bits
@@ -74,8 +74,8 @@ def test_all_valid_mask_is_bit_for_bit_the_unmasked_step(seq):
     a = trk.step(trk.init_state(gt), images)
     b = trk.step(trk.init_state(gt), images, torch.ones(1, 5, dtype=torch.bool))
     for k in ("pose", "status", "residual", "good_fraction", "sites", "views"):
-        assert torch.equal(a[k], b[k]), k
-    assert a["views"].tolist() == [5]
+        assert torch.equal(getattr(a, k), getattr(b, k)), k
+    assert a.views.tolist() == [5]
 
 
 def test_an_invalid_view_is_not_looked_at(seq):
@@ -92,10 +92,10 @@ def test_an_invalid_view_is_not_looked_at(seq):
     noise[0, 1] = torch.randint(0, 256, noise.shape[2:], dtype=torch.uint8, generator=torch.Generator().manual_seed(0))
     a = trk.step(trk.init_state(gt), black, valid)
     b = trk.step(trk.init_state(gt), noise, valid)
-    assert torch.equal(a["pose"], b["pose"]) and torch.equal(a["sites"], b["sites"])
-    assert 0.6 * full["sites"].item() < a["sites"].item() < full["sites"].item()
-    assert a["status"].item() == 0 and a["views"].tolist() == [4]
-    assert _mpjpe_mm(seq, a["pose"][0], t) < 5.0
+    assert torch.equal(a.pose, b.pose) and torch.equal(a.sites, b.sites)
+    assert 0.6 * full.sites.item() < a.sites.item() < full.sites.item()
+    assert a.status.item() == 0 and a.views.tolist() == [4]
+    assert _mpjpe_mm(seq, a.pose[0], t) < 5.0
 
 
 def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
@@ -107,9 +107,9 @@ def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
     start[0] += 0.01  # off the truth: with no view the step must not pull it back
     out = trk.step(trk.init_state(torch.stack([gt, start])), torch.stack([images, images]),
                    torch.tensor([[True] * 5, [False] * 5]))
-    assert out["status"].tolist() == [0, 1] and out["views"].tolist() == [5, 0] and out["sites"][1].item() == 0
-    assert torch.equal(out["pose"][1], start)
+    assert out.status.tolist() == [0, 1] and out.views.tolist() == [5, 0] and out.sites[1].item() == 0
+    assert torch.equal(out.pose[1], start)
     one = trk.step(trk.init_state(gt[None]), images[None])
-    assert torch.allclose(out["pose"][0], one["pose"][0], atol=1e-3)  # the blind item does not disturb the other
+    assert torch.allclose(out.pose[0], one.pose[0], atol=1e-3)  # the blind item does not disturb the other
     with pytest.raises(SuitTrackError, match=r"valid: expected a \(2, 5\) bool mask"):
         trk.step(trk.init_state(torch.stack([gt, gt])), torch.stack([images, images]), torch.ones(2, 4, dtype=torch.bool))

@@ -7,7 +7,7 @@ import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import evaluate
-from suittrack.tracker import Tracker
+from suittrack.track import Tracker
 from tests.conftest import rigid_mono_clip
 
 
@@ -49,12 +49,14 @@ def test_the_grid_ends_tell_one_ring_from_the_next(box):
 
 def test_sites_keep_off_the_vertical_edges(box):
     seq, _, cfg = box
-    tracker = Tracker(seq.body, seq.cameras, cfg)
+    from suittrack.track import TrackerConfig
+    from suittrack.track.sites import curve_samples
+
     shape, lw = seq.body.suit.segments[0].shape, seq.body.suit.segments[0].grid.line_width
-    s = tracker._sites
+    s = curve_samples(seq.body.suit, TrackerConfig.from_dict(cfg))
     d = shape.crease_distance(s["local"][:, 2], s["phi"])
     assert d.min() >= 1.5 * lw - 1e-9
-    wide = Tracker(seq.body, seq.cameras, {**cfg, "crease_margin": 0.0})._sites
+    wide = curve_samples(seq.body.suit, TrackerConfig.from_dict({**cfg, "crease_margin": 0.0}))
     assert len(wide["local"]) > len(s["local"])  # the rings' samples next to the corners are back
 
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from suittrack.eval.metrics import evaluate
-from suittrack.tracker import Tracker
+from suittrack.track import Tracker
 from tests.conftest import rigid_mono_clip
 
 

@@ -1,4 +1,4 @@
-# The moving-edge tracker (suittrack/tracker.py: TrackerConfig documents every field).
+# The moving-edge tracker (suittrack/track/config.py: TrackerConfig documents every field).
 edge_mode: binary
 threshold: 150.0
 orientations: 72

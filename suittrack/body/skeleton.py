@@ -196,8 +196,10 @@ class Skeleton:
             self._cache[key] = {
                 "frames": t(np.stack([s.frame for s in self.segments])),
                 "root": t(self.root_transform),
-                **{f"axes{i}": t(s.joint.axes) for i, s in enumerate(self.segments) if s.joint is not None},
-                **{f"center{i}": t(s.joint.center) for i, s in enumerate(self.segments) if s.joint is not None},
+                "axes": t(np.concatenate([np.reshape(s.joint.axes, (-1, 3)) for s in self.segments
+                                          if s.joint is not None] or [np.zeros((0, 3))])),
+                "centers": t(np.concatenate([np.tile(np.reshape(s.joint.center, (1, 3)), (len(s.joint.axes), 1))
+                                             for s in self.segments if s.joint is not None] or [np.zeros((0, 3))])),
             }
         return self._cache[key]
 
@@ -246,6 +248,10 @@ class Skeleton:
         return chains @ self._tensors(pose.dtype, pose.device)["frames"], twists
 
     def _chain(self, pose: torch.Tensor, with_twists: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Chain transforms ``(*, S, 4, 4)`` and, with ``with_twists``, the spatial twists ``(*, D, 6)``.
+
+        All revolute exponentials are computed in one batched call; the loop over the tree only multiplies.
+        """
         self.check_pose(pose)
         tens = self._tensors(pose.dtype, pose.device)
         batch = pose.shape[:-1]
@@ -253,22 +259,28 @@ class Skeleton:
             root = make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
         else:
             root = tens["root"].expand(*batch, 4, 4)
-        twists: list[torch.Tensor] = []
-        if with_twists and self.root_dof == 6:
-            twists = list(torch.eye(6, dtype=pose.dtype, device=pose.device).expand(*batch, 6, 6).unbind(-2))
+        num_axes = self._num_dofs - self.root_dof
+        exps = (revolute_exp(tens["axes"], tens["centers"], pose[..., self.root_dof:]).unbind(-3)
+                if num_axes else ())
+        before: list[torch.Tensor] = []  # the product of everything before each axis's exponential
         chains: list[torch.Tensor] = []
         for i, s in enumerate(self.segments):
             T = root if s.parent is None else chains[self._index[s.parent]]
-            if s.joint is not None and self._dofs[i]:
-                axes, center = tens[f"axes{i}"], tens[f"center{i}"]
-                for k, d in enumerate(self._dofs[i]):
-                    if with_twists:
-                        omega = (T[..., :3, :3] @ axes[k].expand(*batch, 3)[..., None])[..., 0]
-                        q = (T[..., :3, :3] @ center.expand(*batch, 3)[..., None])[..., 0] + T[..., :3, 3]
-                        twists.append(torch.cat([-torch.cross(omega, q, dim=-1), omega], dim=-1))
-                    T = T @ revolute_exp(axes[k].expand(*batch, 3), center.expand(*batch, 3), pose[..., d])
+            for d in self._dofs[i]:
+                before.append(T)
+                T = T @ exps[d - self.root_dof]
             chains.append(T)
-        return torch.stack(chains, dim=-3), (torch.stack(twists, dim=-2) if with_twists else None)
+        if not with_twists:
+            return torch.stack(chains, dim=-3), None
+        parts = []
+        if self.root_dof == 6:
+            parts.append(torch.eye(6, dtype=pose.dtype, device=pose.device).expand(*batch, 6, 6))
+        if num_axes:
+            pre = torch.stack(before, dim=-3)  # (*, A, 4, 4)
+            omega = (pre[..., :3, :3] @ tens["axes"][..., None])[..., 0]
+            q = (pre[..., :3, :3] @ tens["centers"][..., None])[..., 0] + pre[..., :3, 3]
+            parts.append(torch.cat([-torch.cross(omega, q, dim=-1), omega], dim=-1))
+        return torch.stack(chains, dim=-3), torch.cat(parts, dim=-2)
 
     def dof_mask(self, device: torch.device | str | None = None) -> torch.Tensor:
         """``(S, D)`` bool: entry ``(s, d)`` is true when update coordinate ``d`` moves segment ``s``."""

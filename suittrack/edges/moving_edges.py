@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["PaddedMaps", "mask_responses", "SearchResult", "search_along_normals"]
+__all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "SearchResult", "search_along_normals"]
 
 
 @dataclass
@@ -45,14 +45,36 @@ class PaddedMaps:
         return cls(padded.reshape(-1), h, w, pad)
 
 
-def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def corner_kernels(kernels: torch.Tensor) -> torch.Tensor:
+    """The masks placed at the four corners of a ``(k + 1) x (k + 1)`` patch, flattened, for :func:`mask_responses`.
+
+    Args:
+        kernels: ``(M, k, k)``.
+
+    Returns:
+        ``(M, (k + 1)^2, 4)``: column ``c = 2 dy + dx`` is the mask shifted by ``(dx, dy)`` in the patch.
+    """
+    k = kernels.shape[-1]
+    out = kernels.new_zeros(kernels.shape[0], 4, k + 1, k + 1)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            out[:, 2 * dy + dx, dy:dy + k, dx:dx + k] = kernels
+    return out.reshape(kernels.shape[0], 4, -1).transpose(1, 2)
+
+
+def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor,
+                   corners: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Responses of per-site masks at fractional positions.
+
+    One ``(k + 1) x (k + 1)`` patch is gathered per candidate; the responses at its four integer corners are one
+    batched matrix product with :func:`corner_kernels`, then interpolated bilinearly.
 
     Args:
         maps: padded edge maps.
         image: ``(M,)`` long image index of each site.
         positions: ``(M, C, 2)`` candidate pixel positions ``(u, v)``.
         kernels: ``(M, k, k)`` each site's mask (``k = 5``).
+        corners: ``(M, (k + 1)^2, 4)`` :func:`corner_kernels` of ``kernels`` where already computed, else None.
 
     Returns:
         ``(M, C)`` responses and ``(M, C)`` bool: whether the candidate lies inside its image.
@@ -67,17 +89,14 @@ def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tenso
     f = pos - q0
     q0 = q0.long()
     offs = torch.arange(-r, r + 2, device=positions.device)  # k + 1 taps: the patch of the four responses
-    rows = q0[..., 1, None] + offs + maps.pad  # (M, C, k+1)
-    cols = q0[..., 0, None] + offs + maps.pad
-    base = (image * (hp * wp))[:, None, None, None]
-    idx = base + rows[..., :, None] * wp + cols[..., None, :]  # (M, C, k+1, k+1)
-    patch = maps.flat[idx]
-    kern = kernels[:, None].to(patch.dtype)
-    r00 = (patch[..., :k, :k] * kern).sum(dim=(-1, -2))
-    r01 = (patch[..., :k, 1:] * kern).sum(dim=(-1, -2))
-    r10 = (patch[..., 1:, :k] * kern).sum(dim=(-1, -2))
-    r11 = (patch[..., 1:, 1:] * kern).sum(dim=(-1, -2))
+    taps = (offs[:, None] * wp + offs[None, :]).reshape(-1)  # ((k+1)^2,) flat offsets, rows then columns
+    start = image[:, None] * (hp * wp) + (q0[..., 1] + maps.pad) * wp + (q0[..., 0] + maps.pad)  # (M, C)
+    patch = maps.flat[start[..., None] + taps]  # (M, C, (k+1)^2)
+    if corners is None:
+        corners = corner_kernels(kernels)
+    resp4 = torch.bmm(patch, corners.to(patch.dtype))  # (M, C, 4): r00, r01, r10, r11
     fx, fy = f[..., 0].to(patch.dtype), f[..., 1].to(patch.dtype)
+    r00, r01, r10, r11 = resp4.unbind(-1)
     resp = (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11)
     return resp, inside
 

@@ -17,11 +17,10 @@ import torch
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotvec_to_rotmat
+from suittrack.track.types import STATUS_LOST, STATUS_OK
 
 __all__ = ["mpjpe", "geodesic_angle", "evaluate", "STATUS_OK", "STATUS_LOST"]
 
-STATUS_OK = 0
-STATUS_LOST = 1
 
 
 def _as_tensor(x: Any, name: str) -> torch.Tensor:

@@ -2,14 +2,16 @@
 
 Twists are ``xi = (v, omega)``, translation first, exactly kornia's ``Se3.exp`` ordering (checked in
 ``tests/geometry/test_se3.py``). Transforms are homogeneous ``(*, 4, 4)`` matrices that map coordinates of
-the moving frame to coordinates of the fixed frame (``X_fixed = T @ X_moving``). The group operations come
-from :mod:`kornia.geometry.liegroup`; this module only adapts shapes and adds the revolute-joint exponential.
+the moving frame to coordinates of the fixed frame (``X_fixed = T @ X_moving``). The exponentials and the rotation
+vector of a matrix are closed forms (Rodrigues, the SE(3) ``V`` matrix, Shepperd's quaternion), tested equal to
+:mod:`kornia.geometry.liegroup`'s, which were most of the tracker's time (a quaternion round trip and checks per
+call); the logarithm of a transform and the adjoint come from kornia.
 """
 
 from __future__ import annotations
 
 import torch
-from kornia.geometry.liegroup import Se3, So3
+from kornia.geometry.liegroup import Se3
 
 __all__ = [
     "rotvec_to_rotmat",
@@ -32,11 +34,24 @@ def hat(omega: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(*, 3, 3)`` with ``hat(a) @ b == a x b``.
     """
-    return So3.hat(omega)
+    x, y, z = omega.unbind(-1)
+    zero = torch.zeros_like(x)
+    return torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*omega.shape[:-1], 3, 3)
+
+
+def _exp_coefficients(theta2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``sin t / t``, ``(1 - cos t) / t^2`` and ``(t - sin t) / t^3`` of ``t^2 = theta2``, with Taylor series near 0."""
+    small = theta2 < 1e-6
+    t2 = torch.where(small, torch.ones_like(theta2), theta2)
+    t = torch.sqrt(t2)
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(t) / t)
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(t)) / t2)
+    c = torch.where(small, 1.0 / 6 - theta2 / 120, (t - torch.sin(t)) / (t2 * t))
+    return a, b, c
 
 
 def rotvec_to_rotmat(rotvec: torch.Tensor) -> torch.Tensor:
-    """Rotation vector (axis times angle, radians) to rotation matrix, differentiable at zero.
+    """Rotation vector (axis times angle, radians) to rotation matrix (Rodrigues), differentiable at zero.
 
     Args:
         rotvec: ``(*, 3)``.
@@ -44,11 +59,14 @@ def rotvec_to_rotmat(rotvec: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(*, 3, 3)``.
     """
-    return So3.exp(rotvec).matrix()
+    a, b, _ = _exp_coefficients((rotvec * rotvec).sum(-1))
+    K = hat(rotvec)
+    eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device)
+    return eye + a[..., None, None] * K + b[..., None, None] * (K @ K)
 
 
 def rotmat_to_rotvec(rotmat: torch.Tensor) -> torch.Tensor:
-    """Rotation matrix to rotation vector with angle in ``[0, pi]``.
+    """Rotation matrix to rotation vector with angle in ``[0, pi]`` (through Shepperd's quaternion).
 
     Args:
         rotmat: ``(*, 3, 3)``.
@@ -56,7 +74,26 @@ def rotmat_to_rotvec(rotmat: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(*, 3)``.
     """
-    return So3.log(So3.from_matrix(rotmat))
+    m = rotmat
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    tr = m00 + m11 + m22
+    # the four candidate quaternions (w, x, y, z), each accurate where its pivot is the largest
+    cands = torch.stack([
+        torch.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+        torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m00 + m11 - m22, m[..., 1, 2] + m[..., 2, 1]], -1),
+        torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m00 - m11 + m22], -1),
+    ], dim=-2)  # (*, 4, 4)
+    pivot = torch.stack([tr, m00, m11, m22], -1).argmax(-1)
+    q = cands.gather(-2, pivot[..., None, None].expand(*pivot.shape, 1, 4))[..., 0, :]
+    q = q / q.norm(dim=-1, keepdim=True)
+    q = torch.where(q[..., :1] < 0, -q, q)  # w >= 0: the angle in [0, pi]
+    w, xyz = q[..., 0], q[..., 1:]
+    sin_half = xyz.norm(dim=-1)
+    small = sin_half < 1e-6
+    angle = 2 * torch.atan2(sin_half, w)
+    scale = torch.where(small, 2 / w.clamp(min=1e-12), angle / torch.where(small, torch.ones_like(sin_half), sin_half))
+    return xyz * scale[..., None]
 
 
 def se3_exp(xi: torch.Tensor) -> torch.Tensor:
@@ -68,9 +105,14 @@ def se3_exp(xi: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(*, 4, 4)`` homogeneous transform ``exp(xi^)``.
     """
-    out = Se3.exp(xi).matrix()
-    # kornia wraps the translation in an nn.Parameter, which would attach a graph to constant inputs
-    return out if xi.requires_grad else out.detach()
+    v, omega = xi[..., :3], xi[..., 3:]
+    a, b, c = _exp_coefficients((omega * omega).sum(-1))
+    K = hat(omega)
+    K2 = K @ K
+    eye = torch.eye(3, dtype=xi.dtype, device=xi.device)
+    rot = eye + a[..., None, None] * K + b[..., None, None] * K2
+    V = eye + b[..., None, None] * K + c[..., None, None] * K2
+    return make_transform(rot, (V @ v[..., None])[..., 0])
 
 
 def se3_log(transform: torch.Tensor) -> torch.Tensor:

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import warnings
 import zipfile
 import zlib
@@ -56,7 +57,7 @@ import torch
 from suittrack.body.model import BodyModel, load_body
 from suittrack.body.skeleton import Skeleton
 from suittrack.errors import SuitTrackError
-from suittrack.eval.metrics import STATUS_LOST, STATUS_OK
+from suittrack.track.types import STATUS_LOST, STATUS_OK
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
 
@@ -152,6 +153,10 @@ def _names(file: Path, key: str, arr: np.ndarray, count: int, what: str) -> list
     return names
 
 
+_UNFINISHED = re.compile(r"^\..+\.(tmp|old)-\d+(-\w+)?$")
+"""The hidden siblings :func:`suittrack.io.output.write_folder` writes an output in (or moves an old one to)."""
+
+
 def load_run(path: str | os.PathLike) -> TrackerRun:
     """Open and validate a tracker output folder.
 
@@ -168,6 +173,9 @@ def load_run(path: str | os.PathLike) -> TrackerRun:
     path = Path(path)
     if not path.is_dir():
         raise SuitTrackError(f"run={path}: tracker output folder not found")
+    if _UNFINISHED.match(path.resolve().name):
+        raise SuitTrackError(f"run={path}: the temporary folder of an unfinished (interrupted or failed) suittrack-track "
+                             f"run, not a finished output")
     file = path / "poses.npz"
     if not file.is_file():
         raise SuitTrackError(f"{file}: not found (run= must be a folder written by suittrack-track)")
@@ -593,7 +601,7 @@ def _targets(run: TrackerRun, formats: list[str], out: str | os.PathLike | None)
 
 def export_run(run: str | os.PathLike, formats: str | Iterable[str] = "bvh", out: str | os.PathLike | None = None,
                data: str | os.PathLike | None = None, model: str | os.PathLike | None = None, units: str = "m",
-               overwrite: bool = True) -> list[Path]:
+               overwrite: bool = False) -> list[Path]:
     """Export a tracker output folder (``suittrack-export``).
 
     Every file is rendered first, then written under a temporary name, and renamed when all are complete.

@@ -38,7 +38,8 @@ import cv2
 import numpy as np
 
 from suittrack.errors import SuitTrackError
-from suittrack.eval.metrics import STATUS_LOST, mpjpe
+from suittrack.eval.metrics import mpjpe
+from suittrack.track.types import STATUS_LOST
 from suittrack.geometry.camera import Cameras
 from suittrack.io.dataset import ImageReadError, load_sequence
 from suittrack.io.export import load_run, run_body, run_calibration

@@ -41,3 +41,34 @@ def test_rotvec_gradient_finite_at_zero():
     z = torch.zeros(3, dtype=torch.float64, requires_grad=True)
     rotvec_to_rotmat(z)[0, 1].backward()
     assert torch.isfinite(z.grad).all() and abs(z.grad[2].item() + 1.0) < 1e-12  # dR01/dwz = -1
+
+
+def _rotvecs(dtype: torch.dtype) -> torch.Tensor:
+    """Random rotation vectors plus the hard cases: zero, tiny, near and at pi about every axis."""
+    g = torch.Generator().manual_seed(3)
+    axes = torch.nn.functional.normalize(torch.randn(40, 3, generator=g, dtype=torch.float64), dim=-1)
+    angles = torch.cat([torch.rand(30, generator=g, dtype=torch.float64) * math.pi,
+                        torch.tensor([0.0, 1e-9, 1e-5, 1e-3, math.pi - 1e-6, math.pi - 1e-3, math.pi, 2.0, 0.5, 3.0],
+                                     dtype=torch.float64)])
+    eye = torch.eye(3, dtype=torch.float64) * math.pi
+    return torch.cat([axes * angles[:, None], eye, -eye]).to(dtype)
+
+
+def test_closed_forms_equal_kornia():
+    from kornia.geometry.liegroup import So3
+
+    from suittrack.geometry.se3 import rotmat_to_rotvec
+
+    r = _rotvecs(torch.float64)
+    R = rotvec_to_rotmat(r)
+    assert torch.allclose(R, So3.exp(r).matrix(), atol=1e-12)
+    back = rotmat_to_rotvec(R)
+    assert torch.allclose(rotvec_to_rotmat(back), R, atol=1e-9)  # at pi the sign of the vector is free
+    inside = r.norm(dim=-1) < math.pi - 1e-3
+    assert torch.allclose(back[inside], r[inside], atol=1e-9)
+    assert torch.allclose(back[inside], So3.log(So3.from_matrix(R[inside])), atol=1e-7)
+    g = torch.Generator().manual_seed(4)
+    xi = torch.cat([torch.randn(len(r), 3, generator=g, dtype=torch.float64), r], -1)
+    assert torch.allclose(se3_exp(xi), Se3.exp(xi).matrix().detach(), atol=1e-10)
+    r32 = _rotvecs(torch.float32)
+    assert torch.allclose(rotvec_to_rotmat(rotmat_to_rotvec(rotvec_to_rotmat(r32))), rotvec_to_rotmat(r32), atol=1e-5)

@@ -22,7 +22,7 @@ def run_app(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 def test_dataset_folder_layout(tiny_dataset):
     names = sorted(p.name for p in tiny_dataset.iterdir())
-    assert names == ["body.json", "calibration.toml", "frames", "gt.npz", "meta.json"]
+    assert names == [".suittrack-output.json", "body.json", "calibration.toml", "frames", "gt.npz", "meta.json"]
     assert sorted(p.name for p in (tiny_dataset / "frames").iterdir()) == [f"cam{i}" for i in range(5)]
     assert sorted(p.name for p in (tiny_dataset / "frames" / "cam3").iterdir()) == [f"{t:06d}.png" for t in range(4)]
     gt = np.load(tiny_dataset / "gt.npz")

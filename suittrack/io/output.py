@@ -1,0 +1,217 @@
+"""Output folders that never cost a user their data: checked before any work, written aside, renamed when complete.
+
+Every command that writes a folder (``suittrack-synth``, ``suittrack-track``, ``suittrack-run``) goes through
+:func:`check_output_folder` before it starts and :func:`write_folder` to write:
+
+* ``out`` must not be a file, nor sit under a file, nor be the input, inside the input, or above it (a folder
+  that contains the input): replacing it would delete the input.
+* An existing ``out`` is replaced only with ``overwrite=true`` and only when it is a finished output of the
+  same command (its marker file :data:`MARKER`, written last, names the command), or an empty folder.
+  Anything else is refused with one line; nothing is deleted.
+* The folder is written to a hidden sibling ``.<name>.tmp-<pid>-<random>``, the marker last, then renamed into place;
+  the checks are repeated just before the rename, and ``os.rename`` onto a non-empty folder fails, so a
+  concurrent writer loses cleanly instead of silently replacing the other's output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import errno
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from suittrack import __version__
+from suittrack.errors import SuitTrackError
+
+__all__ = ["MARKER", "check_output_folder", "write_folder", "mark_complete", "check_output_file", "is_output_of", "os_error_line"]
+
+MARKER = ".suittrack-output.json"
+"""The completion marker of an output folder: ``{"command", "version", "completed"}``, written last."""
+
+_LEGACY = {"track": ("run.json", "suittrack-run/1"), "run": ("experiment.json", None), "synth": ("meta.json", None)}
+"""Outputs written before the marker existed, recognised by a file of theirs (and its ``format``)."""
+
+
+def os_error_line(path: str | os.PathLike, exc: OSError) -> str:
+    """One line naming ``path`` and the reason of ``exc`` (``errno``'s words: no space left, read-only, ...)."""
+    reason = os.strerror(exc.errno) if exc.errno else str(exc)
+    return f"{path}: {reason.lower()}"
+
+
+def is_output_of(folder: str | os.PathLike, command: str) -> bool:
+    """Whether ``folder`` is a finished output of ``command`` (its marker, or the legacy file of that command)."""
+    folder = Path(folder)
+    marker = folder / MARKER
+    if marker.is_file():
+        try:
+            info = json.loads(marker.read_text())
+        except (OSError, ValueError):
+            return False
+        return isinstance(info, dict) and info.get("command") == command and info.get("completed") is not None
+    legacy = _LEGACY.get(command)
+    if legacy is None or not (folder / legacy[0]).is_file():
+        return False
+    if command == "synth" and not (folder / "calibration.toml").is_file():
+        return False
+    if legacy[1] is None:
+        return True
+    try:
+        return json.loads((folder / legacy[0]).read_text()).get("format") == legacy[1]
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def mark_complete(folder: str | os.PathLike, command: str) -> Path:
+    """Write the completion marker of ``command`` into ``folder`` (last, when everything else is written)."""
+    info = {"command": command, "version": __version__,
+            "completed": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    path = Path(folder) / MARKER
+    path.write_text(json.dumps(info))
+    return path
+
+
+def _relation(out: Path, source: Path) -> str | None:
+    """How ``out`` would hurt ``source`` when replaced (both resolved): a phrase, or None."""
+    if out == source:
+        return "is the input"
+    if source in out.parents:
+        return "is inside the input"
+    if out in source.parents:
+        return "contains the input"
+    return None
+
+
+def check_output_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (),
+                        overwrite: bool = False) -> Path:
+    """Validate an output folder before any work (module docstring); raise :class:`SuitTrackError` if unsafe.
+
+    Args:
+        out: the ``out=`` folder.
+        command: the writing command (``track``, ``synth``, ``run``), matched against the marker.
+        inputs: folders or files the command reads (e.g. the dataset), which ``out`` must neither be, be inside,
+            nor contain.
+        overwrite: whether an existing previous output of the same command may be replaced.
+
+    Returns:
+        ``out`` as a path.
+    """
+    out = Path(out)
+    resolved = out.resolve()
+    for source in inputs:
+        why = _relation(resolved, Path(source).resolve())
+        if why is not None:
+            raise SuitTrackError(f"out={out}: {why} ({source}); writing there would delete it, choose another folder")
+    if out.exists() and not out.is_dir():
+        raise SuitTrackError(f"out={out}: exists and is not a folder")
+    ancestor = resolved.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise SuitTrackError(f"out={out}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise SuitTrackError(f"out={out}: {ancestor} is not writable")
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace a previous "
+                                 f"suittrack-{command} output)")
+        if not is_output_of(out, command):
+            raise SuitTrackError(f"out={out}: exists and is not a finished suittrack-{command} output; refusing to "
+                                 f"replace it (choose another folder or remove it yourself)")
+    return out
+
+
+def check_output_file(out: str | os.PathLike, format_prefix: str, protected: Iterable[str | os.PathLike] = (),
+                      overwrite: bool = False) -> Path:
+    """Validate an output file before any work: not a folder, under a writable folder, not one of ``protected``
+    (input files); an existing file is replaced only with ``overwrite`` and only when it is a JSON document whose
+    ``format`` starts with ``format_prefix`` (a previous output of the same kind).
+
+    Returns:
+        ``out`` as a path.
+    """
+    out = Path(out)
+    resolved = out.resolve()
+    if any(resolved == Path(p).resolve() for p in protected):
+        raise SuitTrackError(f"out={out}: is an input of this command; writing there would replace it")
+    if out.is_dir():
+        raise SuitTrackError(f"out={out}: is a folder; expected a file name")
+    ancestor = resolved.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise SuitTrackError(f"out={out}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise SuitTrackError(f"out={out}: {ancestor} is not writable")
+    if out.exists():
+        if not overwrite:
+            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
+        try:
+            ours = str(json.loads(out.read_text()).get("format", "")).startswith(format_prefix)
+        except (OSError, ValueError, AttributeError, UnicodeDecodeError):
+            ours = False
+        if not ours:
+            raise SuitTrackError(f"out={out}: exists and is not a {format_prefix.rstrip('/')} file; refusing to replace it")
+    return out
+
+
+def _remove(path: Path) -> None:
+    """Remove a temporary tree, never raising (a read-only or vanished tree is left as it is)."""
+    with contextlib.suppress(OSError):
+        shutil.rmtree(path)
+
+
+@contextlib.contextmanager
+def write_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (),
+                 overwrite: bool = False) -> Iterator[Path]:
+    """Write an output folder atomically: yields an empty hidden temporary folder to fill.
+
+    On normal exit the marker is written into it, the checks of :func:`check_output_folder` are repeated, and it is
+    renamed to ``out`` (a previous output of the same command is moved aside first and removed after). On an
+    exception the temporary folder is removed and ``out`` is untouched. An ``OSError`` while writing becomes one
+    :class:`SuitTrackError` line naming the path and the reason.
+    """
+    inputs = list(inputs)
+    out = check_output_folder(out, command, inputs, overwrite)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
+    except OSError as exc:
+        raise SuitTrackError(f"out={out}: cannot create it ({os_error_line(exc.filename or out, exc)})") from None
+    try:
+        yield tmp
+        mark_complete(tmp, command)
+        check_output_folder(out, command, inputs, overwrite)  # again: another process may have written it meanwhile
+        _rename_into_place(tmp, out)
+    except OSError as exc:
+        _remove(tmp)
+        raise SuitTrackError(f"out={out}: {os_error_line(exc.filename or out, exc)}; nothing was written") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _rename_into_place(tmp: Path, out: Path) -> None:
+    """``tmp`` becomes ``out``; an existing ``out`` (already checked) is moved aside first and removed after."""
+    if out.exists():
+        trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
+        os.rmdir(trash)
+        os.rename(out, trash)
+        try:
+            os.rename(tmp, out)
+        except OSError:
+            os.rename(trash, out)
+            raise
+        _remove(trash)
+        return
+    try:
+        os.rename(tmp, out)  # onto a folder that appeared meanwhile: fails unless it is empty
+    except OSError as exc:
+        if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+            raise SuitTrackError(f"out={out}: was written by another process meanwhile; this run's output was "
+                                 f"discarded") from None
+        raise

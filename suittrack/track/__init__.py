@@ -1,0 +1,8 @@
+"""The tracker: the frame step (:class:`Tracker`) built from one module per stage."""
+
+from suittrack.track.config import TrackerConfig
+from suittrack.track.tracker import Tracker, pose_difference
+from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
+
+__all__ = ["Tracker", "TrackerConfig", "TrackState", "FrameResult", "TrackResult", "STATUS_OK", "STATUS_LOST",
+           "pose_difference"]

@@ -1,0 +1,196 @@
+"""Tracking sites: the table of model samples built once per body, and the selection of those seen in a frame.
+
+The table (:class:`SiteTable`) holds fine samples of every grid curve in segment coordinates with what the on-screen
+selection needs: normals and tangents, the points of the neighbouring grid lines (for the projected spacing) and
+where each curve starts. :func:`select_sites` keeps, at a pose, one site every ``site_step_px`` pixels along each
+projected curve among the samples that face the camera, that no segment hides, whose neighbouring lines are far
+enough on screen and that lie inside the image, flattened over (item, view, sample) into one :class:`Sites` record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+import torch
+
+from suittrack.body.model import BodyModel
+from suittrack.body.suit import Suit
+from suittrack.body.visibility import ShapeTable, site_visibility
+from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
+from suittrack.geometry.camera import Cameras
+from suittrack.track.config import TrackerConfig
+
+__all__ = ["Sites", "SiteTable", "curve_samples", "select_sites", "site_points"]
+
+
+@dataclass
+class Sites:
+    """Sites of a batch, flattened over (item, view, sample); ``M`` of them.
+
+    Attributes:
+        b, v: ``(M,)`` long item and view; image: ``(M,)`` long ``b * V + v`` (the edge map's index).
+        pix: ``(M, 2)`` projections; normal: ``(M, 2)`` unit image normals; kernel: ``(M, k, k)`` masks.
+        range: ``(M,)`` long search half-ranges; local: ``(M, 3)`` segment coordinates; seg: ``(M,)`` long segment.
+    """
+
+    b: torch.Tensor
+    v: torch.Tensor
+    image: torch.Tensor
+    pix: torch.Tensor
+    normal: torch.Tensor
+    kernel: torch.Tensor
+    range: torch.Tensor
+    local: torch.Tensor
+    seg: torch.Tensor
+
+    def __len__(self) -> int:
+        return int(self.b.shape[0])
+
+    def subset(self, index: torch.Tensor | slice) -> "Sites":
+        """The sites at ``index`` (a bool mask, long indices or a slice)."""
+        return Sites(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    @staticmethod
+    def cat(parts: list["Sites"]) -> "Sites":
+        """Sites of several records, in order."""
+        return Sites(**{f.name: torch.cat([getattr(p, f.name) for p in parts]) for f in fields(Sites)})
+
+
+def _neighbour_points(seg, h: np.ndarray, phi: np.ndarray, line: np.ndarray, ring_site: np.ndarray) -> np.ndarray:
+    """``(n, 2, 3)`` points of the neighbouring grid lines: a ring's are the adjacent rings at the same angle, a
+    meridian's the adjacent meridians at the same height (a missing neighbour at the grid's end repeats the other)."""
+    rings, mers = seg.grid.rings, seg.grid.meridians
+    lo_r = rings[np.clip(line - 1, 0, len(rings) - 1)]
+    hi_r = rings[np.clip(line + 1, 0, len(rings) - 1)]
+    lo_r = np.where(line - 1 < 0, hi_r, lo_r)
+    hi_r = np.where(line + 1 >= len(rings), lo_r, hi_r)
+    lo_m = mers[(line - 1) % len(mers)] - np.where(line - 1 < 0, 2 * np.pi, 0)
+    hi_m = mers[(line + 1) % len(mers)] + np.where(line + 1 >= len(mers), 2 * np.pi, 0)
+    return np.stack([seg.shape.surface(np.where(ring_site, ring_h, h), np.where(ring_site, phi, mer_phi))[0]
+                     for ring_h, mer_phi in ((lo_r, lo_m), (hi_r, hi_m))], axis=1)
+
+
+def curve_samples(suit: Suit, cfg: TrackerConfig) -> dict[str, np.ndarray]:
+    """Samples of every curve away from crosses and creases, with their neighbour-line points and curve starts."""
+    cv = suit.curves(cfg.curve_step_m)
+    keep = np.ones(len(cv["local"]), bool)
+    nb = np.zeros((len(cv["local"]), 2, 3))
+    for i, seg in enumerate(suit.segments):
+        sel = np.flatnonzero(cv["segment"] == i)
+        h, phi, line, ring_site = cv["local"][sel, 2], cv["phi"][sel], cv["line"][sel], cv["kind"][sel] == 0
+        rings, mers = seg.grid.rings, seg.grid.meridians
+        # away from crosses: the other line of a cross lies along the search direction
+        _, _, t_phi, t_h = seg.shape.surface(h, phi)
+        d_ring = np.abs(h[:, None] - rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
+        d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - mers[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
+        keep[sel[np.where(ring_site, d_mer, d_ring) < cfg.cross_margin * seg.grid.line_width]] = False
+        # away from a box's vertical edges: the projected line bends there (inf on a cylinder)
+        keep[sel[seg.shape.crease_distance(h, phi) < cfg.crease_margin * seg.grid.line_width]] = False
+        nb[sel] = _neighbour_points(seg, h, phi, line, ring_site)
+    curve_id = cv["segment"] * 100000 + cv["kind"] * 10000 + cv["line"]
+    out = {k: v[keep] for k, v in cv.items()}
+    out["neighbours"] = nb[keep]
+    _, first = np.unique(curve_id[keep], return_index=True)
+    out["curve_start"] = np.zeros(keep.sum(), bool)
+    out["curve_start"][first] = True
+    return out
+
+
+class SiteTable:
+    """Everything per body and device that the frame step needs and that never changes: the curve samples, the
+    outline heights, the mask banks, the cameras and shapes on the device.
+
+    Args:
+        model: the body; cameras: the rig; cfg: the tracker options; dtype, device: of the tensors.
+    """
+
+    def __init__(self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig, dtype: torch.dtype,
+                 device: torch.device | str) -> None:
+        s = curve_samples(model.suit, cfg)
+        t = lambda a, dt=dtype: torch.as_tensor(np.asarray(a), dtype=dt, device=device)  # noqa: E731
+        self.local, self.normal, self.tangent = t(s["local"]), t(s["normal"]), t(s["tangent"])
+        self.neighbours, self.segment = t(s["neighbours"]), t(s["segment"], torch.long)
+        self.curve_start = t(s["curve_start"], torch.bool)
+        self.curve_index = torch.cumsum(self.curve_start.long(), 0) - 1
+        self.curve_first = torch.nonzero(self.curve_start)[:, 0]
+        self.dof_mask = model.skeleton.dof_mask(device)
+        self.cams = cameras.to(device=device, dtype=dtype)
+        self.shapes = ShapeTable.from_suit(model.suit, dtype=dtype, device=device)
+        bank = lambda mode: ridge_kernel_bank(cfg.orientations, cfg.mask_size, mode, cfg.line_width_px,  # noqa: E731
+                                              dtype=torch.float32, device=device)
+        self.bank, self.grey_bank = bank(cfg.edge_mode), bank("grey")
+        self.step_bank = step_kernel_bank(cfg.orientations, cfg.mask_size, dtype=torch.float32, device=device)
+        hs, segs, rads = [], [], []  # outline samples: heights along every segment (angles depend on the camera)
+        for i, seg in enumerate(model.suit.segments):
+            lo, hi = seg.grid.rings[0], seg.grid.rings[-1]
+            h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / cfg.outline_step_m)) + 1))
+            hs.append(h)
+            segs.append(np.full(len(h), i))
+            rads.append(np.stack(seg.shape.radii(h), axis=-1))
+        self.o_h, self.o_segment = t(np.concatenate(hs)), t(np.concatenate(segs), torch.long)
+        self.o_radii = t(np.concatenate(rads))
+
+
+def site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """World points of sites: ``frames (B, S, 4, 4)``, item ``b (M,)``, segment ``seg (M,)``, ``local (M, 3)`` -> ``(M, 3)``."""
+    F = frames[b, seg]
+    return (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+
+
+def _one_per_step(pix: torch.Tensor, table: SiteTable, step_px: float) -> torch.Tensor:
+    """``(B, V, N)`` bool: the first sample of each ``step_px`` stretch along every projected curve."""
+    step = (pix[..., 1:, :] - pix[..., :-1, :]).norm(dim=-1)
+    step = torch.cat([torch.zeros_like(step[..., :1]), step], dim=-1)
+    step = torch.where(table.curve_start, torch.zeros_like(step), step)
+    cum = torch.cumsum(step, dim=-1)
+    offset = cum.index_select(-1, table.curve_first)
+    cum = cum - offset[..., table.curve_index]
+    bucket = torch.floor(cum / step_px)
+    prev_bucket = torch.cat([torch.full_like(bucket[..., :1], -1), bucket[..., :-1]], dim=-1)
+    return table.curve_start | (bucket != prev_bucket)
+
+
+def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int],
+                 valid: torch.Tensor | None = None) -> Sites | None:
+    """Visible, well-separated sites (module docstring) under segment transforms ``frames (B, S, 4, 4)``.
+
+    Args:
+        size: ``(width, height)`` of the images; valid: ``(B, V)`` bool usable views (None: all).
+
+    Returns:
+        The sites, or None where there is none.
+    """
+    width, height = size
+    cams = table.cams
+    B, V = frames.shape[0], len(cams)
+    seg = table.segment
+    rot = frames[:, seg, :3, :3]  # (B, N, 3, 3)
+    X = (rot @ table.local[..., None])[..., 0] + frames[:, seg, :3, 3]
+    normal_w = (rot @ table.normal[..., None])[..., 0]
+    tangent_w = (rot @ table.tangent[..., None])[..., 0]
+    visible = site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos)  # (B, V, N)
+    pix, depth, J = cams.project_with_jacobian(X)  # (B, V, N, 2), (B, V, N), (B, V, N, 2, 3)
+    tan_img = (J @ tangent_w[:, None, :, :, None])[..., 0]  # (B, V, N, 2)
+    tan_len = tan_img.norm(dim=-1).clamp(min=1e-9)
+    normal_img = torch.stack([-tan_img[..., 1], tan_img[..., 0]], dim=-1) / tan_len[..., None]
+    pick = _one_per_step(pix, table, cfg.site_step_px)
+    # on-screen spacing of the neighbouring lines along the normal
+    nbw = (rot[:, :, None] @ table.neighbours[..., None])[..., 0] + frames[:, seg, None, :3, 3]  # (B, N, 2, 3)
+    nb_pix, _ = cams.project(nbw.reshape(B, -1, 3))
+    nb_pix = nb_pix.reshape(B, V, -1, 2, 2)
+    spacing = ((nb_pix - pix[..., None, :]) * normal_img[..., None, :]).sum(-1).abs().amin(-1)  # (B, V, N)
+    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
+    margin = cfg.search_range + cfg.mask_size
+    inside = ((pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
+              & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
+    ok = visible & pick & inside & (depth > 0) & (spacing >= cfg.min_spacing_px) & (rng >= 1)
+    if valid is not None:
+        ok = ok & valid[:, :, None]
+    idx = torch.nonzero(ok)
+    if len(idx) == 0:
+        return None
+    b, v, n = idx.unbind(1)
+    kernel_idx = orientation_index(tan_img[b, v, n], cfg.orientations)
+    return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal_img[b, v, n], kernel=table.bank[kernel_idx],
+                 range=rng[b, v, n], local=table.local[n], seg=seg[n])

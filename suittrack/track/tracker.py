@@ -1,0 +1,285 @@
+"""The articulated moving-edge tracker (paper sections 3 and 4): the frame step, from injected stages.
+
+Per frame and batch item: predict the pose (constant velocity by default), then ``rounds`` times:
+
+1. sample the model's wireframe curves at the current pose, every ``site_step_px`` pixels in every view,
+   keeping the sites that face the camera and that no segment hides (analytic, ``body/visibility.py``), whose
+   neighbouring grid lines are far enough on screen, and that lie away from crosses (and from a box's vertical
+   edges, where a line bends);
+2. search each site's edge along its image normal in the new frame's edge map with the oriented mask of its
+   direction (eq. 1, ``edges/moving_edges.py``); the search range of a site is at most ``search_range`` and less
+   than half the projected spacing of the grid there, so the search cannot reach the neighbouring line;
+3. hold the matches fixed and take ``gn_iters`` robust Gauss-Newton / Levenberg-Marquardt steps on the normal
+   residuals of all views stacked (eq. 3 through the chain, eq. 4), with Tukey weights and joint limits.
+
+A frame is *lost* when the fraction of good sites (matched and not rejected by the robust weights) is below
+``lost_good_fraction``, the mean inlier residual exceeds ``lost_residual_px`` or the robust scale of the residuals
+exceeds ``lost_sigma_px``. Items of the batch are
+independent; the device follows the inputs.
+
+Views that are not usable in a frame (a missing or corrupt image, ``valid`` false in :meth:`Tracker.step`) give no
+sites: their edge maps are not computed, and neither the coarse search nor Gauss-Newton sees them. An item with no
+usable view keeps the predicted pose and is lost.
+
+The stages, one module each: :mod:`~suittrack.track.sites` (the site table and the selection),
+:mod:`~suittrack.track.coarse` (the coarse search), :mod:`~suittrack.edges.moving_edges` (the 1-D searches),
+:mod:`~suittrack.track.outlines` and :mod:`~suittrack.track.solver` (Gauss-Newton).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
+from suittrack.edges.preprocess import body_rois, edge_maps
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
+from suittrack.track.coarse import coarse_search, downstream_dofs
+from suittrack.track.config import TrackerConfig
+from suittrack.track.outlines import select_outline_sites
+from suittrack.track.sites import Sites, SiteTable, select_sites, site_points
+from suittrack.track.solver import Matches, RoundStats, gauss_newton
+from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
+
+__all__ = ["Tracker", "pose_difference"]
+
+
+@dataclass
+class _FrameMaps:
+    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines)."""
+
+    fine: PaddedMaps
+    score: PaddedMaps | None
+    grey: PaddedMaps | None
+
+
+class Tracker:
+    """Tracks a body model in multi-view images.
+
+    Args:
+        model: the body (skeleton + suit grid).
+        cameras: the rig (shared by all batch items).
+        cfg: :class:`TrackerConfig` or a mapping of its fields.
+    """
+
+    def __init__(self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig | Mapping[str, Any] | None = None) -> None:
+        self.model = model
+        self.cfg = cfg if isinstance(cfg, TrackerConfig) else TrackerConfig.from_dict(cfg)
+        self.cameras = cameras
+        if len({tuple(s) for s in cameras.sizes.tolist()}) != 1:
+            raise SuitTrackError("tracker: all cameras must share one image size")
+        self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
+        c = self.cfg
+        self.mask_threshold = c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+        boxes = [s.name for s in model.suit.segments if s.shape.kind != "cylinder"]
+        if c.outlines and boxes:
+            raise SuitTrackError(f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
+                                 f"box segment(s) {boxes} (set tracker.outlines=false)")
+        self._tables: dict[tuple, tuple[SiteTable, torch.Tensor]] = {}
+
+    def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor]:
+        """The site table and the coarse search's downstream table on a device (built once)."""
+        key = (dtype, str(device))
+        if key not in self._tables:
+            self._tables[key] = (SiteTable(self.model, self.cameras, self.cfg, dtype, device),
+                                 downstream_dofs(self.model.skeleton, device))
+        return self._tables[key]
+
+    # ------------------------------------------------------------------ public API
+    def init_state(self, init_pose: torch.Tensor) -> TrackState:
+        """Start a sequence at ``init_pose (B, D)`` (the pose of frame 0, refined on it by the first step)."""
+        if init_pose.ndim != 2:
+            raise SuitTrackError(f"init pose: expected shape (B, {self.model.num_dofs}), got {tuple(init_pose.shape)}")
+        self.model.skeleton.check_pose(init_pose, "init pose")
+        return TrackState(pose=init_pose.clone())
+
+    def track(self, images: torch.Tensor | np.ndarray, init_pose: torch.Tensor, progress: bool = False,
+              valid: torch.Tensor | np.ndarray | None = None) -> TrackResult:
+        """Track whole sequences.
+
+        Args:
+            images: ``(B, T, V, H, W)`` uint8 grey frames.
+            init_pose: ``(B, D)`` pose of frame 0; its dtype and device are the tracker's for this call.
+            progress: show a tqdm bar.
+            valid: ``(B, T, V)`` bool, the usable views of every frame (see :meth:`step`); ``None``: all.
+
+        Returns:
+            :class:`TrackResult` with ``pose (B, T, D)``.
+        """
+        images = torch.as_tensor(images)
+        if images.ndim != 5:
+            raise SuitTrackError(f"images: expected shape (B, T, V, H, W), got {tuple(images.shape)}")
+        if valid is not None:
+            valid = torch.as_tensor(valid)
+            if valid.shape != images.shape[:3]:
+                raise SuitTrackError(f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}")
+        state = self.init_state(init_pose)
+        out = []
+        for t in tqdm(range(images.shape[1]), desc="tracking", unit="frame", disable=not progress, leave=False):
+            out.append(self.step(state, images[:, t], None if valid is None else valid[:, t]))
+        stack = lambda name: torch.stack([getattr(o, name) for o in out], 1)  # noqa: E731
+        return TrackResult(pose=stack("pose"), status=stack("status"), residual=stack("residual"),
+                           good_fraction=stack("good_fraction"), sites=stack("sites"),
+                           seconds=torch.tensor([o.seconds for o in out]))
+
+    def step(self, state: TrackState, images: torch.Tensor | np.ndarray,
+             valid: torch.Tensor | np.ndarray | None = None) -> FrameResult:
+        """Track one frame and advance ``state``.
+
+        Args:
+            state: from :meth:`init_state` (updated in place).
+            images: ``(B, V, H, W)`` uint8 frame of every view.
+            valid: ``(B, V)`` bool, the usable views (a missing or corrupt image is false: its pixels are ignored,
+                it gives no sites); ``None``: all views. An item without a usable view keeps the predicted pose and
+                is lost. With every view usable the result is the same as with ``None``.
+
+        Returns:
+            The frame's :class:`~suittrack.track.types.FrameResult`.
+        """
+        t0 = time.perf_counter()
+        images, valid = self._check_inputs(state, images, valid)
+        table, down = self._table(state.pose.dtype, state.pose.device)
+        sk = self.model.skeleton
+        predicted = self._predict(state)
+        maps = self._edge_maps(table, predicted, images, valid)
+        pose = predicted
+        if maps.score is not None:  # the coarse search
+            sites = select_sites(table, sk.segment_transforms(pose), self.cfg, (self.width, self.height), valid)
+            if sites is not None:
+                last_height = state.pose[:, 2] if state.previous is not None else None
+                pose = coarse_search(sk, table, maps.score, sites.subset(slice(None, None, max(1, self.cfg.coarse_site_stride))),
+                                     pose, self.cfg, last_height, down)
+        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid)
+        result = self._verdict(pose, predicted, stats, candidates, valid)
+        result.seconds = time.perf_counter() - t0
+        state.previous, state.pose, state.maps = state.pose, result.pose, maps.fine
+        return result
+
+    # ------------------------------------------------------------------ stages
+    def _check_inputs(self, state: TrackState, images: torch.Tensor | np.ndarray,
+                      valid: torch.Tensor | np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        images = torch.as_tensor(images)
+        B, V = state.pose.shape[0], len(self.cameras)
+        if images.shape != (B, V, self.height, self.width):
+            raise SuitTrackError(f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}")
+        if valid is not None:
+            valid = torch.as_tensor(valid)
+            if valid.shape != (B, V) or valid.dtype != torch.bool:
+                raise SuitTrackError(f"valid: expected a ({B}, {V}) bool mask of the usable views, got "
+                                     f"{tuple(valid.shape)} {valid.dtype}")
+            valid = valid.to(state.pose.device)
+        return images, valid
+
+    def _predict(self, state: TrackState) -> torch.Tensor:
+        """The motion prior: constant velocity (``prior``) or the last pose."""
+        sk = self.model.skeleton
+        if self.cfg.prior == "constant_velocity" and state.previous is not None:
+            return sk.apply_update(state.pose, pose_difference(sk, state.previous, state.pose))
+        return state.pose
+
+    def _edge_maps(self, table: SiteTable, pose: torch.Tensor, images: torch.Tensor,
+                   valid: torch.Tensor | None) -> _FrameMaps:
+        """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass."""
+        c = self.cfg
+        X = transform_local_points(self.model.skeleton.segment_transforms(pose), table.segment, table.local)
+        pix, depth = table.cams.project(X)
+        margin = c.roi_margin_px + max(c.search_range, c.outline_range)
+        rois = body_rois(pix, depth > 0, self.cameras.sizes, margin).cpu().numpy()
+        if valid is not None:
+            rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
+        frame = images.cpu().numpy()
+        pad = c.mask_size // 2 + 2
+        padded = lambda a: PaddedMaps.from_maps(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
+        fine = padded(edge_maps(frame, rois, c.edge_mode, c.threshold))
+        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse_blur_px)) if c.coarse_search else None
+        grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outline_blur_px)) if c.outlines else None
+        return _FrameMaps(fine, score, grey)
+
+    def _rounds(self, table: SiteTable, pose: torch.Tensor, predicted: torch.Tensor, maps: _FrameMaps,
+                state: TrackState, valid: torch.Tensor | None) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
+        """``rounds`` times: select the sites, search their edges, take the Gauss-Newton steps."""
+        c, sk = self.cfg, self.model.skeleton
+        B = pose.shape[0]
+        size = (self.width, self.height)
+        prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
+        stats, candidates = None, torch.zeros(B, dtype=pose.dtype, device=pose.device)
+        for _ in range(c.rounds):
+            frames = sk.segment_transforms(pose)
+            found: list[tuple[Sites, Any]] = []
+            sites = select_sites(table, frames, c, size, valid)
+            if sites is not None:
+                prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
+                if state.maps is not None:
+                    prev = _responses(table, state.maps, prev_frames, sites)
+                found.append((sites, search_along_normals(maps.fine, sites.image, sites.pix, sites.normal, sites.kernel,
+                                                          sites.range, c.search_range, prev, self.mask_threshold, c.mu,
+                                                          nearest=c.site_choice == "nearest")))
+            if maps.grey is not None:
+                outline = select_outline_sites(table, frames, c, size, valid)
+                if outline is not None:
+                    found.append((outline, search_along_normals(maps.grey, outline.image, outline.pix, outline.normal,
+                                                                outline.kernel, outline.range, c.outline_range, None,
+                                                                c.outline_threshold, c.mu, absolute=True, nearest=True)))
+            if not found:
+                break
+            candidates = sum(torch.bincount(s.b, minlength=B) for s, _ in found).to(pose.dtype)
+            kept = Sites.cat([s.subset(r.valid) for s, r in found])
+            if len(kept) == 0:
+                break
+            offset = torch.cat([r.offset[r.valid] for _, r in found]).to(pose.dtype)
+            matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal,
+                              target=kept.pix + offset[:, None] * kept.normal)
+            pose, stats = gauss_newton(sk, table, pose, matches, predicted, c)
+        return pose, stats, candidates
+
+    def _verdict(self, pose: torch.Tensor, predicted: torch.Tensor, stats: RoundStats | None,
+                 candidates: torch.Tensor, valid: torch.Tensor | None) -> FrameResult:
+        """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction."""
+        c = self.cfg
+        B, V = pose.shape[0], len(self.cameras)
+        if stats is None:
+            zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
+            stats = RoundStats(good=zeros, residual=torch.full_like(zeros, torch.inf), sigma=torch.full_like(zeros, torch.inf))
+        good_fraction = stats.good / candidates.clamp(min=1)
+        lost = ((good_fraction < c.lost_good_fraction) | (stats.residual > c.lost_residual_px)
+                | (stats.sigma.to(pose.dtype) > c.lost_sigma_px))
+        views = torch.full((B,), V, dtype=torch.int64, device=pose.device) if valid is None else valid.sum(1)
+        if valid is not None:  # nothing seen: keep the prediction
+            pose = torch.where((views > 0)[:, None], pose, predicted)
+            lost = lost | (views == 0)
+        return FrameResult(pose=pose, status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
+                           residual=stats.residual, good_fraction=good_fraction, sites=candidates, views=views, seconds=0.0)
+
+
+def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:
+    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``."""
+    X = site_points(frames, sites.b, sites.seg, sites.local)
+    pix, _, _ = table.cams.project_sites(X, sites.v)
+    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel)
+    return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
+
+
+def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Update coordinates ``delta`` with ``apply_update(a, delta) = b`` (root: left twist ``log(G_b G_a^-1)``).
+
+    Args:
+        a, b: ``(*, D)`` poses.
+
+    Returns:
+        ``(*, D)``.
+    """
+    delta = b - a
+    if skeleton.root_dof == 6:
+        Ga = make_transform(rotvec_to_rotmat(a[..., 3:6]), a[..., 0:3])
+        Gb = make_transform(rotvec_to_rotmat(b[..., 3:6]), b[..., 0:3])
+        delta = torch.cat([se3_log(Gb @ torch.linalg.inv(Ga)), delta[..., 6:]], dim=-1)
+    return delta

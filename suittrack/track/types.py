@@ -1,0 +1,68 @@
+"""Typed state and results of the tracker: what a sequence carries from frame to frame, one frame's result, a
+tracked sequence."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from suittrack.edges.moving_edges import PaddedMaps
+
+__all__ = ["STATUS_OK", "STATUS_LOST", "TrackState", "FrameResult", "TrackResult"]
+
+STATUS_OK = 0
+"""A tracked frame."""
+STATUS_LOST = 1
+"""A frame whose evidence says the pose is wrong (too few good sites, large residuals, nothing seen)."""
+
+
+@dataclass
+class TrackState:
+    """What the tracker carries from frame to frame.
+
+    Attributes:
+        pose: ``(B, D)`` last estimate; previous: ``(B, D)`` the one before (for the motion prior) or None.
+        maps: padded edge maps of the last frame (``None`` before the first frame).
+    """
+
+    pose: torch.Tensor
+    previous: torch.Tensor | None = None
+    maps: PaddedMaps | None = None
+
+
+@dataclass
+class FrameResult:
+    """One tracked frame of a batch.
+
+    Attributes:
+        pose: ``(B, D)``; status: ``(B,)`` int64 (:data:`STATUS_OK` or :data:`STATUS_LOST`); residual: ``(B,)``
+        weighted mean |normal residual| (px); good_fraction: ``(B,)`` sites kept by the robust weights over the
+        candidates; sites: ``(B,)`` candidate sites; views: ``(B,)`` usable views; seconds: this frame's time.
+    """
+
+    pose: torch.Tensor
+    status: torch.Tensor
+    residual: torch.Tensor
+    good_fraction: torch.Tensor
+    sites: torch.Tensor
+    views: torch.Tensor
+    seconds: float
+
+
+@dataclass
+class TrackResult:
+    """A tracked sequence.
+
+    Attributes:
+        pose: ``(B, T, D)``; status: ``(B, T)`` int (0 ok, 1 lost); residual: ``(B, T)`` mean inlier |normal
+        residual| in pixels; good_fraction: ``(B, T)``; sites: ``(B, T)`` sites used; seconds: ``(T,)`` time
+        per frame (edge maps included).
+    """
+
+    pose: torch.Tensor
+    status: torch.Tensor
+    residual: torch.Tensor
+    good_fraction: torch.Tensor
+    sites: torch.Tensor
+    seconds: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
