@@ -344,7 +344,8 @@ def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, di
 
 
 def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tensor, normals: torch.Tensor,
-                    segment: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = 0.004) -> torch.Tensor:
+                    segment: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = 0.004,
+                    candidates: torch.Tensor | None = None) -> torch.Tensor:
     """Visibility of surface sites from camera centres: facing, and not occluded by any segment.
 
     Args:
@@ -359,6 +360,8 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
         min_cos: facing threshold on ``dot(normal, unit(C - X))``.
         eps: metres; an occluder must be met before ``|X - C| - eps`` (so the site's own surface does not
             occlude it).
+        candidates: ``(*, V, N)`` bool, the only (view, site) pairs to test (the others are reported unseen and
+            cost nothing); None: all.
 
     Returns:
         ``(*, V, N)`` bool, true where site ``n`` is seen by camera ``v``.
@@ -385,6 +388,8 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
         length = ray[0].square().addcmul_(ray[1], ray[1]).addcmul_(ray[2], ray[2]).sqrt_()
         cosine = (ray[0] * nrm[0]).addcmul_(ray[1], nrm[1]).addcmul_(ray[2], nrm[2])
         facing = cosine < -min_cos * length
+        if candidates is not None:
+            facing = facing & _flatten_batch(candidates, batch, 2)
         max_u = 1.0 - eps / length.clamp_min(torch.finfo(dtype).tiny)
         occluded = _occlusion(shapes.like(frames), _flatten_batch(frames, batch, 3), C, X, ray, length, max_u, facing)
         return (facing & ~occluded).view(*batch, v, n)

@@ -24,6 +24,9 @@ def grouped_median(values: torch.Tensor, group: torch.Tensor, groups: int) -> to
     Returns:
         ``(groups,)``.
     """
+    if groups == 1:  # one group: the plain median (the same lower median as the table's nanmedian)
+        return (values.median() if len(values) else torch.tensor(torch.nan, dtype=values.dtype,
+                                                                  device=values.device)).reshape(1)
     counts = torch.bincount(group, minlength=groups)
     width = int(counts.max().item()) if len(values) else 1
     order = torch.argsort(group, stable=True)
@@ -78,8 +81,12 @@ def damped_step(jac: torch.Tensor, residuals: torch.Tensor, weights: torch.Tenso
     A = torch.zeros(groups, D, D, dtype=torch.float64, device=J.device)
     g = torch.zeros(groups, D, dtype=torch.float64, device=J.device)
     wJ = J * w[:, None]
-    A.index_add_(0, group, wJ[:, :, None] * J[:, None, :])
-    g.index_add_(0, group, wJ * r[:, None])
+    if groups == 1:  # one problem: plain products, no (M, D, D) outer products
+        A = (wJ.T @ J)[None]
+        g = (wJ.T @ r)[None]
+    else:
+        A.index_add_(0, group, wJ[:, :, None] * J[:, None, :])
+        g.index_add_(0, group, wJ * r[:, None])
     if prior_weight is not None:
         pw = prior_weight.double().to(J.device)
         A = A + torch.diag_embed(pw.expand(groups, D))

@@ -169,12 +169,10 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     X = (rot @ table.local[..., None])[..., 0] + frames[:, seg, :3, 3]
     normal_w = (rot @ table.normal[..., None])[..., 0]
     tangent_w = (rot @ table.tangent[..., None])[..., 0]
-    visible = site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos)  # (B, V, N)
     pix, depth, J = cams.project_with_jacobian(X)  # (B, V, N, 2), (B, V, N), (B, V, N, 2, 3)
     tan_img = (J @ tangent_w[:, None, :, :, None])[..., 0]  # (B, V, N, 2)
     tan_len = tan_img.norm(dim=-1).clamp(min=1e-9)
     normal_img = torch.stack([-tan_img[..., 1], tan_img[..., 0]], dim=-1) / tan_len[..., None]
-    pick = _one_per_step(pix, table, cfg.site_step_px)
     # on-screen spacing of the neighbouring lines along the normal
     nbw = (rot[:, :, None] @ table.neighbours[..., None])[..., 0] + frames[:, seg, None, :3, 3]  # (B, N, 2, 3)
     nb_pix, _ = cams.project(nbw.reshape(B, -1, 3))
@@ -184,9 +182,11 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     margin = cfg.search_range + cfg.mask_size
     inside = ((pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
               & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
-    ok = visible & pick & inside & (depth > 0) & (spacing >= cfg.min_spacing_px) & (rng >= 1)
+    ok = _one_per_step(pix, table, cfg.site_step_px) & inside & (depth > 0) & (spacing >= cfg.min_spacing_px) & (rng >= 1)
     if valid is not None:
         ok = ok & valid[:, :, None]
+    # the ray tests last, only where everything else holds (B, V, N)
+    ok = ok & site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos, candidates=ok)
     idx = torch.nonzero(ok)
     if len(idx) == 0:
         return None

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 
 import torch
 
-from suittrack.body.skeleton import Skeleton, point_jacobian
+from suittrack.body.skeleton import Skeleton
 from suittrack.solve.irls import damped_step, tukey_weights
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import SiteTable, site_points
 
-__all__ = ["Matches", "RoundStats", "gauss_newton"]
+__all__ = ["Matches", "RoundStats", "residual_jacobian", "gauss_newton"]
 
 
 @dataclass
@@ -39,12 +39,37 @@ class RoundStats:
     sigma: torch.Tensor
 
 
+def residual_jacobian(twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, grad: torch.Tensor,
+                      mask: torch.Tensor) -> torch.Tensor:
+    """Jacobian of scalar image residuals with respect to the update coordinates (eq. 3 through eq. 4).
+
+    A residual with pixel gradient ``n^T dpix/dX = g`` at world point ``X`` moves with coordinate ``d`` (spatial
+    twist ``(v_d, omega_d)``) as ``g . (v_d + omega_d x X) = (g, X x g) . (v_d, omega_d)``: one dot product of
+    six numbers per coordinate, without the ``(M, 3, D)`` point Jacobian.
+
+    Args:
+        twists: ``(B, D, 6)`` spatial twists; b: ``(M,)`` long item of each residual; X: ``(M, 3)``;
+        grad: ``(M, 3)`` the residual's gradient with respect to ``X``; mask: ``(M, D)`` bool, the coordinates
+        that move each residual's segment.
+
+    Returns:
+        ``(M, D)``.
+    """
+    gx = torch.cat([grad, torch.cross(X, grad, dim=-1)], dim=-1)  # (M, 6)
+    if twists.shape[0] == 1:
+        J = gx @ twists[0].transpose(0, 1)
+    else:
+        J = (twists[b] @ gx[..., None])[..., 0]
+    return J * mask.to(J.dtype)
+
+
 def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, predicted: torch.Tensor,
-                 cfg: TrackerConfig) -> tuple[torch.Tensor, RoundStats]:
+                 cfg: TrackerConfig, chain: tuple[torch.Tensor, torch.Tensor] | None = None) -> tuple[torch.Tensor, RoundStats]:
     """``gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
 
     Args:
         pose: ``(B, D)``; predicted: ``(B, D)`` the prediction the joint angles are pulled towards.
+        chain: :meth:`Skeleton.segment_transforms_and_twists` at ``pose`` where already computed.
 
     Returns:
         The new pose ``(B, D)`` and the statistics of its residuals.
@@ -55,7 +80,7 @@ def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Ma
     prior_w = torch.full((D,), c.prior_weight, dtype=torch.float64, device=pose.device)
     prior_w[:root] = 0.0
     for it in range(c.gn_iters + 1):  # the last pass only measures the residuals, for the failure test
-        frames, twists = sk.segment_transforms_and_twists(pose)
+        frames, twists = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
         X = site_points(frames, m.b, m.seg, m.local)
         pix, _, Jp = table.cams.project_sites(X, m.v)
         r = ((pix - m.target) * m.normal).sum(-1)
@@ -63,8 +88,7 @@ def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Ma
         w = w if c.robust else torch.ones_like(r)
         if it == c.gn_iters:
             break
-        JX = point_jacobian(twists[m.b], X[:, None, :], mask[:, None, :])[:, 0]  # (M, 3, D)
-        Jr = ((m.normal[:, :, None] * Jp).sum(1)[:, None, :] @ JX)[:, 0]  # (M, D)
+        Jr = residual_jacobian(twists, m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
         delta, _ = damped_step(Jr, r, w, m.b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w,

@@ -213,7 +213,8 @@ class Tracker:
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         stats, candidates = None, torch.zeros(B, dtype=pose.dtype, device=pose.device)
         for _ in range(c.rounds):
-            frames = sk.segment_transforms(pose)
+            chain = sk.segment_transforms_and_twists(pose)
+            frames = chain[0]
             found: list[tuple[Sites, Any]] = []
             sites = select_sites(table, frames, c, size, valid)
             if sites is not None:
@@ -238,7 +239,7 @@ class Tracker:
             offset = torch.cat([r.offset[r.valid] for _, r in found]).to(pose.dtype)
             matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal,
                               target=kept.pix + offset[:, None] * kept.normal)
-            pose, stats = gauss_newton(sk, table, pose, matches, predicted, c)
+            pose, stats = gauss_newton(sk, table, pose, matches, predicted, c, chain)
         return pose, stats, candidates
 
     def _verdict(self, pose: torch.Tensor, predicted: torch.Tensor, stats: RoundStats | None,

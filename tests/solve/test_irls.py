@@ -38,3 +38,15 @@ def test_damped_step_solves_grouped_least_squares():
         step, _ = damped_step(J, res, w, group, groups, damping=0.0, ridge=0.0)
         est = est + step
     assert torch.allclose(est, truth, atol=1e-6)
+
+
+def test_grouped_median_one_group_is_the_table_median():
+    from suittrack.solve.irls import grouped_median
+
+    g = torch.Generator().manual_seed(5)
+    for n in (1, 2, 7, 10):
+        x = torch.randn(n, generator=g)
+        one = grouped_median(x, torch.zeros(n, dtype=torch.long), 1)
+        two = grouped_median(torch.cat([x, x]), torch.cat([torch.zeros(n, dtype=torch.long), torch.ones(n, dtype=torch.long)]), 2)
+        assert one.shape == (1,) and torch.equal(one, two[:1]) and torch.equal(one, two[1:])
+    assert torch.isnan(grouped_median(torch.zeros(0), torch.zeros(0, dtype=torch.long), 1)).all()

@@ -1,0 +1,75 @@
+"""The coarse search's rigid-motion bookkeeping equals forward kinematics: a coordinate's change moves the points it
+moves by the exponential of its spatial twist, and the carried twists stay those of the chain at the new pose."""
+
+import math
+
+import torch
+
+from suittrack.body.humanoid import build_humanoid
+from suittrack.geometry.camera import Cameras
+from suittrack.track.coarse import _Search, _rodrigues, _yaw_delta, downstream_dofs
+from suittrack.track.config import TrackerConfig
+from suittrack.track.sites import Sites, SiteTable, site_points
+
+
+def _setup(dtype=torch.float64):
+    model = build_humanoid()
+    sk = model.skeleton
+    cams = Cameras.ring(3, 4.0, 1.3, target=(0, 0, 1.0), image_size=(320, 240), hfov_deg=50.0)
+    table = SiteTable(model, cams, TrackerConfig(), dtype, "cpu")
+    g = torch.Generator().manual_seed(0)
+    B, M = 2, 400
+    pose = sk.rest_pose(dtype)[None].repeat(B, 1)
+    pose[:, 0:3] = torch.tensor([0.1, -0.2, 1.0], dtype=dtype)
+    pose[:, 3:6] = torch.randn(B, 3, generator=g, dtype=dtype) * 0.2
+    pose[:, 6:] = torch.randn(B, sk.num_dofs - 6, generator=g, dtype=dtype) * 0.2
+    pose = sk.apply_update(pose, torch.zeros_like(pose))  # within the limits
+    b = torch.randint(0, B, (M,), generator=g)
+    seg = torch.randint(0, len(sk.segments), (M,), generator=g)
+    local = torch.randn(M, 3, generator=g, dtype=dtype) * 0.1
+    zeros2 = torch.zeros(M, 2, dtype=dtype)
+    sites = Sites(b=b, v=torch.zeros(M, dtype=torch.long), image=b * len(cams), pix=zeros2,
+                  normal=torch.tensor([[1.0, 0.0]], dtype=dtype).expand(M, 2), kernel=torch.zeros(M, 5, 5),
+                  range=torch.ones(M, dtype=torch.long), local=local, seg=seg)
+    return sk, table, sites, pose
+
+
+def test_moves_equal_forward_kinematics():
+    sk, table, sites, pose = _setup()
+    down = downstream_dofs(sk)
+    search = _Search(sk, table, None, sites, pose)
+    g = torch.Generator().manual_seed(1)
+    every = torch.arange(len(sites))
+    rest = torch.ones(sk.num_dofs, dtype=torch.bool)
+    rest[:6] = False
+    # the root's position, then its yaw, then every joint angle, as coarse_search does
+    shift = torch.randn(2, 3, generator=g, dtype=torch.float64) * 0.05
+    search.move(every, None, shift, rest)
+    search.pose[:, 0:3] += shift
+    yaw = torch.tensor([0.2, -0.15], dtype=torch.float64)
+    centre = search.pose[:, 0:3].clone()
+    R = _rodrigues(torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3), yaw)
+    search.move(every, R, centre - (R @ centre[..., None])[..., 0], rest)
+    search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
+    for d in range(6, sk.num_dofs):
+        delta = (torch.rand(2, generator=g, dtype=torch.float64) - 0.5) * math.radians(20)
+        w, v = search.twists[:, d, 3:], search.twists[:, d, :3]
+        c = torch.cross(w, v, dim=-1)
+        R = _rodrigues(w, delta)
+        search.move(torch.nonzero(search.moves[:, d])[:, 0], R, c - (R @ c[..., None])[..., 0], down[d])
+        search.pose[:, d] += delta
+    frames, twists = sk.segment_transforms_and_twists(search.pose)
+    assert torch.allclose(search.X, site_points(frames, sites.b, sites.seg, sites.local), atol=1e-10)
+    assert torch.allclose(search.twists[:, 6:], twists[:, 6:], atol=1e-10)
+
+
+def test_downstream_dofs():
+    sk = build_humanoid().skeleton
+    down = downstream_dofs(sk)
+    names = sk.dof_names
+    idx = {n: i for i, n in enumerate(names)}
+    hip = [i for i, n in enumerate(names) if n.startswith("hip_l")]
+    knee = [i for i, n in enumerate(names) if n.startswith("knee_l")]
+    assert down[hip[0], hip[1]] and down[hip[0], knee[0]] and not down[hip[1], hip[0]]
+    assert not down[hip[0]][[i for i, n in enumerate(names) if n.startswith(("hip_r", "shoulder", "elbow"))]].any()
+    assert not down[:, :6].any() and not down[knee[0]].any() and idx
