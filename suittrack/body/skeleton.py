@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.se3 import make_transform, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
+from suittrack.geometry.se3 import make_transform, matvec, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
 
 __all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points", "point_jacobian"]
 
@@ -277,8 +277,8 @@ class Skeleton:
             parts.append(torch.eye(6, dtype=pose.dtype, device=pose.device).expand(*batch, 6, 6))
         if num_axes:
             pre = torch.stack(before, dim=-3)  # (*, A, 4, 4)
-            omega = (pre[..., :3, :3] @ tens["axes"][..., None])[..., 0]
-            q = (pre[..., :3, :3] @ tens["centers"][..., None])[..., 0] + pre[..., :3, 3]
+            omega = matvec(pre[..., :3, :3], tens["axes"])
+            q = matvec(pre[..., :3, :3], tens["centers"]) + pre[..., :3, 3]
             parts.append(torch.cat([-torch.cross(omega, q, dim=-1), omega], dim=-1))
         return torch.stack(chains, dim=-3), torch.cat(parts, dim=-2)
 
@@ -365,5 +365,5 @@ def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: t
         ``(*, N, 3)``.
     """
     T = frames[..., segment, :, :]  # (*, N, 4, 4)
-    return (T[..., :3, :3] @ local[..., None])[..., 0] + T[..., :3, 3]
+    return matvec(T[..., :3, :3], local) + T[..., :3, 3]
 

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
+from suittrack.geometry.se3 import matvec, rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["Cameras", "distort", "look_at_rotation", "project_with_jacobian"]
 
@@ -74,27 +74,40 @@ def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Ten
     Returns:
         Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
     """
-    xyz = (R @ points[..., None])[..., 0] + t
-    z = xyz[..., 2]
-    x, y = xyz[..., 0] / z, xyz[..., 1] / z
+    return _project(points, R[..., 0, :], R[..., 1, :], R[..., 2, :], t, K[..., 0, 0], K[..., 0, 1], K[..., 0, 2],
+                    K[..., 1, 1], K[..., 1, 2], dist)
+
+
+def _project(points: torch.Tensor, r0: torch.Tensor, r1: torch.Tensor, r2: torch.Tensor, t: torch.Tensor,
+             fx: torch.Tensor, skew: torch.Tensor, cx: torch.Tensor, fy: torch.Tensor, cy: torch.Tensor,
+             dist: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`project_with_jacobian` from the rows ``r0, r1, r2 (*, 3)`` of ``R`` and the intrinsics as columns:
+    every step an elementwise operation on ``(*)`` or ``(*, 3)`` (no small matrix products, no reductions)."""
+    px, py, pz = points.unbind(-1)
+    cam = [torch.addcmul(torch.addcmul(torch.addcmul(t[..., i], r[..., 0], px), r[..., 1], py), r[..., 2], pz)
+           for i, r in enumerate((r0, r1, r2))]
+    z = cam[2]
+    iz = 1 / z
+    x, y = cam[0] * iz, cam[1] * iz
     k1, k2, p1, p2, k3 = dist.unbind(-1)
-    r2 = x * x + y * y
-    rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
-    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    fx, skew, cx, fy, cy = K[..., 0, 0], K[..., 0, 1], K[..., 0, 2], K[..., 1, 1], K[..., 1, 2]
+    r2_ = x * x + y * y
+    rad = 1 + r2_ * (k1 + r2_ * (k2 + r2_ * k3))
+    drad = k1 + r2_ * (2 * k2 + 3 * k3 * r2_)
+    xy = x * y
+    xd = x * rad + 2 * p1 * xy + p2 * (r2_ + 2 * x * x)
+    yd = y * rad + p1 * (r2_ + 2 * y * y) + 2 * p2 * xy
     pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
     # d(xd, yd) / d(x, y)
     a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
-    b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
+    b = 2 * xy * drad + 2 * p1 * x + 2 * p2 * y
     d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
     j00, j01, j10, j11 = fx * a + skew * b, fx * b + skew * d, fy * b, fy * d
-    # d (x, y) / d xyz_cam = [[1/z, 0, -x/z], [0, 1/z, -y/z]]
-    iz = 1 / z
-    row0 = torch.stack([j00 * iz, j01 * iz, -(j00 * x + j01 * y) * iz], dim=-1)
-    row1 = torch.stack([j10 * iz, j11 * iz, -(j10 * x + j11 * y) * iz], dim=-1)
-    return pix, z, torch.stack([row0, row1], dim=-2) @ R
+    # d (x, y) / d xyz_cam = [[1/z, 0, -x/z], [0, 1/z, -y/z]], then d xyz_cam / d X = R
+    rows = []
+    for u, w in ((j00, j01), (j10, j11)):
+        cu, cw, cz = u * iz, w * iz, -(u * x + w * y) * iz
+        rows.append(torch.addcmul(torch.addcmul(cu[..., None] * r0, cw[..., None], r1), cz[..., None], r2))
+    return pix, z, torch.stack(rows, dim=-2)
 
 
 @dataclass
@@ -253,7 +266,14 @@ class Cameras:
         Returns:
             Pixels ``(M, 2)``, depths ``(M,)``, ``d pixel / d X_world`` ``(M, 2, 3)``.
         """
-        return project_with_jacobian(points, self.K[view], self.dist[view], self.R[view], self.t[view])
+        P = self._packed().index_select(0, view)  # (M, 22): one gather of every camera parameter
+        return _project(points, P[:, 0:3], P[:, 3:6], P[:, 6:9], P[:, 9:12], P[:, 12], P[:, 13], P[:, 14], P[:, 15],
+                        P[:, 16], P[:, 17:22])
+
+    def _packed(self) -> torch.Tensor:
+        """``(V, 22)``: the rows of ``R``, ``t``, ``fx, skew, cx, fy, cy`` and ``dist`` of every camera."""
+        K = self.K
+        return torch.cat([self.R.reshape(-1, 9), self.t, K[:, 0, 0:3], K[:, 1, 1:3], self.dist], dim=1)
 
     def in_image(self, pixels: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         """Whether pixels lie inside each view's image, ``margin`` pixels from the border.

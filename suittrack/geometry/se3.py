@@ -22,6 +22,7 @@ __all__ = [
     "revolute_exp",
     "make_transform",
     "hat",
+    "matvec",
 ]
 
 
@@ -184,3 +185,22 @@ def revolute_exp(axis: torch.Tensor, point: torch.Tensor, angle: torch.Tensor) -
     rot = torch.eye(3, dtype=axis.dtype, device=axis.device) + s * K + (1 - c) * (K @ K)
     trans = point - (rot @ point[..., None])[..., 0]
     return make_transform(rot, trans)
+
+
+def matvec(matrix: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    """``matrix @ vector`` for many small matrices, as one broadcast multiply-add per column.
+
+    ``torch.matmul`` runs a batch of 3x3 or 2x3 products as a batched GEMM whose per-matrix overhead dwarfs the
+    nine multiply-adds (58 % of the site selection's time), and a multiply then ``sum(-1)`` pays for a reduction
+    over three numbers; this is the same product as ``n`` fused multiply-adds over whole columns.
+
+    Args:
+        matrix: ``(*, m, n)``; vector: ``(*, n)`` (broadcast against each other).
+
+    Returns:
+        ``(*, m)``.
+    """
+    out = matrix[..., :, 0] * vector[..., None, 0]
+    for k in range(1, matrix.shape[-1]):
+        out = torch.addcmul(out, matrix[..., :, k], vector[..., None, k])
+    return out

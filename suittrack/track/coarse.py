@@ -12,6 +12,10 @@ root's position and a rotation about the vertical through the root for its yaw. 
 sites' world points and the spatial twists of the coordinates: a hypothesis is a rotation (or translation) of the
 points it moves, and the winner is applied to those points and to the twists of the coordinates below it in the
 chain. The result equals a search that recomputes the chain for every hypothesis (up to rounding).
+
+Coordinates that move disjoint sets of segments do not change each other's scores or twists, so the joint angles are
+searched in waves (:func:`coordinate_waves`): the four limbs' k-th angles in one pass, with one scoring group per
+item and coordinate; the result is the sequential search's.
 """
 
 from __future__ import annotations
@@ -24,10 +28,11 @@ from suittrack.body.skeleton import Skeleton
 from suittrack.edges.kernels import orientation_index
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
 from suittrack.geometry.camera import distort
+from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
-__all__ = ["coarse_search", "yaw_twist", "downstream_dofs"]
+__all__ = ["coarse_search", "yaw_twist", "downstream_dofs", "coordinate_waves"]
 
 
 def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
@@ -84,75 +89,96 @@ class _Search:
 
     def _pixels(self, sel: torch.Tensor, Xh: torch.Tensor) -> torch.Tensor:
         """Projections ``(m, H, 2)`` of the points ``Xh (m, H, 3)`` of sites ``sel (m,)`` in their views."""
-        xyz = (self.R[sel][:, None] @ Xh[..., None])[..., 0] + self.t[sel][:, None]
+        xyz = matvec(self.R[sel][:, None], Xh) + self.t[sel][:, None]
         xy = distort(xyz[..., :2] / xyz[..., 2:3], self.dist[sel])
         K = self.K[sel][:, None]
         u = K[..., 0, 0] * xy[..., 0] + K[..., 0, 1] * xy[..., 1] + K[..., 0, 2]
         return torch.stack([u, K[..., 1, 1] * xy[..., 1] + K[..., 1, 2]], dim=-1)
 
-    def best(self, sel: torch.Tensor, Xh: torch.Tensor) -> torch.Tensor:
-        """``(B,)`` the winning hypothesis of each item for the moved sites ``sel (m,)`` at ``Xh (m, H, 3)``; an item
-        without a scored site keeps hypothesis ``H // 2``."""
+    def best(self, sel: torch.Tensor, Xh: torch.Tensor, group: torch.Tensor, groups: int) -> torch.Tensor:
+        """``(groups,)`` the winning hypothesis of each scoring group (``group (m,)`` of the moved sites ``sel (m,)``
+        at ``Xh (m, H, 3)``); a group without a scored site keeps hypothesis ``H // 2``."""
         H = Xh.shape[1]
         if len(sel) == 0:
-            return torch.full((self.B,), H // 2, dtype=torch.long, device=Xh.device)
+            return torch.full((groups,), H // 2, dtype=torch.long, device=Xh.device)
         s = self.sites
         resp, inside = mask_responses(self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel])
         resp = torch.where(inside, resp, torch.zeros_like(resp))
-        b = s.b[sel]
-        score = torch.zeros(self.B, H, dtype=resp.dtype, device=resp.device).index_add_(0, b, resp)
-        scored = torch.zeros(self.B, dtype=torch.bool, device=b.device).index_fill_(0, b, True)
+        score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
+        scored = torch.zeros(groups, dtype=torch.bool, device=group.device).index_fill_(0, group, True)
         return torch.where(scored, score.argmax(dim=1), H // 2)
 
-    def move(self, sel: torch.Tensor, R: torch.Tensor | None, p: torch.Tensor, down: torch.Tensor) -> None:
-        """Apply the rigid motion ``X -> R X + p`` of each item (``R (B, 3, 3)`` or None, ``p (B, 3)``) to the
-        sites ``sel`` and to the spatial twists of the coordinates ``down (D,)`` bool."""
-        b = self.sites.b[sel]
+    def move(self, sel: torch.Tensor, group: torch.Tensor, R: torch.Tensor | None, p: torch.Tensor,
+             dofs: torch.Tensor, dof_group: torch.Tensor) -> None:
+        """Apply the rigid motions ``X -> R_g X + p_g`` of ``G = B k`` groups (``R (G, 3, 3)`` or None, ``p (G, 3)``;
+        group ``b k + c`` is item ``b``'s ``c``-th motion) to the sites ``sel`` (their groups ``group``) and to the
+        spatial twists of the coordinates ``dofs (E,)``, each moved by its item's motion ``dof_group (E,)``."""
         Xs = self.X[sel]
-        self.X[sel] = (Xs if R is None else (R[b] @ Xs[..., None])[..., 0]) + p[b]
-        if not bool(down.any()):
+        self.X[sel] = (Xs if R is None else matvec(R[group], Xs)) + p[group]
+        if len(dofs) == 0:
             return
-        tw = self.twists[:, down]  # (B, k, 6)
+        k = p.shape[0] // self.B
+        g = torch.arange(self.B, device=p.device)[:, None] * k + dof_group[None, :]  # (B, E)
+        tw = self.twists[:, dofs]  # (B, E, 6)
         v, w = tw[..., :3], tw[..., 3:]
         if R is not None:
-            v, w = (R[:, None] @ v[..., None])[..., 0], (R[:, None] @ w[..., None])[..., 0]
-        self.twists[:, down] = torch.cat([v + torch.cross(p[:, None].expand_as(w), w, dim=-1), w], dim=-1)
+            v, w = matvec(R[g], v), matvec(R[g], w)
+        self.twists[:, dofs] = torch.cat([v + torch.cross(p[g], w, dim=-1), w], dim=-1)
 
 
-def _translate(search: _Search, shifts: torch.Tensor, down: torch.Tensor) -> None:
+def _translate(search: _Search, shifts: torch.Tensor, dofs: torch.Tensor) -> None:
     """Search the root's position over ``shifts (B, H, 3)`` (world translations) with every site moved."""
     sel = torch.arange(len(search.sites), device=shifts.device)
     b = search.sites.b
-    best = search.best(sel, search.X[:, None, :] + shifts[b])
+    best = search.best(sel, search.X[:, None, :] + shifts[b], b, search.B)
     p = shifts[torch.arange(search.B, device=shifts.device), best]
     search.pose[:, 0:3] = search.pose[:, 0:3] + p
-    search.move(sel, None, p, down)
+    search.move(sel, b, None, p, dofs, torch.zeros_like(dofs))
 
 
-def _rotate(search: _Search, omega: torch.Tensor, centre: torch.Tensor, angles: torch.Tensor,
-            sel: torch.Tensor, down: torch.Tensor) -> torch.Tensor:
-    """Search rotations by ``angles (B, H)`` about the axes ``omega (B, 3)`` through ``centre (B, 3)`` of the
-    sites ``sel``; returns the winning angle ``(B,)`` (applied to the points and twists, not to the pose)."""
-    R = _rodrigues(omega[:, None].expand(-1, angles.shape[1], -1), angles)  # (B, H, 3, 3)
-    b = search.sites.b[sel]
-    rel = (search.X[sel] - centre[b])[:, None, :, None]  # (m, 1, 3, 1)
-    Xh = (R[b] @ rel)[..., 0] + centre[b][:, None]
-    best = search.best(sel, Xh)
-    items = torch.arange(search.B, device=angles.device)
-    Rb = R[items, best]
-    search.move(sel, Rb, centre - (Rb @ centre[..., None])[..., 0], down)
-    return angles[items, best]
+def _rotate(search: _Search, omega: torch.Tensor, centre: torch.Tensor, angles: torch.Tensor, sel: torch.Tensor,
+            which: torch.Tensor, dofs: torch.Tensor, dof_group: torch.Tensor) -> torch.Tensor:
+    """Search rotations of ``k`` independent coordinates at once: for item ``b`` and coordinate ``c``, rotations
+    by ``angles[b, c] (H,)`` about the axis ``omega[b, c]`` through ``centre[b, c]`` (all ``(B, k, ...)``) of the
+    sites ``sel`` whose coordinate is ``which (m,)``. Returns the winning angles ``(B, k)``, applied to the points
+    and to the twists of ``dofs`` (moved by coordinate ``dof_group``), not to the pose."""
+    B, k, H = angles.shape
+    R = _rodrigues(omega[:, :, None].expand(-1, -1, H, -1), angles).reshape(B * k, H, 3, 3)
+    centre = centre.reshape(B * k, 3)
+    group = search.sites.b[sel] * k + which  # (m,)
+    Xh = matvec(R[group], (search.X[sel] - centre[group])[:, None, :]) + centre[group][:, None]
+    best = search.best(sel, Xh, group, B * k)
+    Rb = R[torch.arange(B * k, device=angles.device), best]  # (B k, 3, 3)
+    search.move(sel, group, Rb, centre - matvec(Rb, centre), dofs, dof_group)
+    return angles.reshape(B * k, H)[torch.arange(B * k, device=angles.device), best].reshape(B, k)
+
+
+def coordinate_waves(skeleton: Skeleton, device: torch.device | str | None = None) -> list[torch.Tensor]:
+    """The joint coordinates in waves of independent ones, in chain order: a coordinate joins the wave after the last
+    one holding an earlier coordinate that moves a segment it moves too (the four limbs' first angles form one
+    wave). Searching a wave at once gives the sequential search's result, in a third of the passes.
+
+    Returns:
+        Long tensors of coordinate indices, one per wave.
+    """
+    mask = skeleton.dof_mask()  # (S, D)
+    wave: dict[int, int] = {}
+    for d in range(skeleton.root_dof, skeleton.num_dofs):
+        earlier = [wave[e] for e in wave if bool((mask[:, e] & mask[:, d]).any())]
+        wave[d] = 1 + max(earlier, default=-1)
+    count = 1 + max(wave.values(), default=-1)
+    return [torch.tensor([d for d, w in wave.items() if w == i], dtype=torch.long, device=device) for i in range(count)]
 
 
 def coarse_search(skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor,
-                  cfg: TrackerConfig, last_height: torch.Tensor | None = None,
-                  down: torch.Tensor | None = None) -> torch.Tensor:
+                  cfg: TrackerConfig, last_height: torch.Tensor | None = None, down: torch.Tensor | None = None,
+                  waves: list[torch.Tensor] | None = None) -> torch.Tensor:
     """The coarse search (module docstring) from ``pose (B, D)`` with ``sites`` selected there.
 
     Args:
         maps: the blurred grey maps the hypotheses are scored in.
         last_height: ``(B,)`` the root's height in the last frame (None: the predicted one).
-        down: :func:`downstream_dofs` of the skeleton (computed where None).
+        down: :func:`downstream_dofs` of the skeleton, waves: its :func:`coordinate_waves` (computed where None).
 
     Returns:
         ``(B, D)`` the corrected pose.
@@ -161,8 +187,7 @@ def coarse_search(skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites:
     down = downstream_dofs(sk, pose.device) if down is None else down
     search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
-    every = torch.ones(sk.num_dofs, dtype=torch.bool, device=device)
-    every[: sk.root_dof] = False
+    joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
     if sk.root_dof == 6 and cfg.coarse_vertical_m > 0:
         z = search.pose[:, 2]
         last = z if last_height is None else last_height
@@ -171,28 +196,33 @@ def coarse_search(skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites:
         u = torch.linspace(0, 1, n, dtype=dtype, device=device)
         shifts = torch.zeros(search.B, n, 3, dtype=dtype, device=device)
         shifts[..., 2] = lo[:, None] + (hi - lo)[:, None] * u - z[:, None]
-        _translate(search, shifts, every)
+        _translate(search, shifts, joints)
     if sk.root_dof == 6:
         r, st = cfg.coarse_translation_m, cfg.coarse_translation_step_m
         steps = torch.arange(-r, r + 1e-9, st, dtype=dtype, device=device)
         dx, dy = torch.meshgrid(steps, steps, indexing="ij")
         shifts = torch.stack([dx.reshape(-1), dy.reshape(-1), torch.zeros_like(dx).reshape(-1)], -1)
-        _translate(search, shifts.expand(search.B, -1, -1), every)
+        _translate(search, shifts.expand(search.B, -1, -1), joints)
     a, st = math.radians(cfg.coarse_angle_deg), math.radians(cfg.coarse_angle_step_deg)
     deltas = torch.arange(-a, a + 1e-9, st, dtype=dtype, device=device)
     everyone = torch.arange(len(sites), device=device)
     if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body
-        up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 3)
-        yaw = _rotate(search, up, search.pose[:, 0:3].clone(), deltas.expand(search.B, -1), everyone, every)
+        up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 1, 3)
+        yaw = _rotate(search, up, search.pose[:, None, 0:3].clone(), deltas.expand(search.B, 1, -1), everyone,
+                      torch.zeros_like(everyone), joints, torch.zeros_like(joints))[:, 0]
         search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
     lim = torch.as_tensor(sk.limits, dtype=dtype, device=device)
-    for d in range(sk.root_dof, sk.num_dofs):
-        theta = search.pose[:, d]
-        angles = (theta[:, None] + deltas).clamp(lim[d, 0], lim[d, 1]) - theta[:, None]  # (B, H)
-        w, v = search.twists[:, d, 3:], search.twists[:, d, :3]
-        centre = torch.cross(w, v, dim=-1)  # the point of the axis nearest the origin (unit omega)
-        sel = torch.nonzero(search.moves[:, d])[:, 0]
-        search.pose[:, d] = theta + _rotate(search, w, centre, angles, sel, down[d])
+    for ds in coordinate_waves(sk, device) if waves is None else waves:
+        theta = search.pose[:, ds]  # (B, k)
+        angles = torch.maximum(torch.minimum(theta[..., None] + deltas, lim[ds, 1, None]), lim[ds, 0, None]) - theta[..., None]
+        w, v = search.twists[:, ds, 3:], search.twists[:, ds, :3]
+        centre = torch.cross(w, v, dim=-1)  # the point of each axis nearest the origin (unit omega)
+        moved = search.moves[:, ds]  # (M, k), at most one true per site: a wave's coordinates move disjoint segments
+        sel = torch.nonzero(moved.any(1))[:, 0]
+        which = moved[sel].long().argmax(1)
+        owner = down[ds].long()  # (k, D): the coordinates below each one
+        dofs = torch.nonzero(owner.any(0))[:, 0]
+        search.pose[:, ds] = theta + _rotate(search, w, centre, angles, sel, which, dofs, owner[:, dofs].argmax(0))
     return search.pose
 
 

@@ -8,6 +8,7 @@ import torch
 
 from suittrack.body.visibility import ray_hits
 from suittrack.edges.kernels import orientation_index
+from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable
 
@@ -54,13 +55,13 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     cs, sn = torch.cos(phis), torch.sin(phis)
     local = torch.stack([rx[..., None] * cs, ry[..., None] * sn, h[:, None].expand_as(cs)], dim=-1)  # (B, V, K, 2, 3)
     along = torch.stack([drx[..., None] * cs, dry[..., None] * sn, torch.ones_like(cs)], dim=-1)
-    Xw = (R[:, None, :, None] @ local[..., None])[..., 0] + t[:, None, :, None]  # (B, V, K, 2, 3)
-    Aw = (R[:, None, :, None] @ along[..., None])[..., 0]
+    Xw = matvec(R[:, None, :, None], local) + t[:, None, :, None]  # (B, V, K, 2, 3)
+    Aw = matvec(R[:, None, :, None], along)
     K = h.shape[0]
     Xf = Xw.reshape(B, V, K * 2, 3)
     view = torch.arange(V, device=frames.device)[None, :, None].expand(B, V, K * 2)
     pix, depth, J = cams.project_sites(Xf.reshape(-1, 3), view.reshape(-1))
-    tan = (J @ Aw.reshape(-1, 3, 1))[..., 0]
+    tan = matvec(J, Aw.reshape(-1, 3))
     tan_len = tan.norm(dim=-1).clamp(min=1e-9)
     normal = torch.stack([-tan[:, 1], tan[:, 0]], dim=-1) / tan_len[:, None]
     ray = Xf - C[None, :, None, :]

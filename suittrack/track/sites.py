@@ -19,6 +19,7 @@ from suittrack.body.suit import Suit
 from suittrack.body.visibility import ShapeTable, site_visibility
 from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
 
 __all__ = ["Sites", "SiteTable", "curve_samples", "select_sites", "site_points"]
@@ -135,7 +136,7 @@ class SiteTable:
 def site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
     """World points of sites: ``frames (B, S, 4, 4)``, item ``b (M,)``, segment ``seg (M,)``, ``local (M, 3)`` -> ``(M, 3)``."""
     F = frames[b, seg]
-    return (F[:, :3, :3] @ local[..., None])[..., 0] + F[:, :3, 3]
+    return matvec(F[:, :3, :3], local) + F[:, :3, 3]
 
 
 def _one_per_step(pix: torch.Tensor, table: SiteTable, step_px: float) -> torch.Tensor:
@@ -155,6 +156,9 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
                  valid: torch.Tensor | None = None) -> Sites | None:
     """Visible, well-separated sites (module docstring) under segment transforms ``frames (B, S, 4, 4)``.
 
+    The cheap tests run on every sample (its projection: one site per ``site_step_px``, inside the image, in front of
+    the camera); the image Jacobian, the neighbours' spacing and the ray tests only on the samples that pass them.
+
     Args:
         size: ``(width, height)`` of the images; valid: ``(B, V)`` bool usable views (None: all).
 
@@ -165,32 +169,34 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     cams = table.cams
     B, V = frames.shape[0], len(cams)
     seg = table.segment
-    rot = frames[:, seg, :3, :3]  # (B, N, 3, 3)
-    X = (rot @ table.local[..., None])[..., 0] + frames[:, seg, :3, 3]
-    normal_w = (rot @ table.normal[..., None])[..., 0]
-    tangent_w = (rot @ table.tangent[..., None])[..., 0]
-    pix, depth, J = cams.project_with_jacobian(X)  # (B, V, N, 2), (B, V, N), (B, V, N, 2, 3)
-    tan_img = (J @ tangent_w[:, None, :, :, None])[..., 0]  # (B, V, N, 2)
-    tan_len = tan_img.norm(dim=-1).clamp(min=1e-9)
-    normal_img = torch.stack([-tan_img[..., 1], tan_img[..., 0]], dim=-1) / tan_len[..., None]
-    # on-screen spacing of the neighbouring lines along the normal
-    nbw = (rot[:, :, None] @ table.neighbours[..., None])[..., 0] + frames[:, seg, None, :3, 3]  # (B, N, 2, 3)
-    nb_pix, _ = cams.project(nbw.reshape(B, -1, 3))
-    nb_pix = nb_pix.reshape(B, V, -1, 2, 2)
-    spacing = ((nb_pix - pix[..., None, :]) * normal_img[..., None, :]).sum(-1).abs().amin(-1)  # (B, V, N)
-    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
+    X = matvec(frames[:, seg, :3, :3], table.local) + frames[:, seg, :3, 3]  # (B, N, 3)
+    pix, depth = cams.project(X)  # (B, V, N, 2), (B, V, N)
     margin = cfg.search_range + cfg.mask_size
-    inside = ((pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
-              & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
-    ok = _one_per_step(pix, table, cfg.site_step_px) & inside & (depth > 0) & (spacing >= cfg.min_spacing_px) & (rng >= 1)
+    ok = (_one_per_step(pix, table, cfg.site_step_px) & (depth > 0)
+          & (pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
+          & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
     if valid is not None:
         ok = ok & valid[:, :, None]
-    # the ray tests last, only where everything else holds (B, V, N)
-    ok = ok & site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos, candidates=ok)
-    idx = torch.nonzero(ok)
-    if len(idx) == 0:
+    b, v, n = torch.nonzero(ok).unbind(1)
+    # the candidates: their image tangent, normal and the on-screen spacing of the neighbouring lines
+    rot = frames[b, seg[n], :3, :3]  # (K, 3, 3)
+    _, _, J = cams.project_sites(X[b, n], v)  # (K, 2, 3)
+    tan_img = matvec(J, matvec(rot, table.tangent[n]))  # (K, 2)
+    normal_img = torch.stack([-tan_img[:, 1], tan_img[:, 0]], dim=-1) / tan_img.norm(dim=-1).clamp(min=1e-9)[:, None]
+    nbw = matvec(rot[:, None], table.neighbours[n]) + frames[b, seg[n], None, :3, 3]  # (K, 2, 3)
+    nb_pix, _, _ = cams.project_sites(nbw.reshape(-1, 3), v.repeat_interleave(2))
+    spacing = ((nb_pix.reshape(-1, 2, 2) - pix[b, v, n][:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
+    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
+    keep = (spacing >= cfg.min_spacing_px) & (rng >= 1)
+    ok = torch.zeros_like(ok)
+    ok[b[keep], v[keep], n[keep]] = True
+    # the ray tests last, only where everything else holds
+    normal_w = matvec(frames[:, seg, :3, :3], table.normal)
+    seen = site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos, candidates=ok)
+    keep = keep & seen[b, v, n]
+    if not bool(keep.any()):
         return None
-    b, v, n = idx.unbind(1)
-    kernel_idx = orientation_index(tan_img[b, v, n], cfg.orientations)
-    return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal_img[b, v, n], kernel=table.bank[kernel_idx],
-                 range=rng[b, v, n], local=table.local[n], seg=seg[n])
+    b, v, n = b[keep], v[keep], n[keep]
+    kernel_idx = orientation_index(tan_img[keep], cfg.orientations)
+    return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal_img[keep], kernel=table.bank[kernel_idx],
+                 range=rng[keep], local=table.local[n], seg=seg[n])

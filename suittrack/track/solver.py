@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import torch
 
 from suittrack.body.skeleton import Skeleton
+from suittrack.geometry.se3 import matvec
 from suittrack.solve.irls import damped_step, tukey_weights
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import SiteTable, site_points
@@ -59,7 +60,7 @@ def residual_jacobian(twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, gr
     if twists.shape[0] == 1:
         J = gx @ twists[0].transpose(0, 1)
     else:
-        J = (twists[b] @ gx[..., None])[..., 0]
+        J = matvec(twists[b], gx)
     return J * mask.to(J.dtype)
 
 

@@ -43,7 +43,7 @@ from suittrack.edges.preprocess import body_rois, edge_maps
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
-from suittrack.track.coarse import coarse_search, downstream_dofs
+from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, select_sites, site_points
@@ -84,14 +84,15 @@ class Tracker:
         if c.outlines and boxes:
             raise SuitTrackError(f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
                                  f"box segment(s) {boxes} (set tracker.outlines=false)")
-        self._tables: dict[tuple, tuple[SiteTable, torch.Tensor]] = {}
+        self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
 
-    def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor]:
-        """The site table and the coarse search's downstream table on a device (built once)."""
+    def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
+        """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
         key = (dtype, str(device))
         if key not in self._tables:
+            sk = self.model.skeleton
             self._tables[key] = (SiteTable(self.model, self.cameras, self.cfg, dtype, device),
-                                 downstream_dofs(self.model.skeleton, device))
+                                 downstream_dofs(sk, device), coordinate_waves(sk, device))
         return self._tables[key]
 
     # ------------------------------------------------------------------ public API
@@ -147,7 +148,7 @@ class Tracker:
         """
         t0 = time.perf_counter()
         images, valid = self._check_inputs(state, images, valid)
-        table, down = self._table(state.pose.dtype, state.pose.device)
+        table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
         predicted = self._predict(state)
         maps = self._edge_maps(table, predicted, images, valid)
@@ -157,7 +158,7 @@ class Tracker:
             if sites is not None:
                 last_height = state.pose[:, 2] if state.previous is not None else None
                 pose = coarse_search(sk, table, maps.score, sites.subset(slice(None, None, max(1, self.cfg.coarse_site_stride))),
-                                     pose, self.cfg, last_height, down)
+                                     pose, self.cfg, last_height, down, waves)
         pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0

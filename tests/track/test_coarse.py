@@ -7,7 +7,7 @@ import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.track.coarse import _Search, _rodrigues, _yaw_delta, downstream_dofs
+from suittrack.track.coarse import _Search, _rodrigues, _yaw_delta, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
@@ -44,19 +44,22 @@ def test_moves_equal_forward_kinematics():
     rest[:6] = False
     # the root's position, then its yaw, then every joint angle, as coarse_search does
     shift = torch.randn(2, 3, generator=g, dtype=torch.float64) * 0.05
-    search.move(every, None, shift, rest)
+    joints = torch.nonzero(rest)[:, 0]
+    search.move(every, sites.b, None, shift, joints, torch.zeros_like(joints))
     search.pose[:, 0:3] += shift
     yaw = torch.tensor([0.2, -0.15], dtype=torch.float64)
     centre = search.pose[:, 0:3].clone()
     R = _rodrigues(torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3), yaw)
-    search.move(every, R, centre - (R @ centre[..., None])[..., 0], rest)
+    search.move(every, sites.b, R, centre - (R @ centre[..., None])[..., 0], joints, torch.zeros_like(joints))
     search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
     for d in range(6, sk.num_dofs):
         delta = (torch.rand(2, generator=g, dtype=torch.float64) - 0.5) * math.radians(20)
         w, v = search.twists[:, d, 3:], search.twists[:, d, :3]
         c = torch.cross(w, v, dim=-1)
         R = _rodrigues(w, delta)
-        search.move(torch.nonzero(search.moves[:, d])[:, 0], R, c - (R @ c[..., None])[..., 0], down[d])
+        sel = torch.nonzero(search.moves[:, d])[:, 0]
+        dofs = torch.nonzero(down[d])[:, 0]
+        search.move(sel, sites.b[sel], R, c - (R @ c[..., None])[..., 0], dofs, torch.zeros_like(dofs))
         search.pose[:, d] += delta
     frames, twists = sk.segment_transforms_and_twists(search.pose)
     assert torch.allclose(search.X, site_points(frames, sites.b, sites.seg, sites.local), atol=1e-10)
@@ -73,3 +76,17 @@ def test_downstream_dofs():
     assert down[hip[0], hip[1]] and down[hip[0], knee[0]] and not down[hip[1], hip[0]]
     assert not down[hip[0]][[i for i, n in enumerate(names) if n.startswith(("hip_r", "shoulder", "elbow"))]].any()
     assert not down[:, :6].any() and not down[knee[0]].any() and idx
+
+
+def test_waves_hold_independent_coordinates_in_chain_order():
+    sk = build_humanoid().skeleton
+    waves = coordinate_waves(sk)
+    mask = sk.dof_mask()
+    flat = torch.cat(waves).tolist()
+    assert sorted(flat) == list(range(6, sk.num_dofs)) and len(waves) == 5  # 3 hip/shoulder axes, knee/elbow 1-2
+    for w, ds in enumerate(waves):
+        for i in ds.tolist():
+            for j in ds.tolist():
+                assert i == j or not (mask[:, i] & mask[:, j]).any()  # disjoint segments within a wave
+            for earlier in waves[:w]:  # every coordinate after the ones it depends on
+                assert all(e < i or not (mask[:, e] & mask[:, i]).any() for e in earlier.tolist())
