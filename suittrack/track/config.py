@@ -68,6 +68,11 @@ class TrackerConfig:
             Off by default: on the default renders (suit mean grey ~85 against a 115 background) the blurred
             outline is too weak and the matches scatter (measured: median |offset| 5.7 px from the predicted
             contour, which is within 0.4 px of the rendered silhouette).
+        threads: intra-op threads of torch and OpenCV, set (process-wide) when a tracker is built; 0 leaves them as
+            they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
+            a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
+        compile: run the fixed-shape hot stages through ``torch.compile`` (inductor), falling back to eager where
+            it is not available; the first frames pay the compilation.
     """
 
     edge_mode: str = "binary"
@@ -112,6 +117,8 @@ class TrackerConfig:
     outline_step_m: float = 0.02
     outline_threshold: float = 0.02
     outline_blur_px: float = 4.0
+    threads: int = 1
+    compile: bool = False
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any] | None) -> "TrackerConfig":
@@ -128,6 +135,8 @@ class TrackerConfig:
             raise SuitTrackError(f"tracker.site_choice: expected 'strongest' or 'nearest', got {out.site_choice!r}")
         if out.prior not in ("constant_velocity", "none"):
             raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
+        if not isinstance(out.threads, int) or out.threads < 0:
+            raise SuitTrackError(f"tracker.threads: expected an integer >= 0, got {out.threads!r}")
         if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:
             raise SuitTrackError("tracker: search_range, orientations, rounds and gn_iters must be >= 1")
         return out

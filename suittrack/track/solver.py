@@ -14,7 +14,7 @@ from suittrack.solve.irls import damped_step, tukey_weights
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import SiteTable, site_points
 
-__all__ = ["Matches", "RoundStats", "residual_jacobian", "gauss_newton"]
+__all__ = ["Matches", "RoundStats", "residual_jacobian", "gauss_newton", "measure"]
 
 
 @dataclass
@@ -64,8 +64,19 @@ def residual_jacobian(twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, gr
     return J * mask.to(J.dtype)
 
 
+def _residuals(skeleton: Skeleton, table: SiteTable, m: Matches, chain: tuple[torch.Tensor, torch.Tensor],
+               cfg: TrackerConfig, B: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Normal residuals ``r (M,)``, robust weights ``w (M,)``, scales ``(B,)``, world points and pixel Jacobians."""
+    frames, _ = chain
+    X = site_points(frames, m.b, m.seg, m.local)
+    pix, _, Jp = table.cams.project_sites(X, m.v)
+    r = ((pix - m.target) * m.normal).sum(-1)
+    w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.min_sigma_px)
+    return r, (w if cfg.robust else torch.ones_like(r)), sigma, X, Jp
+
+
 def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, predicted: torch.Tensor,
-                 cfg: TrackerConfig, chain: tuple[torch.Tensor, torch.Tensor] | None = None) -> tuple[torch.Tensor, RoundStats]:
+                 cfg: TrackerConfig, chain: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """``gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
 
     Args:
@@ -73,32 +84,33 @@ def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Ma
         chain: :meth:`Skeleton.segment_transforms_and_twists` at ``pose`` where already computed.
 
     Returns:
-        The new pose ``(B, D)`` and the statistics of its residuals.
+        The new pose ``(B, D)``.
     """
     sk, c = skeleton, cfg
     B, D, root = pose.shape[0], sk.num_dofs, sk.root_dof
     mask = table.dof_mask[m.seg]  # (M, D)
     prior_w = torch.full((D,), c.prior_weight, dtype=torch.float64, device=pose.device)
     prior_w[:root] = 0.0
-    for it in range(c.gn_iters + 1):  # the last pass only measures the residuals, for the failure test
-        frames, twists = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
-        X = site_points(frames, m.b, m.seg, m.local)
-        pix, _, Jp = table.cams.project_sites(X, m.v)
-        r = ((pix - m.target) * m.normal).sum(-1)
-        w, sigma = tukey_weights(r, m.b, B, min_sigma=c.min_sigma_px)
-        w = w if c.robust else torch.ones_like(r)
-        if it == c.gn_iters:
-            break
-        Jr = residual_jacobian(twists, m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
+    for it in range(c.gn_iters):
+        chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
+        r, w, _, X, Jp = _residuals(sk, table, m, chain, c, B)
+        Jr = residual_jacobian(chain[1], m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
         delta, _ = damped_step(Jr, r, w, m.b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w,
                                prior_offset=offset)
         delta[:, root:] = delta[:, root:].clamp(-c.max_step_rad, c.max_step_rad)
         pose = sk.apply_update(pose, delta.to(pose.dtype))
+    return pose
+
+
+def measure(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, cfg: TrackerConfig) -> RoundStats:
+    """The statistics of the residuals of the matches ``m`` at ``pose (B, D)`` (for the failure test)."""
+    B = pose.shape[0]
+    r, w, sigma, _, _ = _residuals(skeleton, table, m, skeleton.segment_transforms_and_twists(pose), cfg, B)
     zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
     good = zeros.index_add(0, m.b, (w > 0).to(pose.dtype))
     wsum = zeros.index_add(0, m.b, w)
     resid = zeros.index_add(0, m.b, w * r.abs()) / wsum.clamp(min=1e-9)
-    return pose, RoundStats(good=good, residual=torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
-                            sigma=sigma.nan_to_num(torch.inf))
+    return RoundStats(good=good, residual=torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
+                      sigma=sigma.nan_to_num(torch.inf))

@@ -47,7 +47,7 @@ from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_d
 from suittrack.track.config import TrackerConfig
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, select_sites, site_points
-from suittrack.track.solver import Matches, RoundStats, gauss_newton
+from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
 from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
 
 __all__ = ["Tracker", "pose_difference"]
@@ -85,6 +85,11 @@ class Tracker:
             raise SuitTrackError(f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
                                  f"box segment(s) {boxes} (set tracker.outlines=false)")
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
+        if c.threads > 0:
+            import cv2
+
+            torch.set_num_threads(c.threads)
+            cv2.setNumThreads(c.threads)
 
     def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
         """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
@@ -212,7 +217,7 @@ class Tracker:
         B = pose.shape[0]
         size = (self.width, self.height)
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
-        stats, candidates = None, torch.zeros(B, dtype=pose.dtype, device=pose.device)
+        matches, candidates = None, torch.zeros(B, dtype=pose.dtype, device=pose.device)
         for _ in range(c.rounds):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
@@ -240,8 +245,8 @@ class Tracker:
             offset = torch.cat([r.offset[r.valid] for _, r in found]).to(pose.dtype)
             matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal,
                               target=kept.pix + offset[:, None] * kept.normal)
-            pose, stats = gauss_newton(sk, table, pose, matches, predicted, c, chain)
-        return pose, stats, candidates
+            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain)
+        return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
 
     def _verdict(self, pose: torch.Tensor, predicted: torch.Tensor, stats: RoundStats | None,
                  candidates: torch.Tensor, valid: torch.Tensor | None) -> FrameResult:
