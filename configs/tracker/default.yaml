@@ -42,4 +42,3 @@ outline_threshold: 0.02
 outline_blur_px: 4.0
 coarse_blur_px: 3.0
 threads: 1               # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
-compile: false           # torch.compile the hot stages (the first frames pay the compilation)

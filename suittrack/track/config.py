@@ -71,8 +71,6 @@ class TrackerConfig:
         threads: intra-op threads of torch and OpenCV, set (process-wide) when a tracker is built; 0 leaves them as
             they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
-        compile: run the fixed-shape hot stages through ``torch.compile`` (inductor), falling back to eager where
-            it is not available; the first frames pay the compilation.
     """
 
     edge_mode: str = "binary"
@@ -118,7 +116,6 @@ class TrackerConfig:
     outline_threshold: float = 0.02
     outline_blur_px: float = 4.0
     threads: int = 1
-    compile: bool = False
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any] | None) -> "TrackerConfig":

@@ -84,4 +84,4 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal[flat],
                  kernel=table.step_bank[orientation_index(tan_sel, c.orientations)],
                  range=torch.full_like(b, c.outline_range), local=local.reshape(B, V, K * 2, 3)[b, v, n],
-                 seg=seg.repeat_interleave(2)[n])
+                 seg=seg.repeat_interleave(2)[n], sample=torch.full_like(b, -1))

@@ -32,7 +32,8 @@ class Sites:
     Attributes:
         b, v: ``(M,)`` long item and view; image: ``(M,)`` long ``b * V + v`` (the edge map's index).
         pix: ``(M, 2)`` projections; normal: ``(M, 2)`` unit image normals; kernel: ``(M, k, k)`` masks.
-        range: ``(M,)`` long search half-ranges; local: ``(M, 3)`` segment coordinates; seg: ``(M,)`` long segment.
+        range: ``(M,)`` long search half-ranges; local: ``(M, 3)`` segment coordinates; seg: ``(M,)`` long segment;
+        sample: ``(M,)`` long row of the :class:`SiteTable` (-1 for outline sites, which are not table samples).
     """
 
     b: torch.Tensor
@@ -44,6 +45,7 @@ class Sites:
     range: torch.Tensor
     local: torch.Tensor
     seg: torch.Tensor
+    sample: torch.Tensor
 
     def __len__(self) -> int:
         return int(self.b.shape[0])
@@ -178,25 +180,33 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     if valid is not None:
         ok = ok & valid[:, :, None]
     b, v, n = torch.nonzero(ok).unbind(1)
-    # the candidates: their image tangent, normal and the on-screen spacing of the neighbouring lines
-    rot = frames[b, seg[n], :3, :3]  # (K, 3, 3)
-    _, _, J = cams.project_sites(X[b, n], v)  # (K, 2, 3)
-    tan_img = matvec(J, matvec(rot, table.tangent[n]))  # (K, 2)
-    normal_img = torch.stack([-tan_img[:, 1], tan_img[:, 0]], dim=-1) / tan_img.norm(dim=-1).clamp(min=1e-9)[:, None]
-    nbw = matvec(rot[:, None], table.neighbours[n]) + frames[b, seg[n], None, :3, 3]  # (K, 2, 3)
-    nb_pix, _, _ = cams.project_sites(nbw.reshape(-1, 3), v.repeat_interleave(2))
-    spacing = ((nb_pix.reshape(-1, 2, 2) - pix[b, v, n][:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
-    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
-    keep = (spacing >= cfg.min_spacing_px) & (rng >= 1)
+    cand = _candidates(table, frames, b, v, n, cfg)
+    keep = cand.range >= 1
     ok = torch.zeros_like(ok)
     ok[b[keep], v[keep], n[keep]] = True
     # the ray tests last, only where everything else holds
     normal_w = matvec(frames[:, seg, :3, :3], table.normal)
     seen = site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos, candidates=ok)
     keep = keep & seen[b, v, n]
-    if not bool(keep.any()):
-        return None
-    b, v, n = b[keep], v[keep], n[keep]
-    kernel_idx = orientation_index(tan_img[keep], cfg.orientations)
-    return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal_img[keep], kernel=table.bank[kernel_idx],
-                 range=rng[keep], local=table.local[n], seg=seg[n])
+    return cand.subset(keep) if bool(keep.any()) else None
+
+
+def _candidates(table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor,
+                cfg: TrackerConfig) -> Sites:
+    """Samples ``n`` of items ``b`` in views ``v`` as sites: projection, image normal, mask and search range (0 where
+    the neighbouring lines are closer on screen than ``min_spacing_px``)."""
+    cams, seg = table.cams, table.segment
+    F = frames[b, seg[n]]  # (K, 4, 4)
+    rot = F[:, :3, :3]
+    pix, _, J = cams.project_sites(matvec(rot, table.local[n]) + F[:, :3, 3], v)  # (K, 2), (K, 2, 3)
+    tan_img = matvec(J, matvec(rot, table.tangent[n]))  # (K, 2)
+    normal_img = torch.stack([-tan_img[:, 1], tan_img[:, 0]], dim=-1) / tan_img.norm(dim=-1).clamp(min=1e-9)[:, None]
+    # the on-screen spacing of the neighbouring lines along the normal
+    nbw = matvec(rot[:, None], table.neighbours[n]) + F[:, None, :3, 3]  # (K, 2, 3)
+    nb_pix, _, _ = cams.project_sites(nbw.reshape(-1, 3), v.repeat_interleave(2))
+    spacing = ((nb_pix.reshape(-1, 2, 2) - pix[:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
+    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
+    rng = torch.where(spacing >= cfg.min_spacing_px, rng, torch.zeros_like(rng))
+    return Sites(b=b, v=v, image=b * len(cams) + v, pix=pix, normal=normal_img,
+                 kernel=table.bank[orientation_index(tan_img, cfg.orientations)], range=rng, local=table.local[n],
+                 seg=seg[n], sample=n)

@@ -239,10 +239,10 @@ class Tracker:
             if not found:
                 break
             candidates = sum(torch.bincount(s.b, minlength=B) for s, _ in found).to(pose.dtype)
-            kept = Sites.cat([s.subset(r.valid) for s, r in found])
+            kept = Sites.cat([s.subset(res.valid) for s, res in found])
             if len(kept) == 0:
                 break
-            offset = torch.cat([r.offset[r.valid] for _, r in found]).to(pose.dtype)
+            offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
             matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal,
                               target=kept.pix + offset[:, None] * kept.normal)
             pose = gauss_newton(sk, table, pose, matches, predicted, c, chain)
