@@ -30,7 +30,7 @@ def _setup(dtype=torch.float64):
     zeros2 = torch.zeros(M, 2, dtype=dtype)
     sites = Sites(b=b, v=torch.zeros(M, dtype=torch.long), image=b * len(cams), pix=zeros2,
                   normal=torch.tensor([[1.0, 0.0]], dtype=dtype).expand(M, 2), kernel=torch.zeros(M, 5, 5),
-                  range=torch.ones(M, dtype=torch.long), local=local, seg=seg)
+                  range=torch.ones(M, dtype=torch.long), local=local, seg=seg, sample=torch.arange(M))
     return sk, table, sites, pose
 
 
