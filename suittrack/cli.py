@@ -31,12 +31,11 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from suittrack import __version__
 from suittrack.body.model import BodyModel, load_body
@@ -45,7 +44,8 @@ from suittrack.hydra_app import hydra_entry
 from suittrack.initialize import InitConfig, InitResult, auto_init
 from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
 from suittrack.io.output import check_output_file, check_output_folder, os_error_line, write_folder
-from suittrack.track import STATUS_LOST, Tracker, TrackerConfig
+from suittrack.sequence import Recovery, track_sequence
+from suittrack.track import Tracker, TrackerConfig
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export", "main_view"]
 
@@ -159,48 +159,43 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         pose0 = res.pose
     else:
         pose0 = _resolve_init(seq, init, body.num_dofs)
-    as_state = lambda q: trk.init_state(torch.as_tensor(q, dtype=torch.float32, device=device).reshape(1, -1))  # noqa: E731
-    state = as_state(pose0)
-    rows, used, problems, recovered = [], [], [], []
-    last_good = state.pose
-    for t in tqdm(range(seq.num_frames), desc=f"tracking {seq.path.name}", unit="frame", disable=not progress, leave=False):
-        frame = seq.read_frame_masked(t)
-        used.append(frame.valid)
-        problems += frame.problems
-        images = torch.from_numpy(frame.images).to(device)[None]
-        valid = torch.from_numpy(frame.valid).to(device)[None]
-        row = trk.step(state, images, valid)
-        if bool(row.status[0] == STATUS_LOST) and recover and len(inits) < max_recoveries + (init == "auto"):
-            res, entry = _auto_pose(seq, body, frame, t, auto_cfg, tracker)
-            inits.append(entry)
-            if res.ok:
-                state = as_state(res.pose)
-                again = trk.step(state, images, valid)
-                again.seconds += row.seconds + res.seconds
-                entry["recovered"] = bool(again.status[0] != STATUS_LOST)
-                if entry["recovered"]:
-                    row = again
-                    recovered.append(t)
-            if bool(row.status[0] == STATUS_LOST):  # the next frame starts from the last pose that held
-                state = trk.init_state(last_good)
-        if bool(row.status[0] != STATUS_LOST):
-            last_good = row.pose
-        rows.append(row)
+    used: list[np.ndarray] = []
+    problems: list[Any] = []
+    current: dict[str, Any] = {}
+
+    def frames() -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+        for t in range(seq.num_frames):
+            frame = current["frame"] = seq.read_frame_masked(t)
+            used.append(frame.valid)
+            problems.extend(frame.problems)
+            yield torch.from_numpy(frame.images).to(device)[None], torch.from_numpy(frame.valid).to(device)[None]
+
+    def recover_at(t: int) -> Recovery:
+        res, entry = _auto_pose(seq, body, current["frame"], t, auto_cfg, tracker)
+        inits.append(entry)
+        return Recovery(torch.as_tensor(res.pose) if res.ok else None, res.seconds)
+
+    pose0 = torch.as_tensor(pose0, dtype=torch.float32, device=device).reshape(1, -1)
+    done = track_sequence(trk, frames(), pose0, recover_at if recover else None, max_recoveries, progress,
+                          f"tracking {seq.path.name}", seq.num_frames)
+    recovered, rows = done.recovered, done.result
+    for entry in inits[int(init == "auto"):]:
+        if entry["ok"]:
+            entry["recovered"] = entry["frame"] in recovered
     views_used = np.stack(used)
     if not views_used.any():
         raise SuitTrackError(f"{seq.path / 'frames'}: no frame has a usable view (every PNG is missing, corrupt or of the wrong size)")
     _warn_input_problems(problems, views_used)
-    pose = torch.stack([r.pose[0] for r in rows]).double().cpu()
-    status = torch.stack([r.status[0] for r in rows]).cpu().numpy()
-    seconds = np.array([r.seconds for r in rows])
+    pose = rows.pose[0].double().cpu()
+    status = rows.status[0].cpu().numpy()
+    seconds = rows.seconds.numpy()
     fps = float(1.0 / np.median(seconds[1:] if len(seconds) > 1 else seconds))
     joints = body.skeleton.point_positions(pose).numpy()
 
     with write_folder(out, "track", inputs, overwrite) as tmp:
         np.savez(tmp / "poses.npz", pose=pose.numpy(), joints=joints, joint_names=np.array(body.skeleton.point_names),
                  dof_names=np.array(body.skeleton.dof_names), status=status,
-                 residual=torch.stack([r.residual[0] for r in rows]).cpu().numpy(),
-                 good_fraction=torch.stack([r.good_fraction[0] for r in rows]).cpu().numpy(),
+                 residual=rows.residual[0].cpu().numpy(), good_fraction=rows.good_fraction[0].cpu().numpy(),
                  seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}

@@ -34,7 +34,6 @@ from typing import Any, Mapping
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import Skeleton, transform_local_points
@@ -128,14 +127,11 @@ class Tracker:
             valid = torch.as_tensor(valid)
             if valid.shape != images.shape[:3]:
                 raise SuitTrackError(f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}")
-        state = self.init_state(init_pose)
-        out = []
-        for t in tqdm(range(images.shape[1]), desc="tracking", unit="frame", disable=not progress, leave=False):
-            out.append(self.step(state, images[:, t], None if valid is None else valid[:, t]))
-        stack = lambda name: torch.stack([getattr(o, name) for o in out], 1)  # noqa: E731
-        return TrackResult(pose=stack("pose"), status=stack("status"), residual=stack("residual"),
-                           good_fraction=stack("good_fraction"), sites=stack("sites"),
-                           seconds=torch.tensor([o.seconds for o in out]))
+        from suittrack.sequence import track_sequence  # the one sequence loop (it imports this module)
+
+        T = images.shape[1]
+        frames = ((images[:, t], None if valid is None else valid[:, t]) for t in range(T))
+        return track_sequence(self, frames, init_pose, progress=progress, total=T).result
 
     def step(self, state: TrackState, images: torch.Tensor | np.ndarray,
              valid: torch.Tensor | np.ndarray | None = None) -> FrameResult:
