@@ -54,8 +54,13 @@ def render(frames: int, path: Path) -> np.ndarray:
 def run_worker(code: Path, data: Path, B: int, device: str, threads: int, stages: bool) -> dict:
     """One timed run of the package at ``code`` (a checkout's root) in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(code)}
-    out = subprocess.run([sys.executable, str(WORKER), str(data), str(B), device, str(threads), "1" if stages else "0"],
-                         capture_output=True, text=True, env=env, check=False)
+    out = subprocess.run(
+        [sys.executable, str(WORKER), str(data), str(B), device, str(threads), "1" if stages else "0"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
     if out.returncode != 0:
         raise SystemExit(f"error: benchmark worker for {code} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -78,15 +83,19 @@ def main() -> None:
     ap.add_argument("--compare", default=None, help="a git revision to time against the working tree")
     ap.add_argument("--stages", action="store_true", help="per-stage milliseconds per frame (working tree)")
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, threads {args.threads}, "
-          f"device {args.device}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, threads {args.threads}, "
+        f"device {args.device}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "frames.npz"
         truth = render(args.frames, data)
         codes = {"new": ROOT}
         if args.compare:
             old = Path(tmp) / "old"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(old), args.compare], check=True)
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(old), args.compare], check=True
+            )
             codes = {f"old ({args.compare})": old, "new": ROOT}
         try:
             for B in args.batch:
@@ -98,15 +107,22 @@ def main() -> None:
                 for name in codes:
                     fps, lo, hi, tracks[name] = summary(runs[name], B, truth)
                     err = np.linalg.norm(tracks[name] - truth, axis=-1).mean() * 1000
-                    print(f"B={B:3d} {name:>22s}: {fps:7.2f} frames/s (runs {lo:.2f}-{hi:.2f}), "
-                          f"{1000 * B / fps:7.1f} ms per batch step; item 0 MPJPE {err:.3f} mm")
+                    print(
+                        f"B={B:3d} {name:>22s}: {fps:7.2f} frames/s (runs {lo:.2f}-{hi:.2f}), "
+                        f"{1000 * B / fps:7.1f} ms per batch step; item 0 MPJPE {err:.3f} mm"
+                    )
                 if len(tracks) == 2:
                     a, b = tracks.values()
-                    print(f"B={B:3d} largest joint difference old vs new: {np.linalg.norm(a - b, axis=-1).max() * 1000:.3f} mm")
+                    print(
+                        f"B={B:3d} largest joint difference old vs new: "
+                        f"{np.linalg.norm(a - b, axis=-1).max() * 1000:.3f} mm"
+                    )
                 if args.stages:
                     st = run_worker(ROOT, data, B, args.device, args.threads, True)["stages"]
-                    print(f"B={B:3d} stages (ms per batch step, nested ones inside their callers): "
-                          + ", ".join(f"{k} {v:.1f}" for k, v in st.items()))
+                    print(
+                        f"B={B:3d} stages (ms per batch step, nested ones inside their callers): "
+                        + ", ".join(f"{k} {v:.1f}" for k, v in st.items())
+                    )
         finally:
             if args.compare:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)], check=False)

@@ -55,6 +55,7 @@ def main() -> None:
         from suittrack.track import Tracker
     except ImportError:  # the package before the track/ split
         from suittrack.tracker import Tracker  # type: ignore[no-redef]
+
         stages = False
     acc = _stage_timers() if stages else {}
     data = np.load(path)
@@ -77,8 +78,15 @@ def main() -> None:
         seconds.append(time.perf_counter() - t0)
         track.append(state.pose[0].double().cpu().tolist())
     steps = max(1, len(frames) - 1)
-    print(json.dumps({"seconds": seconds, "pose": track,
-                      "stages": {k: v / steps * 1000 for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}}))
+    print(
+        json.dumps(
+            {
+                "seconds": seconds,
+                "pose": track,
+                "stages": {k: v / steps * 1000 for k, v in sorted(acc.items(), key=lambda kv: -kv[1])},
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -39,14 +39,26 @@ class SequenceResult:
 
 def _stack(rows: list[FrameResult]) -> TrackResult:
     stack = lambda name: torch.stack([getattr(r, name) for r in rows], 1)  # noqa: E731
-    return TrackResult(pose=stack("pose"), status=stack("status"), residual=stack("residual"),
-                       good_fraction=stack("good_fraction"), sites=stack("sites"),
-                       seconds=torch.tensor([r.seconds for r in rows]))
+    return TrackResult(
+        pose=stack("pose"),
+        status=stack("status"),
+        residual=stack("residual"),
+        good_fraction=stack("good_fraction"),
+        sites=stack("sites"),
+        seconds=torch.tensor([r.seconds for r in rows]),
+    )
 
 
-def track_sequence(tracker: Tracker, frames: Iterable[tuple[torch.Tensor, torch.Tensor | None]], init_pose: torch.Tensor,
-                   recover: Callable[[int], Recovery] | None = None, max_recoveries: int = 20, progress: bool = False,
-                   desc: str = "tracking", total: int | None = None) -> SequenceResult:
+def track_sequence(
+    tracker: Tracker,
+    frames: Iterable[tuple[torch.Tensor, torch.Tensor | None]],
+    init_pose: torch.Tensor,
+    recover: Callable[[int], Recovery] | None = None,
+    max_recoveries: int = 20,
+    progress: bool = False,
+    desc: str = "tracking",
+    total: int | None = None,
+) -> SequenceResult:
     """Track a sequence from ``init_pose`` (module docstring).
 
     Args:
@@ -60,14 +72,17 @@ def track_sequence(tracker: Tracker, frames: Iterable[tuple[torch.Tensor, torch.
         The frames' results and the recovered frame indices.
     """
     if recover is not None and init_pose.shape[0] != 1:
-        raise SuitTrackError(f"track_sequence: recovery tracks one sequence at a time, got a batch of {init_pose.shape[0]}")
+        raise SuitTrackError(
+            f"track_sequence: recovery tracks one sequence at a time, got a batch of {init_pose.shape[0]}"
+        )
     state = tracker.init_state(init_pose)
     last_good = state.pose
     rows: list[FrameResult] = []
     recovered: list[int] = []
     calls = 0
-    for t, (images, valid) in enumerate(tqdm(frames, desc=desc, unit="frame", total=total, disable=not progress,
-                                             leave=False)):
+    for t, (images, valid) in enumerate(
+        tqdm(frames, desc=desc, unit="frame", total=total, disable=not progress, leave=False)
+    ):
         row = tracker.step(state, images, valid)
         if recover is not None and bool(row.status[0] == STATUS_LOST) and calls < max_recoveries:
             calls += 1

@@ -38,7 +38,7 @@ def test_a_lost_frame_is_recovered_from_what_recovery_finds(tiny_dataset):
     assert status[:2] == [STATUS_OK, STATUS_OK] and status[2] == STATUS_LOST and asked[0] == 2
     assert 2 not in out.recovered and set(out.recovered) == set(asked[1:])
     assert status[3] == STATUS_OK
-    err = (seq.body.skeleton.point_positions(out.result.pose[0, 3].double()).numpy() - seq.gt["joints"][3])
+    err = seq.body.skeleton.point_positions(out.result.pose[0, 3].double()).numpy() - seq.gt["joints"][3]
     assert np.linalg.norm(err, axis=-1).mean() < 0.01
     # a batch of two, no recovery: both items alike
     both = track_sequence(trk, ((i.expand(2, -1, -1, -1), v) for i, v in _frames(seq)), gt[:1].repeat(2, 1))

@@ -28,7 +28,15 @@ from pathlib import Path
 from suittrack import __version__
 from suittrack.errors import SuitTrackError
 
-__all__ = ["MARKER", "check_output_folder", "write_folder", "mark_complete", "check_output_file", "is_output_of", "os_error_line"]
+__all__ = [
+    "MARKER",
+    "check_output_folder",
+    "write_folder",
+    "mark_complete",
+    "check_output_file",
+    "is_output_of",
+    "os_error_line",
+]
 
 MARKER = ".suittrack-output.json"
 """The completion marker of an output folder: ``{"command", "version", "completed"}``, written last."""
@@ -68,8 +76,11 @@ def is_output_of(folder: str | os.PathLike, command: str) -> bool:
 
 def mark_complete(folder: str | os.PathLike, command: str) -> Path:
     """Write the completion marker of ``command`` into ``folder`` (last, when everything else is written)."""
-    info = {"command": command, "version": __version__,
-            "completed": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    info = {
+        "command": command,
+        "version": __version__,
+        "completed": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
     path = Path(folder) / MARKER
     path.write_text(json.dumps(info))
     return path
@@ -86,8 +97,9 @@ def _relation(out: Path, source: Path) -> str | None:
     return None
 
 
-def check_output_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (),
-                        overwrite: bool = False) -> Path:
+def check_output_folder(
+    out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (), overwrite: bool = False
+) -> Path:
     """Validate an output folder before any work (module docstring); raise :class:`SuitTrackError` if unsafe.
 
     Args:
@@ -117,16 +129,20 @@ def check_output_folder(out: str | os.PathLike, command: str, inputs: Iterable[s
         raise SuitTrackError(f"out={out}: {ancestor} is not writable")
     if out.exists() and any(out.iterdir()):
         if not overwrite:
-            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace a previous "
-                                 f"suittrack-{command} output)")
+            raise SuitTrackError(
+                f"out={out}: already exists (pass overwrite=true to replace a previous suittrack-{command} output)"
+            )
         if not is_output_of(out, command):
-            raise SuitTrackError(f"out={out}: exists and is not a finished suittrack-{command} output; refusing to "
-                                 f"replace it (choose another folder or remove it yourself)")
+            raise SuitTrackError(
+                f"out={out}: exists and is not a finished suittrack-{command} output; refusing to "
+                f"replace it (choose another folder or remove it yourself)"
+            )
     return out
 
 
-def check_output_file(out: str | os.PathLike, format_prefix: str, protected: Iterable[str | os.PathLike] = (),
-                      overwrite: bool = False) -> Path:
+def check_output_file(
+    out: str | os.PathLike, format_prefix: str, protected: Iterable[str | os.PathLike] = (), overwrite: bool = False
+) -> Path:
     """Validate an output file before any work: not a folder, under a writable folder, not one of ``protected``
     (input files); an existing file is replaced only with ``overwrite`` and only when it is a JSON document whose
     ``format`` starts with ``format_prefix`` (a previous output of the same kind).
@@ -155,7 +171,9 @@ def check_output_file(out: str | os.PathLike, format_prefix: str, protected: Ite
         except (OSError, ValueError, AttributeError, UnicodeDecodeError):
             ours = False
         if not ours:
-            raise SuitTrackError(f"out={out}: exists and is not a {format_prefix.rstrip('/')} file; refusing to replace it")
+            raise SuitTrackError(
+                f"out={out}: exists and is not a {format_prefix.rstrip('/')} file; refusing to replace it"
+            )
     return out
 
 
@@ -166,8 +184,9 @@ def _remove(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def write_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (),
-                 overwrite: bool = False) -> Iterator[Path]:
+def write_folder(
+    out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (), overwrite: bool = False
+) -> Iterator[Path]:
     """Write an output folder atomically: yields an empty hidden temporary folder to fill.
 
     On normal exit the marker is written into it, the checks of :func:`check_output_folder` are repeated, and it is
@@ -212,6 +231,7 @@ def _rename_into_place(tmp: Path, out: Path) -> None:
         os.rename(tmp, out)  # onto a folder that appeared meanwhile: fails unless it is empty
     except OSError as exc:
         if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
-            raise SuitTrackError(f"out={out}: was written by another process meanwhile; this run's output was "
-                                 f"discarded") from None
+            raise SuitTrackError(
+                f"out={out}: was written by another process meanwhile; this run's output was discarded"
+            ) from None
         raise

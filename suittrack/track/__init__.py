@@ -4,5 +4,13 @@ from suittrack.track.config import TrackerConfig
 from suittrack.track.tracker import Tracker, pose_difference
 from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
 
-__all__ = ["Tracker", "TrackerConfig", "TrackState", "FrameResult", "TrackResult", "STATUS_OK", "STATUS_LOST",
-           "pose_difference"]
+__all__ = [
+    "Tracker",
+    "TrackerConfig",
+    "TrackState",
+    "FrameResult",
+    "TrackResult",
+    "STATUS_OK",
+    "STATUS_LOST",
+    "pose_difference",
+]

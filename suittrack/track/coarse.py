@@ -45,7 +45,9 @@ def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
     omega[:, 2] = angles
     delta = torch.zeros(pose.shape[0], len(angles), pose.shape[1], dtype=pose.dtype, device=pose.device)
     delta[..., 3:6] = omega
-    delta[..., 0:3] = -torch.cross(omega.expand(pose.shape[0], -1, -1), pose[:, None, 0:3].expand(-1, len(angles), -1), dim=-1)
+    delta[..., 0:3] = -torch.cross(
+        omega.expand(pose.shape[0], -1, -1), pose[:, None, 0:3].expand(-1, len(angles), -1), dim=-1
+    )
     return delta
 
 
@@ -75,7 +77,9 @@ def _rodrigues(omega: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
 class _Search:
     """The state of one coarse search: the sites' world points, their cameras and masks, the pose and the twists."""
 
-    def __init__(self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor) -> None:
+    def __init__(
+        self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor
+    ) -> None:
         self.sk, self.maps, self.sites, self.pose = skeleton, maps, sites, pose.clone()
         frames, self.twists = skeleton.segment_transforms_and_twists(pose)  # (B, S, 4, 4), (B, D, 6)
         self.X = site_points(frames, sites.b, sites.seg, sites.local)  # (M, 3)
@@ -102,14 +106,23 @@ class _Search:
         if len(sel) == 0:
             return torch.full((groups,), H // 2, dtype=torch.long, device=Xh.device)
         s = self.sites
-        resp, inside = mask_responses(self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel])
+        resp, inside = mask_responses(
+            self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel]
+        )
         resp = torch.where(inside, resp, torch.zeros_like(resp))
         score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
         scored = torch.zeros(groups, dtype=torch.bool, device=group.device).index_fill_(0, group, True)
         return torch.where(scored, score.argmax(dim=1), H // 2)
 
-    def move(self, sel: torch.Tensor, group: torch.Tensor, R: torch.Tensor | None, p: torch.Tensor,
-             dofs: torch.Tensor, dof_group: torch.Tensor) -> None:
+    def move(
+        self,
+        sel: torch.Tensor,
+        group: torch.Tensor,
+        R: torch.Tensor | None,
+        p: torch.Tensor,
+        dofs: torch.Tensor,
+        dof_group: torch.Tensor,
+    ) -> None:
         """Apply the rigid motions ``X -> R_g X + p_g`` of ``G = B k`` groups (``R (G, 3, 3)`` or None, ``p (G, 3)``;
         group ``b k + c`` is item ``b``'s ``c``-th motion) to the sites ``sel`` (their groups ``group``) and to the
         spatial twists of the coordinates ``dofs (E,)``, each moved by its item's motion ``dof_group (E,)``."""
@@ -136,8 +149,16 @@ def _translate(search: _Search, shifts: torch.Tensor, dofs: torch.Tensor) -> Non
     search.move(sel, b, None, p, dofs, torch.zeros_like(dofs))
 
 
-def _rotate(search: _Search, omega: torch.Tensor, centre: torch.Tensor, angles: torch.Tensor, sel: torch.Tensor,
-            which: torch.Tensor, dofs: torch.Tensor, dof_group: torch.Tensor) -> torch.Tensor:
+def _rotate(
+    search: _Search,
+    omega: torch.Tensor,
+    centre: torch.Tensor,
+    angles: torch.Tensor,
+    sel: torch.Tensor,
+    which: torch.Tensor,
+    dofs: torch.Tensor,
+    dof_group: torch.Tensor,
+) -> torch.Tensor:
     """Search rotations of ``k`` independent coordinates at once: for item ``b`` and coordinate ``c``, rotations
     by ``angles[b, c] (H,)`` about the axis ``omega[b, c]`` through ``centre[b, c]`` (all ``(B, k, ...)``) of the
     sites ``sel`` whose coordinate is ``which (m,)``. Returns the winning angles ``(B, k)``, applied to the points
@@ -170,9 +191,17 @@ def coordinate_waves(skeleton: Skeleton, device: torch.device | str | None = Non
     return [torch.tensor([d for d, w in wave.items() if w == i], dtype=torch.long, device=device) for i in range(count)]
 
 
-def coarse_search(skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor,
-                  cfg: TrackerConfig, last_height: torch.Tensor | None = None, down: torch.Tensor | None = None,
-                  waves: list[torch.Tensor] | None = None) -> torch.Tensor:
+def coarse_search(
+    skeleton: Skeleton,
+    table: SiteTable,
+    maps: PaddedMaps,
+    sites: Sites,
+    pose: torch.Tensor,
+    cfg: TrackerConfig,
+    last_height: torch.Tensor | None = None,
+    down: torch.Tensor | None = None,
+    waves: list[torch.Tensor] | None = None,
+) -> torch.Tensor:
     """The coarse search (module docstring) from ``pose (B, D)`` with ``sites`` selected there.
 
     Args:
@@ -208,13 +237,24 @@ def coarse_search(skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites:
     everyone = torch.arange(len(sites), device=device)
     if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body
         up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 1, 3)
-        yaw = _rotate(search, up, search.pose[:, None, 0:3].clone(), deltas.expand(search.B, 1, -1), everyone,
-                      torch.zeros_like(everyone), joints, torch.zeros_like(joints))[:, 0]
+        yaw = _rotate(
+            search,
+            up,
+            search.pose[:, None, 0:3].clone(),
+            deltas.expand(search.B, 1, -1),
+            everyone,
+            torch.zeros_like(everyone),
+            joints,
+            torch.zeros_like(joints),
+        )[:, 0]
         search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
     lim = torch.as_tensor(sk.limits, dtype=dtype, device=device)
     for ds in coordinate_waves(sk, device) if waves is None else waves:
         theta = search.pose[:, ds]  # (B, k)
-        angles = torch.maximum(torch.minimum(theta[..., None] + deltas, lim[ds, 1, None]), lim[ds, 0, None]) - theta[..., None]
+        angles = (
+            torch.maximum(torch.minimum(theta[..., None] + deltas, lim[ds, 1, None]), lim[ds, 0, None])
+            - theta[..., None]
+        )
         w, v = search.twists[:, ds, 3:], search.twists[:, ds, :3]
         centre = torch.cross(w, v, dim=-1)  # the point of each axis nearest the origin (unit omega)
         moved = search.moves[:, ds]  # (M, k), at most one true per site: a wave's coordinates move disjoint segments

@@ -15,8 +15,9 @@ from suittrack.track.sites import Sites, SiteTable
 __all__ = ["select_outline_sites"]
 
 
-def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int],
-                         valid: torch.Tensor | None = None) -> Sites | None:
+def select_outline_sites(
+    table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int], valid: torch.Tensor | None = None
+) -> Sites | None:
     """Points of the segments' occluding contours seen by each usable camera (``valid (B, V)``, None: all),
     flattened over (item, view, sample).
 
@@ -33,7 +34,7 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     F = frames[:, seg]  # (B, K, 4, 4)
     R, t = F[..., :3, :3], F[..., :3, 3]
     C = cams.centers.to(frames.dtype)  # (V, 3)
-    Cl = ((C[None, :, None, :] - t[:, None]) [..., None, :] @ R[:, None]).squeeze(-2)  # (B, V, K, 3) = R^T (C - t)
+    Cl = ((C[None, :, None, :] - t[:, None])[..., None, :] @ R[:, None]).squeeze(-2)  # (B, V, K, 3) = R^T (C - t)
     Cx, Cy, Cz = Cl.unbind(-1)
     A, Bc = ry * Cx, rx * Cy
     rho = torch.sqrt(A * A + Bc * Bc)
@@ -45,8 +46,11 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     def f(phi):
         cs, sn = torch.cos(phi), torch.sin(phi)
         e = lambda x: x[..., None]  # noqa: E731
-        return (e(ry) * cs * (e(Cx) - e(rx) * cs) + e(rx) * sn * (e(Cy) - e(ry) * sn)
-                - (e(rx) * e(dry) * sn * sn + e(ry) * e(drx) * cs * cs) * (e(Cz) - e(h)))
+        return (
+            e(ry) * cs * (e(Cx) - e(rx) * cs)
+            + e(rx) * sn * (e(Cy) - e(ry) * sn)
+            - (e(rx) * e(dry) * sn * sn + e(ry) * e(drx) * cs * cs) * (e(Cz) - e(h))
+        )
 
     for _ in range(2):
         d = 1e-4
@@ -66,13 +70,28 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     normal = torch.stack([-tan[:, 1], tan[:, 0]], dim=-1) / tan_len[:, None]
     ray = Xf - C[None, :, None, :]
     length = ray.norm(dim=-1)
-    hidden = ray_hits(table.shapes, frames, C[None, :, None, :].expand_as(ray).reshape(B, -1, 3), ray.reshape(B, -1, 3),
-                      (1.0 - 0.01 / length.clamp(min=1e-6)).reshape(B, -1)).reshape(B, V, K * 2)
+    hidden = ray_hits(
+        table.shapes,
+        frames,
+        C[None, :, None, :].expand_as(ray).reshape(B, -1, 3),
+        ray.reshape(B, -1, 3),
+        (1.0 - 0.01 / length.clamp(min=1e-6)).reshape(B, -1),
+    ).reshape(B, V, K * 2)
     margin = c.outline_range + c.mask_size
     pix = pix.reshape(B, V, K * 2, 2)
-    inside = ((pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
-              & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
-    ok = seen.repeat_interleave(2, dim=-1) & ~hidden & inside & (depth.reshape(B, V, K * 2) > 0) & (tan_len.reshape(B, V, K * 2) > 1e-3)
+    inside = (
+        (pix[..., 0] > margin)
+        & (pix[..., 0] < width - 1 - margin)
+        & (pix[..., 1] > margin)
+        & (pix[..., 1] < height - 1 - margin)
+    )
+    ok = (
+        seen.repeat_interleave(2, dim=-1)
+        & ~hidden
+        & inside
+        & (depth.reshape(B, V, K * 2) > 0)
+        & (tan_len.reshape(B, V, K * 2) > 1e-3)
+    )
     if valid is not None:
         ok = ok & valid[:, :, None]
     idx = torch.nonzero(ok)
@@ -81,7 +100,15 @@ def select_outline_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerCon
     b, v, n = idx.unbind(1)
     flat = (b * V + v) * (K * 2) + n
     tan_sel = tan[flat]
-    return Sites(b=b, v=v, image=b * V + v, pix=pix[b, v, n], normal=normal[flat],
-                 kernel=table.step_bank[orientation_index(tan_sel, c.orientations)],
-                 range=torch.full_like(b, c.outline_range), local=local.reshape(B, V, K * 2, 3)[b, v, n],
-                 seg=seg.repeat_interleave(2)[n], sample=torch.full_like(b, -1))
+    return Sites(
+        b=b,
+        v=v,
+        image=b * V + v,
+        pix=pix[b, v, n],
+        normal=normal[flat],
+        kernel=table.step_bank[orientation_index(tan_sel, c.orientations)],
+        range=torch.full_like(b, c.outline_range),
+        local=local.reshape(B, V, K * 2, 3)[b, v, n],
+        seg=seg.repeat_interleave(2)[n],
+        sample=torch.full_like(b, -1),
+    )

@@ -70,8 +70,13 @@ def _neighbour_points(seg, h: np.ndarray, phi: np.ndarray, line: np.ndarray, rin
     hi_r = np.where(line + 1 >= len(rings), lo_r, hi_r)
     lo_m = mers[(line - 1) % len(mers)] - np.where(line - 1 < 0, 2 * np.pi, 0)
     hi_m = mers[(line + 1) % len(mers)] + np.where(line + 1 >= len(mers), 2 * np.pi, 0)
-    return np.stack([seg.shape.surface(np.where(ring_site, ring_h, h), np.where(ring_site, phi, mer_phi))[0]
-                     for ring_h, mer_phi in ((lo_r, lo_m), (hi_r, hi_m))], axis=1)
+    return np.stack(
+        [
+            seg.shape.surface(np.where(ring_site, ring_h, h), np.where(ring_site, phi, mer_phi))[0]
+            for ring_h, mer_phi in ((lo_r, lo_m), (hi_r, hi_m))
+        ],
+        axis=1,
+    )
 
 
 def curve_samples(suit: Suit, cfg: TrackerConfig) -> dict[str, np.ndarray]:
@@ -108,8 +113,9 @@ class SiteTable:
         model: the body; cameras: the rig; cfg: the tracker options; dtype, device: of the tensors.
     """
 
-    def __init__(self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig, dtype: torch.dtype,
-                 device: torch.device | str) -> None:
+    def __init__(
+        self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig, dtype: torch.dtype, device: torch.device | str
+    ) -> None:
         s = curve_samples(model.suit, cfg)
         t = lambda a, dt=dtype: torch.as_tensor(np.asarray(a), dtype=dt, device=device)  # noqa: E731
         self.local, self.normal, self.tangent = t(s["local"]), t(s["normal"]), t(s["tangent"])
@@ -120,9 +126,12 @@ class SiteTable:
         self.dof_mask = model.skeleton.dof_mask(device)
         self.cams = cameras.to(device=device, dtype=dtype)
         self.shapes = ShapeTable.from_suit(model.suit, dtype=dtype, device=device)
-        bank = lambda mode: ridge_kernel_bank(cfg.orientations, cfg.mask_size, mode, cfg.line_width_px,  # noqa: E731
-                                              dtype=torch.float32, device=device)
-        self.bank, self.grey_bank = bank(cfg.edge_mode), bank("grey")
+        self.bank, self.grey_bank = (
+            ridge_kernel_bank(
+                cfg.orientations, cfg.mask_size, mode, cfg.line_width_px, dtype=torch.float32, device=device
+            )
+            for mode in (cfg.edge_mode, "grey")
+        )
         self.step_bank = step_kernel_bank(cfg.orientations, cfg.mask_size, dtype=torch.float32, device=device)
         hs, segs, rads = [], [], []  # outline samples: heights along every segment (angles depend on the camera)
         for i, seg in enumerate(model.suit.segments):
@@ -136,7 +145,11 @@ class SiteTable:
 
 
 def site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
-    """World points of sites: ``frames (B, S, 4, 4)``, item ``b (M,)``, segment ``seg (M,)``, ``local (M, 3)`` -> ``(M, 3)``."""
+    """World points ``(M, 3)`` of sites.
+
+    Args:
+        frames: ``(B, S, 4, 4)``; b: ``(M,)`` long item; seg: ``(M,)`` long segment; local: ``(M, 3)``.
+    """
     F = frames[b, seg]
     return matvec(F[:, :3, :3], local) + F[:, :3, 3]
 
@@ -154,8 +167,9 @@ def _one_per_step(pix: torch.Tensor, table: SiteTable, step_px: float) -> torch.
     return table.curve_start | (bucket != prev_bucket)
 
 
-def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int],
-                 valid: torch.Tensor | None = None) -> Sites | None:
+def select_sites(
+    table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int], valid: torch.Tensor | None = None
+) -> Sites | None:
     """Visible, well-separated sites (module docstring) under segment transforms ``frames (B, S, 4, 4)``.
 
     The cheap tests run on every sample (its projection: one site per ``site_step_px``, inside the image, in front of
@@ -169,14 +183,18 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     """
     width, height = size
     cams = table.cams
-    B, V = frames.shape[0], len(cams)
     seg = table.segment
     X = matvec(frames[:, seg, :3, :3], table.local) + frames[:, seg, :3, 3]  # (B, N, 3)
     pix, depth = cams.project(X)  # (B, V, N, 2), (B, V, N)
     margin = cfg.search_range + cfg.mask_size
-    ok = (_one_per_step(pix, table, cfg.site_step_px) & (depth > 0)
-          & (pix[..., 0] > margin) & (pix[..., 0] < width - 1 - margin)
-          & (pix[..., 1] > margin) & (pix[..., 1] < height - 1 - margin))
+    ok = (
+        _one_per_step(pix, table, cfg.site_step_px)
+        & (depth > 0)
+        & (pix[..., 0] > margin)
+        & (pix[..., 0] < width - 1 - margin)
+        & (pix[..., 1] > margin)
+        & (pix[..., 1] < height - 1 - margin)
+    )
     if valid is not None:
         ok = ok & valid[:, :, None]
     b, v, n = torch.nonzero(ok).unbind(1)
@@ -191,8 +209,9 @@ def select_sites(table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, siz
     return cand.subset(keep) if bool(keep.any()) else None
 
 
-def _candidates(table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor,
-                cfg: TrackerConfig) -> Sites:
+def _candidates(
+    table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor, cfg: TrackerConfig
+) -> Sites:
     """Samples ``n`` of items ``b`` in views ``v`` as sites: projection, image normal, mask and search range (0 where
     the neighbouring lines are closer on screen than ``min_spacing_px``)."""
     cams, seg = table.cams, table.segment
@@ -207,6 +226,15 @@ def _candidates(table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torc
     spacing = ((nb_pix.reshape(-1, 2, 2) - pix[:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
     rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
     rng = torch.where(spacing >= cfg.min_spacing_px, rng, torch.zeros_like(rng))
-    return Sites(b=b, v=v, image=b * len(cams) + v, pix=pix, normal=normal_img,
-                 kernel=table.bank[orientation_index(tan_img, cfg.orientations)], range=rng, local=table.local[n],
-                 seg=seg[n], sample=n)
+    return Sites(
+        b=b,
+        v=v,
+        image=b * len(cams) + v,
+        pix=pix,
+        normal=normal_img,
+        kernel=table.bank[orientation_index(tan_img, cfg.orientations)],
+        range=rng,
+        local=table.local[n],
+        seg=seg[n],
+        sample=n,
+    )

@@ -40,8 +40,9 @@ class RoundStats:
     sigma: torch.Tensor
 
 
-def residual_jacobian(twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, grad: torch.Tensor,
-                      mask: torch.Tensor) -> torch.Tensor:
+def residual_jacobian(
+    twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, grad: torch.Tensor, mask: torch.Tensor
+) -> torch.Tensor:
     """Jacobian of scalar image residuals with respect to the update coordinates (eq. 3 through eq. 4).
 
     A residual with pixel gradient ``n^T dpix/dX = g`` at world point ``X`` moves with coordinate ``d`` (spatial
@@ -64,8 +65,14 @@ def residual_jacobian(twists: torch.Tensor, b: torch.Tensor, X: torch.Tensor, gr
     return J * mask.to(J.dtype)
 
 
-def _residuals(skeleton: Skeleton, table: SiteTable, m: Matches, chain: tuple[torch.Tensor, torch.Tensor],
-               cfg: TrackerConfig, B: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def _residuals(
+    skeleton: Skeleton,
+    table: SiteTable,
+    m: Matches,
+    chain: tuple[torch.Tensor, torch.Tensor],
+    cfg: TrackerConfig,
+    B: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Normal residuals ``r (M,)``, robust weights ``w (M,)``, scales ``(B,)``, world points and pixel Jacobians."""
     frames, _ = chain
     X = site_points(frames, m.b, m.seg, m.local)
@@ -75,8 +82,15 @@ def _residuals(skeleton: Skeleton, table: SiteTable, m: Matches, chain: tuple[to
     return r, (w if cfg.robust else torch.ones_like(r)), sigma, X, Jp
 
 
-def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, predicted: torch.Tensor,
-                 cfg: TrackerConfig, chain: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+def gauss_newton(
+    skeleton: Skeleton,
+    table: SiteTable,
+    pose: torch.Tensor,
+    m: Matches,
+    predicted: torch.Tensor,
+    cfg: TrackerConfig,
+    chain: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
     """``gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
 
     Args:
@@ -97,8 +111,9 @@ def gauss_newton(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Ma
         Jr = residual_jacobian(chain[1], m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
-        delta, _ = damped_step(Jr, r, w, m.b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w,
-                               prior_offset=offset)
+        delta, _ = damped_step(
+            Jr, r, w, m.b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w, prior_offset=offset
+        )
         delta[:, root:] = delta[:, root:].clamp(-c.max_step_rad, c.max_step_rad)
         pose = sk.apply_update(pose, delta.to(pose.dtype))
     return pose
@@ -112,5 +127,8 @@ def measure(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches
     good = zeros.index_add(0, m.b, (w > 0).to(pose.dtype))
     wsum = zeros.index_add(0, m.b, w)
     resid = zeros.index_add(0, m.b, w * r.abs()) / wsum.clamp(min=1e-9)
-    return RoundStats(good=good, residual=torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
-                      sigma=sigma.nan_to_num(torch.inf))
+    return RoundStats(
+        good=good,
+        residual=torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
+        sigma=sigma.nan_to_num(torch.inf),
+    )

@@ -70,7 +70,9 @@ class Tracker:
         cfg: :class:`TrackerConfig` or a mapping of its fields.
     """
 
-    def __init__(self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig | Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self, model: BodyModel, cameras: Cameras, cfg: TrackerConfig | Mapping[str, Any] | None = None
+    ) -> None:
         self.model = model
         self.cfg = cfg if isinstance(cfg, TrackerConfig) else TrackerConfig.from_dict(cfg)
         self.cameras = cameras
@@ -78,11 +80,15 @@ class Tracker:
             raise SuitTrackError("tracker: all cameras must share one image size")
         self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
         c = self.cfg
-        self.mask_threshold = c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+        self.mask_threshold = (
+            c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+        )
         boxes = [s.name for s in model.suit.segments if s.shape.kind != "cylinder"]
         if c.outlines and boxes:
-            raise SuitTrackError(f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
-                                 f"box segment(s) {boxes} (set tracker.outlines=false)")
+            raise SuitTrackError(
+                f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
+                f"box segment(s) {boxes} (set tracker.outlines=false)"
+            )
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
         if c.threads > 0:
             import cv2
@@ -95,8 +101,11 @@ class Tracker:
         key = (dtype, str(device))
         if key not in self._tables:
             sk = self.model.skeleton
-            self._tables[key] = (SiteTable(self.model, self.cameras, self.cfg, dtype, device),
-                                 downstream_dofs(sk, device), coordinate_waves(sk, device))
+            self._tables[key] = (
+                SiteTable(self.model, self.cameras, self.cfg, dtype, device),
+                downstream_dofs(sk, device),
+                coordinate_waves(sk, device),
+            )
         return self._tables[key]
 
     # ------------------------------------------------------------------ public API
@@ -107,8 +116,13 @@ class Tracker:
         self.model.skeleton.check_pose(init_pose, "init pose")
         return TrackState(pose=init_pose.clone())
 
-    def track(self, images: torch.Tensor | np.ndarray, init_pose: torch.Tensor, progress: bool = False,
-              valid: torch.Tensor | np.ndarray | None = None) -> TrackResult:
+    def track(
+        self,
+        images: torch.Tensor | np.ndarray,
+        init_pose: torch.Tensor,
+        progress: bool = False,
+        valid: torch.Tensor | np.ndarray | None = None,
+    ) -> TrackResult:
         """Track whole sequences.
 
         Args:
@@ -126,15 +140,18 @@ class Tracker:
         if valid is not None:
             valid = torch.as_tensor(valid)
             if valid.shape != images.shape[:3]:
-                raise SuitTrackError(f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}")
+                raise SuitTrackError(
+                    f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}"
+                )
         from suittrack.sequence import track_sequence  # the one sequence loop (it imports this module)
 
         T = images.shape[1]
         frames = ((images[:, t], None if valid is None else valid[:, t]) for t in range(T))
         return track_sequence(self, frames, init_pose, progress=progress, total=T).result
 
-    def step(self, state: TrackState, images: torch.Tensor | np.ndarray,
-             valid: torch.Tensor | np.ndarray | None = None) -> FrameResult:
+    def step(
+        self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None = None
+    ) -> FrameResult:
         """Track one frame and advance ``state``.
 
         Args:
@@ -158,8 +175,17 @@ class Tracker:
             sites = select_sites(table, sk.segment_transforms(pose), self.cfg, (self.width, self.height), valid)
             if sites is not None:
                 last_height = state.pose[:, 2] if state.previous is not None else None
-                pose = coarse_search(sk, table, maps.score, sites.subset(slice(None, None, max(1, self.cfg.coarse_site_stride))),
-                                     pose, self.cfg, last_height, down, waves)
+                pose = coarse_search(
+                    sk,
+                    table,
+                    maps.score,
+                    sites.subset(slice(None, None, max(1, self.cfg.coarse_site_stride))),
+                    pose,
+                    self.cfg,
+                    last_height,
+                    down,
+                    waves,
+                )
         pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
@@ -167,17 +193,22 @@ class Tracker:
         return result
 
     # ------------------------------------------------------------------ stages
-    def _check_inputs(self, state: TrackState, images: torch.Tensor | np.ndarray,
-                      valid: torch.Tensor | np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def _check_inputs(
+        self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         images = torch.as_tensor(images)
         B, V = state.pose.shape[0], len(self.cameras)
         if images.shape != (B, V, self.height, self.width):
-            raise SuitTrackError(f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}")
+            raise SuitTrackError(
+                f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}"
+            )
         if valid is not None:
             valid = torch.as_tensor(valid)
             if valid.shape != (B, V) or valid.dtype != torch.bool:
-                raise SuitTrackError(f"valid: expected a ({B}, {V}) bool mask of the usable views, got "
-                                     f"{tuple(valid.shape)} {valid.dtype}")
+                raise SuitTrackError(
+                    f"valid: expected a ({B}, {V}) bool mask of the usable views, got "
+                    f"{tuple(valid.shape)} {valid.dtype}"
+                )
             valid = valid.to(state.pose.device)
         return images, valid
 
@@ -188,8 +219,9 @@ class Tracker:
             return sk.apply_update(state.pose, pose_difference(sk, state.previous, state.pose))
         return state.pose
 
-    def _edge_maps(self, table: SiteTable, pose: torch.Tensor, images: torch.Tensor,
-                   valid: torch.Tensor | None) -> _FrameMaps:
+    def _edge_maps(
+        self, table: SiteTable, pose: torch.Tensor, images: torch.Tensor, valid: torch.Tensor | None
+    ) -> _FrameMaps:
         """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass."""
         c = self.cfg
         X = transform_local_points(self.model.skeleton.segment_transforms(pose), table.segment, table.local)
@@ -206,8 +238,15 @@ class Tracker:
         grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outline_blur_px)) if c.outlines else None
         return _FrameMaps(fine, score, grey)
 
-    def _rounds(self, table: SiteTable, pose: torch.Tensor, predicted: torch.Tensor, maps: _FrameMaps,
-                state: TrackState, valid: torch.Tensor | None) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
+    def _rounds(
+        self,
+        table: SiteTable,
+        pose: torch.Tensor,
+        predicted: torch.Tensor,
+        maps: _FrameMaps,
+        state: TrackState,
+        valid: torch.Tensor | None,
+    ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
         """``rounds`` times: select the sites, search their edges, take the Gauss-Newton steps."""
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
@@ -223,15 +262,46 @@ class Tracker:
                 prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
                 if state.maps is not None:
                     prev = _responses(table, state.maps, prev_frames, sites)
-                found.append((sites, search_along_normals(maps.fine, sites.image, sites.pix, sites.normal, sites.kernel,
-                                                          sites.range, c.search_range, prev, self.mask_threshold, c.mu,
-                                                          nearest=c.site_choice == "nearest")))
+                found.append(
+                    (
+                        sites,
+                        search_along_normals(
+                            maps.fine,
+                            sites.image,
+                            sites.pix,
+                            sites.normal,
+                            sites.kernel,
+                            sites.range,
+                            c.search_range,
+                            prev,
+                            self.mask_threshold,
+                            c.mu,
+                            nearest=c.site_choice == "nearest",
+                        ),
+                    )
+                )
             if maps.grey is not None:
                 outline = select_outline_sites(table, frames, c, size, valid)
                 if outline is not None:
-                    found.append((outline, search_along_normals(maps.grey, outline.image, outline.pix, outline.normal,
-                                                                outline.kernel, outline.range, c.outline_range, None,
-                                                                c.outline_threshold, c.mu, absolute=True, nearest=True)))
+                    found.append(
+                        (
+                            outline,
+                            search_along_normals(
+                                maps.grey,
+                                outline.image,
+                                outline.pix,
+                                outline.normal,
+                                outline.kernel,
+                                outline.range,
+                                c.outline_range,
+                                None,
+                                c.outline_threshold,
+                                c.mu,
+                                absolute=True,
+                                nearest=True,
+                            ),
+                        )
+                    )
             if not found:
                 break
             candidates = sum(torch.bincount(s.b, minlength=B) for s, _ in found).to(pose.dtype)
@@ -239,28 +309,52 @@ class Tracker:
             if len(kept) == 0:
                 break
             offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
-            matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal,
-                              target=kept.pix + offset[:, None] * kept.normal)
+            matches = Matches(
+                b=kept.b,
+                v=kept.v,
+                seg=kept.seg,
+                local=kept.local,
+                normal=kept.normal,
+                target=kept.pix + offset[:, None] * kept.normal,
+            )
             pose = gauss_newton(sk, table, pose, matches, predicted, c, chain)
         return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
 
-    def _verdict(self, pose: torch.Tensor, predicted: torch.Tensor, stats: RoundStats | None,
-                 candidates: torch.Tensor, valid: torch.Tensor | None) -> FrameResult:
+    def _verdict(
+        self,
+        pose: torch.Tensor,
+        predicted: torch.Tensor,
+        stats: RoundStats | None,
+        candidates: torch.Tensor,
+        valid: torch.Tensor | None,
+    ) -> FrameResult:
         """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction."""
         c = self.cfg
         B, V = pose.shape[0], len(self.cameras)
         if stats is None:
             zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
-            stats = RoundStats(good=zeros, residual=torch.full_like(zeros, torch.inf), sigma=torch.full_like(zeros, torch.inf))
+            stats = RoundStats(
+                good=zeros, residual=torch.full_like(zeros, torch.inf), sigma=torch.full_like(zeros, torch.inf)
+            )
         good_fraction = stats.good / candidates.clamp(min=1)
-        lost = ((good_fraction < c.lost_good_fraction) | (stats.residual > c.lost_residual_px)
-                | (stats.sigma.to(pose.dtype) > c.lost_sigma_px))
+        lost = (
+            (good_fraction < c.lost_good_fraction)
+            | (stats.residual > c.lost_residual_px)
+            | (stats.sigma.to(pose.dtype) > c.lost_sigma_px)
+        )
         views = torch.full((B,), V, dtype=torch.int64, device=pose.device) if valid is None else valid.sum(1)
         if valid is not None:  # nothing seen: keep the prediction
             pose = torch.where((views > 0)[:, None], pose, predicted)
             lost = lost | (views == 0)
-        return FrameResult(pose=pose, status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
-                           residual=stats.residual, good_fraction=good_fraction, sites=candidates, views=views, seconds=0.0)
+        return FrameResult(
+            pose=pose,
+            status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
+            residual=stats.residual,
+            good_fraction=good_fraction,
+            sites=candidates,
+            views=views,
+            seconds=0.0,
+        )
 
 
 def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:

@@ -17,8 +17,11 @@ APP = str(Path(sys.executable).with_name("suittrack-track"))
 
 def _digest(folder: Path) -> dict[str, str]:
     """Every file under ``folder`` with its SHA-256."""
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _written(out: Path, command: str = "track", text: str = "a", **kw) -> Path:
@@ -55,8 +58,15 @@ def test_an_empty_folder_is_used(tmp_path):
     assert (_written(tmp_path / "empty") / "file.txt").is_file()
 
 
-@pytest.mark.parametrize("where, needle", [("same", "is the input"), ("inside", "is inside the input"),
-                                           ("parent", "contains the input"), ("grandparent", "contains the input")])
+@pytest.mark.parametrize(
+    "where, needle",
+    [
+        ("same", "is the input"),
+        ("inside", "is inside the input"),
+        ("parent", "contains the input"),
+        ("grandparent", "contains the input"),
+    ],
+)
 def test_out_against_the_input(tmp_path, where, needle):
     data = tmp_path / "a" / "data"
     data.mkdir(parents=True)
@@ -136,8 +146,12 @@ def test_track_refuses_out_at_or_above_its_data_before_tracking(tmp_path, tiny_d
     before = _digest(data)
     out = data if where == "same" else tmp_path
     for overwrite in ("false", "true"):
-        res = subprocess.run([APP, f"data={data}", f"out={out}", f"overwrite={overwrite}", "progress=false"],
-                             capture_output=True, text=True, timeout=300)
+        res = subprocess.run(
+            [APP, f"data={data}", f"out={out}", f"overwrite={overwrite}", "progress=false"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert res.returncode != 0
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: out=") and "input" in lines[0], res.stderr

@@ -7,7 +7,7 @@ import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.track.coarse import _Search, _rodrigues, _yaw_delta, coordinate_waves, downstream_dofs
+from suittrack.track.coarse import _rodrigues, _Search, _yaw_delta, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
@@ -28,9 +28,18 @@ def _setup(dtype=torch.float64):
     seg = torch.randint(0, len(sk.segments), (M,), generator=g)
     local = torch.randn(M, 3, generator=g, dtype=dtype) * 0.1
     zeros2 = torch.zeros(M, 2, dtype=dtype)
-    sites = Sites(b=b, v=torch.zeros(M, dtype=torch.long), image=b * len(cams), pix=zeros2,
-                  normal=torch.tensor([[1.0, 0.0]], dtype=dtype).expand(M, 2), kernel=torch.zeros(M, 5, 5),
-                  range=torch.ones(M, dtype=torch.long), local=local, seg=seg, sample=torch.arange(M))
+    sites = Sites(
+        b=b,
+        v=torch.zeros(M, dtype=torch.long),
+        image=b * len(cams),
+        pix=zeros2,
+        normal=torch.tensor([[1.0, 0.0]], dtype=dtype).expand(M, 2),
+        kernel=torch.zeros(M, 5, 5),
+        range=torch.ones(M, dtype=torch.long),
+        local=local,
+        seg=seg,
+        sample=torch.arange(M),
+    )
     return sk, table, sites, pose
 
 

@@ -35,14 +35,26 @@ def test_residual_jacobian_matches_finite_differences():
         if batch_path:
             J = residual_jacobian(twists, b, X, (normal[:, :, None] * Jp).sum(1), mask)
         else:  # the one-item path, item by item
-            J = torch.cat([residual_jacobian(twists[i:i + 1], b[b == i] * 0, X[b == i], (normal[b == i, :, None] * Jp[b == i]).sum(1),
-                                             mask[b == i]) for i in range(B)])
+            J = torch.cat(
+                [
+                    residual_jacobian(
+                        twists[i : i + 1],
+                        b[b == i] * 0,
+                        X[b == i],
+                        (normal[b == i, :, None] * Jp[b == i]).sum(1),
+                        mask[b == i],
+                    )
+                    for i in range(B)
+                ]
+            )
             order = torch.cat([torch.nonzero(b == i)[:, 0] for i in range(B)])
             J = torch.empty_like(J).index_copy_(0, order, J)
         eps = 1e-6
         for d in range(sk.num_dofs):
             delta = torch.zeros_like(pose)
             delta[:, d] = eps
-            fd = (residuals(sk.apply_update(pose, delta, clamp=False))
-                  - residuals(sk.apply_update(pose, -delta, clamp=False))) / (2 * eps)
+            fd = (
+                residuals(sk.apply_update(pose, delta, clamp=False))
+                - residuals(sk.apply_update(pose, -delta, clamp=False))
+            ) / (2 * eps)
             assert torch.allclose(J[:, d], fd, atol=1e-4 * (1 + fd.abs().max())), (d, batch_path)
