@@ -9,6 +9,7 @@ frames: 30
 progress: false
 video: false
 out: ${hydra:sweep.dir}/${hydra:sweep.subdir}
+overwrite: true   # a sweep run again replaces its own earlier runs (only finished suittrack-run outputs are replaced)
 
 hydra:
   mode: MULTIRUN          # `suittrack-run sweep=NAME` is a multirun without -m

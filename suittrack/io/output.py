@@ -97,6 +97,17 @@ def _relation(out: Path, source: Path) -> str | None:
     return None
 
 
+def _check_parent(out: Path, resolved: Path) -> None:
+    """The nearest existing folder above ``out`` must be a writable folder (where ``out`` will be created)."""
+    ancestor = resolved.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise SuitTrackError(f"out={out}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise SuitTrackError(f"out={out}: {ancestor} is not writable")
+
+
 def check_output_folder(
     out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (), overwrite: bool = False
 ) -> Path:
@@ -120,13 +131,7 @@ def check_output_folder(
             raise SuitTrackError(f"out={out}: {why} ({source}); writing there would delete it, choose another folder")
     if out.exists() and not out.is_dir():
         raise SuitTrackError(f"out={out}: exists and is not a folder")
-    ancestor = resolved.parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise SuitTrackError(f"out={out}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise SuitTrackError(f"out={out}: {ancestor} is not writable")
+    _check_parent(out, resolved)
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             raise SuitTrackError(
@@ -156,13 +161,7 @@ def check_output_file(
         raise SuitTrackError(f"out={out}: is an input of this command; writing there would replace it")
     if out.is_dir():
         raise SuitTrackError(f"out={out}: is a folder; expected a file name")
-    ancestor = resolved.parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise SuitTrackError(f"out={out}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise SuitTrackError(f"out={out}: {ancestor} is not writable")
+    _check_parent(out, resolved)
     if out.exists():
         if not overwrite:
             raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
