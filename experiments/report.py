@@ -48,11 +48,17 @@ def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix[:-1]: tuple(d) if isinstance(d, list) else d}
 
 
-def _read_json(path: Path) -> dict:
+def _read_json(path: Path) -> dict | None:
+    """A run record: the JSON object in ``path``; a valid JSON document that is not an object (a list, a number) is
+    not a run of ours and is skipped with a warning (``None``)."""
     try:
-        return json.loads(path.read_text())
+        rec = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise SuitTrackError(f"{path}: not a readable JSON file ({exc.__class__.__name__})") from exc
+    if not isinstance(rec, dict):
+        print(f"warning: {path}: skipped (expected a JSON object, got a {type(rec).__name__})", file=sys.stderr)
+        return None
+    return rec
 
 
 def _visible(path: Path, root: Path) -> bool:
@@ -77,6 +83,8 @@ def gather(sweep: str | Path) -> list[dict]:
         if not _visible(path, root):
             continue
         rec = _read_json(path)
+        if rec is None:
+            continue
         folder = path.parent
         covered.add(folder)
         failed = rec.get("status") == "failed"
@@ -87,6 +95,8 @@ def gather(sweep: str | Path) -> list[dict]:
         if not _visible(path, root) or any(p in covered for p in path.parents):
             continue
         rec = _read_json(path)
+        if rec is None:
+            continue
         runs.append({"run": str(path.parent.relative_to(root)),
                      "config": _flatten({"tracker": rec.get("tracker_config") or {}}),
                      "metrics": {k: rec.get(k) for k, _ in METRICS}, "status": "ok", "error": None})
