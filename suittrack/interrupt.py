@@ -1,0 +1,88 @@
+"""Ctrl-C (SIGINT) and SIGTERM in the command-line apps: one line, exit status 130 / 143, no temporary folder left.
+
+Two phases:
+
+* **start-up** (imports, Hydra's composition, before the task runs): nothing has been written, so a signal prints
+  ``error: interrupted; nothing was written`` and ends the process at once (:func:`install_startup`; installed by
+  ``suittrack/__init__.py`` as soon as a ``suittrack-*`` console script imports the package, so even a Ctrl-C during
+  the imports of torch prints no traceback);
+* **work** (the task): a signal raises :class:`Interrupted` (a :class:`KeyboardInterrupt`) in the main thread, so
+  that ``with`` blocks unwind and :func:`suittrack.io.output.write_folder` removes its temporary folder; the app's
+  wrapper then prints the line and exits with :attr:`Interrupted.code` (:func:`install_unwinding`). Further signals
+  during that clean-up are ignored, so a second Ctrl-C cannot leave the temporary folder half removed;
+* **done** (the task finished): a signal ends the process quietly (:func:`install_done`).
+
+``SIGTERM`` is what ``timeout``, Slurm and ``docker stop`` send; it is treated like Ctrl-C (exit 143 = 128 + 15).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from types import FrameType
+
+__all__ = ["Interrupted", "MESSAGE", "install_startup", "install_unwinding", "install_done", "exit_code"]
+
+MESSAGE = "interrupted; nothing was written"
+"""The one line (after ``error: ``) of an interrupted command."""
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A SIGINT or SIGTERM received while a command works; ``code`` is its exit status (128 + signal number)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.code = 128 + signum
+
+
+def exit_code(exc: BaseException) -> int:
+    """The exit status of an interrupted command: 143 for SIGTERM, 130 for SIGINT (a plain ``KeyboardInterrupt``)."""
+    return int(getattr(exc, "code", 128 + signal.SIGINT))
+
+
+def _exit_now(signum: int, frame: FrameType | None) -> None:
+    os.write(2, f"error: {MESSAGE}\n".encode())
+    os._exit(128 + signum)
+
+
+def _exit_quietly(signum: int, frame: FrameType | None) -> None:
+    os._exit(128 + signum)
+
+
+def _ignore(signum: int, frame: FrameType | None) -> None:
+    """A signal during the clean-up of an interrupted command: the clean-up goes on."""
+
+
+def _raise(signum: int, frame: FrameType | None) -> None:
+    for sig in _SIGNALS:
+        signal.signal(sig, _ignore)
+    raise Interrupted(signum)
+
+
+def _install(handler) -> bool:
+    if threading.current_thread() is not threading.main_thread():
+        return False  # signal handlers belong to the main thread (a joblib thread runs the task: keep the defaults)
+    for sig in _SIGNALS:
+        signal.signal(sig, handler)
+    return True
+
+
+def install_startup() -> bool:
+    """Until the task runs: a signal prints the one line and exits at once (nothing written yet). Returns whether
+    the handlers were installed (only from the main thread)."""
+    return _install(_exit_now)
+
+
+def install_unwinding() -> bool:
+    """While the task runs: a signal raises :class:`Interrupted` so that clean-up code runs. Returns whether the
+    handlers were installed (only from the main thread)."""
+    return _install(_raise)
+
+
+def install_done() -> bool:
+    """After the task has finished (its output in place): a signal ends the process without a message."""
+    return _install(_exit_quietly)
