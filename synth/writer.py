@@ -32,7 +32,8 @@ __all__ = ["write_dataset", "occlusion_summary", "PngWriter"]
 
 class PngWriter:
     """Encodes and writes 8-bit PNGs on a background thread (OpenCV releases the GIL), so that encoding
-    overlaps the next frame's rendering. Use as a context manager; errors surface at the latest on exit."""
+    overlaps the next frame's rendering. Use as a context manager; errors surface at the latest on exit (the first
+    one; a full disk fails every later write too)."""
 
     def __init__(self, workers: int = 1) -> None:
         self._pool = ThreadPoolExecutor(max_workers=workers)
@@ -40,8 +41,16 @@ class PngWriter:
 
     @staticmethod
     def _write(path: Path, image: np.ndarray) -> None:
-        if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-            raise SuitTrackError(f"{path}: cannot write image")
+        # Encoded in memory, written by Python: a full or read-only disk is one OSError naming the file and the
+        # reason (ENOSPC, EROFS, ...), never libpng's "Write Error" lines on stderr.
+        ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        if not ok:
+            raise SuitTrackError(f"{path}: cannot encode image of shape {list(image.shape)}")
+        try:
+            with open(path, "wb") as stream:
+                stream.write(data.tobytes())
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None  # a failed write() names no file
 
     def write(self, path: Path, image: np.ndarray) -> None:
         """Queue ``image (H, W) uint8`` for ``path``."""
@@ -54,8 +63,9 @@ class PngWriter:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            for f in self._pending:
-                f.result()
+            if exc[0] is None:  # else (an interrupt, a render error) the pending writes are cancelled, not awaited
+                for f in self._pending:
+                    f.result()
         finally:
             self._pool.shutdown(wait=True, cancel_futures=True)
 

@@ -11,6 +11,9 @@ Every command that writes a folder (``suittrack-synth``, ``suittrack-track``, ``
 * The folder is written to a hidden sibling ``.<name>.tmp-<pid>-<random>``, the marker last, then renamed into place;
   the checks are repeated just before the rename, and ``os.rename`` onto a non-empty folder fails, so a
   concurrent writer loses cleanly instead of silently replacing the other's output.
+* Hidden siblings ``.<name>.tmp-<pid>-*`` (and ``.<name>.old-<pid>-*``) left by a run that was killed (its process
+  ``pid`` no longer runs on this machine) are removed, with a warning, before a new run writes ``out``
+  (:func:`remove_stale_temporaries`).
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ import datetime
 import errno
 import json
 import os
+import re
 import shutil
+import sys
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -28,7 +33,8 @@ from pathlib import Path
 from suittrack import __version__
 from suittrack.errors import SuitTrackError
 
-__all__ = ["MARKER", "check_output_folder", "write_folder", "mark_complete", "check_output_file", "is_output_of", "os_error_line"]
+__all__ = ["MARKER", "check_output_folder", "write_folder", "mark_complete", "check_output_file", "is_output_of", "os_error_line",
+           "remove_stale_temporaries"]
 
 MARKER = ".suittrack-output.json"
 """The completion marker of an output folder: ``{"command", "version", "completed"}``, written last."""
@@ -159,6 +165,59 @@ def check_output_file(out: str | os.PathLike, format_prefix: str, protected: Ite
     return out
 
 
+def _pid_running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: someone else's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(out: str | os.PathLike) -> list[Path]:
+    """Remove the hidden temporary siblings of ``out`` whose writing process no longer runs (a killed run's).
+
+    Only folders named ``.<name>.tmp-<pid>-*`` or ``.<name>.old-<pid>-*`` next to ``out`` are considered; those of a
+    live process (another run writing now) are left alone. Each removal is reported on stderr; one that cannot be
+    removed (read-only) is reported and left.
+
+    Returns:
+        The folders removed.
+    """
+    out = Path(out)
+    pattern = re.compile(rf"^\.{re.escape(out.name)}\.(?:tmp|old)-(\d+)-")
+    removed: list[Path] = []
+    try:
+        siblings = list(out.parent.iterdir())
+    except OSError:
+        return removed
+    for path in siblings:
+        m = pattern.match(path.name)
+        if not m or not path.is_dir() or path.is_symlink() or _pid_running(int(m.group(1))):
+            continue
+        try:
+            shutil.rmtree(path)
+        except OSError as exc:
+            print(f"warning: {path}: a temporary folder left by an interrupted run (process {m.group(1)}); cannot "
+                  f"remove it ({os_error_line(exc.filename or path, exc)})", file=sys.stderr)
+            continue
+        print(f"warning: removed {path}, a temporary folder left by an interrupted run (process {m.group(1)})",
+              file=sys.stderr)
+        removed.append(path)
+    return removed
+
+
+def _shown(path: str | os.PathLike | None, tmp: Path, out: Path) -> str:
+    """A path inside the temporary folder as the user will know it: under ``out``."""
+    if path is None:
+        return str(out)
+    try:
+        return str(out / Path(path).relative_to(tmp))
+    except ValueError:
+        return str(path)
+
+
 def _remove(path: Path) -> None:
     """Remove a temporary tree, never raising (a read-only or vanished tree is left as it is)."""
     with contextlib.suppress(OSError):
@@ -172,11 +231,13 @@ def write_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os
 
     On normal exit the marker is written into it, the checks of :func:`check_output_folder` are repeated, and it is
     renamed to ``out`` (a previous output of the same command is moved aside first and removed after). On an
-    exception the temporary folder is removed and ``out`` is untouched. An ``OSError`` while writing becomes one
+    exception the temporary folder is removed and ``out`` is untouched; stale temporary siblings of killed runs are
+    removed first (:func:`remove_stale_temporaries`). An ``OSError`` while writing becomes one
     :class:`SuitTrackError` line naming the path and the reason.
     """
     inputs = list(inputs)
     out = check_output_folder(out, command, inputs, overwrite)
+    remove_stale_temporaries(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
@@ -189,7 +250,9 @@ def write_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os
         _rename_into_place(tmp, out)
     except OSError as exc:
         _remove(tmp)
-        raise SuitTrackError(f"out={out}: {os_error_line(exc.filename or out, exc)}; nothing was written") from None
+        shown = _shown(exc.filename, tmp, out)
+        line = os_error_line(shown, exc) if shown != str(out) else os_error_line(out, exc).split(": ", 1)[1]
+        raise SuitTrackError(f"out={out}: {line}; nothing was written") from None
     except BaseException:
         _remove(tmp)
         raise
