@@ -35,6 +35,33 @@ def _numbers(path: Path, table: str, key: str, value: object, shape: tuple[int, 
     return arr
 
 
+def _check_intrinsics(path: Path, table: str, K: np.ndarray, dist: np.ndarray, size: np.ndarray) -> None:
+    """The camera model must be a pinhole camera: ``K`` upper-triangular with bottom row ``[0, 0, 1]`` and positive
+    focal lengths, and a radial distortion that is monotonic over the image and scales no radius inside it by less
+    than 1/2 or more than 2 (beyond that, undistortion folds the image or the file is wrong, e.g. ``k1 = 50``).
+    The tangential terms (``p1, p2``) are small by construction and not judged."""
+    where = f"{path}: [{table}]"
+    if abs(K[1, 0]) > 1e-9 or abs(K[2, 0]) > 1e-9 or abs(K[2, 1]) > 1e-9 or abs(K[2, 2] - 1.0) > 1e-9:
+        raise SuitTrackError(f"{where}.matrix: expected an upper-triangular K with bottom row [0, 0, 1], got "
+                             f"{K.tolist()}")
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise SuitTrackError(f"{where}.matrix: focal lengths must be positive, got {K[0, 0]}, {K[1, 1]}")
+    k1, k2, _, _, k3 = dist
+    if k1 == k2 == k3 == 0:
+        return
+    w, h = size
+    corners = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+    edge = float(np.max(np.hypot((corners[:, 0] - K[0, 2]) / K[0, 0], (corners[:, 1] - K[1, 2]) / K[1, 1])))
+    r = np.linspace(0.0, 2.0 * edge, 4001)[1:]  # undistorted radii, normalised image coordinates
+    rd = r * (1 + k1 * r**2 + k2 * r**4 + k3 * r**6)
+    inside = np.nonzero(rd >= edge)[0]
+    reach = int(inside[0]) if len(inside) else len(r) - 1
+    if len(inside) == 0 or (np.diff(rd[:reach + 1]) <= 0).any() or rd[reach] / r[reach] > 2.0:
+        raise SuitTrackError(f"{where}.distortions: k1, k2, k3 = {k1:g}, {k2:g}, {k3:g} is not a plausible lens over "
+                             f"the {int(w)}x{int(h)} image (expected a radial distortion monotonic over the image "
+                             f"that scales no radius by less than 1/2 or more than 2)")
+
+
 def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32) -> Cameras:
     """Read a rig from an anipose / Pose2Sim calibration TOML.
 
@@ -46,7 +73,9 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
         :class:`Cameras` in file order (``cam_0, cam_1, ...`` sorted by their number).
 
     Raises:
-        SuitTrackError: missing file, invalid TOML, or a missing / malformed field (named in the message).
+        SuitTrackError: missing file, invalid TOML, a missing / malformed field, or a camera model that is not a
+            pinhole camera (K not upper-triangular with bottom row [0, 0, 1], focal lengths not positive, an
+            implausible distortion: :func:`_check_intrinsics`), named in the message.
     """
     path = Path(path)
     if not path.is_file():
@@ -75,12 +104,11 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
         if (size <= 0).any() or (size != np.round(size)).any():
             raise SuitTrackError(f"{path}: [{key}].size: expected [width, height] positive integers, got {cam['size']}")
         K = _numbers(path, key, "matrix", cam["matrix"], (3, 3))
-        if K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise SuitTrackError(f"{path}: [{key}].matrix: focal lengths must be positive, got {K[0, 0]}, {K[1, 1]}")
         raw = cam["distortions"]
         if not isinstance(raw, list) or len(raw) > 5:
             raise SuitTrackError(f"{path}: [{key}].distortions: expected a list of up to 5 numbers (k1, k2, p1, p2, k3)")
         dist = np.pad(_numbers(path, key, "distortions", raw, (len(raw),)), (0, 5 - len(raw)))
+        _check_intrinsics(path, key, K, dist, size)
         names.append(str(cam.get("name", key)))
         Ks.append(K)
         dists.append(dist)
