@@ -227,7 +227,7 @@ class SuitRenderer:
                                                               metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True)
                 mesh = pyrender.Mesh([pyrender.Primitive(**piece_mesh(piece), material=material)], is_visible=False)
                 occluder_nodes[v].append((scene.add(mesh), piece))
-        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderers": {}, "occluders": occluder_nodes}
+        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderer": None, "occluders": occluder_nodes}
         self._add_cameras(gl, pyrender)
         flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
         gl["flags"] = flags
@@ -244,9 +244,19 @@ class SuitRenderer:
             pose[:3, :3] = self.cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
             pose[:3, 3] = self.cameras.centers[i].double().numpy()
             gl["cams"].append(gl["scene"].add(cam, pose=pose))
-        for w, h in {tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()}:
-            if (w, h) not in gl["renderers"]:
-                gl["renderers"][(w, h)] = pyrender.OffscreenRenderer(w, h)
+        sizes = sorted({tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()})
+        if gl["renderer"] is None:
+            gl["renderer"] = pyrender.OffscreenRenderer(*sizes[0])
+        _check_sizes(gl["renderer"], sizes, self.cameras)
+
+    @staticmethod
+    def _draw(gl: dict, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Render the scene at ``size = (w, h)``: one renderer (one GL context, to which the scene's meshes are bound)
+        for every camera; its framebuffer follows the camera's size, so a rig of mixed resolutions renders each view
+        at its own size."""
+        renderer = gl["renderer"]
+        renderer.viewport_width, renderer.viewport_height = size
+        return renderer.render(gl["scene"], flags=gl["flags"])
 
     def set_cameras(self, cameras: Cameras) -> None:
         """Render from another rig from now on (the suit, its mismatch and the seed stay)."""
@@ -315,7 +325,7 @@ class SuitRenderer:
         for k, i in enumerate(views):
             gl["scene"].main_camera_node = gl["cams"][i]
             size = tuple(int(s) for s in self.cameras.sizes[i].tolist())
-            rgba, depth = gl["renderers"][size].render(gl["scene"], flags=gl["flags"])
+            rgba, depth = self._draw(gl, size)
             body_depth = depth
             if i in gl["occluders"]:
                 rgba, depth = self._render_occluded(gl, i, size, body_depth, rgba, depth)
@@ -357,16 +367,15 @@ class SuitRenderer:
             gl["scene"].set_pose(node, piece_pose(K, R, centre, anchor, scale, float(self.occluders.distance) * piece.depth))
             node.mesh.is_visible = True
         try:
-            return gl["renderers"][size].render(gl["scene"], flags=gl["flags"])
+            return self._draw(gl, size)
         finally:
             for node, _ in nodes:
                 node.mesh.is_visible = False
 
     def close(self) -> None:
         """Release the OpenGL renderers (also done when the renderer is garbage-collected)."""
-        if self._gl is not None and self._pid == os.getpid():
-            for r in self._gl["renderers"].values():
-                _release(r)
+        if self._gl is not None and self._pid == os.getpid() and self._gl["renderer"] is not None:
+            _release(self._gl["renderer"])
         self._gl = None
 
     def __del__(self) -> None:
@@ -432,6 +441,25 @@ def capture_renderer(cameras: Cameras, images: list[np.ndarray], blur_px: float 
             renderer.close()
 
     return render
+
+
+def _check_sizes(renderer, sizes: list[tuple[int, int]], cameras: Cameras) -> None:
+    """Refuse image sizes this OpenGL context cannot render (one line naming the cameras): larger than its
+    renderbuffer or viewport limit, or mixed sizes on a platform without resizable framebuffers (OSMesa)."""
+    from OpenGL import GL
+
+    renderer._platform.make_current()
+    limit = min(int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE)), *(int(v) for v in GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS)))
+    named = {size: [n for n, s in zip(cameras.names, cameras.sizes.tolist()) if tuple(int(v) for v in s) == size]
+             for size in sizes}
+    for (w, h), names in named.items():
+        if max(w, h) > limit:
+            raise SuitTrackError(f"rig.image_size: {', '.join(names)} {w}x{h} is larger than this OpenGL's limit of "
+                                 f"{limit} pixels per side")
+    if len(sizes) > 1 and not renderer._platform.supports_framebuffers():
+        listed = "; ".join(f"{', '.join(n)} {w}x{h}" for (w, h), n in named.items())
+        raise SuitTrackError(f"render: cameras of different image sizes ({listed}) need EGL (PYOPENGL_PLATFORM=egl); "
+                             f"this platform renders one size (pass rig.image_size=[w,h] to rescale them all)")
 
 
 def _release(renderer) -> None:
