@@ -12,8 +12,12 @@ has one row per frame) and :class:`FrameDataset` reads frames lazily, so it work
 Bad input is either one :class:`~suittrack.errors.SuitTrackError` or, where the other views can carry a frame,
 a per-view problem that the tracker works around:
 
-* the frames of a sequence are the numbers ``0 .. last`` found in any camera's folder (numeric file names; other
-  names: the union of all cameras' names), so a PNG absent from one camera, or a camera whose folder stops early,
+* the frames of a sequence are the numbers ``0 .. last`` found in any camera's folder; each camera folder has one
+  naming scheme, zero-padded numbers (``000000.png``, the width most of its files use), and anything else in it
+  (``preview.png``, ``2.png`` beside ``000001.png``, a FIFO or another non-regular file) is ignored with a warning
+  listing it; two files with the same number (``2.png`` and ``000002.png``) are an error naming both; every camera
+  of the calibration must have a folder and every folder must be a camera (else an error naming them);
+  so a PNG absent from one camera, or a camera whose folder stops early,
   is a *missing* view of those frames, not an error;
 * :meth:`Sequence.read_frame_masked` reads a frame with a ``(V,)`` mask of the usable views and one
   :class:`InputProblem` per unusable view (``missing``, ``corrupt``: zero bytes, not a PNG, truncated, bad CRC;
@@ -26,7 +30,9 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import struct
+import sys
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,6 +112,8 @@ class Sequence:
             ``crosses (T, C, 3)`` ...) or ``None``.
         fps: frame rate (from ``gt.npz`` or ``meta.json``, default 30).
         meta: ``meta.json`` contents (empty if absent).
+        ignored: one line per camera folder with files that are not its frames (other names, another zero
+            padding, not regular files), also printed as warnings by :func:`load_sequence`.
     """
 
     path: Path
@@ -115,6 +123,7 @@ class Sequence:
     gt: dict[str, np.ndarray] | None
     fps: float
     meta: dict[str, Any]
+    ignored: list[str] = field(default_factory=list)
 
     @property
     def num_frames(self) -> int:
@@ -269,6 +278,8 @@ def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) ->
         SuitTrackError: an :class:`ImageReadError` whose ``reason`` is ``missing`` (no such file, or unreadable),
             ``corrupt`` (zero bytes, not a PNG, truncated, CRC error, undecodable) or ``wrong_size`` (not ``shape``).
     """
+    if os.path.exists(path) and not _is_regular(path):
+        raise ImageReadError(f"{path}: cannot read image (not a regular file)", "missing")
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
@@ -293,12 +304,12 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
             (``Sequence.body`` is then ``None`` and ground truth, if any, is not checked against it).
 
     A PNG absent from some cameras is not an error here: the frames are the numbers ``0 .. last`` found in any
-    camera's folder (numeric names; else the union of the names), and the absent views are reported when read
-    (:meth:`Sequence.read_frame_masked`).
+    camera's folder (zero-padded numeric names, one scheme per folder; other files are ignored with a warning), and
+    the absent views are reported when read (:meth:`Sequence.read_frame_masked`).
 
     Raises:
         SuitTrackError: naming the missing or inconsistent file (no calibration, a camera without frames folder or
-            without any PNG, a camera whose every readable frame has another size than the calibration's, no
+            without any PNG, a frames folder that is not a camera, two files of one frame number, a camera whose every readable frame has another size than the calibration's, no
             readable frame at all, ground truth of the wrong length ...).
     """
     path = Path(path)
@@ -309,7 +320,9 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
         raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
     cameras = load_calibration(calib)
     body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
-    frame_paths = _frame_paths(path, cameras)
+    frame_paths, ignored = _frame_paths(path, cameras)
+    for line in ignored:
+        print(f"warning: {line}", file=sys.stderr)
     _check_image_sizes(path, cameras, frame_paths)
     meta: dict[str, Any] = {}
     if (path / "meta.json").is_file():
@@ -333,30 +346,98 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
             raise SuitTrackError(f"{path / 'gt.npz'}: joints: expected {T} frames, got {gt['joints'].shape[0]}")
         if "fps" in gt:
             fps = float(gt["fps"])
-    return Sequence(path, cameras, body, frame_paths, gt, fps, meta)
+    return Sequence(path, cameras, body, frame_paths, gt, fps, meta, ignored)
 
 
-def _frame_paths(path: Path, cameras: Cameras) -> list[list[Path]]:
-    """``frame_paths[v][t]`` for every camera over the frames found in any camera's folder (see :func:`load_sequence`)."""
-    listed: list[list[Path]] = []
+def _is_regular(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a regular file (following links): never open a FIFO, a socket or a device (a FIFO named
+    like a frame would block the reader forever)."""
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+def _scheme_width(stems: list[str]) -> int:
+    """The zero-padding width most of the numeric ``stems`` follow (``000012``: 6, ``12``: 1); ties: the wider."""
+    counts: dict[int, int] = {}
+    for stem in stems:
+        for w in {len(stem), 1}:
+            if stem == f"{int(stem):0{w}d}":
+                counts[w] = counts.get(w, 0) + 1
+    return max(counts, key=lambda w: (counts[w], w))
+
+
+def _camera_frames(folder: Path) -> tuple[dict[int, Path], int, list[str]]:
+    """The frames of one camera folder: ``{number: path}`` of the regular files ``NNNNNN.png`` of its one naming
+    scheme, the scheme's width and the names ignored (other names, other padding, not regular files).
+
+    Raises:
+        SuitTrackError: two files with the same number (``2.png`` and ``000002.png``), naming both.
+    """
+    ignored, numbered = [], []
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        stem, ext = os.path.splitext(entry.name)
+        if entry.name.startswith("."):
+            continue
+        if ext.lower() != ".png" or not stem.isdigit() or not stem.isascii():
+            ignored.append(entry.name)
+        elif not _is_regular(entry.path):
+            ignored.append(f"{entry.name} (not a regular file)")
+        else:
+            numbered.append(stem)
+    if not numbered:
+        return {}, 6, ignored
+    width = _scheme_width(numbered)
+    frames: dict[int, Path] = {}
+    others = []
+    for stem in numbered:
+        (frames.setdefault(int(stem), folder / f"{stem}.png") if stem == f"{int(stem):0{width}d}" else others.append(stem))
+    for stem in others:
+        if int(stem) in frames:
+            raise SuitTrackError(f"{folder}: {stem}.png and {frames[int(stem)].name} are both frame {int(stem)}; "
+                                 f"remove one (frame files are numbered {'0' * width}.png ...)")
+        ignored.append(f"{stem}.png")
+    return frames, width, ignored
+
+
+def _check_camera_folders(path: Path, cameras: Cameras) -> None:
+    """Every camera of the calibration has a frames folder and every frames folder is a camera of the calibration."""
+    frames = path / "frames"
+    if not frames.is_dir():
+        raise SuitTrackError(f"{path}: no frames/ folder (expected frames/<camera name>/000000.png ...)")
+    folders = sorted(e.name for e in os.scandir(frames) if e.is_dir() and not e.name.startswith("."))
+    missing = [c for c in cameras.names if c not in folders]
+    extra = [f for f in folders if f not in cameras.names]
+    if missing:
+        which = (f"camera {missing[0]!r} of calibration.toml has" if len(missing) == 1 else
+                 f"cameras {', '.join(repr(m) for m in missing)} of calibration.toml have")
+        raise SuitTrackError(f"{path}: {which} no frames folder frames/{missing[0]}/ (frames/ has "
+                             f"{', '.join(folders) or 'no folder'})")
+    if extra:
+        raise SuitTrackError(f"{path}: frames/ has folder(s) {', '.join(extra)} that are not cameras of "
+                             f"calibration.toml (its cameras: {', '.join(cameras.names)}); remove them or calibrate them")
+
+
+def _frame_paths(path: Path, cameras: Cameras) -> tuple[list[list[Path]], list[str]]:
+    """``frame_paths[v][t]`` for every camera over the frames found in any camera's folder (see :func:`load_sequence`),
+    and a warning per camera folder with ignored files."""
+    _check_camera_folders(path, cameras)
+    found, warnings = [], []
     for cam in cameras.names:
         folder = path / "frames" / cam
-        if not folder.is_dir():
-            raise SuitTrackError(f"{path}: camera {cam!r} of calibration.toml has no frames folder frames/{cam}/")
-        files = sorted(folder.glob("*.png"))
-        if not files:
-            raise SuitTrackError(f"{folder}: no PNG frames (expected frames/{cam}/000000.png ...)")
-        listed.append(files)
-    if all(f.stem.isdigit() for files in listed for f in files):  # the file number is the frame index
-        last = max(int(f.stem) for files in listed for f in files)
-        out = []
-        for cam, files in zip(cameras.names, listed):
-            by_number = {int(f.stem): f for f in files}
-            width = len(files[0].stem)
-            out.append([by_number.get(t, path / "frames" / cam / f"{t:0{width}d}.png") for t in range(last + 1)])
-        return out
-    names = sorted({f.name for files in listed for f in files})
-    return [[path / "frames" / cam / name for name in names] for cam in cameras.names]
+        frames, width, ignored = _camera_frames(folder)
+        if ignored:
+            warnings.append(f"{folder}: ignored {len(ignored)} file(s) not named like its frames "
+                            f"({'0' * width}.png ...): {', '.join(ignored[:10])}" + (" ..." if len(ignored) > 10 else ""))
+        if not frames:
+            raise SuitTrackError(f"{folder}: no PNG frames (expected frames/{cam}/000000.png ...)"
+                                 + (f"; found only {', '.join(ignored[:5])}" if ignored else ""))
+        found.append((frames, width))
+    last = max(max(frames) for frames, _ in found)
+    out = [[frames.get(t, path / "frames" / cam / f"{t:0{width}d}.png") for t in range(last + 1)]
+           for cam, (frames, width) in zip(cameras.names, found)]
+    return out, warnings
 
 
 def _check_image_sizes(path: Path, cameras: Cameras, frame_paths: list[list[Path]]) -> None:
@@ -368,6 +449,8 @@ def _check_image_sizes(path: Path, cameras: Cameras, frame_paths: list[list[Path
         w, h = (int(s) for s in cameras.sizes[v].tolist())
         readable, wrong = 0, None
         for f in frame_paths[v]:
+            if not _is_regular(f):
+                continue
             try:
                 with open(f, "rb") as stream:
                     size = png_size(stream.read(33), f, complete=False)
