@@ -8,8 +8,10 @@ Two phases:
   the imports of torch prints no traceback);
 * **work** (the task): a signal raises :class:`Interrupted` (a :class:`KeyboardInterrupt`) in the main thread, so
   that ``with`` blocks unwind and :func:`suittrack.io.output.write_folder` removes its temporary folder; the app's
-  wrapper then prints the line and exits with :attr:`Interrupted.code` (:func:`install_unwinding`). Further signals
-  during that clean-up are ignored, so a second Ctrl-C cannot leave the temporary folder half removed;
+  wrapper then prints the line and exits with :attr:`Interrupted.code` (:func:`install_unwinding`). The signal is
+  also remembered: library code that swallows the exception (a bare ``except:``) cannot make the run carry on and
+  commit, because writers call :func:`check` before they rename into place; and clean-up inside :func:`deferred`
+  (removing the temporary folder) is not cut short by a second Ctrl-C;
 * **done** (the task finished): a signal ends the process quietly (:func:`install_done`).
 
 ``SIGTERM`` is what ``timeout``, Slurm and ``docker stop`` send; it is treated like Ctrl-C (exit 143 = 128 + 15).
@@ -17,12 +19,15 @@ Two phases:
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
+from collections.abc import Iterator
 from types import FrameType
 
-__all__ = ["Interrupted", "MESSAGE", "install_startup", "install_unwinding", "install_done", "exit_code"]
+__all__ = ["Interrupted", "MESSAGE", "install_startup", "install_unwinding", "install_done", "exit_code", "check",
+           "deferred"]
 
 MESSAGE = "interrupted; nothing was written"
 """The one line (after ``error: ``) of an interrupted command."""
@@ -53,14 +58,35 @@ def _exit_quietly(signum: int, frame: FrameType | None) -> None:
     os._exit(128 + signum)
 
 
-def _ignore(signum: int, frame: FrameType | None) -> None:
-    """A signal during the clean-up of an interrupted command: the clean-up goes on."""
+_pending: int | None = None
+_deferring = 0
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
-    for sig in _SIGNALS:
-        signal.signal(sig, _ignore)
-    raise Interrupted(signum)
+    global _pending
+    _pending = signum
+    if not _deferring:
+        raise Interrupted(signum)
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal came while the task works (an exception that library code swallowed,
+    e.g. in a bare ``except:`` or a ``__del__``, or one received during :func:`deferred`). Writers call this before
+    they commit (:func:`suittrack.io.output.write_folder`, before its rename) and between frames."""
+    if _pending is not None:
+        raise Interrupted(_pending)
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Inside: a signal is recorded, not raised (clean-up code that must finish, such as removing a temporary
+    folder); :func:`check` raises it afterwards."""
+    global _deferring
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
 
 
 def _install(handler) -> bool:
@@ -78,8 +104,10 @@ def install_startup() -> bool:
 
 
 def install_unwinding() -> bool:
-    """While the task runs: a signal raises :class:`Interrupted` so that clean-up code runs. Returns whether the
-    handlers were installed (only from the main thread)."""
+    """While the task runs: a signal raises :class:`Interrupted` so that clean-up code runs, and is remembered for
+    :func:`check`. Returns whether the handlers were installed (only from the main thread)."""
+    global _pending
+    _pending = None
     return _install(_raise)
 
 

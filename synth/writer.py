@@ -20,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 import suittrack
+from suittrack import interrupt
 from suittrack.body.model import BodyModel, save_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import save_calibration
@@ -53,7 +54,8 @@ class PngWriter:
             raise OSError(exc.errno, exc.strerror, str(path)) from None  # a failed write() names no file
 
     def write(self, path: Path, image: np.ndarray) -> None:
-        """Queue ``image (H, W) uint8`` for ``path``."""
+        """Queue ``image (H, W) uint8`` for ``path`` (first raising a Ctrl-C / SIGTERM that library code swallowed)."""
+        interrupt.check()
         self._pending.append(self._pool.submit(self._write, path, image))
         if len(self._pending) > 64:
             self._pending.pop(0).result()

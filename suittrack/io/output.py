@@ -30,7 +30,7 @@ import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from suittrack import __version__
+from suittrack import __version__, interrupt
 from suittrack.errors import SuitTrackError
 
 __all__ = ["MARKER", "check_output_folder", "write_folder", "mark_complete", "check_output_file", "is_output_of", "os_error_line",
@@ -245,16 +245,19 @@ def write_folder(out: str | os.PathLike, command: str, inputs: Iterable[str | os
         raise SuitTrackError(f"out={out}: cannot create it ({os_error_line(exc.filename or out, exc)})") from None
     try:
         yield tmp
+        interrupt.check()  # a Ctrl-C / SIGTERM that library code swallowed: never commit an interrupted run
         mark_complete(tmp, command)
         check_output_folder(out, command, inputs, overwrite)  # again: another process may have written it meanwhile
         _rename_into_place(tmp, out)
     except OSError as exc:
-        _remove(tmp)
+        with interrupt.deferred():
+            _remove(tmp)
         shown = _shown(exc.filename, tmp, out)
         line = os_error_line(shown, exc) if shown != str(out) else os_error_line(out, exc).split(": ", 1)[1]
         raise SuitTrackError(f"out={out}: {line}; nothing was written") from None
     except BaseException:
-        _remove(tmp)
+        with interrupt.deferred():
+            _remove(tmp)
         raise
 
 
