@@ -33,6 +33,8 @@ MESSAGE = "interrupted; nothing was written"
 """The one line (after ``error: ``) of an interrupted command."""
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_IGNORED = frozenset(sig for sig in _SIGNALS if signal.getsignal(sig) == signal.SIG_IGN)
+"""Signals the process was started with ignored (``nohup``, a background job of a script): they stay ignored."""
 
 
 class Interrupted(KeyboardInterrupt):
@@ -93,7 +95,8 @@ def _install(handler) -> bool:
     if threading.current_thread() is not threading.main_thread():
         return False  # signal handlers belong to the main thread (a joblib thread runs the task: keep the defaults)
     for sig in _SIGNALS:
-        signal.signal(sig, handler)
+        if sig not in _IGNORED:
+            signal.signal(sig, handler)
     return True
 
 
