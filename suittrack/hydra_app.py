@@ -21,10 +21,13 @@ from typing import Any, Callable
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["CONFIG_DIR", "hydra_entry", "fail"]
+__all__ = ["CONFIG_DIR", "SELF_CHECKED", "hydra_entry", "fail", "task_checks"]
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 _GROUP_ARG = re.compile(r"^\+?([A-Za-z_][\w]*)=(.*)$")
+SELF_CHECKED = frozenset({"run"})
+"""Apps whose task runs :func:`task_checks` itself: ``suittrack-run`` records every failure of a run, a bad value
+included, in its ``experiment.json`` (and a sweep goes on with the next run)."""
 _UNKNOWN_KEY = re.compile(r"^Could not override '([^']+)'")
 _APPEND_EXISTING = re.compile(r"An item is already at '([^']+)'")
 
@@ -79,8 +82,15 @@ def _quoted(override: str) -> str:
     return f'{key}="{value}"' if sep else override
 
 
-def _task_checks(cfg: Any, config_name: str) -> None:
-    """The checks of :mod:`suittrack.config_check` on the job's config, with Hydra's record of its overrides."""
+def task_checks(cfg: Any, config_name: str) -> None:
+    """The checks of :mod:`suittrack.config_check` on the job's config, with Hydra's record of its overrides.
+
+    The wrapper of :func:`hydra_entry` runs them before the task, except for the configs of :data:`SELF_CHECKED`,
+    whose task calls this itself where it records its failures.
+
+    Raises:
+        SuitTrackError: naming the key and what was expected.
+    """
     from hydra import compose
     from hydra.core.hydra_config import HydraConfig
 
@@ -120,7 +130,8 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], Callable[[
         def task(cfg: Any) -> Any:
             install_unwinding()
             try:
-                _task_checks(cfg, config_name)
+                if config_name not in SELF_CHECKED:
+                    task_checks(cfg, config_name)
                 result = fn(cfg)
             except SuitTrackError as exc:
                 fail(str(exc))

@@ -28,6 +28,9 @@ def _capture_copy(src, dst, cameras=None, blank=False):
     cams = load_calibration(dst / "calibration.toml")
     if cameras is not None:
         save_calibration(cams.select(cameras), dst / "calibration.toml")
+        for i, name in enumerate(cams.names):  # a frames folder of an uncalibrated camera is an error of its own
+            if i not in cameras:
+                shutil.rmtree(dst / "frames" / name)
     if blank:
         for png in (dst / "frames").rglob("*.png"):
             cv2.imwrite(str(png), np.full((480, 640), 115, np.uint8))
