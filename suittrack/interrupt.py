@@ -74,8 +74,9 @@ def _raise(signum: int, frame: FrameType | None) -> None:
 def check() -> None:
     """Raise :class:`Interrupted` if a signal came while the task works (an exception that library code swallowed,
     e.g. in a bare ``except:`` or a ``__del__``, or one received during :func:`deferred`). Writers call this before
-    they commit (:func:`suittrack.io.output.write_folder`, before its rename) and between frames."""
-    if _pending is not None:
+    they commit (:func:`suittrack.io.output.write_folder`, before its rename) and between frames. Outside the work
+    phase (no handler of :func:`install_unwinding` installed) it does nothing."""
+    if _pending is not None and any(signal.getsignal(sig) is _raise for sig in _SIGNALS):
         raise Interrupted(_pending)
 
 
@@ -92,6 +93,8 @@ def deferred() -> Iterator[None]:
 
 
 def _install(handler) -> bool:
+    global _pending
+    _pending = None
     if threading.current_thread() is not threading.main_thread():
         return False  # signal handlers belong to the main thread (a joblib thread runs the task: keep the defaults)
     for sig in _SIGNALS:
@@ -109,8 +112,6 @@ def install_startup() -> bool:
 def install_unwinding() -> bool:
     """While the task runs: a signal raises :class:`Interrupted` so that clean-up code runs, and is remembered for
     :func:`check`. Returns whether the handlers were installed (only from the main thread)."""
-    global _pending
-    _pending = None
     return _install(_raise)
 
 
