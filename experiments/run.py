@@ -38,7 +38,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from suittrack.cli import acquire_folder, track_folder
 from suittrack.errors import SuitTrackError
-from suittrack.hydra_app import hydra_entry
+from suittrack.hydra_app import hydra_entry, task_checks
 from suittrack.io.output import MARKER, check_output_folder, is_output_of, mark_complete
 from synth.generate import generate
 
@@ -180,6 +180,7 @@ class SweepSummary(Callback):
 @hydra_entry("run")
 def main(cfg: DictConfig) -> None:
     try:
+        task_checks(cfg, "run")  # inside the try: a bad value is recorded like any failure of a run
         m = run_experiment(cfg)
     except Exception as exc:
         written = record_failure(cfg, exc)
