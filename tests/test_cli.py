@@ -226,7 +226,7 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
     fast = {"coarse_search": False, "rounds": 1, "gn_iters": 1}
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
-        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False)
+        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False)
     assert calls and not out.exists() and list(tmp_path.iterdir()) == []
     # a previous result is left as it was, never half replaced
     from suittrack.io.output import mark_complete
@@ -236,5 +236,5 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
     mark_complete(out, "track")
     calls.clear()
     with pytest.raises(KeyboardInterrupt):
-        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, overwrite=True)
+        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False, overwrite=True)
     assert calls and [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "poses.npz").read_bytes() == b"old"

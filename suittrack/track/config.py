@@ -68,8 +68,8 @@ class TrackerConfig:
             Off by default: on the default renders (suit mean grey ~85 against a 115 background) the blurred
             outline is too weak and the matches scatter (measured: median |offset| 5.7 px from the predicted
             contour, which is within 0.4 px of the rendered silhouette).
-        threads: intra-op threads of torch and OpenCV, set (process-wide) when a tracker is built; 0 leaves them as
-            they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
+        threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
+            as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
     """
 

@@ -28,7 +28,9 @@ The stages, one module each: :mod:`~suittrack.track.sites` (the site table and t
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -90,11 +92,6 @@ class Tracker:
                 f"box segment(s) {boxes} (set tracker.outlines=false)"
             )
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
-        if c.threads > 0:
-            import cv2
-
-            torch.set_num_threads(c.threads)
-            cv2.setNumThreads(c.threads)
 
     def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
         """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
@@ -164,6 +161,12 @@ class Tracker:
         Returns:
             The frame's :class:`~suittrack.track.types.FrameResult`.
         """
+        with _threads(self.cfg.threads):
+            return self._step(state, images, valid)
+
+    def _step(
+        self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
+    ) -> FrameResult:
         t0 = time.perf_counter()
         images, valid = self._check_inputs(state, images, valid)
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
@@ -355,6 +358,24 @@ class Tracker:
             views=views,
             seconds=0.0,
         )
+
+
+@contextlib.contextmanager
+def _threads(count: int) -> Iterator[None]:
+    """torch's and OpenCV's intra-op threads set to ``count`` (0: unchanged) for one step, then restored."""
+    if count <= 0:
+        yield
+        return
+    import cv2
+
+    before = torch.get_num_threads(), cv2.getNumThreads()
+    torch.set_num_threads(count)
+    cv2.setNumThreads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before[0])
+        cv2.setNumThreads(before[1])
 
 
 def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:

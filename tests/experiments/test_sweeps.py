@@ -141,7 +141,7 @@ def test_a_failed_run_does_not_stop_the_sweep(tmp_path):
 
     proc = _suittrack_run(["sweep=views", "frames=2", "rig.n=0,2"], tmp_path)
     assert proc.returncode == 1, proc.stderr[-2000:]
-    reason = "rig: expected n >= 1 cameras and radius > 0, got n=0, radius=5.0"
+    reason = "rig.n=0: expected an integer >= 1"  # the value checks of suittrack/config_check.py, before any work
     sweep = tmp_path / "experiments" / "results" / "views"
     lines = proc.stderr.strip().splitlines()
     assert lines[0] == f"error: views rig.n=0: {reason} (recorded in experiments/results/views/runs/rig.n=0/experiment.json)"
@@ -162,7 +162,7 @@ def test_a_failed_run_does_not_stop_the_sweep(tmp_path):
 def test_a_failed_single_run_is_one_line_and_exit_1(tmp_path):
     proc = _suittrack_run(["experiment=paper_walk", "rig.n=0", f"out={tmp_path / 'x'}", "progress=false"], tmp_path)
     assert proc.returncode == 1
-    assert proc.stderr == "error: rig: expected n >= 1 cameras and radius > 0, got n=0, radius=5.0\n" and proc.stdout == ""
+    assert proc.stderr == "error: rig.n=0: expected an integer >= 1\n" and proc.stdout == ""
     rec = json.loads((tmp_path / "x" / "experiment.json").read_text())
     assert rec["status"] == "failed" and rec["experiment"] == "paper_walk" and "traceback" not in rec
 
