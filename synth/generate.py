@@ -12,19 +12,38 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from suittrack.body.build import build_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
+from suittrack.io.output import check_output_folder
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
-from suittrack.io.output import check_output_folder
 from synth.writer import write_dataset
 
 __all__ = ["generate", "main"]
+
+
+def check_cameras_see(model: Any, cameras: Any, poses: np.ndarray) -> None:
+    """Refuse a rig with a camera that sees none of the body's named points in any frame (behind it or outside its
+    image): such a view would be rendered empty and tracked as missing.
+
+    Args:
+        model: the body; cameras: the rig; poses: ``(T, D)``.
+    """
+    pts = model.skeleton.point_positions(torch.as_tensor(np.asarray(poses, float))).to(cameras.K.dtype)  # (T, J, 3)
+    pix, depth = cameras.project(pts)  # (T, V, J, 2), (T, V, J)
+    size = cameras.sizes.to(pix.dtype)[None, :, None]  # (1, V, 1, 2)
+    inside = (depth > 0) & (pix >= 0).all(-1) & (pix < size).all(-1)
+    blind = [name for name, seen in zip(cameras.names, inside.any(-1).any(0).tolist()) if not seen]
+    if blind:
+        raise SuitTrackError(f"rig: camera(s) {blind} see none of the body's points in any frame (behind the camera or "
+                             f"outside its image); aim them at the subject (rig.target) or remove them")
 
 
 def generate(cfg: DictConfig | dict[str, Any]) -> Path:
@@ -48,6 +67,7 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
     model = build_body(OmegaConf.to_container(cfg.body, resolve=True))
     cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
     poses = instantiate(cfg.motion, _partial_=True)(model=model, frames=frames, fps=float(fps))
+    check_cameras_see(model, cameras, poses)
     occ = cfg.get("occluders")
     occluders = OccluderConfig(**OmegaConf.to_container(occ, resolve=True)) if occ is not None else None
     renderer = SuitRenderer(model, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed),

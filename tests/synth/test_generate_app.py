@@ -95,3 +95,15 @@ def test_default_out_names_motion_rig_and_seed(tmp_path):
     res = run_app("frames=1", "rig.image_size=[160,120]", "motion=turn", "seed=7", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "data" / "turn-ring5-seed7" / "calibration.toml").is_file()
+
+
+def test_a_camera_that_sees_nothing_is_refused(tmp_path):
+    from suittrack.errors import SuitTrackError
+    from synth.generate import generate
+
+    from tests.conftest import compose_synth
+
+    cfg = compose_synth(["frames=2", f"out={tmp_path / 'x'}", "progress=false", "rig.target=[0.0,0.0,60.0]"])
+    with pytest.raises(SuitTrackError, match=r"rig: camera\(s\) \['cam0', 'cam1', 'cam2', 'cam3', 'cam4'\] see none"):
+        generate(cfg)
+    assert not (tmp_path / "x").exists()
