@@ -107,6 +107,7 @@ def test_limb_search_grids_swing_the_upper_and_the_lower_limb(suit_model):
                      ["hip_l_rot", "knee_l_flex"], ["hip_r_rot", "knee_r_flex"]], names
 
 
+@pytest.mark.slow  # 70-100 s on 2 cores: the default run stays under 10 minutes (-m slow runs it)
 def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
     """A pose with the right arm swung forward and bent, refined by the tracker (which keeps the arm on the wrong
     grid lines), is put right by the limb search: the arm's joints within 30 mm, more crosses explained."""
@@ -156,6 +157,7 @@ def test_init_config_rejects_unknown_options():
     assert InitConfig.from_dict({"volume": [-1, 1, -1, 1, 0, 2]}).volume == (-1.0, 1.0, -1.0, 1.0, 0.0, 2.0)
 
 
+@pytest.mark.slow  # 70-100 s on 2 cores: the default run stays under 10 minutes (-m slow runs it)
 def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset):
     one_round = {"limb_rounds": 1}
     metrics = track_folder(tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False,

@@ -99,7 +99,7 @@ def test_capture_renderer_gives_one_image_per_camera(capture):
     assert np.mean([np.mean(np.abs(a.astype(int) - b.astype(int)) > 40) for a, b in zip(out, images)]) < 0.002
 
 
-@pytest.mark.parametrize("heading_deg", [20, 45, 90])
+@pytest.mark.parametrize("heading_deg", [20, pytest.param(45, marks=pytest.mark.slow), pytest.param(90, marks=pytest.mark.slow)])
 def test_acquisition_of_a_person_turned_on_the_spot(heading_deg, tmp_path):
     """The same person turned 20, 45 and 90 degrees: a side to the cameras hides a shank or a leg's crosses from the
     bootstrap (measured before the template's registration and the sparse segments' check: 80 % recovered and
