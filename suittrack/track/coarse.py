@@ -28,7 +28,7 @@ from suittrack.body.skeleton import Skeleton
 from suittrack.edges.kernels import orientation_index
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
 from suittrack.geometry.camera import distort
-from suittrack.geometry.se3 import matvec
+from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
@@ -36,18 +36,18 @@ __all__ = ["coarse_search", "yaw_twist", "downstream_dofs", "coordinate_waves"]
 
 
 def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
-    """Update coordinates rotating the body by each of ``angles (H,)`` about the vertical through its root position.
+    """Update coordinates rotating the body by each of ``angles`` about the vertical through its root position.
+
+    Args:
+        pose: ``(B, D)``; angles: ``(H,)`` shared by the items, or ``(B, H)`` per item.
 
     Returns:
-        ``(B, H, D)`` for ``pose (B, D)``.
+        ``(B, H, D)``.
     """
-    omega = torch.zeros(len(angles), 3, dtype=pose.dtype, device=pose.device)
-    omega[:, 2] = angles
-    delta = torch.zeros(pose.shape[0], len(angles), pose.shape[1], dtype=pose.dtype, device=pose.device)
-    delta[..., 3:6] = omega
-    delta[..., 0:3] = -torch.cross(
-        omega.expand(pose.shape[0], -1, -1), pose[:, None, 0:3].expand(-1, len(angles), -1), dim=-1
-    )
+    angles = angles.to(pose).expand(pose.shape[0], -1)  # (B, H)
+    delta = pose.new_zeros(*angles.shape, pose.shape[1])
+    delta[..., 5] = angles
+    delta[..., 0:3] = -torch.cross(delta[..., 3:6], pose[:, None, 0:3].expand_as(delta[..., 3:6]), dim=-1)
     return delta
 
 
@@ -67,9 +67,7 @@ def downstream_dofs(skeleton: Skeleton, device: torch.device | str | None = None
 
 def _rodrigues(omega: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     """Rotations by ``angle (*)`` about unit axes ``omega (*, 3)`` -> ``(*, 3, 3)``."""
-    x, y, z = omega.unbind(-1)
-    zero = torch.zeros_like(x)
-    K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*omega.shape[:-1], 3, 3)
+    K = hat(omega)
     s, c = torch.sin(angle)[..., None, None], torch.cos(angle)[..., None, None]
     return torch.eye(3, dtype=omega.dtype, device=omega.device) + s * K + (1 - c) * (K @ K)
 
@@ -247,7 +245,7 @@ def coarse_search(
             joints,
             torch.zeros_like(joints),
         )[:, 0]
-        search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
+        search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
     lim = torch.as_tensor(sk.limits, dtype=dtype, device=device)
     for ds in coordinate_waves(sk, device) if waves is None else waves:
         theta = search.pose[:, ds]  # (B, k)
@@ -264,11 +262,3 @@ def coarse_search(
         dofs = torch.nonzero(owner.any(0))[:, 0]
         search.pose[:, ds] = theta + _rotate(search, w, centre, angles, sel, which, dofs, owner[:, dofs].argmax(0))
     return search.pose
-
-
-def _yaw_delta(pose: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
-    """Update coordinates ``(B, D)`` of a rotation by ``yaw (B,)`` about the vertical through the root."""
-    delta = torch.zeros_like(pose)
-    delta[:, 5] = yaw
-    delta[:, 0:3] = -torch.cross(delta[:, 3:6], pose[:, 0:3], dim=-1)
-    return delta

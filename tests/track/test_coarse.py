@@ -7,7 +7,7 @@ import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.track.coarse import _rodrigues, _Search, _yaw_delta, coordinate_waves, downstream_dofs
+from suittrack.track.coarse import _rodrigues, _Search, coordinate_waves, downstream_dofs, yaw_twist
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
@@ -60,7 +60,7 @@ def test_moves_equal_forward_kinematics():
     centre = search.pose[:, 0:3].clone()
     R = _rodrigues(torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64).expand(2, 3), yaw)
     search.move(every, sites.b, R, centre - (R @ centre[..., None])[..., 0], joints, torch.zeros_like(joints))
-    search.pose = sk.apply_update(search.pose, _yaw_delta(search.pose, yaw))
+    search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
     for d in range(6, sk.num_dofs):
         delta = (torch.rand(2, generator=g, dtype=torch.float64) - 0.5) * math.radians(20)
         w, v = search.twists[:, d, 3:], search.twists[:, d, :3]
