@@ -20,7 +20,10 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "SearchResult", "search_along_normals"]
+from suittrack.edges import compiled
+from suittrack.errors import SuitTrackError
+
+__all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "use_compiled", "SearchResult", "search_along_normals"]
 
 
 @dataclass
@@ -63,22 +66,27 @@ def corner_kernels(kernels: torch.Tensor) -> torch.Tensor:
 
 
 def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor,
-                   corners: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                   corners: torch.Tensor | None = None, backend: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
     """Responses of per-site masks at fractional positions.
 
-    One ``(k + 1) x (k + 1)`` patch is gathered per candidate; the responses at its four integer corners are one
-    batched matrix product with :func:`corner_kernels`, then interpolated bilinearly.
+    The torch path gathers one ``(k + 1) x (k + 1)`` patch per candidate; the responses at its four integer corners
+    are one batched matrix product with :func:`corner_kernels`, then interpolated bilinearly. The compiled path
+    (:mod:`~suittrack.edges.compiled`) computes the same responses in place.
 
     Args:
         maps: padded edge maps.
         image: ``(M,)`` long image index of each site.
         positions: ``(M, C, 2)`` candidate pixel positions ``(u, v)``.
         kernels: ``(M, k, k)`` each site's mask (``k = 5``).
-        corners: ``(M, (k + 1)^2, 4)`` :func:`corner_kernels` of ``kernels`` where already computed, else None.
+        corners: ``(M, (k + 1)^2, 4)`` :func:`corner_kernels` of ``kernels`` where already computed, else None
+            (torch path only).
+        backend: ``torch``, ``numba`` (CPU tensors) or ``auto`` (numba where it applies, see :func:`use_compiled`).
 
     Returns:
         ``(M, C)`` responses and ``(M, C)`` bool: whether the candidate lies inside its image.
     """
+    if use_compiled(backend, maps.flat):
+        return compiled.mask_responses_cpu(maps.flat, maps.height, maps.width, maps.pad, image, positions, kernels)
     k = kernels.shape[-1]
     r = k // 2
     hp, wp = maps.height + 2 * maps.pad, maps.width + 2 * maps.pad
@@ -99,6 +107,25 @@ def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tenso
     r00, r01, r10, r11 = resp4.unbind(-1)
     resp = (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11)
     return resp, inside
+
+
+def use_compiled(backend: str, tensor: torch.Tensor) -> bool:
+    """Whether ``backend`` (``torch``, ``numba`` or ``auto``) selects the compiled kernel for data like ``tensor``:
+    ``auto`` does on CPU tensors that need no gradient when numba imports; ``numba`` insists (an error where it
+    cannot run)."""
+    if backend == "torch":
+        return False
+    fits = tensor.device.type == "cpu" and not tensor.requires_grad
+    if backend == "numba":
+        if not (fits and compiled.available()):
+            raise SuitTrackError(
+                f"tracker.kernels: 'numba' needs numba installed and CPU tensors without gradients (got "
+                f"{tensor.device.type}, numba {'present' if compiled.available() else 'missing'})"
+            )
+        return True
+    if backend != "auto":
+        raise SuitTrackError(f"tracker.kernels: expected 'auto', 'torch' or 'numba', got {backend!r}")
+    return fits and compiled.available()
 
 
 @dataclass
@@ -129,6 +156,7 @@ def search_along_normals(
     mu: tuple[float, float] = (0.5, 0.5),
     absolute: bool = False,
     nearest: bool = False,
+    backend: str = "auto",
 ) -> SearchResult:
     """1-D searches along the normals (module docstring).
 
@@ -146,13 +174,14 @@ def search_along_normals(
         absolute: use ``|response|`` (step masks of unknown polarity).
         nearest: keep the local maximum of the response nearest to the prediction instead of the largest
             (for features that are not periodic, where a stronger edge further away is another feature).
+        backend: of :func:`mask_responses`.
 
     Returns:
         :class:`SearchResult`.
     """
     j = torch.arange(-max_range, max_range + 1, device=centres.device, dtype=centres.dtype)
     cand = centres[:, None, :] + j[None, :, None] * normals[:, None, :]
-    resp, inside = mask_responses(maps, image, cand, kernels)
+    resp, inside = mask_responses(maps, image, cand, kernels, backend=backend)
     if absolute:
         resp = resp.abs()
     ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > threshold)

@@ -26,7 +26,7 @@ import torch
 
 from suittrack.body.skeleton import Skeleton
 from suittrack.edges.kernels import orientation_index
-from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
+from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses, use_compiled
 from suittrack.geometry.camera import distort
 from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig
@@ -76,16 +76,16 @@ class _Search:
     """The state of one coarse search: the sites' world points, their cameras and masks, the pose and the twists."""
 
     def __init__(
-        self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor
+        self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor, backend: str = "torch"
     ) -> None:
-        self.sk, self.maps, self.sites, self.pose = skeleton, maps, sites, pose.clone()
+        self.sk, self.maps, self.sites, self.pose, self.backend = skeleton, maps, sites, pose.clone(), backend
         frames, self.twists = skeleton.segment_transforms_and_twists(pose)  # (B, S, 4, 4), (B, D, 6)
         self.X = site_points(frames, sites.b, sites.seg, sites.local)  # (M, 3)
         cams = table.cams
         self.R, self.t, self.K, self.dist = cams.R[sites.v], cams.t[sites.v], cams.K[sites.v], cams.dist[sites.v]
         tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
         self.kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
-        self.corners = corner_kernels(self.kernels)
+        self.corners = corner_kernels(self.kernels) if maps is None or not use_compiled(backend, maps.flat) else None
         self.moves = table.dof_mask[sites.seg]  # (M, D)
         self.B = pose.shape[0]
 
@@ -104,8 +104,9 @@ class _Search:
         if len(sel) == 0:
             return torch.full((groups,), H // 2, dtype=torch.long, device=Xh.device)
         s = self.sites
+        corners = None if self.corners is None else self.corners[sel]
         resp, inside = mask_responses(
-            self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel]
+            self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], corners, self.backend
         )
         resp = torch.where(inside, resp, torch.zeros_like(resp))
         score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
@@ -212,7 +213,7 @@ def coarse_search(
     """
     sk = skeleton
     down = downstream_dofs(sk, pose.device) if down is None else down
-    search = _Search(sk, table, maps, sites, pose)
+    search = _Search(sk, table, maps, sites, pose, cfg.kernels)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
     if sk.root_dof == 6 and cfg.coarse_vertical_m > 0:

@@ -264,7 +264,7 @@ class Tracker:
             if sites is not None:
                 prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
                 if state.maps is not None:
-                    prev = _responses(table, state.maps, prev_frames, sites)
+                    prev = _responses(table, state.maps, prev_frames, sites, c.kernels)
                 found.append(
                     (
                         sites,
@@ -280,6 +280,7 @@ class Tracker:
                             self.mask_threshold,
                             c.mu,
                             nearest=c.site_choice == "nearest",
+                            backend=c.kernels,
                         ),
                     )
                 )
@@ -302,6 +303,7 @@ class Tracker:
                                 c.mu,
                                 absolute=True,
                                 nearest=True,
+                                backend=c.kernels,
                             ),
                         )
                     )
@@ -378,11 +380,12 @@ def _threads(count: int) -> Iterator[None]:
         cv2.setNumThreads(before[1])
 
 
-def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:
-    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``."""
+def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites, backend: str) -> torch.Tensor:
+    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``
+    (``backend`` of :func:`~suittrack.edges.moving_edges.mask_responses`)."""
     X = site_points(frames, sites.b, sites.seg, sites.local)
     pix, _, _ = table.cams.project_sites(X, sites.v)
-    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel)
+    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel, backend=backend)
     return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
 
 
