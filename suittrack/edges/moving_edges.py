@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import torch
 
-from suittrack.edges import compiled
-from suittrack.errors import SuitTrackError
+from suittrack import compiled
+from suittrack.compiled.responses import mask_responses_cpu
 
-__all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "use_compiled", "SearchResult", "search_along_normals"]
+__all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "SearchResult", "search_along_normals"]
 
 
 @dataclass
@@ -66,12 +66,13 @@ def corner_kernels(kernels: torch.Tensor) -> torch.Tensor:
 
 
 def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor,
-                   corners: torch.Tensor | None = None, backend: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
+                   corners: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Responses of per-site masks at fractional positions.
 
     The torch path gathers one ``(k + 1) x (k + 1)`` patch per candidate; the responses at its four integer corners
     are one batched matrix product with :func:`corner_kernels`, then interpolated bilinearly. The compiled path
-    (:mod:`~suittrack.edges.compiled`) computes the same responses in place.
+    (:mod:`~suittrack.compiled.responses`, where :func:`suittrack.compiled.active`) computes the same responses in
+    place.
 
     Args:
         maps: padded edge maps.
@@ -80,13 +81,12 @@ def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tenso
         kernels: ``(M, k, k)`` each site's mask (``k = 5``).
         corners: ``(M, (k + 1)^2, 4)`` :func:`corner_kernels` of ``kernels`` where already computed, else None
             (torch path only).
-        backend: ``torch``, ``numba`` (CPU tensors) or ``auto`` (numba where it applies, see :func:`use_compiled`).
 
     Returns:
         ``(M, C)`` responses and ``(M, C)`` bool: whether the candidate lies inside its image.
     """
-    if use_compiled(backend, maps.flat):
-        return compiled.mask_responses_cpu(maps.flat, maps.height, maps.width, maps.pad, image, positions, kernels)
+    if compiled.active(maps.flat, positions):
+        return mask_responses_cpu(maps.flat, maps.height, maps.width, maps.pad, image, positions, kernels)
     k = kernels.shape[-1]
     r = k // 2
     hp, wp = maps.height + 2 * maps.pad, maps.width + 2 * maps.pad
@@ -107,25 +107,6 @@ def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tenso
     r00, r01, r10, r11 = resp4.unbind(-1)
     resp = (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11)
     return resp, inside
-
-
-def use_compiled(backend: str, tensor: torch.Tensor) -> bool:
-    """Whether ``backend`` (``torch``, ``numba`` or ``auto``) selects the compiled kernel for data like ``tensor``:
-    ``auto`` does on CPU tensors that need no gradient when numba imports; ``numba`` insists (an error where it
-    cannot run)."""
-    if backend == "torch":
-        return False
-    fits = tensor.device.type == "cpu" and not tensor.requires_grad
-    if backend == "numba":
-        if not (fits and compiled.available()):
-            raise SuitTrackError(
-                f"tracker.kernels: 'numba' needs numba installed and CPU tensors without gradients (got "
-                f"{tensor.device.type}, numba {'present' if compiled.available() else 'missing'})"
-            )
-        return True
-    if backend != "auto":
-        raise SuitTrackError(f"tracker.kernels: expected 'auto', 'torch' or 'numba', got {backend!r}")
-    return fits and compiled.available()
 
 
 @dataclass
@@ -156,7 +137,6 @@ def search_along_normals(
     mu: tuple[float, float] = (0.5, 0.5),
     absolute: bool = False,
     nearest: bool = False,
-    backend: str = "auto",
 ) -> SearchResult:
     """1-D searches along the normals (module docstring).
 
@@ -174,14 +154,13 @@ def search_along_normals(
         absolute: use ``|response|`` (step masks of unknown polarity).
         nearest: keep the local maximum of the response nearest to the prediction instead of the largest
             (for features that are not periodic, where a stronger edge further away is another feature).
-        backend: of :func:`mask_responses`.
 
     Returns:
         :class:`SearchResult`.
     """
     j = torch.arange(-max_range, max_range + 1, device=centres.device, dtype=centres.dtype)
     cand = centres[:, None, :] + j[None, :, None] * normals[:, None, :]
-    resp, inside = mask_responses(maps, image, cand, kernels, backend=backend)
+    resp, inside = mask_responses(maps, image, cand, kernels)
     if absolute:
         resp = resp.abs()
     ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > threshold)

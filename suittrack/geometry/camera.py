@@ -14,10 +14,12 @@ from typing import Sequence
 import numpy as np
 import torch
 
+from suittrack import compiled
+from suittrack.compiled.camera import project_points, project_views
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import matvec, rotmat_to_rotvec, rotvec_to_rotmat
 
-__all__ = ["Cameras", "distort", "look_at_rotation", "project_with_jacobian"]
+__all__ = ["Cameras", "distort", "look_at_rotation", "project_packed", "project_with_jacobian"]
 
 
 def distort(xy: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
@@ -76,6 +78,19 @@ def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Ten
     """
     return _project(points, R[..., 0, :], R[..., 1, :], R[..., 2, :], t, K[..., 0, 0], K[..., 0, 1], K[..., 0, 2],
                     K[..., 1, 1], K[..., 1, 2], dist)
+
+
+def project_packed(points: torch.Tensor, P: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`project_with_jacobian` with the cameras packed as by :meth:`Cameras._packed`.
+
+    Args:
+        points: ``(*, 3)`` world points; P: ``(*, 22)`` each point's camera (broadcast against the points).
+
+    Returns:
+        Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
+    """
+    return _project(points, P[..., 0:3], P[..., 3:6], P[..., 6:9], P[..., 9:12], P[..., 12], P[..., 13], P[..., 14],
+                    P[..., 15], P[..., 16], P[..., 17:22])
 
 
 def _project(points: torch.Tensor, r0: torch.Tensor, r1: torch.Tensor, r2: torch.Tensor, t: torch.Tensor,
@@ -242,6 +257,10 @@ class Cameras:
         Returns:
             Pixels ``(*, V, N, 2)`` and depths ``z`` in each camera ``(*, V, N)``.
         """
+        if points.dtype == self.R.dtype and compiled.active(points, self.R, self.K, self.dist, self.t):
+            lead, n = points.shape[:-2], points.shape[-2]
+            pix, z = project_views(self._packed(), points.reshape(-1, n, 3))
+            return pix.reshape(*lead, len(self), n, 2), z.reshape(*lead, len(self), n)
         xyz = self.world_to_camera(points)
         return self.camera_to_pixels(xyz), xyz[..., 2]
 
@@ -266,9 +285,9 @@ class Cameras:
         Returns:
             Pixels ``(M, 2)``, depths ``(M,)``, ``d pixel / d X_world`` ``(M, 2, 3)``.
         """
-        P = self._packed().index_select(0, view)  # (M, 22): one gather of every camera parameter
-        return _project(points, P[:, 0:3], P[:, 3:6], P[:, 6:9], P[:, 9:12], P[:, 12], P[:, 13], P[:, 14], P[:, 15],
-                        P[:, 16], P[:, 17:22])
+        if points.dtype == self.R.dtype and compiled.active(points, self.R, self.K, self.dist, self.t):
+            return project_points(self._packed(), points, view)  # type: ignore[return-value]
+        return project_packed(points, self._packed().index_select(0, view))  # one gather of every parameter
 
     def _packed(self) -> torch.Tensor:
         """``(V, 22)``: the rows of ``R``, ``t``, ``fx, skew, cx, fy, cy`` and ``dist`` of every camera."""

@@ -25,9 +25,11 @@ import math
 import torch
 
 from suittrack.body.skeleton import Skeleton
+from suittrack.compiled.coarse import hypothesis_scores_cpu
 from suittrack.edges.kernels import orientation_index
-from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses, use_compiled
-from suittrack.geometry.camera import distort
+from suittrack import compiled
+from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
+from suittrack.geometry.camera import project_packed
 from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
@@ -76,40 +78,45 @@ class _Search:
     """The state of one coarse search: the sites' world points, their cameras and masks, the pose and the twists."""
 
     def __init__(
-        self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor, backend: str = "torch"
+        self, skeleton: Skeleton, table: SiteTable, maps: PaddedMaps, sites: Sites, pose: torch.Tensor
     ) -> None:
-        self.sk, self.maps, self.sites, self.pose, self.backend = skeleton, maps, sites, pose.clone(), backend
+        self.sk, self.maps, self.sites, self.pose = skeleton, maps, sites, pose.clone()
         frames, self.twists = skeleton.segment_transforms_and_twists(pose)  # (B, S, 4, 4), (B, D, 6)
         self.X = site_points(frames, sites.b, sites.seg, sites.local)  # (M, 3)
         cams = table.cams
-        self.R, self.t, self.K, self.dist = cams.R[sites.v], cams.t[sites.v], cams.K[sites.v], cams.dist[sites.v]
         tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
         self.kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
-        self.corners = corner_kernels(self.kernels) if maps is None or not use_compiled(backend, maps.flat) else None
+        self.corners = None if maps is not None and compiled.active(maps.flat) else corner_kernels(self.kernels)
+        self.packed = cams._packed()
         self.moves = table.dof_mask[sites.seg]  # (M, D)
         self.B = pose.shape[0]
 
     def _pixels(self, sel: torch.Tensor, Xh: torch.Tensor) -> torch.Tensor:
-        """Projections ``(m, H, 2)`` of the points ``Xh (m, H, 3)`` of sites ``sel (m,)`` in their views."""
-        xyz = matvec(self.R[sel][:, None], Xh) + self.t[sel][:, None]
-        xy = distort(xyz[..., :2] / xyz[..., 2:3], self.dist[sel])
-        K = self.K[sel][:, None]
-        u = K[..., 0, 0] * xy[..., 0] + K[..., 0, 1] * xy[..., 1] + K[..., 0, 2]
-        return torch.stack([u, K[..., 1, 1] * xy[..., 1] + K[..., 1, 2]], dim=-1)
+        """Projections ``(m, H, 2)`` of the points ``Xh (m, H, 3)`` of sites ``sel (m,)`` in their views (torch)."""
+        P = self.packed.index_select(0, self.sites.v[sel])[:, None]  # (m, 1, 22)
+        return project_packed(Xh, P)[0]
 
-    def best(self, sel: torch.Tensor, Xh: torch.Tensor, group: torch.Tensor, groups: int) -> torch.Tensor:
-        """``(groups,)`` the winning hypothesis of each scoring group (``group (m,)`` of the moved sites ``sel (m,)``
-        at ``Xh (m, H, 3)``); a group without a scored site keeps hypothesis ``H // 2``."""
-        H = Xh.shape[1]
+    def best(
+        self, sel: torch.Tensor, R: torch.Tensor | None, c: torch.Tensor, group: torch.Tensor, groups: int
+    ) -> torch.Tensor:
+        """``(groups,)`` the winning hypothesis of each scoring group: the sites ``sel (m,)`` of group ``group (m,)``
+        moved by its hypotheses ``X -> R X + c`` (``R (groups, H, 3, 3)`` or None for translations, ``c (groups, H,
+        3)``); a group without a scored site keeps hypothesis ``H // 2``."""
+        H = c.shape[1]
         if len(sel) == 0:
-            return torch.full((groups,), H // 2, dtype=torch.long, device=Xh.device)
-        s = self.sites
-        corners = None if self.corners is None else self.corners[sel]
-        resp, inside = mask_responses(
-            self.maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], corners, self.backend
-        )
-        resp = torch.where(inside, resp, torch.zeros_like(resp))
-        score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
+            return torch.full((groups,), H // 2, dtype=torch.long, device=c.device)
+        s, maps = self.sites, self.maps
+        if self.corners is None:  # the compiled kernel: no per-hypothesis tensors
+            score = hypothesis_scores_cpu(
+                self.X[sel], group, s.v[sel], s.image[sel], self.kernels[sel], self.packed, R, c, maps.flat,
+                maps.height, maps.width, maps.pad,
+            )
+        else:
+            Xs = self.X[sel][:, None, :]
+            Xh = (Xs if R is None else matvec(R[group], Xs)) + c[group]
+            resp, inside = mask_responses(maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel])
+            resp = torch.where(inside, resp, torch.zeros_like(resp))
+            score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
         scored = torch.zeros(groups, dtype=torch.bool, device=group.device).index_fill_(0, group, True)
         return torch.where(scored, score.argmax(dim=1), H // 2)
 
@@ -142,7 +149,7 @@ def _translate(search: _Search, shifts: torch.Tensor, dofs: torch.Tensor) -> Non
     """Search the root's position over ``shifts (B, H, 3)`` (world translations) with every site moved."""
     sel = torch.arange(len(search.sites), device=shifts.device)
     b = search.sites.b
-    best = search.best(sel, search.X[:, None, :] + shifts[b], b, search.B)
+    best = search.best(sel, None, shifts, b, search.B)
     p = shifts[torch.arange(search.B, device=shifts.device), best]
     search.pose[:, 0:3] = search.pose[:, 0:3] + p
     search.move(sel, b, None, p, dofs, torch.zeros_like(dofs))
@@ -166,8 +173,7 @@ def _rotate(
     R = _rodrigues(omega[:, :, None].expand(-1, -1, H, -1), angles).reshape(B * k, H, 3, 3)
     centre = centre.reshape(B * k, 3)
     group = search.sites.b[sel] * k + which  # (m,)
-    Xh = matvec(R[group], (search.X[sel] - centre[group])[:, None, :]) + centre[group][:, None]
-    best = search.best(sel, Xh, group, B * k)
+    best = search.best(sel, R, centre[:, None] - matvec(R, centre[:, None]), group, B * k)
     Rb = R[torch.arange(B * k, device=angles.device), best]  # (B k, 3, 3)
     search.move(sel, group, Rb, centre - matvec(Rb, centre), dofs, dof_group)
     return angles.reshape(B * k, H)[torch.arange(B * k, device=angles.device), best].reshape(B, k)
@@ -213,7 +219,7 @@ def coarse_search(
     """
     sk = skeleton
     down = downstream_dofs(sk, pose.device) if down is None else down
-    search = _Search(sk, table, maps, sites, pose, cfg.kernels)
+    search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
     if sk.root_dof == 6 and cfg.coarse_vertical_m > 0:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
+from suittrack import compiled
 from suittrack.errors import SuitTrackError
 
 __all__ = ["TrackerConfig"]
@@ -71,9 +72,9 @@ class TrackerConfig:
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
-        kernels: the mask responses' implementation: ``numba`` (the compiled CPU kernel of
-            :mod:`suittrack.edges.compiled`), ``torch`` (eager, any device) or ``auto`` (numba on the CPU where it
-            imports, torch elsewhere). Both give the same responses to float rounding.
+        kernels: the hot loops' implementation: ``numba`` (the compiled CPU kernel of
+            :mod:`suittrack.compiled`), ``torch`` (eager, any device) or ``auto`` (numba on the CPU where it
+            imports, torch elsewhere). Both give the same results to float rounding.
     """
 
     edge_mode: str = "binary"
@@ -136,8 +137,7 @@ class TrackerConfig:
             raise SuitTrackError(f"tracker.site_choice: expected 'strongest' or 'nearest', got {out.site_choice!r}")
         if out.prior not in ("constant_velocity", "none"):
             raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
-        if out.kernels not in ("auto", "torch", "numba"):
-            raise SuitTrackError(f"tracker.kernels: expected 'auto', 'torch' or 'numba', got {out.kernels!r}")
+        compiled.backend.check(out.kernels)
         if not isinstance(out.threads, int) or out.threads < 0:
             raise SuitTrackError(f"tracker.threads: expected an integer >= 0, got {out.threads!r}")
         if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:

@@ -37,6 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 import torch
 
+from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import Skeleton, transform_local_points
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
@@ -161,7 +162,7 @@ class Tracker:
         Returns:
             The frame's :class:`~suittrack.track.types.FrameResult`.
         """
-        with _threads(self.cfg.threads):
+        with _threads(self.cfg.threads), compiled.use(self.cfg.kernels):
             return self._step(state, images, valid)
 
     def _step(
@@ -264,7 +265,7 @@ class Tracker:
             if sites is not None:
                 prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
                 if state.maps is not None:
-                    prev = _responses(table, state.maps, prev_frames, sites, c.kernels)
+                    prev = _responses(table, state.maps, prev_frames, sites)
                 found.append(
                     (
                         sites,
@@ -280,7 +281,6 @@ class Tracker:
                             self.mask_threshold,
                             c.mu,
                             nearest=c.site_choice == "nearest",
-                            backend=c.kernels,
                         ),
                     )
                 )
@@ -303,8 +303,7 @@ class Tracker:
                                 c.mu,
                                 absolute=True,
                                 nearest=True,
-                                backend=c.kernels,
-                            ),
+                                ),
                         )
                     )
             if not found:
@@ -380,12 +379,11 @@ def _threads(count: int) -> Iterator[None]:
         cv2.setNumThreads(before[1])
 
 
-def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites, backend: str) -> torch.Tensor:
-    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``
-    (``backend`` of :func:`~suittrack.edges.moving_edges.mask_responses`)."""
+def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:
+    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``."""
     X = site_points(frames, sites.b, sites.seg, sites.local)
     pix, _, _ = table.cams.project_sites(X, sites.v)
-    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel, backend=backend)
+    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel)
     return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
 
 

@@ -1,10 +1,9 @@
-"""Compiled CPU kernel of the mask responses (numba), the fast path of :func:`~suittrack.edges.moving_edges.mask_responses`.
+"""Compiled CPU kernel of the mask responses, the fast path of :func:`~suittrack.edges.moving_edges.mask_responses`.
 
 The eager torch path gathers a ``(k + 1) x (k + 1)`` patch per candidate into a tensor of ``M C (k + 1)^2`` values
 and multiplies it by the four shifted masks: on a CPU most of its time goes into building and reading that tensor.
 The kernel here reads the same pixels in place, one candidate at a time, and returns the same responses (to float
-rounding). It runs on CPU tensors only; the tracker's ``kernels`` option picks it (``auto``: here when numba
-imports and the tensors are on the CPU, else the torch path, which also serves CUDA).
+rounding). It runs on CPU tensors only (:mod:`~suittrack.compiled.backend` decides).
 
 torch.compile (inductor) of the same computation was measured slower than eager on this kind of gather (2 cores:
 89 against 77 ms for 669 sites x 169 hypotheses), which is why the compiled path is a numba kernel.
@@ -17,55 +16,51 @@ import math
 import numpy as np
 import torch
 
-try:  # numba is a dependency, but the torch path must keep working where it cannot be imported
-    import numba
-except ImportError:  # pragma: no cover - exercised only without numba
-    numba = None
+from suittrack.compiled.backend import njit
 
-__all__ = ["available", "mask_responses_cpu"]
+__all__ = ["mask_responses_cpu", "response_at"]
 
 
-def available() -> bool:
-    """Whether the compiled kernel can run here (numba imports)."""
-    return numba is not None
+@njit
+def response_at(flat, base, wp, width, height, kernel, u, v):  # pragma: no cover - compiled
+    """The response of ``kernel (k, k)`` at pixel ``(u, v)`` of the padded map starting at ``flat[base]`` (``base``:
+    the image's offset plus ``(pad - k // 2)`` rows and columns), bilinear between the four surrounding pixels'
+    responses; ``u, v`` clamped to the image. Returns ``(response, inside)``."""
+    inside = (u >= 0) and (u <= width - 1) and (v >= 0) and (v <= height - 1)
+    u = min(max(u, 0.0), width - 1.0)
+    v = min(max(v, 0.0), height - 1.0)
+    x0 = math.floor(u)
+    y0 = math.floor(v)
+    fx = u - x0
+    fy = v - y0
+    s = base + int(y0) * wp + int(x0)
+    r00 = 0.0
+    r01 = 0.0
+    r10 = 0.0
+    r11 = 0.0
+    k = kernel.shape[0]
+    for i in range(k):
+        row = s + i * wp
+        for j in range(k):
+            w = kernel[i, j]
+            a = row + j
+            r00 += w * flat[a]
+            r01 += w * flat[a + 1]
+            r10 += w * flat[a + wp]
+            r11 += w * flat[a + wp + 1]
+    return (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11), inside
 
 
+@njit
 def _responses(flat, hp, wp, pad, width, height, image, positions, kernels, out, inside):  # pragma: no cover
-    """The kernel (compiled below; coverage cannot see inside it). Arrays as in :func:`mask_responses_cpu`."""
-    M, C = positions.shape[0], positions.shape[1]
-    k = kernels.shape[1]
-    r = k // 2
-    for m in range(M):
+    """The kernel of :func:`mask_responses_cpu` (arrays as there)."""
+    r = kernels.shape[1] // 2
+    for m in range(positions.shape[0]):
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
-        for c in range(C):
-            u = positions[m, c, 0]
-            v = positions[m, c, 1]
-            inside[m, c] = (u >= 0) and (u <= width - 1) and (v >= 0) and (v <= height - 1)
-            u = min(max(u, 0.0), width - 1.0)
-            v = min(max(v, 0.0), height - 1.0)
-            x0 = math.floor(u)
-            y0 = math.floor(v)
-            fx = u - x0
-            fy = v - y0
-            s = base + int(y0) * wp + int(x0)
-            r00 = 0.0
-            r01 = 0.0
-            r10 = 0.0
-            r11 = 0.0
-            for i in range(k):
-                row = s + i * wp
-                for j in range(k):
-                    w = kernels[m, i, j]
-                    a = row + j
-                    r00 += w * flat[a]
-                    r01 += w * flat[a + 1]
-                    r10 += w * flat[a + wp]
-                    r11 += w * flat[a + wp + 1]
-            out[m, c] = (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11)
-
-
-if numba is not None:
-    _responses = numba.njit(cache=True, nogil=True)(_responses)
+        for c in range(positions.shape[1]):
+            out[m, c], inside[m, c] = response_at(
+                flat, base, wp, width, height, kernels[m], positions[m, c, 0], positions[m, c, 1]
+            )
 
 
 def mask_responses_cpu(

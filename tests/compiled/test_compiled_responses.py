@@ -3,9 +3,9 @@
 import pytest
 import torch
 
-from suittrack.edges import compiled
+from suittrack import compiled
 from suittrack.edges.kernels import ridge_kernel_bank
-from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals, use_compiled
+from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
 from suittrack.errors import SuitTrackError
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
@@ -22,23 +22,33 @@ def test_numba_equals_torch(dtype):
     pos[0, 0] = torch.tensor([49.0, 39.0], dtype=dtype)
     pos[0, 1] = torch.tensor([0.0, 0.0], dtype=dtype)
     kernels = ridge_kernel_bank(72, 5, "grey", 2.0)[torch.randint(0, 72, (M,), generator=g)]
-    a, ia = mask_responses(maps, image, pos, kernels, backend="torch")
-    b, ib = mask_responses(maps, image, pos, kernels, backend="numba")
+    with compiled.use("torch"):
+        a, ia = mask_responses(maps, image, pos, kernels)
+    with compiled.use("numba"):
+        b, ib = mask_responses(maps, image, pos, kernels)
     assert torch.equal(ia, ib) and ia.any() and (~ia).any()
     assert b.dtype == a.dtype == torch.float32
     torch.testing.assert_close(b, a, atol=1e-6, rtol=1e-5)
     centres, normals = pos[:, 0], torch.nn.functional.normalize(torch.randn(M, 2, generator=g, dtype=dtype), dim=1)
     args = (maps, image, centres, normals, kernels, torch.full((M,), 4), 4, None, 0.05)
-    ra, rb = (search_along_normals(*args, backend=k) for k in ("torch", "numba"))
+    with compiled.use("torch"):
+        ra = search_along_normals(*args)
+    with compiled.use("numba"):
+        rb = search_along_normals(*args)
     assert torch.equal(ra.valid, rb.valid)
     torch.testing.assert_close(rb.offset[rb.valid], ra.offset[ra.valid], atol=1e-4, rtol=0)
 
 
 def test_backend_switch():
     cpu = torch.zeros(3)
-    assert use_compiled("auto", cpu) and use_compiled("numba", cpu) and not use_compiled("torch", cpu)
-    assert not use_compiled("auto", cpu.requires_grad_())
+    assert compiled.active(cpu)  # auto outside any use()
+    with compiled.use("torch"):
+        assert not compiled.active(cpu)
+        with compiled.use("numba"):
+            assert compiled.active(cpu)
+        assert not compiled.active(cpu)
+    assert not compiled.active(cpu, torch.zeros(2, requires_grad=True))
     with pytest.raises(SuitTrackError, match="tracker.kernels"):
-        use_compiled("fast", torch.zeros(3))
-    with pytest.raises(SuitTrackError, match="needs numba"):
-        use_compiled("numba", torch.zeros(3, requires_grad=True))
+        compiled.use("fast").__enter__()
+    with compiled.use("numba"), pytest.raises(SuitTrackError, match="CPU tensors without gradients"):
+        compiled.active(torch.zeros(3, requires_grad=True))

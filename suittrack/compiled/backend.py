@@ -1,0 +1,70 @@
+"""Which implementation the hot loops use: ``torch`` (eager, any device, differentiable), ``numba`` (the compiled CPU
+kernels of this package) or ``auto`` (numba for CPU tensors without gradients where numba imports, torch elsewhere).
+
+The choice is a context (:func:`use`), so that one tracker's ``tracker.kernels`` option applies to its frame step
+without being passed through every function; ``auto`` holds outside any :func:`use`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+from collections.abc import Iterator
+
+import torch
+
+from suittrack.errors import SuitTrackError
+
+try:  # numba is a dependency, but the torch path must keep working where it cannot be imported
+    import numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+__all__ = ["BACKENDS", "available", "use", "active", "njit"]
+
+BACKENDS = ("auto", "torch", "numba")
+_current: contextvars.ContextVar[str] = contextvars.ContextVar("suittrack_kernels", default="auto")
+
+
+def available() -> bool:
+    """Whether the compiled kernels can run here (numba imports)."""
+    return numba is not None
+
+
+def njit(fn):  # type: ignore[no-untyped-def]
+    """``numba.njit`` with the package's options (cached on disk, no GIL); the plain function without numba."""
+    return fn if numba is None else numba.njit(cache=True, nogil=True)(fn)
+
+
+def check(backend: str) -> str:
+    """``backend`` if it is one of :data:`BACKENDS`, else an error naming ``tracker.kernels``."""
+    if backend not in BACKENDS:
+        raise SuitTrackError(f"tracker.kernels: expected one of {list(BACKENDS)}, got {backend!r}")
+    if backend == "numba" and not available():
+        raise SuitTrackError("tracker.kernels: 'numba' needs the numba package (pip install numba), which is missing")
+    return backend
+
+
+@contextlib.contextmanager
+def use(backend: str) -> Iterator[None]:
+    """Run the enclosed code with ``backend`` (one of :data:`BACKENDS`)."""
+    token = _current.set(check(backend))
+    try:
+        yield
+    finally:
+        _current.reset(token)
+
+
+def active(*tensors: torch.Tensor) -> bool:
+    """Whether the compiled kernels apply to ``tensors`` under the current backend: all on the CPU and none needing
+    a gradient (under ``numba`` other tensors are an error: the kernels cannot run on them)."""
+    backend = _current.get()
+    if backend == "torch" or not available():
+        return False
+    fits = all(t.device.type == "cpu" and not t.requires_grad for t in tensors)
+    if backend == "numba" and not fits:
+        raise SuitTrackError(
+            "tracker.kernels: 'numba' runs on CPU tensors without gradients; use 'auto' or 'torch' for "
+            + ", ".join(sorted({f"{t.device.type}{' (grad)' if t.requires_grad else ''}" for t in tensors}))
+        )
+    return fits

@@ -1,0 +1,101 @@
+"""Compiled CPU kernels of the OpenCV projection (:mod:`suittrack.geometry.camera`), one point at a time.
+
+The torch code projects with some forty elementwise operations on ``(M,)`` columns; on a CPU with a few thousand
+points their dispatch costs more than their arithmetic. These kernels do the same arithmetic per point, reading the
+camera parameters packed by :meth:`~suittrack.geometry.camera.Cameras._packed` (``R`` rows, ``t``, ``fx, skew, cx,
+fy, cy``, ``k1, k2, p1, p2, k3``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from suittrack.compiled.backend import njit
+
+__all__ = ["project_points", "project_views"]
+
+
+@njit
+def _point(P, c, X0, X1, X2, pix, j, want_jac):  # pragma: no cover - compiled
+    """Project one point by camera row ``P[c]``: pixel into ``pix (2,)``, Jacobian into ``j (2, 3)``; returns z."""
+    xc = P[c, 0] * X0 + P[c, 1] * X1 + P[c, 2] * X2 + P[c, 9]
+    yc = P[c, 3] * X0 + P[c, 4] * X1 + P[c, 5] * X2 + P[c, 10]
+    z = P[c, 6] * X0 + P[c, 7] * X1 + P[c, 8] * X2 + P[c, 11]
+    fx, skew, cx, fy, cy = P[c, 12], P[c, 13], P[c, 14], P[c, 15], P[c, 16]
+    k1, k2, p1, p2, k3 = P[c, 17], P[c, 18], P[c, 19], P[c, 20], P[c, 21]
+    iz = 1.0 / z
+    x = xc * iz
+    y = yc * iz
+    r2 = x * x + y * y
+    rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xy = x * y
+    xd = x * rad + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
+    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
+    pix[0] = fx * xd + skew * yd + cx
+    pix[1] = fy * yd + cy
+    if want_jac:
+        drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+        a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
+        b = 2 * xy * drad + 2 * p1 * x + 2 * p2 * y
+        d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
+        for row in range(2):
+            u = fx * a + skew * b if row == 0 else fy * b
+            w = fx * b + skew * d if row == 0 else fy * d
+            cu, cw, cz = u * iz, w * iz, -(u * x + w * y) * iz
+            for k in range(3):
+                j[row, k] = cu * P[c, k] + cw * P[c, 3 + k] + cz * P[c, 6 + k]
+    return z
+
+
+@njit
+def _sites(P, X, view, pix, z, jac, want_jac):  # pragma: no cover - compiled
+    for m in range(X.shape[0]):
+        z[m] = _point(P, view[m], X[m, 0], X[m, 1], X[m, 2], pix[m], jac[m], want_jac)
+
+
+@njit
+def _views(P, X, pix, z):  # pragma: no cover - compiled
+    j = np.empty((2, 3), P.dtype)
+    for b in range(X.shape[0]):
+        for c in range(P.shape[0]):
+            for n in range(X.shape[1]):
+                z[b, c, n] = _point(P, c, X[b, n, 0], X[b, n, 1], X[b, n, 2], pix[b, c, n], j, False)
+
+
+def project_points(
+    packed: torch.Tensor, points: torch.Tensor, view: torch.Tensor, jacobian: bool = True
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """Points that each belong to one view.
+
+    Args:
+        packed: ``(V, 22)`` camera parameters; points: ``(M, 3)``; view: ``(M,)`` long.
+        jacobian: also return ``d pixel / d X``.
+
+    Returns:
+        Pixels ``(M, 2)``, depths ``(M,)`` and the Jacobian ``(M, 2, 3)`` (None without ``jacobian``).
+    """
+    M, dt = points.shape[0], points.dtype
+    pix, z = torch.empty(M, 2, dtype=dt), torch.empty(M, dtype=dt)
+    jac = torch.empty(M if jacobian else 1, 2, 3, dtype=dt)
+    P = np.ascontiguousarray(packed.detach().to(dt).numpy())
+    X = np.ascontiguousarray(points.detach().numpy())
+    _sites(P, X, np.ascontiguousarray(view.numpy()), pix.numpy(), z.numpy(), jac.numpy(), jacobian)
+    return pix, z, jac if jacobian else None
+
+
+def project_views(packed: torch.Tensor, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points projected into every view.
+
+    Args:
+        packed: ``(V, 22)``; points: ``(B, N, 3)``.
+
+    Returns:
+        Pixels ``(B, V, N, 2)`` and depths ``(B, V, N)``.
+    """
+    B, N, dt = points.shape[0], points.shape[1], points.dtype
+    V = packed.shape[0]
+    pix, z = torch.empty(B, V, N, 2, dtype=dt), torch.empty(B, V, N, dtype=dt)
+    P = np.ascontiguousarray(packed.detach().to(dt).numpy())
+    _views(P, np.ascontiguousarray(points.detach().numpy()), pix.numpy(), z.numpy())
+    return pix, z
