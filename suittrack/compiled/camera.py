@@ -17,50 +17,65 @@ __all__ = ["project_points", "project_views"]
 
 
 @njit
-def _point(P, c, X0, X1, X2, pix, j, want_jac):  # pragma: no cover - compiled
-    """Project one point by camera row ``P[c]``: pixel into ``pix (2,)``, Jacobian into ``j (2, 3)``; returns z."""
+def _normalised(P, c, X0, X1, X2):  # pragma: no cover - compiled
+    """Camera ``c``'s normalised coordinates ``(x, y)``, inverse depth ``1 / z`` and radial factor."""
     xc = P[c, 0] * X0 + P[c, 1] * X1 + P[c, 2] * X2 + P[c, 9]
     yc = P[c, 3] * X0 + P[c, 4] * X1 + P[c, 5] * X2 + P[c, 10]
     z = P[c, 6] * X0 + P[c, 7] * X1 + P[c, 8] * X2 + P[c, 11]
-    fx, skew, cx, fy, cy = P[c, 12], P[c, 13], P[c, 14], P[c, 15], P[c, 16]
-    k1, k2, p1, p2, k3 = P[c, 17], P[c, 18], P[c, 19], P[c, 20], P[c, 21]
     iz = 1.0 / z
-    x = xc * iz
-    y = yc * iz
+    return xc * iz, yc * iz, z, iz
+
+
+@njit
+def point(P, c, X0, X1, X2):  # pragma: no cover - compiled
+    """Pixel ``(u, v)`` and depth ``z`` of world point ``X`` in camera ``c`` of the packed rig ``P (V, 22)``."""
+    x, y, z, _ = _normalised(P, c, X0, X1, X2)
+    k1, k2, p1, p2, k3 = P[c, 17], P[c, 18], P[c, 19], P[c, 20], P[c, 21]
     r2 = x * x + y * y
     rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xy = x * y
-    xd = x * rad + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
-    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
-    pix[0] = fx * xd + skew * yd + cx
-    pix[1] = fy * yd + cy
-    if want_jac:
-        drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
-        a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
-        b = 2 * xy * drad + 2 * p1 * x + 2 * p2 * y
-        d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
-        for row in range(2):
-            u = fx * a + skew * b if row == 0 else fy * b
-            w = fx * b + skew * d if row == 0 else fy * d
-            cu, cw, cz = u * iz, w * iz, -(u * x + w * y) * iz
-            for k in range(3):
-                j[row, k] = cu * P[c, k] + cw * P[c, 3 + k] + cz * P[c, 6 + k]
-    return z
+    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return P[c, 12] * xd + P[c, 13] * yd + P[c, 14], P[c, 15] * yd + P[c, 16], z
+
+
+@njit
+def point_jacobian(P, c, X0, X1, X2, j):  # pragma: no cover - compiled
+    """:func:`point` and ``d pixel / d X`` written into ``j (2, 3)``."""
+    u, v, z = point(P, c, X0, X1, X2)
+    x, y, _, iz = _normalised(P, c, X0, X1, X2)
+    fx, skew, fy = P[c, 12], P[c, 13], P[c, 15]
+    k1, k2, p1, p2, k3 = P[c, 17], P[c, 18], P[c, 19], P[c, 20], P[c, 21]
+    r2 = x * x + y * y
+    rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
+    b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
+    d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
+    for row in range(2):
+        du = fx * a + skew * b if row == 0 else fy * b
+        dw = fx * b + skew * d if row == 0 else fy * d
+        cu, cw, cz = du * iz, dw * iz, -(du * x + dw * y) * iz
+        for k in range(3):
+            j[row, k] = cu * P[c, k] + cw * P[c, 3 + k] + cz * P[c, 6 + k]
+    return u, v, z
 
 
 @njit
 def _sites(P, X, view, pix, z, jac, want_jac):  # pragma: no cover - compiled
     for m in range(X.shape[0]):
-        z[m] = _point(P, view[m], X[m, 0], X[m, 1], X[m, 2], pix[m], jac[m], want_jac)
+        if want_jac:
+            u, v, w = point_jacobian(P, view[m], X[m, 0], X[m, 1], X[m, 2], jac[m])
+        else:
+            u, v, w = point(P, view[m], X[m, 0], X[m, 1], X[m, 2])
+        pix[m, 0], pix[m, 1], z[m] = u, v, w
 
 
 @njit
 def _views(P, X, pix, z):  # pragma: no cover - compiled
-    j = np.empty((2, 3), P.dtype)
     for b in range(X.shape[0]):
         for c in range(P.shape[0]):
             for n in range(X.shape[1]):
-                z[b, c, n] = _point(P, c, X[b, n, 0], X[b, n, 1], X[b, n, 2], pix[b, c, n], j, False)
+                pix[b, c, n, 0], pix[b, c, n, 1], z[b, c, n] = point(P, c, X[b, n, 0], X[b, n, 1], X[b, n, 2])
 
 
 def project_points(

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from suittrack.compiled.backend import njit
-from suittrack.compiled.camera import _point
+from suittrack.compiled.camera import point
 from suittrack.compiled.responses import response_at
 
 __all__ = ["hypothesis_scores_cpu"]
@@ -18,12 +18,11 @@ __all__ = ["hypothesis_scores_cpu"]
 def _scores(X, group, view, image, kernels, P, A, c, rotate, flat, hp, wp, pad, width, height,
             out):  # pragma: no cover - compiled
     r = kernels.shape[1] // 2
-    pix = np.empty(2, P.dtype)
-    jac = np.empty((2, 3), P.dtype)
     for m in range(X.shape[0]):
         g, cam = group[m], view[m]
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
         x0, x1, x2 = X[m, 0], X[m, 1], X[m, 2]
+        kernel = kernels[m]
         for h in range(c.shape[1]):
             if rotate:
                 R = A[g, h]
@@ -32,8 +31,8 @@ def _scores(X, group, view, image, kernels, P, A, c, rotate, flat, hp, wp, pad, 
                 y2 = R[2, 0] * x0 + R[2, 1] * x1 + R[2, 2] * x2 + c[g, h, 2]
             else:
                 y0, y1, y2 = x0 + c[g, h, 0], x1 + c[g, h, 1], x2 + c[g, h, 2]
-            _point(P, cam, y0, y1, y2, pix, jac, False)
-            resp, inside = response_at(flat, base, wp, width, height, kernels[m], pix[0], pix[1])
+            u, v, _ = point(P, cam, y0, y1, y2)
+            resp, inside = response_at(flat, base, wp, width, height, kernel, u, v)
             if inside:
                 out[g, h] += resp
 

@@ -57,9 +57,10 @@ def _responses(flat, hp, wp, pad, width, height, image, positions, kernels, out,
     r = kernels.shape[1] // 2
     for m in range(positions.shape[0]):
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
+        kernel = kernels[m]
         for c in range(positions.shape[1]):
             out[m, c], inside[m, c] = response_at(
-                flat, base, wp, width, height, kernels[m], positions[m, c, 0], positions[m, c, 1]
+                flat, base, wp, width, height, kernel, positions[m, c, 0], positions[m, c, 1]
             )
 
 

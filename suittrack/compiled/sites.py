@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from suittrack.compiled.backend import njit
-from suittrack.compiled.camera import _point
+from suittrack.compiled.camera import point, point_jacobian
 
 __all__ = ["candidates_cpu"]
 
@@ -19,15 +19,14 @@ __all__ = ["candidates_cpu"]
 def _candidates(frames, b, v, n, local, tangent, neighbours, segment, P, fraction, max_range, min_spacing,
                 orientations, pix, normal, orient, rng):  # pragma: no cover - compiled
     jac = np.empty((2, 3), P.dtype)
-    nb_pix = np.empty(2, P.dtype)
-    nb_jac = np.empty((2, 3), P.dtype)
     X = np.empty(3, P.dtype)
     for k in range(b.shape[0]):
         s, i, c = segment[n[k]], n[k], v[k]
         F = frames[b[k], s]
         for r in range(3):
             X[r] = F[r, 0] * local[i, 0] + F[r, 1] * local[i, 1] + F[r, 2] * local[i, 2] + F[r, 3]
-        _point(P, c, X[0], X[1], X[2], pix[k], jac, True)
+        pu, pv, _ = point_jacobian(P, c, X[0], X[1], X[2], jac)
+        pix[k, 0], pix[k, 1] = pu, pv
         tw0 = F[0, 0] * tangent[i, 0] + F[0, 1] * tangent[i, 1] + F[0, 2] * tangent[i, 2]
         tw1 = F[1, 0] * tangent[i, 0] + F[1, 1] * tangent[i, 1] + F[1, 2] * tangent[i, 2]
         tw2 = F[2, 0] * tangent[i, 0] + F[2, 1] * tangent[i, 1] + F[2, 2] * tangent[i, 2]
@@ -44,8 +43,8 @@ def _candidates(frames, b, v, n, local, tangent, neighbours, segment, P, fractio
             for r in range(3):
                 X[r] = (F[r, 0] * neighbours[i, q, 0] + F[r, 1] * neighbours[i, q, 1]
                         + F[r, 2] * neighbours[i, q, 2] + F[r, 3])
-            _point(P, c, X[0], X[1], X[2], nb_pix, nb_jac, False)
-            spacing = min(spacing, abs((nb_pix[0] - pix[k, 0]) * nx + (nb_pix[1] - pix[k, 1]) * ny))
+            qu, qv, _ = point(P, c, X[0], X[1], X[2])
+            spacing = min(spacing, abs((qu - pu) * nx + (qv - pv) * ny))
         rng[k] = min(math.floor(fraction * spacing), max_range) if spacing >= min_spacing else 0
 
 
