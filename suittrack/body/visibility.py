@@ -47,9 +47,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import Suit
+from suittrack.compiled.visibility import occluded_cpu
 from suittrack.errors import SuitTrackError
 
 __all__ = ["ShapeTable", "ray_hits", "site_visibility", "visible_points"]
@@ -391,7 +393,12 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
         if candidates is not None:
             facing = facing & _flatten_batch(candidates, batch, 2)
         max_u = 1.0 - eps / length.clamp_min(torch.finfo(dtype).tiny)
-        occluded = _occlusion(shapes.like(frames), _flatten_batch(frames, batch, 3), C, X, ray, length, max_u, facing)
+        flat_frames = _flatten_batch(frames, batch, 3)
+        if compiled.active(flat_frames, X):
+            X_rows = _flatten_batch(points.to(dtype), batch, 2)  # (F, N, 3)
+            occluded = occluded_cpu(shapes.like(frames), flat_frames, C, X_rows, facing, max_u, _CULL_MARGIN)
+        else:
+            occluded = _occlusion(shapes.like(frames), flat_frames, C, X, ray, length, max_u, facing)
         return (facing & ~occluded).view(*batch, v, n)
 
 

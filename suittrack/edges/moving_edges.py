@@ -41,6 +41,12 @@ class PaddedMaps:
     pad: int
 
     @classmethod
+    def from_padded(cls, maps: torch.Tensor, pad: int) -> "PaddedMaps":
+        """``maps``: ``(*, H + 2 pad, W + 2 pad)`` float edge maps already zero-padded by ``pad``."""
+        hp, wp = maps.shape[-2:]
+        return cls(maps.reshape(-1), hp - 2 * pad, wp - 2 * pad, pad)
+
+    @classmethod
     def from_maps(cls, maps: torch.Tensor, pad: int = 3) -> "PaddedMaps":
         """``maps``: ``(*, H, W)`` float edge maps (leading dims are flattened into the image index)."""
         h, w = maps.shape[-2:]

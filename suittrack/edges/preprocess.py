@@ -46,7 +46,7 @@ def body_rois(pixels: torch.Tensor, valid: torch.Tensor, sizes: torch.Tensor, ma
 
 
 def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", threshold: float = 150.0,
-              blur_px: float = 0.0) -> np.ndarray:
+              blur_px: float = 0.0, pad: int = 0) -> np.ndarray:
     """Edge maps of one frame's views.
 
     Args:
@@ -56,9 +56,11 @@ def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", thresh
         threshold: grey level separating the white lines from the black suit (binary mode).
         blur_px: Gaussian blur sigma of the grey mode (0: none). Blurring by about half the grid's spacing
             averages the grid away and leaves the segments' outlines.
+        pad: zero border added on every side (the maps are written straight into it, as
+            :class:`~suittrack.edges.moving_edges.PaddedMaps` reads them).
 
     Returns:
-        ``(*, H, W)`` float32 maps, 0 outside the boxes.
+        ``(*, H + 2 pad, W + 2 pad)`` float32 maps, 0 outside the boxes.
     """
     if mode not in ("binary", "grey"):
         raise SuitTrackError(f"tracker.edge_mode: expected 'binary' or 'grey', got {mode!r}")
@@ -68,16 +70,20 @@ def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", thresh
     lead = images.shape[:-2]
     flat = images.reshape(-1, *images.shape[-2:])
     boxes = np.asarray(rois).reshape(-1, 4)
-    out = np.zeros(flat.shape, np.float32)
+    h, w = flat.shape[-2:]
+    out = np.zeros((flat.shape[0], h + 2 * pad, w + 2 * pad), np.float32)
     for i, (img, (x0, y0, x1, y1)) in enumerate(zip(flat, boxes)):
         if x1 <= x0 or y1 <= y0:
             continue
         crop = img[y0:y1, x0:x1]
+        dst = out[i, pad + y0:pad + y1, pad + x0:pad + x1]
         if mode == "binary":
             _, binary = cv2.threshold(crop, threshold, 255, cv2.THRESH_BINARY)
-            out[i, y0:y1, x0:x1] = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN) / 255.0
+            thin = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN)
+            np.multiply(thin, np.float32(1 / 255.0), out=dst, casting="unsafe")
         elif blur_px > 0:
-            out[i, y0:y1, x0:x1] = cv2.GaussianBlur(crop.astype(np.float32), (0, 0), blur_px) / 255.0
+            cv2.GaussianBlur(crop.astype(np.float32), (0, 0), blur_px, dst=dst)
+            dst *= np.float32(1 / 255.0)
         else:
-            out[i, y0:y1, x0:x1] = crop / 255.0
-    return out.reshape(*lead, *images.shape[-2:])
+            np.multiply(crop, np.float32(1 / 255.0), out=dst, casting="unsafe")
+    return out.reshape(*lead, h + 2 * pad, w + 2 * pad)

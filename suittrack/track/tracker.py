@@ -236,10 +236,10 @@ class Tracker:
             rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
         frame = images.cpu().numpy()
         pad = c.mask_size // 2 + 2
-        padded = lambda a: PaddedMaps.from_maps(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
-        fine = padded(edge_maps(frame, rois, c.edge_mode, c.threshold))
-        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse_blur_px)) if c.coarse_search else None
-        grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outline_blur_px)) if c.outlines else None
+        padded = lambda a: PaddedMaps.from_padded(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
+        fine = padded(edge_maps(frame, rois, c.edge_mode, c.threshold, pad=pad))
+        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse_blur_px, pad=pad)) if c.coarse_search else None
+        grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outline_blur_px, pad=pad)) if c.outlines else None
         return _FrameMaps(fine, score, grey)
 
     def _rounds(

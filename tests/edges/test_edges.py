@@ -95,3 +95,15 @@ def test_body_rois():
     valid = torch.tensor([[True, True, False]])
     box = body_rois(pix, valid, torch.tensor([[640, 480]]), margin=5)
     assert box.tolist() == [[5, 15, 56, 36]]
+
+
+def test_edge_maps_written_padded():
+    img = (np.random.default_rng(0).random((2, 30, 40)) * 255).astype(np.uint8)
+    rois = np.array([[5, 3, 35, 28], [0, 0, 40, 30]])
+    for mode, kw in (("binary", {}), ("grey", {"blur_px": 1.5}), ("grey", {})):
+        plain = edge_maps(img, rois, mode, **kw)
+        padded = edge_maps(img, rois, mode, pad=4, **kw)
+        assert padded.shape == (2, 38, 48) and not padded[:, :4].any() and not padded[:, :, -4:].any()
+        np.testing.assert_array_equal(padded[:, 4:-4, 4:-4], plain)
+        maps = PaddedMaps.from_padded(torch.from_numpy(padded), 4)
+        assert torch.equal(maps.flat, PaddedMaps.from_maps(torch.from_numpy(plain), 4).flat)
