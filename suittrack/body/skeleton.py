@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from suittrack import compiled
+from suittrack.compiled.skeleton import apply_update_cpu, transforms_and_twists_cpu
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import make_transform, matvec, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
 
@@ -244,6 +246,10 @@ class Skeleton:
         Returns:
             ``(*, S, 4, 4)`` world-from-local transforms and ``(*, D, 6)`` spatial twists.
         """
+        if compiled.active(pose):
+            self.check_pose(pose)
+            F, tw = transforms_and_twists_cpu(self, pose.reshape(-1, self.num_dofs))
+            return F.reshape(*pose.shape[:-1], *F.shape[1:]), tw.reshape(*pose.shape[:-1], *tw.shape[1:])
         chains, twists = self._chain(pose, with_twists=True)
         return chains @ self._tensors(pose.dtype, pose.device)["frames"], twists
 
@@ -300,6 +306,9 @@ class Skeleton:
         Returns:
             ``(*, D)`` the new pose.
         """
+        if compiled.active(pose, delta) and pose.shape == delta.shape:
+            return apply_update_cpu(self, pose.reshape(-1, self.num_dofs), delta.reshape(-1, self.num_dofs),
+                                    clamp).reshape(pose.shape)
         out = pose + delta
         if self.root_dof == 6:
             G = se3_exp(delta[..., :6]) @ make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
@@ -318,6 +327,10 @@ class Skeleton:
         Returns:
             ``(*, S, 4, 4)`` world-from-local transforms.
         """
+        if compiled.active(pose):
+            self.check_pose(pose)
+            F = transforms_and_twists_cpu(self, pose.reshape(-1, self.num_dofs), twists=False)[0]
+            return F.reshape(*pose.shape[:-1], *F.shape[1:])
         return self.chain_transforms(pose) @ self._tensors(pose.dtype, pose.device)["frames"]
 
     def point_positions(self, pose: torch.Tensor) -> torch.Tensor:

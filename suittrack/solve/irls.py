@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import torch
 
+from suittrack import compiled
+from suittrack.compiled.solver import normal_equations_cpu
+
 __all__ = ["tukey_weights", "grouped_median", "damped_step"]
 
 TUKEY_C = 4.6851
@@ -78,13 +81,16 @@ def damped_step(jac: torch.Tensor, residuals: torch.Tensor, weights: torch.Tenso
     w = weights.double()
     r = residuals.double()
     D = J.shape[1]
-    A = torch.zeros(groups, D, D, dtype=torch.float64, device=J.device)
-    g = torch.zeros(groups, D, dtype=torch.float64, device=J.device)
-    wJ = J * w[:, None]
     if groups == 1:  # one problem: plain products, no (M, D, D) outer products
+        wJ = J * w[:, None]
         A = (wJ.T @ J)[None]
         g = (wJ.T @ r)[None]
+    elif compiled.active(J):
+        A, g = normal_equations_cpu(J, r, w, group, groups)
     else:
+        wJ = J * w[:, None]
+        A = torch.zeros(groups, D, D, dtype=torch.float64, device=J.device)
+        g = torch.zeros(groups, D, dtype=torch.float64, device=J.device)
         A.index_add_(0, group, wJ[:, :, None] * J[:, None, :])
         g.index_add_(0, group, wJ * r[:, None])
     if prior_weight is not None:

@@ -8,7 +8,9 @@ from dataclasses import dataclass
 
 import torch
 
+from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
+from suittrack.compiled.solver import residual_rows_cpu
 from suittrack.geometry.se3 import matvec
 from suittrack.solve.irls import damped_step, tukey_weights
 from suittrack.track.config import TrackerConfig
@@ -66,20 +68,28 @@ def residual_jacobian(
 
 
 def _residuals(
-    skeleton: Skeleton,
-    table: SiteTable,
-    m: Matches,
-    chain: tuple[torch.Tensor, torch.Tensor],
-    cfg: TrackerConfig,
-    B: int,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Normal residuals ``r (M,)``, robust weights ``w (M,)``, scales ``(B,)``, world points and pixel Jacobians."""
-    frames, _ = chain
+    table: SiteTable, m: Matches, chain: tuple[torch.Tensor, torch.Tensor], mask: torch.Tensor | None, jacobian: bool
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Normal residuals ``r (M,)`` at the chain's pose and, with ``jacobian``, their Jacobian ``(M, D)``
+    (``mask (M, D)``: the coordinates that move each match's segment)."""
+    frames, twists = chain
+    if compiled.active(frames, m.local):
+        return residual_rows_cpu(
+            frames, twists, m.b, m.v, m.seg, m.local, m.normal, m.target, table.cams._packed(), table.dof_mask,
+            jacobian,
+        )
     X = site_points(frames, m.b, m.seg, m.local)
     pix, _, Jp = table.cams.project_sites(X, m.v)
     r = ((pix - m.target) * m.normal).sum(-1)
+    if not jacobian or mask is None:
+        return r, None
+    return r, residual_jacobian(twists, m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
+
+
+def _weights(r: torch.Tensor, m: Matches, cfg: TrackerConfig, B: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Robust weights ``(M,)`` (ones without ``robust``) and scales ``(B,)`` of residuals ``r (M,)``."""
     w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.min_sigma_px)
-    return r, (w if cfg.robust else torch.ones_like(r)), sigma, X, Jp
+    return (w if cfg.robust else torch.ones_like(r)), sigma
 
 
 def gauss_newton(
@@ -107,8 +117,8 @@ def gauss_newton(
     prior_w[:root] = 0.0
     for it in range(c.gn_iters):
         chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
-        r, w, _, X, Jp = _residuals(sk, table, m, chain, c, B)
-        Jr = residual_jacobian(chain[1], m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
+        r, Jr = _residuals(table, m, chain, mask, True)
+        w, _ = _weights(r, m, c, B)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
         delta, _ = damped_step(
@@ -122,7 +132,8 @@ def gauss_newton(
 def measure(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, cfg: TrackerConfig) -> RoundStats:
     """The statistics of the residuals of the matches ``m`` at ``pose (B, D)`` (for the failure test)."""
     B = pose.shape[0]
-    r, w, sigma, _, _ = _residuals(skeleton, table, m, skeleton.segment_transforms_and_twists(pose), cfg, B)
+    r, _ = _residuals(table, m, skeleton.segment_transforms_and_twists(pose), None, False)
+    w, sigma = _weights(r, m, cfg, B)
     zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
     good = zeros.index_add(0, m.b, (w > 0).to(pose.dtype))
     wsum = zeros.index_add(0, m.b, w)
