@@ -1,12 +1,14 @@
 """Hydra entry points of the library: ``suittrack-track`` (track a dataset folder, evaluate, plot, overlay),
 ``suittrack-acquire`` (the suit model from a capture of the calibration pose), ``suittrack-export`` (a tracker
-output folder as BVH, TRC, CSV or calibration TOML, :mod:`suittrack.io.export`) and ``suittrack-view`` (a tracker
+output folder as BVH, TRC, C3D, CSV, OpenSim marker set or calibration TOML, gaps filled and filtered on request,
+:mod:`suittrack.io.export`) and ``suittrack-view`` (a tracker
 output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer`; needs ``suittrack[viewer]``).
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
-    suittrack-export run=DIR [format=bvh|trc|csv|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR] [model=<body.json>]
-                     [bvh_units=m|cm]
+    suittrack-export run=DIR [format=bvh|trc|c3d|csv|markerset|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR]
+                     [model=<body.json>] [bvh_units=m|cm] [c3d_units=mm|m] [fill_gaps_max_frames=N]
+                     [fill_method=linear|cubic] [filter.cutoff_hz=HZ] [filter.order=4]
     suittrack-view run=DIR [data=DIR] [save=FILE.rrd] [spawn=auto|true|false] [frames=N|[start,stop]] [stride=K]
                    [images=true] [downscale=1] [jpeg_quality=null]
 
@@ -332,16 +334,19 @@ def main_acquire(cfg: DictConfig) -> None:
 
 @hydra_entry("export")
 def main_export(cfg: DictConfig) -> None:
-    from suittrack.io.export import export_run
+    from suittrack.io.export import export
 
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     formats = cfg.format if isinstance(cfg.format, str) else list(OmegaConf.to_container(cfg.format))
     opt = lambda v: None if v is None else str(v)  # noqa: E731
-    paths = export_run(str(cfg.run), formats, opt(cfg.out), opt(cfg.data), opt(cfg.model), str(cfg.bvh_units),
-                       bool(cfg.overwrite))
-    print("wrote " + ", ".join(str(p) for p in paths))
+    options = OmegaConf.to_container(cfg, resolve=True)
+    post = {k: options[k] for k in ("fill_gaps_max_frames", "fill_method", "filter")}
+    res = export(str(cfg.run), formats, opt(cfg.out), opt(cfg.data), opt(cfg.model), str(cfg.bvh_units),
+                 bool(cfg.overwrite), post, str(cfg.c3d_units))
+    print("wrote " + ", ".join(str(p) for p in [*res.files.values(), *res.sidecars])
+          + (f"; {res.report.summary()}" if res.report is not None else ""))
 
 
 @hydra_entry("view")

@@ -42,6 +42,8 @@ __all__ = [
     "is_output_of",
     "os_error_line",
     "remove_stale_temporaries",
+    "tmp_sibling",
+    "write_text_atomic",
 ]
 
 MARKER = ".suittrack-output.json"
@@ -180,6 +182,30 @@ def check_output_file(
                 f"out={out}: exists and is not a {format_prefix.rstrip('/')} file; refusing to replace it"
             )
     return out
+
+
+def tmp_sibling(path: str | os.PathLike) -> Path:
+    """The hidden temporary name a file is written under before it is renamed into place:
+    ``.<stem>.tmp-<pid><suffix>`` beside it (the extension kept, for writers that insist on theirs)."""
+    path = Path(path)
+    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to a temporary sibling (:func:`tmp_sibling`) and rename it to ``path``; no partial file is ever
+    left under either name.
+
+    Returns:
+        ``path``.
+    """
+    path = Path(path)
+    tmp = tmp_sibling(path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def _pid_running(pid: int) -> bool:
