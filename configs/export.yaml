@@ -3,7 +3,7 @@
 #   suittrack-export run=outputs/walk format=bvh
 #   suittrack-export run=outputs/walk format=[bvh,trc,c3d,csv,markerset,toml] out=outputs/walk/exports
 #   suittrack-export run=outputs/walk format=[trc,c3d] fill_gaps_max_frames=5 filter.cutoff_hz=6
-# Lost frames are gaps (TRC: empty fields, CSV: NaN, C3D: residual -1); the BVH gets interpolated poses and
+# Lost frames are gaps (TRC and CSV: NaN, C3D: residual -1); the BVH gets interpolated poses and
 # poses.filled.json listing them. Filling and filtering apply to the exports only (poses.npz stays raw) and are
 # recorded in the run folder's run.json under "exports".
 defaults:

@@ -8,7 +8,7 @@ One module per format: :mod:`~suittrack.io.bvh`, :mod:`~suittrack.io.trc`, :mod:
 :mod:`~suittrack.io.table` (CSV), :mod:`~suittrack.io.markerset`; their axes and units are stated there (TRC in
 Pose2Sim's Y-up axes, C3D and CSV in our Z-up world, BVH Y-up as Blender imports it).
 
-Lost frames are gaps (:mod:`suittrack.io.postprocess`): empty fields in the TRC, ``NaN`` in the CSV, residual -1 in
+Lost frames are gaps (:mod:`suittrack.io.postprocess`): ``NaN`` in the TRC and the CSV, residual -1 in
 the C3D; the BVH, which cannot hold gaps, gets interpolated poses and a sidecar ``poses.filled.json`` listing them.
 Gap filling (``fill_gaps_max_frames``) and the zero-phase low-pass filter (``filter.cutoff_hz``) are applied here,
 at export time, and never to ``poses.npz`` (why: :mod:`suittrack.io.postprocess`); what each exported file went

@@ -7,9 +7,11 @@ permutation, a proper rotation), in metres, so our TRC and one that Pose2Sim tri
 kinematics. The marker names are the joint names, those of the OpenSim marker set
 :mod:`suittrack.io.markerset` writes.
 
-Gaps. A frame without data (lost by the tracker and not filled) has empty coordinate fields, as pandas writes NaN
-in Pose2Sim's ``make_trc``: OpenSim's ``TRCFileAdapter`` (``TimeSeriesTableVec3``, ``MarkerData``) and Pose2Sim's
-readers take them as NaN, and OpenSim's inverse kinematics leaves such a marker out of that frame.
+Gaps. A frame without data (lost by the tracker and not filled) has ``NaN`` in its coordinate fields. Not empty
+fields (what pandas writes for NaN in Pose2Sim's ``make_trc``): OpenSim's ``TRCFileAdapter`` (``TimeSeriesTableVec3``,
+``MarkerData``, the IK tool's reader) takes an empty field between two tabs as NaN but drops the trailing ones, and
+refuses a row whose last marker is missing ("Unexpected number of columns"); ``NaN`` it reads as NaN everywhere,
+as do Pose2Sim's readers (pandas). OpenSim's inverse kinematics leaves a NaN marker out of that frame.
 """
 
 from __future__ import annotations
@@ -47,8 +49,8 @@ def trc_text(joints: np.ndarray, names: Sequence[str], fps: float, file_name: st
     Header (tab-separated): ``PathFileType 4 (X/Y/Z) <file name>``; ``DataRate CameraRate NumFrames NumMarkers Units
     OrigDataRate OrigDataStartFrame OrigNumFrames``; their values (``Units`` = ``m``, frames ``0`` to ``T``);
     ``Frame# Time <name> "" "" ...``; ``"" "" X1 Y1 Z1 X2 ...``; then one row per frame: the frame index (from 0),
-    the time ``frame / fps`` and the coordinates in Pose2Sim's Y-up axes (:data:`TRC_FROM_WORLD`), metres; empty
-    fields where a coordinate is NaN (a gap).
+    the time ``frame / fps`` and the coordinates in Pose2Sim's Y-up axes (:data:`TRC_FROM_WORLD`), metres; ``NaN``
+    where a coordinate is not finite (a gap).
 
     Args:
         joints: ``(T, J, 3)`` world positions, metres; NaN at the gaps.
@@ -69,7 +71,7 @@ def trc_text(joints: np.ndarray, names: Sequence[str], fps: float, file_name: st
              "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(J)) + "\t"]
     xyz = (joints @ TRC_FROM_WORLD.T).reshape(T, 3 * J)
     for t in range(T):
-        values = "\t".join(f"{v:.6f}" if np.isfinite(v) else "" for v in xyz[t])
+        values = "\t".join(f"{v:.6f}" if np.isfinite(v) else "NaN" for v in xyz[t])
         lines.append(f"{t}\t{t / fps:.6f}\t{values}")
     return "\n".join(lines) + "\n"
 

@@ -36,7 +36,7 @@ def test_lost_frames_are_gaps_in_trc_csv_and_c3d(lossy_run):
     run = load_run(lossy_run)
     T, J = run.num_frames, len(run.joint_names)
     ok = np.setdiff1d(np.arange(T), LOST)
-    # TRC: empty fields, NaN to numpy (and to OpenSim and Pose2Sim: tests/io/test_trc.py)
+    # TRC: NaN (read by OpenSim: tests/io/test_trc.py)
     xyz = np.genfromtxt(files["trc"], skip_header=5, delimiter="\t")[:, 2:].reshape(T, J, 3)
     assert np.isnan(xyz[LOST]).all() and np.isfinite(xyz[ok]).all()
     np.testing.assert_allclose(xyz[ok], run.joints[ok] @ TRC_FROM_WORLD.T, atol=6e-7)
@@ -217,19 +217,30 @@ def test_app_bad_run_folder(run_dir, case, needle):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["format=fbx"], "error: format=fbx: expected one or more of bvh, trc, c3d, csv, markerset, toml"),
+    (["format=[trc,fbx]"], "error: format=fbx: expected one or more of bvh, trc, c3d, csv, markerset, toml"),
     (["format=trc", "filter.cutoff_hz=13"], "error: filter.cutoff_hz=13: expected a frequency below the Nyquist "
                                              "frequency 12.5 Hz of this run (25 fps)"),
-    (["format=trc", "filter.cutoff_hz=-1"], "error: filter.cutoff_hz=-1"),
-    (["format=trc", "filter.order=0"], "error: filter.order=0: expected an integer from 1 to 10"),
-    (["format=trc", "fill_gaps_max_frames=-2"], "error: fill_gaps_max_frames=-2: expected an integer >= 0"),
-    (["format=trc", "fill_method=spline"], "error: fill_method=spline: expected one of linear, cubic"),
-    (["format=c3d", "c3d_units=inch"], "error: c3d_units=inch: expected one of mm, m"),
 ])
 def test_app_bad_options(run_dir, args, needle):
     res = run_export(f"run={run_dir}", *args)
     lines = [x for x in res.stderr.splitlines() if x.strip()]
     assert res.returncode != 0 and len(lines) == 1 and lines[0].startswith(needle), res.stderr
+    assert not [p for p in run_dir.iterdir() if p.suffix == ".trc" or ".tmp-" in p.name]
+
+
+@pytest.mark.parametrize("options, needle", [
+    ({"post": {"filter": {"cutoff_hz": 12.5}}}, "filter.cutoff_hz=12.5: expected a frequency below the Nyquist"),
+    ({"post": {"filter": {"cutoff_hz": -1}}}, "filter.cutoff_hz=-1: expected a frequency in Hz > 0, or null"),
+    ({"post": {"filter": {"order": 0}}}, "filter.order=0: expected an integer from 1 to 10"),
+    ({"post": {"filter": {"cutof_hz": 6}}}, "filter.cutof_hz: not an option"),
+    ({"post": {"fill_gaps_max_frames": -2}}, "fill_gaps_max_frames=-2: expected an integer >= 0"),
+    ({"post": {"fill_method": "spline"}}, "fill_method=spline: expected one of linear, cubic"),
+    ({"c3d_units": "inch"}, "c3d_units=inch: expected one of mm, m"),
+])
+def test_bad_options(run_dir, options, needle):
+    with pytest.raises(SuitTrackError) as exc:
+        export(run_dir, ["trc", "c3d"], **options)
+    assert str(exc.value).startswith(needle) and "\n" not in str(exc.value)
     assert not [p for p in run_dir.iterdir() if p.suffix in (".trc", ".c3d") or ".tmp-" in p.name]
 
 
