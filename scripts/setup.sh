@@ -28,4 +28,5 @@ fi
 .venv/bin/python -m pip install -q torch==2.13.0
 .venv/bin/python -m pip install -q -e ".[dev,motions]"
 .venv/bin/python -m pip install -q --no-deps aniposelib==0.8.0 && .venv/bin/python -m pip install -q numba toml pandas "numpy==$(.venv/bin/python -c 'import numpy; print(numpy.__version__)')" || echo "warning: aniposelib not installed; tests/acquire/test_triangulation_vs_aniposelib.py will be skipped" >&2  # dev only; --no-deps: it requires opencv-contrib-python (clashes with our -headless) and jax; numpy is kept as installed
+.venv/bin/python -m pip install -q "opensim>=4.6" || echo "warning: opensim not installed (no wheel for this Python or platform); the OpenSim checks of tests/io/test_trc.py and test_markerset.py will be skipped" >&2  # dev only
 touch .venv/.installed

@@ -3,6 +3,8 @@ the sidecar that lists them."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch

@@ -25,7 +25,7 @@ from suittrack.body.model import save_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.io.export import TRC_FROM_WORLD, export, export_run, load_run, run_body
-from tests.io.conftest import FPS, LOST, make_run, random_poses
+from tests.io.conftest import LOST, make_run, random_poses
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -54,7 +54,8 @@ def test_lost_frames_are_gaps_in_trc_csv_and_c3d(lossy_run):
     assert (residual[LOST] == -1).all() and (residual[ok] == 0).all()
     # BVH: every frame has a pose, the sidecar lists the lost ones
     side = json.loads((lossy_run / "poses.filled.json").read_text())
-    assert side["filled_frames"] == LOST and side["held"] == [0, 39] and side["interpolated"] == [7, 8] + list(range(20, 28))
+    assert side["filled_frames"] == LOST and side["held"] == [0, 39]
+    assert side["interpolated"] == [7, 8] + list(range(20, 28))
 
 
 def test_post_processing_is_recorded_in_run_json(lossy_run):
@@ -190,13 +191,19 @@ def test_console_script_is_registered():
     assert scripts["suittrack-export"] == "suittrack.cli:main_export"
 
 
-def test_app_writes_every_format(run_dir, tmp_path):
+def test_app_writes_every_format_fills_filters_and_reports(lossy_run, tmp_path):
     out = tmp_path / "exports"
-    res = run_export(f"run={run_dir}", "format=[bvh,trc,c3d,csv,markerset,toml]", f"out={out}")
+    res = run_export(f"run={lossy_run}", "format=[bvh,trc,c3d,csv,markerset,toml]", f"out={out}",
+                     "fill_gaps_max_frames=2", "filter.cutoff_hz=6")
     assert res.returncode == 0, res.stderr
     assert sorted(p.name for p in out.iterdir()) == ["calibration.toml", "markerset.xml", "poses.bvh", "poses.c3d",
                                                      "poses.csv", "poses.filled.json", "poses.trc"]
     assert res.stdout.startswith("wrote ") and str(out / "poses.bvh") in res.stdout
+    assert "12 lost frames in 4 gaps; filled 2 (gaps of up to 2 frames, linear); 3 gaps left" in res.stdout
+    assert ("filter: Butterworth order 4, 6 Hz, zero phase, 1 stretch filtered, 1 too short and left unfiltered"
+            in res.stdout)
+    exports = json.loads((lossy_run / "run.json").read_text())["exports"]
+    assert sorted(Path(p).name for p in exports) == sorted(p.name for p in out.iterdir() if p.suffix != ".json")
 
 
 @pytest.mark.parametrize("case, needle", [
@@ -216,13 +223,10 @@ def test_app_bad_run_folder(run_dir, case, needle):
     assert not list(run_dir.glob("poses.bvh")) and not list(run_dir.glob(".*tmp-*"))
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["format=[trc,fbx]"], "error: format=fbx: expected one or more of bvh, trc, c3d, csv, markerset, toml"),
-    (["format=trc", "filter.cutoff_hz=13"], "error: filter.cutoff_hz=13: expected a frequency below the Nyquist "
-                                             "frequency 12.5 Hz of this run (25 fps)"),
-])
-def test_app_bad_options(run_dir, args, needle):
-    res = run_export(f"run={run_dir}", *args)
+def test_app_cutoff_above_nyquist(run_dir):
+    # the other bad options take the same path to one line: test_bad_options
+    needle = "error: filter.cutoff_hz=13: expected a frequency below the Nyquist frequency 12.5 Hz of this run (25 fps)"
+    res = run_export(f"run={run_dir}", "format=[trc,c3d]", "filter.cutoff_hz=13")
     lines = [x for x in res.stderr.splitlines() if x.strip()]
     assert res.returncode != 0 and len(lines) == 1 and lines[0].startswith(needle), res.stderr
     assert not [p for p in run_dir.iterdir() if p.suffix == ".trc" or ".tmp-" in p.name]
@@ -242,10 +246,3 @@ def test_bad_options(run_dir, options, needle):
         export(run_dir, ["trc", "c3d"], **options)
     assert str(exc.value).startswith(needle) and "\n" not in str(exc.value)
     assert not [p for p in run_dir.iterdir() if p.suffix in (".trc", ".c3d") or ".tmp-" in p.name]
-
-
-def test_app_fills_filters_and_reports(lossy_run):
-    res = run_export(f"run={lossy_run}", "format=[trc,c3d]", "fill_gaps_max_frames=2", "filter.cutoff_hz=6")
-    assert res.returncode == 0, res.stderr
-    assert "12 lost frames in 4 gaps; filled 2 (gaps of up to 2 frames, linear); 3 gaps left" in res.stdout
-    assert "filter: Butterworth order 4, 6 Hz, zero phase, 1 stretch filtered, 1 too short and left unfiltered" in res.stdout

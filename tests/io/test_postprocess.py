@@ -135,4 +135,5 @@ def test_config_errors():
         cfg(fill_gaps_max_frames=1.5)
     with pytest.raises(SuitTrackError, match="^smooth: not an option"):
         cfg(smooth=True)
-    assert cfg(filter={"cutoff_hz": 6}).filter.cutoff_hz == 6.0 and PostprocessConfig.from_dict(None).filter.cutoff_hz is None
+    assert cfg(filter={"cutoff_hz": 6}).filter.cutoff_hz == 6.0
+    assert PostprocessConfig.from_dict(None).filter.cutoff_hz is None
