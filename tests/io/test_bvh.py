@@ -3,6 +3,7 @@ the sidecar that lists them."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import torch
 from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text
 from suittrack.io.export import export_run, load_run
 from tests.conftest import rigid_cylinder
-from tests.io.conftest import FPS, random_poses
+from tests.io.conftest import FPS, LOST, random_poses
 
 
 def bvhio_world_positions(path: Path) -> tuple[object, list[str], np.ndarray]:
@@ -108,3 +109,18 @@ def test_bvh_of_a_one_segment_body(tmp_path):
     centre = body.skeleton.point_positions(torch.from_numpy(pose)).numpy()[:, 0]
     assert np.linalg.norm(pos[:, 1] - centre @ BVH_FROM_WORLD.T, axis=-1).max() < 1e-5
 
+
+
+def test_bvh_of_a_run_with_lost_frames_is_filled_and_says_so(lossy_run):
+    (path,) = export_run(lossy_run, "bvh", post={"fill_gaps_max_frames": 2})
+    run = load_run(lossy_run)
+    container, names, pos = bvhio_world_positions(path)
+    assert container.FrameCount == run.num_frames  # every frame has a pose
+    expected = run.joints[:, [run.joint_names.index(n) for n in names]] @ BVH_FROM_WORLD.T
+    ok = np.flatnonzero(~run.lost)
+    assert np.linalg.norm(pos[ok] - expected[ok], axis=-1).max() < 1e-5  # tracked frames: the tracked poses
+    assert np.isfinite(pos).all()
+    np.testing.assert_allclose(pos[0], pos[1], atol=1e-5)  # frame 0 (lost, at the start) holds frame 1's pose
+    side = json.loads(path.with_name("poses.filled.json").read_text())
+    assert side["filled_frames"] == LOST and side["gap_filled"] == [7, 8]
+    assert side["interpolated"] == list(range(20, 28)) and side["held"] == [0, 39] and side["bvh"] == "poses.bvh"
