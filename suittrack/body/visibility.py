@@ -54,9 +54,10 @@ from suittrack.body.suit import Suit
 from suittrack.compiled.visibility import occluded_cpu
 from suittrack.errors import SuitTrackError
 
-__all__ = ["ShapeTable", "ray_hits", "site_visibility", "visible_points"]
+__all__ = ["CULL_MARGIN", "VISIBILITY_EPS", "ShapeTable", "ray_hits", "site_visibility", "visible_points"]
 
-_CULL_MARGIN = 0.002  # metres added to every bounding sphere radius (plus 1e-4 of its distance)
+CULL_MARGIN = 0.002  # metres added to every bounding sphere radius (plus 1e-4 of its distance)
+VISIBILITY_EPS = 0.004  # metres: an occluder must be met this far before a site (its own surface does not hide it)
 
 
 @dataclass
@@ -204,7 +205,7 @@ def _occlusion(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, 
     centre = trans[:, ps] + rot[:, ps, :, 2] * shapes.piece_sphere[:, 0, None]  # (F, P, 3) world
     w = centre[:, None] - origins[:, :, None]  # (F, G, P, 3)
     wn = w.norm(dim=-1).clamp_min(1e-30)  # (F, G, P)
-    rad = shapes.piece_sphere[:, 1] + _CULL_MARGIN + 1e-4 * wn
+    rad = shapes.piece_sphere[:, 1] + CULL_MARGIN + 1e-4 * wn
     cos_a = torch.where(wn <= rad, -2.0, (1 - (rad / wn) ** 2).clamp_min(0).sqrt())
     unit = rays * (active.to(dtype) / length.clamp_min(1e-30))  # (3, F, G, N)
     dots = (w / wn[..., None]).view(F * G, P, 3) @ unit.view(3, F * G, N).transpose(0, 1)  # (F*G, P, N)
@@ -346,7 +347,7 @@ def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, di
 
 
 def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tensor, normals: torch.Tensor,
-                    segment: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = 0.004,
+                    segment: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = VISIBILITY_EPS,
                     candidates: torch.Tensor | None = None) -> torch.Tensor:
     """Visibility of surface sites from camera centres: facing, and not occluded by any segment.
 
@@ -396,14 +397,14 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
         flat_frames = _flatten_batch(frames, batch, 3)
         if compiled.active(flat_frames, X):
             X_rows = _flatten_batch(points.to(dtype), batch, 2)  # (F, N, 3)
-            occluded = occluded_cpu(shapes.like(frames), flat_frames, C, X_rows, facing, max_u, _CULL_MARGIN)
+            occluded = occluded_cpu(shapes.like(frames), flat_frames, C, X_rows, facing, max_u, CULL_MARGIN)
         else:
             occluded = _occlusion(shapes.like(frames), flat_frames, C, X, ray, length, max_u, facing)
         return (facing & ~occluded).view(*batch, v, n)
 
 
 def visible_points(model: BodyModel, pose: torch.Tensor, segment: torch.Tensor, local_points: torch.Tensor,
-                   local_normals: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = 0.004,
+                   local_normals: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = VISIBILITY_EPS,
                    shapes: ShapeTable | None = None) -> torch.Tensor:
     """Visibility of sites given in segment-local coordinates (e.g. ``model.suit.crosses()`` or ``curves(step)``).
 

@@ -1,6 +1,7 @@
-"""Compiled CPU kernel of the site candidates (:func:`suittrack.track.sites._candidates`): for each sample and view,
-its projection, image normal, mask orientation and search range, in one pass instead of some sixty tensor
-operations."""
+"""Compiled CPU kernels of the site selection (:func:`suittrack.track.sites.select_sites`): one pass over every
+sample of every item and view (its projection, one site per ``site_step_px`` along each projected curve, inside the
+image), then for the samples that pass, the image normal, mask orientation and search range, then the facing and
+ray tests, instead of some hundred tensor operations."""
 
 from __future__ import annotations
 
@@ -11,79 +12,118 @@ import torch
 
 from suittrack.compiled.backend import njit
 from suittrack.compiled.camera import point, point_jacobian
+from suittrack.compiled.visibility import ray_hit
 
-__all__ = ["candidates_cpu"]
+__all__ = ["select_cpu"]
 
 
 @njit
-def _candidates(frames, b, v, n, local, tangent, neighbours, segment, P, fraction, max_range, min_spacing,
-                orientations, pix, normal, orient, rng):  # pragma: no cover - compiled
-    jac = np.empty((2, 3), P.dtype)
-    X = np.empty(3, P.dtype)
-    for k in range(b.shape[0]):
-        s, i, c = segment[n[k]], n[k], v[k]
-        F = frames[b[k], s]
+def _candidate(F, i, c, local, tangent, neighbours, P, fraction, max_range, min_spacing, orientations, jac,
+               X):  # pragma: no cover - compiled
+    """Sample ``i`` under its segment's transform ``F (4, 4)`` in camera ``c``: pixel, unit image normal, mask
+    orientation and search range (0 where the neighbouring lines are closer on screen than ``min_spacing``)."""
+    for r in range(3):
+        X[r] = F[r, 0] * local[i, 0] + F[r, 1] * local[i, 1] + F[r, 2] * local[i, 2] + F[r, 3]
+    pu, pv, _ = point_jacobian(P, c, X[0], X[1], X[2], jac)
+    tw0 = F[0, 0] * tangent[i, 0] + F[0, 1] * tangent[i, 1] + F[0, 2] * tangent[i, 2]
+    tw1 = F[1, 0] * tangent[i, 0] + F[1, 1] * tangent[i, 1] + F[1, 2] * tangent[i, 2]
+    tw2 = F[2, 0] * tangent[i, 0] + F[2, 1] * tangent[i, 1] + F[2, 2] * tangent[i, 2]
+    tx = jac[0, 0] * tw0 + jac[0, 1] * tw1 + jac[0, 2] * tw2
+    ty = jac[1, 0] * tw0 + jac[1, 1] * tw1 + jac[1, 2] * tw2
+    norm = max(math.sqrt(tx * tx + ty * ty), 1e-9)
+    nx, ny = -ty / norm, tx / norm
+    orient = int(np.rint((math.atan2(ty, tx) % math.pi) / math.pi * orientations)) % orientations
+    spacing = np.inf
+    for q in range(2):
         for r in range(3):
-            X[r] = F[r, 0] * local[i, 0] + F[r, 1] * local[i, 1] + F[r, 2] * local[i, 2] + F[r, 3]
-        pu, pv, _ = point_jacobian(P, c, X[0], X[1], X[2], jac)
-        pix[k, 0], pix[k, 1] = pu, pv
-        tw0 = F[0, 0] * tangent[i, 0] + F[0, 1] * tangent[i, 1] + F[0, 2] * tangent[i, 2]
-        tw1 = F[1, 0] * tangent[i, 0] + F[1, 1] * tangent[i, 1] + F[1, 2] * tangent[i, 2]
-        tw2 = F[2, 0] * tangent[i, 0] + F[2, 1] * tangent[i, 1] + F[2, 2] * tangent[i, 2]
-        tx = jac[0, 0] * tw0 + jac[0, 1] * tw1 + jac[0, 2] * tw2
-        ty = jac[1, 0] * tw0 + jac[1, 1] * tw1 + jac[1, 2] * tw2
-        norm = max(math.sqrt(tx * tx + ty * ty), 1e-9)
-        nx, ny = -ty / norm, tx / norm
-        normal[k, 0] = nx
-        normal[k, 1] = ny
-        theta = math.atan2(ty, tx) % math.pi
-        orient[k] = int(np.rint(theta / math.pi * orientations)) % orientations
-        spacing = np.inf
-        for q in range(2):
+            X[r] = (F[r, 0] * neighbours[i, q, 0] + F[r, 1] * neighbours[i, q, 1] + F[r, 2] * neighbours[i, q, 2]
+                    + F[r, 3])
+        qu, qv, _ = point(P, c, X[0], X[1], X[2])
+        spacing = min(spacing, abs((qu - pu) * nx + (qv - pv) * ny))
+    rng = min(math.floor(fraction * spacing), max_range) if spacing >= min_spacing else 0
+    return pu, pv, nx, ny, orient, rng
+
+
+@njit
+def _select(frames, valid, local, normal, tangent, neighbours, segment, curve_start, P, centers, step_px, margin,
+            width, height, fraction, max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
+            piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f):  # pragma: no cover - compiled
+    B, V, N = frames.shape[0], P.shape[0], local.shape[0]
+    jac = np.empty((2, 3))
+    X = np.empty(3)
+    count = 0
+    Xall = np.empty((N, 3))
+    Nall = np.empty((N, 3))
+    for b in range(B):
+        for n in range(N):  # world points and normals, once per item
+            s = segment[n]
             for r in range(3):
-                X[r] = (F[r, 0] * neighbours[i, q, 0] + F[r, 1] * neighbours[i, q, 1]
-                        + F[r, 2] * neighbours[i, q, 2] + F[r, 3])
-            qu, qv, _ = point(P, c, X[0], X[1], X[2])
-            spacing = min(spacing, abs((qu - pu) * nx + (qv - pv) * ny))
-        rng[k] = min(math.floor(fraction * spacing), max_range) if spacing >= min_spacing else 0
+                Xall[n, r] = (frames[b, s, r, 0] * local[n, 0] + frames[b, s, r, 1] * local[n, 1]
+                              + frames[b, s, r, 2] * local[n, 2] + frames[b, s, r, 3])
+                Nall[n, r] = (frames[b, s, r, 0] * normal[n, 0] + frames[b, s, r, 1] * normal[n, 1]
+                              + frames[b, s, r, 2] * normal[n, 2])
+        Fb = frames[b]
+        for c in range(V):
+            if not valid[b, c]:
+                continue
+            o = centers[c]
+            pu_prev, pv_prev, cum, bucket_prev = 0.0, 0.0, 0.0, -1.0
+            for n in range(N):
+                pu, pv, z = point(P, c, Xall[n, 0], Xall[n, 1], Xall[n, 2])
+                if curve_start[n]:
+                    cum = 0.0
+                else:
+                    cum += math.sqrt((pu - pu_prev) ** 2 + (pv - pv_prev) ** 2)
+                bucket = math.floor(cum / step_px)
+                first = curve_start[n] or bucket != bucket_prev
+                pu_prev, pv_prev, bucket_prev = pu, pv, bucket
+                if not (first and z > 0 and margin < pu < width - 1 - margin and margin < pv < height - 1 - margin):
+                    continue
+                qu, qv, nx, ny, orient, rng = _candidate(Fb[segment[n]], n, c, local, tangent, neighbours, P,
+                                                         fraction, max_range, min_spacing, orientations, jac, X)
+                if rng < 1:
+                    continue
+                # facing, then not occluded by any segment (body.visibility.site_visibility)
+                r0, r1, r2 = Xall[n, 0] - o[0], Xall[n, 1] - o[1], Xall[n, 2] - o[2]
+                length = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                if not r0 * Nall[n, 0] + r1 * Nall[n, 1] + r2 * Nall[n, 2] < -min_cos * length:
+                    continue
+                um = 1.0 - eps / max(length, 1e-300)
+                if um > 0 and ray_hit(Fb, o, Xall[n], um, piece_segment, piece_h, piece_coef, piece_sphere,
+                                      piece_box, cull, tiny):
+                    continue
+                out_i[count, 0], out_i[count, 1], out_i[count, 2] = b, c, n
+                out_i[count, 3], out_i[count, 4] = orient, rng
+                out_f[count, 0], out_f[count, 1], out_f[count, 2], out_f[count, 3] = qu, qv, nx, ny
+                count += 1
+    return count
 
 
-def candidates_cpu(
-    frames: torch.Tensor,
-    b: torch.Tensor,
-    v: torch.Tensor,
-    n: torch.Tensor,
-    local: torch.Tensor,
-    tangent: torch.Tensor,
-    neighbours: torch.Tensor,
-    segment: torch.Tensor,
-    packed: torch.Tensor,
-    fraction: float,
-    max_range: int,
-    min_spacing: float,
-    orientations: int,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Projections, image normals, mask orientations and search ranges of samples ``n`` of items ``b`` in views ``v``.
+def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: torch.Tensor | None, eps: float,
+               cull: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The selected sites of :func:`~suittrack.track.sites.select_sites`.
 
     Args:
-        frames: ``(B, S, 4, 4)`` segment transforms; b, v, n: ``(K,)`` long.
-        local, tangent: ``(N, 3)`` the samples' points and curve tangents, segment coordinates; neighbours:
-            ``(N, 2, 3)`` the neighbouring lines' points; segment: ``(N,)`` long.
-        packed: ``(V, 22)`` cameras (:meth:`~suittrack.geometry.camera.Cameras._packed`).
-        fraction, max_range, min_spacing, orientations: ``spacing_fraction``, ``search_range``, ``min_spacing_px``
-            and ``orientations`` of the tracker.
+        table: the :class:`~suittrack.track.sites.SiteTable`; frames: ``(B, S, 4, 4)``; cfg: the tracker options;
+        size: ``(width, height)``; valid: ``(B, V)`` bool usable views or None; eps, cull: the visibility test's
+        occlusion margin and bounding-sphere margin, metres.
 
     Returns:
-        Pixels ``(K, 2)``, unit normals ``(K, 2)``, orientation indices ``(K,)`` and ranges ``(K,)`` (0 where the
-        neighbouring lines are closer on screen than ``min_spacing``).
+        ``(M, 5)`` long ``(b, v, n, orientation, range)`` and ``(M, 4)`` ``(u, v, normal_u, normal_v)`` in
+        ``frames``' dtype, ordered by item, view and sample.
     """
-    K, dt = b.shape[0], frames.dtype
-    pix, normal = torch.empty(K, 2, dtype=dt), torch.empty(K, 2, dtype=dt)
-    orient, rng = torch.empty(K, dtype=torch.long), torch.empty(K, dtype=torch.long)
-    a = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    _candidates(
-        a(frames), a(b), a(v), a(n), a(local), a(tangent), a(neighbours), a(segment), a(packed.to(dt)), float(fraction),
-        int(max_range), float(min_spacing), int(orientations), pix.numpy(), normal.numpy(), orient.numpy(),
-        rng.numpy(),
+    B, V, N = frames.shape[0], len(table.cams), table.local.shape[0]
+    f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+    i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
+    out_i, out_f = np.empty((B * V * N, 5), np.int64), np.empty((B * V * N, 4))
+    ok = np.ones((B, V), np.bool_) if valid is None else i(valid.cpu())
+    sh = table.shapes
+    count = _select(
+        f(frames), ok, f(table.local), f(table.normal), f(table.tangent), f(table.neighbours), i(table.segment),
+        i(table.curve_start), f(table.cams._packed()), f(table.cams.centers), float(cfg.site_step_px),
+        float(cfg.search_range + cfg.mask_size), float(size[0]), float(size[1]), float(cfg.spacing_fraction),
+        int(cfg.search_range), float(cfg.min_spacing_px), int(cfg.orientations), float(cfg.min_cos), float(eps),
+        i(sh.piece_segment), f(sh.piece_h), f(sh.piece_coef), f(sh.piece_sphere), i(sh.piece_box), float(cull),
+        1e-200, out_i, out_f,
     )
-    return pix, normal, orient, rng
+    return torch.from_numpy(out_i[:count].copy()), torch.from_numpy(out_f[:count].copy()).to(frames.dtype)

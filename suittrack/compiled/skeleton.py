@@ -1,6 +1,7 @@
 """Compiled CPU kernels of the kinematic chain (:class:`suittrack.body.skeleton.Skeleton`): the segment transforms
 with the spatial twists (eq. 4), and the pose update with the root's left twist. The torch code runs dozens of
-operations on ``4 x 4`` matrices per call, a few times per Gauss-Newton step; here each is one pass per item."""
+operations on ``4 x 4`` matrices per call, a few times per Gauss-Newton step; here each is one pass per item. Also
+the difference of two poses in the update coordinates (the constant-velocity prediction)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import torch
 
 from suittrack.compiled.backend import njit
 
-__all__ = ["transforms_and_twists_cpu", "apply_update_cpu"]
+__all__ = ["transforms_and_twists_cpu", "apply_update_cpu", "pose_difference_cpu"]
 
 
 @njit
@@ -160,3 +161,37 @@ def apply_update_cpu(skeleton, pose: torch.Tensor, delta: torch.Tensor, clamp: b
     _update(a(pose), a(delta), skeleton.root_dof == 6, np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
             clamp, out)
     return torch.from_numpy(out).to(pose.dtype)
+
+
+@njit
+def _difference(a, b, root6, out):  # pragma: no cover - compiled
+    Ra = np.empty((3, 3))
+    Rb = np.empty((3, 3))
+    for bi in range(a.shape[0]):
+        for d in range(a.shape[1]):
+            out[bi, d] = b[bi, d] - a[bi, d]
+        if not root6:
+            continue
+        for P, R in ((a[bi], Ra), (b[bi], Rb)):
+            c0, c1, _ = _coefficients(P[3] ** 2 + P[4] ** 2 + P[5] ** 2)
+            _rotation(P[3], P[4], P[5], c0, c1, R)
+        R = Rb @ np.ascontiguousarray(Ra.T)  # G_b G_a^-1 = (R_b R_a^T, t_b - R_b R_a^T t_a)
+        t = np.array([b[bi, 0], b[bi, 1], b[bi, 2]]) - R @ np.array([a[bi, 0], a[bi, 1], a[bi, 2]])
+        w0, w1, w2 = _rotvec(R)
+        theta2 = w0 * w0 + w1 * w1 + w2 * w2
+        ca, cb, _ = _coefficients(theta2)
+        K2 = _rotation(w0, w1, w2, 0.0, 0.0, np.empty((3, 3)))
+        # V^-1 = I - K / 2 + (1 - a / (2 b)) / theta^2 K^2 (series near 0: 1 / 12 + theta^2 / 720)
+        e = 1.0 / 12 + theta2 / 720 if theta2 < 1e-6 else (1 - ca / (2 * cb)) / theta2
+        K = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+        v = (np.eye(3) - 0.5 * K + e * K2) @ t
+        out[bi, 0], out[bi, 1], out[bi, 2] = v[0], v[1], v[2]
+        out[bi, 3], out[bi, 4], out[bi, 5] = w0, w1, w2
+
+
+def pose_difference_cpu(skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """:func:`suittrack.track.tracker.pose_difference` for ``a, b (B, D)`` -> ``(B, D)``."""
+    out = np.empty(tuple(a.shape))
+    f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+    _difference(f(a), f(b), skeleton.root_dof == 6, out)
+    return torch.from_numpy(out).to(a.dtype)

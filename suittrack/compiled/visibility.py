@@ -12,7 +12,7 @@ import torch
 
 from suittrack.compiled.backend import njit
 
-__all__ = ["occluded_cpu"]
+__all__ = ["occluded_cpu", "ray_hit"]
 
 
 @njit
@@ -68,14 +68,17 @@ def _box_hit(lo, hi, ox, oy, oz, dx, dy, dz, ax, bx, ay, by):  # pragma: no cove
 
 
 @njit
-def _pair_hit(o, x, um, R, tr, h_lo, h_hi, ax, bx, ay, by, is_box, tiny):  # pragma: no cover - compiled
-    """Whether the ray ``o -> x`` (world) meets one piece at ``0 <= u < um`` (piece in frame ``R, tr``)."""
-    ox = R[0, 0] * (o[0] - tr[0]) + R[1, 0] * (o[1] - tr[1]) + R[2, 0] * (o[2] - tr[2])
-    oy = R[0, 1] * (o[0] - tr[0]) + R[1, 1] * (o[1] - tr[1]) + R[2, 1] * (o[2] - tr[2])
-    oz = R[0, 2] * (o[0] - tr[0]) + R[1, 2] * (o[1] - tr[1]) + R[2, 2] * (o[2] - tr[2])
-    xx = R[0, 0] * (x[0] - tr[0]) + R[1, 0] * (x[1] - tr[1]) + R[2, 0] * (x[2] - tr[2])
-    xy = R[0, 1] * (x[0] - tr[0]) + R[1, 1] * (x[1] - tr[1]) + R[2, 1] * (x[2] - tr[2])
-    xz = R[0, 2] * (x[0] - tr[0]) + R[1, 2] * (x[1] - tr[1]) + R[2, 2] * (x[2] - tr[2])
+def _pair_hit(o, x, um, F, s, h_lo, h_hi, ax, bx, ay, by, is_box, tiny):  # pragma: no cover - compiled
+    """Whether the ray ``o -> x`` (world) meets one piece of segment ``s`` (posed by ``F[s] (4, 4)``) at
+    ``0 <= u < um``."""
+    a0, a1, a2 = o[0] - F[s, 0, 3], o[1] - F[s, 1, 3], o[2] - F[s, 2, 3]
+    b0, b1, b2 = x[0] - F[s, 0, 3], x[1] - F[s, 1, 3], x[2] - F[s, 2, 3]
+    ox = F[s, 0, 0] * a0 + F[s, 1, 0] * a1 + F[s, 2, 0] * a2
+    oy = F[s, 0, 1] * a0 + F[s, 1, 1] * a1 + F[s, 2, 1] * a2
+    oz = F[s, 0, 2] * a0 + F[s, 1, 2] * a1 + F[s, 2, 2] * a2
+    xx = F[s, 0, 0] * b0 + F[s, 1, 0] * b1 + F[s, 2, 0] * b2
+    xy = F[s, 0, 1] * b0 + F[s, 1, 1] * b1 + F[s, 2, 1] * b2
+    xz = F[s, 0, 2] * b0 + F[s, 1, 2] * b1 + F[s, 2, 2] * b2
     dx, dy, dz = xx - ox, xy - oy, xz - oz + tiny
     ua, ub = (h_lo - oz) / dz, (h_hi - oz) / dz
     lo, hi = max(min(ua, ub), 0.0), min(max(ua, ub), um)
@@ -94,37 +97,38 @@ def _pair_hit(o, x, um, R, tr, h_lo, h_hi, ax, bx, ay, by, is_box, tiny):  # pra
 
 
 @njit
+def ray_hit(frames, o, x, um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin,
+            tiny):  # pragma: no cover - compiled
+    """Whether the ray from ``o (3,)`` to ``x (3,)`` meets a piece of the solids posed by ``frames (S, 4, 4)`` at
+    ``0 <= u < um``: the bounding-sphere cull, then the exact test of :func:`_pair_hit`."""
+    length = max(math.sqrt((x[0] - o[0]) ** 2 + (x[1] - o[1]) ** 2 + (x[2] - o[2]) ** 2), 1e-30)
+    e0, e1, e2 = (x[0] - o[0]) / length, (x[1] - o[1]) / length, (x[2] - o[2]) / length
+    for p in range(piece_segment.shape[0]):
+        s = piece_segment[p]
+        w0 = frames[s, 0, 3] + frames[s, 0, 2] * piece_sphere[p, 0] - o[0]
+        w1 = frames[s, 1, 3] + frames[s, 1, 2] * piece_sphere[p, 0] - o[1]
+        w2 = frames[s, 2, 3] + frames[s, 2, 2] * piece_sphere[p, 0] - o[2]
+        wn = max(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2), 1e-30)
+        rad = piece_sphere[p, 1] + margin + 1e-4 * wn
+        cos_a = -2.0 if wn <= rad else math.sqrt(max(1 - (rad / wn) ** 2, 0.0))
+        if (w0 * e0 + w1 * e1 + w2 * e2) / wn < cos_a:
+            continue
+        if _pair_hit(o, x, um, frames, s, piece_h[p, 0], piece_h[p, 1], piece_coef[p, 0], piece_coef[p, 1],
+                     piece_coef[p, 2], piece_coef[p, 3], piece_box[p], tiny):
+            return True
+    return False
+
+
+@njit
 def _occluded(frames, C, X, active, max_u, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin,
               tiny, hit):  # pragma: no cover - compiled
     F, G, N = active.shape
-    unit = np.empty(3, X.dtype)
     for f in range(F):
         for g in range(G):
-            o = C[f, g]
             for n in range(N):
-                um = max_u[f, g, n]
-                if not active[f, g, n] or not um > 0:
-                    continue
-                x = X[f, n]
-                length = max(math.sqrt((x[0] - o[0]) ** 2 + (x[1] - o[1]) ** 2 + (x[2] - o[2]) ** 2), 1e-30)
-                for k in range(3):
-                    unit[k] = (x[k] - o[k]) / length
-                for p in range(piece_segment.shape[0]):
-                    s = piece_segment[p]
-                    R, tr = frames[f, s, :3, :3], frames[f, s, :3, 3]
-                    w0 = tr[0] + R[0, 2] * piece_sphere[p, 0] - o[0]
-                    w1 = tr[1] + R[1, 2] * piece_sphere[p, 0] - o[1]
-                    w2 = tr[2] + R[2, 2] * piece_sphere[p, 0] - o[2]
-                    wn = max(math.sqrt(w0 * w0 + w1 * w1 + w2 * w2), 1e-30)
-                    rad = piece_sphere[p, 1] + margin + 1e-4 * wn
-                    cos_a = -2.0 if wn <= rad else math.sqrt(max(1 - (rad / wn) ** 2, 0.0))
-                    if (w0 * unit[0] + w1 * unit[1] + w2 * unit[2]) / wn < cos_a:
-                        continue
-                    c = piece_coef[p]
-                    if _pair_hit(o, x, um, R, tr, piece_h[p, 0], piece_h[p, 1], c[0], c[1], c[2], c[3],
-                                 piece_box[p], tiny):
-                        hit[f, g, n] = True
-                        break
+                if active[f, g, n] and max_u[f, g, n] > 0:
+                    hit[f, g, n] = ray_hit(frames[f], C[f, g], X[f, n], max_u[f, g, n], piece_segment, piece_h,
+                                           piece_coef, piece_sphere, piece_box, margin, tiny)
 
 
 def occluded_cpu(

@@ -17,9 +17,9 @@ import torch
 from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import Suit
-from suittrack.body.visibility import ShapeTable, site_visibility
+from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS, ShapeTable, site_visibility
 from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
-from suittrack.compiled.sites import candidates_cpu
+from suittrack.compiled.sites import select_cpu
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
@@ -183,6 +183,8 @@ def select_sites(
     Returns:
         The sites, or None where there is none.
     """
+    if compiled.active(frames, table.local):
+        return _select_compiled(table, frames, cfg, size, valid)
     width, height = size
     cams = table.cams
     seg = table.segment
@@ -211,19 +213,35 @@ def select_sites(
     return cand.subset(keep) if bool(keep.any()) else None
 
 
+def _select_compiled(
+    table: SiteTable, frames: torch.Tensor, cfg: TrackerConfig, size: tuple[int, int], valid: torch.Tensor | None
+) -> Sites | None:
+    """:func:`select_sites` by the compiled kernel (:func:`suittrack.compiled.sites.select_cpu`)."""
+    ints, floats = select_cpu(table, frames, cfg, size, valid, eps=VISIBILITY_EPS, cull=CULL_MARGIN)
+    if len(ints) == 0:
+        return None
+    b, v, n, orient, rng = ints.unbind(1)
+    return Sites(
+        b=b,
+        v=v,
+        image=b * len(table.cams) + v,
+        pix=floats[:, 0:2],
+        normal=floats[:, 2:4],
+        kernel=table.bank[orient],
+        range=rng,
+        local=table.local[n],
+        seg=table.segment[n],
+        sample=n,
+    )
+
+
 def _candidates(
     table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor, cfg: TrackerConfig
 ) -> Sites:
     """Samples ``n`` of items ``b`` in views ``v`` as sites: projection, image normal, mask and search range (0 where
     the neighbouring lines are closer on screen than ``min_spacing_px``)."""
     cams, seg = table.cams, table.segment
-    if compiled.active(frames, table.local):
-        pix, normal_img, orient, rng = candidates_cpu(
-            frames, b, v, n, table.local, table.tangent, table.neighbours, seg, cams._packed(),
-            cfg.spacing_fraction, cfg.search_range, cfg.min_spacing_px, cfg.orientations,
-        )
-    else:
-        pix, normal_img, orient, rng = _candidates_torch(table, frames, b, v, n, cfg)
+    pix, normal_img, orient, rng = _candidates_torch(table, frames, b, v, n, cfg)
     return Sites(
         b=b,
         v=v,
@@ -241,8 +259,7 @@ def _candidates(
 def _candidates_torch(
     table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor, cfg: TrackerConfig
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """:func:`_candidates`' projections ``(K, 2)``, normals ``(K, 2)``, orientations ``(K,)`` and ranges ``(K,)``
-    in torch (what :func:`suittrack.compiled.sites.candidates_cpu` computes on the CPU)."""
+    """:func:`_candidates`' projections ``(K, 2)``, normals ``(K, 2)``, orientations ``(K,)`` and ranges ``(K,)``."""
     cams, seg = table.cams, table.segment
     F = frames[b, seg[n]]  # (K, 4, 4)
     rot = F[:, :3, :3]

@@ -40,6 +40,7 @@ import torch
 from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
 from suittrack.edges.preprocess import body_rois, edge_maps
 from suittrack.errors import SuitTrackError
@@ -396,6 +397,8 @@ def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> tor
     Returns:
         ``(*, D)``.
     """
+    if a.ndim == 2 and a.shape == b.shape and compiled.active(a, b):
+        return pose_difference_cpu(skeleton, a, b)
     delta = b - a
     if skeleton.root_dof == 6:
         Ga = make_transform(rotvec_to_rotmat(a[..., 3:6]), a[..., 0:3])

@@ -31,3 +31,20 @@ def test_chain_and_update_equal_torch(dtype):
         assert a.shape == b.shape and a.dtype == b.dtype
         torch.testing.assert_close(a, b, **tol)
     assert not torch.equal(out["torch"][3], out["torch"][4])  # the limits clamp some angles
+
+
+def test_pose_difference_equals_torch():
+    from suittrack.track import pose_difference
+
+    sk = build_humanoid().skeleton
+    g = torch.Generator().manual_seed(8)
+    a = torch.randn(4, sk.num_dofs, generator=g, dtype=torch.float64) * 0.3
+    b = a + torch.randn(4, sk.num_dofs, generator=g, dtype=torch.float64) * 0.2
+    b[0] = a[0]  # no motion: the series at 0
+    b[1, 3:6] = a[1, 3:6]  # a pure translation
+    out = {}
+    for backend in ("torch", "numba"):
+        with compiled.use(backend):
+            out[backend] = pose_difference(sk, a, b)
+            assert torch.allclose(sk.apply_update(a, out[backend], clamp=False), b, atol=1e-9)
+    torch.testing.assert_close(out["numba"], out["torch"], atol=1e-9, rtol=1e-9)
