@@ -113,3 +113,24 @@ def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
     assert torch.allclose(out.pose[0], one.pose[0], atol=1e-3)  # the blind item does not disturb the other
     with pytest.raises(SuitTrackError, match=r"valid: expected a \(2, 5\) bool mask"):
         trk.step(trk.init_state(torch.stack([gt, gt])), torch.stack([images, images]), torch.ones(2, 4, dtype=torch.bool))
+
+
+def test_compiled_kernels_track_as_the_torch_code(seq):
+    """tracker.kernels=numba (the CPU fast path) and torch (the eager path, which also serves CUDA) give the same
+    track, in a batch of two with a perturbed start, to float rounding."""
+    from suittrack import compiled
+
+    if not compiled.available():
+        pytest.skip("numba is not installed")
+    T = 4
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(T)]))
+    start = torch.as_tensor(seq.gt["pose"][0], dtype=torch.float32)[None].repeat(2, 1)
+    start[1, 0] += 0.01
+    out = {k: Tracker(seq.body, seq.cameras, {"kernels": k}).track(images[None].expand(2, -1, -1, -1, -1), start)
+           for k in ("torch", "numba")}
+    assert (out["torch"].status == 0).all() and torch.equal(out["torch"].status, out["numba"].status)
+    for t in range(T):
+        for b in range(2):
+            assert _mpjpe_mm(seq, out["torch"].pose[b, t], t) < 5.0
+            J = [seq.body.skeleton.point_positions(out[k].pose[b, t].double()) for k in ("torch", "numba")]
+            assert (J[0] - J[1]).norm(dim=-1).max() < 2e-4  # metres: 0.2 mm
