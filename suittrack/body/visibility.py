@@ -404,8 +404,8 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
 
 
 def visible_points(model: BodyModel, pose: torch.Tensor, segment: torch.Tensor, local_points: torch.Tensor,
-                   local_normals: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = VISIBILITY_EPS,
-                   shapes: ShapeTable | None = None) -> torch.Tensor:
+                   local_normals: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1,
+                   eps: float = VISIBILITY_EPS, shapes: ShapeTable | None = None) -> torch.Tensor:
     """Visibility of sites given in segment-local coordinates (e.g. ``model.suit.crosses()`` or ``curves(step)``).
 
     Args:

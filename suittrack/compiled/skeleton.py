@@ -137,7 +137,7 @@ def _update(pose, delta, root6, lo, hi, clamp, out):  # pragma: no cover - compi
         if root6:
             w0, w1, w2 = delta[bi, 3], delta[bi, 4], delta[bi, 5]
             a, b, c = _coefficients(w0 * w0 + w1 * w1 + w2 * w2)
-            K2 = _rotation(w0, w1, w2, a, b, Rd)
+            _rotation(w0, w1, w2, a, b, Rd)
             V = np.empty((3, 3))
             _rotation(w0, w1, w2, b, c, V)
             v = V @ np.array([delta[bi, 0], delta[bi, 1], delta[bi, 2]])

@@ -17,7 +17,7 @@ import torch
 from suittrack import compiled
 from suittrack.compiled.camera import project_points, project_views
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.se3 import matvec, rotmat_to_rotvec, rotvec_to_rotmat
+from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["Cameras", "distort", "look_at_rotation", "project_packed", "project_with_jacobian"]
 

@@ -114,7 +114,8 @@ class _Search:
         else:
             Xs = self.X[sel][:, None, :]
             Xh = (Xs if R is None else matvec(R[group], Xs)) + c[group]
-            resp, inside = mask_responses(maps, s.image[sel], self._pixels(sel, Xh), self.kernels[sel], self.corners[sel])
+            pix = self._pixels(sel, Xh)
+            resp, inside = mask_responses(maps, s.image[sel], pix, self.kernels[sel], self.corners[sel])
             resp = torch.where(inside, resp, torch.zeros_like(resp))
             score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
         scored = torch.zeros(groups, dtype=torch.bool, device=group.device).index_fill_(0, group, True)
