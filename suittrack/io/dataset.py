@@ -1,44 +1,40 @@
-"""Reading a dataset folder (DESIGN.md) and serving its frames as a torch ``Dataset``.
+"""Reading a dataset or capture folder (DESIGN.md) and serving its frames as a torch ``Dataset``.
 
 Folder layout::
 
-    calibration.toml   body.json   gt.npz (optional)   meta.json (optional)
-    frames/<camera name>/000000.png ...
+    calibration.toml   body.json (optional with model=)   gt.npz (optional)   meta.json (optional)
+    frames/<camera name>/000000.png ...   or   videos/<camera name>.mp4       (suittrack.io.capture)
 
-:func:`load_sequence` validates the folder once (every camera has a frames folder; ground truth, when present,
-has one row per frame) and :class:`FrameDataset` reads frames lazily, so it works with
-``DataLoader(batch_size > 1, num_workers > 0)``.
+:func:`load_sequence` validates the folder once (every camera has its frames or video; ground truth, when present,
+has one row per frame), applies the cameras' synchronisation (``sync.offsets`` or its estimate,
+:mod:`suittrack.io.sync`) and a frame range, and :class:`FrameDataset` reads frames lazily, so it works with
+``DataLoader(batch_size > 1, num_workers > 0)``. Frame ``t`` of a :class:`Sequence` is world time ``start + t``;
+view ``v`` shows it in its camera's frame ``start + t + offsets[v]``.
 
 Bad input is either one :class:`~suittrack.errors.SuitTrackError` or, where the other views can carry a frame,
 a per-view problem that the tracker works around:
 
-* the frames of a sequence are the numbers ``0 .. last`` found in any camera's folder; each camera folder has one
-  naming scheme, zero-padded numbers (``000000.png``, the width most of its files use), and anything else in it
-  (``preview.png``, ``2.png`` beside ``000001.png``, a FIFO or another non-regular file) is ignored with a warning
-  listing it; two files with the same number (``2.png`` and ``000002.png``) are an error naming both; every camera
-  of the calibration must have a folder and every folder must be a camera (else an error naming them);
-  so a PNG absent from one camera, or a camera whose folder stops early,
-  is a *missing* view of those frames, not an error;
+* image folders and videos are found as :mod:`suittrack.io.capture` describes (its errors: a camera without frames
+  or video, a folder that is not a camera, two files of one frame, a video that cannot be decoded, videos of
+  different frame rates); the world times are ``0 .. last`` over every camera, so a frame absent from one camera
+  (a file missing, a camera whose folder or video stops early or starts late) is a *missing* view, not an error;
 * :meth:`Sequence.read_frame_masked` reads a frame with a ``(V,)`` mask of the usable views and one
-  :class:`InputProblem` per unusable view (``missing``, ``corrupt``: zero bytes, not a PNG, truncated, bad CRC;
-  ``wrong_size``: a single PNG whose size is not the calibration's); :meth:`Sequence.read_frame` raises instead;
-* a camera all of whose readable frames have another size than the calibration's ``size``, or a folder where no
-  camera has a single readable frame, is an error of :func:`load_sequence`.
+  :class:`InputProblem` per unusable view (``missing``, ``corrupt``: zero bytes, not an image, truncated, bad CRC,
+  a frame FFmpeg cannot decode; ``wrong_size``: a single image whose size is not the calibration's);
+  :meth:`Sequence.read_frame` raises instead;
+* a camera all of whose readable frames have another size than the calibration's ``size`` (a video of another
+  size), or a folder where no camera has a single readable frame, is an error of :func:`load_sequence`.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import stat
-import struct
 import sys
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 from torch.utils.data import Dataset
@@ -47,19 +43,12 @@ from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.io.capture import FrameSource, open_capture
+from suittrack.io.images import ImageReadError, is_regular, png_size, read_image
+from suittrack.io.sync import SyncConfig, SyncEstimate, estimate_offsets
 
 __all__ = ["Sequence", "FrameRead", "InputProblem", "ImageReadError", "load_sequence", "read_image", "png_size",
            "summarize_problems", "FrameDataset", "camera_tensors"]
-
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-class ImageReadError(SuitTrackError):
-    """An image that cannot be used; ``reason`` is ``missing``, ``corrupt`` or ``wrong_size``."""
-
-    def __init__(self, message: str, reason: str) -> None:
-        super().__init__(message)
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -100,42 +89,56 @@ class FrameRead:
 
 @dataclass
 class Sequence:
-    """A validated dataset folder.
+    """A validated dataset or capture folder.
 
     Attributes:
         path: the folder.
         cameras: the rig, in calibration-file order.
-        body: the body model from ``body.json`` (``None`` for a capture opened with ``require_body=False``).
-        frame_paths: ``frame_paths[v][t]`` the PNG of view ``v`` at frame ``t`` (a path that may not exist: a missing
-            view of that frame).
+        body: the body model from ``body.json`` (``None`` where the folder has none and it was not required).
+        sources: one frame source per camera (:mod:`suittrack.io.capture`: image folder or video).
         gt: ground truth arrays from ``gt.npz`` (``pose (T, D)``, ``joints (T, J, 3)``, ``joint_names``, ``fps``,
-            ``crosses (T, C, 3)`` ...) or ``None``.
-        fps: frame rate (from ``gt.npz`` or ``meta.json``, default 30).
+            ``crosses (T, C, 3)`` ...), cut to the frame range, or ``None``.
+        fps: frame rate (the videos' container; else ``gt.npz`` or ``meta.json``, default 30).
         meta: ``meta.json`` contents (empty if absent).
         ignored: one line per camera folder with files that are not its frames (other names, another zero
             padding, not regular files), also printed as warnings by :func:`load_sequence`.
+        offsets: ``(V,)`` camera frame offsets (:mod:`suittrack.io.sync`); start: the first world time;
+        length: the number of frames ``T``; sync: the estimate, where the offsets were estimated.
     """
 
     path: Path
     cameras: Cameras
     body: BodyModel | None
-    frame_paths: list[list[Path]]
+    sources: list[FrameSource]
     gt: dict[str, np.ndarray] | None
     fps: float
     meta: dict[str, Any]
     ignored: list[str] = field(default_factory=list)
+    offsets: list[int] = field(default_factory=list)
+    start: int = 0
+    length: int = 0
+    sync: SyncEstimate | None = None
 
     @property
     def num_frames(self) -> int:
-        return len(self.frame_paths[0])
+        return self.length
 
     @property
     def num_views(self) -> int:
         return len(self.cameras)
 
+    @property
+    def kind(self) -> str:
+        """``frames`` (image sequences) or ``video``."""
+        return self.sources[0].kind if self.sources else "frames"
+
     def _shape(self, v: int) -> tuple[int, int]:
         w, h = (int(s) for s in self.cameras.sizes[v].tolist())
         return h, w
+
+    def camera_frame(self, v: int, t: int) -> int:
+        """The frame of camera ``v`` that shows frame ``t`` of the sequence (may be outside its recording)."""
+        return self.start + t + (self.offsets[v] if self.offsets else 0)
 
     def read_frame(self, t: int) -> np.ndarray:
         """All views of frame ``t`` as ``(V, H, W)`` uint8 (views must share a size; else use :meth:`read_view`).
@@ -150,7 +153,14 @@ class Sequence:
 
     def read_view(self, v: int, t: int) -> np.ndarray:
         """View ``v`` of frame ``t`` as ``(H, W)`` uint8, checked against the calibrated image size."""
-        return read_image(self.frame_paths[v][t], self._shape(v))
+        k = self.camera_frame(v, t)
+        src = self.sources[v]
+        if not 0 <= k < src.num_frames and (k < 0 or src.kind != "frames"):  # an image folder names the file
+            where = "before it started" if k < 0 else "after it stopped"
+            raise ImageReadError(f"{src.path}: camera {src.camera!r} has no frame {k} for frame {t} ({where}: it has "
+                                 f"frames 0 to {src.num_frames - 1}, sync offset {self.camera_frame(v, 0) - self.start})",
+                                 "missing")
+        return src.read(k, self._shape(v))
 
     def read_frame_masked(self, t: int) -> FrameRead:
         """All views of frame ``t``, the unusable ones (missing, corrupt, wrong size) masked out instead of raising.
@@ -174,9 +184,8 @@ class Sequence:
         valid = np.zeros(self.num_views, bool)
         problems = []
         for v in range(self.num_views):
-            path = self.frame_paths[v][t]
             try:
-                images[v] = read_image(path, self._shape(v))
+                images[v] = self.read_view(v, t)
                 valid[v] = True
             except ImageReadError as exc:
                 problems.append(InputProblem(t, v, self.cameras.names[v], exc.reason, str(exc)))
@@ -218,99 +227,27 @@ def summarize_problems(problems: list[InputProblem], num_frames: int, num_views:
     return lines
 
 
-def png_size(data: bytes, path: str | os.PathLike = "image", complete: bool = True) -> tuple[int, int]:
-    """Check the structure of a PNG and return its size, without decoding the pixels.
-
-    Args:
-        data: the file's bytes (with ``complete=False`` its first 33 bytes suffice: signature and header chunk).
-        path: named in the error.
-        complete: also walk every chunk: lengths inside the file, CRCs, and an ``IEND`` at the end (a truncated or
-            damaged file fails here, before a decoder can print libpng's messages on stderr).
-
-    Returns:
-        ``(width, height)``.
-
-    Raises:
-        SuitTrackError: ``{path}: cannot read image (corrupt: ...)`` (an :class:`ImageReadError`, reason ``corrupt``).
-    """
-
-    def bad(why: str) -> ImageReadError:
-        return ImageReadError(f"{path}: cannot read image (corrupt: {why})", "corrupt")
-
-    if len(data) == 0:
-        raise bad("zero bytes")
-    if data[:8] != _PNG_SIGNATURE:
-        raise bad("not a PNG file")
-    if len(data) < 33 or data[12:16] != b"IHDR":
-        raise bad("truncated header")
-    width, height = struct.unpack(">II", data[16:24])
-    if width == 0 or height == 0:
-        raise bad(f"size {width}x{height}")
-    if complete:
-        pos, end = 8, len(data)
-        while True:
-            if pos + 12 > end:
-                raise bad("truncated (no IEND chunk)")
-            (length,) = struct.unpack(">I", data[pos:pos + 4])
-            kind = data[pos + 4:pos + 8]
-            if pos + 12 + length > end:
-                raise bad(f"truncated ({end} bytes, its {kind.decode('latin-1')} chunk runs past the end)")
-            (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
-            if zlib.crc32(data[pos + 4:pos + 8 + length]) != crc:
-                raise bad(f"CRC error in its {kind.decode('latin-1')} chunk")
-            pos += 12 + length
-            if kind == b"IEND":
-                break
-    return int(width), int(height)
-
-
-def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """Read an 8-bit grey PNG.
-
-    Args:
-        path: the image.
-        shape: expected ``(H, W)``.
-
-    Returns:
-        ``(H, W)`` uint8.
-
-    Raises:
-        SuitTrackError: an :class:`ImageReadError` whose ``reason`` is ``missing`` (no such file, or unreadable),
-            ``corrupt`` (zero bytes, not a PNG, truncated, CRC error, undecodable) or ``wrong_size`` (not ``shape``).
-    """
-    if os.path.exists(path) and not _is_regular(path):
-        raise ImageReadError(f"{path}: cannot read image (not a regular file)", "missing")
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ImageReadError(f"{path}: cannot read image (missing)", "missing") from None
-    except OSError as exc:
-        raise ImageReadError(f"{path}: cannot read image ({exc.strerror or exc})", "missing") from None
-    width, height = png_size(data, path)
-    if shape is not None and (height, width) != tuple(shape):
-        raise ImageReadError(f"{path}: image is {width}x{height}, the calibration says {shape[1]}x{shape[0]}", "wrong_size")
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise ImageReadError(f"{path}: cannot read image (corrupt: the decoder failed)", "corrupt")
-    return img
-
-
-def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequence:
-    """Open and validate a dataset folder.
+def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: int | list[int] | tuple[int, int] | None = None,
+                  sync: SyncConfig | dict[str, Any] | None = None) -> Sequence:
+    """Open and validate a dataset or capture folder.
 
     Args:
         path: the folder.
-        require_body: a capture for model acquisition has no ``body.json`` yet; pass ``False`` to allow that
-            (``Sequence.body`` is then ``None`` and ground truth, if any, is not checked against it).
+        require_body: a capture has no ``body.json``; pass ``False`` to allow that (``Sequence.body`` is then
+            ``None`` and ground truth, if any, is not checked against it).
+        frames: ``None`` (all), ``N`` (the first ``N``) or ``[start, stop]``: world times ``start .. stop - 1``
+            after synchronisation (``stop`` past the end is cut to it).
+        sync: :class:`~suittrack.io.sync.SyncConfig` (or its dict): given offsets, or ``estimate=True`` (the
+            estimate is in ``Sequence.sync``).
 
-    A PNG absent from some cameras is not an error here: the frames are the numbers ``0 .. last`` found in any
-    camera's folder (zero-padded numeric names, one scheme per folder; other files are ignored with a warning), and
-    the absent views are reported when read (:meth:`Sequence.read_frame_masked`).
+    Frames absent from some cameras are not an error here: the world times are ``0 .. last`` over every camera
+    (after its offset), and the absent views are reported when read (:meth:`Sequence.read_frame_masked`).
 
     Raises:
-        SuitTrackError: naming the missing or inconsistent file (no calibration, a camera without frames folder or
-            without any PNG, a frames folder that is not a camera, two files of one frame number, a camera whose every readable frame has another size than the calibration's, no
-            readable frame at all, ground truth of the wrong length ...).
+        SuitTrackError: naming the missing or inconsistent file or option (no calibration, a camera without frames
+            or video, a video that cannot be decoded, different frame rates, a camera whose every readable frame has
+            another size than the calibration's, no readable frame at all, ground truth of the wrong length, an
+            offset of an unknown camera, a frame range outside the sequence ...).
     """
     path = Path(path)
     if not path.is_dir():
@@ -320,154 +257,141 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True) -> Sequenc
         raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
     cameras = load_calibration(calib)
     body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
-    frame_paths, ignored = _frame_paths(path, cameras)
-    for line in ignored:
+    capture = open_capture(path, cameras)
+    for line in capture.ignored:
         print(f"warning: {line}", file=sys.stderr)
-    _check_image_sizes(path, cameras, frame_paths)
-    meta: dict[str, Any] = {}
-    if (path / "meta.json").is_file():
-        try:
-            meta = json.loads((path / "meta.json").read_text())
-        except json.JSONDecodeError as exc:
-            raise SuitTrackError(f"{path / 'meta.json'}: not valid JSON ({exc})") from None
-    gt = None
+    _check_image_sizes(path, cameras, capture.sources)
+    meta = _read_meta(path)
     fps = float(meta.get("config", {}).get("fps", 30.0)) if isinstance(meta.get("config"), dict) else 30.0
-    if (path / "gt.npz").is_file():
-        try:
-            with np.load(path / "gt.npz", allow_pickle=False) as data:
-                gt = {k: data[k] for k in data.files}
-        except (ValueError, OSError) as exc:
-            raise SuitTrackError(f"{path / 'gt.npz'}: not readable ({exc})") from None
-        T = len(frame_paths[0])
-        D = body.num_dofs if body is not None else gt.get("pose", np.empty((0, 0))).shape[-1]
-        if "pose" not in gt or gt["pose"].shape != (T, D):
-            raise SuitTrackError(f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}), got {list(gt.get('pose', np.empty(0)).shape)}")
-        if "joints" in gt and gt["joints"].shape[0] != T:
-            raise SuitTrackError(f"{path / 'gt.npz'}: joints: expected {T} frames, got {gt['joints'].shape[0]}")
-        if "fps" in gt:
-            fps = float(gt["fps"])
-    return Sequence(path, cameras, body, frame_paths, gt, fps, meta, ignored)
+    cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
+    start = _window_start(frames)
+    estimate = estimate_offsets(capture.sources, cameras, cfg, start) if cfg.estimate else None
+    offsets = _offsets(cameras, cfg.offsets if estimate is None else estimate.offsets)
+    total = max(src.num_frames - o for src, o in zip(capture.sources, offsets))
+    if total <= 0:
+        raise SuitTrackError(f"sync.offsets={cfg.offsets}: no camera has a frame at world time 0 or later")
+    gt = _read_gt(path, body, total, offsets)
+    if gt is not None and "fps" in gt:
+        fps = float(gt["fps"])
+    if capture.fps is not None:
+        fps = capture.fps  # the container's rate
+    start, stop = _window(frames, total)
+    if gt is not None:
+        gt = {k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in _PER_SEQUENCE else a) for k, a in gt.items()}
+    return Sequence(path, cameras, body, capture.sources, gt, fps, meta, capture.ignored, offsets, start, stop - start,
+                    estimate)
 
 
-def _is_regular(path: str | os.PathLike) -> bool:
-    """Whether ``path`` is a regular file (following links): never open a FIFO, a socket or a device (a FIFO named
-    like a frame would block the reader forever)."""
+_PER_SEQUENCE = {"joint_names", "dof_names", "fps", "cross_segment", "cross_ring", "cross_meridian"}
+"""``gt.npz`` arrays that are not one row per frame (kept whole by a frame range)."""
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    if not (path / "meta.json").is_file():
+        return {}
     try:
-        return stat.S_ISREG(os.stat(path).st_mode)
-    except OSError:
-        return False
+        return json.loads((path / "meta.json").read_text())
+    except json.JSONDecodeError as exc:
+        raise SuitTrackError(f"{path / 'meta.json'}: not valid JSON ({exc})") from None
 
 
-def _scheme_width(stems: list[str]) -> int:
-    """The zero-padding width most of the numeric ``stems`` follow (``000012``: 6, ``12``: 1); ties: the wider."""
-    counts: dict[int, int] = {}
-    for stem in stems:
-        for w in {len(stem), 1}:
-            if stem == f"{int(stem):0{w}d}":
-                counts[w] = counts.get(w, 0) + 1
-    return max(counts, key=lambda w: (counts[w], w))
+def _read_gt(path: Path, body: BodyModel | None, T: int, offsets: list[int]) -> dict[str, np.ndarray] | None:
+    """``gt.npz``, checked: one row per world time ``0 .. T-1``."""
+    if not (path / "gt.npz").is_file():
+        return None
+    try:
+        with np.load(path / "gt.npz", allow_pickle=False) as data:
+            gt = {k: data[k] for k in data.files}
+    except (ValueError, OSError) as exc:
+        raise SuitTrackError(f"{path / 'gt.npz'}: not readable ({exc})") from None
+    D = body.num_dofs if body is not None else gt.get("pose", np.empty((0, 0))).shape[-1]
+    note = f" (the frames of every camera after its sync offset {offsets})" if any(offsets) else ""
+    if "pose" not in gt or gt["pose"].shape != (T, D):
+        raise SuitTrackError(f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}){note}, got "
+                             f"{list(gt.get('pose', np.empty(0)).shape)}")
+    if "joints" in gt and gt["joints"].shape[0] != T:
+        raise SuitTrackError(f"{path / 'gt.npz'}: joints: expected {T} frames{note}, got {gt['joints'].shape[0]}")
+    return gt
 
 
-def _camera_frames(folder: Path) -> tuple[dict[int, Path], int, list[str]]:
-    """The frames of one camera folder: ``{number: path}`` of the regular files ``NNNNNN.png`` of its one naming
-    scheme, the scheme's width and the names ignored (other names, other padding, not regular files).
-
-    Raises:
-        SuitTrackError: two files with the same number (``2.png`` and ``000002.png``), naming both.
-    """
-    ignored, numbered = [], []
-    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
-        stem, ext = os.path.splitext(entry.name)
-        if entry.name.startswith("."):
-            continue
-        if ext.lower() != ".png" or not stem.isdigit() or not stem.isascii():
-            ignored.append(entry.name)
-        elif not _is_regular(entry.path):
-            ignored.append(f"{entry.name} (not a regular file)")
-        else:
-            numbered.append(stem)
-    if not numbered:
-        return {}, 6, ignored
-    width = _scheme_width(numbered)
-    frames: dict[int, Path] = {}
-    others = []
-    for stem in numbered:
-        (frames.setdefault(int(stem), folder / f"{stem}.png") if stem == f"{int(stem):0{width}d}" else others.append(stem))
-    for stem in others:
-        if int(stem) in frames:
-            raise SuitTrackError(f"{folder}: {stem}.png and {frames[int(stem)].name} are both frame {int(stem)}; "
-                                 f"remove one (frame files are numbered {'0' * width}.png ...)")
-        ignored.append(f"{stem}.png")
-    return frames, width, ignored
+def _offsets(cameras: Cameras, given: dict[str, int]) -> list[int]:
+    """``(V,)`` offsets from ``{camera name: offset}`` (unnamed cameras 0)."""
+    unknown = [c for c in given if c not in cameras.names]
+    if unknown:
+        raise SuitTrackError(f"sync.offsets: {', '.join(map(repr, unknown))} not a camera of calibration.toml (its "
+                             f"cameras: {', '.join(cameras.names)})")
+    return [int(given.get(c, 0)) for c in cameras.names]
 
 
-def _check_camera_folders(path: Path, cameras: Cameras) -> None:
-    """Every camera of the calibration has a frames folder and every frames folder is a camera of the calibration."""
-    frames = path / "frames"
-    if not frames.is_dir():
-        raise SuitTrackError(f"{path}: no frames/ folder (expected frames/<camera name>/000000.png ...)")
-    folders = sorted(e.name for e in os.scandir(frames) if e.is_dir() and not e.name.startswith("."))
-    missing = [c for c in cameras.names if c not in folders]
-    extra = [f for f in folders if f not in cameras.names]
-    if missing:
-        which = (f"camera {missing[0]!r} of calibration.toml has" if len(missing) == 1 else
-                 f"cameras {', '.join(repr(m) for m in missing)} of calibration.toml have")
-        raise SuitTrackError(f"{path}: {which} no frames folder frames/{missing[0]}/ (frames/ has "
-                             f"{', '.join(folders) or 'no folder'})")
-    if extra:
-        raise SuitTrackError(f"{path}: frames/ has folder(s) {', '.join(extra)} that are not cameras of "
-                             f"calibration.toml (its cameras: {', '.join(cameras.names)}); remove them or calibrate them")
+def _window_start(frames: Any) -> int:
+    return int(frames[0]) if isinstance(frames, (list, tuple)) and len(frames) == 2 and isinstance(frames[0], int) else 0
 
 
-def _frame_paths(path: Path, cameras: Cameras) -> tuple[list[list[Path]], list[str]]:
-    """``frame_paths[v][t]`` for every camera over the frames found in any camera's folder (see :func:`load_sequence`),
-    and a warning per camera folder with ignored files."""
-    _check_camera_folders(path, cameras)
-    found, warnings = [], []
-    for cam in cameras.names:
-        folder = path / "frames" / cam
-        frames, width, ignored = _camera_frames(folder)
-        if ignored:
-            warnings.append(f"{folder}: ignored {len(ignored)} file(s) not named like its frames "
-                            f"({'0' * width}.png ...): {', '.join(ignored[:10])}" + (" ..." if len(ignored) > 10 else ""))
-        if not frames:
-            raise SuitTrackError(f"{folder}: no PNG frames (expected frames/{cam}/000000.png ...)"
-                                 + (f"; found only {', '.join(ignored[:5])}" if ignored else ""))
-        found.append((frames, width))
-    last = max(max(frames) for frames, _ in found)
-    out = [[frames.get(t, path / "frames" / cam / f"{t:0{width}d}.png") for t in range(last + 1)]
-           for cam, (frames, width) in zip(cameras.names, found)]
-    return out, warnings
+def _window(frames: Any, total: int) -> tuple[int, int]:
+    """``(start, stop)`` of ``frames`` (``None``, ``N`` or ``[start, stop]``) in a sequence of ``total`` frames."""
+    if frames is None:
+        return 0, total
+    if isinstance(frames, int) and not isinstance(frames, bool):
+        if frames < 1:
+            raise SuitTrackError(f"frames={frames}: expected a positive number of frames or [start, stop]")
+        return 0, min(frames, total)
+    sel = list(frames) if isinstance(frames, (list, tuple)) else []
+    if len(sel) != 2 or not all(isinstance(x, int) and not isinstance(x, bool) for x in sel):
+        raise SuitTrackError(f"frames={frames}: expected [start, stop] (integers) or a number of frames")
+    start, stop = sel
+    if not 0 <= start < stop or start >= total:
+        raise SuitTrackError(f"frames=[{start}, {stop}]: expected 0 <= start < stop; the sequence has frames 0 to "
+                             f"{total - 1}")
+    return start, min(stop, total)
 
 
-def _check_image_sizes(path: Path, cameras: Cameras, frame_paths: list[list[Path]]) -> None:
-    """From the PNG headers: a camera all of whose readable frames have a size other than the calibration's is an
-    error (a wrong calibration or a wrong folder), and so is a folder without a single usable frame; single bad
-    frames are left to :meth:`Sequence.read_frame_masked`."""
+def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
+    """The size ``(W, H)`` of frame ``k`` of an image folder, or None where unreadable (PNG: its header only)."""
+    f = src.files[k]  # type: ignore[attr-defined]
+    if not is_regular(f):
+        return None
+    try:
+        if str(f).lower().endswith(".png"):
+            with open(f, "rb") as stream:
+                return png_size(stream.read(33), f, complete=False)
+        image = read_image(f)
+        return image.shape[1], image.shape[0]
+    except (OSError, SuitTrackError):
+        return None
+
+
+def _check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) -> None:
+    """A camera all of whose readable frames have a size other than the calibration's is an error (a wrong
+    calibration or a wrong folder), and so is a folder without a single usable frame; single bad frames are left to
+    :meth:`Sequence.read_frame_masked`. Image folders: from the PNG headers (other formats: the first readable
+    image); videos: the first decoded frame."""
     usable = 0
-    for v, cam in enumerate(cameras.names):
+    for v, (cam, src) in enumerate(zip(cameras.names, sources)):
         w, h = (int(s) for s in cameras.sizes[v].tolist())
+        if src.kind == "videos" or src.kind == "video":
+            if tuple(src.size) != (w, h):  # type: ignore[attr-defined]
+                fw, fh = src.size  # type: ignore[attr-defined]
+                raise SuitTrackError(f"{src.path}: video is {fw}x{fh}, the calibration says {w}x{h} (camera {cam!r})")
+            usable += 1
+            continue
         readable, wrong = 0, None
-        for f in frame_paths[v]:
-            if not _is_regular(f):
-                continue
-            try:
-                with open(f, "rb") as stream:
-                    size = png_size(stream.read(33), f, complete=False)
-            except (OSError, SuitTrackError):
+        for k in range(src.num_frames):
+            size = _source_size(src, k)
+            if size is None:
                 continue
             readable += 1
             if size == (w, h):
                 usable += 1
                 break
-            wrong = wrong or (f, size)
+            wrong = wrong or (src.describe(k), size)
         else:
             if wrong is not None:
                 first, (fw, fh) = wrong
                 raise SuitTrackError(f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
                                      f"(all {readable} readable frames of camera {cam!r} have a wrong size)")
     if usable == 0:
-        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every PNG is missing, corrupt or of the wrong size)")
+        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every image is missing, corrupt or of "
+                             f"the wrong size)")
 
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:

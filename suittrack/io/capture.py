@@ -1,0 +1,252 @@
+"""The input of a capture or dataset folder: one frame source per camera, videos or image sequences.
+
+Layout (one of the two, never both)::
+
+    frames/<camera name>/000000.png ...       image sequences: PNG, JPEG (.jpg, .jpeg) or TIFF (.tif, .tiff),
+                                              8 or 16 bit, grey or colour (read as grey uint8, suittrack.io.images)
+    videos/<camera name>.mp4                  one video per camera: .mp4, .avi, .mov or .mkv (suittrack.io.video_reader)
+
+Camera names are those of ``calibration.toml``; every camera needs its folder or video and every folder or video
+must be a camera (else one error naming them). A camera's frame ``k`` is its ``k``-th image or decoded frame; which
+world time it shows is the synchronisation's business (:mod:`suittrack.io.sync`).
+
+Image folders: each camera folder has one naming scheme, zero-padded numbers (``000000.png``, the width most of its
+files use) in one format (the extension most of its files use); anything else in it (``preview.png``, ``2.png``
+beside ``000001.png``, a JPEG among PNGs, a FIFO) is ignored with a warning listing it; two files with the same
+number (``2.png`` and ``000002.png``) are an error naming both. A folder's frames are ``0 .. last``: a file absent in
+between is a missing view of that frame, not an error. Image sequences carry no frame rate: it comes from
+``gt.npz`` or ``meta.json`` (30 fps without them).
+
+Videos: the frame rate comes from the container; cameras with different frame rates are an error naming them
+(resampling one camera to another's rate is not done).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from suittrack.errors import SuitTrackError
+from suittrack.geometry.camera import Cameras
+from suittrack.io.images import IMAGE_EXTENSIONS, is_regular, read_image
+from suittrack.io.video_reader import VIDEO_EXTENSIONS, VideoSource
+
+__all__ = ["FrameSource", "ImageFolderSource", "CaptureInput", "open_capture", "camera_frames"]
+
+
+class FrameSource(Protocol):
+    """One camera's frames: ``num_frames``, ``fps`` (``None`` for image sequences) and ``read(k, shape)``."""
+
+    kind: str
+    camera: str
+    path: Path
+    num_frames: int
+    fps: float | None
+
+    def read(self, k: int, shape: tuple[int, int] | None = None) -> np.ndarray:
+        """Frame ``k`` as ``(H, W)`` uint8; raises :class:`~suittrack.io.images.ImageReadError`."""
+        ...
+
+    def describe(self, k: int) -> str:
+        """Where frame ``k`` comes from (a file), for messages."""
+        ...
+
+    def close(self) -> None:
+        """Release open files."""
+        ...
+
+
+@dataclass
+class ImageFolderSource:
+    """One camera's image sequence: ``files[k]`` the file of frame ``k`` (a path that may not exist: a missing view).
+
+    Attributes:
+        path: the folder; camera: the camera's name; files: one path per frame ``0 .. last``; ext: the format's
+        extension (``.png``); width: the names' zero padding; fps: always ``None`` (image files carry no frame rate).
+    """
+
+    path: Path
+    camera: str
+    files: list[Path]
+    ext: str = ".png"
+    width: int = 6
+    fps: float | None = None
+    kind: str = "frames"
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.files)
+
+    def read(self, k: int, shape: tuple[int, int] | None = None) -> np.ndarray:
+        """Frame ``k`` as ``(H, W)`` uint8 (:func:`~suittrack.io.images.read_image`)."""
+        if not 0 <= k < len(self.files):
+            raise read_image_missing(self.path / f"{max(k, 0):0{self.width}d}{self.ext}")
+        return read_image(self.files[k], shape)
+
+    def describe(self, k: int) -> str:
+        return str(self.files[k]) if 0 <= k < len(self.files) else f"{self.path} frame {k}"
+
+    def close(self) -> None:
+        pass
+
+
+def read_image_missing(path: Path) -> SuitTrackError:
+    """The :class:`~suittrack.io.images.ImageReadError` of a frame file that does not exist."""
+    from suittrack.io.images import ImageReadError
+
+    return ImageReadError(f"{path}: cannot read image (missing)", "missing")
+
+
+@dataclass
+class CaptureInput:
+    """The frame sources of a folder, in calibration order.
+
+    Attributes:
+        kind: ``frames`` (image sequences) or ``videos``.
+        sources: one :class:`FrameSource` per camera.
+        fps: the videos' common frame rate, ``None`` for image sequences.
+        ignored: one line per camera folder with files that are not its frames (also printed as warnings).
+    """
+
+    kind: str
+    sources: list[FrameSource]
+    fps: float | None
+    ignored: list[str] = field(default_factory=list)
+
+
+def _scheme_width(stems: list[str]) -> int:
+    """The zero-padding width most of the numeric ``stems`` follow (``000012``: 6, ``12``: 1); ties: the wider."""
+    counts: dict[int, int] = {}
+    for stem in stems:
+        for w in {len(stem), 1}:
+            if stem == f"{int(stem):0{w}d}":
+                counts[w] = counts.get(w, 0) + 1
+    return max(counts, key=lambda w: (counts[w], w))
+
+
+def camera_frames(folder: Path) -> tuple[dict[int, Path], int, str, list[str]]:
+    """The frames of one camera folder (module docstring): ``{number: path}`` of its one naming scheme and format,
+    the scheme's width, the extension and the names ignored.
+
+    Raises:
+        SuitTrackError: two files with the same number (``2.png`` and ``000002.png``), naming both.
+    """
+    ignored, numbered = [], []
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        stem, ext = os.path.splitext(entry.name)
+        if entry.name.startswith("."):
+            continue
+        if ext.lower() not in IMAGE_EXTENSIONS or not stem.isdigit() or not stem.isascii():
+            ignored.append(entry.name)
+        elif not is_regular(entry.path):
+            ignored.append(f"{entry.name} (not a regular file)")
+        else:
+            numbered.append((stem, ext))
+    if not numbered:
+        return {}, 6, ".png", ignored
+    exts = [e for _, e in numbered]
+    ext = max(sorted(set(exts)), key=exts.count)
+    ignored += [f"{s}{e}" for s, e in numbered if e != ext]
+    stems = [s for s, e in numbered if e == ext]
+    width = _scheme_width(stems)
+    frames: dict[int, Path] = {}
+    others = []
+    for stem in stems:
+        (frames.setdefault(int(stem), folder / f"{stem}{ext}") if stem == f"{int(stem):0{width}d}" else others.append(stem))
+    for stem in others:
+        if int(stem) in frames:
+            raise SuitTrackError(f"{folder}: {stem}{ext} and {frames[int(stem)].name} are both frame {int(stem)}; "
+                                 f"remove one (frame files are numbered {'0' * width}{ext} ...)")
+        ignored.append(f"{stem}{ext}")
+    return frames, width, ext, ignored
+
+
+def _check_names(path: Path, folder: str, found: list[str], cameras: Cameras, what: str) -> None:
+    """Every camera of the calibration has an entry in ``folder`` and every entry is a camera."""
+    missing = [c for c in cameras.names if c not in found]
+    extra = [f for f in found if f not in cameras.names]
+    if missing:
+        which = (f"camera {missing[0]!r} of calibration.toml has" if len(missing) == 1 else
+                 f"cameras {', '.join(repr(m) for m in missing)} of calibration.toml have")
+        example = f"{folder}/{missing[0]}/" if folder == "frames" else f"{folder}/{missing[0]}.mp4"
+        raise SuitTrackError(f"{path}: {which} no {what} {example} ({folder}/ has "
+                             f"{', '.join(found) or 'nothing'})")
+    if extra:
+        noun = "folder" if folder == "frames" else "video"
+        raise SuitTrackError(f"{path}: {folder}/ has {noun}(s) {', '.join(extra)} that are not cameras of "
+                             f"calibration.toml (its cameras: {', '.join(cameras.names)}); remove them or calibrate them")
+
+
+def _image_sources(path: Path, cameras: Cameras) -> CaptureInput:
+    frames_dir = path / "frames"
+    folders = sorted(e.name for e in os.scandir(frames_dir) if e.is_dir() and not e.name.startswith("."))
+    _check_names(path, "frames", folders, cameras, "frames folder")
+    found, warnings = [], []
+    for cam in cameras.names:
+        folder = frames_dir / cam
+        frames, width, ext, ignored = camera_frames(folder)
+        if ignored:
+            warnings.append(f"{folder}: ignored {len(ignored)} file(s) not named like its frames "
+                            f"({'0' * width}{ext} ...): {', '.join(ignored[:10])}" + (" ..." if len(ignored) > 10 else ""))
+        if not frames:
+            raise SuitTrackError(f"{folder}: no PNG frames (nor JPEG or TIFF; expected frames/{cam}/000000.png ...)"
+                                 + (f"; found only {', '.join(ignored[:5])}" if ignored else ""))
+        found.append((frames, width, ext))
+    sources: list[FrameSource] = []
+    for cam, (frames, width, ext) in zip(cameras.names, found):
+        files = [frames.get(t, frames_dir / cam / f"{t:0{width}d}{ext}") for t in range(max(frames) + 1)]
+        sources.append(ImageFolderSource(frames_dir / cam, cam, files, ext, width))
+    return CaptureInput("frames", sources, None, warnings)
+
+
+def _video_sources(path: Path, cameras: Cameras) -> CaptureInput:
+    videos_dir = path / "videos"
+    files: dict[str, Path] = {}
+    for entry in sorted(os.scandir(videos_dir), key=lambda e: e.name):
+        stem, ext = os.path.splitext(entry.name)
+        if entry.name.startswith(".") or ext.lower() not in VIDEO_EXTENSIONS:
+            continue
+        if stem in files:
+            raise SuitTrackError(f"{videos_dir}: {files[stem].name} and {entry.name} are both camera {stem!r}; "
+                                 f"remove one")
+        files[stem] = Path(entry.path)
+    _check_names(path, "videos", sorted(files), cameras, "video")
+    sources = [VideoSource(files[cam], cam) for cam in cameras.names]
+    rates = {s.camera: s.fps for s in sources}
+    if len({round(r, 6) for r in rates.values()}) > 1:
+        groups: dict[float, list[str]] = {}
+        for cam, r in rates.items():
+            groups.setdefault(round(r, 3), []).append(cam)
+        text = "; ".join(f"{', '.join(c)} at {r:g} fps" for r, c in groups.items())
+        raise SuitTrackError(f"{videos_dir}: the cameras have different frame rates ({text}); re-encode them to "
+                             f"one rate (resampling is not supported)")
+    return CaptureInput("videos", sources, sources[0].fps)
+
+
+def open_capture(path: str | os.PathLike, cameras: Cameras) -> CaptureInput:
+    """Find and open the frame sources of a folder (module docstring).
+
+    Args:
+        path: the capture or dataset folder; cameras: its calibration.
+
+    Returns:
+        :class:`CaptureInput`, sources in calibration order.
+
+    Raises:
+        SuitTrackError: no ``frames/`` nor ``videos/``, both, a camera without frames or video, an entry that is not
+            a camera, a video that cannot be decoded, videos of different frame rates (naming the files or cameras).
+    """
+    path = Path(path)
+    has_frames, has_videos = (path / "frames").is_dir(), (path / "videos").is_dir()
+    if has_frames and has_videos:
+        raise SuitTrackError(f"{path}: has both frames/ and videos/; keep one of them")
+    if has_videos:
+        return _video_sources(path, cameras)
+    if not has_frames:
+        raise SuitTrackError(f"{path}: no frames/ or videos/ folder (expected frames/<camera name>/000000.png ... "
+                             f"or videos/<camera name>.mp4)")
+    return _image_sources(path, cameras)
