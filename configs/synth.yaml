@@ -16,6 +16,9 @@ seed: 0
 out: data/${hydra:runtime.choices.motion}-${hydra:runtime.choices.rig}-seed${seed}
 overwrite: false
 progress: true
+out_format: png     # png: frames/<cam>/NNNNNN.png; video: videos/<cam>.mp4 (H.264, yuv420p, through PyAV)
+video_crf: 18       # H.264 constant rate factor for out_format=video: 0 lossless .. 51; 18 visually lossless
+start_delays: {}    # camera name -> frames it started late: its first N frames are not written (+start_delays.cam2=4)
 
 hydra:
   run:

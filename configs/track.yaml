@@ -1,4 +1,4 @@
-# suittrack-track: track a dataset folder, evaluate against its ground truth, plot and overlay.
+# suittrack-track: track a dataset or capture folder (frames/ or videos/), evaluate against its ground truth, plot and overlay.
 #   suittrack-track data=data/walk out=outputs/walk
 defaults:
   - tracker: default
@@ -13,6 +13,14 @@ init: null      # gt (frame 0 of gt.npz), auto (from the images), an npz with 'p
 recover: true   # a lost frame is initialised again from its images (init=auto's machinery)
 max_recoveries: 20
 auto: {}        # suittrack.initialize.InitConfig options, e.g. {yaw_steps: 16}
+frames: null    # null (all), N (the first N) or [start, stop]: world frames, after synchronisation
+sync:           # per-camera frame offsets (suittrack.io.sync.SyncConfig): camera's frame t+offset shows world time t
+  offsets: {}   # camera name -> integer offset, e.g. sync.offsets={cam2:-4} (a camera that started 4 frames late)
+  estimate: false   # estimate the offsets from the silhouettes' epipolar tangents (printed, written to run.json)
+  max_offset: 15    # frames searched either way
+  max_frames: 300   # frames of each camera the estimate uses
+  threshold: 40.0   # grey levels from the background that count as the body
+  background: temporal   # temporal (per-pixel median over the clip) or image (each frame's median: plain backdrop)
 device: cpu
 video: true
 overwrite: false

@@ -5,6 +5,7 @@ output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
+                    [frames=N|[start,stop]] [sync.offsets={cam:N,...}] [sync.estimate=true]
     suittrack-export run=DIR [format=bvh|trc|csv|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR] [model=<body.json>]
                      [bvh_units=m|cm]
     suittrack-view run=DIR [data=DIR] [save=FILE.rrd] [spawn=auto|true|false] [frames=N|[start,stop]] [stride=K]
@@ -14,7 +15,8 @@ Outputs (written to a hidden temporary folder, renamed into ``out`` when complet
 ``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``,
 ``views_used (T, V)`` bool, ``camera_names (V,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and
 ``init`` as ``gt`` or an absolute path, ``device``, the package ``version``: what ``suittrack-export`` needs to find
-the calibration and the body model again), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``,
+the calibration and the body model again; ``input`` (``frames`` or ``video``), ``frames`` (``[start, stop]``, world
+times), ``fps`` and ``sync``: the ``offsets`` used, whether ``estimated``, and the ``estimate``), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``,
 ``tracker_config``, ``input_problems``: one ``{frame, view, camera, reason, detail}`` per unusable view, and
 ``frames_without_views``), the plots ``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the
 overlay video ``overlay.mp4`` (unusable views black).
@@ -51,10 +53,14 @@ __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_expor
 
 
 def _resolve_model(seq: Sequence, model: str) -> BodyModel:
+    """``model=gt``: the folder's ``body.json``; else the model file (whose DOFs must be the folder's body's, where
+    the folder has one: a capture folder needs none)."""
     if model == "gt":
+        if seq.body is None:
+            raise SuitTrackError(f"model=gt: {seq.path} has no body.json; pass model=<suit model file>")
         return seq.body
     body = load_body(model)
-    if body.skeleton.dof_names != seq.body.skeleton.dof_names:
+    if seq.body is not None and body.skeleton.dof_names != seq.body.skeleton.dof_names:
         raise SuitTrackError(f"model={model}: its DOFs differ from the dataset's body.json")
     return body
 
@@ -95,11 +101,19 @@ def _auto_pose(seq: Sequence, body: BodyModel, frame: Any, t: int, cfg: InitConf
     return res, entry
 
 
+def _sync_record(seq: Sequence) -> dict[str, Any]:
+    """``run.json``'s ``sync``: the offsets used (camera name -> frame offset), whether estimated, the estimate."""
+    return {"offsets": dict(zip(seq.cameras.names, seq.offsets)), "estimated": seq.sync is not None,
+            "estimate": None if seq.sync is None else seq.sync.as_dict()}
+
+
 def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, Any]:
-    """``run.json``: where the poses came from, so that exports find the dataset and the body model again."""
+    """``run.json``: where the poses came from, so that exports find the dataset and the body model again; the
+    frames tracked (``[start, stop]``, world times), the input (``frames`` or ``video``) and the synchronisation."""
     resolved = lambda v: v if v in ("gt", "auto") else str(Path(v).resolve())  # noqa: E731
     return {"format": "suittrack-run/1", "data": str(seq.path.resolve()), "model": resolved(model),
-            "init": resolved(init), "device": device, "version": __version__}
+            "init": resolved(init), "device": device, "version": __version__, "input": seq.kind,
+            "frames": [seq.start, seq.start + seq.num_frames], "fps": seq.fps, "sync": _sync_record(seq)}
 
 
 def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines: int = 10) -> None:
@@ -126,8 +140,9 @@ def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines:
 def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
                  model: str = "gt", init: str | None = None, device: str = "cpu", video: bool = True,
                  overwrite: bool = False, progress: bool = True, recover: bool = True,
-                 auto: dict[str, Any] | None = None, max_recoveries: int = 20) -> dict[str, Any]:
-    """Track a dataset folder and write the tracker output folder (module docstring).
+                 auto: dict[str, Any] | None = None, max_recoveries: int = 20,
+                 frames: int | list[int] | None = None, sync: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Track a dataset or capture folder and write the tracker output folder (module docstring).
 
     Args:
         init: ``gt`` (frame 0 of the ground truth), ``auto`` (from the images, :mod:`suittrack.initialize`), a
@@ -135,9 +150,13 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         recover: on a lost frame, initialise again from that frame's images and track it again; where that
             fails, the next frame starts from the last pose that was not lost.
         auto: :class:`~suittrack.initialize.InitConfig` options; max_recoveries: most re-initialisations.
+        frames: ``None`` (all), ``N`` or ``[start, stop]`` (world times after synchronisation).
+        sync: :class:`~suittrack.io.sync.SyncConfig` options (``offsets``, ``estimate`` ...); an estimate is
+            printed on stderr and written to ``run.json``.
 
     Returns:
-        The metrics (``{}`` without ground truth) plus ``tracker_fps`` and the initialisation report.
+        The metrics (none of the ground-truth ones without ``gt.npz`` and ``body.json``: ``ground_truth`` is
+        then false) plus ``tracker_fps``, the initialisation report and ``sync``.
     """
     inputs = [data] + [p for p in (model, init) if p not in (None, "gt", "auto")]
     out = check_output_folder(out, "track", inputs, overwrite)
@@ -145,7 +164,9 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         raise SuitTrackError(f"device={device}: expected cpu or cuda")
     if device == "cuda" and not torch.cuda.is_available():
         raise SuitTrackError("device=cuda: no CUDA device is available")
-    seq = load_sequence(data)
+    seq = load_sequence(data, require_body=model == "gt", frames=frames, sync=sync)
+    if seq.sync is not None:
+        print(f"sync: estimated offsets {seq.sync.summary()}", file=sys.stderr)
     body = _resolve_model(seq, model)
     trk = Tracker(body, seq.cameras, TrackerConfig.from_dict(tracker))
     init = init or ("gt" if seq.gt is not None else "auto")
@@ -184,7 +205,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             entry["recovered"] = entry["frame"] in recovered
     views_used = np.stack(used)
     if not views_used.any():
-        raise SuitTrackError(f"{seq.path / 'frames'}: no frame has a usable view (every PNG is missing, corrupt or of the wrong size)")
+        raise SuitTrackError(f"{seq.path}: no frame has a usable view (every image is missing, corrupt or of the wrong size)")
     _warn_input_problems(problems, views_used)
     pose = rows.pose[0].double().cpu()
     status = rows.status[0].cpu().numpy()
@@ -199,7 +220,8 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
                  seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
-        if seq.gt is not None:
+        ground_truth = seq.gt is not None and seq.body is not None
+        if ground_truth:
             from suittrack.eval.metrics import evaluate
             from suittrack.eval.plots import plot_angle_errors, plot_error_per_frame, plot_error_per_joint
 
@@ -207,6 +229,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             plot_error_per_frame(metrics, tmp / "error_per_frame.png", title=f"{seq.path.name}: MPJPE per frame")
             plot_error_per_joint(metrics, tmp / "error_per_joint.png", title=f"{seq.path.name}: MPJPE per joint")
             plot_angle_errors(metrics, tmp / "angle_errors.png", title=f"{seq.path.name}: joint-angle RMSE")
+        metrics["ground_truth"] = ground_truth
         metrics["tracker_fps"] = fps
         metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
         metrics["input_problems"] = [p.as_dict() for p in problems]
@@ -214,6 +237,8 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         metrics["init"] = init
         metrics["initialisations"] = inits
         metrics["recovered_frames"] = recovered
+        metrics["frames"] = [seq.start, seq.start + seq.num_frames]
+        metrics["sync"] = _sync_record(seq)
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
         if video:
             from suittrack.io.video import write_overlay_video
@@ -221,6 +246,11 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             frames = (seq.read_frame_masked(t).images for t in range(seq.num_frames))
             write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
     return metrics
+
+
+def _plain(value: Any) -> Any:
+    """A config node as plain Python (lists, dicts), ``None`` as is."""
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
 @hydra_entry("track")
@@ -232,7 +262,8 @@ def main(cfg: DictConfig) -> None:
     metrics = track_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.tracker, resolve=True), str(cfg.model),
                            None if cfg.init is None else str(cfg.init), str(cfg.device), bool(cfg.video),
                            bool(cfg.overwrite), bool(cfg.progress), bool(cfg.recover),
-                           OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries))
+                           OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries),
+                           _plain(cfg.frames), _plain(cfg.sync))
     keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg",
             "seg_rot_max_deg", "pck50", "frames_lost", "tracker_fps"]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)
@@ -241,6 +272,9 @@ def main(cfg: DictConfig) -> None:
         summary += f", init=auto in {first['seconds']:.1f} s" + (f" ({first['mpjpe_mm']:.1f} mm)" if "mpjpe_mm" in first else "")
     if metrics["recovered_frames"]:
         summary += f", recovered frames {metrics['recovered_frames']}"
+    if not metrics["ground_truth"]:
+        absent = [f for f in ("gt.npz", "body.json") if not Path(str(cfg.data), f).is_file()]
+        summary += f", no ground-truth metrics (the data has no {' and no '.join(absent) or 'ground truth'})"
     print(f"wrote {cfg.out} in {time.perf_counter() - start:.1f} s: {summary}")
 
 

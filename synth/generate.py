@@ -5,6 +5,8 @@ Example: ``suittrack-synth motion=walk rig=ring5 frames=100 out=data/walk``. The
 (``occluders=box occluders.views=[1,3] occluders.fraction=0.2``: an object in front of the suit in those views).
 The body is any spec of :func:`suittrack.body.build.build_body`: ``body=suit`` (the 24-DOF humanoid, the default),
 ``body=rigid_cylinder``, ``body=file body.path=<body.json>`` or a ``type: segments`` tree.
+``out_format=video`` writes one H.264 mp4 per camera instead of PNGs (``video_crf``), ``+start_delays.cam2=4``
+leaves out a camera's first frames (:mod:`synth.writer`).
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
         raise SuitTrackError(f"frames={frames}: expected a positive integer")
     if not float(fps) > 0:
         raise SuitTrackError(f"fps={fps}: expected > 0")
+    if str(cfg.get("out_format", "png")) not in ("png", "video"):
+        raise SuitTrackError(f"out_format={cfg.get('out_format')}: expected png or video")
     inputs = [str(g.path) for g in (cfg.get("motion"), cfg.get("rig"), cfg.get("body"))
               if g is not None and g.get("path") is not None]
     out = check_output_folder(cfg.out, "synth", inputs, bool(cfg.overwrite))
@@ -74,8 +78,11 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
                             occluders=occluders)
     try:
         meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
+        delays = cfg.get("start_delays")
         return write_dataset(out, model, cameras, renderer, poses, float(fps), meta,
-                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress), inputs=inputs)
+                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress), inputs=inputs,
+                             out_format=str(cfg.get("out_format", "png")), video_crf=int(cfg.get("video_crf", 18)),
+                             start_delays=OmegaConf.to_container(delays) if delays is not None else None)
     finally:
         renderer.close()
 

@@ -1,6 +1,12 @@
 """Writes the dataset folder of DESIGN.md atomically: everything goes to a hidden temporary folder next to
 the target, which is renamed into place only once complete (an interrupted run leaves no dataset behind).
 
+The frames are written as PNGs (``frames/<cam>/NNNNNN.png``, ``out_format=png``) or as one H.264 video per camera
+(``videos/<cam>.mp4``, ``out_format=video``: libx264 through PyAV, yuv420p, constant rate factor ``video_crf``, the
+dataset's frame rate in the container), which is what a capture folder of real cameras holds. ``start_delays`` makes
+a camera start late: ``{cam2: 4}`` leaves out its first 4 frames, so its file 0 shows world time 4 (the ground truth
+stays in world time; ``suittrack-track sync.offsets={cam2:-4}`` or ``sync.estimate=true`` puts it back).
+
 Besides the ground truth of DESIGN.md, ``gt.npz`` holds ``occluded (T, V)``: the part of the suit's silhouette
 hidden by an occluder (:mod:`synth.occluders`) in each frame and view, measured on the render (0 without
 occluders, NaN where the suit is out of view); ``meta.json`` then summarises it under ``occlusion``."""
@@ -28,7 +34,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.io.output import write_folder
 from synth.render import SuitRenderer
 
-__all__ = ["write_dataset", "occlusion_summary", "PngWriter"]
+__all__ = ["write_dataset", "occlusion_summary", "PngWriter", "VideoWriter"]
 
 
 class PngWriter:
@@ -72,6 +78,67 @@ class PngWriter:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+class VideoWriter:
+    """One H.264 mp4 per camera (libx264 through PyAV, yuv420p, constant rate factor ``crf``). Use as a context
+    manager: the files are complete (flushed, the index written) on a clean exit.
+
+    Args:
+        paths: one ``.mp4`` path per camera; sizes: ``(width, height)`` per camera (even: yuv420p's chroma is
+            halved); fps: the container's frame rate; crf: 0 (lossless) to 51 (18: visually lossless).
+    """
+
+    def __init__(self, paths: Sequence[Path], sizes: Sequence[tuple[int, int]], fps: float, crf: int = 18) -> None:
+        import av
+        from fractions import Fraction
+
+        odd = [f"{p.stem} ({w}x{h})" for p, (w, h) in zip(paths, sizes) if w % 2 or h % 2]
+        if odd:
+            raise SuitTrackError(f"out_format=video: H.264 (yuv420p) needs even image sizes; camera(s) {', '.join(odd)}")
+        self._av = av
+        self._outs: list[Any] = []
+        self._streams: list[Any] = []
+        rate = Fraction(float(fps)).limit_denominator(1001)
+        for path, (w, h) in zip(paths, sizes):
+            out = av.open(str(path), "w")
+            stream = out.add_stream("libx264", rate=rate)
+            stream.width, stream.height, stream.pix_fmt = int(w), int(h), "yuv420p"
+            stream.options = {"crf": str(int(crf)), "preset": "medium"}
+            self._outs.append(out)
+            self._streams.append(stream)
+
+    def write(self, view: int, image: np.ndarray) -> None:
+        """Append ``image (H, W) uint8`` to camera ``view``'s video."""
+        interrupt.check()
+        frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="gray")
+        for packet in self._streams[view].encode(frame):
+            self._outs[view].mux(packet)
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if exc[0] is None:
+                for out, stream in zip(self._outs, self._streams):
+                    for packet in stream.encode():
+                        out.mux(packet)
+        finally:
+            for out in self._outs:
+                out.close()
+
+
+def _check_delays(delays: dict[str, int], names: list[str], frames: int) -> list[int]:
+    """``(V,)`` start delays from ``{camera: frames}``, each an integer in ``[0, frames)``."""
+    unknown = [c for c in delays if c not in names]
+    if unknown:
+        raise SuitTrackError(f"start_delays: {', '.join(map(repr, unknown))} not a camera of the rig (its cameras: "
+                             f"{', '.join(names)})")
+    bad = {c: d for c, d in delays.items() if not isinstance(d, int) or isinstance(d, bool) or not 0 <= d < frames}
+    if bad:
+        raise SuitTrackError(f"start_delays={bad}: expected integers from 0 to {frames - 1} (frames left out)")
+    return [int(delays.get(c, 0)) for c in names]
+
+
 def occlusion_summary(occluded: np.ndarray, names: list[str], views: list[int], requested: float, kind: str) -> dict[str, Any]:
     """The ``occlusion`` entry of ``meta.json``: per occluded camera, the measured fraction's mean, min and max.
 
@@ -104,6 +171,9 @@ def write_dataset(
     overwrite: bool = False,
     progress: bool = True,
     inputs: Sequence[str | os.PathLike] = (),
+    out_format: str = "png",
+    video_crf: int = 18,
+    start_delays: dict[str, int] | None = None,
 ) -> Path:
     """Render ``poses`` in every view and write the dataset folder.
 
@@ -120,6 +190,8 @@ def write_dataset(
             (:func:`suittrack.io.output.check_output_folder`).
         progress: show a progress bar.
         inputs: files the config reads (motion, rig, body files), which ``out`` must not be or contain.
+        out_format: ``png`` or ``video`` (module docstring); video_crf: H.264 constant rate factor.
+        start_delays: camera name -> frames left out at its start (module docstring).
 
     Returns:
         The folder.
@@ -128,16 +200,8 @@ def write_dataset(
     with write_folder(out, "synth", inputs, overwrite) as tmp:
         save_calibration(cameras, tmp / "calibration.toml", metadata={"generator": "suittrack-synth"})
         save_body(model, tmp / "body.json")
-        dirs = [tmp / "frames" / name for name in cameras.names]
-        for d in dirs:
-            d.mkdir(parents=True)
-        occluded = np.zeros((len(poses), len(cameras)))
-        with PngWriter() as png:
-            for t in tqdm(range(len(poses)), desc=f"rendering {out.name}", unit="frame", disable=not progress, leave=False):
-                views = renderer.render_views(poses[t], frame_index=t)
-                occluded[t] = views.occluded
-                for d, img in zip(dirs, views.images):
-                    png.write(d / f"{t:06d}.png", img)
+        delays = _check_delays(dict(start_delays or {}), cameras.names, len(poses))
+        occluded = _write_frames(tmp, Path(out), cameras, renderer, poses, fps, out_format, video_crf, delays, progress)
         joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
         crosses = model.suit.crosses()
         np.savez_compressed(
@@ -149,8 +213,41 @@ def write_dataset(
         if renderer.occluders is not None:
             meta = {**meta, "occlusion": occlusion_summary(occluded, cameras.names, renderer.occluders.views,
                                                             float(renderer.occluders.fraction), renderer.occluders.kind)}
-        meta = {"package": "suittrack", "version": suittrack.__version__,
+        if any(delays):
+            meta = {**meta, "start_delays": dict(zip(cameras.names, delays))}
+        meta = {"package": "suittrack", "version": suittrack.__version__, "out_format": out_format,
                 "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "frames": int(len(poses)), "cameras": cameras.names, **meta}
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
     return Path(out)
+
+
+def _write_frames(tmp: Path, out: Path, cameras: Cameras, renderer: SuitRenderer, poses: np.ndarray, fps: float,
+                  out_format: str, crf: int, delays: list[int], progress: bool) -> np.ndarray:
+    """Render ``poses (T, D)`` and write every frame (PNGs or videos, each camera from its start delay);
+    returns ``occluded (T, V)``."""
+    T = len(poses)
+    if out_format not in ("png", "video"):
+        raise SuitTrackError(f"out_format={out_format}: expected png or video")
+    occluded = np.zeros((T, len(cameras)))
+    if out_format == "video":
+        (tmp / "videos").mkdir()
+        sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
+        writer: Any = VideoWriter([tmp / "videos" / f"{n}.mp4" for n in cameras.names], sizes, fps, crf)
+    else:
+        dirs = [tmp / "frames" / name for name in cameras.names]
+        for d in dirs:
+            d.mkdir(parents=True)
+        writer = PngWriter()
+    with writer:
+        for t in tqdm(range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False):
+            views = renderer.render_views(poses[t], frame_index=t)
+            occluded[t] = views.occluded
+            for v, img in enumerate(views.images):
+                if t < delays[v]:
+                    continue
+                if out_format == "video":
+                    writer.write(v, img)
+                else:
+                    writer.write(dirs[v] / f"{t - delays[v]:06d}.png", img)
+    return occluded

@@ -34,7 +34,7 @@ def import_av() -> Any:
     try:
         import av
     except ImportError:  # pragma: no cover - a dependency of the package
-        raise SuitTrackError("reading videos needs PyAV: pip install 'av>=14'") from None
+        raise SuitTrackError("reading videos needs PyAV: pip install 'av>=18'") from None
     return av
 
 
