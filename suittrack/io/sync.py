@@ -28,6 +28,7 @@ estimation window.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
@@ -154,6 +155,26 @@ def _pad(hulls: list[np.ndarray | None]) -> np.ndarray:
     return out
 
 
+def _away_from(hulls: list[np.ndarray | None], epipole: np.ndarray, max_span_deg: float = 60.0
+               ) -> list[np.ndarray | None]:
+    """The hulls that subtend less than ``max_span_deg`` seen from the epipole (``(3,)``, homogeneous): near it (the
+    other camera is behind the body, seen through it) the outer epipolar tangents are ill-defined or absent."""
+    if abs(epipole[2]) < 1e-12:
+        return hulls
+    e = epipole[:2] / epipole[2]
+    out: list[np.ndarray | None] = []
+    for h in hulls:
+        if h is None:
+            out.append(None)
+            continue
+        d = h - e
+        ref = d.mean(0)
+        ang = np.arctan2(ref[0] * d[:, 1] - ref[1] * d[:, 0], d @ ref)
+        inside = np.linalg.norm(ref) < 1e-12 or float(ang.max() - ang.min()) > np.radians(max_span_deg)
+        out.append(None if inside else h)
+    return out
+
+
 def _tangent_params(lines: np.ndarray, m: np.ndarray, c: np.ndarray, along: np.ndarray) -> np.ndarray:
     """Where pencil lines ``(F, N, 3)`` cross each frame's reference line ``m (F, 3)``: coordinate ``(F, N)`` along
     ``along (F, 2)`` from ``c (F, 2)``."""
@@ -176,7 +197,15 @@ def pair_costs(hv: list[np.ndarray | None], hw: list[np.ndarray | None], R: np.n
     Returns:
         ``(L,)`` pixels, NaN where fewer than ``min_frames`` frame pairs have both silhouettes.
     """
-    pv, pw = _pad(hv), _pad(hw)
+    pv, pw = _pad(_away_from(hv, -R.T @ t)), _pad(_away_from(hw, t))
+    with warnings.catch_warnings():  # frames without a silhouette are all-NaN rows
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _pair_costs(pv, pw, R, t, focal, lags, min_frames)
+
+
+def _pair_costs(pv: np.ndarray, pw: np.ndarray, R: np.ndarray, t: np.ndarray, focal: float, lags: np.ndarray,
+                min_frames: int) -> np.ndarray:
+    """:func:`pair_costs` on padded hulls ``(Fv, N, 3)``, ``(Fw, N, 3)``."""
     lines_v = np.cross(t, pv @ R.T)  # (Fv, N, 3): lines through w's epipole; same orientation as t x x_w
     lines_w = np.cross(t, pw)
     c = np.nanmean(pw[..., :2], axis=1)  # (Fw, 2)
@@ -189,7 +218,7 @@ def pair_costs(hv: list[np.ndarray | None], hw: list[np.ndarray | None], R: np.n
     lo_w, hi_w = np.nanmin(uw, axis=1), np.nanmax(uw, axis=1)
     out = np.full(len(lags), np.nan)
     for i, lag in enumerate(lags):
-        kv = np.arange(max(0, -lag), min(len(hv), len(hw) - lag))
+        kv = np.arange(max(0, -lag), min(len(pv), len(pw) - lag))
         if len(kv) < min_frames:
             continue
         kw = kv + lag
