@@ -164,7 +164,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         raise SuitTrackError(f"device={device}: expected cpu or cuda")
     if device == "cuda" and not torch.cuda.is_available():
         raise SuitTrackError("device=cuda: no CUDA device is available")
-    seq = load_sequence(data, require_body=model == "gt", frames=frames, sync=sync)
+    seq = load_sequence(data, require_body=False, frames=frames, sync=sync)  # model=gt without body.json: below
     if seq.sync is not None:
         print(f"sync: estimated offsets {seq.sync.summary()}", file=sys.stderr)
     body = _resolve_model(seq, model)

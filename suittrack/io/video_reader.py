@@ -8,8 +8,11 @@ an earlier frame reopens the file and decodes from the start (a second pass, e.g
 decode). Frames are numbered in decoding order from 0 (the first decodable frame), so a variable frame rate is not
 resampled: the container's average rate is the clip's ``fps``.
 
-Frames come out as grey uint8 (``frame.to_ndarray(format="gray")``: the luma plane of a YUV video, BT.601 grey of
-an RGB one; 10/12-bit video is converted by FFmpeg's scaler).
+Frames come out as grey uint8: the luma plane of an 8-bit YUV video read directly (limited range 16-235 expanded
+to 0-255 by a table, exactly what FFmpeg's scaler gives for ``format="gray"``; full-range ``yuvj`` luma as is); any
+other pixel format (RGB, 10/12-bit) through FFmpeg's scaler with one thread. Not using the scaler for YUV also keeps
+the reader safe in forked ``DataLoader`` workers: a scaler whose slice threads were started before the fork
+deadlocks in the child.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from suittrack.errors import SuitTrackError
 from suittrack.io.images import ImageReadError
 
-__all__ = ["VIDEO_EXTENSIONS", "VideoSource", "import_av"]
+__all__ = ["VIDEO_EXTENSIONS", "VideoSource", "frame_to_grey", "import_av"]
 
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv")
 """Video file extensions of a ``videos/`` folder (lower case; matched case-insensitively)."""
@@ -36,6 +39,22 @@ def import_av() -> Any:
     except ImportError:  # pragma: no cover - a dependency of the package
         raise SuitTrackError("reading videos needs PyAV: pip install 'av>=18'") from None
     return av
+
+
+_LUMA_FORMATS = {"yuv420p", "yuv422p", "yuv444p", "yuv411p", "yuv440p", "nv12", "nv21", "nv16", "yuva420p",
+                 "yuvj420p", "yuvj422p", "yuvj444p", "yuvj440p", "gray"}
+_LIMITED_TO_FULL = np.clip(np.round((np.arange(256) - 16) * 255.0 / 219.0), 0, 255).astype(np.uint8)
+
+
+def frame_to_grey(frame: Any) -> np.ndarray:
+    """A decoded PyAV ``VideoFrame`` as ``(H, W)`` grey uint8 (module docstring)."""
+    name = frame.format.name
+    if name in _LUMA_FORMATS:
+        plane = frame.planes[0]
+        y = np.frombuffer(plane, np.uint8).reshape(frame.height, plane.line_size)[:, :frame.width]
+        full = name == "gray" or name.startswith("yuvj") or int(frame.color_range or 0) == 2  # 2: AVCOL_RANGE_JPEG
+        return np.ascontiguousarray(y) if full else _LIMITED_TO_FULL[y]
+    return np.ascontiguousarray(frame.reformat(format="gray", threads=1).to_ndarray())
 
 
 def _reason(exc: BaseException) -> str:
@@ -134,7 +153,7 @@ class VideoSource:
         except av.FFmpegError as exc:
             self.close()
             raise ImageReadError(f"{self.path}: cannot decode frame {k} ({_reason(exc)})", "corrupt") from None
-        image = np.ascontiguousarray(frame.to_ndarray(format="gray"))
+        image = frame_to_grey(frame)
         if shape is not None and image.shape != tuple(shape):
             raise ImageReadError(f"{self.path}: frame {k} is {image.shape[1]}x{image.shape[0]}, the calibration says "
                                  f"{shape[1]}x{shape[0]}", "wrong_size")
