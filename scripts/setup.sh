@@ -27,5 +27,6 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q torch==2.13.0
 .venv/bin/python -m pip install -q -e ".[dev,motions]"
+.venv/bin/python -c "import av, av.codec; av.codec.Codec('libx264', 'w')" || { echo "error: PyAV (av, with libx264) does not import after the install; videos cannot be read or written" >&2; exit 1; }
 .venv/bin/python -m pip install -q --no-deps aniposelib==0.8.0 && .venv/bin/python -m pip install -q numba toml pandas "numpy==$(.venv/bin/python -c 'import numpy; print(numpy.__version__)')" || echo "warning: aniposelib not installed; tests/acquire/test_triangulation_vs_aniposelib.py will be skipped" >&2  # dev only; --no-deps: it requires opencv-contrib-python (clashes with our -headless) and jax; numpy is kept as installed
 touch .venv/.installed

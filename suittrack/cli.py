@@ -57,7 +57,8 @@ def _resolve_model(seq: Sequence, model: str) -> BodyModel:
     the folder has one: a capture folder needs none)."""
     if model == "gt":
         if seq.body is None:
-            raise SuitTrackError(f"model=gt: {seq.path} has no body.json; pass model=<suit model file>")
+            raise SuitTrackError(f"{seq.path / 'body.json'}: body model file not found (model=gt tracks with the folder's "
+                                 f"body; for a capture pass model=<suit model file>)")
         return seq.body
     body = load_body(model)
     if seq.body is not None and body.skeleton.dof_names != seq.body.skeleton.dof_names:

@@ -88,8 +88,9 @@ class VideoWriter:
     """
 
     def __init__(self, paths: Sequence[Path], sizes: Sequence[tuple[int, int]], fps: float, crf: int = 18) -> None:
-        import av
         from fractions import Fraction
+
+        import av
 
         odd = [f"{p.stem} ({w}x{h})" for p, (w, h) in zip(paths, sizes) if w % 2 or h % 2]
         if odd:

@@ -19,6 +19,9 @@ between is a missing view of that frame, not an error. Image sequences carry no 
 
 Videos: the frame rate comes from the container; cameras with different frame rates are an error naming them
 (resampling one camera to another's rate is not done).
+
+:func:`check_image_sizes` then compares every camera with its calibrated size (a video's first frame, a PNG's
+header, another format's first readable image).
 """
 
 from __future__ import annotations
@@ -32,10 +35,11 @@ import numpy as np
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
-from suittrack.io.images import IMAGE_EXTENSIONS, is_regular, read_image
+from suittrack.io.images import IMAGE_EXTENSIONS, is_regular, png_size, read_image
 from suittrack.io.video_reader import VIDEO_EXTENSIONS, VideoSource
 
-__all__ = ["FrameSource", "ImageFolderSource", "CaptureInput", "open_capture", "camera_frames"]
+__all__ = [
+    "CaptureInput", "FrameSource", "ImageFolderSource", "camera_frames", "check_image_sizes", "open_capture"]
 
 
 class FrameSource(Protocol):
@@ -250,3 +254,52 @@ def open_capture(path: str | os.PathLike, cameras: Cameras) -> CaptureInput:
         raise SuitTrackError(f"{path}: no frames/ or videos/ folder (expected frames/<camera name>/000000.png ... "
                              f"or videos/<camera name>.mp4)")
     return _image_sources(path, cameras)
+
+
+def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
+    """The size ``(W, H)`` of frame ``k`` of an image folder, or None where unreadable (PNG: its header only)."""
+    f = src.files[k]  # type: ignore[attr-defined]
+    if not is_regular(f):
+        return None
+    try:
+        if str(f).lower().endswith(".png"):
+            with open(f, "rb") as stream:
+                return png_size(stream.read(33), f, complete=False)
+        image = read_image(f)
+        return image.shape[1], image.shape[0]
+    except (OSError, SuitTrackError):
+        return None
+
+
+def check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) -> None:
+    """A camera all of whose readable frames have a size other than the calibration's is an error (a wrong
+    calibration or a wrong folder), and so is a folder without a single usable frame; single bad frames are left to
+    :meth:`suittrack.io.dataset.Sequence.read_frame_masked`. Image folders: from the PNG headers (other formats: the first readable
+    image); videos: the first decoded frame."""
+    usable = 0
+    for v, (cam, src) in enumerate(zip(cameras.names, sources)):
+        w, h = (int(s) for s in cameras.sizes[v].tolist())
+        if src.kind == "videos" or src.kind == "video":
+            if tuple(src.size) != (w, h):  # type: ignore[attr-defined]
+                fw, fh = src.size  # type: ignore[attr-defined]
+                raise SuitTrackError(f"{src.path}: video is {fw}x{fh}, the calibration says {w}x{h} (camera {cam!r})")
+            usable += 1
+            continue
+        readable, wrong = 0, None
+        for k in range(src.num_frames):
+            size = _source_size(src, k)
+            if size is None:
+                continue
+            readable += 1
+            if size == (w, h):
+                usable += 1
+                break
+            wrong = wrong or (src.describe(k), size)
+        else:
+            if wrong is not None:
+                first, (fw, fh) = wrong
+                raise SuitTrackError(f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
+                                     f"(all {readable} readable frames of camera {cam!r} have a wrong size)")
+    if usable == 0:
+        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every image is missing, corrupt or of "
+                             f"the wrong size)")

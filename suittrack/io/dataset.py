@@ -43,8 +43,8 @@ from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
-from suittrack.io.capture import FrameSource, open_capture
-from suittrack.io.images import ImageReadError, is_regular, png_size, read_image
+from suittrack.io.capture import FrameSource, check_image_sizes, open_capture
+from suittrack.io.images import ImageReadError, png_size, read_image
 from suittrack.io.sync import SyncConfig, SyncEstimate, estimate_offsets
 
 __all__ = ["Sequence", "FrameRead", "InputProblem", "ImageReadError", "load_sequence", "read_image", "png_size",
@@ -260,7 +260,7 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
     capture = open_capture(path, cameras)
     for line in capture.ignored:
         print(f"warning: {line}", file=sys.stderr)
-    _check_image_sizes(path, cameras, capture.sources)
+    check_image_sizes(path, cameras, capture.sources)
     meta = _read_meta(path)
     fps = float(meta.get("config", {}).get("fps", 30.0)) if isinstance(meta.get("config"), dict) else 30.0
     cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
@@ -343,55 +343,6 @@ def _window(frames: Any, total: int) -> tuple[int, int]:
         raise SuitTrackError(f"frames=[{start}, {stop}]: expected 0 <= start < stop; the sequence has frames 0 to "
                              f"{total - 1}")
     return start, min(stop, total)
-
-
-def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
-    """The size ``(W, H)`` of frame ``k`` of an image folder, or None where unreadable (PNG: its header only)."""
-    f = src.files[k]  # type: ignore[attr-defined]
-    if not is_regular(f):
-        return None
-    try:
-        if str(f).lower().endswith(".png"):
-            with open(f, "rb") as stream:
-                return png_size(stream.read(33), f, complete=False)
-        image = read_image(f)
-        return image.shape[1], image.shape[0]
-    except (OSError, SuitTrackError):
-        return None
-
-
-def _check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) -> None:
-    """A camera all of whose readable frames have a size other than the calibration's is an error (a wrong
-    calibration or a wrong folder), and so is a folder without a single usable frame; single bad frames are left to
-    :meth:`Sequence.read_frame_masked`. Image folders: from the PNG headers (other formats: the first readable
-    image); videos: the first decoded frame."""
-    usable = 0
-    for v, (cam, src) in enumerate(zip(cameras.names, sources)):
-        w, h = (int(s) for s in cameras.sizes[v].tolist())
-        if src.kind == "videos" or src.kind == "video":
-            if tuple(src.size) != (w, h):  # type: ignore[attr-defined]
-                fw, fh = src.size  # type: ignore[attr-defined]
-                raise SuitTrackError(f"{src.path}: video is {fw}x{fh}, the calibration says {w}x{h} (camera {cam!r})")
-            usable += 1
-            continue
-        readable, wrong = 0, None
-        for k in range(src.num_frames):
-            size = _source_size(src, k)
-            if size is None:
-                continue
-            readable += 1
-            if size == (w, h):
-                usable += 1
-                break
-            wrong = wrong or (src.describe(k), size)
-        else:
-            if wrong is not None:
-                first, (fw, fh) = wrong
-                raise SuitTrackError(f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
-                                     f"(all {readable} readable frames of camera {cam!r} have a wrong size)")
-    if usable == 0:
-        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every image is missing, corrupt or of "
-                             f"the wrong size)")
 
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["IMAGE_EXTENSIONS", "ImageReadError", "png_size", "read_image", "to_grey_u8", "is_regular"]
+__all__ = ["IMAGE_EXTENSIONS", "ImageReadError", "is_regular", "png_size", "read_image", "to_grey_u8"]
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
 """Frame file extensions of an image-sequence folder (lower case; matched case-insensitively)."""

@@ -16,10 +16,11 @@ the first camera), then are shifted so that the largest is 0: world time 0 is th
 started first, and no recorded frame is cut.
 
 Why not the cross-correlation of each view's motion energy (mean absolute frame difference per frame): on
-paper_walk (ring5, 40 frames) it peaks at the wrong lag for two of four cameras: the energy's trend and its gait
-modulation depend on the viewpoint (a person walking towards a camera grows in it). The tangents are exact
-geometry, use the calibration and need motion only of some part of the silhouette's outline (measured: 0.1-0.4 px
-at the true lag, 0.6-3 px one frame off). What they need: silhouettes (a static background, ``background:
+paper_walk (ring5, 40 frames) it puts one camera a frame off and finds the 4-frame offset of another by 0.01 of
+normalised correlation: the energy's trend and its gait modulation depend on the viewpoint (a person walking
+towards a camera grows in it), and two of the views correlate negatively with the first at every lag. The
+tangents are exact geometry, use the calibration and need motion only of some part of the silhouette's outline
+(measured: 0.1-0.4 px at the true lag, 0.6-3 px one frame off). What they need: silhouettes (a static background, ``background:
 temporal``, the per-pixel median of frames spread over the clip, or a plain one, ``image``: each frame's median
 grey), the whole body inside the image (frames where it touches the border are not used) and motion during the
 estimation window.
@@ -38,7 +39,7 @@ import numpy as np
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["SyncConfig", "SyncEstimate", "silhouette_hull", "pair_costs", "solve_offsets", "estimate_offsets"]
+__all__ = ["SyncConfig", "SyncEstimate", "estimate_offsets", "pair_costs", "silhouette_hull", "solve_offsets"]
 
 
 @dataclass
@@ -63,7 +64,7 @@ class SyncConfig:
     background: str = "temporal"
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any] | None) -> "SyncConfig":
+    def from_dict(cls, doc: dict[str, Any] | None) -> SyncConfig:
         """Validated options; unknown keys and bad values raise one line naming ``sync.<key>``."""
         doc = dict(doc or {})
         names = {f.name for f in fields(cls)}
@@ -243,7 +244,7 @@ def solve_offsets(costs: dict[tuple[int, int], np.ndarray], num_views: int, max_
         best other offset's mean cost minus that).
     """
     M = max_offset
-    C = lambda v, w, lag: (costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M])  # noqa: E731
+    C = lambda v, w, lag: (costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M])
     cand = np.arange(-M, M + 1)
 
     def camera_cost(v: int, o: np.ndarray) -> np.ndarray:

@@ -17,9 +17,11 @@ deadlocks in the child.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -176,7 +178,5 @@ class VideoSource:
         return state
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # at interpreter shutdown PyAV may be gone
             self.close()
-        except Exception:  # noqa: BLE001 - interpreter shutdown
-            pass

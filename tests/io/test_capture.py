@@ -130,7 +130,8 @@ def test_track_app_errors_and_capture_without_body(pair, tmp_path, monkeypatch, 
     capture = _capture(vid, tmp_path, "capture")  # no body.json, no gt.npz
     code, err = run_app(track_main, [f"data={capture}", f"out={tmp_path / 'o'}", "init=gt", "progress=false"],
                         monkeypatch, capsys)
-    assert code == 1 and err == [f"error: model=gt: {capture} has no body.json; pass model=<suit model file>"]
+    assert code == 1 and err == [f"error: {capture / 'body.json'}: body model file not found (model=gt tracks with the "
+                                 f"folder's body; for a capture pass model=<suit model file>)"]
 
 
 def test_track_capture_with_model_and_estimated_sync(pair, tmp_path, monkeypatch, capsys):
