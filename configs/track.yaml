@@ -15,7 +15,7 @@ max_recoveries: 20
 auto: {}        # suittrack.initialize.InitConfig options, e.g. {yaw_steps: 16}
 frames: null    # null (all), N (the first N) or [start, stop]: world frames, after synchronisation
 sync:           # per-camera frame offsets (suittrack.io.sync.SyncConfig): camera's frame t+offset shows world time t
-  offsets: {}   # camera name -> integer offset, e.g. sync.offsets={cam2:-4} (a camera that started 4 frames late)
+  offsets: {}   # camera name -> integer offset: +sync.offsets.cam2=-4 (a camera that started 4 frames late)
   estimate: false   # estimate the offsets from the silhouettes' epipolar tangents (printed, written to run.json)
   max_offset: 15    # frames searched either way
   max_frames: 300   # frames of each camera the estimate uses

@@ -5,7 +5,7 @@ output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
-                    [frames=N|[start,stop]] [sync.offsets={cam:N,...}] [sync.estimate=true]
+                    [frames=N|[start,stop]] [+sync.offsets.<cam>=N ...] [sync.estimate=true]
     suittrack-export run=DIR [format=bvh|trc|csv|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR] [model=<body.json>]
                      [bvh_units=m|cm]
     suittrack-view run=DIR [data=DIR] [save=FILE.rrd] [spawn=auto|true|false] [frames=N|[start,stop]] [stride=K]

@@ -127,6 +127,10 @@ def test_track_app_errors_and_capture_without_body(pair, tmp_path, monkeypatch, 
     code, err = run_app(track_main, [f"data={garbage}", f"out={tmp_path / 'o'}", "init=x.npz", "progress=false"],
                         monkeypatch, capsys)
     assert code == 1 and len(err) == 1 and err[0].startswith("error: ") and "garbage/videos/cam2.mp4" in err[0]
+    code, err = run_app(track_main, [f"data={vid}", f"out={tmp_path / 'o'}", "+sync.offsets.cam9=1", "progress=false"],
+                        monkeypatch, capsys)
+    assert code == 1 and err == ["error: sync.offsets: 'cam9' not a camera of calibration.toml (its cameras: cam0, cam1, "
+                                 "cam2, cam3, cam4)"]
     capture = _capture(vid, tmp_path, "capture")  # no body.json, no gt.npz
     code, err = run_app(track_main, [f"data={capture}", f"out={tmp_path / 'o'}", "init=gt", "progress=false"],
                         monkeypatch, capsys)
