@@ -106,9 +106,14 @@ def error_line(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
+FAILED_SUFFIX = ".failed.json"
+
+
 def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
     """Write ``out/experiment.json`` of a run that raised ``exc``: ``status: failed``, ``error`` (:func:`error_line`),
-    the config (resolved where it resolves) and, for an exception that is not bad input, the ``traceback``.
+    the config (resolved where it resolves) and, for an exception that is not bad input, the ``traceback``. Where
+    ``out`` holds a finished run (which the failed one left as it was), the record is ``<out>.failed.json`` beside it
+    instead: a finished output is never changed.
 
     Returns:
         The file written, or ``None`` where ``out`` itself cannot be resolved or written.
@@ -117,7 +122,12 @@ def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
         out = Path(str(cfg.out))
     except OmegaConfBaseException:
         return None
-    if out.exists() and not (out.is_dir() and (is_output_of(out, "run") or not any(out.iterdir()))):
+    target = out / "experiment.json"
+    if out.exists() and out.is_dir() and is_output_of(out, "run") and any(out.iterdir()):
+        # a finished run the failed one did not replace (refused, or failed before its atomic rename): it keeps its
+        # own record; the failure goes beside it, where the sweep summary finds it
+        target = out.with_name(out.name + FAILED_SUFFIX)
+    elif out.exists() and not (out.is_dir() and not any(out.iterdir())):
         return None  # not ours: never write into (or mark as ours) a folder the run refused
     try:
         config: Any = OmegaConf.to_container(cfg, resolve=True)
@@ -128,11 +138,11 @@ def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
     if not isinstance(exc, (SuitTrackError, OmegaConfBaseException)):
         record["traceback"] = traceback.format_exception(exc)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "experiment.json").write_text(json.dumps(record, indent=1, default=str))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(json.dumps(record, indent=1, default=str))
     except OSError:
         return None
-    return out / "experiment.json"
+    return target
 
 
 def _multirun_job() -> str | None:
@@ -158,8 +168,8 @@ class SweepSummary(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         root = Path(str(config.hydra.sweep.dir))
         ok, failed = [], []
-        for path in sorted(root.rglob("experiment.json")):
-            rel = path.parent.relative_to(root)
+        for path in sorted([*root.rglob("experiment.json"), *root.rglob("*" + FAILED_SUFFIX)]):
+            rel = path.parent.relative_to(root) if path.name == "experiment.json" else path.relative_to(root)
             if any(part.startswith(".") for part in rel.parts) or path.stat().st_mtime < self.start - 2.0:
                 continue   # a temporary folder, or a run of an earlier sweep into the same folder
             try:
