@@ -241,26 +241,6 @@ def _candidates(
     """Samples ``n`` of items ``b`` in views ``v`` as sites: projection, image normal, mask and search range (0 where
     the neighbouring lines are closer on screen than ``min_spacing_px``)."""
     cams, seg = table.cams, table.segment
-    pix, normal_img, orient, rng = _candidates_torch(table, frames, b, v, n, cfg)
-    return Sites(
-        b=b,
-        v=v,
-        image=b * len(cams) + v,
-        pix=pix,
-        normal=normal_img,
-        kernel=table.bank[orient],
-        range=rng,
-        local=table.local[n],
-        seg=seg[n],
-        sample=n,
-    )
-
-
-def _candidates_torch(
-    table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor, cfg: TrackerConfig
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """:func:`_candidates`' projections ``(K, 2)``, normals ``(K, 2)``, orientations ``(K,)`` and ranges ``(K,)``."""
-    cams, seg = table.cams, table.segment
     F = frames[b, seg[n]]  # (K, 4, 4)
     rot = F[:, :3, :3]
     pix, _, J = cams.project_sites(matvec(rot, table.local[n]) + F[:, :3, 3], v)  # (K, 2), (K, 2, 3)
@@ -272,4 +252,15 @@ def _candidates_torch(
     spacing = ((nb_pix.reshape(-1, 2, 2) - pix[:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
     rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
     rng = torch.where(spacing >= cfg.min_spacing_px, rng, torch.zeros_like(rng))
-    return pix, normal_img, orientation_index(tan_img, cfg.orientations), rng
+    return Sites(
+        b=b,
+        v=v,
+        image=b * len(cams) + v,
+        pix=pix,
+        normal=normal_img,
+        kernel=table.bank[orientation_index(tan_img, cfg.orientations)],
+        range=rng,
+        local=table.local[n],
+        seg=seg[n],
+        sample=n,
+    )
