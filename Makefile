@@ -14,7 +14,7 @@ setup: $(VENV)/.installed
 
 demo: setup
 	$(BIN)/suittrack-run experiment=paper_walk out=outputs/paper_walk overwrite=true
-	$(BIN)/suittrack-export run=outputs/paper_walk/track format=[bvh,trc,csv,toml] out=outputs/paper_walk/exports overwrite=true
+	$(BIN)/suittrack-export run=outputs/paper_walk/track format=[bvh,trc,csv,c3d,markerset,toml] out=outputs/paper_walk/exports overwrite=true
 
 test: setup
 	$(BIN)/python -m pytest
