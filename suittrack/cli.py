@@ -15,11 +15,12 @@ output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
 ``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``,
-``views_used (T, V)`` bool, ``camera_names (V,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and
+``views_used (T, V)`` bool, ``camera_names (V,)``, ``segment_status (T, S)`` (0 ok, 1 lost, 2 unseen: each segment
+judged on its own sites), ``segment_good_fraction (T, S)``, ``segment_names (S,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and
 ``init`` as ``gt`` or an absolute path, ``device``, the package ``version``: what ``suittrack-export`` needs to find
 the calibration and the body model again; ``input`` (``frames`` or ``video``), ``frames`` (``[start, stop]``, world
 times), ``fps`` and ``sync``: the ``offsets`` used, whether ``estimated``, and the ``estimate``), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``,
-``tracker_config``, ``input_problems``: one ``{frame, view, camera, reason, detail}`` per unusable view, and
+``tracker_config``, ``segment_status`` (per segment: frames ``ok``, ``lost``, ``unseen``, ``lost_frames``), ``input_problems``: one ``{frame, view, camera, reason, detail}`` per unusable view, and
 ``frames_without_views``), the plots ``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the
 overlay video ``overlay.mp4`` (unusable views black).
 
@@ -50,6 +51,7 @@ from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
 from suittrack.io.output import check_output_file, check_output_folder, os_error_line, write_folder
 from suittrack.sequence import Recovery, track_sequence
 from suittrack.track import Tracker, TrackerConfig
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export", "main_view"]
 
@@ -117,6 +119,18 @@ def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, 
     return {"format": "suittrack-run/1", "data": str(seq.path.resolve()), "model": resolved(model),
             "init": resolved(init), "device": device, "version": __version__, "input": seq.kind,
             "frames": [seq.start, seq.start + seq.num_frames], "fps": seq.fps, "sync": _sync_record(seq)}
+
+
+def _segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, Any]]:
+    """Per segment name: how many frames were ``ok``, ``lost`` and ``unseen`` and the ``lost_frames``
+    (``status (T, S)``, :data:`~suittrack.track.types.SEGMENT_OK` etc.)."""
+    out = {}
+    for i, seg in enumerate(body.skeleton.segments):
+        col = status[:, i]
+        out[seg.name] = {"ok": int((col == SEGMENT_OK).sum()), "lost": int((col == SEGMENT_LOST).sum()),
+                         "unseen": int((col == SEGMENT_UNSEEN).sum()),
+                         "lost_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_LOST)]}
+    return out
 
 
 def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines: int = 10) -> None:
@@ -220,6 +234,9 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         np.savez(tmp / "poses.npz", pose=pose.numpy(), joints=joints, joint_names=np.array(body.skeleton.point_names),
                  dof_names=np.array(body.skeleton.dof_names), status=status,
                  residual=rows.residual[0].cpu().numpy(), good_fraction=rows.good_fraction[0].cpu().numpy(),
+                 segment_status=rows.segment_status[0].cpu().numpy(),
+                 segment_good_fraction=rows.segment_good_fraction[0].cpu().numpy(),
+                 segment_names=np.array([sg.name for sg in body.skeleton.segments]),
                  seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
@@ -237,6 +254,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
         metrics["input_problems"] = [p.as_dict() for p in problems]
         metrics["frames_without_views"] = [int(t) for t in np.flatnonzero(~views_used.any(1))]
+        metrics["segment_status"] = _segment_counts(body, rows.segment_status[0].cpu().numpy())
         metrics["init"] = init
         metrics["initialisations"] = inits
         metrics["recovered_frames"] = recovered
@@ -275,6 +293,9 @@ def main(cfg: DictConfig) -> None:
         summary += f", init=auto in {first['seconds']:.1f} s" + (f" ({first['mpjpe_mm']:.1f} mm)" if "mpjpe_mm" in first else "")
     if metrics["recovered_frames"]:
         summary += f", recovered frames {metrics['recovered_frames']}"
+    lost_segments = {name: c["lost"] for name, c in metrics["segment_status"].items() if c["lost"]}
+    if lost_segments:
+        summary += ", segments lost (frames): " + " ".join(f"{name} {n}" for name, n in lost_segments.items())
     if not metrics["ground_truth"]:
         absent = [f for f in ("gt.npz", "body.json") if not Path(str(cfg.data), f).is_file()]
         summary += f", no ground-truth metrics (the data has no {' and no '.join(absent) or 'ground truth'})"

@@ -46,6 +46,8 @@ def _stack(rows: list[FrameResult]) -> TrackResult:
         good_fraction=stack("good_fraction"),
         sites=stack("sites"),
         seconds=torch.tensor([r.seconds for r in rows]),
+        segment_status=stack("segment_status"),
+        segment_good_fraction=stack("segment_good_fraction"),
     )
 
 

@@ -39,7 +39,10 @@ def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     poses = np.load(out / "poses.npz")
     assert poses["pose"].shape == (4, 24) and poses["joints"].shape == (4, 14, 3) and poses["status"].shape == (4,)
     assert poses["views_used"].shape == (4, 5) and poses["views_used"].all()
+    assert poses["segment_status"].shape == (4, 9) and (poses["segment_status"] == 0).all()
+    assert poses["segment_good_fraction"].shape == (4, 9) and list(poses["segment_names"])[0] == "torso"
     m = json.loads((out / "metrics.json").read_text())
+    assert m["segment_status"]["shank_l"] == {"ok": 4, "lost": 0, "unseen": 0, "lost_frames": []}
     for key in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"):
         assert key in m
     assert m["mpjpe_mm"] < 10 and m["frames_lost"] == 0

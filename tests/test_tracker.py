@@ -134,3 +134,24 @@ def test_compiled_kernels_track_as_the_torch_code(seq):
             assert _mpjpe_mm(seq, out["torch"].pose[b, t], t) < 5.0
             J = [seq.body.skeleton.point_positions(out[k].pose[b, t].double()) for k in ("torch", "numba")]
             assert (J[0] - J[1]).norm(dim=-1).max() < 2e-4  # metres: 0.2 mm
+
+
+def test_a_limb_off_its_lines_is_flagged_on_its_own(seq):
+    """Per-segment status: from the truth every segment is ok; with the left knee bent 50 degrees off (the shank
+    far from its grid lines, the frame as a whole still tracked) the left shank alone is lost."""
+    from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK
+
+    t = 2
+    images = torch.from_numpy(seq.read_frame(t))[None]
+    gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
+    names = [s.name for s in seq.body.skeleton.segments]
+    trk = Tracker(seq.body, seq.cameras, {"coarse_search": False, "prior_weight": 1e6})  # the knee cannot move back
+    ok = trk.step(trk.init_state(gt), images)
+    assert (ok.segment_status == SEGMENT_OK).all() and ok.segment_status.shape == (1, len(names))
+    bent = gt.clone()
+    bent[0, seq.body.skeleton.dof_names.index("knee_l_flex")] += 0.87
+    out = trk.step(trk.init_state(bent), images)
+    assert out.status.item() == 0  # the frame's evidence alone does not see it
+    lost = {n for n, s in zip(names, out.segment_status[0].tolist()) if s == SEGMENT_LOST}
+    assert lost == {"shank_l"}, lost
+    assert out.segment_good_fraction[0, names.index("shank_l")] < 0.4 < out.segment_good_fraction[0, 0]

@@ -27,6 +27,7 @@ min_sigma_px: 0.3
 lost_good_fraction: 0.4
 lost_residual_px: 2.5
 lost_sigma_px: 1.5        # lost when the robust scale of the normal residuals exceeds this (pure noise)
+segment_min_sites: 12      # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
 roi_margin_px: 24
 coarse_search: true
 coarse_translation_m: 0.06

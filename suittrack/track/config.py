@@ -46,7 +46,8 @@ class TrackerConfig:
         lost_good_fraction, lost_residual_px: failure thresholds. lost_sigma_px: a frame is also lost when the
             robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of pure noise every site
             finds some "edge" and the weights keep most, but the residuals spread over the search range (a tracked
-            frame: 0.3 px, the floor).
+            frame: 0.3 px, the floor). segment_min_sites: a segment with fewer candidate sites is ``unseen``
+            (not judged); one with more is lost by the good-fraction and residual tests on its own sites.
         roi_margin_px: margin of the edge-map region around the projected body.
         coarse_search: before the fine rounds, correct the prediction by exhaustive search: the root translation on a
             horizontal grid (+-coarse_translation_m, step coarse_translation_step_m), then every other coordinate in
@@ -105,6 +106,7 @@ class TrackerConfig:
     lost_good_fraction: float = 0.4
     lost_residual_px: float = 2.5
     lost_sigma_px: float = 1.5
+    segment_min_sites: int = 12
     roi_margin_px: int = 24
     coarse_search: bool = True
     coarse_translation_m: float = 0.06

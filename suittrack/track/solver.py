@@ -35,11 +35,14 @@ class Matches:
 @dataclass
 class RoundStats:
     """Per item ``(B,)``: sites kept by the robust weights ``good``, weighted mean |residual| ``residual`` (px, inf
-    without a weighted site) and the robust scale ``sigma`` (px)."""
+    without a weighted site) and the robust scale ``sigma`` (px); per item and segment ``(B, S)``: ``seg_good`` and
+    ``seg_residual`` (the same two over the segment's own sites; inf without a weighted site)."""
 
     good: torch.Tensor
     residual: torch.Tensor
     sigma: torch.Tensor
+    seg_good: torch.Tensor
+    seg_residual: torch.Tensor
 
 
 def residual_jacobian(
@@ -131,15 +134,18 @@ def gauss_newton(
 
 def measure(skeleton: Skeleton, table: SiteTable, pose: torch.Tensor, m: Matches, cfg: TrackerConfig) -> RoundStats:
     """The statistics of the residuals of the matches ``m`` at ``pose (B, D)`` (for the failure test)."""
-    B = pose.shape[0]
+    B, S = pose.shape[0], len(skeleton.segments)
     r, _ = _residuals(table, m, skeleton.segment_transforms_and_twists(pose), None, False)
     w, sigma = _weights(r, m, cfg, B)
-    zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
-    good = zeros.index_add(0, m.b, (w > 0).to(pose.dtype))
-    wsum = zeros.index_add(0, m.b, w)
-    resid = zeros.index_add(0, m.b, w * r.abs()) / wsum.clamp(min=1e-9)
+    cell = m.b * S + m.seg  # (item, segment)
+    sums = torch.zeros(3, B * S, dtype=pose.dtype, device=pose.device)
+    sums.index_add_(1, cell, torch.stack([(w > 0).to(pose.dtype), w.to(pose.dtype), (w * r.abs()).to(pose.dtype)]))
+    good, wsum, wres = sums.view(3, B, S).unbind(0)
+    mean = lambda num, den: torch.where(den > 0, num / den.clamp(min=1e-9), torch.full_like(num, torch.inf))  # noqa: E731
     return RoundStats(
-        good=good,
-        residual=torch.where(wsum > 0, resid, torch.full_like(resid, torch.inf)),
+        good=good.sum(1),
+        residual=mean(wres.sum(1), wsum.sum(1)),
         sigma=sigma.nan_to_num(torch.inf),
+        seg_good=good,
+        seg_residual=mean(wres, wsum),
     )

@@ -51,7 +51,16 @@ from suittrack.track.config import TrackerConfig
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, select_sites, site_points
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
-from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
+from suittrack.track.types import (
+    SEGMENT_LOST,
+    SEGMENT_OK,
+    SEGMENT_UNSEEN,
+    STATUS_LOST,
+    STATUS_OK,
+    FrameResult,
+    TrackResult,
+    TrackState,
+)
 
 __all__ = ["Tracker", "pose_difference"]
 
@@ -252,12 +261,14 @@ class Tracker:
         state: TrackState,
         valid: torch.Tensor | None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``rounds`` times: select the sites, search their edges, take the Gauss-Newton steps."""
+        """``rounds`` times: select the sites, search their edges, take the Gauss-Newton steps. Returns the pose, the
+        last round's statistics and its candidate sites per item and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
         size = (self.width, self.height)
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
-        matches, candidates = None, torch.zeros(B, dtype=pose.dtype, device=pose.device)
+        S = len(sk.segments)
+        matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
         for _ in range(c.rounds):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
@@ -309,7 +320,8 @@ class Tracker:
                     )
             if not found:
                 break
-            candidates = sum(torch.bincount(s.b, minlength=B) for s, _ in found).to(pose.dtype)
+            cells = [torch.bincount(s.b * S + s.seg, minlength=B * S) for s, _ in found]
+            candidates = sum(cells).view(B, S).to(pose.dtype)  # type: ignore[union-attr]
             kept = Sites.cat([s.subset(res.valid) for s, res in found])
             if len(kept) == 0:
                 break
@@ -333,15 +345,17 @@ class Tracker:
         candidates: torch.Tensor,
         valid: torch.Tensor | None,
     ) -> FrameResult:
-        """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction."""
+        """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
+        Each segment is judged on its own sites (``candidates (B, S)``) by the same tests: lost, or unseen where it
+        has fewer than ``segment_min_sites``; every segment of a lost frame is lost."""
         c = self.cfg
         B, V = pose.shape[0], len(self.cameras)
         if stats is None:
-            zeros = torch.zeros(B, dtype=pose.dtype, device=pose.device)
-            stats = RoundStats(
-                good=zeros, residual=torch.full_like(zeros, torch.inf), sigma=torch.full_like(zeros, torch.inf)
-            )
-        good_fraction = stats.good / candidates.clamp(min=1)
+            zeros = candidates.new_zeros(candidates.shape)
+            inf = torch.full_like(zeros, torch.inf)
+            stats = RoundStats(good=zeros.sum(1), residual=inf[:, 0], sigma=inf[:, 0], seg_good=zeros, seg_residual=inf)
+        total = candidates.sum(1)
+        good_fraction = stats.good / total.clamp(min=1)
         lost = (
             (good_fraction < c.lost_good_fraction)
             | (stats.residual > c.lost_residual_px)
@@ -351,14 +365,21 @@ class Tracker:
         if valid is not None:  # nothing seen: keep the prediction
             pose = torch.where((views > 0)[:, None], pose, predicted)
             lost = lost | (views == 0)
+        seg_fraction = stats.seg_good / candidates.clamp(min=1)
+        seen = candidates >= c.segment_min_sites
+        weak = (seg_fraction < c.lost_good_fraction) | (stats.seg_residual > c.lost_residual_px)
+        seg_lost = lost[:, None] | (seen & weak)
+        segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
         return FrameResult(
             pose=pose,
             status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
             residual=stats.residual,
             good_fraction=good_fraction,
-            sites=candidates,
+            sites=total,
             views=views,
             seconds=0.0,
+            segment_status=segment_status.to(torch.int64),
+            segment_good_fraction=seg_fraction,
         )
 
 

@@ -9,12 +9,22 @@ import torch
 
 from suittrack.edges.moving_edges import PaddedMaps
 
-__all__ = ["STATUS_OK", "STATUS_LOST", "TrackState", "FrameResult", "TrackResult"]
+__all__ = [
+    "STATUS_OK", "STATUS_LOST", "SEGMENT_OK", "SEGMENT_LOST", "SEGMENT_UNSEEN", "TrackState", "FrameResult",
+    "TrackResult",
+]
 
 STATUS_OK = 0
 """A tracked frame."""
 STATUS_LOST = 1
 """A frame whose evidence says the pose is wrong (too few good sites, large residuals, nothing seen)."""
+SEGMENT_OK = 0
+"""A segment whose own sites hold (per segment and frame: ``FrameResult.segment_status``)."""
+SEGMENT_LOST = 1
+"""A segment whose own sites say it is wrong (too few kept by the robust weights, or large residuals), or any segment
+of a lost frame."""
+SEGMENT_UNSEEN = 2
+"""A segment with too few sites in view to judge (``tracker.segment_min_sites``): hidden, or out of every image."""
 
 
 @dataclass
@@ -38,7 +48,9 @@ class FrameResult:
     Attributes:
         pose: ``(B, D)``; status: ``(B,)`` int64 (:data:`STATUS_OK` or :data:`STATUS_LOST`); residual: ``(B,)``
         weighted mean |normal residual| (px); good_fraction: ``(B,)`` sites kept by the robust weights over the
-        candidates; sites: ``(B,)`` candidate sites; views: ``(B,)`` usable views; seconds: this frame's time.
+        candidates; sites: ``(B,)`` candidate sites; views: ``(B,)`` usable views; seconds: this frame's time;
+        segment_status: ``(B, S)`` int64 (:data:`SEGMENT_OK`, :data:`SEGMENT_LOST`, :data:`SEGMENT_UNSEEN`);
+        segment_good_fraction: ``(B, S)`` each segment's good fraction.
     """
 
     pose: torch.Tensor
@@ -48,6 +60,8 @@ class FrameResult:
     sites: torch.Tensor
     views: torch.Tensor
     seconds: float
+    segment_status: torch.Tensor
+    segment_good_fraction: torch.Tensor
 
 
 @dataclass
@@ -57,7 +71,7 @@ class TrackResult:
     Attributes:
         pose: ``(B, T, D)``; status: ``(B, T)`` int (0 ok, 1 lost); residual: ``(B, T)`` mean inlier |normal
         residual| in pixels; good_fraction: ``(B, T)``; sites: ``(B, T)`` sites used; seconds: ``(T,)`` time
-        per frame (edge maps included).
+        per frame (edge maps included); segment_status, segment_good_fraction: ``(B, T, S)``.
     """
 
     pose: torch.Tensor
@@ -66,3 +80,5 @@ class TrackResult:
     good_fraction: torch.Tensor
     sites: torch.Tensor
     seconds: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
+    segment_status: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.int64))
+    segment_good_fraction: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
