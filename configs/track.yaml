@@ -14,6 +14,7 @@ recover: true   # a lost frame is initialised again from its images (init=auto's
 max_recoveries: 20
 auto: {}        # suittrack.initialize.InitConfig options, e.g. {yaw_steps: 16}
 frames: null    # null (all), N (the first N) or [start, stop]: world frames, after synchronisation
+fps: null       # frame rate of image frames (videos: their containers'); null: gt.npz or meta.json, else 30 with a warning
 sync:           # per-camera frame offsets (suittrack.io.sync.SyncConfig): camera's frame t+offset shows world time t
   offsets: {}   # camera name -> integer offset: +sync.offsets.cam2=-4 (a camera that started 4 frames late)
   estimate: false   # estimate the offsets from the silhouettes' epipolar tangents (printed, written to run.json)

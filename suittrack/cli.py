@@ -6,7 +6,7 @@ output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer
 
     suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
                     [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
-                    [frames=N|[start,stop]] [+sync.offsets.<cam>=N ...] [sync.estimate=true]
+                    [frames=N|[start,stop]] [fps=HZ] [+sync.offsets.<cam>=N ...] [sync.estimate=true]
     suittrack-export run=DIR [format=bvh|trc|c3d|csv|markerset|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR]
                      [model=<body.json>] [bvh_units=m|cm] [c3d_units=mm|m] [fill_gaps_max_frames=N]
                      [fill_method=linear|cubic] [filter.cutoff_hz=HZ] [filter.order=4]
@@ -158,7 +158,8 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
                  model: str = "gt", init: str | None = None, device: str = "cpu", video: bool = True,
                  overwrite: bool = False, progress: bool = True, recover: bool = True,
                  auto: dict[str, Any] | None = None, max_recoveries: int = 20,
-                 frames: int | list[int] | None = None, sync: dict[str, Any] | None = None) -> dict[str, Any]:
+                 frames: int | list[int] | None = None, sync: dict[str, Any] | None = None,
+                 fps: float | None = None) -> dict[str, Any]:
     """Track a dataset or capture folder and write the tracker output folder (module docstring).
 
     Args:
@@ -170,6 +171,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         frames: ``None`` (all), ``N`` or ``[start, stop]`` (world times after synchronisation).
         sync: :class:`~suittrack.io.sync.SyncConfig` options (``offsets``, ``estimate`` ...); an estimate is
             printed on stderr and written to ``run.json``.
+        fps: the frame rate of image frames (:func:`~suittrack.io.dataset.load_sequence`).
 
     Returns:
         The metrics (none of the ground-truth ones without ``gt.npz`` and ``body.json``: ``ground_truth`` is
@@ -181,7 +183,10 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         raise SuitTrackError(f"device={device}: expected cpu or cuda")
     if device == "cuda" and not torch.cuda.is_available():
         raise SuitTrackError("device=cuda: no CUDA device is available")
-    seq = load_sequence(data, require_body=False, frames=frames, sync=sync)  # model=gt without body.json: below
+    seq = load_sequence(data, require_body=False, frames=frames, sync=sync, fps=fps)  # model=gt, no body.json: below
+    if seq.fps_assumed:
+        print(f"warning: data={data}: no frame rate (image frames without gt.npz or meta.json): 30 fps assumed for "
+              f"the outputs' times (poses.npz, exports); pass fps=<frames per second>", file=sys.stderr)
     if seq.sync is not None:
         print(f"sync: estimated offsets {seq.sync.summary()}", file=sys.stderr)
     body = _resolve_model(seq, model)
@@ -284,7 +289,7 @@ def main(cfg: DictConfig) -> None:
                            None if cfg.init is None else str(cfg.init), str(cfg.device), bool(cfg.video),
                            bool(cfg.overwrite), bool(cfg.progress), bool(cfg.recover),
                            OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries),
-                           _plain(cfg.frames), _plain(cfg.sync))
+                           _plain(cfg.frames), _plain(cfg.sync), None if cfg.fps is None else float(cfg.fps))
     keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg",
             "seg_rot_max_deg", "pck50", "frames_lost", "tracker_fps"]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)

@@ -29,6 +29,7 @@ a per-view problem that the tracker works around:
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -98,12 +99,14 @@ class Sequence:
         sources: one frame source per camera (:mod:`suittrack.io.capture`: image folder or video).
         gt: ground truth arrays from ``gt.npz`` (``pose (T, D)``, ``joints (T, J, 3)``, ``joint_names``, ``fps``,
             ``crosses (T, C, 3)`` ...), cut to the frame range, or ``None``.
-        fps: frame rate (the videos' container; else ``gt.npz`` or ``meta.json``, default 30).
+        fps: frame rate (the videos' container; else the ``fps`` given, ``gt.npz`` or ``meta.json``; else 30 and
+            ``fps_assumed``).
         meta: ``meta.json`` contents (empty if absent).
         ignored: one line per camera folder with files that are not its frames (other names, another zero
             padding, not regular files), also printed as warnings by :func:`load_sequence`.
         offsets: ``(V,)`` camera frame offsets (:mod:`suittrack.io.sync`); start: the first world time;
         length: the number of frames ``T``; sync: the estimate, where the offsets were estimated.
+        fps_assumed: no source gave the frame rate (image frames without ``gt.npz`` or ``meta.json``).
     """
 
     path: Path
@@ -118,6 +121,7 @@ class Sequence:
     start: int = 0
     length: int = 0
     sync: SyncEstimate | None = None
+    fps_assumed: bool = False
 
     @property
     def num_frames(self) -> int:
@@ -228,7 +232,7 @@ def summarize_problems(problems: list[InputProblem], num_frames: int, num_views:
 
 
 def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: int | list[int] | tuple[int, int] | None = None,
-                  sync: SyncConfig | dict[str, Any] | None = None) -> Sequence:
+                  sync: SyncConfig | dict[str, Any] | None = None, fps: float | None = None) -> Sequence:
     """Open and validate a dataset or capture folder.
 
     Args:
@@ -239,6 +243,8 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
             after synchronisation (``stop`` past the end is cut to it).
         sync: :class:`~suittrack.io.sync.SyncConfig` (or its dict): given offsets, or ``estimate=True`` (the
             estimate is in ``Sequence.sync``).
+        fps: the frame rate of image frames (a video's comes from its container, and must agree); ``None``: from
+            ``gt.npz`` or ``meta.json``, else 30 (``Sequence.fps_assumed``).
 
     Frames absent from some cameras are not an error here: the world times are ``0 .. last`` over every camera
     (after its offset), and the absent views are reported when read (:meth:`Sequence.read_frame_masked`).
@@ -261,8 +267,11 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
     for line in capture.ignored:
         print(f"warning: {line}", file=sys.stderr)
     check_image_sizes(path, cameras, capture.sources)
+    if fps is not None and not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
     meta = _read_meta(path)
-    fps = float(meta.get("config", {}).get("fps", 30.0)) if isinstance(meta.get("config"), dict) else 30.0
+    known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
+    rate = float(meta["config"]["fps"]) if known else 30.0
     cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
     start = _window_start(frames)
     estimate = estimate_offsets(capture.sources, cameras, cfg, start) if cfg.estimate else None
@@ -272,14 +281,18 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
         raise SuitTrackError(f"sync.offsets={cfg.offsets}: no camera has a frame at world time 0 or later")
     gt = _read_gt(path, body, total, offsets)
     if gt is not None and "fps" in gt:
-        fps = float(gt["fps"])
+        rate, known = float(gt["fps"]), True
     if capture.fps is not None:
-        fps = capture.fps  # the container's rate
+        if fps is not None and abs(fps - capture.fps) > 1e-3 * capture.fps:
+            raise SuitTrackError(f"fps={fps:g}: the videos of {path} run at {capture.fps:g} fps (their containers)")
+        rate, known = capture.fps, True  # the container's rate
+    elif fps is not None:
+        rate, known = float(fps), True
     start, stop = _window(frames, total)
     if gt is not None:
         gt = {k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in _PER_SEQUENCE else a) for k, a in gt.items()}
-    return Sequence(path, cameras, body, capture.sources, gt, fps, meta, capture.ignored, offsets, start, stop - start,
-                    estimate)
+    return Sequence(path, cameras, body, capture.sources, gt, rate, meta, capture.ignored, offsets, start, stop - start,
+                    estimate, not known)
 
 
 _PER_SEQUENCE = {"joint_names", "dof_names", "fps", "cross_segment", "cross_ring", "cross_meridian"}

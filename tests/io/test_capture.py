@@ -165,3 +165,22 @@ def test_track_capture_with_model_and_estimated_sync(pair, tmp_path, monkeypatch
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["ground_truth"] is False and "mpjpe_mm" not in metrics
     assert np.load(out / "poses.npz")["pose"].shape == (2, 24)
+
+
+def test_frame_rate_of_image_frames(pair, tmp_path):
+    """Image frames carry no rate: gt.npz or meta.json give it, else fps=, else 30 flagged as assumed; a video's rate
+    is its container's and a contradicting fps= is one error line."""
+    png, vid = pair
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    shutil.copy(png / "calibration.toml", bare)
+    shutil.copytree(png / "frames", bare / "frames")
+    assert load_sequence(png).fps == 30.0 and not load_sequence(png).fps_assumed
+    seq = load_sequence(bare, require_body=False)
+    assert seq.fps == 30.0 and seq.fps_assumed
+    seq = load_sequence(bare, require_body=False, fps=59.94)
+    assert seq.fps == 59.94 and not seq.fps_assumed
+    with pytest.raises(SuitTrackError, match=r"fps=0: expected a frame rate > 0"):
+        load_sequence(bare, require_body=False, fps=0)
+    with pytest.raises(SuitTrackError, match=r"fps=25: the videos of .* run at 30 fps"):
+        load_sequence(vid, require_body=False, fps=25)
