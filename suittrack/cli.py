@@ -289,7 +289,7 @@ def main(cfg: DictConfig) -> None:
                            None if cfg.init is None else str(cfg.init), str(cfg.device), bool(cfg.video),
                            bool(cfg.overwrite), bool(cfg.progress), bool(cfg.recover),
                            OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries),
-                           _plain(cfg.frames), _plain(cfg.sync), None if cfg.fps is None else float(cfg.fps))
+                           _plain(cfg.frames), _plain(cfg.sync), _plain(cfg.fps))
     keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg",
             "seg_rot_max_deg", "pck50", "frames_lost", "tracker_fps"]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)

@@ -267,7 +267,8 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
     for line in capture.ignored:
         print(f"warning: {line}", file=sys.stderr)
     check_image_sizes(path, cameras, capture.sources)
-    if fps is not None and not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+    if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps)
+                            or fps <= 0):
         raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
     meta = _read_meta(path)
     known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]

@@ -180,7 +180,8 @@ def test_frame_rate_of_image_frames(pair, tmp_path):
     assert seq.fps == 30.0 and seq.fps_assumed
     seq = load_sequence(bare, require_body=False, fps=59.94)
     assert seq.fps == 59.94 and not seq.fps_assumed
-    with pytest.raises(SuitTrackError, match=r"fps=0: expected a frame rate > 0"):
-        load_sequence(bare, require_body=False, fps=0)
+    for bad in (0, "abc", float("nan")):
+        with pytest.raises(SuitTrackError, match=r"fps=.*: expected a frame rate > 0"):
+            load_sequence(bare, require_body=False, fps=bad)
     with pytest.raises(SuitTrackError, match=r"fps=25: the videos of .* run at 30 fps"):
         load_sequence(vid, require_body=False, fps=25)
