@@ -1,0 +1,66 @@
+"""How well the tracker's per-segment status flags segments that are off, against the ground truth.
+
+    python -m experiments.segment_flags DATA [DATA ...] [--tracker '{"coarse_angle_deg": 30}']
+
+Tracks each dataset folder from its true first pose (no recovery) and, per segment and frame, compares the status
+with the segment's error: the mean distance of its grid points (the tracker's curve samples) from where the true pose
+puts them. A segment-frame is *off* at 30 mm or more and *on* under 10 mm. Prints, per folder, how many off
+segment-frames the segment status flags lost (and how many the frame status alone would), and how many on
+segment-frames it flags (false alarms), in total and per segment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import torch
+
+from suittrack.io.dataset import Sequence, load_sequence
+from suittrack.track import Tracker, TrackerConfig
+from suittrack.track.sites import curve_samples
+from suittrack.track.types import SEGMENT_LOST, STATUS_LOST
+
+OFF_MM, ON_MM = 30.0, 10.0
+
+
+def segment_errors_mm(seq: Sequence, pose: torch.Tensor) -> np.ndarray:
+    """``(T, S)`` mean distance of each segment's curve samples from their true positions, mm (``pose (T, D)``)."""
+    sk = seq.body.skeleton
+    cv = curve_samples(seq.body.suit, TrackerConfig())
+    seg, local = torch.as_tensor(cv["segment"]), torch.as_tensor(cv["local"])
+
+    def points(p: torch.Tensor) -> torch.Tensor:
+        F = sk.segment_transforms(p.double())
+        return (F[:, seg, :3, :3] @ local[..., None])[..., 0] + F[:, seg, :3, 3]
+
+    err = (points(pose) - points(torch.as_tensor(seq.gt["pose"]))).norm(dim=-1)  # (T, N)
+    return torch.stack([err[:, seg == s].mean(1) for s in range(len(sk.segments))], 1).numpy() * 1000
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("data", nargs="+")
+    ap.add_argument("--tracker", default="{}", help="tracker options as JSON (default: the defaults)")
+    args = ap.parse_args()
+    for path in args.data:
+        seq = load_sequence(path)
+        images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
+        result = Tracker(seq.body, seq.cameras, json.loads(args.tracker)).track(
+            images, torch.as_tensor(seq.gt["pose"][:1]).float()
+        )
+        E = segment_errors_mm(seq, result.pose[0])
+        flagged = result.segment_status[0].numpy() == SEGMENT_LOST
+        frame_lost = np.repeat((result.status[0].numpy() == STATUS_LOST)[:, None], E.shape[1], 1)
+        off, on = E >= OFF_MM, E < ON_MM
+        print(f"{path}: {seq.num_frames} frames ({int(frame_lost[:, 0].sum())} lost); segment-frames off {off.sum()}, "
+              f"on {on.sum()}; off flagged {(off & flagged).sum()} (frame status alone {(off & frame_lost).sum()}); "
+              f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}")
+        for i, s in enumerate(seq.body.skeleton.segments):
+            print(f"  {s.name:11s} off {off[:, i].sum():3d}  flagged off {(off & flagged)[:, i].sum():3d}  "
+                  f"flagged on {(on & flagged)[:, i].sum():3d}")
+
+
+if __name__ == "__main__":
+    main()
