@@ -51,7 +51,7 @@ from suittrack.io.dataset import Sequence, load_sequence, summarize_problems
 from suittrack.io.output import check_output_file, check_output_folder, os_error_line, write_folder
 from suittrack.sequence import Recovery, track_sequence
 from suittrack.track import Tracker, TrackerConfig
-from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN, STATUS_LOST
 
 __all__ = ["track_folder", "acquire_folder", "main", "main_acquire", "main_export", "main_view"]
 
@@ -131,6 +131,17 @@ def _segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, 
                          "unseen": int((col == SEGMENT_UNSEEN).sum()),
                          "lost_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_LOST)]}
     return out
+
+
+def _verdict_notes(body: BodyModel, status: np.ndarray, segment_status: np.ndarray) -> list[str]:
+    """Per frame, the tracker's verdict for the overlay: ``LOST``, the lost segments' names, or nothing
+    (``status (T,)``, ``segment_status (T, S)``)."""
+    names = [s.name for s in body.skeleton.segments]
+    notes = []
+    for st, seg in zip(status, segment_status):
+        lost = [n for n, v in zip(names, seg) if v == SEGMENT_LOST]
+        notes.append("LOST" if st == STATUS_LOST else ("lost: " + " ".join(lost) if lost else ""))
+    return notes
 
 
 def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines: int = 10) -> None:
@@ -270,7 +281,8 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             from suittrack.io.video import write_overlay_video
 
             frames = (seq.read_frame_masked(t).images for t in range(seq.num_frames))
-            write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress)
+            write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress,
+                                notes=_verdict_notes(body, status, rows.segment_status[0].cpu().numpy()))
     return metrics
 
 

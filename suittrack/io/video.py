@@ -323,6 +323,7 @@ def overlay_frame(
     tile: bool = True,
     columns: int = 3,
     _projector: WireframeProjector | None = None,
+    note: str = "",
 ) -> np.ndarray | list[np.ndarray]:
     """The overlay of one multi-view frame.
 
@@ -337,6 +338,7 @@ def overlay_frame(
         labels: write each camera's name in its corner.
         tile: tile the views (see :func:`tile_views`); else return the list of per-view images.
         columns: grid columns.
+        note: text written after each camera's name (with ``labels``), e.g. the tracker's verdict on the frame.
 
     Returns:
         ``(H', W', 3)`` uint8 RGB, or a list of ``(H_v, W_v, 3)`` when ``tile`` is false.
@@ -352,7 +354,7 @@ def overlay_frame(
                            joints_pix=p["joints_pix"][v] if skeleton else None, bones=bones,
                            joints_visible=p["joints_visible"][v] if skeleton else None)
         if labels:
-            _label(img, cameras.names[v])
+            _label(img, f"{cameras.names[v]}  {note}".rstrip())
         drawn.append(img)
     return tile_views(drawn, columns) if tile else drawn
 
@@ -389,6 +391,7 @@ def write_overlay_video(
     skeleton: bool = False,
     labels: bool = True,
     columns: int = 3,
+    notes: Sequence[str] | None = None,
 ) -> Path:
     """Write an MP4 (H.264, yuv420p) of the model overlaid on every frame, views tiled.
 
@@ -401,6 +404,7 @@ def write_overlay_video(
         fps: frame rate.
         step, views, visible_fn, skeleton, labels, columns: see :func:`overlay_frame`.
         progress: show a tqdm progress bar.
+        notes: one text per frame after the camera names (:func:`overlay_frame`'s ``note``), or None.
 
     Returns:
         ``path``.
@@ -414,6 +418,8 @@ def write_overlay_video(
     frames, n = _frames_of(sequence_frames)
     if n is not None and n != len(P):
         raise SuitTrackError(f"overlay video: {n} frames but {len(P)} poses")
+    if notes is not None and len(notes) != len(P):
+        raise SuitTrackError(f"overlay video: {len(notes)} notes but {len(P)} poses")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.mp4'}")
@@ -427,7 +433,8 @@ def write_overlay_video(
                 if count >= len(P):
                     raise SuitTrackError(f"overlay video: more frames than the {len(P)} poses")
                 writer.append_data(overlay_frame(images, model, cameras, P[count], step, views, visible_fn, skeleton,
-                                                 labels, True, columns, _projector=proj))
+                                                 labels, True, columns, _projector=proj,
+                                                 note="" if notes is None else notes[count]))
                 count += 1
         finally:
             writer.close()

@@ -114,3 +114,24 @@ def test_visible_fn_and_frames(sequence, tmp_path):
                                  seq.gt["pose"], tmp_path / "views", frames=[1], views=["cam3"], per_view=True)
     assert [p.name for p in paths] == ["overlay_000001_cam3.png"]
     assert cv2.imread(str(paths[0])).shape == images[3].shape + (3,)
+
+
+def test_a_note_is_written_after_each_camera_name(sequence):
+    """The tracker's verdict (``note``: ``LOST`` or the lost segments) is drawn in each view's label, nowhere else."""
+    seq = sequence
+    images, pose = seq.read_frame(1), seq.gt["pose"][1]
+    plain = overlay_frame(images, seq.body, seq.cameras, pose, tile=False)
+    noted = overlay_frame(images, seq.body, seq.cameras, pose, tile=False, note="lost: shank_l forearm_r")
+    for a, b in zip(plain, noted):
+        changed = (a != b).any(-1)
+        ys, xs = np.nonzero(changed)
+        assert changed.sum() > 50 and ys.max() < 26 and xs.min() > 30  # the text after the name, in the label row
+
+
+def test_verdict_notes(sequence):
+    from suittrack.cli import _verdict_notes
+
+    status = np.array([0, 1, 0])
+    seg = np.zeros((3, 9), int)
+    seg[2, [3, 8]] = 1
+    assert _verdict_notes(sequence.body, status, seg) == ["", "LOST", "lost: shank_l forearm_r"]
