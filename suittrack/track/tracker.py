@@ -315,7 +315,7 @@ class Tracker:
                                 c.mu,
                                 absolute=True,
                                 nearest=True,
-                                ),
+                            ),
                         )
                     )
             if not found:
