@@ -99,6 +99,22 @@ def _select(frames, valid, local, normal, tangent, neighbours, segment, curve_st
     return count
 
 
+def _arrays(table) -> dict[str, np.ndarray]:
+    """The site table's arrays as the kernel reads them (float64, contiguous), built once per table."""
+    if table.compiled_arrays is None:
+        f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+        i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
+        sh = table.shapes
+        table.compiled_arrays = {
+            "local": f(table.local), "normal": f(table.normal), "tangent": f(table.tangent),
+            "neighbours": f(table.neighbours), "segment": i(table.segment), "curve_start": i(table.curve_start),
+            "packed": f(table.cams._packed()), "centers": f(table.cams.centers),
+            "piece_segment": i(sh.piece_segment), "piece_h": f(sh.piece_h), "piece_coef": f(sh.piece_coef),
+            "piece_sphere": f(sh.piece_sphere), "piece_box": i(sh.piece_box),
+        }
+    return table.compiled_arrays
+
+
 def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: torch.Tensor | None, eps: float,
                cull: float) -> tuple[torch.Tensor, torch.Tensor]:
     """The selected sites of :func:`~suittrack.track.sites.select_sites`.
@@ -113,17 +129,15 @@ def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: t
         ``frames``' dtype, ordered by item, view and sample.
     """
     B, V, N = frames.shape[0], len(table.cams), table.local.shape[0]
-    f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
-    i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
+    t = _arrays(table)
     out_i, out_f = np.empty((B * V * N, 5), np.int64), np.empty((B * V * N, 4))
-    ok = np.ones((B, V), np.bool_) if valid is None else i(valid.cpu())
-    sh = table.shapes
+    ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
     count = _select(
-        f(frames), ok, f(table.local), f(table.normal), f(table.tangent), f(table.neighbours), i(table.segment),
-        i(table.curve_start), f(table.cams._packed()), f(table.cams.centers), float(cfg.site_step_px),
+        np.ascontiguousarray(frames.detach().double().numpy()), ok, t["local"], t["normal"], t["tangent"],
+        t["neighbours"], t["segment"], t["curve_start"], t["packed"], t["centers"], float(cfg.site_step_px),
         float(cfg.search_range + cfg.mask_size), float(size[0]), float(size[1]), float(cfg.spacing_fraction),
         int(cfg.search_range), float(cfg.min_spacing_px), int(cfg.orientations), float(cfg.min_cos), float(eps),
-        i(sh.piece_segment), f(sh.piece_h), f(sh.piece_coef), f(sh.piece_sphere), i(sh.piece_box), float(cull),
-        1e-200, out_i, out_f,
+        t["piece_segment"], t["piece_h"], t["piece_coef"], t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
+        out_i, out_f,
     )
     return torch.from_numpy(out_i[:count].copy()), torch.from_numpy(out_f[:count].copy()).to(frames.dtype)

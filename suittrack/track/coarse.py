@@ -24,10 +24,10 @@ import math
 
 import torch
 
+from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
 from suittrack.compiled.coarse import hypothesis_scores_cpu
 from suittrack.edges.kernels import orientation_index
-from suittrack import compiled
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
 from suittrack.geometry.camera import project_packed
 from suittrack.geometry.se3 import hat, matvec
@@ -86,7 +86,8 @@ class _Search:
         cams = table.cams
         tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
         self.kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
-        self.corners = None if maps is not None and compiled.active(maps.flat) else corner_kernels(self.kernels)
+        self.fast = maps is not None and compiled.active(maps.flat)  # the compiled scores: no per-hypothesis tensors
+        self.corners = None if self.fast else corner_kernels(self.kernels)
         self.packed = cams._packed()
         self.moves = table.dof_mask[sites.seg]  # (M, D)
         self.B = pose.shape[0]
@@ -106,7 +107,7 @@ class _Search:
         if len(sel) == 0:
             return torch.full((groups,), H // 2, dtype=torch.long, device=c.device)
         s, maps = self.sites, self.maps
-        if self.corners is None:  # the compiled kernel: no per-hypothesis tensors
+        if self.fast:
             score = hypothesis_scores_cpu(
                 self.X[sel], group, s.v[sel], s.image[sel], self.kernels[sel], self.packed, R, c, maps.flat,
                 maps.height, maps.width, maps.pad,

@@ -144,6 +144,7 @@ class SiteTable:
             rads.append(np.stack(seg.shape.radii(h), axis=-1))
         self.o_h, self.o_segment = t(np.concatenate(hs)), t(np.concatenate(segs), torch.long)
         self.o_radii = t(np.concatenate(rads))
+        self.compiled_arrays: dict[str, np.ndarray] | None = None  # the compiled selection's copies, on first use
 
 
 def site_points(frames: torch.Tensor, b: torch.Tensor, seg: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
