@@ -117,14 +117,16 @@ def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
 
 def test_compiled_kernels_track_as_the_torch_code(seq):
     """tracker.kernels=numba (the CPU fast path) and torch (the eager path, which also serves CUDA) give the same
-    track, in a batch of two with a perturbed start, to float rounding."""
+    track, in a batch of two with a perturbed start, in float64 to 1e-6 m. (In float32 they differ by up to ~1 mm
+    in a frame: the compiled Gauss-Newton carries float64 throughout, the eager one rounds to float32, and a site
+    more or less changes the fit; the compiled float32 track equals the float64 one.)"""
     from suittrack import compiled
 
     if not compiled.available():
         pytest.skip("numba is not installed")
     T = 4
     images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(T)]))
-    start = torch.as_tensor(seq.gt["pose"][0], dtype=torch.float32)[None].repeat(2, 1)
+    start = torch.as_tensor(seq.gt["pose"][0], dtype=torch.float64)[None].repeat(2, 1)
     start[1, 0] += 0.01
     out = {k: Tracker(seq.body, seq.cameras, {"kernels": k}).track(images[None].expand(2, -1, -1, -1, -1), start)
            for k in ("torch", "numba")}
@@ -133,7 +135,7 @@ def test_compiled_kernels_track_as_the_torch_code(seq):
         for b in range(2):
             assert _mpjpe_mm(seq, out["torch"].pose[b, t], t) < 5.0
             J = [seq.body.skeleton.point_positions(out[k].pose[b, t].double()) for k in ("torch", "numba")]
-            assert (J[0] - J[1]).norm(dim=-1).max() < 2e-4  # metres: 0.2 mm
+            assert (J[0] - J[1]).norm(dim=-1).max() < 1e-6  # metres
 
 
 def test_a_limb_off_its_lines_is_flagged_on_its_own(seq):

@@ -1,8 +1,12 @@
-"""Compiled CPU kernel of the coarse search's scores (:meth:`suittrack.track.coarse._Search.best`): every hypothesis
-moves a site's world point by a rigid motion, projects it and reads its mask response, summed per scoring group,
-without the ``(m, H, 3)`` points, ``(m, H, 2)`` pixels and ``(m, H, 36)`` patches the torch code builds."""
+"""Compiled CPU kernel of the whole coarse search (:func:`suittrack.track.coarse.coarse_search`): the root's height
+and horizontal grid, the yaw, then the joint angles wave by wave, each hypothesis a rigid motion of the sites' world
+points scored in place (projected, its grey ridge-mask response read), the winner applied to the points and to the
+spatial twists below it. The same search as the torch code's, in one call instead of some four hundred tensor
+operations, and without the ``(m, H, 3)`` points, ``(m, H, 2)`` pixels and ``(m, H, 36)`` patches it builds."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -10,62 +14,221 @@ import torch
 from suittrack.compiled.backend import njit
 from suittrack.compiled.camera import point
 from suittrack.compiled.responses import response_at
+from suittrack.compiled.skeleton import _chain, _rotation, _update, chain_arrays
 
-__all__ = ["hypothesis_scores_cpu"]
+__all__ = ["coarse_search_cpu"]
 
 
 @njit
-def _scores(X, group, view, image, kernels, P, A, c, rotate, flat, hp, wp, pad, width, height,
-            out):  # pragma: no cover - compiled
+def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # pragma: no cover - compiled
+    """``out[g, h] +=`` the response of site ``sel[i]`` (group ``group[i]``) moved by ``X -> R_gh X + c_gh`` (``R``
+    of shape ``(G, H, 3, 3)``, or ``(0, ...)`` for translations)."""
+    hp, wp, pad, width, height = dims
     r = kernels.shape[1] // 2
-    for m in range(X.shape[0]):
-        g, cam = group[m], view[m]
+    rotate = R.shape[0] > 0
+    for i in range(sel.shape[0]):
+        m, g = sel[i], group[i]
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
         x0, x1, x2 = X[m, 0], X[m, 1], X[m, 2]
-        kernel = kernels[m]
         for h in range(c.shape[1]):
             if rotate:
-                R = A[g, h]
-                y0 = R[0, 0] * x0 + R[0, 1] * x1 + R[0, 2] * x2 + c[g, h, 0]
-                y1 = R[1, 0] * x0 + R[1, 1] * x1 + R[1, 2] * x2 + c[g, h, 1]
-                y2 = R[2, 0] * x0 + R[2, 1] * x1 + R[2, 2] * x2 + c[g, h, 2]
+                y0 = R[g, h, 0, 0] * x0 + R[g, h, 0, 1] * x1 + R[g, h, 0, 2] * x2 + c[g, h, 0]
+                y1 = R[g, h, 1, 0] * x0 + R[g, h, 1, 1] * x1 + R[g, h, 1, 2] * x2 + c[g, h, 1]
+                y2 = R[g, h, 2, 0] * x0 + R[g, h, 2, 1] * x1 + R[g, h, 2, 2] * x2 + c[g, h, 2]
             else:
                 y0, y1, y2 = x0 + c[g, h, 0], x1 + c[g, h, 1], x2 + c[g, h, 2]
-            u, v, _ = point(P, cam, y0, y1, y2)
-            resp, inside = response_at(flat, base, wp, width, height, kernel, u, v)
+            u, v, _ = point(P, view[m], y0, y1, y2)
+            resp, inside = response_at(flat, base, wp, width, height, kernels[m], u, v)
             if inside:
                 out[g, h] += resp
 
 
-def hypothesis_scores_cpu(
-    X: torch.Tensor,
-    group: torch.Tensor,
-    view: torch.Tensor,
-    image: torch.Tensor,
-    kernels: torch.Tensor,
-    packed: torch.Tensor,
-    rotation: torch.Tensor | None,
-    offset: torch.Tensor,
-    flat: torch.Tensor,
-    height: int,
-    width: int,
-    pad: int,
-) -> torch.Tensor:
-    """Summed mask responses of sites moved by each group's hypotheses ``X -> R_gh X + c_gh``.
+@njit
+def _best(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover - compiled
+    """The winning hypothesis of each group (``H // 2`` for a group without a site): the first largest score."""
+    H = c.shape[1]
+    score = np.zeros((groups, H))
+    _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, score)
+    best = np.full(groups, H // 2, np.int64)
+    seen = np.zeros(groups, np.bool_)
+    for i in range(sel.shape[0]):
+        seen[group[i]] = True
+    for g in range(groups):
+        if seen[g]:
+            best[g] = np.argmax(score[g])
+    return best
 
-    Args:
-        X: ``(m, 3)`` world points; group: ``(m,)`` long scoring group; view, image: ``(m,)`` long camera and map
-            index; kernels: ``(m, k, k)``; packed: ``(V, 22)`` cameras.
-        rotation: ``(G, H, 3, 3)`` or None (translations only); offset: ``(G, H, 3)``.
-        flat, height, width, pad: the padded maps (:class:`~suittrack.edges.moving_edges.PaddedMaps`).
+
+@njit
+def _move(X, sel, group, R, p, twists, dofs, dof_group, k):  # pragma: no cover - compiled
+    """Apply ``X -> R_g X + p_g`` (``R (G, 3, 3)``, identities for translations) to the sites ``sel`` of groups
+    ``group`` and to the twists of ``dofs``, each moved by its item's motion ``dof_group`` (group ``b k + c``)."""
+    for i in range(sel.shape[0]):
+        m, g = sel[i], group[i]
+        x0, x1, x2 = X[m, 0], X[m, 1], X[m, 2]
+        for a in range(3):
+            X[m, a] = R[g, a, 0] * x0 + R[g, a, 1] * x1 + R[g, a, 2] * x2 + p[g, a]
+    for b in range(twists.shape[0]):
+        for e in range(dofs.shape[0]):
+            g = b * k + dof_group[e]
+            t = twists[b, dofs[e]]
+            v = R[g] @ t[:3].copy()
+            w = R[g] @ t[3:].copy()
+            t[0] = v[0] + p[g, 1] * w[2] - p[g, 2] * w[1]
+            t[1] = v[1] + p[g, 2] * w[0] - p[g, 0] * w[2]
+            t[2] = v[2] + p[g, 0] * w[1] - p[g, 1] * w[0]
+            t[3], t[4], t[5] = w[0], w[1], w[2]
+
+
+@njit
+def _translate(X, b, twists, pose, shifts, joints, sites):  # pragma: no cover - compiled
+    """The root position over ``shifts (B, H, 3)`` with every site moved (``sites``: the scoring arrays)."""
+    view, image, kernels, P, flat, dims = sites
+    B = pose.shape[0]
+    sel = np.arange(X.shape[0])
+    best = _best(X, sel, b, B, view, image, kernels, P, np.empty((0, 1, 3, 3)), shifts, flat, dims)
+    R, p = np.zeros((B, 3, 3)), np.empty((B, 3))
+    for bi in range(B):
+        R[bi] = np.eye(3)
+        p[bi] = shifts[bi, best[bi]]
+        pose[bi, 0:3] += p[bi]
+    _move(X, sel, b, R, p, twists, joints, np.zeros(joints.shape[0], np.int64), 1)
+
+
+@njit
+def _rotate(X, b, twists, omega, centre, angles, sel, which, dofs, dof_group, sites):  # pragma: no cover
+    """Rotations of ``k`` independent coordinates: item ``b``'s coordinate ``c`` by ``angles[b, c] (H,)`` about
+    ``omega[b, c]`` through ``centre[b, c]``, scoring the sites ``sel`` of coordinate ``which``. Returns the winning
+    angles ``(B, k)``, applied to the points and to the twists of ``dofs`` (moved by coordinate ``dof_group``)."""
+    view, image, kernels, P, flat, dims = sites
+    B, k, H = angles.shape
+    R = np.empty((B * k, H, 3, 3))
+    c = np.empty((B * k, H, 3))
+    for bi in range(B):
+        for j in range(k):
+            g = bi * k + j
+            for h in range(H):
+                a = angles[bi, j, h]
+                _rotation(omega[bi, j, 0], omega[bi, j, 1], omega[bi, j, 2], math.sin(a), 1 - math.cos(a), R[g, h])
+                c[g, h] = centre[bi, j] - R[g, h] @ centre[bi, j]
+    group = b[sel] * k + which
+    best = _best(X, sel, group, B * k, view, image, kernels, P, R, c, flat, dims)
+    Rb, pb, out = np.empty((B * k, 3, 3)), np.empty((B * k, 3)), np.empty((B, k))
+    for g in range(B * k):
+        Rb[g], pb[g] = R[g, best[g]], c[g, best[g]]
+        out[g // k, g % k] = angles[g // k, g % k, best[g]]
+    _move(X, sel, group, Rb, pb, twists, dofs, dof_group, k)
+    return out
+
+
+@njit
+def _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave_start, sites):  # pragma: no cover
+    """Every joint angle, wave by wave (:func:`suittrack.track.coarse.coordinate_waves`)."""
+    B, H = pose.shape[0], deltas.shape[0]
+    for wv in range(wave_start.shape[0] - 1):
+        ds = wave_dofs[wave_start[wv]:wave_start[wv + 1]]
+        k = ds.shape[0]
+        angles, omega, centre = np.empty((B, k, H)), np.empty((B, k, 3)), np.empty((B, k, 3))
+        for bi in range(B):
+            for j in range(k):
+                d = ds[j]
+                for h in range(H):
+                    angles[bi, j, h] = max(min(pose[bi, d] + deltas[h], hi[d]), lo[d]) - pose[bi, d]
+                v, w = twists[bi, d, :3], twists[bi, d, 3:]
+                omega[bi, j] = w
+                centre[bi, j, 0] = w[1] * v[2] - w[2] * v[1]
+                centre[bi, j, 1] = w[2] * v[0] - w[0] * v[2]
+                centre[bi, j, 2] = w[0] * v[1] - w[1] * v[0]
+        which_all = np.full(X.shape[0], -1, np.int64)
+        for m in range(X.shape[0]):
+            for j in range(k):
+                if moves[seg[m], ds[j]]:
+                    which_all[m] = j
+                    break
+        sel = np.nonzero(which_all >= 0)[0]
+        owner = np.full(down.shape[1], -1, np.int64)  # the wave coordinate above each coordinate
+        for j in range(k):
+            for e in range(down.shape[1]):
+                if down[ds[j], e] and owner[e] < 0:
+                    owner[e] = j
+        dofs = np.nonzero(owner >= 0)[0]
+        best = _rotate(X, b, twists, omega, centre, angles, sel, which_all[sel], dofs, owner[dofs], sites)
+        for bi in range(B):
+            for j in range(k):
+                pose[bi, ds[j]] += best[bi, j]
+
+
+@njit
+def _search(pose, last_height, chain, b, seg, local, moves, down, wave_dofs, wave_start, lo, hi, vertical_m,
+            translation_m, step_m, deltas, sites):  # pragma: no cover - compiled
+    root6 = chain[0]
+    B, D, S = pose.shape[0], pose.shape[1], chain[4].shape[0]
+    pose = pose.copy()
+    frames, twists = np.empty((B, S, 4, 4)), np.empty((B, D, 6))
+    _chain(pose, *chain, frames, twists, True)
+    X = np.empty((b.shape[0], 3))
+    for m in range(b.shape[0]):
+        F = frames[b[m], seg[m]]
+        for a in range(3):
+            X[m, a] = F[a, 0] * local[m, 0] + F[a, 1] * local[m, 1] + F[a, 2] * local[m, 2] + F[a, 3]
+    joints = np.arange(6 if root6 else 0, D)
+    if root6 and vertical_m > 0:
+        z0, z1 = pose[:, 2].copy(), last_height
+        low, high = np.minimum(z0, z1) - vertical_m, np.maximum(z0, z1) + vertical_m
+        n = max(2, int(math.ceil(np.max(high - low) / (step_m / 2))) + 1)
+        shifts = np.zeros((B, n, 3))
+        for bi in range(B):
+            for h in range(n):
+                shifts[bi, h, 2] = low[bi] + (high[bi] - low[bi]) * (h / (n - 1)) - z0[bi]
+        _translate(X, b, twists, pose, shifts, joints, sites)
+    if root6:
+        steps = np.arange(-translation_m, translation_m + 1e-9, step_m)
+        n = steps.shape[0]
+        shifts = np.zeros((B, n * n, 3))
+        for bi in range(B):
+            for i in range(n):
+                for j in range(n):
+                    shifts[bi, i * n + j, 0], shifts[bi, i * n + j, 1] = steps[i], steps[j]
+        _translate(X, b, twists, pose, shifts, joints, sites)
+        up = np.zeros((B, 1, 3))
+        up[:, 0, 2] = 1.0
+        angles = np.empty((B, 1, deltas.shape[0]))
+        angles[:, 0] = deltas
+        everyone = np.arange(X.shape[0])
+        yaw = _rotate(X, b, twists, up, pose[:, 0:3].copy().reshape(B, 1, 3), angles, everyone,
+                      np.zeros(X.shape[0], np.int64), joints, np.zeros(joints.shape[0], np.int64), sites)[:, 0]
+        delta = np.zeros((B, D))  # yaw_twist: a rotation about the vertical through the root position
+        delta[:, 5] = yaw
+        delta[:, 0], delta[:, 1] = yaw * pose[:, 1], -yaw * pose[:, 0]
+        out = np.empty((B, D))
+        _update(pose, delta, True, lo, hi, True, out)
+        pose = out
+    _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave_start, sites)
+    return pose
+
+
+def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, last_height: torch.Tensor | None,
+                      down: torch.Tensor, waves: list[torch.Tensor]) -> torch.Tensor:
+    """:func:`suittrack.track.coarse.coarse_search` from ``pose (B, D)`` with ``sites`` (arguments as there).
 
     Returns:
-        ``(G, H)`` scores in ``flat``'s dtype (a site outside its image adds nothing).
+        ``(B, D)`` the corrected pose in ``pose``'s dtype.
     """
-    G, H, dt = offset.shape[0], offset.shape[1], X.dtype
-    out = np.zeros((G, H), np.float64)
-    a = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    A = a(rotation.to(dt)) if rotation is not None else np.zeros((1, 1, 3, 3), X.numpy().dtype)
-    _scores(a(X), a(group), a(view), a(image), a(kernels.to(flat.dtype)), a(packed.to(dt)), A, a(offset.to(dt)),
-            rotation is not None, flat.detach().numpy(), height + 2 * pad, width + 2 * pad, pad, width, height, out)
-    return torch.from_numpy(out).to(flat.dtype)
+    f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+    i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
+    from suittrack.edges.kernels import orientation_index  # noqa: PLC0415 - a leaf, imported where used
+
+    tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
+    kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])].to(maps.flat.dtype)
+    dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)
+    scoring = (i(sites.v), i(sites.image), i(kernels), f(table.cams._packed()), maps.flat.detach().numpy(), dims)
+    lim = skeleton.limits
+    last = pose[:, 2] if last_height is None else last_height
+    a, st = math.radians(cfg.coarse_angle_deg), math.radians(cfg.coarse_angle_step_deg)
+    out = _search(
+        f(pose), f(last), chain_arrays(skeleton), i(sites.b), i(sites.seg), f(sites.local), i(table.dof_mask),
+        i(down), i(torch.cat(waves)), np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
+        np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), float(cfg.coarse_vertical_m),
+        float(cfg.coarse_translation_m), float(cfg.coarse_translation_step_m), np.arange(-a, a + 1e-9, st), scoring,
+    )
+    return torch.from_numpy(out).to(pose.dtype)

@@ -12,7 +12,7 @@ import torch
 
 from suittrack.compiled.backend import njit
 
-__all__ = ["transforms_and_twists_cpu", "apply_update_cpu", "pose_difference_cpu"]
+__all__ = ["chain_arrays", "transforms_and_twists_cpu", "apply_update_cpu", "pose_difference_cpu"]
 
 
 @njit
@@ -86,22 +86,29 @@ def _chain(pose, root6, root, axes, centers, parent, dof_start, dof_count, seg_f
             out[bi, s] = T @ seg_frames[s]
 
 
+def chain_arrays(skeleton) -> tuple:
+    """The skeleton as :func:`_chain` reads it: ``(root6, root (4, 4), axes (A, 3), centers (A, 3), parents (S,),
+    dof starts (S,), dof counts (S,), segment frames (S, 4, 4))``, float64 and int64."""
+    tens = skeleton._tensors(torch.float64, torch.device("cpu"))
+    S = len(skeleton.segments)
+    starts = np.array([d[0] if d else 0 for d in skeleton._dofs], np.int64)
+    counts = np.array([len(d) for d in skeleton._dofs], np.int64)
+    parents = np.array([skeleton.parent_index(i) for i in range(S)], np.int64)
+    return (skeleton.root_dof == 6, tens["root"].numpy(), np.ascontiguousarray(tens["axes"].numpy().reshape(-1, 3)),
+            np.ascontiguousarray(tens["centers"].numpy().reshape(-1, 3)), parents, starts, counts,
+            tens["frames"].numpy())
+
+
 def transforms_and_twists_cpu(skeleton, pose: torch.Tensor, twists: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
     """:meth:`~suittrack.body.skeleton.Skeleton.segment_transforms_and_twists` for ``pose (B, D)``.
 
     Returns:
         ``(B, S, 4, 4)`` world-from-local transforms and ``(B, D, 6)`` spatial twists (empty without ``twists``).
     """
-    tens = skeleton._tensors(torch.float64, torch.device("cpu"))
     B, S, D = pose.shape[0], len(skeleton.segments), skeleton.num_dofs
     out = np.empty((B, S, 4, 4))
     tw = np.empty((B, D if twists else 0, 6))
-    starts = np.array([d[0] if d else 0 for d in skeleton._dofs], np.int64)
-    counts = np.array([len(d) for d in skeleton._dofs], np.int64)
-    parents = np.array([skeleton.parent_index(i) for i in range(S)], np.int64)
-    _chain(np.ascontiguousarray(pose.detach().double().numpy()), skeleton.root_dof == 6, tens["root"].numpy(),
-           tens["axes"].numpy().reshape(-1, 3), tens["centers"].numpy().reshape(-1, 3), parents, starts, counts,
-           tens["frames"].numpy(), out, tw, twists)
+    _chain(np.ascontiguousarray(pose.detach().double().numpy()), *chain_arrays(skeleton), out, tw, twists)
     return torch.from_numpy(out).to(pose.dtype), torch.from_numpy(tw).to(pose.dtype)
 
 

@@ -26,7 +26,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
-from suittrack.compiled.coarse import hypothesis_scores_cpu
+from suittrack.compiled.coarse import coarse_search_cpu
 from suittrack.edges.kernels import orientation_index
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
 from suittrack.geometry.camera import project_packed
@@ -86,8 +86,7 @@ class _Search:
         cams = table.cams
         tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
         self.kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
-        self.fast = maps is not None and compiled.active(maps.flat)  # the compiled scores: no per-hypothesis tensors
-        self.corners = None if self.fast else corner_kernels(self.kernels)
+        self.corners = corner_kernels(self.kernels)
         self.packed = cams._packed()
         self.moves = table.dof_mask[sites.seg]  # (M, D)
         self.B = pose.shape[0]
@@ -107,18 +106,12 @@ class _Search:
         if len(sel) == 0:
             return torch.full((groups,), H // 2, dtype=torch.long, device=c.device)
         s, maps = self.sites, self.maps
-        if self.fast:
-            score = hypothesis_scores_cpu(
-                self.X[sel], group, s.v[sel], s.image[sel], self.kernels[sel], self.packed, R, c, maps.flat,
-                maps.height, maps.width, maps.pad,
-            )
-        else:
-            Xs = self.X[sel][:, None, :]
-            Xh = (Xs if R is None else matvec(R[group], Xs)) + c[group]
-            pix = self._pixels(sel, Xh)
-            resp, inside = mask_responses(maps, s.image[sel], pix, self.kernels[sel], self.corners[sel])
-            resp = torch.where(inside, resp, torch.zeros_like(resp))
-            score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
+        Xs = self.X[sel][:, None, :]
+        Xh = (Xs if R is None else matvec(R[group], Xs)) + c[group]
+        pix = self._pixels(sel, Xh)
+        resp, inside = mask_responses(maps, s.image[sel], pix, self.kernels[sel], self.corners[sel])
+        resp = torch.where(inside, resp, torch.zeros_like(resp))
+        score = torch.zeros(groups, H, dtype=resp.dtype, device=resp.device).index_add_(0, group, resp)
         scored = torch.zeros(groups, dtype=torch.bool, device=group.device).index_fill_(0, group, True)
         return torch.where(scored, score.argmax(dim=1), H // 2)
 
@@ -221,6 +214,9 @@ def coarse_search(
     """
     sk = skeleton
     down = downstream_dofs(sk, pose.device) if down is None else down
+    waves = coordinate_waves(sk, pose.device) if waves is None else waves
+    if compiled.active(pose, maps.flat):  # the whole search in one compiled call
+        return coarse_search_cpu(sk, table, maps, sites, pose, cfg, last_height, down, waves)
     search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
@@ -256,7 +252,7 @@ def coarse_search(
         )[:, 0]
         search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
     lim = torch.as_tensor(sk.limits, dtype=dtype, device=device)
-    for ds in coordinate_waves(sk, device) if waves is None else waves:
+    for ds in waves:
         theta = search.pose[:, ds]  # (B, k)
         angles = (
             torch.maximum(torch.minimum(theta[..., None] + deltas, lim[ds, 1, None]), lim[ds, 0, None])

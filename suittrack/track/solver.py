@@ -10,6 +10,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
+from suittrack.compiled.gauss_newton import gauss_newton_cpu
 from suittrack.compiled.solver import residual_rows_cpu
 from suittrack.geometry.se3 import matvec
 from suittrack.solve.irls import damped_step, tukey_weights
@@ -114,6 +115,8 @@ def gauss_newton(
         The new pose ``(B, D)``.
     """
     sk, c = skeleton, cfg
+    if compiled.active(pose, m.local):  # the whole round in one compiled call
+        return gauss_newton_cpu(sk, table, pose, m, predicted, c)
     B, D, root = pose.shape[0], sk.num_dofs, sk.root_dof
     mask = table.dof_mask[m.seg]  # (M, D)
     prior_w = torch.full((D,), c.prior_weight, dtype=torch.float64, device=pose.device)
