@@ -43,4 +43,5 @@ outline_threshold: 0.02
 outline_blur_px: 4.0
 coarse_blur_px: 3.0
 threads: 1               # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
+kernel_threads: 0        # threads of the compiled kernels' parallel loops (0: all cores)
 kernels: auto             # mask responses: numba (compiled CPU kernel), torch (eager, any device) or auto

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 from collections.abc import Iterator
 
 import torch
@@ -20,7 +21,14 @@ try:  # numba is a dependency, but the torch path must keep working where it can
 except ImportError:  # pragma: no cover - exercised only without numba
     numba = None
 
-__all__ = ["BACKENDS", "available", "use", "active", "njit"]
+if numba is not None and "NUMBA_THREADING_LAYER" not in os.environ:
+    # numba's own work queue, not OpenMP: on a busy 2-core machine OpenMP's spinning workers made the parallel
+    # coarse search 2-3x slower than one thread (measured 127-168 against 63-65 ms); the queue does not spin
+    numba.config.THREADING_LAYER = "workqueue"
+
+prange = range if numba is None else numba.prange  # the parallel loop of kernels compiled with parallel=True
+
+__all__ = ["BACKENDS", "available", "use", "active", "njit", "prange", "threads"]
 
 BACKENDS = ("auto", "torch", "numba")
 _current: contextvars.ContextVar[str] = contextvars.ContextVar("suittrack_kernels", default="auto")
@@ -31,9 +39,12 @@ def available() -> bool:
     return numba is not None
 
 
-def njit(fn):  # type: ignore[no-untyped-def]
-    """``numba.njit`` with the package's options (cached on disk, no GIL); the plain function without numba."""
-    return fn if numba is None else numba.njit(cache=True, nogil=True)(fn)
+def njit(fn=None, *, parallel: bool = False):  # type: ignore[no-untyped-def]
+    """``numba.njit`` with the package's options (cached on disk, no GIL; ``parallel``: its ``prange`` loops run on
+    :func:`threads` threads); the plain function without numba. As ``@njit`` or ``@njit(parallel=True)``."""
+    if fn is None:
+        return lambda f: njit(f, parallel=parallel)
+    return fn if numba is None else numba.njit(cache=True, nogil=True, parallel=parallel)(fn)
 
 
 def check(backend: str) -> str:
@@ -68,3 +79,17 @@ def active(*tensors: torch.Tensor) -> bool:
             + ", ".join(sorted({f"{t.device.type}{' (grad)' if t.requires_grad else ''}" for t in tensors}))
         )
     return fits
+
+
+@contextlib.contextmanager
+def threads(count: int) -> Iterator[None]:
+    """Run the enclosed code with the parallel kernels on ``count`` threads (at most numba's pool; 0: unchanged)."""
+    if numba is None or count <= 0:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)

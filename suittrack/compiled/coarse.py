@@ -11,12 +11,15 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit
+from suittrack.compiled.backend import njit, prange
 from suittrack.compiled.camera import point
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.skeleton import _chain, _rotation, _update, chain_arrays
+from suittrack.edges.kernels import orientation_index
 
 __all__ = ["coarse_search_cpu"]
+
+CHUNK = 96  # sites per parallel chunk of the scores
 
 
 @njit
@@ -43,12 +46,23 @@ def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # p
                 out[g, h] += resp
 
 
+@njit(parallel=True)
+def _scores_parallel(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover
+    """:func:`_scores` into a new ``(groups, H)`` array, in parallel over chunks of :data:`CHUNK` sites (each chunk's
+    sums apart, added in chunk order: the result does not depend on the threads or their scheduling)."""
+    T = (sel.shape[0] + CHUNK - 1) // CHUNK
+    parts = np.zeros((T, groups, c.shape[1]))
+    for t in prange(T):
+        lo, hi = t * CHUNK, min((t + 1) * CHUNK, sel.shape[0])
+        _scores(X, sel[lo:hi], group[lo:hi], view, image, kernels, P, R, c, flat, dims, parts[t])
+    return parts.sum(axis=0)
+
+
 @njit
 def _best(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover - compiled
     """The winning hypothesis of each group (``H // 2`` for a group without a site): the first largest score."""
     H = c.shape[1]
-    score = np.zeros((groups, H))
-    _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, score)
+    score = _scores_parallel(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims)
     best = np.full(groups, H // 2, np.int64)
     seen = np.zeros(groups, np.bool_)
     for i in range(sel.shape[0]):
@@ -216,8 +230,6 @@ def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, las
     """
     f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
     i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    from suittrack.edges.kernels import orientation_index  # noqa: PLC0415 - a leaf, imported where used
-
     tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
     kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])].to(maps.flat.dtype)
     dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit
+from suittrack.compiled.backend import njit, prange
 
 __all__ = ["mask_responses_cpu", "response_at"]
 
@@ -51,11 +51,11 @@ def response_at(flat, base, wp, width, height, kernel, u, v):  # pragma: no cove
     return (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11), inside
 
 
-@njit
+@njit(parallel=True)
 def _responses(flat, hp, wp, pad, width, height, image, positions, kernels, out, inside):  # pragma: no cover
     """The kernel of :func:`mask_responses_cpu` (arrays as there)."""
     r = kernels.shape[1] // 2
-    for m in range(positions.shape[0]):
+    for m in prange(positions.shape[0]):
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
         kernel = kernels[m]
         for c in range(positions.shape[1]):

@@ -1,7 +1,7 @@
 """Compiled CPU kernels of the site selection (:func:`suittrack.track.sites.select_sites`): one pass over every
 sample of every item and view (its projection, one site per ``site_step_px`` along each projected curve, inside the
-image), then for the samples that pass, the image normal, mask orientation and search range, then the facing and
-ray tests, instead of some hundred tensor operations."""
+image), then for the samples that pass, the facing test, the image normal, mask orientation and search range, then
+the ray tests, instead of some hundred tensor operations."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit
+from suittrack.compiled.backend import njit, prange
 from suittrack.compiled.camera import point, point_jacobian
 from suittrack.compiled.visibility import ray_hit
 
@@ -44,63 +44,78 @@ def _candidate(F, i, c, local, tangent, neighbours, P, fraction, max_range, min_
     return pu, pv, nx, ny, orient, rng
 
 
-@njit
+@njit(parallel=True)
 def _select(frames, valid, local, normal, tangent, neighbours, segment, curve_start, P, centers, step_px, margin,
             width, height, fraction, max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
-            piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f):  # pragma: no cover - compiled
+            piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f, counts):  # pragma: no cover - compiled
+    """Each (item, view) pair in parallel, its sites written from row ``pair * N`` on, their count in ``counts``."""
     B, V, N = frames.shape[0], P.shape[0], local.shape[0]
-    jac = np.empty((2, 3))
-    X = np.empty(3)
-    count = 0
-    Xall = np.empty((N, 3))
-    Nall = np.empty((N, 3))
+    Xall = np.empty((B, N, 3))
+    Nall = np.empty((B, N, 3))
     for b in range(B):
         for n in range(N):  # world points and normals, once per item
             s = segment[n]
             for r in range(3):
-                Xall[n, r] = (frames[b, s, r, 0] * local[n, 0] + frames[b, s, r, 1] * local[n, 1]
-                              + frames[b, s, r, 2] * local[n, 2] + frames[b, s, r, 3])
-                Nall[n, r] = (frames[b, s, r, 0] * normal[n, 0] + frames[b, s, r, 1] * normal[n, 1]
-                              + frames[b, s, r, 2] * normal[n, 2])
-        Fb = frames[b]
-        for c in range(V):
-            if not valid[b, c]:
-                continue
-            o = centers[c]
-            pu_prev, pv_prev, cum, bucket_prev = 0.0, 0.0, 0.0, -1.0
-            for n in range(N):
-                pu, pv, z = point(P, c, Xall[n, 0], Xall[n, 1], Xall[n, 2])
-                if curve_start[n]:
-                    cum = 0.0
-                else:
-                    cum += math.sqrt((pu - pu_prev) ** 2 + (pv - pv_prev) ** 2)
-                bucket = math.floor(cum / step_px)
-                first = curve_start[n] or bucket != bucket_prev
-                pu_prev, pv_prev, bucket_prev = pu, pv, bucket
-                if not (first and z > 0 and margin < pu < width - 1 - margin and margin < pv < height - 1 - margin):
-                    continue
-                qu, qv, nx, ny, orient, rng = _candidate(Fb[segment[n]], n, c, local, tangent, neighbours, P,
-                                                         fraction, max_range, min_spacing, orientations, jac, X)
-                if rng < 1:
-                    continue
-                # facing, then not occluded by any segment (body.visibility.site_visibility)
-                r0, r1, r2 = Xall[n, 0] - o[0], Xall[n, 1] - o[1], Xall[n, 2] - o[2]
-                length = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-                if not r0 * Nall[n, 0] + r1 * Nall[n, 1] + r2 * Nall[n, 2] < -min_cos * length:
-                    continue
-                um = 1.0 - eps / max(length, 1e-300)
-                if um > 0 and ray_hit(Fb, o, Xall[n], um, piece_segment, piece_h, piece_coef, piece_sphere,
-                                      piece_box, cull, tiny):
-                    continue
-                out_i[count, 0], out_i[count, 1], out_i[count, 2] = b, c, n
-                out_i[count, 3], out_i[count, 4] = orient, rng
-                out_f[count, 0], out_f[count, 1], out_f[count, 2], out_f[count, 3] = qu, qv, nx, ny
-                count += 1
+                Xall[b, n, r] = (frames[b, s, r, 0] * local[n, 0] + frames[b, s, r, 1] * local[n, 1]
+                                 + frames[b, s, r, 2] * local[n, 2] + frames[b, s, r, 3])
+                Nall[b, n, r] = (frames[b, s, r, 0] * normal[n, 0] + frames[b, s, r, 1] * normal[n, 1]
+                                 + frames[b, s, r, 2] * normal[n, 2])
+    for pair in prange(B * V):
+        b, c = pair // V, pair % V
+        counts[pair] = 0
+        if valid[b, c]:
+            counts[pair] = _select_view(frames[b], Xall[b], Nall[b], c, local, tangent, neighbours, segment,
+                                        curve_start, P, centers[c], step_px, margin, width, height, fraction,
+                                        max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
+                                        piece_coef, piece_sphere, piece_box, cull, tiny, out_i[pair * N:],
+                                        out_f[pair * N:])
+
+
+@njit
+def _select_view(Fb, Xall, Nall, c, local, tangent, neighbours, segment, curve_start, P, o, step_px, margin, width,
+                 height, fraction, max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
+                 piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f):  # pragma: no cover - compiled
+    """The sites of one item in camera ``c`` (its segment transforms ``Fb (S, 4, 4)``, sample points and normals
+    ``Xall, Nall (N, 3)``, camera centre ``o``), written to ``out_i, out_f`` in sample order; returns their count."""
+    jac = np.empty((2, 3))
+    X = np.empty(3)
+    count = 0
+    pu_prev, pv_prev, cum, bucket_prev = 0.0, 0.0, 0.0, -1.0
+    for n in range(Xall.shape[0]):
+        pu, pv, z = point(P, c, Xall[n, 0], Xall[n, 1], Xall[n, 2])
+        if curve_start[n]:
+            cum = 0.0
+        else:
+            cum += math.sqrt((pu - pu_prev) ** 2 + (pv - pv_prev) ** 2)
+        bucket = math.floor(cum / step_px)
+        first = curve_start[n] or bucket != bucket_prev
+        pu_prev, pv_prev, bucket_prev = pu, pv, bucket
+        if not (first and z > 0 and margin < pu < width - 1 - margin and margin < pv < height - 1 - margin):
+            continue
+        # facing the camera (body.visibility.site_visibility), a cheap test first
+        r0, r1, r2 = Xall[n, 0] - o[0], Xall[n, 1] - o[1], Xall[n, 2] - o[2]
+        length = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        if not r0 * Nall[n, 0] + r1 * Nall[n, 1] + r2 * Nall[n, 2] < -min_cos * length:
+            continue
+        qu, qv, nx, ny, orient, rng = _candidate(Fb[segment[n]], n, c, local, tangent, neighbours, P, fraction,
+                                                 max_range, min_spacing, orientations, jac, X)
+        if rng < 1:
+            continue
+        # not occluded by any segment
+        um = 1.0 - eps / max(length, 1e-300)
+        if um > 0 and ray_hit(Fb, o, Xall[n], um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box,
+                              cull, tiny):
+            continue
+        out_i[count, 0], out_i[count, 1], out_i[count, 2] = 0, c, n
+        out_i[count, 3], out_i[count, 4] = orient, rng
+        out_f[count, 0], out_f[count, 1], out_f[count, 2], out_f[count, 3] = qu, qv, nx, ny
+        count += 1
     return count
 
 
-def _arrays(table) -> dict[str, np.ndarray]:
-    """The site table's arrays as the kernel reads them (float64, contiguous), built once per table."""
+def _arrays(table) -> dict:
+    """The site table's arrays as the kernel reads them (float64, contiguous), built once per table, and its output
+    buffers per batch size."""
     if table.compiled_arrays is None:
         f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
         i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
@@ -130,14 +145,21 @@ def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: t
     """
     B, V, N = frames.shape[0], len(table.cams), table.local.shape[0]
     t = _arrays(table)
-    out_i, out_f = np.empty((B * V * N, 5), np.int64), np.empty((B * V * N, 4))
+    key = ("buffers", B)
+    if key not in t:  # the kernel's output rows, kept with the table: a fresh 2 MB array per call page-faults
+        t[key] = (np.empty((B * V * N, 5), np.int64), np.empty((B * V * N, 4)))
+    out_i, out_f = t[key]
+    counts = np.zeros(B * V, np.int64)
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
-    count = _select(
+    _select(
         np.ascontiguousarray(frames.detach().double().numpy()), ok, t["local"], t["normal"], t["tangent"],
         t["neighbours"], t["segment"], t["curve_start"], t["packed"], t["centers"], float(cfg.site_step_px),
         float(cfg.search_range + cfg.mask_size), float(size[0]), float(size[1]), float(cfg.spacing_fraction),
         int(cfg.search_range), float(cfg.min_spacing_px), int(cfg.orientations), float(cfg.min_cos), float(eps),
         t["piece_segment"], t["piece_h"], t["piece_coef"], t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
-        out_i, out_f,
+        out_i, out_f, counts,
     )
-    return torch.from_numpy(out_i[:count].copy()), torch.from_numpy(out_f[:count].copy()).to(frames.dtype)
+    rows = np.concatenate([np.arange(p * N, p * N + k) for p, k in enumerate(counts)])
+    ints = out_i[rows]
+    ints[:, 0] = np.repeat(np.arange(B * V) // V, counts)
+    return torch.from_numpy(ints), torch.from_numpy(out_f[rows]).to(frames.dtype)

@@ -3,7 +3,8 @@
 Two modes (DESIGN.md, paper section 3):
 
 * ``binary``: threshold the grey image, then thin the white grid lines to one-pixel skeletons with
-  ``cv2.ximgproc.thinning`` (Zhang-Suen), as the paper does. Output 0/1.
+  ``cv2.ximgproc.thinning`` (Zhang-Suen), as the paper does, or with its compiled twin
+  (:mod:`suittrack.compiled.thinning`, the same skeleton) where the compiled kernels are active. Output 0/1.
 * ``grey``: the grey levels themselves, scaled to ``[0, 1]``, as ViSP's moving edges use them.
 
 Only pixels inside each view's region of interest (``rois``: the bounding box of the projected body plus a
@@ -16,6 +17,8 @@ import cv2
 import numpy as np
 import torch
 
+from suittrack import compiled
+from suittrack.compiled.thinning import threshold_thin_views
 from suittrack.errors import SuitTrackError
 
 __all__ = ["edge_maps", "body_rois"]
@@ -72,6 +75,10 @@ def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", thresh
     boxes = np.asarray(rois).reshape(-1, 4)
     h, w = flat.shape[-2:]
     out = np.zeros((flat.shape[0], h + 2 * pad, w + 2 * pad), np.float32)
+    if mode == "binary" and compiled.active():  # the same skeleton, visiting only the white pixels, views in parallel
+        threshold_thin_views(np.ascontiguousarray(flat), np.ascontiguousarray(boxes, np.int64), float(threshold), pad,
+                             out)
+        return out.reshape(*lead, h + 2 * pad, w + 2 * pad)
     for i, (img, (x0, y0, x1, y1)) in enumerate(zip(flat, boxes)):
         if x1 <= x0 or y1 <= y0:
             continue

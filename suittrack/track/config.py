@@ -73,6 +73,8 @@ class TrackerConfig:
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
+        kernel_threads: threads of the compiled kernels' parallel loops (the coarse scores, the site selection, the
+            mask responses, the thinning; numba's work queue, which does not spin on a busy core); 0: all cores.
         kernels: the hot loops' implementation: ``numba`` (the compiled CPU kernel of
             :mod:`suittrack.compiled`), ``torch`` (eager, any device) or ``auto`` (numba on the CPU where it
             imports, torch elsewhere). Both give the same results to float rounding.
@@ -122,6 +124,7 @@ class TrackerConfig:
     outline_threshold: float = 0.02
     outline_blur_px: float = 4.0
     threads: int = 1
+    kernel_threads: int = 0
     kernels: str = "auto"
 
     @classmethod
@@ -140,8 +143,10 @@ class TrackerConfig:
         if out.prior not in ("constant_velocity", "none"):
             raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
         compiled.backend.check(out.kernels)
-        if not isinstance(out.threads, int) or out.threads < 0:
-            raise SuitTrackError(f"tracker.threads: expected an integer >= 0, got {out.threads!r}")
+        for name in ("threads", "kernel_threads"):
+            value = getattr(out, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
         if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:
             raise SuitTrackError("tracker: search_range, orientations, rounds and gn_iters must be >= 1")
         return out

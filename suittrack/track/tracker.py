@@ -172,7 +172,8 @@ class Tracker:
         Returns:
             The frame's :class:`~suittrack.track.types.FrameResult`.
         """
-        with _threads(self.cfg.threads), compiled.use(self.cfg.kernels):
+        c = self.cfg
+        with _threads(c.threads), compiled.backend.threads(c.kernel_threads), compiled.use(c.kernels):
             return self._step(state, images, valid)
 
     def _step(
@@ -385,7 +386,8 @@ class Tracker:
 
 @contextlib.contextmanager
 def _threads(count: int) -> Iterator[None]:
-    """torch's and OpenCV's intra-op threads set to ``count`` (0: unchanged) for one step, then restored."""
+    """torch's, OpenCV's and the compiled kernels' threads set to ``count`` (0: unchanged) for one step, then
+    restored."""
     if count <= 0:
         yield
         return
