@@ -239,7 +239,7 @@ def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, las
     a, st = math.radians(cfg.coarse_angle_deg), math.radians(cfg.coarse_angle_step_deg)
     out = _search(
         f(pose), f(last), chain_arrays(skeleton), i(sites.b), i(sites.seg), f(sites.local), i(table.dof_mask),
-        i(down), i(torch.cat(waves)), np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
+        i(down), np.concatenate([w.cpu().numpy() for w in waves] + [np.zeros(0, np.int64)]), np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
         np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), float(cfg.coarse_vertical_m),
         float(cfg.coarse_translation_m), float(cfg.coarse_translation_step_m), np.arange(-a, a + 1e-9, st), scoring,
     )

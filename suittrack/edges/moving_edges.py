@@ -22,6 +22,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.compiled.responses import mask_responses_cpu
+from suittrack.compiled.search import search_cpu
 
 __all__ = ["PaddedMaps", "corner_kernels", "mask_responses", "SearchResult", "search_along_normals"]
 
@@ -164,6 +165,9 @@ def search_along_normals(
     Returns:
         :class:`SearchResult`.
     """
+    if compiled.active(maps.flat, centres):
+        return SearchResult(*search_cpu(maps, image, centres, normals, kernels, ranges, max_range, previous, threshold,
+                                        mu, absolute, nearest))
     j = torch.arange(-max_range, max_range + 1, device=centres.device, dtype=centres.dtype)
     cand = centres[:, None, :] + j[None, :, None] * normals[:, None, :]
     resp, inside = mask_responses(maps, image, cand, kernels)
