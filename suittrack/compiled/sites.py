@@ -14,7 +14,7 @@ from suittrack.compiled.backend import njit, prange
 from suittrack.compiled.camera import point, point_jacobian
 from suittrack.compiled.visibility import ray_hit
 
-__all__ = ["select_cpu"]
+__all__ = ["select_cpu", "select_args", "select_buffers"]
 
 
 @njit
@@ -130,6 +130,29 @@ def _arrays(table) -> dict:
     return table.compiled_arrays
 
 
+def select_args(table, cfg, size: tuple[int, int], eps: float, cull: float) -> tuple:
+    """The arguments of :func:`_select` between ``valid`` and the outputs: the table's arrays and the options."""
+    t = _arrays(table)
+    return (
+        t["local"], t["normal"], t["tangent"], t["neighbours"], t["segment"], t["curve_start"], t["packed"],
+        t["centers"], float(cfg.site_step_px), float(cfg.search_range + cfg.mask_size), float(size[0]),
+        float(size[1]), float(cfg.spacing_fraction), int(cfg.search_range), float(cfg.min_spacing_px),
+        int(cfg.orientations), float(cfg.min_cos), float(eps), t["piece_segment"], t["piece_h"], t["piece_coef"],
+        t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
+    )
+
+
+def select_buffers(table, B: int) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's output rows for a batch of ``B``, kept with the table (a fresh 2 MB array per call
+    page-faults)."""
+    t = _arrays(table)
+    key = ("buffers", B)
+    if key not in t:
+        rows = B * len(table.cams) * table.local.shape[0]
+        t[key] = (np.empty((rows, 5), np.int64), np.empty((rows, 4)))
+    return t[key]
+
+
 def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: torch.Tensor | None, eps: float,
                cull: float) -> tuple[torch.Tensor, torch.Tensor]:
     """The selected sites of :func:`~suittrack.track.sites.select_sites`.
@@ -144,21 +167,11 @@ def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: t
         ``frames``' dtype, ordered by item, view and sample.
     """
     B, V, N = frames.shape[0], len(table.cams), table.local.shape[0]
-    t = _arrays(table)
-    key = ("buffers", B)
-    if key not in t:  # the kernel's output rows, kept with the table: a fresh 2 MB array per call page-faults
-        t[key] = (np.empty((B * V * N, 5), np.int64), np.empty((B * V * N, 4)))
-    out_i, out_f = t[key]
+    out_i, out_f = select_buffers(table, B)
     counts = np.zeros(B * V, np.int64)
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
-    _select(
-        np.ascontiguousarray(frames.detach().double().numpy()), ok, t["local"], t["normal"], t["tangent"],
-        t["neighbours"], t["segment"], t["curve_start"], t["packed"], t["centers"], float(cfg.site_step_px),
-        float(cfg.search_range + cfg.mask_size), float(size[0]), float(size[1]), float(cfg.spacing_fraction),
-        int(cfg.search_range), float(cfg.min_spacing_px), int(cfg.orientations), float(cfg.min_cos), float(eps),
-        t["piece_segment"], t["piece_h"], t["piece_coef"], t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
-        out_i, out_f, counts,
-    )
+    _select(np.ascontiguousarray(frames.detach().double().numpy()), ok, *select_args(table, cfg, size, eps, cull),
+            out_i, out_f, counts)
     rows = np.concatenate([np.arange(p * N, p * N + k) for p, k in enumerate(counts)])
     ints = out_i[rows]
     ints[:, 0] = np.repeat(np.arange(B * V) // V, counts)

@@ -39,7 +39,9 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
+from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
 from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.compiled.rounds import rounds_cpu
 from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
 from suittrack.edges.preprocess import body_rois, edge_maps
@@ -267,6 +269,11 @@ class Tracker:
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
         size = (self.width, self.height)
+        if maps.grey is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
+            pose, stats, candidates = rounds_cpu(sk, table, c, size, pose, predicted, state.pose, valid, table.bank,
+                                                 maps.fine, state.maps, self.mask_threshold, VISIBILITY_EPS,
+                                                 CULL_MARGIN)
+            return pose, None if stats is None else RoundStats(*stats), candidates
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)

@@ -1,0 +1,168 @@
+"""Compiled CPU kernel of a frame's fine rounds (:meth:`suittrack.track.tracker.Tracker._rounds`, without outline
+sites): ``rounds`` times the chain at the current pose, the site selection, the previous frame's responses, the 1-D
+searches and the Gauss-Newton steps, then the last round's statistics (:func:`suittrack.track.solver.measure`), in
+one call: the same stages as the torch code's, from the same kernels, without a return to Python between them."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.camera import point
+from suittrack.compiled.gauss_newton import _gauss_newton, tukey_cpu
+from suittrack.compiled.responses import response_at
+from suittrack.compiled.search import _site
+from suittrack.compiled.sites import _select, select_args, select_buffers
+from suittrack.compiled.skeleton import _chain, chain_arrays
+from suittrack.compiled.solver import _rows
+
+__all__ = ["rounds_cpu"]
+
+
+@njit
+def _gather(counts, N, V, out_i, out_f):  # pragma: no cover - compiled
+    """The selected sites of every (item, view) pair, in order: ``(M, 5)`` ``(b, v, n, orientation, range)`` and
+    ``(M, 4)`` ``(u, v, normal_u, normal_v)``."""
+    M = counts.sum()
+    ints, floats = np.empty((M, 5), np.int64), np.empty((M, 4))
+    k = 0
+    for p in range(counts.shape[0]):
+        for i in range(counts[p]):
+            ints[k] = out_i[p * N + i]
+            ints[k, 0] = p // V
+            floats[k] = out_f[p * N + i]
+            k += 1
+    return ints, floats
+
+
+@njit(parallel=True)
+def _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search):  # pragma: no cover
+    """Each site's search in the new maps, against its response in the previous maps at the previous pose (where
+    ``prev_maps`` has pixels). Returns the offsets and validity ``(M,)``."""
+    flat, dims = maps
+    pflat, pdims = prev_maps
+    J, threshold, mu0, mu1, nearest = search
+    hp, wp, pad = dims[0], dims[1], dims[2]
+    V = P.shape[0]
+    r = bank.shape[1] // 2
+    M = ints.shape[0]
+    offset, valid = np.empty(M), np.empty(M, np.bool_)
+    for m in prange(M):
+        b, v, n, orient, rng = ints[m, 0], ints[m, 1], ints[m, 2], ints[m, 3], ints[m, 4]
+        kernel = bank[orient]
+        prev, has_prev = 0.0, False
+        if pflat.shape[0] > 0:
+            F = prev_frames[b, segment[n]]
+            x = np.empty(3)
+            for a in range(3):
+                x[a] = F[a, 0] * local[n, 0] + F[a, 1] * local[n, 1] + F[a, 2] * local[n, 2] + F[a, 3]
+            u, w, _ = point(P, v, x[0], x[1], x[2])
+            pbase = (b * V + v) * pdims[0] * pdims[1] + (pdims[2] - r) * pdims[1] + pdims[2] - r
+            resp, inside = response_at(pflat, pbase, pdims[1], pdims[3], pdims[4], kernel, u, w)
+            prev = np.float32(resp) if inside else 0.0
+            has_prev = prev > threshold
+        base = (b * V + v) * hp * wp + (pad - r) * wp + pad - r
+        C = 2 * J + 1
+        offset[m], valid[m], _ = _site(flat, base, dims, kernel, floats[m, 0], floats[m, 1], floats[m, 2],
+                                       floats[m, 3], rng, J, prev, has_prev, threshold, mu0, mu1, False, nearest,
+                                       np.empty(C, flat.dtype), np.empty(C, np.bool_), np.empty(C))
+    return offset, valid
+
+
+@njit
+def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma, robust):  # pragma: no cover
+    """:func:`suittrack.track.solver.measure`: ``good, residual, sigma (B,)`` and ``seg_good, seg_residual (B,
+    S)``."""
+    B, D, M = pose.shape[0], pose.shape[1], b.shape[0]
+    frames, twists = np.empty((B, S, 4, 4)), np.empty((B, D, 6))
+    _chain(pose, *chain, frames, twists, False)
+    r, w, sigma = np.empty(M), np.empty(M), np.empty(B)
+    _rows(frames, twists, b, v, seg, local, normal, target, P, mask, False, r, np.empty((0, D)))
+    tukey_cpu(r, b, B, min_sigma, robust, w, sigma)
+    good, wsum, wres = np.zeros((B, S)), np.zeros((B, S)), np.zeros((B, S))
+    for m in range(M):
+        good[b[m], seg[m]] += 1.0 if w[m] > 0 else 0.0
+        wsum[b[m], seg[m]] += w[m]
+        wres[b[m], seg[m]] += w[m] * abs(r[m])
+    seg_res = np.where(wsum > 0, wres / np.maximum(wsum, 1e-9), np.inf)
+    tot_w, tot_r = wsum.sum(axis=1), wres.sum(axis=1)
+    residual = np.where(tot_w > 0, tot_r / np.maximum(tot_w, 1e-9), np.inf)
+    return good.sum(axis=1), residual, sigma, good, seg_res
+
+
+@njit
+def _rounds(pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim,
+            mask):  # pragma: no cover - compiled
+    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust = gn
+    out_i, out_f = buffers
+    local, segment, P = sel[0], sel[4], sel[6]
+    B, D, S, V, N = pose.shape[0], pose.shape[1], chain[4].shape[0], P.shape[0], local.shape[0]
+    frames, twists = np.empty((B, S, 4, 4)), np.empty((B, D, 6))
+    prev_frames = np.empty((B, S, 4, 4))
+    _chain(prev_pose, *chain, prev_frames, twists, False)
+    candidates = np.zeros((B, S))
+    mb, mv, mseg = np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64)
+    mlocal, mnormal, mtarget = np.empty((0, 3)), np.empty((0, 2)), np.empty((0, 2))
+    counts = np.zeros(B * V, np.int64)
+    for _ in range(rounds):
+        _chain(pose, *chain, frames, twists, False)
+        _select(frames, valid, *sel, out_i, out_f, counts)
+        if counts.sum() == 0:
+            break
+        ints, floats = _gather(counts, N, V, out_i, out_f)
+        candidates[:, :] = 0.0
+        for m in range(ints.shape[0]):
+            candidates[ints[m, 0], segment[ints[m, 2]]] += 1.0
+        offset, ok = _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
+        keep = np.nonzero(ok)[0]
+        if keep.shape[0] == 0:
+            break
+        n = ints[keep, 2]
+        mb, mv, mseg, mlocal = ints[keep, 0], ints[keep, 1], segment[n], local[n]
+        mnormal = floats[keep, 2:4].copy()
+        mtarget = floats[keep, 0:2] + offset[keep].reshape(-1, 1) * mnormal
+        pose = _gauss_newton(pose, predicted, iters, chain, lim[0], lim[1], mb, mv, mseg, mlocal, mnormal, mtarget,
+                             P, mask, prior_w, damping, ridge, max_step, min_sigma, robust)
+    matched = mb.shape[0] > 0
+    stats = _stats(pose, chain, mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, S, min_sigma, robust)
+    return pose, matched, stats, candidates
+
+
+def rounds_cpu(skeleton, table, cfg, size: tuple[int, int], pose: torch.Tensor, predicted: torch.Tensor,
+               prev_pose: torch.Tensor, valid: torch.Tensor | None, bank: torch.Tensor, maps, prev_maps, threshold: float,
+               eps: float, cull: float) -> tuple[torch.Tensor, tuple[torch.Tensor, ...] | None, torch.Tensor]:
+    """The fine rounds of a frame (module docstring).
+
+    Args:
+        skeleton, table, cfg: the tracker's; size: ``(width, height)``; pose, predicted, prev_pose: ``(B, D)`` the
+        start, the prediction the joint angles are pulled towards, and the previous frame's pose; valid: ``(B, V)``
+        usable views or None; bank: ``(K, k, k)`` the masks; maps, prev_maps: the new frame's and the previous
+        frame's :class:`~suittrack.edges.moving_edges.PaddedMaps` (None: no previous frame); threshold: the
+        matches' minimum response; eps, cull: the visibility test's margins.
+
+    Returns:
+        The pose ``(B, D)``; the last round's statistics ``(good, residual, sigma (B,), seg_good, seg_residual (B,
+        S))`` or None without a match; its candidate sites per item and segment ``(B, S)``.
+    """
+    f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+    B, V = pose.shape[0], len(table.cams)
+    dims = lambda m: (m.height + 2 * m.pad, m.width + 2 * m.pad, m.pad, m.width, m.height)  # noqa: E731
+    flat = maps.flat.detach().numpy()
+    prev = (flat[:0], dims(maps)) if prev_maps is None else (prev_maps.flat.detach().numpy(), dims(prev_maps))
+    prior_w = np.full(skeleton.num_dofs, float(cfg.prior_weight))
+    prior_w[: skeleton.root_dof] = 0.0
+    gn = (int(cfg.rounds), int(cfg.gn_iters), prior_w, float(cfg.damping), float(cfg.ridge), float(cfg.max_step_rad),
+          float(cfg.min_sigma_px), bool(cfg.robust))
+    lim = skeleton.limits
+    ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
+    out, matched, stats, candidates = _rounds(
+        f(pose), f(predicted), f(prev_pose), ok, chain_arrays(skeleton), select_args(table, cfg, size, eps, cull),
+        select_buffers(table, B), np.ascontiguousarray(bank.detach().numpy()), (flat, dims(maps)), prev,
+        (int(cfg.search_range), float(threshold), float(cfg.mu[0]), float(cfg.mu[1]), cfg.site_choice == "nearest"),
+        gn, (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
+        np.ascontiguousarray(table.dof_mask.cpu().numpy()),
+    )
+    dt = pose.dtype
+    as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(dt)  # noqa: E731
+    return as_t(out), (tuple(as_t(a) for a in stats) if matched else None), as_t(candidates)
