@@ -1,9 +1,10 @@
-"""Compiled CPU kernels of the OpenCV projection (:mod:`suittrack.geometry.camera`), one point at a time.
+"""Compiled CPU kernels of the OpenCV projection (:mod:`suittrack.geometry.projection`), one point at a time.
 
 The torch code projects with some forty elementwise operations on ``(M,)`` columns; on a CPU with a few thousand
 points their dispatch costs more than their arithmetic. These kernels do the same arithmetic per point, reading the
 camera parameters packed by :meth:`~suittrack.geometry.camera.Cameras._packed` (``R`` rows, ``t``, ``fx, skew, cx,
-fy, cy``, ``k1, k2, p1, p2, k3``).
+fy, cy``, ``k1, k2, p1, p2, k3``, then the lens model: 0 pinhole, 1 fisheye, whose ``dist`` is ``k1, k2, k3, k4, 0``
+in OpenCV's fisheye model, :mod:`suittrack.geometry.fisheye`).
 """
 
 from __future__ import annotations
@@ -27,8 +28,59 @@ def _normalised(P, c, X0, X1, X2):  # pragma: no cover - compiled
 
 
 @njit
+def _camera_frame(P, c, X0, X1, X2):  # pragma: no cover - compiled
+    """World point ``X`` in camera ``c``'s frame."""
+    return (P[c, 0] * X0 + P[c, 1] * X1 + P[c, 2] * X2 + P[c, 9], P[c, 3] * X0 + P[c, 4] * X1 + P[c, 5] * X2 + P[c, 10],
+            P[c, 6] * X0 + P[c, 7] * X1 + P[c, 8] * X2 + P[c, 11])
+
+
+@njit
+def _fisheye_ratio(P, c, X, Y, Z):  # pragma: no cover - compiled
+    """``s = theta_d / rho``, ``q = (d s / d rho) / rho`` and ``d s / d Z`` of camera ``c``'s fisheye lens
+    (:func:`suittrack.geometry.fisheye._ratio`, with its on-axis limits)."""
+    k1, k2, k3, k4 = P[c, 17], P[c, 18], P[c, 19], P[c, 20]
+    rho2 = X * X + Y * Y
+    n2 = rho2 + Z * Z
+    rho = np.sqrt(rho2)
+    theta = np.arctan2(rho, Z)
+    t2 = theta * theta
+    td = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    slope = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+    if rho <= 1e-7 * np.sqrt(n2):
+        iz = 1.0 / Z if Z != 0 else 1.0
+        return iz, (2 * k1 - 2.0 / 3.0) * iz * iz * iz, -slope / n2
+    return td / rho, (slope * Z * rho / n2 - td) / (rho * rho2), -slope / n2
+
+
+@njit
+def _fisheye_point(P, c, X0, X1, X2):  # pragma: no cover - compiled
+    X, Y, Z = _camera_frame(P, c, X0, X1, X2)
+    s = _fisheye_ratio(P, c, X, Y, Z)[0]
+    return P[c, 12] * s * X + P[c, 13] * s * Y + P[c, 14], P[c, 15] * s * Y + P[c, 16], Z
+
+
+@njit
+def _fisheye_point_jacobian(P, c, X0, X1, X2, j):  # pragma: no cover - compiled
+    X, Y, Z = _camera_frame(P, c, X0, X1, X2)
+    s, q, dsdz = _fisheye_ratio(P, c, X, Y, Z)
+    fx, skew, fy = P[c, 12], P[c, 13], P[c, 15]
+    qxy = q * X * Y
+    dx0, dx1, dx2 = s + q * X * X, qxy, X * dsdz
+    dy0, dy1, dy2 = qxy, s + q * Y * Y, Y * dsdz
+    for row in range(2):
+        cu = fx * dx0 + skew * dy0 if row == 0 else fy * dy0
+        cw = fx * dx1 + skew * dy1 if row == 0 else fy * dy1
+        cz = fx * dx2 + skew * dy2 if row == 0 else fy * dy2
+        for k in range(3):
+            j[row, k] = cu * P[c, k] + cw * P[c, 3 + k] + cz * P[c, 6 + k]
+    return P[c, 12] * s * X + P[c, 13] * s * Y + P[c, 14], P[c, 15] * s * Y + P[c, 16], Z
+
+
+@njit
 def point(P, c, X0, X1, X2):  # pragma: no cover - compiled
-    """Pixel ``(u, v)`` and depth ``z`` of world point ``X`` in camera ``c`` of the packed rig ``P (V, 22)``."""
+    """Pixel ``(u, v)`` and depth ``z`` of world point ``X`` in camera ``c`` of the packed rig ``P (V, 23)``."""
+    if P[c, 22] != 0.0:
+        return _fisheye_point(P, c, X0, X1, X2)
     x, y, z, _ = _normalised(P, c, X0, X1, X2)
     k1, k2, p1, p2, k3 = P[c, 17], P[c, 18], P[c, 19], P[c, 20], P[c, 21]
     r2 = x * x + y * y
@@ -41,6 +93,8 @@ def point(P, c, X0, X1, X2):  # pragma: no cover - compiled
 @njit
 def point_jacobian(P, c, X0, X1, X2, j):  # pragma: no cover - compiled
     """:func:`point` and ``d pixel / d X`` written into ``j (2, 3)``."""
+    if P[c, 22] != 0.0:
+        return _fisheye_point_jacobian(P, c, X0, X1, X2, j)
     u, v, z = point(P, c, X0, X1, X2)
     x, y, _, iz = _normalised(P, c, X0, X1, X2)
     fx, skew, fy = P[c, 12], P[c, 13], P[c, 15]
@@ -84,7 +138,7 @@ def project_points(
     """Points that each belong to one view.
 
     Args:
-        packed: ``(V, 22)`` camera parameters; points: ``(M, 3)``; view: ``(M,)`` long.
+        packed: ``(V, 23)`` camera parameters; points: ``(M, 3)``; view: ``(M,)`` long.
         jacobian: also return ``d pixel / d X``.
 
     Returns:
@@ -103,7 +157,7 @@ def project_views(packed: torch.Tensor, points: torch.Tensor) -> tuple[torch.Ten
     """Points projected into every view.
 
     Args:
-        packed: ``(V, 22)``; points: ``(B, N, 3)``.
+        packed: ``(V, 23)``; points: ``(B, N, 3)``.
 
     Returns:
         Pixels ``(B, V, N, 2)`` and depths ``(B, V, N)``.

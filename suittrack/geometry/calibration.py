@@ -2,7 +2,9 @@
 
 One ``[cam_N]`` table per camera with ``name``, ``size = [w, h]``, ``matrix`` (3x3 K), ``distortions``
 (``k1, k2, p1, p2, k3``), ``rotation`` (Rodrigues vector, world to camera), ``translation`` (metres) and
-``fisheye = false``, plus a ``[metadata]`` table. Files we write load in ``aniposelib.cameras.CameraGroup.load``.
+``fisheye = false``, plus a ``[metadata]`` table. A fisheye camera, as anipose writes it, has ``fisheye = true`` and
+exactly 4 ``distortions`` (``k1, k2, k3, k4`` of OpenCV's fisheye model). Files we write load in
+``aniposelib.cameras.CameraGroup.load``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.fisheye import fisheye_theta_d
 
 __all__ = ["load_calibration", "save_calibration"]
 
@@ -62,6 +65,40 @@ def _check_intrinsics(path: Path, table: str, K: np.ndarray, dist: np.ndarray, s
                              f"that scales no radius by less than 1/2 or more than 2)")
 
 
+def _check_fisheye(path: Path, table: str, K: np.ndarray, k: np.ndarray, size: np.ndarray) -> None:
+    """A fisheye lens must map the angle from the axis to the image radius monotonically, from the centre out to
+    the image's farthest corner (at most 180 degrees from the axis), scaling no angle there by less than 1/2 or more
+    than 2 (``theta_d / theta``); the image corners are reached within that angle."""
+    if not k.any():
+        return
+    w, h = size
+    corners = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+    edge = float(np.max(np.hypot((corners[:, 0] - K[0, 2]) / K[0, 0], (corners[:, 1] - K[1, 2]) / K[1, 1])))
+    theta = torch.linspace(0.0, math.pi, 4001, dtype=torch.float64)[1:]
+    td = fisheye_theta_d(theta, torch.as_tensor(k, dtype=torch.float64))[0].numpy()
+    inside = np.nonzero(td >= edge)[0]
+    reach = int(inside[0]) if len(inside) else len(td) - 1
+    ratio = td[:reach + 1] / theta[:reach + 1].numpy()
+    if (np.diff(td[:reach + 1]) <= 0).any() or ratio.min() < 0.5 or ratio.max() > 2.0:
+        raise SuitTrackError(f"{path}: [{table}].distortions: fisheye k1..k4 = {', '.join(f'{c:g}' for c in k)} is not a "
+                             f"plausible lens over the {int(w)}x{int(h)} image (expected theta_d(theta) increasing up "
+                             f"to the image corners, within 1/2 and 2 times theta)")
+
+
+def _distortions(path: Path, key: str, cam: dict, fisheye: bool) -> np.ndarray:
+    """The ``(5,)`` dist row of a camera table: up to 5 pinhole coefficients, or exactly 4 fisheye ones."""
+    raw = cam["distortions"]
+    if fisheye:
+        if not isinstance(raw, list) or len(raw) != 4:
+            got = f"{len(raw)} numbers" if isinstance(raw, list) else repr(raw)
+            raise SuitTrackError(f"{path}: [{key}].distortions: a fisheye camera (fisheye = true) has 4 coefficients "
+                                 f"(k1, k2, k3, k4), got {got}")
+        return np.pad(_numbers(path, key, "distortions", raw, (4,)), (0, 1))
+    if not isinstance(raw, list) or len(raw) > 5:
+        raise SuitTrackError(f"{path}: [{key}].distortions: expected a list of up to 5 numbers (k1, k2, p1, p2, k3)")
+    return np.pad(_numbers(path, key, "distortions", raw, (len(raw),)), (0, 5 - len(raw)))
+
+
 def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32) -> Cameras:
     """Read a rig from an anipose / Pose2Sim calibration TOML.
 
@@ -75,7 +112,8 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
     Raises:
         SuitTrackError: missing file, invalid TOML, a missing / malformed field, or a camera model that is not a
             pinhole camera (K not upper-triangular with bottom row [0, 0, 1], focal lengths not positive, an
-            implausible distortion: :func:`_check_intrinsics`), named in the message.
+            implausible distortion: :func:`_check_intrinsics`, :func:`_check_fisheye`; a fisheye camera whose
+            ``distortions`` are not 4 numbers), named in the message.
     """
     path = Path(path)
     if not path.is_file():
@@ -92,32 +130,34 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
         tail = key.rsplit("_", 1)[-1]
         return (int(tail), key) if tail.isdigit() else (math.inf, key)  # type: ignore[return-value]
 
-    names, Ks, dists, rvecs, ts, sizes = [], [], [], [], [], []
+    names, Ks, dists, rvecs, ts, sizes, wide = [], [], [], [], [], [], []
     for key in sorted(tables, key=order):
         cam = data[key]
         for field in ("size", "matrix", "distortions", "rotation", "translation"):
             if field not in cam:
                 raise SuitTrackError(f"{path}: [{key}] has no '{field}'")
-        if cam.get("fisheye", False):
-            raise SuitTrackError(f"{path}: [{key}].fisheye = true is not supported (pinhole cameras only)")
+        fisheye = cam.get("fisheye", False)
+        if not isinstance(fisheye, bool):
+            raise SuitTrackError(f"{path}: [{key}].fisheye: expected true or false, got {fisheye!r}")
         size = _numbers(path, key, "size", cam["size"], (2,))
         if (size <= 0).any() or (size != np.round(size)).any():
             raise SuitTrackError(f"{path}: [{key}].size: expected [width, height] positive integers, got {cam['size']}")
         K = _numbers(path, key, "matrix", cam["matrix"], (3, 3))
-        raw = cam["distortions"]
-        if not isinstance(raw, list) or len(raw) > 5:
-            raise SuitTrackError(f"{path}: [{key}].distortions: expected a list of up to 5 numbers (k1, k2, p1, p2, k3)")
-        dist = np.pad(_numbers(path, key, "distortions", raw, (len(raw),)), (0, 5 - len(raw)))
-        _check_intrinsics(path, key, K, dist, size)
+        dist = _distortions(path, key, cam, fisheye)
+        _check_intrinsics(path, key, K, np.zeros(5) if fisheye else dist, size)
+        if fisheye:
+            _check_fisheye(path, key, K, dist[:4], size)
         names.append(str(cam.get("name", key)))
         Ks.append(K)
         dists.append(dist)
         rvecs.append(_numbers(path, key, "rotation", cam["rotation"], (3,)))
         ts.append(_numbers(path, key, "translation", cam["translation"], (3,)))
         sizes.append(size.astype(np.int64))
+        wide.append(fisheye)
     if len(set(names)) != len(names):
         raise SuitTrackError(f"{path}: camera names must be unique, got {names}")
-    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes), dtype=dtype)
+    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes), dtype=dtype,
+                                fisheye=wide)
     cams.metadata = dict(data.get("metadata", {}))
     return cams
 
@@ -133,15 +173,16 @@ def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict |
     path = Path(path)
     doc: dict = {}
     rv = cameras.rotvec.double().cpu().numpy()
+    fisheye = cameras.fisheye.tolist()
     for i, name in enumerate(cameras.names):
         doc[f"cam_{i}"] = {
             "name": name,
             "size": [int(s) for s in cameras.sizes[i].tolist()],
             "matrix": cameras.K[i].double().cpu().numpy().tolist(),
-            "distortions": cameras.dist[i].double().cpu().numpy().tolist(),
+            "distortions": cameras.dist[i, :4 if fisheye[i] else 5].double().cpu().numpy().tolist(),
             "rotation": rv[i].tolist(),
             "translation": cameras.t[i].double().cpu().numpy().tolist(),
-            "fisheye": False,
+            "fisheye": bool(fisheye[i]),
         }
     meta = {"adjusted": False, "error": 0.0}
     meta.update(cameras.metadata)

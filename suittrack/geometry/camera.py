@@ -1,8 +1,11 @@
-"""Pinhole cameras in the OpenCV convention, batched in torch.
+"""Pinhole and fisheye cameras in the OpenCV convention, batched in torch.
 
-Convention (DESIGN.md): ``x_cam = R @ X_world + t``; normalised ``(x/z, y/z)`` are distorted with the OpenCV
-model ``(k1, k2, p1, p2, k3)`` and mapped to pixels by ``K``. Pixel ``(0, 0)`` is the centre of the top-left
-pixel, as in ``cv2.projectPoints``. ``R`` is stored as a matrix; calibration files hold its Rodrigues vector.
+Convention (DESIGN.md): ``x_cam = R @ X_world + t``; for a pinhole camera the normalised ``(x/z, y/z)`` are
+distorted with the OpenCV model ``(k1, k2, p1, p2, k3)``, for a fisheye camera (``Cameras.fisheye``) the point is
+distorted with OpenCV's fisheye model (Kannala-Brandt, ``(k1, k2, k3, k4)``: :mod:`suittrack.geometry.fisheye`);
+either is mapped to pixels by ``K``. Pixel ``(0, 0)`` is the centre of the top-left pixel, as in
+``cv2.projectPoints`` and ``cv2.fisheye.projectPoints``. ``R`` is stored as a matrix; calibration files hold its
+Rodrigues vector.
 """
 
 from __future__ import annotations
@@ -17,29 +20,11 @@ import torch
 from suittrack import compiled
 from suittrack.compiled.camera import project_points, project_views
 from suittrack.errors import SuitTrackError
+from suittrack.geometry.fisheye import fisheye_distort, fisheye_rays, fisheye_theta_d
+from suittrack.geometry.projection import distort, pinhole_rays, project_packed, project_with_jacobian
 from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["Cameras", "distort", "look_at_rotation", "project_packed", "project_with_jacobian"]
-
-
-def distort(xy: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
-    """Apply OpenCV radial-tangential distortion to normalised image coordinates.
-
-    Args:
-        xy: ``(*, N, 2)`` normalised coordinates ``(x/z, y/z)``.
-        dist: ``(*, 5)`` coefficients ``(k1, k2, p1, p2, k3)``; ``dist[..., i, None]`` must broadcast
-            against ``xy[..., 0]`` (one row of coefficients per leading index of ``N``).
-
-    Returns:
-        ``(*, N, 2)`` distorted normalised coordinates.
-    """
-    k1, k2, p1, p2, k3 = (dist[..., i, None] for i in range(5))
-    x, y = xy[..., 0], xy[..., 1]
-    r2 = x * x + y * y
-    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return torch.stack([xd, yd], dim=-1)
 
 
 def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
@@ -65,77 +50,20 @@ def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.ar
     return np.stack([x, y, z])
 
 
-def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Tensor, R: torch.Tensor,
-                          t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """OpenCV projection with its Jacobian, for camera parameters broadcast against the points.
-
-    Args:
-        points: ``(*, 3)`` world points.
-        K: ``(*, 3, 3)``; dist: ``(*, 5)``; R: ``(*, 3, 3)``; t: ``(*, 3)`` (broadcastable to the points' ``*``).
-
-    Returns:
-        Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
-    """
-    return _project(points, R[..., 0, :], R[..., 1, :], R[..., 2, :], t, K[..., 0, 0], K[..., 0, 1], K[..., 0, 2],
-                    K[..., 1, 1], K[..., 1, 2], dist)
-
-
-def project_packed(points: torch.Tensor, P: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """:func:`project_with_jacobian` with the cameras packed as by :meth:`Cameras._packed`.
-
-    Args:
-        points: ``(*, 3)`` world points; P: ``(*, 22)`` each point's camera (broadcast against the points).
-
-    Returns:
-        Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
-    """
-    return _project(points, P[..., 0:3], P[..., 3:6], P[..., 6:9], P[..., 9:12], P[..., 12], P[..., 13], P[..., 14],
-                    P[..., 15], P[..., 16], P[..., 17:22])
-
-
-def _project(points: torch.Tensor, r0: torch.Tensor, r1: torch.Tensor, r2: torch.Tensor, t: torch.Tensor,
-             fx: torch.Tensor, skew: torch.Tensor, cx: torch.Tensor, fy: torch.Tensor, cy: torch.Tensor,
-             dist: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """:func:`project_with_jacobian` from the rows ``r0, r1, r2 (*, 3)`` of ``R`` and the intrinsics as columns:
-    every step an elementwise operation on ``(*)`` or ``(*, 3)`` (no small matrix products, no reductions)."""
-    px, py, pz = points.unbind(-1)
-    cam = [torch.addcmul(torch.addcmul(torch.addcmul(t[..., i], r[..., 0], px), r[..., 1], py), r[..., 2], pz)
-           for i, r in enumerate((r0, r1, r2))]
-    z = cam[2]
-    iz = 1 / z
-    x, y = cam[0] * iz, cam[1] * iz
-    k1, k2, p1, p2, k3 = dist.unbind(-1)
-    r2_ = x * x + y * y
-    rad = 1 + r2_ * (k1 + r2_ * (k2 + r2_ * k3))
-    drad = k1 + r2_ * (2 * k2 + 3 * k3 * r2_)
-    xy = x * y
-    xd = x * rad + 2 * p1 * xy + p2 * (r2_ + 2 * x * x)
-    yd = y * rad + p1 * (r2_ + 2 * y * y) + 2 * p2 * xy
-    pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
-    # d(xd, yd) / d(x, y)
-    a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
-    b = 2 * xy * drad + 2 * p1 * x + 2 * p2 * y
-    d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
-    j00, j01, j10, j11 = fx * a + skew * b, fx * b + skew * d, fy * b, fy * d
-    # d (x, y) / d xyz_cam = [[1/z, 0, -x/z], [0, 1/z, -y/z]], then d xyz_cam / d X = R
-    rows = []
-    for u, w in ((j00, j01), (j10, j11)):
-        cu, cw, cz = u * iz, w * iz, -(u * x + w * y) * iz
-        rows.append(torch.addcmul(torch.addcmul(cu[..., None] * r0, cw[..., None], r1), cz[..., None], r2))
-    return pix, z, torch.stack(rows, dim=-2)
-
-
 @dataclass
 class Cameras:
-    """A rig of ``V`` pinhole cameras.
+    """A rig of ``V`` cameras, each a pinhole with OpenCV's distortion or a fisheye lens.
 
     Attributes:
         names: ``V`` camera names.
         K: ``(V, 3, 3)`` intrinsics.
-        dist: ``(V, 5)`` distortion ``(k1, k2, p1, p2, k3)``.
+        dist: ``(V, 5)`` distortion: ``(k1, k2, p1, p2, k3)`` of a pinhole camera, ``(k1, k2, k3, k4, 0)`` of a
+            fisheye camera (OpenCV's fisheye model).
         R: ``(V, 3, 3)`` world-to-camera rotations.
         t: ``(V, 3)`` world-to-camera translations, metres.
         sizes: ``(V, 2)`` image sizes ``(width, height)`` in pixels (int64).
+        metadata: the calibration file's ``[metadata]``.
+        fisheye: ``(V,)`` bool, the cameras with a fisheye lens (default: none).
     """
 
     names: list[str]
@@ -145,9 +73,15 @@ class Cameras:
     t: torch.Tensor
     sizes: torch.Tensor
     metadata: dict = field(default_factory=dict)
+    fisheye: torch.Tensor = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         v = len(self.names)
+        if self.fisheye is None:
+            self.fisheye = torch.zeros(v, dtype=torch.bool, device=self.K.device)
+        self.fisheye = torch.as_tensor(self.fisheye, dtype=torch.bool, device=self.K.device)
+        if tuple(self.fisheye.shape) != (v,):
+            raise SuitTrackError(f"Cameras.fisheye: expected shape {(v,)}, got {tuple(self.fisheye.shape)}")
         expected = {"K": (v, 3, 3), "dist": (v, 5), "R": (v, 3, 3), "t": (v, 3), "sizes": (v, 2)}
         for name, shape in expected.items():
             if tuple(getattr(self, name).shape) != shape:
@@ -165,8 +99,10 @@ class Cameras:
         t: np.ndarray,
         sizes: np.ndarray,
         dtype: torch.dtype = torch.float32,
+        fisheye: np.ndarray | Sequence[bool] | None = None,
     ) -> "Cameras":
-        """Build from arrays with Rodrigues rotation vectors ``rotvec: (V, 3)``."""
+        """Build from arrays with Rodrigues rotation vectors ``rotvec: (V, 3)`` (``fisheye: (V,)`` bool, default
+        none; a fisheye camera's ``dist`` row is ``(k1, k2, k3, k4, 0)``)."""
         rv = torch.as_tensor(np.asarray(rotvec, float), dtype=torch.float64)
         return cls(
             names=list(names),
@@ -175,6 +111,7 @@ class Cameras:
             R=rotvec_to_rotmat(rv).to(dtype),
             t=torch.as_tensor(np.asarray(t, float), dtype=dtype),
             sizes=torch.as_tensor(np.asarray(sizes), dtype=torch.int64),
+            fisheye=None if fisheye is None else torch.as_tensor(np.asarray(fisheye, bool)),
         )
 
     def __len__(self) -> int:
@@ -194,13 +131,13 @@ class Cameras:
         """Copy to a device and/or floating dtype (sizes stay int64)."""
         conv = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
         return Cameras(self.names, conv(self.K), conv(self.dist), conv(self.R), conv(self.t),
-                       self.sizes.to(device=device), dict(self.metadata))
+                       self.sizes.to(device=device), dict(self.metadata), self.fisheye.to(device=device))
 
     def select(self, index: Sequence[int]) -> "Cameras":
         """The sub-rig of the cameras at ``index``."""
         idx = torch.as_tensor(list(index), dtype=torch.long)
         return Cameras([self.names[i] for i in idx.tolist()], self.K[idx], self.dist[idx], self.R[idx],
-                       self.t[idx], self.sizes[idx], dict(self.metadata))
+                       self.t[idx], self.sizes[idx], dict(self.metadata), self.fisheye[idx.to(self.fisheye.device)])
 
     def rescaled(self, image_size: Sequence[int]) -> "Cameras":
         """The same rig at another image size ``(width, height)``: ``K`` is scaled about pixel centres.
@@ -218,7 +155,7 @@ class Cameras:
         K[:, 0, 2] = (K[:, 0, 2] + 0.5) * scale[:, 0] - 0.5
         K[:, 1, 2] = (K[:, 1, 2] + 0.5) * scale[:, 1] - 0.5
         return Cameras(list(self.names), K, self.dist.clone(), self.R.clone(), self.t.clone(),
-                       new.expand(len(self), 2).clone(), dict(self.metadata))
+                       new.expand(len(self), 2).clone(), dict(self.metadata), self.fisheye.clone())
 
     def world_to_camera(self, points: torch.Tensor) -> torch.Tensor:
         """Transform world points into every camera frame.
@@ -236,13 +173,17 @@ class Cameras:
         """Project camera-frame points of each camera to its pixels (distortion included).
 
         Args:
-            xyz: ``(*, V, N, 3)``, ``z > 0`` in front of the camera.
+            xyz: ``(*, V, N, 3)``, ``z > 0`` in front of a pinhole camera (a fisheye camera also sees ``z <= 0``
+                where its lens reaches beyond 180 degrees).
 
         Returns:
             ``(*, V, N, 2)`` pixel coordinates ``(u, v)``.
         """
         xy = xyz[..., :2] / xyz[..., 2:3]
         xy = distort(xy, self.dist)
+        if bool(self.fisheye.any()):
+            wide = fisheye_distort(xyz, self.dist[:, None, :4])
+            xy = torch.where(self.fisheye[:, None, None], wide, xy)
         K = self.K[:, None]  # (V, 1, 3, 3)
         u = K[..., 0, 0] * xy[..., 0] + K[..., 0, 1] * xy[..., 1] + K[..., 0, 2]
         v = K[..., 1, 1] * xy[..., 1] + K[..., 1, 2]
@@ -274,7 +215,8 @@ class Cameras:
             Pixels ``(*, V, N, 2)``, depths ``(*, V, N)`` and ``d pixel / d X_world`` ``(*, V, N, 2, 3)``,
             lens distortion included.
         """
-        return project_with_jacobian(points[..., None, :, :], self.K[:, None], self.dist[:, None], self.R[:, None], self.t[:, None])
+        return project_with_jacobian(points[..., None, :, :], self.K[:, None], self.dist[:, None], self.R[:, None], self.t[:, None],
+                                     self.fisheye[:, None])
 
     def project_sites(self, points: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Like :meth:`project_with_jacobian` for points that each belong to one view.
@@ -290,9 +232,32 @@ class Cameras:
         return project_packed(points, self._packed().index_select(0, view))  # one gather of every parameter
 
     def _packed(self) -> torch.Tensor:
-        """``(V, 22)``: the rows of ``R``, ``t``, ``fx, skew, cx, fy, cy`` and ``dist`` of every camera."""
+        """``(V, 23)``: the rows of ``R``, ``t``, ``fx, skew, cx, fy, cy``, ``dist`` and the lens model (0 pinhole,
+        1 fisheye) of every camera."""
         K = self.K
-        return torch.cat([self.R.reshape(-1, 9), self.t, K[:, 0, 0:3], K[:, 1, 1:3], self.dist], dim=1)
+        return torch.cat([self.R.reshape(-1, 9), self.t, K[:, 0, 0:3], K[:, 1, 1:3], self.dist,
+                          self.fisheye.to(K.dtype)[:, None]], dim=1)
+
+    def rays(self, pixels: torch.Tensor) -> torch.Tensor:
+        """Undistort pixels into unit viewing rays in each camera's frame (the inverse of :meth:`camera_to_pixels`).
+
+        Args:
+            pixels: ``(*, V, N, 2)``.
+
+        Returns:
+            ``(*, V, N, 3)`` unit rays; ``ray[..., :2] / ray[..., 2:]`` are the undistorted normalised coordinates
+            (as ``cv2.undistortPoints`` or ``cv2.fisheye.undistortPoints`` give).
+        """
+        K = self.K[:, None].to(pixels.dtype)  # (V, 1, 3, 3)
+        yd = (pixels[..., 1] - K[..., 1, 2]) / K[..., 1, 1]
+        xd = (pixels[..., 0] - K[..., 0, 2] - K[..., 0, 1] * yd) / K[..., 0, 0]
+        xd = torch.stack([xd, yd], dim=-1)
+        dist = self.dist[:, None].to(pixels.dtype)
+        ray = pinhole_rays(xd, dist) if not bool(self.fisheye.all()) else None
+        if bool(self.fisheye.any()):
+            wide = fisheye_rays(xd, dist[..., :4])
+            ray = wide if ray is None else torch.where(self.fisheye[:, None, None], wide, ray)
+        return ray  # type: ignore[return-value]
 
     def in_image(self, pixels: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         """Whether pixels lie inside each view's image, ``margin`` pixels from the border.
@@ -318,6 +283,8 @@ class Cameras:
         names: Sequence[str] | None = None,
         fx: float | None = None,
         fy: float | None = None,
+        lens: str = "pinhole",
+        distortion: Sequence[float] | None = None,
     ) -> "Cameras":
         """``n`` cameras equally spaced on a horizontal circle, all aimed at ``target``.
 
@@ -328,16 +295,28 @@ class Cameras:
                 ``0, 1, ...`` in turn, cycled (``[0.6, 2.2]``: alternately low and high).
             target: ``(3,)`` aim point, world metres.
             image_size: ``(width, height)`` pixels.
-            hfov_deg: horizontal field of view, degrees (sets ``fx = fy``) unless ``fx`` is given.
+            hfov_deg: horizontal field of view, degrees (sets ``fx = fy``) unless ``fx`` is given; a fisheye lens
+                may exceed 180 (its ``hfov_deg / 2`` from the axis lands on the image's left and right borders).
             azimuth0_deg: azimuth of the first camera, degrees from +x towards +y.
             names: camera names; default ``cam0 .. cam{n-1}``.
             fx, fy: focal lengths in pixels (``fy`` defaults to ``fx``); they override ``hfov_deg``. The
                 principal point is the image centre, ``((w - 1) / 2, (h - 1) / 2)``.
+            lens: ``pinhole`` (OpenCV's distortion) or ``fisheye`` (OpenCV's fisheye model).
+            distortion: every camera's coefficients: up to 5 ``(k1, k2, p1, p2, k3)`` for a pinhole, 4
+                ``(k1, k2, k3, k4)`` for a fisheye lens; default none.
         """
         if n < 1 or radius <= 0:
             raise SuitTrackError(f"rig: expected n >= 1 cameras and radius > 0, got n={n}, radius={radius}")
         w, h = int(image_size[0]), int(image_size[1])
-        f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2) if fx is None else float(fx)
+        dist = _ring_distortion(lens, distortion)
+        if fx is not None:
+            f = float(fx)
+        elif lens == "fisheye":
+            theta_d = fisheye_theta_d(torch.tensor(math.radians(hfov_deg) / 2, dtype=torch.float64),
+                                      torch.as_tensor(dist[:4]))[0].item()
+            f = 0.5 * w / theta_d if theta_d > 0 else 0.0
+        else:
+            f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
         f_y = f if fy is None else float(fy)
         if not (f > 0 and f_y > 0):
             raise SuitTrackError(f"rig: focal lengths must be > 0 pixels, got fx={f}, fy={f_y}")
@@ -355,5 +334,17 @@ class Cameras:
             rotvecs.append(rv)
             ts.append(-R @ eye)
         names = list(names) if names is not None else [f"cam{i}" for i in range(n)]
-        return Cameras.from_numpy(names, np.repeat(K[None], n, 0), np.zeros((n, 5)), np.array(rotvecs),
-                                  np.array(ts), np.tile([w, h], (n, 1)))
+        return Cameras.from_numpy(names, np.repeat(K[None], n, 0), np.tile(dist, (n, 1)), np.array(rotvecs),
+                                  np.array(ts), np.tile([w, h], (n, 1)), fisheye=[lens == "fisheye"] * n)
+
+
+def _ring_distortion(lens: str, distortion: Sequence[float] | None) -> np.ndarray:
+    """The ``(5,)`` dist row of :meth:`Cameras.ring`'s cameras (one error line for a wrong lens or count)."""
+    if lens not in ("pinhole", "fisheye"):
+        raise SuitTrackError(f"rig.lens: expected 'pinhole' or 'fisheye', got {lens!r}")
+    values = [] if distortion is None else [float(d) for d in distortion]
+    most = 4 if lens == "fisheye" else 5
+    if len(values) > most or (lens == "fisheye" and values and len(values) != 4):
+        raise SuitTrackError(f"rig.distortion: a {lens} lens takes {'4' if lens == 'fisheye' else 'up to 5'} "
+                             f"coefficients, got {len(values)}")
+    return np.pad(np.asarray(values, float), (0, 5 - len(values)))
