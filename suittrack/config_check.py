@@ -92,6 +92,10 @@ RULES: dict[str, tuple[frozenset[str], Callable[[Any], str | None]]] = {
 }
 """``key: (the configs it applies to, check)``: a check returns ``None`` or what was expected."""
 
+FISHEYE_RULES: dict[str, Callable[[Any], str | None]] = {"rig.hfov_deg": _number(gt=0, lt=360)}
+"""The checks that replace those of :data:`RULES` for a rig with ``lens: fisheye`` (a fisheye lens may see 180
+degrees and more)."""
+
 
 def _plain(value: Any) -> Any:
     return OmegaConf.to_container(value, resolve=True) if isinstance(value, (DictConfig, ListConfig)) else value
@@ -110,9 +114,11 @@ def check_values(cfg: DictConfig, config_name: str) -> None:
     Raises:
         SuitTrackError: ``key=value: expected ...`` for the first value out of its range.
     """
+    fisheye = _select(cfg, "rig.lens") == "fisheye"
     for key, (configs, check) in RULES.items():
         if config_name not in configs:
             continue
+        check = FISHEYE_RULES.get(key, check) if fisheye else check
         value = _select(cfg, key)
         if value is _MISSING:
             continue

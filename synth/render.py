@@ -5,7 +5,8 @@ top-left pixel; OpenGL puts pixel centres at half-integers, so the principal poi
 ``pyrender.IntrinsicsCamera`` is ``(cx + 0.5, cy + 0.5)``. The OpenGL camera looks down its ``-z`` with
 ``+y`` up, i.e. its pose is ``[R^T diag(1, -1, -1) | C]``. Lens distortion, which OpenGL cannot render, is
 applied afterwards by remapping the pinhole image (``cv2.undistortPoints`` gives, for every distorted pixel,
-where it lies in the pinhole image). Output images are 8-bit grey, ``(H, W)``.
+where it lies in the pinhole image). A fisheye camera is rendered as a cube map of pinhole faces remapped to its
+lens (:mod:`synth.fisheye`). Output images are 8-bit grey, ``(H, W)``.
 
 Occluders (:mod:`synth.occluders`) are extra meshes of the same scene, made visible only while their own view is
 drawn; a view with an occluder is rendered twice per frame (the body alone, to place the occluder and to
@@ -27,6 +28,7 @@ from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from synth.fisheye import FisheyeView
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
 from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
 
@@ -62,6 +64,7 @@ class RenderConfig:
         cross_jitter_mm: model mismatch, tangential jitter of each rendered cross (sigma, mm).
         dim_error_pct: model mismatch, each rendered segment's radii and ring heights scaled by 1 +/- this.
         texel_mm: texture resolution on the surface.
+        fisheye_oversample: a fisheye camera's cube-map faces have this many times its focal length.
     """
 
     shading: str = "flat"
@@ -74,12 +77,15 @@ class RenderConfig:
     cross_jitter_mm: float = 0.0
     dim_error_pct: float = 0.0
     texel_mm: float = 1.5
+    fisheye_oversample: float = 1.5
 
     def __post_init__(self) -> None:
         if self.shading not in ("flat", "lit"):
             raise SuitTrackError(f"render.shading: expected 'flat' or 'lit', got {self.shading!r}")
         if self.background not in ("plain", "cluttered"):
             raise SuitTrackError(f"render.background: expected 'plain' or 'cluttered', got {self.background!r}")
+        if not float(self.fisheye_oversample) > 0:
+            raise SuitTrackError(f"render.fisheye_oversample: expected a number > 0, got {self.fisheye_oversample}")
         for name in ("noise_sigma", "blur_px", "cross_jitter_mm", "dim_error_pct"):
             if not float(getattr(self, name)) >= 0:
                 raise SuitTrackError(f"render.{name}: expected a number >= 0, got {getattr(self, name)}")
@@ -163,7 +169,7 @@ class SuitRenderer:
         self._cross_local = [jittered_crosses(s, j) for s, j in zip(self.suit.segments, self.jitter)]
         self._cross_segment = np.concatenate([np.full(len(c), i) for i, c in enumerate(self._cross_local)])
         self._backgrounds = [self._background(i, np.random.default_rng([seed, 2, i])) for i in range(len(cameras))]
-        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        self._set_lenses()
         self._gl: dict | None = None
         self._pid: int | None = None
 
@@ -186,6 +192,19 @@ class SuitRenderer:
         if self.config.background == "cluttered":
             return clutter_background(w, h, rng)
         return np.full((h, w), round(255 * self.config.background_level), np.uint8)
+
+    def _set_lenses(self) -> None:
+        """Each view's lens remap: a pinhole distortion map, or a fisheye cube map (:mod:`synth.fisheye`)."""
+        cams = self.cameras
+        wide = [i for i in range(len(cams)) if bool(cams.fisheye[i])]
+        if self.occluders is not None and set(wide) & set(self.occluders.views):
+            raise SuitTrackError(f"occluders.views: fisheye camera(s) {[cams.names[i] for i in wide]} cannot hold an "
+                                 "occluder (it is placed with the pinhole model); list pinhole views only")
+        self._fisheye = [FisheyeView.build(cams, i, float(self.config.fisheye_oversample)) if i in wide else None
+                         for i in range(len(cams))]
+        self._distort_maps = [None if i in wide else self._distortion_map(i) for i in range(len(cams))]
+        if wide and not hasattr(self, "_mesh_vertices"):
+            self._mesh_vertices = [np.asarray(segment_mesh(seg.shape).vertices) for seg in self.suit.segments]
 
     def _distortion_map(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
         dist = self.cameras.dist[i].double().numpy()
@@ -236,15 +255,18 @@ class SuitRenderer:
     def _add_cameras(self, gl: dict, pyrender) -> None:
         for node in gl["cams"]:
             gl["scene"].remove_node(node)
-        gl["cams"] = []
+        for node in gl.get("faces", {}).values():
+            for face in node:
+                gl["scene"].remove_node(face)
+        gl["cams"], gl["faces"] = [], {}
         for i in range(len(self.cameras)):
-            K = self.cameras.K[i].double().numpy()
-            cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
-            pose = np.eye(4)
-            pose[:3, :3] = self.cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
-            pose[:3, 3] = self.cameras.centers[i].double().numpy()
-            gl["cams"].append(gl["scene"].add(cam, pose=pose))
-        sizes = sorted({tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()})
+            gl["cams"].append(_add_gl_camera(gl["scene"], pyrender, self.cameras, i))
+            if self._fisheye[i] is not None:  # the node above is never drawn: its faces are
+                faces = self._fisheye[i].faces
+                gl["faces"][i] = [_add_gl_camera(gl["scene"], pyrender, faces, k) for k in range(6)]
+        drawn = [size for i, size in enumerate(self.cameras.sizes.tolist()) if self._fisheye[i] is None]
+        drawn += [[view.face_size] * 2 for view in self._fisheye if view is not None]
+        sizes = sorted({tuple(int(s) for s in size) for size in drawn})
         if gl["renderer"] is None:
             gl["renderer"] = pyrender.OffscreenRenderer(*sizes[0])
         _check_sizes(gl["renderer"], sizes, self.cameras)
@@ -268,7 +290,7 @@ class SuitRenderer:
         self.cameras = cameras
         if not same_sizes:
             self._backgrounds = [self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))]
-        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        self._set_lenses()
         if self._gl is not None and self._pid == os.getpid():
             self._add_cameras(self._gl, import_pyrender())
 
@@ -322,18 +344,23 @@ class SuitRenderer:
             gl["scene"].set_pose(node, T)
         views = list(range(len(self.cameras))) if views is None else list(views)
         images, depths, body_depths, occluded = [], [], [], np.zeros(len(views))
+        vertices = None
+        if any(view is not None for view in self._fisheye):
+            vertices = np.concatenate([v @ T[:3, :3].T + T[:3, 3] for v, T in zip(self._mesh_vertices, frames)])
         for k, i in enumerate(views):
+            if self._fisheye[i] is not None:
+                grey, alpha, depth = self._render_fisheye(gl, i, vertices)
+                body_depth = depth
+                img = grey + self._backgrounds[i] * (1.0 - alpha)
+                self._finish(img, depth, body_depth, frame_index, i, images, depths, body_depths)
+                continue
             gl["scene"].main_camera_node = gl["cams"][i]
             size = tuple(int(s) for s in self.cameras.sizes[i].tolist())
             rgba, depth = self._draw(gl, size)
             body_depth = depth
             if i in gl["occluders"]:
                 rgba, depth = self._render_occluded(gl, i, size, body_depth, rgba, depth)
-            if cfg.shading == "flat":
-                grey = rgba[..., 0].astype(np.float32)
-            else:
-                grey = rgba[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
-            alpha = rgba[..., 3].astype(np.float32) / 255.0
+            grey, alpha = self._grey(rgba)
             img = grey * alpha + self._backgrounds[i] * (1.0 - alpha)
             if self._distort_maps[i] is not None:
                 mx, my = self._distort_maps[i]
@@ -343,15 +370,41 @@ class SuitRenderer:
                 depth = remapped
             if i in gl["occluders"]:
                 occluded[k] = hidden_fraction(body_depth, depth)
-            if cfg.blur_px > 0:
-                img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
-            if cfg.noise_sigma > 0:
-                rng = np.random.default_rng([self.seed, 3, frame_index, i])
-                img = img + rng.normal(0.0, cfg.noise_sigma, img.shape).astype(np.float32)
-            images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
-            depths.append(depth.astype(np.float32))
-            body_depths.append(depths[-1] if body_depth is depth else body_depth.astype(np.float32))
+            self._finish(img, depth, body_depth, frame_index, i, images, depths, body_depths)
         return RenderedViews(images, depths, body_depths, occluded)
+
+    def _grey(self, rgba: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grey ``(H, W)`` float32 (0..255) and alpha ``(H, W)`` float32 (0..1) of a rendered RGBA image."""
+        if self.config.shading == "flat":
+            grey = rgba[..., 0].astype(np.float32)
+        else:
+            grey = rgba[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
+        return grey, rgba[..., 3].astype(np.float32) / 255.0
+
+    def _finish(self, img: np.ndarray, depth: np.ndarray, body_depth: np.ndarray, frame_index: int, i: int,
+                images: list, depths: list, body_depths: list) -> None:
+        """Blur, noise and 8-bit rounding of view ``i``'s image, appended with its depths to the lists."""
+        cfg = self.config
+        if cfg.blur_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
+        if cfg.noise_sigma > 0:
+            rng = np.random.default_rng([self.seed, 3, frame_index, i])
+            img = img + rng.normal(0.0, cfg.noise_sigma, img.shape).astype(np.float32)
+        images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+        depths.append(depth.astype(np.float32))
+        body_depths.append(depths[-1] if body_depth is depth else body_depth.astype(np.float32))
+
+    def _render_fisheye(self, gl: dict, i: int, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fisheye view ``i``: the cube-map faces that see the posed meshes' ``vertices (P, 3)``, remapped
+        (:meth:`synth.fisheye.FisheyeView.compose`): premultiplied grey, alpha and depth ``(H, W)``."""
+        view = self._fisheye[i]
+        renders = {}
+        for face in view.faces_seeing(vertices):
+            gl["scene"].main_camera_node = gl["faces"][i][face]
+            rgba, depth = self._draw(gl, (view.face_size, view.face_size))
+            grey, alpha = self._grey(rgba)
+            renders[face] = (grey * alpha, alpha, depth)
+        return view.compose(renders)
 
     def _render_occluded(self, gl: dict, i: int, size: tuple[int, int], body_depth: np.ndarray, rgba: np.ndarray,
                          depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -441,6 +494,17 @@ def capture_renderer(cameras: Cameras, images: list[np.ndarray], blur_px: float 
             renderer.close()
 
     return render
+
+
+def _add_gl_camera(scene, pyrender, cameras: Cameras, i: int):
+    """Add pinhole ``i`` of ``cameras`` to the pyrender ``scene`` and return its node: the principal point moved to
+    OpenGL's pixel centres, the OpenGL axes (``-z`` forward, ``+y`` up)."""
+    K = cameras.K[i].double().numpy()
+    cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
+    pose = np.eye(4)
+    pose[:3, :3] = cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = cameras.centers[i].double().numpy()
+    return scene.add(cam, pose=pose)
 
 
 def _check_sizes(renderer, sizes: list[tuple[int, int]], cameras: Cameras) -> None:

@@ -25,7 +25,9 @@ def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     """Build the rig described by a ``rig/`` config.
 
     ``type: ring`` takes ``n, radius, height, target, hfov_deg, azimuth0_deg, image_size`` and optional ``fx, fy``
-    (pixels, instead of ``hfov_deg``; ``n: 1`` is a single camera, ``rig=mono``); ``type: file`` takes
+    (pixels, instead of ``hfov_deg``; ``n: 1`` is a single camera, ``rig=mono``), ``lens`` (``pinhole`` or
+    ``fisheye``) and ``distortion`` (every camera's coefficients: up to 5 for a pinhole, 4 for a fisheye lens,
+    ``rig=ring5_fisheye``); ``type: file`` takes
     ``path`` (an anipose / Pose2Sim TOML, any resolution) and an optional ``image_size = [w, h]`` that rescales
     every camera's ``K`` to that size.
     """
@@ -34,7 +36,8 @@ def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     if kind == "ring":
         return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), _height(cfg["height"]), tuple(cfg["target"]),
                             tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)),
-                            fx=_focal(cfg.get("fx")), fy=_focal(cfg.get("fy")))
+                            fx=_focal(cfg.get("fx")), fy=_focal(cfg.get("fy")), lens=str(cfg.get("lens", "pinhole")),
+                            distortion=None if cfg.get("distortion") is None else [float(d) for d in cfg["distortion"]])
     if kind == "file":
         if not cfg.get("path"):
             raise SuitTrackError("rig.path: a calibration TOML is required with rig=file (rig.path=<toml>)")

@@ -9,3 +9,4 @@ blur_px: 0.0        # Gaussian sigma, pixels
 cross_jitter_mm: 0.0
 dim_error_pct: 0.0
 texel_mm: 1.5
+fisheye_oversample: 1.5   # a fisheye camera's cube-map faces: this many times its focal length

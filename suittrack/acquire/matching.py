@@ -138,7 +138,8 @@ def _rays(cameras: Cameras, view: int, xy: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def undistort_normalized(cameras: Cameras, view: int, xy: np.ndarray) -> np.ndarray:
-    """Pixels of one view to undistorted normalised image coordinates.
+    """Pixels of one view to undistorted normalised image coordinates (pinhole or fisheye lens; a fisheye ray at
+    90 degrees or more from the axis has no such coordinates).
 
     Args:
         cameras: the rig; view: camera index; xy: ``(N, 2)`` pixels.
@@ -148,6 +149,10 @@ def undistort_normalized(cameras: Cameras, view: int, xy: np.ndarray) -> np.ndar
     """
     if len(xy) == 0:
         return np.zeros((0, 2))
+    if bool(cameras.fisheye[view]):  # OpenCV's fisheye model: the rays of Cameras.rays
+        cam = cameras.select([view]).to(dtype=torch.float64)
+        ray = cam.rays(torch.as_tensor(np.asarray(xy, np.float64)).reshape(1, -1, 2))[0].numpy()
+        return ray[:, :2] / ray[:, 2:]
     K = cameras.K[view].double().numpy()
     dist = cameras.dist[view].double().numpy()
     out = cv2.undistortPoints(np.asarray(xy, np.float64).reshape(-1, 1, 2), K, dist, None, None, None,

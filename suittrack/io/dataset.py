@@ -361,8 +361,9 @@ def _window(frames: Any, total: int) -> tuple[int, int]:
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:
     """A rig as a dict of tensors that ``default_collate`` stacks: ``K (V,3,3)``, ``dist (V,5)``, ``R (V,3,3)``,
-    ``t (V,3)``, ``sizes (V,2)``."""
-    return {"K": cameras.K, "dist": cameras.dist, "R": cameras.R, "t": cameras.t, "sizes": cameras.sizes}
+    ``t (V,3)``, ``sizes (V,2)``, ``fisheye (V,)`` bool."""
+    return {"K": cameras.K, "dist": cameras.dist, "R": cameras.R, "t": cameras.t, "sizes": cameras.sizes,
+            "fisheye": cameras.fisheye}
 
 
 class FrameDataset(Dataset):

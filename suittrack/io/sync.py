@@ -35,6 +35,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
@@ -302,8 +303,16 @@ def _camera_hulls(source: Any, shape: tuple[int, int], frames: range, cfg: SyncC
             continue
         bg = background if background is not None else float(np.median(image))
         hull = silhouette_hull(image, bg, cfg.threshold)
-        hulls.append(None if hull is None else cv2.undistortPoints(hull.reshape(-1, 1, 2), K, dist).reshape(-1, 2))
+        hulls.append(None if hull is None else _normalised(cameras, v, K, dist, hull))
     return hulls
+
+
+def _normalised(cameras: Cameras, v: int, K: np.ndarray, dist: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Pixels ``(N, 2)`` of camera ``v`` to undistorted normalised coordinates (pinhole or fisheye lens)."""
+    if bool(cameras.fisheye[v]):
+        ray = cameras.select([v]).to(dtype=torch.float64).rays(torch.as_tensor(xy, dtype=torch.float64).reshape(1, -1, 2))[0]
+        return (ray[:, :2] / ray[:, 2:]).numpy()
+    return cv2.undistortPoints(xy.reshape(-1, 1, 2), K, dist).reshape(-1, 2)
 
 
 def estimate_offsets(sources: list[Any], cameras: Cameras, cfg: SyncConfig, start: int = 0) -> SyncEstimate:
