@@ -97,7 +97,7 @@ def fisheye_rays(xd: torch.Tensor, k: torch.Tensor, iterations: int = 20) -> tor
     """Unit camera-frame rays of distorted normalised coordinates: the inverse of :func:`fisheye_distort`.
 
     ``theta`` is found from ``theta_d = |(x', y')|`` by Newton's method (from ``theta = theta_d``, kept in
-    ``[0, pi]``), in float64.
+    ``[0, pi]``), in float64, until no angle moves by more than 1e-15 rad (or ``iterations`` steps).
 
     Args:
         xd: ``(*, 2)`` distorted normalised coordinates ``K^-1 @ pixel``.
@@ -115,5 +115,7 @@ def fisheye_rays(xd: torch.Tensor, k: torch.Tensor, iterations: int = 20) -> tor
         value, slope = fisheye_theta_d(theta, k)
         step = (value - td) / torch.where(slope.abs() > 1e-12, slope, torch.full_like(slope, 1e-12))
         theta = (theta - step).clamp(0.0, math.pi)
+        if not bool(step.abs().max() > 1e-15):  # converged (Newton's: quadratically)
+            break
     scale = torch.where(td > 0, theta.sin() / torch.where(td > 0, td, torch.ones_like(td)), torch.ones_like(td))
     return torch.stack([xd[..., 0] * scale, xd[..., 1] * scale, theta.cos()], dim=-1).to(dtype)
