@@ -55,7 +55,7 @@ def hypothesis_scores_cpu(
 
     Args:
         X: ``(m, 3)`` world points; group: ``(m,)`` long scoring group; view, image: ``(m,)`` long camera and map
-            index; kernels: ``(m, k, k)``; packed: ``(V, 22)`` cameras.
+            index; kernels: ``(m, k, k)``; packed: ``(V, 23)`` cameras.
         rotation: ``(G, H, 3, 3)`` or None (translations only); offset: ``(G, H, 3)``.
         flat, height, width, pad: the padded maps (:class:`~suittrack.edges.moving_edges.PaddedMaps`).
 

@@ -61,7 +61,7 @@ def residual_rows_cpu(
 
     Args:
         frames: ``(B, S, 4, 4)`` segment transforms; twists: ``(B, D, 6)`` spatial twists; b, v, seg: ``(M,)``
-            long item, view and segment; local: ``(M, 3)``; normal, target: ``(M, 2)``; packed: ``(V, 22)`` cameras;
+            long item, view and segment; local: ``(M, 3)``; normal, target: ``(M, 2)``; packed: ``(V, 23)`` cameras;
             dof_mask: ``(S, D)`` bool, the coordinates that move each segment.
         jacobian: also return the Jacobian.
 

@@ -94,7 +94,7 @@ class _Search:
 
     def _pixels(self, sel: torch.Tensor, Xh: torch.Tensor) -> torch.Tensor:
         """Projections ``(m, H, 2)`` of the points ``Xh (m, H, 3)`` of sites ``sel (m,)`` in their views (torch)."""
-        P = self.packed.index_select(0, self.sites.v[sel])[:, None]  # (m, 1, 22)
+        P = self.packed.index_select(0, self.sites.v[sel])[:, None]  # (m, 1, 23)
         return project_packed(Xh, P)[0]
 
     def best(
