@@ -84,3 +84,31 @@ def test_rendered_crosses_lie_at_their_fisheye_projection(suit_model, centre):
 def test_fisheye_view_refuses_an_occluder(suit_model):
     with pytest.raises(SuitTrackError, match="occluders.views: fisheye camera"):
         SuitRenderer(suit_model, _rig(2), RenderConfig(), occluders=OccluderConfig(kind="box", views=[1]))
+
+
+def test_fisheye_dataset_from_the_rig_config(tmp_path):
+    """rig=ring5_fisheye through the generator: its values pass the config checks (180 degrees), the dataset's
+    calibration says fisheye = true with 4 coefficients and reads back as the rig that rendered it."""
+    from omegaconf import OmegaConf
+
+    from suittrack.config_check import check_values
+    from suittrack.io.dataset import load_sequence
+    from synth.generate import generate
+    from synth.rigs import make_rig
+    from tests.conftest import compose_synth
+
+    overrides = ["rig=ring5_fisheye", "rig.n=2", "rig.image_size=[320,240]", "frames=1", "progress=false",
+                 f"out={tmp_path / 'data'}"]
+    cfg = compose_synth(overrides)
+    check_values(cfg, "synth")
+    with pytest.raises(SuitTrackError, match="rig.hfov_deg=180.0: expected a finite number > 0 and < 180"):
+        check_values(compose_synth([*overrides, "rig.lens=pinhole"]), "synth")
+    out = generate(cfg)
+    text = (out / "calibration.toml").read_text()
+    assert text.count("fisheye = true") == 2
+    seq = load_sequence(out)
+    rig = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
+    assert seq.cameras.fisheye.all() and seq.cameras.dist[:, 4].eq(0).all()
+    torch.testing.assert_close(seq.cameras.dist, rig.dist)
+    pix, _ = seq.cameras.project(torch.as_tensor(seq.gt["joints"][0]).float())
+    assert seq.cameras.in_image(pix).all() and seq.read_frame(0).shape == (2, 240, 320)
