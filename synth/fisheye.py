@@ -56,7 +56,7 @@ class FisheyeView:
     depth_scale: np.ndarray
 
     @classmethod
-    def build(cls, cameras: Cameras, i: int, oversample: float = 1.5) -> "FisheyeView":
+    def build(cls, cameras: Cameras, i: int, oversample: float = 1.5) -> FisheyeView:
         """The cube map of camera ``i`` of ``cameras`` (a fisheye camera with zero skew)."""
         cam = cameras.select([i]).to(dtype=torch.float64)
         w, h = (int(s) for s in cam.sizes[0].tolist())

@@ -338,7 +338,7 @@ class SuitRenderer:
         """
         if self._gl is None or self._pid != os.getpid():
             self._gl, self._pid = self._setup_gl(), os.getpid()
-        gl, cfg = self._gl, self.config
+        gl = self._gl
         frames = self.model.skeleton.segment_transforms(torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)).numpy()
         for node, T in zip(gl["nodes"], frames):
             gl["scene"].set_pose(node, T)

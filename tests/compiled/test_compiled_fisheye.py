@@ -33,7 +33,7 @@ def test_fisheye_projection_kernels_equal_torch(dtype):
         ref = (*cams.project(X), *cams.project_sites(X[0], view))
     with compiled.use("numba"):
         got = (*cams.project(X), *cams.project_sites(X[0], view))
-    tol = dict(atol=2e-3, rtol=1e-4) if dtype == torch.float32 else dict(atol=1e-9, rtol=1e-12)
+    tol = {"atol": 2e-3, "rtol": 1e-4} if dtype == torch.float32 else {"atol": 1e-9, "rtol": 1e-12}
     for a, b in zip(got, ref):
         torch.testing.assert_close(a, b, **tol)
 

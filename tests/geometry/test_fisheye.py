@@ -72,7 +72,7 @@ def test_jacobian_matches_finite_differences(dtype):
     X = _points(300)
     X[:3] = cams.centers[0] + cams.R[0, 2] * torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64)[:, None]  # on the axis
     with compiled.use("torch"):
-        pix, depth, J = cams.to(dtype=dtype).project_with_jacobian(X.to(dtype))
+        _, depth, J = cams.to(dtype=dtype).project_with_jacobian(X.to(dtype))
     fd = torch.zeros(3, 300, 2, 3, dtype=torch.float64)
     for k in range(3):
         d = torch.zeros(3, dtype=torch.float64)
