@@ -6,12 +6,14 @@ the package (``PYTHONPATH``) can be timed the same way.
 Reads ``frames (T, V, H, W)`` and ``poses (T, D)`` (the rig is the benchmark's ring5), tracks B copies from the
 true pose of frame 0 and prints one JSON line: ``seconds`` per step, ``pose`` of item 0 per frame, ``stages`` (ms per
 frame of each stage, with STAGES=1 and the new package only). Uses only the tracker's public API, which the old
-``suittrack.tracker`` module shares (its step returned a dict).
+``suittrack.tracker`` module shares (its step returned a dict). THREADS sets torch's threads and the tracker's
+``threads`` and ``kernel_threads`` options where the package has them.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import sys
 import time
@@ -38,10 +40,21 @@ def _stage_timers() -> dict[str, float]:
         setattr(owner, name, timed)
 
     for name in ("coarse_search", "select_sites", "gauss_newton", "search_along_normals", "_responses"):
-        wrap(T, name)
-    for name in ("_edge_maps", "_predict", "_verdict"):
+        if hasattr(T, name):
+            wrap(T, name)
+    for name in ("_edge_maps", "_predict", "_rounds", "_verdict"):
         wrap(T.Tracker, name)
     return acc
+
+
+def _options(threads: int) -> dict:
+    """The tracker options setting every thread count the package knows to ``threads`` (older packages know fewer)."""
+    try:
+        from suittrack.track.config import TrackerConfig
+    except ImportError:  # the package before the track/ split
+        return {}
+    names = {f.name for f in dataclasses.fields(TrackerConfig)}
+    return {k: threads for k in ("threads", "kernel_threads") if k in names}
 
 
 def main() -> None:
@@ -62,7 +75,7 @@ def main() -> None:
     frames, poses = torch.from_numpy(data["frames"]), data["poses"]
     model = build_humanoid()
     cams = Cameras.ring(5, 5.0, 1.3, target=(0, 0, 1.0), image_size=(640, 480), hfov_deg=40.0)
-    trk = Tracker(model, cams, {})
+    trk = Tracker(model, cams, _options(threads))
     state = trk.init_state(torch.as_tensor(poses[0], dtype=torch.float32, device=device)[None].repeat(B, 1))
     seconds, track = [], []
     for t in range(len(frames)):
