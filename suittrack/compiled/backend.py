@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import hashlib
 import os
+from pathlib import Path
 from collections.abc import Iterator
 
 import torch
@@ -20,6 +22,21 @@ try:  # numba is a dependency, but the torch path must keep working where it can
     import numba
 except ImportError:  # pragma: no cover - exercised only without numba
     numba = None
+
+def _cache_dir() -> str:
+    """Where the compiled kernels are cached: a folder named by a hash of this package's sources. numba keys each
+    cached function on its own file only, so a kernel that calls one from another file (the rounds call the
+    selection, the search, the solver) would otherwise keep a stale copy of it after that file changes."""
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha1()
+    for path in sorted(here.glob("*.py")):
+        digest.update(path.name.encode() + path.read_bytes())
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return str(root / "suittrack" / f"numba-{digest.hexdigest()[:16]}")
+
+
+if numba is not None and "NUMBA_CACHE_DIR" not in os.environ:
+    numba.config.CACHE_DIR = _cache_dir()
 
 if numba is not None and "NUMBA_THREADING_LAYER" not in os.environ:
     # numba's own work queue, not OpenMP: on a busy 2-core machine OpenMP's spinning workers made the parallel
