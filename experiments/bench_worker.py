@@ -47,13 +47,10 @@ def _stage_timers() -> dict[str, float]:
     return acc
 
 
-def _options(threads: int) -> dict:
+def _options(tracker_class: type, threads: int) -> dict:
     """The tracker options setting every thread count the package knows to ``threads`` (older packages know fewer)."""
-    try:
-        from suittrack.track.config import TrackerConfig
-    except ImportError:  # the package before the track/ split
-        return {}
-    names = {f.name for f in dataclasses.fields(TrackerConfig)}
+    config = getattr(sys.modules[tracker_class.__module__], "TrackerConfig", None)
+    names = {f.name for f in dataclasses.fields(config)} if config is not None else set()
     return {k: threads for k in ("threads", "kernel_threads") if k in names}
 
 
@@ -75,7 +72,7 @@ def main() -> None:
     frames, poses = torch.from_numpy(data["frames"]), data["poses"]
     model = build_humanoid()
     cams = Cameras.ring(5, 5.0, 1.3, target=(0, 0, 1.0), image_size=(640, 480), hfov_deg=40.0)
-    trk = Tracker(model, cams, _options(threads))
+    trk = Tracker(model, cams, _options(Tracker, threads))
     state = trk.init_state(torch.as_tensor(poses[0], dtype=torch.float32, device=device)[None].repeat(B, 1))
     seconds, track = [], []
     for t in range(len(frames)):
