@@ -25,7 +25,7 @@ from suittrack.io.dataset import load_sequence
 from suittrack.track import Tracker, TrackerConfig
 from synth.generate import generate
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "suittrack" / "configs"
 
 
 def sample(clip: str, heading: float, frame: int, shift: np.ndarray, out: Path, tracker: TrackerConfig) -> dict:

@@ -1,7 +1,7 @@
 """``suittrack-run experiment=NAME out=DIR``: generate a sequence, track it and evaluate it in one go.
 
-The config is ``configs/run.yaml``: the generator's groups (``body``, ``motion``, ``rig``, ``render``), the
-``tracker`` and ``acquire`` groups, overridden by ``configs/experiment/NAME.yaml`` (``# @package _global_``).
+The config is ``suittrack/configs/run.yaml``: the generator's groups (``body``, ``motion``, ``rig``, ``render``), the
+``tracker`` and ``acquire`` groups, overridden by ``suittrack/configs/experiment/NAME.yaml`` (``# @package _global_``).
 Writes ``out/data`` (the dataset folder) and ``out/track`` (the tracker output folder with ``metrics.json``).
 
 With a ``capture`` section (``capture.rig``, ``capture.motion``, ``capture.frames``; ``paper_acquire``) it first
@@ -17,7 +17,7 @@ over the occluded views and frames).
 not bad input (a bug), its ``traceback``: a run that raises records its failure in ``out/experiment.json`` (where
 ``out`` can be resolved). A single run then exits with the one ``error: ...`` line and status 1 as before; inside a
 multirun (``suittrack-run sweep=NAME``) the failure is one ``error: ...`` line on stderr and the sweep goes on with
-its other runs. At the end of a sweep :class:`SweepSummary` (a Hydra callback of ``configs/sweep/_common.yaml``)
+its other runs. At the end of a sweep :class:`SweepSummary` (a Hydra callback of ``suittrack/configs/sweep/_common.yaml``)
 prints how many of its runs failed, naming them, and exits with status 1 if any did; ``suittrack-report`` lists the
 failed runs with their reason.
 """

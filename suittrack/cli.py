@@ -329,7 +329,8 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     the first view); with ground truth in the folder also ``<stem>_report.md`` and ``<stem>_report.json``. Every
     file is written under a temporary name and renamed when all are complete, the model last. With
     ``acquire.debias_passes`` (the default) the acquisition's bias correction renders look-alike images of its
-    model (:func:`synth.render.capture_renderer`).
+    model with the factory named by ``acquire.debias_renderer`` (by default the generator's
+    ``synth.render.capture_renderer``, imported now: it needs the ``synth`` extra).
 
     Returns:
         The report's metrics (``{}`` without ground truth), plus ``seconds``.
@@ -353,9 +354,11 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     start = time.perf_counter()
     renderer = None
     if cfg.debias_passes:
-        from synth.render import capture_renderer
+        from suittrack.extras import resolve_object
 
-        renderer = capture_renderer(seq.cameras, images, cfg.debias_blur_px)
+        factory = resolve_object(cfg.debias_renderer, "acquire.debias_renderer", extra="synth",
+                                 hint="or acquire.debias_passes=0 acquires without the bias correction")
+        renderer = factory(seq.cameras, images, cfg.debias_blur_px)
     acq = run_acquire(seq.cameras, images, cfg, progress=progress, renderer=renderer)
     seconds = time.perf_counter() - start
     stem = out.with_suffix("")

@@ -1,6 +1,6 @@
 """Shared plumbing of the Hydra command-line apps (``suittrack-synth``, ``suittrack-track``, ...).
 
-* Config-group choices on the command line (``motion=walk``) are checked against ``configs/<group>/`` before
+* Config-group choices on the command line (``motion=walk``) are checked against ``suittrack/configs/<group>/`` before
   Hydra composes anything, so a typo gives one line naming the choices instead of Hydra's multi-line report.
 * Hydra's own errors (an unknown key, a parse error) become one ``error: ...`` line and exit status 2.
 * Before the task: the values of the command line and the composed config are checked
@@ -23,7 +23,7 @@ from suittrack.errors import SuitTrackError
 
 __all__ = ["CONFIG_DIR", "SELF_CHECKED", "hydra_entry", "fail", "task_checks"]
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 _GROUP_ARG = re.compile(r"^\+?([A-Za-z_][\w]*)=(.*)$")
 SELF_CHECKED = frozenset({"run"})
 """Apps whose task runs :func:`task_checks` itself: ``suittrack-run`` records every failure of a run, a bad value

@@ -1,7 +1,7 @@
 """The ``suittrack-synth`` app: render a grid-suit sequence with ground truth into a dataset folder.
 
 Example: ``suittrack-synth motion=walk rig=ring5 frames=100 out=data/walk``. The config is
-``configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/``, ``render/`` and ``occluders/``
+``suittrack/configs/synth.yaml`` with the groups ``body/``, ``motion/``, ``rig/``, ``render/`` and ``occluders/``
 (``occluders=box occluders.views=[1,3] occluders.fraction=0.2``: an object in front of the suit in those views).
 The body is any spec of :func:`suittrack.body.build.build_body`: ``body=suit`` (the 24-DOF humanoid, the default),
 ``body=rigid_cylinder``, ``body=file body.path=<body.json>`` or a ``type: segments`` tree.

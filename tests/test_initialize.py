@@ -20,7 +20,7 @@ from suittrack.initialize import (InitConfig, _angle_grid, _ChamferFit, _explain
 from suittrack.io.dataset import load_sequence
 
 FAST = {"rounds": 2, "gn_iters": 2}
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "suittrack" / "configs"
 
 
 def _mpjpe_mm(model, pose, joints) -> float:

@@ -66,7 +66,11 @@ class AcquireConfig:
         debias_passes: bias-correction passes (step 5; 0 turns it off; it needs a renderer).
         debias_px: largest distance from a model cross's projection to its rendered detection, pixels.
         debias_blur_px: the capture's optical blur (Gaussian sigma, pixels) given to the renders that
-            :func:`synth.render.capture_renderer` builds for the CLI.
+            the ``debias_renderer`` factory builds for the apps.
+        debias_renderer: dotted path of the factory ``(cameras, images, blur_px) -> Renderer`` that the apps
+            (``suittrack-acquire``, ``suittrack-run``) import when ``debias_passes > 0``
+            (:func:`suittrack.extras.resolve_object`); the default, the generator's textured-suit renderer, needs the
+            ``synth`` extra. :func:`acquire` itself takes the renderer, not this name.
     """
 
     crosses: CrossConfig = field(default_factory=CrossConfig)
@@ -81,6 +85,7 @@ class AcquireConfig:
     debias_passes: int = 2
     debias_px: float = 2.0
     debias_blur_px: float = 0.0
+    debias_renderer: str = "synth.render.capture_renderer"
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any] | None) -> "AcquireConfig":
@@ -101,10 +106,14 @@ class AcquireConfig:
                 kwargs[key] = float(value)
             elif key == "debias_passes":
                 kwargs[key] = int(value)
+            elif key == "debias_renderer":
+                if not isinstance(value, str) or "." not in value.strip(". "):
+                    raise SuitTrackError(f"acquire.debias_renderer: expected a dotted path module.name, got {value!r}")
+                kwargs[key] = value
             else:
                 raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, assoc_px, "
                                      "assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm, assoc_min_cos, debias_passes, "
-                                     "debias_px or debias_blur_px")
+                                     "debias_px, debias_blur_px or debias_renderer")
         if kwargs.get("debias_passes", 0) < 0:
             raise SuitTrackError(f"acquire.debias_passes: expected >= 0, got {kwargs['debias_passes']}")
         if not kwargs.get("debias_px", 1.0) > 0 or not kwargs.get("debias_blur_px", 0.0) >= 0:
@@ -430,7 +439,7 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         cfg: :class:`AcquireConfig`.
         progress: print one line per stage.
         renderer: renders a body model at a pose in every camera, for the bias correction (step 5); ``None``
-            skips it (the CLI passes :func:`synth.render.capture_renderer`).
+            skips it (the apps build it with the factory named by ``cfg.debias_renderer``).
 
     Returns:
         The :class:`Acquisition`.

@@ -5,7 +5,7 @@ The config's ``type`` picks the builder (the generator and ``suittrack-run`` cal
 ``body`` group):
 
 * no ``type`` or ``type: humanoid`` - the 9-segment, 24-DOF suit, :func:`suittrack.body.humanoid.build_humanoid`
-  (the other keys are its overrides; ``configs/body/suit.yaml``).
+  (the other keys are its overrides; ``suittrack/configs/body/suit.yaml``).
 * ``type: rigid_cylinder`` - one grid-printed cylinder whose pose is the 6-DOF root (or a fixed root): ``radius``
   (or ``[rx, ry]``), ``height``, ``rings`` (count) every ``ring_spacing`` metres centred on the height,
   ``meridians`` (count), ``line_width``, ``root_dof``. Local frame: origin at the cylinder's centre, z along

@@ -44,7 +44,7 @@ __all__ = ["SyncConfig", "SyncEstimate", "estimate_offsets", "pair_costs", "silh
 
 @dataclass
 class SyncConfig:
-    """The ``sync`` options of ``suittrack-track`` (``configs/track.yaml``).
+    """The ``sync`` options of ``suittrack-track`` (``suittrack/configs/track.yaml``).
 
     Attributes:
         offsets: camera name -> integer frame offset (module docstring); cameras not named have 0.

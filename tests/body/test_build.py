@@ -17,7 +17,7 @@ from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import CONFIG_DIR
 
 # sha256 of the body.json that main's generator (commit 02a19e1, before the body builder) writes for
-# configs/body/suit.yaml and configs/body/subject2.yaml
+# suittrack/configs/body/suit.yaml and suittrack/configs/body/subject2.yaml
 _SUIT_SHA = "fcecafe47eb958383e44f13375dcf1fef76f6825597d95f72965eff6dd67718f"
 _SUBJECT2_SHA = "920f5ec973845709ea6f9adc5b7a6e4dfa36ca9948e995e257ef4e0fed2f14bb"
 

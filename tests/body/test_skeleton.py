@@ -10,7 +10,7 @@ from suittrack.body.humanoid import JOINT_NAMES
 from suittrack.body.skeleton import transform_local_points
 from suittrack.errors import SuitTrackError
 
-# default dimensions (configs/body/suit.yaml): hips +-0.09, thigh 0.43, shank 0.42, torso 0.52,
+# default dimensions (suittrack/configs/body/suit.yaml): hips +-0.09, thigh 0.43, shank 0.42, torso 0.52,
 # shoulders at (0, +-0.20, 0.47), upper arm 0.29, forearm 0.26
 REST = {
     "pelvis": (0, 0, 0), "neck": (0, 0, 0.52), "hip_l": (0, 0.09, 0), "hip_r": (0, -0.09, 0),

@@ -1,4 +1,4 @@
-"""The ablation sweeps (configs/sweep/*.yaml) compose, each swept value composes, and the launchers resolve;
+"""The ablation sweeps (suittrack/configs/sweep/*.yaml) compose, each swept value composes, and the launchers resolve;
 submitit's local executor runs one trivial Hydra job."""
 
 from __future__ import annotations

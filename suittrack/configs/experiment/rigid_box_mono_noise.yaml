@@ -1,5 +1,5 @@
 # @package _global_
-# rigid_box_mono (configs/experiment/rigid_box_mono.yaml) with Gaussian image noise, sigma 8 grey levels.
+# rigid_box_mono (suittrack/configs/experiment/rigid_box_mono.yaml) with Gaussian image noise, sigma 8 grey levels.
 defaults:
   - override /body: rigid_box
   - override /motion: rigid

@@ -16,3 +16,5 @@ assoc_mm: [25.0, 12.0, 8.0, 8.0]
 debias_passes: 2      # bias correction by synthesis (render the model, detect, subtract each cross's bias); 0: off
 debias_px: 2.0        # a rendered detection within this of its model cross's projection gives that cross's bias
 debias_blur_px: 0.0   # the capture's optical blur (Gaussian sigma, px), given to those renders
+debias_renderer: synth.render.capture_renderer   # the renders' factory (cameras, images, blur_px) -> renderer, imported
+                      # when debias_passes > 0; this one is the generator's and needs pip install 'suittrack[synth]'

@@ -1,5 +1,5 @@
 # @package _global_
-# Shared by every configs/sweep/*.yaml (not a sweep itself): a Hydra multirun of suittrack-run with the joblib
+# Shared by every suittrack/configs/sweep/*.yaml (not a sweep itself): a Hydra multirun of suittrack-run with the joblib
 # launcher, short sequences, no video, each run under experiments/results/<name>/runs/<override_dirname>.
 # Full length: suittrack-run sweep=views frames=100 name=views_full  (then suittrack-report sweep=experiments/results/views_full)
 defaults:

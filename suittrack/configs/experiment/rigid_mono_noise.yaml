@@ -1,5 +1,5 @@
 # @package _global_
-# rigid_mono (configs/experiment/rigid_mono.yaml) with Gaussian image noise, sigma 8 grey levels.
+# rigid_mono (suittrack/configs/experiment/rigid_mono.yaml) with Gaussian image noise, sigma 8 grey levels.
 defaults:
   - override /body: rigid_cylinder
   - override /motion: rigid

@@ -9,7 +9,7 @@ defaults:
   - acquire: default
   - _self_
   - experiment: null   # after _self_: an experiment overrides everything above
-  - sweep: null        # an ablation sweep (configs/sweep/NAME.yaml: a multirun), after the experiment it varies
+  - sweep: null        # an ablation sweep (suittrack/configs/sweep/NAME.yaml: a multirun), after the experiment it varies
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
 
