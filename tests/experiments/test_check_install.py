@@ -20,4 +20,5 @@ def test_non_editable_install_without_extras_tracks_a_capture():
     assert any(line.startswith("pip list:") and "none of pyopengl" in line for line in lines), lines
     assert any(line.startswith("suittrack:") and "site-packages" in line for line in lines), lines
     assert sum("pip install 'suittrack[synth]'" in line for line in lines) == 2, lines
-    assert lines[-1] == "joints of the two installs differ by at most 0.00e+00 mm", lines
+    last = lines[-1]  # bit-identical on the same versions; the fresh venv may resolve newer numpy, OpenCV, ...
+    assert last.startswith("joints of the two installs differ by at most ") and float(last.split()[-2]) < 0.01, lines
