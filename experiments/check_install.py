@@ -76,7 +76,8 @@ def run(cmd: list[str | os.PathLike], cwd: Path, timeout: float = 1800, isolated
         ) -> subprocess.CompletedProcess:
     """Run ``cmd``, output captured; ``isolated``: without ``PYTHONPATH`` (so without this checkout)."""
     env = {k: v for k, v in os.environ.items() if not (isolated and k == "PYTHONPATH")}
-    return subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([str(c) for c in cmd], check=False, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
 
 
 def checked(r: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:

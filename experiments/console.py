@@ -4,7 +4,7 @@ before importing :mod:`experiments.run`, so a tracking-only install gets one ``e
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from suittrack.extras import console_main
 

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["EXTRAS", "MissingExtraError", "missing_modules", "require_extra", "resolve_object", "console_main"]
+__all__ = ["EXTRAS", "MissingExtraError", "console_main", "install_hint", "missing_modules", "require_extra",
+           "resolve_object"]
 
 EXTRAS: dict[str, tuple[str, ...]] = {
     "synth": ("trimesh", "pyrender", "OpenGL"),

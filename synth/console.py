@@ -3,7 +3,7 @@ the generator, so a tracking-only install gets one ``error:`` line naming ``pip 
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from suittrack.extras import console_main
 

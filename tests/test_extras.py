@@ -29,8 +29,8 @@ sys.meta_path.insert(0, _Hide())
 
 def run_hidden(code: str, cwd) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter in which the ``synth`` and ``motions`` extras are not installed."""
-    return subprocess.run([sys.executable, "-c", HIDE + textwrap.dedent(code)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run([sys.executable, "-c", HIDE + textwrap.dedent(code)], check=False,
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def one_error_line(r: subprocess.CompletedProcess) -> str:
