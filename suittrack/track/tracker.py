@@ -39,7 +39,9 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
+from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
 from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.compiled.rounds import rounds_cpu
 from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
 from suittrack.edges.preprocess import body_rois, edge_maps
@@ -172,7 +174,8 @@ class Tracker:
         Returns:
             The frame's :class:`~suittrack.track.types.FrameResult`.
         """
-        with _threads(self.cfg.threads), compiled.use(self.cfg.kernels):
+        c = self.cfg
+        with _threads(c.threads), compiled.backend.threads(c.kernel_threads), compiled.use(c.kernels):
             return self._step(state, images, valid)
 
     def _step(
@@ -266,6 +269,11 @@ class Tracker:
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
         size = (self.width, self.height)
+        if maps.grey is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
+            pose, stats, candidates = rounds_cpu(sk, table, c, size, pose, predicted, state.pose, valid, table.bank,
+                                                 maps.fine, state.maps, self.mask_threshold, VISIBILITY_EPS,
+                                                 CULL_MARGIN)
+            return pose, None if stats is None else RoundStats(*stats), candidates
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
@@ -385,7 +393,8 @@ class Tracker:
 
 @contextlib.contextmanager
 def _threads(count: int) -> Iterator[None]:
-    """torch's and OpenCV's intra-op threads set to ``count`` (0: unchanged) for one step, then restored."""
+    """torch's, OpenCV's and the compiled kernels' threads set to ``count`` (0: unchanged) for one step, then
+    restored."""
     if count <= 0:
         yield
         return
