@@ -14,7 +14,7 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
 
-LENS = [-0.02, 0.003, -0.0005, 0.00003]  # configs/rig/ring5_fisheye.yaml
+LENS = [-0.02, 0.003, -0.0005, 0.00003]  # suittrack/configs/rig/ring5_fisheye.yaml
 
 
 def _rig(n: int = 3, fisheye=None, dtype=torch.float64) -> Cameras:

@@ -13,7 +13,7 @@ from synth.motion import walk
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 
-LENS = [-0.02, 0.003, -0.0005, 0.00003]  # configs/rig/ring5_fisheye.yaml
+LENS = [-0.02, 0.003, -0.0005, 0.00003]  # suittrack/configs/rig/ring5_fisheye.yaml
 
 
 def _rig(n: int = 2, size=(640, 480)) -> Cameras:
