@@ -1,6 +1,6 @@
 """How well the tracker's per-segment status flags segments that are off, against the ground truth.
 
-    python -m experiments.segment_flags DATA [DATA ...] [--tracker '{"coarse_angle_deg": 30}']
+    python -m experiments.segment_flags DATA [DATA ...] [--tracker '{"coarse": {"angle_deg": 30}}']
 
 Tracks each dataset folder from its true first pose (no recovery) and, per segment and frame, compares the status
 with the segment's error: the mean distance of its grid points (the tracker's curve samples) from where the true pose

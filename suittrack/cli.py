@@ -4,8 +4,8 @@ output folder as BVH, TRC, C3D, CSV, OpenSim marker set or calibration TOML, gap
 :mod:`suittrack.io.export`) and ``suittrack-view`` (a tracker
 output folder in the rerun viewer or an ``.rrd`` file, :mod:`suittrack.io.viewer`; needs ``suittrack[viewer]``).
 
-    suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edge_mode=binary|grey]
-                    [tracker.orientations=K] [tracker.search_range=J] [device=cpu|cuda] [video=false]
+    suittrack-track data=DIR out=DIR [model=gt|<body.json>] [init=gt|<npz>] [tracker.edges.mode=binary|grey]
+                    [tracker.edges.orientations=K] [tracker.search.range=J] [device=cpu|cuda] [video=false]
                     [frames=N|[start,stop]] [fps=HZ] [+sync.offsets.<cam>=N ...] [sync.estimate=true]
     suittrack-export run=DIR [format=bvh|trc|c3d|csv|markerset|toml|[bvh,trc,...]] [out=FILE|DIR] [data=DIR]
                      [model=<body.json>] [bvh_units=m|cm] [c3d_units=mm|m] [fill_gaps_max_frames=N]
@@ -267,7 +267,7 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             plot_angle_errors(metrics, tmp / "angle_errors.png", title=f"{seq.path.name}: joint-angle RMSE")
         metrics["ground_truth"] = ground_truth
         metrics["tracker_fps"] = fps
-        metrics["tracker_config"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(trk.cfg).items()}
+        metrics["tracker_config"] = trk.cfg.to_dict()
         metrics["input_problems"] = [p.as_dict() for p in problems]
         metrics["frames_without_views"] = [int(t) for t in np.flatnonzero(~views_used.any(1))]
         metrics["segment_status"] = _segment_counts(body, rows.segment_status[0].cpu().numpy())

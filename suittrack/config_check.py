@@ -85,10 +85,10 @@ RULES: dict[str, tuple[frozenset[str], Callable[[Any], str | None]]] = {
     "rig.fy": (frozenset({"synth", "run"}), _number(gt=0, nullable=True)),
     "rig.image_size": (frozenset({"synth", "run"}), _image_size),
     "render.texel_mm": (frozenset({"synth", "run"}), _number(gt=0)),
-    "tracker.search_range": (frozenset({"track", "run"}), _integer(1)),
-    "tracker.orientations": (frozenset({"track", "run"}), _integer(1)),
-    "tracker.rounds": (frozenset({"track", "run"}), _integer(1)),
-    "tracker.gn_iters": (frozenset({"track", "run"}), _integer(1)),
+    "tracker.search.range": (frozenset({"track", "run"}), _integer(1)),
+    "tracker.edges.orientations": (frozenset({"track", "run"}), _integer(1)),
+    "tracker.solve.rounds": (frozenset({"track", "run"}), _integer(1)),
+    "tracker.solve.gn_iters": (frozenset({"track", "run"}), _integer(1)),
 }
 """``key: (the configs it applies to, check)``: a check returns ``None`` or what was expected."""
 
@@ -165,18 +165,24 @@ def check_overrides(overrides: list[str], defaults: DictConfig, choices: Mapping
     """
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
+    from suittrack.track.config import former_option
+
     for override in OverridesParser.create().parse_overrides(overrides):
         key = override.key_or_group
         if key.startswith("hydra") or key in choices or override.is_delete():
             continue
         if override.is_add() or override.is_force_add():
             if (override.is_add() or _select(defaults, key) is _MISSING) and not _addable(defaults, key):
+                if former_option(key):
+                    raise SuitTrackError(former_option(key))
                 raise SuitTrackError(f"{override.input_line}: {key} is not an option of {command}; options cannot be "
                                      f"added with + (check the spelling; {command} --cfg job lists every option)")
             continue
         default = _select(defaults, key)
         if default is _MISSING:
             continue
+        if isinstance(default, dict) and former_option(key):  # tracker.outlines=true: a section now
+            raise SuitTrackError(former_option(key))
         why = _type_error(key, default, _plain(override.value()))
         if why:
             raise SuitTrackError(f"{override.input_line}: {why} (the default is {_show(default)})")

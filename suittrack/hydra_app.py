@@ -55,8 +55,12 @@ def _check_group_choices(argv: list[str]) -> None:
 
 def _hydra_error_line(exc: BaseException, command: str) -> str:
     """One line for an error of Hydra's own (an unknown key, a parse error, a missing config, a bad append)."""
+    from suittrack.track.config import former_option  # the tracker's renamed options (imports torch: here only)
+
     text = str(exc)
     unknown = _UNKNOWN_KEY.match(text)
+    if unknown and former_option(unknown.group(1)):
+        return former_option(unknown.group(1))  # type: ignore[return-value]
     if unknown:
         return f"{unknown.group(1)}: unknown option of {command} (check the spelling; {command} --cfg job lists every option)"
     append = _APPEND_EXISTING.search(text)

@@ -68,11 +68,12 @@ class InitConfig:
         keep: best global fits refined limb by limb; the best of them and its turn by 180 degrees go on to the
             grid.
         limb_grid_deg: spacing of the grid of each limb's two widest-ranging angles, degrees.
-        wide: tracker options of the first refinement passes (a wide exhaustive search); wide_passes: how many.
+        wide: tracker options of the first refinement passes (a wide exhaustive search), nested as the ``tracker``
+            section (``{coarse: {angle_deg: 24.0}}``); wide_passes: how many.
         passes: further passes with the tracker's own options.
         explain_px: a detected cross within this many pixels of a model cross is explained by the pose; the
             candidate that explains the most wins.
-        prior_weight: the tracker's pull towards the start in these passes (its ``prior_weight``; the start is
+        prior_weight: the tracker's pull towards the start in these passes (its ``solve.prior_weight``; the start is
             only a fit to the hull, so it pulls little).
         limb_rounds: rounds of the limb search on the grid (step 4; 0: none); limb_hypotheses: hypotheses kept
             per limb grid; limb_min_gain: a round must explain this fraction more crosses, or the search stops.
@@ -89,8 +90,8 @@ class InitConfig:
     iters: int = 20
     keep: int = 2
     limb_grid_deg: float = 20.0
-    wide: dict[str, Any] = field(default_factory=lambda: {"coarse_translation_m": 0.1, "coarse_translation_step_m": 0.01,
-                                                          "coarse_angle_deg": 24.0, "coarse_angle_step_deg": 3.0})
+    wide: dict[str, Any] = field(default_factory=lambda: {"coarse": {"translation_m": 0.1, "translation_step_m": 0.01,
+                                                                     "angle_deg": 24.0, "angle_step_deg": 3.0}})
     wide_passes: int = 1
     passes: int = 2
     prior_weight: float = 5.0
@@ -111,7 +112,7 @@ class InitConfig:
             if key in doc:
                 doc[key] = tuple(float(x) for x in doc[key])
         if "wide" in doc:
-            doc["wide"] = dict(doc["wide"] or {})
+            doc["wide"] = {k: dict(v) if isinstance(v, Mapping) else v for k, v in dict(doc["wide"] or {}).items()}
         return cls(**doc)
 
 
@@ -441,14 +442,14 @@ def _limb_hypotheses(model: BodyModel, fitter: _ChamferFit, pose: torch.Tensor, 
 
 
 def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray, poses: torch.Tensor,
-            base: dict[str, Any], cfg: InitConfig, wide_passes: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+            base: TrackerConfig, cfg: InitConfig, wide_passes: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The tracker's passes on one frame from each of ``poses (H, D)``: ``wide_passes`` with ``cfg.wide``, then
     ``cfg.passes`` with ``base``; returns the poses ``(H, D)`` float32 and the last step's output."""
     cand = poses.float()
     frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
     mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
     for k in range(wide_passes + cfg.passes):
-        trk = Tracker(model, cameras, TrackerConfig.from_dict({**base, **cfg.wide} if k < wide_passes else base))
+        trk = Tracker(model, cameras, base.updated(cfg.wide) if k < wide_passes else base)
         out = trk.step(trk.init_state(cand), frame, valid=mask)
         cand = out.pose
     return cand, out
@@ -456,7 +457,7 @@ def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.nd
 
 def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray,
                  detections: list[np.ndarray], cloud: np.ndarray, pose: torch.Tensor, score: int,
-                 stats: dict[str, float], base: dict[str, Any], cfg: InitConfig) -> dict[str, Any]:
+                 stats: dict[str, float], base: TrackerConfig, cfg: InitConfig) -> dict[str, Any]:
     """Step 4 from ``pose (D,)`` (which explains ``score`` crosses, with the tracker's ``stats``): rounds of
     :func:`_limb_hypotheses` through the tracker while the best of them explains ``limb_min_gain`` more.
     Returns ``pose``, ``score``, ``stats`` of the result and ``explained``, the counts of every hypothesis."""
@@ -483,7 +484,8 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
 
     Args:
         model: the body model; cameras: the rig (``V`` views); images: ``V`` grey ``(H, W)`` uint8.
-        cfg: :class:`InitConfig`; tracker: the tracker options (``TrackerConfig`` fields) of the refinement.
+        cfg: :class:`InitConfig`; tracker: the tracker options of the refinement (the nested ``tracker`` mapping
+            of :meth:`TrackerConfig.from_dict`).
         valid: ``(V,)`` bool, the usable views (default all).
 
     Returns:
@@ -506,7 +508,7 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
     detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
-    base = {**dict(tracker or {}), "prior": "none", "prior_weight": cfg.prior_weight}
+    base = TrackerConfig.from_dict(tracker).updated({"solve": {"prior": "none", "prior_weight": cfg.prior_weight}})
     cand, out = _refine(model, cameras, images, valid, torch.stack([best, _turned(model, best)]), base, cfg,
                         cfg.wide_passes)
     explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)

@@ -226,7 +226,7 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
         monkeypatch.setattr(Tracker, "step", step_then_boom)
     else:  # after poses.npz and the first plots are written into the temporary folder
         monkeypatch.setattr(suittrack.eval.plots, "plot_angle_errors", lambda *a, **k: calls.append(1) or boom())
-    fast = {"coarse_search": False, "rounds": 1, "gn_iters": 1}
+    fast = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 1}}
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False)

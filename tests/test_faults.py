@@ -208,7 +208,7 @@ def test_bad_values_name_the_key(tmp_path, synth_main, monkeypatch, capsys, arg,
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("arg", ["tracker.search_range=abc", "tracker.search_range=0", "max_recoveries=1.5"])
+@pytest.mark.parametrize("arg", ["tracker.search.range=abc", "tracker.search.range=0", "max_recoveries=1.5"])
 def test_bad_tracker_values_name_the_key(tmp_path, tiny_dataset, track_main, monkeypatch, capsys, arg):
     code, err = run_app(track_main, [f"data={tiny_dataset}", f"out={tmp_path / 'o'}", arg], monkeypatch, capsys)
     assert_one_error(code, err, arg.split("=")[0], "expected an integer", status=1)

@@ -18,8 +18,9 @@ from suittrack.initialize import (InitConfig, _angle_grid, _ChamferFit, _explain
                                   _refine, _search_dofs, _surface_samples, _turned, auto_init, fit_chain_to_points,
                                   visual_hull)
 from suittrack.io.dataset import load_sequence
+from suittrack.track.config import SolveConfig, TrackerConfig
 
-FAST = {"rounds": 2, "gn_iters": 2}
+FAST = {"solve": {"rounds": 2, "gn_iters": 2}}
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
@@ -118,7 +119,7 @@ def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
     wrong = torch.as_tensor(seq.gt["pose"][2], dtype=torch.float64).clone()
     wrong[idx["shoulder_r_flex"]] += 1.4
     wrong[idx["elbow_r_flex"]] += 1.0
-    base = {"prior": "none", "prior_weight": cfg.prior_weight}
+    base = TrackerConfig(solve=SolveConfig(prior="none", prior_weight=cfg.prior_weight))
     cand, out = _refine(seq.body, seq.cameras, images, valid, wrong[None], base, cfg, 0)
     arm = [sk.point_names.index(n) for n in ("elbow_r", "wrist_r")]
     truth = seq.gt["joints"][2][arm]

@@ -10,7 +10,7 @@ from suittrack.io.dataset import load_sequence
 from suittrack.sequence import Recovery, track_sequence
 from suittrack.track import STATUS_LOST, STATUS_OK, Tracker
 
-FAST = {"coarse_search": False, "rounds": 1, "gn_iters": 2}
+FAST = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 2}}
 
 
 def _frames(seq, noise_at=None):

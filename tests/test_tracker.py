@@ -24,7 +24,7 @@ def test_one_frame_from_truth_and_from_a_perturbed_pose(seq, mode):
     t = 2
     gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
     images = torch.from_numpy(seq.read_frame(t))[None]
-    trk = Tracker(seq.body, seq.cameras, {"edge_mode": mode})
+    trk = Tracker(seq.body, seq.cameras, {"edges": {"mode": mode}})
     out = trk.step(trk.init_state(gt), images)
     assert _mpjpe_mm(seq, out.pose[0], t) < 5.0
     assert out.status.item() == 0 and out.good_fraction.item() > 0.6 and out.sites.item() > 500
@@ -62,8 +62,8 @@ def test_bad_input(seq):
         trk.step(state, torch.zeros(1, 5, 240, 320, dtype=torch.uint8))
     with pytest.raises(SuitTrackError, match="unknown option"):
         TrackerConfig.from_dict({"serch_range": 3})
-    with pytest.raises(SuitTrackError, match="tracker.site_choice: expected 'strongest' or 'nearest'"):
-        TrackerConfig.from_dict({"site_choice": "best"})
+    with pytest.raises(SuitTrackError, match="tracker.search.choice: expected 'strongest' or 'nearest'"):
+        TrackerConfig.from_dict({"search": {"choice": "best"}})
 
 
 def test_all_valid_mask_is_bit_for_bit_the_unmasked_step(seq):
@@ -102,7 +102,7 @@ def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
     t = 2
     gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)
     images = torch.from_numpy(seq.read_frame(t))
-    trk = Tracker(seq.body, seq.cameras, {"prior": "none"})
+    trk = Tracker(seq.body, seq.cameras, {"solve": {"prior": "none"}})
     start = gt.clone()
     start[0] += 0.01  # off the truth: with no view the step must not pull it back
     out = trk.step(trk.init_state(torch.stack([gt, start])), torch.stack([images, images]),
@@ -147,7 +147,7 @@ def test_a_limb_off_its_lines_is_flagged_on_its_own(seq):
     images = torch.from_numpy(seq.read_frame(t))[None]
     gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
     names = [s.name for s in seq.body.skeleton.segments]
-    trk = Tracker(seq.body, seq.cameras, {"coarse_search": False, "prior_weight": 1e6})  # the knee cannot move back
+    trk = Tracker(seq.body, seq.cameras, {"coarse": {"enabled": False}, "solve": {"prior_weight": 1e6}})  # the knee cannot move back
     ok = trk.step(trk.init_state(gt), images)
     assert (ok.segment_status == SEGMENT_OK).all() and ok.segment_status.shape == (1, len(names))
     bent = gt.clone()

@@ -7,7 +7,7 @@ import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import evaluate
-from suittrack.track import Tracker
+from suittrack.track import Tracker, TrackerConfig
 from tests.conftest import rigid_mono_clip
 
 
@@ -49,14 +49,13 @@ def test_the_grid_ends_tell_one_ring_from_the_next(box):
 
 def test_sites_keep_off_the_vertical_edges(box):
     seq, _, cfg = box
-    from suittrack.track import TrackerConfig
     from suittrack.track.sites import curve_samples
 
     shape, lw = seq.body.suit.segments[0].shape, seq.body.suit.segments[0].grid.line_width
     s = curve_samples(seq.body.suit, TrackerConfig.from_dict(cfg))
     d = shape.crease_distance(s["local"][:, 2], s["phi"])
     assert d.min() >= 1.5 * lw - 1e-9
-    wide = curve_samples(seq.body.suit, TrackerConfig.from_dict({**cfg, "crease_margin": 0.0}))
+    wide = curve_samples(seq.body.suit, TrackerConfig.from_dict(cfg).updated({"sites": {"crease_margin": 0.0}}))
     assert len(wide["local"]) > len(s["local"])  # the rings' samples next to the corners are back
 
 
@@ -66,7 +65,7 @@ def test_outlines_and_acquisition_refuse_a_box(box):
 
     seq, _, cfg = box
     with pytest.raises(SuitTrackError, match=r"tracker.outlines: .*cylinder segments only.*\['box'\]"):
-        Tracker(seq.body, seq.cameras, {**cfg, "outlines": True})
+        Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"outlines": {"enabled": True}}))
     with pytest.raises(SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"):
         acquire_folder(seq.path, seq.path.parent / "model.json", progress=False)
     with pytest.raises(SuitTrackError, match=r"evaluate_acquisition: the acquisition fits tapered cylinders.*\['box'\]"):

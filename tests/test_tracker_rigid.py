@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from suittrack.eval.metrics import evaluate
-from suittrack.track import Tracker
+from suittrack.track import Tracker, TrackerConfig
 from tests.conftest import rigid_mono_clip
 
 
@@ -43,6 +43,6 @@ def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
     frames = images[:, :3]
     res = Tracker(seq.body, seq.cameras, cfg).track(frames, start)
     assert abs(float(res.pose[0, -1, 2]) - seq.gt["pose"][2, 2]) < 0.003
-    slipped = Tracker(seq.body, seq.cameras, {**cfg, "coarse_vertical_m": 0.03}).track(frames, start)
+    slipped = Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"coarse": {"vertical_m": 0.03}})).track(frames, start)
     assert abs(float(slipped.pose[0, -1, 2]) - seq.gt["pose"][2, 2] - 0.05) < 0.005
     assert int(slipped.status[0].sum()) == 0   # not lost: a slip by one period leaves no residual

@@ -15,6 +15,7 @@ motion:
 # height by up to 49 mm (heel strikes): the coarse search is widened to +-30 degrees (3-degree steps) and +-4 cm
 # (measured: 4.55 mm, 0 lost; with the default +-12 degrees / 3 cm, 184 mm from frame 1 on).
 tracker:
-  coarse_angle_deg: 30.0
-  coarse_angle_step_deg: 3.0
-  coarse_vertical_m: 0.04
+  coarse:
+    angle_deg: 30.0
+    angle_step_deg: 3.0
+    vertical_m: 0.04

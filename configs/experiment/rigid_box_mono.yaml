@@ -15,7 +15,10 @@ fps: 30
 motion:
   start_rotation_deg: [0.0, 0.0, 25.0]
 tracker:
-  edge_mode: grey          # the grey ridge masks, as rigid_mono
-  site_choice: nearest     # the response peak nearest to the prediction
-  coarse_vertical_m: 0.06  # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
+  edges:
+    mode: grey             # the grey ridge masks, as rigid_mono
+  search:
+    choice: nearest        # the response peak nearest to the prediction
+  coarse:
+    vertical_m: 0.06       # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
                            # ring off the box, so the score tells the rings apart

@@ -13,6 +13,9 @@ motion:
 render:
   noise_sigma: 8.0
 tracker:
-  edge_mode: grey
-  site_choice: nearest
-  coarse_vertical_m: 0.06
+  edges:
+    mode: grey
+  search:
+    choice: nearest
+  coarse:
+    vertical_m: 0.06

@@ -10,7 +10,11 @@ name: rigid_mono
 frames: 100
 fps: 30
 tracker:
-  edge_mode: grey          # the grey ridge masks: Zhang-Suen skeletons of these 2.4 px lines sit ~0.5 px off centre
-  site_choice: nearest     # the response peak nearest to the prediction: a search reaching the next ring stays on its own
-  coarse_vertical_m: 0.06  # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
+  edges:
+    mode: grey             # the grey ridge masks: Zhang-Suen skeletons of these 2.4 px lines sit ~0.5 px off centre
+  search:
+    choice: nearest        # the response peak nearest to the prediction: a search reaching the next ring stays on
+                           # its own
+  coarse:
+    vertical_m: 0.06       # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
                            # ring off the cylinder, so the score tells the rings apart (+-3 cm stays one ring off)

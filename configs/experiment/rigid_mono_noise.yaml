@@ -11,7 +11,10 @@ fps: 30
 render:
   noise_sigma: 8.0
 tracker:
-  edge_mode: grey
-  site_choice: nearest
-  coarse_vertical_m: 0.06  # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
+  edges:
+    mode: grey
+  search:
+    choice: nearest
+  coarse:
+    vertical_m: 0.06       # the height search spans more than a ring (5 cm): a shift by one ring moves the grid's end
                            # ring off the cylinder, so the score tells the rings apart (+-3 cm stays one ring off)

@@ -9,4 +9,4 @@ name: edge_mode
 hydra:
   sweeper:
     params:
-      tracker.edge_mode: binary,grey
+      tracker.edges.mode: binary,grey

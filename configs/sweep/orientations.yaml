@@ -9,4 +9,4 @@ name: orientations
 hydra:
   sweeper:
     params:
-      tracker.orientations: 72,180
+      tracker.edges.orientations: 72,180

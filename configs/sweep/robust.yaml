@@ -9,4 +9,4 @@ name: robust
 hydra:
   sweeper:
     params:
-      tracker.robust: true,false
+      tracker.solve.robust: true,false

@@ -9,4 +9,4 @@ name: search_range
 hydra:
   sweeper:
     params:
-      tracker.search_range: 2,4,6,8,10
+      tracker.search.range: 2,4,6,8,10

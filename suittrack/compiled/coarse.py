@@ -236,11 +236,11 @@ def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, las
     scoring = (i(sites.v), i(sites.image), i(kernels), f(table.cams._packed()), maps.flat.detach().numpy(), dims)
     lim = skeleton.limits
     last = pose[:, 2] if last_height is None else last_height
-    a, st = math.radians(cfg.coarse_angle_deg), math.radians(cfg.coarse_angle_step_deg)
+    a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
     out = _search(
         f(pose), f(last), chain_arrays(skeleton), i(sites.b), i(sites.seg), f(sites.local), i(table.dof_mask),
         i(down), np.concatenate([w.cpu().numpy() for w in waves] + [np.zeros(0, np.int64)]), np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
-        np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), float(cfg.coarse_vertical_m),
-        float(cfg.coarse_translation_m), float(cfg.coarse_translation_step_m), np.arange(-a, a + 1e-9, st), scoring,
+        np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), float(cfg.coarse.vertical_m),
+        float(cfg.coarse.translation_m), float(cfg.coarse.translation_step_m), np.arange(-a, a + 1e-9, st), scoring,
     )
     return torch.from_numpy(out).to(pose.dtype)

@@ -105,13 +105,13 @@ def gauss_newton_cpu(skeleton, table, pose: torch.Tensor, m, predicted: torch.Te
     """
     f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
     i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    prior_w = np.full(skeleton.num_dofs, float(cfg.prior_weight))
+    prior_w = np.full(skeleton.num_dofs, float(cfg.solve.prior_weight))
     prior_w[: skeleton.root_dof] = 0.0
     lim = skeleton.limits
     out = _gauss_newton(
-        f(pose), f(predicted), int(cfg.gn_iters), chain_arrays(skeleton), np.ascontiguousarray(lim[:, 0]),
+        f(pose), f(predicted), int(cfg.solve.gn_iters), chain_arrays(skeleton), np.ascontiguousarray(lim[:, 0]),
         np.ascontiguousarray(lim[:, 1]), i(m.b), i(m.v), i(m.seg), f(m.local), f(m.normal), f(m.target),
-        f(table.cams._packed()), i(table.dof_mask), prior_w, float(cfg.damping), float(cfg.ridge),
-        float(cfg.max_step_rad), float(cfg.min_sigma_px), bool(cfg.robust),
+        f(table.cams._packed()), i(table.dof_mask), prior_w, float(cfg.solve.damping), float(cfg.solve.ridge),
+        float(cfg.solve.max_step_rad), float(cfg.solve.min_sigma_px), bool(cfg.solve.robust),
     )
     return torch.from_numpy(out).to(pose.dtype)

@@ -150,16 +150,18 @@ def rounds_cpu(skeleton, table, cfg, size: tuple[int, int], pose: torch.Tensor, 
     dims = lambda m: (m.height + 2 * m.pad, m.width + 2 * m.pad, m.pad, m.width, m.height)  # noqa: E731
     flat = maps.flat.detach().numpy()
     prev = (flat[:0], dims(maps)) if prev_maps is None else (prev_maps.flat.detach().numpy(), dims(prev_maps))
-    prior_w = np.full(skeleton.num_dofs, float(cfg.prior_weight))
+    prior_w = np.full(skeleton.num_dofs, float(cfg.solve.prior_weight))
     prior_w[: skeleton.root_dof] = 0.0
-    gn = (int(cfg.rounds), int(cfg.gn_iters), prior_w, float(cfg.damping), float(cfg.ridge), float(cfg.max_step_rad),
-          float(cfg.min_sigma_px), bool(cfg.robust))
+    s = cfg.solve
+    gn = (int(s.rounds), int(s.gn_iters), prior_w, float(s.damping), float(s.ridge), float(s.max_step_rad),
+          float(s.min_sigma_px), bool(s.robust))
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
     out, matched, stats, candidates = _rounds(
         f(pose), f(predicted), f(prev_pose), ok, chain_arrays(skeleton), select_args(table, cfg, size, eps, cull),
         select_buffers(table, B), np.ascontiguousarray(bank.detach().numpy()), (flat, dims(maps)), prev,
-        (int(cfg.search_range), float(threshold), float(cfg.mu[0]), float(cfg.mu[1]), cfg.site_choice == "nearest"),
+        (int(cfg.search.range), float(threshold), float(cfg.search.mu[0]), float(cfg.search.mu[1]),
+         cfg.search.choice == "nearest"),
         gn, (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
         np.ascontiguousarray(table.dof_mask.cpu().numpy()),
     )

@@ -135,10 +135,10 @@ def select_args(table, cfg, size: tuple[int, int], eps: float, cull: float) -> t
     t = _arrays(table)
     return (
         t["local"], t["normal"], t["tangent"], t["neighbours"], t["segment"], t["curve_start"], t["packed"],
-        t["centers"], float(cfg.site_step_px), float(cfg.search_range + cfg.mask_size), float(size[0]),
-        float(size[1]), float(cfg.spacing_fraction), int(cfg.search_range), float(cfg.min_spacing_px),
-        int(cfg.orientations), float(cfg.min_cos), float(eps), t["piece_segment"], t["piece_h"], t["piece_coef"],
-        t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
+        t["centers"], float(cfg.sites.step_px), float(cfg.search.range + cfg.edges.mask_size), float(size[0]),
+        float(size[1]), float(cfg.sites.spacing_fraction), int(cfg.search.range), float(cfg.sites.min_spacing_px),
+        int(cfg.edges.orientations), float(cfg.sites.min_cos), float(eps), t["piece_segment"], t["piece_h"],
+        t["piece_coef"], t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
     )
 
 

@@ -56,7 +56,7 @@ def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary
     if orientations < 1 or size < 3 or size % 2 == 0:
         raise SuitTrackError(f"kernel bank: expected orientations >= 1 and an odd size >= 3, got {orientations}, {size}")
     if mode not in ("binary", "grey"):
-        raise SuitTrackError(f"tracker.edge_mode: expected 'binary' or 'grey', got {mode!r}")
+        raise SuitTrackError(f"tracker.edges.mode: expected 'binary' or 'grey', got {mode!r}")
     r = size // 2
     signed, along = _tap_geometry(orientations, size)
     d = signed.abs()

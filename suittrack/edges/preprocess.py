@@ -66,7 +66,7 @@ def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", thresh
         ``(*, H + 2 pad, W + 2 pad)`` float32 maps, 0 outside the boxes.
     """
     if mode not in ("binary", "grey"):
-        raise SuitTrackError(f"tracker.edge_mode: expected 'binary' or 'grey', got {mode!r}")
+        raise SuitTrackError(f"tracker.edges.mode: expected 'binary' or 'grey', got {mode!r}")
     images = np.asarray(images)
     if images.dtype != np.uint8:
         raise SuitTrackError(f"edge_maps: expected uint8 images, got {images.dtype}")

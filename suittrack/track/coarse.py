@@ -1,6 +1,7 @@
 """The coarse search: exhaustive multi-view template search around the prediction, before the fine rounds.
 
-First the root's height (on a line from the last frame's height to the predicted one, ``+-coarse_vertical_m``), then
+First the root's height (on a line from the last frame's height to the predicted one, ``+-tracker.coarse.vertical_m``),
+then
 the root translation on a horizontal grid, then the yaw about the vertical and every joint angle in chain order;
 each coordinate keeps the hypothesis whose summed grey ridge-mask response of the sites it moves, at their exact
 projections in all usable views, is largest. A shift of one grid period fits one view but not the others, so the
@@ -220,22 +221,22 @@ def coarse_search(
     search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
-    if sk.root_dof == 6 and cfg.coarse_vertical_m > 0:
+    if sk.root_dof == 6 and cfg.coarse.vertical_m > 0:
         z = search.pose[:, 2]
         last = z if last_height is None else last_height
-        lo, hi = torch.minimum(z, last) - cfg.coarse_vertical_m, torch.maximum(z, last) + cfg.coarse_vertical_m
-        n = max(2, int(math.ceil(float((hi - lo).max()) / (cfg.coarse_translation_step_m / 2))) + 1)
+        lo, hi = torch.minimum(z, last) - cfg.coarse.vertical_m, torch.maximum(z, last) + cfg.coarse.vertical_m
+        n = max(2, int(math.ceil(float((hi - lo).max()) / (cfg.coarse.translation_step_m / 2))) + 1)
         u = torch.linspace(0, 1, n, dtype=dtype, device=device)
         shifts = torch.zeros(search.B, n, 3, dtype=dtype, device=device)
         shifts[..., 2] = lo[:, None] + (hi - lo)[:, None] * u - z[:, None]
         _translate(search, shifts, joints)
     if sk.root_dof == 6:
-        r, st = cfg.coarse_translation_m, cfg.coarse_translation_step_m
+        r, st = cfg.coarse.translation_m, cfg.coarse.translation_step_m
         steps = torch.arange(-r, r + 1e-9, st, dtype=dtype, device=device)
         dx, dy = torch.meshgrid(steps, steps, indexing="ij")
         shifts = torch.stack([dx.reshape(-1), dy.reshape(-1), torch.zeros_like(dx).reshape(-1)], -1)
         _translate(search, shifts.expand(search.B, -1, -1), joints)
-    a, st = math.radians(cfg.coarse_angle_deg), math.radians(cfg.coarse_angle_step_deg)
+    a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
     deltas = torch.arange(-a, a + 1e-9, st, dtype=dtype, device=device)
     everyone = torch.arange(len(sites), device=device)
     if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body

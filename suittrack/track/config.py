@@ -1,75 +1,262 @@
-"""Tracker options: one dataclass, the ``tracker`` config group (``configs/tracker/default.yaml`` is tested equal to
-its defaults)."""
+"""Tracker options: one small dataclass per stage, nested in :class:`TrackerConfig` (the ``tracker`` config group;
+``configs/tracker/default.yaml`` is tested equal to its defaults, section for section).
+
+``tracker.edges.mode``, ``tracker.search.range``, ...: :data:`RENAMED` maps every option of the former flat config
+(``tracker.search_range``) to its place, and an old key is an error that names it.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Mapping
 
 from suittrack import compiled
 from suittrack.errors import SuitTrackError
 
-__all__ = ["TrackerConfig"]
+__all__ = [
+    "EdgeConfig",
+    "SiteConfig",
+    "SearchConfig",
+    "SolveConfig",
+    "CoarseConfig",
+    "OutlineConfig",
+    "LossConfig",
+    "TrackerConfig",
+    "SECTIONS",
+    "RENAMED",
+    "former_option",
+]
 
 
-@dataclass
-class TrackerConfig:
-    """Tracker options (the ``tracker`` config group).
+@dataclass(frozen=True)
+class EdgeConfig:
+    """Edge maps and the oriented mask bank (``tracker.edges``).
 
     Attributes:
-        edge_mode: ``binary`` (threshold + thinning, as the paper) or ``grey`` (ViSP's grey-level masks).
+        mode: ``binary`` (threshold + thinning, as the paper) or ``grey`` (ViSP's grey-level masks).
         threshold: grey level of the binary threshold.
         orientations: number of masks in the oriented bank (the paper's 72).
         mask_size: mask size (5).
         line_width_px: line width on screen assumed by the grey masks.
-        mask_threshold: minimum mask response of a match; ``None``: 0.3 (binary) or 0.08 (grey).
-        mu: ViSP's contrast bounds ``(mu1, mu2)`` on the ratio of new to previous response.
-        search_range: ``J``, the largest search half-range along a normal, pixels.
-        site_choice: which candidate of a site's search wins: ``strongest`` (eq. 1, ViSP: the largest response plus
-            the previous one) or ``nearest`` (the local maximum of the response nearest to the prediction). On a
-            periodic grid ``strongest`` picks any line in reach; ``nearest`` keeps the line the prediction is on
-            as long as the prediction is off by less than half the spacing, however far the search reaches.
-        spacing_fraction: a site's range is at most this fraction of the projected spacing of its grid lines.
-        min_spacing_px: sites whose neighbouring line is closer on screen are not used.
-        site_step_px: distance between sites along a projected curve.
+        roi_margin_px: margin of the edge-map region around the projected body.
+    """
+
+    mode: str = "binary"
+    threshold: float = 150.0
+    orientations: int = 72
+    mask_size: int = 5
+    line_width_px: float = 2.0
+    roi_margin_px: int = 24
+
+
+@dataclass(frozen=True)
+class SiteConfig:
+    """Which points of the model's grid curves become sites (``tracker.sites``).
+
+    Attributes:
+        step_px: distance between sites along a projected curve.
         curve_step_m: sampling of the model curves before the on-screen selection, metres.
+        spacing_fraction: a site's search range is at most this fraction of the projected spacing of its grid lines.
+        min_spacing_px: sites whose neighbouring line is closer on screen are not used.
         cross_margin: sites closer to a cross than this many line widths are not used.
         crease_margin: sites closer to a crease of the surface (a box's vertical edge, where the projected line
             bends) than this many line widths, along the perimeter, are not used (no effect on cylinders).
         min_cos: sites must face the camera: ``cos(normal, view ray) > min_cos``.
-        rounds: new-site rounds per frame; gn_iters: Gauss-Newton steps per round, matches held fixed.
+    """
+
+    step_px: float = 5.0
+    curve_step_m: float = 0.004
+    spacing_fraction: float = 0.45
+    min_spacing_px: float = 4.0
+    cross_margin: float = 1.0
+    crease_margin: float = 1.5
+    min_cos: float = 0.25
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """The 1-D moving-edge search along each site's normal (``tracker.search``).
+
+    Attributes:
+        range: ``J``, the largest search half-range along a normal, pixels.
+        choice: which candidate of a site's search wins: ``strongest`` (eq. 1, ViSP: the largest response plus
+            the previous one) or ``nearest`` (the local maximum of the response nearest to the prediction). On a
+            periodic grid ``strongest`` picks any line in reach; ``nearest`` keeps the line the prediction is on
+            as long as the prediction is off by less than half the spacing, however far the search reaches.
+        mask_threshold: minimum mask response of a match; ``None``: 0.3 (binary edges) or 0.08 (grey).
+        mu: ViSP's contrast bounds ``(mu1, mu2)`` on the ratio of new to previous response.
+    """
+
+    range: int = 6
+    choice: str = "strongest"
+    mask_threshold: float | None = None
+    mu: tuple[float, float] = (0.5, 0.5)
+
+
+@dataclass(frozen=True)
+class SolveConfig:
+    """The robust Gauss-Newton pose update and the prediction between frames (``tracker.solve``).
+
+    Attributes:
+        rounds: new-site rounds per frame.
+        gn_iters: Gauss-Newton steps per round, matches held fixed.
         prior: ``constant_velocity`` or ``none`` (prediction between frames).
-        damping: Levenberg-Marquardt relative damping; ridge: absolute damping.
-        robust: use Tukey weights (else least squares); min_sigma_px: floor of the robust scale.
+        damping: Levenberg-Marquardt relative damping.
+        ridge: absolute damping.
+        robust: use Tukey weights (else least squares).
         prior_weight: pull of every joint angle towards its predicted value (px^2 per rad^2): it holds limbs that
-            few sites see. max_step_rad: largest change of a joint angle per Gauss-Newton step.
-        lost_good_fraction, lost_residual_px: failure thresholds. lost_sigma_px: a frame is also lost when the
-            robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of pure noise every site
-            finds some "edge" and the weights keep most, but the residuals spread over the search range (a tracked
-            frame: 0.3 px, the floor). segment_min_sites: a segment with fewer candidate sites is ``unseen``
-            (not judged); one with more is lost by the good-fraction and residual tests on its own sites.
-        roi_margin_px: margin of the edge-map region around the projected body.
-        coarse_search: before the fine rounds, correct the prediction by exhaustive search: the root translation on a
-            horizontal grid (+-coarse_translation_m, step coarse_translation_step_m), then every other coordinate in
-            chain order (+-coarse_angle_deg, step coarse_angle_step_deg; the root rotation about the vertical
-            included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their
-            exact projections, in all views. A shift of one grid period fits one view but not the others, so
-            the multi-view score tells the periods apart where a local search cannot.
-            coarse_vertical_m: before the horizontal grid, the root's height on a line from the last frame's
-            height to the predicted one, +-this (steps of half ``coarse_translation_step_m``; 0: off). At twice the
-            walking speed the pelvis's bob departs from a constant-velocity prediction by up to 52 mm at a heel
-            strike, but never from the last height by more than ~20 mm. The margin stays under half the ring
-            spacing: every view sees a vertical shift by one ring alike, so the score cannot tell.
-            coarse_site_stride: use every k-th site for the scores; coarse_blur_px: blur of the grey image they are
-            scored in: 3 px tolerates a model that departs from the suit (10 mm cross jitter and 3 % dimension
-            error: MPJPE 17.5 mm, against 137 mm at 1 px) and costs nothing on the exact model (2.46 against 2.43 mm).
-        outlines: also track the segments' outlines (occluding contours) with step masks on the grey image;
-            they are not periodic, so their search may reach ``outline_range`` pixels and tell one grid line
-            from the next. outline_step_m: their spacing along the bone; outline_threshold: minimum |response|;
-            outline_blur_px: blur of the grey image they are matched in (it averages the grid away).
-            Off by default: on the default renders (suit mean grey ~85 against a 115 background) the blurred
-            outline is too weak and the matches scatter (measured: median |offset| 5.7 px from the predicted
-            contour, which is within 0.4 px of the rendered silhouette).
+            few sites see.
+        max_step_rad: largest change of a joint angle per Gauss-Newton step.
+        min_sigma_px: floor of the robust scale.
+    """
+
+    rounds: int = 3
+    gn_iters: int = 3
+    prior: str = "constant_velocity"
+    damping: float = 1e-3
+    ridge: float = 1e-3
+    robust: bool = True
+    prior_weight: float = 200.0
+    max_step_rad: float = 0.15
+    min_sigma_px: float = 0.3
+
+
+@dataclass(frozen=True)
+class CoarseConfig:
+    """The exhaustive search that corrects the prediction before the fine rounds (``tracker.coarse``).
+
+    The root translation on a horizontal grid (+-``translation_m``, step ``translation_step_m``), then every other
+    coordinate in chain order (+-``angle_deg``, step ``angle_step_deg``; the root rotation about the vertical
+    included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their exact
+    projections, in all views. A shift of one grid period fits one view but not the others, so the multi-view score
+    tells the periods apart where a local search cannot.
+
+    Attributes:
+        enabled: run the coarse search.
+        translation_m: half-width of the root translation's horizontal grid, metres.
+        translation_step_m: its step, metres.
+        angle_deg: half-range of the other coordinates' search, degrees.
+        angle_step_deg: its step, degrees.
+        site_stride: use every k-th site for the scores.
+        vertical_m: before the horizontal grid, the root's height on a line from the last frame's height to the
+            predicted one, +-this (steps of half ``translation_step_m``; 0: off). At twice the walking speed the
+            pelvis's bob departs from a constant-velocity prediction by up to 52 mm at a heel strike, but never
+            from the last height by more than ~20 mm. The margin stays under half the ring spacing: every view sees
+            a vertical shift by one ring alike, so the score cannot tell.
+        blur_px: blur of the grey image the scores are computed in: 3 px tolerates a model that departs from the
+            suit (10 mm cross jitter and 3 % dimension error: MPJPE 17.5 mm, against 137 mm at 1 px) and costs
+            nothing on the exact model (2.46 against 2.43 mm).
+    """
+
+    enabled: bool = True
+    translation_m: float = 0.06
+    translation_step_m: float = 0.01
+    angle_deg: float = 12.0
+    angle_step_deg: float = 2.0
+    site_stride: int = 2
+    vertical_m: float = 0.03
+    blur_px: float = 3.0
+
+
+@dataclass(frozen=True)
+class OutlineConfig:
+    """The segments' outlines (occluding contours), tracked with step masks on the grey image (``tracker.outlines``).
+
+    They are not periodic, so their search may reach ``range`` pixels and tell one grid line from the next. Off by
+    default: on the default renders (suit mean grey ~85 against a 115 background) the blurred outline is too weak
+    and the matches scatter (measured: median |offset| 5.7 px from the predicted contour, which is within 0.4 px of
+    the rendered silhouette).
+
+    Attributes:
+        enabled: track the outlines too.
+        range: search half-range of an outline site, pixels.
+        step_m: their spacing along the bone, metres.
+        threshold: minimum |response| of a match.
+        blur_px: blur of the grey image they are matched in (it averages the grid away).
+    """
+
+    enabled: bool = False
+    range: int = 10
+    step_m: float = 0.02
+    threshold: float = 0.02
+    blur_px: float = 4.0
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """When a frame, or a segment, is lost (``tracker.loss``).
+
+    Attributes:
+        good_fraction: a frame is lost when fewer of its sites than this fraction keep a good match.
+        residual_px: ... or when its mean residual exceeds this.
+        sigma_px: ... or when the robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of
+            pure noise every site finds some "edge" and the weights keep most, but the residuals spread over the
+            search range (a tracked frame: 0.3 px, the floor).
+        segment_min_sites: a segment with fewer candidate sites is ``unseen`` (not judged); one with more is lost
+            by the good-fraction and residual tests on its own sites.
+    """
+
+    good_fraction: float = 0.4
+    residual_px: float = 2.5
+    sigma_px: float = 1.5
+    segment_min_sites: int = 12
+
+
+SECTIONS: dict[str, type] = {
+    "edges": EdgeConfig,
+    "sites": SiteConfig,
+    "search": SearchConfig,
+    "solve": SolveConfig,
+    "coarse": CoarseConfig,
+    "outlines": OutlineConfig,
+    "loss": LossConfig,
+}
+"""``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
+
+RENAMED: dict[str, str] = {
+    "line_width_px": "edges.line_width_px", "mask_size": "edges.mask_size", "edge_mode": "edges.mode",
+    "orientations": "edges.orientations", "roi_margin_px": "edges.roi_margin_px", "threshold": "edges.threshold",
+    "crease_margin": "sites.crease_margin", "cross_margin": "sites.cross_margin",
+    "curve_step_m": "sites.curve_step_m", "min_cos": "sites.min_cos", "min_spacing_px": "sites.min_spacing_px",
+    "spacing_fraction": "sites.spacing_fraction", "site_step_px": "sites.step_px",
+    "site_choice": "search.choice", "mask_threshold": "search.mask_threshold", "mu": "search.mu",
+    "search_range": "search.range",
+    "damping": "solve.damping", "gn_iters": "solve.gn_iters", "max_step_rad": "solve.max_step_rad",
+    "min_sigma_px": "solve.min_sigma_px", "prior": "solve.prior", "prior_weight": "solve.prior_weight",
+    "ridge": "solve.ridge", "robust": "solve.robust", "rounds": "solve.rounds",
+    "coarse_angle_deg": "coarse.angle_deg", "coarse_angle_step_deg": "coarse.angle_step_deg",
+    "coarse_blur_px": "coarse.blur_px", "coarse_search": "coarse.enabled",
+    "coarse_site_stride": "coarse.site_stride", "coarse_translation_m": "coarse.translation_m",
+    "coarse_translation_step_m": "coarse.translation_step_m", "coarse_vertical_m": "coarse.vertical_m",
+    "outline_blur_px": "outlines.blur_px", "outlines": "outlines.enabled", "outline_range": "outlines.range",
+    "outline_step_m": "outlines.step_m", "outline_threshold": "outlines.threshold",
+    "lost_good_fraction": "loss.good_fraction", "lost_residual_px": "loss.residual_px",
+    "segment_min_sites": "loss.segment_min_sites", "lost_sigma_px": "loss.sigma_px"
+}
+"""Every option of the former flat ``TrackerConfig`` -> its place now (``search_range`` -> ``search.range``)."""
+
+
+def former_option(key: str) -> str | None:
+    """The error message for ``key``, a dotted option of the former flat config (``tracker.search_range``, with or
+    without a leading ``+``), naming its place now; ``None`` for any other key."""
+    section, _, name = key.lstrip("+").partition(".")
+    if section != "tracker" or name not in RENAMED:
+        return None
+    return f"tracker.{name}: this option is now tracker.{RENAMED[name]} (the tracker's options are grouped by stage)"
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker options (the ``tracker`` config group): the stages' configs and the runtime options.
+
+    Attributes:
+        edges: :class:`EdgeConfig`, the edge maps and mask bank.
+        sites: :class:`SiteConfig`, the site selection.
+        search: :class:`SearchConfig`, the moving-edge search.
+        solve: :class:`SolveConfig`, the Gauss-Newton update and the prediction.
+        coarse: :class:`CoarseConfig`, the exhaustive search before the fine rounds.
+        outlines: :class:`OutlineConfig`, the segments' outlines.
+        loss: :class:`LossConfig`, the failure tests.
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
@@ -80,73 +267,87 @@ class TrackerConfig:
             imports, torch elsewhere). Both give the same results to float rounding.
     """
 
-    edge_mode: str = "binary"
-    threshold: float = 150.0
-    orientations: int = 72
-    mask_size: int = 5
-    line_width_px: float = 2.0
-    mask_threshold: float | None = None
-    mu: tuple[float, float] = (0.5, 0.5)
-    search_range: int = 6
-    site_choice: str = "strongest"
-    spacing_fraction: float = 0.45
-    min_spacing_px: float = 4.0
-    site_step_px: float = 5.0
-    curve_step_m: float = 0.004
-    cross_margin: float = 1.0
-    crease_margin: float = 1.5
-    min_cos: float = 0.25
-    rounds: int = 3
-    gn_iters: int = 3
-    prior: str = "constant_velocity"
-    damping: float = 1e-3
-    ridge: float = 1e-3
-    robust: bool = True
-    prior_weight: float = 200.0
-    max_step_rad: float = 0.15
-    min_sigma_px: float = 0.3
-    lost_good_fraction: float = 0.4
-    lost_residual_px: float = 2.5
-    lost_sigma_px: float = 1.5
-    segment_min_sites: int = 12
-    roi_margin_px: int = 24
-    coarse_search: bool = True
-    coarse_translation_m: float = 0.06
-    coarse_translation_step_m: float = 0.01
-    coarse_angle_deg: float = 12.0
-    coarse_angle_step_deg: float = 2.0
-    coarse_site_stride: int = 2
-    coarse_vertical_m: float = 0.03
-    coarse_blur_px: float = 3.0
-    outlines: bool = False
-    outline_range: int = 10
-    outline_step_m: float = 0.02
-    outline_threshold: float = 0.02
-    outline_blur_px: float = 4.0
+    edges: EdgeConfig = field(default_factory=EdgeConfig)
+    sites: SiteConfig = field(default_factory=SiteConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    solve: SolveConfig = field(default_factory=SolveConfig)
+    coarse: CoarseConfig = field(default_factory=CoarseConfig)
+    outlines: OutlineConfig = field(default_factory=OutlineConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
     threads: int = 1
     kernel_threads: int = 0
     kernels: str = "auto"
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "TrackerConfig":
-        """From a (Hydra) mapping; unknown keys are an error naming them."""
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> TrackerConfig:
+        """From a nested (Hydra) mapping ``{edges: {mode: grey}, search: {range: 4}, threads: 1, ...}``.
+
+        Raises:
+            SuitTrackError: naming an unknown key and its section's valid keys, an option of the former flat
+                config and its place now (``tracker.search_range`` -> ``tracker.search.range``), or a value out
+                of range.
+        """
         cfg = dict(cfg or {})
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(cfg) - names)
-        if unknown:
-            raise SuitTrackError(f"tracker: unknown option(s) {unknown}; expected some of {sorted(names)}")
-        if "mu" in cfg:
-            cfg["mu"] = tuple(cfg["mu"])
-        out = cls(**cfg)
-        if out.site_choice not in ("strongest", "nearest"):
-            raise SuitTrackError(f"tracker.site_choice: expected 'strongest' or 'nearest', got {out.site_choice!r}")
-        if out.prior not in ("constant_velocity", "none"):
-            raise SuitTrackError(f"tracker.prior: expected 'constant_velocity' or 'none', got {out.prior!r}")
-        compiled.backend.check(out.kernels)
-        for name in ("threads", "kernel_threads"):
-            value = getattr(out, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-                raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
-        if out.search_range < 1 or out.orientations < 1 or out.rounds < 1 or out.gn_iters < 1:
-            raise SuitTrackError("tracker: search_range, orientations, rounds and gn_iters must be >= 1")
+        top = [f.name for f in fields(cls) if f.name not in SECTIONS]
+        for key in sorted(cfg, key=str):
+            if key in SECTIONS and isinstance(cfg[key], Mapping):
+                continue
+            if key in top:
+                continue
+            if key in RENAMED:
+                raise SuitTrackError(str(former_option(f"tracker.{key}")))
+            if key in SECTIONS:
+                raise SuitTrackError(f"tracker.{key}: expected a section (a mapping) of "
+                                     f"{sorted(f.name for f in fields(SECTIONS[key]))}, got {cfg[key]!r}")
+            raise SuitTrackError(f"tracker: unknown option {key!r}; expected some of {sorted([*SECTIONS, *top])}")
+        kwargs: dict[str, Any] = {k: v for k, v in cfg.items() if k in top}
+        for section, kind in SECTIONS.items():
+            kwargs[section] = _section(section, kind, cfg.get(section) or {})
+        out = cls(**kwargs)
+        _validate(out)
         return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The nested mapping of the yaml (``{edges: {mode: ...}, ..., threads: 1}``, tuples as lists): what
+        :meth:`from_dict` reads back to an equal config."""
+        doc = asdict(self)
+        doc["search"]["mu"] = list(doc["search"]["mu"])
+        return doc
+
+    def updated(self, changes: Mapping[str, Any] | None) -> TrackerConfig:
+        """This config with the nested ``changes`` applied (``{"solve": {"prior": "none"}}``), checked as
+        :meth:`from_dict` checks its mapping."""
+        doc = self.to_dict()
+        for key, value in dict(changes or {}).items():
+            if key in SECTIONS and isinstance(value, Mapping):
+                doc[key] = {**doc[key], **value}
+            else:
+                doc[key] = value
+        return TrackerConfig.from_dict(doc)
+
+
+def _section(name: str, kind: type, doc: Mapping[str, Any]) -> Any:
+    """``kind(**doc)``; an unknown key is an error naming it and the section's keys."""
+    names = [f.name for f in fields(kind)]
+    unknown = sorted(set(doc) - set(names), key=str)
+    if unknown:
+        raise SuitTrackError(f"tracker.{name}: unknown option(s) {unknown}; expected some of {sorted(names)}")
+    doc = dict(doc)
+    if "mu" in doc:
+        doc["mu"] = tuple(doc["mu"])
+    return kind(**doc)
+
+
+def _validate(cfg: TrackerConfig) -> None:
+    """The checks of :meth:`TrackerConfig.from_dict` on the values (the keys are checked there)."""
+    if cfg.search.choice not in ("strongest", "nearest"):
+        raise SuitTrackError(f"tracker.search.choice: expected 'strongest' or 'nearest', got {cfg.search.choice!r}")
+    if cfg.solve.prior not in ("constant_velocity", "none"):
+        raise SuitTrackError(f"tracker.solve.prior: expected 'constant_velocity' or 'none', got {cfg.solve.prior!r}")
+    compiled.backend.check(cfg.kernels)
+    for name in ("threads", "kernel_threads"):
+        value = getattr(cfg, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
+    if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
+        raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")

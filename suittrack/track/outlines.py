@@ -1,6 +1,6 @@
 """Outline sites: points of the segments' occluding contours, tracked with step masks on a blurred grey image
-(``tracker.outlines``). They are not periodic, so their search may reach further than the grid's and tell one grid
-line from the next."""
+(``tracker.outlines``: :class:`~suittrack.track.config.OutlineConfig`). They are not periodic, so their search may
+reach further than the grid's and tell one grid line from the next."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def select_outline_sites(
         ray.reshape(B, -1, 3),
         (1.0 - 0.01 / length.clamp(min=1e-6)).reshape(B, -1),
     ).reshape(B, V, K * 2)
-    margin = c.outline_range + c.mask_size
+    margin = c.outlines.range + c.edges.mask_size
     pix = pix.reshape(B, V, K * 2, 2)
     inside = (
         (pix[..., 0] > margin)
@@ -106,8 +106,8 @@ def select_outline_sites(
         image=b * V + v,
         pix=pix[b, v, n],
         normal=normal[flat],
-        kernel=table.step_bank[orientation_index(tan_sel, c.orientations)],
-        range=torch.full_like(b, c.outline_range),
+        kernel=table.step_bank[orientation_index(tan_sel, c.edges.orientations)],
+        range=torch.full_like(b, c.outlines.range),
         local=local.reshape(B, V, K * 2, 3)[b, v, n],
         seg=seg.repeat_interleave(2)[n],
         sample=torch.full_like(b, -1),

@@ -2,7 +2,7 @@
 
 The table (:class:`SiteTable`) holds fine samples of every grid curve in segment coordinates with what the on-screen
 selection needs: normals and tangents, the points of the neighbouring grid lines (for the projected spacing) and
-where each curve starts. :func:`select_sites` keeps, at a pose, one site every ``site_step_px`` pixels along each
+where each curve starts. :func:`select_sites` keeps, at a pose, one site every ``sites.step_px`` pixels along each
 projected curve among the samples that face the camera, that no segment hides, whose neighbouring lines are far
 enough on screen and that lie inside the image, flattened over (item, view, sample) into one :class:`Sites` record.
 """
@@ -83,7 +83,7 @@ def _neighbour_points(seg, h: np.ndarray, phi: np.ndarray, line: np.ndarray, rin
 
 def curve_samples(suit: Suit, cfg: TrackerConfig) -> dict[str, np.ndarray]:
     """Samples of every curve away from crosses and creases, with their neighbour-line points and curve starts."""
-    cv = suit.curves(cfg.curve_step_m)
+    cv = suit.curves(cfg.sites.curve_step_m)
     keep = np.ones(len(cv["local"]), bool)
     nb = np.zeros((len(cv["local"]), 2, 3))
     for i, seg in enumerate(suit.segments):
@@ -94,9 +94,9 @@ def curve_samples(suit: Suit, cfg: TrackerConfig) -> dict[str, np.ndarray]:
         _, _, t_phi, t_h = seg.shape.surface(h, phi)
         d_ring = np.abs(h[:, None] - rings[None]).min(1) * np.linalg.norm(t_h, axis=1)
         d_mer = np.abs(np.angle(np.exp(1j * (phi[:, None] - mers[None])))).min(1) * np.linalg.norm(t_phi, axis=1)
-        keep[sel[np.where(ring_site, d_mer, d_ring) < cfg.cross_margin * seg.grid.line_width]] = False
+        keep[sel[np.where(ring_site, d_mer, d_ring) < cfg.sites.cross_margin * seg.grid.line_width]] = False
         # away from a box's vertical edges: the projected line bends there (inf on a cylinder)
-        keep[sel[seg.shape.crease_distance(h, phi) < cfg.crease_margin * seg.grid.line_width]] = False
+        keep[sel[seg.shape.crease_distance(h, phi) < cfg.sites.crease_margin * seg.grid.line_width]] = False
         nb[sel] = _neighbour_points(seg, h, phi, line, ring_site)
     curve_id = cv["segment"] * 100000 + cv["kind"] * 10000 + cv["line"]
     out = {k: v[keep] for k, v in cv.items()}
@@ -130,15 +130,22 @@ class SiteTable:
         self.shapes = ShapeTable.from_suit(model.suit, dtype=dtype, device=device)
         self.bank, self.grey_bank = (
             ridge_kernel_bank(
-                cfg.orientations, cfg.mask_size, mode, cfg.line_width_px, dtype=torch.float32, device=device
+                cfg.edges.orientations,
+                cfg.edges.mask_size,
+                mode,
+                cfg.edges.line_width_px,
+                dtype=torch.float32,
+                device=device,
             )
-            for mode in (cfg.edge_mode, "grey")
+            for mode in (cfg.edges.mode, "grey")
         )
-        self.step_bank = step_kernel_bank(cfg.orientations, cfg.mask_size, dtype=torch.float32, device=device)
+        self.step_bank = step_kernel_bank(
+            cfg.edges.orientations, cfg.edges.mask_size, dtype=torch.float32, device=device
+        )
         hs, segs, rads = [], [], []  # outline samples: heights along every segment (angles depend on the camera)
         for i, seg in enumerate(model.suit.segments):
             lo, hi = seg.grid.rings[0], seg.grid.rings[-1]
-            h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / cfg.outline_step_m)) + 1))
+            h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / cfg.outlines.step_m)) + 1))
             hs.append(h)
             segs.append(np.full(len(h), i))
             rads.append(np.stack(seg.shape.radii(h), axis=-1))
@@ -175,7 +182,7 @@ def select_sites(
 ) -> Sites | None:
     """Visible, well-separated sites (module docstring) under segment transforms ``frames (B, S, 4, 4)``.
 
-    The cheap tests run on every sample (its projection: one site per ``site_step_px``, inside the image, in front of
+    The cheap tests run on every sample (its projection: one site per ``sites.step_px``, inside the image, in front of
     the camera); the image Jacobian, the neighbours' spacing and the ray tests only on the samples that pass them.
 
     Args:
@@ -191,9 +198,9 @@ def select_sites(
     seg = table.segment
     X = matvec(frames[:, seg, :3, :3], table.local) + frames[:, seg, :3, 3]  # (B, N, 3)
     pix, depth = cams.project(X)  # (B, V, N, 2), (B, V, N)
-    margin = cfg.search_range + cfg.mask_size
+    margin = cfg.search.range + cfg.edges.mask_size
     ok = (
-        _one_per_step(pix, table, cfg.site_step_px)
+        _one_per_step(pix, table, cfg.sites.step_px)
         & (depth > 0)
         & (pix[..., 0] > margin)
         & (pix[..., 0] < width - 1 - margin)
@@ -209,7 +216,9 @@ def select_sites(
     ok[b[keep], v[keep], n[keep]] = True
     # the ray tests last, only where everything else holds
     normal_w = matvec(frames[:, seg, :3, :3], table.normal)
-    seen = site_visibility(table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.min_cos, candidates=ok)
+    seen = site_visibility(
+        table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.sites.min_cos, candidates=ok
+    )
     keep = keep & seen[b, v, n]
     return cand.subset(keep) if bool(keep.any()) else None
 
@@ -240,7 +249,7 @@ def _candidates(
     table: SiteTable, frames: torch.Tensor, b: torch.Tensor, v: torch.Tensor, n: torch.Tensor, cfg: TrackerConfig
 ) -> Sites:
     """Samples ``n`` of items ``b`` in views ``v`` as sites: projection, image normal, mask and search range (0 where
-    the neighbouring lines are closer on screen than ``min_spacing_px``)."""
+    the neighbouring lines are closer on screen than ``sites.min_spacing_px``)."""
     cams, seg = table.cams, table.segment
     F = frames[b, seg[n]]  # (K, 4, 4)
     rot = F[:, :3, :3]
@@ -251,15 +260,15 @@ def _candidates(
     nbw = matvec(rot[:, None], table.neighbours[n]) + F[:, None, :3, 3]  # (K, 2, 3)
     nb_pix, _, _ = cams.project_sites(nbw.reshape(-1, 3), v.repeat_interleave(2))
     spacing = ((nb_pix.reshape(-1, 2, 2) - pix[:, None]) * normal_img[:, None]).sum(-1).abs().amin(-1)
-    rng = torch.clamp(torch.floor(cfg.spacing_fraction * spacing), max=cfg.search_range).long()
-    rng = torch.where(spacing >= cfg.min_spacing_px, rng, torch.zeros_like(rng))
+    rng = torch.clamp(torch.floor(cfg.sites.spacing_fraction * spacing), max=cfg.search.range).long()
+    rng = torch.where(spacing >= cfg.sites.min_spacing_px, rng, torch.zeros_like(rng))
     return Sites(
         b=b,
         v=v,
         image=b * len(cams) + v,
         pix=pix,
         normal=normal_img,
-        kernel=table.bank[orientation_index(tan_img, cfg.orientations)],
+        kernel=table.bank[orientation_index(tan_img, cfg.edges.orientations)],
         range=rng,
         local=table.local[n],
         seg=seg[n],

@@ -91,9 +91,9 @@ def _residuals(
 
 
 def _weights(r: torch.Tensor, m: Matches, cfg: TrackerConfig, B: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Robust weights ``(M,)`` (ones without ``robust``) and scales ``(B,)`` of residuals ``r (M,)``."""
-    w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.min_sigma_px)
-    return (w if cfg.robust else torch.ones_like(r)), sigma
+    """Robust weights ``(M,)`` (ones without ``solve.robust``) and scales ``(B,)`` of residuals ``r (M,)``."""
+    w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.solve.min_sigma_px)
+    return (w if cfg.solve.robust else torch.ones_like(r)), sigma
 
 
 def gauss_newton(
@@ -105,7 +105,7 @@ def gauss_newton(
     cfg: TrackerConfig,
     chain: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
-    """``gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
+    """``solve.gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
 
     Args:
         pose: ``(B, D)``; predicted: ``(B, D)`` the prediction the joint angles are pulled towards.
@@ -119,18 +119,18 @@ def gauss_newton(
         return gauss_newton_cpu(sk, table, pose, m, predicted, c)
     B, D, root = pose.shape[0], sk.num_dofs, sk.root_dof
     mask = table.dof_mask[m.seg]  # (M, D)
-    prior_w = torch.full((D,), c.prior_weight, dtype=torch.float64, device=pose.device)
+    prior_w = torch.full((D,), c.solve.prior_weight, dtype=torch.float64, device=pose.device)
     prior_w[:root] = 0.0
-    for it in range(c.gn_iters):
+    for it in range(c.solve.gn_iters):
         chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
         r, Jr = _residuals(table, m, chain, mask, True)
         w, _ = _weights(r, m, c, B)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
         delta, _ = damped_step(
-            Jr, r, w, m.b, B, damping=c.damping, ridge=c.ridge, prior_weight=prior_w, prior_offset=offset
+            Jr, r, w, m.b, B, damping=c.solve.damping, ridge=c.solve.ridge, prior_weight=prior_w, prior_offset=offset
         )
-        delta[:, root:] = delta[:, root:].clamp(-c.max_step_rad, c.max_step_rad)
+        delta[:, root:] = delta[:, root:].clamp(-c.solve.max_step_rad, c.solve.max_step_rad)
         pose = sk.apply_update(pose, delta.to(pose.dtype))
     return pose
 

@@ -1,21 +1,21 @@
 """The articulated moving-edge tracker (paper sections 3 and 4): the frame step, from injected stages.
 
-Per frame and batch item: predict the pose (constant velocity by default), then ``rounds`` times:
+Per frame and batch item: predict the pose (constant velocity by default), then ``solve.rounds`` times
+(the options of :class:`~suittrack.track.config.TrackerConfig`, one section per stage):
 
-1. sample the model's wireframe curves at the current pose, every ``site_step_px`` pixels in every view,
+1. sample the model's wireframe curves at the current pose, every ``sites.step_px`` pixels in every view,
    keeping the sites that face the camera and that no segment hides (analytic, ``body/visibility.py``), whose
    neighbouring grid lines are far enough on screen, and that lie away from crosses (and from a box's vertical
    edges, where a line bends);
 2. search each site's edge along its image normal in the new frame's edge map with the oriented mask of its
-   direction (eq. 1, ``edges/moving_edges.py``); the search range of a site is at most ``search_range`` and less
+   direction (eq. 1, ``edges/moving_edges.py``); the search range of a site is at most ``search.range`` and less
    than half the projected spacing of the grid there, so the search cannot reach the neighbouring line;
-3. hold the matches fixed and take ``gn_iters`` robust Gauss-Newton / Levenberg-Marquardt steps on the normal
+3. hold the matches fixed and take ``solve.gn_iters`` robust Gauss-Newton / Levenberg-Marquardt steps on the normal
    residuals of all views stacked (eq. 3 through the chain, eq. 4), with Tukey weights and joint limits.
 
 A frame is *lost* when the fraction of good sites (matched and not rejected by the robust weights) is below
-``lost_good_fraction``, the mean inlier residual exceeds ``lost_residual_px`` or the robust scale of the residuals
-exceeds ``lost_sigma_px``. Items of the batch are
-independent; the device follows the inputs.
+``loss.good_fraction``, the mean inlier residual exceeds ``loss.residual_px`` or the robust scale of the residuals
+exceeds ``loss.sigma_px``. Items of the batch are independent; the device follows the inputs.
 
 Views that are not usable in a frame (a missing or corrupt image, ``valid`` false in :meth:`Tracker.step`) give no
 sites: their edge maps are not computed, and neither the coarse search nor Gauss-Newton sees them. An item with no
@@ -96,13 +96,15 @@ class Tracker:
         self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
         c = self.cfg
         self.mask_threshold = (
-            c.mask_threshold if c.mask_threshold is not None else (0.3 if c.edge_mode == "binary" else 0.08)
+            c.search.mask_threshold
+            if c.search.mask_threshold is not None
+            else (0.3 if c.edges.mode == "binary" else 0.08)
         )
         boxes = [s.name for s in model.suit.segments if s.shape.kind != "cylinder"]
-        if c.outlines and boxes:
+        if c.outlines.enabled and boxes:
             raise SuitTrackError(
                 f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
-                f"box segment(s) {boxes} (set tracker.outlines=false)"
+                f"box segment(s) {boxes} (set tracker.outlines.enabled=false)"
             )
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
 
@@ -196,7 +198,7 @@ class Tracker:
                     sk,
                     table,
                     maps.score,
-                    sites.subset(slice(None, None, max(1, self.cfg.coarse_site_stride))),
+                    sites.subset(slice(None, None, max(1, self.cfg.coarse.site_stride))),
                     pose,
                     self.cfg,
                     last_height,
@@ -230,9 +232,9 @@ class Tracker:
         return images, valid
 
     def _predict(self, state: TrackState) -> torch.Tensor:
-        """The motion prior: constant velocity (``prior``) or the last pose."""
+        """The motion prior: constant velocity (``solve.prior``) or the last pose."""
         sk = self.model.skeleton
-        if self.cfg.prior == "constant_velocity" and state.previous is not None:
+        if self.cfg.solve.prior == "constant_velocity" and state.previous is not None:
             return sk.apply_update(state.pose, pose_difference(sk, state.previous, state.pose))
         return state.pose
 
@@ -243,16 +245,18 @@ class Tracker:
         c = self.cfg
         X = transform_local_points(self.model.skeleton.segment_transforms(pose), table.segment, table.local)
         pix, depth = table.cams.project(X)
-        margin = c.roi_margin_px + max(c.search_range, c.outline_range)
+        margin = c.edges.roi_margin_px + max(c.search.range, c.outlines.range)
         rois = body_rois(pix, depth > 0, self.cameras.sizes, margin).cpu().numpy()
         if valid is not None:
             rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
         frame = images.cpu().numpy()
-        pad = c.mask_size // 2 + 2
+        pad = c.edges.mask_size // 2 + 2
         padded = lambda a: PaddedMaps.from_padded(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
-        fine = padded(edge_maps(frame, rois, c.edge_mode, c.threshold, pad=pad))
-        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse_blur_px, pad=pad)) if c.coarse_search else None
-        grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outline_blur_px, pad=pad)) if c.outlines else None
+        fine = padded(edge_maps(frame, rois, c.edges.mode, c.edges.threshold, pad=pad))
+        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad)) if c.coarse.enabled else None
+        grey = (
+            padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad)) if c.outlines.enabled else None
+        )
         return _FrameMaps(fine, score, grey)
 
     def _rounds(
@@ -264,8 +268,8 @@ class Tracker:
         state: TrackState,
         valid: torch.Tensor | None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``rounds`` times: select the sites, search their edges, take the Gauss-Newton steps. Returns the pose, the
-        last round's statistics and its candidate sites per item and segment ``(B, S)``."""
+        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps. Returns the pose,
+        the last round's statistics and its candidate sites per item and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
         size = (self.width, self.height)
@@ -277,7 +281,7 @@ class Tracker:
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
-        for _ in range(c.rounds):
+        for _ in range(c.solve.rounds):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
             found: list[tuple[Sites, Any]] = []
@@ -296,11 +300,11 @@ class Tracker:
                             sites.normal,
                             sites.kernel,
                             sites.range,
-                            c.search_range,
+                            c.search.range,
                             prev,
                             self.mask_threshold,
-                            c.mu,
-                            nearest=c.site_choice == "nearest",
+                            c.search.mu,
+                            nearest=c.search.choice == "nearest",
                         ),
                     )
                 )
@@ -317,10 +321,10 @@ class Tracker:
                                 outline.normal,
                                 outline.kernel,
                                 outline.range,
-                                c.outline_range,
+                                c.outlines.range,
                                 None,
-                                c.outline_threshold,
-                                c.mu,
+                                c.outlines.threshold,
+                                c.search.mu,
                                 absolute=True,
                                 nearest=True,
                             ),
@@ -355,7 +359,7 @@ class Tracker:
     ) -> FrameResult:
         """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
         Each segment is judged on its own sites (``candidates (B, S)``) by the same tests: lost, or unseen where it
-        has fewer than ``segment_min_sites``; every segment of a lost frame is lost."""
+        has fewer than ``loss.segment_min_sites``; every segment of a lost frame is lost."""
         c = self.cfg
         B, V = pose.shape[0], len(self.cameras)
         if stats is None:
@@ -365,17 +369,17 @@ class Tracker:
         total = candidates.sum(1)
         good_fraction = stats.good / total.clamp(min=1)
         lost = (
-            (good_fraction < c.lost_good_fraction)
-            | (stats.residual > c.lost_residual_px)
-            | (stats.sigma.to(pose.dtype) > c.lost_sigma_px)
+            (good_fraction < c.loss.good_fraction)
+            | (stats.residual > c.loss.residual_px)
+            | (stats.sigma.to(pose.dtype) > c.loss.sigma_px)
         )
         views = torch.full((B,), V, dtype=torch.int64, device=pose.device) if valid is None else valid.sum(1)
         if valid is not None:  # nothing seen: keep the prediction
             pose = torch.where((views > 0)[:, None], pose, predicted)
             lost = lost | (views == 0)
         seg_fraction = stats.seg_good / candidates.clamp(min=1)
-        seen = candidates >= c.segment_min_sites
-        weak = (seg_fraction < c.lost_good_fraction) | (stats.seg_residual > c.lost_residual_px)
+        seen = candidates >= c.loss.segment_min_sites
+        weak = (seg_fraction < c.loss.good_fraction) | (stats.seg_residual > c.loss.residual_px)
         seg_lost = lost[:, None] | (seen & weak)
         segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
         return FrameResult(

@@ -24,7 +24,7 @@ SEGMENT_LOST = 1
 """A segment whose own sites say it is wrong (too few kept by the robust weights, or large residuals), or any segment
 of a lost frame."""
 SEGMENT_UNSEEN = 2
-"""A segment with too few sites in view to judge (``tracker.segment_min_sites``): hidden, or out of every image."""
+"""A segment with too few sites in view to judge (``tracker.loss.segment_min_sites``): hidden, or out of every image."""
 
 
 @dataclass

@@ -6,7 +6,7 @@ import torch
 from suittrack import compiled
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.track.config import TrackerConfig
+from suittrack.track.config import SolveConfig, TrackerConfig
 from suittrack.track.sites import SiteTable, site_points
 from suittrack.track.solver import Matches, gauss_newton
 
@@ -19,7 +19,7 @@ def test_gauss_newton_numba_equals_torch(robust):
     sk = model.skeleton
     cams = Cameras.ring(4, 4.0, 1.3, target=(0, 0, 1.0), image_size=(640, 480), hfov_deg=45.0).to(dtype=torch.float64)
     cams.dist[:] = torch.tensor([0.05, -0.02, 0.001, 0.002, 0.0], dtype=torch.float64)
-    cfg = TrackerConfig(robust=robust)
+    cfg = TrackerConfig(solve=SolveConfig(robust=robust))
     table = SiteTable(model, cams, cfg, torch.float64, "cpu")
     g = torch.Generator().manual_seed(7)
     B, M = 2, 600

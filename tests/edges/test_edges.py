@@ -86,7 +86,7 @@ def test_edge_maps_only_inside_the_roi_and_thinned():
     assert (out[:, 12:28].sum(axis=0) == 1).all()  # one pixel thick
     grey = edge_maps(img[None], np.array([[0, 0, 60, 40]]), "grey")[0]
     assert np.isclose(grey[20, 30], 240 / 255)
-    with pytest.raises(SuitTrackError, match="edge_mode"):
+    with pytest.raises(SuitTrackError, match="tracker.edges.mode"):
         edge_maps(img[None], np.array([[0, 0, 60, 40]]), "canny")
 
 

@@ -67,11 +67,11 @@ def test_metrics_json_only_and_missing_values(tmp_path):
         folder = tmp_path / f"sr{sr}"
         folder.mkdir()
         (folder / "metrics.json").write_text(json.dumps({"mpjpe_mm": e, "tracker_fps": 1.0,
-                                                          "tracker_config": {"search_range": sr}}))
+                                                          "tracker_config": {"search": {"range": sr}}}))
     (tmp_path / ".hidden").mkdir()
     (tmp_path / ".hidden" / "metrics.json").write_text("{not json")   # a temporary folder: skipped
     res = write_report(tmp_path)
-    assert res["params"] == ["tracker.search_range"]
+    assert res["params"] == ["tracker.search.range"]
     assert "n/a" in (tmp_path / "report.md").read_text()
 
 

@@ -50,8 +50,8 @@ def test_sweep_composes(name):
 def test_rigid_search_range_sweep_runs_the_rigid_mono_experiment():
     cfg = _compose(["sweep=rigid_search_range"])
     assert cfg.body.type == "rigid_cylinder" and cfg.rig.n == 1 and cfg.motion._target_ == "synth.motion.rigid"
-    assert cfg.tracker.edge_mode == "grey" and cfg.name == "rigid_search_range"
-    assert cfg.hydra.sweeper.params["tracker.search_range"] == "4,6,8,10,12,14,16"
+    assert cfg.tracker.edges.mode == "grey" and cfg.name == "rigid_search_range"
+    assert cfg.hydra.sweeper.params["tracker.search.range"] == "4,6,8,10,12,14,16"
 
 
 def test_sweep_after_experiment_and_full_length():
