@@ -215,6 +215,18 @@ def test_bad_tracker_values_name_the_key(tmp_path, tiny_dataset, track_main, mon
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("arg, new, status", [("tracker.search_range=4", "tracker.search.range", 2),
+                                              ("+tracker.coarse_vertical_m=0.1", "tracker.coarse.vertical_m", 1),
+                                              ("tracker.outlines=true", "tracker.outlines.enabled", 1)])
+def test_former_flat_tracker_options_name_their_new_place(tmp_path, tiny_dataset, track_main, monkeypatch, capsys,
+                                                          arg, new, status):
+    """The tracker's options were flat before issue 14: an old override fails at once, naming where it went."""
+    code, err = run_app(track_main, [f"data={tiny_dataset}", f"out={tmp_path / 'o'}", arg], monkeypatch, capsys)
+    old = arg.lstrip("+").split("=")[0]
+    assert_one_error(code, err, f"{old}: this option is now {new}", status=status)
+    assert list(tmp_path.iterdir()) == []
+
+
 # ------------------------------------------------------------------ camera models
 
 

@@ -82,7 +82,8 @@ class Tracker:
     Args:
         model: the body (skeleton + suit grid).
         cameras: the rig (shared by all batch items).
-        cfg: :class:`TrackerConfig` or a mapping of its fields.
+        cfg: :class:`TrackerConfig` or its nested mapping (``{"search": {"range": 4}}``,
+            :meth:`TrackerConfig.from_dict`).
     """
 
     def __init__(
