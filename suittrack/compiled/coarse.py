@@ -19,7 +19,7 @@ from suittrack.edges.kernels import orientation_index
 
 __all__ = ["coarse_search_cpu"]
 
-CHUNK = 96  # sites per parallel chunk of the scores
+CHUNK = 32  # sites per parallel chunk of the scores
 
 
 @njit
@@ -33,6 +33,7 @@ def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # p
         m, g = sel[i], group[i]
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
         x0, x1, x2 = X[m, 0], X[m, 1], X[m, 2]
+        kernel, cam = kernels[m], view[m]
         for h in range(c.shape[1]):
             if rotate:
                 y0 = R[g, h, 0, 0] * x0 + R[g, h, 0, 1] * x1 + R[g, h, 0, 2] * x2 + c[g, h, 0]
@@ -40,8 +41,8 @@ def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # p
                 y2 = R[g, h, 2, 0] * x0 + R[g, h, 2, 1] * x1 + R[g, h, 2, 2] * x2 + c[g, h, 2]
             else:
                 y0, y1, y2 = x0 + c[g, h, 0], x1 + c[g, h, 1], x2 + c[g, h, 2]
-            u, v, _ = point(P, view[m], y0, y1, y2)
-            resp, inside = response_at(flat, base, wp, width, height, kernels[m], u, v)
+            u, v, _ = point(P, cam, y0, y1, y2)
+            resp, inside = response_at(flat, base, wp, width, height, kernel, u, v)
             if inside:
                 out[g, h] += resp
 
