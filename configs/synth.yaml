@@ -6,6 +6,7 @@ defaults:
   - rig: ring5
   - render: flat
   - occluders: none
+  - board: null      # board=charuco (or checkerboard) with motion=board_wave: a calibration capture
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
   - _self_

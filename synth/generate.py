@@ -7,6 +7,8 @@ The body is any spec of :func:`suittrack.body.build.build_body`: ``body=suit`` (
 ``body=rigid_cylinder``, ``body=file body.path=<body.json>`` or a ``type: segments`` tree.
 ``out_format=video`` writes one H.264 mp4 per camera instead of PNGs (``video_crf``), ``+start_delays.cam2=4``
 leaves out a camera's first frames (:mod:`synth.writer`).
+``board=charuco motion=board_wave`` (or ``board=checkerboard``) renders a calibration capture instead: the board waved
+through the rig's volume, then lying on the floor, with the true calibration (:mod:`synth.calibration_capture`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ from suittrack.body.build import build_body
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from suittrack.io.output import check_output_folder
+from suittrack.calibrate.board import make_board
+from synth.board_motion import BoardMotionConfig, board_wave, floor_offset
+from synth.board_render import BoardRenderer
+from synth.calibration_capture import write_board_capture
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
@@ -67,6 +73,13 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
         raise SuitTrackError(f"out_format={cfg.get('out_format')}: expected png or video")
     inputs = [str(g.path) for g in (cfg.get("motion"), cfg.get("rig"), cfg.get("body"))
               if g is not None and g.get("path") is not None]
+    board_motion = str(cfg.motion.get("_target_", "")) == BOARD_WAVE
+    if cfg.get("board") is not None or board_motion:
+        if cfg.get("board") is None or not board_motion:
+            raise SuitTrackError("a calibration capture needs both board=charuco|checkerboard and motion=board_wave "
+                                 f"(got board={'null' if cfg.get('board') is None else 'set'}, "
+                                 f"motion target {cfg.motion.get('_target_')})")
+        return _board_capture(cfg, inputs)
     out = check_output_folder(cfg.out, "synth", inputs, bool(cfg.overwrite))
     model = build_body(OmegaConf.to_container(cfg.body, resolve=True))
     cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
@@ -83,6 +96,32 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
                              overwrite=bool(cfg.overwrite), progress=bool(cfg.progress), inputs=inputs,
                              out_format=str(cfg.get("out_format", "png")), video_crf=int(cfg.get("video_crf", 18)),
                              start_delays=OmegaConf.to_container(delays) if delays is not None else None)
+    finally:
+        renderer.close()
+
+
+BOARD_WAVE = "synth.board_motion.board_wave"
+
+
+def _board_capture(cfg: DictConfig, inputs: list[str]) -> Path:
+    """``board=...``: a calibration capture (:mod:`synth.calibration_capture`) instead of a suit sequence."""
+    out = check_output_folder(cfg.out, "synth", inputs, bool(cfg.overwrite))
+    board = make_board(OmegaConf.to_container(cfg.board, resolve=True))
+    cameras = make_rig(OmegaConf.to_container(cfg.rig, resolve=True))
+    options = {k: v for k, v in OmegaConf.to_container(cfg.motion, resolve=True).items() if k != "_target_"}
+    try:
+        motion = BoardMotionConfig(**options)
+    except TypeError as exc:
+        raise SuitTrackError(f"motion=board_wave: {exc}") from None
+    poses = board_wave(board, int(cfg.frames), float(cfg.fps), motion)
+    renderer = BoardRenderer(board, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)),
+                             seed=int(cfg.seed))
+    try:
+        return write_board_capture(out, board, cameras, renderer, poses, float(cfg.fps),
+                                   {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)},
+                                   bool(cfg.overwrite), bool(cfg.progress), inputs, str(cfg.get("out_format", "png")),
+                                   int(cfg.get("video_crf", 18)), motion.floor_frames,
+                                   floor_offset(board, motion.floor_centre))
     finally:
         renderer.close()
 

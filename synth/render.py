@@ -31,7 +31,7 @@ from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
 from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
 
 __all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "appearance_levels", "capture_renderer", "clutter_background",
-           "import_pyrender"]
+           "distortion_map", "gl_camera", "import_pyrender"]
 
 _GL_PID: int | None = None  # the process that created this module's first OpenGL context
 
@@ -163,7 +163,7 @@ class SuitRenderer:
         self._cross_local = [jittered_crosses(s, j) for s, j in zip(self.suit.segments, self.jitter)]
         self._cross_segment = np.concatenate([np.full(len(c), i) for i, c in enumerate(self._cross_local)])
         self._backgrounds = [self._background(i, np.random.default_rng([seed, 2, i])) for i in range(len(cameras))]
-        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        self._distort_maps = [distortion_map(cameras, i) for i in range(len(cameras))]
         self._gl: dict | None = None
         self._pid: int | None = None
 
@@ -186,17 +186,6 @@ class SuitRenderer:
         if self.config.background == "cluttered":
             return clutter_background(w, h, rng)
         return np.full((h, w), round(255 * self.config.background_level), np.uint8)
-
-    def _distortion_map(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
-        dist = self.cameras.dist[i].double().numpy()
-        if not np.abs(dist).max() > 0:
-            return None
-        w, h = (int(s) for s in self.cameras.sizes[i].tolist())
-        K = self.cameras.K[i].double().numpy()
-        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        pix = np.stack([uu, vv], -1).reshape(-1, 1, 2)
-        ideal = cv2.undistortPoints(pix, K, dist, P=K).reshape(h, w, 2).astype(np.float32)
-        return ideal[..., 0], ideal[..., 1]
 
     def _setup_gl(self) -> dict:
         global _GL_PID
@@ -238,11 +227,7 @@ class SuitRenderer:
             gl["scene"].remove_node(node)
         gl["cams"] = []
         for i in range(len(self.cameras)):
-            K = self.cameras.K[i].double().numpy()
-            cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
-            pose = np.eye(4)
-            pose[:3, :3] = self.cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
-            pose[:3, 3] = self.cameras.centers[i].double().numpy()
+            cam, pose = gl_camera(pyrender, self.cameras, i)
             gl["cams"].append(gl["scene"].add(cam, pose=pose))
         sizes = sorted({tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()})
         if gl["renderer"] is None:
@@ -268,7 +253,7 @@ class SuitRenderer:
         self.cameras = cameras
         if not same_sizes:
             self._backgrounds = [self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))]
-        self._distort_maps = [self._distortion_map(i) for i in range(len(cameras))]
+        self._distort_maps = [distortion_map(cameras, i) for i in range(len(cameras))]
         if self._gl is not None and self._pid == os.getpid():
             self._add_cameras(self._gl, import_pyrender())
 
@@ -388,6 +373,32 @@ class SuitRenderer:
         state = dict(self.__dict__)
         state["_gl"], state["_pid"] = None, None  # GL contexts do not cross processes
         return state
+
+
+
+def gl_camera(pyrender, cameras: Cameras, i: int) -> tuple[object, np.ndarray]:
+    """Camera ``i`` of a rig as a ``pyrender.IntrinsicsCamera`` and its ``(4, 4)`` pose in the scene (module
+    docstring: the principal point shifted by half a pixel, the OpenGL axes)."""
+    K = cameras.K[i].double().numpy()
+    cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
+    pose = np.eye(4)
+    pose[:3, :3] = cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = cameras.centers[i].double().numpy()
+    return cam, pose
+
+
+def distortion_map(cameras: Cameras, i: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """For camera ``i`` with lens distortion, the ``cv2.remap`` maps ``(H, W)`` float32 ``x, y`` that take its
+    rendered pinhole image to the distorted one (``None`` without distortion)."""
+    dist = cameras.dist[i].double().numpy()
+    if not np.abs(dist).max() > 0:
+        return None
+    w, h = (int(s) for s in cameras.sizes[i].tolist())
+    K = cameras.K[i].double().numpy()
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pix = np.stack([uu, vv], -1).reshape(-1, 1, 2)
+    ideal = cv2.undistortPoints(pix, K, dist, P=K).reshape(h, w, 2).astype(np.float32)
+    return ideal[..., 0], ideal[..., 1]
 
 
 def appearance_levels(images: list[np.ndarray]) -> dict[str, float]:

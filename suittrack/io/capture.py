@@ -29,7 +29,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, Sequence
 
 import numpy as np
 
@@ -169,28 +169,30 @@ def camera_frames(folder: Path) -> tuple[dict[int, Path], int, str, list[str]]:
     return frames, width, ext, ignored
 
 
-def _check_names(path: Path, folder: str, found: list[str], cameras: Cameras, what: str) -> None:
-    """Every camera of the calibration has an entry in ``folder`` and every entry is a camera."""
-    missing = [c for c in cameras.names if c not in found]
-    extra = [f for f in found if f not in cameras.names]
+def _check_names(path: Path, folder: str, found: list[str], names: list[str], what: str,
+                 origin: str = "calibration.toml") -> None:
+    """Every camera of ``names`` (those of ``origin``) has an entry in ``folder`` and every entry is a camera."""
+    missing = [c for c in names if c not in found]
+    extra = [f for f in found if f not in names]
     if missing:
-        which = (f"camera {missing[0]!r} of calibration.toml has" if len(missing) == 1 else
-                 f"cameras {', '.join(repr(m) for m in missing)} of calibration.toml have")
+        which = (f"camera {missing[0]!r} of {origin} has" if len(missing) == 1 else
+                 f"cameras {', '.join(repr(m) for m in missing)} of {origin} have")
         example = f"{folder}/{missing[0]}/" if folder == "frames" else f"{folder}/{missing[0]}.mp4"
         raise SuitTrackError(f"{path}: {which} no {what} {example} ({folder}/ has "
                              f"{', '.join(found) or 'nothing'})")
     if extra:
         noun = "folder" if folder == "frames" else "video"
         raise SuitTrackError(f"{path}: {folder}/ has {noun}(s) {', '.join(extra)} that are not cameras of "
-                             f"calibration.toml (its cameras: {', '.join(cameras.names)}); remove them or calibrate them")
+                             f"{origin} (its cameras: {', '.join(names)}); remove them or calibrate them")
 
 
-def _image_sources(path: Path, cameras: Cameras) -> CaptureInput:
+def _image_sources(path: Path, names: list[str] | None, origin: str) -> CaptureInput:
     frames_dir = path / "frames"
     folders = sorted(e.name for e in os.scandir(frames_dir) if e.is_dir() and not e.name.startswith("."))
-    _check_names(path, "frames", folders, cameras, "frames folder")
+    names = folders if names is None else names
+    _check_names(path, "frames", folders, names, "frames folder", origin)
     found, warnings = [], []
-    for cam in cameras.names:
+    for cam in names:
         folder = frames_dir / cam
         frames, width, ext, ignored = camera_frames(folder)
         if ignored:
@@ -201,13 +203,13 @@ def _image_sources(path: Path, cameras: Cameras) -> CaptureInput:
                                  + (f"; found only {', '.join(ignored[:5])}" if ignored else ""))
         found.append((frames, width, ext))
     sources: list[FrameSource] = []
-    for cam, (frames, width, ext) in zip(cameras.names, found):
+    for cam, (frames, width, ext) in zip(names, found):
         files = [frames.get(t, frames_dir / cam / f"{t:0{width}d}{ext}") for t in range(max(frames) + 1)]
         sources.append(ImageFolderSource(frames_dir / cam, cam, files, ext, width))
     return CaptureInput("frames", sources, None, warnings)
 
 
-def _video_sources(path: Path, cameras: Cameras) -> CaptureInput:
+def _video_sources(path: Path, names: list[str] | None, origin: str) -> CaptureInput:
     videos_dir = path / "videos"
     files: dict[str, Path] = {}
     for entry in sorted(os.scandir(videos_dir), key=lambda e: e.name):
@@ -218,8 +220,9 @@ def _video_sources(path: Path, cameras: Cameras) -> CaptureInput:
             raise SuitTrackError(f"{videos_dir}: {files[stem].name} and {entry.name} are both camera {stem!r}; "
                                  f"remove one")
         files[stem] = Path(entry.path)
-    _check_names(path, "videos", sorted(files), cameras, "video")
-    sources = [VideoSource(files[cam], cam) for cam in cameras.names]
+    names = sorted(files) if names is None else names
+    _check_names(path, "videos", sorted(files), names, "video", origin)
+    sources = [VideoSource(files[cam], cam) for cam in names]
     rates = {s.camera: s.fps for s in sources}
     if len({round(r, 6) for r in rates.values()}) > 1:
         groups: dict[float, list[str]] = {}
@@ -231,11 +234,14 @@ def _video_sources(path: Path, cameras: Cameras) -> CaptureInput:
     return CaptureInput("videos", sources, sources[0].fps)
 
 
-def open_capture(path: str | os.PathLike, cameras: Cameras) -> CaptureInput:
+def open_capture(path: str | os.PathLike, cameras: Cameras | Sequence[str] | None,
+                 origin: str = "calibration.toml") -> CaptureInput:
     """Find and open the frame sources of a folder (module docstring).
 
     Args:
-        path: the capture or dataset folder; cameras: its calibration.
+        path: the capture or dataset folder; cameras: its calibration, or the camera names expected, or ``None``:
+            every video or frame folder is a camera (sorted by name; what ``suittrack-calibrate`` opens).
+        origin: where the expected names come from, for messages.
 
     Returns:
         :class:`CaptureInput`, sources in calibration order.
@@ -248,12 +254,13 @@ def open_capture(path: str | os.PathLike, cameras: Cameras) -> CaptureInput:
     has_frames, has_videos = (path / "frames").is_dir(), (path / "videos").is_dir()
     if has_frames and has_videos:
         raise SuitTrackError(f"{path}: has both frames/ and videos/; keep one of them")
+    names = None if cameras is None else list(cameras.names if isinstance(cameras, Cameras) else cameras)
     if has_videos:
-        return _video_sources(path, cameras)
+        return _video_sources(path, names, origin)
     if not has_frames:
         raise SuitTrackError(f"{path}: no frames/ or videos/ folder (expected frames/<camera name>/000000.png ... "
                              f"or videos/<camera name>.mp4)")
-    return _image_sources(path, cameras)
+    return _image_sources(path, names, origin)
 
 
 def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
