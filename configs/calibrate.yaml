@@ -28,7 +28,9 @@ bundle:         # cameras and board poses refined together (scipy least_squares,
   f_scale_px: 1.0
   outlier_px: 2.0
   max_frames: 400
-  max_nfev: null
+  max_nfev: null     # scipy solver only
+  solver: schur      # schur (Levenberg-Marquardt, Schur complement) or scipy (least_squares, LSMR: slow)
+  max_iter: 100
 origin:         # the world frame: the board face up on the floor in one frame (null: camera 0's frame)
   frame: null
   offset: [0.0, 0.0, 0.0]   # world position of the board's origin (the pattern's corner at its first square)

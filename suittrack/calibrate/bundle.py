@@ -1,7 +1,13 @@
 """Bundle adjustment of a rig over the board poses, as anipose's: every camera's pose (camera 0 fixed, the gauge)
-and optionally its intrinsics, and every frame's board pose, refined together by
-``scipy.optimize.least_squares`` (trust-region reflective, LSMR on the sparse Jacobian, finite differences grouped
-by its sparsity pattern) with a robust loss on the pixel residuals of every detected corner.
+and optionally its intrinsics, and every frame's board pose, refined together with a robust loss on the pixel
+residuals of every detected corner.
+
+Two solvers of the same problem (``BundleConfig.solver``): ``schur`` (the default), Levenberg-Marquardt on the
+camera x frame block structure through the Schur complement (:mod:`suittrack.calibrate.schur`), and ``scipy``,
+anipose's own: ``scipy.optimize.least_squares`` (trust-region reflective, LSMR on the sparse Jacobian, finite
+differences grouped by its sparsity pattern). They reach the same minimum; LSMR needs thousands of inner iterations
+on this badly conditioned problem once the intrinsics are free (measured: 9.5 s with fixed intrinsics on 60
+frames of 5 cameras; more than 10 minutes with them free), the Schur solver takes seconds.
 
 Parameters: per camera ``rvec (3), t (3)`` (world = the common frame to camera), then per camera
 ``fx, fy, cx, cy, k1, k2, p1, p2[, k3]`` (``BundleConfig.intrinsics``; ``k3`` only where the intrinsics left it
@@ -20,6 +26,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix, csc_matrix
 from scipy.spatial.transform import Rotation
 
+from suittrack.calibrate.schur import lm_schur
 from suittrack.errors import SuitTrackError
 
 __all__ = ["BundleConfig", "BundleResult", "Observations", "bundle_adjust", "project"]
@@ -35,7 +42,8 @@ class BundleConfig:
             f_scale_px: the residual (pixels) where it departs from least squares.
         outlier_px: corners off by more than this after the first pass are left out of the second.
         max_frames: at most this many frames (evenly spread over those with the board) enter.
-        max_nfev: most function evaluations per pass (``None``: scipy's default).
+        max_nfev: most function evaluations per pass of the ``scipy`` solver (``None``: scipy's default).
+        solver: ``schur`` or ``scipy`` (module docstring); max_iter: most iterations per pass of ``schur``.
     """
 
     intrinsics: bool = True
@@ -44,6 +52,8 @@ class BundleConfig:
     outlier_px: float = 2.0
     max_frames: int = 400
     max_nfev: int | None = None
+    solver: str = "schur"
+    max_iter: int = 100
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any] | None) -> "BundleConfig":
@@ -56,6 +66,8 @@ class BundleConfig:
         out = cls(**cfg)
         if out.loss not in ("linear", "huber", "soft_l1", "cauchy", "arctan"):
             raise SuitTrackError(f"bundle.loss: expected linear, huber, soft_l1, cauchy or arctan, got {out.loss!r}")
+        if out.solver not in ("schur", "scipy"):
+            raise SuitTrackError(f"bundle.solver: expected schur or scipy, got {out.solver!r}")
         if not out.f_scale_px > 0 or not out.outlier_px > 0 or out.max_frames < 1:
             raise SuitTrackError("bundle: f_scale_px and outlier_px must be > 0 and max_frames >= 1")
         return out
@@ -182,6 +194,13 @@ def _solve(x0: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist
         x[free] = xf
         return _residuals(x, lay, obs, K0, dist0)
 
+    if cfg.solver == "schur":
+        cam_idx = np.concatenate([6 * np.arange(lay.v)[:, None] + np.arange(6),
+                                  lay.intr + lay.n_intr * np.arange(lay.v)[:, None] + np.arange(lay.n_intr)], 1)
+        frame_idx = lay.board + 6 * np.arange(lay.f)[:, None] + np.arange(6)
+        out = lm_schur(lambda x: _residuals(x, lay, obs, K0, dist0).reshape(-1, 2), x0, cam_idx, frame_idx, obs.cam,
+                       obs.frame, fixed, cfg.loss, cfg.f_scale_px, cfg.max_iter)
+        return out.x, out.nfev
     sparsity = _sparsity(lay, obs)[:, free]  # camera 0's pose is the gauge, held fixed
     res = least_squares(fun, x0[free], jac_sparsity=sparsity, method="trf", tr_solver="lsmr", x_scale="jac",
                         loss=cfg.loss, f_scale=cfg.f_scale_px, max_nfev=cfg.max_nfev)
