@@ -25,12 +25,13 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
+from suittrack.calibrate.board import Board
 from suittrack.calibrate.config import CalibrateConfig
 from suittrack.calibrate.pipeline import calibrate_capture, save_result
-from suittrack.calibrate.board import Board
 from suittrack.eval.calibration import compare_calibrations, rigid_alignment
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import CONFIG_DIR
 
 __all__ = ["aligned", "aniposelib_calibration", "main", "render_capture"]
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         cfg = CalibrateConfig.from_dict({"origin": origin})
         try:
             res = calibrate_capture(capture, cfg, progress=False)
-        except Exception as exc:  # the floor frame unseen: calibrate in camera 0's frame
+        except SuitTrackError as exc:  # the floor frame unseen: calibrate in camera 0's frame
             entry["origin_error"] = str(exc)
             cfg = CalibrateConfig.from_dict({})
             res = calibrate_capture(capture, cfg, progress=False)

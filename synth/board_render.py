@@ -17,8 +17,15 @@ import numpy as np
 from suittrack.calibrate.board import Board
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
-from synth.render import (RenderConfig, _check_sizes, _release, clutter_background, distortion_map, gl_camera,
-                          import_pyrender)
+from synth.render import (
+    RenderConfig,
+    _check_sizes,
+    _release,
+    clutter_background,
+    distortion_map,
+    gl_camera,
+    import_pyrender,
+)
 
 __all__ = ["BoardRenderer", "board_quad"]
 

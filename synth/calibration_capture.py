@@ -17,8 +17,9 @@ from __future__ import annotations
 import datetime
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -96,7 +97,7 @@ def write_board_capture(out: str | os.PathLike, board: Board, cameras: Cameras, 
         origin = {"frame": T - floor_frames if floor_frames else None, "offset": [float(v) for v in origin_offset]}
         meta = {"package": "suittrack", "version": suittrack.__version__, "kind": "calibration capture",
                 "out_format": out_format, "frames": T, "fps": float(fps), "cameras": cameras.names,
-                "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                 "board": board.as_dict(), "floor_frames": int(floor_frames), "origin": origin, **meta}
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
     return Path(out)

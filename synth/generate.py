@@ -22,10 +22,10 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from suittrack.body.build import build_body
+from suittrack.calibrate.board import make_board
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from suittrack.io.output import check_output_folder
-from suittrack.calibrate.board import make_board
 from synth.board_motion import BoardMotionConfig, board_wave, floor_offset
 from synth.board_render import BoardRenderer
 from synth.calibration_capture import write_board_capture

@@ -28,7 +28,14 @@ from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
-from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
+from synth.occluders import (
+    OccluderConfig,
+    hidden_fraction,
+    occluder_pieces,
+    piece_mesh,
+    piece_pose,
+    place_occluder,
+)
 
 __all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "appearance_levels", "capture_renderer", "clutter_background",
            "distortion_map", "gl_camera", "import_pyrender"]
@@ -483,7 +490,12 @@ def _release(renderer) -> None:
     renderer._renderer.delete()
     context = getattr(platform, "_egl_context", None)
     if context is not None:
-        from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglDestroyContext, eglMakeCurrent
+        from OpenGL.EGL import (
+            EGL_NO_CONTEXT,
+            EGL_NO_SURFACE,
+            eglDestroyContext,
+            eglMakeCurrent,
+        )
 
         eglMakeCurrent(platform._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
         eglDestroyContext(platform._egl_display, context)

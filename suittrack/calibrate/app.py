@@ -16,7 +16,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from suittrack.calibrate.board import Board
 from suittrack.calibrate.config import CalibrateConfig
-from suittrack.calibrate.pipeline import CalibrationResult, calibrate_capture, check_output_toml, save_result
+from suittrack.calibrate.pipeline import (
+    CalibrationResult,
+    calibrate_capture,
+    check_output_toml,
+    save_result,
+)
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 

@@ -10,8 +10,9 @@ with ``L`` the square length, for both kinds (ChArUco's ``getChessboardCorners``
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
@@ -45,7 +46,7 @@ class BoardConfig:
     margin: float = 0.5
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "BoardConfig":
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> BoardConfig:
         """From a (Hydra) mapping; unknown keys and bad values are one error naming the key."""
         cfg = dict(cfg or {})
         names = {f.name for f in fields(cls)}

@@ -18,8 +18,9 @@ the corners whose residual exceeded ``outlier_px`` in the first.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -56,7 +57,7 @@ class BundleConfig:
     max_iter: int = 100
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "BundleConfig":
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> BundleConfig:
         """From a (Hydra) mapping; unknown keys and bad values are one error naming the key."""
         cfg = dict(cfg or {})
         names = {f.name for f in fields(cls)}
@@ -83,7 +84,7 @@ class Observations:
     point: np.ndarray
     pixel: np.ndarray
 
-    def subset(self, keep: np.ndarray) -> "Observations":
+    def subset(self, keep: np.ndarray) -> Observations:
         """The observations where ``keep (M,)`` is true."""
         return Observations(self.cam[keep], self.frame[keep], self.point[keep], self.pixel[keep])
 

@@ -3,8 +3,9 @@ one nested config per stage: detection, intrinsics, bundle adjustment, world ori
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 from suittrack.calibrate.board import BoardConfig
 from suittrack.calibrate.bundle import BundleConfig
@@ -38,7 +39,7 @@ class CalibrateConfig:
     origin: OriginConfig = field(default_factory=OriginConfig)
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "CalibrateConfig":
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> CalibrateConfig:
         """From a (Hydra) mapping; unknown keys and bad values are one error naming the key."""
         cfg = dict(cfg or {})
         names = {f.name for f in fields(cls)}

@@ -10,8 +10,9 @@ does not reach the image corners it only fits noise); the bundle adjustment refi
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
@@ -43,7 +44,7 @@ class IntrinsicsConfig:
     zero_tangent: bool = False
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "IntrinsicsConfig":
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> IntrinsicsConfig:
         """From a (Hydra) mapping; unknown keys are an error naming them."""
         cfg = dict(cfg or {})
         names = {f.name for f in fields(cls)}

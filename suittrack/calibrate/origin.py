@@ -9,8 +9,9 @@ camera 0's frame (as anipose writes it).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ class OriginConfig:
     offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     @classmethod
-    def from_dict(cls, cfg: Mapping[str, Any] | None) -> "OriginConfig":
+    def from_dict(cls, cfg: Mapping[str, Any] | None) -> OriginConfig:
         """From a (Hydra) mapping; unknown keys and bad values are one error naming the key."""
         cfg = dict(cfg or {})
         names = {f.name for f in fields(cls)}

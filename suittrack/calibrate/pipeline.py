@@ -25,8 +25,15 @@ from suittrack.calibrate.board import Board
 from suittrack.calibrate.bundle import BundleResult, Observations, bundle_adjust
 from suittrack.calibrate.config import CalibrateConfig
 from suittrack.calibrate.detect import CameraDetections, detect_source
-from suittrack.calibrate.extrinsics import (Pose, board_poses, chain_poses, check_connected, initial_board_poses,
-                                            relative_poses, spanning_tree)
+from suittrack.calibrate.extrinsics import (
+    Pose,
+    board_poses,
+    chain_poses,
+    check_connected,
+    initial_board_poses,
+    relative_poses,
+    spanning_tree,
+)
 from suittrack.calibrate.intrinsics import Intrinsics, calibrate_intrinsics
 from suittrack.calibrate.origin import world_from_board
 from suittrack.errors import SuitTrackError

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
@@ -81,6 +82,6 @@ def compare_calibrations(est: Cameras, truth: Cameras, align: bool = True) -> Ca
         R = R @ Q.T
     focal = np.maximum(np.abs(K[:, 0, 0] / Kt[:, 0, 0] - 1), np.abs(K[:, 1, 1] / Kt[:, 1, 1] - 1)) * 100
     pp = np.linalg.norm(K[:, :2, 2] - Kt[:, :2, 2], axis=1)
-    cos = np.clip((np.trace(R @ Rt.transpose(0, 2, 1), axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+    angle = Rotation.from_matrix(R @ Rt.transpose(0, 2, 1)).magnitude()  # orthonormalised: exact near 0
     return CalibrationErrors(list(truth.names), focal, pp, np.linalg.norm(C - Ct, axis=1) * 1e3,
-                             np.degrees(np.arccos(cos)), align)
+                             np.degrees(angle), align)

@@ -16,8 +16,8 @@ APP = [sys.executable, "-m", "suittrack.calibrate.app"]
 
 
 def run_app(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(APP + list(args) + ["progress=false"], capture_output=True, text=True, env=dict(os.environ),
-                          timeout=300)
+    return subprocess.run(APP + list(args) + ["progress=false"], check=False, capture_output=True, text=True,
+                          env=dict(os.environ), timeout=300)
 
 
 def _videos(folder: Path, rates: dict[str, float], frames: int = 8) -> Path:
