@@ -27,7 +27,7 @@ bundle:         # cameras and board poses refined together (scipy least_squares,
   loss: soft_l1
   f_scale_px: 1.0
   outlier_px: 2.0
-  max_frames: 400
+  max_frames: 1000
   max_nfev: null     # scipy solver only
   solver: schur      # schur (Levenberg-Marquardt, Schur complement) or scipy (least_squares, LSMR: slow)
   max_iter: 100

@@ -71,6 +71,9 @@ def aniposelib_calibration(capture: Path, names: list[str], board_cfg: Any, out:
     sx, sy = board_cfg.squares
     board = CharucoBoard(sx, sy, square_length=board_cfg.square_length, marker_length=board_cfg.marker_length,
                          marker_bits=4, dict_size=50)
+    if out.is_file():  # calibrated before (aniposelib takes minutes): reuse it
+        cams = load_calibration(out, dtype=torch.float64)
+        return cams, float(cams.metadata.get("error", float("nan")))
     group = CameraGroup.from_names(names)
     with numpy_jax():
         fake = sys.modules.get("jax")
@@ -78,6 +81,8 @@ def aniposelib_calibration(capture: Path, names: list[str], board_cfg: Any, out:
             fake.Array = type("Array", (), {})
         error = group.calibrate_videos([[str(capture / "videos" / f"{n}.mp4")] for n in names], board,
                                        verbose=False)
+    error = error[0] if isinstance(error, tuple) else error  # 0.8 returns (error, ...)
+    group.metadata["error"] = float(error)
     group.dump(str(out))
     return load_calibration(out, dtype=torch.float64), float(error)
 

@@ -51,7 +51,7 @@ class BundleConfig:
     loss: str = "soft_l1"
     f_scale_px: float = 1.0
     outlier_px: float = 2.0
-    max_frames: int = 400
+    max_frames: int = 1000
     max_nfev: int | None = None
     solver: str = "schur"
     max_iter: int = 100
