@@ -35,7 +35,7 @@ def test_dataset_folder_layout(tiny_dataset):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["motion=sprint"], "motion=sprint: unknown motion; choose one of calibration, deepmimic, file, rigid, turn, walk"),
+    (["motion=sprint"], "motion=sprint: unknown motion; choose one of board_wave, calibration, deepmimic, file, rigid, turn, walk"),
     (["rig=file", "rig.path={bad_toml}"], "[cam_0].matrix"),
     (["motion=deepmimic", "motion.clip=no_such_clip"], "no_such_clip"),
     (["frames=0"], "frames=0"),
