@@ -22,6 +22,7 @@ intrinsics:     # per camera, cv2.calibrateCamera on frames spread over the imag
   min_gap: 3
   fix_k3: true
   zero_tangent: false
+  fix_principal_point: false   # true: the image centre, as aniposelib assumes
 bundle:         # cameras and board poses refined together (scipy least_squares, robust loss)
   intrinsics: true
   loss: soft_l1

@@ -9,9 +9,8 @@ differences grouped by its sparsity pattern). They reach the same minimum; LSMR 
 on this badly conditioned problem once the intrinsics are free (measured: 9.5 s with fixed intrinsics on 60
 frames of 5 cameras; more than 10 minutes with them free), the Schur solver takes seconds.
 
-Parameters: per camera ``rvec (3), t (3)`` (world = the common frame to camera), then per camera
-``fx, fy, cx, cy, k1, k2, p1, p2[, k3]`` (``BundleConfig.intrinsics``; ``k3`` only where the intrinsics left it
-free), then per frame the board's ``rvec (3), t (3)`` (board to common frame). Two passes: the second leaves out
+Parameters: per camera ``rvec (3), t (3)`` (world = the common frame to camera), then per camera the intrinsics
+the per-camera calibration left free, of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` (``BundleConfig.intrinsics``), then per frame the board's ``rvec (3), t (3)`` (board to common frame). Two passes: the second leaves out
 the corners whose residual exceeded ``outlier_px`` in the first.
 """
 
@@ -30,7 +29,12 @@ from scipy.spatial.transform import Rotation
 from suittrack.calibrate.schur import lm_schur
 from suittrack.errors import SuitTrackError
 
-__all__ = ["BundleConfig", "BundleResult", "Observations", "bundle_adjust", "project"]
+__all__ = ["INTRINSIC_SLOTS", "BundleConfig", "BundleResult", "Observations", "bundle_adjust", "project"]
+
+
+INTRINSIC_SLOTS = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]
+"""The intrinsics a camera may refine, in their order in the parameter vector."""
+_K_SLOTS = {"fx": (0, 0), "fy": (1, 1), "cx": (0, 2), "cy": (1, 2)}
 
 
 @dataclass
@@ -146,8 +150,9 @@ def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray, dis
 class _Layout:
     """Where each parameter sits in the vector (module docstring)."""
 
-    def __init__(self, v: int, f: int, n_intr: int) -> None:
-        self.v, self.f, self.n_intr = v, f, n_intr
+    def __init__(self, v: int, f: int, slots: list[str]) -> None:
+        self.v, self.f, self.slots, self.n_intr = v, f, list(slots), len(slots)
+        n_intr = self.n_intr
         self.ext = 0
         self.intr = 6 * v
         self.board = self.intr + n_intr * v
@@ -158,8 +163,11 @@ class _Layout:
         K, dist = K0.copy(), dist0.copy()
         if self.n_intr:
             p = x[self.intr:self.board].reshape(self.v, self.n_intr)
-            K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2] = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
-            dist[:, :self.n_intr - 4] = p[:, 4:]
+            for k, name in enumerate(self.slots):
+                if name in _K_SLOTS:
+                    K[:, _K_SLOTS[name][0], _K_SLOTS[name][1]] = p[:, k]
+                else:
+                    dist[:, INTRINSIC_SLOTS.index(name) - 4] = p[:, k]
         brd = x[self.board:].reshape(self.f, 6)
         return (Rotation.from_rotvec(ext[:, :3]).as_matrix(), ext[:, 3:], K, dist,
                 Rotation.from_rotvec(brd[:, :3]).as_matrix(), brd[:, 3:])
@@ -211,7 +219,7 @@ def _solve(x0: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist
 
 
 def bundle_adjust(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray, board_R: np.ndarray,
-                  board_t: np.ndarray, frames: list[int], obs: Observations, free_k3: np.ndarray | None = None,
+                  board_t: np.ndarray, frames: list[int], obs: Observations, slots: list[str] | None = None,
                   cfg: BundleConfig | None = None) -> BundleResult:
     """Refine cameras and board poses together (module docstring).
 
@@ -220,7 +228,8 @@ def bundle_adjust(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray,
             identity: the common frame is its own).
         board_R: ``(F, 3, 3)``; board_t: ``(F, 3)``: initial board poses of ``frames``.
         obs: the observations (``frame`` indexes ``frames``).
-        free_k3: ``(V,)`` bool, cameras whose ``k3`` is refined (default none).
+        slots: the intrinsics refined, some of :data:`INTRINSIC_SLOTS` (default all but ``k3``; none when
+            ``cfg.intrinsics`` is false).
         cfg: options.
 
     Returns:
@@ -229,13 +238,14 @@ def bundle_adjust(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray,
     cfg = cfg or BundleConfig()
     start = time.perf_counter()
     v, f = len(K), len(frames)
-    n_intr = (9 if free_k3 is not None and np.any(free_k3) else 8) if cfg.intrinsics else 0
-    lay = _Layout(v, f, n_intr)
+    slots = [s for s in INTRINSIC_SLOTS if s != "k3"] if slots is None else list(slots)
+    lay = _Layout(v, f, slots if cfg.intrinsics else [])
+    n_intr = lay.n_intr
     x0 = np.zeros(lay.size)
     x0[:lay.intr] = np.concatenate([Rotation.from_matrix(R).as_rotvec(), t], 1).ravel()
     if n_intr:
-        x0[lay.intr:lay.board] = np.concatenate(
-            [K[:, 0, 0:1], K[:, 1, 1:2], K[:, 0, 2:3], K[:, 1, 2:3], dist[:, :n_intr - 4]], 1).ravel()
+        x0[lay.intr:lay.board] = np.stack([K[:, _K_SLOTS[n][0], _K_SLOTS[n][1]] if n in _K_SLOTS else
+                                           dist[:, INTRINSIC_SLOTS.index(n) - 4] for n in lay.slots], 1).ravel()
     x0[lay.board:] = np.concatenate([Rotation.from_matrix(board_R).as_rotvec(), board_t], 1).ravel()
     x, nfev = _solve(x0, lay, obs, K, dist, cfg)
     err = np.linalg.norm(_residuals(x, lay, obs, K, dist).reshape(-1, 2), axis=1)

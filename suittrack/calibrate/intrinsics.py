@@ -33,7 +33,9 @@ class IntrinsicsConfig:
         min_frames: fewer usable frames is an error naming the camera.
         grid: ``[columns, rows]`` of the image cells that frame choice spreads the corners over.
         min_gap: frames chosen are at least this many frames apart.
-        fix_k3: keep ``k3 = 0``; zero_tangent: keep ``p1 = p2 = 0``.
+        fix_k3: keep ``k3 = 0``; zero_tangent: keep ``p1 = p2 = 0``; fix_principal_point: keep the principal
+        point at the image centre ``((w - 1) / 2, (h - 1) / 2)`` (as aniposelib does); the bundle adjustment
+        leaves what is fixed here fixed (:meth:`free_slots`).
     """
 
     max_frames: int = 40
@@ -42,6 +44,7 @@ class IntrinsicsConfig:
     min_gap: int = 3
     fix_k3: bool = True
     zero_tangent: bool = False
+    fix_principal_point: bool = False
 
     @classmethod
     def from_dict(cls, cfg: Mapping[str, Any] | None) -> IntrinsicsConfig:
@@ -61,8 +64,17 @@ class IntrinsicsConfig:
         return out
 
     def flags(self) -> int:
-        """The ``cv2.calibrateCamera`` flags."""
-        return (cv2.CALIB_FIX_K3 if self.fix_k3 else 0) | (cv2.CALIB_ZERO_TANGENT_DIST if self.zero_tangent else 0)
+        """The ``cv2.calibrateCamera`` flags (with the image-centre guess of :func:`calibrate_intrinsics`)."""
+        return ((cv2.CALIB_FIX_K3 if self.fix_k3 else 0) | (cv2.CALIB_ZERO_TANGENT_DIST if self.zero_tangent else 0)
+                | (cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_USE_INTRINSIC_GUESS if self.fix_principal_point else 0))
+
+    def free_slots(self) -> list[str]:
+        """The intrinsics left free (:data:`suittrack.calibrate.bundle.INTRINSIC_SLOTS` names)."""
+        fixed = set()
+        for flag, names in ((self.fix_k3, {"k3"}), (self.zero_tangent, {"p1", "p2"}),
+                            (self.fix_principal_point, {"cx", "cy"})):
+            fixed |= names if flag else set()
+        return [s for s in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3") if s not in fixed]
 
 
 @dataclass
@@ -131,8 +143,12 @@ def calibrate_intrinsics(board: Board, dets: CameraDetections, cfg: IntrinsicsCo
     obj = [board.object_points[dets.detections[i].ids].astype(np.float32) for i in picks]
     img = [dets.detections[i].corners.astype(np.float32) for i in picks]
     try:
-        rms, K, dist, _, _ = cv2.calibrateCamera(obj, img, tuple(int(s) for s in dets.size), None, None,
-                                                 flags=cfg.flags())
+        size = tuple(int(s) for s in dets.size)
+        guess = None
+        if cfg.fix_principal_point:  # the centre, and a focal length from the homographies as OpenCV's own start
+            guess = cv2.initCameraMatrix2D(obj, img, size)
+            guess[0, 2], guess[1, 2] = (size[0] - 1) / 2, (size[1] - 1) / 2
+        rms, K, dist, _, _ = cv2.calibrateCamera(obj, img, size, guess, None, flags=cfg.flags())
     except cv2.error as exc:
         raise SuitTrackError(f"{dets.path}: camera {dets.camera!r}: cv2.calibrateCamera failed "
                              f"({str(exc).strip().splitlines()[-1]})") from None

@@ -191,11 +191,10 @@ def calibrate_capture(data: str | os.PathLike, cfg: CalibrateConfig | None = Non
     boards = initial_board_poses(cams, poses, counts)
     seconds["extrinsics"] = time.perf_counter() - tick
     obs = _observations(board, dets, frames)
-    free_k3 = np.array([not cfg.intrinsics.fix_k3] * len(dets))
     res = bundle_adjust(np.stack([k.K for k in intr]), np.stack([k.dist for k in intr]),
                         np.stack([c.R for c in cams]), np.stack([c.t for c in cams]),
                         np.stack([boards[f].R for f in frames]), np.stack([boards[f].t for f in frames]),
-                        frames, obs, free_k3, cfg.bundle)
+                        frames, obs, cfg.intrinsics.free_slots(), cfg.bundle)
     seconds["bundle"] = res.seconds
     R, t, world = res.R, res.t, "camera 0"
     if origin is not None:
