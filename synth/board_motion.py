@@ -29,8 +29,8 @@ __all__ = ["BoardMotionConfig", "board_wave", "floor_offset"]
 class BoardMotionConfig:
     """Options of :func:`board_wave` (module docstring); distances in metres, angles in degrees."""
 
-    centre: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.2])
-    extent: list[float] = field(default_factory=lambda: [1.5, 1.5, 0.7])
+    centre: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.25])
+    extent: list[float] = field(default_factory=lambda: [1.6, 1.6, 0.95])
     turns: float = 1.0
     azimuth0_deg: float = 0.0
     tilt_deg: float = 35.0

@@ -15,7 +15,7 @@ def _facing_pose(board, angle_deg: float, centre=(0.0, 0.0, 1.0)) -> np.ndarray:
     """The board upright at ``centre``, its face towards +x turned by ``angle_deg`` about its own normal."""
     from scipy.spatial.transform import Rotation
 
-    base = np.stack([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]], 1)  # columns: x_b, y_b, z_b
+    base = np.stack([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]], 1)  # columns: x_b, y_b, z_b (right-handed)
     R = base @ Rotation.from_rotvec([0, 0, np.radians(angle_deg)]).as_matrix()
     w, h = board.size_m
     pose = np.eye(4)
