@@ -28,10 +28,10 @@ from hydra import compose, initialize_config_dir
 from suittrack.calibrate.board import Board
 from suittrack.calibrate.config import CalibrateConfig
 from suittrack.calibrate.pipeline import calibrate_capture, save_result
+from suittrack.errors import SuitTrackError
 from suittrack.eval.calibration import compare_calibrations, rigid_alignment
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
-from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import CONFIG_DIR
 
 __all__ = ["aligned", "aniposelib_calibration", "main", "render_capture"]

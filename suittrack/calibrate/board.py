@@ -140,7 +140,7 @@ class Board:
             jj, ii = np.mgrid[0:sy, 0:sx]
             cells = np.where((ii + jj) % 2 == 0, 0, 255).astype(np.uint8)
             pattern = np.kron(cells, np.ones((px_per_square, px_per_square), np.uint8))
-        m = int(round(self.config.margin * px_per_square))
+        m = round(self.config.margin * px_per_square)
         return cv2.copyMakeBorder(pattern, m, m, m, m, cv2.BORDER_CONSTANT, value=255)
 
     def as_dict(self) -> dict[str, Any]:

@@ -101,7 +101,7 @@ def _checkerboard(board: Board, image: np.ndarray) -> Detection | None:
     h, w = image.shape
     samples = []
     for p in (first, second):
-        x, y = int(round(p[0])), int(round(p[1]))
+        x, y = round(p[0]), round(p[1])
         samples.append(float(image[min(max(y, 0), h - 1), min(max(x, 0), w - 1)]))
     if samples[0] > samples[1]:
         c = c[::-1].copy()
