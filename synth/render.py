@@ -30,10 +30,17 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from synth.fisheye import FisheyeView
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
-from synth.occluders import OccluderConfig, hidden_fraction, occluder_pieces, piece_mesh, piece_pose, place_occluder
+from synth.occluders import (
+    OccluderConfig,
+    hidden_fraction,
+    occluder_pieces,
+    piece_mesh,
+    piece_pose,
+    place_occluder,
+)
 
 __all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "appearance_levels", "capture_renderer", "clutter_background",
-           "import_pyrender"]
+           "distortion_map", "gl_camera", "import_pyrender"]
 
 _GL_PID: int | None = None  # the process that created this module's first OpenGL context
 
@@ -202,20 +209,9 @@ class SuitRenderer:
                                  "occluder (it is placed with the pinhole model); list pinhole views only")
         self._fisheye = [FisheyeView.build(cams, i, float(self.config.fisheye_oversample)) if i in wide else None
                          for i in range(len(cams))]
-        self._distort_maps = [None if i in wide else self._distortion_map(i) for i in range(len(cams))]
+        self._distort_maps = [None if i in wide else distortion_map(cams, i) for i in range(len(cams))]
         if wide and not hasattr(self, "_mesh_vertices"):
             self._mesh_vertices = [np.asarray(segment_mesh(seg.shape).vertices) for seg in self.suit.segments]
-
-    def _distortion_map(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
-        dist = self.cameras.dist[i].double().numpy()
-        if not np.abs(dist).max() > 0:
-            return None
-        w, h = (int(s) for s in self.cameras.sizes[i].tolist())
-        K = self.cameras.K[i].double().numpy()
-        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        pix = np.stack([uu, vv], -1).reshape(-1, 1, 2)
-        ideal = cv2.undistortPoints(pix, K, dist, P=K).reshape(h, w, 2).astype(np.float32)
-        return ideal[..., 0], ideal[..., 1]
 
     def _setup_gl(self) -> dict:
         global _GL_PID
@@ -443,6 +439,32 @@ class SuitRenderer:
         return state
 
 
+
+def gl_camera(pyrender, cameras: Cameras, i: int) -> tuple[object, np.ndarray]:
+    """Camera ``i`` of a rig as a ``pyrender.IntrinsicsCamera`` and its ``(4, 4)`` pose in the scene (module
+    docstring: the principal point shifted by half a pixel, the OpenGL axes)."""
+    K = cameras.K[i].double().numpy()
+    cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
+    pose = np.eye(4)
+    pose[:3, :3] = cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = cameras.centers[i].double().numpy()
+    return cam, pose
+
+
+def distortion_map(cameras: Cameras, i: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """For camera ``i`` with lens distortion, the ``cv2.remap`` maps ``(H, W)`` float32 ``x, y`` that take its
+    rendered pinhole image to the distorted one (``None`` without distortion)."""
+    dist = cameras.dist[i].double().numpy()
+    if not np.abs(dist).max() > 0:
+        return None
+    w, h = (int(s) for s in cameras.sizes[i].tolist())
+    K = cameras.K[i].double().numpy()
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    pix = np.stack([uu, vv], -1).reshape(-1, 1, 2)
+    ideal = cv2.undistortPoints(pix, K, dist, P=K).reshape(h, w, 2).astype(np.float32)
+    return ideal[..., 0], ideal[..., 1]
+
+
 def appearance_levels(images: list[np.ndarray]) -> dict[str, float]:
     """Estimate the grey levels of a capture of the suit, for rendering look-alike images.
 
@@ -497,13 +519,8 @@ def capture_renderer(cameras: Cameras, images: list[np.ndarray], blur_px: float 
 
 
 def _add_gl_camera(scene, pyrender, cameras: Cameras, i: int):
-    """Add pinhole ``i`` of ``cameras`` to the pyrender ``scene`` and return its node: the principal point moved to
-    OpenGL's pixel centres, the OpenGL axes (``-z`` forward, ``+y`` up)."""
-    K = cameras.K[i].double().numpy()
-    cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=0.05, zfar=100.0)
-    pose = np.eye(4)
-    pose[:3, :3] = cameras.R[i].double().numpy().T @ np.diag([1.0, -1.0, -1.0])
-    pose[:3, 3] = cameras.centers[i].double().numpy()
+    """Add pinhole ``i`` of ``cameras`` to the pyrender ``scene`` (:func:`gl_camera`) and return its node."""
+    cam, pose = gl_camera(pyrender, cameras, i)
     return scene.add(cam, pose=pose)
 
 
@@ -536,7 +553,12 @@ def _release(renderer) -> None:
     renderer._renderer.delete()
     context = getattr(platform, "_egl_context", None)
     if context is not None:
-        from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglDestroyContext, eglMakeCurrent
+        from OpenGL.EGL import (
+            EGL_NO_CONTEXT,
+            EGL_NO_SURFACE,
+            eglDestroyContext,
+            eglMakeCurrent,
+        )
 
         eglMakeCurrent(platform._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
         eglDestroyContext(platform._egl_display, context)
