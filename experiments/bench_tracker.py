@@ -2,7 +2,7 @@
 sizes B, optionally against another revision of the package in the same run, with a per-stage profile.
 
     python -m experiments.bench_tracker [--frames 30] [--batch 1 4 16] [--repeats 3] [--device cpu]
-                                        [--threads 2] [--compare REV] [--stages]
+                                        [--threads 1] [--kernel-threads 0] [--compare REV] [--stages]
 
 Renders a walking sequence once (ring5), then tracks B copies of it in one batch from the true pose, each run in a
 fresh process (:mod:`experiments.bench_worker`). ``--compare REV`` checks REV out into a temporary git worktree and
@@ -51,11 +51,12 @@ def render(frames: int, path: Path) -> np.ndarray:
     return model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
 
 
-def run_worker(code: Path, data: Path, B: int, device: str, threads: int, stages: bool) -> dict:
+def run_worker(code: Path, data: Path, B: int, device: str, threads: int, stages: bool, kernel_threads: int = 0) -> dict:
     """One timed run of the package at ``code`` (a checkout's root) in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(code)}
     out = subprocess.run(
-        [sys.executable, str(WORKER), str(data), str(B), device, str(threads), "1" if stages else "0"],
+        [sys.executable, str(WORKER), str(data), str(B), device, str(threads), "1" if stages else "0",
+         str(kernel_threads)],
         capture_output=True,
         text=True,
         env=env,
@@ -79,12 +80,14 @@ def main() -> None:
     ap.add_argument("--batch", type=int, nargs="+", default=[1, 4, 16])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--device", default="cpu")
-    ap.add_argument("--threads", type=int, default=torch.get_num_threads())
+    ap.add_argument("--threads", type=int, default=1, help="torch's and OpenCV's threads (tracker.threads)")
+    ap.add_argument("--kernel-threads", type=int, default=0, help="the compiled kernels' threads (0: all cores)")
     ap.add_argument("--compare", default=None, help="a git revision to time against the working tree")
     ap.add_argument("--stages", action="store_true", help="per-stage milliseconds per frame (working tree)")
     args = ap.parse_args()
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, threads {args.threads}, "
+        f"kernel threads {args.kernel_threads or 'all'}, "
         f"device {args.device}"
     )
     with tempfile.TemporaryDirectory() as tmp:
@@ -102,7 +105,7 @@ def main() -> None:
                 runs: dict[str, list[dict]] = {k: [] for k in codes}
                 for _ in range(args.repeats):  # alternate, so both see the same machine
                     for name, code in codes.items():
-                        runs[name].append(run_worker(code, data, B, args.device, args.threads, False))
+                        runs[name].append(run_worker(code, data, B, args.device, args.threads, False, args.kernel_threads))
                 tracks = {}
                 for name in codes:
                     fps, lo, hi, tracks[name] = summary(runs[name], B, truth)
@@ -118,7 +121,7 @@ def main() -> None:
                         f"{np.linalg.norm(a - b, axis=-1).max() * 1000:.3f} mm"
                     )
                 if args.stages:
-                    st = run_worker(ROOT, data, B, args.device, args.threads, True)["stages"]
+                    st = run_worker(ROOT, data, B, args.device, args.threads, True, args.kernel_threads)["stages"]
                     print(
                         f"B={B:3d} stages (ms per batch step, nested ones inside their callers): "
                         + ", ".join(f"{k} {v:.1f}" for k, v in st.items())

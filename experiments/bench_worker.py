@@ -1,13 +1,13 @@
 """One timed tracking run for :mod:`experiments.bench_tracker`, in its own process so that another checkout of
 the package (``PYTHONPATH``) can be timed the same way.
 
-    python experiments/bench_worker.py FRAMES.npz B DEVICE THREADS [STAGES]
+    python experiments/bench_worker.py FRAMES.npz B DEVICE THREADS [STAGES [KERNEL_THREADS]]
 
 Reads ``frames (T, V, H, W)`` and ``poses (T, D)`` (the rig is the benchmark's ring5), tracks B copies from the
 true pose of frame 0 and prints one JSON line: ``seconds`` per step, ``pose`` of item 0 per frame, ``stages`` (ms per
 frame of each stage, with STAGES=1 and the new package only). Uses only the tracker's public API, which the old
 ``suittrack.tracker`` module shares (its step returned a dict). THREADS sets torch's threads and the tracker's
-``threads`` and ``kernel_threads`` options where the package has them.
+``threads`` option, KERNEL_THREADS its ``kernel_threads`` (0: all cores), where the package has them.
 """
 
 from __future__ import annotations
@@ -47,16 +47,18 @@ def _stage_timers() -> dict[str, float]:
     return acc
 
 
-def _options(tracker_class: type, threads: int) -> dict:
-    """The tracker options setting every thread count the package knows to ``threads`` (older packages know fewer)."""
+def _options(tracker_class: type, threads: int, kernel_threads: int) -> dict:
+    """The tracker's ``threads`` and ``kernel_threads`` options where its package has them (older ones lack some)."""
     config = getattr(sys.modules[tracker_class.__module__], "TrackerConfig", None)
     names = {f.name for f in dataclasses.fields(config)} if config is not None else set()
-    return {k: threads for k in ("threads", "kernel_threads") if k in names}
+    wanted = {"threads": threads, "kernel_threads": kernel_threads}
+    return {k: v for k, v in wanted.items() if k in names}
 
 
 def main() -> None:
     path, B, device, threads = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
     stages = len(sys.argv) > 5 and sys.argv[5] == "1"
+    kernel_threads = int(sys.argv[6]) if len(sys.argv) > 6 else 0
     torch.set_num_threads(threads)
     from suittrack.body.humanoid import build_humanoid
     from suittrack.geometry.camera import Cameras
@@ -72,7 +74,7 @@ def main() -> None:
     frames, poses = torch.from_numpy(data["frames"]), data["poses"]
     model = build_humanoid()
     cams = Cameras.ring(5, 5.0, 1.3, target=(0, 0, 1.0), image_size=(640, 480), hfov_deg=40.0)
-    trk = Tracker(model, cams, _options(Tracker, threads))
+    trk = Tracker(model, cams, _options(Tracker, threads, kernel_threads))
     state = trk.init_state(torch.as_tensor(poses[0], dtype=torch.float32, device=device)[None].repeat(B, 1))
     seconds, track = [], []
     for t in range(len(frames)):
