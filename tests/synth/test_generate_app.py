@@ -84,6 +84,7 @@ def test_overrides_file_rig_image_size_noise_and_overwrite(tmp_path, tiny_datase
     assert json.loads((out / "meta.json").read_text())["config"]["motion"]["_target_"] == "synth.motion.calibration"
 
 
+@pytest.mark.slow  # 11 s: a two-job joblib multirun of the generator
 def test_multirun_with_joblib(tmp_path):
     res = run_app("-m", "hydra/launcher=joblib", "seed=1,2", "frames=1", "rig.image_size=[160,120]",
                   "out=" + str(tmp_path) + "/walk_${seed}", cwd=tmp_path)
