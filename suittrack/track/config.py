@@ -1,5 +1,5 @@
 """Tracker options: one small dataclass per stage, nested in :class:`TrackerConfig` (the ``tracker`` config group;
-``configs/tracker/default.yaml`` is tested equal to its defaults, section for section).
+``suittrack/configs/tracker/default.yaml`` is tested equal to its defaults, section for section).
 
 ``tracker.edges.mode``, ``tracker.search.range``, ...: :data:`RENAMED` maps every option of the former flat config
 (``tracker.search_range``) to its place, and an old key is an error that names it.
