@@ -31,7 +31,7 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
 from suittrack.io.output import write_folder
 from synth.board_render import BoardRenderer
-from synth.writer import PngWriter, VideoWriter
+from synth.writer import FrameSink
 
 __all__ = ["board_corners_in_views", "write_board_capture"]
 
@@ -78,19 +78,10 @@ def write_board_capture(out: str | os.PathLike, board: Board, cameras: Cameras, 
     T = len(poses)
     with write_folder(out, "synth", inputs, overwrite) as tmp:
         save_calibration(cameras, tmp / "gt_calibration.toml", metadata={"generator": "suittrack-synth"})
-        if out_format == "video":
-            (tmp / "videos").mkdir()
-            sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
-            writer: Any = VideoWriter([tmp / "videos" / f"{n}.mp4" for n in cameras.names], sizes, fps, video_crf)
-        else:
-            dirs = [tmp / "frames" / n for n in cameras.names]
-            for d in dirs:
-                d.mkdir(parents=True)
-            writer = PngWriter()
-        with writer:
+        with FrameSink(tmp, cameras, out_format, fps, video_crf) as sink:
             for t in tqdm(range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False):
                 for v, image in enumerate(renderer.render(poses[t], t)):
-                    writer.write(v, image) if out_format == "video" else writer.write(dirs[v] / f"{t:06d}.png", image)
+                    sink.put(v, t, image)
         corners, in_view = board_corners_in_views(board, cameras, poses)
         np.savez_compressed(tmp / "gt_board.npz", pose=poses, corners=corners, in_view=in_view, fps=np.float64(fps),
                             camera_names=np.array(cameras.names))

@@ -34,7 +34,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.io.output import write_folder
 from synth.render import SuitRenderer
 
-__all__ = ["write_dataset", "occlusion_summary", "PngWriter", "VideoWriter"]
+__all__ = ["write_dataset", "occlusion_summary", "FrameSink", "PngWriter", "VideoWriter"]
 
 
 class PngWriter:
@@ -223,32 +223,50 @@ def write_dataset(
     return Path(out)
 
 
+class FrameSink:
+    """Where a capture's frames go: ``videos/<cam>.mp4`` (``out_format=video``) or ``frames/<cam>/NNNNNN.png``
+    under ``tmp``; a context manager, ``put(view, frame, image)`` writes one view's image."""
+
+    def __init__(self, tmp: Path, cameras: Cameras, out_format: str, fps: float, crf: int) -> None:
+        if out_format not in ("png", "video"):
+            raise SuitTrackError(f"out_format={out_format}: expected png or video")
+        self.video = out_format == "video"
+        if self.video:
+            (tmp / "videos").mkdir()
+            sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
+            self.writer: Any = VideoWriter([tmp / "videos" / f"{n}.mp4" for n in cameras.names], sizes, fps, crf)
+        else:
+            self.dirs = [tmp / "frames" / name for name in cameras.names]
+            for d in self.dirs:
+                d.mkdir(parents=True)
+            self.writer = PngWriter()
+
+    def put(self, view: int, frame: int, image: np.ndarray) -> None:
+        """Write ``image (H, W)`` uint8 as frame ``frame`` of view ``view`` (a video's frames in order)."""
+        if self.video:
+            self.writer.write(view, image)
+        else:
+            self.writer.write(self.dirs[view] / f"{frame:06d}.png", image)
+
+    def __enter__(self) -> "FrameSink":
+        self.writer.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> Any:
+        return self.writer.__exit__(*exc)
+
+
 def _write_frames(tmp: Path, out: Path, cameras: Cameras, renderer: SuitRenderer, poses: np.ndarray, fps: float,
                   out_format: str, crf: int, delays: list[int], progress: bool) -> np.ndarray:
     """Render ``poses (T, D)`` and write every frame (PNGs or videos, each camera from its start delay);
     returns ``occluded (T, V)``."""
     T = len(poses)
-    if out_format not in ("png", "video"):
-        raise SuitTrackError(f"out_format={out_format}: expected png or video")
     occluded = np.zeros((T, len(cameras)))
-    if out_format == "video":
-        (tmp / "videos").mkdir()
-        sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
-        writer: Any = VideoWriter([tmp / "videos" / f"{n}.mp4" for n in cameras.names], sizes, fps, crf)
-    else:
-        dirs = [tmp / "frames" / name for name in cameras.names]
-        for d in dirs:
-            d.mkdir(parents=True)
-        writer = PngWriter()
-    with writer:
+    with FrameSink(tmp, cameras, out_format, fps, crf) as sink:
         for t in tqdm(range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False):
             views = renderer.render_views(poses[t], frame_index=t)
             occluded[t] = views.occluded
             for v, img in enumerate(views.images):
-                if t < delays[v]:
-                    continue
-                if out_format == "video":
-                    writer.write(v, img)
-                else:
-                    writer.write(dirs[v] / f"{t - delays[v]:06d}.png", img)
+                if t >= delays[v]:
+                    sink.put(v, t - delays[v], img)
     return occluded
