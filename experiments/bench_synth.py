@@ -40,7 +40,7 @@ def main() -> None:
     render_only, with_write = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.runs):
-            chunk = poses[r * args.frames:(r + 1) * args.frames]
+            chunk = poses[r * args.frames : (r + 1) * args.frames]
             t0 = time.perf_counter()
             for p in chunk:
                 renderer.render(p)
@@ -53,13 +53,21 @@ def main() -> None:
                         png.write(Path(tmp) / f"{v}_{k:06d}.png", img)
             with_write.append(len(chunk) * len(cams) / (time.perf_counter() - t0))
     renderer.close()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']}, shading={args.shading}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']}, shading={args.shading}"
+    )
     print(f"runs: {args.runs} x {args.frames} frames x {len(cams)} views at 640x480")
-    print(f"render only:        median {statistics.median(render_only):6.1f} views/s   (runs: "
-          + ", ".join(f"{x:.1f}" for x in render_only) + ")")
-    print(f"render + PNG write: median {statistics.median(with_write):6.1f} views/s   (runs: "
-          + ", ".join(f"{x:.1f}" for x in with_write) + ")")
+    print(
+        f"render only:        median {statistics.median(render_only):6.1f} views/s   (runs: "
+        + ", ".join(f"{x:.1f}" for x in render_only)
+        + ")"
+    )
+    print(
+        f"render + PNG write: median {statistics.median(with_write):6.1f} views/s   (runs: "
+        + ", ".join(f"{x:.1f}" for x in with_write)
+        + ")"
+    )
 
 
 if __name__ == "__main__":

@@ -51,12 +51,22 @@ def render(frames: int, path: Path) -> np.ndarray:
     return model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
 
 
-def run_worker(code: Path, data: Path, B: int, device: str, threads: int, stages: bool, kernel_threads: int = 0) -> dict:
+def run_worker(
+    code: Path, data: Path, B: int, device: str, threads: int, stages: bool, kernel_threads: int = 0
+) -> dict:
     """One timed run of the package at ``code`` (a checkout's root) in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(code)}
     out = subprocess.run(
-        [sys.executable, str(WORKER), str(data), str(B), device, str(threads), "1" if stages else "0",
-         str(kernel_threads)],
+        [
+            sys.executable,
+            str(WORKER),
+            str(data),
+            str(B),
+            device,
+            str(threads),
+            "1" if stages else "0",
+            str(kernel_threads),
+        ],
         capture_output=True,
         text=True,
         env=env,
@@ -105,7 +115,9 @@ def main() -> None:
                 runs: dict[str, list[dict]] = {k: [] for k in codes}
                 for _ in range(args.repeats):  # alternate, so both see the same machine
                     for name, code in codes.items():
-                        runs[name].append(run_worker(code, data, B, args.device, args.threads, False, args.kernel_threads))
+                        runs[name].append(
+                            run_worker(code, data, B, args.device, args.threads, False, args.kernel_threads)
+                        )
                 tracks = {}
                 for name in codes:
                     fps, lo, hi, tracks[name] = summary(runs[name], B, truth)

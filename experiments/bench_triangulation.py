@@ -57,8 +57,16 @@ from suittrack.acquire.matching import refine_points, triangulate_dlt, undistort
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["numpy_jax", "render_capture", "matched_observations", "triangulators", "evaluate",
-           "projection_agreement", "DISTORTION", "main"]
+__all__ = [
+    "numpy_jax",
+    "render_capture",
+    "matched_observations",
+    "triangulators",
+    "evaluate",
+    "projection_agreement",
+    "DISTORTION",
+    "main",
+]
 
 RESULTS = Path(__file__).resolve().parent / "results" / "triangulation"
 #: ``(k1, k2, p1, p2, k3)`` of the distorted rig (barrel, monotonic over the 640x480 / 50 degree image).
@@ -90,8 +98,10 @@ def numpy_jax() -> Iterator[str]:
         def mapped(*args):
             axes = tuple(in_axes) if isinstance(in_axes, (tuple, list)) else (in_axes,) * len(args)
             n = next(np.shape(a)[ax] for a, ax in zip(args, axes) if ax is not None)
-            return np.stack([f(*(a if ax is None else np.take(a, i, axis=ax) for a, ax in zip(args, axes)))
-                             for i in range(n)])
+            return np.stack(
+                [f(*(a if ax is None else np.take(a, i, axis=ax) for a, ax in zip(args, axes))) for i in range(n)]
+            )
+
         return mapped
 
     shim = types.ModuleType("jax")
@@ -125,8 +135,16 @@ def render_capture(out: Path, noise_sigma: float) -> Path:
     from synth.generate import generate
     from tests.conftest import compose_synth
 
-    cfg = compose_synth(["motion=calibration", "rig=ring6", "frames=1", f"out={out}", "progress=false",
-                         f"render.noise_sigma={noise_sigma}"])
+    cfg = compose_synth(
+        [
+            "motion=calibration",
+            "rig=ring6",
+            "frames=1",
+            f"out={out}",
+            "progress=false",
+            f"render.noise_sigma={noise_sigma}",
+        ]
+    )
     return generate(cfg)
 
 
@@ -167,6 +185,7 @@ def triangulators(cams: Cameras, cgroup) -> dict[str, Callable[[np.ndarray, np.n
         cams: our rig; cgroup: the same rig as an ``aniposelib.cameras.CameraGroup``. The aniposelib methods
             must be called inside :func:`numpy_jax` where jax is not installed.
     """
+
     def anipose_points(xy: np.ndarray, mask: np.ndarray) -> np.ndarray:
         return np.where(mask[..., None], xy, np.nan).transpose(1, 0, 2).copy()  # (C, N, 2)
 
@@ -178,8 +197,9 @@ def triangulators(cams: Cameras, cgroup) -> dict[str, Callable[[np.ndarray, np.n
         "ours DLT": lambda xy, mask: _ours_dlt(cams, xy, mask),
         "ours DLT + GN": lambda xy, mask: refine_points(cams, _ours_dlt(cams, xy, mask), xy, mask)[0],
         "anipose triangulate": lambda xy, mask: cgroup.triangulate(anipose_points(xy, mask), undistort=True),
-        "anipose triangulate fast": lambda xy, mask: cgroup.triangulate(anipose_points(xy, mask), undistort=True,
-                                                                        fast=True),
+        "anipose triangulate fast": lambda xy, mask: cgroup.triangulate(
+            anipose_points(xy, mask), undistort=True, fast=True
+        ),
         "anipose triangulate_optim": optim,
     }
 
@@ -191,8 +211,9 @@ def _reprojection(cams: Cameras, X: np.ndarray, xy: np.ndarray, mask: np.ndarray
     return float(err[ok].mean())
 
 
-def evaluate(cams: Cameras, methods: dict[str, Callable], xy: np.ndarray, mask: np.ndarray, gt: np.ndarray,
-             repeats: int) -> tuple[list[dict], int, int]:
+def evaluate(
+    cams: Cameras, methods: dict[str, Callable], xy: np.ndarray, mask: np.ndarray, gt: np.ndarray, repeats: int
+) -> tuple[list[dict], int, int]:
     """Run every method on one set of observations and measure it.
 
     Args:
@@ -228,10 +249,18 @@ def evaluate(cams: Cameras, methods: dict[str, Callable], xy: np.ndarray, mask: 
     P = len(xy)
     for name, X in results.items():
         e = dist[name][keep] * 1e3
-        rows.append({"method": name, "rmse_mm": float(np.sqrt((e ** 2).mean())), "median_mm": float(np.median(e)),
-                     "max_mm": float(e.max()), "reproj_px": _reprojection(cams, X, xy, mask),
-                     "delta_mm": float(np.nanmax(np.linalg.norm(X - ref, axis=1))) * 1e3,
-                     "ms": times[name] * 1e3, "us_per_point": times[name] * 1e6 / P})
+        rows.append(
+            {
+                "method": name,
+                "rmse_mm": float(np.sqrt((e**2).mean())),
+                "median_mm": float(np.median(e)),
+                "max_mm": float(e.max()),
+                "reproj_px": _reprojection(cams, X, xy, mask),
+                "delta_mm": float(np.nanmax(np.linalg.norm(X - ref, axis=1))) * 1e3,
+                "ms": times[name] * 1e3,
+                "us_per_point": times[name] * 1e6 / P,
+            }
+        )
     return rows, P, int(keep.sum())
 
 
@@ -263,11 +292,15 @@ def _distorted(cams: Cameras) -> Cameras:
 
 
 def _table(rows: list[dict]) -> list[str]:
-    lines = ["| method | RMSE mm | median mm | max mm | reproj px | max Δ to ours DLT + GN mm | time ms | µs / point |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| method | RMSE mm | median mm | max mm | reproj px | max Δ to ours DLT + GN mm | time ms | µs / point |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        lines.append(f"| {r['method']} | {r['rmse_mm']:.4g} | {r['median_mm']:.4g} | {r['max_mm']:.4g} | "
-                     f"{r['reproj_px']:.4g} | {r['delta_mm']:.3g} | {r['ms']:.3g} | {r['us_per_point']:.3g} |")
+        lines.append(
+            f"| {r['method']} | {r['rmse_mm']:.4g} | {r['median_mm']:.4g} | {r['max_mm']:.4g} | "
+            f"{r['reproj_px']:.4g} | {r['delta_mm']:.3g} | {r['ms']:.3g} | {r['us_per_point']:.3g} |"
+        )
     return lines
 
 
@@ -302,16 +335,21 @@ def main(argv: list[str] | None = None) -> None:
             captures = []
             for s in args.noise:
                 t0 = time.perf_counter()
-                captures.append((f"ring6 calibration pose, render.noise_sigma={s:g}",
-                                 render_capture(tmp / f"noise{s:g}", s)))
+                captures.append(
+                    (f"ring6 calibration pose, render.noise_sigma={s:g}", render_capture(tmp / f"noise{s:g}", s))
+                )
                 print(f"rendered noise_sigma={s:g} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         say("# Triangulation: suittrack vs aniposelib")
         say()
-        say(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+        say(
+            f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
             f"torch threads {torch.get_num_threads()}; aniposelib {getattr(aniposelib, '__version__', '?')}, "
-            f"its jax calls run on: {backend}; times: median of {args.repeats} runs after a warm-up.")
-        say("3-D errors: distance to the nearest ground-truth cross, over the points every method puts within "
-            f"{MAX_GT_DIST * 1e3:.0f} mm of one; reprojection: mean over all observations of all points.")
+            f"its jax calls run on: {backend}; times: median of {args.repeats} runs after a warm-up."
+        )
+        say(
+            "3-D errors: distance to the nearest ground-truth cross, over the points every method puts within "
+            f"{MAX_GT_DIST * 1e3:.0f} mm of one; reprojection: mean over all observations of all points."
+        )
         first = None
         for title, folder in captures:
             t0 = time.perf_counter()
@@ -323,15 +361,19 @@ def main(argv: list[str] | None = None) -> None:
             say()
             say(f"## {title}")
             say()
-            say(f"{P} matched crosses ({mask.sum()} observations, {mask.sum(1).mean():.2f} views / point), "
-                f"{kept} evaluated.")
+            say(
+                f"{P} matched crosses ({mask.sum()} observations, {mask.sum(1).mean():.2f} views / point), "
+                f"{kept} evaluated."
+            )
             say()
             for line in _table(rows):
                 say(line)
             if backend == "numpy shim":
                 say()
-                say("(`anipose triangulate` ran through the NumPy stand-in for jax: its time is a per-point Python "
-                    "loop, not jax's.)")
+                say(
+                    "(`anipose triangulate` ran through the NumPy stand-in for jax: its time is a per-point Python "
+                    "loop, not jax's.)"
+                )
 
         # the same observation pattern, through a distorted rig, from the exact ground truth
         cams, xy, mask, gt = first
@@ -350,8 +392,10 @@ def main(argv: list[str] | None = None) -> None:
             obs = np.where(mask_d[..., None], pix + rng.normal(0, sigma, pix.shape), np.nan)
             rows, P, kept = evaluate(dcams, triangulators(dcams, dgroup), obs, mask_d, target, args.repeats)
             say()
-            say(f"## distorted rig {DISTORTION}, exact projections of {P} ground-truth crosses "
-                f"(observation pattern of the first capture), pixel noise sigma {sigma:g} px")
+            say(
+                f"## distorted rig {DISTORTION}, exact projections of {P} ground-truth crosses "
+                f"(observation pattern of the first capture), pixel noise sigma {sigma:g} px"
+            )
             say()
             say(f"{kept} evaluated.")
             say()
@@ -362,16 +406,24 @@ def main(argv: list[str] | None = None) -> None:
         pts = first[3]
         src = captures[0][1] / "calibration.toml"
         agree = [
-            ("capture's calibration.toml, float64 Cameras, no distortion",
-             projection_agreement(load_calibration(src, dtype=torch.float64), pts, tmp / "a")),
-            ("capture's calibration.toml, float32 Cameras (load_calibration / load_sequence default)",
-             projection_agreement(load_calibration(src), pts, tmp / "b")),
-            (f"distorted rig {DISTORTION}, float64 Cameras",
-             projection_agreement(_distorted(load_calibration(src, dtype=torch.float64)), pts, tmp / "c")),
+            (
+                "capture's calibration.toml, float64 Cameras, no distortion",
+                projection_agreement(load_calibration(src, dtype=torch.float64), pts, tmp / "a"),
+            ),
+            (
+                "capture's calibration.toml, float32 Cameras (load_calibration / load_sequence default)",
+                projection_agreement(load_calibration(src), pts, tmp / "b"),
+            ),
+            (
+                f"distorted rig {DISTORTION}, float64 Cameras",
+                projection_agreement(_distorted(load_calibration(src, dtype=torch.float64)), pts, tmp / "c"),
+            ),
         ]
         say()
-        say(f"## Projection: aniposelib `CameraGroup.load(save_calibration(...)).project` vs `Cameras.project` "
-            f"({len(pts)} ground-truth crosses x {len(first[0])} views)")
+        say(
+            f"## Projection: aniposelib `CameraGroup.load(save_calibration(...)).project` vs `Cameras.project` "
+            f"({len(pts)} ground-truth crosses x {len(first[0])} views)"
+        )
         say()
         say("| rig | max difference px |")
         say("|---|---:|")

@@ -44,9 +44,19 @@ def render_capture(rig: str, out: Path, frames: int, turns: float) -> Path:
     if (out / "meta.json").is_file():
         return out
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="synth", overrides=[
-            "board=charuco", "motion=board_wave", f"rig={rig}", f"frames={frames}", f"motion.turns={turns}",
-            "out_format=video", f"out={out}", "progress=false"])
+        cfg = compose(
+            config_name="synth",
+            overrides=[
+                "board=charuco",
+                "motion=board_wave",
+                f"rig={rig}",
+                f"frames={frames}",
+                f"motion.turns={turns}",
+                "out_format=video",
+                f"out={out}",
+                "progress=false",
+            ],
+        )
     return generate(cfg)
 
 
@@ -57,8 +67,15 @@ def aligned(est: Cameras, truth: Cameras) -> Cameras:
     t = -np.einsum("vij,vj->vi", R, est.centers.double().numpy() @ Q.T + s)
     from scipy.spatial.transform import Rotation
 
-    return Cameras.from_numpy(est.names, est.K.double().numpy(), est.dist.double().numpy(),
-                              Rotation.from_matrix(R).as_rotvec(), t, est.sizes.numpy(), dtype=torch.float64)
+    return Cameras.from_numpy(
+        est.names,
+        est.K.double().numpy(),
+        est.dist.double().numpy(),
+        Rotation.from_matrix(R).as_rotvec(),
+        t,
+        est.sizes.numpy(),
+        dtype=torch.float64,
+    )
 
 
 def aniposelib_calibration(capture: Path, names: list[str], board_cfg: Any, out: Path) -> tuple[Cameras, float]:
@@ -69,8 +86,14 @@ def aniposelib_calibration(capture: Path, names: list[str], board_cfg: Any, out:
     from experiments.bench_triangulation import numpy_jax
 
     sx, sy = board_cfg.squares
-    board = CharucoBoard(sx, sy, square_length=board_cfg.square_length, marker_length=board_cfg.marker_length,
-                         marker_bits=4, dict_size=50)
+    board = CharucoBoard(
+        sx,
+        sy,
+        square_length=board_cfg.square_length,
+        marker_length=board_cfg.marker_length,
+        marker_bits=4,
+        dict_size=50,
+    )
     if out.is_file():  # calibrated before (aniposelib takes minutes): reuse it
         cams = load_calibration(out, dtype=torch.float64)
         return cams, float(cams.metadata.get("error", float("nan")))
@@ -79,8 +102,7 @@ def aniposelib_calibration(capture: Path, names: list[str], board_cfg: Any, out:
         fake = sys.modules.get("jax")
         if fake is not None and not hasattr(fake, "Array"):  # scipy's array-API checks look up jax.Array
             fake.Array = type("Array", (), {})
-        error = group.calibrate_videos([[str(capture / "videos" / f"{n}.mp4")] for n in names], board,
-                                       verbose=False)
+        error = group.calibrate_videos([[str(capture / "videos" / f"{n}.mp4")] for n in names], board, verbose=False)
     error = error[0] if isinstance(error, tuple) else error  # 0.8 returns (error, ...)
     group.metadata["error"] = float(error)
     group.dump(str(out))
@@ -101,9 +123,18 @@ def _track(rig: str, root: Path, recovered: dict[str, Cameras], frames: int) -> 
 
     run = root / "paper_walk"
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="run", overrides=["experiment=paper_walk", f"rig={rig}", f"out={run}",
-                                                    f"frames={frames}", "video=false", "progress=false",
-                                                    "overwrite=true"])
+        cfg = compose(
+            config_name="run",
+            overrides=[
+                "experiment=paper_walk",
+                f"rig={rig}",
+                f"out={run}",
+                f"frames={frames}",
+                "video=false",
+                "progress=false",
+                "overwrite=true",
+            ],
+        )
     keys = ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "frames_lost")
     out = {"true": {k: run_experiment(cfg).get(k) for k in keys}}
     for name, cams in recovered.items():
@@ -112,8 +143,13 @@ def _track(rig: str, root: Path, recovered: dict[str, Cameras], frames: int) -> 
         shutil.copytree(run / "data", data)
         save_calibration(cams, data / "calibration.toml", metadata={"generator": "experiments.calibration_accuracy"})
         shutil.rmtree(root / f"paper_walk_{name}_track", ignore_errors=True)
-        rec = track_folder(data, root / f"paper_walk_{name}_track", OmegaConf.to_container(cfg.tracker, resolve=True),
-                           video=False, progress=False)
+        rec = track_folder(
+            data,
+            root / f"paper_walk_{name}_track",
+            OmegaConf.to_container(cfg.tracker, resolve=True),
+            video=False,
+            progress=False,
+        )
         out[name] = {k: rec.get(k) for k in keys}
     return out
 
@@ -147,18 +183,27 @@ def main(argv: list[str] | None = None) -> None:
             res = calibrate_capture(capture, cfg, progress=False)
         save_result(res, root / "suittrack.toml", Board(cfg.board))
         ours = load_calibration(root / "suittrack.toml", dtype=torch.float64)
-        entry["suittrack"] = {"reprojection_px": res.errors_px.tolist(), "error_px": res.error_px,
-                              "frames_with_board": res.frames_with_board.tolist(), "world": res.world,
-                              "seconds": res.seconds, "aligned": _errors(ours, truth, True)}
+        entry["suittrack"] = {
+            "reprojection_px": res.errors_px.tolist(),
+            "error_px": res.error_px,
+            "frames_with_board": res.frames_with_board.tolist(),
+            "world": res.world,
+            "seconds": res.seconds,
+            "aligned": _errors(ours, truth, True),
+        }
         if cfg.origin.frame is not None:
             entry["suittrack"]["floor_frame"] = _errors(ours, truth, False)
-        print(rig, "suittrack", entry["suittrack"]["aligned"]["worst"], "reprojection", res.errors_px.round(3),
-              flush=True)
+        print(
+            rig, "suittrack", entry["suittrack"]["aligned"]["worst"], "reprojection", res.errors_px.round(3), flush=True
+        )
         if args.aniposelib:
             tick = time.perf_counter()
             anip, err = aniposelib_calibration(capture, truth.names, cfg.board, root / "aniposelib.toml")
-            entry["aniposelib"] = {"error_px": err, "seconds": round(time.perf_counter() - tick, 1),
-                                   "aligned": _errors(anip, truth, True)}
+            entry["aniposelib"] = {
+                "error_px": err,
+                "seconds": round(time.perf_counter() - tick, 1),
+                "aligned": _errors(anip, truth, True),
+            }
             print(rig, "aniposelib", entry["aniposelib"]["aligned"]["worst"], "error", err, flush=True)
         if args.track:
             rigs = {"suittrack": ours if cfg.origin.frame is not None else aligned(ours, truth)}

@@ -47,8 +47,9 @@ def render_capture(folder: Path, frames: int) -> tuple[Path, Path, Path]:
     from synth.generate import generate
 
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="synth", overrides=[f"frames={frames}", f"out={folder / 'dataset'}",
-                                                      "progress=false"])
+        cfg = compose(
+            config_name="synth", overrides=[f"frames={frames}", f"out={folder / 'dataset'}", "progress=false"]
+        )
     dataset = Path(generate(cfg))
     capture = folder / "capture"
     capture.mkdir()
@@ -62,8 +63,9 @@ def render_capture(folder: Path, frames: int) -> tuple[Path, Path, Path]:
 
 def source_copy(dst: Path) -> Path:
     """The checkout's tracked and untracked-not-ignored files copied to ``dst`` (pip builds there, not here)."""
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True,
-                           capture_output=True, text=True).stdout.split("\0")
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout.split("\0")
     for name in filter(None, files):
         src = ROOT / name
         if src.is_file():
@@ -72,12 +74,14 @@ def source_copy(dst: Path) -> Path:
     return dst
 
 
-def run(cmd: list[str | os.PathLike], cwd: Path, timeout: float = 1800, isolated: bool = True
-        ) -> subprocess.CompletedProcess:
+def run(
+    cmd: list[str | os.PathLike], cwd: Path, timeout: float = 1800, isolated: bool = True
+) -> subprocess.CompletedProcess:
     """Run ``cmd``, output captured; ``isolated``: without ``PYTHONPATH`` (so without this checkout)."""
     env = {k: v for k, v in os.environ.items() if not (isolated and k == "PYTHONPATH")}
-    return subprocess.run([str(c) for c in cmd], check=False, cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [str(c) for c in cmd], check=False, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def checked(r: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:
@@ -112,8 +116,10 @@ def check_packages(venv: Path, work: Path) -> int:
 
 def check_layout(venv: Path, work: Path) -> str:
     """The installed package: imported from the venv (not the checkout), with its configs; returns its folder."""
-    code = ("import suittrack, suittrack.hydra_app as h; "
-            "print(suittrack.__file__); print(len(list(h.CONFIG_DIR.rglob('*.yaml'))))")
+    code = (
+        "import suittrack, suittrack.hydra_app as h; "
+        "print(suittrack.__file__); print(len(list(h.CONFIG_DIR.rglob('*.yaml'))))"
+    )
     out = checked(run([venv / "bin" / "python", "-c", code], work), "import suittrack").stdout.split()
     where, n_yaml = Path(out[0]).parent, int(out[1])
     if ROOT in where.parents or "site-packages" not in where.parts:
@@ -127,8 +133,10 @@ def check_layout(venv: Path, work: Path) -> str:
 def check_extra_errors(venv: Path, work: Path, capture: Path) -> list[str]:
     """``suittrack-synth`` and ``suittrack-acquire`` without the extra: one ``error:`` line naming it each."""
     lines = []
-    for cmd in (["suittrack-synth", "frames=1", f"out={work / 'synth_out'}"],
-                ["suittrack-acquire", f"data={capture}", f"out={work / 'acq.json'}", "progress=false"]):
+    for cmd in (
+        ["suittrack-synth", "frames=1", f"out={work / 'synth_out'}"],
+        ["suittrack-acquire", f"data={capture}", f"out={work / 'acq.json'}", "progress=false"],
+    ):
         r = run([venv / "bin" / cmd[0], *cmd[1:]], work)
         text = [line for line in (r.stdout + r.stderr).splitlines() if line.strip()]
         if r.returncode == 0 or len(text) != 1 or "pip install 'suittrack[synth]'" not in text[0]:
@@ -137,12 +145,19 @@ def check_extra_errors(venv: Path, work: Path, capture: Path) -> list[str]:
     return lines
 
 
-def track(app: list[str | os.PathLike], work: Path, capture: Path, model: Path, init: Path, out: Path,
-          isolated: bool = True) -> tuple[str, np.ndarray]:
+def track(
+    app: list[str | os.PathLike], work: Path, capture: Path, model: Path, init: Path, out: Path, isolated: bool = True
+) -> tuple[str, np.ndarray]:
     """Run ``app`` (a ``suittrack-track`` command) on the capture; returns its summary line and the joints
     ``(T, 14, 3)``."""
-    r = checked(run([*app, f"data={capture}", f"out={out}", f"model={model}", f"init={init}", "progress=false",
-                     "video=false"], work, isolated=isolated), "suittrack-track")
+    r = checked(
+        run(
+            [*app, f"data={capture}", f"out={out}", f"model={model}", f"init={init}", "progress=false", "video=false"],
+            work,
+            isolated=isolated,
+        ),
+        "suittrack-track",
+    )
     summary = (r.stdout.strip() or r.stderr.strip()).splitlines()[-1]
     return summary, np.load(out / "poses.npz")["joints"]
 
@@ -170,8 +185,10 @@ def report(work: Path, venv: Path, frames: int) -> None:
     """The checks of the module docstring, one printed line each."""
     capture, model, init = render_capture(work, frames)
     gt = np.load(work / "dataset" / "gt.npz")["joints"]
-    print(f"capture: {capture} ({frames} frames, {len(list((capture / 'frames').iterdir()))} cameras; "
-          f"{sorted(p.name for p in capture.iterdir())})")
+    print(
+        f"capture: {capture} ({frames} frames, {len(list((capture / 'frames').iterdir()))} cameras; "
+        f"{sorted(p.name for p in capture.iterdir())})"
+    )
     seconds = install(venv, work)
     print(f"install: {venv}: torch==2.13.0, then pip install . without extras, {seconds:.0f} s")
     print(f"pip list: {check_packages(venv, work)} distributions, none of {', '.join(GL_PACKAGES)}")
@@ -181,8 +198,9 @@ def report(work: Path, venv: Path, frames: int) -> None:
     results = {}
     here = [sys.executable, "-c", "from suittrack.cli import main; main()"]  # this checkout, as PYTHONPATH has it
     for name, app in (("tracking install", [venv / "bin" / "suittrack-track"]), ("this environment", here)):
-        summary, joints = track(app, work, capture, model, init, work / f"track_{len(results)}",
-                                isolated=name != "this environment")
+        summary, joints = track(
+            app, work, capture, model, init, work / f"track_{len(results)}", isolated=name != "this environment"
+        )
         results[name] = joints
         mpjpe = np.linalg.norm(joints - gt[: len(joints)], axis=-1).mean() * 1000
         print(f"suittrack-track ({name}): MPJPE {mpjpe:.3f} mm over {len(joints)} frames; {summary}")

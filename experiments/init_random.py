@@ -43,20 +43,42 @@ def sample(clip: str, heading: float, frame: int, shift: np.ndarray, out: Path, 
     out.mkdir(parents=True, exist_ok=True)
     np.savez(out / "pose.npz", pose=pose[None], fps=30.0)
     with initialize_config_dir(str(CONFIGS), version_base=None):
-        cfg = compose("synth", overrides=["motion=file", f"motion.path={out / 'pose.npz'}", "rig=ring5", "frames=1",
-                                          f"out={out / 'data'}", "overwrite=true", "progress=false"])
+        cfg = compose(
+            "synth",
+            overrides=[
+                "motion=file",
+                f"motion.path={out / 'pose.npz'}",
+                "rig=ring5",
+                "frames=1",
+                f"out={out / 'data'}",
+                "overwrite=true",
+                "progress=false",
+            ],
+        )
     seq = load_sequence(generate(cfg))
     read = seq.read_frame_masked(0)
     res = auto_init(seq.body, seq.cameras, read.images, InitConfig(), None, read.valid)
-    rec = {"clip": clip, "heading_deg": round(heading, 1), "frame": frame, "ok": res.ok, "init_seconds": round(res.seconds, 1),
-           "reason": res.reason, "explained": res.explained}
+    rec = {
+        "clip": clip,
+        "heading_deg": round(heading, 1),
+        "frame": frame,
+        "ok": res.ok,
+        "init_seconds": round(res.seconds, 1),
+        "reason": res.reason,
+        "explained": res.explained,
+    }
     gt = seq.gt["joints"][0]
     if res.pose is not None:
-        rec["init_mpjpe_mm"] = float(np.linalg.norm(seq.body.skeleton.point_positions(torch.as_tensor(res.pose)).numpy()
-                                                    - gt, axis=-1).mean() * 1e3)
+        rec["init_mpjpe_mm"] = float(
+            np.linalg.norm(seq.body.skeleton.point_positions(torch.as_tensor(res.pose)).numpy() - gt, axis=-1).mean()
+            * 1e3
+        )
         trk = Tracker(seq.body, seq.cameras, tracker)
-        out_step = trk.step(trk.init_state(torch.as_tensor(res.pose, dtype=torch.float32)[None]),
-                            torch.from_numpy(read.images)[None], torch.from_numpy(read.valid)[None])
+        out_step = trk.step(
+            trk.init_state(torch.as_tensor(res.pose, dtype=torch.float32)[None]),
+            torch.from_numpy(read.images)[None],
+            torch.from_numpy(read.valid)[None],
+        )
         joints = seq.body.skeleton.point_positions(out_step.pose[0].double()).numpy()
         err = np.linalg.norm(joints - gt, axis=-1) * 1e3
         rec.update(mpjpe_mm=float(err.mean()), max_joint_mm=float(err.max()), lost=bool(out_step.status[0] != 0))
@@ -85,18 +107,25 @@ def main() -> None:
         rec = sample(clip, heading, frame, shift, out / "samples" / f"{i:02d}", tracker)
         rec["success"] = bool(rec.get("mpjpe_mm", np.inf) < args.threshold)
         rows.append(rec)
-        print(f"{i:2d} {clip:6s} heading {heading:5.1f} frame {frame:2d}: init {rec.get('init_mpjpe_mm', np.nan):6.1f} mm, "
-              f"after the first step {rec.get('mpjpe_mm', np.nan):6.1f} mm (max joint {rec.get('max_joint_mm', np.nan):6.1f}), "
-              f"{'ok' if rec['success'] else 'FAIL'} [{time.perf_counter() - start:.0f} s, init {rec['init_seconds']} s] {rec['reason']}",
-              flush=True)
+        print(
+            f"{i:2d} {clip:6s} heading {heading:5.1f} frame {frame:2d}: init {rec.get('init_mpjpe_mm', np.nan):6.1f} mm, "
+            f"after the first step {rec.get('mpjpe_mm', np.nan):6.1f} mm (max joint {rec.get('max_joint_mm', np.nan):6.1f}), "
+            f"{'ok' if rec['success'] else 'FAIL'} [{time.perf_counter() - start:.0f} s, init {rec['init_seconds']} s] {rec['reason']}",
+            flush=True,
+        )
     ok = sum(r["success"] for r in rows)
-    lines = [f"# Automatic initialisation: {ok} of {len(rows)} random frames under {args.threshold:.0f} mm",
-             "", "| # | clip | heading ° | frame | init MPJPE mm | after first step mm | max joint mm | init s | success |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Automatic initialisation: {ok} of {len(rows)} random frames under {args.threshold:.0f} mm",
+        "",
+        "| # | clip | heading ° | frame | init MPJPE mm | after first step mm | max joint mm | init s | success |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for i, r in enumerate(rows):
-        lines.append(f"| {i} | {r['clip']} | {r['heading_deg']} | {r['frame']} | {r.get('init_mpjpe_mm', float('nan')):.1f} | "
-                     f"{r.get('mpjpe_mm', float('nan')):.1f} | {r.get('max_joint_mm', float('nan')):.1f} | {r['init_seconds']} | "
-                     f"{'yes' if r['success'] else 'no'} |")
+        lines.append(
+            f"| {i} | {r['clip']} | {r['heading_deg']} | {r['frame']} | {r.get('init_mpjpe_mm', float('nan')):.1f} | "
+            f"{r.get('mpjpe_mm', float('nan')):.1f} | {r.get('max_joint_mm', float('nan')):.1f} | {r['init_seconds']} | "
+            f"{'yes' if r['success'] else 'no'} |"
+        )
     secs = [r["init_seconds"] for r in rows]
     lines += ["", f"Median initialisation time {np.median(secs):.1f} s (2 CPU cores)."]
     (out / "results.json").write_text(json.dumps(rows, indent=1))

@@ -44,21 +44,41 @@ def main() -> None:
             cv2.imwrite(str(png), rng.integers(0, 256, (h, w), dtype=np.uint8))
     m = track_folder(data, out / "track", init=args.init, video=False, progress=False)
     err, status = np.array(m["mpjpe_per_frame_mm"]), np.array(m["status"])
-    lines = [f"# A frame of pure noise in every view: {data}", "",
-             f"MPJPE {m['mpjpe_mm']:.2f} mm over {len(err)} frames, {m['frames_lost']} lost; recovered frames "
-             f"{m['recovered_frames']}; initialisations: "
-             + "; ".join(f"frame {e['frame']}: {'ok' if e['ok'] else 'failed'} ({e['reason'] or 'found'}, {e['seconds']} s)"
-                         for e in m["initialisations"]), "",
-             "| noise frame | marked lost | frames until error < %.0f mm | errors from t-1 to t+5 (mm) |" % args.threshold,
-             "|---|---|---|---|"]
+    lines = [
+        f"# A frame of pure noise in every view: {data}",
+        "",
+        f"MPJPE {m['mpjpe_mm']:.2f} mm over {len(err)} frames, {m['frames_lost']} lost; recovered frames "
+        f"{m['recovered_frames']}; initialisations: "
+        + "; ".join(
+            f"frame {e['frame']}: {'ok' if e['ok'] else 'failed'} ({e['reason'] or 'found'}, {e['seconds']} s)"
+            for e in m["initialisations"]
+        ),
+        "",
+        "| noise frame | marked lost | frames until error < %.0f mm | errors from t-1 to t+5 (mm) |" % args.threshold,
+        "|---|---|---|---|",
+    ]
     for t in args.frames:
         after = [k for k in range(t + 1, len(err)) if err[k] < args.threshold]
         back = after[0] - t if after else None
-        window = " ".join(f"{e:.1f}" for e in err[max(0, t - 1): t + 6])
+        window = " ".join(f"{e:.1f}" for e in err[max(0, t - 1) : t + 6])
         lines.append(f"| {t} | {'yes' if status[t] else 'no'} | {back} | {window} |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
-    (out / "metrics.json").write_text(json.dumps({k: m[k] for k in ("mpjpe_mm", "frames_lost", "recovered_frames",
-                                                                    "initialisations", "status", "mpjpe_per_frame_mm")}, indent=1))
+    (out / "metrics.json").write_text(
+        json.dumps(
+            {
+                k: m[k]
+                for k in (
+                    "mpjpe_mm",
+                    "frames_lost",
+                    "recovered_frames",
+                    "initialisations",
+                    "status",
+                    "mpjpe_per_frame_mm",
+                )
+            },
+            indent=1,
+        )
+    )
     print("\n".join(lines))
 
 

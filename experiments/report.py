@@ -32,10 +32,18 @@ from suittrack.errors import SuitTrackError
 
 __all__ = ["gather", "swept_keys", "write_report", "main"]
 
-METRICS = [("mpjpe_mm", "MPJPE mean (mm)"), ("mpjpe_max_mm", "MPJPE max (mm)"), ("angle_rmse_deg", "angle RMSE (deg)"),
-           ("seg_trans_mean_mm", "segment trans. mean (mm)"), ("seg_trans_max_mm", "segment trans. max (mm)"),
-           ("seg_rot_mean_deg", "segment rot. mean (deg)"), ("seg_rot_max_deg", "segment rot. max (deg)"),
-           ("pck50", "PCK@50"), ("frames_lost", "frames lost"), ("tracker_fps", "fps")]
+METRICS = [
+    ("mpjpe_mm", "MPJPE mean (mm)"),
+    ("mpjpe_max_mm", "MPJPE max (mm)"),
+    ("angle_rmse_deg", "angle RMSE (deg)"),
+    ("seg_trans_mean_mm", "segment trans. mean (mm)"),
+    ("seg_trans_max_mm", "segment trans. max (mm)"),
+    ("seg_rot_mean_deg", "segment rot. mean (deg)"),
+    ("seg_rot_max_deg", "segment rot. max (deg)"),
+    ("pck50", "PCK@50"),
+    ("frames_lost", "frames lost"),
+    ("tracker_fps", "fps"),
+]
 _IGNORED = {"out"}
 
 
@@ -88,21 +96,34 @@ def gather(sweep: str | Path) -> list[dict]:
         folder = path.parent
         covered.add(folder)
         failed = rec.get("status") == "failed"
-        runs.append({"run": str(folder.relative_to(root)), "config": _flatten(rec.get("config") or {}),
-                     "metrics": rec.get("metrics") or {}, "status": "failed" if failed else "ok",
-                     "error": (rec.get("error") or "unknown error") if failed else None})
+        runs.append(
+            {
+                "run": str(folder.relative_to(root)),
+                "config": _flatten(rec.get("config") or {}),
+                "metrics": rec.get("metrics") or {},
+                "status": "failed" if failed else "ok",
+                "error": (rec.get("error") or "unknown error") if failed else None,
+            }
+        )
     for path in sorted(root.rglob("metrics.json")):
         if not _visible(path, root) or any(p in covered for p in path.parents):
             continue
         rec = _read_json(path)
         if rec is None:
             continue
-        runs.append({"run": str(path.parent.relative_to(root)),
-                     "config": _flatten({"tracker": rec.get("tracker_config") or {}}),
-                     "metrics": {k: rec.get(k) for k, _ in METRICS}, "status": "ok", "error": None})
+        runs.append(
+            {
+                "run": str(path.parent.relative_to(root)),
+                "config": _flatten({"tracker": rec.get("tracker_config") or {}}),
+                "metrics": {k: rec.get(k) for k, _ in METRICS},
+                "status": "ok",
+                "error": None,
+            }
+        )
     if not runs:
-        raise SuitTrackError(f"{root}: no experiment.json or metrics.json under it (run a sweep first: "
-                             f"suittrack-run sweep=NAME)")
+        raise SuitTrackError(
+            f"{root}: no experiment.json or metrics.json under it (run a sweep first: suittrack-run sweep=NAME)"
+        )
     return runs
 
 
@@ -174,9 +195,15 @@ def _plot(rows: list[dict], params: list[str], path: Path, title: str) -> None:
         for label, grp in groups.items():
             grp = sorted(grp, key=lambda r: _sort_key(r["config"].get(x_key)))
             xs = [r["config"].get(x_key) if numeric else reprs.index(repr(r["config"].get(x_key))) for r in grp]
-            line, = ax.plot(xs, [_num(r["metrics"].get("mpjpe_mm")) for r in grp], "o-", label=label or "mean")
-            ax.plot(xs, [_num(r["metrics"].get("mpjpe_max_mm")) for r in grp], "s--", color=line.get_color(),
-                    alpha=0.6, label=(f"{label} max" if label else "max"))
+            (line,) = ax.plot(xs, [_num(r["metrics"].get("mpjpe_mm")) for r in grp], "o-", label=label or "mean")
+            ax.plot(
+                xs,
+                [_num(r["metrics"].get("mpjpe_max_mm")) for r in grp],
+                "s--",
+                color=line.get_color(),
+                alpha=0.6,
+                label=(f"{label} max" if label else "max"),
+            )
         if not numeric:
             ax.set_xticks(range(len(cats)), [_fmt(c) for c in cats])
         elif len(cats) <= 12:
@@ -189,9 +216,13 @@ def _plot(rows: list[dict], params: list[str], path: Path, title: str) -> None:
         ax.set_xticks(xs, [r["run"] for r in rows], rotation=30, ha="right", fontsize=7)
         ax.set_xlabel("run")
     ax.set_ylabel("MPJPE (mm)")
-    ys = [v for r in rows for v in (_num(r["metrics"].get("mpjpe_mm")), _num(r["metrics"].get("mpjpe_max_mm")))
-          if v > 0 and math.isfinite(v)]
-    if ys and max(ys) / min(ys) > 50:   # a failure beside mm-level runs: log scale
+    ys = [
+        v
+        for r in rows
+        for v in (_num(r["metrics"].get("mpjpe_mm")), _num(r["metrics"].get("mpjpe_max_mm")))
+        if v > 0 and math.isfinite(v)
+    ]
+    if ys and max(ys) / min(ys) > 50:  # a failure beside mm-level runs: log scale
         ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
@@ -212,27 +243,50 @@ def write_report(sweep: str | Path, out: str | Path | None = None) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
     header = ["run", *params, "status", *(label for _, label in METRICS)]
     failed = sum(r["status"] == "failed" for r in rows)
-    lines = [f"# {root.name}: {len(rows)} runs" + (f", {failed} failed" if failed else ""), "",
-             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = [
+        f"# {root.name}: {len(rows)} runs" + (f", {failed} failed" if failed else ""),
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
     for r in rows:
         status = "ok" if r["status"] == "ok" else "failed: " + r["error"].replace("|", "\\|")
-        cells = [r["run"], *(_fmt(r["config"].get(k)) for k in params), status,
-                 *(_fmt(r["metrics"].get(k)) for k, _ in METRICS)]
+        cells = [
+            r["run"],
+            *(_fmt(r["config"].get(k)) for k in params),
+            status,
+            *(_fmt(r["metrics"].get(k)) for k, _ in METRICS),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     frames = {r["config"].get("frames") for r in rows} - {None}
     if frames:
         lines += ["", f"frames: {', '.join(_fmt(f) for f in sorted(frames))}"]
     done = {r["run"] for r in rows}
-    incomplete = sorted(str(p.relative_to(root)) for p in (root / "runs").glob("*")
-                        if p.is_dir() and not p.name.startswith(".") and str(p.relative_to(root)) not in done)
-    if incomplete:   # a run that failed or is still running
+    incomplete = sorted(
+        str(p.relative_to(root))
+        for p in (root / "runs").glob("*")
+        if p.is_dir() and not p.name.startswith(".") and str(p.relative_to(root)) not in done
+    )
+    if incomplete:  # a run that failed or is still running
         lines += ["", f"incomplete (no experiment.json): {', '.join(incomplete)}"]
     (dest / "report.md").write_text("\n".join(lines) + "\n")
-    table = [{"run": r["run"], **{k: r["config"].get(k) for k in params}, "status": r["status"], "error": r["error"],
-              **{k: r["metrics"].get(k) for k, _ in METRICS}} for r in rows]
+    table = [
+        {
+            "run": r["run"],
+            **{k: r["config"].get(k) for k in params},
+            "status": r["status"],
+            "error": r["error"],
+            **{k: r["metrics"].get(k) for k, _ in METRICS},
+        }
+        for r in rows
+    ]
     (dest / "report.json").write_text(json.dumps({"sweep": str(root), "params": params, "rows": table}, indent=1))
     _plot(rows, params, dest / "mpjpe.png", root.name)
-    return {"params": params, "rows": table, "files": [str(dest / n) for n in ("report.md", "report.json", "mpjpe.png")]}
+    return {
+        "params": params,
+        "rows": table,
+        "files": [str(dest / n) for n in ("report.md", "report.json", "mpjpe.png")],
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -240,7 +294,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("sweep", help="the sweep folder (sweep=DIR or DIR)")
     ap.add_argument("--out", default=None, help="where to write (default: the sweep folder)")
     args = ap.parse_args(argv)
-    sweep = args.sweep[len("sweep="):] if args.sweep.startswith("sweep=") else args.sweep
+    sweep = args.sweep[len("sweep=") :] if args.sweep.startswith("sweep=") else args.sweep
     out = args.out
     try:
         res = write_report(sweep, out)

@@ -67,16 +67,48 @@ def run_experiment(cfg: DictConfig) -> dict:
         cap = generate(cap_cfg)
         model = str(out / "acquire" / "model.json")
         acq = acquire_folder(cap, model, OmegaConf.to_container(cfg.acquire, resolve=True), 0, True, bool(cfg.progress))
-        record["acquisition"] = {k: acq.get(k) for k in ("crosses_seen_2plus", "crosses_recovered", "recovered_fraction",
-                                                           "false_points", "rmse_mm", "wrong_link_fraction",
-                                                           "joint_error_mean_mm", "joint_error_max_mm", "seconds")}
+        record["acquisition"] = {
+            k: acq.get(k)
+            for k in (
+                "crosses_seen_2plus",
+                "crosses_recovered",
+                "recovered_fraction",
+                "false_points",
+                "rmse_mm",
+                "wrong_link_fraction",
+                "joint_error_mean_mm",
+                "joint_error_max_mm",
+                "seconds",
+            )
+        }
     synth_cfg = OmegaConf.merge(cfg, {"out": str(out / "data"), "overwrite": True})
     data = generate(synth_cfg)
-    metrics = track_folder(data, out / "track", OmegaConf.to_container(cfg.tracker, resolve=True), model,
-                           str(cfg.init), str(cfg.device), bool(cfg.video), True, bool(cfg.progress), bool(cfg.recover),
-                           OmegaConf.to_container(cfg.auto, resolve=True))
-    record["metrics"] = {k: metrics.get(k) for k in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost",
-                                                      "tracker_fps", "recovered_frames", *SEGMENT_KEYS)}
+    metrics = track_folder(
+        data,
+        out / "track",
+        OmegaConf.to_container(cfg.tracker, resolve=True),
+        model,
+        str(cfg.init),
+        str(cfg.device),
+        bool(cfg.video),
+        True,
+        bool(cfg.progress),
+        bool(cfg.recover),
+        OmegaConf.to_container(cfg.auto, resolve=True),
+    )
+    record["metrics"] = {
+        k: metrics.get(k)
+        for k in (
+            "mpjpe_mm",
+            "mpjpe_max_mm",
+            "angle_rmse_deg",
+            "pck50",
+            "frames_lost",
+            "tracker_fps",
+            "recovered_frames",
+            *SEGMENT_KEYS,
+        )
+    }
     if metrics["init"] == "auto":
         first = metrics["initialisations"][0]
         record["metrics"]["init_seconds"] = first["seconds"]
@@ -133,8 +165,13 @@ def record_failure(cfg: DictConfig, exc: BaseException) -> Path | None:
         config: Any = OmegaConf.to_container(cfg, resolve=True)
     except OmegaConfBaseException:
         config = OmegaConf.to_container(cfg, resolve=False)
-    record: dict[str, Any] = {"experiment": cfg.get("name"), "status": "failed", "error": error_line(exc),
-                              "error_type": type(exc).__name__, "config": config}
+    record: dict[str, Any] = {
+        "experiment": cfg.get("name"),
+        "status": "failed",
+        "error": error_line(exc),
+        "error_type": type(exc).__name__,
+        "config": config,
+    }
     if not isinstance(exc, (SuitTrackError, OmegaConfBaseException)):
         record["traceback"] = traceback.format_exception(exc)
     try:
@@ -171,7 +208,7 @@ class SweepSummary(Callback):
         for path in sorted([*root.rglob("experiment.json"), *root.rglob("*" + FAILED_SUFFIX)]):
             rel = path.parent.relative_to(root) if path.name == "experiment.json" else path.relative_to(root)
             if any(part.startswith(".") for part in rel.parts) or path.stat().st_mtime < self.start - 2.0:
-                continue   # a temporary folder, or a run of an earlier sweep into the same folder
+                continue  # a temporary folder, or a run of an earlier sweep into the same folder
             try:
                 rec = json.loads(path.read_text())
             except (OSError, ValueError):
@@ -181,8 +218,10 @@ class SweepSummary(Callback):
         report = f"suittrack-report sweep={root}"
         if failed:
             names = "; ".join(f"{run}: {error}" for run, error in failed)
-            print(f"error: {config.get('name')}: {len(failed)} of {total} runs failed ({names}); {report} lists them",
-                  file=sys.stderr)
+            print(
+                f"error: {config.get('name')}: {len(failed)} of {total} runs failed ({names}); {report} lists them",
+                file=sys.stderr,
+            )
             sys.exit(1)
         print(f"{config.get('name')}: {total} runs, all ok; {report}")
 
@@ -196,13 +235,25 @@ def main(cfg: DictConfig) -> None:
         written = record_failure(cfg, exc)
         job = _multirun_job()
         if job is None:
-            raise   # a single run: one error line and exit status 1 (hydra_entry), a traceback for a bug
+            raise  # a single run: one error line and exit status 1 (hydra_entry), a traceback for a bug
         where = f" (recorded in {written})" if written else " (not recorded: out= cannot be written)"
         print(f"error: {cfg.get('name')} {job}: {error_line(exc)}{where}", file=sys.stderr)
         return
-    keys = ["acquire_recovered_fraction", "acquire_rmse_mm", "acquire_wrong_link_fraction", "acquire_joint_error_max_mm",
-            "occluded_mean", "init_mpjpe_mm", "mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", *SEGMENT_KEYS, "pck50",
-            "frames_lost", "tracker_fps"]
+    keys = [
+        "acquire_recovered_fraction",
+        "acquire_rmse_mm",
+        "acquire_wrong_link_fraction",
+        "acquire_joint_error_max_mm",
+        "occluded_mean",
+        "init_mpjpe_mm",
+        "mpjpe_mm",
+        "mpjpe_max_mm",
+        "angle_rmse_deg",
+        *SEGMENT_KEYS,
+        "pck50",
+        "frames_lost",
+        "tracker_fps",
+    ]
     print(f"{cfg.get('name')}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m) + f"  ({cfg.out})")
 
 

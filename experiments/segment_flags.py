@@ -54,12 +54,16 @@ def main() -> None:
         flagged = result.segment_status[0].numpy() == SEGMENT_LOST
         frame_lost = np.repeat((result.status[0].numpy() == STATUS_LOST)[:, None], E.shape[1], 1)
         off, on = E >= OFF_MM, E < ON_MM
-        print(f"{path}: {seq.num_frames} frames ({int(frame_lost[:, 0].sum())} lost); segment-frames off {off.sum()}, "
-              f"on {on.sum()}; off flagged {(off & flagged).sum()} (frame status alone {(off & frame_lost).sum()}); "
-              f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}")
+        print(
+            f"{path}: {seq.num_frames} frames ({int(frame_lost[:, 0].sum())} lost); segment-frames off {off.sum()}, "
+            f"on {on.sum()}; off flagged {(off & flagged).sum()} (frame status alone {(off & frame_lost).sum()}); "
+            f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}"
+        )
         for i, s in enumerate(seq.body.skeleton.segments):
-            print(f"  {s.name:11s} off {off[:, i].sum():3d}  flagged off {(off & flagged)[:, i].sum():3d}  "
-                  f"flagged on {(on & flagged)[:, i].sum():3d}")
+            print(
+                f"  {s.name:11s} off {off[:, i].sum():3d}  flagged off {(off & flagged)[:, i].sum():3d}  "
+                f"flagged on {(on & flagged)[:, i].sum():3d}"
+            )
 
 
 if __name__ == "__main__":

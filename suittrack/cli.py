@@ -61,8 +61,10 @@ def _resolve_model(seq: Sequence, model: str) -> BodyModel:
     the folder has one: a capture folder needs none)."""
     if model == "gt":
         if seq.body is None:
-            raise SuitTrackError(f"{seq.path / 'body.json'}: body model file not found (model=gt tracks with the folder's "
-                                 f"body; for a capture pass model=<suit model file>)")
+            raise SuitTrackError(
+                f"{seq.path / 'body.json'}: body model file not found (model=gt tracks with the folder's "
+                f"body; for a capture pass model=<suit model file>)"
+            )
         return seq.body
     body = load_body(model)
     if seq.body is not None and body.skeleton.dof_names != seq.body.skeleton.dof_names:
@@ -93,13 +95,20 @@ def _resolve_init(seq: Sequence, init: str, num_dofs: int) -> np.ndarray:
     return pose
 
 
-def _auto_pose(seq: Sequence, body: BodyModel, frame: Any, t: int, cfg: InitConfig, tracker: dict[str, Any] | None
-               ) -> tuple[InitResult, dict[str, Any]]:
+def _auto_pose(
+    seq: Sequence, body: BodyModel, frame: Any, t: int, cfg: InitConfig, tracker: dict[str, Any] | None
+) -> tuple[InitResult, dict[str, Any]]:
     """:func:`suittrack.initialize.auto_init` on frame ``t`` (a :class:`FrameRead`) and its report entry (with the
     pose's MPJPE against the ground truth where there is one)."""
     res = auto_init(body, seq.cameras, frame.images, cfg, tracker, frame.valid)
-    entry: dict[str, Any] = {"frame": t, "ok": res.ok, "seconds": round(res.seconds, 2), "reason": res.reason,
-                             "good_fraction": res.good_fraction, "residual_px": res.residual_px}
+    entry: dict[str, Any] = {
+        "frame": t,
+        "ok": res.ok,
+        "seconds": round(res.seconds, 2),
+        "reason": res.reason,
+        "good_fraction": res.good_fraction,
+        "residual_px": res.residual_px,
+    }
     if seq.gt is not None and res.pose is not None:
         joints = body.skeleton.point_positions(torch.as_tensor(res.pose)).numpy()
         entry["mpjpe_mm"] = float(np.linalg.norm(joints - seq.gt["joints"][t], axis=-1).mean() * 1e3)
@@ -108,17 +117,29 @@ def _auto_pose(seq: Sequence, body: BodyModel, frame: Any, t: int, cfg: InitConf
 
 def _sync_record(seq: Sequence) -> dict[str, Any]:
     """``run.json``'s ``sync``: the offsets used (camera name -> frame offset), whether estimated, the estimate."""
-    return {"offsets": dict(zip(seq.cameras.names, seq.offsets)), "estimated": seq.sync is not None,
-            "estimate": None if seq.sync is None else seq.sync.as_dict()}
+    return {
+        "offsets": dict(zip(seq.cameras.names, seq.offsets)),
+        "estimated": seq.sync is not None,
+        "estimate": None if seq.sync is None else seq.sync.as_dict(),
+    }
 
 
 def _run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, Any]:
     """``run.json``: where the poses came from, so that exports find the dataset and the body model again; the
     frames tracked (``[start, stop]``, world times), the input (``frames`` or ``video``) and the synchronisation."""
     resolved = lambda v: v if v in ("gt", "auto") else str(Path(v).resolve())  # noqa: E731
-    return {"format": "suittrack-run/1", "data": str(seq.path.resolve()), "model": resolved(model),
-            "init": resolved(init), "device": device, "version": __version__, "input": seq.kind,
-            "frames": [seq.start, seq.start + seq.num_frames], "fps": seq.fps, "sync": _sync_record(seq)}
+    return {
+        "format": "suittrack-run/1",
+        "data": str(seq.path.resolve()),
+        "model": resolved(model),
+        "init": resolved(init),
+        "device": device,
+        "version": __version__,
+        "input": seq.kind,
+        "frames": [seq.start, seq.start + seq.num_frames],
+        "fps": seq.fps,
+        "sync": _sync_record(seq),
+    }
 
 
 def _segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, Any]]:
@@ -127,9 +148,12 @@ def _segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, 
     out = {}
     for i, seg in enumerate(body.skeleton.segments):
         col = status[:, i]
-        out[seg.name] = {"ok": int((col == SEGMENT_OK).sum()), "lost": int((col == SEGMENT_LOST).sum()),
-                         "unseen": int((col == SEGMENT_UNSEEN).sum()),
-                         "lost_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_LOST)]}
+        out[seg.name] = {
+            "ok": int((col == SEGMENT_OK).sum()),
+            "lost": int((col == SEGMENT_LOST).sum()),
+            "unseen": int((col == SEGMENT_UNSEEN).sum()),
+            "lost_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_LOST)],
+        }
     return out
 
 
@@ -156,21 +180,35 @@ def _warn_input_problems(problems: list[Any], views_used: np.ndarray, max_lines:
     if not lines:
         return
     blind = int((~views_used.any(1)).sum())
-    print(f"warning: {lines[0]}; skipped, tracked on the other views"
-          + (f"; {blind} frame(s) without any usable view kept the predicted pose (lost)" if blind else "")
-          + " (metrics.json: input_problems)", file=sys.stderr)
-    for line in lines[1:max_lines + 1]:
+    print(
+        f"warning: {lines[0]}; skipped, tracked on the other views"
+        + (f"; {blind} frame(s) without any usable view kept the predicted pose (lost)" if blind else "")
+        + " (metrics.json: input_problems)",
+        file=sys.stderr,
+    )
+    for line in lines[1 : max_lines + 1]:
         print(f"warning:   {line}", file=sys.stderr)
     if len(lines) > max_lines + 1:
         print(f"warning:   ... and {len(lines) - max_lines - 1} more", file=sys.stderr)
 
 
-def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[str, Any] | None = None,
-                 model: str = "gt", init: str | None = None, device: str = "cpu", video: bool = True,
-                 overwrite: bool = False, progress: bool = True, recover: bool = True,
-                 auto: dict[str, Any] | None = None, max_recoveries: int = 20,
-                 frames: int | list[int] | None = None, sync: dict[str, Any] | None = None,
-                 fps: float | None = None) -> dict[str, Any]:
+def track_folder(
+    data: str | os.PathLike,
+    out: str | os.PathLike,
+    tracker: dict[str, Any] | None = None,
+    model: str = "gt",
+    init: str | None = None,
+    device: str = "cpu",
+    video: bool = True,
+    overwrite: bool = False,
+    progress: bool = True,
+    recover: bool = True,
+    auto: dict[str, Any] | None = None,
+    max_recoveries: int = 20,
+    frames: int | list[int] | None = None,
+    sync: dict[str, Any] | None = None,
+    fps: float | None = None,
+) -> dict[str, Any]:
     """Track a dataset or capture folder and write the tracker output folder (module docstring).
 
     Args:
@@ -196,8 +234,11 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         raise SuitTrackError("device=cuda: no CUDA device is available")
     seq = load_sequence(data, require_body=False, frames=frames, sync=sync, fps=fps)  # model=gt, no body.json: below
     if seq.fps_assumed:
-        print(f"warning: data={data}: no frame rate (image frames without gt.npz or meta.json): 30 fps assumed for "
-              f"the outputs' times (poses.npz, exports); pass fps=<frames per second>", file=sys.stderr)
+        print(
+            f"warning: data={data}: no frame rate (image frames without gt.npz or meta.json): 30 fps assumed for "
+            f"the outputs' times (poses.npz, exports); pass fps=<frames per second>",
+            file=sys.stderr,
+        )
     if seq.sync is not None:
         print(f"sync: estimated offsets {seq.sync.summary()}", file=sys.stderr)
     body = _resolve_model(seq, model)
@@ -209,7 +250,9 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         res, entry = _auto_pose(seq, body, seq.read_frame_masked(0), 0, auto_cfg, tracker)
         inits.append(entry)
         if not res.ok:
-            raise SuitTrackError(f"init=auto: the body was not found in frame 0 ({res.reason}); pass init=<npz with 'pose'>")
+            raise SuitTrackError(
+                f"init=auto: the body was not found in frame 0 ({res.reason}); pass init=<npz with 'pose'>"
+            )
         pose0 = res.pose
     else:
         pose0 = _resolve_init(seq, init, body.num_dofs)
@@ -230,15 +273,25 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
         return Recovery(torch.as_tensor(res.pose) if res.ok else None, res.seconds)
 
     pose0 = torch.as_tensor(pose0, dtype=torch.float32, device=device).reshape(1, -1)
-    done = track_sequence(trk, frames(), pose0, recover_at if recover else None, max_recoveries, progress,
-                          f"tracking {seq.path.name}", seq.num_frames)
+    done = track_sequence(
+        trk,
+        frames(),
+        pose0,
+        recover_at if recover else None,
+        max_recoveries,
+        progress,
+        f"tracking {seq.path.name}",
+        seq.num_frames,
+    )
     recovered, rows = done.recovered, done.result
-    for entry in inits[int(init == "auto"):]:
+    for entry in inits[int(init == "auto") :]:
         if entry["ok"]:
             entry["recovered"] = entry["frame"] in recovered
     views_used = np.stack(used)
     if not views_used.any():
-        raise SuitTrackError(f"{seq.path}: no frame has a usable view (every image is missing, corrupt or of the wrong size)")
+        raise SuitTrackError(
+            f"{seq.path}: no frame has a usable view (every image is missing, corrupt or of the wrong size)"
+        )
     _warn_input_problems(problems, views_used)
     pose = rows.pose[0].double().cpu()
     status = rows.status[0].cpu().numpy()
@@ -247,13 +300,23 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
     joints = body.skeleton.point_positions(pose).numpy()
 
     with write_folder(out, "track", inputs, overwrite) as tmp:
-        np.savez(tmp / "poses.npz", pose=pose.numpy(), joints=joints, joint_names=np.array(body.skeleton.point_names),
-                 dof_names=np.array(body.skeleton.dof_names), status=status,
-                 residual=rows.residual[0].cpu().numpy(), good_fraction=rows.good_fraction[0].cpu().numpy(),
-                 segment_status=rows.segment_status[0].cpu().numpy(),
-                 segment_good_fraction=rows.segment_good_fraction[0].cpu().numpy(),
-                 segment_names=np.array([sg.name for sg in body.skeleton.segments]),
-                 seconds=seconds, fps=np.float64(seq.fps), views_used=views_used, camera_names=np.array(seq.cameras.names))
+        np.savez(
+            tmp / "poses.npz",
+            pose=pose.numpy(),
+            joints=joints,
+            joint_names=np.array(body.skeleton.point_names),
+            dof_names=np.array(body.skeleton.dof_names),
+            status=status,
+            residual=rows.residual[0].cpu().numpy(),
+            good_fraction=rows.good_fraction[0].cpu().numpy(),
+            segment_status=rows.segment_status[0].cpu().numpy(),
+            segment_good_fraction=rows.segment_good_fraction[0].cpu().numpy(),
+            segment_names=np.array([sg.name for sg in body.skeleton.segments]),
+            seconds=seconds,
+            fps=np.float64(seq.fps),
+            views_used=views_used,
+            camera_names=np.array(seq.cameras.names),
+        )
         (tmp / "run.json").write_text(json.dumps(_run_record(seq, model, init, device), indent=1))
         metrics: dict[str, Any] = {}
         ground_truth = seq.gt is not None and seq.body is not None
@@ -281,8 +344,16 @@ def track_folder(data: str | os.PathLike, out: str | os.PathLike, tracker: dict[
             from suittrack.io.video import write_overlay_video
 
             frames = (seq.read_frame_masked(t).images for t in range(seq.num_frames))
-            write_overlay_video(frames, body, seq.cameras, pose.numpy(), tmp / "overlay.mp4", fps=seq.fps, progress=progress,
-                                notes=_verdict_notes(body, status, rows.segment_status[0].cpu().numpy()))
+            write_overlay_video(
+                frames,
+                body,
+                seq.cameras,
+                pose.numpy(),
+                tmp / "overlay.mp4",
+                fps=seq.fps,
+                progress=progress,
+                notes=_verdict_notes(body, status, rows.segment_status[0].cpu().numpy()),
+            )
     return metrics
 
 
@@ -297,17 +368,41 @@ def main(cfg: DictConfig) -> None:
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     start = time.perf_counter()
-    metrics = track_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.tracker, resolve=True), str(cfg.model),
-                           None if cfg.init is None else str(cfg.init), str(cfg.device), bool(cfg.video),
-                           bool(cfg.overwrite), bool(cfg.progress), bool(cfg.recover),
-                           OmegaConf.to_container(cfg.auto, resolve=True), int(cfg.max_recoveries),
-                           _plain(cfg.frames), _plain(cfg.sync), _plain(cfg.fps))
-    keys = ["mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg",
-            "seg_rot_max_deg", "pck50", "frames_lost", "tracker_fps"]
+    metrics = track_folder(
+        cfg.data,
+        cfg.out,
+        OmegaConf.to_container(cfg.tracker, resolve=True),
+        str(cfg.model),
+        None if cfg.init is None else str(cfg.init),
+        str(cfg.device),
+        bool(cfg.video),
+        bool(cfg.overwrite),
+        bool(cfg.progress),
+        bool(cfg.recover),
+        OmegaConf.to_container(cfg.auto, resolve=True),
+        int(cfg.max_recoveries),
+        _plain(cfg.frames),
+        _plain(cfg.sync),
+        _plain(cfg.fps),
+    )
+    keys = [
+        "mpjpe_mm",
+        "mpjpe_max_mm",
+        "angle_rmse_deg",
+        "seg_trans_mean_mm",
+        "seg_trans_max_mm",
+        "seg_rot_mean_deg",
+        "seg_rot_max_deg",
+        "pck50",
+        "frames_lost",
+        "tracker_fps",
+    ]
     summary = ", ".join(f"{k}={metrics[k]:.3g}" for k in keys if k in metrics)
     first = metrics["initialisations"][0] if metrics["init"] == "auto" else None
     if first is not None:
-        summary += f", init=auto in {first['seconds']:.1f} s" + (f" ({first['mpjpe_mm']:.1f} mm)" if "mpjpe_mm" in first else "")
+        summary += f", init=auto in {first['seconds']:.1f} s" + (
+            f" ({first['mpjpe_mm']:.1f} mm)" if "mpjpe_mm" in first else ""
+        )
     if metrics["recovered_frames"]:
         summary += f", recovered frames {metrics['recovered_frames']}"
     lost_segments = {name: c["lost"] for name, c in metrics["segment_status"].items() if c["lost"]}
@@ -319,8 +414,14 @@ def main(cfg: DictConfig) -> None:
     print(f"wrote {cfg.out} in {time.perf_counter() - start:.1f} s: {summary}")
 
 
-def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dict[str, Any] | None = None,
-                   frame: int = 0, overwrite: bool = False, progress: bool = True) -> dict[str, Any]:
+def acquire_folder(
+    data: str | os.PathLike,
+    out: str | os.PathLike,
+    acquire: dict[str, Any] | None = None,
+    frame: int = 0,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Acquire the suit model from one frame of a capture folder and write it (``suittrack-acquire``).
 
     Writes ``out`` (the model, ``suittrack-body/1``) and next to it ``<stem>_acquisition.npz`` (the 3-D crosses
@@ -340,14 +441,17 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     from suittrack.acquire.pipeline import AcquireConfig, acquire as run_acquire
     from suittrack.body.model import save_body
 
-    out = check_output_file(out, "suittrack-body/", [Path(data) / "body.json", Path(data) / "calibration.toml"],
-                            overwrite)
+    out = check_output_file(
+        out, "suittrack-body/", [Path(data) / "body.json", Path(data) / "calibration.toml"], overwrite
+    )
     cfg = AcquireConfig.from_dict(acquire)
     seq = load_sequence(data, require_body=False)
     boxes = [] if seq.body is None else [s.name for s in seq.body.suit.segments if s.shape.kind != "cylinder"]
     if boxes:
-        raise SuitTrackError(f"data={data}: model acquisition fits the humanoid suit of tapered cylinders; the "
-                             f"capture's body.json has box segment(s) {boxes}")
+        raise SuitTrackError(
+            f"data={data}: model acquisition fits the humanoid suit of tapered cylinders; the "
+            f"capture's body.json has box segment(s) {boxes}"
+        )
     if not 0 <= frame < seq.num_frames:
         raise SuitTrackError(f"frame={frame}: the capture has frames 0 to {seq.num_frames - 1}")
     images = [seq.read_view(v, frame) for v in range(seq.num_views)]
@@ -356,29 +460,48 @@ def acquire_folder(data: str | os.PathLike, out: str | os.PathLike, acquire: dic
     if cfg.debias_passes:
         from suittrack.extras import resolve_object
 
-        factory = resolve_object(cfg.debias_renderer, "acquire.debias_renderer", extra="synth",
-                                 hint="or acquire.debias_passes=0 acquires without the bias correction")
+        factory = resolve_object(
+            cfg.debias_renderer,
+            "acquire.debias_renderer",
+            extra="synth",
+            hint="or acquire.debias_passes=0 acquires without the bias correction",
+        )
         renderer = factory(seq.cameras, images, cfg.debias_blur_px)
     acq = run_acquire(seq.cameras, images, cfg, progress=progress, renderer=renderer)
     seconds = time.perf_counter() - start
     stem = out.with_suffix("")
-    files = {"npz": Path(f"{stem}_acquisition.npz"), "png": Path(f"{stem}_wireframe.png"),
-             "md": Path(f"{stem}_report.md"), "json": Path(f"{stem}_report.json")}
+    files = {
+        "npz": Path(f"{stem}_acquisition.npz"),
+        "png": Path(f"{stem}_wireframe.png"),
+        "md": Path(f"{stem}_report.md"),
+        "json": Path(f"{stem}_report.json"),
+    }
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = {k: p.with_name(f".tmp-{os.getpid()}-{p.name}") for k, p in files.items()}  # keeps the extension
     tmp_model = out.with_name(f".tmp-{os.getpid()}-{out.name}")
     metrics: dict[str, Any] = {}
     try:
         with open(tmp["npz"], "wb") as f:
-            np.savez(f, points=acq.points, segment=acq.segment, ring=acq.ring, meridian=acq.meridian, obs=acq.obs,
-                     residual=acq.residual, bias=acq.bias, links=acq.links, pose=acq.pose,
-                     camera_names=np.array(seq.cameras.names))
+            np.savez(
+                f,
+                points=acq.points,
+                segment=acq.segment,
+                ring=acq.ring,
+                meridian=acq.meridian,
+                obs=acq.obs,
+                residual=acq.residual,
+                bias=acq.bias,
+                links=acq.links,
+                pose=acq.pose,
+                camera_names=np.array(seq.cameras.names),
+            )
         from suittrack.eval.acquisition import draw_wireframe, evaluate_acquisition, report_markdown
 
         cv2.imwrite(str(tmp["png"]), draw_wireframe(images[0], acq, seq.cameras, 0))
         if seq.gt is not None and seq.body is not None and "crosses" in seq.gt:
-            metrics = evaluate_acquisition(acq, seq.body, seq.gt["pose"][frame], seq.gt["crosses"][frame],
-                                           seq.gt["joints"][frame], seq.cameras)
+            metrics = evaluate_acquisition(
+                acq, seq.body, seq.gt["pose"][frame], seq.gt["crosses"][frame], seq.gt["joints"][frame], seq.cameras
+            )
             metrics["seconds"] = seconds
             metrics["info"] = acq.info
             tmp["md"].write_text(report_markdown(metrics, f"Model acquisition: {seq.path.name}"))
@@ -402,9 +525,22 @@ def main_acquire(cfg: DictConfig) -> None:
     missing = sorted(OmegaConf.missing_keys(cfg))
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-    m = acquire_folder(cfg.data, cfg.out, OmegaConf.to_container(cfg.acquire, resolve=True), int(cfg.frame),
-                       bool(cfg.overwrite), bool(cfg.progress))
-    keys = ["crosses_recovered", "recovered_fraction", "rmse_mm", "wrong_link_fraction", "joint_error_max_mm", "seconds"]
+    m = acquire_folder(
+        cfg.data,
+        cfg.out,
+        OmegaConf.to_container(cfg.acquire, resolve=True),
+        int(cfg.frame),
+        bool(cfg.overwrite),
+        bool(cfg.progress),
+    )
+    keys = [
+        "crosses_recovered",
+        "recovered_fraction",
+        "rmse_mm",
+        "wrong_link_fraction",
+        "joint_error_max_mm",
+        "seconds",
+    ]
     print(f"wrote {cfg.out}: " + ", ".join(f"{k}={m[k]:.3g}" for k in keys if k in m))
 
 
@@ -419,10 +555,22 @@ def main_export(cfg: DictConfig) -> None:
     opt = lambda v: None if v is None else str(v)  # noqa: E731
     options = OmegaConf.to_container(cfg, resolve=True)
     post = {k: options[k] for k in ("fill_gaps_max_frames", "fill_method", "filter")}
-    res = export(str(cfg.run), formats, opt(cfg.out), opt(cfg.data), opt(cfg.model), str(cfg.bvh_units),
-                 bool(cfg.overwrite), post, str(cfg.c3d_units))
-    print("wrote " + ", ".join(str(p) for p in [*res.files.values(), *res.sidecars])
-          + (f"; {res.report.summary()}" if res.report is not None else ""))
+    res = export(
+        str(cfg.run),
+        formats,
+        opt(cfg.out),
+        opt(cfg.data),
+        opt(cfg.model),
+        str(cfg.bvh_units),
+        bool(cfg.overwrite),
+        post,
+        str(cfg.c3d_units),
+    )
+    print(
+        "wrote "
+        + ", ".join(str(p) for p in [*res.files.values(), *res.sidecars])
+        + (f"; {res.report.summary()}" if res.report is not None else "")
+    )
 
 
 @hydra_entry("view")
@@ -434,16 +582,30 @@ def main_view(cfg: DictConfig) -> None:
     if missing:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     opt = lambda v: None if v is None else str(v)  # noqa: E731
-    frames = cfg.frames if cfg.frames is None or isinstance(cfg.frames, int) else list(OmegaConf.to_container(cfg.frames))
+    frames = (
+        cfg.frames if cfg.frames is None or isinstance(cfg.frames, int) else list(OmegaConf.to_container(cfg.frames))
+    )
     spawn = cfg.spawn if isinstance(cfg.spawn, bool) else str(cfg.spawn)
-    path, summary = view_run(str(cfg.run), opt(cfg.data), opt(cfg.save), spawn, frames=frames, stride=cfg.stride,
-                             images=bool(cfg.images), downscale=cfg.downscale, jpeg_quality=cfg.jpeg_quality,
-                             curve_step=cfg.curve_step, progress=bool(cfg.progress))
+    path, summary = view_run(
+        str(cfg.run),
+        opt(cfg.data),
+        opt(cfg.save),
+        spawn,
+        frames=frames,
+        stride=cfg.stride,
+        images=bool(cfg.images),
+        downscale=cfg.downscale,
+        jpeg_quality=cfg.jpeg_quality,
+        curve_step=cfg.curve_step,
+        progress=bool(cfg.progress),
+    )
     for note in summary.notes:
         print(f"warning: {note}", file=sys.stderr)
     n = len(summary.frames)
-    what = (f"{n} frame{'s' * (n != 1)} x {len(summary.views)} views ({summary.images} images"
-            f"{', ground truth' if summary.ground_truth else ''}) in {summary.seconds:.1f} s")
+    what = (
+        f"{n} frame{'s' * (n != 1)} x {len(summary.views)} views ({summary.images} images"
+        f"{', ground truth' if summary.ground_truth else ''}) in {summary.seconds:.1f} s"
+    )
     if path is None:
         print(f"sent {what} to the rerun viewer")
     else:

@@ -42,31 +42,46 @@ def _integer(lo: int, hi: int | None = None) -> Callable[[Any], str | None]:
         if not isinstance(value, int) or isinstance(value, bool) or value < lo or (hi is not None and value > hi):
             return f"expected an integer >= {lo}" + (f" and <= {hi}" if hi is not None else "")
         return None
+
     return check
 
 
-def _number(gt: float | None = None, lt: float | None = None, ge: float | None = None,
-            nullable: bool = False) -> Callable[[Any], str | None]:
-    words = [w for w in (gt is not None and f"> {gt:g}", ge is not None and f">= {ge:g}", lt is not None and f"< {lt:g}")
-             if w]
-    expected = "expected a finite number" + (f" {' and '.join(words)}" if words else "") + (" or null" if nullable else "")
+def _number(
+    gt: float | None = None, lt: float | None = None, ge: float | None = None, nullable: bool = False
+) -> Callable[[Any], str | None]:
+    words = [
+        w
+        for w in (gt is not None and f"> {gt:g}", ge is not None and f">= {ge:g}", lt is not None and f"< {lt:g}")
+        if w
+    ]
+    expected = (
+        "expected a finite number" + (f" {' and '.join(words)}" if words else "") + (" or null" if nullable else "")
+    )
 
     def check(value: Any) -> str | None:
         if value is None and nullable:
             return None
         if not _is_number(value) or not math.isfinite(value):
             return expected
-        if (gt is not None and not value > gt) or (ge is not None and not value >= ge) or (lt is not None and not value < lt):
+        if (
+            (gt is not None and not value > gt)
+            or (ge is not None and not value >= ge)
+            or (lt is not None and not value < lt)
+        ):
             return expected
         return None
+
     return check
 
 
 def _image_size(value: Any) -> str | None:
     if value is None:
         return None
-    ok = (isinstance(value, (list, tuple)) and len(value) == 2
-          and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_IMAGE_SIDE for v in value))
+    ok = (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_IMAGE_SIDE for v in value)
+    )
     return None if ok else f"expected [width, height], integers from 1 to {MAX_IMAGE_SIDE} (the OpenGL limit)"
 
 
@@ -181,8 +196,10 @@ def check_overrides(overrides: list[str], defaults: DictConfig, choices: Mapping
             if (override.is_add() or _select(defaults, key) is _MISSING) and not _addable(defaults, key):
                 if former_option(key):
                     raise SuitTrackError(former_option(key))
-                raise SuitTrackError(f"{override.input_line}: {key} is not an option of {command}; options cannot be "
-                                     f"added with + (check the spelling; {command} --cfg job lists every option)")
+                raise SuitTrackError(
+                    f"{override.input_line}: {key} is not an option of {command}; options cannot be "
+                    f"added with + (check the spelling; {command} --cfg job lists every option)"
+                )
             continue
         default = _select(defaults, key)
         if default is _MISSING:

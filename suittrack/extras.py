@@ -16,8 +16,15 @@ from typing import Any
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["EXTRAS", "MissingExtraError", "console_main", "install_hint", "missing_modules", "require_extra",
-           "resolve_object"]
+__all__ = [
+    "EXTRAS",
+    "MissingExtraError",
+    "console_main",
+    "install_hint",
+    "missing_modules",
+    "require_extra",
+    "resolve_object",
+]
 
 EXTRAS: dict[str, tuple[str, ...]] = {
     "synth": ("trimesh", "pyrender", "OpenGL"),
@@ -60,8 +67,9 @@ def require_extra(extra: str, feature: str) -> None:
     """
     missing = missing_modules(extra)
     if missing:
-        raise MissingExtraError(f"{feature} needs the '{extra}' extra ({', '.join(missing)} not installed): "
-                                f"{install_hint(extra)}")
+        raise MissingExtraError(
+            f"{feature} needs the '{extra}' extra ({', '.join(missing)} not installed): {install_hint(extra)}"
+        )
 
 
 def resolve_object(path: str, key: str, extra: str | None = None, hint: str = "") -> Any:

@@ -70,8 +70,10 @@ def _hydra_error_line(exc: BaseException, command: str) -> str:
     if override is not None:
         first = text.splitlines()[0] if text else type(exc).__name__
         if first.startswith("LexerNoViableAltException"):
-            return (f"{override}: cannot parse (a space, bracket or non-ASCII letter); quote the value: "
-                    f"'{_quoted(str(override))}'")
+            return (
+                f"{override}: cannot parse (a space, bracket or non-ASCII letter); quote the value: "
+                f"'{_quoted(str(override))}'"
+            )
         return f"{override}: cannot parse ({first}; see https://hydra.cc/docs/advanced/override_grammar/basic)"
     text = text.split("Config search path:")[0]
     parts = []
@@ -106,8 +108,11 @@ def task_checks(cfg: Any, config_name: str) -> None:
         overrides = list(hc.overrides.task)
         choices = {k: v for k, v in hc.runtime.choices.items() if not k.startswith("hydra")}
         if any(not o.startswith(("hydra", "~")) for o in overrides):
-            groups = [f"{k}={v}" if v is not None else f"{k}=null" for k, v in choices.items()
-                      if any(o.lstrip("+").startswith(f"{k}=") for o in overrides)]
+            groups = [
+                f"{k}={v}" if v is not None else f"{k}=null"
+                for k, v in choices.items()
+                if any(o.lstrip("+").startswith(f"{k}=") for o in overrides)
+            ]
             check_overrides(overrides, compose(config_name, overrides=groups), choices, command)
     check_values(cfg, config_name)
 
@@ -142,7 +147,11 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], Callable[[
             except OmegaConfBaseException as exc:
                 fail(str(exc).splitlines()[0])
             except OSError as exc:
-                fail(os_error_line(exc.filename, exc) if exc.filename else (exc.strerror or str(exc) or type(exc).__name__))
+                fail(
+                    os_error_line(exc.filename, exc)
+                    if exc.filename
+                    else (exc.strerror or str(exc) or type(exc).__name__)
+                )
             except KeyboardInterrupt as exc:
                 fail(MESSAGE, code=exit_code(exc))
             finally:

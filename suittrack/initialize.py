@@ -90,8 +90,11 @@ class InitConfig:
     iters: int = 20
     keep: int = 2
     limb_grid_deg: float = 20.0
-    wide: dict[str, Any] = field(default_factory=lambda: {"coarse": {"translation_m": 0.1, "translation_step_m": 0.01,
-                                                                     "angle_deg": 24.0, "angle_step_deg": 3.0}})
+    wide: dict[str, Any] = field(
+        default_factory=lambda: {
+            "coarse": {"translation_m": 0.1, "translation_step_m": 0.01, "angle_deg": 24.0, "angle_step_deg": 3.0}
+        }
+    )
     wide_passes: int = 1
     passes: int = 2
     prior_weight: float = 5.0
@@ -167,9 +170,14 @@ def _grid(lo: np.ndarray, hi: np.ndarray, step: float) -> tuple[np.ndarray, tupl
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3), tuple(len(a) for a in axes)
 
 
-def visual_hull(cameras: Cameras, images: list[np.ndarray] | np.ndarray, voxel_m: float,
-                volume: tuple[float, ...], delta: float = 40.0, valid: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+def visual_hull(
+    cameras: Cameras,
+    images: list[np.ndarray] | np.ndarray,
+    voxel_m: float,
+    volume: tuple[float, ...],
+    delta: float = 40.0,
+    valid: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Voxel visual hull of the silhouettes, carved coarse (4 voxels) then fine inside the coarse hull's box.
 
     Args:
@@ -250,8 +258,11 @@ class _ChamferFit:
         the distances to the other segments' samples are computed once, so a large grid costs a fraction."""
         moving = torch.isin(self.seg, torch.as_tensor(segments))
         X0 = transform_local_points(self.sk.segment_transforms(pose[:1]), self.seg, self.local)[0]
-        d_fixed = torch.cdist(self.points, X0[~moving]).min(dim=1).values if (~moving).any() \
+        d_fixed = (
+            torch.cdist(self.points, X0[~moving]).min(dim=1).values
+            if (~moving).any()
             else torch.full((len(self.points),), torch.inf, dtype=torch.float64)
+        )
         d_mp_fixed = torch.cdist(X0[~moving], self.points).min(dim=1).values.clamp(max=tau).square().sum()
         out = []
         for q in pose.split(chunk):
@@ -274,8 +285,10 @@ class _ChamferFit:
             sample = torch.cat([nn_pm, torch.arange(C).expand(H, -1)], dim=1)  # (H, M)
             target = torch.cat([self.points.expand(H, -1, -1), self.points[nn_mp]], dim=1)  # (H, M, 3)
             use_pm, use_mp = d_pm < tau, d_mp < tau
-            w = torch.cat([use_pm / use_pm.sum(1, keepdim=True).clamp(min=1),
-                           use_mp / use_mp.sum(1, keepdim=True).clamp(min=1)], dim=1)
+            w = torch.cat(
+                [use_pm / use_pm.sum(1, keepdim=True).clamp(min=1), use_mp / use_mp.sum(1, keepdim=True).clamp(min=1)],
+                dim=1,
+            )
             Xs = torch.gather(X, 1, sample[..., None].expand(-1, -1, 3))
             J = point_jacobian(twists, Xs, self.mask[sample])  # (H, M, 3, D)
             A = torch.einsum("hmkd,hm,hmke->hde", J, w, J)
@@ -355,8 +368,9 @@ def _widest(model: BodyModel, dofs: list[int], axes: int = 2) -> list[int]:
     return sorted(dofs, key=lambda d: float(lim[d, 0] - lim[d, 1]))[:axes]
 
 
-def _search_dofs(model: BodyModel, pose: torch.Tensor, segments: list[int], dofs: list[int],
-                 still_m: float = 0.02) -> list[list[int]]:
+def _search_dofs(
+    model: BodyModel, pose: torch.Tensor, segments: list[int], dofs: list[int], still_m: float = 0.02
+) -> list[list[int]]:
     """The angle sets of a limb searched on a grid around ``pose (D,)``: the three that move the limb's named
     points (knee and ankle, elbow and wrist) the most over their range, and the two that move its end point the
     most while its other points stay within ``still_m`` (a knee and the hip's rotation, an elbow and the shoulder's
@@ -368,7 +382,7 @@ def _search_dofs(model: BodyModel, pose: torch.Tensor, segments: list[int], dofs
         return [_widest(model, dofs)]
     q = pose[None].repeat(3 * len(dofs), 1)
     for i, d in enumerate(dofs):
-        q[3 * i:3 * i + 3, d] = torch.stack([lim[d, 0], lim[d].mean(), lim[d, 1]])
+        q[3 * i : 3 * i + 3, d] = torch.stack([lim[d, 0], lim[d].mean(), lim[d, 1]])
     P = sk.point_positions(q)[:, points].reshape(len(dofs), 3, len(points), 3)
     lever = (P - P[:, 1:2]).norm(dim=-1).amax(dim=1)  # (dofs, points): the largest move of each point
     sets = [[dofs[i] for i in torch.argsort(lever.amax(dim=1), descending=True)[:3].tolist()]]
@@ -381,8 +395,9 @@ def _search_dofs(model: BodyModel, pose: torch.Tensor, segments: list[int], dofs
     return sets
 
 
-def fit_chain_to_points(model: BodyModel, points: np.ndarray, cfg: InitConfig | None = None
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
+def fit_chain_to_points(
+    model: BodyModel, points: np.ndarray, cfg: InitConfig | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Global robust fit of the chain's surface to an unlabelled point cloud of the body's outside (step 2).
 
     Args:
@@ -441,8 +456,16 @@ def _limb_hypotheses(model: BodyModel, fitter: _ChamferFit, pose: torch.Tensor, 
     return torch.cat(out) if out else pose.new_zeros((0, len(pose)))
 
 
-def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray, poses: torch.Tensor,
-            base: TrackerConfig, cfg: InitConfig, wide_passes: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def _refine(
+    model: BodyModel,
+    cameras: Cameras,
+    images: np.ndarray,
+    valid: np.ndarray,
+    poses: torch.Tensor,
+    base: TrackerConfig,
+    cfg: InitConfig,
+    wide_passes: int,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The tracker's passes on one frame from each of ``poses (H, D)``: ``wide_passes`` with ``cfg.wide``, then
     ``cfg.passes`` with ``base``; returns the poses ``(H, D)`` float32 and the last step's output."""
     cand = poses.float()
@@ -455,9 +478,19 @@ def _refine(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.nd
     return cand, out
 
 
-def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: np.ndarray,
-                 detections: list[np.ndarray], cloud: np.ndarray, pose: torch.Tensor, score: int,
-                 stats: dict[str, float], base: TrackerConfig, cfg: InitConfig) -> dict[str, Any]:
+def _limb_search(
+    model: BodyModel,
+    cameras: Cameras,
+    images: np.ndarray,
+    valid: np.ndarray,
+    detections: list[np.ndarray],
+    cloud: np.ndarray,
+    pose: torch.Tensor,
+    score: int,
+    stats: dict[str, float],
+    base: TrackerConfig,
+    cfg: InitConfig,
+) -> dict[str, Any]:
     """Step 4 from ``pose (D,)`` (which explains ``score`` crosses, with the tracker's ``stats``): rounds of
     :func:`_limb_hypotheses` through the tracker while the best of them explains ``limb_min_gain`` more.
     Returns ``pose``, ``score``, ``stats`` of the result and ``explained``, the counts of every hypothesis."""
@@ -477,9 +510,14 @@ def _limb_search(model: BodyModel, cameras: Cameras, images: np.ndarray, valid: 
     return {"pose": pose, "score": score, "stats": stats, "explained": counts}
 
 
-def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.ndarray],
-              cfg: InitConfig | None = None, tracker: Mapping[str, Any] | None = None,
-              valid: np.ndarray | None = None) -> InitResult:
+def auto_init(
+    model: BodyModel,
+    cameras: Cameras,
+    images: np.ndarray | list[np.ndarray],
+    cfg: InitConfig | None = None,
+    tracker: Mapping[str, Any] | None = None,
+    valid: np.ndarray | None = None,
+) -> InitResult:
     """The pose of one multi-view frame from its images alone (module docstring).
 
     Args:
@@ -498,19 +536,28 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     valid = np.ones(V, bool) if valid is None else np.asarray(valid, bool)
     images = np.asarray(images)
     if valid.sum() < cfg.min_views:
-        return InitResult(None, False, f"{int(valid.sum())} usable views, init.min_views={cfg.min_views}",
-                          seconds=time.perf_counter() - start)
+        return InitResult(
+            None,
+            False,
+            f"{int(valid.sum())} usable views, init.min_views={cfg.min_views}",
+            seconds=time.perf_counter() - start,
+        )
     surface, occupied = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
-    if len(surface) < 50 or len(occupied) * cfg.voxel_m ** 3 > 1.0:  # a body is ~0.07 m^3
-        return InitResult(None, False, f"no body in the silhouettes (hull of {len(occupied) * cfg.voxel_m ** 3:.3f} m^3)",
-                          seconds=time.perf_counter() - start)
+    if len(surface) < 50 or len(occupied) * cfg.voxel_m**3 > 1.0:  # a body is ~0.07 m^3
+        return InitResult(
+            None,
+            False,
+            f"no body in the silhouettes (hull of {len(occupied) * cfg.voxel_m**3:.3f} m^3)",
+            seconds=time.perf_counter() - start,
+        )
     rng = np.random.default_rng(0)
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
     detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
     base = TrackerConfig.from_dict(tracker).updated({"solve": {"prior": "none", "prior_weight": cfg.prior_weight}})
-    cand, out = _refine(model, cameras, images, valid, torch.stack([best, _turned(model, best)]), base, cfg,
-                        cfg.wide_passes)
+    cand, out = _refine(
+        model, cameras, images, valid, torch.stack([best, _turned(model, best)]), base, cfg, cfg.wide_passes
+    )
     explained = _explained_crosses(model, cameras, detections, valid, cand.double(), cfg)
     k = int(torch.argmax(explained))
     stats = {key: float(getattr(out, key)[k]) for key in ("status", "good_fraction", "residual")}
@@ -519,19 +566,41 @@ def auto_init(model: BodyModel, cameras: Cameras, images: np.ndarray | list[np.n
     pose, score, stats = limbs["pose"], limbs["score"], limbs["stats"]
     counts, tried = explained.tolist() + limbs["explained"], len(cand) + len(limbs["explained"])
     ok = stats["status"] == 0
-    return InitResult(pose.double().numpy(), ok, "" if ok else "the tracker loses the chosen pose on this frame",
-                      stats["good_fraction"], stats["residual"], tried, time.perf_counter() - start, counts, score)
+    return InitResult(
+        pose.double().numpy(),
+        ok,
+        "" if ok else "the tracker loses the chosen pose on this frame",
+        stats["good_fraction"],
+        stats["residual"],
+        tried,
+        time.perf_counter() - start,
+        counts,
+        score,
+    )
 
 
-def _explained_crosses(model: BodyModel, cameras: Cameras, detections: list[np.ndarray], valid: np.ndarray,
-                       poses: torch.Tensor, cfg: InitConfig) -> torch.Tensor:
+def _explained_crosses(
+    model: BodyModel,
+    cameras: Cameras,
+    detections: list[np.ndarray],
+    valid: np.ndarray,
+    poses: torch.Tensor,
+    cfg: InitConfig,
+) -> torch.Tensor:
     """``(H,)`` how many of the crosses detected in the usable views lie within ``explain_px`` of a model cross
     that faces that camera at ``poses (H, D)``: one fixed set of data for every hypothesis, so the counts compare
     (the tracker's own statistics are over each hypothesis's own sites)."""
     c = model.suit.crosses()
     cams = cameras.to(dtype=torch.float64)
-    vis = visible_points(model, poses, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
-                         torch.as_tensor(c["normal"]), cams.centers, min_cos=0.1)  # (H, V, C)
+    vis = visible_points(
+        model,
+        poses,
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cams.centers,
+        min_cos=0.1,
+    )  # (H, V, C)
     frames = model.skeleton.segment_transforms(poses)
     X = transform_local_points(frames, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"], dtype=torch.float64))
     pix = cams.project(X)[0]  # (H, V, C, 2)

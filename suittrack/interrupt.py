@@ -26,8 +26,16 @@ import threading
 from collections.abc import Iterator
 from types import FrameType
 
-__all__ = ["Interrupted", "MESSAGE", "install_startup", "install_unwinding", "install_done", "exit_code", "check",
-           "deferred"]
+__all__ = [
+    "Interrupted",
+    "MESSAGE",
+    "install_startup",
+    "install_unwinding",
+    "install_done",
+    "exit_code",
+    "check",
+    "deferred",
+]
 
 MESSAGE = "interrupted; nothing was written"
 """The one line (after ``error: ``) of an interrupted command."""

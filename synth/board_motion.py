@@ -82,7 +82,9 @@ def board_wave(board: Board, frames: int, fps: float, cfg: BoardMotionConfig | N
     rng = np.random.default_rng([cfg.seed, 7])
     wave = frames - cfg.floor_frames
     t = np.arange(wave) / float(fps)
-    centre = np.asarray(cfg.centre, float) + np.asarray(cfg.extent, float) * np.stack([_smooth(rng, t) for _ in range(3)], 1)
+    centre = np.asarray(cfg.centre, float) + np.asarray(cfg.extent, float) * np.stack(
+        [_smooth(rng, t) for _ in range(3)], 1
+    )
     azimuth = np.radians(cfg.azimuth0_deg) + 2 * np.pi * cfg.turns * np.arange(wave) / max(wave, 1)
     R = _facing(azimuth)
     tilt = np.radians(cfg.tilt_deg) * np.stack([_smooth(rng, t), _smooth(rng, t)], 1)

@@ -50,8 +50,14 @@ class BoardRenderer:
         px_per_square: the texture's resolution.
     """
 
-    def __init__(self, board: Board, cameras: Cameras, config: RenderConfig | None = None, seed: int = 0,
-                 px_per_square: int = 128) -> None:
+    def __init__(
+        self,
+        board: Board,
+        cameras: Cameras,
+        config: RenderConfig | None = None,
+        seed: int = 0,
+        px_per_square: int = 128,
+    ) -> None:
         if (cameras.K[:, 0, 1].abs() > 1e-9).any():
             raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
         self.board, self.cameras, self.config, self.seed = board, cameras, config or RenderConfig(), seed
@@ -61,8 +67,11 @@ class BoardRenderer:
         for i in range(len(cameras)):
             w, h = (int(s) for s in cameras.sizes[i].tolist())
             rng = np.random.default_rng([seed, 2, i])
-            self._backgrounds.append(clutter_background(w, h, rng) if self.config.background == "cluttered"
-                                     else np.full((h, w), round(255 * self.config.background_level), np.uint8))
+            self._backgrounds.append(
+                clutter_background(w, h, rng)
+                if self.config.background == "cluttered"
+                else np.full((h, w), round(255 * self.config.background_level), np.uint8)
+            )
         self._maps = [distortion_map(cameras, i) for i in range(len(cameras))]
         self._gl: dict | None = None
         self._pid: int | None = None
@@ -71,15 +80,28 @@ class BoardRenderer:
         pts, uv = board_quad(self.board)
         face = pyrender.MetallicRoughnessMaterial(
             baseColorTexture=pyrender.Texture(source=np.repeat(self.texture[..., None], 3, -1), source_channels="RGB"),
-            baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=1.0)
-        back = pyrender.MetallicRoughnessMaterial(baseColorFactor=[0.5, 0.5, 0.5, 1.0], metallicFactor=0.0,
-                                                  roughnessFactor=1.0)
+            baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+            metallicFactor=0.0,
+            roughnessFactor=1.0,
+        )
+        back = pyrender.MetallicRoughnessMaterial(
+            baseColorFactor=[0.5, 0.5, 0.5, 1.0], metallicFactor=0.0, roughnessFactor=1.0
+        )
         normal = np.tile([0.0, 0.0, -1.0], (4, 1)).astype(np.float32)
-        front = pyrender.Primitive(positions=pts.astype(np.float32), normals=normal, texcoord_0=uv.astype(np.float32),
-                                   indices=np.array([[0, 2, 1], [0, 3, 2]]), material=face)
+        front = pyrender.Primitive(
+            positions=pts.astype(np.float32),
+            normals=normal,
+            texcoord_0=uv.astype(np.float32),
+            indices=np.array([[0, 2, 1], [0, 3, 2]]),
+            material=face,
+        )
         behind = pts + [0.0, 0.0, 0.003]
-        rear = pyrender.Primitive(positions=behind.astype(np.float32), normals=-normal,
-                                  indices=np.array([[0, 1, 2], [0, 2, 3]]), material=back)
+        rear = pyrender.Primitive(
+            positions=behind.astype(np.float32),
+            normals=-normal,
+            indices=np.array([[0, 1, 2], [0, 2, 3]]),
+            material=back,
+        )
         return [front, rear]
 
     def _setup_gl(self) -> dict:
@@ -89,7 +111,9 @@ class BoardRenderer:
         node = scene.add(pyrender.Mesh(self._primitives(pyrender)))
         if not flat:
             scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=np.diag([1.0, -1.0, -1.0, 1.0]))
-        cams = [scene.add(c, pose=p) for c, p in (gl_camera(pyrender, self.cameras, i) for i in range(len(self.cameras)))]
+        cams = [
+            scene.add(c, pose=p) for c, p in (gl_camera(pyrender, self.cameras, i) for i in range(len(self.cameras)))
+        ]
         sizes = sorted({tuple(int(s) for s in size) for size in self.cameras.sizes.tolist()})
         renderer = pyrender.OffscreenRenderer(*sizes[0])
         _check_sizes(renderer, sizes, self.cameras)
@@ -125,7 +149,8 @@ class BoardRenderer:
                 img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
             if cfg.noise_sigma > 0:
                 img = img + np.random.default_rng([self.seed, 3, frame_index, i]).normal(
-                    0.0, cfg.noise_sigma, img.shape).astype(np.float32)
+                    0.0, cfg.noise_sigma, img.shape
+                ).astype(np.float32)
             images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
         return images
 

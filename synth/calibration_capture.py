@@ -58,10 +58,22 @@ def board_corners_in_views(board: Board, cameras: Cameras, poses: np.ndarray) ->
     return pix.numpy(), inside.numpy()
 
 
-def write_board_capture(out: str | os.PathLike, board: Board, cameras: Cameras, renderer: BoardRenderer,
-                        poses: np.ndarray, fps: float, meta: dict[str, Any], overwrite: bool = False,
-                        progress: bool = True, inputs: Sequence[str | os.PathLike] = (), out_format: str = "video",
-                        video_crf: int = 18, floor_frames: int = 0, origin_offset: Sequence[float] = (0, 0, 0)) -> Path:
+def write_board_capture(
+    out: str | os.PathLike,
+    board: Board,
+    cameras: Cameras,
+    renderer: BoardRenderer,
+    poses: np.ndarray,
+    fps: float,
+    meta: dict[str, Any],
+    overwrite: bool = False,
+    progress: bool = True,
+    inputs: Sequence[str | os.PathLike] = (),
+    out_format: str = "video",
+    video_crf: int = 18,
+    floor_frames: int = 0,
+    origin_offset: Sequence[float] = (0, 0, 0),
+) -> Path:
     """Render the board at ``poses (T, 4, 4)`` in every camera and write the capture folder (module docstring).
 
     Args:
@@ -79,16 +91,34 @@ def write_board_capture(out: str | os.PathLike, board: Board, cameras: Cameras, 
     with write_folder(out, "synth", inputs, overwrite) as tmp:
         save_calibration(cameras, tmp / "gt_calibration.toml", metadata={"generator": "suittrack-synth"})
         with FrameSink(tmp, cameras, out_format, fps, video_crf) as sink:
-            for t in tqdm(range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False):
+            for t in tqdm(
+                range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False
+            ):
                 for v, image in enumerate(renderer.render(poses[t], t)):
                     sink.put(v, t, image)
         corners, in_view = board_corners_in_views(board, cameras, poses)
-        np.savez_compressed(tmp / "gt_board.npz", pose=poses, corners=corners, in_view=in_view, fps=np.float64(fps),
-                            camera_names=np.array(cameras.names))
+        np.savez_compressed(
+            tmp / "gt_board.npz",
+            pose=poses,
+            corners=corners,
+            in_view=in_view,
+            fps=np.float64(fps),
+            camera_names=np.array(cameras.names),
+        )
         origin = {"frame": T - floor_frames if floor_frames else None, "offset": [float(v) for v in origin_offset]}
-        meta = {"package": "suittrack", "version": suittrack.__version__, "kind": "calibration capture",
-                "out_format": out_format, "frames": T, "fps": float(fps), "cameras": cameras.names,
-                "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-                "board": board.as_dict(), "floor_frames": int(floor_frames), "origin": origin, **meta}
+        meta = {
+            "package": "suittrack",
+            "version": suittrack.__version__,
+            "kind": "calibration capture",
+            "out_format": out_format,
+            "frames": T,
+            "fps": float(fps),
+            "cameras": cameras.names,
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "board": board.as_dict(),
+            "floor_frames": int(floor_frames),
+            "origin": origin,
+            **meta,
+        }
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
     return Path(out)

@@ -70,9 +70,15 @@ class RandomRenderDataset(Dataset):
         return DataLoader(self, batch_size=batch_size, num_workers=num_workers, **kwargs)
 
     def _rig(self, rng: np.random.Generator) -> Cameras:
-        return Cameras.ring(self.views, float(rng.uniform(*self.radius)), float(rng.uniform(*self.height)),
-                            (0.0, 0.0, float(rng.uniform(0.8, 1.1))), self.image_size, float(rng.uniform(*self.hfov)),
-                            float(rng.uniform(0, 360)))
+        return Cameras.ring(
+            self.views,
+            float(rng.uniform(*self.radius)),
+            float(rng.uniform(*self.height)),
+            (0.0, 0.0, float(rng.uniform(0.8, 1.1))),
+            self.image_size,
+            float(rng.uniform(*self.hfov)),
+            float(rng.uniform(0, 360)),
+        )
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         if not 0 <= i < self.length:
@@ -85,5 +91,9 @@ class RandomRenderDataset(Dataset):
         self._renderer.set_cameras(cams)
         images, _ = self._renderer.render(pose, frame_index=i)
         joints = self.model.skeleton.point_positions(torch.as_tensor(pose)).float()
-        return {"images": torch.from_numpy(np.stack(images)).float() / 255.0, "cameras": camera_tensors(cams),
-                "pose": torch.as_tensor(pose, dtype=torch.float32), "joints": joints}
+        return {
+            "images": torch.from_numpy(np.stack(images)).float() / 255.0,
+            "cameras": camera_tensors(cams),
+            "pose": torch.as_tensor(pose, dtype=torch.float32),
+            "joints": joints,
+        }

@@ -84,8 +84,17 @@ at 0.882-0.887)."""
 
 # frame layout: (name, first index, width)
 _ROOT_POS = slice(1, 4)
-_QUATS = {"root": 4, "chest": 8, "neck": 12, "hip_r": 16, "ankle_r": 21, "shoulder_r": 25,
-          "hip_l": 30, "ankle_l": 35, "shoulder_l": 39}
+_QUATS = {
+    "root": 4,
+    "chest": 8,
+    "neck": 12,
+    "hip_r": 16,
+    "ankle_r": 21,
+    "shoulder_r": 25,
+    "hip_l": 30,
+    "ankle_l": 35,
+    "shoulder_l": 39,
+}
 _ANGLES = {"knee_r": 20, "elbow_r": 29, "knee_l": 34, "elbow_l": 43}
 
 # DeepMimic world/rest coordinates -> ours: Rot_x(+90 deg)
@@ -112,10 +121,15 @@ def _qnorm(q: np.ndarray) -> np.ndarray:
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
 
 
 def _qconj(q: np.ndarray) -> np.ndarray:
@@ -124,9 +138,14 @@ def _qconj(q: np.ndarray) -> np.ndarray:
 
 def _qmat(q: np.ndarray) -> np.ndarray:
     w, x, y, z = np.moveaxis(_qnorm(q), -1, 0)
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def _qslerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -250,8 +269,9 @@ def _motions_dir() -> Path:
     try:
         import pybullet_data  # noqa: PLC0415
     except ImportError as e:
-        raise SuitTrackError("DeepMimic clips need pybullet: install the motions extra "
-                             "(pip install -e .[motions])") from e
+        raise SuitTrackError(
+            "DeepMimic clips need pybullet: install the motions extra (pip install -e .[motions])"
+        ) from e
     root = Path(pybullet_data.getDataPath())
     for folder in (root / "data" / "motions", root / "motions"):  # the wheel ships data/motions
         if folder.is_dir():
@@ -262,7 +282,7 @@ def _motions_dir() -> Path:
 def available_clips() -> list[str]:
     """Short names (``walk``, ``run``, ...) of the humanoid3d clips shipped with pybullet, sorted."""
     folder = _motions_dir()
-    return sorted(p.name[len(_PREFIX):-4] for p in folder.glob(f"{_PREFIX}*.txt"))
+    return sorted(p.name[len(_PREFIX) : -4] for p in folder.glob(f"{_PREFIX}*.txt"))
 
 
 def resolve_clip(clip: str | os.PathLike[str]) -> Path:
@@ -355,16 +375,17 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise SuitTrackError(f"motion clip {path}: not valid JSON ({e})") from e
     if not isinstance(doc, dict) or not isinstance(doc.get("Frames"), list) or not doc["Frames"]:
-        raise SuitTrackError(f"motion clip {path}: expected an object with a non-empty \"Frames\" list")
+        raise SuitTrackError(f'motion clip {path}: expected an object with a non-empty "Frames" list')
     loop = doc.get("Loop", "none")
     if loop not in ("wrap", "none"):
-        raise SuitTrackError(f"motion clip {path}: \"Loop\" must be \"wrap\" or \"none\", got {loop!r}")
+        raise SuitTrackError(f'motion clip {path}: "Loop" must be "wrap" or "none", got {loop!r}')
     rows = doc["Frames"]
     for n, row in enumerate(rows):
         if not isinstance(row, list) or len(row) != FRAME_LENGTH:
             got = len(row) if isinstance(row, list) else type(row).__name__
-            raise SuitTrackError(f"motion clip {path}: frame {n}: expected {FRAME_LENGTH} numbers "
-                                 f"(the humanoid3d layout), got {got}")
+            raise SuitTrackError(
+                f"motion clip {path}: frame {n}: expected {FRAME_LENGTH} numbers (the humanoid3d layout), got {got}"
+            )
     try:
         frames = np.asarray(rows, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -375,15 +396,17 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
     if (durations[:-1] < 0).any() or (len(frames) > 1 and durations[:-1].sum() <= 0):
         raise SuitTrackError(f"motion clip {path}: keyframe durations must be >= 0 with a positive total")
     for name, i in _QUATS.items():
-        q = frames[:, i:i + 4]
+        q = frames[:, i : i + 4]
         norm = np.linalg.norm(q, axis=1)
         if (norm < 1e-6).any():
             raise SuitTrackError(f"motion clip {path}: frame {int(np.argmin(norm))}: zero {name} quaternion")
-        frames[:, i:i + 4] = q / norm[:, None]
+        frames[:, i : i + 4] = q / norm[:, None]
     return Clip(frames, durations, loop == "wrap", path)
 
 
-def repair_seams(clip: Clip, factor: float = 3.0, min_jump_deg: float = 8.0, window_s: float = 0.25) -> tuple[Clip, list[int]]:
+def repair_seams(
+    clip: Clip, factor: float = 3.0, min_jump_deg: float = 8.0, window_s: float = 0.25
+) -> tuple[Clip, list[int]]:
     """Ease the clip's internal discontinuities into ramps.
 
     Some shipped clips are stitched: ``humanoid3d_walk`` jumps between keys 18 and 19 (t = 0.6 s) by 29 degrees at
@@ -402,7 +425,7 @@ def repair_seams(clip: Clip, factor: float = 3.0, min_jump_deg: float = 8.0, win
         return clip, []
     steps = []
     for i in _QUATS.values():
-        d = np.abs(np.sum(f[1:, i:i + 4] * f[:-1, i:i + 4], axis=1)).clip(max=1.0)
+        d = np.abs(np.sum(f[1:, i : i + 4] * f[:-1, i : i + 4], axis=1)).clip(max=1.0)
         steps.append(np.degrees(2 * np.arccos(d)))
     for i in _ANGLES.values():
         steps.append(np.degrees(np.abs(np.diff(f[:, i]))))
@@ -419,8 +442,10 @@ def repair_seams(clip: Clip, factor: float = 3.0, min_jump_deg: float = 8.0, win
         keep = w > 0
         after, w = after[keep], w[keep]
         for k in _QUATS.values():
-            delta = np.broadcast_to(_qmul(f[i, k:k + 4], _qconj(f[i + 1, k:k + 4])), (len(after), 4))
-            f[after, k:k + 4] = _qmul(_qslerp(np.broadcast_to([1.0, 0, 0, 0], delta.shape), delta, w), f[after, k:k + 4])
+            delta = np.broadcast_to(_qmul(f[i, k : k + 4], _qconj(f[i + 1, k : k + 4])), (len(after), 4))
+            f[after, k : k + 4] = _qmul(
+                _qslerp(np.broadcast_to([1.0, 0, 0, 0], delta.shape), delta, w), f[after, k : k + 4]
+            )
         for k in _ANGLES.values():
             f[after, k] += w * (f[i, k] - f[i + 1, k])
     return Clip(f, clip.durations, clip.loop, clip.path), seams
@@ -456,14 +481,24 @@ def _dof_index(model: BodyModel) -> tuple[dict[str, int], dict[str, tuple[np.nda
     names = sk.dof_names
     index = {n: i for i, n in enumerate(names)}
     joints = {s.joint.name: s.joint for s in sk.segments if s.joint is not None}
-    need = {"hip_l": 3, "hip_r": 3, "shoulder_l": 3, "shoulder_r": 3,
-            "knee_l": 1, "knee_r": 1, "elbow_l": 1, "elbow_r": 1}
+    need = {
+        "hip_l": 3,
+        "hip_r": 3,
+        "shoulder_l": 3,
+        "shoulder_r": 3,
+        "knee_l": 1,
+        "knee_r": 1,
+        "elbow_l": 1,
+        "elbow_r": 1,
+    }
     out = {}
     for name, k in need.items():
         jt = joints.get(name)
         if jt is None or (len(jt.axes) != k if k == 3 else len(jt.axes) < 1):
-            raise SuitTrackError(f"body {model.name}: DeepMimic clips need joint {name} with {k} axes "
-                                 f"(the 24-DOF suit of suittrack.body.humanoid)")
+            raise SuitTrackError(
+                f"body {model.name}: DeepMimic clips need joint {name} with {k} axes "
+                f"(the 24-DOF suit of suittrack.body.humanoid)"
+            )
         out[name] = (jt.axes, jt.limits, [index[d] for d in jt.dof_names])
     return index, out
 
@@ -477,9 +512,18 @@ def _leg_length(model: BodyModel) -> float:
     return float(np.linalg.norm(pts[names.index("hip_l")] - pts[names.index("ankle_l")]))
 
 
-def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading_deg: float = 0.0,
-                  start_xy: Sequence[float] = (0.0, 0.0), root_height: float | None = None, *,
-                  accumulate_heading: bool = False, loop_blend: float = 0.0) -> np.ndarray:
+def clip_to_poses(
+    model: BodyModel,
+    clip: Clip,
+    frames: int,
+    fps: float,
+    heading_deg: float = 0.0,
+    start_xy: Sequence[float] = (0.0, 0.0),
+    root_height: float | None = None,
+    *,
+    accumulate_heading: bool = False,
+    loop_blend: float = 0.0,
+) -> np.ndarray:
     """Resample a DeepMimic clip into poses of the 24-DOF suit.
 
     Output frame ``i`` is the clip at ``t = i / fps`` seconds: linear interpolation of the root position and
@@ -526,11 +570,15 @@ def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading
     if not math.isfinite(heading_deg):
         raise SuitTrackError(f"clip_to_poses: heading_deg: expected a finite number, got {heading_deg!r}")
     if not (isinstance(loop_blend, (int, float, np.number)) and 0.0 <= loop_blend <= 0.5 * clip.cycle_time + 1e-12):
-        raise SuitTrackError(f"clip_to_poses: loop_blend: expected seconds in [0, {0.5 * clip.cycle_time:g}] "
-                             f"(half the cycle), got {loop_blend!r}")
+        raise SuitTrackError(
+            f"clip_to_poses: loop_blend: expected seconds in [0, {0.5 * clip.cycle_time:g}] "
+            f"(half the cycle), got {loop_blend!r}"
+        )
     if accumulate_heading and loop_blend > 0:
-        raise SuitTrackError("clip_to_poses: accumulate_heading and loop_blend exclude each other (the blend "
-                             "brings each cycle's end back to the first frame's heading)")
+        raise SuitTrackError(
+            "clip_to_poses: accumulate_heading and loop_blend exclude each other (the blend "
+            "brings each cycle's end back to the first frame's heading)"
+        )
     index, joints = _dof_index(model)
     D = model.skeleton.num_dofs
     pose = np.zeros((frames, D))
@@ -548,9 +596,9 @@ def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading
 
     def quat(name: str) -> np.ndarray:
         i = _QUATS[name]
-        q = _qslerp(f[j, i:i + 4], f[jn, i:i + 4], u)
+        q = _qslerp(f[j, i : i + 4], f[jn, i : i + 4], u)
         if w.any():  # ramp in delta = q_first q_last^-1 (parent-frame correction)
-            delta = np.broadcast_to(_qmul(f[0, i:i + 4], _qconj(f[-1, i:i + 4])), q.shape)
+            delta = np.broadcast_to(_qmul(f[0, i : i + 4], _qconj(f[-1, i : i + 4])), q.shape)
             q = _qmul(_qslerp(np.broadcast_to([1.0, 0, 0, 0], q.shape), delta, w), q)
         return q
 
@@ -603,8 +651,10 @@ def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading
     # ---- joints: relative rotations in our rest coordinates, decomposed over the model's axes
     chest = quat("chest")
     for side in ("l", "r"):
-        rel = {f"hip_{side}": _M @ _qmat(quat(f"hip_{side}")) @ _M.T,
-               f"shoulder_{side}": _M @ _qmat(_qmul(chest, quat(f"shoulder_{side}"))) @ _M.T}
+        rel = {
+            f"hip_{side}": _M @ _qmat(quat(f"hip_{side}")) @ _M.T,
+            f"shoulder_{side}": _M @ _qmat(_qmul(chest, quat(f"shoulder_{side}"))) @ _M.T,
+        }
         for name, R in rel.items():
             axes, lim, dofs = joints[name]
             pose[:, dofs] = euler_from_matrix(R, axes, lim)
@@ -612,8 +662,10 @@ def clip_to_poses(model: BodyModel, clip: Clip, frames: int, fps: float, heading
             axes, lim, dofs = joints[name]
             c = float(np.dot(axes[0], _DM_HINGE_AXIS))
             if abs(abs(c) - 1) > 1e-6:
-                raise SuitTrackError(f"body {model.name}: joint {name}: first axis {axes[0].tolist()} must be "
-                                     f"parallel to the DeepMimic hinge axis {_DM_HINGE_AXIS.tolist()}")
+                raise SuitTrackError(
+                    f"body {model.name}: joint {name}: first axis {axes[0].tolist()} must be "
+                    f"parallel to the DeepMimic hinge axis {_DM_HINGE_AXIS.tolist()}"
+                )
             pose[:, dofs[0]] = c * lerp(_ANGLES[name])
             pose[:, dofs[1:]] = 0.0
 

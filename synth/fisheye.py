@@ -26,14 +26,17 @@ __all__ = ["FACE_AXES", "FisheyeView"]
 
 # Rows: each face camera's x, y, z axes in the fisheye camera's frame (x_face = M @ x_cam), right-handed, image y
 # kept "down" for the four faces around the axis.
-FACE_AXES = np.array([
-    [[1, 0, 0], [0, 1, 0], [0, 0, 1]],     # front
-    [[0, 0, -1], [0, 1, 0], [1, 0, 0]],    # right (+x)
-    [[0, 0, 1], [0, 1, 0], [-1, 0, 0]],    # left (-x)
-    [[1, 0, 0], [0, 0, -1], [0, 1, 0]],    # down (+y)
-    [[1, 0, 0], [0, 0, 1], [0, -1, 0]],    # up (-y)
-    [[-1, 0, 0], [0, 1, 0], [0, 0, -1]],   # back (-z)
-], dtype=np.float64)
+FACE_AXES = np.array(
+    [
+        [[1, 0, 0], [0, 1, 0], [0, 0, 1]],  # front
+        [[0, 0, -1], [0, 1, 0], [1, 0, 0]],  # right (+x)
+        [[0, 0, 1], [0, 1, 0], [-1, 0, 0]],  # left (-x)
+        [[1, 0, 0], [0, 0, -1], [0, 1, 0]],  # down (+y)
+        [[1, 0, 0], [0, 0, 1], [0, -1, 0]],  # up (-y)
+        [[-1, 0, 0], [0, 1, 0], [0, 0, -1]],  # back (-z)
+    ],
+    dtype=np.float64,
+)
 
 _MARGIN_PX = 2  # face pixels beyond 90 degrees on every side (bilinear sampling stays inside the face)
 
@@ -68,8 +71,15 @@ class FisheyeView:
         t = cam.t[0].numpy()
         rot = np.einsum("fij,jk->fik", FACE_AXES, R)
         rotvec = np.stack([cv2.Rodrigues(r)[0][:, 0] for r in rot])
-        faces = Cameras.from_numpy([f"{cam.names[0]}/face{k}" for k in range(6)], np.repeat(K[None], 6, 0),
-                                   np.zeros((6, 5)), rotvec, FACE_AXES @ t, np.tile([n, n], (6, 1)), dtype=torch.float64)
+        faces = Cameras.from_numpy(
+            [f"{cam.names[0]}/face{k}" for k in range(6)],
+            np.repeat(K[None], 6, 0),
+            np.zeros((6, 5)),
+            rotvec,
+            FACE_AXES @ t,
+            np.tile([n, n], (6, 1)),
+            dtype=torch.float64,
+        )
         faces.R = torch.as_tensor(rot)  # exactly M @ R, not through the Rodrigues vector
         uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         pix = torch.as_tensor(np.stack([uu, vv], -1).reshape(1, -1, 2))
@@ -82,8 +92,13 @@ class FisheyeView:
             mx[sel] = f * p[:, 0] / p[:, 2] + c
             my[sel] = f * p[:, 1] / p[:, 2] + c + k * n
             scale[sel] = ray[sel, 2] / p[:, 2]
-        return cls(faces, mx.reshape(h, w).astype(np.float32), my.reshape(h, w).astype(np.float32),
-                   face.reshape(h, w).astype(np.int8), scale.reshape(h, w).astype(np.float32))
+        return cls(
+            faces,
+            mx.reshape(h, w).astype(np.float32),
+            my.reshape(h, w).astype(np.float32),
+            face.reshape(h, w).astype(np.int8),
+            scale.reshape(h, w).astype(np.float32),
+        )
 
     @property
     def face_size(self) -> int:
@@ -109,8 +124,9 @@ class FisheyeView:
         used = np.bincount(self.face_of.ravel(), minlength=6) > 0
         return [k for k in range(6) if used[k] and inside[k].any()]
 
-    def compose(self, renders: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def compose(
+        self, renders: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The fisheye image of rendered faces.
 
         Args:
@@ -124,7 +140,11 @@ class FisheyeView:
         n = self.face_size
         atlas = np.zeros((3, 6 * n, n), np.float32)
         for k, (grey, alpha, depth) in renders.items():
-            atlas[0, k * n:(k + 1) * n], atlas[1, k * n:(k + 1) * n], atlas[2, k * n:(k + 1) * n] = grey, alpha, depth
+            atlas[0, k * n : (k + 1) * n], atlas[1, k * n : (k + 1) * n], atlas[2, k * n : (k + 1) * n] = (
+                grey,
+                alpha,
+                depth,
+            )
         grey = cv2.remap(atlas[0], self.map_x, self.map_y, cv2.INTER_LINEAR, borderValue=0.0)
         alpha = cv2.remap(atlas[1], self.map_x, self.map_y, cv2.INTER_LINEAR, borderValue=0.0)
         depth = cv2.remap(atlas[2], self.map_x, self.map_y, cv2.INTER_NEAREST, borderValue=0.0) * self.depth_scale

@@ -50,8 +50,10 @@ def check_cameras_see(model: Any, cameras: Any, poses: np.ndarray) -> None:
     inside = (depth > 0) & (pix >= 0).all(-1) & (pix < size).all(-1)
     blind = [name for name, seen in zip(cameras.names, inside.any(-1).any(0).tolist()) if not seen]
     if blind:
-        raise SuitTrackError(f"rig: camera(s) {blind} see none of the body's points in any frame (behind the camera or "
-                             f"outside its image); aim them at the subject (rig.target) or remove them")
+        raise SuitTrackError(
+            f"rig: camera(s) {blind} see none of the body's points in any frame (behind the camera or "
+            f"outside its image); aim them at the subject (rig.target) or remove them"
+        )
 
 
 def generate(cfg: DictConfig | dict[str, Any]) -> Path:
@@ -71,14 +73,19 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
         raise SuitTrackError(f"fps={fps}: expected > 0")
     if str(cfg.get("out_format", "png")) not in ("png", "video"):
         raise SuitTrackError(f"out_format={cfg.get('out_format')}: expected png or video")
-    inputs = [str(g.path) for g in (cfg.get("motion"), cfg.get("rig"), cfg.get("body"))
-              if g is not None and g.get("path") is not None]
+    inputs = [
+        str(g.path)
+        for g in (cfg.get("motion"), cfg.get("rig"), cfg.get("body"))
+        if g is not None and g.get("path") is not None
+    ]
     board_motion = str(cfg.motion.get("_target_", "")) == BOARD_WAVE
     if cfg.get("board") is not None or board_motion:
         if cfg.get("board") is None or not board_motion:
-            raise SuitTrackError("a calibration capture needs both board=charuco|checkerboard and motion=board_wave "
-                                 f"(got board={'null' if cfg.get('board') is None else 'set'}, "
-                                 f"motion target {cfg.motion.get('_target_')})")
+            raise SuitTrackError(
+                "a calibration capture needs both board=charuco|checkerboard and motion=board_wave "
+                f"(got board={'null' if cfg.get('board') is None else 'set'}, "
+                f"motion target {cfg.motion.get('_target_')})"
+            )
         return _board_capture(cfg, inputs)
     out = check_output_folder(cfg.out, "synth", inputs, bool(cfg.overwrite))
     model = build_body(OmegaConf.to_container(cfg.body, resolve=True))
@@ -87,15 +94,31 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
     check_cameras_see(model, cameras, poses)
     occ = cfg.get("occluders")
     occluders = OccluderConfig(**OmegaConf.to_container(occ, resolve=True)) if occ is not None else None
-    renderer = SuitRenderer(model, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed),
-                            occluders=occluders)
+    renderer = SuitRenderer(
+        model,
+        cameras,
+        RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)),
+        seed=int(cfg.seed),
+        occluders=occluders,
+    )
     try:
         meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
         delays = cfg.get("start_delays")
-        return write_dataset(out, model, cameras, renderer, poses, float(fps), meta,
-                             overwrite=bool(cfg.overwrite), progress=bool(cfg.progress), inputs=inputs,
-                             out_format=str(cfg.get("out_format", "png")), video_crf=int(cfg.get("video_crf", 18)),
-                             start_delays=OmegaConf.to_container(delays) if delays is not None else None)
+        return write_dataset(
+            out,
+            model,
+            cameras,
+            renderer,
+            poses,
+            float(fps),
+            meta,
+            overwrite=bool(cfg.overwrite),
+            progress=bool(cfg.progress),
+            inputs=inputs,
+            out_format=str(cfg.get("out_format", "png")),
+            video_crf=int(cfg.get("video_crf", 18)),
+            start_delays=OmegaConf.to_container(delays) if delays is not None else None,
+        )
     finally:
         renderer.close()
 
@@ -114,14 +137,26 @@ def _board_capture(cfg: DictConfig, inputs: list[str]) -> Path:
     except TypeError as exc:
         raise SuitTrackError(f"motion=board_wave: {exc}") from None
     poses = board_wave(board, int(cfg.frames), float(cfg.fps), motion)
-    renderer = BoardRenderer(board, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)),
-                             seed=int(cfg.seed))
+    renderer = BoardRenderer(
+        board, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed)
+    )
     try:
-        return write_board_capture(out, board, cameras, renderer, poses, float(cfg.fps),
-                                   {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)},
-                                   bool(cfg.overwrite), bool(cfg.progress), inputs, str(cfg.get("out_format", "png")),
-                                   int(cfg.get("video_crf", 18)), motion.floor_frames,
-                                   floor_offset(board, motion.floor_centre))
+        return write_board_capture(
+            out,
+            board,
+            cameras,
+            renderer,
+            poses,
+            float(cfg.fps),
+            {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)},
+            bool(cfg.overwrite),
+            bool(cfg.progress),
+            inputs,
+            str(cfg.get("out_format", "png")),
+            int(cfg.get("video_crf", 18)),
+            motion.floor_frames,
+            floor_offset(board, motion.floor_centre),
+        )
     finally:
         renderer.close()
 

@@ -79,8 +79,9 @@ def _textured(verts: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> trimesh.T
     return mesh
 
 
-def _capped(verts: np.ndarray, uv: np.ndarray, faces: list[np.ndarray], bottom: np.ndarray,
-            top: np.ndarray) -> trimesh.Trimesh:
+def _capped(
+    verts: np.ndarray, uv: np.ndarray, faces: list[np.ndarray], bottom: np.ndarray, top: np.ndarray
+) -> trimesh.Trimesh:
     """The side mesh ``verts (N, 3)``, ``uv (N, 2)``, ``faces`` closed by two fans, wound outward: each cap has its
     own vertices (a centre on the axis and a copy of its rim ``(R, 3)``, in increasing ``phi``), mapped to the
     black texel ``uv = (0, 0)`` below the grid."""
@@ -148,7 +149,7 @@ def box_mesh(shape: BoxShape, h_step: float = 0.02) -> trimesh.Trimesh:
     bounds = np.concatenate([np.zeros((len(hs), 1)), corners, np.full((len(hs), 1), 2 * np.pi)], axis=1)  # (nh, 6)
     verts, uvs, faces = [], [], []
     for k in range(5):
-        P = bounds[:, k:k + 2]  # (nh, 2): the strip's two edges at every height
+        P = bounds[:, k : k + 2]  # (nh, 2): the strip's two edges at every height
         H = np.repeat(hs[:, None], 2, axis=1)
         pts, _, _, _ = shape.surface(H, P)  # phi = 2 pi is the seam (ax, 0) again
         base = sum(len(v) for v in verts)

@@ -31,8 +31,17 @@ from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
-__all__ = ["walk", "turn", "calibration", "deepmimic", "from_file", "rigid", "smooth_profile", "standing_root_height",
-           "random_poses"]
+__all__ = [
+    "walk",
+    "turn",
+    "calibration",
+    "deepmimic",
+    "from_file",
+    "rigid",
+    "smooth_profile",
+    "standing_root_height",
+    "random_poses",
+]
 
 # Gait keyframes: (percent of the cycle from heel strike, degrees). Periodic. Hip flexion is that of a slow
 # walk (about 0.9 m/s), so that the pelvis bobs about 5 cm.
@@ -227,9 +236,17 @@ def calibration(
     return np.repeat(_clip_limits(model, pose)[None], int(frames), 0)
 
 
-def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", heading_deg: float = 0.0,
-              loop_blend: float = 0.25, repair: bool = True, ankle_height: float = 0.08,
-              time_scale: float = 1.0) -> np.ndarray:
+def deepmimic(
+    model: BodyModel,
+    frames: int,
+    fps: float,
+    clip: str = "walk",
+    heading_deg: float = 0.0,
+    loop_blend: float = 0.25,
+    repair: bool = True,
+    ankle_height: float = 0.08,
+    time_scale: float = 1.0,
+) -> np.ndarray:
     """A DeepMimic clip (``walk``, ``run``, ... or a path) mapped onto the suit, looped with its root motion carried
     on and centred on the capture volume; ``loop_blend`` seconds ease each loop's seam (the shipped clips jump
     there by up to 28 degrees at a shoulder) and ``repair`` eases the clip's internal discontinuities
@@ -246,13 +263,22 @@ def deepmimic(model: BodyModel, frames: int, fps: float, clip: str = "walk", hea
     clip_data = load_clip(resolve_clip(clip))
     if repair:
         clip_data, _ = repair_seams(clip_data)
-    poses = clip_to_poses(model, clip_data, int(frames), float(fps), heading_deg=heading_deg,
-                          root_height=standing_root_height(model, ankle_height), loop_blend=loop_blend)
+    poses = clip_to_poses(
+        model,
+        clip_data,
+        int(frames),
+        float(fps),
+        heading_deg=heading_deg,
+        root_height=standing_root_height(model, ankle_height),
+        loop_blend=loop_blend,
+    )
     poses[:, 0:2] -= (poses[0, 0:2] + poses[-1, 0:2]) / 2
     return poses
 
 
-def from_file(model: BodyModel, path: str | os.PathLike, frames: int, fps: float, time_scale: float = 1.0) -> np.ndarray:
+def from_file(
+    model: BodyModel, path: str | os.PathLike, frames: int, fps: float, time_scale: float = 1.0
+) -> np.ndarray:
     """A user's pose array, resampled (linearly) from its own ``fps`` to ``fps``; the last pose is held.
 
     Args:
@@ -350,8 +376,11 @@ def rigid(
     if n < 1:
         raise SuitTrackError(f"motion.duration_frames: expected a positive number of frames, got {duration_frames}")
     s = np.clip(scale * np.arange(T) / max(n - 1, 1), 0.0, 1.0)
-    p = np.where(s <= 0.5, smooth_profile(2 * s, profile), smooth_profile(2 - 2 * s, profile)) if round_trip \
+    p = (
+        np.where(s <= 0.5, smooth_profile(2 * s, profile), smooth_profile(2 - 2 * s, profile))
+        if round_trip
         else smooth_profile(s, profile)
+    )
     axis = np.asarray(tilt_axis, float).reshape(3)
     if not np.linalg.norm(axis) > 1e-9:
         raise SuitTrackError(f"motion.tilt_axis: expected a non-zero 3-vector, got {list(tilt_axis)}")
@@ -359,24 +388,40 @@ def rigid(
     rv = lambda a: torch.as_tensor(np.asarray(a, float), dtype=torch.float64)  # noqa: E731
     spin = np.zeros((T, 3))
     spin[:, 2] = np.radians(spin_deg) * p
-    R = (rotvec_to_rotmat(rv(np.radians(tilt_deg) * p[:, None] * axis)) @ rotvec_to_rotmat(rv(np.radians(start_rotation_deg)))
-         @ rotvec_to_rotmat(rv(spin)))
+    R = (
+        rotvec_to_rotmat(rv(np.radians(tilt_deg) * p[:, None] * axis))
+        @ rotvec_to_rotmat(rv(np.radians(start_rotation_deg)))
+        @ rotvec_to_rotmat(rv(spin))
+    )
     pose = np.zeros((T, model.num_dofs))
     pose[:, 0:3] = np.asarray(start, float) + p[:, None] * np.asarray(translation, float)
     pose[:, 3:6] = rotmat_to_rotvec(R).numpy()
     return _clip_limits(model, pose)
 
 
-def random_poses(model: BodyModel, n: int, rng: np.random.Generator, heading_range_deg: float = 180.0,
-                 ankle_height: float = 0.08) -> np.ndarray:
+def random_poses(
+    model: BodyModel, n: int, rng: np.random.Generator, heading_range_deg: float = 180.0, ankle_height: float = 0.08
+) -> np.ndarray:
     """Random plausible standing/walking poses: gait-like angles with random phase plus noise, random heading.
 
     Returns:
         ``(n, D)`` poses clipped to the joint limits.
     """
-    poses = np.concatenate([walk(model, 1, 30.0, speed=0.0, phase0=float(rng.uniform()),
-                                 heading_deg=float(rng.uniform(-heading_range_deg, heading_range_deg)),
-                                 arm_swing=float(rng.uniform(0.2, 1.2)), ankle_height=ankle_height) for _ in range(n)])
+    poses = np.concatenate(
+        [
+            walk(
+                model,
+                1,
+                30.0,
+                speed=0.0,
+                phase0=float(rng.uniform()),
+                heading_deg=float(rng.uniform(-heading_range_deg, heading_range_deg)),
+                arm_swing=float(rng.uniform(0.2, 1.2)),
+                ankle_height=ankle_height,
+            )
+            for _ in range(n)
+        ]
+    )
     joints = np.arange(6, model.num_dofs)
     poses[:, joints] += rng.normal(0.0, np.radians(8.0), (n, len(joints)))
     poses[:, 0:2] += rng.uniform(-0.5, 0.5, (n, 2))

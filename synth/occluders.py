@@ -32,8 +32,17 @@ import numpy as np
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["OccluderConfig", "OccluderPiece", "occluder_pieces", "occluder_texture", "piece_mesh", "piece_pose",
-           "fit_scale", "place_occluder", "hidden_fraction"]
+__all__ = [
+    "OccluderConfig",
+    "OccluderPiece",
+    "occluder_pieces",
+    "occluder_texture",
+    "piece_mesh",
+    "piece_pose",
+    "fit_scale",
+    "place_occluder",
+    "hidden_fraction",
+]
 
 _SUBPIXEL_BITS = 4  # cv2.fillConvexPoly fixed-point vertices
 _SUPERSAMPLE = 4  # fill grid per pixel when measuring the coverage of polygons
@@ -72,7 +81,9 @@ class OccluderConfig:
         if self.kind not in ("box", "clutter"):
             raise SuitTrackError(f"occluders.kind: expected 'box' or 'clutter', got {self.kind!r}")
         if not float(self.distance) > 0.1:
-            raise SuitTrackError(f"occluders.distance: expected metres > 0.1 (the near plane is 0.05 m), got {self.distance}")
+            raise SuitTrackError(
+                f"occluders.distance: expected metres > 0.1 (the near plane is 0.05 m), got {self.distance}"
+            )
         self.offset = tuple(float(o) for o in self.offset)
         if len(self.offset) != 2 or min(self.offset) < 0:
             raise SuitTrackError(f"occluders.offset: expected two numbers >= 0, got {self.offset}")
@@ -115,8 +126,14 @@ def occluder_texture(rng: np.random.Generator, size: int = 128) -> np.ndarray:
         cv2.rectangle(img, (int(x), int(y)), (int(x + w), int(y + h)), float(rng.uniform(10, 160)), -1)
     for _ in range(5):
         p, q = rng.integers(0, size, 2), rng.integers(0, size, 2)
-        cv2.line(img, tuple(int(a) for a in p), tuple(int(a) for a in q), float(rng.uniform(200, 255)),
-                 int(rng.integers(size // 40 + 1, size // 20 + 2)), cv2.LINE_AA)
+        cv2.line(
+            img,
+            tuple(int(a) for a in p),
+            tuple(int(a) for a in q),
+            float(rng.uniform(200, 255)),
+            int(rng.integers(size // 40 + 1, size // 20 + 2)),
+            cv2.LINE_AA,
+        )
     border = max(2, size // 25)
     cv2.rectangle(img, (0, 0), (size - 1, size - 1), 245.0, 2 * border)
     return np.clip(img, 0, 255).astype(np.uint8)
@@ -142,16 +159,25 @@ def occluder_pieces(kind: str, rng: np.random.Generator) -> list[OccluderPiece]:
     if kind == "box":
         aspect = float(rng.uniform(0.6, 1.6))
         half = 0.5 * np.array([np.sqrt(aspect), 1 / np.sqrt(aspect)])
-        return [OccluderPiece(_rectangle((0.0, 0.0), half, float(rng.uniform(-1, 1) * np.radians(10))), occluder_texture(rng))]
+        return [
+            OccluderPiece(
+                _rectangle((0.0, 0.0), half, float(rng.uniform(-1, 1) * np.radians(10))), occluder_texture(rng)
+            )
+        ]
     if kind == "clutter":
         pieces = []
         for k in range(4):
             length, width = float(rng.uniform(1.0, 1.8)), float(rng.uniform(0.2, 0.35))
             angle = float(rng.uniform(0, np.pi))
             along, across = rng.uniform(-0.35, 0.35) * length, rng.uniform(-0.3, 0.3) * width
-            centre = np.array([np.cos(angle), np.sin(angle)]) * along + np.array([-np.sin(angle), np.cos(angle)]) * across
-            pieces.append(OccluderPiece(_rectangle(centre, (length / 2, width / 2), angle), occluder_texture(rng),
-                                        depth=1.0 + 0.04 * k))
+            centre = (
+                np.array([np.cos(angle), np.sin(angle)]) * along + np.array([-np.sin(angle), np.cos(angle)]) * across
+            )
+            pieces.append(
+                OccluderPiece(
+                    _rectangle(centre, (length / 2, width / 2), angle), occluder_texture(rng), depth=1.0 + 0.04 * k
+                )
+            )
         return pieces
     raise SuitTrackError(f"occluders.kind: expected 'box' or 'clutter', got {kind!r}")
 
@@ -176,11 +202,17 @@ def piece_mesh(piece: OccluderPiece, thickness: float = 0.03) -> dict[str, np.nd
     for a in range(4):
         b = (a + 1) % 4
         faces += [[a, b + 4, b], [a, a + 4, b + 4]]
-    return {"positions": positions.astype(np.float32), "normals": normals.astype(np.float32),
-            "texcoord_0": uv.astype(np.float32), "indices": np.array(faces, np.int64)}
+    return {
+        "positions": positions.astype(np.float32),
+        "normals": normals.astype(np.float32),
+        "texcoord_0": uv.astype(np.float32),
+        "indices": np.array(faces, np.int64),
+    }
 
 
-def piece_pose(K: np.ndarray, R: np.ndarray, centre: np.ndarray, anchor: np.ndarray, scale: float, depth: float) -> np.ndarray:
+def piece_pose(
+    K: np.ndarray, R: np.ndarray, centre: np.ndarray, anchor: np.ndarray, scale: float, depth: float
+) -> np.ndarray:
     """World pose of a unit piece mesh (:func:`piece_mesh`): an affine map, not a rigid motion.
 
     The front-face vertex of polygon point ``q`` lands at depth ``depth`` on the ray of pixel
@@ -194,14 +226,18 @@ def piece_pose(K: np.ndarray, R: np.ndarray, centre: np.ndarray, anchor: np.ndar
         ``(4, 4)`` float64.
     """
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    A = depth * np.array([[scale / fx, 0.0, (anchor[0] - cx) / fx], [0.0, scale / fy, (anchor[1] - cy) / fy], [0.0, 0.0, 1.0]])
+    A = depth * np.array(
+        [[scale / fx, 0.0, (anchor[0] - cx) / fx], [0.0, scale / fy, (anchor[1] - cy) / fy], [0.0, 0.0, 1.0]]
+    )
     pose = np.eye(4)
     pose[:3, :3] = np.asarray(R, float).T @ A
     pose[:3, 3] = centre
     return pose
 
 
-def _fill(polygons: Sequence[np.ndarray], anchor: np.ndarray, scale: float, origin: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+def _fill(
+    polygons: Sequence[np.ndarray], anchor: np.ndarray, scale: float, origin: np.ndarray, shape: tuple[int, int]
+) -> np.ndarray:
     """Pixels of ``shape`` (from pixel ``origin``) whose centres the polygons cover, as OpenGL rasterises them.
 
     OpenCV's fill also sets every pixel the outline touches (half a pixel of dilation), so the polygons are
@@ -215,8 +251,9 @@ def _fill(polygons: Sequence[np.ndarray], anchor: np.ndarray, scale: float, orig
     return mask[::f, ::f].astype(bool)
 
 
-def fit_scale(polygons: Sequence[np.ndarray], anchor: np.ndarray, silhouette: np.ndarray, fraction: float,
-              iterations: int = 20) -> float:
+def fit_scale(
+    polygons: Sequence[np.ndarray], anchor: np.ndarray, silhouette: np.ndarray, fraction: float, iterations: int = 20
+) -> float:
     """The scale at which polygons scaled about ``anchor`` cover ``fraction`` of a silhouette (bisection).
 
     Args:
@@ -251,8 +288,9 @@ def fit_scale(polygons: Sequence[np.ndarray], anchor: np.ndarray, silhouette: np
     return 0.5 * (lo + hi)
 
 
-def place_occluder(pieces: Sequence[OccluderPiece], silhouette: np.ndarray, offset: np.ndarray,
-                   fraction: float) -> tuple[np.ndarray, float] | None:
+def place_occluder(
+    pieces: Sequence[OccluderPiece], silhouette: np.ndarray, offset: np.ndarray, fraction: float
+) -> tuple[np.ndarray, float] | None:
     """Anchor and scale of an occluder hiding ``fraction`` of a silhouette.
 
     Args:

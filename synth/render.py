@@ -39,8 +39,17 @@ from synth.occluders import (
     place_occluder,
 )
 
-__all__ = ["RenderConfig", "RenderedViews", "SuitRenderer", "appearance_levels", "capture_renderer", "clutter_background",
-           "distortion_map", "gl_camera", "import_pyrender"]
+__all__ = [
+    "RenderConfig",
+    "RenderedViews",
+    "SuitRenderer",
+    "appearance_levels",
+    "capture_renderer",
+    "clutter_background",
+    "distortion_map",
+    "gl_camera",
+    "import_pyrender",
+]
 
 _GL_PID: int | None = None  # the process that created this module's first OpenGL context
 
@@ -51,9 +60,11 @@ def import_pyrender():
     try:
         import pyrender
     except Exception as exc:  # pragma: no cover - depends on the machine's GL
-        raise SuitTrackError(f"cannot import pyrender with PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']} ({exc}); "
-                             "install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1, or set PYOPENGL_PLATFORM=osmesa "
-                             "with libosmesa6") from None
+        raise SuitTrackError(
+            f"cannot import pyrender with PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']} ({exc}); "
+            "install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1, or set PYOPENGL_PLATFORM=osmesa "
+            "with libosmesa6"
+        ) from None
     return pyrender
 
 
@@ -135,8 +146,14 @@ def clutter_background(width: int, height: int, rng: np.random.Generator) -> np.
         cv2.circle(img, c, int(rng.integers(5, 60)), float(rng.uniform(0, 255)), -1)
     for _ in range(20):
         p, q = rng.integers(0, [width, height], 2), rng.integers(0, [width, height], 2)
-        cv2.line(img, tuple(int(a) for a in p), tuple(int(a) for a in q), float(rng.uniform(180, 255)),
-                 int(rng.integers(1, 4)), cv2.LINE_AA)
+        cv2.line(
+            img,
+            tuple(int(a) for a in p),
+            tuple(int(a) for a in q),
+            float(rng.uniform(180, 255)),
+            int(rng.integers(1, 4)),
+            cv2.LINE_AA,
+        )
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
@@ -157,8 +174,14 @@ class SuitRenderer:
             ``seed``), or ``None``.
     """
 
-    def __init__(self, model: BodyModel, cameras: Cameras, config: RenderConfig | None = None, seed: int = 0,
-                 occluders: OccluderConfig | None = None) -> None:
+    def __init__(
+        self,
+        model: BodyModel,
+        cameras: Cameras,
+        config: RenderConfig | None = None,
+        seed: int = 0,
+        occluders: OccluderConfig | None = None,
+    ) -> None:
         self.model, self.cameras, self.config = model, cameras, config or RenderConfig()
         if (cameras.K[:, 0, 1].abs() > 1e-9).any():
             raise SuitTrackError("render: cameras with skew (K[0,1] != 0) cannot be rendered")
@@ -188,10 +211,15 @@ class SuitRenderer:
             if cfg.dim_error_pct > 0:
                 radial, axial = 1 + cfg.dim_error_pct / 100 * rng.choice([-1.0, 1.0], 2)
                 shape = seg.shape.scaled(radial, axial)
-                seg = SuitSegment(seg.name, shape, SegmentGrid(seg.grid.rings * axial, seg.grid.meridians, seg.grid.line_width))
+                seg = SuitSegment(
+                    seg.name, shape, SegmentGrid(seg.grid.rings * axial, seg.grid.meridians, seg.grid.line_width)
+                )
             segments.append(seg)
-            jitters.append(CrossJitter.random(seg, cfg.cross_jitter_mm / 1000, rng) if cfg.cross_jitter_mm > 0
-                           else CrossJitter.none(seg.grid))
+            jitters.append(
+                CrossJitter.random(seg, cfg.cross_jitter_mm / 1000, rng)
+                if cfg.cross_jitter_mm > 0
+                else CrossJitter.none(seg.grid)
+            )
         return Suit(segments), jitters
 
     def _background(self, i: int, rng: np.random.Generator) -> np.ndarray:
@@ -205,10 +233,14 @@ class SuitRenderer:
         cams = self.cameras
         wide = [i for i in range(len(cams)) if bool(cams.fisheye[i])]
         if self.occluders is not None and set(wide) & set(self.occluders.views):
-            raise SuitTrackError(f"occluders.views: fisheye camera(s) {[cams.names[i] for i in wide]} cannot hold an "
-                                 "occluder (it is placed with the pinhole model); list pinhole views only")
-        self._fisheye = [FisheyeView.build(cams, i, float(self.config.fisheye_oversample)) if i in wide else None
-                         for i in range(len(cams))]
+            raise SuitTrackError(
+                f"occluders.views: fisheye camera(s) {[cams.names[i] for i in wide]} cannot hold an "
+                "occluder (it is placed with the pinhole model); list pinhole views only"
+            )
+        self._fisheye = [
+            FisheyeView.build(cams, i, float(self.config.fisheye_oversample)) if i in wide else None
+            for i in range(len(cams))
+        ]
         self._distort_maps = [None if i in wide else distortion_map(cams, i) for i in range(len(cams))]
         if wide and not hasattr(self, "_mesh_vertices"):
             self._mesh_vertices = [np.asarray(segment_mesh(seg.shape).vertices) for seg in self.suit.segments]
@@ -216,18 +248,23 @@ class SuitRenderer:
     def _setup_gl(self) -> dict:
         global _GL_PID
         if _GL_PID is not None and _GL_PID != os.getpid():
-            raise SuitTrackError("render: this process was forked from one that already rendered (OpenGL does not "
-                                 "survive fork); use DataLoader(..., multiprocessing_context='spawn')")
+            raise SuitTrackError(
+                "render: this process was forked from one that already rendered (OpenGL does not "
+                "survive fork); use DataLoader(..., multiprocessing_context='spawn')"
+            )
         pyrender = import_pyrender()
         _GL_PID = os.getpid()
         cfg = self.config
-        scene = pyrender.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[1.0, 1.0, 1.0] if cfg.shading == "flat" else [0.35] * 3)
+        scene = pyrender.Scene(
+            bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[1.0, 1.0, 1.0] if cfg.shading == "flat" else [0.35] * 3
+        )
         nodes = []
         for seg, jit in zip(self.suit.segments, self.jitter):
             tex = grid_texture(seg, jit, texel_m=cfg.texel_mm / 1000, base=cfg.suit_level, line=cfg.line_level)
             texture = _sharp_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
-            material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
-                                                          metallicFactor=0.0, roughnessFactor=1.0)
+            material = pyrender.MetallicRoughnessMaterial(
+                baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=1.0
+            )
             mesh = pyrender.Mesh.from_trimesh(segment_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
             nodes.append(scene.add(mesh))
         if cfg.shading == "lit":
@@ -238,13 +275,20 @@ class SuitRenderer:
             occluder_nodes[v] = []
             for piece in pieces:
                 texture = pyrender.Texture(source=np.repeat(piece.texture[..., None], 3, -1), source_channels="RGB")
-                material = pyrender.MetallicRoughnessMaterial(baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0],
-                                                              metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True)
+                material = pyrender.MetallicRoughnessMaterial(
+                    baseColorTexture=texture,
+                    baseColorFactor=[1.0, 1.0, 1.0, 1.0],
+                    metallicFactor=0.0,
+                    roughnessFactor=1.0,
+                    doubleSided=True,
+                )
                 mesh = pyrender.Mesh([pyrender.Primitive(**piece_mesh(piece), material=material)], is_visible=False)
                 occluder_nodes[v].append((scene.add(mesh), piece))
         gl = {"scene": scene, "nodes": nodes, "cams": [], "renderer": None, "occluders": occluder_nodes}
         self._add_cameras(gl, pyrender)
-        flags = pyrender.RenderFlags.RGBA | (pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE)
+        flags = pyrender.RenderFlags.RGBA | (
+            pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE
+        )
         gl["flags"] = flags
         return gl
 
@@ -285,7 +329,9 @@ class SuitRenderer:
         same_sizes = len(cameras) == len(self.cameras) and bool((cameras.sizes == self.cameras.sizes).all())
         self.cameras = cameras
         if not same_sizes:
-            self._backgrounds = [self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))]
+            self._backgrounds = [
+                self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))
+            ]
         self._set_lenses()
         if self._gl is not None and self._pid == os.getpid():
             self._add_cameras(self._gl, import_pyrender())
@@ -305,7 +351,9 @@ class SuitRenderer:
         local = torch.as_tensor(np.concatenate(self._cross_local))
         return transform_local_points(frames, torch.as_tensor(self._cross_segment), local).numpy()
 
-    def render(self, pose: np.ndarray, frame_index: int = 0, views: list[int] | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    def render(
+        self, pose: np.ndarray, frame_index: int = 0, views: list[int] | None = None
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Render one pose in every view.
 
         Args:
@@ -335,7 +383,9 @@ class SuitRenderer:
         if self._gl is None or self._pid != os.getpid():
             self._gl, self._pid = self._setup_gl(), os.getpid()
         gl = self._gl
-        frames = self.model.skeleton.segment_transforms(torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)).numpy()
+        frames = self.model.skeleton.segment_transforms(
+            torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)
+        ).numpy()
         for node, T in zip(gl["nodes"], frames):
             gl["scene"].set_pose(node, T)
         views = list(range(len(self.cameras))) if views is None else list(views)
@@ -362,7 +412,11 @@ class SuitRenderer:
                 mx, my = self._distort_maps[i]
                 img = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderValue=float(self._backgrounds[i].mean()))
                 remapped = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
-                body_depth = remapped if body_depth is depth else cv2.remap(body_depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+                body_depth = (
+                    remapped
+                    if body_depth is depth
+                    else cv2.remap(body_depth, mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+                )
                 depth = remapped
             if i in gl["occluders"]:
                 occluded[k] = hidden_fraction(body_depth, depth)
@@ -377,8 +431,17 @@ class SuitRenderer:
             grey = rgba[..., :3].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
         return grey, rgba[..., 3].astype(np.float32) / 255.0
 
-    def _finish(self, img: np.ndarray, depth: np.ndarray, body_depth: np.ndarray, frame_index: int, i: int,
-                images: list, depths: list, body_depths: list) -> None:
+    def _finish(
+        self,
+        img: np.ndarray,
+        depth: np.ndarray,
+        body_depth: np.ndarray,
+        frame_index: int,
+        i: int,
+        images: list,
+        depths: list,
+        body_depths: list,
+    ) -> None:
         """Blur, noise and 8-bit rounding of view ``i``'s image, appended with its depths to the lists."""
         cfg = self.config
         if cfg.blur_px > 0:
@@ -402,18 +465,23 @@ class SuitRenderer:
             renders[face] = (grey * alpha, alpha, depth)
         return view.compose(renders)
 
-    def _render_occluded(self, gl: dict, i: int, size: tuple[int, int], body_depth: np.ndarray, rgba: np.ndarray,
-                         depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _render_occluded(
+        self, gl: dict, i: int, size: tuple[int, int], body_depth: np.ndarray, rgba: np.ndarray, depth: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Place view ``i``'s occluder on the suit's silhouette and render the scene again with it."""
         nodes = gl["occluders"][i]
-        placed = place_occluder([p for _, p in nodes], body_depth > 0, self._occ_offsets[i], float(self.occluders.fraction))
+        placed = place_occluder(
+            [p for _, p in nodes], body_depth > 0, self._occ_offsets[i], float(self.occluders.fraction)
+        )
         if placed is None:  # the suit is not in this view: nothing to hide
             return rgba, depth
         anchor, scale = placed
         K, R = self.cameras.K[i].double().numpy(), self.cameras.R[i].double().numpy()
         centre = self.cameras.centers[i].double().numpy()
         for node, piece in nodes:
-            gl["scene"].set_pose(node, piece_pose(K, R, centre, anchor, scale, float(self.occluders.distance) * piece.depth))
+            gl["scene"].set_pose(
+                node, piece_pose(K, R, centre, anchor, scale, float(self.occluders.distance) * piece.depth)
+            )
             node.mesh.is_visible = True
         try:
             return self._draw(gl, size)
@@ -437,7 +505,6 @@ class SuitRenderer:
         state = dict(self.__dict__)
         state["_gl"], state["_pid"] = None, None  # GL contexts do not cross processes
         return state
-
 
 
 def gl_camera(pyrender, cameras: Cameras, i: int) -> tuple[object, np.ndarray]:
@@ -483,9 +550,9 @@ def appearance_levels(images: list[np.ndarray]) -> dict[str, float]:
     hist = sum(np.bincount(np.asarray(im, np.uint8).ravel(), minlength=256) for im in images)
     default = RenderConfig()
     background = int(np.argmax(hist))
-    dark = hist[:max(background - 30, 0)]
+    dark = hist[: max(background - 30, 0)]
     suit = int(np.argmax(dark)) if dark.sum() else round(default.suit_level * 255)
-    bright = hist[(background + 256) // 2:]
+    bright = hist[(background + 256) // 2 :]
     if bright.sum():
         line = (background + 256) // 2 + int(np.searchsorted(np.cumsum(bright), bright.sum() / 2))
     else:
@@ -493,8 +560,9 @@ def appearance_levels(images: list[np.ndarray]) -> dict[str, float]:
     return {"background_level": background / 255, "suit_level": suit / 255, "line_level": line / 255}
 
 
-def capture_renderer(cameras: Cameras, images: list[np.ndarray], blur_px: float = 0.0
-                     ) -> Callable[[BodyModel, np.ndarray], list[np.ndarray]]:
+def capture_renderer(
+    cameras: Cameras, images: list[np.ndarray], blur_px: float = 0.0
+) -> Callable[[BodyModel, np.ndarray], list[np.ndarray]]:
     """A renderer of body models that look like a capture (flat shading, plain background, the capture's grey
     levels from :func:`appearance_levels`), for the acquisition's bias correction
     (:func:`suittrack.acquire.pipeline.debias`).
@@ -530,17 +598,25 @@ def _check_sizes(renderer, sizes: list[tuple[int, int]], cameras: Cameras) -> No
     from OpenGL import GL
 
     renderer._platform.make_current()
-    limit = min(int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE)), *(int(v) for v in GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS)))
-    named = {size: [n for n, s in zip(cameras.names, cameras.sizes.tolist()) if tuple(int(v) for v in s) == size]
-             for size in sizes}
+    limit = min(
+        int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE)), *(int(v) for v in GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))
+    )
+    named = {
+        size: [n for n, s in zip(cameras.names, cameras.sizes.tolist()) if tuple(int(v) for v in s) == size]
+        for size in sizes
+    }
     for (w, h), names in named.items():
         if max(w, h) > limit:
-            raise SuitTrackError(f"rig.image_size: {', '.join(names)} {w}x{h} is larger than this OpenGL's limit of "
-                                 f"{limit} pixels per side")
+            raise SuitTrackError(
+                f"rig.image_size: {', '.join(names)} {w}x{h} is larger than this OpenGL's limit of "
+                f"{limit} pixels per side"
+            )
     if len(sizes) > 1 and not renderer._platform.supports_framebuffers():
         listed = "; ".join(f"{', '.join(n)} {w}x{h}" for (w, h), n in named.items())
-        raise SuitTrackError(f"render: cameras of different image sizes ({listed}) need EGL (PYOPENGL_PLATFORM=egl); "
-                             f"this platform renders one size (pass rig.image_size=[w,h] to rescale them all)")
+        raise SuitTrackError(
+            f"render: cameras of different image sizes ({listed}) need EGL (PYOPENGL_PLATFORM=egl); "
+            f"this platform renders one size (pass rig.image_size=[w,h] to rescale them all)"
+        )
 
 
 def _release(renderer) -> None:

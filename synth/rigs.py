@@ -34,10 +34,19 @@ def make_rig(cfg: Mapping[str, Any]) -> Cameras:
     kind = cfg.get("type")
     size = cfg.get("image_size")
     if kind == "ring":
-        return Cameras.ring(int(cfg["n"]), float(cfg["radius"]), _height(cfg["height"]), tuple(cfg["target"]),
-                            tuple(size or (640, 480)), float(cfg.get("hfov_deg", 40.0)), float(cfg.get("azimuth0_deg", 0.0)),
-                            fx=_focal(cfg.get("fx")), fy=_focal(cfg.get("fy")), lens=str(cfg.get("lens", "pinhole")),
-                            distortion=None if cfg.get("distortion") is None else [float(d) for d in cfg["distortion"]])
+        return Cameras.ring(
+            int(cfg["n"]),
+            float(cfg["radius"]),
+            _height(cfg["height"]),
+            tuple(cfg["target"]),
+            tuple(size or (640, 480)),
+            float(cfg.get("hfov_deg", 40.0)),
+            float(cfg.get("azimuth0_deg", 0.0)),
+            fx=_focal(cfg.get("fx")),
+            fy=_focal(cfg.get("fy")),
+            lens=str(cfg.get("lens", "pinhole")),
+            distortion=None if cfg.get("distortion") is None else [float(d) for d in cfg["distortion"]],
+        )
     if kind == "file":
         if not cfg.get("path"):
             raise SuitTrackError("rig.path: a calibration TOML is required with rig=file (rig.path=<toml>)")

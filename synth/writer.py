@@ -94,7 +94,9 @@ class VideoWriter:
 
         odd = [f"{p.stem} ({w}x{h})" for p, (w, h) in zip(paths, sizes) if w % 2 or h % 2]
         if odd:
-            raise SuitTrackError(f"out_format=video: H.264 (yuv420p) needs even image sizes; camera(s) {', '.join(odd)}")
+            raise SuitTrackError(
+                f"out_format=video: H.264 (yuv420p) needs even image sizes; camera(s) {', '.join(odd)}"
+            )
         self._av = av
         self._outs: list[Any] = []
         self._streams: list[Any] = []
@@ -132,15 +134,18 @@ def _check_delays(delays: dict[str, int], names: list[str], frames: int) -> list
     """``(V,)`` start delays from ``{camera: frames}``, each an integer in ``[0, frames)``."""
     unknown = [c for c in delays if c not in names]
     if unknown:
-        raise SuitTrackError(f"start_delays: {', '.join(map(repr, unknown))} not a camera of the rig (its cameras: "
-                             f"{', '.join(names)})")
+        raise SuitTrackError(
+            f"start_delays: {', '.join(map(repr, unknown))} not a camera of the rig (its cameras: {', '.join(names)})"
+        )
     bad = {c: d for c, d in delays.items() if not isinstance(d, int) or isinstance(d, bool) or not 0 <= d < frames}
     if bad:
         raise SuitTrackError(f"start_delays={bad}: expected integers from 0 to {frames - 1} (frames left out)")
     return [int(delays.get(c, 0)) for c in names]
 
 
-def occlusion_summary(occluded: np.ndarray, names: list[str], views: list[int], requested: float, kind: str) -> dict[str, Any]:
+def occlusion_summary(
+    occluded: np.ndarray, names: list[str], views: list[int], requested: float, kind: str
+) -> dict[str, Any]:
     """The ``occlusion`` entry of ``meta.json``: per occluded camera, the measured fraction's mean, min and max.
 
     Args:
@@ -156,8 +161,16 @@ def occlusion_summary(occluded: np.ndarray, names: list[str], views: list[int], 
     for v in views:
         col = occluded[:, v]
         seen = col[np.isfinite(col)]
-        per_view[names[v]] = ({"mean": float(seen.mean()), "min": float(seen.min()), "max": float(seen.max()),
-                               "frames_seen": int(len(seen))} if len(seen) else None)
+        per_view[names[v]] = (
+            {
+                "mean": float(seen.mean()),
+                "min": float(seen.min()),
+                "max": float(seen.max()),
+                "frames_seen": int(len(seen)),
+            }
+            if len(seen)
+            else None
+        )
     return {"kind": kind, "requested": requested, "views": per_view}
 
 
@@ -206,19 +219,40 @@ def write_dataset(
         joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
         crosses = model.suit.crosses()
         np.savez_compressed(
-            tmp / "gt.npz", pose=poses, joints=joints, joint_names=np.array(model.skeleton.point_names),
-            dof_names=np.array(model.skeleton.dof_names), fps=np.float64(fps), crosses=renderer.crosses(poses),
-            cross_segment=crosses["segment"], cross_ring=crosses["ring"], cross_meridian=crosses["meridian"],
+            tmp / "gt.npz",
+            pose=poses,
+            joints=joints,
+            joint_names=np.array(model.skeleton.point_names),
+            dof_names=np.array(model.skeleton.dof_names),
+            fps=np.float64(fps),
+            crosses=renderer.crosses(poses),
+            cross_segment=crosses["segment"],
+            cross_ring=crosses["ring"],
+            cross_meridian=crosses["meridian"],
             occluded=occluded,
         )
         if renderer.occluders is not None:
-            meta = {**meta, "occlusion": occlusion_summary(occluded, cameras.names, renderer.occluders.views,
-                                                            float(renderer.occluders.fraction), renderer.occluders.kind)}
+            meta = {
+                **meta,
+                "occlusion": occlusion_summary(
+                    occluded,
+                    cameras.names,
+                    renderer.occluders.views,
+                    float(renderer.occluders.fraction),
+                    renderer.occluders.kind,
+                ),
+            }
         if any(delays):
             meta = {**meta, "start_delays": dict(zip(cameras.names, delays))}
-        meta = {"package": "suittrack", "version": suittrack.__version__, "out_format": out_format,
-                "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "frames": int(len(poses)), "cameras": cameras.names, **meta}
+        meta = {
+            "package": "suittrack",
+            "version": suittrack.__version__,
+            "out_format": out_format,
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "frames": int(len(poses)),
+            "cameras": cameras.names,
+            **meta,
+        }
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
     return Path(out)
 
@@ -256,8 +290,18 @@ class FrameSink:
         return self.writer.__exit__(*exc)
 
 
-def _write_frames(tmp: Path, out: Path, cameras: Cameras, renderer: SuitRenderer, poses: np.ndarray, fps: float,
-                  out_format: str, crf: int, delays: list[int], progress: bool) -> np.ndarray:
+def _write_frames(
+    tmp: Path,
+    out: Path,
+    cameras: Cameras,
+    renderer: SuitRenderer,
+    poses: np.ndarray,
+    fps: float,
+    out_format: str,
+    crf: int,
+    delays: list[int],
+    progress: bool,
+) -> np.ndarray:
     """Render ``poses (T, D)`` and write every frame (PNGs or videos, each camera from its start delay);
     returns ``occluded (T, V)``."""
     T = len(poses)

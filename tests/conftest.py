@@ -19,12 +19,26 @@ def rigid_cylinder():
 
     from suittrack.body.model import BodyModel
 
-    doc = {"format": "suittrack-body/1", "name": "cyl", "root": {"dof": 6, "transform": None},
-           "segments": [{"name": "body", "parent": None, "frame": np.eye(4).tolist(), "joint": None,
-                         "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
-                         "grid": {"rings": np.linspace(0.025, 0.575, 12).tolist(),
-                                  "meridians": (np.arange(16) * np.pi / 8).tolist(), "line_width": 0.012}}],
-           "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}}}
+    doc = {
+        "format": "suittrack-body/1",
+        "name": "cyl",
+        "root": {"dof": 6, "transform": None},
+        "segments": [
+            {
+                "name": "body",
+                "parent": None,
+                "frame": np.eye(4).tolist(),
+                "joint": None,
+                "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
+                "grid": {
+                    "rings": np.linspace(0.025, 0.575, 12).tolist(),
+                    "meridians": (np.arange(16) * np.pi / 8).tolist(),
+                    "line_width": 0.012,
+                },
+            }
+        ],
+        "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}},
+    }
     return BodyModel.from_dict(doc)
 
 
@@ -51,8 +65,17 @@ def rigid_mono_clip(experiment: str, out):
     from synth.generate import generate
 
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfg = compose(config_name="run", overrides=[f"experiment={experiment}", f"out={out}", "progress=false",
-                                                    "frames=10", "motion.duration_frames=100", "motion.time_scale=2"])
+        cfg = compose(
+            config_name="run",
+            overrides=[
+                f"experiment={experiment}",
+                f"out={out}",
+                "progress=false",
+                "frames=10",
+                "motion.duration_frames=100",
+                "motion.time_scale=2",
+            ],
+        )
     seq = load_sequence(generate(cfg))
     images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
     return seq, images, OmegaConf.to_container(cfg.tracker, resolve=True)

@@ -29,8 +29,16 @@ def full_run(tmp_path_factory, tiny_dataset):
 def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     res, out = full_run
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in out.iterdir()) == [".suittrack-output.json", "angle_errors.png", "error_per_frame.png", "error_per_joint.png",
-                                                     "metrics.json", "overlay.mp4", "poses.npz", "run.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".suittrack-output.json",
+        "angle_errors.png",
+        "error_per_frame.png",
+        "error_per_joint.png",
+        "metrics.json",
+        "overlay.mp4",
+        "poses.npz",
+        "run.json",
+    ]
     run = json.loads((out / "run.json").read_text())
     assert run["data"] == str(Path(tiny_dataset).resolve()) and run["model"] == "gt" and run["init"] == "gt"
     from suittrack.io.export import export_run  # run.json leads the exports to the dataset's body and calibration
@@ -55,16 +63,19 @@ def _copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-@pytest.mark.parametrize("case, needle", [
-    ("no_calibration", "no calibration.toml"),
-    ("no_body", "body.json: body model file not found"),
-    ("wrong_size_view", "cam1/000000.png: image is 320x240, the calibration says 640x480 (all 4 readable frames"),
-    ("no_frames_folder", "camera 'cam3' of calibration.toml has no frames folder"),
-    ("empty_frames_folder", "frames/cam2: no PNG frames"),
-    ("all_zero_bytes", "no usable frame in any camera"),
-    ("all_truncated", "no frame has a usable view"),  # headers fine: found only by reading every frame
-    ("nan_init", "the initial pose contains NaN"),
-])
+@pytest.mark.parametrize(
+    "case, needle",
+    [
+        ("no_calibration", "no calibration.toml"),
+        ("no_body", "body.json: body model file not found"),
+        ("wrong_size_view", "cam1/000000.png: image is 320x240, the calibration says 640x480 (all 4 readable frames"),
+        ("no_frames_folder", "camera 'cam3' of calibration.toml has no frames folder"),
+        ("empty_frames_folder", "frames/cam2: no PNG frames"),
+        ("all_zero_bytes", "no usable frame in any camera"),
+        ("all_truncated", "no frame has a usable view"),  # headers fine: found only by reading every frame
+        ("nan_init", "the initial pose contains NaN"),
+    ],
+)
 def test_bad_input(tmp_path, tiny_dataset, case, needle):
     data = _copy(tiny_dataset, tmp_path / "data")
     extra = []
@@ -99,11 +110,11 @@ def test_bad_input(tmp_path, tiny_dataset, case, needle):
 
 # ---------------------------------------------------------------------------------------------- damaged inputs
 DAMAGE = {  # (camera, frame) -> what is done to its PNG
-    ("cam1", 1): "delete",      # 1. a missing frame in one camera
-    ("cam3", 2): "delete",      # 2. a camera that drops out from frame 2 on (its folder is shorter)
+    ("cam1", 1): "delete",  # 1. a missing frame in one camera
+    ("cam3", 2): "delete",  # 2. a camera that drops out from frame 2 on (its folder is shorter)
     ("cam3", 3): "delete",
-    ("cam2", 0): "small",       # 3. one frame of the wrong size
-    ("cam4", 1): "truncate",    # 4. corrupt PNGs
+    ("cam2", 0): "small",  # 3. one frame of the wrong size
+    ("cam4", 1): "truncate",  # 4. corrupt PNGs
     ("cam0", 2): "garbage",
     ("cam2", 3): "empty",
 }
@@ -150,20 +161,31 @@ def test_damaged_run_tracks_on_the_remaining_views_as_well_as_the_full_run(damag
     expected = np.ones((4, 5), bool)
     for cam, t in DAMAGE:
         expected[t, int(cam[3:])] = False
-    assert np.array_equal(poses["views_used"], expected) and poses["camera_names"].tolist() == [f"cam{v}" for v in range(5)]
+    assert np.array_equal(poses["views_used"], expected) and poses["camera_names"].tolist() == [
+        f"cam{v}" for v in range(5)
+    ]
     assert _problems(m) == set(DAMAGE) and len(m["input_problems"]) == len(DAMAGE)
     assert "mpjpe_mm=" in res.stdout
 
 
 def test_missing_frame_in_one_camera_is_skipped_and_reported(damaged_run):
     res, _, m, poses = damaged_run
-    assert ("cam1", 1) in _problems(m, "missing") and not poses["views_used"][1, 1] and poses["views_used"][[0, 2, 3], 1].all()
+    assert (
+        ("cam1", 1) in _problems(m, "missing")
+        and not poses["views_used"][1, 1]
+        and poses["views_used"][[0, 2, 3], 1].all()
+    )
     assert "warning:   cam1: missing in frame 1" in res.stderr
 
 
 def test_camera_dropping_out_is_skipped_and_reported(damaged_run):
     res, _, m, poses = damaged_run
-    assert {("cam3", 2), ("cam3", 3)} <= _problems(m, "missing") and poses["views_used"][:, 3].tolist() == [True, True, False, False]
+    assert {("cam3", 2), ("cam3", 3)} <= _problems(m, "missing") and poses["views_used"][:, 3].tolist() == [
+        True,
+        True,
+        False,
+        False,
+    ]
     assert "warning:   cam3: missing in frames 2-3 (2 frames)" in res.stderr
 
 

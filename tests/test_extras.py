@@ -29,8 +29,14 @@ sys.meta_path.insert(0, _Hide())
 
 def run_hidden(code: str, cwd) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter in which the ``synth`` and ``motions`` extras are not installed."""
-    return subprocess.run([sys.executable, "-c", HIDE + textwrap.dedent(code)], check=False,
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-c", HIDE + textwrap.dedent(code)],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
 
 
 def one_error_line(r: subprocess.CompletedProcess) -> str:
@@ -42,7 +48,8 @@ def one_error_line(r: subprocess.CompletedProcess) -> str:
 
 
 def test_every_library_module_imports_without_the_extras(tmp_path):
-    r = run_hidden("""
+    r = run_hidden(
+        """
         import importlib, pkgutil
         import suittrack
         from suittrack.extras import missing_modules
@@ -52,34 +59,45 @@ def test_every_library_module_imports_without_the_extras(tmp_path):
             importlib.import_module(name)
         assert not {"trimesh", "pyrender", "OpenGL", "pybullet"} & set(sys.modules)
         print(len(names))
-    """, tmp_path)
+    """,
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert int(r.stdout.split()[-1]) > 50  # the walk reached the whole package
 
 
 def test_acquire_without_the_synth_extra_is_one_error_line(tiny_dataset, tmp_path):
     out = tmp_path / "model.json"
-    r = run_hidden(f"""
+    r = run_hidden(
+        f"""
         sys.argv = ["suittrack-acquire", "data={tiny_dataset}", "out={out}", "progress=false"]
         from suittrack.cli import main_acquire
         main_acquire()
-    """, tmp_path)
+    """,
+        tmp_path,
+    )
     line = one_error_line(r)
     assert line.startswith("error: acquire.debias_renderer=synth.render.capture_renderer: cannot import synth.render")
     assert "pip install 'suittrack[synth]'" in line and "acquire.debias_passes=0" in line
     assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
 
 
-@pytest.mark.parametrize("module, command", [("synth.console", "suittrack-synth"),
-                                             ("experiments.console", "suittrack-run")])
+@pytest.mark.parametrize(
+    "module, command", [("synth.console", "suittrack-synth"), ("experiments.console", "suittrack-run")]
+)
 def test_generator_apps_without_the_synth_extra_are_one_error_line(module, command, tmp_path):
-    r = run_hidden(f"""
-        sys.argv = ["{command}", "frames=1", "out={tmp_path / 'out'}"]
+    r = run_hidden(
+        f"""
+        sys.argv = ["{command}", "frames=1", "out={tmp_path / "out"}"]
         from {module} import main
         main()
-    """, tmp_path)
-    assert one_error_line(r) == (f"error: {command} needs the 'synth' extra (trimesh, pyrender, OpenGL not "
-                                 "installed): pip install 'suittrack[synth]'")
+    """,
+        tmp_path,
+    )
+    assert one_error_line(r) == (
+        f"error: {command} needs the 'synth' extra (trimesh, pyrender, OpenGL not "
+        "installed): pip install 'suittrack[synth]'"
+    )
     assert not (tmp_path / "out").exists()
 
 
@@ -98,8 +116,11 @@ def test_resolve_object():
         resolve_object("os.path.nope", "key", hint="turn it off")
     with pytest.raises(SuitTrackError, match=r"^key=join: expected a dotted path module.name$"):
         resolve_object("join", "key")
-    with pytest.raises(MissingExtraError, match=r"^key=no_such_pkg.f: cannot import no_such_pkg \(No module named "
-                                                r"'no_such_pkg'\): pip install 'suittrack\[synth\]'$"):
+    with pytest.raises(
+        MissingExtraError,
+        match=r"^key=no_such_pkg.f: cannot import no_such_pkg \(No module named "
+        r"'no_such_pkg'\): pip install 'suittrack\[synth\]'$",
+    ):
         resolve_object("no_such_pkg.f", "key", extra="synth")
 
 

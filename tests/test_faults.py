@@ -101,7 +101,9 @@ def test_out_under_a_file(tmp_path, synth_main, monkeypatch, capsys):
 # ------------------------------------------------------------------ full and read-only disks
 
 
-@pytest.mark.parametrize("code_, words", [(errno.ENOSPC, "no space left on device"), (errno.EROFS, "read-only file system")])
+@pytest.mark.parametrize(
+    "code_, words", [(errno.ENOSPC, "no space left on device"), (errno.EROFS, "read-only file system")]
+)
 def test_synth_disk_fault_while_writing(tmp_path, synth_main, monkeypatch, capsys, code_, words):
     def fail(path, image):
         raise OSError(code_, os.strerror(code_), str(path))
@@ -132,8 +134,9 @@ def test_track_full_disk_at_the_end(tmp_path, tiny_dataset, track_main, monkeypa
 
     monkeypatch.setattr("suittrack.io.output.mark_complete", full)
     out = tmp_path / "track"
-    code, err = run_app(track_main, [f"data={tiny_dataset}", f"out={out}", "video=false", "progress=false"],
-                        monkeypatch, capsys)
+    code, err = run_app(
+        track_main, [f"data={tiny_dataset}", f"out={out}", "video=false", "progress=false"], monkeypatch, capsys
+    )
     err = [e for e in err if not e.startswith("warning:")]
     assert_one_error(code, err, "no space left on device", "nothing was written", status=1)
     assert not out.exists() and leftovers(tmp_path) == []
@@ -143,7 +146,9 @@ def _mount_tmpfs(path: Path, options: str) -> bool:
     path.mkdir()
     if os.geteuid() != 0 or shutil.which("mount") is None:
         return False
-    return subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True).returncode == 0
+    return (
+        subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True).returncode == 0
+    )
 
 
 @pytest.mark.parametrize("options, words", [("size=200k", "no space left on device"), ("size=1m,ro", "not writable")])
@@ -163,14 +168,17 @@ def test_synth_real_tiny_tmpfs(tmp_path, synth_main, monkeypatch, capsys, option
 # ------------------------------------------------------------------ Hydra's own errors, appends, values
 
 
-@pytest.mark.parametrize("arg, words", [
-    ("bogus_key=3", ["bogus_key: unknown option of suittrack-synth"]),
-    ("rig.bogus=1", ["rig.bogus: unknown option"]),
-    ("tracker.bogus=1", ["tracker.bogus: unknown option"]),
-    ("seed=[1", ["seed=[1: cannot parse"]),
-    ("out=dätä", ["cannot parse", "quote the value", 'out="dätä"']),
-    ("+seed=3", ["seed is already an option"]),
-])
+@pytest.mark.parametrize(
+    "arg, words",
+    [
+        ("bogus_key=3", ["bogus_key: unknown option of suittrack-synth"]),
+        ("rig.bogus=1", ["rig.bogus: unknown option"]),
+        ("tracker.bogus=1", ["tracker.bogus: unknown option"]),
+        ("seed=[1", ["seed=[1: cannot parse"]),
+        ("out=dätä", ["cannot parse", "quote the value", 'out="dätä"']),
+        ("+seed=3", ["seed is already an option"]),
+    ],
+)
 def test_hydra_errors_are_one_line(tmp_path, synth_main, monkeypatch, capsys, arg, words):
     code, err = run_app(synth_main, [*SYNTH_FAST, f"out={tmp_path / 'x'}", arg], monkeypatch, capsys)
     assert_one_error(code, err, *words, status=2)
@@ -184,26 +192,31 @@ def test_append_is_refused(tmp_path, synth_main, monkeypatch, capsys):
 
 
 def test_append_into_a_free_form_table_is_allowed(tmp_path, track_main, monkeypatch, capsys):
-    code, err = run_app(track_main, [f"data={tmp_path / 'none'}", f"out={tmp_path / 'o'}", "+auto.yaw_steps=8"],
-                        monkeypatch, capsys)
+    code, err = run_app(
+        track_main, [f"data={tmp_path / 'none'}", f"out={tmp_path / 'o'}", "+auto.yaw_steps=8"], monkeypatch, capsys
+    )
     assert_one_error(code, err, "dataset folder not found", status=1)  # got past the checks to the dataset
 
 
-@pytest.mark.parametrize("arg, words", [
-    ("seed=abc", ["seed=abc: expected an integer"]),
-    ("seed=-1", ["seed=-1: expected an integer >= 0"]),
-    ("fps=inf", ["fps=inf: expected a finite number"]),
-    ("fps=0", ["fps=0: expected a finite number > 0"]),
-    ("rig.hfov_deg=0", ["rig.hfov_deg=0", "> 0 and < 180"]),
-    ("rig.hfov_deg=180", ["rig.hfov_deg=180", "> 0 and < 180"]),
-    ("rig.image_size=[100000,100000]", ["rig.image_size=", "OpenGL limit"]),
-    ("render.noise_sigma=abc", ["render.noise_sigma=abc: expected a number"]),
-    ("progress=maybe", ["progress=maybe: expected true or false"]),
-])
+@pytest.mark.parametrize(
+    "arg, words",
+    [
+        ("seed=abc", ["seed=abc: expected an integer"]),
+        ("seed=-1", ["seed=-1: expected an integer >= 0"]),
+        ("fps=inf", ["fps=inf: expected a finite number"]),
+        ("fps=0", ["fps=0: expected a finite number > 0"]),
+        ("rig.hfov_deg=0", ["rig.hfov_deg=0", "> 0 and < 180"]),
+        ("rig.hfov_deg=180", ["rig.hfov_deg=180", "> 0 and < 180"]),
+        ("rig.image_size=[100000,100000]", ["rig.image_size=", "OpenGL limit"]),
+        ("render.noise_sigma=abc", ["render.noise_sigma=abc: expected a number"]),
+        ("progress=maybe", ["progress=maybe: expected true or false"]),
+    ],
+)
 def test_bad_values_name_the_key(tmp_path, synth_main, monkeypatch, capsys, arg, words):
     rig = [] if arg.startswith("rig.hfov") else ["rig=mono"]
-    code, err = run_app(synth_main, ["frames=1", "progress=false", *rig, f"out={tmp_path / 'x'}", arg], monkeypatch,
-                        capsys)
+    code, err = run_app(
+        synth_main, ["frames=1", "progress=false", *rig, f"out={tmp_path / 'x'}", arg], monkeypatch, capsys
+    )
     assert_one_error(code, err, *words, status=1)
     assert list(tmp_path.iterdir()) == []
 
@@ -215,11 +228,17 @@ def test_bad_tracker_values_name_the_key(tmp_path, tiny_dataset, track_main, mon
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("arg, new, status", [("tracker.search_range=4", "tracker.search.range", 2),
-                                              ("+tracker.coarse_vertical_m=0.1", "tracker.coarse.vertical_m", 1),
-                                              ("tracker.outlines=true", "tracker.outlines.enabled", 1)])
-def test_former_flat_tracker_options_name_their_new_place(tmp_path, tiny_dataset, track_main, monkeypatch, capsys,
-                                                          arg, new, status):
+@pytest.mark.parametrize(
+    "arg, new, status",
+    [
+        ("tracker.search_range=4", "tracker.search.range", 2),
+        ("+tracker.coarse_vertical_m=0.1", "tracker.coarse.vertical_m", 1),
+        ("tracker.outlines=true", "tracker.outlines.enabled", 1),
+    ],
+)
+def test_former_flat_tracker_options_name_their_new_place(
+    tmp_path, tiny_dataset, track_main, monkeypatch, capsys, arg, new, status
+):
     """The tracker's options were flat before issue 14: an old override fails at once, naming where it went."""
     code, err = run_app(track_main, [f"data={tiny_dataset}", f"out={tmp_path / 'o'}", arg], monkeypatch, capsys)
     old = arg.lstrip("+").split("=")[0]
@@ -240,14 +259,20 @@ def _calibration(tmp_path: Path, edit) -> Path:
     return path
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda c: c["matrix"][2].__setitem__(0, 0.5), ["[cam_1].matrix", "bottom row [0, 0, 1]"]),
-    (lambda c: c["matrix"][2].__setitem__(2, 2.0), ["[cam_1].matrix", "bottom row [0, 0, 1]"]),
-    (lambda c: c["matrix"][1].__setitem__(0, 3.0), ["[cam_1].matrix", "upper-triangular"]),
-    (lambda c: c["matrix"][1].__setitem__(1, -600.0), ["[cam_1].matrix", "focal lengths must be positive"]),
-    (lambda c: c.__setitem__("distortions", [50.0, 0.0, 0.0, 0.0, 0.0]), ["[cam_1].distortions", "k1, k2, k3 = 50"]),
-    (lambda c: c.__setitem__("distortions", [-3.0, 0.0, 0.0, 0.0, 0.0]), ["[cam_1].distortions", "monotonic"]),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda c: c["matrix"][2].__setitem__(0, 0.5), ["[cam_1].matrix", "bottom row [0, 0, 1]"]),
+        (lambda c: c["matrix"][2].__setitem__(2, 2.0), ["[cam_1].matrix", "bottom row [0, 0, 1]"]),
+        (lambda c: c["matrix"][1].__setitem__(0, 3.0), ["[cam_1].matrix", "upper-triangular"]),
+        (lambda c: c["matrix"][1].__setitem__(1, -600.0), ["[cam_1].matrix", "focal lengths must be positive"]),
+        (
+            lambda c: c.__setitem__("distortions", [50.0, 0.0, 0.0, 0.0, 0.0]),
+            ["[cam_1].distortions", "k1, k2, k3 = 50"],
+        ),
+        (lambda c: c.__setitem__("distortions", [-3.0, 0.0, 0.0, 0.0, 0.0]), ["[cam_1].distortions", "monotonic"]),
+    ],
+)
 def test_implausible_camera_models_are_refused(tmp_path, edit, words):
     path = _calibration(tmp_path, edit)
     with pytest.raises(SuitTrackError) as info:
@@ -383,8 +408,13 @@ def test_report_skips_a_metrics_json_that_is_a_list(tmp_path, capsys):
 
 def _start_synth(out: Path) -> subprocess.Popen:
     env = {**os.environ, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
-    return subprocess.Popen([str(BIN / "suittrack-synth"), "frames=300", "rig=mono", "progress=false", f"out={out}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [str(BIN / "suittrack-synth"), "frames=300", "rig=mono", "progress=false", f"out={out}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def _interrupt(child: subprocess.Popen, sig: int) -> tuple[int, list[str]]:

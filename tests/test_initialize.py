@@ -14,9 +14,21 @@ import torch
 
 from suittrack.cli import track_folder
 from suittrack.acquire.crosses import detect_crosses
-from suittrack.initialize import (InitConfig, _angle_grid, _ChamferFit, _explained_crosses, _limb_search, _limbs,
-                                  _refine, _search_dofs, _surface_samples, _turned, auto_init, fit_chain_to_points,
-                                  visual_hull)
+from suittrack.initialize import (
+    InitConfig,
+    _angle_grid,
+    _ChamferFit,
+    _explained_crosses,
+    _limb_search,
+    _limbs,
+    _refine,
+    _search_dofs,
+    _surface_samples,
+    _turned,
+    auto_init,
+    fit_chain_to_points,
+    visual_hull,
+)
 from suittrack.io.dataset import load_sequence
 from suittrack.track.config import SolveConfig, TrackerConfig
 
@@ -43,7 +55,7 @@ def test_visual_hull_contains_the_body_and_is_tight(tiny_dataset):
     # every true surface point has an occupied voxel within a voxel diagonal; the hull is a body, not the room
     d = np.sqrt(((truth[:, None] - occupied[None]) ** 2).sum(-1)).min(axis=1)
     assert np.percentile(d, 95) < cfg.voxel_m * 1.8, np.percentile(d, 95)
-    volume = len(occupied) * cfg.voxel_m ** 3
+    volume = len(occupied) * cfg.voxel_m**3
     assert 0.04 < volume < 0.3, volume
     assert len(surface) < len(occupied)
 
@@ -58,9 +70,18 @@ def test_chamfer_fit_finds_a_posed_body_at_any_heading(suit_model, heading_deg):
     yaw = math.radians(heading_deg)
     pose[0:3] = [0.3, -0.2, 0.95]
     pose[5] = yaw
-    for name, value in {"hip_l_flex": 0.4, "hip_r_flex": -0.25, "knee_l_flex": 0.2, "knee_r_flex": 0.6,
-                        "shoulder_l_flex": -0.3, "shoulder_r_flex": 0.35, "elbow_l_flex": 0.5, "elbow_r_flex": 0.3,
-                        "shoulder_l_abd": 0.2, "shoulder_r_abd": 0.2}.items():
+    for name, value in {
+        "hip_l_flex": 0.4,
+        "hip_r_flex": -0.25,
+        "knee_l_flex": 0.2,
+        "knee_r_flex": 0.6,
+        "shoulder_l_flex": -0.3,
+        "shoulder_r_flex": 0.35,
+        "elbow_l_flex": 0.5,
+        "elbow_r_flex": 0.3,
+        "shoulder_l_abd": 0.2,
+        "shoulder_r_abd": 0.2,
+    }.items():
         pose[idx[name]] = value
     rng = np.random.default_rng(1)
     pts = _surface_world(suit_model, pose, 0.05)
@@ -89,8 +110,9 @@ def test_cost_of_one_limb_moving_equals_the_full_cost(suit_model):
     fitter = _ChamferFit(suit_model, cloud[rng.choice(len(cloud), 300, replace=False)], 0.05)
     for segments, dofs in _limbs(suit_model):
         hyps = _angle_grid(suit_model, pose, dofs[:2], 40.0)
-        np.testing.assert_allclose(fitter.cost_moving(hyps, segments, 0.04, chunk=7), fitter.cost(hyps, 0.04),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            fitter.cost_moving(hyps, segments, 0.04, chunk=7), fitter.cost(hyps, 0.04), rtol=1e-12
+        )
 
 
 def test_limb_search_grids_swing_the_upper_and_the_lower_limb(suit_model):
@@ -104,8 +126,12 @@ def test_limb_search_grids_swing_the_upper_and_the_lower_limb(suit_model):
         names[sk.segments[segments[0]].name] = [sorted(sk.dof_names[d] for d in g) for g in sets]
     assert len(names) == 4 and all(len(sets) == 2 and len(sets[0]) == 3 for sets in names.values())
     lower = sorted(sets[1] for sets in names.values())
-    assert lower == [["elbow_l_flex", "shoulder_l_twist"], ["elbow_r_flex", "shoulder_r_twist"],
-                     ["hip_l_rot", "knee_l_flex"], ["hip_r_rot", "knee_r_flex"]], names
+    assert lower == [
+        ["elbow_l_flex", "shoulder_l_twist"],
+        ["elbow_r_flex", "shoulder_r_twist"],
+        ["hip_l_rot", "knee_l_flex"],
+        ["hip_r_rot", "knee_r_flex"],
+    ], names
 
 
 @pytest.mark.slow  # 70-100 s on 2 cores: the default run stays under 10 minutes (-m slow runs it)
@@ -132,8 +158,9 @@ def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
     score = int(_explained_crosses(seq.body, seq.cameras, detections, valid, cand.double(), cfg)[0])
     surface, _ = visual_hull(seq.cameras, images, cfg.voxel_m, cfg.volume)
     stats = {key: float(getattr(out, key)[0]) for key in ("status", "good_fraction", "residual")}
-    found = _limb_search(seq.body, seq.cameras, images, valid, detections, surface[::2], cand[0], score, stats, base,
-                         cfg)
+    found = _limb_search(
+        seq.body, seq.cameras, images, valid, detections, surface[::2], cand[0], score, stats, base, cfg
+    )
     assert found["score"] > score and len(found["explained"]) > 0
     assert arm_error(found["pose"]).max() < 0.03, arm_error(found["pose"])
     assert found["stats"]["status"] == 0
@@ -161,8 +188,9 @@ def test_init_config_rejects_unknown_options():
 @pytest.mark.slow  # 70-100 s on 2 cores: the default run stays under 10 minutes (-m slow runs it)
 def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset):
     one_round = {"limb_rounds": 1}
-    metrics = track_folder(tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False,
-                           auto=one_round)
+    metrics = track_folder(
+        tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False, auto=one_round
+    )
     assert metrics["init"] == "auto" and metrics["initialisations"][0]["ok"]
     assert metrics["initialisations"][0]["mpjpe_mm"] < 30.0
     assert metrics["mpjpe_mm"] < 15.0 and metrics["frames_lost"] == 0

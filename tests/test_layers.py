@@ -58,12 +58,16 @@ def test_the_walk_sees_imports_inside_functions(tmp_path):
     (tmp_path / "suittrack" / "io").mkdir(parents=True)
     (tmp_path / "suittrack" / "ok.py").write_text("import numpy\nfrom suittrack.errors import SuitTrackError\n")
     mod = tmp_path / "suittrack" / "io" / "probe.py"
-    mod.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import experiments.run\n"
-                   "def f():\n    from synth.render import capture_renderer\n    import OpenGL.GL as gl\n"
-                   "    from .. import errors\n    from . import dataset\n")
-    assert upward_edges("suittrack", tmp_path) == ["suittrack/io/probe.py:3 imports experiments.run",
-                                                   "suittrack/io/probe.py:5 imports synth.render",
-                                                   "suittrack/io/probe.py:6 imports OpenGL.GL"]
+    mod.write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import experiments.run\n"
+        "def f():\n    from synth.render import capture_renderer\n    import OpenGL.GL as gl\n"
+        "    from .. import errors\n    from . import dataset\n"
+    )
+    assert upward_edges("suittrack", tmp_path) == [
+        "suittrack/io/probe.py:3 imports experiments.run",
+        "suittrack/io/probe.py:5 imports synth.render",
+        "suittrack/io/probe.py:6 imports OpenGL.GL",
+    ]
     assert {(7, "suittrack"), (8, "suittrack.io")} <= set(imported_modules(mod, tmp_path))
 
 

@@ -105,14 +105,17 @@ def test_no_valid_view_keeps_the_prediction_and_is_lost(seq):
     trk = Tracker(seq.body, seq.cameras, {"solve": {"prior": "none"}})
     start = gt.clone()
     start[0] += 0.01  # off the truth: with no view the step must not pull it back
-    out = trk.step(trk.init_state(torch.stack([gt, start])), torch.stack([images, images]),
-                   torch.tensor([[True] * 5, [False] * 5]))
+    out = trk.step(
+        trk.init_state(torch.stack([gt, start])), torch.stack([images, images]), torch.tensor([[True] * 5, [False] * 5])
+    )
     assert out.status.tolist() == [0, 1] and out.views.tolist() == [5, 0] and out.sites[1].item() == 0
     assert torch.equal(out.pose[1], start)
     one = trk.step(trk.init_state(gt[None]), images[None])
     assert torch.allclose(out.pose[0], one.pose[0], atol=1e-3)  # the blind item does not disturb the other
     with pytest.raises(SuitTrackError, match=r"valid: expected a \(2, 5\) bool mask"):
-        trk.step(trk.init_state(torch.stack([gt, gt])), torch.stack([images, images]), torch.ones(2, 4, dtype=torch.bool))
+        trk.step(
+            trk.init_state(torch.stack([gt, gt])), torch.stack([images, images]), torch.ones(2, 4, dtype=torch.bool)
+        )
 
 
 def test_compiled_kernels_track_as_the_torch_code(seq):
@@ -128,8 +131,10 @@ def test_compiled_kernels_track_as_the_torch_code(seq):
     images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(T)]))
     start = torch.as_tensor(seq.gt["pose"][0], dtype=torch.float64)[None].repeat(2, 1)
     start[1, 0] += 0.01
-    out = {k: Tracker(seq.body, seq.cameras, {"kernels": k}).track(images[None].expand(2, -1, -1, -1, -1), start)
-           for k in ("torch", "numba")}
+    out = {
+        k: Tracker(seq.body, seq.cameras, {"kernels": k}).track(images[None].expand(2, -1, -1, -1, -1), start)
+        for k in ("torch", "numba")
+    }
     assert (out["torch"].status == 0).all() and torch.equal(out["torch"].status, out["numba"].status)
     for t in range(T):
         for b in range(2):
@@ -147,7 +152,9 @@ def test_a_limb_off_its_lines_is_flagged_on_its_own(seq):
     images = torch.from_numpy(seq.read_frame(t))[None]
     gt = torch.as_tensor(seq.gt["pose"][t], dtype=torch.float32)[None]
     names = [s.name for s in seq.body.skeleton.segments]
-    trk = Tracker(seq.body, seq.cameras, {"coarse": {"enabled": False}, "solve": {"prior_weight": 1e6}})  # the knee cannot move back
+    trk = Tracker(
+        seq.body, seq.cameras, {"coarse": {"enabled": False}, "solve": {"prior_weight": 1e6}}
+    )  # the knee cannot move back
     ok = trk.step(trk.init_state(gt), images)
     assert (ok.segment_status == SEGMENT_OK).all() and ok.segment_status.shape == (1, len(names))
     bent = gt.clone()

@@ -31,8 +31,10 @@ def test_tracks_the_box_within_tolerance(box):
     seq, images, cfg = box
     res = Tracker(seq.body, seq.cameras, cfg).track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
     m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
-    print(f"\nbox, 10 frames: {m['seg_trans_mean_mm']:.2f} mm / {m['seg_rot_mean_deg']:.3f} deg mean, "
-          f"{m['seg_trans_max_mm']:.2f} mm / {m['seg_rot_max_deg']:.3f} deg max, {int(res.sites.min())} sites at least")
+    print(
+        f"\nbox, 10 frames: {m['seg_trans_mean_mm']:.2f} mm / {m['seg_rot_mean_deg']:.3f} deg mean, "
+        f"{m['seg_trans_max_mm']:.2f} mm / {m['seg_rot_max_deg']:.3f} deg max, {int(res.sites.min())} sites at least"
+    )
     assert m["frames_lost"] == 0
     assert m["seg_trans_mean_mm"] < 3.0 and m["seg_rot_mean_deg"] < 0.3, (m["seg_trans_mean_mm"], m["seg_rot_mean_deg"])
     assert m["seg_trans_max_mm"] < 6.0 and m["seg_rot_max_deg"] < 0.8
@@ -66,7 +68,11 @@ def test_outlines_and_acquisition_refuse_a_box(box):
     seq, _, cfg = box
     with pytest.raises(SuitTrackError, match=r"tracker.outlines: .*cylinder segments only.*\['box'\]"):
         Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"outlines": {"enabled": True}}))
-    with pytest.raises(SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"):
+    with pytest.raises(
+        SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"
+    ):
         acquire_folder(seq.path, seq.path.parent / "model.json", progress=False)
-    with pytest.raises(SuitTrackError, match=r"evaluate_acquisition: the acquisition fits tapered cylinders.*\['box'\]"):
+    with pytest.raises(
+        SuitTrackError, match=r"evaluate_acquisition: the acquisition fits tapered cylinders.*\['box'\]"
+    ):
         evaluate_acquisition(None, seq.body, seq.gt["pose"][0], np.zeros((0, 3)), seq.gt["joints"][0], seq.cameras)

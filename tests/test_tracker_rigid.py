@@ -43,6 +43,8 @@ def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
     frames = images[:, :3]
     res = Tracker(seq.body, seq.cameras, cfg).track(frames, start)
     assert abs(float(res.pose[0, -1, 2]) - seq.gt["pose"][2, 2]) < 0.003
-    slipped = Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"coarse": {"vertical_m": 0.03}})).track(frames, start)
+    slipped = Tracker(
+        seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"coarse": {"vertical_m": 0.03}})
+    ).track(frames, start)
     assert abs(float(slipped.pose[0, -1, 2]) - seq.gt["pose"][2, 2] - 0.05) < 0.005
-    assert int(slipped.status[0].sum()) == 0   # not lost: a slip by one period leaves no residual
+    assert int(slipped.status[0].sum()) == 0  # not lost: a slip by one period leaves no residual

@@ -206,7 +206,7 @@ def _shifted(mask: np.ndarray, offsets: tuple[tuple[int, int], ...], pad: int = 
     """``mask`` shifted by each ``(dy, dx)``: ``out[k][y, x] = mask[y + dy, x + dx]``, zero outside."""
     p = np.pad(mask, pad)
     h, w = mask.shape
-    return [p[pad + dy:pad + dy + h, pad + dx:pad + dx + w] for dy, dx in offsets]
+    return [p[pad + dy : pad + dy + h, pad + dx : pad + dx + w] for dy, dx in offsets]
 
 
 def _crossings(ring: list[np.ndarray]) -> np.ndarray:
@@ -236,10 +236,10 @@ def _sample(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
     width = min(len(flat), 4096)
     rows = -(-len(flat) // width)
     grid = np.zeros((rows * width, 2), np.float32)
-    grid[:len(flat)] = flat
+    grid[: len(flat)] = flat
     grid = grid.reshape(rows, width, 2)
     out = cv2.remap(blur, grid, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.reshape(-1)[:len(flat)].astype(np.float64).reshape(pts.shape[:-1])
+    return out.reshape(-1)[: len(flat)].astype(np.float64).reshape(pts.shape[:-1])
 
 
 def _profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -277,8 +277,12 @@ def _profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.
     u = np.nan_to_num(np.stack([np.cos(angle), np.sin(angle)], axis=-1))  # (N, A, 2)
     nrm = np.stack([-u[..., 1], u[..., 0]], axis=-1)
     side = np.array([-config.ray_width, 0.0, config.ray_width])
-    ray = _sample(blur, xy[:, None, None, None, :] + radii[None, None, :, None, None] * u[:, :, None, None, :]
-                  + side[None, None, None, :, None] * nrm[:, :, None, None, :]).max(axis=3)  # (N, A, R)
+    ray = _sample(
+        blur,
+        xy[:, None, None, None, :]
+        + radii[None, None, :, None, None] * u[:, :, None, None, :]
+        + side[None, None, None, :, None] * nrm[:, :, None, None, :],
+    ).max(axis=3)  # (N, A, R)
     broken = ~(ray.min(axis=2) > level) & ~np.isnan(angle)  # (N, A)
     redo = np.flatnonzero(broken.any(axis=1))
     if len(redo):
@@ -289,12 +293,13 @@ def _profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.
         if g2.shape[1] > angle.shape[1]:
             angle = np.concatenate([angle, np.full((n, g2.shape[1] - angle.shape[1]), np.nan)], axis=1)
         angle[redo] = np.nan
-        angle[redo, :g2.shape[1]] = g2
+        angle[redo, : g2.shape[1]] = g2
     return arms.astype(np.int64), angle, score
 
 
-def _arcs(prof: np.ndarray, ang: np.ndarray, above: np.ndarray,
-          level: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _arcs(
+    prof: np.ndarray, ang: np.ndarray, above: np.ndarray, level: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arcs of the ``above`` samples of circle profiles that start in a gap.
 
     Args:
@@ -341,8 +346,9 @@ def _is_corner(arms: np.ndarray, angle: np.ndarray, config: CrossConfig) -> tupl
     return (sep >= lo) & (sep <= hi), sep
 
 
-def _profile_seeds(skel: np.ndarray, junction: np.ndarray, blur: np.ndarray,
-                   config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _profile_seeds(
+    skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Seeds for the crosses the skeleton shows no junction at.
 
     Thinning loses the junction where an arm is short (a silhouette or a segment's end cuts it) or thin (a
@@ -417,8 +423,9 @@ def _touching(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate(pairs).astype(np.int64), axis=0)
 
 
-def _graph(skel: np.ndarray, seeds: np.ndarray,
-           config: CrossConfig) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _graph(
+    skel: np.ndarray, seeds: np.ndarray, config: CrossConfig
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Seed clusters and the skeleton branches joining two of them.
 
     Returns:
@@ -553,8 +560,9 @@ def _intersect(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray) -
     return p1 + s[:, None] * d1, np.abs(cross)
 
 
-def _accept(xy: np.ndarray, hit: np.ndarray, sin: np.ndarray, ok: np.ndarray,
-            config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+def _accept(
+    xy: np.ndarray, hit: np.ndarray, sin: np.ndarray, ok: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """``(N, 2)``: ``hit`` where ``ok``, the lines cross at over ~12 degrees and ``hit`` is within ``arm_radius / 2``
     of ``xy``; ``xy`` elsewhere. And ``(N,)`` bool: where ``hit`` was taken."""
     ok = ok & (sin > 0.2) & (np.linalg.norm(hit - xy, axis=1) < config.arm_radius / 2)
@@ -582,8 +590,9 @@ def _four_crossings(xy: np.ndarray, angle: np.ndarray, config: CrossConfig) -> t
     return _accept(xy, hit, sin, bend < np.deg2rad(config.max_bend_deg), config)
 
 
-def _tee_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
-                   config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+def _tee_crossings(
+    blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """T-junctions: where the stem's line meets the through line.
 
     The through line is the most nearly opposite pair of arms, through its ridge centres ``tee_distance`` px
@@ -602,14 +611,19 @@ def _tee_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
     i, j, stem = pairs[choice].T
     r = np.arange(len(xy))
     (d_near, d_far), d_tee = config.stem_distances, config.tee_distance
-    p, q, near, far = _ridge_points(blur, xy, np.stack([angle[r, i], angle[r, j], angle[r, stem], angle[r, stem]], 1),
-                                    np.array([d_tee, d_tee, d_near, d_far])).transpose(1, 0, 2)
+    p, q, near, far = _ridge_points(
+        blur,
+        xy,
+        np.stack([angle[r, i], angle[r, j], angle[r, stem], angle[r, stem]], 1),
+        np.array([d_tee, d_tee, d_near, d_far]),
+    ).transpose(1, 0, 2)
     hit, sin = _intersect(p, _unit(q - p), near, _unit(far - near))
     return _accept(xy, hit, sin, bend[r, choice] < np.deg2rad(config.max_bend_deg), config)
 
 
-def _ell_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
-                   config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+def _ell_crossings(
+    blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """Corners: the intersection of the two arms' lines, each through its ridge centres at ``ell_distances``.
 
     Args:
@@ -625,8 +639,9 @@ def _ell_crossings(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray,
     return _accept(xy, hit, sin, np.ones(len(xy), bool), config)
 
 
-def _refine(blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray,
-            config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _refine(
+    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arm-based refinement passes at one circle radius, then the final arms.
 
     Args:
@@ -664,8 +679,9 @@ def _accepted(arms: np.ndarray, score: np.ndarray, corner: np.ndarray, config: C
     return ((arms == 4) & (score >= config.min_score)) | (((arms == 3) | corner) & (score >= partial))
 
 
-def _refine_radii(blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray,
-                  config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _refine_radii(
+    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_refine` at ``arm_radius``, then at each of ``fallback_radii`` for the candidates not yet settled.
 
     A candidate settles at the first radius where it is accepted and its last refinement pass took the arms'
@@ -683,9 +699,13 @@ def _refine_radii(blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray,
         if not len(todo):
             break
         f = radius / config.arm_radius
-        cfg = replace(config, arm_radius=radius, tee_distance=config.tee_distance * f,
-                      stem_distances=tuple(d * f for d in config.stem_distances),
-                      ell_distances=tuple(d * f for d in config.ell_distances))
+        cfg = replace(
+            config,
+            arm_radius=radius,
+            tee_distance=config.tee_distance * f,
+            stem_distances=tuple(d * f for d in config.stem_distances),
+            ell_distances=tuple(d * f for d in config.ell_distances),
+        )
         res = _refine(blur, peaks, start[todo], cfg)
         ok = _accepted(*res[1:4], config)
         better = ok & (res[4] | ~good[todo])  # settled now, or accepted where it was not before
@@ -783,8 +803,12 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     target = _merged(xy, score, good, cfg.merge_distance)
     good &= target == np.arange(len(xy))
     links = np.sort(target[links], axis=1)
-    ok = (good[links[:, 0]] & good[links[:, 1]] & (links[:, 0] < links[:, 1])
-          & _straight(branch, link_branch, xy[links], cfg.max_link_deviation))
+    ok = (
+        good[links[:, 0]]
+        & good[links[:, 1]]
+        & (links[:, 0] < links[:, 1])
+        & _straight(branch, link_branch, xy[links], cfg.max_link_deviation)
+    )
     links = np.unique(links[ok], axis=0).reshape(-1, 2)  # two branches can join the same pair
     index = np.cumsum(good) - 1
     return ViewCrosses(xy[good] + [x0, y0], score[good], arms[good], index[links])

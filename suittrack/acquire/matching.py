@@ -35,8 +35,18 @@ from suittrack.acquire.crosses import ViewCrosses
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["MatchConfig", "Reconstruction", "silhouette", "hull_entry_points", "undistort_normalized",
-           "triangulate_dlt", "refine_points", "clean_tracks", "gather_observations", "reconstruct"]
+__all__ = [
+    "MatchConfig",
+    "Reconstruction",
+    "silhouette",
+    "hull_entry_points",
+    "undistort_normalized",
+    "triangulate_dlt",
+    "refine_points",
+    "clean_tracks",
+    "gather_observations",
+    "reconstruct",
+]
 
 
 @dataclass
@@ -126,7 +136,7 @@ def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.
     h, w = fg.shape
     flood = np.pad(fg, 1) * 255
     cv2.floodFill(flood, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 128)
-    return (flood[1:-1, 1:-1] != 128)
+    return flood[1:-1, 1:-1] != 128
 
 
 def _rays(cameras: Cameras, view: int, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,13 +165,26 @@ def undistort_normalized(cameras: Cameras, view: int, xy: np.ndarray) -> np.ndar
         return ray[:, :2] / ray[:, 2:]
     K = cameras.K[view].double().numpy()
     dist = cameras.dist[view].double().numpy()
-    out = cv2.undistortPoints(np.asarray(xy, np.float64).reshape(-1, 1, 2), K, dist, None, None, None,
-                              (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12))
+    out = cv2.undistortPoints(
+        np.asarray(xy, np.float64).reshape(-1, 1, 2),
+        K,
+        dist,
+        None,
+        None,
+        None,
+        (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12),
+    )
     return out.reshape(-1, 2)
 
 
-def hull_entry_points(cameras: Cameras, masks: list[np.ndarray], view: int, xy: np.ndarray,
-                      depth_range: tuple[float, float] = (0.3, 12.0), step: float = 0.02) -> np.ndarray:
+def hull_entry_points(
+    cameras: Cameras,
+    masks: list[np.ndarray],
+    view: int,
+    xy: np.ndarray,
+    depth_range: tuple[float, float] = (0.3, 12.0),
+    step: float = 0.02,
+) -> np.ndarray:
     """Where the viewing rays of one view's pixels enter the visual hull of the silhouettes.
 
     A point is inside the hull when it falls in the images of at least ``max(2, ceil(V / 2))`` views and
@@ -267,8 +290,9 @@ def triangulate_dlt(cameras: Cameras, normalized: np.ndarray, mask: np.ndarray) 
     return out
 
 
-def refine_points(cameras: Cameras, points: np.ndarray, xy: np.ndarray, mask: np.ndarray,
-                  iters: int = 5) -> tuple[np.ndarray, np.ndarray]:
+def refine_points(
+    cameras: Cameras, points: np.ndarray, xy: np.ndarray, mask: np.ndarray, iters: int = 5
+) -> tuple[np.ndarray, np.ndarray]:
     """Minimise each point's reprojection error over the views that see it (Gauss-Newton, distortion included).
 
     Args:
@@ -297,8 +321,9 @@ def refine_points(cameras: Cameras, points: np.ndarray, xy: np.ndarray, mask: np
     return out, err
 
 
-def _pair_candidates(cameras: Cameras, i: int, j: int, norm: list[np.ndarray], hull: list[np.ndarray],
-                     cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
+def _pair_candidates(
+    cameras: Cameras, i: int, j: int, norm: list[np.ndarray], hull: list[np.ndarray], cfg: MatchConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """Candidate pairs of views ``i < j``: epipolar-consistent, triangulating behind neither hull entry by much.
 
     Returns:
@@ -327,8 +352,14 @@ def _pair_candidates(cameras: Cameras, i: int, j: int, norm: list[np.ndarray], h
     return np.stack([a[ok], b[ok]], axis=1), cost[ok]
 
 
-def _match_pairs(cameras: Cameras, xy: list[np.ndarray], norm: list[np.ndarray], hull: list[np.ndarray],
-                 detections: list[ViewCrosses], cfg: MatchConfig) -> list[list[tuple[int, int]]]:
+def _match_pairs(
+    cameras: Cameras,
+    xy: list[np.ndarray],
+    norm: list[np.ndarray],
+    hull: list[np.ndarray],
+    detections: list[ViewCrosses],
+    cfg: MatchConfig,
+) -> list[list[tuple[int, int]]]:
     """Mutual best candidates of the pairs of views, merged into verified groups.
 
     Pairs of views are taken from the closest (smallest angle between the optical axes) to the farthest, and
@@ -404,8 +435,14 @@ def _neighbours(xy: list[np.ndarray], detections: list[ViewCrosses]) -> list[lis
     return nbrs
 
 
-def _confirm_by_topology(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray],
-                         norm: list[np.ndarray], detections: list[ViewCrosses], cfg: MatchConfig) -> list[dict[int, int]]:
+def _confirm_by_topology(
+    cameras: Cameras,
+    tracks: list[dict[int, int]],
+    xy: list[np.ndarray],
+    norm: list[np.ndarray],
+    detections: list[ViewCrosses],
+    cfg: MatchConfig,
+) -> list[dict[int, int]]:
     """Keep the tracks that the grid's topology confirms.
 
     A neighbour track supports a track when, in two of the track's views, it holds a detection linked to the
@@ -424,10 +461,9 @@ def _confirm_by_topology(cameras: Cameras, tracks: list[dict[int, int]], xy: lis
             support = set()
             for a, v in enumerate(views):
                 left = {owner.get((v, x)) for x in nbrs[v][tr[v]]} - {None}
-                for u in views[a + 1:]:
+                for u in views[a + 1 :]:
                     right = {owner.get((u, x)) for x in nbrs[u][tr[u]]} - {None}
-                    support |= {q for q in left & right
-                                if np.linalg.norm(points[q] - points[k]) < cfg.max_link_length}
+                    support |= {q for q in left & right if np.linalg.norm(points[q] - points[k]) < cfg.max_link_length}
             if len(support) >= (cfg.min_link_support if len(tr) == 2 else 1):
                 keep.append(k)
         if len(keep) == len(tracks):
@@ -436,8 +472,15 @@ def _confirm_by_topology(cameras: Cameras, tracks: list[dict[int, int]], xy: lis
         points = [points[k] for k in keep]
 
 
-def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], norm: list[np.ndarray],
-          hull: list[np.ndarray], detections: list[ViewCrosses], cfg: MatchConfig) -> list[dict[int, int]]:
+def _grow(
+    cameras: Cameras,
+    tracks: list[dict[int, int]],
+    xy: list[np.ndarray],
+    norm: list[np.ndarray],
+    hull: list[np.ndarray],
+    detections: list[ViewCrosses],
+    cfg: MatchConfig,
+) -> list[dict[int, int]]:
     """Grow the tracks along the grid: the free neighbours of one track in two of its views are matched.
 
     A cross next to a matched one is one of its (at most four) grid neighbours in every view, so its match
@@ -465,7 +508,7 @@ def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], 
         views = sorted(t)
         options = []
         for a_i, v in enumerate(views):
-            for u in views[a_i + 1:]:
+            for u in views[a_i + 1 :]:
                 table = costs[(v, u)]
                 for d in nbrs[v][t[v]]:
                     for e in nbrs[u][t[u]]:
@@ -493,8 +536,9 @@ def _grow(cameras: Cameras, tracks: list[dict[int, int]], xy: list[np.ndarray], 
     return out
 
 
-def _consistent(cameras: Cameras, norm: list[np.ndarray], xy: list[np.ndarray], track: dict[int, int],
-                max_px: float) -> bool:
+def _consistent(
+    cameras: Cameras, norm: list[np.ndarray], xy: list[np.ndarray], track: dict[int, int], max_px: float
+) -> bool:
     """Whether a track's DLT point lies in front of its views and reprojects within ``max_px`` in each."""
     X = _track_point(cameras, norm, track)
     views = sorted(track)
@@ -510,8 +554,13 @@ def _track_point(cameras: Cameras, norm: list[np.ndarray], track: dict[int, int]
     return triangulate_dlt(cameras.select(views), nrm, np.ones((1, len(views)), bool))[0]
 
 
-def clean_tracks(cameras: Cameras, groups: list[list[tuple[int, int]]], norm: list[np.ndarray],
-                 xy: list[np.ndarray], cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray]:
+def clean_tracks(
+    cameras: Cameras,
+    groups: list[list[tuple[int, int]]],
+    norm: list[np.ndarray],
+    xy: list[np.ndarray],
+    cfg: MatchConfig,
+) -> tuple[np.ndarray, np.ndarray]:
     """Turn groups of matched detections into consistent tracks.
 
     Each group (one detection per view at most) is triangulated from all its observations; while its worst
@@ -547,8 +596,12 @@ def clean_tracks(cameras: Cameras, groups: list[list[tuple[int, int]]], norm: li
     return obs[keep], X[keep]
 
 
-def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detections: list[ViewCrosses],
-                cfg: MatchConfig | None = None) -> Reconstruction:
+def reconstruct(
+    cameras: Cameras,
+    images: np.ndarray | list[np.ndarray],
+    detections: list[ViewCrosses],
+    cfg: MatchConfig | None = None,
+) -> Reconstruction:
     """Match the crosses of all views, triangulate them and link them into the 3-D grid graph.
 
     Args:
@@ -570,8 +623,10 @@ def reconstruct(cameras: Cameras, images: np.ndarray | list[np.ndarray], detecti
     if len(images) != V or len(detections) != V:
         raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images and {len(detections)} detection sets")
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cfg.hull_dilate_px + 1,) * 2)
-    masks = [cv2.dilate(silhouette(im, cfg.silhouette_delta, cfg.silhouette_close_px).astype(np.uint8), kernel) > 0
-             for im in images]
+    masks = [
+        cv2.dilate(silhouette(im, cfg.silhouette_delta, cfg.silhouette_close_px).astype(np.uint8), kernel) > 0
+        for im in images
+    ]
     xy = [d.xy for d in detections]
     norm = [undistort_normalized(cameras, v, xy[v]) for v in range(V)]
     hull = [hull_entry_points(cameras, masks, v, xy[v], cfg.depth_range, cfg.hull_step) for v in range(V)]
@@ -605,8 +660,9 @@ def gather_observations(obs: np.ndarray, xy: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-def _refine(cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarray],
-            cfg: MatchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _refine(
+    cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarray], cfg: MatchConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Refine the points, drop observations that reproject over ``max_reproj_px``, refine again."""
     X, err = refine_points(cameras, X, gather_observations(obs, xy), obs >= 0, cfg.refine_iters)
     obs = np.where(np.nan_to_num(err, nan=np.inf) <= cfg.max_reproj_px, obs, -1)
@@ -616,8 +672,9 @@ def _refine(cameras: Cameras, obs: np.ndarray, X: np.ndarray, xy: list[np.ndarra
     return obs, X, err
 
 
-def _link(obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray,
-          max_length: float) -> tuple[np.ndarray, np.ndarray]:
+def _link(
+    obs: np.ndarray, detections: list[ViewCrosses], X: np.ndarray, max_length: float
+) -> tuple[np.ndarray, np.ndarray]:
     """3-D links from the views' 2-D links, kept when more than half of the views that see both ends link them
     and the two points lie closer than ``max_length``."""
     votes: dict[tuple[int, int], int] = {}

@@ -129,8 +129,9 @@ class AcquiredModel:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-def calibration_pose(model: BodyModel, cfg: ModelConfig, heading: float = 0.0,
-                     root: np.ndarray | None = None) -> np.ndarray:
+def calibration_pose(
+    model: BodyModel, cfg: ModelConfig, heading: float = 0.0, root: np.ndarray | None = None
+) -> np.ndarray:
     """The nominal calibration pose ``(D,)`` of a humanoid (arms out, legs apart), at ``heading`` radians."""
     ix = {n: i for i, n in enumerate(model.skeleton.dof_names)}
     pose = np.zeros(model.num_dofs)
@@ -144,8 +145,14 @@ def calibration_pose(model: BodyModel, cfg: ModelConfig, heading: float = 0.0,
     return pose
 
 
-def fit_pose(model: BodyModel, targets: dict[str, np.ndarray], init: np.ndarray, fixed: tuple[str, ...] = _TWISTS,
-             iters: int = 30, weights: dict[str, float] | None = None) -> tuple[np.ndarray, float]:
+def fit_pose(
+    model: BodyModel,
+    targets: dict[str, np.ndarray],
+    init: np.ndarray,
+    fixed: tuple[str, ...] = _TWISTS,
+    iters: int = 30,
+    weights: dict[str, float] | None = None,
+) -> tuple[np.ndarray, float]:
     """Fit the pose to target positions of named points (Levenberg-Marquardt, autograd Jacobian).
 
     Args:
@@ -214,8 +221,9 @@ def _plane_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(axis, u)
 
 
-def _local_frame(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, x_axis: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _local_frame(
+    points: np.ndarray, origin: np.ndarray, axis: np.ndarray, x_axis: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The frame ``axis`` (z), ``x_axis`` made normal to it (x), z cross x (y), and ``points (N, 3)`` in it
     about ``origin``. Returns the three unit axes ``(3,)`` and the local points ``(N, 3)``."""
     a0 = axis / np.linalg.norm(axis)
@@ -226,8 +234,9 @@ def _local_frame(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, x_axi
     return a0, x0, y0, np.stack([d @ x0, d @ y0, d @ a0], axis=1)
 
 
-def _moved_frame(origin: np.ndarray, a0: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def _moved_frame(
+    origin: np.ndarray, a0: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The frame of :func:`_local_frame` tilted by ``x[0:2]`` (along x0, y0) and moved across its axis by
     ``x[2:4]``: origin ``(3,)`` and rotation ``(3, 3)`` (columns x, y, z; the twist follows x0)."""
     a = a0 + x[0] * x0 + x[1] * y0
@@ -237,8 +246,9 @@ def _moved_frame(origin: np.ndarray, a0: np.ndarray, x0: np.ndarray, y0: np.ndar
     return origin + x[2] * x0 + x[3] * y0, np.stack([xa, np.cross(a, xa), a], axis=1)
 
 
-def _circle_centre(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
-                   radius: float | None = None) -> tuple[np.ndarray, float, bool]:
+def _circle_centre(
+    points: np.ndarray, origin: np.ndarray, axis: np.ndarray, radius: float | None = None
+) -> tuple[np.ndarray, float, bool]:
     """Centre of the circle through ``points (N, 3)`` in the plane normal to ``axis``.
 
     A Kasa fit; when the points cover less than half of the circle seen from that centre and a ``radius`` is
@@ -267,8 +277,9 @@ def _circle_centre(points: np.ndarray, origin: np.ndarray, axis: np.ndarray,
     return origin + axis * h + u * c[0] + w * c[1], r, bool(around)
 
 
-def _fit_axis(points: np.ndarray, direction: np.ndarray, cfg: ModelConfig,
-              radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _fit_axis(
+    points: np.ndarray, direction: np.ndarray, cfg: ModelConfig, radius: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A segment's bone line through its ring centres.
 
     Args:
@@ -301,8 +312,14 @@ def _fit_axis(points: np.ndarray, direction: np.ndarray, cfg: ModelConfig,
     return origin, axis, rings
 
 
-def _fit_cylinder(points: np.ndarray, origin: np.ndarray, direction: np.ndarray, radius: float, cfg: ModelConfig,
-                  prior_weight: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _fit_cylinder(
+    points: np.ndarray,
+    origin: np.ndarray,
+    direction: np.ndarray,
+    radius: float,
+    cfg: ModelConfig,
+    prior_weight: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A limb's bone line: a tapered cylinder fitted to all of its crosses at once.
 
     A ring seen from one side is an arc that fixes neither its centre nor its radius; all rings together fix
@@ -336,9 +353,16 @@ def _fit_cylinder(points: np.ndarray, origin: np.ndarray, direction: np.ndarray,
     return o, a, _gaps((points - o) @ a, cfg.ring_gap)
 
 
-def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndarray, origin: np.ndarray,
-                          axis: np.ndarray, x_axis: np.ndarray, radius: float, smooth: float = 1.0,
-                          ) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
+def _fit_labelled_segment(
+    points: np.ndarray,
+    ring: np.ndarray,
+    meridian: np.ndarray,
+    origin: np.ndarray,
+    axis: np.ndarray,
+    x_axis: np.ndarray,
+    radius: float,
+    smooth: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
     """Fit one segment's grid to its labelled crosses: the paper's curves (rings, meridians) and conics (ellipses).
 
     The model: cross ``(r, m)`` at ``origin + R (rx_r cos phi_m, ry_r sin phi_m, h_r)``, with the frame ``R``
@@ -368,8 +392,8 @@ def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.nda
     r_init = np.full(R_, float(np.median(np.linalg.norm(loc[:, :2], axis=1))))
 
     def unpack(x: np.ndarray):
-        h, phi = x[4:4 + R_], x[4 + R_:4 + R_ + M_]
-        rx, ry = x[4 + R_ + M_:4 + 2 * R_ + M_], x[4 + 2 * R_ + M_:]
+        h, phi = x[4 : 4 + R_], x[4 + R_ : 4 + R_ + M_]
+        rx, ry = x[4 + R_ + M_ : 4 + 2 * R_ + M_], x[4 + 2 * R_ + M_ :]
         return (*_moved_frame(origin, a0, x0, y0, x[:4]), h, phi, rx, ry)
 
     def model(x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
@@ -396,8 +420,12 @@ def _fit_labelled_segment(points: np.ndarray, ring: np.ndarray, meridian: np.nda
     o, R, h, phi, rx, ry = unpack(sol.x)
     rr, mm = np.meshgrid(np.arange(R_), np.arange(M_), indexing="ij")
     grid = model(sol.x, rr.ravel(), mm.ravel())
-    return o, R[:, 2], dict(zip(rl.tolist(), h.tolist())), np.concatenate(
-        [grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1)
+    return (
+        o,
+        R[:, 2],
+        dict(zip(rl.tolist(), h.tolist())),
+        np.concatenate([grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1),
+    )
 
 
 def _surface_distance(model: BodyModel, frames: np.ndarray, points: np.ndarray | None) -> np.ndarray:
@@ -418,9 +446,16 @@ def _surface_distance(model: BodyModel, frames: np.ndarray, points: np.ndarray |
     return out
 
 
-def _fit_regular_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndarray, n_meridians: int,
-                         origin: np.ndarray, axis: np.ndarray, x_axis: np.ndarray, radius: float
-                         ) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
+def _fit_regular_segment(
+    points: np.ndarray,
+    ring: np.ndarray,
+    meridian: np.ndarray,
+    n_meridians: int,
+    origin: np.ndarray,
+    axis: np.ndarray,
+    x_axis: np.ndarray,
+    radius: float,
+) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
     """:func:`_fit_labelled_segment` for a segment with few crosses (a forearm seen edge-on), with the grid's
     design as the model: rings evenly spaced (``h = h0 + step * label``), ``n_meridians`` evenly spaced meridians
     (``phi = phi0 + 2 pi label / n``) and a circular section whose radius is linear in height: 9 unknowns
@@ -451,8 +486,12 @@ def _fit_regular_segment(points: np.ndarray, ring: np.ndarray, meridian: np.ndar
     rl, ml = np.unique(ring), np.arange(n_meridians)
     rr, mm = np.meshgrid(rl, ml, indexing="ij")
     grid = model(sol.x, rr.ravel(), mm.ravel())
-    return o, R[:, 2], {int(r): float(h0_ + step_ * r) for r in rl}, np.concatenate(
-        [grid, rr.ravel()[:, None], mm.ravel()[:, None]], axis=1)
+    return (
+        o,
+        R[:, 2],
+        {int(r): float(h0_ + step_ * r) for r in rl},
+        np.concatenate([grid, rr.ravel()[:, None], mm.ravel()[:, None]], axis=1),
+    )
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -467,8 +506,9 @@ def _template_points(points: np.ndarray, centre: np.ndarray, x: np.ndarray) -> n
     return centre + (points - centre - x[:3]) @ _rot_z(float(x[3])) / np.exp(x[4])
 
 
-def _register_template(template: BodyModel, frames: np.ndarray, points: np.ndarray, centre: np.ndarray,
-                       scale: float = 0.01) -> np.ndarray:
+def _register_template(
+    template: BodyModel, frames: np.ndarray, points: np.ndarray, centre: np.ndarray, scale: float = 0.01
+) -> np.ndarray:
     """Register the placed template (segment frames ``(S, 4, 4)``) to the crosses ``points (P, 3)``.
 
     Its position, heading and size ``x = (dx, dy, dz, heading, log scale)`` minimise every cross's distance to
@@ -509,8 +549,13 @@ def _split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, 
             g = coo_matrix((np.ones(len(rest)), (rest[:, 0], rest[:, 1])), shape=(P, P))
             parts = connected_components(g, directed=False)[1][members]
             a, b = parts == parts[members == links[j, 0]], parts == parts[members == links[j, 1]]
-            if a.any() and b.any() and not (a & b).any() and min(a.sum(), b.sum()) >= cfg.min_component and \
-                    np.bincount(nearest[members[a]]).argmax() != np.bincount(nearest[members[b]]).argmax():
+            if (
+                a.any()
+                and b.any()
+                and not (a & b).any()
+                and min(a.sum(), b.sum()) >= cfg.min_component
+                and np.bincount(nearest[members[a]]).argmax() != np.bincount(nearest[members[b]]).argmax()
+            ):
                 new = comp.max() + 1
                 comp[members[b]] = new
                 todo += [k, new]
@@ -521,7 +566,11 @@ def _split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, 
 def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) -> tuple[np.ndarray, float]:
     """Segment index ``(P,)`` of every point (``-1``: unassigned), and the template heading used."""
     P = len(points)
-    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(P, P)) if len(links) else coo_matrix((P, P))
+    graph = (
+        coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(P, P))
+        if len(links)
+        else coo_matrix((P, P))
+    )
     _, comp = connected_components(graph, directed=False)
     sizes = np.bincount(comp, minlength=comp.max() + 1 if P else 0)
     if P == 0 or sizes.max() < cfg.min_component:
@@ -593,8 +642,9 @@ def _assign_segments(points: np.ndarray, links: np.ndarray, cfg: ModelConfig) ->
     return seg, heading
 
 
-def _major_axis(points: np.ndarray, rings: np.ndarray, origin: np.ndarray, axis: np.ndarray,
-                min_points: int = 6) -> tuple[np.ndarray | None, float]:
+def _major_axis(
+    points: np.ndarray, rings: np.ndarray, origin: np.ndarray, axis: np.ndarray, min_points: int = 6
+) -> tuple[np.ndarray | None, float]:
     """Direction ``(3,)`` of the long axis of a segment's elliptic cross-section, and its aspect ratio.
 
     A centred conic ``A x^2 + B xy + C y^2 = 1`` is fitted to every ring with crosses all around it, in the plane
@@ -617,7 +667,9 @@ def _major_axis(points: np.ndarray, rings: np.ndarray, origin: np.ndarray, axis:
         aspects.append(np.sqrt(ev.min() / ev.max()))
     if not angles:
         return None, 1.0
-    t = 0.5 * np.angle(np.median(np.exp(2j * np.asarray(angles)).real) + 1j * np.median(np.exp(2j * np.asarray(angles)).imag))
+    t = 0.5 * np.angle(
+        np.median(np.exp(2j * np.asarray(angles)).real) + 1j * np.median(np.exp(2j * np.asarray(angles)).imag)
+    )
     return np.cos(t) * u + np.sin(t) * w, float(np.median(aspects))
 
 
@@ -644,7 +696,9 @@ def _ellipse(local: np.ndarray, prior: tuple[float, float] | None = None, weight
 def _covers(local: np.ndarray) -> bool:
     """Whether points ``(N, >=2)`` lie near all four axis directions (a well-posed ellipse fit)."""
     ang = np.arctan2(local[:, 1], local[:, 0])
-    return all(np.any(np.abs(np.angle(np.exp(1j * (ang - t)))) < np.radians(35)) for t in (0, np.pi / 2, np.pi, -np.pi / 2))
+    return all(
+        np.any(np.abs(np.angle(np.exp(1j * (ang - t)))) < np.radians(35)) for t in (0, np.pi / 2, np.pi, -np.pi / 2)
+    )
 
 
 def _meridian_groups(rings: np.ndarray, links: np.ndarray) -> np.ndarray:
@@ -702,11 +756,19 @@ def _fill_gaps(values: np.ndarray, period: float | None) -> np.ndarray:
     return filled
 
 
-def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: ModelConfig,
-                     rings: np.ndarray | None = None, meridians: np.ndarray | None = None,
-                     links: np.ndarray | None = None, sparse: bool = False, default_meridians: int | None = None,
-                     exact: bool = False, margin: float | None = None, extend_start: bool = True
-                     ) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
+def _grid_of_segment(
+    local: np.ndarray,
+    length_range: tuple[float, float],
+    cfg: ModelConfig,
+    rings: np.ndarray | None = None,
+    meridians: np.ndarray | None = None,
+    links: np.ndarray | None = None,
+    sparse: bool = False,
+    default_meridians: int | None = None,
+    exact: bool = False,
+    margin: float | None = None,
+    extend_start: bool = True,
+) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
     """Shape and grid of one segment from its crosses in local coordinates ``(N, 3)``.
 
     Rings are the given ids or groups by height; meridians the given ids or the crosses joined by ``links``
@@ -785,9 +847,11 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
         mer_index[(meridians == m) & used] = k
     # profile: knots at the rings, extended linearly (clamped) to the segment's ends
     lo, hi = length_range
+
     def extend(h: float, a: int, b: int) -> np.ndarray:
         slope = (radii[b] - radii[a]) / (heights[b] - heights[a])
         return np.clip(radii[a] + slope * (h - heights[a]), 0.5 * radii[a], 1.5 * radii[a])
+
     knots = [np.concatenate([[lo], extend(lo, 0, 1)])] if lo < heights[0] else []
     knots += [np.concatenate([[h], r]) for h, r in zip(heights, radii)]
     if hi > heights[-1]:
@@ -801,8 +865,13 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
         while ring_heights[-1] + step <= hi - 0.5 * margin:
             ring_heights = np.concatenate([ring_heights, [ring_heights[-1] + step]])
     mer_angles = _fill_gaps(np.sort(angles), 2 * np.pi)
-    if default_meridians and not (exact or sparse) and len(angles) >= 3 and len(local) >= 2 * cfg.min_segment_points \
-            and len(mer_angles) < default_meridians:
+    if (
+        default_meridians
+        and not (exact or sparse)
+        and len(angles) >= 3
+        and len(local) >= 2 * cfg.min_segment_points
+        and len(mer_angles) < default_meridians
+    ):
         # bootstrap: three or more meridians seen on one side only (a far thigh), their spacing mis-measured by the
         # arc's radius: when it is the design's (the template's count, within a fifth of a step), the grid is the
         # design's, in phase (a labelled pass then measures its angles; a model of three meridians would stay
@@ -816,8 +885,9 @@ def _grid_of_segment(local: np.ndarray, length_range: tuple[float, float], cfg: 
     return shape, grid, np.where(mer_index >= 0, ring_index, -1), np.where(ring_index >= 0, mer_index, -1)
 
 
-def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None = None,
-                labels: dict[str, np.ndarray] | None = None) -> AcquiredModel:
+def build_model(
+    points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None = None, labels: dict[str, np.ndarray] | None = None
+) -> AcquiredModel:
     """Build the suit model from the 3-D crosses of a capture in the calibration pose (module docstring).
 
     Args:
@@ -898,8 +968,9 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         if len(hs) >= 2:
             if name != "torso":  # a limb's ends: rings of one or two crosses count, when in step with the others
                 step = float(np.median(np.diff(hs)))
-                for e in sorted((h[rings == r].mean() for r in np.unique(rings)),
-                                key=lambda e: min(abs(e - hs[0]), abs(e - hs[-1]))):
+                for e in sorted(
+                    (h[rings == r].mean() for r in np.unique(rings)), key=lambda e: min(abs(e - hs[0]), abs(e - hs[-1]))
+                ):
                     if hs[0] - 1.6 * step <= e < hs[0] or hs[-1] < e <= hs[-1] + 1.6 * step:
                         hs = sorted(hs + [e])
             axes[name] = (o, a, rings)
@@ -931,18 +1002,26 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     required = sorted(n for n in weak if n.split("_")[0] in ("torso", "thigh"))
     if required:
         counts = np.bincount(seg[seg >= 0], minlength=len(SEGMENTS))
-        raise SuitTrackError(f"acquisition: too few crosses were reconstructed on segments {required} "
-                             f"({[int(counts[SEGMENTS.index(n)]) for n in required]} crosses, need two rings of "
-                             f"{cfg.min_ring_points})")
-    gaps = [0.5 * np.linalg.norm(ends[f"{dist}_{s}"][0] - ends[f"{prox}_{s}"][1])
-            for prox, dist in _LIMBS.items() for s in ("l", "r") if f"{dist}_{s}" in ends and f"{prox}_{s}" in ends]
+        raise SuitTrackError(
+            f"acquisition: too few crosses were reconstructed on segments {required} "
+            f"({[int(counts[SEGMENTS.index(n)]) for n in required]} crosses, need two rings of "
+            f"{cfg.min_ring_points})"
+        )
+    gaps = [
+        0.5 * np.linalg.norm(ends[f"{dist}_{s}"][0] - ends[f"{prox}_{s}"][1])
+        for prox, dist in _LIMBS.items()
+        for s in ("l", "r")
+        if f"{dist}_{s}" in ends and f"{prox}_{s}" in ends
+    ]
     if cfg.margin is not None:
         margin = float(cfg.margin)
     elif gaps:
         margin = float(np.median(gaps))
     else:
-        raise SuitTrackError("acquisition: no knee or elbow with both segments reconstructed to measure the grid's "
-                             "margin; pass acquire.model.margin=<metres>")
+        raise SuitTrackError(
+            "acquisition: no knee or elbow with both segments reconstructed to measure the grid's "
+            "margin; pass acquire.model.margin=<metres>"
+        )
     # hips: the top of a thigh's grid hides under the torso's lower edge, so its grid end is not seen; the hip
     # centre is where the thigh's bone meets the pelvis plane, the template's distance above the torso's first
     # ring (the one proportion a static capture cannot measure; the template is scaled by the torso's rings)
@@ -972,7 +1051,10 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     tj = dict(zip(template.skeleton.point_names, template.skeleton.point_positions(torch.as_tensor(tpose)).numpy()))
     derived: set[str] = set()  # joints placed by the template, weighted down in the pose fit
     for s in ("l", "r"):
-        for prox, dist, j0, j1, j2 in (("thigh", "shank", "hip", "knee", "ankle"), ("upperarm", "forearm", "shoulder", "elbow", "wrist")):
+        for prox, dist, j0, j1, j2 in (
+            ("thigh", "shank", "hip", "knee", "ankle"),
+            ("upperarm", "forearm", "shoulder", "elbow", "wrist"),
+        ):
             pn, dn = f"{prox}_{s}", f"{dist}_{s}"
             a, b, c_ = f"{j0}_{s}", f"{j1}_{s}", f"{j2}_{s}"
             if prox == "thigh":
@@ -1011,13 +1093,20 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         if f"forearm_{s}" in axes and f"upperarm_{s}" in axes:
             upper, fore = axes[f"upperarm_{s}"][1], axes[f"forearm_{s}"][1]
             bends.append(float(np.degrees(np.arcsin(np.clip((fore - (fore @ upper) * upper) @ forward, -1, 1)))))
-    info: dict[str, Any] = {"implausible_segments": implausible, "elbow_bend_deg": bends, "weak_segments": sorted(weak), "sparse_segments": sorted(sparse), "margin_gaps_mm": [g * 1e3 for g in gaps]}
+    info: dict[str, Any] = {
+        "implausible_segments": implausible,
+        "elbow_bend_deg": bends,
+        "weak_segments": sorted(weak),
+        "sparse_segments": sorted(sparse),
+        "margin_gaps_mm": [g * 1e3 for g in gaps],
+    }
     flip = False
     if cfg.forward is not None:
         flip = float(np.asarray(cfg.forward, float) @ forward) < 0
         info["forward_from"] = "config"
-    elif (len(bends) == 2 and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg)) or \
-            (len(bends) == 1 and abs(bends[0]) > 2 * cfg.min_bend_deg):  # one forearm: a clearer bend
+    elif (len(bends) == 2 and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg)) or (
+        len(bends) == 1 and abs(bends[0]) > 2 * cfg.min_bend_deg
+    ):  # one forearm: a clearer bend
         flip = max(bends) < -cfg.min_bend_deg
         info["forward_from"] = "elbows"
     else:
@@ -1029,7 +1118,9 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         weak = {swap.get(n, n) for n in weak}
         sparse = {swap.get(n, n) for n in sparse}
         fitted = {swap.get(n, n): v for n, v in fitted.items()}
-        joints = {(k[:-1] + ("r" if k.endswith("l") else "l")) if k[-2:] in ("_l", "_r") else k: v for k, v in joints.items()}
+        joints = {
+            (k[:-1] + ("r" if k.endswith("l") else "l")) if k[-2:] in ("_l", "_r") else k: v for k, v in joints.items()
+        }
         left, forward = -left, -forward
     R_torso = np.stack([forward, left, up], axis=1)  # columns: torso x, y, z in the world
     pelvis = joints["pelvis"]
@@ -1051,13 +1142,15 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
     init = calibration_pose(bare, cfg, root=pelvis)
     init[3:6] = rotmat_to_rotvec(torch.as_tensor(R_torso)).numpy()
     # the torso's frame is measured (its axis and the hips); the limbs' angles are fitted to the joint centres
-    pose, rms = fit_pose(bare, joints, init, fixed=_TWISTS + tuple(bare.skeleton.dof_names[:6]),
-                         weights={n: 0.01 for n in derived})
+    pose, rms = fit_pose(
+        bare, joints, init, fixed=_TWISTS + tuple(bare.skeleton.dof_names[:6]), weights={n: 0.01 for n in derived}
+    )
     info["pose_fit_rms_mm"] = rms * 1e3
     frames = bare.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
 
     ring = np.full(P, -1)
     meridian = np.full(P, -1)
+
     def from_template(s: int, name: str) -> None:
         k = lengths[name] / template.suit.segments[s].shape.h_range[1]
         shapes[name] = template.suit.segments[s].shape.scaled(k, k)
@@ -1078,9 +1171,18 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
             span = (min(local[:, 2].min(), 0.0) - margin, lengths["torso"]) if name == "torso" else (0.0, lengths[name])
             fr, fm = fg[:, 3].astype(np.int64), fg[:, 4].astype(np.int64)
             try:
-                shape, grid, r_f, m_f = _grid_of_segment(local, span, cfg, fr, fm, sparse=True, default_meridians=n_mer,
-                                                         exact=True, margin=None if name == "torso" else margin,
-                                                         extend_start=not name.startswith("thigh"))
+                shape, grid, r_f, m_f = _grid_of_segment(
+                    local,
+                    span,
+                    cfg,
+                    fr,
+                    fm,
+                    sparse=True,
+                    default_meridians=n_mer,
+                    exact=True,
+                    margin=None if name == "torso" else margin,
+                    extend_start=not name.startswith("thigh"),
+                )
             except SuitTrackError:
                 weak.add(name)
                 seg[idx] = -1
@@ -1100,9 +1202,18 @@ def build_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None =
         lut[idx] = np.arange(len(idx))
         seg_links = lut[links[(lut[links] >= 0).all(axis=1)]] if len(links) else np.zeros((0, 2), np.int64)
         try:
-            shape, grid, r_idx, m_idx = _grid_of_segment(local, span, cfg, rl, ml, seg_links, name in sparse, n_mer,
-                                                         margin=None if name == "torso" else margin,
-                                                         extend_start=not name.startswith("thigh"))
+            shape, grid, r_idx, m_idx = _grid_of_segment(
+                local,
+                span,
+                cfg,
+                rl,
+                ml,
+                seg_links,
+                name in sparse,
+                n_mer,
+                margin=None if name == "torso" else margin,
+                extend_start=not name.startswith("thigh"),
+            )
         except SuitTrackError:  # too few rings or meridians in its own frame: the template's grid, to be measured
             weak.add(name)
             seg[idx] = -1

@@ -34,8 +34,15 @@ import numpy as np
 import torch
 
 from suittrack.acquire.crosses import CrossConfig, ViewCrosses, detect_crosses
-from suittrack.acquire.matching import (MatchConfig, Reconstruction, gather_observations, reconstruct, refine_points,
-                                        triangulate_dlt, undistort_normalized)
+from suittrack.acquire.matching import (
+    MatchConfig,
+    Reconstruction,
+    gather_observations,
+    reconstruct,
+    refine_points,
+    triangulate_dlt,
+    undistort_normalized,
+)
 from suittrack.acquire.model import AcquiredModel, ModelConfig, build_model
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
@@ -44,8 +51,19 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import hat
 
-__all__ = ["AcquireConfig", "Acquisition", "Renderer", "acquire", "align_segments", "associate", "debias", "measure",
-           "grid_links", "model_crosses", "with_end_rings"]
+__all__ = [
+    "AcquireConfig",
+    "Acquisition",
+    "Renderer",
+    "acquire",
+    "align_segments",
+    "associate",
+    "debias",
+    "measure",
+    "grid_links",
+    "model_crosses",
+    "with_end_rings",
+]
 
 # renders a body model at a pose in every camera of the capture: ``V`` grey ``(H, W)`` uint8 images
 Renderer = Callable[[BodyModel, np.ndarray], list[np.ndarray]]
@@ -101,8 +119,14 @@ class AcquireConfig:
                     raise SuitTrackError(f"acquire.{key}: {exc}") from None
             elif key in ("assoc_px", "assoc_mm"):
                 kwargs[key] = tuple(float(x) for x in value)
-            elif key in ("max_assoc_mm", "weak_assoc_px", "weak_assoc_mm", "assoc_min_cos", "debias_px",
-                         "debias_blur_px"):
+            elif key in (
+                "max_assoc_mm",
+                "weak_assoc_px",
+                "weak_assoc_mm",
+                "assoc_min_cos",
+                "debias_px",
+                "debias_blur_px",
+            ):
                 kwargs[key] = float(value)
             elif key == "debias_passes":
                 kwargs[key] = int(value)
@@ -111,14 +135,18 @@ class AcquireConfig:
                     raise SuitTrackError(f"acquire.debias_renderer: expected a dotted path module.name, got {value!r}")
                 kwargs[key] = value
             else:
-                raise SuitTrackError(f"acquire.{key}: unknown option; expected crosses, matching, model, assoc_px, "
-                                     "assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm, assoc_min_cos, debias_passes, "
-                                     "debias_px, debias_blur_px or debias_renderer")
+                raise SuitTrackError(
+                    f"acquire.{key}: unknown option; expected crosses, matching, model, assoc_px, "
+                    "assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm, assoc_min_cos, debias_passes, "
+                    "debias_px, debias_blur_px or debias_renderer"
+                )
         if kwargs.get("debias_passes", 0) < 0:
             raise SuitTrackError(f"acquire.debias_passes: expected >= 0, got {kwargs['debias_passes']}")
         if not kwargs.get("debias_px", 1.0) > 0 or not kwargs.get("debias_blur_px", 0.0) >= 0:
-            raise SuitTrackError("acquire.debias_px: expected > 0 and acquire.debias_blur_px: expected >= 0, got "
-                                 f"{kwargs.get('debias_px')} and {kwargs.get('debias_blur_px')}")
+            raise SuitTrackError(
+                "acquire.debias_px: expected > 0 and acquire.debias_blur_px: expected >= 0, got "
+                f"{kwargs.get('debias_px')} and {kwargs.get('debias_blur_px')}"
+            )
         return cls(**kwargs)
 
 
@@ -159,8 +187,15 @@ def model_crosses(model: BodyModel, pose: np.ndarray) -> np.ndarray:
     return np.einsum("cij,cj->ci", frames[c["segment"], :3, :3], c["local"]) + frames[c["segment"], :3, 3]
 
 
-def align_segments(X: np.ndarray, segment: np.ndarray, vis: np.ndarray, cameras: Cameras,
-                   detections: list[ViewCrosses], max_px: float | np.ndarray, iters: int = 6) -> np.ndarray:
+def align_segments(
+    X: np.ndarray,
+    segment: np.ndarray,
+    vis: np.ndarray,
+    cameras: Cameras,
+    detections: list[ViewCrosses],
+    max_px: float | np.ndarray,
+    iters: int = 6,
+) -> np.ndarray:
     """Move each segment's predicted crosses rigidly onto the detections of all views (ICP in the images).
 
     Per segment, ``iters`` times: every visible cross takes its nearest detection within ``max_px``, and the
@@ -210,9 +245,15 @@ def align_segments(X: np.ndarray, segment: np.ndarray, vis: np.ndarray, cameras:
     return X
 
 
-def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses],
-              max_px: float | np.ndarray, min_cos: float = 0.05, align_px: float | np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
+def associate(
+    model: BodyModel,
+    pose: np.ndarray,
+    cameras: Cameras,
+    detections: list[ViewCrosses],
+    max_px: float | np.ndarray,
+    min_cos: float = 0.05,
+    align_px: float | np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Detections of the model's crosses: per view, mutual nearest neighbours within ``max_px``.
 
     Args:
@@ -228,8 +269,15 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
     c = model.suit.crosses()
     cams = cameras.to(dtype=torch.float64)
     q = torch.as_tensor(pose, dtype=torch.float64)
-    vis = visible_points(model, q, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
-                         torch.as_tensor(c["normal"]), cams.centers, min_cos=min_cos).numpy()
+    vis = visible_points(
+        model,
+        q,
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cams.centers,
+        min_cos=min_cos,
+    ).numpy()
     X = model_crosses(model, pose)
     if align_px is not None:
         X = align_segments(X, c["segment"], vis, cameras, detections, align_px)
@@ -241,13 +289,20 @@ def associate(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: 
             continue
         d = np.linalg.norm(pix[v, ids][:, None] - det.xy[None], axis=-1)
         bd, bc = d.argmin(axis=1), d.argmin(axis=0)
-        mutual = (bc[bd] == np.arange(len(ids))) & (d[np.arange(len(ids)), bd] < np.broadcast_to(max_px, (len(X),))[ids])
+        mutual = (bc[bd] == np.arange(len(ids))) & (
+            d[np.arange(len(ids)), bd] < np.broadcast_to(max_px, (len(X),))[ids]
+        )
         obs[ids[mutual], v] = bd[mutual]
     return obs, X
 
 
-FREE_ENDS = {"torso": ("first",), "shank_l": ("last",), "shank_r": ("last",), "forearm_l": ("last",),
-             "forearm_r": ("last",)}
+FREE_ENDS = {
+    "torso": ("first",),
+    "shank_l": ("last",),
+    "shank_r": ("last",),
+    "forearm_l": ("last",),
+    "forearm_r": ("last",),
+}
 
 
 def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
@@ -283,12 +338,21 @@ def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
 def _added_rings(model: BodyModel, probe: BodyModel) -> np.ndarray:
     """``(C,)`` bool over ``probe``'s crosses: those on rings that ``model`` does not have."""
     c = probe.suit.crosses()
-    added = [~np.isin(np.round(p.grid.rings, 9), np.round(m.grid.rings, 9)) for p, m in zip(probe.suit.segments, model.suit.segments)]
+    added = [
+        ~np.isin(np.round(p.grid.rings, 9), np.round(m.grid.rings, 9))
+        for p, m in zip(probe.suit.segments, model.suit.segments)
+    ]
     return np.array([added[s][r] for s, r in zip(c["segment"], c["ring"])], bool)
 
 
-def grid_links(segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray, obs: np.ndarray, model: BodyModel,
-               detections: list[ViewCrosses]) -> np.ndarray:
+def grid_links(
+    segment: np.ndarray,
+    ring: np.ndarray,
+    meridian: np.ndarray,
+    obs: np.ndarray,
+    model: BodyModel,
+    detections: list[ViewCrosses],
+) -> np.ndarray:
     """Links ``(L, 2)`` between labelled points that are ring or meridian neighbours and linked in some view."""
     seen: set[tuple[int, int]] = set()
     for v, det in enumerate(detections):
@@ -301,13 +365,17 @@ def grid_links(segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray, obs:
     base = np.concatenate([[0], np.cumsum(sizes)])
     counts = np.array([len(sg.grid.meridians) for sg in model.suit.segments])
     point_of = dict(zip((base[segment] + ring * counts[segment] + meridian).tolist(), range(len(segment))))
-    links = {tuple(sorted((point_of[i], point_of[j]))) for i, j in model.suit.cross_links().tolist()
-             if i in point_of and j in point_of}
+    links = {
+        tuple(sorted((point_of[i], point_of[j])))
+        for i, j in model.suit.cross_links().tolist()
+        if i in point_of and j in point_of
+    }
     return np.array(sorted(links & seen), np.int64).reshape(-1, 2)
 
 
-def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[ViewCrosses], cfg: MatchConfig
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _triangulate_labelled(
+    cameras: Cameras, obs: np.ndarray, detections: list[ViewCrosses], cfg: MatchConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Triangulate model crosses from their associated detections ``obs (C, V)``, dropping observations over
     ``max_reproj_px``. Returns the indices of the crosses kept (``min_views`` views left), their points, obs and
     reprojection errors."""
@@ -326,8 +394,9 @@ def _triangulate_labelled(cameras: Cameras, obs: np.ndarray, detections: list[Vi
     return keep[good], X, obs, err
 
 
-def _refine_gated(cameras: Cameras, X: np.ndarray, xy: np.ndarray, obs: np.ndarray, cfg: MatchConfig
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _refine_gated(
+    cameras: Cameras, X: np.ndarray, xy: np.ndarray, obs: np.ndarray, cfg: MatchConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Refine points ``X (P, 3)`` on their observations ``xy (P, V, 2)`` (``obs (P, V)`` ``>= 0``), twice dropping
     those over ``max_reproj_px``. Returns the indices of the points left with ``min_views`` views, their refined
     points, obs and reprojection errors."""
@@ -342,9 +411,17 @@ def _refine_gated(cameras: Cameras, X: np.ndarray, xy: np.ndarray, obs: np.ndarr
     return good, X, obs[good], err
 
 
-def debias(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], points: np.ndarray,
-           obs: np.ndarray, labels: tuple[np.ndarray, np.ndarray, np.ndarray], renderer: Renderer,
-           cfg: AcquireConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def debias(
+    model: BodyModel,
+    pose: np.ndarray,
+    cameras: Cameras,
+    detections: list[ViewCrosses],
+    points: np.ndarray,
+    obs: np.ndarray,
+    labels: tuple[np.ndarray, np.ndarray, np.ndarray],
+    renderer: Renderer,
+    cfg: AcquireConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Correct the detector's bias by synthesis and re-triangulate (step 5 of the module docstring).
 
     Args:
@@ -378,8 +455,11 @@ def debias(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: lis
             continue
         d = np.linalg.norm(proj[v, ids][:, None] - ren.xy[None], axis=-1)  # mutual nearest, same kind of cross
         bd, bc = d.argmin(axis=1), d.argmin(axis=0)
-        ok = ((bc[bd] == np.arange(len(ids))) & (d[np.arange(len(ids)), bd] < cfg.debias_px)
-              & (ren.arms[bd] == det.arms[obs[ids, v]]))
+        ok = (
+            (bc[bd] == np.arange(len(ids)))
+            & (d[np.arange(len(ids)), bd] < cfg.debias_px)
+            & (ren.arms[bd] == det.arms[obs[ids, v]])
+        )
         bias[ids[ok], v] = ren.xy[bd[ok]] - proj[v, ids[ok]]
     good, X, obs, err = _refine_gated(cameras, points, xy - np.nan_to_num(bias), obs, cfg.matching)
     bias = bias[good]
@@ -387,17 +467,30 @@ def debias(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: lis
     return good, X, obs, err, bias
 
 
-def _rebuild(model: BodyModel, X: np.ndarray, seg: np.ndarray, ring: np.ndarray, mer: np.ndarray,
-             cfg: ModelConfig) -> AcquiredModel:
+def _rebuild(
+    model: BodyModel, X: np.ndarray, seg: np.ndarray, ring: np.ndarray, mer: np.ndarray, cfg: ModelConfig
+) -> AcquiredModel:
     """The model rebuilt from crosses ``X (P, 3)`` labelled in ``model``'s numbering."""
     counts = {sg.name: len(sg.grid.rings) for sg in model.suit.segments}
     mcounts = {sg.name: len(sg.grid.meridians) for sg in model.suit.segments}
-    return build_model(X, np.zeros((0, 2), np.int64), cfg, {"segment": seg, "ring": ring, "meridian": mer,
-                                                            "ring_count": counts, "meridian_count": mcounts})
+    return build_model(
+        X,
+        np.zeros((0, 2), np.int64),
+        cfg,
+        {"segment": seg, "ring": ring, "meridian": mer, "ring_count": counts, "meridian_count": mcounts},
+    )
 
 
-def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: list[ViewCrosses], cfg: AcquireConfig,
-            weak: list[str], k: int, extra: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+def measure(
+    model: BodyModel,
+    pose: np.ndarray,
+    cameras: Cameras,
+    detections: list[ViewCrosses],
+    cfg: AcquireConfig,
+    weak: list[str],
+    k: int,
+    extra: np.ndarray | None = None,
+) -> tuple[np.ndarray, ...]:
     """One pass of step 4: align, associate, triangulate and gate the model's crosses.
 
     Args:
@@ -411,8 +504,15 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
     c = model.suit.crosses()
     loose = np.isin(np.asarray(model.suit.names)[c["segment"]], weak)  # placed by the template, not measured
     gate_px = np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[k])
-    obs_all, predicted = associate(model, pose, cameras, detections, gate_px, cfg.assoc_min_cos,
-                                   align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]))
+    obs_all, predicted = associate(
+        model,
+        pose,
+        cameras,
+        detections,
+        gate_px,
+        cfg.assoc_min_cos,
+        align_px=np.where(loose, cfg.weak_assoc_px, cfg.assoc_px[0]),
+    )
     # the 3-D gate of each segment: three times its median distance to the model, within [assoc_mm, cap]
     kept, X, obs, err = _triangulate_labelled(cameras, obs_all, detections, cfg.matching)
     dist = np.linalg.norm(X - predicted[kept], axis=1)
@@ -428,9 +528,13 @@ def measure(model: BodyModel, pose: np.ndarray, cameras: Cameras, detections: li
     return X[near], obs[near], err[near], c["segment"][kept], c["ring"][kept], c["meridian"][kept]
 
 
-
-def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig | None = None,
-            progress: bool = False, renderer: Renderer | None = None) -> Acquisition:
+def acquire(
+    cameras: Cameras,
+    images: np.ndarray | list[np.ndarray],
+    cfg: AcquireConfig | None = None,
+    progress: bool = False,
+    renderer: Renderer | None = None,
+) -> Acquisition:
     """Acquire the suit model from one multi-view frame of the calibration pose (module docstring).
 
     Args:
@@ -456,8 +560,10 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     detections = [detect_crosses(np.asarray(im), cfg.crosses) for im in images]
     counts = [len(d) for d in detections]
     if sum(counts) == 0:
-        raise SuitTrackError("acquisition: no grid crosses were found in any view (is the suit in the images, "
-                             f"lines brighter than acquire.crosses.threshold={cfg.crosses.threshold}?)")
+        raise SuitTrackError(
+            "acquisition: no grid crosses were found in any view (is the suit in the images, "
+            f"lines brighter than acquire.crosses.threshold={cfg.crosses.threshold}?)"
+        )
     if sum(1 for n in counts if n) < 2:
         raise SuitTrackError(f"acquisition: grid crosses were found in only one view ({counts}); two are needed")
     say = print if progress else (lambda *a, **k: None)
@@ -468,34 +574,50 @@ def acquire(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
     info = {"bootstrap": am.info}
 
     if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:
-        raise SuitTrackError(f"acquire.assoc_px, acquire.assoc_mm: expected lists of one length, got {cfg.assoc_px}, {cfg.assoc_mm}")
+        raise SuitTrackError(
+            f"acquire.assoc_px, acquire.assoc_mm: expected lists of one length, got {cfg.assoc_px}, {cfg.assoc_mm}"
+        )
     for k in range(len(cfg.assoc_px)):
         probe = with_end_rings(am.model, am.info["weak_segments"])
-        X, obs, err, seg, ring, mer = measure(probe, am.pose, cameras, detections, cfg, am.info["weak_segments"], k,
-                                              _added_rings(am.model, probe))
+        X, obs, err, seg, ring, mer = measure(
+            probe, am.pose, cameras, detections, cfg, am.info["weak_segments"], k, _added_rings(am.model, probe)
+        )
         am = _rebuild(am.model, X, seg, ring, mer, cfg.model)
         info[f"pass{k + 1}"] = am.info
-        say(f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
-            f"rings {am.info['rings']}")
+        say(
+            f"pass {k + 1}: {len(X)} crosses, forward from {am.info['forward_from']}; crosses {am.info['crosses']}, "
+            f"rings {am.info['rings']}"
+        )
     if {"torso", "thigh_l", "thigh_r"} & set(am.info["weak_segments"]):
-        raise SuitTrackError(f"acquisition: too few crosses were reconstructed to measure {am.info['weak_segments']} "
-                             f"(crosses per segment: {am.info['crosses']})")
+        raise SuitTrackError(
+            f"acquisition: too few crosses were reconstructed to measure {am.info['weak_segments']} "
+            f"(crosses per segment: {am.info['crosses']})"
+        )
     if am.info["weak_segments"]:  # kept with the template's proportions, and said so
-        warnings.warn(f"acquisition: segments {am.info['weak_segments']} had too few crosses to be measured and keep "
-                      f"the template's proportions (crosses per segment: {am.info['crosses']})", stacklevel=2)
+        warnings.warn(
+            f"acquisition: segments {am.info['weak_segments']} had too few crosses to be measured and keep "
+            f"the template's proportions (crosses per segment: {am.info['crosses']})",
+            stacklevel=2,
+        )
     if am.info["forward_from"] == "provisional":
         bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
-        raise SuitTrackError(f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
-                             "pass acquire.model.forward=[x, y, z], the direction the person faces")
+        raise SuitTrackError(
+            f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
+            "pass acquire.model.forward=[x, y, z], the direction the person faces"
+        )
     weak, last = am.info["weak_segments"], len(cfg.assoc_px) - 1
     X, obs, err, seg, ring, mer = measure(am.model, am.pose, cameras, detections, cfg, weak, last)
     bias = np.full(obs.shape + (2,), np.nan)
     passes = cfg.debias_passes if renderer is not None else 0
     for k in range(passes):
-        keep, X, obs, err, bias = debias(am.model, am.pose, cameras, detections, X, obs, (seg, ring, mer), renderer, cfg)
+        keep, X, obs, err, bias = debias(
+            am.model, am.pose, cameras, detections, X, obs, (seg, ring, mer), renderer, cfg
+        )
         seg, ring, mer = seg[keep], ring[keep], mer[keep]
-        say(f"bias correction {k + 1}: {len(X)} crosses, {np.isfinite(bias[..., 0]).sum()} of "
-            f"{(obs >= 0).sum()} observations corrected, median reprojection error {np.nanmedian(err):.3f} px")
+        say(
+            f"bias correction {k + 1}: {len(X)} crosses, {np.isfinite(bias[..., 0]).sum()} of "
+            f"{(obs >= 0).sum()} observations corrected, median reprojection error {np.nanmedian(err):.3f} px"
+        )
         if k + 1 < passes:  # a model from the corrected crosses, and its crosses measured again
             am = _rebuild(am.model, X, seg, ring, mer, cfg.model)
             info[f"debias{k + 1}"] = am.info

@@ -37,19 +37,39 @@ from suittrack.body.suit import SHAPE_KINDS, SegmentGrid, SegmentShape, Suit, Su
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotvec_to_rotmat
 
-__all__ = ["build_body", "build_segments", "build_rigid_cylinder", "build_rigid_box", "BODY_TYPES",
-           "RIGID_CYLINDER_DEFAULTS", "RIGID_BOX_DEFAULTS"]
+__all__ = [
+    "build_body",
+    "build_segments",
+    "build_rigid_cylinder",
+    "build_rigid_box",
+    "BODY_TYPES",
+    "RIGID_CYLINDER_DEFAULTS",
+    "RIGID_BOX_DEFAULTS",
+]
 
 BODY_TYPES = ("humanoid", "rigid_cylinder", "rigid_box", "segments", "file")
 
 RIGID_CYLINDER_DEFAULTS: dict[str, Any] = {
-    "name": "rigid_cylinder", "radius": 0.15, "height": 0.6, "rings": 12, "ring_spacing": 0.05,
-    "meridians": 16, "meridian_offset_deg": 0.0, "line_width": 0.012, "root_dof": 6,
+    "name": "rigid_cylinder",
+    "radius": 0.15,
+    "height": 0.6,
+    "rings": 12,
+    "ring_spacing": 0.05,
+    "meridians": 16,
+    "meridian_offset_deg": 0.0,
+    "line_width": 0.012,
+    "root_dof": 6,
 }
 
 RIGID_BOX_DEFAULTS: dict[str, Any] = {
-    "name": "rigid_box", "size": [0.3, 0.2, 0.5], "rings": 10, "ring_spacing": 0.05,
-    "meridians": 20, "meridian_offset_deg": 9.0, "line_width": 0.012, "root_dof": 6,
+    "name": "rigid_box",
+    "size": [0.3, 0.2, 0.5],
+    "rings": 10,
+    "ring_spacing": 0.05,
+    "meridians": 20,
+    "meridian_offset_deg": 9.0,
+    "line_width": 0.012,
+    "root_dof": 6,
 }
 
 
@@ -98,11 +118,17 @@ def build_rigid_cylinder(config: Mapping[str, Any] | None = None) -> BodyModel:
     _check_keys(config or {}, set(RIGID_CYLINDER_DEFAULTS), "body")
     cfg.update(config or {})
     radius = cfg["radius"]
-    radii = [float(r) for r in radius] if isinstance(radius, Sequence) and not isinstance(radius, str) else [float(radius)] * 2
+    radii = (
+        [float(r) for r in radius]
+        if isinstance(radius, Sequence) and not isinstance(radius, str)
+        else [float(radius)] * 2
+    )
     height = float(cfg["height"])
     if len(radii) != 2 or min(radii) <= 0 or not height > 0:
-        raise SuitTrackError(f"body: radius and height must be > 0 metres (radius a number or [rx, ry]), got "
-                             f"radius={radius}, height={height}")
+        raise SuitTrackError(
+            f"body: radius and height must be > 0 metres (radius a number or [rx, ry]), got "
+            f"radius={radius}, height={height}"
+        )
     return _rigid_body(cfg, "cylinder", {"type": "cylinder", "radius": radii}, height)
 
 
@@ -128,8 +154,9 @@ def build_rigid_box(config: Mapping[str, Any] | None = None) -> BodyModel:
         size = np.zeros(0)
     if size.shape != (3,) or not (np.isfinite(size).all() and (size > 0).all()):
         raise SuitTrackError(f"body.size: expected the box's side lengths [x, y, z] > 0 metres, got {cfg['size']!r}")
-    return _rigid_body(cfg, "box", {"type": "box", "half_width": [float(size[0]) / 2, float(size[1]) / 2]},
-                       float(size[2]))
+    return _rigid_body(
+        cfg, "box", {"type": "box", "half_width": [float(size[0]) / 2, float(size[1]) / 2]}, float(size[2])
+    )
 
 
 def _rigid_body(cfg: Mapping[str, Any], name: str, shape: dict[str, Any], height: float) -> BodyModel:
@@ -138,21 +165,37 @@ def _rigid_body(cfg: Mapping[str, Any], name: str, shape: dict[str, Any], height
     from ``cfg``; points ``centre``, ``top``, ``bottom``."""
     n_rings, spacing = int(cfg["rings"]), float(cfg["ring_spacing"])
     if n_rings < 2 or not spacing > 0 or (n_rings - 1) * spacing > height + 1e-9:
-        raise SuitTrackError(f"body.rings: {n_rings} rings every {spacing} m do not fit on a {name} {height} m high "
-                             "(expected rings >= 2, ring_spacing > 0)")
+        raise SuitTrackError(
+            f"body.rings: {n_rings} rings every {spacing} m do not fit on a {name} {height} m high "
+            "(expected rings >= 2, ring_spacing > 0)"
+        )
     if int(cfg["root_dof"]) not in (0, 6):
         raise SuitTrackError(f"body.root_dof: expected 6 (free) or 0 (fixed at the origin), got {cfg['root_dof']}")
     half = height / 2
-    return build_segments({
-        "name": cfg["name"], "root": {"dof": int(cfg["root_dof"])},
-        "segments": [{"name": name, "shape": {**shape, "height": [-half, half]},
-                      "grid": {"rings": n_rings, "ring_spacing": spacing, "meridians": int(cfg["meridians"]),
-                               "meridian_offset_deg": float(cfg["meridian_offset_deg"]),
-                               "line_width": float(cfg["line_width"])}}],
-        "points": {"centre": {"segment": name, "local": [0.0, 0.0, 0.0]},
-                   "top": {"segment": name, "local": [0.0, 0.0, half]},
-                   "bottom": {"segment": name, "local": [0.0, 0.0, -half]}},
-    })
+    return build_segments(
+        {
+            "name": cfg["name"],
+            "root": {"dof": int(cfg["root_dof"])},
+            "segments": [
+                {
+                    "name": name,
+                    "shape": {**shape, "height": [-half, half]},
+                    "grid": {
+                        "rings": n_rings,
+                        "ring_spacing": spacing,
+                        "meridians": int(cfg["meridians"]),
+                        "meridian_offset_deg": float(cfg["meridian_offset_deg"]),
+                        "line_width": float(cfg["line_width"]),
+                    },
+                }
+            ],
+            "points": {
+                "centre": {"segment": name, "local": [0.0, 0.0, 0.0]},
+                "top": {"segment": name, "local": [0.0, 0.0, half]},
+                "bottom": {"segment": name, "local": [0.0, 0.0, -half]},
+            },
+        }
+    )
 
 
 _SEGMENT_KEYS = {"name", "parent", "origin", "rotation_deg", "joint", "shape", "grid"}
@@ -233,8 +276,10 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
         points = {}
         for k, p in dict(points_cfg).items():
             _check_keys(p, {"segment", "local"}, f"body.points.{k}")
-            points[str(k)] = (str(_need(p, "segment", f"body.points.{k}")),
-                              _vector(_need(p, "local", f"body.points.{k}"), 3, f"body.points.{k}.local"))
+            points[str(k)] = (
+                str(_need(p, "segment", f"body.points.{k}")),
+                _vector(_need(p, "local", f"body.points.{k}"), 3, f"body.points.{k}.local"),
+            )
     try:
         skeleton = Skeleton(segments, root_dof, root_T, points)
         return BodyModel(str(cfg.get("name", "body")), skeleton, Suit(dresses))
@@ -299,8 +344,10 @@ def _shape(sd: Any, where: str) -> SegmentShape:
     _check_keys(sd, _SHAPE_KEYS, where)
     kind = sd.get("type", "cylinder")
     if kind not in SHAPE_KINDS:
-        raise SuitTrackError(f"{where}.type: expected 'cylinder' (tapered elliptic cylinder) or 'box' (rectangular "
-                             f"frustum), got {kind!r}")
+        raise SuitTrackError(
+            f"{where}.type: expected 'cylinder' (tapered elliptic cylinder) or 'box' (rectangular "
+            f"frustum), got {kind!r}"
+        )
     size_key, wrong_key = ("radius", "half_width") if kind == "cylinder" else ("half_width", "radius")
     if sd.get(wrong_key) is not None:
         raise SuitTrackError(f"{where}.{wrong_key}: not a field of a {kind} (give {size_key}, or profile)")
@@ -315,8 +362,10 @@ def _shape(sd: Any, where: str) -> SegmentShape:
     h = np.array([0.0, h[0]]) if h.size == 1 else h
     if r.shape != (2,) or h.shape != (2,):
         pair = "[rx, ry]" if kind == "cylinder" else "[ax, ay]"
-        raise SuitTrackError(f"{where}: {size_key}: a number or {pair}; height: a length or [h0, h1], got {radius!r}, "
-                             f"{sd.get('height')!r}")
+        raise SuitTrackError(
+            f"{where}: {size_key}: a number or {pair}; height: a length or [h0, h1], got {radius!r}, "
+            f"{sd.get('height')!r}"
+        )
     return SHAPE_KINDS[kind]([[h[0], r[0], r[1]], [h[1], r[0], r[1]]])
 
 
@@ -327,8 +376,9 @@ def _grid(gd: Any, shape: SegmentShape, where: str) -> SegmentGrid:
         spacing = float(_need(gd, "ring_spacing", where))
         lo, hi = shape.h_range
         if rings < 2 or not spacing > 0 or (rings - 1) * spacing > hi - lo + 1e-9:
-            raise SuitTrackError(f"{where}: {rings} rings every {spacing} m do not fit in the shape's height "
-                                 f"range [{lo}, {hi}]")
+            raise SuitTrackError(
+                f"{where}: {rings} rings every {spacing} m do not fit in the shape's height range [{lo}, {hi}]"
+            )
         rings = (lo + hi) / 2 + (np.arange(rings) - (rings - 1) / 2) * spacing
     elif gd.get("ring_spacing") is not None:
         raise SuitTrackError(f"{where}.ring_spacing: only with a number of rings (rings: N)")

@@ -26,28 +26,69 @@ from suittrack.errors import SuitTrackError
 __all__ = ["build_humanoid", "assemble_humanoid", "DEFAULTS", "JOINT_NAMES", "SEGMENTS"]
 
 SEGMENTS = ["torso", "thigh_l", "thigh_r", "shank_l", "shank_r", "upperarm_l", "upperarm_r", "forearm_l", "forearm_r"]
-JOINT_NAMES = ["pelvis", "neck", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r",
-               "shoulder_l", "shoulder_r", "elbow_l", "elbow_r", "wrist_l", "wrist_r"]
+JOINT_NAMES = [
+    "pelvis",
+    "neck",
+    "hip_l",
+    "hip_r",
+    "knee_l",
+    "knee_r",
+    "ankle_l",
+    "ankle_r",
+    "shoulder_l",
+    "shoulder_r",
+    "elbow_l",
+    "elbow_r",
+    "wrist_l",
+    "wrist_r",
+]
 
 # Dimensions at ``ref_height`` (metres). Profiles are knots ``[h / length, rx, ry]``: rx front-back, ry lateral.
 DEFAULTS: dict[str, Any] = {
     "name": "suit",
     "ref_height": 1.75,
     "height": 1.75,
-    "lengths": {"torso": 0.52, "thigh": 0.43, "shank": 0.42, "upperarm": 0.29, "forearm": 0.26,
-                "hip_width": 0.18, "shoulder_width": 0.40, "shoulder_drop": 0.05, "pelvis_below": 0.12},
+    "lengths": {
+        "torso": 0.52,
+        "thigh": 0.43,
+        "shank": 0.42,
+        "upperarm": 0.29,
+        "forearm": 0.26,
+        "hip_width": 0.18,
+        "shoulder_width": 0.40,
+        "shoulder_drop": 0.05,
+        "pelvis_below": 0.12,
+    },
     "profiles": {
-        "torso": [[-0.23, 0.10, 0.155], [0.0, 0.105, 0.16], [0.35, 0.095, 0.135], [0.80, 0.11, 0.15], [1.0, 0.07, 0.08]],
+        "torso": [
+            [-0.23, 0.10, 0.155],
+            [0.0, 0.105, 0.16],
+            [0.35, 0.095, 0.135],
+            [0.80, 0.11, 0.15],
+            [1.0, 0.07, 0.08],
+        ],
         "thigh": [[0.0, 0.085, 0.08], [1.0, 0.055, 0.05]],
         "shank": [[0.0, 0.055, 0.05], [0.5, 0.05, 0.045], [1.0, 0.037, 0.035]],
         "upperarm": [[0.0, 0.05, 0.048], [1.0, 0.04, 0.038]],
         "forearm": [[0.0, 0.04, 0.038], [1.0, 0.03, 0.026]],
     },
-    "grid": {"ring_spacing": 0.08, "line_width": 0.016, "margin": 0.03,
-             "meridians": {"torso": 16, "thigh": 8, "shank": 8, "upperarm": 6, "forearm": 6}},
-    "limits_deg": {"hip_flex": [-40, 120], "hip_abd": [-30, 50], "hip_rot": [-45, 45], "knee_flex": [-5, 150],
-                   "shoulder_abd": [-25, 175], "shoulder_flex": [-70, 170], "shoulder_twist": [-90, 90],
-                   "elbow_flex": [-5, 155], "elbow_twist": [-90, 90]},
+    "grid": {
+        "ring_spacing": 0.08,
+        "line_width": 0.016,
+        "margin": 0.03,
+        "meridians": {"torso": 16, "thigh": 8, "shank": 8, "upperarm": 6, "forearm": 6},
+    },
+    "limits_deg": {
+        "hip_flex": [-40, 120],
+        "hip_abd": [-30, 50],
+        "hip_rot": [-45, 45],
+        "knee_flex": [-5, 150],
+        "shoulder_abd": [-25, 175],
+        "shoulder_flex": [-70, 170],
+        "shoulder_twist": [-90, 90],
+        "elbow_flex": [-5, 155],
+        "elbow_twist": [-90, 90],
+    },
 }
 
 _LIMB_FRAME = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # columns: local x, y, z in rest-root coords
@@ -105,18 +146,32 @@ def build_humanoid(config: Mapping[str, Any] | None = None) -> BodyModel:
         p[:, 1:] *= k
         lengths[name] = length
         shapes[name] = CylinderShape(p)
-        grids[name] = _grid(p, int(g["meridians"][kind]), float(g["ring_spacing"]) * k, float(g["margin"]) * k,
-                            float(g["line_width"]), name)
+        grids[name] = _grid(
+            p,
+            int(g["meridians"][kind]),
+            float(g["ring_spacing"]) * k,
+            float(g["margin"]) * k,
+            float(g["line_width"]),
+            name,
+        )
     hips = {s: np.array([0.0, sign * L["hip_width"] / 2, 0.0]) for s, sign in (("l", 1), ("r", -1))}
-    shoulders = {s: np.array([0.0, sign * L["shoulder_width"] / 2, L["torso"] - L["shoulder_drop"]])
-                 for s, sign in (("l", 1), ("r", -1))}
+    shoulders = {
+        s: np.array([0.0, sign * L["shoulder_width"] / 2, L["torso"] - L["shoulder_drop"]])
+        for s, sign in (("l", 1), ("r", -1))
+    }
     limits = {n: np.radians(np.asarray(v, float)) for n, v in cfg["limits_deg"].items()}
     return assemble_humanoid(str(cfg["name"]), hips, shoulders, lengths, shapes, grids, limits)
 
 
-def assemble_humanoid(name: str, hips: Mapping[str, np.ndarray], shoulders: Mapping[str, np.ndarray],
-                      lengths: Mapping[str, float], shapes: Mapping[str, CylinderShape],
-                      grids: Mapping[str, SegmentGrid], limits: Mapping[str, np.ndarray] | None = None) -> BodyModel:
+def assemble_humanoid(
+    name: str,
+    hips: Mapping[str, np.ndarray],
+    shoulders: Mapping[str, np.ndarray],
+    lengths: Mapping[str, float],
+    shapes: Mapping[str, CylinderShape],
+    grids: Mapping[str, SegmentGrid],
+    limits: Mapping[str, np.ndarray] | None = None,
+) -> BodyModel:
     """The 24-DOF chain from measured parts (what :func:`build_humanoid` and model acquisition both produce).
 
     Args:
@@ -150,31 +205,65 @@ def assemble_humanoid(name: str, hips: Mapping[str, np.ndarray], shoulders: Mapp
     mirror = {"l": 1.0, "r": -1.0}
     for s in ("l", "r"):
         m = mirror[s]
-        add(f"thigh_{s}", "torso", Joint(f"hip_{s}", hips[s], [-Y, m * X, -m * Z],
-                                         [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
-                                         [lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
-            _frame(_LIMB_FRAME, hips[s]))
+        add(
+            f"thigh_{s}",
+            "torso",
+            Joint(
+                f"hip_{s}",
+                hips[s],
+                [-Y, m * X, -m * Z],
+                [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
+                [lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]],
+            ),
+            _frame(_LIMB_FRAME, hips[s]),
+        )
     knees = {s: hips[s] - lengths[f"thigh_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
-        add(f"shank_{s}", f"thigh_{s}", Joint(f"knee_{s}", knees[s], [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
-            _frame(_LIMB_FRAME, knees[s]))
+        add(
+            f"shank_{s}",
+            f"thigh_{s}",
+            Joint(f"knee_{s}", knees[s], [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
+            _frame(_LIMB_FRAME, knees[s]),
+        )
     for s in ("l", "r"):
         m = mirror[s]
-        add(f"upperarm_{s}", "torso", Joint(f"shoulder_{s}", shoulders[s], [m * X, -Y, -m * Z],
-                                            [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
-                                            [lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
-            _frame(_LIMB_FRAME, shoulders[s]))
+        add(
+            f"upperarm_{s}",
+            "torso",
+            Joint(
+                f"shoulder_{s}",
+                shoulders[s],
+                [m * X, -Y, -m * Z],
+                [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
+                [lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]],
+            ),
+            _frame(_LIMB_FRAME, shoulders[s]),
+        )
     elbows = {s: shoulders[s] - lengths[f"upperarm_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
         m = mirror[s]
-        add(f"forearm_{s}", f"upperarm_{s}", Joint(f"elbow_{s}", elbows[s], [-Y, -m * Z],
-                                                   [f"elbow_{s}_flex", f"elbow_{s}_twist"],
-                                                   [lim["elbow_flex"], lim["elbow_twist"]]),
-            _frame(_LIMB_FRAME, elbows[s]))
+        add(
+            f"forearm_{s}",
+            f"upperarm_{s}",
+            Joint(
+                f"elbow_{s}",
+                elbows[s],
+                [-Y, -m * Z],
+                [f"elbow_{s}_flex", f"elbow_{s}_twist"],
+                [lim["elbow_flex"], lim["elbow_twist"]],
+            ),
+            _frame(_LIMB_FRAME, elbows[s]),
+        )
 
     points = {"pelvis": ("torso", np.zeros(3)), "neck": ("torso", lengths["torso"] * Z)}
-    for joint, seg, end in (("hip", "thigh", False), ("knee", "shank", False), ("ankle", "shank", True),
-                            ("shoulder", "upperarm", False), ("elbow", "forearm", False), ("wrist", "forearm", True)):
+    for joint, seg, end in (
+        ("hip", "thigh", False),
+        ("knee", "shank", False),
+        ("ankle", "shank", True),
+        ("shoulder", "upperarm", False),
+        ("elbow", "forearm", False),
+        ("wrist", "forearm", True),
+    ):
         for s in ("l", "r"):
             points[f"{joint}_{s}"] = (f"{seg}_{s}", (lengths[f"{seg}_{s}"] if end else 0.0) * Z)
     points = {n: points[n] for n in JOINT_NAMES}

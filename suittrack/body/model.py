@@ -46,8 +46,10 @@ class BodyModel:
 
     def __post_init__(self) -> None:
         if self.suit.names != self.skeleton.segment_names:
-            raise SuitTrackError(f"body {self.name}: suit segments {self.suit.names} differ from skeleton segments "
-                                 f"{self.skeleton.segment_names}")
+            raise SuitTrackError(
+                f"body {self.name}: suit segments {self.suit.names} differ from skeleton segments "
+                f"{self.skeleton.segment_names}"
+            )
 
     @property
     def num_dofs(self) -> int:
@@ -64,20 +66,35 @@ class BodyModel:
                 parent_center = pj.center if pj is not None else np.zeros(3)
             joint = None
             if s.joint is not None:
-                joint = {"name": s.joint.name, "center": s.joint.center.tolist(), "axes": s.joint.axes.tolist(),
-                         "dof_names": list(s.joint.dof_names), "limits": s.joint.limits.tolist()}
+                joint = {
+                    "name": s.joint.name,
+                    "center": s.joint.center.tolist(),
+                    "axes": s.joint.axes.tolist(),
+                    "dof_names": list(s.joint.dof_names),
+                    "limits": s.joint.limits.tolist(),
+                }
             center = s.joint.center if s.joint is not None else np.zeros(3)
-            segs.append({
-                "name": s.name, "parent": s.parent, "frame": s.frame.tolist(),
-                "offset": (center - parent_center).tolist(), "joint": joint,
-                "shape": dress.shape.to_dict(),
-                "grid": {"rings": dress.grid.rings.tolist(), "meridians": dress.grid.meridians.tolist(),
-                         "line_width": float(dress.grid.line_width)},
-            })
+            segs.append(
+                {
+                    "name": s.name,
+                    "parent": s.parent,
+                    "frame": s.frame.tolist(),
+                    "offset": (center - parent_center).tolist(),
+                    "joint": joint,
+                    "shape": dress.shape.to_dict(),
+                    "grid": {
+                        "rings": dress.grid.rings.tolist(),
+                        "meridians": dress.grid.meridians.tolist(),
+                        "line_width": float(dress.grid.line_width),
+                    },
+                }
+            )
         return {
-            "format": FORMAT, "name": self.name,
+            "format": FORMAT,
+            "name": self.name,
             "root": {"dof": sk.root_dof, "transform": None if sk.root_dof else sk.root_transform.tolist()},
-            "dof_names": sk.dof_names, "segments": segs,
+            "dof_names": sk.dof_names,
+            "segments": segs,
             "points": {k: {"segment": seg, "local": p.tolist()} for k, (seg, p) in sk.points.items()},
         }
 
@@ -101,21 +118,38 @@ class BodyModel:
                 jd = sd.get("joint")
                 joint = None
                 if jd is not None:
-                    joint = Joint(need(jd, "name", f"{where}.joint"), need(jd, "center", f"{where}.joint"),
-                                  need(jd, "axes", f"{where}.joint"), list(need(jd, "dof_names", f"{where}.joint")),
-                                  need(jd, "limits", f"{where}.joint"))
+                    joint = Joint(
+                        need(jd, "name", f"{where}.joint"),
+                        need(jd, "center", f"{where}.joint"),
+                        need(jd, "axes", f"{where}.joint"),
+                        list(need(jd, "dof_names", f"{where}.joint")),
+                        need(jd, "limits", f"{where}.joint"),
+                    )
                 segments.append(Segment(name, sd.get("parent"), joint, need(sd, "frame", where)))
                 shape = shape_from_dict(need(sd, "shape", where), f"{where}.shape")
                 gd = need(sd, "grid", where)
-                dresses.append(SuitSegment(name, shape,
-                                           SegmentGrid(need(gd, "rings", f"{where}.grid"),
-                                                       need(gd, "meridians", f"{where}.grid"),
-                                                       float(need(gd, "line_width", f"{where}.grid")))))
-            points = {k: (need(v, "segment", f"points.{k}"), need(v, "local", f"points.{k}"))
-                      for k, v in doc.get("points", {}).items()}
+                dresses.append(
+                    SuitSegment(
+                        name,
+                        shape,
+                        SegmentGrid(
+                            need(gd, "rings", f"{where}.grid"),
+                            need(gd, "meridians", f"{where}.grid"),
+                            float(need(gd, "line_width", f"{where}.grid")),
+                        ),
+                    )
+                )
+            points = {
+                k: (need(v, "segment", f"points.{k}"), need(v, "local", f"points.{k}"))
+                for k, v in doc.get("points", {}).items()
+            }
             transform = root.get("transform")
-            skeleton = Skeleton(segments, int(need(root, "dof", "root")),
-                                np.eye(4) if transform is None else np.asarray(transform, float), points)
+            skeleton = Skeleton(
+                segments,
+                int(need(root, "dof", "root")),
+                np.eye(4) if transform is None else np.asarray(transform, float),
+                points,
+            )
             model = cls(str(doc.get("name", "body")), skeleton, Suit(dresses))
         except SuitTrackError as exc:
             msg = str(exc)

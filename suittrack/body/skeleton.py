@@ -53,7 +53,9 @@ class Joint:
         self.limits = np.asarray(self.limits, float).reshape(-1, 2)
         k = len(self.axes)
         if len(self.dof_names) != k or len(self.limits) != k:
-            raise SuitTrackError(f"joint {self.name}: {k} axes but {len(self.dof_names)} dof names and {len(self.limits)} limits")
+            raise SuitTrackError(
+                f"joint {self.name}: {k} axes but {len(self.dof_names)} dof names and {len(self.limits)} limits"
+            )
         norms = np.linalg.norm(self.axes, axis=1)
         if k and np.abs(norms - 1).max() > 1e-6:
             raise SuitTrackError(f"joint {self.name}: axes must be unit vectors, got norms {norms.tolist()}")
@@ -198,10 +200,22 @@ class Skeleton:
             self._cache[key] = {
                 "frames": t(np.stack([s.frame for s in self.segments])),
                 "root": t(self.root_transform),
-                "axes": t(np.concatenate([np.reshape(s.joint.axes, (-1, 3)) for s in self.segments
-                                          if s.joint is not None] or [np.zeros((0, 3))])),
-                "centers": t(np.concatenate([np.tile(np.reshape(s.joint.center, (1, 3)), (len(s.joint.axes), 1))
-                                             for s in self.segments if s.joint is not None] or [np.zeros((0, 3))])),
+                "axes": t(
+                    np.concatenate(
+                        [np.reshape(s.joint.axes, (-1, 3)) for s in self.segments if s.joint is not None]
+                        or [np.zeros((0, 3))]
+                    )
+                ),
+                "centers": t(
+                    np.concatenate(
+                        [
+                            np.tile(np.reshape(s.joint.center, (1, 3)), (len(s.joint.axes), 1))
+                            for s in self.segments
+                            if s.joint is not None
+                        ]
+                        or [np.zeros((0, 3))]
+                    )
+                ),
             }
         return self._cache[key]
 
@@ -266,8 +280,7 @@ class Skeleton:
         else:
             root = tens["root"].expand(*batch, 4, 4)
         num_axes = self._num_dofs - self.root_dof
-        exps = (revolute_exp(tens["axes"], tens["centers"], pose[..., self.root_dof:]).unbind(-3)
-                if num_axes else ())
+        exps = revolute_exp(tens["axes"], tens["centers"], pose[..., self.root_dof :]).unbind(-3) if num_axes else ()
         before: list[torch.Tensor] = []  # the product of everything before each axis's exponential
         chains: list[torch.Tensor] = []
         for i, s in enumerate(self.segments):
@@ -307,8 +320,9 @@ class Skeleton:
             ``(*, D)`` the new pose.
         """
         if compiled.active(pose, delta) and pose.shape == delta.shape:
-            return apply_update_cpu(self, pose.reshape(-1, self.num_dofs), delta.reshape(-1, self.num_dofs),
-                                    clamp).reshape(pose.shape)
+            return apply_update_cpu(
+                self, pose.reshape(-1, self.num_dofs), delta.reshape(-1, self.num_dofs), clamp
+            ).reshape(pose.shape)
         out = pose + delta
         if self.root_dof == 6:
             G = se3_exp(delta[..., :6]) @ make_transform(rotvec_to_rotmat(pose[..., 3:6]), pose[..., 0:3])
@@ -379,4 +393,3 @@ def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: t
     """
     T = frames[..., segment, :, :]  # (*, N, 4, 4)
     return matvec(T[..., :3, :3], local) + T[..., :3, 3]
-

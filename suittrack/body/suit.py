@@ -28,8 +28,16 @@ import numpy as np
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["SegmentShape", "CylinderShape", "BoxShape", "SHAPE_KINDS", "shape_from_dict", "SegmentGrid",
-           "SuitSegment", "Suit"]
+__all__ = [
+    "SegmentShape",
+    "CylinderShape",
+    "BoxShape",
+    "SHAPE_KINDS",
+    "shape_from_dict",
+    "SegmentGrid",
+    "SuitSegment",
+    "Suit",
+]
 
 
 @dataclass
@@ -278,7 +286,11 @@ class SegmentGrid:
         self.meridians = np.asarray(self.meridians, float).reshape(-1)
         if len(self.rings) < 2 or (np.diff(self.rings) <= 0).any():
             raise SuitTrackError("grid.rings: expected >= 2 increasing heights")
-        if len(self.meridians) < 3 or (np.diff(self.meridians) <= 0).any() or self.meridians[-1] - self.meridians[0] >= 2 * np.pi:
+        if (
+            len(self.meridians) < 3
+            or (np.diff(self.meridians) <= 0).any()
+            or self.meridians[-1] - self.meridians[0] >= 2 * np.pi
+        ):
             raise SuitTrackError("grid.meridians: expected >= 3 increasing angles spanning less than 2 pi")
         if not self.line_width > 0:
             raise SuitTrackError(f"grid.line_width: expected > 0 metres, got {self.line_width}")
@@ -295,7 +307,9 @@ class SuitSegment:
     def __post_init__(self) -> None:
         lo, hi = self.shape.h_range
         if self.grid.rings[0] < lo - 1e-9 or self.grid.rings[-1] > hi + 1e-9:
-            raise SuitTrackError(f"suit segment {self.name}: rings must lie inside the shape's height range [{lo}, {hi}]")
+            raise SuitTrackError(
+                f"suit segment {self.name}: rings must lie inside the shape's height range [{lo}, {hi}]"
+            )
 
 
 @dataclass
@@ -337,8 +351,10 @@ class Suit:
         for seg in self.segments:
             R, M = len(seg.grid.rings), len(seg.grid.meridians)
             idx = base + np.arange(R * M).reshape(R, M)
-            out += [np.stack([idx.ravel(), np.roll(idx, -1, axis=1).ravel()], 1),
-                    np.stack([idx[:-1].ravel(), idx[1:].ravel()], 1)]
+            out += [
+                np.stack([idx.ravel(), np.roll(idx, -1, axis=1).ravel()], 1),
+                np.stack([idx[:-1].ravel(), idx[1:].ravel()], 1),
+            ]
             base += R * M
         return np.sort(np.concatenate(out), axis=1)
 

@@ -96,8 +96,13 @@ class ShapeTable:
             self.piece_box = torch.zeros(self.piece_segment.shape, dtype=torch.bool, device=self.piece_segment.device)
 
     @classmethod
-    def from_suit(cls, suit: Suit, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None,
-                  max_aspect_step: float = 0.1) -> "ShapeTable":
+    def from_suit(
+        cls,
+        suit: Suit,
+        dtype: torch.dtype = torch.float32,
+        device: torch.device | str | None = None,
+        max_aspect_step: float = 0.1,
+    ) -> "ShapeTable":
         """Tabulate the shapes of ``suit.segments`` (in the skeleton's segment order).
 
         Args:
@@ -123,7 +128,11 @@ class ShapeTable:
             for a, b in zip(p[:-1], p[1:]):
                 bx, by = (b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0])
                 ax, ay = a[1] - bx * a[0], a[2] - by * a[0]
-                cuts = 1 if is_box else int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
+                cuts = (
+                    1
+                    if is_box
+                    else int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
+                )
                 hs = np.linspace(a[0], b[0], max(cuts, 1) + 1)
                 for lo, hi in zip(hs[:-1], hs[1:]):
                     seg.append(i)
@@ -136,11 +145,18 @@ class ShapeTable:
                         r = max(ax + bx * lo, ax + bx * hi, ay + by * lo, ay + by * hi)
                     sphere.append([0.5 * (lo + hi), np.hypot(0.5 * (hi - lo), r)])
         f = lambda x: torch.as_tensor(np.asarray(x, float), dtype=dtype, device=device)  # noqa: E731
-        return cls(h0=f(knots[:, 0, 0]), h1=f([p[-1, 0] for p in profiles]), knots=f(knots),
-                   mask=torch.as_tensor(mask, device=device),
-                   piece_segment=torch.as_tensor(seg, dtype=torch.long, device=device),
-                   piece_h=f(hh), piece_coef=f(coef), piece_sphere=f(sphere),
-                   piece_box=torch.as_tensor(box, dtype=torch.bool, device=device), has_box=any(box))
+        return cls(
+            h0=f(knots[:, 0, 0]),
+            h1=f([p[-1, 0] for p in profiles]),
+            knots=f(knots),
+            mask=torch.as_tensor(mask, device=device),
+            piece_segment=torch.as_tensor(seg, dtype=torch.long, device=device),
+            piece_h=f(hh),
+            piece_coef=f(coef),
+            piece_sphere=f(sphere),
+            piece_box=torch.as_tensor(box, dtype=torch.bool, device=device),
+            has_box=any(box),
+        )
 
     @property
     def num_segments(self) -> int:
@@ -149,9 +165,18 @@ class ShapeTable:
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "ShapeTable":
         """A copy on ``device`` with floating tables in ``dtype`` (index and mask tensors keep theirs)."""
         f = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
-        return ShapeTable(f(self.h0), f(self.h1), f(self.knots), self.mask.to(device), self.piece_segment.to(device),
-                          f(self.piece_h), f(self.piece_coef), f(self.piece_sphere), self.piece_box.to(device),
-                          self.has_box)
+        return ShapeTable(
+            f(self.h0),
+            f(self.h1),
+            f(self.knots),
+            self.mask.to(device),
+            self.piece_segment.to(device),
+            f(self.piece_h),
+            f(self.piece_coef),
+            f(self.piece_sphere),
+            self.piece_box.to(device),
+            self.has_box,
+        )
 
     def like(self, x: torch.Tensor) -> "ShapeTable":
         """This table with the dtype and device of ``x`` (itself when they already match)."""
@@ -169,12 +194,20 @@ def _floordiv(k: torch.Tensor, n: int) -> torch.Tensor:
 
 def _flatten_batch(x: torch.Tensor, batch: torch.Size, tail: int) -> torch.Tensor:
     """Broadcast ``x`` to ``(*batch, *x.shape[-tail:])`` and flatten the batch dims into one."""
-    shape = batch + x.shape[x.ndim - tail:]
-    return x.expand(shape).reshape((-1,) + tuple(x.shape[x.ndim - tail:]))
+    shape = batch + x.shape[x.ndim - tail :]
+    return x.expand(shape).reshape((-1,) + tuple(x.shape[x.ndim - tail :]))
 
 
-def _occlusion(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, targets: torch.Tensor,
-               rays: torch.Tensor, length: torch.Tensor, max_u: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+def _occlusion(
+    shapes: ShapeTable,
+    frames: torch.Tensor,
+    origins: torch.Tensor,
+    targets: torch.Tensor,
+    rays: torch.Tensor,
+    length: torch.Tensor,
+    max_u: torch.Tensor,
+    active: torch.Tensor,
+) -> torch.Tensor:
     """Core of :func:`ray_hits` and :func:`site_visibility`, for rays grouped by a shared origin.
 
     Ray ``(f, g, n)`` runs from ``origins[f, g]`` to ``targets[:, f, g or 0, n]``; its point at ``u`` is
@@ -281,9 +314,20 @@ def _occlusion(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, 
     return hit.view(F, G, N) & active
 
 
-def _box_clip(lo: torch.Tensor, hi: torch.Tensor, ox: torch.Tensor, oy: torch.Tensor, oz: torch.Tensor,
-              dx: torch.Tensor, dy: torch.Tensor, dz: torch.Tensor, ax: torch.Tensor, bx: torch.Tensor,
-              ay: torch.Tensor, by: torch.Tensor) -> torch.Tensor:
+def _box_clip(
+    lo: torch.Tensor,
+    hi: torch.Tensor,
+    ox: torch.Tensor,
+    oy: torch.Tensor,
+    oz: torch.Tensor,
+    dx: torch.Tensor,
+    dy: torch.Tensor,
+    dz: torch.Tensor,
+    ax: torch.Tensor,
+    bx: torch.Tensor,
+    ay: torch.Tensor,
+    by: torch.Tensor,
+) -> torch.Tensor:
     """Whether the ray ``o + u d`` (segment-local, already clipped to the caps and its range: ``[lo, hi]``) keeps an
     open interval inside the four side half-spaces ``+-x < ax + bx z``, ``+-y < ay + by z`` of a box piece.
 
@@ -305,8 +349,14 @@ def _box_clip(lo: torch.Tensor, hi: torch.Tensor, ox: torch.Tensor, oy: torch.Te
     return (lo < hi) & ~empty
 
 
-def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, directions: torch.Tensor,
-             max_t: torch.Tensor, active: torch.Tensor | None = None) -> torch.Tensor:
+def ray_hits(
+    shapes: ShapeTable,
+    frames: torch.Tensor,
+    origins: torch.Tensor,
+    directions: torch.Tensor,
+    max_t: torch.Tensor,
+    active: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Whether each ray segment meets any segment's solid.
 
     The ray point at parameter ``t`` is ``origins + t * directions`` (``directions`` need not be unit: ``t`` is
@@ -326,29 +376,43 @@ def ray_hits(shapes: ShapeTable, frames: torch.Tensor, origins: torch.Tensor, di
     if frames.shape[-3:] != (shapes.num_segments, 4, 4):
         raise SuitTrackError(f"frames: expected (*, {shapes.num_segments}, 4, 4), got {tuple(frames.shape)}")
     if origins.shape[-1] != 3 or directions.shape[-1] != 3:
-        raise SuitTrackError(f"origins, directions: expected (*, R, 3), got {tuple(origins.shape)}, "
-                             f"{tuple(directions.shape)}")
+        raise SuitTrackError(
+            f"origins, directions: expected (*, R, 3), got {tuple(origins.shape)}, {tuple(directions.shape)}"
+        )
     with torch.no_grad():
         dtype = frames.dtype
         origins, directions, max_t = (x.to(dtype) for x in (origins, directions, max_t))
         if active is None:
             active = torch.ones((), dtype=torch.bool, device=frames.device).expand(max_t.shape)
-        batch = torch.broadcast_shapes(frames.shape[:-3], origins.shape[:-2], directions.shape[:-2], max_t.shape[:-1],
-                                       active.shape[:-1])
-        R = torch.broadcast_shapes(origins.shape[-2:-1], directions.shape[-2:-1], max_t.shape[-1:], active.shape[-1:])[0]
+        batch = torch.broadcast_shapes(
+            frames.shape[:-3], origins.shape[:-2], directions.shape[:-2], max_t.shape[:-1], active.shape[:-1]
+        )
+        R = torch.broadcast_shapes(origins.shape[-2:-1], directions.shape[-2:-1], max_t.shape[-1:], active.shape[-1:])[
+            0
+        ]
         o = _flatten_batch(origins.expand(*origins.shape[:-2], R, 3), batch, 2)  # (F, R, 3)
         d = _flatten_batch(directions.expand(*directions.shape[:-2], R, 3), batch, 2)[:, :, None]  # (F, R, 1, 3)
         tm = _flatten_batch(max_t.expand(*max_t.shape[:-1], R), batch, 1)[..., None]
         act = _flatten_batch(active.expand(*active.shape[:-1], R), batch, 1)[..., None]
         d_c = d.permute(3, 0, 1, 2).contiguous()  # (3, F, R, 1)
         targets = o.permute(2, 0, 1)[..., None] + d_c
-        hit = _occlusion(shapes.like(frames), _flatten_batch(frames, batch, 3), o, targets, d_c, d.norm(dim=-1), tm, act)
+        hit = _occlusion(
+            shapes.like(frames), _flatten_batch(frames, batch, 3), o, targets, d_c, d.norm(dim=-1), tm, act
+        )
         return hit.view(*batch, R)
 
 
-def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tensor, normals: torch.Tensor,
-                    segment: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1, eps: float = VISIBILITY_EPS,
-                    candidates: torch.Tensor | None = None) -> torch.Tensor:
+def site_visibility(
+    shapes: ShapeTable,
+    frames: torch.Tensor,
+    points: torch.Tensor,
+    normals: torch.Tensor,
+    segment: torch.Tensor,
+    centers: torch.Tensor,
+    min_cos: float = 0.1,
+    eps: float = VISIBILITY_EPS,
+    candidates: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Visibility of surface sites from camera centres: facing, and not occluded by any segment.
 
     Args:
@@ -403,9 +467,17 @@ def site_visibility(shapes: ShapeTable, frames: torch.Tensor, points: torch.Tens
         return (facing & ~occluded).view(*batch, v, n)
 
 
-def visible_points(model: BodyModel, pose: torch.Tensor, segment: torch.Tensor, local_points: torch.Tensor,
-                   local_normals: torch.Tensor, centers: torch.Tensor, min_cos: float = 0.1,
-                   eps: float = VISIBILITY_EPS, shapes: ShapeTable | None = None) -> torch.Tensor:
+def visible_points(
+    model: BodyModel,
+    pose: torch.Tensor,
+    segment: torch.Tensor,
+    local_points: torch.Tensor,
+    local_normals: torch.Tensor,
+    centers: torch.Tensor,
+    min_cos: float = 0.1,
+    eps: float = VISIBILITY_EPS,
+    shapes: ShapeTable | None = None,
+) -> torch.Tensor:
     """Visibility of sites given in segment-local coordinates (e.g. ``model.suit.crosses()`` or ``curves(step)``).
 
     Args:

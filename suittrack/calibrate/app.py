@@ -34,13 +34,17 @@ def summary_lines(result: CalibrationResult) -> list[str]:
     lines = []
     for v, name in enumerate(cams.names):
         K = cams.K[v].tolist()
-        lines.append(f"{name}: board in {int(result.frames_with_board[v])} frames, fx {K[0][0]:.2f} fy {K[1][1]:.2f} "
-                     f"cx {K[0][2]:.2f} cy {K[1][2]:.2f}, reprojection RMS {result.errors_px[v]:.3f} px")
+        lines.append(
+            f"{name}: board in {int(result.frames_with_board[v])} frames, fx {K[0][0]:.2f} fy {K[1][1]:.2f} "
+            f"cx {K[0][2]:.2f} cy {K[1][2]:.2f}, reprojection RMS {result.errors_px[v]:.3f} px"
+        )
     s = result.seconds
-    lines.append(f"{len(cams)} cameras, reprojection RMS {result.error_px:.3f} px, world: {result.world}; "
-                 f"{result.bundle.inlier.sum()} corners in {len(result.bundle.frames)} frames "
-                 f"({(~result.bundle.inlier).sum()} outliers); detection {s['detect']:.1f} s, intrinsics "
-                 f"{s['intrinsics']:.1f} s, bundle adjustment {s['bundle']:.1f} s")
+    lines.append(
+        f"{len(cams)} cameras, reprojection RMS {result.error_px:.3f} px, world: {result.world}; "
+        f"{result.bundle.inlier.sum()} corners in {len(result.bundle.frames)} frames "
+        f"({(~result.bundle.inlier).sum()} outliers); detection {s['detect']:.1f} s, intrinsics "
+        f"{s['intrinsics']:.1f} s, bundle adjustment {s['bundle']:.1f} s"
+    )
     return lines
 
 

@@ -69,16 +69,22 @@ class BoardConfig:
             raise SuitTrackError(f"board.square_length: expected metres > 0, got {self.square_length}")
         if self.kind == "charuco":
             if not 0 < float(self.marker_length) < float(self.square_length):
-                raise SuitTrackError(f"board.marker_length: expected metres between 0 and board.square_length "
-                                     f"({self.square_length}), got {self.marker_length}")
+                raise SuitTrackError(
+                    f"board.marker_length: expected metres between 0 and board.square_length "
+                    f"({self.square_length}), got {self.marker_length}"
+                )
             if not self.dictionary.startswith("DICT_") or not hasattr(cv2.aruco, self.dictionary):
-                raise SuitTrackError(f"board.dictionary: expected a cv2.aruco dictionary name such as DICT_4X4_50, "
-                                     f"got {self.dictionary!r}")
+                raise SuitTrackError(
+                    f"board.dictionary: expected a cv2.aruco dictionary name such as DICT_4X4_50, "
+                    f"got {self.dictionary!r}"
+                )
             markers = sq[0] * sq[1] // 2
             capacity = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary)).bytesList.shape[0]
             if markers > capacity:
-                raise SuitTrackError(f"board.dictionary: {self.dictionary} has {capacity} markers, the "
-                                     f"{sq[0]}x{sq[1]} board needs {markers}")
+                raise SuitTrackError(
+                    f"board.dictionary: {self.dictionary} has {capacity} markers, the "
+                    f"{sq[0]}x{sq[1]} board needs {markers}"
+                )
         if not float(self.margin) >= 0:
             raise SuitTrackError(f"board.margin: expected squares >= 0, got {self.margin}")
 

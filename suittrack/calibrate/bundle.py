@@ -159,18 +159,24 @@ class _Layout:
         self.size = self.board + 6 * f
 
     def unpack(self, x: np.ndarray, K0: np.ndarray, dist0: np.ndarray) -> tuple[np.ndarray, ...]:
-        ext = x[:self.intr].reshape(self.v, 6)
+        ext = x[: self.intr].reshape(self.v, 6)
         K, dist = K0.copy(), dist0.copy()
         if self.n_intr:
-            p = x[self.intr:self.board].reshape(self.v, self.n_intr)
+            p = x[self.intr : self.board].reshape(self.v, self.n_intr)
             for k, name in enumerate(self.slots):
                 if name in _K_SLOTS:
                     K[:, _K_SLOTS[name][0], _K_SLOTS[name][1]] = p[:, k]
                 else:
                     dist[:, INTRINSIC_SLOTS.index(name) - 4] = p[:, k]
-        brd = x[self.board:].reshape(self.f, 6)
-        return (Rotation.from_rotvec(ext[:, :3]).as_matrix(), ext[:, 3:], K, dist,
-                Rotation.from_rotvec(brd[:, :3]).as_matrix(), brd[:, 3:])
+        brd = x[self.board :].reshape(self.f, 6)
+        return (
+            Rotation.from_rotvec(ext[:, :3]).as_matrix(),
+            ext[:, 3:],
+            K,
+            dist,
+            Rotation.from_rotvec(brd[:, :3]).as_matrix(),
+            brd[:, 3:],
+        )
 
 
 def _residuals(x: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist0: np.ndarray) -> np.ndarray:
@@ -192,8 +198,9 @@ def _sparsity(lay: _Layout, obs: Observations) -> csc_matrix:
     return coo_matrix((np.ones(rows.size, np.int8), (rows.ravel(), cols_2.ravel())), shape=(2 * m, lay.size)).tocsc()
 
 
-def _solve(x0: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist0: np.ndarray,
-           cfg: BundleConfig) -> Any:
+def _solve(
+    x0: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist0: np.ndarray, cfg: BundleConfig
+) -> Any:
     fixed = np.zeros(lay.size, bool)
     fixed[:6] = True  # camera 0
     free = ~fixed
@@ -204,23 +211,56 @@ def _solve(x0: np.ndarray, lay: _Layout, obs: Observations, K0: np.ndarray, dist
         return _residuals(x, lay, obs, K0, dist0)
 
     if cfg.solver == "schur":
-        cam_idx = np.concatenate([6 * np.arange(lay.v)[:, None] + np.arange(6),
-                                  lay.intr + lay.n_intr * np.arange(lay.v)[:, None] + np.arange(lay.n_intr)], 1)
+        cam_idx = np.concatenate(
+            [
+                6 * np.arange(lay.v)[:, None] + np.arange(6),
+                lay.intr + lay.n_intr * np.arange(lay.v)[:, None] + np.arange(lay.n_intr),
+            ],
+            1,
+        )
         frame_idx = lay.board + 6 * np.arange(lay.f)[:, None] + np.arange(6)
-        out = lm_schur(lambda x: _residuals(x, lay, obs, K0, dist0).reshape(-1, 2), x0, cam_idx, frame_idx, obs.cam,
-                       obs.frame, fixed, cfg.loss, cfg.f_scale_px, cfg.max_iter)
+        out = lm_schur(
+            lambda x: _residuals(x, lay, obs, K0, dist0).reshape(-1, 2),
+            x0,
+            cam_idx,
+            frame_idx,
+            obs.cam,
+            obs.frame,
+            fixed,
+            cfg.loss,
+            cfg.f_scale_px,
+            cfg.max_iter,
+        )
         return out.x, out.nfev
     sparsity = _sparsity(lay, obs)[:, free]  # camera 0's pose is the gauge, held fixed
-    res = least_squares(fun, x0[free], jac_sparsity=sparsity, method="trf", tr_solver="lsmr", x_scale="jac",
-                        loss=cfg.loss, f_scale=cfg.f_scale_px, max_nfev=cfg.max_nfev)
+    res = least_squares(
+        fun,
+        x0[free],
+        jac_sparsity=sparsity,
+        method="trf",
+        tr_solver="lsmr",
+        x_scale="jac",
+        loss=cfg.loss,
+        f_scale=cfg.f_scale_px,
+        max_nfev=cfg.max_nfev,
+    )
     x = x0.copy()
     x[free] = res.x
     return x, int(res.nfev)
 
 
-def bundle_adjust(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray, board_R: np.ndarray,
-                  board_t: np.ndarray, frames: list[int], obs: Observations, slots: list[str] | None = None,
-                  cfg: BundleConfig | None = None) -> BundleResult:
+def bundle_adjust(
+    K: np.ndarray,
+    dist: np.ndarray,
+    R: np.ndarray,
+    t: np.ndarray,
+    board_R: np.ndarray,
+    board_t: np.ndarray,
+    frames: list[int],
+    obs: Observations,
+    slots: list[str] | None = None,
+    cfg: BundleConfig | None = None,
+) -> BundleResult:
     """Refine cameras and board poses together (module docstring).
 
     Args:
@@ -242,11 +282,16 @@ def bundle_adjust(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray,
     lay = _Layout(v, f, slots if cfg.intrinsics else [])
     n_intr = lay.n_intr
     x0 = np.zeros(lay.size)
-    x0[:lay.intr] = np.concatenate([Rotation.from_matrix(R).as_rotvec(), t], 1).ravel()
+    x0[: lay.intr] = np.concatenate([Rotation.from_matrix(R).as_rotvec(), t], 1).ravel()
     if n_intr:
-        x0[lay.intr:lay.board] = np.stack([K[:, _K_SLOTS[n][0], _K_SLOTS[n][1]] if n in _K_SLOTS else
-                                           dist[:, INTRINSIC_SLOTS.index(n) - 4] for n in lay.slots], 1).ravel()
-    x0[lay.board:] = np.concatenate([Rotation.from_matrix(board_R).as_rotvec(), board_t], 1).ravel()
+        x0[lay.intr : lay.board] = np.stack(
+            [
+                K[:, _K_SLOTS[n][0], _K_SLOTS[n][1]] if n in _K_SLOTS else dist[:, INTRINSIC_SLOTS.index(n) - 4]
+                for n in lay.slots
+            ],
+            1,
+        ).ravel()
+    x0[lay.board :] = np.concatenate([Rotation.from_matrix(board_R).as_rotvec(), board_t], 1).ravel()
     x, nfev = _solve(x0, lay, obs, K, dist, cfg)
     err = np.linalg.norm(_residuals(x, lay, obs, K, dist).reshape(-1, 2), axis=1)
     inlier = err <= cfg.outlier_px

@@ -46,10 +46,13 @@ class CalibrateConfig:
         unknown = sorted(set(cfg) - names)
         if unknown:
             raise SuitTrackError(f"calibrate: unknown option(s) {unknown}; expected some of {sorted(names)}")
-        out = cls(board=BoardConfig.from_dict(cfg.pop("board", None)),
-                  intrinsics=IntrinsicsConfig.from_dict(cfg.pop("intrinsics", None)),
-                  bundle=BundleConfig.from_dict(cfg.pop("bundle", None)),
-                  origin=OriginConfig.from_dict(cfg.pop("origin", None)), **cfg)
+        out = cls(
+            board=BoardConfig.from_dict(cfg.pop("board", None)),
+            intrinsics=IntrinsicsConfig.from_dict(cfg.pop("intrinsics", None)),
+            bundle=BundleConfig.from_dict(cfg.pop("bundle", None)),
+            origin=OriginConfig.from_dict(cfg.pop("origin", None)),
+            **cfg,
+        )
         if out.cameras is not None:
             out.cameras = [str(c) for c in out.cameras]
             if not out.cameras or len(set(out.cameras)) != len(out.cameras):

@@ -89,7 +89,9 @@ def _checkerboard(board: Board, image: np.ndarray) -> Detection | None:
         return None
     c = corners.reshape(-1, 2).astype(np.float64)
     grid = c.reshape(ny, nx, 2)
-    spacing = min(np.linalg.norm(np.diff(grid, axis=1), axis=-1).min(), np.linalg.norm(np.diff(grid, axis=0), axis=-1).min())
+    spacing = min(
+        np.linalg.norm(np.diff(grid, axis=1), axis=-1).min(), np.linalg.norm(np.diff(grid, axis=0), axis=-1).min()
+    )
     win = int(np.clip(spacing / 4, 2, 7))  # the window stays inside the squares around each corner
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
     c = cv2.cornerSubPix(image, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), criteria)
@@ -117,8 +119,9 @@ def make_detector(board: Board) -> cv2.aruco.CharucoDetector | None:
     return cv2.aruco.CharucoDetector(board.cv_board, charuco, cv2.aruco.DetectorParameters())
 
 
-def detect_board(board: Board, image: np.ndarray, min_corners: int = 6,
-                 detector: cv2.aruco.CharucoDetector | None = None) -> Detection | None:
+def detect_board(
+    board: Board, image: np.ndarray, min_corners: int = 6, detector: cv2.aruco.CharucoDetector | None = None
+) -> Detection | None:
     """Find the board's corners in one grey image.
 
     Args:
@@ -138,8 +141,14 @@ def detect_board(board: Board, image: np.ndarray, min_corners: int = 6,
     return found
 
 
-def detect_source(board: Board, source: object, min_corners: int = 6, stride: int = 1,
-                  frames: list[int] | None = None, progress: bool = True) -> CameraDetections:
+def detect_source(
+    board: Board,
+    source: object,
+    min_corners: int = 6,
+    stride: int = 1,
+    frames: list[int] | None = None,
+    progress: bool = True,
+) -> CameraDetections:
     """Detect the board in every ``stride``-th frame of one camera's frame source.
 
     Args:
@@ -157,8 +166,13 @@ def detect_source(board: Board, source: object, min_corners: int = 6, stride: in
     out = CameraDetections(source.camera, str(source.path), size or (0, 0))  # type: ignore[attr-defined]
     n = int(source.num_frames)  # type: ignore[attr-defined]
     start, stop = (0, n) if frames is None else (frames[0], min(frames[1], n))
-    for k in tqdm(range(start, stop, stride), desc=f"detecting {source.camera}", unit="frame",  # type: ignore[attr-defined]
-                  disable=not progress, leave=False):
+    for k in tqdm(
+        range(start, stop, stride),
+        desc=f"detecting {source.camera}",
+        unit="frame",  # type: ignore[attr-defined]
+        disable=not progress,
+        leave=False,
+    ):
         try:
             image = source.read(k)  # type: ignore[attr-defined]
         except ImageReadError:

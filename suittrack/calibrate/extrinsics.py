@@ -27,8 +27,17 @@ from suittrack.calibrate.detect import CameraDetections
 from suittrack.calibrate.intrinsics import Intrinsics
 from suittrack.errors import SuitTrackError
 
-__all__ = ["Pose", "RelativePose", "board_poses", "chain_poses", "compose", "initial_board_poses", "invert",
-           "relative_poses", "spanning_tree"]
+__all__ = [
+    "Pose",
+    "RelativePose",
+    "board_poses",
+    "chain_poses",
+    "compose",
+    "initial_board_poses",
+    "invert",
+    "relative_poses",
+    "spanning_tree",
+]
 
 
 @dataclass
@@ -100,8 +109,9 @@ def _robust_mean(rots: np.ndarray, ts: np.ndarray, inlier_deg: float) -> tuple[P
     return Pose(mean.as_matrix(), np.median(ts[inl], axis=0)), int(inl.sum())
 
 
-def relative_poses(poses: list[dict[int, Pose]], min_frames: int = 3,
-                   inlier_deg: float = 2.0) -> dict[tuple[int, int], RelativePose]:
+def relative_poses(
+    poses: list[dict[int, Pose]], min_frames: int = 3, inlier_deg: float = 2.0
+) -> dict[tuple[int, int], RelativePose]:
     """Relative poses of every pair of cameras that see the board in at least ``min_frames`` common frames.
 
     Args:
@@ -146,9 +156,11 @@ def spanning_tree(names: list[str], pairs: dict[tuple[int, int], RelativePose]) 
         if best is None:
             alone = [names[k] for k in range(v) if k not in inside]
             linked = [names[k] for k in sorted(inside)]
-            raise SuitTrackError(f"camera(s) {', '.join(alone)} never see the board in the same frames as "
-                                 f"camera(s) {', '.join(linked)}: their relative poses cannot be found (show the "
-                                 f"board to both groups at once)")
+            raise SuitTrackError(
+                f"camera(s) {', '.join(alone)} never see the board in the same frames as "
+                f"camera(s) {', '.join(linked)}: their relative poses cannot be found (show the "
+                f"board to both groups at once)"
+            )
         _, i, j = best
         new, old = (j, i) if i in inside else (i, j)
         parent[new] = old
@@ -177,8 +189,9 @@ def chain_poses(parent: list[int], pairs: dict[tuple[int, int], RelativePose]) -
     return [solve(k) for k in range(v)]
 
 
-def initial_board_poses(cams: list[Pose], poses: list[dict[int, Pose]],
-                        counts: list[dict[int, int]]) -> dict[int, Pose]:
+def initial_board_poses(
+    cams: list[Pose], poses: list[dict[int, Pose]], counts: list[dict[int, int]]
+) -> dict[int, Pose]:
     """Each frame's board pose in the common frame, from the camera that sees most of its corners.
 
     Args:

@@ -57,22 +57,29 @@ class IntrinsicsConfig:
         out = cls(**cfg)
         out.grid = list(out.grid)
         if out.max_frames < out.min_frames or out.min_frames < 1:
-            raise SuitTrackError(f"intrinsics: expected 1 <= min_frames <= max_frames, got {out.min_frames}, "
-                                 f"{out.max_frames}")
+            raise SuitTrackError(
+                f"intrinsics: expected 1 <= min_frames <= max_frames, got {out.min_frames}, {out.max_frames}"
+            )
         if len(out.grid) != 2 or min(out.grid) < 1:
             raise SuitTrackError(f"intrinsics.grid: expected [columns, rows] >= 1, got {out.grid}")
         return out
 
     def flags(self) -> int:
         """The ``cv2.calibrateCamera`` flags (with the image-centre guess of :func:`calibrate_intrinsics`)."""
-        return ((cv2.CALIB_FIX_K3 if self.fix_k3 else 0) | (cv2.CALIB_ZERO_TANGENT_DIST if self.zero_tangent else 0)
-                | (cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_USE_INTRINSIC_GUESS if self.fix_principal_point else 0))
+        return (
+            (cv2.CALIB_FIX_K3 if self.fix_k3 else 0)
+            | (cv2.CALIB_ZERO_TANGENT_DIST if self.zero_tangent else 0)
+            | (cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_USE_INTRINSIC_GUESS if self.fix_principal_point else 0)
+        )
 
     def free_slots(self) -> list[str]:
         """The intrinsics left free (:data:`suittrack.calibrate.bundle.INTRINSIC_SLOTS` names)."""
         fixed = set()
-        for flag, names in ((self.fix_k3, {"k3"}), (self.zero_tangent, {"p1", "p2"}),
-                            (self.fix_principal_point, {"cx", "cy"})):
+        for flag, names in (
+            (self.fix_k3, {"k3"}),
+            (self.zero_tangent, {"p1", "p2"}),
+            (self.fix_principal_point, {"cx", "cy"}),
+        ):
             fixed |= names if flag else set()
         return [s for s in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3") if s not in fixed]
 
@@ -134,11 +141,16 @@ def calibrate_intrinsics(board: Board, dets: CameraDetections, cfg: IntrinsicsCo
     """
     cfg = cfg or IntrinsicsConfig()
     if len(dets.detections) < cfg.min_frames:
-        found = (f"the board was found in {len(dets.detections)} of its {dets.frames_read} frames"
-                 if dets.detections else f"the board was never found in its {dets.frames_read} frames")
-        raise SuitTrackError(f"{dets.path}: camera {dets.camera!r}: {found}; calibration needs at least "
-                             f"{cfg.min_frames} (check the board config: board.kind, board.squares, "
-                             f"board.dictionary)")
+        found = (
+            f"the board was found in {len(dets.detections)} of its {dets.frames_read} frames"
+            if dets.detections
+            else f"the board was never found in its {dets.frames_read} frames"
+        )
+        raise SuitTrackError(
+            f"{dets.path}: camera {dets.camera!r}: {found}; calibration needs at least "
+            f"{cfg.min_frames} (check the board config: board.kind, board.squares, "
+            f"board.dictionary)"
+        )
     picks = select_frames(dets, cfg)
     obj = [board.object_points[dets.detections[i].ids].astype(np.float32) for i in picks]
     img = [dets.detections[i].corners.astype(np.float32) for i in picks]
@@ -150,7 +162,9 @@ def calibrate_intrinsics(board: Board, dets: CameraDetections, cfg: IntrinsicsCo
             guess[0, 2], guess[1, 2] = (size[0] - 1) / 2, (size[1] - 1) / 2
         rms, K, dist, _, _ = cv2.calibrateCamera(obj, img, size, guess, None, flags=cfg.flags())
     except cv2.error as exc:
-        raise SuitTrackError(f"{dets.path}: camera {dets.camera!r}: cv2.calibrateCamera failed "
-                             f"({str(exc).strip().splitlines()[-1]})") from None
-    return Intrinsics(np.asarray(K, float), np.asarray(dist, float).ravel()[:5], float(rms),
-                      [dets.frames[i] for i in picks])
+        raise SuitTrackError(
+            f"{dets.path}: camera {dets.camera!r}: cv2.calibrateCamera failed ({str(exc).strip().splitlines()[-1]})"
+        ) from None
+    return Intrinsics(
+        np.asarray(K, float), np.asarray(dist, float).ravel()[:5], float(rms), [dets.frames[i] for i in picks]
+    )

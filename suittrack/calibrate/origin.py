@@ -48,8 +48,9 @@ class OriginConfig:
         return out
 
 
-def world_from_board(R: np.ndarray, t: np.ndarray, board_R: np.ndarray, board_t: np.ndarray,
-                     offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def world_from_board(
+    R: np.ndarray, t: np.ndarray, board_R: np.ndarray, board_t: np.ndarray, offset: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Move a rig from its common frame into the world of the floor board (module docstring).
 
     Args:

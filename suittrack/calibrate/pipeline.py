@@ -92,8 +92,9 @@ def check_output_toml(out: str | os.PathLike, overwrite: bool, inputs: list[Path
         raise SuitTrackError(f"out={out}: {parent} is not a writable folder")
     if out.exists():
         if not overwrite:
-            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace an earlier "
-                                 f"suittrack-calibrate output)")
+            raise SuitTrackError(
+                f"out={out}: already exists (pass overwrite=true to replace an earlier suittrack-calibrate output)"
+            )
         try:
             ours = tomllib.loads(out.read_text()).get("metadata", {}).get("generator") == GENERATOR
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
@@ -107,8 +108,10 @@ def _detect(board: Board, data: Path, cfg: CalibrateConfig, progress: bool) -> l
     """Open the capture and detect the board in every camera; a camera without it fails at once."""
     capture = open_capture(data, cfg.cameras, origin="cameras=")
     if not capture.sources:
-        raise SuitTrackError(f"{data}: no camera videos or frame folders (expected videos/<camera>.mp4 ... or "
-                             f"frames/<camera>/000000.png ...)")
+        raise SuitTrackError(
+            f"{data}: no camera videos or frame folders (expected videos/<camera>.mp4 ... or "
+            f"frames/<camera>/000000.png ...)"
+        )
     out = []
     try:
         for src in capture.sources:
@@ -116,9 +119,12 @@ def _detect(board: Board, data: Path, cfg: CalibrateConfig, progress: bool) -> l
             if not dets.detections:
                 b = board.config
                 what = f"{b.kind} {b.squares[0]}x{b.squares[1]} squares of {b.square_length:g} m" + (
-                    f", markers {b.marker_length:g} m of {b.dictionary}" if b.kind == "charuco" else "")
-                raise SuitTrackError(f"{dets.path}: camera {dets.camera!r}: the board ({what}) was never found in its "
-                                     f"{dets.frames_read} frames (check board.* against the printed board)")
+                    f", markers {b.marker_length:g} m of {b.dictionary}" if b.kind == "charuco" else ""
+                )
+                raise SuitTrackError(
+                    f"{dets.path}: camera {dets.camera!r}: the board ({what}) was never found in its "
+                    f"{dets.frames_read} frames (check board.* against the printed board)"
+                )
             out.append(dets)
     finally:
         for src in capture.sources:
@@ -150,8 +156,9 @@ def _observations(board: Board, dets: list[CameraDetections], frames: list[int])
     return Observations(np.concatenate(cam), np.concatenate(frame), np.concatenate(point), np.concatenate(pixel))
 
 
-def calibrate_capture(data: str | os.PathLike, cfg: CalibrateConfig | None = None,
-                      progress: bool = True) -> CalibrationResult:
+def calibrate_capture(
+    data: str | os.PathLike, cfg: CalibrateConfig | None = None, progress: bool = True
+) -> CalibrationResult:
     """Calibrate the rig of a capture folder of board videos (module docstring).
 
     Args:
@@ -184,17 +191,27 @@ def calibrate_capture(data: str | os.PathLike, cfg: CalibrateConfig | None = Non
     cams = chain_poses(parent, pairs)
     origin = cfg.origin.frame
     if origin is not None and not any(origin in p for p in poses):
-        raise SuitTrackError(f"origin.frame={origin}: no camera found the board in frame {origin} (pass the frame "
-                             f"in which the board lies on the floor, or origin.frame=null)")
+        raise SuitTrackError(
+            f"origin.frame={origin}: no camera found the board in frame {origin} (pass the frame "
+            f"in which the board lies on the floor, or origin.frame=null)"
+        )
     frames = _bundle_frames(poses, cfg.bundle.max_frames, origin)
     counts = [{f: len(det) for f, det in zip(d.frames, d.detections)} for d in dets]
     boards = initial_board_poses(cams, poses, counts)
     seconds["extrinsics"] = time.perf_counter() - tick
     obs = _observations(board, dets, frames)
-    res = bundle_adjust(np.stack([k.K for k in intr]), np.stack([k.dist for k in intr]),
-                        np.stack([c.R for c in cams]), np.stack([c.t for c in cams]),
-                        np.stack([boards[f].R for f in frames]), np.stack([boards[f].t for f in frames]),
-                        frames, obs, cfg.intrinsics.free_slots(), cfg.bundle)
+    res = bundle_adjust(
+        np.stack([k.K for k in intr]),
+        np.stack([k.dist for k in intr]),
+        np.stack([c.R for c in cams]),
+        np.stack([c.t for c in cams]),
+        np.stack([boards[f].R for f in frames]),
+        np.stack([boards[f].t for f in frames]),
+        frames,
+        obs,
+        cfg.intrinsics.free_slots(),
+        cfg.bundle,
+    )
     seconds["bundle"] = res.seconds
     R, t, world = res.R, res.t, "camera 0"
     if origin is not None:
@@ -202,20 +219,27 @@ def calibrate_capture(data: str | os.PathLike, cfg: CalibrateConfig | None = Non
         R, t = world_from_board(res.R, res.t, res.board_R[i], res.board_t[i], np.asarray(cfg.origin.offset))
         world = f"board on the floor in frame {origin}"
     sizes = np.array([d.size for d in dets])
-    cameras = Cameras.from_numpy(names, res.K, res.dist, Rotation.from_matrix(R).as_rotvec(), t, sizes,
-                                 dtype=torch.float64)
+    cameras = Cameras.from_numpy(
+        names, res.K, res.dist, Rotation.from_matrix(R).as_rotvec(), t, sizes, dtype=torch.float64
+    )
     errors = res.camera_errors()
     overall = float(np.sqrt((res.residual_px[res.inlier] ** 2).mean()))
-    return CalibrationResult(cameras, errors, overall, np.array([len(d.frames) for d in dets]), intr, parent, res,
-                             world, seconds)
+    return CalibrationResult(
+        cameras, errors, overall, np.array([len(d.frames) for d in dets]), intr, parent, res, world, seconds
+    )
 
 
 def save_result(result: CalibrationResult, out: str | os.PathLike, board: Board) -> Path:
     """Write the TOML of a :class:`CalibrationResult` (renamed into place when complete)."""
     names = result.cameras.names
-    meta = {"generator": GENERATOR, "adjusted": True, "error": round(result.error_px, 6),
-            "reprojection_error_px": {n: round(float(e), 6) for n, e in zip(names, result.errors_px)},
-            "frames_with_board": {n: int(k) for n, k in zip(names, result.frames_with_board)},
-            "board": board.as_dict(), "world": result.world}
+    meta = {
+        "generator": GENERATOR,
+        "adjusted": True,
+        "error": round(result.error_px, 6),
+        "reprojection_error_px": {n: round(float(e), 6) for n, e in zip(names, result.errors_px)},
+        "frames_with_board": {n: int(k) for n, k in zip(names, result.frames_with_board)},
+        "board": board.as_dict(),
+        "world": result.world,
+    }
     save_calibration(result.cameras, out, metadata=meta)
     return Path(out)

@@ -46,13 +46,16 @@ def robust_weights(err2: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
 def robust_cost(err2: np.ndarray, loss: str, f_scale: float) -> float:
     """``sum f_scale^2 rho(z)`` as ``least_squares`` defines it (times 1, not 1/2)."""
     z = err2 / f_scale**2
-    rho = {"soft_l1": lambda: 2 * (np.sqrt(1 + z) - 1), "huber": lambda: np.where(z <= 1, z, 2 * np.sqrt(z) - 1),
-           "cauchy": lambda: np.log1p(z), "arctan": lambda: np.arctan(z)}.get(loss, lambda: z)()
+    rho = {
+        "soft_l1": lambda: 2 * (np.sqrt(1 + z) - 1),
+        "huber": lambda: np.where(z <= 1, z, 2 * np.sqrt(z) - 1),
+        "cauchy": lambda: np.log1p(z),
+        "arctan": lambda: np.arctan(z),
+    }.get(loss, lambda: z)()
     return float(f_scale**2 * rho.sum())
 
 
-def _jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, idx: np.ndarray, owner: np.ndarray
-              ) -> np.ndarray:
+def _jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, idx: np.ndarray, owner: np.ndarray) -> np.ndarray:
     """``(M, 2, k)`` derivatives of each observation's residual by the ``k`` parameters of its owner
     (``idx (owners, k)`` the parameters' positions, ``owner (M,)`` each observation's camera or frame)."""
     m, k = len(owner), idx.shape[1]
@@ -67,8 +70,18 @@ def _jacobian(fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, idx: np.nd
     return out
 
 
-def _step(Jc: np.ndarray, Jf: np.ndarray, r: np.ndarray, w: np.ndarray, cam: np.ndarray, frame: np.ndarray,
-          n_cam: int, n_frame: int, lam: float, free_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _step(
+    Jc: np.ndarray,
+    Jf: np.ndarray,
+    r: np.ndarray,
+    w: np.ndarray,
+    cam: np.ndarray,
+    frame: np.ndarray,
+    n_cam: int,
+    n_frame: int,
+    lam: float,
+    free_c: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """One damped Gauss-Newton step ``(dc (V, pc), df (F, 6))`` by the Schur complement on the frames."""
     pc = Jc.shape[2]
     wJc, wJf = Jc * w[:, None, None], Jf * w[:, None, None]
@@ -102,9 +115,19 @@ def _step(Jc: np.ndarray, Jf: np.ndarray, r: np.ndarray, w: np.ndarray, cam: np.
     return dc, df
 
 
-def lm_schur(fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, cam_idx: np.ndarray, frame_idx: np.ndarray,
-             cam: np.ndarray, frame: np.ndarray, fixed: np.ndarray, loss: str = "soft_l1", f_scale: float = 1.0,
-             max_iter: int = 100, tol: float = 1e-10) -> LMResult:
+def lm_schur(
+    fun: Callable[[np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    cam_idx: np.ndarray,
+    frame_idx: np.ndarray,
+    cam: np.ndarray,
+    frame: np.ndarray,
+    fixed: np.ndarray,
+    loss: str = "soft_l1",
+    f_scale: float = 1.0,
+    max_iter: int = 100,
+    tol: float = 1e-10,
+) -> LMResult:
     """Minimise ``sum f_scale^2 rho(|r_m|^2 / f_scale^2)`` over ``x`` (module docstring).
 
     Args:

@@ -23,6 +23,7 @@ try:  # numba is a dependency, but the torch path must keep working where it can
 except ImportError:  # pragma: no cover - exercised only without numba
     numba = None
 
+
 def _cache_dir() -> str:
     """Where the compiled kernels are cached: a folder named by a hash of this package's sources. numba keys each
     cached function on its own file only, so a kernel that calls one from another file (the rounds call the

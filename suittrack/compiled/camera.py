@@ -30,8 +30,11 @@ def _normalised(P, c, X0, X1, X2):  # pragma: no cover - compiled
 @njit
 def _camera_frame(P, c, X0, X1, X2):  # pragma: no cover - compiled
     """World point ``X`` in camera ``c``'s frame."""
-    return (P[c, 0] * X0 + P[c, 1] * X1 + P[c, 2] * X2 + P[c, 9], P[c, 3] * X0 + P[c, 4] * X1 + P[c, 5] * X2 + P[c, 10],
-            P[c, 6] * X0 + P[c, 7] * X1 + P[c, 8] * X2 + P[c, 11])
+    return (
+        P[c, 0] * X0 + P[c, 1] * X1 + P[c, 2] * X2 + P[c, 9],
+        P[c, 3] * X0 + P[c, 4] * X1 + P[c, 5] * X2 + P[c, 10],
+        P[c, 6] * X0 + P[c, 7] * X1 + P[c, 8] * X2 + P[c, 11],
+    )
 
 
 @njit

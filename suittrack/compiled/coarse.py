@@ -141,7 +141,7 @@ def _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave
     """Every joint angle, wave by wave (:func:`suittrack.track.coarse.coordinate_waves`)."""
     B, H = pose.shape[0], deltas.shape[0]
     for wv in range(wave_start.shape[0] - 1):
-        ds = wave_dofs[wave_start[wv]:wave_start[wv + 1]]
+        ds = wave_dofs[wave_start[wv] : wave_start[wv + 1]]
         k = ds.shape[0]
         angles, omega, centre = np.empty((B, k, H)), np.empty((B, k, 3)), np.empty((B, k, 3))
         for bi in range(B):
@@ -174,8 +174,25 @@ def _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave
 
 
 @njit
-def _search(pose, last_height, chain, b, seg, local, moves, down, wave_dofs, wave_start, lo, hi, vertical_m,
-            translation_m, step_m, deltas, sites):  # pragma: no cover - compiled
+def _search(
+    pose,
+    last_height,
+    chain,
+    b,
+    seg,
+    local,
+    moves,
+    down,
+    wave_dofs,
+    wave_start,
+    lo,
+    hi,
+    vertical_m,
+    translation_m,
+    step_m,
+    deltas,
+    sites,
+):  # pragma: no cover - compiled
     root6 = chain[0]
     B, D, S = pose.shape[0], pose.shape[1], chain[4].shape[0]
     pose = pose.copy()
@@ -210,8 +227,19 @@ def _search(pose, last_height, chain, b, seg, local, moves, down, wave_dofs, wav
         angles = np.empty((B, 1, deltas.shape[0]))
         angles[:, 0] = deltas
         everyone = np.arange(X.shape[0])
-        yaw = _rotate(X, b, twists, up, pose[:, 0:3].copy().reshape(B, 1, 3), angles, everyone,
-                      np.zeros(X.shape[0], np.int64), joints, np.zeros(joints.shape[0], np.int64), sites)[:, 0]
+        yaw = _rotate(
+            X,
+            b,
+            twists,
+            up,
+            pose[:, 0:3].copy().reshape(B, 1, 3),
+            angles,
+            everyone,
+            np.zeros(X.shape[0], np.int64),
+            joints,
+            np.zeros(joints.shape[0], np.int64),
+            sites,
+        )[:, 0]
         delta = np.zeros((B, D))  # yaw_twist: a rotation about the vertical through the root position
         delta[:, 5] = yaw
         delta[:, 0], delta[:, 1] = yaw * pose[:, 1], -yaw * pose[:, 0]
@@ -222,8 +250,17 @@ def _search(pose, last_height, chain, b, seg, local, moves, down, wave_dofs, wav
     return pose
 
 
-def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, last_height: torch.Tensor | None,
-                      down: torch.Tensor, waves: list[torch.Tensor]) -> torch.Tensor:
+def coarse_search_cpu(
+    skeleton,
+    table,
+    maps,
+    sites,
+    pose: torch.Tensor,
+    cfg,
+    last_height: torch.Tensor | None,
+    down: torch.Tensor,
+    waves: list[torch.Tensor],
+) -> torch.Tensor:
     """:func:`suittrack.track.coarse.coarse_search` from ``pose (B, D)`` with ``sites`` (arguments as there).
 
     Returns:
@@ -239,9 +276,22 @@ def coarse_search_cpu(skeleton, table, maps, sites, pose: torch.Tensor, cfg, las
     last = pose[:, 2] if last_height is None else last_height
     a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
     out = _search(
-        f(pose), f(last), chain_arrays(skeleton), i(sites.b), i(sites.seg), f(sites.local), i(table.dof_mask),
-        i(down), np.concatenate([w.cpu().numpy() for w in waves] + [np.zeros(0, np.int64)]), np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
-        np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]), float(cfg.coarse.vertical_m),
-        float(cfg.coarse.translation_m), float(cfg.coarse.translation_step_m), np.arange(-a, a + 1e-9, st), scoring,
+        f(pose),
+        f(last),
+        chain_arrays(skeleton),
+        i(sites.b),
+        i(sites.seg),
+        f(sites.local),
+        i(table.dof_mask),
+        i(down),
+        np.concatenate([w.cpu().numpy() for w in waves] + [np.zeros(0, np.int64)]),
+        np.cumsum([0] + [len(w) for w in waves]).astype(np.int64),
+        np.ascontiguousarray(lim[:, 0]),
+        np.ascontiguousarray(lim[:, 1]),
+        float(cfg.coarse.vertical_m),
+        float(cfg.coarse.translation_m),
+        float(cfg.coarse.translation_step_m),
+        np.arange(-a, a + 1e-9, st),
+        scoring,
     )
     return torch.from_numpy(out).to(pose.dtype)

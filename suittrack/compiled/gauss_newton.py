@@ -71,8 +71,28 @@ def _solve_steps(A, g, pose, predicted, root, prior_w, damping, ridge, max_step,
 
 
 @njit
-def _gauss_newton(pose, predicted, iters, chain, lo, hi, b, v, seg, local, normal, target, P, mask, prior_w,
-                  damping, ridge, max_step, min_sigma, robust):  # pragma: no cover - compiled
+def _gauss_newton(
+    pose,
+    predicted,
+    iters,
+    chain,
+    lo,
+    hi,
+    b,
+    v,
+    seg,
+    local,
+    normal,
+    target,
+    P,
+    mask,
+    prior_w,
+    damping,
+    ridge,
+    max_step,
+    min_sigma,
+    robust,
+):  # pragma: no cover - compiled
     root6, root_T, axes, centers, parents, starts, counts, seg_frames = chain
     B, D, S, M = pose.shape[0], pose.shape[1], parents.shape[0], b.shape[0]
     root = 6 if root6 else 0
@@ -109,9 +129,25 @@ def gauss_newton_cpu(skeleton, table, pose: torch.Tensor, m, predicted: torch.Te
     prior_w[: skeleton.root_dof] = 0.0
     lim = skeleton.limits
     out = _gauss_newton(
-        f(pose), f(predicted), int(cfg.solve.gn_iters), chain_arrays(skeleton), np.ascontiguousarray(lim[:, 0]),
-        np.ascontiguousarray(lim[:, 1]), i(m.b), i(m.v), i(m.seg), f(m.local), f(m.normal), f(m.target),
-        f(table.cams._packed()), i(table.dof_mask), prior_w, float(cfg.solve.damping), float(cfg.solve.ridge),
-        float(cfg.solve.max_step_rad), float(cfg.solve.min_sigma_px), bool(cfg.solve.robust),
+        f(pose),
+        f(predicted),
+        int(cfg.solve.gn_iters),
+        chain_arrays(skeleton),
+        np.ascontiguousarray(lim[:, 0]),
+        np.ascontiguousarray(lim[:, 1]),
+        i(m.b),
+        i(m.v),
+        i(m.seg),
+        f(m.local),
+        f(m.normal),
+        f(m.target),
+        f(table.cams._packed()),
+        i(table.dof_mask),
+        prior_w,
+        float(cfg.solve.damping),
+        float(cfg.solve.ridge),
+        float(cfg.solve.max_step_rad),
+        float(cfg.solve.min_sigma_px),
+        bool(cfg.solve.robust),
     )
     return torch.from_numpy(out).to(pose.dtype)

@@ -64,9 +64,28 @@ def _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, 
             has_prev = prev > threshold
         base = (b * V + v) * hp * wp + (pad - r) * wp + pad - r
         C = 2 * J + 1
-        offset[m], valid[m], _ = _site(flat, base, dims, kernel, floats[m, 0], floats[m, 1], floats[m, 2],
-                                       floats[m, 3], rng, J, prev, has_prev, threshold, mu0, mu1, False, nearest,
-                                       np.empty(C, flat.dtype), np.empty(C, np.bool_), np.empty(C))
+        offset[m], valid[m], _ = _site(
+            flat,
+            base,
+            dims,
+            kernel,
+            floats[m, 0],
+            floats[m, 1],
+            floats[m, 2],
+            floats[m, 3],
+            rng,
+            J,
+            prev,
+            has_prev,
+            threshold,
+            mu0,
+            mu1,
+            False,
+            nearest,
+            np.empty(C, flat.dtype),
+            np.empty(C, np.bool_),
+            np.empty(C),
+        )
     return offset, valid
 
 
@@ -92,8 +111,9 @@ def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma,
 
 
 @njit
-def _rounds(pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim,
-            mask):  # pragma: no cover - compiled
+def _rounds(
+    pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask
+):  # pragma: no cover - compiled
     rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust = gn
     out_i, out_f = buffers
     local, segment, P = sel[0], sel[4], sel[6]
@@ -122,16 +142,49 @@ def _rounds(pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, 
         mb, mv, mseg, mlocal = ints[keep, 0], ints[keep, 1], segment[n], local[n]
         mnormal = floats[keep, 2:4].copy()
         mtarget = floats[keep, 0:2] + offset[keep].reshape(-1, 1) * mnormal
-        pose = _gauss_newton(pose, predicted, iters, chain, lim[0], lim[1], mb, mv, mseg, mlocal, mnormal, mtarget,
-                             P, mask, prior_w, damping, ridge, max_step, min_sigma, robust)
+        pose = _gauss_newton(
+            pose,
+            predicted,
+            iters,
+            chain,
+            lim[0],
+            lim[1],
+            mb,
+            mv,
+            mseg,
+            mlocal,
+            mnormal,
+            mtarget,
+            P,
+            mask,
+            prior_w,
+            damping,
+            ridge,
+            max_step,
+            min_sigma,
+            robust,
+        )
     matched = mb.shape[0] > 0
     stats = _stats(pose, chain, mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, S, min_sigma, robust)
     return pose, matched, stats, candidates
 
 
-def rounds_cpu(skeleton, table, cfg, size: tuple[int, int], pose: torch.Tensor, predicted: torch.Tensor,
-               prev_pose: torch.Tensor, valid: torch.Tensor | None, bank: torch.Tensor, maps, prev_maps, threshold: float,
-               eps: float, cull: float) -> tuple[torch.Tensor, tuple[torch.Tensor, ...] | None, torch.Tensor]:
+def rounds_cpu(
+    skeleton,
+    table,
+    cfg,
+    size: tuple[int, int],
+    pose: torch.Tensor,
+    predicted: torch.Tensor,
+    prev_pose: torch.Tensor,
+    valid: torch.Tensor | None,
+    bank: torch.Tensor,
+    maps,
+    prev_maps,
+    threshold: float,
+    eps: float,
+    cull: float,
+) -> tuple[torch.Tensor, tuple[torch.Tensor, ...] | None, torch.Tensor]:
     """The fine rounds of a frame (module docstring).
 
     Args:
@@ -153,16 +206,38 @@ def rounds_cpu(skeleton, table, cfg, size: tuple[int, int], pose: torch.Tensor, 
     prior_w = np.full(skeleton.num_dofs, float(cfg.solve.prior_weight))
     prior_w[: skeleton.root_dof] = 0.0
     s = cfg.solve
-    gn = (int(s.rounds), int(s.gn_iters), prior_w, float(s.damping), float(s.ridge), float(s.max_step_rad),
-          float(s.min_sigma_px), bool(s.robust))
+    gn = (
+        int(s.rounds),
+        int(s.gn_iters),
+        prior_w,
+        float(s.damping),
+        float(s.ridge),
+        float(s.max_step_rad),
+        float(s.min_sigma_px),
+        bool(s.robust),
+    )
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
     out, matched, stats, candidates = _rounds(
-        f(pose), f(predicted), f(prev_pose), ok, chain_arrays(skeleton), select_args(table, cfg, size, eps, cull),
-        select_buffers(table, B), np.ascontiguousarray(bank.detach().numpy()), (flat, dims(maps)), prev,
-        (int(cfg.search.range), float(threshold), float(cfg.search.mu[0]), float(cfg.search.mu[1]),
-         cfg.search.choice == "nearest"),
-        gn, (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
+        f(pose),
+        f(predicted),
+        f(prev_pose),
+        ok,
+        chain_arrays(skeleton),
+        select_args(table, cfg, size, eps, cull),
+        select_buffers(table, B),
+        np.ascontiguousarray(bank.detach().numpy()),
+        (flat, dims(maps)),
+        prev,
+        (
+            int(cfg.search.range),
+            float(threshold),
+            float(cfg.search.mu[0]),
+            float(cfg.search.mu[1]),
+            cfg.search.choice == "nearest",
+        ),
+        gn,
+        (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
         np.ascontiguousarray(table.dof_mask.cpu().numpy()),
     )
     dt = pose.dtype

@@ -28,8 +28,28 @@ def _response(flat, base, dims, kernel, cu, cv, nu, nv, j, absolute):  # pragma:
 
 
 @njit
-def _site(flat, base, dims, kernel, cu, cv, nu, nv, rng, J, prev, has_prev, threshold, mu0, mu1, absolute, nearest,
-          resp, ok, score):  # pragma: no cover - compiled
+def _site(
+    flat,
+    base,
+    dims,
+    kernel,
+    cu,
+    cv,
+    nu,
+    nv,
+    rng,
+    J,
+    prev,
+    has_prev,
+    threshold,
+    mu0,
+    mu1,
+    absolute,
+    nearest,
+    resp,
+    ok,
+    score,
+):  # pragma: no cover - compiled
     """One site's search: ``(offset, valid, response)``; ``resp, ok, score (2 J + 1,)`` are scratch."""
     C = 2 * J + 1
     lo_c, hi_c = max(J - rng - 1, 0), min(J + rng + 1, C - 1)
@@ -69,8 +89,26 @@ def _site(flat, base, dims, kernel, cu, cv, nu, nv, rng, J, prev, has_prev, thre
 
 
 @njit(parallel=True)
-def _search(flat, dims, image, centres, normals, kernels, ranges, J, previous, use_prev, threshold, mu0, mu1,
-            absolute, nearest, offset, valid, response):  # pragma: no cover - compiled
+def _search(
+    flat,
+    dims,
+    image,
+    centres,
+    normals,
+    kernels,
+    ranges,
+    J,
+    previous,
+    use_prev,
+    threshold,
+    mu0,
+    mu1,
+    absolute,
+    nearest,
+    offset,
+    valid,
+    response,
+):  # pragma: no cover - compiled
     hp, wp, pad = dims[0], dims[1], dims[2]
     r = kernels.shape[1] // 2
     for m in prange(centres.shape[0]):
@@ -79,14 +117,43 @@ def _search(flat, dims, image, centres, normals, kernels, ranges, J, previous, u
         base = image[m] * hp * wp + (pad - r) * wp + pad - r
         prev = previous[m] if use_prev else 0.0
         offset[m], valid[m], response[m] = _site(
-            flat, base, dims, kernels[m], centres[m, 0], centres[m, 1], normals[m, 0], normals[m, 1], ranges[m], J,
-            prev, use_prev and prev > threshold, threshold, mu0, mu1, absolute, nearest, resp, ok, score,
+            flat,
+            base,
+            dims,
+            kernels[m],
+            centres[m, 0],
+            centres[m, 1],
+            normals[m, 0],
+            normals[m, 1],
+            ranges[m],
+            J,
+            prev,
+            use_prev and prev > threshold,
+            threshold,
+            mu0,
+            mu1,
+            absolute,
+            nearest,
+            resp,
+            ok,
+            score,
         )
 
 
-def search_cpu(maps, image: torch.Tensor, centres: torch.Tensor, normals: torch.Tensor, kernels: torch.Tensor,
-               ranges: torch.Tensor, max_range: int, previous: torch.Tensor | None, threshold: float,
-               mu: tuple[float, float], absolute: bool, nearest: bool) -> tuple[torch.Tensor, ...]:
+def search_cpu(
+    maps,
+    image: torch.Tensor,
+    centres: torch.Tensor,
+    normals: torch.Tensor,
+    kernels: torch.Tensor,
+    ranges: torch.Tensor,
+    max_range: int,
+    previous: torch.Tensor | None,
+    threshold: float,
+    mu: tuple[float, float],
+    absolute: bool,
+    nearest: bool,
+) -> tuple[torch.Tensor, ...]:
     """The searches of :func:`~suittrack.edges.moving_edges.search_along_normals` (arguments as there).
 
     Returns:
@@ -99,7 +166,24 @@ def search_cpu(maps, image: torch.Tensor, centres: torch.Tensor, normals: torch.
     dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)
     prev = np.zeros(0) if previous is None else a(previous.double())
     if M:
-        _search(maps.flat.detach().numpy(), dims, a(image), a(centres.double()), a(normals.double()),
-                a(kernels.to(maps.flat.dtype)), a(ranges), int(max_range), prev, previous is not None, float(threshold),
-                float(mu[0]), float(mu[1]), bool(absolute), bool(nearest), offset, valid, response)
+        _search(
+            maps.flat.detach().numpy(),
+            dims,
+            a(image),
+            a(centres.double()),
+            a(normals.double()),
+            a(kernels.to(maps.flat.dtype)),
+            a(ranges),
+            int(max_range),
+            prev,
+            previous is not None,
+            float(threshold),
+            float(mu[0]),
+            float(mu[1]),
+            bool(absolute),
+            bool(nearest),
+            offset,
+            valid,
+            response,
+        )
     return torch.from_numpy(offset).to(centres.dtype), torch.from_numpy(valid), torch.from_numpy(response)

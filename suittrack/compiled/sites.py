@@ -18,8 +18,9 @@ __all__ = ["select_cpu", "select_args", "select_buffers"]
 
 
 @njit
-def _candidate(F, i, c, local, tangent, neighbours, P, fraction, max_range, min_spacing, orientations, jac,
-               X):  # pragma: no cover - compiled
+def _candidate(
+    F, i, c, local, tangent, neighbours, P, fraction, max_range, min_spacing, orientations, jac, X
+):  # pragma: no cover - compiled
     """Sample ``i`` under its segment's transform ``F (4, 4)`` in camera ``c``: pixel, unit image normal, mask
     orientation and search range (0 where the neighbouring lines are closer on screen than ``min_spacing``)."""
     for r in range(3):
@@ -36,8 +37,9 @@ def _candidate(F, i, c, local, tangent, neighbours, P, fraction, max_range, min_
     spacing = np.inf
     for q in range(2):
         for r in range(3):
-            X[r] = (F[r, 0] * neighbours[i, q, 0] + F[r, 1] * neighbours[i, q, 1] + F[r, 2] * neighbours[i, q, 2]
-                    + F[r, 3])
+            X[r] = (
+                F[r, 0] * neighbours[i, q, 0] + F[r, 1] * neighbours[i, q, 1] + F[r, 2] * neighbours[i, q, 2] + F[r, 3]
+            )
         qu, qv, _ = point(P, c, X[0], X[1], X[2])
         spacing = min(spacing, abs((qu - pu) * nx + (qv - pv) * ny))
     rng = min(math.floor(fraction * spacing), max_range) if spacing >= min_spacing else 0
@@ -45,9 +47,38 @@ def _candidate(F, i, c, local, tangent, neighbours, P, fraction, max_range, min_
 
 
 @njit(parallel=True)
-def _select(frames, valid, local, normal, tangent, neighbours, segment, curve_start, P, centers, step_px, margin,
-            width, height, fraction, max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
-            piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f, counts):  # pragma: no cover - compiled
+def _select(
+    frames,
+    valid,
+    local,
+    normal,
+    tangent,
+    neighbours,
+    segment,
+    curve_start,
+    P,
+    centers,
+    step_px,
+    margin,
+    width,
+    height,
+    fraction,
+    max_range,
+    min_spacing,
+    orientations,
+    min_cos,
+    eps,
+    piece_segment,
+    piece_h,
+    piece_coef,
+    piece_sphere,
+    piece_box,
+    cull,
+    tiny,
+    out_i,
+    out_f,
+    counts,
+):  # pragma: no cover - compiled
     """Each (item, view) pair in parallel, its sites written from row ``pair * N`` on, their count in ``counts``."""
     B, V, N = frames.shape[0], P.shape[0], local.shape[0]
     Xall = np.empty((B, N, 3))
@@ -56,25 +87,88 @@ def _select(frames, valid, local, normal, tangent, neighbours, segment, curve_st
         for n in range(N):  # world points and normals, once per item
             s = segment[n]
             for r in range(3):
-                Xall[b, n, r] = (frames[b, s, r, 0] * local[n, 0] + frames[b, s, r, 1] * local[n, 1]
-                                 + frames[b, s, r, 2] * local[n, 2] + frames[b, s, r, 3])
-                Nall[b, n, r] = (frames[b, s, r, 0] * normal[n, 0] + frames[b, s, r, 1] * normal[n, 1]
-                                 + frames[b, s, r, 2] * normal[n, 2])
+                Xall[b, n, r] = (
+                    frames[b, s, r, 0] * local[n, 0]
+                    + frames[b, s, r, 1] * local[n, 1]
+                    + frames[b, s, r, 2] * local[n, 2]
+                    + frames[b, s, r, 3]
+                )
+                Nall[b, n, r] = (
+                    frames[b, s, r, 0] * normal[n, 0]
+                    + frames[b, s, r, 1] * normal[n, 1]
+                    + frames[b, s, r, 2] * normal[n, 2]
+                )
     for pair in prange(B * V):
         b, c = pair // V, pair % V
         counts[pair] = 0
         if valid[b, c]:
-            counts[pair] = _select_view(frames[b], Xall[b], Nall[b], c, local, tangent, neighbours, segment,
-                                        curve_start, P, centers[c], step_px, margin, width, height, fraction,
-                                        max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
-                                        piece_coef, piece_sphere, piece_box, cull, tiny, out_i[pair * N:],
-                                        out_f[pair * N:])
+            counts[pair] = _select_view(
+                frames[b],
+                Xall[b],
+                Nall[b],
+                c,
+                local,
+                tangent,
+                neighbours,
+                segment,
+                curve_start,
+                P,
+                centers[c],
+                step_px,
+                margin,
+                width,
+                height,
+                fraction,
+                max_range,
+                min_spacing,
+                orientations,
+                min_cos,
+                eps,
+                piece_segment,
+                piece_h,
+                piece_coef,
+                piece_sphere,
+                piece_box,
+                cull,
+                tiny,
+                out_i[pair * N :],
+                out_f[pair * N :],
+            )
 
 
 @njit
-def _select_view(Fb, Xall, Nall, c, local, tangent, neighbours, segment, curve_start, P, o, step_px, margin, width,
-                 height, fraction, max_range, min_spacing, orientations, min_cos, eps, piece_segment, piece_h,
-                 piece_coef, piece_sphere, piece_box, cull, tiny, out_i, out_f):  # pragma: no cover - compiled
+def _select_view(
+    Fb,
+    Xall,
+    Nall,
+    c,
+    local,
+    tangent,
+    neighbours,
+    segment,
+    curve_start,
+    P,
+    o,
+    step_px,
+    margin,
+    width,
+    height,
+    fraction,
+    max_range,
+    min_spacing,
+    orientations,
+    min_cos,
+    eps,
+    piece_segment,
+    piece_h,
+    piece_coef,
+    piece_sphere,
+    piece_box,
+    cull,
+    tiny,
+    out_i,
+    out_f,
+):  # pragma: no cover - compiled
     """The sites of one item in camera ``c`` (its segment transforms ``Fb (S, 4, 4)``, sample points and normals
     ``Xall, Nall (N, 3)``, camera centre ``o``), written to ``out_i, out_f`` in sample order; returns their count."""
     jac = np.empty((2, 3))
@@ -97,14 +191,16 @@ def _select_view(Fb, Xall, Nall, c, local, tangent, neighbours, segment, curve_s
         length = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         if not r0 * Nall[n, 0] + r1 * Nall[n, 1] + r2 * Nall[n, 2] < -min_cos * length:
             continue
-        qu, qv, nx, ny, orient, rng = _candidate(Fb[segment[n]], n, c, local, tangent, neighbours, P, fraction,
-                                                 max_range, min_spacing, orientations, jac, X)
+        qu, qv, nx, ny, orient, rng = _candidate(
+            Fb[segment[n]], n, c, local, tangent, neighbours, P, fraction, max_range, min_spacing, orientations, jac, X
+        )
         if rng < 1:
             continue
         # not occluded by any segment
         um = 1.0 - eps / max(length, 1e-300)
-        if um > 0 and ray_hit(Fb, o, Xall[n], um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box,
-                              cull, tiny):
+        if um > 0 and ray_hit(
+            Fb, o, Xall[n], um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, cull, tiny
+        ):
             continue
         out_i[count, 0], out_i[count, 1], out_i[count, 2] = 0, c, n
         out_i[count, 3], out_i[count, 4] = orient, rng
@@ -121,11 +217,19 @@ def _arrays(table) -> dict:
         i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
         sh = table.shapes
         table.compiled_arrays = {
-            "local": f(table.local), "normal": f(table.normal), "tangent": f(table.tangent),
-            "neighbours": f(table.neighbours), "segment": i(table.segment), "curve_start": i(table.curve_start),
-            "packed": f(table.cams._packed()), "centers": f(table.cams.centers),
-            "piece_segment": i(sh.piece_segment), "piece_h": f(sh.piece_h), "piece_coef": f(sh.piece_coef),
-            "piece_sphere": f(sh.piece_sphere), "piece_box": i(sh.piece_box),
+            "local": f(table.local),
+            "normal": f(table.normal),
+            "tangent": f(table.tangent),
+            "neighbours": f(table.neighbours),
+            "segment": i(table.segment),
+            "curve_start": i(table.curve_start),
+            "packed": f(table.cams._packed()),
+            "centers": f(table.cams.centers),
+            "piece_segment": i(sh.piece_segment),
+            "piece_h": f(sh.piece_h),
+            "piece_coef": f(sh.piece_coef),
+            "piece_sphere": f(sh.piece_sphere),
+            "piece_box": i(sh.piece_box),
         }
     return table.compiled_arrays
 
@@ -134,11 +238,31 @@ def select_args(table, cfg, size: tuple[int, int], eps: float, cull: float) -> t
     """The arguments of :func:`_select` between ``valid`` and the outputs: the table's arrays and the options."""
     t = _arrays(table)
     return (
-        t["local"], t["normal"], t["tangent"], t["neighbours"], t["segment"], t["curve_start"], t["packed"],
-        t["centers"], float(cfg.sites.step_px), float(cfg.search.range + cfg.edges.mask_size), float(size[0]),
-        float(size[1]), float(cfg.sites.spacing_fraction), int(cfg.search.range), float(cfg.sites.min_spacing_px),
-        int(cfg.edges.orientations), float(cfg.sites.min_cos), float(eps), t["piece_segment"], t["piece_h"],
-        t["piece_coef"], t["piece_sphere"], t["piece_box"], float(cull), 1e-200,
+        t["local"],
+        t["normal"],
+        t["tangent"],
+        t["neighbours"],
+        t["segment"],
+        t["curve_start"],
+        t["packed"],
+        t["centers"],
+        float(cfg.sites.step_px),
+        float(cfg.search.range + cfg.edges.mask_size),
+        float(size[0]),
+        float(size[1]),
+        float(cfg.sites.spacing_fraction),
+        int(cfg.search.range),
+        float(cfg.sites.min_spacing_px),
+        int(cfg.edges.orientations),
+        float(cfg.sites.min_cos),
+        float(eps),
+        t["piece_segment"],
+        t["piece_h"],
+        t["piece_coef"],
+        t["piece_sphere"],
+        t["piece_box"],
+        float(cull),
+        1e-200,
     )
 
 
@@ -153,8 +277,9 @@ def select_buffers(table, B: int) -> tuple[np.ndarray, np.ndarray]:
     return t[key]
 
 
-def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: torch.Tensor | None, eps: float,
-               cull: float) -> tuple[torch.Tensor, torch.Tensor]:
+def select_cpu(
+    table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: torch.Tensor | None, eps: float, cull: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The selected sites of :func:`~suittrack.track.sites.select_sites`.
 
     Args:
@@ -170,8 +295,14 @@ def select_cpu(table, frames: torch.Tensor, cfg, size: tuple[int, int], valid: t
     out_i, out_f = select_buffers(table, B)
     counts = np.zeros(B * V, np.int64)
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
-    _select(np.ascontiguousarray(frames.detach().double().numpy()), ok, *select_args(table, cfg, size, eps, cull),
-            out_i, out_f, counts)
+    _select(
+        np.ascontiguousarray(frames.detach().double().numpy()),
+        ok,
+        *select_args(table, cfg, size, eps, cull),
+        out_i,
+        out_f,
+        counts,
+    )
     rows = np.concatenate([np.arange(p * N, p * N + k) for p, k in enumerate(counts)])
     ints = out_i[rows]
     ints[:, 0] = np.repeat(np.arange(B * V) // V, counts)

@@ -36,8 +36,9 @@ def _rotation(w0, w1, w2, a, b, R):  # pragma: no cover - compiled
 
 
 @njit
-def _chain(pose, root6, root, axes, centers, parent, dof_start, dof_count, seg_frames, out, twists,
-           want_twists):  # pragma: no cover - compiled
+def _chain(
+    pose, root6, root, axes, centers, parent, dof_start, dof_count, seg_frames, out, twists, want_twists
+):  # pragma: no cover - compiled
     B, S = pose.shape[0], parent.shape[0]
     nroot = 6 if root6 else 0
     chains = np.empty((S, 4, 4))
@@ -94,9 +95,16 @@ def chain_arrays(skeleton) -> tuple:
     starts = np.array([d[0] if d else 0 for d in skeleton._dofs], np.int64)
     counts = np.array([len(d) for d in skeleton._dofs], np.int64)
     parents = np.array([skeleton.parent_index(i) for i in range(S)], np.int64)
-    return (skeleton.root_dof == 6, tens["root"].numpy(), np.ascontiguousarray(tens["axes"].numpy().reshape(-1, 3)),
-            np.ascontiguousarray(tens["centers"].numpy().reshape(-1, 3)), parents, starts, counts,
-            tens["frames"].numpy())
+    return (
+        skeleton.root_dof == 6,
+        tens["root"].numpy(),
+        np.ascontiguousarray(tens["axes"].numpy().reshape(-1, 3)),
+        np.ascontiguousarray(tens["centers"].numpy().reshape(-1, 3)),
+        parents,
+        starts,
+        counts,
+        tens["frames"].numpy(),
+    )
 
 
 def transforms_and_twists_cpu(skeleton, pose: torch.Tensor, twists: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
@@ -116,12 +124,14 @@ def transforms_and_twists_cpu(skeleton, pose: torch.Tensor, twists: bool = True)
 def _rotvec(m):  # pragma: no cover - compiled
     """:func:`suittrack.geometry.se3.rotmat_to_rotvec` (Shepperd's quaternion) for one matrix."""
     tr = m[0, 0] + m[1, 1] + m[2, 2]
-    cands = np.array([
-        [1 + tr, m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]],
-        [m[2, 1] - m[1, 2], 1 + m[0, 0] - m[1, 1] - m[2, 2], m[0, 1] + m[1, 0], m[0, 2] + m[2, 0]],
-        [m[0, 2] - m[2, 0], m[0, 1] + m[1, 0], 1 - m[0, 0] + m[1, 1] - m[2, 2], m[1, 2] + m[2, 1]],
-        [m[1, 0] - m[0, 1], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1], 1 - m[0, 0] - m[1, 1] + m[2, 2]],
-    ])
+    cands = np.array(
+        [
+            [1 + tr, m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]],
+            [m[2, 1] - m[1, 2], 1 + m[0, 0] - m[1, 1] - m[2, 2], m[0, 1] + m[1, 0], m[0, 2] + m[2, 0]],
+            [m[0, 2] - m[2, 0], m[0, 1] + m[1, 0], 1 - m[0, 0] + m[1, 1] - m[2, 2], m[1, 2] + m[2, 1]],
+            [m[1, 0] - m[0, 1], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1], 1 - m[0, 0] - m[1, 1] + m[2, 2]],
+        ]
+    )
     q = cands[np.argmax(np.array([tr, m[0, 0], m[1, 1], m[2, 2]]))]
     q = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
     if q[0] < 0:
@@ -165,8 +175,15 @@ def apply_update_cpu(skeleton, pose: torch.Tensor, delta: torch.Tensor, clamp: b
     lim = skeleton.limits
     out = np.empty(tuple(pose.shape))
     a = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
-    _update(a(pose), a(delta), skeleton.root_dof == 6, np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1]),
-            clamp, out)
+    _update(
+        a(pose),
+        a(delta),
+        skeleton.root_dof == 6,
+        np.ascontiguousarray(lim[:, 0]),
+        np.ascontiguousarray(lim[:, 1]),
+        clamp,
+        out,
+    )
     return torch.from_numpy(out).to(pose.dtype)
 
 

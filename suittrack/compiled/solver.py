@@ -72,8 +72,21 @@ def residual_rows_cpu(
     r = torch.empty(M, dtype=dt)
     J = torch.empty(M if jacobian else 0, D, dtype=dt)
     a = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    _rows(a(frames), a(twists.to(dt)), a(b), a(v), a(seg), a(local.to(dt)), a(normal.to(dt)), a(target.to(dt)),
-          a(packed.to(dt)), a(dof_mask), jacobian, r.numpy(), J.numpy())
+    _rows(
+        a(frames),
+        a(twists.to(dt)),
+        a(b),
+        a(v),
+        a(seg),
+        a(local.to(dt)),
+        a(normal.to(dt)),
+        a(target.to(dt)),
+        a(packed.to(dt)),
+        a(dof_mask),
+        jacobian,
+        r.numpy(),
+        J.numpy(),
+    )
     return r, J if jacobian else None
 
 

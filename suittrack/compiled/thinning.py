@@ -21,8 +21,16 @@ def _deletable(img, i, j, second):  # pragma: no cover - compiled
     """Zhang-Suen's test of white pixel ``(i, j)`` of ``img`` (0/1) in sub-iteration ``second``."""
     p2, p3, p4, p5 = img[i - 1, j], img[i - 1, j + 1], img[i, j + 1], img[i + 1, j + 1]
     p6, p7, p8, p9 = img[i + 1, j], img[i + 1, j - 1], img[i, j - 1], img[i - 1, j - 1]
-    a = ((p2 == 0 and p3 == 1) + (p3 == 0 and p4 == 1) + (p4 == 0 and p5 == 1) + (p5 == 0 and p6 == 1)
-         + (p6 == 0 and p7 == 1) + (p7 == 0 and p8 == 1) + (p8 == 0 and p9 == 1) + (p9 == 0 and p2 == 1))
+    a = (
+        (p2 == 0 and p3 == 1)
+        + (p3 == 0 and p4 == 1)
+        + (p4 == 0 and p5 == 1)
+        + (p5 == 0 and p6 == 1)
+        + (p6 == 0 and p7 == 1)
+        + (p7 == 0 and p8 == 1)
+        + (p8 == 0 and p9 == 1)
+        + (p9 == 0 and p2 == 1)
+    )
     b = p2 + p3 + p4 + p5 + p6 + p7 + p8 + p9
     if second:
         m1, m2 = p2 * p4 * p8, p2 * p6 * p8
@@ -74,4 +82,4 @@ def threshold_thin_views(images, boxes, threshold, pad, out):  # pragma: no cove
     for i in prange(images.shape[0]):
         x0, y0, x1, y1 = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         if x1 > x0 and y1 > y0:
-            threshold_thin_cpu(images[i, y0:y1, x0:x1], threshold, out[i, pad + y0:pad + y1, pad + x0:pad + x1])
+            threshold_thin_cpu(images[i, y0:y1, x0:x1], threshold, out[i, pad + y0 : pad + y1, pad + x0 : pad + x1])

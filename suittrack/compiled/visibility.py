@@ -97,8 +97,9 @@ def _pair_hit(o, x, um, F, s, h_lo, h_hi, ax, bx, ay, by, is_box, tiny):  # prag
 
 
 @njit
-def ray_hit(frames, o, x, um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin,
-            tiny):  # pragma: no cover - compiled
+def ray_hit(
+    frames, o, x, um, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin, tiny
+):  # pragma: no cover - compiled
     """Whether the ray from ``o (3,)`` to ``x (3,)`` meets a piece of the solids posed by ``frames (S, 4, 4)`` at
     ``0 <= u < um``: the bounding-sphere cull, then the exact test of :func:`_pair_hit`."""
     length = max(math.sqrt((x[0] - o[0]) ** 2 + (x[1] - o[1]) ** 2 + (x[2] - o[2]) ** 2), 1e-30)
@@ -113,27 +114,57 @@ def ray_hit(frames, o, x, um, piece_segment, piece_h, piece_coef, piece_sphere, 
         cos_a = -2.0 if wn <= rad else math.sqrt(max(1 - (rad / wn) ** 2, 0.0))
         if (w0 * e0 + w1 * e1 + w2 * e2) / wn < cos_a:
             continue
-        if _pair_hit(o, x, um, frames, s, piece_h[p, 0], piece_h[p, 1], piece_coef[p, 0], piece_coef[p, 1],
-                     piece_coef[p, 2], piece_coef[p, 3], piece_box[p], tiny):
+        if _pair_hit(
+            o,
+            x,
+            um,
+            frames,
+            s,
+            piece_h[p, 0],
+            piece_h[p, 1],
+            piece_coef[p, 0],
+            piece_coef[p, 1],
+            piece_coef[p, 2],
+            piece_coef[p, 3],
+            piece_box[p],
+            tiny,
+        ):
             return True
     return False
 
 
 @njit
-def _occluded(frames, C, X, active, max_u, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin,
-              tiny, hit):  # pragma: no cover - compiled
+def _occluded(
+    frames, C, X, active, max_u, piece_segment, piece_h, piece_coef, piece_sphere, piece_box, margin, tiny, hit
+):  # pragma: no cover - compiled
     F, G, N = active.shape
     for f in range(F):
         for g in range(G):
             for n in range(N):
                 if active[f, g, n] and max_u[f, g, n] > 0:
-                    hit[f, g, n] = ray_hit(frames[f], C[f, g], X[f, n], max_u[f, g, n], piece_segment, piece_h,
-                                           piece_coef, piece_sphere, piece_box, margin, tiny)
+                    hit[f, g, n] = ray_hit(
+                        frames[f],
+                        C[f, g],
+                        X[f, n],
+                        max_u[f, g, n],
+                        piece_segment,
+                        piece_h,
+                        piece_coef,
+                        piece_sphere,
+                        piece_box,
+                        margin,
+                        tiny,
+                    )
 
 
 def occluded_cpu(
-    shapes, frames: torch.Tensor, centers: torch.Tensor, points: torch.Tensor, active: torch.Tensor,
-    max_u: torch.Tensor, margin: float,
+    shapes,
+    frames: torch.Tensor,
+    centers: torch.Tensor,
+    points: torch.Tensor,
+    active: torch.Tensor,
+    max_u: torch.Tensor,
+    margin: float,
 ) -> torch.Tensor:
     """Whether a solid meets the ray from each centre to each point before ``max_u`` of its length.
 
@@ -148,6 +179,19 @@ def occluded_cpu(
     hit = torch.zeros(active.shape, dtype=torch.bool)
     a = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
     tiny = 1e-200 if frames.dtype == torch.float64 else 1e-30
-    _occluded(a(frames), a(centers), a(points), a(active), a(max_u), a(shapes.piece_segment), a(shapes.piece_h),
-              a(shapes.piece_coef), a(shapes.piece_sphere), a(shapes.piece_box), float(margin), tiny, hit.numpy())
+    _occluded(
+        a(frames),
+        a(centers),
+        a(points),
+        a(active),
+        a(max_u),
+        a(shapes.piece_segment),
+        a(shapes.piece_h),
+        a(shapes.piece_coef),
+        a(shapes.piece_sphere),
+        a(shapes.piece_box),
+        float(margin),
+        tiny,
+        hit.numpy(),
+    )
     return hit

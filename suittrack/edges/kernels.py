@@ -40,8 +40,14 @@ def _tap_geometry(orientations: int, size: int) -> tuple[torch.Tensor, torch.Ten
     return x[None] * nx + y[None] * ny, (x[None] * ny - y[None] * nx).abs()
 
 
-def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary", line_width_px: float = 2.0,
-                      dtype: torch.dtype = torch.float32, device: torch.device | str | None = None) -> torch.Tensor:
+def ridge_kernel_bank(
+    orientations: int = 72,
+    size: int = 5,
+    mode: str = "binary",
+    line_width_px: float = 2.0,
+    dtype: torch.dtype = torch.float32,
+    device: torch.device | str | None = None,
+) -> torch.Tensor:
     """Build the bank once.
 
     Args:
@@ -54,7 +60,9 @@ def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary
         ``(K, size, size)`` masks, each normalised so its positive weights sum to 1.
     """
     if orientations < 1 or size < 3 or size % 2 == 0:
-        raise SuitTrackError(f"kernel bank: expected orientations >= 1 and an odd size >= 3, got {orientations}, {size}")
+        raise SuitTrackError(
+            f"kernel bank: expected orientations >= 1 and an odd size >= 3, got {orientations}, {size}"
+        )
     if mode not in ("binary", "grey"):
         raise SuitTrackError(f"tracker.edges.mode: expected 'binary' or 'grey', got {mode!r}")
     r = size // 2
@@ -68,14 +76,20 @@ def ridge_kernel_bank(orientations: int = 72, size: int = 5, mode: str = "binary
         pos = (d <= half).double()
         neg = ((d > half) & (d <= r + 0.5)).double()
         dims = (-4, -3, -2, -1)
-        w = (pos - neg * (pos * window).sum(dim=dims, keepdim=True) / (neg * window).sum(dim=dims, keepdim=True).clamp(min=1e-9)) * window
+        w = (
+            pos
+            - neg
+            * (pos * window).sum(dim=dims, keepdim=True)
+            / (neg * window).sum(dim=dims, keepdim=True).clamp(min=1e-9)
+        ) * window
     bank = w.mean(dim=(-1, -2))
     bank = bank / bank.clamp(min=0).sum(dim=(-1, -2), keepdim=True)
     return bank.to(dtype=dtype, device=device)
 
 
-def step_kernel_bank(orientations: int = 72, size: int = 5, dtype: torch.dtype = torch.float32,
-                     device: torch.device | str | None = None) -> torch.Tensor:
+def step_kernel_bank(
+    orientations: int = 72, size: int = 5, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+) -> torch.Tensor:
     """Oriented step-edge masks (ViSP's), for the segment outlines: ``+1`` on one side of the line, ``-1`` on the
     other, so ``|response|`` is polarity-free. Same indexing and supersampling as :func:`ridge_kernel_bank`.
 

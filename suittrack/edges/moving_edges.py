@@ -68,12 +68,17 @@ def corner_kernels(kernels: torch.Tensor) -> torch.Tensor:
     out = kernels.new_zeros(kernels.shape[0], 4, k + 1, k + 1)
     for dy in (0, 1):
         for dx in (0, 1):
-            out[:, 2 * dy + dx, dy:dy + k, dx:dx + k] = kernels
+            out[:, 2 * dy + dx, dy : dy + k, dx : dx + k] = kernels
     return out.reshape(kernels.shape[0], 4, -1).transpose(1, 2)
 
 
-def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tensor, kernels: torch.Tensor,
-                   corners: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def mask_responses(
+    maps: PaddedMaps,
+    image: torch.Tensor,
+    positions: torch.Tensor,
+    kernels: torch.Tensor,
+    corners: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Responses of per-site masks at fractional positions.
 
     The torch path gathers one ``(k + 1) x (k + 1)`` patch per candidate; the responses at its four integer corners
@@ -97,8 +102,12 @@ def mask_responses(maps: PaddedMaps, image: torch.Tensor, positions: torch.Tenso
     k = kernels.shape[-1]
     r = k // 2
     hp, wp = maps.height + 2 * maps.pad, maps.width + 2 * maps.pad
-    inside = ((positions[..., 0] >= 0) & (positions[..., 0] <= maps.width - 1)
-              & (positions[..., 1] >= 0) & (positions[..., 1] <= maps.height - 1))
+    inside = (
+        (positions[..., 0] >= 0)
+        & (positions[..., 0] <= maps.width - 1)
+        & (positions[..., 1] >= 0)
+        & (positions[..., 1] <= maps.height - 1)
+    )
     pos = torch.stack([positions[..., 0].clamp(0, maps.width - 1), positions[..., 1].clamp(0, maps.height - 1)], dim=-1)
     q0 = pos.floor()
     f = pos - q0
@@ -166,8 +175,11 @@ def search_along_normals(
         :class:`SearchResult`.
     """
     if compiled.active(maps.flat, centres):
-        return SearchResult(*search_cpu(maps, image, centres, normals, kernels, ranges, max_range, previous, threshold,
-                                        mu, absolute, nearest))
+        return SearchResult(
+            *search_cpu(
+                maps, image, centres, normals, kernels, ranges, max_range, previous, threshold, mu, absolute, nearest
+            )
+        )
     j = torch.arange(-max_range, max_range + 1, device=centres.device, dtype=centres.dtype)
     cand = centres[:, None, :] + j[None, :, None] * normals[:, None, :]
     resp, inside = mask_responses(maps, image, cand, kernels)
@@ -185,7 +197,7 @@ def search_along_normals(
     if nearest:
         left = torch.cat([torch.full_like(score[:, :1], -torch.inf), score[:, :-1]], dim=1)
         right = torch.cat([score[:, 1:], torch.full_like(score[:, :1], -torch.inf)], dim=1)
-        interior = (j.abs() < ranges[:, None].to(j.dtype))  # a maximum at the window's end may lie beyond it
+        interior = j.abs() < ranges[:, None].to(j.dtype)  # a maximum at the window's end may lie beyond it
         peak = ok & interior & (score >= left) & (score >= right)
         score = torch.where(peak, -j.abs()[None, :].expand_as(score), torch.full_like(score, -torch.inf))
     best = score.argmax(dim=1)
@@ -193,7 +205,11 @@ def search_along_normals(
     # sub-pixel: a parabola through the responses of the neighbours (when inside the window)
     c = resp.shape[1]
     lo, hi = (best - 1).clamp(min=0), (best + 1).clamp(max=c - 1)
-    r0, rm, rp = resp.gather(1, best[:, None])[:, 0], resp.gather(1, lo[:, None])[:, 0], resp.gather(1, hi[:, None])[:, 0]
+    r0, rm, rp = (
+        resp.gather(1, best[:, None])[:, 0],
+        resp.gather(1, lo[:, None])[:, 0],
+        resp.gather(1, hi[:, None])[:, 0],
+    )
     denom = rm - 2 * r0 + rp
     delta = torch.where((best > 0) & (best < c - 1) & (denom < -1e-9), 0.5 * (rm - rp) / denom, torch.zeros_like(r0))
     offset = j[best] + delta.clamp(-0.5, 0.5)

@@ -48,8 +48,14 @@ def body_rois(pixels: torch.Tensor, valid: torch.Tensor, sizes: torch.Tensor, ma
     return boxes.long()
 
 
-def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", threshold: float = 150.0,
-              blur_px: float = 0.0, pad: int = 0) -> np.ndarray:
+def edge_maps(
+    images: np.ndarray,
+    rois: np.ndarray,
+    mode: str = "binary",
+    threshold: float = 150.0,
+    blur_px: float = 0.0,
+    pad: int = 0,
+) -> np.ndarray:
     """Edge maps of one frame's views.
 
     Args:
@@ -76,14 +82,15 @@ def edge_maps(images: np.ndarray, rois: np.ndarray, mode: str = "binary", thresh
     h, w = flat.shape[-2:]
     out = np.zeros((flat.shape[0], h + 2 * pad, w + 2 * pad), np.float32)
     if mode == "binary" and compiled.active():  # the same skeleton, visiting only the white pixels, views in parallel
-        threshold_thin_views(np.ascontiguousarray(flat), np.ascontiguousarray(boxes, np.int64), float(threshold), pad,
-                             out)
+        threshold_thin_views(
+            np.ascontiguousarray(flat), np.ascontiguousarray(boxes, np.int64), float(threshold), pad, out
+        )
         return out.reshape(*lead, h + 2 * pad, w + 2 * pad)
     for i, (img, (x0, y0, x1, y1)) in enumerate(zip(flat, boxes)):
         if x1 <= x0 or y1 <= y0:
             continue
         crop = img[y0:y1, x0:x1]
-        dst = out[i, pad + y0:pad + y1, pad + x0:pad + x1]
+        dst = out[i, pad + y0 : pad + y1, pad + x0 : pad + x1]
         if mode == "binary":
             _, binary = cv2.threshold(crop, threshold, 255, cv2.THRESH_BINARY)
             thin = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN)

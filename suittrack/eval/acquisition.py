@@ -24,8 +24,16 @@ from suittrack.geometry.camera import Cameras
 __all__ = ["evaluate_acquisition", "draw_wireframe", "report_markdown"]
 
 
-def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, crosses: np.ndarray, joints: np.ndarray,
-                         cameras: Cameras, min_cos: float = 0.3, match_mm: float = 10.0) -> dict[str, Any]:
+def evaluate_acquisition(
+    acq: Acquisition,
+    body: BodyModel,
+    pose: np.ndarray,
+    crosses: np.ndarray,
+    joints: np.ndarray,
+    cameras: Cameras,
+    min_cos: float = 0.3,
+    match_mm: float = 10.0,
+) -> dict[str, Any]:
     """Accuracy of an acquisition.
 
     Args:
@@ -46,12 +54,19 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
     """
     boxes = [s.name for s in body.suit.segments if s.shape.kind != "cylinder"]
     if boxes:
-        raise SuitTrackError(f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box "
-                             f"segment(s) {boxes}")
+        raise SuitTrackError(
+            f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box segment(s) {boxes}"
+        )
     c = body.suit.crosses()
-    vis = visible_points(body, torch.as_tensor(pose, dtype=torch.float64), torch.as_tensor(c["segment"]),
-                         torch.as_tensor(c["local"]), torch.as_tensor(c["normal"]),
-                         cameras.centers.double(), min_cos=min_cos).numpy()
+    vis = visible_points(
+        body,
+        torch.as_tensor(pose, dtype=torch.float64),
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cameras.centers.double(),
+        min_cos=min_cos,
+    ).numpy()
     seen2 = vis.sum(axis=0) >= 2
     d = np.linalg.norm(acq.points[:, None] - crosses[None], axis=-1) if len(acq.points) else np.zeros((0, len(crosses)))
     nearest = d.argmin(axis=1) if len(d) else np.zeros(0, np.int64)
@@ -60,8 +75,10 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
     recovered = np.zeros(len(crosses), bool)
     recovered[nearest[good]] = True
     gl = set(map(tuple, body.suit.cross_links().tolist()))
-    wrong = sum((min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
-                for a, b in acq.links)
+    wrong = sum(
+        (min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
+        for a, b in acq.links
+    )
     # the fitted wireframe itself: the acquired model's crosses at its calibration pose, nearest to each true cross
     from suittrack.acquire.pipeline import model_crosses
 
@@ -96,7 +113,9 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
         "false_points": int((~good).sum()),
         "rmse_mm": float(np.sqrt(np.mean(dist[good] ** 2)) * 1e3) if good.any() else float("nan"),
         "max_error_mm": float(dist[good].max() * 1e3) if good.any() else float("nan"),
-        "model_rmse_mm": float(np.sqrt(np.mean(dm[dm < match_mm * 1e-3] ** 2)) * 1e3) if (dm < match_mm * 1e-3).any() else float("nan"),
+        "model_rmse_mm": float(np.sqrt(np.mean(dm[dm < match_mm * 1e-3] ** 2)) * 1e3)
+        if (dm < match_mm * 1e-3).any()
+        else float("nan"),
         "model_crosses_within_match": float((dm < match_mm * 1e-3).mean()) if len(dm) else 0.0,
         "links": int(len(acq.links)),
         "wrong_links": int(wrong),
@@ -105,14 +124,17 @@ def evaluate_acquisition(acq: Acquisition, body: BodyModel, pose: np.ndarray, cr
         "joint_error_max_mm": float(jerr.max()),
         "joint_error_mean_mm": float(jerr.mean()),
         "segments": segments,
-        "pose_errors_deg": dict(zip(body.skeleton.dof_names[3:], np.round(np.degrees(acq.pose[3:] - pose[3:]), 3).tolist())),
+        "pose_errors_deg": dict(
+            zip(body.skeleton.dof_names[3:], np.round(np.degrees(acq.pose[3:] - pose[3:]), 3).tolist())
+        ),
         "root_error_mm": float(np.linalg.norm(acq.pose[:3] - pose[:3]) * 1e3),
         "seen_min_cos": min_cos,
     }
 
 
-def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: int, step: float = 0.01,
-                   zoom: int = 3) -> np.ndarray:
+def draw_wireframe(
+    image: np.ndarray, acq: Acquisition, cameras: Cameras, view: int, step: float = 0.01, zoom: int = 3
+) -> np.ndarray:
     """The recovered wireframe over one view (the paper's figure 3, row 1).
 
     The view is cropped to the suit and enlarged ``zoom`` times; drawn on it are the acquired model's grid
@@ -130,15 +152,22 @@ def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: 
     model = acq.model
     q = torch.as_tensor(acq.pose, dtype=torch.float64)
     cur = model.suit.curves(step)
-    vis = visible_points(model, q, torch.as_tensor(cur["segment"]), torch.as_tensor(cur["local"]),
-                         torch.as_tensor(cur["normal"]), cams.centers[view:view + 1], min_cos=0.0).numpy()[0]
+    vis = visible_points(
+        model,
+        q,
+        torch.as_tensor(cur["segment"]),
+        torch.as_tensor(cur["local"]),
+        torch.as_tensor(cur["normal"]),
+        cams.centers[view : view + 1],
+        min_cos=0.0,
+    ).numpy()[0]
     frames = model.skeleton.segment_transforms(q).numpy()
     X = np.einsum("cij,cj->ci", frames[cur["segment"], :3, :3], cur["local"]) + frames[cur["segment"], :3, 3]
     curve = cams.project(torch.from_numpy(X))[0][view].numpy()
     h, w = image.shape
     lo = np.clip(np.floor(curve.min(axis=0)) - 10, 0, [w - 1, h - 1]).astype(int)
     hi = np.clip(np.ceil(curve.max(axis=0)) + 10, 0, [w - 1, h - 1]).astype(int)
-    crop = image[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1]
+    crop = image[lo[1] : hi[1] + 1, lo[0] : hi[0] + 1]
     out = cv2.cvtColor(cv2.resize(crop, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST), cv2.COLOR_GRAY2BGR)
 
     def px(p: np.ndarray) -> tuple[int, int]:  # image pixel -> crop pixel (pixel centres at integers)
@@ -162,19 +191,29 @@ def draw_wireframe(image: np.ndarray, acq: Acquisition, cameras: Cameras, view: 
 def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -> str:
     """A markdown report of :func:`evaluate_acquisition`'s metrics."""
     m = metrics
-    lines = [f"# {title}", "",
-             f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): {m['crosses_seen_2plus']} of {m['crosses_total']}",
-             f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
-             f"- 3-D RMSE of the triangulated crosses: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm); of the fitted "
-             f"model's crosses: {m['model_rmse_mm']:.2f} mm ({100 * m['model_crosses_within_match']:.1f} % of the seen crosses within 10 mm)",
-             f"- links: {m['links']}, wrong: {m['wrong_links']} ({100 * m['wrong_link_fraction']:.2f} %)",
-             f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; root {m['root_error_mm']:.1f} mm",
-             "", "| joint | error (mm) |", "|---|---|"]
+    lines = [
+        f"# {title}",
+        "",
+        f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): {m['crosses_seen_2plus']} of {m['crosses_total']}",
+        f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
+        f"- 3-D RMSE of the triangulated crosses: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm); of the fitted "
+        f"model's crosses: {m['model_rmse_mm']:.2f} mm ({100 * m['model_crosses_within_match']:.1f} % of the seen crosses within 10 mm)",
+        f"- links: {m['links']}, wrong: {m['wrong_links']} ({100 * m['wrong_link_fraction']:.2f} %)",
+        f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; root {m['root_error_mm']:.1f} mm",
+        "",
+        "| joint | error (mm) |",
+        "|---|---|",
+    ]
     lines += [f"| {k} | {v:.1f} |" for k, v in m["joint_errors_mm"].items()]
-    lines += ["", "| segment | length (mm) | rx (mm) | ry (mm) | rings (ours/true) | ring heights (mm) | meridians (ours/true) | meridian angles (deg) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| segment | length (mm) | rx (mm) | ry (mm) | rings (ours/true) | ring heights (mm) | meridians (ours/true) | meridian angles (deg) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name, s in m["segments"].items():
         rh = f"{s['ring_height_error_mm']:.2f}" if "ring_height_error_mm" in s else "-"
-        lines.append(f"| {name} | {s['length_error_mm']:+.1f} | {s['radius_x_error_mm']:.2f} | {s['radius_y_error_mm']:.2f} | "
-                     f"{s['rings'][0]}/{s['rings'][1]} | {rh} | {s['meridians'][0]}/{s['meridians'][1]} | {s['meridian_angle_error_deg']:.2f} |")
+        lines.append(
+            f"| {name} | {s['length_error_mm']:+.1f} | {s['radius_x_error_mm']:.2f} | {s['radius_y_error_mm']:.2f} | "
+            f"{s['rings'][0]}/{s['rings'][1]} | {rh} | {s['meridians'][0]}/{s['meridians'][1]} | {s['meridian_angle_error_deg']:.2f} |"
+        )
     return "\n".join(lines) + "\n"

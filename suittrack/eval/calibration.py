@@ -38,8 +38,12 @@ class CalibrationErrors:
 
     def worst(self) -> dict[str, float]:
         """The largest error of each kind over the cameras."""
-        return {"focal_pct": float(self.focal_pct.max()), "principal_px": float(self.principal_px.max()),
-                "centre_mm": float(self.centre_mm.max()), "rotation_deg": float(self.rotation_deg.max())}
+        return {
+            "focal_pct": float(self.focal_pct.max()),
+            "principal_px": float(self.principal_px.max()),
+            "centre_mm": float(self.centre_mm.max()),
+            "rotation_deg": float(self.rotation_deg.max()),
+        }
 
     def as_dict(self) -> dict[str, object]:
         """Plain data for JSON."""
@@ -83,5 +87,6 @@ def compare_calibrations(est: Cameras, truth: Cameras, align: bool = True) -> Ca
     focal = np.maximum(np.abs(K[:, 0, 0] / Kt[:, 0, 0] - 1), np.abs(K[:, 1, 1] / Kt[:, 1, 1] - 1)) * 100
     pp = np.linalg.norm(K[:, :2, 2] - Kt[:, :2, 2], axis=1)
     angle = Rotation.from_matrix(R @ Rt.transpose(0, 2, 1)).magnitude()  # orthonormalised: exact near 0
-    return CalibrationErrors(list(truth.names), focal, pp, np.linalg.norm(C - Ct, axis=1) * 1e3,
-                             np.degrees(angle), align)
+    return CalibrationErrors(
+        list(truth.names), focal, pp, np.linalg.norm(C - Ct, axis=1) * 1e3, np.degrees(angle), align
+    )

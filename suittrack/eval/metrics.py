@@ -22,7 +22,6 @@ from suittrack.track.types import STATUS_LOST, STATUS_OK
 __all__ = ["mpjpe", "geodesic_angle", "evaluate", "STATUS_OK", "STATUS_LOST"]
 
 
-
 def _as_tensor(x: Any, name: str) -> torch.Tensor:
     """``x`` (numpy array, tensor or nested list) as a float64 CPU tensor."""
     try:
@@ -71,7 +70,9 @@ def geodesic_angle(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
     if not isinstance(R2, torch.Tensor):
         R2 = _as_tensor(R2, "R2")
     if R1.shape[-2:] != (3, 3) or R2.shape[-2:] != (3, 3):
-        raise SuitTrackError(f"geodesic_angle: expected (*, 3, 3) rotations, got {tuple(R1.shape)} and {tuple(R2.shape)}")
+        raise SuitTrackError(
+            f"geodesic_angle: expected (*, 3, 3) rotations, got {tuple(R1.shape)} and {tuple(R2.shape)}"
+        )
     R = R1.transpose(-1, -2) @ R2
     cos = ((R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1) / 2).clamp(-1.0, 1.0)
     skew = torch.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], dim=-1)
@@ -121,7 +122,9 @@ def evaluate(
     D = sk.num_dofs
     for name, p in (("pred_pose", pred), ("gt_pose", gt)):
         if p.ndim != 2 or p.shape[1] != D:
-            raise SuitTrackError(f"evaluate: {name}: expected shape (T, {D}) for body {model.name!r}, got {tuple(p.shape)}")
+            raise SuitTrackError(
+                f"evaluate: {name}: expected shape (T, {D}) for body {model.name!r}, got {tuple(p.shape)}"
+            )
         if not torch.isfinite(p).all():
             raise SuitTrackError(f"evaluate: {name}: contains NaN or infinite values")
     if pred.shape[0] != gt.shape[0]:

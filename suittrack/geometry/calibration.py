@@ -45,8 +45,9 @@ def _check_intrinsics(path: Path, table: str, K: np.ndarray, dist: np.ndarray, s
     The tangential terms (``p1, p2``) are small by construction and not judged."""
     where = f"{path}: [{table}]"
     if abs(K[1, 0]) > 1e-9 or abs(K[2, 0]) > 1e-9 or abs(K[2, 1]) > 1e-9 or abs(K[2, 2] - 1.0) > 1e-9:
-        raise SuitTrackError(f"{where}.matrix: expected an upper-triangular K with bottom row [0, 0, 1], got "
-                             f"{K.tolist()}")
+        raise SuitTrackError(
+            f"{where}.matrix: expected an upper-triangular K with bottom row [0, 0, 1], got {K.tolist()}"
+        )
     if K[0, 0] <= 0 or K[1, 1] <= 0:
         raise SuitTrackError(f"{where}.matrix: focal lengths must be positive, got {K[0, 0]}, {K[1, 1]}")
     k1, k2, _, _, k3 = dist
@@ -59,10 +60,12 @@ def _check_intrinsics(path: Path, table: str, K: np.ndarray, dist: np.ndarray, s
     rd = r * (1 + k1 * r**2 + k2 * r**4 + k3 * r**6)
     inside = np.nonzero(rd >= edge)[0]
     reach = int(inside[0]) if len(inside) else len(r) - 1
-    if len(inside) == 0 or (np.diff(rd[:reach + 1]) <= 0).any() or rd[reach] / r[reach] > 2.0:
-        raise SuitTrackError(f"{where}.distortions: k1, k2, k3 = {k1:g}, {k2:g}, {k3:g} is not a plausible lens over "
-                             f"the {int(w)}x{int(h)} image (expected a radial distortion monotonic over the image "
-                             f"that scales no radius by less than 1/2 or more than 2)")
+    if len(inside) == 0 or (np.diff(rd[: reach + 1]) <= 0).any() or rd[reach] / r[reach] > 2.0:
+        raise SuitTrackError(
+            f"{where}.distortions: k1, k2, k3 = {k1:g}, {k2:g}, {k3:g} is not a plausible lens over "
+            f"the {int(w)}x{int(h)} image (expected a radial distortion monotonic over the image "
+            f"that scales no radius by less than 1/2 or more than 2)"
+        )
 
 
 def _check_fisheye(path: Path, table: str, K: np.ndarray, k: np.ndarray, size: np.ndarray) -> None:
@@ -78,11 +81,13 @@ def _check_fisheye(path: Path, table: str, K: np.ndarray, k: np.ndarray, size: n
     td = fisheye_theta_d(theta, torch.as_tensor(k, dtype=torch.float64))[0].numpy()
     inside = np.nonzero(td >= edge)[0]
     reach = int(inside[0]) if len(inside) else len(td) - 1
-    ratio = td[:reach + 1] / theta[:reach + 1].numpy()
-    if (np.diff(td[:reach + 1]) <= 0).any() or ratio.min() < 0.5 or ratio.max() > 2.0:
-        raise SuitTrackError(f"{path}: [{table}].distortions: fisheye k1..k4 = {', '.join(f'{c:g}' for c in k)} is not a "
-                             f"plausible lens over the {int(w)}x{int(h)} image (expected theta_d(theta) increasing up "
-                             f"to the image corners, within 1/2 and 2 times theta)")
+    ratio = td[: reach + 1] / theta[: reach + 1].numpy()
+    if (np.diff(td[: reach + 1]) <= 0).any() or ratio.min() < 0.5 or ratio.max() > 2.0:
+        raise SuitTrackError(
+            f"{path}: [{table}].distortions: fisheye k1..k4 = {', '.join(f'{c:g}' for c in k)} is not a "
+            f"plausible lens over the {int(w)}x{int(h)} image (expected theta_d(theta) increasing up "
+            f"to the image corners, within 1/2 and 2 times theta)"
+        )
 
 
 def _distortions(path: Path, key: str, cam: dict, fisheye: bool) -> np.ndarray:
@@ -91,8 +96,10 @@ def _distortions(path: Path, key: str, cam: dict, fisheye: bool) -> np.ndarray:
     if fisheye:
         if not isinstance(raw, list) or len(raw) != 4:
             got = f"{len(raw)} numbers" if isinstance(raw, list) else repr(raw)
-            raise SuitTrackError(f"{path}: [{key}].distortions: a fisheye camera (fisheye = true) has 4 coefficients "
-                                 f"(k1, k2, k3, k4), got {got}")
+            raise SuitTrackError(
+                f"{path}: [{key}].distortions: a fisheye camera (fisheye = true) has 4 coefficients "
+                f"(k1, k2, k3, k4), got {got}"
+            )
         return np.pad(_numbers(path, key, "distortions", raw, (4,)), (0, 1))
     if not isinstance(raw, list) or len(raw) > 5:
         raise SuitTrackError(f"{path}: [{key}].distortions: expected a list of up to 5 numbers (k1, k2, p1, p2, k3)")
@@ -156,8 +163,9 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
         wide.append(fisheye)
     if len(set(names)) != len(names):
         raise SuitTrackError(f"{path}: camera names must be unique, got {names}")
-    cams = Cameras.from_numpy(names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes), dtype=dtype,
-                                fisheye=wide)
+    cams = Cameras.from_numpy(
+        names, np.array(Ks), np.array(dists), np.array(rvecs), np.array(ts), np.array(sizes), dtype=dtype, fisheye=wide
+    )
     cams.metadata = dict(data.get("metadata", {}))
     return cams
 
@@ -179,7 +187,7 @@ def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict |
             "name": name,
             "size": [int(s) for s in cameras.sizes[i].tolist()],
             "matrix": cameras.K[i].double().cpu().numpy().tolist(),
-            "distortions": cameras.dist[i, :4 if fisheye[i] else 5].double().cpu().numpy().tolist(),
+            "distortions": cameras.dist[i, : 4 if fisheye[i] else 5].double().cpu().numpy().tolist(),
             "rotation": rv[i].tolist(),
             "translation": cameras.t[i].double().cpu().numpy().tolist(),
             "fisheye": bool(fisheye[i]),

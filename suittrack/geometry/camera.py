@@ -130,14 +130,30 @@ class Cameras:
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "Cameras":
         """Copy to a device and/or floating dtype (sizes stay int64)."""
         conv = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
-        return Cameras(self.names, conv(self.K), conv(self.dist), conv(self.R), conv(self.t),
-                       self.sizes.to(device=device), dict(self.metadata), self.fisheye.to(device=device))
+        return Cameras(
+            self.names,
+            conv(self.K),
+            conv(self.dist),
+            conv(self.R),
+            conv(self.t),
+            self.sizes.to(device=device),
+            dict(self.metadata),
+            self.fisheye.to(device=device),
+        )
 
     def select(self, index: Sequence[int]) -> "Cameras":
         """The sub-rig of the cameras at ``index``."""
         idx = torch.as_tensor(list(index), dtype=torch.long)
-        return Cameras([self.names[i] for i in idx.tolist()], self.K[idx], self.dist[idx], self.R[idx],
-                       self.t[idx], self.sizes[idx], dict(self.metadata), self.fisheye[idx.to(self.fisheye.device)])
+        return Cameras(
+            [self.names[i] for i in idx.tolist()],
+            self.K[idx],
+            self.dist[idx],
+            self.R[idx],
+            self.t[idx],
+            self.sizes[idx],
+            dict(self.metadata),
+            self.fisheye[idx.to(self.fisheye.device)],
+        )
 
     def rescaled(self, image_size: Sequence[int]) -> "Cameras":
         """The same rig at another image size ``(width, height)``: ``K`` is scaled about pixel centres.
@@ -154,8 +170,16 @@ class Cameras:
         K[:, 1, 1] *= scale[:, 1]
         K[:, 0, 2] = (K[:, 0, 2] + 0.5) * scale[:, 0] - 0.5
         K[:, 1, 2] = (K[:, 1, 2] + 0.5) * scale[:, 1] - 0.5
-        return Cameras(list(self.names), K, self.dist.clone(), self.R.clone(), self.t.clone(),
-                       new.expand(len(self), 2).clone(), dict(self.metadata), self.fisheye.clone())
+        return Cameras(
+            list(self.names),
+            K,
+            self.dist.clone(),
+            self.R.clone(),
+            self.t.clone(),
+            new.expand(len(self), 2).clone(),
+            dict(self.metadata),
+            self.fisheye.clone(),
+        )
 
     def world_to_camera(self, points: torch.Tensor) -> torch.Tensor:
         """Transform world points into every camera frame.
@@ -215,10 +239,18 @@ class Cameras:
             Pixels ``(*, V, N, 2)``, depths ``(*, V, N)`` and ``d pixel / d X_world`` ``(*, V, N, 2, 3)``,
             lens distortion included.
         """
-        return project_with_jacobian(points[..., None, :, :], self.K[:, None], self.dist[:, None], self.R[:, None], self.t[:, None],
-                                     self.fisheye[:, None])
+        return project_with_jacobian(
+            points[..., None, :, :],
+            self.K[:, None],
+            self.dist[:, None],
+            self.R[:, None],
+            self.t[:, None],
+            self.fisheye[:, None],
+        )
 
-    def project_sites(self, points: torch.Tensor, view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def project_sites(
+        self, points: torch.Tensor, view: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Like :meth:`project_with_jacobian` for points that each belong to one view.
 
         Args:
@@ -235,8 +267,10 @@ class Cameras:
         """``(V, 23)``: the rows of ``R``, ``t``, ``fx, skew, cx, fy, cy``, ``dist`` and the lens model (0 pinhole,
         1 fisheye) of every camera."""
         K = self.K
-        return torch.cat([self.R.reshape(-1, 9), self.t, K[:, 0, 0:3], K[:, 1, 1:3], self.dist,
-                          self.fisheye.to(K.dtype)[:, None]], dim=1)
+        return torch.cat(
+            [self.R.reshape(-1, 9), self.t, K[:, 0, 0:3], K[:, 1, 1:3], self.dist, self.fisheye.to(K.dtype)[:, None]],
+            dim=1,
+        )
 
     def rays(self, pixels: torch.Tensor) -> torch.Tensor:
         """Undistort pixels into unit viewing rays in each camera's frame (the inverse of :meth:`camera_to_pixels`).
@@ -312,8 +346,9 @@ class Cameras:
         if fx is not None:
             f = float(fx)
         elif lens == "fisheye":
-            theta_d = fisheye_theta_d(torch.tensor(math.radians(hfov_deg) / 2, dtype=torch.float64),
-                                      torch.as_tensor(dist[:4]))[0].item()
+            theta_d = fisheye_theta_d(
+                torch.tensor(math.radians(hfov_deg) / 2, dtype=torch.float64), torch.as_tensor(dist[:4])
+            )[0].item()
             f = 0.5 * w / theta_d if theta_d > 0 else 0.0
         else:
             f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
@@ -328,14 +363,23 @@ class Cameras:
         rotvecs, ts = [], []
         for i in range(n):
             az = math.radians(azimuth0_deg) + 2 * math.pi * i / n
-            eye = np.array([target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), heights[i % len(heights)]])
+            eye = np.array(
+                [target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), heights[i % len(heights)]]
+            )
             R = look_at_rotation(eye, target)
             rv = rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float64)).numpy()
             rotvecs.append(rv)
             ts.append(-R @ eye)
         names = list(names) if names is not None else [f"cam{i}" for i in range(n)]
-        return Cameras.from_numpy(names, np.repeat(K[None], n, 0), np.tile(dist, (n, 1)), np.array(rotvecs),
-                                  np.array(ts), np.tile([w, h], (n, 1)), fisheye=[lens == "fisheye"] * n)
+        return Cameras.from_numpy(
+            names,
+            np.repeat(K[None], n, 0),
+            np.tile(dist, (n, 1)),
+            np.array(rotvecs),
+            np.array(ts),
+            np.tile([w, h], (n, 1)),
+            fisheye=[lens == "fisheye"] * n,
+        )
 
 
 def _ring_distortion(lens: str, distortion: Sequence[float] | None) -> np.ndarray:
@@ -345,6 +389,8 @@ def _ring_distortion(lens: str, distortion: Sequence[float] | None) -> np.ndarra
     values = [] if distortion is None else [float(d) for d in distortion]
     most = 4 if lens == "fisheye" else 5
     if len(values) > most or (lens == "fisheye" and values and len(values) != 4):
-        raise SuitTrackError(f"rig.distortion: a {lens} lens takes {'4' if lens == 'fisheye' else 'up to 5'} "
-                             f"coefficients, got {len(values)}")
+        raise SuitTrackError(
+            f"rig.distortion: a {lens} lens takes {'4' if lens == 'fisheye' else 'up to 5'} "
+            f"coefficients, got {len(values)}"
+        )
     return np.pad(np.asarray(values, float), (0, 5 - len(values)))

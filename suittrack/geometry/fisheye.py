@@ -41,8 +41,9 @@ def fisheye_theta_d(theta: torch.Tensor, k: torch.Tensor) -> tuple[torch.Tensor,
     return theta * poly, slope
 
 
-def _ratio(X: torch.Tensor, Y: torch.Tensor, Z: torch.Tensor, k: torch.Tensor
-           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def _ratio(
+    X: torch.Tensor, Y: torch.Tensor, Z: torch.Tensor, k: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """``s = theta_d / rho``, ``q = (d s / d rho) / rho``, ``d s / d Z`` and ``small`` (the on-axis limit used)."""
     rho2 = X * X + Y * Y
     n2 = rho2 + Z * Z
@@ -75,8 +76,9 @@ def fisheye_distort(xyz: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
     return torch.stack([s * X, s * Y], dim=-1)
 
 
-def fisheye_distort_jacobian(X: torch.Tensor, Y: torch.Tensor, Z: torch.Tensor, k: torch.Tensor
-                             ) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
+def fisheye_distort_jacobian(
+    X: torch.Tensor, Y: torch.Tensor, Z: torch.Tensor, k: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor], list[torch.Tensor]]:
     """:func:`fisheye_distort` on columns, with its derivatives with respect to the camera-frame point.
 
     Args:

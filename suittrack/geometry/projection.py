@@ -36,9 +36,14 @@ def distort(xy: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     return torch.stack([xd, yd], dim=-1)
 
 
-def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Tensor, R: torch.Tensor,
-                          t: torch.Tensor, fisheye: torch.Tensor | None = None
-                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def project_with_jacobian(
+    points: torch.Tensor,
+    K: torch.Tensor,
+    dist: torch.Tensor,
+    R: torch.Tensor,
+    t: torch.Tensor,
+    fisheye: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """OpenCV projection with its Jacobian, for camera parameters broadcast against the points.
 
     Args:
@@ -49,8 +54,20 @@ def project_with_jacobian(points: torch.Tensor, K: torch.Tensor, dist: torch.Ten
     Returns:
         Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
     """
-    return _project(points, R[..., 0, :], R[..., 1, :], R[..., 2, :], t, K[..., 0, 0], K[..., 0, 1], K[..., 0, 2],
-                    K[..., 1, 1], K[..., 1, 2], dist, fisheye)
+    return _project(
+        points,
+        R[..., 0, :],
+        R[..., 1, :],
+        R[..., 2, :],
+        t,
+        K[..., 0, 0],
+        K[..., 0, 1],
+        K[..., 0, 2],
+        K[..., 1, 1],
+        K[..., 1, 2],
+        dist,
+        fisheye,
+    )
 
 
 def project_packed(points: torch.Tensor, P: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -62,12 +79,25 @@ def project_packed(points: torch.Tensor, P: torch.Tensor) -> tuple[torch.Tensor,
     Returns:
         Pixels ``(*, 2)``, depths ``(*,)`` and ``d pixel / d X_world`` ``(*, 2, 3)``.
     """
-    return _project(points, P[..., 0:3], P[..., 3:6], P[..., 6:9], P[..., 9:12], P[..., 12], P[..., 13], P[..., 14],
-                    P[..., 15], P[..., 16], P[..., 17:22], P[..., 22] > 0.5)
+    return _project(
+        points,
+        P[..., 0:3],
+        P[..., 3:6],
+        P[..., 6:9],
+        P[..., 9:12],
+        P[..., 12],
+        P[..., 13],
+        P[..., 14],
+        P[..., 15],
+        P[..., 16],
+        P[..., 17:22],
+        P[..., 22] > 0.5,
+    )
 
 
-def _radial_tangential(x: torch.Tensor, y: torch.Tensor, dist: torch.Tensor
-                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def _radial_tangential(
+    x: torch.Tensor, y: torch.Tensor, dist: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """The OpenCV distortion of normalised ``x, y (*)`` with ``dist (*, 5)``: ``xd, yd`` and the symmetric
     Jacobian ``[[a, b], [b, d]] = d (xd, yd) / d (x, y)``."""
     k1, k2, p1, p2, k3 = dist.unbind(-1)
@@ -86,8 +116,15 @@ def _radial_tangential(x: torch.Tensor, y: torch.Tensor, dist: torch.Tensor
 _Rows = list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
 
 
-def _pinhole_rows(cam: list[torch.Tensor], fx: torch.Tensor, skew: torch.Tensor, cx: torch.Tensor, fy: torch.Tensor,
-                  cy: torch.Tensor, dist: torch.Tensor) -> tuple[torch.Tensor, _Rows]:
+def _pinhole_rows(
+    cam: list[torch.Tensor],
+    fx: torch.Tensor,
+    skew: torch.Tensor,
+    cx: torch.Tensor,
+    fy: torch.Tensor,
+    cy: torch.Tensor,
+    dist: torch.Tensor,
+) -> tuple[torch.Tensor, _Rows]:
     """Pixels ``(*, 2)`` of camera-frame columns ``cam`` and ``d (u, v) / d xyz_cam`` as two rows of columns."""
     iz = 1 / cam[2]
     x, y = cam[0] * iz, cam[1] * iz
@@ -98,23 +135,43 @@ def _pinhole_rows(cam: list[torch.Tensor], fx: torch.Tensor, skew: torch.Tensor,
     return pix, [(u * iz, w * iz, -(u * x + w * y) * iz) for u, w in ((j00, j01), (j10, j11))]
 
 
-def _fisheye_rows(cam: list[torch.Tensor], fx: torch.Tensor, skew: torch.Tensor, cx: torch.Tensor, fy: torch.Tensor,
-                  cy: torch.Tensor, dist: torch.Tensor) -> tuple[torch.Tensor, _Rows]:
+def _fisheye_rows(
+    cam: list[torch.Tensor],
+    fx: torch.Tensor,
+    skew: torch.Tensor,
+    cx: torch.Tensor,
+    fy: torch.Tensor,
+    cy: torch.Tensor,
+    dist: torch.Tensor,
+) -> tuple[torch.Tensor, _Rows]:
     """:func:`_pinhole_rows` for OpenCV's fisheye model (``dist[..., :4] = k1..k4``)."""
     xd, yd, dx, dy = fisheye_distort_jacobian(cam[0], cam[1], cam[2], dist[..., :4])
     pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
     return pix, [tuple(fx * a + skew * b for a, b in zip(dx, dy)), tuple(fy * b for b in dy)]  # type: ignore[list-item]
 
 
-def _project(points: torch.Tensor, r0: torch.Tensor, r1: torch.Tensor, r2: torch.Tensor, t: torch.Tensor,
-             fx: torch.Tensor, skew: torch.Tensor, cx: torch.Tensor, fy: torch.Tensor, cy: torch.Tensor,
-             dist: torch.Tensor, fisheye: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _project(
+    points: torch.Tensor,
+    r0: torch.Tensor,
+    r1: torch.Tensor,
+    r2: torch.Tensor,
+    t: torch.Tensor,
+    fx: torch.Tensor,
+    skew: torch.Tensor,
+    cx: torch.Tensor,
+    fy: torch.Tensor,
+    cy: torch.Tensor,
+    dist: torch.Tensor,
+    fisheye: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`project_with_jacobian` from the rows ``r0, r1, r2 (*, 3)`` of ``R`` and the intrinsics as columns:
     every step an elementwise operation on ``(*)`` or ``(*, 3)`` (no small matrix products, no reductions). A rig
     that mixes the two lens models computes both and keeps each camera's own."""
     px, py, pz = points.unbind(-1)
-    cam = [torch.addcmul(torch.addcmul(torch.addcmul(t[..., i], r[..., 0], px), r[..., 1], py), r[..., 2], pz)
-           for i, r in enumerate((r0, r1, r2))]
+    cam = [
+        torch.addcmul(torch.addcmul(torch.addcmul(t[..., i], r[..., 0], px), r[..., 1], py), r[..., 2], pz)
+        for i, r in enumerate((r0, r1, r2))
+    ]
     if fisheye is None or not bool(fisheye.any()):
         pix, crows = _pinhole_rows(cam, fx, skew, cx, fy, cy, dist)
     else:
@@ -124,7 +181,9 @@ def _project(points: torch.Tensor, r0: torch.Tensor, r1: torch.Tensor, r2: torch
             pix = torch.where(fisheye[..., None], pix, pin)
             crows = [tuple(torch.where(fisheye, a, b) for a, b in zip(fr, pr)) for fr, pr in zip(crows, prows)]  # type: ignore[misc]
     # d xyz_cam / d X = R
-    rows = [torch.addcmul(torch.addcmul(cu[..., None] * r0, cw[..., None], r1), cz[..., None], r2) for cu, cw, cz in crows]
+    rows = [
+        torch.addcmul(torch.addcmul(cu[..., None] * r0, cw[..., None], r1), cz[..., None], r2) for cu, cw, cz in crows
+    ]
     return pix, cam[2], torch.stack(rows, dim=-2)
 
 

@@ -85,9 +85,14 @@ def _bvh_joints(sk: Skeleton) -> list[_BvhJoint]:
         si = sk.segment_index(seg)
         rest = (sk.segments[si].frame @ np.append(local, 1.0))[:3]
         # the point sits on a joint of its own segment or of a child segment: that joint takes its name
-        hits = [n for n, nd in enumerate(nodes)
-                if not nd.fixed and n not in named and np.abs(nd.rest - rest).max() < 1e-9
-                and (nd.segment == si or sk.parent_index(nd.segment) == si)]
+        hits = [
+            n
+            for n, nd in enumerate(nodes)
+            if not nd.fixed
+            and n not in named
+            and np.abs(nd.rest - rest).max() < 1e-9
+            and (nd.segment == si or sk.parent_index(nd.segment) == si)
+        ]
         if hits:
             nodes[hits[0]].name = pname
             named.add(hits[0])
@@ -98,8 +103,9 @@ def _bvh_joints(sk: Skeleton) -> list[_BvhJoint]:
         if names.count(nd.name) > 1 and n not in named and not nd.fixed:
             nd.name = sk.segments[nd.segment].name
     if len({n.name for n in nodes}) != len(nodes) or any(not n.name or any(c.isspace() for c in n.name) for n in nodes):
-        raise SuitTrackError(f"BVH export: joint names must be unique and without spaces, "
-                             f"got {[n.name for n in nodes]}")
+        raise SuitTrackError(
+            f"BVH export: joint names must be unique and without spaces, got {[n.name for n in nodes]}"
+        )
     for n, nd in enumerate(nodes):
         if nd.parent >= 0:
             nodes[nd.parent].children.append(n)
@@ -210,8 +216,14 @@ def bvh_text(skeleton: Skeleton, pose: np.ndarray, fps: float, units: str = "m")
     def emit(n: int, depth: int) -> None:
         nd, tab = nodes[n], "\t" * depth
         offset = np.zeros(3) if nd.parent < 0 else A @ (nd.rest - nodes[nd.parent].rest) * scale
-        lines.extend([f"{tab}{'ROOT' if nd.parent < 0 else 'JOINT'} {nd.name}", f"{tab}{{",
-                      f"{tab}\tOFFSET {fmt(offset)}", f"{tab}\tCHANNELS {len(channels[n])} {' '.join(channels[n])}"])
+        lines.extend(
+            [
+                f"{tab}{'ROOT' if nd.parent < 0 else 'JOINT'} {nd.name}",
+                f"{tab}{{",
+                f"{tab}\tOFFSET {fmt(offset)}",
+                f"{tab}\tCHANNELS {len(channels[n])} {' '.join(channels[n])}",
+            ]
+        )
         for c in nd.children:
             emit(c, depth + 1)
         if not nd.children:
@@ -248,8 +260,14 @@ def sidecar_path(bvh: str | os.PathLike) -> Path:
     return Path(bvh).with_suffix(".filled.json")
 
 
-def filled_frames_json(bvh_name: str, lost: Sequence[int], gap_filled: Sequence[int], interpolated: Sequence[int],
-                       held: Sequence[int], method: str) -> str:
+def filled_frames_json(
+    bvh_name: str,
+    lost: Sequence[int],
+    gap_filled: Sequence[int],
+    interpolated: Sequence[int],
+    held: Sequence[int],
+    method: str,
+) -> str:
     """The sidecar's text: which frames of a BVH file carry no tracked pose, and how each was filled.
 
     Args:
@@ -264,8 +282,14 @@ def filled_frames_json(bvh_name: str, lost: Sequence[int], gap_filled: Sequence[
         A JSON object: ``format``, ``bvh``, ``filled_frames`` (all of them, sorted), ``gap_filled``,
         ``interpolated``, ``held``, ``method``.
     """
-    doc = {"format": "suittrack-bvh-filled/1", "bvh": bvh_name,
-           "filled_frames": sorted(int(t) for t in lost), "gap_filled": [int(t) for t in gap_filled],
-           "interpolated": [int(t) for t in interpolated], "held": [int(t) for t in held], "method": method,
-           "note": "BVH cannot hold gaps: these frames were lost by the tracker and carry interpolated poses"}
+    doc = {
+        "format": "suittrack-bvh-filled/1",
+        "bvh": bvh_name,
+        "filled_frames": sorted(int(t) for t in lost),
+        "gap_filled": [int(t) for t in gap_filled],
+        "interpolated": [int(t) for t in interpolated],
+        "held": [int(t) for t in held],
+        "method": method,
+        "note": "BVH cannot hold gaps: these frames were lost by the tracker and carry interpolated poses",
+    }
     return json.dumps(doc, indent=1) + "\n"

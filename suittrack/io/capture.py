@@ -39,8 +39,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.io.images import IMAGE_EXTENSIONS, is_regular, png_size, read_image
 from suittrack.io.video_reader import VIDEO_EXTENSIONS, VideoSource
 
-__all__ = [
-    "CaptureInput", "FrameSource", "ImageFolderSource", "camera_frames", "check_image_sizes", "open_capture"]
+__all__ = ["CaptureInput", "FrameSource", "ImageFolderSource", "camera_frames", "check_image_sizes", "open_capture"]
 
 
 class FrameSource(Protocol):
@@ -161,30 +160,41 @@ def camera_frames(folder: Path) -> tuple[dict[int, Path], int, str, list[str]]:
     frames: dict[int, Path] = {}
     others = []
     for stem in stems:
-        (frames.setdefault(int(stem), folder / f"{stem}{ext}") if stem == f"{int(stem):0{width}d}" else others.append(stem))
+        (
+            frames.setdefault(int(stem), folder / f"{stem}{ext}")
+            if stem == f"{int(stem):0{width}d}"
+            else others.append(stem)
+        )
     for stem in others:
         if int(stem) in frames:
-            raise SuitTrackError(f"{folder}: {stem}{ext} and {frames[int(stem)].name} are both frame {int(stem)}; "
-                                 f"remove one (frame files are numbered {'0' * width}{ext} ...)")
+            raise SuitTrackError(
+                f"{folder}: {stem}{ext} and {frames[int(stem)].name} are both frame {int(stem)}; "
+                f"remove one (frame files are numbered {'0' * width}{ext} ...)"
+            )
         ignored.append(f"{stem}{ext}")
     return frames, width, ext, ignored
 
 
-def _check_names(path: Path, folder: str, found: list[str], names: list[str], what: str,
-                 origin: str = "calibration.toml") -> None:
+def _check_names(
+    path: Path, folder: str, found: list[str], names: list[str], what: str, origin: str = "calibration.toml"
+) -> None:
     """Every camera of ``names`` (those of ``origin``) has an entry in ``folder`` and every entry is a camera."""
     missing = [c for c in names if c not in found]
     extra = [f for f in found if f not in names]
     if missing:
-        which = (f"camera {missing[0]!r} of {origin} has" if len(missing) == 1 else
-                 f"cameras {', '.join(repr(m) for m in missing)} of {origin} have")
+        which = (
+            f"camera {missing[0]!r} of {origin} has"
+            if len(missing) == 1
+            else f"cameras {', '.join(repr(m) for m in missing)} of {origin} have"
+        )
         example = f"{folder}/{missing[0]}/" if folder == "frames" else f"{folder}/{missing[0]}.mp4"
-        raise SuitTrackError(f"{path}: {which} no {what} {example} ({folder}/ has "
-                             f"{', '.join(found) or 'nothing'})")
+        raise SuitTrackError(f"{path}: {which} no {what} {example} ({folder}/ has {', '.join(found) or 'nothing'})")
     if extra:
         noun = "folder" if folder == "frames" else "video"
-        raise SuitTrackError(f"{path}: {folder}/ has {noun}(s) {', '.join(extra)} that are not cameras of "
-                             f"{origin} (its cameras: {', '.join(names)}); remove them or calibrate them")
+        raise SuitTrackError(
+            f"{path}: {folder}/ has {noun}(s) {', '.join(extra)} that are not cameras of "
+            f"{origin} (its cameras: {', '.join(names)}); remove them or calibrate them"
+        )
 
 
 def _image_sources(path: Path, names: list[str] | None, origin: str) -> CaptureInput:
@@ -197,11 +207,15 @@ def _image_sources(path: Path, names: list[str] | None, origin: str) -> CaptureI
         folder = frames_dir / cam
         frames, width, ext, ignored = camera_frames(folder)
         if ignored:
-            warnings.append(f"{folder}: ignored {len(ignored)} file(s) not named like its frames "
-                            f"({'0' * width}{ext} ...): {', '.join(ignored[:10])}" + (" ..." if len(ignored) > 10 else ""))
+            warnings.append(
+                f"{folder}: ignored {len(ignored)} file(s) not named like its frames "
+                f"({'0' * width}{ext} ...): {', '.join(ignored[:10])}" + (" ..." if len(ignored) > 10 else "")
+            )
         if not frames:
-            raise SuitTrackError(f"{folder}: no PNG frames (nor JPEG or TIFF; expected frames/{cam}/000000.png ...)"
-                                 + (f"; found only {', '.join(ignored[:5])}" if ignored else ""))
+            raise SuitTrackError(
+                f"{folder}: no PNG frames (nor JPEG or TIFF; expected frames/{cam}/000000.png ...)"
+                + (f"; found only {', '.join(ignored[:5])}" if ignored else "")
+            )
         found.append((frames, width, ext))
     sources: list[FrameSource] = []
     for cam, (frames, width, ext) in zip(names, found):
@@ -218,8 +232,9 @@ def _video_sources(path: Path, names: list[str] | None, origin: str) -> CaptureI
         if entry.name.startswith(".") or ext.lower() not in VIDEO_EXTENSIONS:
             continue
         if stem in files:
-            raise SuitTrackError(f"{videos_dir}: {files[stem].name} and {entry.name} are both camera {stem!r}; "
-                                 f"remove one")
+            raise SuitTrackError(
+                f"{videos_dir}: {files[stem].name} and {entry.name} are both camera {stem!r}; remove one"
+            )
         files[stem] = Path(entry.path)
     names = sorted(files) if names is None else names
     _check_names(path, "videos", sorted(files), names, "video", origin)
@@ -230,13 +245,16 @@ def _video_sources(path: Path, names: list[str] | None, origin: str) -> CaptureI
         for cam, r in rates.items():
             groups.setdefault(round(r, 3), []).append(cam)
         text = "; ".join(f"{', '.join(c)} at {r:g} fps" for r, c in groups.items())
-        raise SuitTrackError(f"{videos_dir}: the cameras have different frame rates ({text}); re-encode them to "
-                             f"one rate (resampling is not supported)")
+        raise SuitTrackError(
+            f"{videos_dir}: the cameras have different frame rates ({text}); re-encode them to "
+            f"one rate (resampling is not supported)"
+        )
     return CaptureInput("videos", sources, sources[0].fps)
 
 
-def open_capture(path: str | os.PathLike, cameras: Cameras | Sequence[str] | None,
-                 origin: str = "calibration.toml") -> CaptureInput:
+def open_capture(
+    path: str | os.PathLike, cameras: Cameras | Sequence[str] | None, origin: str = "calibration.toml"
+) -> CaptureInput:
     """Find and open the frame sources of a folder (module docstring).
 
     Args:
@@ -259,8 +277,10 @@ def open_capture(path: str | os.PathLike, cameras: Cameras | Sequence[str] | Non
     if has_videos:
         return _video_sources(path, names, origin)
     if not has_frames:
-        raise SuitTrackError(f"{path}: no frames/ or videos/ folder (expected frames/<camera name>/000000.png ... "
-                             f"or videos/<camera name>.mp4)")
+        raise SuitTrackError(
+            f"{path}: no frames/ or videos/ folder (expected frames/<camera name>/000000.png ... "
+            f"or videos/<camera name>.mp4)"
+        )
     return _image_sources(path, names, origin)
 
 
@@ -306,8 +326,11 @@ def check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) 
         else:
             if wrong is not None:
                 first, (fw, fh) = wrong
-                raise SuitTrackError(f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
-                                     f"(all {readable} readable frames of camera {cam!r} have a wrong size)")
+                raise SuitTrackError(
+                    f"{first}: image is {fw}x{fh}, the calibration says {w}x{h} "
+                    f"(all {readable} readable frames of camera {cam!r} have a wrong size)"
+                )
     if usable == 0:
-        raise SuitTrackError(f"{path / 'frames'}: no usable frame in any camera (every image is missing, corrupt or of "
-                             f"the wrong size)")
+        raise SuitTrackError(
+            f"{path / 'frames'}: no usable frame in any camera (every image is missing, corrupt or of the wrong size)"
+        )

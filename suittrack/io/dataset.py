@@ -48,8 +48,18 @@ from suittrack.io.capture import FrameSource, check_image_sizes, open_capture
 from suittrack.io.images import ImageReadError, png_size, read_image
 from suittrack.io.sync import SyncConfig, SyncEstimate, estimate_offsets
 
-__all__ = ["Sequence", "FrameRead", "InputProblem", "ImageReadError", "load_sequence", "read_image", "png_size",
-           "summarize_problems", "FrameDataset", "camera_tensors"]
+__all__ = [
+    "Sequence",
+    "FrameRead",
+    "InputProblem",
+    "ImageReadError",
+    "load_sequence",
+    "read_image",
+    "png_size",
+    "summarize_problems",
+    "FrameDataset",
+    "camera_tensors",
+]
 
 
 @dataclass(frozen=True)
@@ -70,7 +80,13 @@ class InputProblem:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready ``{"frame", "view", "camera", "reason", "detail"}``."""
-        return {"frame": self.frame, "view": self.view, "camera": self.camera, "reason": self.reason, "detail": self.detail}
+        return {
+            "frame": self.frame,
+            "view": self.view,
+            "camera": self.camera,
+            "reason": self.reason,
+            "detail": self.detail,
+        }
 
 
 @dataclass
@@ -161,9 +177,11 @@ class Sequence:
         src = self.sources[v]
         if not 0 <= k < src.num_frames and (k < 0 or src.kind != "frames"):  # an image folder names the file
             where = "before it started" if k < 0 else "after it stopped"
-            raise ImageReadError(f"{src.path}: camera {src.camera!r} has no frame {k} for frame {t} ({where}: it has "
-                                 f"frames 0 to {src.num_frames - 1}, sync offset {self.camera_frame(v, 0) - self.start})",
-                                 "missing")
+            raise ImageReadError(
+                f"{src.path}: camera {src.camera!r} has no frame {k} for frame {t} ({where}: it has "
+                f"frames 0 to {src.num_frames - 1}, sync offset {self.camera_frame(v, 0) - self.start})",
+                "missing",
+            )
         return src.read(k, self._shape(v))
 
     def read_frame_masked(self, t: int) -> FrameRead:
@@ -217,8 +235,10 @@ def summarize_problems(problems: list[InputProblem], num_frames: int, num_views:
     for p in problems:
         counts[p.reason] = counts.get(p.reason, 0) + 1
     frames = {p.frame for p in problems}
-    lines = [f"{len(problems)} of {num_frames * num_views} views unusable in {len(frames)} of {num_frames} frames: "
-             + ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))]
+    lines = [
+        f"{len(problems)} of {num_frames * num_views} views unusable in {len(frames)} of {num_frames} frames: "
+        + ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))
+    ]
     for (v, reason), ts in sorted(groups.items()):
         ts = sorted(set(ts))
         runs, start = [], ts[0]
@@ -226,13 +246,20 @@ def summarize_problems(problems: list[InputProblem], num_frames: int, num_views:
             if b != a + 1:
                 runs.append(f"{start}" if start == a else f"{start}-{a}")
                 start = b
-        lines.append(f"{names[v]}: {reason} in frame{'s' if len(ts) > 1 else ''} {', '.join(runs)}"
-                     + (f" ({len(ts)} frames)" if len(ts) > 1 else ""))
+        lines.append(
+            f"{names[v]}: {reason} in frame{'s' if len(ts) > 1 else ''} {', '.join(runs)}"
+            + (f" ({len(ts)} frames)" if len(ts) > 1 else "")
+        )
     return lines
 
 
-def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: int | list[int] | tuple[int, int] | None = None,
-                  sync: SyncConfig | dict[str, Any] | None = None, fps: float | None = None) -> Sequence:
+def load_sequence(
+    path: str | os.PathLike,
+    require_body: bool = True,
+    frames: int | list[int] | tuple[int, int] | None = None,
+    sync: SyncConfig | dict[str, Any] | None = None,
+    fps: float | None = None,
+) -> Sequence:
     """Open and validate a dataset or capture folder.
 
     Args:
@@ -267,8 +294,9 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
     for line in capture.ignored:
         print(f"warning: {line}", file=sys.stderr)
     check_image_sizes(path, cameras, capture.sources)
-    if fps is not None and (isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps)
-                            or fps <= 0):
+    if fps is not None and (
+        isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0
+    ):
         raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
     meta = _read_meta(path)
     known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
@@ -291,9 +319,25 @@ def load_sequence(path: str | os.PathLike, require_body: bool = True, frames: in
         rate, known = float(fps), True
     start, stop = _window(frames, total)
     if gt is not None:
-        gt = {k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in _PER_SEQUENCE else a) for k, a in gt.items()}
-    return Sequence(path, cameras, body, capture.sources, gt, rate, meta, capture.ignored, offsets, start, stop - start,
-                    estimate, not known)
+        gt = {
+            k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in _PER_SEQUENCE else a)
+            for k, a in gt.items()
+        }
+    return Sequence(
+        path,
+        cameras,
+        body,
+        capture.sources,
+        gt,
+        rate,
+        meta,
+        capture.ignored,
+        offsets,
+        start,
+        stop - start,
+        estimate,
+        not known,
+    )
 
 
 _PER_SEQUENCE = {"joint_names", "dof_names", "fps", "cross_segment", "cross_ring", "cross_meridian"}
@@ -321,8 +365,9 @@ def _read_gt(path: Path, body: BodyModel | None, T: int, offsets: list[int]) -> 
     D = body.num_dofs if body is not None else gt.get("pose", np.empty((0, 0))).shape[-1]
     note = f" (the frames of every camera after its sync offset {offsets})" if any(offsets) else ""
     if "pose" not in gt or gt["pose"].shape != (T, D):
-        raise SuitTrackError(f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}){note}, got "
-                             f"{list(gt.get('pose', np.empty(0)).shape)}")
+        raise SuitTrackError(
+            f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}){note}, got {list(gt.get('pose', np.empty(0)).shape)}"
+        )
     if "joints" in gt and gt["joints"].shape[0] != T:
         raise SuitTrackError(f"{path / 'gt.npz'}: joints: expected {T} frames{note}, got {gt['joints'].shape[0]}")
     return gt
@@ -332,13 +377,17 @@ def _offsets(cameras: Cameras, given: dict[str, int]) -> list[int]:
     """``(V,)`` offsets from ``{camera name: offset}`` (unnamed cameras 0)."""
     unknown = [c for c in given if c not in cameras.names]
     if unknown:
-        raise SuitTrackError(f"sync.offsets: {', '.join(map(repr, unknown))} not a camera of calibration.toml (its "
-                             f"cameras: {', '.join(cameras.names)})")
+        raise SuitTrackError(
+            f"sync.offsets: {', '.join(map(repr, unknown))} not a camera of calibration.toml (its "
+            f"cameras: {', '.join(cameras.names)})"
+        )
     return [int(given.get(c, 0)) for c in cameras.names]
 
 
 def _window_start(frames: Any) -> int:
-    return int(frames[0]) if isinstance(frames, (list, tuple)) and len(frames) == 2 and isinstance(frames[0], int) else 0
+    return (
+        int(frames[0]) if isinstance(frames, (list, tuple)) and len(frames) == 2 and isinstance(frames[0], int) else 0
+    )
 
 
 def _window(frames: Any, total: int) -> tuple[int, int]:
@@ -354,16 +403,23 @@ def _window(frames: Any, total: int) -> tuple[int, int]:
         raise SuitTrackError(f"frames={frames}: expected [start, stop] (integers) or a number of frames")
     start, stop = sel
     if not 0 <= start < stop or start >= total:
-        raise SuitTrackError(f"frames=[{start}, {stop}]: expected 0 <= start < stop; the sequence has frames 0 to "
-                             f"{total - 1}")
+        raise SuitTrackError(
+            f"frames=[{start}, {stop}]: expected 0 <= start < stop; the sequence has frames 0 to {total - 1}"
+        )
     return start, min(stop, total)
 
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:
     """A rig as a dict of tensors that ``default_collate`` stacks: ``K (V,3,3)``, ``dist (V,5)``, ``R (V,3,3)``,
     ``t (V,3)``, ``sizes (V,2)``, ``fisheye (V,)`` bool."""
-    return {"K": cameras.K, "dist": cameras.dist, "R": cameras.R, "t": cameras.t, "sizes": cameras.sizes,
-            "fisheye": cameras.fisheye}
+    return {
+        "K": cameras.K,
+        "dist": cameras.dist,
+        "R": cameras.R,
+        "t": cameras.t,
+        "sizes": cameras.sizes,
+        "fisheye": cameras.fisheye,
+    }
 
 
 class FrameDataset(Dataset):
@@ -390,8 +446,11 @@ class FrameDataset(Dataset):
         if not 0 <= t < len(self):
             raise IndexError(t)
         images = torch.from_numpy(self.sequence.read_frame(t))
-        sample: dict[str, Any] = {"images": images.float() / 255.0 if self.as_float else images,
-                                  "cameras": dict(self._cams), "frame": t}
+        sample: dict[str, Any] = {
+            "images": images.float() / 255.0 if self.as_float else images,
+            "cameras": dict(self._cams),
+            "frame": t,
+        }
         gt = self.sequence.gt
         if gt is not None:
             sample["pose"] = torch.as_tensor(gt["pose"][t], dtype=torch.float32)

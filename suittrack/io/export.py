@@ -54,8 +54,14 @@ __all__ = [
     "export_run",
 ]
 
-FORMATS = {"bvh": "poses.bvh", "trc": "poses.trc", "c3d": "poses.c3d", "csv": "poses.csv",
-           "markerset": "markerset.xml", "toml": "calibration.toml"}
+FORMATS = {
+    "bvh": "poses.bvh",
+    "trc": "poses.trc",
+    "c3d": "poses.c3d",
+    "csv": "poses.csv",
+    "markerset": "markerset.xml",
+    "toml": "calibration.toml",
+}
 """Export formats and their default file names in the output folder."""
 
 _PROCESSED = ("bvh", "trc", "c3d", "csv")
@@ -95,8 +101,9 @@ def _targets(run: TrackerRun, formats: list[str], out: str | os.PathLike | None)
     return {f: out / FORMATS[f] for f in formats}
 
 
-def _bvh_writers(run: TrackerRun, proc: Postprocessed, path: Path, method: str, model: Any, data: Any,
-                 units: str) -> dict[Path, Writer]:
+def _bvh_writers(
+    run: TrackerRun, proc: Postprocessed, path: Path, method: str, model: Any, data: Any, units: str
+) -> dict[Path, Writer]:
     """The BVH and its sidecar: gaps interpolated for the BVH only (:func:`fill_everywhere`)."""
     skeleton = run_body(run, model, data).skeleton
     pose = fill_everywhere(proc.pose, proc.gap, method)
@@ -105,13 +112,22 @@ def _bvh_writers(run: TrackerRun, proc: Postprocessed, path: Path, method: str, 
     held = gap[(gap < valid[0]) | (gap > valid[-1])]
     interpolated = np.setdiff1d(gap, held)
     text = bvh_text(skeleton, pose, run.fps, units)
-    side = filled_frames_json(path.name, np.flatnonzero(proc.lost), np.flatnonzero(proc.filled), interpolated, held,
-                              method)
+    side = filled_frames_json(
+        path.name, np.flatnonzero(proc.lost), np.flatnonzero(proc.filled), interpolated, held, method
+    )
     return {path: lambda p: p.write_text(text), sidecar_path(path): lambda p: p.write_text(side)}
 
 
-def _writers(run: TrackerRun, targets: dict[str, Path], proc: Postprocessed, cfg: PostprocessConfig,
-             model: Any, data: Any, units: str, c3d_units: str) -> dict[Path, Writer]:
+def _writers(
+    run: TrackerRun,
+    targets: dict[str, Path],
+    proc: Postprocessed,
+    cfg: PostprocessConfig,
+    model: Any,
+    data: Any,
+    units: str,
+    c3d_units: str,
+) -> dict[Path, Writer]:
     """Every file to write and how, all rendered (and checked) before any is written."""
     writers: dict[Path, Writer] = {}
     for f, path in targets.items():
@@ -155,8 +171,10 @@ def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units
     try:
         write_text_atomic(file, json.dumps(info, indent=1))
     except OSError as exc:
-        print(f"warning: {os_error_line(exc.filename or file, exc)}: run.json not updated with the export's record",
-              file=sys.stderr)
+        print(
+            f"warning: {os_error_line(exc.filename or file, exc)}: run.json not updated with the export's record",
+            file=sys.stderr,
+        )
 
 
 def _check_formats(formats: str | Iterable[str]) -> list[str]:
@@ -168,10 +186,18 @@ def _check_formats(formats: str | Iterable[str]) -> list[str]:
     return list(dict.fromkeys(fmts))
 
 
-def export(run: str | os.PathLike, formats: str | Iterable[str] = "bvh", out: str | os.PathLike | None = None,
-           data: str | os.PathLike | None = None, model: str | os.PathLike | None = None, units: str = "m",
-           overwrite: bool = False, post: PostprocessConfig | Mapping[str, Any] | None = None,
-           c3d_units: str = "mm", record: bool = True) -> ExportResult:
+def export(
+    run: str | os.PathLike,
+    formats: str | Iterable[str] = "bvh",
+    out: str | os.PathLike | None = None,
+    data: str | os.PathLike | None = None,
+    model: str | os.PathLike | None = None,
+    units: str = "m",
+    overwrite: bool = False,
+    post: PostprocessConfig | Mapping[str, Any] | None = None,
+    c3d_units: str = "mm",
+    record: bool = True,
+) -> ExportResult:
     """Export a tracker output folder (``suittrack-export``).
 
     Every file is rendered first, then written under a temporary name, and renamed when all are complete.
@@ -221,9 +247,16 @@ def export(run: str | os.PathLike, formats: str | Iterable[str] = "bvh", out: st
     return result
 
 
-def export_run(run: str | os.PathLike, formats: str | Iterable[str] = "bvh", out: str | os.PathLike | None = None,
-               data: str | os.PathLike | None = None, model: str | os.PathLike | None = None, units: str = "m",
-               overwrite: bool = False, **options: Any) -> list[Path]:
+def export_run(
+    run: str | os.PathLike,
+    formats: str | Iterable[str] = "bvh",
+    out: str | os.PathLike | None = None,
+    data: str | os.PathLike | None = None,
+    model: str | os.PathLike | None = None,
+    units: str = "m",
+    overwrite: bool = False,
+    **options: Any,
+) -> list[Path]:
     """:func:`export`, returning the files of the requested formats in their order (sidecars not included).
 
     Args:

@@ -80,12 +80,12 @@ def png_size(data: bytes, path: str | os.PathLike = "image", complete: bool = Tr
         while True:
             if pos + 12 > end:
                 raise bad("truncated (no IEND chunk)")
-            (length,) = struct.unpack(">I", data[pos:pos + 4])
-            kind = data[pos + 4:pos + 8]
+            (length,) = struct.unpack(">I", data[pos : pos + 4])
+            kind = data[pos + 4 : pos + 8]
             if pos + 12 + length > end:
                 raise bad(f"truncated ({end} bytes, its {kind.decode('latin-1')} chunk runs past the end)")
-            (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
-            if zlib.crc32(data[pos + 4:pos + 8 + length]) != crc:
+            (crc,) = struct.unpack(">I", data[pos + 8 + length : pos + 12 + length])
+            if zlib.crc32(data[pos + 4 : pos + 8 + length]) != crc:
                 raise bad(f"CRC error in its {kind.decode('latin-1')} chunk")
             pos += 12 + length
             if kind == b"IEND":
@@ -140,8 +140,9 @@ def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) ->
     if is_png:
         width, height = png_size(data, path)
         if shape is not None and (height, width) != tuple(shape):
-            raise ImageReadError(f"{path}: image is {width}x{height}, the calibration says {shape[1]}x{shape[0]}",
-                                 "wrong_size")
+            raise ImageReadError(
+                f"{path}: image is {width}x{height}, the calibration says {shape[1]}x{shape[0]}", "wrong_size"
+            )
     elif len(data) == 0:
         raise ImageReadError(f"{path}: cannot read image (corrupt: zero bytes)", "corrupt")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
@@ -149,6 +150,7 @@ def read_image(path: str | os.PathLike, shape: tuple[int, int] | None = None) ->
         raise ImageReadError(f"{path}: cannot read image (corrupt: the decoder failed)", "corrupt")
     img = to_grey_u8(img)
     if shape is not None and img.shape != tuple(shape):
-        raise ImageReadError(f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration says "
-                             f"{shape[1]}x{shape[0]}", "wrong_size")
+        raise ImageReadError(
+            f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration says {shape[1]}x{shape[0]}", "wrong_size"
+        )
     return img

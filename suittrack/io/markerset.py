@@ -63,19 +63,27 @@ def markerset_xml(names: Sequence[str]) -> str:
     """
     missing = [n for n in names if n not in MARKERS]
     if missing:
-        raise SuitTrackError(f"format=markerset: joint {missing[0]!r} has no place on OpenSim's {MODEL}; the marker "
-                             f"set is for the humanoid's joints ({', '.join(MARKERS)})")
-    lines = ['<?xml version="1.0" encoding="UTF-8" ?>', '<OpenSimDocument Version="40000">',
-             f"\t<!-- suittrack joint centres on the bodies of {MODEL} (Pose2Sim); the marker names are the columns "
-             f"of suittrack's TRC. -->",
-             '\t<MarkerSet name="markerset">', "\t\t<objects>"]
+        raise SuitTrackError(
+            f"format=markerset: joint {missing[0]!r} has no place on OpenSim's {MODEL}; the marker "
+            f"set is for the humanoid's joints ({', '.join(MARKERS)})"
+        )
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8" ?>',
+        '<OpenSimDocument Version="40000">',
+        f"\t<!-- suittrack joint centres on the bodies of {MODEL} (Pose2Sim); the marker names are the columns "
+        f"of suittrack's TRC. -->",
+        '\t<MarkerSet name="markerset">',
+        "\t\t<objects>",
+    ]
     for name in names:
         body, loc, fixed = MARKERS[name]
-        lines += [f"\t\t\t<Marker name={quoteattr(name)}>",
-                  f"\t\t\t\t<socket_parent_frame>/bodyset/{body}</socket_parent_frame>",
-                  f"\t\t\t\t<location>{' '.join(f'{v:.4f}' for v in loc)}</location>",
-                  f"\t\t\t\t<fixed>{str(fixed).lower()}</fixed>",
-                  "\t\t\t</Marker>"]
+        lines += [
+            f"\t\t\t<Marker name={quoteattr(name)}>",
+            f"\t\t\t\t<socket_parent_frame>/bodyset/{body}</socket_parent_frame>",
+            f"\t\t\t\t<location>{' '.join(f'{v:.4f}' for v in loc)}</location>",
+            f"\t\t\t\t<fixed>{str(fixed).lower()}</fixed>",
+            "\t\t\t</Marker>",
+        ]
     lines += ["\t\t</objects>", "\t\t<groups />", "\t</MarkerSet>", "</OpenSimDocument>"]
     return "\n".join(lines) + "\n"
 

@@ -242,11 +242,16 @@ def remove_stale_temporaries(out: str | os.PathLike) -> list[Path]:
         try:
             shutil.rmtree(path)
         except OSError as exc:
-            print(f"warning: {path}: a temporary folder left by an interrupted run (process {m.group(1)}); cannot "
-                  f"remove it ({os_error_line(exc.filename or path, exc)})", file=sys.stderr)
+            print(
+                f"warning: {path}: a temporary folder left by an interrupted run (process {m.group(1)}); cannot "
+                f"remove it ({os_error_line(exc.filename or path, exc)})",
+                file=sys.stderr,
+            )
             continue
-        print(f"warning: removed {path}, a temporary folder left by an interrupted run (process {m.group(1)})",
-              file=sys.stderr)
+        print(
+            f"warning: removed {path}, a temporary folder left by an interrupted run (process {m.group(1)})",
+            file=sys.stderr,
+        )
         removed.append(path)
     return removed
 

@@ -97,8 +97,10 @@ class PostprocessConfig:
         unknown = sorted(set(options) - {"fill_gaps_max_frames", "fill_method"})
         unknown += sorted(f"filter.{k}" for k in set(filt) - {"cutoff_hz", "order"})
         if unknown:
-            raise SuitTrackError(f"{unknown[0]}: not an option (expected fill_gaps_max_frames, fill_method, "
-                                 f"filter.cutoff_hz, filter.order)")
+            raise SuitTrackError(
+                f"{unknown[0]}: not an option (expected fill_gaps_max_frames, fill_method, "
+                f"filter.cutoff_hz, filter.order)"
+            )
         n = options.get("fill_gaps_max_frames", 0)
         if not isinstance(n, int) or isinstance(n, bool) or n < 0:
             raise SuitTrackError(f"fill_gaps_max_frames={n}: expected an integer >= 0 (0: no gap filling)")
@@ -106,8 +108,9 @@ class PostprocessConfig:
         if method not in FILL_METHODS:
             raise SuitTrackError(f"fill_method={method}: expected one of {', '.join(FILL_METHODS)}")
         cutoff, order = filt.get("cutoff_hz"), filt.get("order", 4)
-        if cutoff is not None and (isinstance(cutoff, bool) or not isinstance(cutoff, (int, float))
-                                   or not math.isfinite(cutoff) or cutoff <= 0):
+        if cutoff is not None and (
+            isinstance(cutoff, bool) or not isinstance(cutoff, (int, float)) or not math.isfinite(cutoff) or cutoff <= 0
+        ):
             raise SuitTrackError(f"filter.cutoff_hz={cutoff}: expected a frequency in Hz > 0, or null (no filter)")
         if not isinstance(order, int) or isinstance(order, bool) or not 1 <= order <= 10:
             raise SuitTrackError(f"filter.order={order}: expected an integer from 1 to 10")
@@ -121,8 +124,10 @@ class PostprocessConfig:
         """
         cutoff = self.filter.cutoff_hz
         if cutoff is not None and not cutoff < fps / 2:
-            raise SuitTrackError(f"filter.cutoff_hz={cutoff:g}: expected a frequency below the Nyquist frequency "
-                                 f"{fps / 2:g} Hz of this run ({fps:g} fps)")
+            raise SuitTrackError(
+                f"filter.cutoff_hz={cutoff:g}: expected a frequency below the Nyquist frequency "
+                f"{fps / 2:g} Hz of this run ({fps:g} fps)"
+            )
 
 
 @dataclass
@@ -173,14 +178,18 @@ class PostprocessReport:
         """One line for the user: gaps, filled frames, gaps left, the filter."""
         words = [f"{len(self.lost_frames)} lost frames in {len(self.gaps)} gaps"]
         if self.fill_gaps_max_frames:
-            words.append(f"filled {len(self.filled_frames)} (gaps of up to {self.fill_gaps_max_frames} frames, "
-                         f"{self.fill_method})")
+            words.append(
+                f"filled {len(self.filled_frames)} (gaps of up to {self.fill_gaps_max_frames} frames, "
+                f"{self.fill_method})"
+            )
         words.append(f"{len(self.gaps_left)} gaps left")
         f = self.filter
         if f is not None:
             n, short = len(f.filtered_stretches), len(f.unfiltered_stretches)
-            words.append(f"filter: Butterworth order {f.order}, {f.cutoff_hz:g} Hz, zero phase, {n} stretch"
-                         f"{'es' * (n != 1)} filtered" + (f", {short} too short and left unfiltered" if short else ""))
+            words.append(
+                f"filter: Butterworth order {f.order}, {f.cutoff_hz:g} Hz, zero phase, {n} stretch"
+                f"{'es' * (n != 1)} filtered" + (f", {short} too short and left unfiltered" if short else "")
+            )
         return "; ".join(words)
 
 
@@ -229,8 +238,9 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def _interpolate(values: np.ndarray, valid: np.ndarray, targets: np.ndarray, method: str,
-                 rotvec: slice | None) -> np.ndarray:
+def _interpolate(
+    values: np.ndarray, valid: np.ndarray, targets: np.ndarray, method: str, rotvec: slice | None
+) -> np.ndarray:
     """``values (T, K)`` with the ``targets`` frames interpolated through the ``valid`` frames (a copy)."""
     out = values.copy()
     t_valid, t_new = np.flatnonzero(valid), np.flatnonzero(targets)
@@ -262,8 +272,7 @@ def _filter_stretch(x: np.ndarray, b: np.ndarray, a: np.ndarray, rotvec: slice |
     return out
 
 
-def _filter(pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cfg: FilterConfig, fps: float
-            ) -> FilterReport:
+def _filter(pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cfg: FilterConfig, fps: float) -> FilterReport:
     """Filter ``pose (T, D)`` and ``flat (T, 3J)`` in place over each valid stretch (module docstring)."""
     b, a = butter(cfg.order, cfg.cutoff_hz, btype="low", fs=fps)
     padlen = 3 * max(len(a), len(b))
@@ -278,8 +287,9 @@ def _filter(pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cfg: FilterCo
     return FilterReport(float(cfg.cutoff_hz), cfg.order, float(fps), done, short)
 
 
-def postprocess(pose: np.ndarray, joints: np.ndarray, lost: np.ndarray, fps: float,
-                cfg: PostprocessConfig | None = None) -> Postprocessed:
+def postprocess(
+    pose: np.ndarray, joints: np.ndarray, lost: np.ndarray, fps: float, cfg: PostprocessConfig | None = None
+) -> Postprocessed:
     """Gaps, gap filling and filtering of a tracked sequence (module docstring).
 
     Args:
@@ -302,8 +312,10 @@ def postprocess(pose: np.ndarray, joints: np.ndarray, lost: np.ndarray, fps: flo
     lost = np.asarray(lost, bool)
     T, J = joints.shape[:2]
     if pose.shape[0] != T or lost.shape != (T,) or pose.ndim != 2 or pose.shape[1] < 6:
-        raise SuitTrackError(f"postprocess: expected pose (T, D >= 6), joints (T, J, 3) and lost (T,), got "
-                             f"{list(pose.shape)}, {list(joints.shape)}, {list(lost.shape)}")
+        raise SuitTrackError(
+            f"postprocess: expected pose (T, D >= 6), joints (T, J, 3) and lost (T,), got "
+            f"{list(pose.shape)}, {list(joints.shape)}, {list(lost.shape)}"
+        )
     gaps = runs(lost)
     fill = np.zeros(T, bool)
     if cfg.fill_gaps_max_frames > 0 and (~lost).sum() >= 2:
@@ -319,13 +331,19 @@ def postprocess(pose: np.ndarray, joints: np.ndarray, lost: np.ndarray, fps: flo
         report = _filter(pose, flat, valid, cfg.filter, fps)
     filtered = np.zeros(T, bool)
     for s, e in report.filtered_stretches if report is not None else []:
-        filtered[s:e + 1] = True
+        filtered[s : e + 1] = True
     pose[~valid] = np.nan
     flat[~valid] = np.nan
     left = [[s, e - 1] for s, e in runs(~valid)]
-    rep = PostprocessReport([int(t) for t in np.flatnonzero(lost)], [[s, e - 1] for s, e in gaps],
-                            cfg.fill_gaps_max_frames, cfg.fill_method, [int(t) for t in np.flatnonzero(fill)], left,
-                            report)
+    rep = PostprocessReport(
+        [int(t) for t in np.flatnonzero(lost)],
+        [[s, e - 1] for s, e in gaps],
+        cfg.fill_gaps_max_frames,
+        cfg.fill_method,
+        [int(t) for t in np.flatnonzero(fill)],
+        left,
+        report,
+    )
     return Postprocessed(pose, flat.reshape(T, J, 3), lost, fill, filtered, rep)
 
 
@@ -350,9 +368,9 @@ def fill_everywhere(pose: np.ndarray, gap: np.ndarray, method: str = "linear") -
         raise SuitTrackError("every frame is lost: there is no pose to write (BVH cannot hold gaps)")
     out = np.array(pose, dtype=np.float64)
     interior = gap.copy()
-    interior[: valid[0]] = interior[valid[-1] + 1:] = False
+    interior[: valid[0]] = interior[valid[-1] + 1 :] = False
     if len(valid) >= 2:
         out = _interpolate(out, ~gap, interior, method, ROTVEC)
     out[: valid[0]] = out[valid[0]]
-    out[valid[-1] + 1:] = out[valid[-1]]
+    out[valid[-1] + 1 :] = out[valid[-1]]
     return out

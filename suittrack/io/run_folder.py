@@ -115,8 +115,10 @@ def load_run(path: str | os.PathLike) -> TrackerRun:
     if not path.is_dir():
         raise SuitTrackError(f"run={path}: tracker output folder not found")
     if _UNFINISHED.match(path.resolve().name):
-        raise SuitTrackError(f"run={path}: the temporary folder of an unfinished (interrupted or failed) suittrack-track "
-                             f"run, not a finished output")
+        raise SuitTrackError(
+            f"run={path}: the temporary folder of an unfinished (interrupted or failed) suittrack-track "
+            f"run, not a finished output"
+        )
     file = path / "poses.npz"
     if not file.is_file():
         raise SuitTrackError(f"{file}: not found (run= must be a folder written by suittrack-track)")
@@ -157,13 +159,15 @@ def _data_folder(run: TrackerRun, data: str | os.PathLike | None, needed_for: st
     if data is not None:
         return Path(data)
     if "data" not in run.info:
-        raise SuitTrackError(f"{run.path}: no run.json naming the dataset folder; pass data=<dataset folder> "
-                             f"(needed for {needed_for})")
+        raise SuitTrackError(
+            f"{run.path}: no run.json naming the dataset folder; pass data=<dataset folder> (needed for {needed_for})"
+        )
     return Path(run.info["data"])
 
 
-def run_body(run: TrackerRun, model: str | os.PathLike | None = None, data: str | os.PathLike | None = None,
-             tol: float = 1e-5) -> BodyModel:
+def run_body(
+    run: TrackerRun, model: str | os.PathLike | None = None, data: str | os.PathLike | None = None, tol: float = 1e-5
+) -> BodyModel:
     """The body model a run was tracked with, checked against its poses.
 
     Args:
@@ -179,21 +183,27 @@ def run_body(run: TrackerRun, model: str | os.PathLike | None = None, data: str 
     """
     choice = str(model) if model is not None else run.info.get("model", "gt" if data is not None else None)
     if choice is None:
-        raise SuitTrackError(f"{run.path}: no run.json naming the body model; pass model=<body.json> or "
-                             f"data=<dataset folder> (needed for the BVH skeleton)")
+        raise SuitTrackError(
+            f"{run.path}: no run.json naming the body model; pass model=<body.json> or "
+            f"data=<dataset folder> (needed for the BVH skeleton)"
+        )
     path = _data_folder(run, data, "the BVH skeleton") / "body.json" if choice == "gt" else Path(choice)
     body = load_body(path)
     sk = body.skeleton
     if sk.dof_names != run.dof_names:
         raise SuitTrackError(f"{path}: its DOF names differ from {run.path / 'poses.npz'}'s dof_names")
     if sk.point_names != run.joint_names:
-        raise SuitTrackError(f"{path}: its joint names {sk.point_names} differ from {run.path / 'poses.npz'}'s "
-                             f"joint_names {run.joint_names}")
+        raise SuitTrackError(
+            f"{path}: its joint names {sk.point_names} differ from {run.path / 'poses.npz'}'s "
+            f"joint_names {run.joint_names}"
+        )
     joints = sk.point_positions(torch.from_numpy(run.pose)).numpy()
     err = float(np.abs(joints - run.joints).max())
     if err > tol:
-        raise SuitTrackError(f"{path}: its forward kinematics of the poses is {err * 1000:.3g} mm off "
-                             f"{run.path / 'poses.npz'}'s joints; pass model= with the model the run was tracked with")
+        raise SuitTrackError(
+            f"{path}: its forward kinematics of the poses is {err * 1000:.3g} mm off "
+            f"{run.path / 'poses.npz'}'s joints; pass model= with the model the run was tracked with"
+        )
     return body
 
 

@@ -74,7 +74,8 @@ class SyncConfig:
                 raise SuitTrackError(f"sync.{key}: not an option (options: {', '.join(sorted(names))})")
         cfg = cls(**doc)
         if not isinstance(cfg.offsets, dict) or not all(
-                isinstance(v, int) and not isinstance(v, bool) for v in cfg.offsets.values()):
+            isinstance(v, int) and not isinstance(v, bool) for v in cfg.offsets.values()
+        ):
             raise SuitTrackError(f"sync.offsets={cfg.offsets}: expected a mapping camera name -> integer frame offset")
         if cfg.estimate and cfg.offsets:
             raise SuitTrackError("sync.offsets and sync.estimate=true: give the offsets or estimate them, not both")
@@ -114,9 +115,11 @@ class SyncEstimate:
     def summary(self) -> str:
         """One line: ``cam0 0, cam1 0, cam2 -4 (residual 0.2-0.4 px, margin >= 0.6 px, 40 frames, 3.1 s)``."""
         res, mar = list(self.residual_px.values()), list(self.margin_px.values())
-        return (", ".join(f"{c} {o:+d}" if o else f"{c} 0" for c, o in self.offsets.items())
-                + f" (tangent residual {min(res):.2f}-{max(res):.2f} px, next best >= {min(mar):.2f} px worse, "
-                f"{min(self.frames_used.values())}+ frames per camera, {self.seconds:.1f} s)")
+        return (
+            ", ".join(f"{c} {o:+d}" if o else f"{c} 0" for c, o in self.offsets.items())
+            + f" (tangent residual {min(res):.2f}-{max(res):.2f} px, next best >= {min(mar):.2f} px worse, "
+            f"{min(self.frames_used.values())}+ frames per camera, {self.seconds:.1f} s)"
+        )
 
 
 def silhouette_hull(image: np.ndarray, background: np.ndarray | float, threshold: float) -> np.ndarray | None:
@@ -140,8 +143,12 @@ def silhouette_hull(image: np.ndarray, background: np.ndarray | float, threshold
         return None
     h, w = image.shape
     x, y = stats[keep, cv2.CC_STAT_LEFT], stats[keep, cv2.CC_STAT_TOP]
-    if (x <= 1).any() or (y <= 1).any() or (x + stats[keep, cv2.CC_STAT_WIDTH] >= w - 1).any() or \
-            (y + stats[keep, cv2.CC_STAT_HEIGHT] >= h - 1).any():
+    if (
+        (x <= 1).any()
+        or (y <= 1).any()
+        or (x + stats[keep, cv2.CC_STAT_WIDTH] >= w - 1).any()
+        or (y + stats[keep, cv2.CC_STAT_HEIGHT] >= h - 1).any()
+    ):
         return None
     points = cv2.findNonZero(np.isin(labels, keep).astype(np.uint8))
     return cv2.convexHull(points).reshape(-1, 2).astype(np.float64)
@@ -153,12 +160,13 @@ def _pad(hulls: list[np.ndarray | None]) -> np.ndarray:
     out = np.full((len(hulls), n, 3), np.nan)
     for i, h in enumerate(hulls):
         if h is not None:
-            out[i, :len(h), :2], out[i, :len(h), 2] = h, 1.0
+            out[i, : len(h), :2], out[i, : len(h), 2] = h, 1.0
     return out
 
 
-def _away_from(hulls: list[np.ndarray | None], epipole: np.ndarray, max_span_deg: float = 60.0
-               ) -> list[np.ndarray | None]:
+def _away_from(
+    hulls: list[np.ndarray | None], epipole: np.ndarray, max_span_deg: float = 60.0
+) -> list[np.ndarray | None]:
     """The hulls that subtend less than ``max_span_deg`` seen from the epipole (``(3,)``, homogeneous): near it (the
     other camera is behind the body, seen through it) the outer epipolar tangents are ill-defined or absent."""
     if abs(epipole[2]) < 1e-12:
@@ -185,8 +193,15 @@ def _tangent_params(lines: np.ndarray, m: np.ndarray, c: np.ndarray, along: np.n
         return np.einsum("fnk,fk->fn", x[..., :2] / x[..., 2:3] - c[:, None, :], along)
 
 
-def pair_costs(hv: list[np.ndarray | None], hw: list[np.ndarray | None], R: np.ndarray, t: np.ndarray, focal: float,
-               lags: np.ndarray, min_frames: int = 5) -> np.ndarray:
+def pair_costs(
+    hv: list[np.ndarray | None],
+    hw: list[np.ndarray | None],
+    R: np.ndarray,
+    t: np.ndarray,
+    focal: float,
+    lags: np.ndarray,
+    min_frames: int = 5,
+) -> np.ndarray:
     """``C_vw(l)``: the median epipolar-tangent distance (module docstring) pairing ``v``'s frame ``k`` with
     ``w``'s frame ``k + l``.
 
@@ -205,8 +220,9 @@ def pair_costs(hv: list[np.ndarray | None], hw: list[np.ndarray | None], R: np.n
         return _pair_costs(pv, pw, R, t, focal, lags, min_frames)
 
 
-def _pair_costs(pv: np.ndarray, pw: np.ndarray, R: np.ndarray, t: np.ndarray, focal: float, lags: np.ndarray,
-                min_frames: int) -> np.ndarray:
+def _pair_costs(
+    pv: np.ndarray, pw: np.ndarray, R: np.ndarray, t: np.ndarray, focal: float, lags: np.ndarray, min_frames: int
+) -> np.ndarray:
     """:func:`pair_costs` on padded hulls ``(Fv, N, 3)``, ``(Fw, N, 3)``."""
     lines_v = np.cross(t, pv @ R.T)  # (Fv, N, 3): lines through w's epipole; same orientation as t x x_w
     lines_w = np.cross(t, pw)
@@ -232,8 +248,9 @@ def _pair_costs(pv: np.ndarray, pw: np.ndarray, R: np.ndarray, t: np.ndarray, fo
     return out
 
 
-def solve_offsets(costs: dict[tuple[int, int], np.ndarray], num_views: int, max_offset: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve_offsets(
+    costs: dict[tuple[int, int], np.ndarray], num_views: int, max_offset: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Offsets minimising ``sum_{v<w} C_vw(o_w - o_v)`` with ``o_0 = 0`` and ``|o_v| <= max_offset``.
 
     Args:
@@ -245,15 +262,18 @@ def solve_offsets(costs: dict[tuple[int, int], np.ndarray], num_views: int, max_
         best other offset's mean cost minus that).
     """
     M = max_offset
-    C = lambda v, w, lag: (costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M])
+    C = lambda v, w, lag: costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M]
     cand = np.arange(-M, M + 1)
 
     def camera_cost(v: int, o: np.ndarray) -> np.ndarray:
         """(2M+1,) mean cost of camera v at each candidate offset, the others fixed."""
         table = np.stack([[C(v, w, o[w] - lv) for lv in cand] for w in range(num_views) if w != v])
         with np.errstate(invalid="ignore"):
-            mean = np.nanmean(np.where(np.isfinite(table), table, np.nan), axis=0) if np.isfinite(table).any() \
+            mean = (
+                np.nanmean(np.where(np.isfinite(table), table, np.nan), axis=0)
+                if np.isfinite(table).any()
                 else np.full(len(cand), np.nan)
+            )
         return np.where(np.isfinite(mean), mean, np.inf)
 
     o = np.zeros(num_views, int)
@@ -277,8 +297,9 @@ def solve_offsets(costs: dict[tuple[int, int], np.ndarray], num_views: int, max_
     return o, residual, margin
 
 
-def _camera_hulls(source: Any, shape: tuple[int, int], frames: range, cfg: SyncConfig, cameras: Cameras, v: int
-                  ) -> list[np.ndarray | None]:
+def _camera_hulls(
+    source: Any, shape: tuple[int, int], frames: range, cfg: SyncConfig, cameras: Cameras, v: int
+) -> list[np.ndarray | None]:
     """Silhouette hulls ``(N, 2)`` (undistorted normalised coordinates) of one camera's ``frames``."""
     from suittrack.io.images import ImageReadError
 
@@ -310,7 +331,11 @@ def _camera_hulls(source: Any, shape: tuple[int, int], frames: range, cfg: SyncC
 def _normalised(cameras: Cameras, v: int, K: np.ndarray, dist: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Pixels ``(N, 2)`` of camera ``v`` to undistorted normalised coordinates (pinhole or fisheye lens)."""
     if bool(cameras.fisheye[v]):
-        ray = cameras.select([v]).to(dtype=torch.float64).rays(torch.as_tensor(xy, dtype=torch.float64).reshape(1, -1, 2))[0]
+        ray = (
+            cameras.select([v])
+            .to(dtype=torch.float64)
+            .rays(torch.as_tensor(xy, dtype=torch.float64).reshape(1, -1, 2))[0]
+        )
         return (ray[:, :2] / ray[:, 2:]).numpy()
     return cv2.undistortPoints(xy.reshape(-1, 1, 2), K, dist).reshape(-1, 2)
 
@@ -340,9 +365,11 @@ def estimate_offsets(sources: list[Any], cameras: Cameras, cfg: SyncConfig, star
     used = {cameras.names[v]: sum(x is not None for x in hulls[v]) for v in range(V)}
     few = [c for c, n in used.items() if n < 5]
     if few:
-        raise SuitTrackError(f"sync.estimate=true: camera(s) {', '.join(few)} show no whole silhouette in their first "
-                             f"{cfg.max_frames} frames (threshold {cfg.threshold:g} grey levels from the "
-                             f"{cfg.background} background, body inside the image); pass sync.offsets instead")
+        raise SuitTrackError(
+            f"sync.estimate=true: camera(s) {', '.join(few)} show no whole silhouette in their first "
+            f"{cfg.max_frames} frames (threshold {cfg.threshold:g} grey levels from the "
+            f"{cfg.background} background, body inside the image); pass sync.offsets instead"
+        )
     lags = np.arange(-2 * M, 2 * M + 1)
     R, t = cameras.R.double().numpy(), cameras.t.double().numpy()
     costs = {}
@@ -353,10 +380,16 @@ def estimate_offsets(sources: list[Any], cameras: Cameras, cfg: SyncConfig, star
     offsets, residual, margin = solve_offsets(costs, V, M)
     bad = [cameras.names[v] for v in range(V) if not np.isfinite(residual[v])]
     if bad:
-        raise SuitTrackError(f"sync.estimate=true: camera(s) {', '.join(bad)} share too few frames with a silhouette "
-                             f"with the other cameras; pass sync.offsets instead")
+        raise SuitTrackError(
+            f"sync.estimate=true: camera(s) {', '.join(bad)} share too few frames with a silhouette "
+            f"with the other cameras; pass sync.offsets instead"
+        )
     offsets = offsets - offsets.max()
     names = cameras.names
-    return SyncEstimate({n: int(o) for n, o in zip(names, offsets)},
-                        {n: round(float(r), 3) for n, r in zip(names, residual)},
-                        {n: round(float(m), 3) for n, m in zip(names, margin)}, used, time.perf_counter() - began)
+    return SyncEstimate(
+        {n: int(o) for n, o in zip(names, offsets)},
+        {n: round(float(r), 3) for n, r in zip(names, residual)},
+        {n: round(float(m), 3) for n, m in zip(names, margin)},
+        used,
+        time.perf_counter() - began,
+    )

@@ -27,8 +27,15 @@ def _number(v: float) -> str:
     return f"{v:.9g}" if np.isfinite(v) else "NaN"
 
 
-def csv_text(pose: np.ndarray, dof_names: Sequence[str], joints: np.ndarray, joint_names: Sequence[str],
-             status: np.ndarray, fps: float, filled: np.ndarray | None = None) -> str:
+def csv_text(
+    pose: np.ndarray,
+    dof_names: Sequence[str],
+    joints: np.ndarray,
+    joint_names: Sequence[str],
+    status: np.ndarray,
+    fps: float,
+    filled: np.ndarray | None = None,
+) -> str:
     """A wide CSV: one row per frame.
 
     Columns: ``frame`` (from 0), ``time`` (seconds), ``status`` (``ok``, ``lost`` or ``filled``), every pose entry by
@@ -67,8 +74,16 @@ def csv_text(pose: np.ndarray, dof_names: Sequence[str], joints: np.ndarray, joi
     return "\n".join(lines) + "\n"
 
 
-def write_csv(path: str | os.PathLike, pose: np.ndarray, dof_names: Sequence[str], joints: np.ndarray,
-              joint_names: Sequence[str], status: np.ndarray, fps: float, filled: np.ndarray | None = None) -> Path:
+def write_csv(
+    path: str | os.PathLike,
+    pose: np.ndarray,
+    dof_names: Sequence[str],
+    joints: np.ndarray,
+    joint_names: Sequence[str],
+    status: np.ndarray,
+    fps: float,
+    filled: np.ndarray | None = None,
+) -> Path:
     """Write :func:`csv_text` to ``path`` (a temporary name, then renamed) and return ``path``.
 
     Args:

@@ -64,11 +64,13 @@ def trc_text(joints: np.ndarray, names: Sequence[str], fps: float, file_name: st
     joints = check_joints(joints, names)
     T, J, _ = joints.shape
     rate = _rate(fps)
-    lines = [f"PathFileType\t4\t(X/Y/Z)\t{file_name}",
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
-             "\t".join([rate, rate, str(T), str(J), "m", rate, "0", str(T)]),
-             "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t\t",
-             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(J)) + "\t"]
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{file_name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        "\t".join([rate, rate, str(T), str(J), "m", rate, "0", str(T)]),
+        "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t\t",
+        "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(J)) + "\t",
+    ]
     xyz = (joints @ TRC_FROM_WORLD.T).reshape(T, 3 * J)
     for t in range(T):
         values = "\t".join(f"{v:.6f}" if np.isfinite(v) else "NaN" for v in xyz[t])

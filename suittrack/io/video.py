@@ -40,8 +40,18 @@ __all__ = [
 
 # Distinct saturated RGB colours (no greys, so they stand out on the black-and-white suit).
 PALETTE: list[tuple[int, int, int]] = [
-    (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
-    (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (170, 110, 40),
+    (230, 25, 75),
+    (60, 180, 75),
+    (255, 225, 25),
+    (0, 130, 200),
+    (245, 130, 48),
+    (145, 30, 180),
+    (70, 240, 240),
+    (240, 50, 230),
+    (210, 245, 60),
+    (250, 190, 212),
+    (0, 128, 128),
+    (170, 110, 40),
 ]
 
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
@@ -65,16 +75,17 @@ def _np(x: Any) -> np.ndarray:
     return np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)
 
 
-def _curve_arrays(caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any
-                  ) -> tuple[np.ndarray, ...]:
+def _curve_arrays(caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any) -> tuple[np.ndarray, ...]:
     """``pix (N, 2)`` float64, ``visible (N,)`` bool and ``segment, kind, line (N,)`` int64, checked; errors name
     ``caller``."""
     pix, visible = _np(pix).astype(np.float64), _np(visible).astype(bool)
     segment, kind, line = (_np(a).astype(np.int64) for a in (segment, kind, line))
     N = len(pix)
     if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
-        raise SuitTrackError(f"{caller}: expected pix (N, 2) and visible, segment, kind, line (N,), got "
-                             f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}")
+        raise SuitTrackError(
+            f"{caller}: expected pix (N, 2) and visible, segment, kind, line (N,), got "
+            f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}"
+        )
     return pix, visible, segment, kind, line
 
 
@@ -112,7 +123,9 @@ def draw_overlay(
     """
     image = np.asarray(image)
     if image.dtype != np.uint8 or not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
-        raise SuitTrackError(f"draw_overlay: image: expected (H, W) or (H, W, 3) uint8, got {image.shape} {image.dtype}")
+        raise SuitTrackError(
+            f"draw_overlay: image: expected (H, W) or (H, W, 3) uint8, got {image.shape} {image.dtype}"
+        )
     out = np.ascontiguousarray(np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image.copy())
     curves = _curve_arrays("draw_overlay", pix, visible, segment, kind, line)
     for s, poly in _polylines(*curves, out.shape[:2]):
@@ -127,7 +140,9 @@ def draw_overlay(
             if not (0 <= i < len(jp) and 0 <= j < len(jp)):
                 raise SuitTrackError(f"draw_overlay: bone ({i}, {j}) refers to a joint outside [0, {len(jp)})")
             if jv[i] and jv[j]:
-                cv2.line(out, tuple(jf[i].tolist()), tuple(jf[j].tolist()), (255, 255, 255), thickness, cv2.LINE_AA, _SHIFT)
+                cv2.line(
+                    out, tuple(jf[i].tolist()), tuple(jf[j].tolist()), (255, 255, 255), thickness, cv2.LINE_AA, _SHIFT
+                )
         for k in np.flatnonzero(jv):
             c = tuple(jf[k].tolist())
             cv2.circle(out, c, 3 << _SHIFT, (255, 255, 255), -1, cv2.LINE_AA, _SHIFT)
@@ -163,8 +178,14 @@ def visible_polylines(
     return _polylines(*_curve_arrays("visible_polylines", pix, visible, segment, kind, line), image_shape)
 
 
-def _polylines(pix: np.ndarray, visible: np.ndarray, segment: np.ndarray, kind: np.ndarray, line: np.ndarray,
-               image_shape: tuple[int, int] | None) -> list[tuple[int, np.ndarray]]:
+def _polylines(
+    pix: np.ndarray,
+    visible: np.ndarray,
+    segment: np.ndarray,
+    kind: np.ndarray,
+    line: np.ndarray,
+    image_shape: tuple[int, int] | None,
+) -> list[tuple[int, np.ndarray]]:
     """:func:`visible_polylines` on arrays already checked by :func:`_curve_arrays`."""
     N = len(pix)
     if N == 0:
@@ -201,10 +222,21 @@ def _polylines(pix: np.ndarray, visible: np.ndarray, segment: np.ndarray, kind: 
     return out
 
 
-_HUMANOID_BONES = [("pelvis", "neck"), ("pelvis", "hip_l"), ("pelvis", "hip_r"), ("hip_l", "knee_l"),
-                   ("hip_r", "knee_r"), ("knee_l", "ankle_l"), ("knee_r", "ankle_r"), ("neck", "shoulder_l"),
-                   ("neck", "shoulder_r"), ("shoulder_l", "elbow_l"), ("shoulder_r", "elbow_r"),
-                   ("elbow_l", "wrist_l"), ("elbow_r", "wrist_r")]
+_HUMANOID_BONES = [
+    ("pelvis", "neck"),
+    ("pelvis", "hip_l"),
+    ("pelvis", "hip_r"),
+    ("hip_l", "knee_l"),
+    ("hip_r", "knee_r"),
+    ("knee_l", "ankle_l"),
+    ("knee_r", "ankle_r"),
+    ("neck", "shoulder_l"),
+    ("neck", "shoulder_r"),
+    ("shoulder_l", "elbow_l"),
+    ("shoulder_r", "elbow_r"),
+    ("elbow_l", "wrist_l"),
+    ("elbow_r", "wrist_r"),
+]
 
 
 def default_bones(model: BodyModel) -> list[tuple[int, int]]:
@@ -252,7 +284,9 @@ class WireframeProjector:
         else:
             vis = torch.as_tensor(self.visible_fn(pose, X, n)).to(torch.bool)
             if vis.shape != depth.shape:
-                raise SuitTrackError(f"visible_fn: expected a (V, N) = {tuple(depth.shape)} bool mask, got {tuple(vis.shape)}")
+                raise SuitTrackError(
+                    f"visible_fn: expected a (V, N) = {tuple(depth.shape)} bool mask, got {tuple(vis.shape)}"
+                )
         out = {"pix": pix.numpy(), "visible": (vis & (depth > 1e-6)).numpy()}
         if skeleton:
             J = self.model.skeleton.point_positions(pose)
@@ -283,7 +317,7 @@ def tile_views(images: Sequence[np.ndarray], columns: int = 3, even: bool = True
     out = np.zeros((H, W, 3), np.uint8)
     for k, im in enumerate(images):
         r, c = divmod(k, cols)
-        out[r * h:r * h + im.shape[0], c * w:c * w + im.shape[1]] = im
+        out[r * h : r * h + im.shape[0], c * w : c * w + im.shape[1]] = im
     return out
 
 
@@ -350,9 +384,17 @@ def overlay_frame(
     bones = default_bones(model) if skeleton else None
     drawn = []
     for v in _view_indices(cameras, views):
-        img = draw_overlay(np.asarray(images[v]), p["pix"][v], p["visible"][v], proj.segment.numpy(), proj.kind, proj.line,
-                           joints_pix=p["joints_pix"][v] if skeleton else None, bones=bones,
-                           joints_visible=p["joints_visible"][v] if skeleton else None)
+        img = draw_overlay(
+            np.asarray(images[v]),
+            p["pix"][v],
+            p["visible"][v],
+            proj.segment.numpy(),
+            proj.kind,
+            proj.line,
+            joints_pix=p["joints_pix"][v] if skeleton else None,
+            bones=bones,
+            joints_visible=p["joints_visible"][v] if skeleton else None,
+        )
         if labels:
             _label(img, f"{cameras.names[v]}  {note}".rstrip())
         drawn.append(img)
@@ -426,15 +468,37 @@ def write_overlay_video(
     proj = WireframeProjector(model, cameras, step, visible_fn)
     count = 0
     try:
-        writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=float(fps), codec="libx264",
-                                    pixelformat="yuv420p", macro_block_size=1, output_params=["-movflags", "+faststart"])
+        writer = imageio.get_writer(
+            tmp,
+            format="FFMPEG",
+            mode="I",
+            fps=float(fps),
+            codec="libx264",
+            pixelformat="yuv420p",
+            macro_block_size=1,
+            output_params=["-movflags", "+faststart"],
+        )
         try:
             for images in tqdm(frames, total=len(P), disable=not progress, desc="overlay", unit="frame"):
                 if count >= len(P):
                     raise SuitTrackError(f"overlay video: more frames than the {len(P)} poses")
-                writer.append_data(overlay_frame(images, model, cameras, P[count], step, views, visible_fn, skeleton,
-                                                 labels, True, columns, _projector=proj,
-                                                 note="" if notes is None else notes[count]))
+                writer.append_data(
+                    overlay_frame(
+                        images,
+                        model,
+                        cameras,
+                        P[count],
+                        step,
+                        views,
+                        visible_fn,
+                        skeleton,
+                        labels,
+                        True,
+                        columns,
+                        _projector=proj,
+                        note="" if notes is None else notes[count],
+                    )
+                )
                 count += 1
         finally:
             writer.close()
@@ -499,8 +563,20 @@ def write_overlay_frames(
         items = ((t, im) for t, im in enumerate(sequence_frames) if t in todo)
     last = wanted[-1] if wanted else -1
     for t, images in items:
-        result = overlay_frame(images, model, cameras, P[t], step, views, visible_fn, skeleton, labels,
-                               not per_view, columns, _projector=proj)
+        result = overlay_frame(
+            images,
+            model,
+            cameras,
+            P[t],
+            step,
+            views,
+            visible_fn,
+            skeleton,
+            labels,
+            not per_view,
+            columns,
+            _projector=proj,
+        )
         if per_view:
             for v, img in zip(vidx, result):
                 save(img, f"{prefix}_{t:06d}_{cameras.names[v]}.png")

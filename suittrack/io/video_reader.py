@@ -43,8 +43,22 @@ def import_av() -> Any:
     return av
 
 
-_LUMA_FORMATS = {"yuv420p", "yuv422p", "yuv444p", "yuv411p", "yuv440p", "nv12", "nv21", "nv16", "yuva420p",
-                 "yuvj420p", "yuvj422p", "yuvj444p", "yuvj440p", "gray"}
+_LUMA_FORMATS = {
+    "yuv420p",
+    "yuv422p",
+    "yuv444p",
+    "yuv411p",
+    "yuv440p",
+    "nv12",
+    "nv21",
+    "nv16",
+    "yuva420p",
+    "yuvj420p",
+    "yuvj422p",
+    "yuvj444p",
+    "yuvj440p",
+    "gray",
+}
 _LIMITED_TO_FULL = np.clip(np.round((np.arange(256) - 16) * 255.0 / 219.0), 0, 255).astype(np.uint8)
 
 
@@ -53,7 +67,7 @@ def frame_to_grey(frame: Any) -> np.ndarray:
     name = frame.format.name
     if name in _LUMA_FORMATS:
         plane = frame.planes[0]
-        y = np.frombuffer(plane, np.uint8).reshape(frame.height, plane.line_size)[:, :frame.width]
+        y = np.frombuffer(plane, np.uint8).reshape(frame.height, plane.line_size)[:, : frame.width]
         full = name == "gray" or name.startswith("yuvj") or int(frame.color_range or 0) == 2  # 2: AVCOL_RANGE_JPEG
         return np.ascontiguousarray(y) if full else _LIMITED_TO_FULL[y]
     return np.ascontiguousarray(frame.reformat(format="gray", threads=1).to_ndarray())
@@ -140,8 +154,9 @@ class VideoSource:
         if self._last is not None and self._last[0] == k:
             return self._last[1].copy()
         if not 0 <= k < self.num_frames:
-            raise ImageReadError(f"{self.path}: no frame {k} (the video has frames 0 to {self.num_frames - 1})",
-                                 "missing")
+            raise ImageReadError(
+                f"{self.path}: no frame {k} (the video has frames 0 to {self.num_frames - 1})", "missing"
+            )
         av = import_av()
         if self._frames is None or k < self._next:
             self._open()
@@ -149,16 +164,20 @@ class VideoSource:
             while self._next <= k:
                 frame = next(self._frames, None)  # type: ignore[arg-type]
                 if frame is None:
-                    raise ImageReadError(f"{self.path}: no frame {k} (the video ends after {self._next} frames)",
-                                         "missing")
+                    raise ImageReadError(
+                        f"{self.path}: no frame {k} (the video ends after {self._next} frames)", "missing"
+                    )
                 self._next += 1
         except av.FFmpegError as exc:
             self.close()
             raise ImageReadError(f"{self.path}: cannot decode frame {k} ({_reason(exc)})", "corrupt") from None
         image = frame_to_grey(frame)
         if shape is not None and image.shape != tuple(shape):
-            raise ImageReadError(f"{self.path}: frame {k} is {image.shape[1]}x{image.shape[0]}, the calibration says "
-                                 f"{shape[1]}x{shape[0]}", "wrong_size")
+            raise ImageReadError(
+                f"{self.path}: frame {k} is {image.shape[1]}x{image.shape[0]}, the calibration says "
+                f"{shape[1]}x{shape[0]}",
+                "wrong_size",
+            )
         self._last = (k, image)
         return image.copy()
 

@@ -48,8 +48,16 @@ from suittrack.io.video import WireframeProjector, default_bones, segment_color,
 if TYPE_CHECKING:
     import rerun as rr
 
-__all__ = ["RERUN_MISSING", "RERUN_PIXEL_OFFSET", "ViewSummary", "import_rerun", "rerun_intrinsics", "frame_indices",
-           "log_run", "view_run"]
+__all__ = [
+    "RERUN_MISSING",
+    "RERUN_PIXEL_OFFSET",
+    "ViewSummary",
+    "import_rerun",
+    "rerun_intrinsics",
+    "frame_indices",
+    "log_run",
+    "view_run",
+]
 
 RERUN_MISSING = "rerun-sdk is not installed: pip install 'suittrack[viewer]'"
 """The one line of the error when rerun-sdk cannot be imported."""
@@ -174,8 +182,10 @@ def _load_gt_joints(data: Path, num_frames: int, joint_names: list[str]) -> tupl
     if joints is None:
         return None, f"{path}: no 'joints' array; no ground truth logged"
     if joints.shape != (num_frames, len(joint_names), 3) or (names is not None and names != joint_names):
-        return None, (f"{path}: joints {list(joints.shape)} do not match the run's ({num_frames}, {len(joint_names)}, 3) "
-                      f"{joint_names}; no ground truth logged")
+        return None, (
+            f"{path}: joints {list(joints.shape)} do not match the run's ({num_frames}, {len(joint_names)}, 3) "
+            f"{joint_names}; no ground truth logged"
+        )
     return joints, None
 
 
@@ -288,11 +298,21 @@ def log_run(
     R, t = cameras.R.numpy(), cameras.t.numpy()
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for v, name in enumerate(names):
-        rec.log(f"world/cameras/{name}", rr.Transform3D(translation=t[v], mat3x3=R[v],
-                                                        relation=rr.TransformRelation.ChildFromParent), static=True)
-        rec.log(f"world/cameras/{name}", rr.Pinhole(image_from_camera=K_rr[v], resolution=list(out_sizes[v]),
-                                                    camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=1.0),
-                static=True)
+        rec.log(
+            f"world/cameras/{name}",
+            rr.Transform3D(translation=t[v], mat3x3=R[v], relation=rr.TransformRelation.ChildFromParent),
+            static=True,
+        )
+        rec.log(
+            f"world/cameras/{name}",
+            rr.Pinhole(
+                image_from_camera=K_rr[v],
+                resolution=list(out_sizes[v]),
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=1.0,
+            ),
+            static=True,
+        )
     rec.log("metrics/mpjpe_mm", rr.SeriesLines(names="MPJPE (mm)", colors=[_TRACKED_RGB]), static=True)
     rec.log("metrics/lost", rr.SeriesLines(names="lost", colors=[_LOST_RGB]), static=True)
 
@@ -305,13 +325,19 @@ def log_run(
         rec.set_time("time", duration=float(t_) / run.fps)
         lost = bool(run.status[t_] == STATUS_LOST)
         rgb = _LOST_RGB if lost else _TRACKED_RGB
-        rec.log("world/tracked/joints", rr.Points3D(run.joints[t_], radii=0.02, colors=[rgb], labels=run.joint_names,
-                                                    show_labels=False))
+        rec.log(
+            "world/tracked/joints",
+            rr.Points3D(run.joints[t_], radii=0.02, colors=[rgb], labels=run.joint_names, show_labels=False),
+        )
         rec.log("world/tracked/bones", rr.LineStrips3D(_bone_strips(run.joints[t_], bones), radii=0.008, colors=[rgb]))
         if gt_joints is not None:
-            rec.log("world/gt/joints", rr.Points3D(gt_joints[t_], radii=0.015, colors=[_GT_RGB], labels=run.joint_names,
-                                                   show_labels=False))
-            rec.log("world/gt/bones", rr.LineStrips3D(_bone_strips(gt_joints[t_], bones), radii=0.005, colors=[_GT_RGB]))
+            rec.log(
+                "world/gt/joints",
+                rr.Points3D(gt_joints[t_], radii=0.015, colors=[_GT_RGB], labels=run.joint_names, show_labels=False),
+            )
+            rec.log(
+                "world/gt/bones", rr.LineStrips3D(_bone_strips(gt_joints[t_], bones), radii=0.005, colors=[_GT_RGB])
+            )
             rec.log("metrics/mpjpe_mm", rr.Scalars(float(errors_mm[t_])))
         rec.log("metrics/lost", rr.Scalars(float(lost)))
         proj = projector(run.pose[t_], skeleton=False)
@@ -326,12 +352,19 @@ def log_run(
                     rec.log(f"world/cameras/{name}/image", rr.EncodedImage(contents=blob, media_type=media))
                     summary.images += 1
             w, h = out_sizes[v]
-            polys = visible_polylines(proj["pix"][v], proj["visible"][v], segment, projector.kind, projector.line, (h, w))
-            rec.log(f"world/cameras/{name}/image/wireframe",
-                    rr.LineStrips2D([p + RERUN_PIXEL_OFFSET for _, p in polys], radii=0.5,
-                                    colors=[segment_color(s) for s, _ in polys]))
+            polys = visible_polylines(
+                proj["pix"][v], proj["visible"][v], segment, projector.kind, projector.line, (h, w)
+            )
+            rec.log(
+                f"world/cameras/{name}/image/wireframe",
+                rr.LineStrips2D(
+                    [p + RERUN_PIXEL_OFFSET for _, p in polys], radii=0.5, colors=[segment_color(s) for s, _ in polys]
+                ),
+            )
     if summary.missing_images:
-        summary.notes.append(f"{summary.missing_images} (frame, view) image(s) missing or unreadable; their views are blank")
+        summary.notes.append(
+            f"{summary.missing_images} (frame, view) image(s) missing or unreadable; their views are blank"
+        )
     summary.seconds = time.perf_counter() - start
     return summary
 
@@ -345,9 +378,14 @@ def _blueprint(rr: Any, camera_names: list[str]) -> Any:
     import rerun.blueprint as rrb
 
     views = [rrb.Spatial2DView(origin=f"world/cameras/{rr.escape_entity_path_part(n)}", name=n) for n in camera_names]
-    return rrb.Blueprint(rrb.Vertical(rrb.Horizontal(rrb.Spatial3DView(origin="world", name="3-D"), rrb.Grid(*views)),
-                                      rrb.TimeSeriesView(origin="metrics", name="per frame"), row_shares=[4, 1]),
-                         collapse_panels=True)
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(rrb.Spatial3DView(origin="world", name="3-D"), rrb.Grid(*views)),
+            rrb.TimeSeriesView(origin="metrics", name="per frame"),
+            row_shares=[4, 1],
+        ),
+        collapse_panels=True,
+    )
 
 
 def view_run(

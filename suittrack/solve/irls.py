@@ -28,8 +28,9 @@ def grouped_median(values: torch.Tensor, group: torch.Tensor, groups: int) -> to
         ``(groups,)``.
     """
     if groups == 1:  # one group: the plain median (the same lower median as the table's nanmedian)
-        return (values.median() if len(values) else torch.tensor(torch.nan, dtype=values.dtype,
-                                                                  device=values.device)).reshape(1)
+        return (
+            values.median() if len(values) else torch.tensor(torch.nan, dtype=values.dtype, device=values.device)
+        ).reshape(1)
     counts = torch.bincount(group, minlength=groups)
     width = int(counts.max().item()) if len(values) else 1
     order = torch.argsort(group, stable=True)
@@ -41,8 +42,9 @@ def grouped_median(values: torch.Tensor, group: torch.Tensor, groups: int) -> to
     return table.nanmedian(dim=1).values
 
 
-def tukey_weights(residuals: torch.Tensor, group: torch.Tensor, groups: int, min_sigma: float = 0.5,
-                  c: float = TUKEY_C) -> tuple[torch.Tensor, torch.Tensor]:
+def tukey_weights(
+    residuals: torch.Tensor, group: torch.Tensor, groups: int, min_sigma: float = 0.5, c: float = TUKEY_C
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Tukey biweights with a per-group MAD scale.
 
     Args:
@@ -60,9 +62,17 @@ def tukey_weights(residuals: torch.Tensor, group: torch.Tensor, groups: int, min
     return w, sigma
 
 
-def damped_step(jac: torch.Tensor, residuals: torch.Tensor, weights: torch.Tensor, group: torch.Tensor, groups: int,
-                damping: float = 1e-3, ridge: float = 1e-6, prior_weight: torch.Tensor | None = None,
-                prior_offset: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def damped_step(
+    jac: torch.Tensor,
+    residuals: torch.Tensor,
+    weights: torch.Tensor,
+    group: torch.Tensor,
+    groups: int,
+    damping: float = 1e-3,
+    ridge: float = 1e-6,
+    prior_weight: torch.Tensor | None = None,
+    prior_offset: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """One weighted Levenberg-Marquardt step per group, solved in float64.
 
     Minimises ``sum_i w_i (r_i + J_i delta)^2 + sum_d p_d (o_d + delta_d)^2`` (the prior pulls each coordinate

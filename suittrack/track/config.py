@@ -214,24 +214,49 @@ SECTIONS: dict[str, type] = {
 """``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
 
 RENAMED: dict[str, str] = {
-    "line_width_px": "edges.line_width_px", "mask_size": "edges.mask_size", "edge_mode": "edges.mode",
-    "orientations": "edges.orientations", "roi_margin_px": "edges.roi_margin_px", "threshold": "edges.threshold",
-    "crease_margin": "sites.crease_margin", "cross_margin": "sites.cross_margin",
-    "curve_step_m": "sites.curve_step_m", "min_cos": "sites.min_cos", "min_spacing_px": "sites.min_spacing_px",
-    "spacing_fraction": "sites.spacing_fraction", "site_step_px": "sites.step_px",
-    "site_choice": "search.choice", "mask_threshold": "search.mask_threshold", "mu": "search.mu",
+    "line_width_px": "edges.line_width_px",
+    "mask_size": "edges.mask_size",
+    "edge_mode": "edges.mode",
+    "orientations": "edges.orientations",
+    "roi_margin_px": "edges.roi_margin_px",
+    "threshold": "edges.threshold",
+    "crease_margin": "sites.crease_margin",
+    "cross_margin": "sites.cross_margin",
+    "curve_step_m": "sites.curve_step_m",
+    "min_cos": "sites.min_cos",
+    "min_spacing_px": "sites.min_spacing_px",
+    "spacing_fraction": "sites.spacing_fraction",
+    "site_step_px": "sites.step_px",
+    "site_choice": "search.choice",
+    "mask_threshold": "search.mask_threshold",
+    "mu": "search.mu",
     "search_range": "search.range",
-    "damping": "solve.damping", "gn_iters": "solve.gn_iters", "max_step_rad": "solve.max_step_rad",
-    "min_sigma_px": "solve.min_sigma_px", "prior": "solve.prior", "prior_weight": "solve.prior_weight",
-    "ridge": "solve.ridge", "robust": "solve.robust", "rounds": "solve.rounds",
-    "coarse_angle_deg": "coarse.angle_deg", "coarse_angle_step_deg": "coarse.angle_step_deg",
-    "coarse_blur_px": "coarse.blur_px", "coarse_search": "coarse.enabled",
-    "coarse_site_stride": "coarse.site_stride", "coarse_translation_m": "coarse.translation_m",
-    "coarse_translation_step_m": "coarse.translation_step_m", "coarse_vertical_m": "coarse.vertical_m",
-    "outline_blur_px": "outlines.blur_px", "outlines": "outlines.enabled", "outline_range": "outlines.range",
-    "outline_step_m": "outlines.step_m", "outline_threshold": "outlines.threshold",
-    "lost_good_fraction": "loss.good_fraction", "lost_residual_px": "loss.residual_px",
-    "segment_min_sites": "loss.segment_min_sites", "lost_sigma_px": "loss.sigma_px"
+    "damping": "solve.damping",
+    "gn_iters": "solve.gn_iters",
+    "max_step_rad": "solve.max_step_rad",
+    "min_sigma_px": "solve.min_sigma_px",
+    "prior": "solve.prior",
+    "prior_weight": "solve.prior_weight",
+    "ridge": "solve.ridge",
+    "robust": "solve.robust",
+    "rounds": "solve.rounds",
+    "coarse_angle_deg": "coarse.angle_deg",
+    "coarse_angle_step_deg": "coarse.angle_step_deg",
+    "coarse_blur_px": "coarse.blur_px",
+    "coarse_search": "coarse.enabled",
+    "coarse_site_stride": "coarse.site_stride",
+    "coarse_translation_m": "coarse.translation_m",
+    "coarse_translation_step_m": "coarse.translation_step_m",
+    "coarse_vertical_m": "coarse.vertical_m",
+    "outline_blur_px": "outlines.blur_px",
+    "outlines": "outlines.enabled",
+    "outline_range": "outlines.range",
+    "outline_step_m": "outlines.step_m",
+    "outline_threshold": "outlines.threshold",
+    "lost_good_fraction": "loss.good_fraction",
+    "lost_residual_px": "loss.residual_px",
+    "segment_min_sites": "loss.segment_min_sites",
+    "lost_sigma_px": "loss.sigma_px",
 }
 """Every option of the former flat ``TrackerConfig`` -> its place now (``search_range`` -> ``search.range``)."""
 
@@ -297,8 +322,10 @@ class TrackerConfig:
             if key in RENAMED:
                 raise SuitTrackError(str(former_option(f"tracker.{key}")))
             if key in SECTIONS:
-                raise SuitTrackError(f"tracker.{key}: expected a section (a mapping) of "
-                                     f"{sorted(f.name for f in fields(SECTIONS[key]))}, got {cfg[key]!r}")
+                raise SuitTrackError(
+                    f"tracker.{key}: expected a section (a mapping) of "
+                    f"{sorted(f.name for f in fields(SECTIONS[key]))}, got {cfg[key]!r}"
+                )
             raise SuitTrackError(f"tracker: unknown option {key!r}; expected some of {sorted([*SECTIONS, *top])}")
         kwargs: dict[str, Any] = {k: v for k, v in cfg.items() if k in top}
         for section, kind in SECTIONS.items():

@@ -79,7 +79,16 @@ def _residuals(
     frames, twists = chain
     if compiled.active(frames, m.local):
         return residual_rows_cpu(
-            frames, twists, m.b, m.v, m.seg, m.local, m.normal, m.target, table.cams._packed(), table.dof_mask,
+            frames,
+            twists,
+            m.b,
+            m.v,
+            m.seg,
+            m.local,
+            m.normal,
+            m.target,
+            table.cams._packed(),
+            table.dof_mask,
             jacobian,
         )
     X = site_points(frames, m.b, m.seg, m.local)

@@ -275,9 +275,22 @@ class Tracker:
         B = pose.shape[0]
         size = (self.width, self.height)
         if maps.grey is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
-            pose, stats, candidates = rounds_cpu(sk, table, c, size, pose, predicted, state.pose, valid, table.bank,
-                                                 maps.fine, state.maps, self.mask_threshold, VISIBILITY_EPS,
-                                                 CULL_MARGIN)
+            pose, stats, candidates = rounds_cpu(
+                sk,
+                table,
+                c,
+                size,
+                pose,
+                predicted,
+                state.pose,
+                valid,
+                table.bank,
+                maps.fine,
+                state.maps,
+                self.mask_threshold,
+                VISIBILITY_EPS,
+                CULL_MARGIN,
+            )
             return pose, None if stats is None else RoundStats(*stats), candidates
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)

@@ -10,7 +10,13 @@ import torch
 from suittrack.edges.moving_edges import PaddedMaps
 
 __all__ = [
-    "STATUS_OK", "STATUS_LOST", "SEGMENT_OK", "SEGMENT_LOST", "SEGMENT_UNSEEN", "TrackState", "FrameResult",
+    "STATUS_OK",
+    "STATUS_LOST",
+    "SEGMENT_OK",
+    "SEGMENT_LOST",
+    "SEGMENT_UNSEEN",
+    "TrackState",
+    "FrameResult",
     "TrackResult",
 ]
 

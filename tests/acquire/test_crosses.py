@@ -30,8 +30,14 @@ def _truth(path):
     cams = seq.cameras.to(dtype=torch.float64)
     pix, _ = cams.project(torch.as_tensor(seq.gt["crosses"][0]))
     c = seq.body.suit.crosses()
-    args = (seq.body, torch.as_tensor(seq.gt["pose"][0]), torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
-            torch.as_tensor(c["normal"]), cams.centers)
+    args = (
+        seq.body,
+        torch.as_tensor(seq.gt["pose"][0]),
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cams.centers,
+    )
     vis = {k: visible_points(*args, min_cos=k).numpy() for k in (0.1, 0.3, 0.5, 0.7)}
     seg, ring, mer = c["segment"], c["ring"], c["meridian"]
     n_mer = np.array([len(s.grid.meridians) for s in seq.body.suit.segments])[seg]
@@ -85,10 +91,15 @@ def _figures(truth: dict, detections: list[ViewCrosses]) -> dict[str, float]:
         pairs = [tuple(sorted((owner[int(cs[i])], owner[int(cs[k])]))) for i, k in zip(a, b)]
         gt_found, gt_n = gt_found + sum(p in have for p in pairs), gt_n + len(pairs)
     e = np.array(errors)
-    return {**{k: h / max(n, 1) for k, (h, n) in hits.items()}, "precision": good / max(found, 1),
-            "median_px": float(np.median(e)),
-            "p90_px": float(np.percentile(e, 90)), "link_precision": link_ok / max(link_n, 1),
-            "link_recall": gt_found / max(gt_n, 1), "detections": int(found)}
+    return {
+        **{k: h / max(n, 1) for k, (h, n) in hits.items()},
+        "precision": good / max(found, 1),
+        "median_px": float(np.median(e)),
+        "p90_px": float(np.percentile(e, 90)),
+        "link_precision": link_ok / max(link_n, 1),
+        "link_recall": gt_found / max(gt_n, 1),
+        "detections": int(found),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -99,8 +110,11 @@ def captures(tmp_path_factory):
     base = tmp_path_factory.mktemp("crosses")
     out = {}
     for name, extra in (("clean", []), ("noise8", ["render.noise_sigma=8"])):
-        path = generate(compose_synth(["motion=calibration", "rig=ring6", "frames=1", f"out={base / name}",
-                                       "progress=false", *extra]))
+        path = generate(
+            compose_synth(
+                ["motion=calibration", "rig=ring6", "frames=1", f"out={base / name}", "progress=false", *extra]
+            )
+        )
         truth = _truth(path)
         detections, times = _detect_all(truth["images"])
         out[name] = (truth, detections, times)
@@ -108,10 +122,12 @@ def captures(tmp_path_factory):
 
 
 def _report(name: str, fig: dict[str, float]) -> None:
-    print(f"\n{name}: recall {fig['recall']:.3f} (cos >= 0.5), {fig['recall_03']:.3f} (cos >= 0.3), arms "
-          f"{fig['arm_recall_03']:.3f} (cos >= 0.3)  precision {fig['precision']:.3f}  sub-pixel median "
-          f"{fig['median_px']:.3f} px  p90 {fig['p90_px']:.3f} px  links precision {fig['link_precision']:.3f}  "
-          f"recall {fig['link_recall']:.3f}  ({fig['detections']} detections)")
+    print(
+        f"\n{name}: recall {fig['recall']:.3f} (cos >= 0.5), {fig['recall_03']:.3f} (cos >= 0.3), arms "
+        f"{fig['arm_recall_03']:.3f} (cos >= 0.3)  precision {fig['precision']:.3f}  sub-pixel median "
+        f"{fig['median_px']:.3f} px  p90 {fig['p90_px']:.3f} px  links precision {fig['link_precision']:.3f}  "
+        f"recall {fig['link_recall']:.3f}  ({fig['detections']} detections)"
+    )
 
 
 def test_noise_free_capture(captures):
@@ -158,8 +174,9 @@ def test_output_layout(captures):
     assert len(np.unique(det.links, axis=0)) == len(det.links)
 
 
-def _drawn_grid(n: int, spacing: float, width: float, angle_deg: float, centre: tuple[float, float],
-                size: int = 150, ss: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _drawn_grid(
+    n: int, spacing: float, width: float, angle_deg: float, centre: tuple[float, float], size: int = 150, ss: int = 4
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A flat n x n grid (lines from the first to the last line, as on the suit) drawn at ``ss`` x supersampling.
 
     Returns:
@@ -182,9 +199,19 @@ def _drawn_grid(n: int, spacing: float, width: float, angle_deg: float, centre: 
     return image, np.stack([origin[0] + c * pu - s * pv, origin[1] + s * pu + c * pv], axis=1), ij
 
 
-@pytest.mark.parametrize("angle_deg, spacing, width",
-                         [(0.0, 12.0, 3.0), (20.0, 10.0, 2.5), (45.0, 12.0, 3.0), (60.0, 14.0, 3.5), (0.0, 14.0, 3.5),
-                          (40.0, 14.0, 3.5), (45.0, 8.0, 2.5), (85.0, 14.0, 3.5)])
+@pytest.mark.parametrize(
+    "angle_deg, spacing, width",
+    [
+        (0.0, 12.0, 3.0),
+        (20.0, 10.0, 2.5),
+        (45.0, 12.0, 3.0),
+        (60.0, 14.0, 3.5),
+        (0.0, 14.0, 3.5),
+        (40.0, 14.0, 3.5),
+        (45.0, 8.0, 2.5),
+        (85.0, 14.0, 3.5),
+    ],
+)
 def test_drawn_grid_positions_arms_and_links(angle_deg, spacing, width):
     n = 6
     image, true_xy, ij = _drawn_grid(n, spacing, width, angle_deg, centre=(75.3, 74.6))
@@ -198,8 +225,7 @@ def test_drawn_grid_positions_arms_and_links(angle_deg, spacing, width):
     # T-junctions 0.55 px, corners 0.76 px
     assert d[on_edge == 0].max() < 0.25
     # the links are exactly the lattice's edges
-    want = {tuple(sorted((j[a], j[b]))) for a in range(n * n) for b in range(n * n)
-            if np.abs(ij[a] - ij[b]).sum() == 1}
+    want = {tuple(sorted((j[a], j[b]))) for a in range(n * n) for b in range(n * n) if np.abs(ij[a] - ij[b]).sum() == 1}
     assert {tuple(p) for p in det.links.tolist()} == want
 
 
@@ -215,8 +241,9 @@ def test_overexposed_image_is_fast_and_empty():
     assert len(det) == 0 and time.perf_counter() - t < 1.0
 
 
-@pytest.mark.parametrize("bad", [np.zeros((48, 64), np.float32), np.zeros((48, 64, 3), np.uint8),
-                                 np.zeros(64, np.uint8), [[0, 1], [2, 3]]])
+@pytest.mark.parametrize(
+    "bad", [np.zeros((48, 64), np.float32), np.zeros((48, 64, 3), np.uint8), np.zeros(64, np.uint8), [[0, 1], [2, 3]]]
+)
 def test_bad_input_is_one_clear_error(bad):
     with pytest.raises(SuitTrackError) as info:
         detect_crosses(bad)

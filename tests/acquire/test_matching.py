@@ -6,8 +6,15 @@ import pytest
 import torch
 
 from suittrack.acquire.crosses import ViewCrosses
-from suittrack.acquire.matching import (_epipolar_px, hull_entry_points, reconstruct, refine_points, silhouette,
-                                        triangulate_dlt, undistort_normalized)
+from suittrack.acquire.matching import (
+    _epipolar_px,
+    hull_entry_points,
+    reconstruct,
+    refine_points,
+    silhouette,
+    triangulate_dlt,
+    undistort_normalized,
+)
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
@@ -35,7 +42,7 @@ def test_dlt_and_refinement_are_exact_and_reduce_noise():
     assert np.nanmean(err) < 0.5 and np.isnan(err[~mask]).all()
     # Gauss-Newton minimises the reprojection error: it never ends above the DLT's
     e0 = np.linalg.norm(cams.project(torch.from_numpy(X0))[0].numpy().transpose(1, 0, 2) - noisy, axis=-1)[mask]
-    assert (err[mask] ** 2).sum() <= (e0 ** 2).sum() + 1e-9
+    assert (err[mask] ** 2).sum() <= (e0**2).sum() + 1e-9
 
 
 def test_epipolar_distance_is_zero_for_true_pairs_only():
@@ -66,7 +73,9 @@ def test_silhouette_and_visual_hull_of_a_sphere():
     pts = centre + radius * d[None] * np.ones((1, 3))
     pix = cams.project(torch.from_numpy(pts))[0][0].numpy()
     entry = hull_entry_points(cams, masks, 0, pix, step=0.01)
-    depth_err = np.linalg.norm(entry - cams.centers[0].numpy(), axis=1) - np.linalg.norm(pts - cams.centers[0].numpy(), axis=1)
+    depth_err = np.linalg.norm(entry - cams.centers[0].numpy(), axis=1) - np.linalg.norm(
+        pts - cams.centers[0].numpy(), axis=1
+    )
     assert np.all(np.abs(depth_err) < 0.03), depth_err  # the hull of six views is a little larger than the ball
 
 
@@ -84,11 +93,23 @@ def test_reconstruct_matches_projected_grid_points():
         facing = np.einsum("ij,ij->i", view / np.linalg.norm(view, axis=1, keepdims=True), normals) > 0.25
         ids = np.nonzero(facing)[0]
         lut = {int(g): k for k, g in enumerate(ids)}
-        links = [(lut[a], lut[b]) for a in ids for b in ids if a < b and
-                 ((ij[a, 0] == ij[b, 0] and (ij[a, 1] - ij[b, 1]) % 16 in (1, 15)) or (ij[a, 1] == ij[b, 1] and abs(ij[a, 0] - ij[b, 0]) == 1))]
-        dets.append(ViewCrosses(pix[v, ids], np.ones(len(ids)), np.full(len(ids), 4), np.array(links, np.int64).reshape(-1, 2)))
+        links = [
+            (lut[a], lut[b])
+            for a in ids
+            for b in ids
+            if a < b
+            and (
+                (ij[a, 0] == ij[b, 0] and (ij[a, 1] - ij[b, 1]) % 16 in (1, 15))
+                or (ij[a, 1] == ij[b, 1] and abs(ij[a, 0] - ij[b, 0]) == 1)
+            )
+        ]
+        dets.append(
+            ViewCrosses(pix[v, ids], np.ones(len(ids)), np.full(len(ids), 4), np.array(links, np.int64).reshape(-1, 2))
+        )
         img = np.full((480, 640), 115, np.uint8)
-        outline = cams.project(torch.from_numpy(np.stack([0.12 * np.cos(phi), 0.12 * np.sin(phi), h], -1).reshape(-1, 3)))[0][v].numpy()
+        outline = cams.project(
+            torch.from_numpy(np.stack([0.12 * np.cos(phi), 0.12 * np.sin(phi), h], -1).reshape(-1, 3))
+        )[0][v].numpy()
         cv2.fillPoly(img, [cv2.convexHull(outline.astype(np.float32)).astype(np.int32)], 15)
         images.append(img)
     rec = reconstruct(cams, images, dets)
@@ -96,8 +117,16 @@ def test_reconstruct_matches_projected_grid_points():
     assert d.min(axis=1).max() < 1e-6  # every point is a true cross
     assert len(set(d.argmin(axis=1))) == len(rec.points)  # no cross twice
     assert len(rec.points) >= 0.9 * 128, len(rec.points)
-    true_links = {tuple(sorted((int(a), int(b)))) for a in range(128) for b in range(128) if a < b and
-                  ((ij[a, 0] == ij[b, 0] and (ij[a, 1] - ij[b, 1]) % 16 in (1, 15)) or (ij[a, 1] == ij[b, 1] and abs(ij[a, 0] - ij[b, 0]) == 1))}
+    true_links = {
+        tuple(sorted((int(a), int(b))))
+        for a in range(128)
+        for b in range(128)
+        if a < b
+        and (
+            (ij[a, 0] == ij[b, 0] and (ij[a, 1] - ij[b, 1]) % 16 in (1, 15))
+            or (ij[a, 1] == ij[b, 1] and abs(ij[a, 0] - ij[b, 0]) == 1)
+        )
+    }
     nn = d.argmin(axis=1)
     assert all(tuple(sorted((int(nn[a]), int(nn[b])))) in true_links for a, b in rec.links)
 

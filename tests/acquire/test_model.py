@@ -14,10 +14,23 @@ from suittrack.geometry.camera import Cameras
 
 def _subject(height=1.68):
     """A person unlike the template (the default suit): other proportions."""
-    return build_humanoid({"name": "s2", "height": height,
-                           "lengths": {"torso": 0.49, "thigh": 0.46, "shank": 0.44, "upperarm": 0.31, "forearm": 0.27,
-                                       "hip_width": 0.20, "shoulder_width": 0.43, "shoulder_drop": 0.06,
-                                       "pelvis_below": 0.11}})
+    return build_humanoid(
+        {
+            "name": "s2",
+            "height": height,
+            "lengths": {
+                "torso": 0.49,
+                "thigh": 0.46,
+                "shank": 0.44,
+                "upperarm": 0.31,
+                "forearm": 0.27,
+                "hip_width": 0.20,
+                "shoulder_width": 0.43,
+                "shoulder_drop": 0.06,
+                "pelvis_below": 0.11,
+            },
+        }
+    )
 
 
 def _capture(body, heading_deg=0.0, min_cos=0.2):
@@ -27,8 +40,15 @@ def _capture(body, heading_deg=0.0, min_cos=0.2):
     X = model_crosses(body, pose)
     c = body.suit.crosses()
     cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0, 0, 0.9), hfov_deg=50).to(dtype=torch.float64)
-    vis = visible_points(body, torch.as_tensor(pose), torch.as_tensor(c["segment"]), torch.as_tensor(c["local"]),
-                         torch.as_tensor(c["normal"]), cams.centers, min_cos=min_cos).numpy()
+    vis = visible_points(
+        body,
+        torch.as_tensor(pose),
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cams.centers,
+        min_cos=min_cos,
+    ).numpy()
     keep = np.nonzero(vis.sum(axis=0) >= 2)[0]
     obs = np.zeros((len(keep), 1), np.int64)  # one fake view that links every true neighbour pair
     obs[:, 0] = np.arange(len(keep))
@@ -36,10 +56,14 @@ def _capture(body, heading_deg=0.0, min_cos=0.2):
     class _Det:
         xy = np.zeros((len(keep), 2))
         links = np.zeros((0, 2), np.int64)
+
     links = grid_links(c["segment"][keep], c["ring"][keep], c["meridian"][keep], obs, body, [_Det()])
     assert len(links) == 0  # no 2-D evidence yet: now give every true neighbour pair
     counts = [len(s.grid.meridians) for s in body.suit.segments]
-    key = {(int(s), int(r), int(m)): i for i, (s, r, m) in enumerate(zip(c["segment"][keep], c["ring"][keep], c["meridian"][keep]))}
+    key = {
+        (int(s), int(r), int(m)): i
+        for i, (s, r, m) in enumerate(zip(c["segment"][keep], c["ring"][keep], c["meridian"][keep]))
+    }
     pairs = []
     for (s, r, m), i in key.items():
         for nb in ((s, r, (m + 1) % counts[s]), (s, r + 1, m)):
@@ -57,13 +81,18 @@ def test_model_from_exact_crosses_of_another_person(labelled):
     J = am.model.skeleton.point_positions(torch.as_tensor(am.pose)).numpy()
     Jt = body.skeleton.point_positions(torch.as_tensor(pose)).numpy()
     err = np.linalg.norm(J - Jt, axis=1) * 1e3
-    print(f"labelled={labelled}: joint errors mm max {err.max():.2f}, mean {err.mean():.2f}; margin {am.margin * 1e3:.2f} mm")
+    print(
+        f"labelled={labelled}: joint errors mm max {err.max():.2f}, mean {err.mean():.2f}; margin {am.margin * 1e3:.2f} mm"
+    )
     assert err.max() < 5.0, dict(zip(body.skeleton.point_names, err.round(1)))
     for a, t in zip(am.model.suit.segments, body.suit.segments):
         assert abs(a.shape.h_range[1] - t.shape.h_range[1]) < 0.005, a.name
         # the rings and meridians that were seen, where the true ones are
         near = np.abs(a.grid.rings[:, None] - t.grid.rings[None]).min(axis=1)
-        assert near.max() < (0.006 if a.name.startswith("thigh") else 0.004), (a.name, near)  # hips: template proportion
+        assert near.max() < (0.006 if a.name.startswith("thigh") else 0.004), (
+            a.name,
+            near,
+        )  # hips: template proportion
         dphi = np.abs(np.angle(np.exp(1j * (a.grid.meridians[:, None] - t.grid.meridians[None])))).min(axis=1)
         assert np.degrees(dphi).max() < 3.0, (a.name, np.degrees(dphi))
         assert len(a.grid.meridians) == len(t.grid.meridians), a.name
@@ -88,7 +117,9 @@ def test_person_facing_backwards_keeps_left_and_right():
 
 def test_fit_pose_recovers_the_calibration_pose():
     body = build_humanoid()
-    truth = calibration_pose(body, ModelConfig(shoulder_abd_deg=80, elbow_flex_deg=10), 0.4, root=np.array([0.3, 0.1, 0.9]))
+    truth = calibration_pose(
+        body, ModelConfig(shoulder_abd_deg=80, elbow_flex_deg=10), 0.4, root=np.array([0.3, 0.1, 0.9])
+    )
     targets = dict(zip(body.skeleton.point_names, body.skeleton.point_positions(torch.as_tensor(truth)).numpy()))
     init = calibration_pose(body, ModelConfig(), 0.3, root=np.array([0.25, 0.15, 0.95]))
     pose, rms = fit_pose(body, targets, init)

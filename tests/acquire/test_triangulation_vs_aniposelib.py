@@ -33,8 +33,9 @@ def _rig(distorted: bool) -> Cameras:
     """
     ring = Cameras.ring(6, 3.0, [0.8, 2.0], target=TARGET, image_size=(640, 480), hfov_deg=55.0)
     dist = np.tile(DISTORTION if distorted else np.zeros(5), (len(ring), 1))
-    return Cameras.from_numpy(ring.names, ring.K.numpy(), dist, ring.rotvec.numpy(), ring.t.numpy(),
-                              ring.sizes.numpy(), dtype=torch.float64)
+    return Cameras.from_numpy(
+        ring.names, ring.K.numpy(), dist, ring.rotvec.numpy(), ring.t.numpy(), ring.sizes.numpy(), dtype=torch.float64
+    )
 
 
 def _scene(cams: Cameras, sigma: float, n: int = 60, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -126,7 +127,6 @@ def test_ours_and_aniposelib_agree_with_noise(tmp_path, monkeypatch):
     assert np.linalg.norm(optim - gn, axis=1).max() < 1e-4
     err_gn = np.linalg.norm(group.reprojection_error(gn, points), axis=-1)
     err_optim = np.linalg.norm(group.reprojection_error(optim, points), axis=-1)
-    assert np.nanmean(err_gn ** 2) <= np.nanmean(err_optim ** 2) + 1e-9
+    assert np.nanmean(err_gn**2) <= np.nanmean(err_optim**2) + 1e-9
     # and the noise moves the points by the expected amount
     assert np.linalg.norm(gn - X, axis=1).max() < 5e-3
-

@@ -13,10 +13,20 @@ from suittrack.errors import SuitTrackError
 # default dimensions (suittrack/configs/body/suit.yaml): hips +-0.09, thigh 0.43, shank 0.42, torso 0.52,
 # shoulders at (0, +-0.20, 0.47), upper arm 0.29, forearm 0.26
 REST = {
-    "pelvis": (0, 0, 0), "neck": (0, 0, 0.52), "hip_l": (0, 0.09, 0), "hip_r": (0, -0.09, 0),
-    "knee_l": (0, 0.09, -0.43), "knee_r": (0, -0.09, -0.43), "ankle_l": (0, 0.09, -0.85), "ankle_r": (0, -0.09, -0.85),
-    "shoulder_l": (0, 0.2, 0.47), "shoulder_r": (0, -0.2, 0.47), "elbow_l": (0, 0.2, 0.18), "elbow_r": (0, -0.2, 0.18),
-    "wrist_l": (0, 0.2, -0.08), "wrist_r": (0, -0.2, -0.08),
+    "pelvis": (0, 0, 0),
+    "neck": (0, 0, 0.52),
+    "hip_l": (0, 0.09, 0),
+    "hip_r": (0, -0.09, 0),
+    "knee_l": (0, 0.09, -0.43),
+    "knee_r": (0, -0.09, -0.43),
+    "ankle_l": (0, 0.09, -0.85),
+    "ankle_r": (0, -0.09, -0.85),
+    "shoulder_l": (0, 0.2, 0.47),
+    "shoulder_r": (0, -0.2, 0.47),
+    "elbow_l": (0, 0.2, 0.18),
+    "elbow_r": (0, -0.2, 0.18),
+    "wrist_l": (0, 0.2, -0.08),
+    "wrist_r": (0, -0.2, -0.08),
 }
 
 
@@ -66,22 +76,41 @@ def test_known_poses_by_hand(suit_model):
 
 CASES = {
     # dof: (base pose, point, expected direction of its displacement for a small positive angle)
-    "hip_l_flex": ({}, "knee_l", (1, 0, 0)), "hip_r_flex": ({}, "knee_r", (1, 0, 0)),
-    "hip_l_abd": ({}, "knee_l", (0, 1, 0)), "hip_r_abd": ({}, "knee_r", (0, -1, 0)),
+    "hip_l_flex": ({}, "knee_l", (1, 0, 0)),
+    "hip_r_flex": ({}, "knee_r", (1, 0, 0)),
+    "hip_l_abd": ({}, "knee_l", (0, 1, 0)),
+    "hip_r_abd": ({}, "knee_r", (0, -1, 0)),
     # internal rotation with the knee bent: the foot (behind the knee) swings out
-    "hip_l_rot": ({"knee_l_flex": 1.5}, "ankle_l", (0, 1, 0)), "hip_r_rot": ({"knee_r_flex": 1.5}, "ankle_r", (0, -1, 0)),
-    "knee_l_flex": ({}, "ankle_l", (-1, 0, 0)), "knee_r_flex": ({}, "ankle_r", (-1, 0, 0)),
-    "shoulder_l_abd": ({}, "elbow_l", (0, 1, 0)), "shoulder_r_abd": ({}, "elbow_r", (0, -1, 0)),
-    "shoulder_l_flex": ({}, "elbow_l", (1, 0, 0)), "shoulder_r_flex": ({}, "elbow_r", (1, 0, 0)),
+    "hip_l_rot": ({"knee_l_flex": 1.5}, "ankle_l", (0, 1, 0)),
+    "hip_r_rot": ({"knee_r_flex": 1.5}, "ankle_r", (0, -1, 0)),
+    "knee_l_flex": ({}, "ankle_l", (-1, 0, 0)),
+    "knee_r_flex": ({}, "ankle_r", (-1, 0, 0)),
+    "shoulder_l_abd": ({}, "elbow_l", (0, 1, 0)),
+    "shoulder_r_abd": ({}, "elbow_r", (0, -1, 0)),
+    "shoulder_l_flex": ({}, "elbow_l", (1, 0, 0)),
+    "shoulder_r_flex": ({}, "elbow_r", (1, 0, 0)),
     # internal rotation with the elbow bent: the forearm swings towards the belly
     "shoulder_l_twist": ({"elbow_l_flex": 1.5}, "wrist_l", (0, -1, 0)),
     "shoulder_r_twist": ({"elbow_r_flex": 1.5}, "wrist_r", (0, 1, 0)),
-    "elbow_l_flex": ({}, "wrist_l", (1, 0, 0)), "elbow_r_flex": ({}, "wrist_r", (1, 0, 0)),
-    "root_tx": ({}, "pelvis", (1, 0, 0)), "root_ty": ({}, "pelvis", (0, 1, 0)), "root_tz": ({}, "pelvis", (0, 0, 1)),
-    "root_rx": ({}, "neck", (0, -1, 0)), "root_ry": ({}, "neck", (1, 0, 0)), "root_rz": ({}, "hip_l", (-1, 0, 0)),
+    "elbow_l_flex": ({}, "wrist_l", (1, 0, 0)),
+    "elbow_r_flex": ({}, "wrist_r", (1, 0, 0)),
+    "root_tx": ({}, "pelvis", (1, 0, 0)),
+    "root_ty": ({}, "pelvis", (0, 1, 0)),
+    "root_tz": ({}, "pelvis", (0, 0, 1)),
+    "root_rx": ({}, "neck", (0, -1, 0)),
+    "root_ry": ({}, "neck", (1, 0, 0)),
+    "root_rz": ({}, "hip_l", (-1, 0, 0)),
 }
-SUBTREE = {"hip_l": "knee_l ankle_l", "hip_r": "knee_r ankle_r", "knee_l": "ankle_l", "knee_r": "ankle_r",
-           "shoulder_l": "elbow_l wrist_l", "shoulder_r": "elbow_r wrist_r", "elbow_l": "wrist_l", "elbow_r": "wrist_r"}
+SUBTREE = {
+    "hip_l": "knee_l ankle_l",
+    "hip_r": "knee_r ankle_r",
+    "knee_l": "ankle_l",
+    "knee_r": "ankle_r",
+    "shoulder_l": "elbow_l wrist_l",
+    "shoulder_r": "elbow_r wrist_r",
+    "elbow_l": "wrist_l",
+    "elbow_r": "wrist_r",
+}
 
 
 @pytest.mark.parametrize("dof", list(CASES) + ["elbow_l_twist", "elbow_r_twist"])
@@ -107,7 +136,7 @@ def test_each_pose_entry_moves_what_its_name_says(suit_model, dof):
         axis = (wrist - elbow) / torch.linalg.norm(wrist - elbow)
         assert torch.allclose(sk.point_positions(moved), sk.point_positions(base), atol=1e-12)
         assert (torch.linalg.norm(a - b, dim=1) > 1e-3).all()
-        along = lambda x: ((x - elbow) @ axis)  # noqa: E731
+        along = lambda x: (x - elbow) @ axis  # noqa: E731
         assert torch.allclose(along(a), along(b), atol=1e-12)  # rotation about the forearm axis
         radial = lambda x: torch.linalg.norm((x - elbow) - along(x)[:, None] * axis, dim=1)  # noqa: E731
         assert torch.allclose(radial(a), radial(b), atol=1e-12)
@@ -152,7 +181,9 @@ def test_limits_and_dof_segments(suit_model):
     assert lim.shape == (24, 2) and np.isinf(lim[:6]).all() and (lim[6:, 0] < 0).all() and (lim[6:, 1] > 0).all()
     moved = sk.dof_segments()
     assert moved[sk.dof_names.index("knee_l_flex")] == [sk.segment_index("shank_l")]
-    assert sorted(moved[sk.dof_names.index("shoulder_r_abd")]) == sorted([sk.segment_index("upperarm_r"), sk.segment_index("forearm_r")])
+    assert sorted(moved[sk.dof_names.index("shoulder_r_abd")]) == sorted(
+        [sk.segment_index("upperarm_r"), sk.segment_index("forearm_r")]
+    )
 
 
 def test_height_scales_everything(suit_model):
@@ -162,4 +193,6 @@ def test_height_scales_everything(suit_model):
     a = suit_model.skeleton.point_positions(torch.zeros(24, dtype=torch.float64))
     b = tall.skeleton.point_positions(torch.zeros(24, dtype=torch.float64))
     assert torch.allclose(b, a * 1.1, atol=1e-12)
-    assert np.allclose(tall.suit.segments[1].shape.profile[:, 1:], suit_model.suit.segments[1].shape.profile[:, 1:] * 1.1)
+    assert np.allclose(
+        tall.suit.segments[1].shape.profile[:, 1:], suit_model.suit.segments[1].shape.profile[:, 1:] * 1.1
+    )

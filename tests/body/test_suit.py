@@ -31,11 +31,15 @@ def test_curves_sample_line_centres(suit_model):
         rings = (cv["segment"] == i) & (cv["kind"] == 0)
         assert np.allclose(cv["local"][rings, 2], seg.grid.rings[cv["line"][rings]])
         mer = (cv["segment"] == i) & (cv["kind"] == 1)
-        phi = np.arctan2(cv["local"][mer, 1] / seg.shape.radii(cv["local"][mer, 2])[1],
-                         cv["local"][mer, 0] / seg.shape.radii(cv["local"][mer, 2])[0])
+        phi = np.arctan2(
+            cv["local"][mer, 1] / seg.shape.radii(cv["local"][mer, 2])[1],
+            cv["local"][mer, 0] / seg.shape.radii(cv["local"][mer, 2])[0],
+        )
         assert np.allclose(np.angle(np.exp(1j * (phi - seg.grid.meridians[cv["line"][mer]]))), 0.0, atol=1e-9)
         # meridians run from the first ring to the last
-        assert np.isclose(cv["local"][mer, 2].min(), seg.grid.rings[0]) and np.isclose(cv["local"][mer, 2].max(), seg.grid.rings[-1])
+        assert np.isclose(cv["local"][mer, 2].min(), seg.grid.rings[0]) and np.isclose(
+            cv["local"][mer, 2].max(), seg.grid.rings[-1]
+        )
         # consecutive ring samples about 1 cm apart
         ring0 = cv["local"][rings & (cv["line"] == 0)]
         gaps = np.linalg.norm(np.diff(ring0, axis=0), axis=1)
@@ -61,13 +65,16 @@ def test_body_json_round_trip(tmp_path, suit_model):
     assert np.allclose(doc["segments"][3]["offset"], [0, 0, -0.43])  # knee below the hip
 
 
-@pytest.mark.parametrize("mutate, field", [
-    (lambda d: d["segments"][1].pop("grid"), "segments[1]: missing 'grid'"),
-    (lambda d: d["segments"][2]["joint"].update(axes=[[0, 0, 2]] * 3), "unit vectors"),
-    (lambda d: d["segments"][0]["shape"].update(type="sphere"), "segments[0].shape.type"),
-    (lambda d: d.update(format="other"), "format"),
-    (lambda d: d["segments"][3].update(parent="nobody"), "parent 'nobody'"),
-])
+@pytest.mark.parametrize(
+    "mutate, field",
+    [
+        (lambda d: d["segments"][1].pop("grid"), "segments[1]: missing 'grid'"),
+        (lambda d: d["segments"][2]["joint"].update(axes=[[0, 0, 2]] * 3), "unit vectors"),
+        (lambda d: d["segments"][0]["shape"].update(type="sphere"), "segments[0].shape.type"),
+        (lambda d: d.update(format="other"), "format"),
+        (lambda d: d["segments"][3].update(parent="nobody"), "parent 'nobody'"),
+    ],
+)
 def test_malformed_body_json(tmp_path, suit_model, mutate, field):
     doc = suit_model.to_dict()
     mutate(doc)
@@ -89,8 +96,10 @@ def test_one_segment_rigid_body():
 # ------------------------------------------------------------------------------------------------ box segments
 from suittrack.body.suit import BoxShape, CylinderShape, SegmentGrid, Suit, SuitSegment, shape_from_dict  # noqa: E402
 
-BOXES = [BoxShape([[-0.25, 0.15, 0.1], [0.25, 0.15, 0.1]]),      # straight
-         BoxShape([[0.0, 0.15, 0.05], [0.4, 0.05, 0.12]])]       # a frustum whose aspect changes
+BOXES = [
+    BoxShape([[-0.25, 0.15, 0.1], [0.25, 0.15, 0.1]]),  # straight
+    BoxShape([[0.0, 0.15, 0.05], [0.4, 0.05, 0.12]]),
+]  # a frustum whose aspect changes
 
 
 def _away_from_corners(shape, n, seed, margin=0.01):
@@ -109,11 +118,16 @@ def test_box_surface_on_the_faces_with_face_normals(shape):
     assert np.allclose(np.maximum(np.abs(p[:, 0]) / ax, np.abs(p[:, 1]) / ay), 1.0)  # on the rectangle at its height
     assert np.allclose(p[:, 2], h)
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
-    assert np.allclose(np.einsum("ij,ij->i", n, t_phi), 0, atol=1e-12) and np.allclose(np.einsum("ij,ij->i", n, t_h), 0, atol=1e-12)
+    assert np.allclose(np.einsum("ij,ij->i", n, t_phi), 0, atol=1e-12) and np.allclose(
+        np.einsum("ij,ij->i", n, t_h), 0, atol=1e-12
+    )
     # the face normal: along +-x on an x face (tilted by the taper), +-y on a y face
     on_x = np.abs(np.abs(p[:, 0]) - ax) < 1e-12
-    expect = np.where(on_x[:, None], np.stack([np.sign(p[:, 0]), 0 * h, -dax], 1),  # gradient of |x| - ax(h)
-                      np.stack([0 * h, np.sign(p[:, 1]), -day], 1))
+    expect = np.where(
+        on_x[:, None],
+        np.stack([np.sign(p[:, 0]), 0 * h, -dax], 1),  # gradient of |x| - ax(h)
+        np.stack([0 * h, np.sign(p[:, 1]), -day], 1),
+    )
     expect /= np.linalg.norm(expect, axis=1, keepdims=True)
     assert np.allclose(n, expect)
     assert np.allclose(np.linalg.norm(t_phi, axis=1), shape.perimeter(h) / (2 * np.pi))
@@ -133,7 +147,9 @@ def test_box_phi_is_linear_in_perimeter_length():
     shape = BOXES[0]
     corners = shape.corner_phi(0.1)
     assert np.allclose(np.degrees(corners), [36, 144, 216, 324])  # 0.3 x 0.2: corners at 0.1, 0.4, 0.6, 0.9 m of 1 m
-    assert np.allclose(shape.surface(np.full(4, 0.1), corners)[0][:, :2], [[0.15, 0.1], [-0.15, 0.1], [-0.15, -0.1], [0.15, -0.1]])
+    assert np.allclose(
+        shape.surface(np.full(4, 0.1), corners)[0][:, :2], [[0.15, 0.1], [-0.15, 0.1], [-0.15, -0.1], [0.15, -0.1]]
+    )
     assert np.allclose(shape.surface(0.0, 0.0)[0], [0.15, 0.0, 0.0])  # phi = 0 at the +x face's centre
     phi = np.linspace(0, 2 * np.pi, 401)  # every 2.5 mm of the 1 m perimeter; the corners are samples
     p = shape.surface(np.zeros_like(phi), phi)[0]

@@ -31,9 +31,11 @@ def model():
 def sites(model):
     """Crosses and curve samples, about 2300 sites: segment (N,), local points (N, 3), local normals (N, 3)."""
     cr, cv = model.suit.crosses(), model.suit.curves(0.025)
-    return (torch.as_tensor(np.concatenate([cr["segment"], cv["segment"]])),
-            torch.as_tensor(np.concatenate([cr["local"], cv["local"]])),
-            torch.as_tensor(np.concatenate([cr["normal"], cv["normal"]])))
+    return (
+        torch.as_tensor(np.concatenate([cr["segment"], cv["segment"]])),
+        torch.as_tensor(np.concatenate([cr["local"], cv["local"]])),
+        torch.as_tensor(np.concatenate([cr["normal"], cv["normal"]])),
+    )
 
 
 def random_poses(model, n: int, seed: int) -> torch.Tensor:
@@ -49,8 +51,11 @@ def random_poses(model, n: int, seed: int) -> torch.Tensor:
 def world_sites(model, pose, sites):
     seg, local, normal = sites
     frames = model.skeleton.segment_transforms(pose)
-    return frames, transform_local_points(frames, seg, local.to(pose.dtype)), \
-        (frames[..., seg, :3, :3] @ normal.to(pose.dtype)[..., None])[..., 0]
+    return (
+        frames,
+        transform_local_points(frames, seg, local.to(pose.dtype)),
+        (frames[..., seg, :3, :3] @ normal.to(pose.dtype)[..., None])[..., 0],
+    )
 
 
 def _signed_depth(shape: CylinderShape | BoxShape, p: np.ndarray) -> np.ndarray:
@@ -63,8 +68,9 @@ def _signed_depth(shape: CylinderShape | BoxShape, p: np.ndarray) -> np.ndarray:
     return np.maximum((e - 1) * np.minimum(rx, ry), np.maximum(h0 - p[..., 2], p[..., 2] - h1))
 
 
-def march_reference(model, frames: np.ndarray, origins: np.ndarray, ends: np.ndarray, max_t: np.ndarray,
-                    step: float = 0.002) -> np.ndarray:
+def march_reference(
+    model, frames: np.ndarray, origins: np.ndarray, ends: np.ndarray, max_t: np.ndarray, step: float = 0.002
+) -> np.ndarray:
     """Dense ray marching: the smallest signed depth over every segment's exact solid of the samples every
     ``step`` metres along each ray from ``origins`` towards ``ends`` (and its end point), for ``0 <= t < max_t``.
 
@@ -82,10 +88,10 @@ def march_reference(model, frames: np.ndarray, origins: np.ndarray, ends: np.nda
         rad = math.hypot(0.5 * (h1 - h0), np.hypot(*shape.profile[:, 1:].T).max()) + 0.01  # bounding sphere, for speed
         w = np.array([0.0, 0.0, 0.5 * (h0 + h1)]) - o
         tc = (dl * w).sum(1)
-        dist2 = (w * w).sum(1) - tc ** 2
-        chord = np.sqrt(np.clip(rad ** 2 - dist2, 0, None))
+        dist2 = (w * w).sum(1) - tc**2
+        chord = np.sqrt(np.clip(rad**2 - dist2, 0, None))
         ta, tb = np.clip(tc - chord, 0, None), np.minimum(tc + chord, max_t)
-        idx = np.flatnonzero((dist2 < rad ** 2) & (ta < tb))
+        idx = np.flatnonzero((dist2 < rad**2) & (ta < tb))
         if len(idx) == 0:
             continue
         ts = ta[idx, None] + step * np.arange(int(np.ceil(2 * rad / step)) + 2)[None]
@@ -109,16 +115,30 @@ def test_matches_ray_marching_reference(model, sites):
         V, N = len(C), len(X)
         rays = X[None] - C[:, None]  # (V, N, 3)
         L = rays.norm(dim=-1)
-        margin = march_reference(model, frames.numpy(), C[:, None].expand(V, N, 3).reshape(-1, 3).numpy(),
-                                 X[None].expand(V, N, 3).reshape(-1, 3).numpy(), (L - EPS).reshape(-1).numpy())
+        margin = march_reference(
+            model,
+            frames.numpy(),
+            C[:, None].expand(V, N, 3).reshape(-1, 3).numpy(),
+            X[None].expand(V, N, 3).reshape(-1, 3).numpy(),
+            (L - EPS).reshape(-1).numpy(),
+        )
         margin = margin.reshape(V, N)
         occ_ref = margin < 0
         facing = (nrm[None] * -rays).sum(-1) > 0.1 * L
         vis_ref = facing.numpy() & ~occ_ref
         # every ray (back-facing ones too) through the generic helper, then the sites
         unit = (rays / L[..., None]).reshape(-1, 3).float()
-        occ = ray_hits(shapes, frames.float(), C[:, None].expand(V, N, 3).reshape(-1, 3).float(), unit,
-                       (L - EPS).reshape(-1).float()).view(V, N).numpy()
+        occ = (
+            ray_hits(
+                shapes,
+                frames.float(),
+                C[:, None].expand(V, N, 3).reshape(-1, 3).float(),
+                unit,
+                (L - EPS).reshape(-1).float(),
+            )
+            .view(V, N)
+            .numpy()
+        )
         vis = site_visibility(shapes, frames.float(), X.float(), nrm.float(), sites[0], C.float()).numpy()
         bad = (vis != vis_ref) | (occ != occ_ref)
         total += V * N
@@ -127,9 +147,11 @@ def test_matches_ray_marching_reference(model, sites):
         if bad.any():
             worst = max(worst, float(np.abs(margin[bad]).max()))
         assert vis.mean() > 0.25  # a real test: a third of the sites are seen per view
-    print(f"\nvs ray marching (2 mm): visibility agrees on {agree_vis}/{total} = {agree_vis / total:.5f}, "
-          f"occlusion of all rays on {agree_occ}/{total} = {agree_occ / total:.5f}; "
-          f"largest |signed depth| of a disagreement {worst * 1e3:.3f} mm")
+    print(
+        f"\nvs ray marching (2 mm): visibility agrees on {agree_vis}/{total} = {agree_vis / total:.5f}, "
+        f"occlusion of all rays on {agree_occ}/{total} = {agree_occ / total:.5f}; "
+        f"largest |signed depth| of a disagreement {worst * 1e3:.3f} mm"
+    )
     assert agree_vis / total >= 0.995 and agree_occ / total >= 0.995
     assert worst < 0.003  # disagreements only where a ray grazes a surface
 
@@ -146,13 +168,20 @@ def test_strongly_tapered_piece_against_marching():
     o = o / np.linalg.norm(o, axis=1, keepdims=True) + [0, 0, 0.17]
     end = np.c_[rng.uniform(-0.13, 0.13, (R, 2)), rng.uniform(-0.03, 0.38, R)]
     L = np.linalg.norm(end - o, axis=1)
-    hits = ray_hits(table, torch.eye(4, dtype=torch.float64)[None], torch.as_tensor(o), torch.as_tensor(end - o),
-                    torch.ones(R, dtype=torch.float64)).numpy()
+    hits = ray_hits(
+        table,
+        torch.eye(4, dtype=torch.float64)[None],
+        torch.as_tensor(o),
+        torch.as_tensor(end - o),
+        torch.ones(R, dtype=torch.float64),
+    ).numpy()
     depth = march_reference(build_suit_model(suit), np.eye(4)[None], o, end, L, step=0.0005)
     ref = depth < 0
     bad = hits != ref
-    print(f"\nstrong taper: {ref.mean():.3f} of rays hit; agreement {1 - bad.mean():.5f}; "
-          f"largest |signed depth| of a disagreement {np.abs(depth[bad]).max(initial=0) * 1e3:.3f} mm")
+    print(
+        f"\nstrong taper: {ref.mean():.3f} of rays hit; agreement {1 - bad.mean():.5f}; "
+        f"largest |signed depth| of a disagreement {np.abs(depth[bad]).max(initial=0) * 1e3:.3f} mm"
+    )
     assert 1 - bad.mean() >= 0.995
     assert np.abs(depth[bad]).max(initial=0) < 1e-3
 
@@ -166,10 +195,22 @@ def _box_and_cylinder():
     """A body of two segments side by side: a box (0.3 x 0.2 x 0.5 m, tapering to 0.2 x 0.2 at the top) at the origin
     and a cylinder (r 0.1 m, 0.6 m) at x = 0.5 m, both upright from z = 0, with a 6-DOF root."""
     grid = {"rings": 3, "ring_spacing": 0.1, "meridians": 8, "line_width": 0.01}
-    return build_body({"type": "segments", "segments": [
-        {"name": "box", "shape": {"type": "box", "profile": [[0.0, 0.15, 0.1], [0.5, 0.1, 0.1]]}, "grid": grid},
-        {"name": "cyl", "parent": "box", "origin": [0.5, 0.0, 0.0], "joint": {"name": "j", "axes": [[0, 0, 1]], "center": [0, 0, 0]},
-         "shape": {"radius": 0.1, "height": [0.0, 0.6]}, "grid": grid}]})
+    return build_body(
+        {
+            "type": "segments",
+            "segments": [
+                {"name": "box", "shape": {"type": "box", "profile": [[0.0, 0.15, 0.1], [0.5, 0.1, 0.1]]}, "grid": grid},
+                {
+                    "name": "cyl",
+                    "parent": "box",
+                    "origin": [0.5, 0.0, 0.0],
+                    "joint": {"name": "j", "axes": [[0, 0, 1]], "center": [0, 0, 0]},
+                    "shape": {"radius": 0.1, "height": [0.0, 0.6]},
+                    "grid": grid,
+                },
+            ],
+        }
+    )
 
 
 @pytest.mark.parametrize("profile", [[[0.0, 0.15, 0.1], [0.5, 0.15, 0.1]], [[0.0, 0.15, 0.03], [0.4, 0.04, 0.12]]])
@@ -179,7 +220,9 @@ def test_ray_box_against_marching(profile):
     table = ShapeTable.from_suit(suit, torch.float64)
     assert table.has_box and table.piece_box.tolist() == [True] and len(table.piece_segment) == 1
     frame = np.eye(4)
-    frame[:3, :3] = torch.linalg.matrix_exp(torch.tensor([[0, -0.4, 0.3], [0.4, 0, -1.1], [-0.3, 1.1, 0]])).double().numpy()
+    frame[:3, :3] = (
+        torch.linalg.matrix_exp(torch.tensor([[0, -0.4, 0.3], [0.4, 0, -1.1], [-0.3, 1.1, 0]])).double().numpy()
+    )
     frame[:3, 3] = [0.2, -0.1, 1.0]
     rng = np.random.default_rng(2)
     R = 6000
@@ -187,24 +230,57 @@ def test_ray_box_against_marching(profile):
     o_loc = o_loc / np.linalg.norm(o_loc, axis=1, keepdims=True) * 0.7 + [0, 0, 0.25]
     end_loc = np.c_[rng.uniform(-0.2, 0.2, (R, 2)), rng.uniform(-0.05, 0.55, R)]
     o, end = o_loc @ frame[:3, :3].T + frame[:3, 3], end_loc @ frame[:3, :3].T + frame[:3, 3]
-    hits = ray_hits(table, torch.as_tensor(frame)[None], torch.as_tensor(o), torch.as_tensor(end - o),
-                    torch.ones(R, dtype=torch.float64)).numpy()
+    hits = ray_hits(
+        table,
+        torch.as_tensor(frame)[None],
+        torch.as_tensor(o),
+        torch.as_tensor(end - o),
+        torch.ones(R, dtype=torch.float64),
+    ).numpy()
     depth = march_reference(build_suit_model(suit), frame[None], o, end, np.linalg.norm(end - o, axis=1), step=0.0005)
     bad = hits != (depth < 0)
-    print(f"\nbox {profile}: {(depth < 0).mean():.3f} of rays hit; {int(bad.sum())} disagreements, largest |depth| "
-          f"{np.abs(depth[bad]).max(initial=0) * 1e3:.3f} mm")
+    print(
+        f"\nbox {profile}: {(depth < 0).mean():.3f} of rays hit; {int(bad.sum())} disagreements, largest |depth| "
+        f"{np.abs(depth[bad]).max(initial=0) * 1e3:.3f} mm"
+    )
     assert 0.2 < (depth < 0).mean() < 0.8
     assert np.abs(depth[bad]).max(initial=0) < 2e-4  # only rays that graze within the marching step
 
 
 def test_box_by_hand():
-    suit = Suit([SuitSegment("b", BoxShape([[0.0, 0.15, 0.1], [0.5, 0.15, 0.1]]), SegmentGrid([0.1, 0.3], [0, 2, 4], 0.01))])
+    suit = Suit(
+        [SuitSegment("b", BoxShape([[0.0, 0.15, 0.1], [0.5, 0.15, 0.1]]), SegmentGrid([0.1, 0.3], [0, 2, 4], 0.01))]
+    )
     table = ShapeTable.from_suit(suit, torch.float64)
     frames = torch.eye(4, dtype=torch.float64)[None]
-    o = torch.tensor([[-1.0, 0, 0.25], [-1.0, 0.11, 0.25], [0.0, 0, 1.0], [0.0, 0, 1.0], [-1.0, 0, 0.25],
-                      [-1.0, -1.0, 0.25], [-0.8, -1.0, 0.25], [-0.7, -1.0, 0.25], [0.15, -1.0, 0.25]], dtype=torch.float64)
-    d = torch.tensor([[1.0, 0, 0], [1.0, 0, 0], [0, 0, -1.0], [0, 0, -1.0], [1.0, 0, 0], [1.0, 1.0, 0], [1.0, 1.0, 0],
-                      [1.0, 1.0, 0], [0, 1.0, 0]], dtype=torch.float64)
+    o = torch.tensor(
+        [
+            [-1.0, 0, 0.25],
+            [-1.0, 0.11, 0.25],
+            [0.0, 0, 1.0],
+            [0.0, 0, 1.0],
+            [-1.0, 0, 0.25],
+            [-1.0, -1.0, 0.25],
+            [-0.8, -1.0, 0.25],
+            [-0.7, -1.0, 0.25],
+            [0.15, -1.0, 0.25],
+        ],
+        dtype=torch.float64,
+    )
+    d = torch.tensor(
+        [
+            [1.0, 0, 0],
+            [1.0, 0, 0],
+            [0, 0, -1.0],
+            [0, 0, -1.0],
+            [1.0, 0, 0],
+            [1.0, 1.0, 0],
+            [1.0, 1.0, 0],
+            [1.0, 1.0, 0],
+            [0, 1.0, 0],
+        ],
+        dtype=torch.float64,
+    )
     t = torch.tensor([1.0, 5.0, 0.55, 0.45, 0.84, 5.0, 5.0, 5.0, 5.0], dtype=torch.float64)
     # through; beside it in y (ay = 0.1); in through the top cap; stops above it; stops before the -x face (x = -0.15);
     # diagonals y = x (through the centre), y = x - 0.2 (clips the corner (0.15, -0.1)), y = x - 0.3 (passes it);
@@ -225,19 +301,27 @@ def test_box_and_cylinder_hide_each_other():
     local = torch.as_tensor(np.concatenate([site_c[0], site_b[0]]))
     normal = torch.as_tensor(np.concatenate([site_c[1], site_b[1]]))
     far_left, far_right = (-4.0, 0.0, 0.3), (4.0, 0.0, 0.25)
-    vis = visible_points(model, pose, seg, local, normal, torch.tensor([far_left, far_right], dtype=torch.float64),
-                         min_cos=-2.0)  # facing off: occlusion alone
-    assert vis[0].tolist() == [False, False]  # from -x: the box hides the cylinder's -x side; the box's +x face is its back
+    vis = visible_points(
+        model, pose, seg, local, normal, torch.tensor([far_left, far_right], dtype=torch.float64), min_cos=-2.0
+    )  # facing off: occlusion alone
+    assert vis[0].tolist() == [
+        False,
+        False,
+    ]  # from -x: the box hides the cylinder's -x side; the box's +x face is its back
     assert vis[1].tolist() == [False, False]  # from +x: the cylinder hides the box's +x face; the cylinder's back side
-    assert not visible_points(model, pose, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64),
-                              min_cos=-2.0)[0, 0]
+    assert not visible_points(
+        model, pose, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64), min_cos=-2.0
+    )[0, 0]
     # turned by 90 degrees about the root, the cylinder stands on +y and no longer hides the box's +x face
     turned = pose.clone()
     turned[6] = math.pi / 2
-    assert visible_points(model, turned, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64))[0, 0]
+    assert visible_points(
+        model, turned, seg[1:], local[1:], normal[1:], torch.tensor([far_right], dtype=torch.float64)
+    )[0, 0]
     # from above the box (its top cap) the box hides nothing of the cylinder's -x side up high
-    assert visible_points(model, pose, seg[:1], local[:1], normal[:1], torch.tensor([[-0.2, 0.0, 3.0]], dtype=torch.float64),
-                          min_cos=-2.0)[0, 0]
+    assert visible_points(
+        model, pose, seg[:1], local[:1], normal[:1], torch.tensor([[-0.2, 0.0, 3.0]], dtype=torch.float64), min_cos=-2.0
+    )[0, 0]
 
 
 def test_box_and_cylinder_against_marching():
@@ -253,7 +337,9 @@ def test_box_and_cylinder_against_marching():
         o = rng.normal(size=(R, 3))
         o = o / np.linalg.norm(o, axis=1, keepdims=True) * 1.5 + [0.25, 0, 0.3]
         end = rng.uniform([-0.4, -0.6, -0.1], [0.8, 0.6, 0.7], (R, 3))
-        hits = ray_hits(shapes, frames, torch.as_tensor(o), torch.as_tensor(end - o), torch.ones(R, dtype=torch.float64)).numpy()
+        hits = ray_hits(
+            shapes, frames, torch.as_tensor(o), torch.as_tensor(end - o), torch.ones(R, dtype=torch.float64)
+        ).numpy()
         depth = march_reference(model, frames.numpy(), o, end, np.linalg.norm(end - o, axis=1), step=0.0005)
         bad = hits != (depth < 0)
         assert 0.1 < (depth < 0).mean() < 0.9
@@ -270,8 +356,9 @@ def test_box_sites_face_with_their_face_normal():
     p, n, _, _ = box.surface(np.zeros(6), phi)
     seg = torch.zeros(6, dtype=torch.long)
     cams = torch.tensor([[3.0, 0.0, 0.0], [3.0, 3.0, 0.0]], dtype=torch.float64)
-    vis = visible_points(model, torch.zeros(6, dtype=torch.float64), seg, torch.as_tensor(p), torch.as_tensor(n), cams,
-                         min_cos=0.1)
+    vis = visible_points(
+        model, torch.zeros(6, dtype=torch.float64), seg, torch.as_tensor(p), torch.as_tensor(n), cams, min_cos=0.1
+    )
     assert vis[0].tolist() == [True, False, False, False, True, False]  # square on: only the +x face
     assert vis[1].tolist() == [True, True, False, False, True, True]  # at 45 degrees: the +x and +y faces
 
@@ -291,7 +378,9 @@ def _site(model, name: str, h: float, phi: float):
 
 def _seen(model, pose, site, centre, min_cos=0.1) -> bool:
     seg, p, n = site
-    return bool(visible_points(model, pose, seg, p, n, torch.tensor([centre], dtype=torch.float64), min_cos=min_cos)[0, 0])
+    return bool(
+        visible_points(model, pose, seg, p, n, torch.tensor([centre], dtype=torch.float64), min_cos=min_cos)[0, 0]
+    )
 
 
 def test_torso_front_and_back(model):
@@ -330,9 +419,13 @@ def test_ray_hits_cylinder_and_caps():
     suit = Suit([SuitSegment("c", shape, SegmentGrid([0.2, 0.8], [0, 2, 4], 0.01))])
     table = ShapeTable.from_suit(suit, torch.float64)
     frames = torch.eye(4, dtype=torch.float64)[None]
-    o = torch.tensor([[-1.0, 0, 0.5], [-1.0, 0.06, 0.5], [0.0, 0, 2.0], [0.0, 0, 2.0], [-1.0, 0, 0.5], [0.0, 0.2, 1.5]],
-                     dtype=torch.float64)
-    d = torch.tensor([[1.0, 0, 0], [1.0, 0, 0], [0, 0, -1.0], [0, 0, -1.0], [1.0, 0, 0], [0, 0, -1.0]], dtype=torch.float64)
+    o = torch.tensor(
+        [[-1.0, 0, 0.5], [-1.0, 0.06, 0.5], [0.0, 0, 2.0], [0.0, 0, 2.0], [-1.0, 0, 0.5], [0.0, 0.2, 1.5]],
+        dtype=torch.float64,
+    )
+    d = torch.tensor(
+        [[1.0, 0, 0], [1.0, 0, 0], [0, 0, -1.0], [0, 0, -1.0], [1.0, 0, 0], [0, 0, -1.0]], dtype=torch.float64
+    )
     t = torch.tensor([0.95, 5.0, 1.05, 0.95, 0.89, 5.0], dtype=torch.float64)
     # through; outside in y (ry = 0.05); in through the top cap; stops above the cap; stops before the side
     # (x = -0.1); beside it
@@ -389,7 +482,9 @@ def test_batched_equals_per_item(model, sites):
     # world-space entry point with frames shared by a batch of camera rigs
     frames, X, n = world_sites(model, poses[0, 0], sites)
     both = site_visibility(shapes, frames, X, n, seg, centers[0])
-    assert both.shape == (3, 5, len(seg)) and torch.equal(both[1], site_visibility(shapes, frames, X, n, seg, centers[0, 1]))
+    assert both.shape == (3, 5, len(seg)) and torch.equal(
+        both[1], site_visibility(shapes, frames, X, n, seg, centers[0, 1])
+    )
 
 
 def test_float32_matches_float64(model, sites):
@@ -462,7 +557,7 @@ def test_agrees_with_the_depth_buffer(model):
             same[m] += int((seen == vis[m][v])[inside].sum())
         mine = vis[0.1][v]
         for i in np.flatnonzero(inside & (seen != mine)):
-            nb = depths[v][max(u[i, 1] - 1, 0):u[i, 1] + 2, max(u[i, 0] - 1, 0):u[i, 0] + 2]
+            nb = depths[v][max(u[i, 1] - 1, 0) : u[i, 1] + 2, max(u[i, 0] - 1, 0) : u[i, 0] + 2]
             if (((nb > 0) & (np.abs(nb - z[v, i].item()) < 0.01)) == mine[i]).any():
                 why["a pixel away"] += 1  # the nearest pixel centre lies across a silhouette
             elif not mine[i] and near_only[v, i]:
@@ -471,8 +566,10 @@ def test_agrees_with_the_depth_buffer(model):
                 why["grazing (|cos| < 0.3)"] += 1  # the depth changes by more than 1 cm per pixel there
             else:
                 unexplained.append((v, int(i), float(cosine[v, i]), bool(seen[i]), bool(mine[i])))
-    print(f"\ndepth buffer vs analytic on {count} crosses in view: agreement {same[0.1] / count:.4f} at min_cos 0.1 "
-          f"({same[0.0] / count:.4f} at 0, {same[0.2] / count:.4f} at 0.2); the {count - same[0.1]} disagreements: {why}")
+    print(
+        f"\ndepth buffer vs analytic on {count} crosses in view: agreement {same[0.1] / count:.4f} at min_cos 0.1 "
+        f"({same[0.0] / count:.4f} at 0, {same[0.2] / count:.4f} at 0.2); the {count - same[0.1]} disagreements: {why}"
+    )
     assert count > 1000
     assert same[0.1] / count >= 0.95
     assert not unexplained, unexplained
@@ -502,7 +599,9 @@ def test_time_of_one_call(model):
                     site_visibility(shapes, frames, X, n, seg, centers)
                     times.append(time.perf_counter() - t0)
                 times.sort()
-                report.append(f"{n_threads} thread(s) B={B}: {times[0] * 1e3:.2f} ms best, {times[7] * 1e3:.2f} ms median")
+                report.append(
+                    f"{n_threads} thread(s) B={B}: {times[0] * 1e3:.2f} ms best, {times[7] * 1e3:.2f} ms median"
+                )
                 if n_threads == 1:
                     assert times[7] < 0.1  # a few ms; generous for loaded machines
     finally:

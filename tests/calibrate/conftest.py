@@ -9,10 +9,21 @@ import pytest
 
 from tests.conftest import compose_synth
 
-CAPTURE_OVERRIDES = ["board=charuco", "motion=board_wave", "rig.n=4", "rig.radius=3.0", "rig.height=[1.2,2.0]",
-                     "rig.hfov_deg=50", "rig.target=[0.0,0.0,1.0]", "motion.centre=[0.0,0.0,1.1]",
-                     "motion.extent=[0.5,0.5,0.3]", "motion.floor_frames=3", "frames=63", "out_format=png",
-                     "progress=false"]
+CAPTURE_OVERRIDES = [
+    "board=charuco",
+    "motion=board_wave",
+    "rig.n=4",
+    "rig.radius=3.0",
+    "rig.height=[1.2,2.0]",
+    "rig.hfov_deg=50",
+    "rig.target=[0.0,0.0,1.0]",
+    "motion.centre=[0.0,0.0,1.1]",
+    "motion.extent=[0.5,0.5,0.3]",
+    "motion.floor_frames=3",
+    "frames=63",
+    "out_format=png",
+    "progress=false",
+]
 
 
 @pytest.fixture(scope="session")

@@ -28,11 +28,17 @@ def test_corners_are_opencv_charuco_corners_and_squares_alternate():
     assert charuco[10 + 10, 10 + 10] == 0 and charuco.shape == (6 * 20, 8 * 20)
 
 
-@pytest.mark.parametrize("override, key", [({"kind": "circles"}, "board.kind"), ({"squares": [2, 5]}, "board.squares"),
-                                           ({"marker_length": 0.2}, "board.marker_length"),
-                                           ({"dictionary": "DICT_9X9"}, "board.dictionary"),
-                                           ({"squares": [20, 20]}, "board.dictionary"),
-                                           ({"colour": "red"}, "unknown option")])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ({"kind": "circles"}, "board.kind"),
+        ({"squares": [2, 5]}, "board.squares"),
+        ({"marker_length": 0.2}, "board.marker_length"),
+        ({"dictionary": "DICT_9X9"}, "board.dictionary"),
+        ({"squares": [20, 20]}, "board.dictionary"),
+        ({"colour": "red"}, "unknown option"),
+    ],
+)
 def test_bad_board_values_name_the_key(override, key):
     with pytest.raises(SuitTrackError, match=key):
         make_board(override)

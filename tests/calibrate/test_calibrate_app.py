@@ -16,8 +16,14 @@ APP = [sys.executable, "-m", "suittrack.calibrate.app"]
 
 
 def run_app(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(APP + list(args) + ["progress=false"], check=False, capture_output=True, text=True,
-                          env=dict(os.environ), timeout=300)
+    return subprocess.run(
+        APP + list(args) + ["progress=false"],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        timeout=300,
+    )
 
 
 def _videos(folder: Path, rates: dict[str, float], frames: int = 8) -> Path:
@@ -71,9 +77,14 @@ def test_missing_camera_and_undecodable_video(tmp_path):
     assert "cam1.mp4: cannot decode video" in line
 
 
-@pytest.mark.parametrize("args, key", [(["board.squares=[2,5]"], "board.squares"),
-                                       pytest.param(["stride=0"], "stride", marks=pytest.mark.slow),
-                                       pytest.param(["bundle.solver=ceres"], "bundle.solver", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["board.squares=[2,5]"], "board.squares"),
+        pytest.param(["stride=0"], "stride", marks=pytest.mark.slow),
+        pytest.param(["bundle.solver=ceres"], "bundle.solver", marks=pytest.mark.slow),
+    ],
+)
 def test_bad_options_are_one_error(tmp_path, args, key):
     data = _videos(tmp_path / "x", {"cam0": 30})
     assert key in _one_error(run_app(f"data={data}", f"out={tmp_path / 'rig.toml'}", *args))

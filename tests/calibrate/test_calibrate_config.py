@@ -22,12 +22,19 @@ def test_yaml_equals_dataclass_defaults():
     assert doc["defaults"][0] == {"board": "charuco"}
 
 
-@pytest.mark.parametrize("cfg, key", [({"stride": 0}, "stride"), ({"frames": [5, 2]}, "frames"),
-                                      ({"bundle": {"loss": "l3"}}, "bundle.loss"),
-                                      ({"bundle": {"solver": "ceres"}}, "bundle.solver"),
-                                      ({"origin": {"offset": [1, 2]}}, "origin.offset"),
-                                      ({"intrinsics": {"grid": [0, 3]}}, "intrinsics.grid"),
-                                      ({"cameras": ["a", "a"]}, "cameras"), ({"nope": 1}, "unknown option")])
+@pytest.mark.parametrize(
+    "cfg, key",
+    [
+        ({"stride": 0}, "stride"),
+        ({"frames": [5, 2]}, "frames"),
+        ({"bundle": {"loss": "l3"}}, "bundle.loss"),
+        ({"bundle": {"solver": "ceres"}}, "bundle.solver"),
+        ({"origin": {"offset": [1, 2]}}, "origin.offset"),
+        ({"intrinsics": {"grid": [0, 3]}}, "intrinsics.grid"),
+        ({"cameras": ["a", "a"]}, "cameras"),
+        ({"nope": 1}, "unknown option"),
+    ],
+)
 def test_bad_values_name_the_key(cfg, key):
     with pytest.raises(SuitTrackError, match=key):
         CalibrateConfig.from_dict(cfg)

@@ -56,9 +56,11 @@ def test_toml_round_trip_and_aniposelib_projects_the_same(tmp_path, calibrated):
 def test_schur_and_scipy_solvers_reach_the_same_rig(board_capture):
     common = {"frames": [0, 60], "stride": 3, "bundle": {"intrinsics": False}}
     a = calibrate_capture(board_capture, CalibrateConfig.from_dict(common), progress=False)
-    b = calibrate_capture(board_capture, CalibrateConfig.from_dict({**common, "bundle": {"intrinsics": False,
-                                                                                          "solver": "scipy"}}),
-                          progress=False)
+    b = calibrate_capture(
+        board_capture,
+        CalibrateConfig.from_dict({**common, "bundle": {"intrinsics": False, "solver": "scipy"}}),
+        progress=False,
+    )
     np.testing.assert_allclose(a.cameras.t.numpy(), b.cameras.t.numpy(), atol=2e-4)  # metres
     np.testing.assert_allclose(a.cameras.R.numpy(), b.cameras.R.numpy(), atol=1e-4)  # 0.006 degrees
     np.testing.assert_allclose(a.errors_px, b.errors_px, atol=2e-3)

@@ -40,8 +40,10 @@ def test_charuco_corners_match_the_rendered_truth(board_capture):
             errors.append(np.linalg.norm(det.corners - truth["corners"][f, v, det.ids], axis=1))
     errors = np.concatenate(errors)
     assert len(errors) > 100
-    print(f"corner errors: median {np.median(errors):.3f} px, 90 % {np.percentile(errors, 90):.3f}, "
-          f"over 0.5 px {np.mean(errors > 0.5):.1%}, max {errors.max():.2f}")
+    print(
+        f"corner errors: median {np.median(errors):.3f} px, 90 % {np.percentile(errors, 90):.3f}, "
+        f"over 0.5 px {np.mean(errors > 0.5):.1%}, max {errors.max():.2f}"
+    )
     assert np.median(errors) < 0.1 and np.percentile(errors, 90) < 0.25  # pixels
     assert np.mean(errors > 0.5) < 0.05 and errors.max() < 2.0  # a few corners of oblique views are off
 

@@ -41,7 +41,10 @@ def test_project_equals_torch_and_opencv(dtype):
     c = 1
     rvec = cv2.Rodrigues(cams.R[c].double().numpy())[0]
     ref, _ = cv2.projectPoints(
-        X[1].double().numpy(), rvec, cams.t[c].double().numpy(), cams.K[c].double().numpy(),
+        X[1].double().numpy(),
+        rvec,
+        cams.t[c].double().numpy(),
+        cams.K[c].double().numpy(),
         cams.dist[c].double().numpy(),
     )
     np.testing.assert_allclose(pn[1, c].double().numpy(), ref[:, 0], atol=1e-3 if dtype == torch.float32 else 1e-8)

@@ -15,8 +15,16 @@ pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not i
 
 
 def _mixed_rig() -> Cameras:
-    cams = Cameras.ring(4, 2.5, 1.3, target=(0, 0, 1.0), image_size=(1280, 960), hfov_deg=180.0, lens="fisheye",
-                        distortion=[-0.02, 0.003, -0.0005, 0.00003]).to(dtype=torch.float64)
+    cams = Cameras.ring(
+        4,
+        2.5,
+        1.3,
+        target=(0, 0, 1.0),
+        image_size=(1280, 960),
+        hfov_deg=180.0,
+        lens="fisheye",
+        distortion=[-0.02, 0.003, -0.0005, 0.00003],
+    ).to(dtype=torch.float64)
     cams.fisheye[1] = False  # camera 1: a pinhole with OpenCV's distortion
     cams.dist[1] = torch.tensor([0.05, -0.02, 0.001, 0.002, 0.0], dtype=torch.float64)
     cams.K[1, 0, 0] = cams.K[1, 1, 1] = 900.0

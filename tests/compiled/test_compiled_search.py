@@ -10,8 +10,10 @@ from suittrack.edges.moving_edges import PaddedMaps, search_along_normals
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
 
 
-@pytest.mark.parametrize("nearest,absolute,with_prev", [(False, False, True), (True, False, False),
-                                                        (True, True, False), (False, False, False)])
+@pytest.mark.parametrize(
+    "nearest,absolute,with_prev",
+    [(False, False, True), (True, False, False), (True, True, False), (False, False, False)],
+)
 def test_search_numba_equals_torch(nearest, absolute, with_prev):
     g = torch.Generator().manual_seed(3)
     H, W, M, J = 90, 120, 400, 6
@@ -33,8 +35,20 @@ def test_search_numba_equals_torch(nearest, absolute, with_prev):
     out = {}
     for backend in ("torch", "numba"):
         with compiled.use(backend):
-            out[backend] = search_along_normals(padded, image, centres, normals, kernels, ranges, J, prev, 0.05,
-                                                (0.5, 0.5), absolute=absolute, nearest=nearest)
+            out[backend] = search_along_normals(
+                padded,
+                image,
+                centres,
+                normals,
+                kernels,
+                ranges,
+                J,
+                prev,
+                0.05,
+                (0.5, 0.5),
+                absolute=absolute,
+                nearest=nearest,
+            )
     a, b = out["torch"], out["numba"]
     assert a.valid.sum() > M // 4 and torch.equal(a.valid, b.valid)
     torch.testing.assert_close(b.offset[a.valid], a.offset[a.valid], atol=1e-5, rtol=0)

@@ -23,7 +23,9 @@ def test_chain_and_update_equal_torch(dtype):
     for backend in ("torch", "numba"):
         with compiled.use(backend):
             out[backend] = (
-                *sk.segment_transforms_and_twists(pose), sk.segment_transforms(pose), sk.apply_update(pose, delta),
+                *sk.segment_transforms_and_twists(pose),
+                sk.segment_transforms(pose),
+                sk.apply_update(pose, delta),
                 sk.apply_update(pose, delta, clamp=False),
             )
     tol = dict(atol=1e-5, rtol=1e-5) if dtype == torch.float32 else dict(atol=1e-11, rtol=1e-11)

@@ -15,9 +15,9 @@ def _grid(rng: np.random.Generator) -> np.ndarray:
     """A blurred, noisy grid of 2-4 px white lines on grey, rotated: what the suit's lines look like."""
     img = np.full((160, 200), 40, np.uint8)
     for x in range(5, 200, 13):
-        img[:, x:x + int(rng.integers(2, 5))] = 230
+        img[:, x : x + int(rng.integers(2, 5))] = 230
     for y in range(3, 160, 11):
-        img[y:y + int(rng.integers(2, 5)), :] = 230
+        img[y : y + int(rng.integers(2, 5)), :] = 230
     M = cv2.getRotationMatrix2D((100, 80), float(rng.uniform(0, 90)), 1.0)
     img = cv2.warpAffine(img, M, (200, 160), borderValue=40)
     noise = rng.normal(0, 12, img.shape)

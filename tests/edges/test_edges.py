@@ -30,7 +30,12 @@ def test_bank_shapes_orientation_and_normalisation():
     assert step.sum(dim=(1, 2)).abs().max() < 1e-5
     # mask 0 is a horizontal bar, mask 36 (90 degrees) a vertical one
     assert bank[0, 2].sum() > 0.7 and bank[36][:, 2].sum() > 0.7
-    assert orientation_index(torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [1.0, 1.0]]), 72).tolist() == [0, 36, 0, 18]
+    assert orientation_index(torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [1.0, 1.0]]), 72).tolist() == [
+        0,
+        36,
+        0,
+        18,
+    ]
     with pytest.raises(SuitTrackError):
         ridge_kernel_bank(72, size=4)
 
@@ -48,8 +53,9 @@ def test_search_finds_a_line_along_the_normal(mode, angle, offset):
     centre = torch.tensor([[31.5, 31.5]]) + 3.0 * tangent  # a point of the line's model, off the crossing
     k = orientation_index(tangent, 72)
     bank = ridge_kernel_bank(72, mode=mode)
-    res = search_along_normals(maps, torch.tensor([0]), centre, normal, bank[k], torch.tensor([5]), 5, None,
-                               0.3 if mode == "binary" else 0.08)
+    res = search_along_normals(
+        maps, torch.tensor([0]), centre, normal, bank[k], torch.tensor([5]), 5, None, 0.3 if mode == "binary" else 0.08
+    )
     assert res.valid.item()
     tol = 1.0 if mode == "binary" else 0.2  # the thinned skeleton is quantised to pixels
     assert abs(res.offset.item() - offset) < tol, (res.offset.item(), offset)

@@ -18,8 +18,15 @@ def test_aligned_errors_ignore_the_world_frame_and_measure_the_rest():
     K = truth.K.numpy().copy()
     K[2, 0, 0] *= 1.004
     K[3, :2, 2] += [1.5, -2.0]
-    moved = Cameras.from_numpy(truth.names, K, truth.dist.numpy(), Rotation.from_matrix(R).as_rotvec(), t,
-                               truth.sizes.numpy(), dtype=torch.float64)
+    moved = Cameras.from_numpy(
+        truth.names,
+        K,
+        truth.dist.numpy(),
+        Rotation.from_matrix(R).as_rotvec(),
+        t,
+        truth.sizes.numpy(),
+        dtype=torch.float64,
+    )
     e = compare_calibrations(moved, truth)
     np.testing.assert_allclose(e.centre_mm, 0, atol=1e-3)
     np.testing.assert_allclose(e.rotation_deg, 0, atol=1e-3)  # the ring is built in float32

@@ -16,7 +16,9 @@ from suittrack.geometry.se3 import rotvec_to_rotmat
 def _poses(model, T=5, seed=0):
     g = torch.Generator().manual_seed(seed)
     P = torch.zeros(T, model.num_dofs, dtype=torch.float64)
-    P[:, 0:3] = torch.tensor([0.3, -0.2, 1.0], dtype=torch.float64) + 0.1 * torch.randn(T, 3, generator=g, dtype=torch.float64)
+    P[:, 0:3] = torch.tensor([0.3, -0.2, 1.0], dtype=torch.float64) + 0.1 * torch.randn(
+        T, 3, generator=g, dtype=torch.float64
+    )
     P[:, 3:6] = 0.3 * torch.randn(T, 3, generator=g, dtype=torch.float64)
     P[:, 6:] = 0.4 * torch.rand(T, model.num_dofs - 6, generator=g, dtype=torch.float64)
     return P
@@ -30,8 +32,18 @@ def test_identical_inputs_give_zero_error(suit_model):
     P = _poses(suit_model)
     m = evaluate(P, P.clone(), suit_model)
     json.dumps(m)  # serialisable
-    for key in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "root_rot_error_deg", "root_rot_error_max_deg",
-                "root_trans_error_mm", "seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg", "seg_rot_max_deg"):
+    for key in (
+        "mpjpe_mm",
+        "mpjpe_max_mm",
+        "angle_rmse_deg",
+        "root_rot_error_deg",
+        "root_rot_error_max_deg",
+        "root_trans_error_mm",
+        "seg_trans_mean_mm",
+        "seg_trans_max_mm",
+        "seg_rot_mean_deg",
+        "seg_rot_max_deg",
+    ):
         assert m[key] == pytest.approx(0.0, abs=1e-6), key
     assert m["pck50"] == 1.0 and m["frames"] == 5 and m["frames_lost"] == 0
     assert list(m["mpjpe_per_joint_mm"]) == m["joint_names"] and len(m["joint_names"]) == 14
@@ -82,10 +94,14 @@ def test_root_rotation_of_90_degrees(suit_model):
 def test_geodesic_angle_against_brute_force():
     g = torch.Generator().manual_seed(1)
     axes = torch.nn.functional.normalize(torch.randn(400, 3, generator=g, dtype=torch.float64), dim=-1)
-    angles = torch.cat([torch.rand(200, generator=g, dtype=torch.float64) * math.pi,
-                        torch.tensor([0.0, 1e-7, 1e-4, 1e-3, 0.01], dtype=torch.float64),
-                        math.pi - torch.tensor([0.0, 1e-7, 1e-4, 1e-3, 0.01], dtype=torch.float64),
-                        torch.rand(190, generator=g, dtype=torch.float64) * math.pi])
+    angles = torch.cat(
+        [
+            torch.rand(200, generator=g, dtype=torch.float64) * math.pi,
+            torch.tensor([0.0, 1e-7, 1e-4, 1e-3, 0.01], dtype=torch.float64),
+            math.pi - torch.tensor([0.0, 1e-7, 1e-4, 1e-3, 0.01], dtype=torch.float64),
+            torch.rand(190, generator=g, dtype=torch.float64) * math.pi,
+        ]
+    )
     R0 = rotvec_to_rotmat(torch.randn(400, 3, generator=g, dtype=torch.float64))
     dR = rotvec_to_rotmat(axes * angles[:, None])
     R1 = R0 @ dR
@@ -159,7 +175,9 @@ def test_one_segment_rigid_body():
     assert m["joint_names"] == ["centre"]
     assert m["segment_trans_error_mm"] == {"body": pytest.approx(20.0, abs=1e-9)}
     assert m["segment_rot_error_deg"] == {"body": pytest.approx(30.0, abs=1e-9)}
-    assert m["seg_trans_mean_mm"] == pytest.approx(20.0, abs=1e-9) and m["seg_rot_max_deg"] == pytest.approx(30.0, abs=1e-9)
+    assert m["seg_trans_mean_mm"] == pytest.approx(20.0, abs=1e-9) and m["seg_rot_max_deg"] == pytest.approx(
+        30.0, abs=1e-9
+    )
     assert m["root_rot_error_deg"] == pytest.approx(30.0, abs=1e-9)
     assert m["root_trans_error_mm"] == pytest.approx(20.0, abs=1e-9)
     assert m["angle_rmse_deg"] == 0.0 and m["angle_rmse_per_dof_deg"] == {}
@@ -204,18 +222,24 @@ def test_per_segment_pose_error_of_the_suit_by_hand(suit_model):
     pred = gt.clone()
     pred[1, sk.dof_names.index("hip_l_flex")] += math.radians(10.0)
     m = evaluate(pred, gt, suit_model)
-    thigh = float(np.linalg.norm(sk.segments[sk.segment_index("shank_l")].joint.center
-                                 - sk.segments[sk.segment_index("thigh_l")].joint.center))
+    thigh = float(
+        np.linalg.norm(
+            sk.segments[sk.segment_index("shank_l")].joint.center
+            - sk.segments[sk.segment_index("thigh_l")].joint.center
+        )
+    )
     chord = 2 * thigh * math.sin(math.radians(5.0)) * 1e3
     assert m["segment_trans_error_max_mm"]["thigh_l"] == pytest.approx(0.0, abs=1e-9)
     assert m["segment_rot_error_max_deg"]["thigh_l"] == pytest.approx(10.0, abs=1e-9)
-    assert m["segment_rot_error_deg"]["thigh_l"] == pytest.approx(5.0, abs=1e-9)        # mean over the 2 frames
+    assert m["segment_rot_error_deg"]["thigh_l"] == pytest.approx(5.0, abs=1e-9)  # mean over the 2 frames
     assert m["segment_trans_error_max_mm"]["shank_l"] == pytest.approx(chord, abs=1e-9)
     assert m["segment_trans_error_mm"]["shank_l"] == pytest.approx(chord / 2, abs=1e-9)
     assert m["segment_rot_error_max_deg"]["shank_l"] == pytest.approx(10.0, abs=1e-9)
     others = [s for s in sk.segment_names if s not in ("thigh_l", "shank_l")]
     assert all(m["segment_trans_error_max_mm"][s] == pytest.approx(0.0, abs=1e-9) for s in others)
     assert all(m["segment_rot_error_max_deg"][s] == pytest.approx(0.0, abs=1e-6) for s in others)
-    assert m["seg_trans_max_mm"] == pytest.approx(chord, abs=1e-9) and m["seg_rot_max_deg"] == pytest.approx(10.0, abs=1e-9)
-    assert m["seg_trans_mean_mm"] == pytest.approx(chord / 18, abs=1e-9)     # one of 9 segments in one of 2 frames
+    assert m["seg_trans_max_mm"] == pytest.approx(chord, abs=1e-9) and m["seg_rot_max_deg"] == pytest.approx(
+        10.0, abs=1e-9
+    )
+    assert m["seg_trans_mean_mm"] == pytest.approx(chord / 18, abs=1e-9)  # one of 9 segments in one of 2 frames
     assert m["seg_rot_mean_deg"] == pytest.approx(20.0 / 18, abs=1e-9)

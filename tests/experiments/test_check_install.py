@@ -13,8 +13,14 @@ from experiments.check_install import ROOT
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_non_editable_install_without_extras_tracks_a_capture():
-    r = subprocess.run([sys.executable, "-m", "experiments.check_install", "--frames", "3"], cwd=ROOT,
-                       check=False, capture_output=True, text=True, timeout=1800)
+    r = subprocess.run(
+        [sys.executable, "-m", "experiments.check_install", "--frames", "3"],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     assert any(line.startswith("pip list:") and "none of pyopengl" in line for line in lines), lines

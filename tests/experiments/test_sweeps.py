@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from suittrack.hydra_app import CONFIG_DIR
 
 SWEEPS = sorted(p.stem for p in (CONFIG_DIR / "sweep").glob("*.yaml") if not p.stem.startswith("_"))
-FRAMES = {"rigid_search_range": 100}   # the sweeps that run a whole sequence (30 frames of the walk otherwise)
+FRAMES = {"rigid_search_range": 100}  # the sweeps that run a whole sequence (30 frames of the walk otherwise)
 HAS_SUBMITIT = importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is not None
 
 
@@ -26,8 +26,17 @@ def _compose(overrides):
 
 
 def test_the_issue_ablations_are_there():
-    assert set(SWEEPS) >= {"views", "noise", "blur", "mismatch", "speed", "edge_mode", "orientations", "robust",
-                           "search_range"}
+    assert set(SWEEPS) >= {
+        "views",
+        "noise",
+        "blur",
+        "mismatch",
+        "speed",
+        "edge_mode",
+        "orientations",
+        "robust",
+        "search_range",
+    }
 
 
 @pytest.mark.parametrize("name", SWEEPS)
@@ -41,9 +50,9 @@ def test_sweep_composes(name):
     params = cfg.hydra.sweeper.params
     assert params
     for key, values in params.items():
-        assert OmegaConf.select(cfg, key) is not None, key   # a key of the run config, not a typo
+        assert OmegaConf.select(cfg, key) is not None, key  # a key of the run config, not a typo
         for value in str(values).split(","):
-            run = _compose([f"sweep={name}", f"{key}={value}"])   # every swept value composes
+            run = _compose([f"sweep={name}", f"{key}={value}"])  # every swept value composes
             assert str(OmegaConf.select(run, key)).lower() == value.strip().lower()
 
 
@@ -56,7 +65,11 @@ def test_rigid_search_range_sweep_runs_the_rigid_mono_experiment():
 
 def test_sweep_after_experiment_and_full_length():
     cfg = _compose(["experiment=paper_turn", "sweep=views", "frames=100", "name=views_turn"])
-    assert cfg.frames == 100 and cfg.motion._target_ == "synth.motion.turn" and cfg.hydra.sweep.dir == "experiments/results/views_turn"
+    assert (
+        cfg.frames == 100
+        and cfg.motion._target_ == "synth.motion.turn"
+        and cfg.hydra.sweep.dir == "experiments/results/views_turn"
+    )
 
 
 @pytest.mark.skipif(not HAS_SUBMITIT, reason="hydra-submitit-launcher not installed (pip install -e .[dev])")
@@ -70,15 +83,18 @@ def test_cluster_launcher_composes():
 @pytest.mark.timeout(180)
 def test_submitit_local_executor_runs_a_job(tmp_path):
     (tmp_path / "conf").mkdir()
-    (tmp_path / "conf" / "app.yaml").write_text(textwrap.dedent("""\
+    (tmp_path / "conf" / "app.yaml").write_text(
+        textwrap.dedent("""\
         defaults:
           - override hydra/launcher: submitit_local
         x: 0
         hydra:
           sweep: {dir: SWEEP, subdir: "x=${x}"}
           launcher: {timeout_min: 2, cpus_per_task: 1}
-        """).replace("SWEEP", str(tmp_path / "multirun")))
-    (tmp_path / "app.py").write_text(textwrap.dedent("""\
+        """).replace("SWEEP", str(tmp_path / "multirun"))
+    )
+    (tmp_path / "app.py").write_text(
+        textwrap.dedent("""\
         import pathlib
         import hydra
 
@@ -92,13 +108,19 @@ def test_submitit_local_executor_runs_a_job(tmp_path):
 
         if __name__ == "__main__":
             main()
-        """))
-    proc = subprocess.run([sys.executable, str(tmp_path / "app.py"), "-m", "x=1,2"], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=170)
+        """)
+    )
+    proc = subprocess.run(
+        [sys.executable, str(tmp_path / "app.py"), "-m", "x=1,2"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=170,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "multirun" / "x=1" / "done.txt").read_text() == "10"
     assert (tmp_path / "multirun" / "x=2" / "done.txt").read_text() == "20"
-    assert any((tmp_path / "multirun" / ".submitit").rglob("*_result.pkl"))   # it went through submitit
+    assert any((tmp_path / "multirun" / ".submitit").rglob("*_result.pkl"))  # it went through submitit
 
 
 @pytest.mark.slow
@@ -112,8 +134,14 @@ def test_views_sweep_end_to_end(tmp_path):
 
     root = str(Path(__file__).resolve().parents[2])
     env = {**os.environ, "PYTHONPATH": root, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
-    proc = subprocess.run([sys.executable, "-c", "from experiments.run import main; main()", "sweep=views", "frames=2",
-                           "rig.n=2,3"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=590)
+    proc = subprocess.run(
+        [sys.executable, "-c", "from experiments.run import main; main()", "sweep=views", "frames=2", "rig.n=2,3"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=590,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     sweep = tmp_path / "experiments" / "results" / "views"
     assert sorted(p.name for p in (sweep / "runs").iterdir()) == ["rig.n=2", "rig.n=3"]
@@ -128,8 +156,14 @@ def _suittrack_run(args, cwd, timeout=300):
 
     root = str(Path(__file__).resolve().parents[2])
     env = {**os.environ, "PYTHONPATH": root, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
-    return subprocess.run([sys.executable, "-c", "from experiments.run import main; main()", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-c", "from experiments.run import main; main()", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.timeout(300)
@@ -144,9 +178,14 @@ def test_a_failed_run_does_not_stop_the_sweep(tmp_path):
     reason = "rig.n=0: expected an integer >= 1"  # the value checks of suittrack/config_check.py, before any work
     sweep = tmp_path / "experiments" / "results" / "views"
     lines = proc.stderr.strip().splitlines()
-    assert lines[0] == f"error: views rig.n=0: {reason} (recorded in experiments/results/views/runs/rig.n=0/experiment.json)"
-    assert lines[-1] == (f"error: views: 1 of 2 runs failed (runs/rig.n=0: {reason}); "
-                         f"suittrack-report sweep=experiments/results/views lists them")
+    assert (
+        lines[0]
+        == f"error: views rig.n=0: {reason} (recorded in experiments/results/views/runs/rig.n=0/experiment.json)"
+    )
+    assert lines[-1] == (
+        f"error: views: 1 of 2 runs failed (runs/rig.n=0: {reason}); "
+        f"suittrack-report sweep=experiments/results/views lists them"
+    )
     assert "Traceback" not in proc.stderr
     rec = json.loads((sweep / "runs" / "rig.n=0" / "experiment.json").read_text())
     assert rec["status"] == "failed" and rec["error"] == reason and rec["config"]["rig"]["n"] == 0
@@ -180,7 +219,7 @@ def test_record_failure_of_a_bug_keeps_its_traceback(tmp_path):
         assert error_line(exc) == "RuntimeError: boom second line"
     rec = json.loads(path.read_text())
     assert rec["status"] == "failed" and rec["error"] == "RuntimeError: boom second line"
-    assert rec["config"]["rig"]["n"] == "${nope}"   # unresolvable: recorded as written
+    assert rec["config"]["rig"]["n"] == "${nope}"  # unresolvable: recorded as written
     assert any("raise RuntimeError" in line for line in rec["traceback"])
     assert record_failure(OmegaConf.create({"out": "${nope}"}), RuntimeError("x")) is None
 
@@ -192,4 +231,4 @@ def test_unknown_sweep_is_one_line(capsys):
         _check_group_choices(["sweep=nope"])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert err == f"error: sweep=nope: unknown sweep; choose one of {', '.join(SWEEPS)}\n"   # _common is no choice
+    assert err == f"error: sweep=nope: unknown sweep; choose one of {', '.join(SWEEPS)}\n"  # _common is no choice

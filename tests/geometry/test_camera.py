@@ -26,7 +26,9 @@ def test_projection_matches_cv2_with_distortion():
     pix, depth = cams.project(torch.as_tensor(pts))
     assert pix.shape == (3, 200, 2) and depth.shape == (3, 200)
     for v in range(3):
-        ref, _ = cv2.projectPoints(pts, cams.rotvec[v].numpy(), cams.t[v].numpy(), cams.K[v].numpy(), cams.dist[v].numpy())
+        ref, _ = cv2.projectPoints(
+            pts, cams.rotvec[v].numpy(), cams.t[v].numpy(), cams.K[v].numpy(), cams.dist[v].numpy()
+        )
         assert np.abs(pix[v].numpy() - ref[:, 0]).max() < 1e-6
 
 
@@ -55,10 +57,22 @@ def test_calibration_toml_round_trip(tmp_path):
 @pytest.mark.parametrize(
     "body, field",
     [
-        ("[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0],[0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\ntranslation=[0,0,1]\n", "matrix"),
-        ("[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0]\ntranslation=[0,0,1]\n", "rotation"),
-        ("[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\n", "translation"),
-        ("[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions='x'\nrotation=[0,0,0]\ntranslation=[0,0,1]\n", "distortions"),
+        (
+            "[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0],[0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\ntranslation=[0,0,1]\n",
+            "matrix",
+        ),
+        (
+            "[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0]\ntranslation=[0,0,1]\n",
+            "rotation",
+        ),
+        (
+            "[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\n",
+            "translation",
+        ),
+        (
+            "[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0,0],[0,1,0],[0,0,1]]\ndistortions='x'\nrotation=[0,0,0]\ntranslation=[0,0,1]\n",
+            "distortions",
+        ),
         ("[cam_0\nname='a'\n", "not valid TOML"),
         ("[metadata]\nx=1\n", "no camera tables"),
     ],
@@ -73,7 +87,9 @@ def test_malformed_calibration_names_the_field(tmp_path, body, field):
 
 
 def test_ring_cameras_aim_at_target():
-    cams = Cameras.ring(5, 5.0, 1.3, target=(0.2, -0.1, 1.0), image_size=(640, 480), hfov_deg=40.0).to(dtype=torch.float64)
+    cams = Cameras.ring(5, 5.0, 1.3, target=(0.2, -0.1, 1.0), image_size=(640, 480), hfov_deg=40.0).to(
+        dtype=torch.float64
+    )
     pix, depth = cams.project(torch.tensor([[0.2, -0.1, 1.0]], dtype=torch.float64))
     assert torch.allclose(pix[:, 0], torch.tensor([319.5, 239.5], dtype=torch.float64).expand(5, 2), atol=1e-4)
     assert (depth > 0).all()
@@ -82,8 +98,11 @@ def test_ring_cameras_aim_at_target():
     up, _ = cams.project(torch.tensor([[0.2, -0.1, 1.5]], dtype=torch.float64))
     assert (up[:, 0, 1] < 239.5).all()
     centres = cams.centers
-    assert torch.allclose(torch.linalg.norm(centres[:, :2] - torch.tensor([0.2, -0.1], dtype=torch.float64), dim=1),
-                          torch.full((5,), 5.0, dtype=torch.float64), atol=1e-6)
+    assert torch.allclose(
+        torch.linalg.norm(centres[:, :2] - torch.tensor([0.2, -0.1], dtype=torch.float64), dim=1),
+        torch.full((5,), 5.0, dtype=torch.float64),
+        atol=1e-6,
+    )
 
 
 def test_rescaled_keeps_rays():
@@ -116,5 +135,5 @@ def test_ring_with_focal_lengths_is_the_mono_rig():
     assert torch.allclose(cams.K[0], torch.tensor([[600.0, 0, 319.5], [0, 600, 239.5], [0, 0, 1]], dtype=torch.float64))
     assert torch.allclose(cams.centers[0], torch.tensor([3.0, 0, 1.5], dtype=torch.float64))
     pix, _ = cams.project(torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64))
-    assert torch.allclose(pix[0, 0], torch.tensor([319.5, 239.5], dtype=torch.float64))   # aimed at the target
+    assert torch.allclose(pix[0, 0], torch.tensor([319.5, 239.5], dtype=torch.float64))  # aimed at the target
     assert Cameras.ring(1, 3.0, 1.0, fx=500.0, fy=510.0).K[0, 1, 1] == 510.0

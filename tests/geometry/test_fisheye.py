@@ -24,8 +24,16 @@ def _rig(n: int = 3, fisheye=None, dtype=torch.float64) -> Cameras:
     dist = np.array([LENS + [0.0], [0.05, -0.01, 0.002, -0.0003, 0.0], [0.0] * 5][:n])
     rotvec = rng.normal(0, 0.4, (n, 3))
     t = rng.normal(0, 0.2, (n, 3)) + [0, 0, 2.0]
-    return Cameras.from_numpy([f"c{i}" for i in range(n)], K, dist, rotvec, t, np.tile([1280, 960], (n, 1)),
-                              dtype=dtype, fisheye=[True] * n if fisheye is None else fisheye)
+    return Cameras.from_numpy(
+        [f"c{i}" for i in range(n)],
+        K,
+        dist,
+        rotvec,
+        t,
+        np.tile([1280, 960], (n, 1)),
+        dtype=dtype,
+        fisheye=[True] * n if fisheye is None else fisheye,
+    )
 
 
 def _points(n: int = 400) -> torch.Tensor:
@@ -41,8 +49,13 @@ def test_projection_matches_cv2_fisheye():
         seen = 0
         for v in range(3):
             front = depth[v] > 1e-3  # cv2.fisheye takes theta = atan(r / z): the points in front
-            ref, _ = cv2.fisheye.projectPoints(X[front].numpy().reshape(-1, 1, 3), cams.rotvec[v].numpy(),
-                                               cams.t[v].numpy(), cams.K[v].numpy(), cams.dist[v, :4].numpy())
+            ref, _ = cv2.fisheye.projectPoints(
+                X[front].numpy().reshape(-1, 1, 3),
+                cams.rotvec[v].numpy(),
+                cams.t[v].numpy(),
+                cams.K[v].numpy(),
+                cams.dist[v, :4].numpy(),
+            )
             err = np.abs(pix[v][front].numpy() - ref[:, 0]).max()
             assert err < 1e-6, (backend, v, err)
             seen += int(front.sum())
@@ -115,8 +128,15 @@ def test_undistort_round_trip_and_cv2():
             front &= (((pix[v] - cams.K[v, :2, 2]) / cams.K[v].diagonal()[:2]).norm(dim=-1) < math.pi / 2).numpy()
         pts = pix[v].numpy()[front].reshape(-1, 1, 2)
         if v < 2:
-            ref = cv2.fisheye.undistortPoints(pts, cams.K[v].numpy(), cams.dist[v, :4].numpy(), None, None, None,
-                                              (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14))
+            ref = cv2.fisheye.undistortPoints(
+                pts,
+                cams.K[v].numpy(),
+                cams.dist[v, :4].numpy(),
+                None,
+                None,
+                None,
+                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14),
+            )
         else:
             ref = cv2.undistortPoints(pts, cams.K[v].numpy(), cams.dist[v].numpy())
         mine = rays[v].numpy()[front]
@@ -157,15 +177,20 @@ def test_calibration_round_trip_with_fisheye(tmp_path):
         assert np.abs(theirs - pix[v][front].numpy()).max() < 1e-6
 
 
-@pytest.mark.parametrize("coefficients, expected", [
-    ("[0.1, 0.0, 0.0, 0.0, 0.0]", "has 4 coefficients (k1, k2, k3, k4), got 5 numbers"),
-    ("[0.1, 0.0]", "has 4 coefficients (k1, k2, k3, k4), got 2 numbers"),
-    ("[5.0, 0.0, 0.0, 0.0]", "is not a plausible lens"),
-])
+@pytest.mark.parametrize(
+    "coefficients, expected",
+    [
+        ("[0.1, 0.0, 0.0, 0.0, 0.0]", "has 4 coefficients (k1, k2, k3, k4), got 5 numbers"),
+        ("[0.1, 0.0]", "has 4 coefficients (k1, k2, k3, k4), got 2 numbers"),
+        ("[5.0, 0.0, 0.0, 0.0]", "is not a plausible lens"),
+    ],
+)
 def test_fisheye_calibration_errors(tmp_path, coefficients, expected):
     path = tmp_path / "bad.toml"
-    path.write_text(f"[cam_0]\nname='gopro'\nsize=[1280,960]\nmatrix=[[420,0,639.5],[0,420,479.5],[0,0,1]]\n"
-                    f"distortions={coefficients}\nrotation=[0,0,0]\ntranslation=[0,0,1]\nfisheye=true\n")
+    path.write_text(
+        f"[cam_0]\nname='gopro'\nsize=[1280,960]\nmatrix=[[420,0,639.5],[0,420,479.5],[0,0,1]]\n"
+        f"distortions={coefficients}\nrotation=[0,0,0]\ntranslation=[0,0,1]\nfisheye=true\n"
+    )
     with pytest.raises(SuitTrackError) as err:
         load_calibration(path)
     msg = str(err.value)

@@ -11,8 +11,15 @@ from suittrack.geometry.camera import Cameras
 def _rig():
     K = np.array([[[879.0, 0.3, 320.1], [0, 870.0, 241.2], [0, 0, 1]]] * 2)
     dist = np.array([[-0.2, 0.07, 0.001, -0.002, 0.01], [0.0] * 5])
-    return Cameras.from_numpy(["a", "b"], K, dist, np.array([[1.2, -0.9, 1.1], [0.2, 1.5, -0.3]]),
-                              np.array([[0.1, 0.3, 4.5], [-0.2, 0.1, 5.0]]), np.tile([640, 480], (2, 1)), dtype=torch.float64)
+    return Cameras.from_numpy(
+        ["a", "b"],
+        K,
+        dist,
+        np.array([[1.2, -0.9, 1.1], [0.2, 1.5, -0.3]]),
+        np.array([[0.1, 0.3, 4.5], [-0.2, 0.1, 5.0]]),
+        np.tile([640, 480], (2, 1)),
+        dtype=torch.float64,
+    )
 
 
 def _rel(a, b):
@@ -26,8 +33,13 @@ def test_projection_jacobian_eq3_finite_differences():
     ref, _ = cams.project(X)
     assert torch.allclose(pix, ref, atol=1e-12)
     h = 1e-6
-    num = torch.stack([(cams.project(X + h * e)[0] - cams.project(X - h * e)[0]) / (2 * h)
-                       for e in torch.eye(3, dtype=torch.float64)], dim=-1)  # (V, N, 2, 3)
+    num = torch.stack(
+        [
+            (cams.project(X + h * e)[0] - cams.project(X - h * e)[0]) / (2 * h)
+            for e in torch.eye(3, dtype=torch.float64)
+        ],
+        dim=-1,
+    )  # (V, N, 2, 3)
     assert _rel(J, num) < 1e-4
     per_point = ((J - num).norm(dim=(-1, -2)) / num.norm(dim=(-1, -2))).max()
     assert per_point < 1e-4
@@ -57,7 +69,7 @@ def test_chain_jacobian_eq4_finite_differences(suit_model):
     pose = torch.zeros(24, dtype=torch.float64)
     pose[:3] = torch.tensor([0.1, -0.2, 0.1])
     pose[3:6] = torch.tensor([0.2, -0.3, 0.5])
-    pose[6:] = (torch.rand(18, generator=g, dtype=torch.float64) - 0.5)
+    pose[6:] = torch.rand(18, generator=g, dtype=torch.float64) - 0.5
     curves = suit_model.suit.curves(0.05)
     seg = torch.as_tensor(curves["segment"])
     local = torch.as_tensor(curves["local"])
@@ -76,7 +88,9 @@ def test_chain_jacobian_eq4_finite_differences(suit_model):
     for d in range(24):
         e = torch.zeros(24, dtype=torch.float64)
         e[d] = h
-        cols.append((pixels(sk.apply_update(pose, e, clamp=False)) - pixels(sk.apply_update(pose, -e, clamp=False))) / (2 * h))
+        cols.append(
+            (pixels(sk.apply_update(pose, e, clamp=False)) - pixels(sk.apply_update(pose, -e, clamp=False))) / (2 * h)
+        )
     num = torch.stack(cols, dim=-1)
     assert _rel(J, num) < 1e-4
     # every column on its own, so that no single DOF hides behind the others

@@ -12,7 +12,9 @@ def test_kornia_twist_order_is_translation_first():
     assert torch.allclose(T[:3, 3], v[0, :3]) and torch.allclose(T[:3, :3], torch.eye(3, dtype=torch.float64))
     w = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2]], dtype=torch.float64)
     R = se3_exp(w)[0, :3, :3]
-    assert torch.allclose(R @ torch.tensor([1.0, 0, 0], dtype=torch.float64), torch.tensor([0.0, 1, 0], dtype=torch.float64), atol=1e-12)
+    assert torch.allclose(
+        R @ torch.tensor([1.0, 0, 0], dtype=torch.float64), torch.tensor([0.0, 1, 0], dtype=torch.float64), atol=1e-12
+    )
     assert torch.allclose(Se3.exp(w).matrix()[0], se3_exp(w)[0])
 
 
@@ -47,9 +49,14 @@ def _rotvecs(dtype: torch.dtype) -> torch.Tensor:
     """Random rotation vectors plus the hard cases: zero, tiny, near and at pi about every axis."""
     g = torch.Generator().manual_seed(3)
     axes = torch.nn.functional.normalize(torch.randn(40, 3, generator=g, dtype=torch.float64), dim=-1)
-    angles = torch.cat([torch.rand(30, generator=g, dtype=torch.float64) * math.pi,
-                        torch.tensor([0.0, 1e-9, 1e-5, 1e-3, math.pi - 1e-6, math.pi - 1e-3, math.pi, 2.0, 0.5, 3.0],
-                                     dtype=torch.float64)])
+    angles = torch.cat(
+        [
+            torch.rand(30, generator=g, dtype=torch.float64) * math.pi,
+            torch.tensor(
+                [0.0, 1e-9, 1e-5, 1e-3, math.pi - 1e-6, math.pi - 1e-3, math.pi, 2.0, 0.5, 3.0], dtype=torch.float64
+            ),
+        ]
+    )
     eye = torch.eye(3, dtype=torch.float64) * math.pi
     return torch.cat([axes * angles[:, None], eye, -eye]).to(dtype)
 

@@ -42,12 +42,14 @@ def rig() -> Cameras:
     """Four cameras with lens distortion around (0, 0, 1), float64 (as the TOML stores them)."""
     ring = Cameras.ring(4, 3.0, [0.8, 2.0], image_size=(640, 480), hfov_deg=55.0)
     dist = np.tile([-0.12, 0.05, 1e-3, -5e-4, -0.01], (4, 1))
-    return Cameras.from_numpy(ring.names, ring.K.numpy(), dist, ring.rotvec.numpy(), ring.t.numpy(),
-                              ring.sizes.numpy(), dtype=torch.float64)
+    return Cameras.from_numpy(
+        ring.names, ring.K.numpy(), dist, ring.rotvec.numpy(), ring.t.numpy(), ring.sizes.numpy(), dtype=torch.float64
+    )
 
 
-def make_run(root: Path, body: BodyModel, pose: np.ndarray, status: np.ndarray | None = None,
-             run_json: bool = True) -> Path:
+def make_run(
+    root: Path, body: BodyModel, pose: np.ndarray, status: np.ndarray | None = None, run_json: bool = True
+) -> Path:
     """A dataset folder ``root/data`` (body.json, calibration.toml) and a tracker output folder ``root/run``."""
     data, run = root / "data", root / "run"
     data.mkdir(parents=True)
@@ -56,16 +58,32 @@ def make_run(root: Path, body: BodyModel, pose: np.ndarray, status: np.ndarray |
     save_calibration(rig(), data / "calibration.toml")
     sk = body.skeleton
     T = len(pose)
-    np.savez(run / "poses.npz", pose=pose, joints=sk.point_positions(torch.from_numpy(pose)).numpy(),
-             joint_names=np.array(sk.point_names), dof_names=np.array(sk.dof_names),
-             status=np.zeros(T, np.int64) if status is None else status, residual=np.zeros(T),
-             good_fraction=np.ones(T), seconds=np.full(T, 0.1), fps=np.float64(FPS))
+    np.savez(
+        run / "poses.npz",
+        pose=pose,
+        joints=sk.point_positions(torch.from_numpy(pose)).numpy(),
+        joint_names=np.array(sk.point_names),
+        dof_names=np.array(sk.dof_names),
+        status=np.zeros(T, np.int64) if status is None else status,
+        residual=np.zeros(T),
+        good_fraction=np.ones(T),
+        seconds=np.full(T, 0.1),
+        fps=np.float64(FPS),
+    )
     if run_json:
-        (run / "run.json").write_text(json.dumps({"format": "suittrack-run/1", "data": str(data), "model": "gt",
-                                                  "init": "gt", "device": "cpu", "version": "0.1.0"}))
+        (run / "run.json").write_text(
+            json.dumps(
+                {
+                    "format": "suittrack-run/1",
+                    "data": str(data),
+                    "model": "gt",
+                    "init": "gt",
+                    "device": "cpu",
+                    "version": "0.1.0",
+                }
+            )
+        )
     return run
-
-
 
 
 def smooth_poses(body: BodyModel, T: int, fps: float = FPS) -> np.ndarray:

@@ -66,7 +66,7 @@ def test_bvh_channels_are_our_joint_angles_for_ordinary_motion(tmp_path, suit):
     sk = suit.skeleton
     column = 0
     for j in (j for j, _, _ in bvhio.readAsBvh(str(tmp_path / "a.bvh")).Root.layout()):
-        cols = motion[:, column:column + len(j.Channels)]
+        cols = motion[:, column : column + len(j.Channels)]
         column += len(j.Channels)
         seg = next((s for s in sk.segments if s.joint is not None and s.joint.name == j.Name), None)
         if seg is None:
@@ -108,7 +108,6 @@ def test_bvh_of_a_one_segment_body(tmp_path):
     assert names == ["body", "centre"]
     centre = body.skeleton.point_positions(torch.from_numpy(pose)).numpy()[:, 0]
     assert np.linalg.norm(pos[:, 1] - centre @ BVH_FROM_WORLD.T, axis=-1).max() < 1e-5
-
 
 
 def test_bvh_of_a_run_with_lost_frames_is_filled_and_says_so(lossy_run):

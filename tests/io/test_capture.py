@@ -92,23 +92,29 @@ def test_bad_videos_are_one_line_naming_the_file(pair, tmp_path):
     from synth.writer import VideoWriter
 
     _, vid = pair
-    garbage, trunc, rates, missing, extra, size = (_capture(vid, tmp_path, n) for n in
-                                                   ("garbage", "trunc", "rates", "missing", "extra", "size"))
+    garbage, trunc, rates, missing, extra, size = (
+        _capture(vid, tmp_path, n) for n in ("garbage", "trunc", "rates", "missing", "extra", "size")
+    )
     (garbage / "videos" / "cam1.mp4").write_bytes(np.random.default_rng(0).bytes(20000))
     data = (trunc / "videos" / "cam3.mp4").read_bytes()
     (trunc / "videos" / "cam3.mp4").write_bytes(data[: len(data) // 2])
-    for path, shape, fps in ((rates / "videos" / "cam4.mp4", (240, 320), 25), (size / "videos" / "cam0.mp4", (120, 160), 30)):
+    for path, shape, fps in (
+        (rates / "videos" / "cam4.mp4", (240, 320), 25),
+        (size / "videos" / "cam0.mp4", (120, 160), 30),
+    ):
         with VideoWriter([path], [shape[::-1]], fps) as w:
             for _ in range(3):
                 w.write(0, np.zeros(shape, np.uint8))
     (missing / "videos" / "cam4.mp4").unlink()
     shutil.copy(extra / "videos" / "cam0.mp4", extra / "videos" / "cam7.mkv")
-    cases = [(garbage, r"videos/cam1.mp4: cannot decode video \(Invalid data"),
-             (trunc, r"videos/cam3.mp4: cannot decode video"),
-             (rates, r"different frame rates \(cam0, cam1, cam2, cam3 at 30 fps; cam4 at 25 fps\)"),
-             (missing, r"camera 'cam4' of calibration.toml has no video videos/cam4.mp4"),
-             (extra, r"videos/ has video\(s\) cam7 that are not cameras"),
-             (size, r"videos/cam0.mp4: video is 160x120, the calibration says 320x240")]
+    cases = [
+        (garbage, r"videos/cam1.mp4: cannot decode video \(Invalid data"),
+        (trunc, r"videos/cam3.mp4: cannot decode video"),
+        (rates, r"different frame rates \(cam0, cam1, cam2, cam3 at 30 fps; cam4 at 25 fps\)"),
+        (missing, r"camera 'cam4' of calibration.toml has no video videos/cam4.mp4"),
+        (extra, r"videos/ has video\(s\) cam7 that are not cameras"),
+        (size, r"videos/cam0.mp4: video is 160x120, the calibration says 320x240"),
+    ]
     for folder, match in cases:
         with pytest.raises(SuitTrackError, match=match):
             load_sequence(folder, require_body=False)
@@ -124,18 +130,27 @@ def test_track_app_errors_and_capture_without_body(pair, tmp_path, monkeypatch, 
     _, vid = pair
     garbage = _capture(vid, tmp_path, "garbage")
     (garbage / "videos" / "cam2.mp4").write_bytes(b"\x00" * 5000)
-    code, err = run_app(track_main, [f"data={garbage}", f"out={tmp_path / 'o'}", "init=x.npz", "progress=false"],
-                        monkeypatch, capsys)
+    code, err = run_app(
+        track_main, [f"data={garbage}", f"out={tmp_path / 'o'}", "init=x.npz", "progress=false"], monkeypatch, capsys
+    )
     assert code == 1 and len(err) == 1 and err[0].startswith("error: ") and "garbage/videos/cam2.mp4" in err[0]
-    code, err = run_app(track_main, [f"data={vid}", f"out={tmp_path / 'o'}", "+sync.offsets.cam9=1", "progress=false"],
-                        monkeypatch, capsys)
-    assert code == 1 and err == ["error: sync.offsets: 'cam9' not a camera of calibration.toml (its cameras: cam0, cam1, "
-                                 "cam2, cam3, cam4)"]
+    code, err = run_app(
+        track_main,
+        [f"data={vid}", f"out={tmp_path / 'o'}", "+sync.offsets.cam9=1", "progress=false"],
+        monkeypatch,
+        capsys,
+    )
+    assert code == 1 and err == [
+        "error: sync.offsets: 'cam9' not a camera of calibration.toml (its cameras: cam0, cam1, cam2, cam3, cam4)"
+    ]
     capture = _capture(vid, tmp_path, "capture")  # no body.json, no gt.npz
-    code, err = run_app(track_main, [f"data={capture}", f"out={tmp_path / 'o'}", "init=gt", "progress=false"],
-                        monkeypatch, capsys)
-    assert code == 1 and err == [f"error: {capture / 'body.json'}: body model file not found (model=gt tracks with the "
-                                 f"folder's body; for a capture pass model=<suit model file>)"]
+    code, err = run_app(
+        track_main, [f"data={capture}", f"out={tmp_path / 'o'}", "init=gt", "progress=false"], monkeypatch, capsys
+    )
+    assert code == 1 and err == [
+        f"error: {capture / 'body.json'}: body model file not found (model=gt tracks with the "
+        f"folder's body; for a capture pass model=<suit model file>)"
+    ]
 
 
 def test_track_capture_with_model_and_estimated_sync(pair, tmp_path, monkeypatch, capsys):
@@ -150,9 +165,22 @@ def test_track_capture_with_model_and_estimated_sync(pair, tmp_path, monkeypatch
     out = tmp_path / "track"
     printed: list[str] = []
     monkeypatch.setattr("builtins.print", lambda *a, **k: printed.append(" ".join(map(str, a))))
-    code, err = run_app(track_main, [f"data={capture}", f"out={out}", f"model={vid / 'body.json'}",
-                                     f"init={tmp_path / 'init.npz'}", "frames=[3,5]", "sync.estimate=true",
-                                     "sync.max_offset=4", "video=false", "progress=false"], monkeypatch, capsys)
+    code, err = run_app(
+        track_main,
+        [
+            f"data={capture}",
+            f"out={out}",
+            f"model={vid / 'body.json'}",
+            f"init={tmp_path / 'init.npz'}",
+            "frames=[3,5]",
+            "sync.estimate=true",
+            "sync.max_offset=4",
+            "video=false",
+            "progress=false",
+        ],
+        monkeypatch,
+        capsys,
+    )
     monkeypatch.undo()
     err, stdout = err + printed, "\n".join(printed)
     assert code == 0, err

@@ -98,8 +98,11 @@ def test_a_whole_camera_of_the_wrong_size_is_an_error(tmp_path, tiny_dataset):
     for t in range(4):
         cv2.imwrite(str(d / "frames" / "cam2" / f"{t:06d}.png"), np.zeros((240, 320), np.uint8))
     (d / "frames" / "cam2" / "000000.png").write_bytes(b"")  # unreadable frames do not count for or against
-    with pytest.raises(SuitTrackError, match=r"cam2/000001.png: image is 320x240, the calibration says 640x480 "
-                                             r"\(all 3 readable frames of camera 'cam2' have a wrong size\)"):
+    with pytest.raises(
+        SuitTrackError,
+        match=r"cam2/000001.png: image is 320x240, the calibration says 640x480 "
+        r"\(all 3 readable frames of camera 'cam2' have a wrong size\)",
+    ):
         load_sequence(d)
 
 
@@ -139,8 +142,11 @@ def test_missing_body_json(tmp_path, tiny_dataset):
 
 def test_summarize_problems_groups_frames_into_ranges():
     P = [InputProblem(t, 3, "cam3", "missing", "") for t in (2, 3, 4, 7)] + [InputProblem(5, 0, "cam0", "corrupt", "")]
-    assert summarize_problems(P, 10, 5) == ["5 of 50 views unusable in 5 of 10 frames: corrupt 1, missing 4",
-                                            "cam0: corrupt in frame 5", "cam3: missing in frames 2-4, 7 (4 frames)"]
+    assert summarize_problems(P, 10, 5) == [
+        "5 of 50 views unusable in 5 of 10 frames: corrupt 1, missing 4",
+        "cam0: corrupt in frame 5",
+        "cam3: missing in frames 2-4, 7 (4 frames)",
+    ]
     assert summarize_problems([], 10, 5) == []
 
 

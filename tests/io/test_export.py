@@ -108,17 +108,20 @@ def _write_npz(run: Path, **changes) -> None:
     np.savez(run / "poses.npz", **arrays)
 
 
-@pytest.mark.parametrize("case, needle", [
-    ("no_folder", "tracker output folder not found"),
-    ("no_npz", "poses.npz: not found"),
-    ("garbage", "poses.npz: not a readable npz file"),
-    ("truncated", "poses.npz: not a readable npz file"),
-    ("no_joints", "poses.npz: no 'joints' array"),
-    ("joints_shape", "poses.npz: joints: expected shape (12, J, 3), got [12, 14, 2]"),
-    ("pose_nan", "poses.npz: pose: contains NaN"),
-    ("names", "poses.npz: joint_names: 13 names for 14 joints"),
-    ("fps", "poses.npz: fps: expected one positive number"),
-])
+@pytest.mark.parametrize(
+    "case, needle",
+    [
+        ("no_folder", "tracker output folder not found"),
+        ("no_npz", "poses.npz: not found"),
+        ("garbage", "poses.npz: not a readable npz file"),
+        ("truncated", "poses.npz: not a readable npz file"),
+        ("no_joints", "poses.npz: no 'joints' array"),
+        ("joints_shape", "poses.npz: joints: expected shape (12, J, 3), got [12, 14, 2]"),
+        ("pose_nan", "poses.npz: pose: contains NaN"),
+        ("names", "poses.npz: joint_names: 13 names for 14 joints"),
+        ("fps", "poses.npz: fps: expected one positive number"),
+    ],
+)
 def test_bad_run_folder(run_dir, case, needle):
     npz = run_dir / "poses.npz"
     if case == "no_folder":
@@ -193,23 +196,40 @@ def test_console_script_is_registered():
 
 def test_app_writes_every_format_fills_filters_and_reports(lossy_run, tmp_path):
     out = tmp_path / "exports"
-    res = run_export(f"run={lossy_run}", "format=[bvh,trc,c3d,csv,markerset,toml]", f"out={out}",
-                     "fill_gaps_max_frames=2", "filter.cutoff_hz=6")
+    res = run_export(
+        f"run={lossy_run}",
+        "format=[bvh,trc,c3d,csv,markerset,toml]",
+        f"out={out}",
+        "fill_gaps_max_frames=2",
+        "filter.cutoff_hz=6",
+    )
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["calibration.toml", "markerset.xml", "poses.bvh", "poses.c3d",
-                                                     "poses.csv", "poses.filled.json", "poses.trc"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "calibration.toml",
+        "markerset.xml",
+        "poses.bvh",
+        "poses.c3d",
+        "poses.csv",
+        "poses.filled.json",
+        "poses.trc",
+    ]
     assert res.stdout.startswith("wrote ") and str(out / "poses.bvh") in res.stdout
     assert "12 lost frames in 4 gaps; filled 2 (gaps of up to 2 frames, linear); 3 gaps left" in res.stdout
-    assert ("filter: Butterworth order 4, 6 Hz, zero phase, 1 stretch filtered, 1 too short and left unfiltered"
-            in res.stdout)
+    assert (
+        "filter: Butterworth order 4, 6 Hz, zero phase, 1 stretch filtered, 1 too short and left unfiltered"
+        in res.stdout
+    )
     exports = json.loads((lossy_run / "run.json").read_text())["exports"]
     assert sorted(Path(p).name for p in exports) == sorted(p.name for p in out.iterdir() if p.suffix != ".json")
 
 
-@pytest.mark.parametrize("case, needle", [
-    ("missing", "error: run="),
-    ("corrupt", "poses.npz: not a readable npz file"),
-])
+@pytest.mark.parametrize(
+    "case, needle",
+    [
+        ("missing", "error: run="),
+        ("corrupt", "poses.npz: not a readable npz file"),
+    ],
+)
 def test_app_bad_run_folder(run_dir, case, needle):
     if case == "missing":
         args = [f"run={run_dir / 'nope'}"]
@@ -232,15 +252,18 @@ def test_app_cutoff_above_nyquist(run_dir):
     assert not [p for p in run_dir.iterdir() if p.suffix == ".trc" or ".tmp-" in p.name]
 
 
-@pytest.mark.parametrize("options, needle", [
-    ({"post": {"filter": {"cutoff_hz": 12.5}}}, "filter.cutoff_hz=12.5: expected a frequency below the Nyquist"),
-    ({"post": {"filter": {"cutoff_hz": -1}}}, "filter.cutoff_hz=-1: expected a frequency in Hz > 0, or null"),
-    ({"post": {"filter": {"order": 0}}}, "filter.order=0: expected an integer from 1 to 10"),
-    ({"post": {"filter": {"cutof_hz": 6}}}, "filter.cutof_hz: not an option"),
-    ({"post": {"fill_gaps_max_frames": -2}}, "fill_gaps_max_frames=-2: expected an integer >= 0"),
-    ({"post": {"fill_method": "spline"}}, "fill_method=spline: expected one of linear, cubic"),
-    ({"c3d_units": "inch"}, "c3d_units=inch: expected one of mm, m"),
-])
+@pytest.mark.parametrize(
+    "options, needle",
+    [
+        ({"post": {"filter": {"cutoff_hz": 12.5}}}, "filter.cutoff_hz=12.5: expected a frequency below the Nyquist"),
+        ({"post": {"filter": {"cutoff_hz": -1}}}, "filter.cutoff_hz=-1: expected a frequency in Hz > 0, or null"),
+        ({"post": {"filter": {"order": 0}}}, "filter.order=0: expected an integer from 1 to 10"),
+        ({"post": {"filter": {"cutof_hz": 6}}}, "filter.cutof_hz: not an option"),
+        ({"post": {"fill_gaps_max_frames": -2}}, "fill_gaps_max_frames=-2: expected an integer >= 0"),
+        ({"post": {"fill_method": "spline"}}, "fill_method=spline: expected one of linear, cubic"),
+        ({"c3d_units": "inch"}, "c3d_units=inch: expected one of mm, m"),
+    ],
+)
 def test_bad_options(run_dir, options, needle):
     with pytest.raises(SuitTrackError) as exc:
         export(run_dir, ["trc", "c3d"], **options)

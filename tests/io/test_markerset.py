@@ -15,8 +15,18 @@ from suittrack.io.markerset import MARKERS, markerset_xml
 from tests.conftest import rigid_cylinder
 from tests.io.conftest import FPS, make_run
 
-POSE2SIM_BODIES = {"pelvis", "torso", "femur_l", "femur_r", "tibia_l", "tibia_r", "humerus_l", "humerus_r",
-                   "radius_l", "radius_r"}
+POSE2SIM_BODIES = {
+    "pelvis",
+    "torso",
+    "femur_l",
+    "femur_r",
+    "tibia_l",
+    "tibia_r",
+    "humerus_l",
+    "humerus_r",
+    "radius_l",
+    "radius_r",
+}
 """Bodies of Pose2Sim's Model_Pose2Sim.osim that its Halpe26 marker set uses for the 14 joints."""
 
 
@@ -36,7 +46,7 @@ def test_structure_follows_pose2sims_marker_sets(run_dir):
     for m in markers:
         assert [c.tag for c in m] == ["socket_parent_frame", "location", "fixed"]
         frame = m.findtext("socket_parent_frame")
-        assert frame.startswith("/bodyset/") and frame[len("/bodyset/"):] in POSE2SIM_BODIES
+        assert frame.startswith("/bodyset/") and frame[len("/bodyset/") :] in POSE2SIM_BODIES
         places[m.get("name")] = np.array([float(v) for v in m.findtext("location").split()])
         assert m.findtext("fixed") in ("true", "false")
     for name, loc in places.items():  # left and right mirror each other across OpenSim's sagittal plane (Z right)
@@ -63,16 +73,21 @@ def toy_model(osim, markerset_path: str):
     for b in bodies.values():
         model.addBody(b)
     zero = V((0, 0, 0))
-    joints = [osim.FreeJoint("ground_pelvis", model.getGround(), zero, zero, bodies["pelvis"], zero, zero),
-              osim.BallJoint("back", bodies["pelvis"], V((-0.1007, 0.0815, 0)), zero, bodies["torso"], zero, zero)]
+    joints = [
+        osim.FreeJoint("ground_pelvis", model.getGround(), zero, zero, bodies["pelvis"], zero, zero),
+        osim.BallJoint("back", bodies["pelvis"], V((-0.1007, 0.0815, 0)), zero, bodies["torso"], zero, zero),
+    ]
     for s in "lr":
-        for kind, parent, child, joint in ((osim.BallJoint, "pelvis", "femur", "hip"),
-                                           (osim.PinJoint, "femur", "tibia", "knee"),
-                                           (osim.BallJoint, "torso", "humerus", "shoulder"),
-                                           (osim.PinJoint, "humerus", "radius", "elbow")):
+        for kind, parent, child, joint in (
+            (osim.BallJoint, "pelvis", "femur", "hip"),
+            (osim.PinJoint, "femur", "tibia", "knee"),
+            (osim.BallJoint, "torso", "humerus", "shoulder"),
+            (osim.PinJoint, "humerus", "radius", "elbow"),
+        ):
             p = parent if parent in ("pelvis", "torso") else f"{parent}_{s}"
-            joints.append(kind(f"{joint}_{s}", bodies[p], V(MARKERS[f"{joint}_{s}"][1]), zero,
-                               bodies[f"{child}_{s}"], zero, zero))
+            joints.append(
+                kind(f"{joint}_{s}", bodies[p], V(MARKERS[f"{joint}_{s}"][1]), zero, bodies[f"{child}_{s}"], zero, zero)
+            )
     for j in joints:
         model.addJoint(j)
     model.updateMarkerSet(osim.MarkerSet(markerset_path))

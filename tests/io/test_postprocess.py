@@ -86,7 +86,7 @@ def test_gap_filling_linear_and_cubic():
     t = np.arange(T, dtype=float)
     lost = np.zeros(T, bool)
     lost[[0, 5, 6, 7, 15, 16, 17, 18, 19, 29]] = True  # start, 3 frames, 5 frames, end
-    for method, x in (("linear", 0.1 * t - 1), ("cubic", 1e-3 * (t - 10) ** 3 + 0.02 * t ** 2)):
+    for method, x in (("linear", 0.1 * t - 1), ("cubic", 1e-3 * (t - 10) ** 3 + 0.02 * t**2)):
         pose, joints = signal(x)
         pose[lost] = joints[lost] = 99.0  # the tracker's predictions: never used
         out = postprocess(pose, joints, lost, FPS, cfg(fill_gaps_max_frames=3, fill_method=method))
@@ -128,8 +128,11 @@ def test_fill_everywhere_interpolates_every_gap_and_holds_the_ends():
 
 
 def test_config_errors():
-    with pytest.raises(SuitTrackError, match=r"^filter.cutoff_hz=50: expected a frequency below the Nyquist "
-                                             r"frequency 50 Hz of this run \(100 fps\)$"):
+    with pytest.raises(
+        SuitTrackError,
+        match=r"^filter.cutoff_hz=50: expected a frequency below the Nyquist "
+        r"frequency 50 Hz of this run \(100 fps\)$",
+    ):
         postprocess(*signal(np.zeros(20)), np.zeros(20, bool), FPS, cfg(filter={"cutoff_hz": 50}))
     with pytest.raises(SuitTrackError, match="^fill_gaps_max_frames=1.5: expected an integer >= 0"):
         cfg(fill_gaps_max_frames=1.5)

@@ -20,13 +20,16 @@ def test_yaml_equals_dataclass_defaults():
     assert doc["frames"] is None
 
 
-@pytest.mark.parametrize("doc, match", [
-    ({"offsets": {"cam1": 1.5}}, "sync.offsets"),
-    ({"offsets": {"cam1": 2}, "estimate": True}, "not both"),
-    ({"max_offset": -1}, "sync.max_offset=-1"),
-    ({"background": "sky"}, "sync.background=sky"),
-    ({"offset": {}}, "sync.offset: not an option"),
-])
+@pytest.mark.parametrize(
+    "doc, match",
+    [
+        ({"offsets": {"cam1": 1.5}}, "sync.offsets"),
+        ({"offsets": {"cam1": 2}, "estimate": True}, "not both"),
+        ({"max_offset": -1}, "sync.max_offset=-1"),
+        ({"background": "sky"}, "sync.background=sky"),
+        ({"offset": {}}, "sync.offset: not an option"),
+    ],
+)
 def test_config_errors(doc, match):
     with pytest.raises(SuitTrackError, match=match):
         SyncConfig.from_dict(doc)
@@ -81,8 +84,18 @@ def _blob_frames(cameras, times):
 def test_estimate_recovers_injected_offsets():
     from synth.rigs import make_rig
 
-    cameras = make_rig({"type": "ring", "n": 4, "radius": 5.0, "height": 1.3, "target": [0.0, 0.0, 1.0],
-                        "hfov_deg": 40.0, "azimuth0_deg": 10.0, "image_size": [320, 240]})
+    cameras = make_rig(
+        {
+            "type": "ring",
+            "n": 4,
+            "radius": 5.0,
+            "height": 1.3,
+            "target": [0.0, 0.0, 1.0],
+            "hfov_deg": 40.0,
+            "azimuth0_deg": 10.0,
+            "image_size": [320, 240],
+        }
+    )
     true = {"cam0": 0, "cam1": -3, "cam2": 0, "cam3": 2}  # cam1 started 3 frames late, cam3 2 frames early
     times = np.arange(-4, 34)  # world times rendered; each camera records world times 0.. (its start) to 29
     frames = _blob_frames(cameras, times)
@@ -102,8 +115,9 @@ def test_estimate_recovers_injected_offsets():
 def test_estimate_refuses_views_without_silhouettes():
     from synth.rigs import make_rig
 
-    cameras = make_rig({"type": "ring", "n": 2, "radius": 5.0, "height": 1.3, "target": [0.0, 0.0, 1.0],
-                        "image_size": [64, 48]})
+    cameras = make_rig(
+        {"type": "ring", "n": 2, "radius": 5.0, "height": 1.3, "target": [0.0, 0.0, 1.0], "image_size": [64, 48]}
+    )
     sources = [ArraySource([np.full((48, 64), 115, np.uint8)] * 12, n) for n in cameras.names]
     with pytest.raises(SuitTrackError, match="camera\\(s\\) cam0, cam1 show no whole silhouette"):
         estimate_offsets(sources, cameras, SyncConfig(estimate=True))

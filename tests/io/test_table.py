@@ -20,7 +20,7 @@ def test_wide_csv(tmp_path, suit):
     rows = list(csv.reader(io.StringIO(path.read_text())))
     header = rows[0]
     assert header[:3] == ["frame", "time", "status"]
-    assert header[3:3 + 24] == suit.skeleton.dof_names
+    assert header[3 : 3 + 24] == suit.skeleton.dof_names
     assert header[27:] == [f"{j}_{c}" for j in suit.skeleton.point_names for c in "xyz"]
     assert len(rows) == 7 and all(len(r) == len(header) for r in rows)
     assert [r[2] for r in rows[1:]] == ["ok", "ok", "lost", "lost", "ok", "ok"]

@@ -26,8 +26,9 @@ def test_trc_follows_pose2sims_writer(run_dir):
     T, J = run.num_frames, len(run.joint_names)
     lines = path.read_text().split("\n")
     assert lines[0] == "PathFileType\t4\t(X/Y/Z)\tposes.trc"
-    assert lines[1] == ("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame"
-                        "\tOrigNumFrames")
+    assert lines[1] == (
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames"
+    )
     assert lines[2] == f"25\t25\t{T}\t{J}\tm\t25\t0\t{T}"
     assert lines[3] == "Frame#\tTime\t" + "\t\t\t".join(run.joint_names) + "\t\t\t"
     assert lines[4] == "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, J + 1)) + "\t"
@@ -65,8 +66,9 @@ def test_opensim_reads_the_trc_with_its_gaps(lossy_run):
     assert float(table.getTableMetaDataAsString("DataRate")) == FPS
     times = np.array(table.getIndependentColumn())
     np.testing.assert_allclose(times, np.arange(run.num_frames) / FPS, atol=1e-6)
-    xyz = np.array([[[table.getRowAtIndex(t)[j][k] for k in range(3)] for j in range(14)]
-                    for t in range(run.num_frames)])
+    xyz = np.array(
+        [[[table.getRowAtIndex(t)[j][k] for k in range(3)] for j in range(14)] for t in range(run.num_frames)]
+    )
     ok = np.setdiff1d(np.arange(run.num_frames), LOST)
     assert np.isnan(xyz[LOST]).all()
     np.testing.assert_allclose(xyz[ok], run.joints[ok] @ TRC_FROM_WORLD.T, atol=6e-7)

@@ -35,8 +35,16 @@ def test_draw_overlay_paints_along_segments():
     drawn = (out != 100).any(-1)
     assert drawn.sum() < 4 * 20 * 3 + 20 * 3  # thin lines
     # a skeleton: dots and a bone
-    sk = draw_overlay(img, pix, np.zeros(8, bool), segment, kind, line,
-                      joints_pix=np.array([[10.0, 50.0], [70.0, 50.0]]), bones=[(0, 1)])
+    sk = draw_overlay(
+        img,
+        pix,
+        np.zeros(8, bool),
+        segment,
+        kind,
+        line,
+        joints_pix=np.array([[10.0, 50.0], [70.0, 50.0]]),
+        bones=[(0, 1)],
+    )
     assert near(sk[50, 40], 255) and (sk[50, 10] != 100).any()
     with pytest.raises(SuitTrackError, match="draw_overlay"):
         draw_overlay(img, pix[:5], visible, segment, kind, line)
@@ -76,8 +84,16 @@ def test_overlay_lies_on_the_white_grid(sequence):
 def test_write_overlay_video(sequence, tmp_path):
     seq = sequence
     frames = [seq.read_frame(t) for t in range(3)]
-    path = write_overlay_video(iter(frames), seq.body, seq.cameras, torch.as_tensor(seq.gt["pose"][:3]),
-                               tmp_path / "overlay.mp4", fps=seq.fps, progress=False, skeleton=True)
+    path = write_overlay_video(
+        iter(frames),
+        seq.body,
+        seq.cameras,
+        torch.as_tensor(seq.gt["pose"][:3]),
+        tmp_path / "overlay.mp4",
+        fps=seq.fps,
+        progress=False,
+        skeleton=True,
+    )
     assert path == tmp_path / "overlay.mp4" and path.stat().st_size > 0
     assert [p.name for p in tmp_path.iterdir()] == ["overlay.mp4"]  # temporary renamed
     video = iio.imread(path)
@@ -85,12 +101,22 @@ def test_write_overlay_video(sequence, tmp_path):
     assert video.shape == (3, 2 * h, 3 * w, 3)  # 5 views tiled 3 per row
     assert video[..., 0].astype(int).sum() > 0
     # views by name, from a Sequence, two columns, no labels
-    path = write_overlay_video(seq, seq.body, seq.cameras, seq.gt["pose"], tmp_path / "two.mp4", fps=10,
-                               views=["cam0", "cam2"], progress=False, labels=False)
+    path = write_overlay_video(
+        seq,
+        seq.body,
+        seq.cameras,
+        seq.gt["pose"],
+        tmp_path / "two.mp4",
+        fps=10,
+        views=["cam0", "cam2"],
+        progress=False,
+        labels=False,
+    )
     assert iio.imread(path).shape == (seq.num_frames, h, 2 * w, 3)
     with pytest.raises(SuitTrackError, match="poses"):
-        write_overlay_video(iter(frames), seq.body, seq.cameras, seq.gt["pose"][:2], tmp_path / "bad.mp4", fps=10,
-                            progress=False)
+        write_overlay_video(
+            iter(frames), seq.body, seq.cameras, seq.gt["pose"][:2], tmp_path / "bad.mp4", fps=10, progress=False
+        )
     assert not (tmp_path / "bad.mp4").exists() and not list(tmp_path.glob(".*"))
 
 
@@ -103,15 +129,31 @@ def test_visible_fn_and_frames(sequence, tmp_path):
         return torch.zeros(len(seq.cameras), len(points), dtype=torch.bool)
 
     images = seq.read_frame(0)
-    out = overlay_frame(images, seq.body, seq.cameras, seq.gt["pose"][0], views=[1], visible_fn=nothing_visible,
-                        tile=False, labels=False)[0]
+    out = overlay_frame(
+        images,
+        seq.body,
+        seq.cameras,
+        seq.gt["pose"][0],
+        views=[1],
+        visible_fn=nothing_visible,
+        tile=False,
+        labels=False,
+    )[0]
     assert np.array_equal(out, np.repeat(images[1][..., None], 3, axis=2))
     assert calls and calls[0][1][1] == 3 and calls[0][1] == calls[0][2]
     paths = write_overlay_frames(seq, seq.body, seq.cameras, seq.gt["pose"], tmp_path / "figs", frames=[2, 0])
     assert [p.name for p in paths] == ["overlay_000000.png", "overlay_000002.png"]
     assert all(cv2.imread(str(p)) is not None for p in paths)
-    paths = write_overlay_frames((seq.read_frame(t) for t in range(seq.num_frames)), seq.body, seq.cameras,
-                                 seq.gt["pose"], tmp_path / "views", frames=[1], views=["cam3"], per_view=True)
+    paths = write_overlay_frames(
+        (seq.read_frame(t) for t in range(seq.num_frames)),
+        seq.body,
+        seq.cameras,
+        seq.gt["pose"],
+        tmp_path / "views",
+        frames=[1],
+        views=["cam3"],
+        per_view=True,
+    )
     assert [p.name for p in paths] == ["overlay_000001_cam3.png"]
     assert cv2.imread(str(paths[0])).shape == images[3].shape + (3,)
 

@@ -60,7 +60,9 @@ def curve_points(body, pose: np.ndarray, step: float = 0.01) -> np.ndarray:
 
     c = body.suit.curves(step)
     frames = body.skeleton.segment_transforms(torch.as_tensor(pose, dtype=torch.float64))
-    return transform_local_points(frames, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"], dtype=torch.float64)).numpy()
+    return transform_local_points(
+        frames, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"], dtype=torch.float64)
+    ).numpy()
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +92,7 @@ def test_timeline_joints_and_scalars(logged):
     gt_joints = by_frame(rows["/world/gt/joints"], "Points3D:positions")
     np.testing.assert_allclose(np.array([gt_joints[t] for t in range(T)]), gt["joints"], atol=1e-5)
     bones = by_frame(rows["/world/tracked/bones"], "LineStrips3D:strips")[2]
-    assert len(bones) == 13 and np.allclose(bones[0], poses["joints"][2][[0, 1]], atol=1e-5)   # pelvis - neck
+    assert len(bones) == 13 and np.allclose(bones[0], poses["joints"][2][[0, 1]], atol=1e-5)  # pelvis - neck
     metrics = json.loads((run / "metrics.json").read_text())
     err = by_frame(rows["/metrics/mpjpe_mm"], "Scalars:scalars")
     np.testing.assert_allclose([err[t][0] for t in range(T)], metrics["mpjpe_per_frame_mm"], rtol=1e-9)
@@ -105,10 +107,12 @@ def test_cameras_are_our_calibration(logged):
     cams = load_calibration(data / "calibration.toml", dtype=torch.float64)
     for v, name in enumerate(cams.names):
         ent = rows[f"/world/cameras/{name}"]
-        K = np.array(static(ent, "Pinhole:image_from_camera")[0]).reshape(3, 3).T   # rerun's Mat3x3 is column-major
+        K = np.array(static(ent, "Pinhole:image_from_camera")[0]).reshape(3, 3).T  # rerun's Mat3x3 is column-major
         np.testing.assert_allclose(K - np.array([[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]]), cams.K[v].numpy(), atol=1e-3)
         assert static(ent, "Pinhole:resolution")[0] == [640.0, 480.0]
-        assert static(ent, "Pinhole:camera_xyz")[0] == [d.value for d in rr.ViewCoordinates.RDF.coordinates]   # OpenCV's axes
+        assert static(ent, "Pinhole:camera_xyz")[0] == [
+            d.value for d in rr.ViewCoordinates.RDF.coordinates
+        ]  # OpenCV's axes
         R = np.array(static(ent, "Transform3D:mat3x3")[0]).reshape(3, 3).T
         t = np.array(static(ent, "Transform3D:translation")[0])
         np.testing.assert_allclose(R, cams.R[v].numpy(), atol=1e-6)
@@ -131,15 +135,16 @@ def test_images_and_projected_wireframe(logged):
     for v, name in enumerate(cams.names):
         blob = by_frame(rows[f"/world/cameras/{name}/image"], "EncodedImage:blob")[t][0]
         image = cv2.imdecode(np.frombuffer(bytes(blob), np.uint8), cv2.IMREAD_UNCHANGED)
-        assert np.array_equal(image, seq.read_view(v, t))   # PNG: the frame itself
+        assert np.array_equal(image, seq.read_view(v, t))  # PNG: the frame itself
         strips = by_frame(rows[f"/world/cameras/{name}/image/wireframe"], "LineStrips2D:strips")[t]
-        logged_pix = np.concatenate([np.asarray(s, float) for s in strips]) - 0.5   # rerun's pixel centres
-        ref, _ = cv2.projectPoints(X, cams.rotvec[v].numpy(), cams.t[v].numpy(), cams.K[v].numpy(), cams.dist[v].numpy())
+        logged_pix = np.concatenate([np.asarray(s, float) for s in strips]) - 0.5  # rerun's pixel centres
+        ref, _ = cv2.projectPoints(
+            X, cams.rotvec[v].numpy(), cams.t[v].numpy(), cams.K[v].numpy(), cams.dist[v].numpy()
+        )
         dist, _ = cKDTree(ref.reshape(-1, 2)).query(logged_pix)
-        assert len(logged_pix) > 500 and dist.max() < 2e-3   # every logged point is a projected model point
+        assert len(logged_pix) > 500 and dist.max() < 2e-3  # every logged point is a projected model point
         visible = np.unique(cKDTree(ref.reshape(-1, 2)).query(logged_pix)[1])
-        assert len(visible) < 0.8 * len(X)   # hidden curves are left out
-
+        assert len(visible) < 0.8 * len(X)  # hidden curves are left out
 
 
 def test_wireframe_with_lens_distortion(tracked, tmp_path):
@@ -157,8 +162,9 @@ def test_wireframe_with_lens_distortion(tracked, tmp_path):
     run, data = tracked
     cams = load_calibration(data / "calibration.toml", dtype=torch.float64)
     dist = np.tile([-0.4, 0.2, 2e-3, -1e-3, 0.0], (len(cams), 1))
-    cams = Cameras.from_numpy(cams.names, cams.K.numpy(), dist, cams.rotvec.numpy(), cams.t.numpy(), cams.sizes.numpy(),
-                              dtype=torch.float64)
+    cams = Cameras.from_numpy(
+        cams.names, cams.K.numpy(), dist, cams.rotvec.numpy(), cams.t.numpy(), cams.sizes.numpy(), dtype=torch.float64
+    )
     copy = tmp_path / "data"
     copy.mkdir()
     save_calibration(cams, copy / "calibration.toml")
@@ -168,7 +174,11 @@ def test_wireframe_with_lens_distortion(tracked, tmp_path):
     summary = log_run(run, copy, rec, frames=[3, 4])
     rec.flush()
     rec.disconnect()
-    assert summary.images == 0 and not summary.ground_truth and summary.notes == [f"{copy}: no frames folder; no images logged"]
+    assert (
+        summary.images == 0
+        and not summary.ground_truth
+        and summary.notes == [f"{copy}: no frames folder; no images logged"]
+    )
     rows = read_rrd(tmp_path / "dist.rrd")
     assert "/world/cameras/cam0/image" not in rows and "/world/gt/joints" not in rows
     X = curve_points(load_body(copy / "body.json"), np.load(run / "poses.npz")["pose"][3])
@@ -180,7 +190,8 @@ def test_wireframe_with_lens_distortion(tracked, tmp_path):
         dist_px, idx = cKDTree(ref.reshape(-1, 2)).query(logged_pix)
         assert dist_px.max() < 2e-3
         shift = np.linalg.norm(undistorted.reshape(-1, 2)[idx] - logged_pix, axis=1)
-        assert np.median(shift) > 0.05 and shift.max() > 0.3   # the same samples without distortion: 25x further off
+        assert np.median(shift) > 0.05 and shift.max() > 0.3  # the same samples without distortion: 25x further off
+
 
 def test_frames_stride_downscale_jpeg(tracked, tmp_path):
     from suittrack.io.viewer import log_run
@@ -210,16 +221,19 @@ def _compose(overrides):
         return compose(config_name="view", overrides=overrides)
 
 
-@pytest.mark.parametrize("overrides, needle", [
-    (["run=/no/such/run"], "run=/no/such/run: tracker output folder not found"),
-    (["frames=[3,1]"], "frames=[3, 1]: expected 0 <= start < stop"),
-    (["save=out.mp4"], "expected an .rrd file"),
-    (["data=/no/such/data"], "/no/such/data/calibration.toml: calibration file not found"),
-    (["downscale=half"], "downscale=half: expected a number"),
-    (["jpeg_quality=0"], "jpeg_quality=0: expected an integer from 1 to 100"),
-    (["stride=0"], "stride=0: expected a positive integer"),
-    (["spawn=maybe"], "spawn=maybe: expected true, false or auto"),
-])
+@pytest.mark.parametrize(
+    "overrides, needle",
+    [
+        (["run=/no/such/run"], "run=/no/such/run: tracker output folder not found"),
+        (["frames=[3,1]"], "frames=[3, 1]: expected 0 <= start < stop"),
+        (["save=out.mp4"], "expected an .rrd file"),
+        (["data=/no/such/data"], "/no/such/data/calibration.toml: calibration file not found"),
+        (["downscale=half"], "downscale=half: expected a number"),
+        (["jpeg_quality=0"], "jpeg_quality=0: expected an integer from 1 to 100"),
+        (["stride=0"], "stride=0: expected a positive integer"),
+        (["spawn=maybe"], "spawn=maybe: expected true, false or auto"),
+    ],
+)
 def test_bad_input_is_one_error(tracked, overrides, needle):
     from suittrack.cli import main_view
 
@@ -248,7 +262,7 @@ def test_cli_headless_default_writes_view_rrd(tracked):
 def test_without_rerun_one_line_and_nonzero_exit(tracked, monkeypatch):
     from suittrack.io.viewer import RERUN_MISSING, import_rerun
 
-    monkeypatch.setitem(sys.modules, "rerun", None)   # import rerun -> ImportError
+    monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun -> ImportError
     with pytest.raises(SuitTrackError, match=r"rerun-sdk is not installed: pip install 'suittrack\[viewer\]'"):
         import_rerun()
     run, _ = tracked

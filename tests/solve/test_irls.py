@@ -47,6 +47,8 @@ def test_grouped_median_one_group_is_the_table_median():
     for n in (1, 2, 7, 10):
         x = torch.randn(n, generator=g)
         one = grouped_median(x, torch.zeros(n, dtype=torch.long), 1)
-        two = grouped_median(torch.cat([x, x]), torch.cat([torch.zeros(n, dtype=torch.long), torch.ones(n, dtype=torch.long)]), 2)
+        two = grouped_median(
+            torch.cat([x, x]), torch.cat([torch.zeros(n, dtype=torch.long), torch.ones(n, dtype=torch.long)]), 2
+        )
         assert one.shape == (1,) and torch.equal(one, two[:1]) and torch.equal(one, two[1:])
     assert torch.isnan(grouped_median(torch.zeros(0), torch.zeros(0, dtype=torch.long), 1)).all()

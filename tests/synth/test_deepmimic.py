@@ -14,7 +14,12 @@ pytest.importorskip("pybullet_data")
 from suittrack.body.humanoid import build_humanoid  # noqa: E402
 from suittrack.errors import SuitTrackError  # noqa: E402
 from synth.deepmimic import (  # noqa: E402
-    DM_LEG_LENGTH, DM_STANDING_ROOT_HEIGHT, clip_to_poses, euler_from_matrix, load_clip, resolve_clip,
+    DM_LEG_LENGTH,
+    DM_STANDING_ROOT_HEIGHT,
+    clip_to_poses,
+    euler_from_matrix,
+    load_clip,
+    resolve_clip,
 )
 
 # --------------------------------------------------------------------------- independent DeepMimic FK
@@ -25,9 +30,13 @@ from synth.deepmimic import (  # noqa: E402
 
 def _qm(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z]])
+    return np.array(
+        [
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
+        ]
+    )
 
 
 def _hinge(a: float) -> np.ndarray:  # rotation about +z
@@ -44,9 +53,9 @@ def dm_bone_directions(frame: np.ndarray) -> dict[str, np.ndarray]:
     chest = root @ _qm(frame[8:12])
     out = {}
     for s, hip, knee, sh, elbow in (("r", 16, 20, 25, 29), ("l", 30, 34, 39, 43)):
-        R_hip = root @ _qm(frame[hip:hip + 4])
+        R_hip = root @ _qm(frame[hip : hip + 4])
         R_knee = R_hip @ _hinge(frame[knee])
-        R_sh = chest @ _qm(frame[sh:sh + 4])
+        R_sh = chest @ _qm(frame[sh : sh + 4])
         R_el = R_sh @ _hinge(frame[elbow])
         out[f"hip_{s}"], out[f"knee_{s}"] = R_hip @ DOWN, R_knee @ DOWN
         out[f"shoulder_{s}"], out[f"elbow_{s}"] = R_sh @ DOWN, R_el @ DOWN
@@ -164,7 +173,7 @@ def test_loop_blend_removes_wrap_jump(model, walk):
     def jerk_at_wraps(poses):
         pts = model.skeleton.point_positions(torch.tensor(poses)).numpy()
         acc = np.linalg.norm(np.diff(pts, 2, axis=0), axis=2).max(axis=1)
-        return max(acc[i - 1:i + 1].max() for i in wraps)
+        return max(acc[i - 1 : i + 1].max() for i in wraps)
 
     hard = jerk_at_wraps(clip_to_poses(model, walk, 120, 30.0))
     soft = jerk_at_wraps(clip_to_poses(model, walk, 120, 30.0, loop_blend=0.25))

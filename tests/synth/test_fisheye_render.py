@@ -17,8 +17,9 @@ LENS = [-0.02, 0.003, -0.0005, 0.00003]  # suittrack/configs/rig/ring5_fisheye.y
 
 
 def _rig(n: int = 2, size=(640, 480)) -> Cameras:
-    return Cameras.ring(n, 2.2, 1.3, target=(0, 0, 1.0), image_size=size, hfov_deg=180, lens="fisheye",
-                        distortion=LENS).to(dtype=torch.float64)
+    return Cameras.ring(
+        n, 2.2, 1.3, target=(0, 0, 1.0), image_size=size, hfov_deg=180, lens="fisheye", distortion=LENS
+    ).to(dtype=torch.float64)
 
 
 def test_remap_is_the_lens_mapping():
@@ -63,16 +64,22 @@ def test_rendered_crosses_lie_at_their_fisheye_projection(suit_model, centre):
             u0, v0 = np.rint(pix[v, k].numpy()).astype(int)
             if not (3 <= u0 < 797 and 3 <= v0 < 597) or abs(depths[v][v0, u0] - z[v, k].item()) > 0.01:
                 continue
-            win = np.clip(img[v0 - 3:v0 + 4, u0 - 3:u0 + 4] - 15.0, 0, None) ** 2
+            win = np.clip(img[v0 - 3 : v0 + 4, u0 - 3 : u0 + 4] - 15.0, 0, None) ** 2
             if win.max() < 100.0**2:
                 continue
             ys, xs = np.mgrid[-3:4, -3:4]
-            offsets.append([(win * xs).sum() / win.sum() + u0 - pix[v, k, 0].item(),
-                            (win * ys).sum() / win.sum() + v0 - pix[v, k, 1].item()])
+            offsets.append(
+                [
+                    (win * xs).sum() / win.sum() + u0 - pix[v, k, 0].item(),
+                    (win * ys).sum() / win.sum() + v0 - pix[v, k, 1].item(),
+                ]
+            )
             faces.add(int(renderer._fisheye[v].face_of[v0, u0]))
     offsets = np.array(offsets)
-    print(f"{len(offsets)} frontal crosses in faces {sorted(faces)}: mean offset {offsets.mean(axis=0)} px, "
-          f"median |offset| {np.median(np.abs(offsets)):.3f} px")
+    print(
+        f"{len(offsets)} frontal crosses in faces {sorted(faces)}: mean offset {offsets.mean(axis=0)} px, "
+        f"median |offset| {np.median(np.abs(offsets)):.3f} px"
+    )
     assert len(offsets) > 40
     assert np.abs(offsets.mean(axis=0)).max() < 0.12, offsets.mean(axis=0)
     assert np.median(np.abs(offsets)) < 0.5
@@ -97,8 +104,14 @@ def test_fisheye_dataset_from_the_rig_config(tmp_path):
     from synth.rigs import make_rig
     from tests.conftest import compose_synth
 
-    overrides = ["rig=ring5_fisheye", "rig.n=2", "rig.image_size=[320,240]", "frames=1", "progress=false",
-                 f"out={tmp_path / 'data'}"]
+    overrides = [
+        "rig=ring5_fisheye",
+        "rig.n=2",
+        "rig.image_size=[320,240]",
+        "frames=1",
+        "progress=false",
+        f"out={tmp_path / 'data'}",
+    ]
     cfg = compose_synth(overrides)
     check_values(cfg, "synth")
     with pytest.raises(SuitTrackError, match="rig.hfov_deg=180.0: expected a finite number > 0 and < 180"):

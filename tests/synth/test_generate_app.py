@@ -17,7 +17,9 @@ APP = [str(Path(sys.executable).with_name("suittrack-synth"))]
 
 def run_app(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl")}
-    return subprocess.run(APP + list(args) + ["progress=false"], capture_output=True, text=True, cwd=cwd, env=env, timeout=300)
+    return subprocess.run(
+        APP + list(args) + ["progress=false"], capture_output=True, text=True, cwd=cwd, env=env, timeout=300
+    )
 
 
 def test_dataset_folder_layout(tiny_dataset):
@@ -34,19 +36,27 @@ def test_dataset_folder_layout(tiny_dataset):
     assert not list(tiny_dataset.parent.glob(".*tmp*"))
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["motion=sprint"], "motion=sprint: unknown motion; choose one of board_wave, calibration, deepmimic, file, rigid, turn, walk"),
-    (["rig=file", "rig.path={bad_toml}"], "[cam_0].matrix"),
-    (["motion=deepmimic", "motion.clip=no_such_clip"], "no_such_clip"),
-    (["frames=0"], "frames=0"),
-    (["out={existing}"], "already exists"),
-    (["motion=file", "motion.path={tmp}/missing.npz"], "missing.npz"),
-    (["motion=file"], "motion.path"),
-    (["occluders=box", "occluders.fraction=1.5"], "occluders.fraction"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (
+            ["motion=sprint"],
+            "motion=sprint: unknown motion; choose one of board_wave, calibration, deepmimic, file, rigid, turn, walk",
+        ),
+        (["rig=file", "rig.path={bad_toml}"], "[cam_0].matrix"),
+        (["motion=deepmimic", "motion.clip=no_such_clip"], "no_such_clip"),
+        (["frames=0"], "frames=0"),
+        (["out={existing}"], "already exists"),
+        (["motion=file", "motion.path={tmp}/missing.npz"], "missing.npz"),
+        (["motion=file"], "motion.path"),
+        (["occluders=box", "occluders.fraction=1.5"], "occluders.fraction"),
+    ],
+)
 def test_bad_input_is_one_line_and_leaves_nothing(tmp_path, args, needle):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0],[0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\ntranslation=[0,0,1]\n")
+    bad.write_text(
+        "[cam_0]\nname='a'\nsize=[640,480]\nmatrix=[[1,0],[0,1]]\ndistortions=[0,0,0,0,0]\nrotation=[0,0,0]\ntranslation=[0,0,1]\n"
+    )
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "keep.txt").write_text("x")
@@ -86,8 +96,15 @@ def test_overrides_file_rig_image_size_noise_and_overwrite(tmp_path, tiny_datase
 
 @pytest.mark.slow  # 11 s: a two-job joblib multirun of the generator
 def test_multirun_with_joblib(tmp_path):
-    res = run_app("-m", "hydra/launcher=joblib", "seed=1,2", "frames=1", "rig.image_size=[160,120]",
-                  "out=" + str(tmp_path) + "/walk_${seed}", cwd=tmp_path)
+    res = run_app(
+        "-m",
+        "hydra/launcher=joblib",
+        "seed=1,2",
+        "frames=1",
+        "rig.image_size=[160,120]",
+        "out=" + str(tmp_path) + "/walk_${seed}",
+        cwd=tmp_path,
+    )
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "walk_1" / "gt.npz").is_file() and (tmp_path / "walk_2" / "gt.npz").is_file()
 

@@ -54,11 +54,20 @@ def test_box_texture_has_square_texels_and_lines_at_the_meridians():
     assert abs((1.0 / wt) / (0.5 / ht) - 1) < 0.02  # texel width (perimeter 1 m) = texel height (0.5 m)
     row = tex[ht // 2 - 3]  # between rings 4 and 5? at v = 0.5 - 3 texels: h = -0.0045, inside a cell
     u = (np.arange(wt) + 0.5) / wt
-    on_line = np.abs(np.angle(np.exp(1j * (2 * np.pi * u[:, None] - meridians[None])))).min(1) * (1.0 / (2 * np.pi)) < 0.005
-    assert (row[on_line] > 200).all() and (row[~on_line & ~(np.abs(np.angle(np.exp(1j * (2 * np.pi * u[:, None]
-                                                                  - meridians[None])))).min(1) / (2 * np.pi) < 0.0075)] < 40).all()
+    on_line = (
+        np.abs(np.angle(np.exp(1j * (2 * np.pi * u[:, None] - meridians[None])))).min(1) * (1.0 / (2 * np.pi)) < 0.005
+    )
+    assert (row[on_line] > 200).all() and (
+        row[
+            ~on_line
+            & ~(np.abs(np.angle(np.exp(1j * (2 * np.pi * u[:, None] - meridians[None])))).min(1) / (2 * np.pi) < 0.0075)
+        ]
+        < 40
+    ).all()
     # the cylinder's texture is what it was (RMS perimeter)
-    cyl = SuitSegment("c", CylinderShape([[0, 0.15, 0.15], [0.6, 0.15, 0.15]]), SegmentGrid([0.1, 0.5], [0, 2, 4], 0.012))
+    cyl = SuitSegment(
+        "c", CylinderShape([[0, 0.15, 0.15], [0.6, 0.15, 0.15]]), SegmentGrid([0.1, 0.5], [0, 2, 4], 0.012)
+    )
     assert grid_texture(cyl).shape == (400, int(np.ceil(2 * np.pi * 0.15 / 0.0015 / 8)) * 8)
     assert tube_mesh(cyl.shape).vertices.shape == segment_mesh(cyl.shape).vertices.shape
 
@@ -70,7 +79,9 @@ def test_rendered_box_lines_are_where_the_model_says():
     from synth.render import RenderConfig, SuitRenderer
 
     model = build_body({"type": "rigid_box"})
-    cams = Cameras.ring(1, 2.2, 1.4, target=(0, 0, 1.0), image_size=(640, 480), fx=600.0, fy=600.0).to(dtype=torch.float64)
+    cams = Cameras.ring(1, 2.2, 1.4, target=(0, 0, 1.0), image_size=(640, 480), fx=600.0, fy=600.0).to(
+        dtype=torch.float64
+    )
     pose = np.array([0.0, 0.0, 1.0, 0.0, 0.0, np.radians(40.0)])
     try:
         renderer = SuitRenderer(model, cams, RenderConfig())
@@ -90,14 +101,23 @@ def test_rendered_box_lines_are_where_the_model_says():
         keep = shape.crease_distance(H.ravel(), P.ravel()) > 0.01
         p, n = p[keep], n[keep]
         pose_t = torch.as_tensor(pose)
-        seen = visible_points(model, pose_t, torch.zeros(len(p), dtype=torch.long), torch.as_tensor(p), torch.as_tensor(n),
-                              cams.centers, min_cos=0.3)[0].numpy()
+        seen = visible_points(
+            model,
+            pose_t,
+            torch.zeros(len(p), dtype=torch.long),
+            torch.as_tensor(p),
+            torch.as_tensor(n),
+            cams.centers,
+            min_cos=0.3,
+        )[0].numpy()
         X = model.skeleton.segment_transforms(pose_t)[0].numpy()
         pix, _ = cams.project(torch.as_tensor(p @ X[:3, :3].T + X[:3, 3]))
         u = np.rint(pix[0].numpy()).astype(int)
         pts[name] = img[u[seen, 1], u[seen, 0]]
-    print(f"\n{len(pts['cross'])} crosses: min grey {pts['cross'].min():.0f}; {len(pts['cell'])} cells: max grey "
-          f"{pts['cell'].max():.0f}")
+    print(
+        f"\n{len(pts['cross'])} crosses: min grey {pts['cross'].min():.0f}; {len(pts['cell'])} cells: max grey "
+        f"{pts['cell'].max():.0f}"
+    )
     assert len(pts["cross"]) >= 80 and len(pts["cell"]) >= 50
     assert pts["cross"].min() > 180 and pts["cell"].max() < 40
     # sub-pixel: across the rings midway between meridians and across the meridians midway between rings, the bright
@@ -112,8 +132,15 @@ def test_rendered_box_lines_are_where_the_model_says():
         keep = shape.crease_distance(h, phi) > 0.01
         p, n, t_phi, t_h = shape.surface(h[keep], phi[keep])
         t = t_h if k == 3 else t_phi / np.linalg.norm(t_phi, axis=1, keepdims=True)  # across the line
-        seen = visible_points(model, pose_t, torch.zeros(len(p), dtype=torch.long), torch.as_tensor(p),
-                              torch.as_tensor(n), cams.centers, min_cos=0.6)[0].numpy()  # neighbours > 4 px off
+        seen = visible_points(
+            model,
+            pose_t,
+            torch.zeros(len(p), dtype=torch.long),
+            torch.as_tensor(p),
+            torch.as_tensor(n),
+            cams.centers,
+            min_cos=0.6,
+        )[0].numpy()  # neighbours > 4 px off
         a, _ = cams.project(torch.as_tensor(p @ X[:3, :3].T + X[:3, 3]))
         b, _ = cams.project(torch.as_tensor((p + 0.005 * t) @ X[:3, :3].T + X[:3, 3]))
         a, b = a[0].numpy()[seen], b[0].numpy()[seen]
@@ -122,6 +149,8 @@ def test_rendered_box_lines_are_where_the_model_says():
         xy = a[:, None] + s_[None, :, None] * across[:, None]
         prof = np.clip(map_coordinates(img, [xy[..., 1], xy[..., 0]], order=1) - 15.0, 0, None)
         offset = (prof * s_).sum(1) / prof.sum(1)
-        print(f"{len(offset)} {name} points: offset of the line's centroid {offset.mean():+.3f} px mean, "
-              f"{np.abs(offset).max():.3f} px max")
+        print(
+            f"{len(offset)} {name} points: offset of the line's centroid {offset.mean():+.3f} px mean, "
+            f"{np.abs(offset).max():.3f} px max"
+        )
         assert len(offset) >= 50 and abs(offset.mean()) < 0.1 and np.abs(offset).max() < 0.25

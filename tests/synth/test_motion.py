@@ -110,13 +110,14 @@ def test_rigid_motion_starts_and_ends_at_rest_within_its_bounds():
     assert pose.shape == (100, 6) and np.allclose(pose[0], [0, 0, 1, 0, 0, 0])
     assert np.allclose(pose[-1, :3], [0.15, 0.2, 1.15]) and np.linalg.norm(pose[-1, :3] - pose[0, :3]) <= 0.3
     v = np.diff(pose, axis=0)
-    assert np.abs(v[0]).max() < 1e-4 and np.abs(v[-1]).max() < 1e-4            # at rest at both ends
-    assert np.abs(np.diff(v, axis=0)).max() < 2e-3                              # smooth: small accelerations
+    assert np.abs(v[0]).max() < 1e-4 and np.abs(v[-1]).max() < 1e-4  # at rest at both ends
+    assert np.abs(np.diff(v, axis=0)).max() < 2e-3  # smooth: small accelerations
     R = rotvec_to_rotmat(torch.as_tensor(pose[:, 3:6]))
-    axis = R[:, :, 2].numpy()                                                   # the cylinder's axis in the world
+    axis = R[:, :, 2].numpy()  # the cylinder's axis in the world
     tilt = np.degrees(np.arccos(np.clip(axis[:, 2], -1, 1)))
-    assert tilt.max() == pytest.approx(15.0, abs=1e-6) and np.allclose(axis[-1, :2] / np.linalg.norm(axis[-1, :2]),
-                                                                       [np.sqrt(0.5), -np.sqrt(0.5)])
+    assert tilt.max() == pytest.approx(15.0, abs=1e-6) and np.allclose(
+        axis[-1, :2] / np.linalg.norm(axis[-1, :2]), [np.sqrt(0.5), -np.sqrt(0.5)]
+    )
     # the spin about the body's own axis: the rotation left after undoing the tilt
     tilt_R = rotvec_to_rotmat(torch.as_tensor(np.radians(15.0) * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)))
     spin = rotmat_to_rotvec(tilt_R.T @ R[-1]).numpy()

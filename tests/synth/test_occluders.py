@@ -52,11 +52,20 @@ def test_fit_scale_covers_the_fraction_of_a_disc():
     assert abs((inside & disc).sum() / disc.sum() - 0.25) < 0.005
     pieces = occluder_pieces("clutter", np.random.default_rng(0))
     assert len(pieces) == 4 and all(p.texture.dtype == np.uint8 and p.texture.max() > 200 for p in pieces)
-    assert hidden_fraction(np.zeros((4, 4)), np.zeros((4, 4))) != hidden_fraction(np.zeros((4, 4)), np.zeros((4, 4)))  # NaN
+    assert hidden_fraction(np.zeros((4, 4)), np.zeros((4, 4))) != hidden_fraction(
+        np.zeros((4, 4)), np.zeros((4, 4))
+    )  # NaN
 
 
-@pytest.mark.parametrize("bad, needle", [({"fraction": 1.5}, "occluders.fraction"), ({"kind": "wall"}, "occluders.kind"),
-                                         ({"views": [1, 1]}, "occluders.views"), ({"distance": 0.0}, "occluders.distance")])
+@pytest.mark.parametrize(
+    "bad, needle",
+    [
+        ({"fraction": 1.5}, "occluders.fraction"),
+        ({"kind": "wall"}, "occluders.kind"),
+        ({"views": [1, 1]}, "occluders.views"),
+        ({"distance": 0.0}, "occluders.distance"),
+    ],
+)
 def test_bad_occluder_config(bad, needle):
     with pytest.raises(SuitTrackError, match=needle):
         OccluderConfig(**{"views": [0], **bad})
@@ -92,10 +101,14 @@ def test_experiments_compose():
     from suittrack.hydra_app import CONFIG_DIR
 
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        cfgs = {name: compose(config_name="run", overrides=[f"experiment={name}", "out=x"])
-                for name in ("paper_walk", "paper_walk_2x", "paper_walk_3x", "paper_walk_occluded")}
+        cfgs = {
+            name: compose(config_name="run", overrides=[f"experiment={name}", "out=x"])
+            for name in ("paper_walk", "paper_walk_2x", "paper_walk_3x", "paper_walk_occluded")
+        }
     assert [cfgs[n].motion.time_scale for n in ("paper_walk", "paper_walk_2x", "paper_walk_3x")] == [1.0, 2.0, 3.0]
     assert (cfgs["paper_walk_2x"].frames - 1) * 2 <= 99 <= (cfgs["paper_walk_3x"].frames - 1) * 3  # paper_walk's path
     occ = cfgs["paper_walk_occluded"].occluders
-    assert occ.views == [1, 3] and occ.fraction == 0.2 and occ.kind == "clutter" and cfgs["paper_walk_occluded"].rig.n == 5
+    assert (
+        occ.views == [1, 3] and occ.fraction == 0.2 and occ.kind == "clutter" and cfgs["paper_walk_occluded"].rig.n == 5
+    )
     assert cfgs["paper_walk"].occluders.views == []

@@ -19,6 +19,8 @@ def test_on_the_fly_rendering_in_workers(suit_model):
     assert (suit > 0.005).all(), suit
     # deterministic per index, whatever the worker
     again = ds[4]
-    assert torch.equal(again["pose"], batches[1]["pose"][1]) and torch.allclose(again["images"], batches[1]["images"][1])
+    assert torch.equal(again["pose"], batches[1]["pose"][1]) and torch.allclose(
+        again["images"], batches[1]["images"][1]
+    )
     # different samples differ
     assert not torch.allclose(b["pose"][0], b["pose"][1])

@@ -62,16 +62,22 @@ def test_pixel_centre_convention_has_no_half_pixel_bias(suit_model):
             u0, v0 = np.rint(pix[v, k].numpy()).astype(int)
             if not (3 <= u0 < 637 and 3 <= v0 < 477) or abs(depths[v][v0, u0] - z[v, k].item()) > 0.01:
                 continue
-            win = img[v0 - 3:v0 + 4, u0 - 3:u0 + 4] - 15.0
+            win = img[v0 - 3 : v0 + 4, u0 - 3 : u0 + 4] - 15.0
             win = np.clip(win, 0, None) ** 2
             if win.max() < 100.0**2:  # hidden by an interpenetrating segment within the depth tolerance
                 continue
             ys, xs = np.mgrid[-3:4, -3:4]
-            offsets.append([(win * xs).sum() / win.sum() + u0 - pix[v, k, 0].item(),
-                            (win * ys).sum() / win.sum() + v0 - pix[v, k, 1].item()])
+            offsets.append(
+                [
+                    (win * xs).sum() / win.sum() + u0 - pix[v, k, 0].item(),
+                    (win * ys).sum() / win.sum() + v0 - pix[v, k, 1].item(),
+                ]
+            )
     offsets = np.array(offsets)
     assert len(offsets) > 50
-    print(f"{len(offsets)} frontal crosses: mean offset {offsets.mean(axis=0)} px, median |offset| {np.median(np.abs(offsets)):.3f}")
+    print(
+        f"{len(offsets)} frontal crosses: mean offset {offsets.mean(axis=0)} px, median |offset| {np.median(np.abs(offsets)):.3f}"
+    )
     assert np.abs(offsets.mean(axis=0)).max() < 0.12, offsets.mean(axis=0)
     renderer.close()
 
@@ -92,8 +98,15 @@ def test_distortion_is_rendered(suit_model):
     renderer.close()
 
 
-@pytest.mark.parametrize("option", [{"noise_sigma": 8.0, "blur_px": 1.0}, {"background": "cluttered"}, {"shading": "lit"},
-                                    {"cross_jitter_mm": 10.0, "dim_error_pct": 3.0}])
+@pytest.mark.parametrize(
+    "option",
+    [
+        {"noise_sigma": 8.0, "blur_px": 1.0},
+        {"background": "cluttered"},
+        {"shading": "lit"},
+        {"cross_jitter_mm": 10.0, "dim_error_pct": 3.0},
+    ],
+)
 def test_render_options(suit_model, option):
     cams = Cameras.ring(2, 4.0, 1.2, target=(0, 0, 1.0), image_size=(320, 240), hfov_deg=45)
     pose = walk(suit_model, 1, 30.0)[0]

@@ -48,8 +48,9 @@ def test_updated_changes_one_field_of_a_section():
 def test_unknown_key_names_it_and_the_section_keys():
     with pytest.raises(SuitTrackError) as exc:
         TrackerConfig.from_dict({"search": {"rnage": 4}})
-    assert str(exc.value) == ("tracker.search: unknown option(s) ['rnage']; expected some of "
-                              "['choice', 'mask_threshold', 'mu', 'range']")
+    assert str(exc.value) == (
+        "tracker.search: unknown option(s) ['rnage']; expected some of ['choice', 'mask_threshold', 'mu', 'range']"
+    )
     with pytest.raises(SuitTrackError, match=r"tracker: unknown option 'serch'; expected some of \['coarse', "):
         TrackerConfig.from_dict({"serch": {"range": 4}})
 
