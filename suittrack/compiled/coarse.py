@@ -188,7 +188,8 @@ def _search(
     lo,
     hi,
     vertical_m,
-    translation_m,
+    grids,
+    grid_start,
     step_m,
     deltas,
     sites,
@@ -214,14 +215,12 @@ def _search(
                 shifts[bi, h, 2] = low[bi] + (high[bi] - low[bi]) * (h / (n - 1)) - z0[bi]
         _translate(X, b, twists, pose, shifts, joints, sites)
     if root6:
-        steps = np.arange(-translation_m, translation_m + 1e-9, step_m)
-        n = steps.shape[0]
-        shifts = np.zeros((B, n * n, 3))
-        for bi in range(B):
-            for i in range(n):
-                for j in range(n):
-                    shifts[bi, i * n + j, 0], shifts[bi, i * n + j, 1] = steps[i], steps[j]
-        _translate(X, b, twists, pose, shifts, joints, sites)
+        for level in range(grid_start.shape[0] - 1):
+            grid = grids[grid_start[level] : grid_start[level + 1]]
+            shifts = np.zeros((B, grid.shape[0], 3))
+            for bi in range(B):
+                shifts[bi, :, 0:2] = grid
+            _translate(X, b, twists, pose, shifts, joints, sites)
         up = np.zeros((B, 1, 3))
         up[:, 0, 2] = 1.0
         angles = np.empty((B, 1, deltas.shape[0]))
@@ -260,8 +259,10 @@ def coarse_search_cpu(
     last_height: torch.Tensor | None,
     down: torch.Tensor,
     waves: list[torch.Tensor],
+    grids: list[torch.Tensor],
 ) -> torch.Tensor:
-    """:func:`suittrack.track.coarse.coarse_search` from ``pose (B, D)`` with ``sites`` (arguments as there).
+    """:func:`suittrack.track.coarse.coarse_search` from ``pose (B, D)`` with ``sites`` (arguments as there;
+    ``grids``: its :func:`~suittrack.track.coarse.translation_grids`).
 
     Returns:
         ``(B, D)`` the corrected pose in ``pose``'s dtype.
@@ -289,7 +290,8 @@ def coarse_search_cpu(
         np.ascontiguousarray(lim[:, 0]),
         np.ascontiguousarray(lim[:, 1]),
         float(cfg.coarse.vertical_m),
-        float(cfg.coarse.translation_m),
+        np.concatenate([g.numpy() for g in grids]),
+        np.cumsum([0] + [len(g) for g in grids]).astype(np.int64),
         float(cfg.coarse.translation_step_m),
         np.arange(-a, a + 1e-9, st),
         scoring,

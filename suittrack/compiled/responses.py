@@ -25,7 +25,12 @@ __all__ = ["mask_responses_cpu", "response_at"]
 def response_at(flat, base, wp, width, height, kernel, u, v):  # pragma: no cover - compiled
     """The response of ``kernel (k, k)`` at pixel ``(u, v)`` of the padded map starting at ``flat[base]`` (``base``:
     the image's offset plus ``(pad - k // 2)`` rows and columns), bilinear between the four surrounding pixels'
-    responses; ``u, v`` clamped to the image. Returns ``(response, inside)``."""
+    responses; ``u, v`` clamped to the image. Returns ``(response, inside)``.
+
+    The four responses' bilinear blend is the kernel's response on the map interpolated at ``(u, v)`` and its
+    integer offsets (both are linear): each of the ``(k + 1) x k`` horizontal interpolations of the patch is read once
+    and weighted by its two kernel rows, blended by the vertical fraction, so that the patch's ``(k + 1)^2`` pixels are
+    read once each, not four times."""
     inside = (u >= 0) and (u <= width - 1) and (v >= 0) and (v <= height - 1)
     u = min(max(u, 0.0), width - 1.0)
     v = min(max(v, 0.0), height - 1.0)
@@ -33,22 +38,25 @@ def response_at(flat, base, wp, width, height, kernel, u, v):  # pragma: no cove
     y0 = math.floor(v)
     fx = u - x0
     fy = v - y0
+    gy = 1.0 - fy
     s = base + int(y0) * wp + int(x0)
-    r00 = 0.0
-    r01 = 0.0
-    r10 = 0.0
-    r11 = 0.0
     k = kernel.shape[0]
-    for i in range(k):
+    acc = 0.0
+    for i in range(k + 1):  # patch row i meets kernel row i (weight 1 - fy) and kernel row i - 1 (weight fy)
         row = s + i * wp
+        left = float(flat[row])
         for j in range(k):
-            w = kernel[i, j]
-            a = row + j
-            r00 += w * flat[a]
-            r01 += w * flat[a + 1]
-            r10 += w * flat[a + wp]
-            r11 += w * flat[a + wp + 1]
-    return (1 - fy) * ((1 - fx) * r00 + fx * r01) + fy * ((1 - fx) * r10 + fx * r11), inside
+            right = float(flat[row + j + 1])
+            q = left + fx * (right - left)
+            left = right
+            if i == 0:
+                w = gy * kernel[0, j]
+            elif i == k:
+                w = fy * kernel[k - 1, j]
+            else:
+                w = gy * kernel[i, j] + fy * kernel[i - 1, j]
+            acc += w * q
+    return acc, inside
 
 
 @njit(parallel=True)

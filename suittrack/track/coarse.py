@@ -29,13 +29,14 @@ from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
 from suittrack.compiled.coarse import coarse_search_cpu
 from suittrack.edges.kernels import orientation_index
+from suittrack.errors import SuitTrackError
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
 from suittrack.geometry.camera import project_packed
 from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
-__all__ = ["coarse_search", "yaw_twist", "downstream_dofs", "coordinate_waves"]
+__all__ = ["coarse_search", "yaw_twist", "downstream_dofs", "coordinate_waves", "translation_grids"]
 
 
 def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
@@ -52,6 +53,31 @@ def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
     delta[..., 5] = angles
     delta[..., 0:3] = -torch.cross(delta[..., 3:6], pose[:, None, 0:3].expand_as(delta[..., 3:6]), dim=-1)
     return delta
+
+
+def translation_grids(half_width: float, step: float, levels: int) -> list[torch.Tensor]:
+    """The horizontal grids of the root translation, searched one after the other, each around the last one's winner.
+
+    One level: every ``step`` over ``+-half_width``. ``L`` levels: the grid at ``2^(L-1)`` steps over the same
+    range, then ``L - 1`` times the 3 x 3 at half the last spacing, down to ``step``.
+
+    Returns:
+        float64 ``(H_l, 2)`` ``(dx, dy)`` shifts per level, row ``i n + j`` at ``(x_i, y_j)``.
+    """
+    if levels < 1:
+        raise SuitTrackError(f"tracker.coarse.translation_levels: expected an integer >= 1, got {levels}")
+    spacing = step * 2 ** (levels - 1)
+    grids = []
+    for level in range(levels):
+        steps = (
+            torch.arange(-half_width, half_width + 1e-9, spacing, dtype=torch.float64)
+            if level == 0
+            else torch.tensor([-spacing, 0.0, spacing], dtype=torch.float64)
+        )
+        dx, dy = torch.meshgrid(steps, steps, indexing="ij")
+        grids.append(torch.stack([dx.reshape(-1), dy.reshape(-1)], -1))
+        spacing /= 2
+    return grids
 
 
 def downstream_dofs(skeleton: Skeleton, device: torch.device | str | None = None) -> torch.Tensor:
@@ -216,8 +242,10 @@ def coarse_search(
     sk = skeleton
     down = downstream_dofs(sk, pose.device) if down is None else down
     waves = coordinate_waves(sk, pose.device) if waves is None else waves
+    c = cfg.coarse
+    grids = translation_grids(c.translation_m, c.translation_step_m, c.translation_levels)
     if compiled.active(pose, maps.flat):  # the whole search in one compiled call
-        return coarse_search_cpu(sk, table, maps, sites, pose, cfg, last_height, down, waves)
+        return coarse_search_cpu(sk, table, maps, sites, pose, cfg, last_height, down, waves, grids)
     search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
@@ -231,11 +259,9 @@ def coarse_search(
         shifts[..., 2] = lo[:, None] + (hi - lo)[:, None] * u - z[:, None]
         _translate(search, shifts, joints)
     if sk.root_dof == 6:
-        r, st = cfg.coarse.translation_m, cfg.coarse.translation_step_m
-        steps = torch.arange(-r, r + 1e-9, st, dtype=dtype, device=device)
-        dx, dy = torch.meshgrid(steps, steps, indexing="ij")
-        shifts = torch.stack([dx.reshape(-1), dy.reshape(-1), torch.zeros_like(dx).reshape(-1)], -1)
-        _translate(search, shifts.expand(search.B, -1, -1), joints)
+        for grid in grids:
+            shifts = torch.nn.functional.pad(grid.to(dtype=dtype, device=device), (0, 1))
+            _translate(search, shifts.expand(search.B, -1, -1), joints)
     a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
     deltas = torch.arange(-a, a + 1e-9, st, dtype=dtype, device=device)
     everyone = torch.arange(len(sites), device=device)

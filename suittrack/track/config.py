@@ -135,6 +135,11 @@ class CoarseConfig:
         enabled: run the coarse search.
         translation_m: half-width of the root translation's horizontal grid, metres.
         translation_step_m: its step, metres.
+        translation_levels: the grid searched coarse to fine (:func:`~suittrack.track.coarse.translation_grids`):
+            1 scores every step of the grid; ``L > 1`` scores the grid at ``2^(L-1)`` steps, then ``L - 1`` times the
+            3 x 3 around the winner at half the last spacing, ending on the same step (169 hypotheses against
+            49 + 9 with the defaults). The scores are grey levels blurred by ``blur_px``, smooth on the scale of
+            the coarse spacing.
         angle_deg: half-range of the other coordinates' search, degrees.
         angle_step_deg: its step, degrees.
         site_stride: use every k-th site for the scores.
@@ -151,6 +156,7 @@ class CoarseConfig:
     enabled: bool = True
     translation_m: float = 0.06
     translation_step_m: float = 0.01
+    translation_levels: int = 2
     angle_deg: float = 12.0
     angle_step_deg: float = 2.0
     site_stride: int = 2

@@ -68,7 +68,11 @@ def test_every_former_flat_key_names_its_new_place(old):
 def test_former_option_only_for_former_tracker_keys():
     assert former_option("tracker.search.range") is None and former_option("tracker.threads") is None
     assert former_option("render.search_range") is None and former_option("search_range") is None
-    assert set(RENAMED.values()) == {f"{s}.{f.name}" for s, k in SECTIONS.items() for f in fields(k)}
+    nested = {f"{s}.{f.name}" for s, k in SECTIONS.items() for f in fields(k)}
+    assert set(RENAMED.values()) == nested - ADDED_SINCE_NESTING  # every former flat option has its new place
+
+
+ADDED_SINCE_NESTING = {"coarse.translation_levels"}  # options that never had a flat name
 
 
 def test_a_section_given_a_value_is_an_error():
