@@ -14,7 +14,7 @@ import torch
 
 from suittrack.compiled.backend import njit
 
-__all__ = ["project_points", "project_views"]
+__all__ = ["project_points", "project_views", "projected_bounds"]
 
 
 @njit
@@ -171,3 +171,38 @@ def project_views(packed: torch.Tensor, points: torch.Tensor) -> tuple[torch.Ten
     P = np.ascontiguousarray(packed.detach().to(dt).numpy())
     _views(P, np.ascontiguousarray(points.detach().numpy()), pix.numpy(), z.numpy())
     return pix, z
+
+
+@njit
+def _bounds(P, frames, segment, local, lo, hi):  # pragma: no cover - compiled
+    big = np.finfo(np.float64).max
+    for b in range(frames.shape[0]):
+        for c in range(P.shape[0]):
+            lo[b, c, 0], lo[b, c, 1], hi[b, c, 0], hi[b, c, 1] = big, big, -big, -big
+            for n in range(local.shape[0]):
+                F = frames[b, segment[n]]
+                x0 = F[0, 0] * local[n, 0] + F[0, 1] * local[n, 1] + F[0, 2] * local[n, 2] + F[0, 3]
+                x1 = F[1, 0] * local[n, 0] + F[1, 1] * local[n, 1] + F[1, 2] * local[n, 2] + F[1, 3]
+                x2 = F[2, 0] * local[n, 0] + F[2, 1] * local[n, 1] + F[2, 2] * local[n, 2] + F[2, 3]
+                u, v, z = point(P, c, x0, x1, x2)
+                if z > 0:
+                    lo[b, c, 0], lo[b, c, 1] = min(lo[b, c, 0], u), min(lo[b, c, 1], v)
+                    hi[b, c, 0], hi[b, c, 1] = max(hi[b, c, 0], u), max(hi[b, c, 1], v)
+
+
+def projected_bounds(
+    packed: torch.Tensor, frames: torch.Tensor, segment: torch.Tensor, local: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pixel bounds of segment-local points in every view, over the points in front of the camera.
+
+    Args:
+        packed: ``(V, 23)``; frames: ``(B, S, 4, 4)`` segment transforms; segment: ``(N,)`` long; local: ``(N, 3)``.
+
+    Returns:
+        ``lo, hi (B, V, 2)`` float64 (``+-max`` where no point is in front: an empty box).
+    """
+    B, V = frames.shape[0], packed.shape[0]
+    lo, hi = np.empty((B, V, 2)), np.empty((B, V, 2))
+    a = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
+    _bounds(a(packed), a(frames), np.ascontiguousarray(segment.numpy()), a(local), lo, hi)
+    return torch.from_numpy(lo), torch.from_numpy(hi)

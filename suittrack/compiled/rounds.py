@@ -13,7 +13,7 @@ from suittrack.compiled.camera import point
 from suittrack.compiled.gauss_newton import _gauss_newton, tukey_cpu
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.search import _site
-from suittrack.compiled.sites import _select, select_args, select_buffers
+from suittrack.compiled.sites import _reproject, _select, select_args, select_buffers
 from suittrack.compiled.skeleton import _chain, chain_arrays
 from suittrack.compiled.solver import _rows
 
@@ -114,7 +114,7 @@ def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma,
 def _rounds(
     pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask
 ):  # pragma: no cover - compiled
-    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust = gn
+    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect = gn
     out_i, out_f = buffers
     local, segment, P = sel[0], sel[4], sel[6]
     B, D, S, V, N = pose.shape[0], pose.shape[1], chain[4].shape[0], P.shape[0], local.shape[0]
@@ -125,12 +125,18 @@ def _rounds(
     mb, mv, mseg = np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int64)
     mlocal, mnormal, mtarget = np.empty((0, 3)), np.empty((0, 2)), np.empty((0, 2))
     counts = np.zeros(B * V, np.int64)
-    for _ in range(rounds):
+    ints, floats = np.empty((0, 5), np.int64), np.empty((0, 4))
+    for rnd in range(rounds):
         _chain(pose, *chain, frames, twists, False)
-        _select(frames, valid, *sel, out_i, out_f, counts)
-        if counts.sum() == 0:
-            break
-        ints, floats = _gather(counts, N, V, out_i, out_f)
+        if rnd == 0 or reselect:
+            _select(frames, valid, *sel, out_i, out_f, counts)
+            if counts.sum() == 0:
+                break
+            ints, floats = _gather(counts, N, V, out_i, out_f)
+        else:  # the first round's sites, at the new pose
+            ints, floats = _reproject(frames, ints, floats, sel)
+            if ints.shape[0] == 0:
+                break
         candidates[:, :] = 0.0
         for m in range(ints.shape[0]):
             candidates[ints[m, 0], segment[ints[m, 2]]] += 1.0
@@ -215,6 +221,7 @@ def rounds_cpu(
         float(s.max_step_rad),
         float(s.min_sigma_px),
         bool(s.robust),
+        bool(cfg.sites.reselect),
     )
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())

@@ -209,6 +209,31 @@ def _select_view(
     return count
 
 
+@njit
+def _reproject(frames, ints, floats, sel):  # pragma: no cover - compiled
+    """The sites ``ints (M, 5)``, ``floats (M, 4)`` (as :func:`_select` writes them) at new segment transforms
+    ``frames (B, S, 4, 4)``: pixel, normal, mask orientation and range recomputed, the sites that leave the image or
+    whose range closes dropped. ``sel``: :func:`select_args`. Returns the new ``ints, floats``."""
+    local, tangent, neighbours, segment, P = sel[0], sel[2], sel[3], sel[4], sel[6]
+    margin, width, height, fraction, max_range, min_spacing, orientations = sel[9:16]
+    M = ints.shape[0]
+    out_i, out_f = np.empty_like(ints), np.empty_like(floats)
+    jac, X = np.empty((2, 3)), np.empty(3)
+    k = 0
+    for m in range(M):
+        b, c, n = ints[m, 0], ints[m, 1], ints[m, 2]
+        qu, qv, nx, ny, orient, rng = _candidate(
+            frames[b, segment[n]], n, c, local, tangent, neighbours, P, fraction, max_range, min_spacing,
+            orientations, jac, X,
+        )  # fmt: skip
+        if rng < 1 or not (margin < qu < width - 1 - margin and margin < qv < height - 1 - margin):
+            continue
+        out_i[k, 0], out_i[k, 1], out_i[k, 2], out_i[k, 3], out_i[k, 4] = b, c, n, orient, rng
+        out_f[k, 0], out_f[k, 1], out_f[k, 2], out_f[k, 3] = qu, qv, nx, ny
+        k += 1
+    return out_i[:k], out_f[:k]
+
+
 def _arrays(table) -> dict:
     """The site table's arrays as the kernel reads them (float64, contiguous), built once per table, and its output
     buffers per batch size."""

@@ -13,6 +13,8 @@ margin) are processed; the rest of the map is zero.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 import torch
@@ -21,7 +23,7 @@ from suittrack import compiled
 from suittrack.compiled.thinning import threshold_thin_views
 from suittrack.errors import SuitTrackError
 
-__all__ = ["edge_maps", "body_rois"]
+__all__ = ["edge_maps", "body_rois", "bounds_rois", "MapBuffer"]
 
 
 def body_rois(pixels: torch.Tensor, valid: torch.Tensor, sizes: torch.Tensor, margin: int) -> torch.Tensor:
@@ -39,13 +41,43 @@ def body_rois(pixels: torch.Tensor, valid: torch.Tensor, sizes: torch.Tensor, ma
     big = torch.finfo(pixels.dtype).max
     lo = torch.where(valid[..., None], pixels, torch.full_like(pixels, big)).amin(dim=-2)
     hi = torch.where(valid[..., None], pixels, torch.full_like(pixels, -big)).amax(dim=-2)
-    size = sizes.to(pixels.device)
+    return bounds_rois(lo, hi, sizes, margin)
+
+
+def bounds_rois(lo: torch.Tensor, hi: torch.Tensor, sizes: torch.Tensor, margin: int) -> torch.Tensor:
+    """:func:`body_rois` from the points' pixel bounds ``lo, hi (*, V, 2)`` (``+-max`` of the dtype: no point)."""
+    size = sizes.to(lo.device)
     x0 = (lo[..., 0].floor() - margin).clamp(min=0, max=None)
     y0 = (lo[..., 1].floor() - margin).clamp(min=0, max=None)
-    x1 = torch.minimum(hi[..., 0].ceil() + margin + 1, size[:, 0].to(pixels.dtype))
-    y1 = torch.minimum(hi[..., 1].ceil() + margin + 1, size[:, 1].to(pixels.dtype))
+    x1 = torch.minimum(hi[..., 0].ceil() + margin + 1, size[:, 0].to(lo.dtype))
+    y1 = torch.minimum(hi[..., 1].ceil() + margin + 1, size[:, 1].to(lo.dtype))
     boxes = torch.stack([x0, y0, x1, y1], dim=-1).nan_to_num(0.0).clamp(min=0, max=1e6)
     return boxes.long()
+
+
+@dataclass
+class MapBuffer:
+    """A padded map array written frame after frame: only the boxes it last held are cleared before the next
+    write, instead of a fresh zeroed array (a 6 MB allocation per map for 5 views at 640 x 480).
+
+    Attributes:
+        array: ``(*, H + 2 pad, W + 2 pad)`` float32, zero outside ``boxes``; None before the first frame.
+        boxes: ``(*, 4)`` the boxes written last (:func:`edge_maps`' ``rois``).
+    """
+
+    array: np.ndarray | None = None
+    boxes: np.ndarray | None = None
+
+    def take(self, shape: tuple[int, ...], pad: int) -> np.ndarray:
+        """The array of ``shape``, all zero (cleared where it was written, or new)."""
+        if self.array is None or self.array.shape != shape:
+            self.array, self.boxes = np.zeros(shape, np.float32), None
+        elif self.boxes is not None:
+            flat = self.array.reshape(-1, *shape[-2:])
+            for i, (x0, y0, x1, y1) in enumerate(self.boxes.reshape(-1, 4)):
+                if x1 > x0 and y1 > y0:
+                    flat[i, pad + y0 : pad + y1, pad + x0 : pad + x1] = 0.0
+        return self.array
 
 
 def edge_maps(
@@ -55,6 +87,7 @@ def edge_maps(
     threshold: float = 150.0,
     blur_px: float = 0.0,
     pad: int = 0,
+    out: MapBuffer | None = None,
 ) -> np.ndarray:
     """Edge maps of one frame's views.
 
@@ -67,6 +100,8 @@ def edge_maps(
             averages the grid away and leaves the segments' outlines.
         pad: zero border added on every side (the maps are written straight into it, as
             :class:`~suittrack.edges.moving_edges.PaddedMaps` reads them).
+        out: a buffer to write into (its array is then the result, overwritten by the next call); None: a new
+            array.
 
     Returns:
         ``(*, H + 2 pad, W + 2 pad)`` float32 maps, 0 outside the boxes.
@@ -80,12 +115,25 @@ def edge_maps(
     flat = images.reshape(-1, *images.shape[-2:])
     boxes = np.asarray(rois).reshape(-1, 4)
     h, w = flat.shape[-2:]
-    out = np.zeros((flat.shape[0], h + 2 * pad, w + 2 * pad), np.float32)
+    shape = (flat.shape[0], h + 2 * pad, w + 2 * pad)
+    if out is None:
+        out = MapBuffer()
+    maps = out.take(shape, pad)
+    out.boxes = boxes.copy()
+    _write(flat, boxes, mode, threshold, blur_px, pad, maps)
+    return maps.reshape(*lead, h + 2 * pad, w + 2 * pad)
+
+
+def _write(
+    flat: np.ndarray, boxes: np.ndarray, mode: str, threshold: float, blur_px: float, pad: int, out: np.ndarray
+) -> None:
+    """:func:`edge_maps` of images ``flat (I, H, W)`` in boxes ``(I, 4)`` into the zeroed ``out (I, H + 2 pad, W +
+    2 pad)``."""
     if mode == "binary" and compiled.active():  # the same skeleton, visiting only the white pixels, views in parallel
         threshold_thin_views(
             np.ascontiguousarray(flat), np.ascontiguousarray(boxes, np.int64), float(threshold), pad, out
         )
-        return out.reshape(*lead, h + 2 * pad, w + 2 * pad)
+        return
     for i, (img, (x0, y0, x1, y1)) in enumerate(zip(flat, boxes)):
         if x1 <= x0 or y1 <= y0:
             continue
@@ -100,4 +148,3 @@ def edge_maps(
             dst *= np.float32(1 / 255.0)
         else:
             np.multiply(crop, np.float32(1 / 255.0), out=dst, casting="unsafe")
-    return out.reshape(*lead, h + 2 * pad, w + 2 * pad)

@@ -62,6 +62,10 @@ class SiteConfig:
         crease_margin: sites closer to a crease of the surface (a box's vertical edge, where the projected line
             bends) than this many line widths, along the perimeter, are not used (no effect on cylinders).
         min_cos: sites must face the camera: ``cos(normal, view ray) > min_cos``.
+        reselect: select the sites anew in every round of a frame; false: select them in the first round only and
+            carry them into the later rounds, each re-projected at the new pose (its pixel, normal, mask and range;
+            those that leave the image or whose range closes dropped), as the rounds move the pose by a millimetre
+            or less.
     """
 
     step_px: float = 5.0
@@ -71,6 +75,7 @@ class SiteConfig:
     cross_margin: float = 1.0
     crease_margin: float = 1.5
     min_cos: float = 0.25
+    reselect: bool = True
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
 
-__all__ = ["Sites", "SiteTable", "curve_samples", "select_sites", "site_points"]
+__all__ = ["Sites", "SiteTable", "curve_samples", "select_sites", "reproject_sites", "site_points"]
 
 
 @dataclass
@@ -220,6 +220,20 @@ def select_sites(
         table.shapes, frames, X, normal_w, seg, cams.centers, min_cos=cfg.sites.min_cos, candidates=ok
     )
     keep = keep & seen[b, v, n]
+    return cand.subset(keep) if bool(keep.any()) else None
+
+
+def reproject_sites(
+    table: SiteTable, frames: torch.Tensor, sites: Sites, cfg: TrackerConfig, size: tuple[int, int]
+) -> Sites | None:
+    """The table sites ``sites`` (selected at another pose) under segment transforms ``frames (B, S, 4, 4)``: pixel,
+    normal, mask and range recomputed, those that leave the image or whose range closes dropped
+    (``tracker.sites.reselect`` false). Returns None where none is left."""
+    cand = _candidates(table, frames, sites.b, sites.v, sites.sample, cfg)
+    width, height = size
+    margin = cfg.search.range + cfg.edges.mask_size
+    u, v = cand.pix[:, 0], cand.pix[:, 1]
+    keep = (cand.range >= 1) & (u > margin) & (u < width - 1 - margin) & (v > margin) & (v < height - 1 - margin)
     return cand.subset(keep) if bool(keep.any()) else None
 
 

@@ -41,17 +41,18 @@ from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
 from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.compiled.camera import projected_bounds
 from suittrack.compiled.rounds import rounds_cpu
 from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
-from suittrack.edges.preprocess import body_rois, edge_maps
+from suittrack.edges.preprocess import body_rois, bounds_rois, edge_maps
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.outlines import select_outline_sites
-from suittrack.track.sites import Sites, SiteTable, select_sites, site_points
+from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_sites, site_points
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
 from suittrack.track.types import (
     SEGMENT_LOST,
@@ -60,6 +61,7 @@ from suittrack.track.types import (
     STATUS_LOST,
     STATUS_OK,
     FrameResult,
+    MapBuffers,
     TrackResult,
     TrackState,
 )
@@ -189,7 +191,7 @@ class Tracker:
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
         predicted = self._predict(state)
-        maps = self._edge_maps(table, predicted, images, valid)
+        maps = self._edge_maps(table, predicted, images, valid, state.buffers)
         pose = predicted
         if maps.score is not None:  # the coarse search
             sites = select_sites(table, sk.segment_transforms(pose), self.cfg, (self.width, self.height), valid)
@@ -240,24 +242,37 @@ class Tracker:
         return state.pose
 
     def _edge_maps(
-        self, table: SiteTable, pose: torch.Tensor, images: torch.Tensor, valid: torch.Tensor | None
+        self,
+        table: SiteTable,
+        pose: torch.Tensor,
+        images: torch.Tensor,
+        valid: torch.Tensor | None,
+        buffers: MapBuffers,
     ) -> _FrameMaps:
-        """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass."""
+        """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass into
+        the sequence's ``buffers`` (on a GPU the device copies are new; the host arrays are reused)."""
         c = self.cfg
-        X = transform_local_points(self.model.skeleton.segment_transforms(pose), table.segment, table.local)
-        pix, depth = table.cams.project(X)
+        frames = self.model.skeleton.segment_transforms(pose)
         margin = c.edges.roi_margin_px + max(c.search.range, c.outlines.range)
-        rois = body_rois(pix, depth > 0, self.cameras.sizes, margin).cpu().numpy()
+        if compiled.active(pose):  # the bounds in one pass, without the (B, V, N, 2) pixels
+            lo, hi = projected_bounds(table.cams._packed(), frames, table.segment, table.local)
+            rois = bounds_rois(lo, hi, self.cameras.sizes, margin).numpy()
+        else:
+            pix, depth = table.cams.project(transform_local_points(frames, table.segment, table.local))
+            rois = body_rois(pix, depth > 0, self.cameras.sizes, margin).cpu().numpy()
         if valid is not None:
             rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
         frame = images.cpu().numpy()
         pad = c.edges.mask_size // 2 + 2
         padded = lambda a: PaddedMaps.from_padded(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
-        fine = padded(edge_maps(frame, rois, c.edges.mode, c.edges.threshold, pad=pad))
-        score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad)) if c.coarse.enabled else None
-        grey = (
-            padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad)) if c.outlines.enabled else None
-        )
+        buf = buffers
+        fine = padded(edge_maps(frame, rois, c.edges.mode, c.edges.threshold, pad=pad, out=buf.fine[buf.frame % 2]))
+        buf.frame += 1
+        score = grey = None
+        if c.coarse.enabled:
+            score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad, out=buf.score))
+        if c.outlines.enabled:
+            grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad, out=buf.grey))
         return _FrameMaps(fine, score, grey)
 
     def _rounds(
@@ -295,11 +310,15 @@ class Tracker:
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
-        for _ in range(c.solve.rounds):
+        sites: Sites | None = None
+        for rnd in range(c.solve.rounds):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
             found: list[tuple[Sites, Any]] = []
-            sites = select_sites(table, frames, c, size, valid)
+            if rnd == 0 or c.sites.reselect or sites is None:
+                sites = select_sites(table, frames, c, size, valid)
+            else:  # the first round's sites, at the new pose
+                sites = reproject_sites(table, frames, sites, c, size)
             if sites is not None:
                 prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
                 if state.maps is not None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import torch
 
 from suittrack.edges.moving_edges import PaddedMaps
+from suittrack.edges.preprocess import MapBuffer
 
 __all__ = [
     "STATUS_OK",
@@ -15,6 +16,7 @@ __all__ = [
     "SEGMENT_OK",
     "SEGMENT_LOST",
     "SEGMENT_UNSEEN",
+    "MapBuffers",
     "TrackState",
     "FrameResult",
     "TrackResult",
@@ -34,17 +36,30 @@ SEGMENT_UNSEEN = 2
 
 
 @dataclass
+class MapBuffers:
+    """A sequence's edge-map arrays, reused frame after frame: two for the fine maps (this frame's and the last
+    one's, which the next frame still reads), one each for the coarse search's and the outlines' grey maps."""
+
+    fine: tuple[MapBuffer, MapBuffer] = field(default_factory=lambda: (MapBuffer(), MapBuffer()))
+    score: MapBuffer = field(default_factory=MapBuffer)
+    grey: MapBuffer = field(default_factory=MapBuffer)
+    frame: int = 0  # frames written: the fine buffer of this one is ``fine[frame % 2]``
+
+
+@dataclass
 class TrackState:
     """What the tracker carries from frame to frame.
 
     Attributes:
         pose: ``(B, D)`` last estimate; previous: ``(B, D)`` the one before (for the motion prior) or None.
         maps: padded edge maps of the last frame (``None`` before the first frame).
+        buffers: the arrays the edge maps are written into (the last frame's ``maps`` is one of them).
     """
 
     pose: torch.Tensor
     previous: torch.Tensor | None = None
     maps: PaddedMaps | None = None
+    buffers: MapBuffers = field(default_factory=MapBuffers)
 
 
 @dataclass

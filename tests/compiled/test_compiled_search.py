@@ -51,5 +51,7 @@ def test_search_numba_equals_torch(nearest, absolute, with_prev):
             )
     a, b = out["torch"], out["numba"]
     assert a.valid.sum() > M // 4 and torch.equal(a.valid, b.valid)
-    torch.testing.assert_close(b.offset[a.valid], a.offset[a.valid], atol=1e-5, rtol=0)
+    # offsets to 5e-5 px: the parabola's vertex through three near-equal responses amplifies their rounding (float32
+    # torch, float64 kernel)
+    torch.testing.assert_close(b.offset[a.valid], a.offset[a.valid], atol=5e-5, rtol=0)
     torch.testing.assert_close(b.response, a.response, atol=1e-5, rtol=0)

@@ -15,6 +15,7 @@ sites:
   cross_margin: 1.0
   crease_margin: 1.5       # line widths from a box's vertical edge (no effect on cylinders)
   min_cos: 0.25
+  reselect: true           # false: the first round's sites carried into the later rounds, re-projected
 search:
   range: 6
   choice: strongest        # or nearest: the response maximum nearest to the prediction
