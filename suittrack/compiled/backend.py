@@ -11,6 +11,7 @@ import contextlib
 import contextvars
 import hashlib
 import os
+import types
 from pathlib import Path
 from collections.abc import Iterator
 
@@ -46,7 +47,7 @@ if numba is not None and "NUMBA_THREADING_LAYER" not in os.environ:
 
 prange = range if numba is None else numba.prange  # the parallel loop of kernels compiled with parallel=True
 
-__all__ = ["BACKENDS", "available", "use", "active", "njit", "prange", "threads"]
+__all__ = ["BACKENDS", "available", "use", "active", "njit", "twins", "one_thread", "prange", "threads"]
 
 BACKENDS = ("auto", "torch", "numba")
 _current: contextvars.ContextVar[str] = contextvars.ContextVar("suittrack_kernels", default="auto")
@@ -63,6 +64,28 @@ def njit(fn=None, *, parallel: bool = False):  # type: ignore[no-untyped-def]
     if fn is None:
         return lambda f: njit(f, parallel=parallel)
     return fn if numba is None else numba.njit(cache=True, nogil=True, parallel=parallel)(fn)
+
+
+def twins(fn):  # type: ignore[no-untyped-def]
+    """A kernel with ``prange`` loops compiled twice: ``(serial, threaded)``, the first without numba's parallel
+    runtime, the second on :func:`threads` threads. On one thread the serial twin is the faster (the coarse search's
+    scores: 9 against 11-15 ms on 2 cores), so callers pick it where :func:`one_thread` holds, a flag passed down into
+    compiled callers. The twins are copies of ``fn`` with their own names, so that numba caches them apart."""
+    if numba is None:
+        return fn, fn
+
+    def copy(suffix: str):  # type: ignore[no-untyped-def]
+        g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__, fn.__closure__)
+        g.__qualname__, g.__doc__, g.__module__ = fn.__qualname__ + suffix, fn.__doc__, fn.__module__
+        return g
+
+    return njit(copy("_serial")), njit(copy("_threaded"), parallel=True)
+
+
+def one_thread() -> bool:
+    """Whether the parallel kernels run on one thread: pick the serial twin (:func:`twins`). Asked in Python and
+    passed into the kernels: numba cannot cache a kernel that asks it itself."""
+    return numba is None or numba.get_num_threads() == 1
 
 
 def check(backend: str) -> str:

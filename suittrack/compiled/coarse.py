@@ -11,7 +11,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.camera import point
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.skeleton import _chain, _rotation, _update, chain_arrays
@@ -47,9 +47,8 @@ def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # p
                 out[g, h] += resp
 
 
-@njit(parallel=True)
-def _scores_parallel(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover
-    """:func:`_scores` into a new ``(groups, H)`` array, in parallel over chunks of :data:`CHUNK` sites (each chunk's
+def _scores_chunks(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover
+    """:func:`_scores` into a new ``(groups, H)`` array, over chunks of :data:`CHUNK` sites (each chunk's
     sums apart, added in chunk order: the result does not depend on the threads or their scheduling)."""
     T = (sel.shape[0] + CHUNK - 1) // CHUNK
     parts = np.zeros((T, groups, c.shape[1]))
@@ -59,11 +58,17 @@ def _scores_parallel(X, sel, group, groups, view, image, kernels, P, R, c, flat,
     return parts.sum(axis=0)
 
 
+_scores_serial, _scores_threaded = twins(_scores_chunks)
+
+
 @njit
-def _best(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover - compiled
+def _best(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims, serial):  # pragma: no cover - compiled
     """The winning hypothesis of each group (``H // 2`` for a group without a site): the first largest score."""
     H = c.shape[1]
-    score = _scores_parallel(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims)
+    if serial:
+        score = _scores_serial(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims)
+    else:
+        score = _scores_threaded(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims)
     best = np.full(groups, H // 2, np.int64)
     seen = np.zeros(groups, np.bool_)
     for i in range(sel.shape[0]):
@@ -98,10 +103,10 @@ def _move(X, sel, group, R, p, twists, dofs, dof_group, k):  # pragma: no cover 
 @njit
 def _translate(X, b, twists, pose, shifts, joints, sites):  # pragma: no cover - compiled
     """The root position over ``shifts (B, H, 3)`` with every site moved (``sites``: the scoring arrays)."""
-    view, image, kernels, P, flat, dims = sites
+    view, image, kernels, P, flat, dims, serial = sites
     B = pose.shape[0]
     sel = np.arange(X.shape[0])
-    best = _best(X, sel, b, B, view, image, kernels, P, np.empty((0, 1, 3, 3)), shifts, flat, dims)
+    best = _best(X, sel, b, B, view, image, kernels, P, np.empty((0, 1, 3, 3)), shifts, flat, dims, serial)
     R, p = np.zeros((B, 3, 3)), np.empty((B, 3))
     for bi in range(B):
         R[bi] = np.eye(3)
@@ -115,7 +120,7 @@ def _rotate(X, b, twists, omega, centre, angles, sel, which, dofs, dof_group, si
     """Rotations of ``k`` independent coordinates: item ``b``'s coordinate ``c`` by ``angles[b, c] (H,)`` about
     ``omega[b, c]`` through ``centre[b, c]``, scoring the sites ``sel`` of coordinate ``which``. Returns the winning
     angles ``(B, k)``, applied to the points and to the twists of ``dofs`` (moved by coordinate ``dof_group``)."""
-    view, image, kernels, P, flat, dims = sites
+    view, image, kernels, P, flat, dims, serial = sites
     B, k, H = angles.shape
     R = np.empty((B * k, H, 3, 3))
     c = np.empty((B * k, H, 3))
@@ -127,7 +132,7 @@ def _rotate(X, b, twists, omega, centre, angles, sel, which, dofs, dof_group, si
                 _rotation(omega[bi, j, 0], omega[bi, j, 1], omega[bi, j, 2], math.sin(a), 1 - math.cos(a), R[g, h])
                 c[g, h] = centre[bi, j] - R[g, h] @ centre[bi, j]
     group = b[sel] * k + which
-    best = _best(X, sel, group, B * k, view, image, kernels, P, R, c, flat, dims)
+    best = _best(X, sel, group, B * k, view, image, kernels, P, R, c, flat, dims, serial)
     Rb, pb, out = np.empty((B * k, 3, 3)), np.empty((B * k, 3)), np.empty((B, k))
     for g in range(B * k):
         Rb[g], pb[g] = R[g, best[g]], c[g, best[g]]
@@ -272,7 +277,8 @@ def coarse_search_cpu(
     tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
     kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])].to(maps.flat.dtype)
     dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)
-    scoring = (i(sites.v), i(sites.image), i(kernels), f(table.cams._packed()), maps.flat.detach().numpy(), dims)
+    flat = maps.flat.detach().numpy()
+    scoring = (i(sites.v), i(sites.image), i(kernels), f(table.cams._packed()), flat, dims, one_thread())
     lim = skeleton.limits
     last = pose[:, 2] if last_height is None else last_height
     a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 
 __all__ = ["mask_responses_cpu", "response_at"]
 
@@ -59,7 +59,6 @@ def response_at(flat, base, wp, width, height, kernel, u, v):  # pragma: no cove
     return acc, inside
 
 
-@njit(parallel=True)
 def _responses(flat, hp, wp, pad, width, height, image, positions, kernels, out, inside):  # pragma: no cover
     """The kernel of :func:`mask_responses_cpu` (arrays as there)."""
     r = kernels.shape[1] // 2
@@ -70,6 +69,9 @@ def _responses(flat, hp, wp, pad, width, height, image, positions, kernels, out,
             out[m, c], inside[m, c] = response_at(
                 flat, base, wp, width, height, kernel, positions[m, c, 0], positions[m, c, 1]
             )
+
+
+_responses_serial, _responses_threaded = twins(_responses)
 
 
 def mask_responses_cpu(
@@ -98,7 +100,7 @@ def mask_responses_cpu(
     inside = torch.empty(M, C, dtype=torch.bool)
     if M * C:
         hp, wp = height + 2 * pad, width + 2 * pad
-        _responses(
+        (_responses_serial if one_thread() else _responses_threaded)(
             flat.detach().numpy(),
             hp,
             wp,

@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.camera import point
 from suittrack.compiled.gauss_newton import _gauss_newton, tukey_cpu
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.search import _site
-from suittrack.compiled.sites import _reproject, _select, select_args, select_buffers
+from suittrack.compiled.sites import _reproject, _select_serial, _select_threaded, select_args, select_buffers
 from suittrack.compiled.skeleton import _chain, chain_arrays
 from suittrack.compiled.solver import _rows
 
@@ -36,8 +36,7 @@ def _gather(counts, N, V, out_i, out_f):  # pragma: no cover - compiled
     return ints, floats
 
 
-@njit(parallel=True)
-def _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search):  # pragma: no cover
+def _match_sites(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search):  # pragma: no cover
     """Each site's search in the new maps, against its response in the previous maps at the previous pose (where
     ``prev_maps`` has pixels). Returns the offsets and validity ``(M,)``."""
     flat, dims = maps
@@ -89,6 +88,9 @@ def _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, 
     return offset, valid
 
 
+_match_serial, _match_threaded = twins(_match_sites)
+
+
 @njit
 def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma, robust):  # pragma: no cover
     """:func:`suittrack.track.solver.measure`: ``good, residual, sigma (B,)`` and ``seg_good, seg_residual (B,
@@ -114,7 +116,7 @@ def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma,
 def _rounds(
     pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask
 ):  # pragma: no cover - compiled
-    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect = gn
+    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect, serial = gn
     out_i, out_f = buffers
     local, segment, P = sel[0], sel[4], sel[6]
     B, D, S, V, N = pose.shape[0], pose.shape[1], chain[4].shape[0], P.shape[0], local.shape[0]
@@ -129,7 +131,10 @@ def _rounds(
     for rnd in range(rounds):
         _chain(pose, *chain, frames, twists, False)
         if rnd == 0 or reselect:
-            _select(frames, valid, *sel, out_i, out_f, counts)
+            if serial:
+                _select_serial(frames, valid, *sel, out_i, out_f, counts)
+            else:
+                _select_threaded(frames, valid, *sel, out_i, out_f, counts)
             if counts.sum() == 0:
                 break
             ints, floats = _gather(counts, N, V, out_i, out_f)
@@ -140,7 +145,10 @@ def _rounds(
         candidates[:, :] = 0.0
         for m in range(ints.shape[0]):
             candidates[ints[m, 0], segment[ints[m, 2]]] += 1.0
-        offset, ok = _match(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
+        if serial:
+            offset, ok = _match_serial(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
+        else:
+            offset, ok = _match_threaded(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
         keep = np.nonzero(ok)[0]
         if keep.shape[0] == 0:
             break
@@ -222,6 +230,7 @@ def rounds_cpu(
         float(s.min_sigma_px),
         bool(s.robust),
         bool(cfg.sites.reselect),
+        one_thread(),
     )
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())

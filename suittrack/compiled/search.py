@@ -13,7 +13,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.responses import response_at
 
 __all__ = ["search_cpu"]
@@ -88,7 +88,6 @@ def _site(
     return best - J + min(max(delta, -0.5), 0.5), ok[best], r0
 
 
-@njit(parallel=True)
 def _search(
     flat,
     dims,
@@ -140,6 +139,9 @@ def _search(
         )
 
 
+_search_serial, _search_threaded = twins(_search)
+
+
 def search_cpu(
     maps,
     image: torch.Tensor,
@@ -166,7 +168,7 @@ def search_cpu(
     dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)
     prev = np.zeros(0) if previous is None else a(previous.double())
     if M:
-        _search(
+        (_search_serial if one_thread() else _search_threaded)(
             maps.flat.detach().numpy(),
             dims,
             a(image),

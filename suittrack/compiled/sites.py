@@ -10,7 +10,7 @@ import math
 import numpy as np
 import torch
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.camera import point, point_jacobian
 from suittrack.compiled.visibility import ray_hit
 
@@ -46,8 +46,7 @@ def _candidate(
     return pu, pv, nx, ny, orient, rng
 
 
-@njit(parallel=True)
-def _select(
+def _select_pairs(
     frames,
     valid,
     local,
@@ -134,6 +133,9 @@ def _select(
                 out_i[pair * N :],
                 out_f[pair * N :],
             )
+
+
+_select_serial, _select_threaded = twins(_select_pairs)
 
 
 @njit
@@ -320,7 +322,7 @@ def select_cpu(
     out_i, out_f = select_buffers(table, B)
     counts = np.zeros(B * V, np.int64)
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
-    _select(
+    (_select_serial if one_thread() else _select_threaded)(
         np.ascontiguousarray(frames.detach().double().numpy()),
         ok,
         *select_args(table, cfg, size, eps, cull),

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from suittrack.compiled.backend import njit, prange
+from suittrack.compiled.backend import njit, one_thread, prange, twins
 
 __all__ = ["threshold_thin_cpu", "threshold_thin_views"]
 
@@ -75,11 +75,20 @@ def threshold_thin_cpu(crop, threshold, out):  # pragma: no cover - compiled
             out[i, j] = img[i, j]
 
 
-@njit(parallel=True)
-def threshold_thin_views(images, boxes, threshold, pad, out):  # pragma: no cover - compiled
+def _thin_views(images, boxes, threshold, pad, out):  # pragma: no cover - compiled
     """:func:`threshold_thin_cpu` of every image ``images (I, H, W)`` in its box ``boxes (I, 4)`` ``(x0, y0, x1,
     y1)``, in parallel, into the padded maps ``out (I, H + 2 pad, W + 2 pad)`` (zero elsewhere)."""
     for i in prange(images.shape[0]):
         x0, y0, x1, y1 = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         if x1 > x0 and y1 > y0:
             threshold_thin_cpu(images[i, y0:y1, x0:x1], threshold, out[i, pad + y0 : pad + y1, pad + x0 : pad + x1])
+
+
+_thin_serial, _thin_threaded = twins(_thin_views)
+
+
+def threshold_thin_views(images: np.ndarray, boxes: np.ndarray, threshold: float, pad: int, out: np.ndarray) -> None:
+    """:func:`threshold_thin_cpu` of every image ``images (I, H, W)`` uint8 in its box ``boxes (I, 4)`` int64 ``(x0,
+    y0, x1, y1)``, the views on :func:`~suittrack.compiled.backend.threads` threads, into the padded float32 maps
+    ``out (I, H + 2 pad, W + 2 pad)`` (zero elsewhere)."""
+    (_thin_serial if one_thread() else _thin_threaded)(images, boxes, threshold, pad, out)
