@@ -39,21 +39,17 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from suittrack.body.suit import Suit
-from suittrack.body.visibility import ShapeTable, site_visibility
-from suittrack.geometry.camera import Cameras
-from suittrack.geometry.se3 import matvec
+from suittrack.track.cross_rows import CrossMatches
+from suittrack.track.cross_table import CrossTable, PredictedCrosses
 from suittrack.track.crosses import DetectedCrosses
 
 __all__ = [
-    "CrossTable",
     "FrameLabels",
     "LabelConfig",
-    "PredictedCrosses",
     "ViewLabels",
     "label_frame",
+    "label_matches",
     "label_view",
-    "predict_crosses",
 ]
 
 
@@ -62,7 +58,6 @@ class LabelConfig:
     """Settings of the labelling (module docstring). Fractions are of the local projected grid period.
 
     Attributes:
-        min_cos: predicted crosses must face the camera at this cosine (and no segment may hide them).
         gate_fraction: a cross votes for its patch's labels when this close to its nearest predicted cross.
         single_gate_fraction: the same for a cross without a kept link (a patch of one).
         link_tolerance: a link is kept when its lattice coordinates are within this of one unit step.
@@ -72,9 +67,9 @@ class LabelConfig:
         outside_weight: penalty of a cross labelled beyond the grid's rings.
         prior_cost: cost per ring of an offset, in the same units (the prediction is right unless the grid says not).
         stem_ratio: a T's stem runs along a meridian when its ring component is this many times its meridian one.
+        inconsistent_confidence: the confidence (row weight factor) of a label that a link contradicts.
     """
 
-    min_cos: float = 0.1
     gate_fraction: float = 0.5
     single_gate_fraction: float = 0.3
     link_tolerance: float = 0.3
@@ -84,112 +79,7 @@ class LabelConfig:
     outside_weight: float = 1.0
     prior_cost: float = 1.5
     stem_ratio: float = 2.0
-
-
-@dataclass
-class CrossTable:
-    """The model's crosses, built once per body: :meth:`Suit.crosses` with the grid's index arithmetic.
-
-    Attributes:
-        local: ``(C, 3)`` segment-local positions; normal: ``(C, 3)`` outward unit normals (torch, of the dtype and
-            device asked for).
-        segment, ring, meridian: ``(C,)`` int64 numpy labels; rings: ``(S,)`` rings per segment; meridians: ``(S,)``
-            meridians per segment; first: ``(S,)`` index of each segment's first cross (crosses ordered by segment,
-            ring, meridian).
-        steps: ``(C, 2, 2)`` int64 indices of the crosses one ring back and forth ``[:, 0]`` and one meridian back and
-            forth ``[:, 1]`` (-1 past the end rings; meridians wrap round).
-    """
-
-    local: torch.Tensor
-    normal: torch.Tensor
-    segment: np.ndarray
-    ring: np.ndarray
-    meridian: np.ndarray
-    rings: np.ndarray
-    meridians: np.ndarray
-    first: np.ndarray
-    steps: np.ndarray
-
-    @staticmethod
-    def from_suit(suit: Suit, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> CrossTable:
-        """The table of ``suit``'s crosses."""
-        c = suit.crosses()
-        rings = np.array([len(s.grid.rings) for s in suit.segments])
-        mers = np.array([len(s.grid.meridians) for s in suit.segments])
-        first = np.concatenate([[0], np.cumsum(rings * mers)[:-1]])
-        seg, ring, mer = c["segment"], c["ring"], c["meridian"]
-        at = lambda r, m: first[seg] + r * mers[seg] + m % mers[seg]
-        steps = np.stack(
-            [
-                np.stack(
-                    [np.where(ring > 0, at(ring - 1, mer), -1), np.where(ring < rings[seg] - 1, at(ring + 1, mer), -1)],
-                    1,
-                ),
-                np.stack([at(ring, mer - 1), at(ring, mer + 1)], 1),
-            ],
-            axis=1,
-        )
-        t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
-        return CrossTable(t(c["local"]), t(c["normal"]), seg, ring, mer, rings, mers, first, steps)
-
-    def index(self, segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray) -> np.ndarray:
-        """Cross indices ``(*)`` of labels ``(*)``, meridians taken round; -1 where the ring is not on the grid."""
-        inside = (ring >= 0) & (ring < self.rings[segment])
-        return np.where(
-            inside, self.first[segment] + ring * self.meridians[segment] + meridian % self.meridians[segment], -1
-        )
-
-
-@dataclass
-class PredictedCrosses:
-    """The model's crosses projected at a predicted pose.
-
-    Attributes:
-        pix: ``(B, V, C, 2)`` float64 projections; visible: ``(B, V, C)`` bool facing the camera and not hidden;
-        lattice: ``(B, V, C, 2, 2)`` float64 projected steps ``[..., 0, :]`` to the next ring and ``[..., 1, :]`` to
-        the next meridian (one-sided at the end rings).
-    """
-
-    pix: np.ndarray
-    visible: np.ndarray
-    lattice: np.ndarray
-
-
-def predict_crosses(
-    table: CrossTable,
-    frames: torch.Tensor,
-    cameras: Cameras,
-    shapes: ShapeTable,
-    config: LabelConfig | None = None,
-) -> PredictedCrosses:
-    """Project the model's crosses under segment transforms ``frames (B, S, 4, 4)`` into every view.
-
-    Args:
-        table: the crosses; cameras: the rig (``V`` views); shapes: the suit's solids for the occlusion test.
-        config: ``min_cos`` of the visibility test.
-
-    Returns:
-        Projections, visibility and the local lattice steps, as float64 numpy.
-    """
-    cfg = config or LabelConfig()
-    seg = torch.as_tensor(table.segment, device=frames.device)
-    local, normal = table.local.to(frames), table.normal.to(frames)
-    X = matvec(frames[:, seg, :3, :3], local) + frames[:, seg, :3, 3]  # (B, C, 3)
-    nrm = matvec(frames[:, seg, :3, :3], normal)
-    cams = cameras.to(device=frames.device, dtype=frames.dtype)
-    pix, depth = cams.project(X)  # (B, V, C, 2), (B, V, C)
-    seen = site_visibility(shapes.like(frames), frames, X, nrm, seg, cams.centers, min_cos=cfg.min_cos)
-    pix_np = pix.detach().double().cpu().numpy()
-    visible = (seen & (depth > 0)).cpu().numpy()
-    st = table.steps
-    lattice = np.empty((*pix_np.shape[:-1], 2, 2))
-    for a in range(2):
-        back, fwd = st[:, a, 0], st[:, a, 1]
-        lo = np.where(back >= 0, back, np.arange(len(st)))
-        hi = np.where(fwd >= 0, fwd, np.arange(len(st)))
-        span = np.where((back >= 0) & (fwd >= 0), 2.0, 1.0)
-        lattice[..., a, :] = (pix_np[..., hi, :] - pix_np[..., lo, :]) / span[:, None]
-    return PredictedCrosses(pix_np, visible, lattice)
+    inconsistent_confidence: float = 0.0
 
 
 @dataclass
@@ -450,7 +340,7 @@ def label_frame(
 
     Args:
         detections: ``B`` lists of ``V`` detections (:func:`suittrack.track.crosses.detect_frame_crosses`).
-        pred: :func:`predict_crosses` at the predicted pose, ``(B, V, C, ...)``.
+        pred: :func:`suittrack.track.cross_table.predict_crosses` at the predicted pose, ``(B, V, C, ...)``.
         table: the model's crosses.
 
     Returns:
@@ -483,3 +373,42 @@ def label_frame(
             np.add.at(labelled[b], seg[lab.cross >= 0], 1)
         views.append(labels)
     return FrameLabels(offset, support, margin, labelled, views)
+
+
+def label_matches(
+    labels: FrameLabels,
+    detections: list[list[DetectedCrosses]],
+    table: CrossTable,
+    config: LabelConfig | None = None,
+) -> CrossMatches:
+    """The labelled detections as the cross rows' matches (:mod:`suittrack.track.cross_rows`), flattened over items,
+    views and detections, in the dtype and on the device of ``table.local``.
+
+    Args:
+        labels: :func:`label_frame`'s result for ``detections``; table: the model's crosses.
+        config: ``inconsistent_confidence``, the confidence of a label that a link contradicts (1 otherwise).
+
+    Returns:
+        :class:`~suittrack.track.cross_rows.CrossMatches` of every labelled detection.
+    """
+    cfg = config or LabelConfig()
+    parts: list[tuple[np.ndarray, ...]] = []
+    for item, row in enumerate(labels.views):
+        for view, lab in enumerate(row):
+            i = np.flatnonzero(lab.cross >= 0)
+            conf = np.where(lab.consistent[i], 1.0, cfg.inconsistent_confidence)
+            parts.append(
+                (np.full(len(i), item), np.full(len(i), view), lab.cross[i], detections[item][view].xy[i], conf)
+            )
+    b, v, cross, xy, conf = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(5))
+    dev, dt = table.local.device, table.local.dtype
+    long = lambda a: torch.as_tensor(a, dtype=torch.long, device=dev)
+    cross_t = long(cross)
+    return CrossMatches(
+        b=long(b),
+        v=long(v),
+        seg=long(table.segment[cross.astype(np.int64)]),
+        local=table.local[cross_t],
+        target=torch.as_tensor(xy.reshape(-1, 2), dtype=dt, device=dev),
+        confidence=torch.as_tensor(conf, dtype=dt, device=dev),
+    )
