@@ -8,12 +8,13 @@ steps, per view (:func:`label_view`), then per item (:func:`label_frame`):
 1. *Lattice coordinates along the links.* Each link of the detector's graph (a skeleton branch between two crosses)
    is written in the predicted local lattice, the projected steps to the next ring and the next meridian at the
    predicted cross nearest to one of its ends: a link that is one step ``(+-1, 0)`` or ``(0, +-1)`` within
-   ``link_tolerance`` is kept (a branch that passes a missed cross, or joins two segments, is not). The kept links'
+   ``link_tolerance`` and leaves both its crosses along one of their arms (within ``max_arm_deg``) is kept (a branch
+   that passes a missed cross, or joins two segments where their grids nearly touch, is not). The kept links'
    connected components are *patches*; a walk from each patch's best cross gives every cross integer lattice
    coordinates ``(r, m)`` relative to it, consistent along every kept link (a link that contradicts the walk is
    dropped and the patches are formed again).
-2. *The patch's labels, up to a ring offset.* Each cross within ``gate_fraction`` of the local period of its nearest
-   visible predicted cross votes for the patch's segment and base label (that cross's ring and meridian minus its
+2. *The patch's labels, up to a ring offset.* Each cross within ``gate_fraction`` grid steps (in the predicted
+   lattice) of its nearest visible predicted cross votes for the patch's segment and base label (that cross's ring and meridian minus its
    lattice coordinates); the majority wins. This is the labelling the prediction says, consistent along the links.
 3. *The ring offset, per segment.* Meridians run from a segment's first ring to its last, so crosses on those two
    rings are T-junctions whose stem points into the grid, and no cross lies beyond them. Each ring offset ``k`` in
@@ -55,12 +56,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class LabelConfig:
-    """Settings of the labelling (module docstring). Fractions are of the local projected grid period.
+    """Settings of the labelling (module docstring). Fractions are of the local projected grid step.
 
     Attributes:
-        gate_fraction: a cross votes for its patch's labels when this close to its nearest predicted cross.
+        gate_fraction: a cross votes for its patch's labels when this close to its nearest predicted cross, in
+            lattice coordinates (each of the ring and meridian components; 1: a grid step).
         single_gate_fraction: the same for a cross without a kept link (a patch of one).
         link_tolerance: a link is kept when its lattice coordinates are within this of one unit step.
+        max_arm_deg: ... and when it leaves both its crosses within this angle of one of their arms.
         max_offset: ring offsets searched per segment, ``[-max_offset, max_offset]``.
         tee_weight: score of a T-junction for or against an end ring.
         four_end_weight: penalty of a four-armed cross on an end ring.
@@ -70,9 +73,10 @@ class LabelConfig:
         inconsistent_confidence: the confidence (row weight factor) of a label that a link contradicts.
     """
 
-    gate_fraction: float = 0.5
-    single_gate_fraction: float = 0.3
+    gate_fraction: float = 0.75
+    single_gate_fraction: float = 0.35
     link_tolerance: float = 0.3
+    max_arm_deg: float = 30.0
     max_offset: int = 1
     tee_weight: float = 1.0
     four_end_weight: float = 0.5
@@ -105,17 +109,18 @@ class ViewLabels:
     consistent: np.ndarray
 
 
-def _nearest(xy: np.ndarray, pred: PredictedCrosses, b: int, v: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each detection's nearest visible predicted cross ``(N,)`` (-1: none visible), its distance ``(N,)`` over the
-    local period there ``(N,)`` (the shorter lattice step)."""
+def _nearest(xy: np.ndarray, pred: PredictedCrosses, b: int, v: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each detection's nearest visible predicted cross ``(N,)`` (-1: none visible) and how far it is in the local
+    lattice ``(N,)``: the larger of the ring and meridian coordinates of the difference (1: one grid step; inf
+    without a cross)."""
     vis = np.flatnonzero(pred.visible[b, v])
     n = len(xy)
     if not len(vis) or not n:
-        return np.full(n, -1), np.full(n, np.inf), np.ones(n)
-    dist, j = cKDTree(pred.pix[b, v, vis]).query(xy)
+        return np.full(n, -1), np.full(n, np.inf)
+    _, j = cKDTree(pred.pix[b, v, vis]).query(xy)
     near = vis[j]
-    period = np.linalg.norm(pred.lattice[b, v, near], axis=-1).min(axis=-1)
-    return near, dist, np.maximum(period, 1e-6)
+    coef = _in_lattice(pred.lattice[b, v, near], xy - pred.pix[b, v, near])
+    return near, np.nan_to_num(np.abs(coef).max(axis=1), nan=np.inf)
 
 
 def _in_lattice(basis: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -131,6 +136,13 @@ def _in_lattice(basis: np.ndarray, d: np.ndarray) -> np.ndarray:
     return np.where(ok[:, None], np.stack([r, m], axis=1), np.nan)
 
 
+def _along_arm(angles: np.ndarray, direction: np.ndarray, max_deg: float) -> np.ndarray:
+    """``(E,)`` bool: ``direction (E,)`` (radians) is within ``max_deg`` of one of the arms ``angles (E, 4)`` (NaN: no
+    arm)."""
+    diff = np.abs(np.angle(np.exp(1j * (angles - direction[:, None]))))
+    return np.nan_to_num(diff, nan=np.pi).min(axis=1) < np.deg2rad(max_deg)
+
+
 def _link_steps(
     det: DetectedCrosses,
     near: np.ndarray,
@@ -142,7 +154,7 @@ def _link_steps(
     cfg: LabelConfig,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The links that are one lattice step: ``(E', 2)`` pairs and ``(E', 2)`` int64 steps from the first to the
-    second, in the predicted lattice at the end nearer to its prediction (relative distance ``rel (N,)``)."""
+    second, in the predicted lattice at the end nearer to its prediction (lattice distance ``rel (N,)``)."""
     links = det.links
     if not len(links):
         return links, np.zeros((0, 2), np.int64)
@@ -155,6 +167,9 @@ def _link_steps(
     ok &= (np.abs(step).sum(axis=1) == 1) & (
         np.abs(np.nan_to_num(coef, nan=9.0) - step).max(axis=1) < cfg.link_tolerance
     )
+    d = det.xy[j] - det.xy[i]
+    ok &= _along_arm(det.angles[i], np.arctan2(d[:, 1], d[:, 0]), cfg.max_arm_deg)
+    ok &= _along_arm(det.angles[j], np.arctan2(-d[:, 1], -d[:, 0]), cfg.max_arm_deg)
     return links[ok], step[ok]
 
 
@@ -290,8 +305,7 @@ def label_view(
     """
     cfg = config or LabelConfig()
     n, K = len(det), cfg.max_offset
-    near, dist, period = _nearest(det.xy, pred, b, v)
-    rel = dist / period
+    near, rel = _nearest(det.xy, pred, b, v)
     links, steps = _link_steps(det, near, rel, pred, table, b, v, cfg)
     patch, lattice, consistent = _walk(n, links, steps, det.score - rel)
     size = np.bincount(patch, minlength=int(patch.max(initial=-1)) + 1)[patch] if n else np.zeros(0, np.int64)
