@@ -411,10 +411,9 @@ def label_matches(
         for view, lab in enumerate(row):
             i = np.flatnonzero(lab.cross >= 0)
             conf = np.where(lab.consistent[i], 1.0, cfg.inconsistent_confidence)
-            parts.append(
-                (np.full(len(i), item), np.full(len(i), view), lab.cross[i], detections[item][view].xy[i], conf)
-            )
-    b, v, cross, xy, conf = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(5))
+            det = detections[item][view]
+            parts.append((np.full(len(i), item), np.full(len(i), view), lab.cross[i], det.xy[i], conf, det.arms[i]))
+    b, v, cross, xy, conf, arms = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(6))
     dev, dt = table.local.device, table.local.dtype
     long = lambda a: torch.as_tensor(a, dtype=torch.long, device=dev)
     cross_t = long(cross)
@@ -424,5 +423,6 @@ def label_matches(
         seg=long(table.segment[cross.astype(np.int64)]),
         local=table.local[cross_t],
         target=torch.as_tensor(xy.reshape(-1, 2), dtype=dt, device=dev),
+        arms=long(arms),
         confidence=torch.as_tensor(conf, dtype=dt, device=dev),
     )

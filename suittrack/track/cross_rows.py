@@ -8,9 +8,12 @@ the adjoint of the chain before it), by :func:`suittrack.track.solver.residual_j
 
 Weights. The solver minimises ``sum w r^2`` with edge rows of weight (Tukey) at most 1: in those units a residual of
 pixel noise ``sigma`` counts ``(r / sigma)^2`` times ``sigma_edge^2``. So a cross row, whose position noise per axis is
-``sigma_px``, has the weight ``(sigma_edge / sigma_px)^2``: the edge sites' own robust scale (per item, the solver's
-MAD scale, floored as the solver floors it) over the crosses' noise, measured against the projected ground truth (see
-the tests). A cross whose residual exceeds ``reject_px`` gets a Tukey weight of 0: a wrong label, not noise. The cut is
+``sigma``, has the weight ``(sigma_edge / sigma)^2``: the edge sites' own robust scale (per item, the solver's MAD
+scale, floored as the solver floors it) over the cross's noise. That noise depends on the kind of cross: a four-armed
+cross sits at its blurred peak (0.10 px RMS per axis on the rendered, noise-free walk), a T-junction at the
+intersection of its lines (0.34 px); ``sigma_cross_px`` and ``sigma_tee_px`` are those figures, measured against the
+projected ground truth (tests/track/test_cross_rows.py measures them again). Image noise and blur make both larger:
+measure them on the capture's own conditions. A cross whose residual exceeds ``reject_px`` gets a Tukey weight of 0: a wrong label, not noise. The cut is
 wide on purpose: the point of crosses is a label that the edges cannot see, one grid period off the prediction.
 """
 
@@ -32,13 +35,15 @@ class CrossRowConfig:
     """Weights of the cross rows (module docstring).
 
     Attributes:
-        sigma_px: standard deviation of a labelled cross's detected position, per pixel axis.
+        sigma_cross_px: standard deviation of a four-armed cross's detected position, per pixel axis.
+        sigma_tee_px: the same for a T-junction (three arms).
         edge_sigma_px: the edge sites' residual scale used where the solver's robust scale is not given (and the
             floor of a given one): the solver's ``solve.min_sigma_px``.
         reject_px: crosses whose reprojection residual (norm) reaches this get weight 0 (Tukey's cut).
     """
 
-    sigma_px: float = 0.25
+    sigma_cross_px: float = 0.1
+    sigma_tee_px: float = 0.35
     edge_sigma_px: float = 0.3
     reject_px: float = 40.0
 
@@ -49,8 +54,8 @@ class CrossMatches:
 
     Attributes:
         b, v, seg: ``(M,)`` long item, view and segment; local: ``(M, 3)`` the model cross, segment-local;
-        target: ``(M, 2)`` its detected position, pixels; confidence: ``(M,)`` a weight factor in ``[0, 1]`` (1: a
-        label consistent along its links).
+        target: ``(M, 2)`` its detected position, pixels; arms: ``(M,)`` long its arms (4: a cross, 3: a T-junction);
+        confidence: ``(M,)`` a weight factor in ``[0, 1]`` (1: a label consistent along its links).
     """
 
     b: torch.Tensor
@@ -58,6 +63,7 @@ class CrossMatches:
     seg: torch.Tensor
     local: torch.Tensor
     target: torch.Tensor
+    arms: torch.Tensor
     confidence: torch.Tensor
 
     def __len__(self) -> int:
@@ -113,8 +119,8 @@ def cross_residuals(
 def cross_weights(
     r: torch.Tensor, m: CrossMatches, config: CrossRowConfig, edge_sigma: torch.Tensor | None = None
 ) -> torch.Tensor:
-    """Weights ``(M,)`` of the crosses' rows (module docstring): ``(sigma_edge / sigma_px)^2`` times Tukey's weight of
-    the residual norm at ``reject_px`` times the match's confidence.
+    """Weights ``(M,)`` of the crosses' rows (module docstring): ``(sigma_edge / sigma)^2`` (``sigma`` the cross's noise
+    by its arms) times Tukey's weight of the residual norm at ``reject_px`` times the match's confidence.
 
     Args:
         r: ``(M, 2)`` residuals; m: the crosses; edge_sigma: ``(B,)`` the edge residuals' robust scale per item
@@ -126,7 +132,8 @@ def cross_weights(
         scale = edge_sigma.to(r).nan_to_num(config.edge_sigma_px, config.edge_sigma_px)[m.b]
         scale = scale.clamp(min=config.edge_sigma_px)
     u = (r.norm(dim=-1) / config.reject_px).clamp(max=1.0)
-    return (scale / config.sigma_px) ** 2 * (1 - u * u) ** 2 * m.confidence.to(r)
+    sigma = torch.where(m.arms == 4, config.sigma_cross_px, config.sigma_tee_px).to(r)
+    return (scale / sigma) ** 2 * (1 - u * u) ** 2 * m.confidence.to(r)
 
 
 def cross_rows(

@@ -36,6 +36,7 @@ def scene():
         seg=torch.as_tensor(table.segment[c]),
         local=table.local[torch.as_tensor(c)],
         target=target,
+        arms=torch.where(torch.as_tensor(table.ring[c]) % 5 == 0, 3, 4),
         confidence=torch.ones(len(b), dtype=torch.float64),
     )
     return body, cams, pose, m
@@ -75,7 +76,7 @@ def test_jacobian_equals_central_differences(scene):
 def test_gauss_newton_on_cross_rows_returns_to_the_true_pose(scene):
     body, cams, pose, m = scene
     sk = body.skeleton
-    exact = CrossMatches(m.b, m.v, m.seg, m.local, m.target.clone(), m.confidence)
+    exact = CrossMatches(m.b, m.v, m.seg, m.local, m.target.clone(), m.arms, m.confidence)
     exact.target = cross_residuals(cams, sk.segment_transforms_and_twists(pose), exact, sk.dof_mask(), False)[0] + (
         exact.target
     )  # the noise-free projections
@@ -92,38 +93,56 @@ def test_gauss_newton_on_cross_rows_returns_to_the_true_pose(scene):
     assert float(joints.max()) < 1e-6
 
 
-def test_rows_stack_under_edge_rows(scene):
-    """Crosses and a copy of themselves as 'edge' rows along x and y: one solve weights them by the noise ratio."""
+def test_rows_are_the_residuals_and_jacobian_flattened(scene):
     body, cams, pose, m = scene
     sk = body.skeleton
     chain = sk.segment_transforms_and_twists(pose)
-    rows = cross_rows(cams, chain, m, sk.dof_mask(), CrossRowConfig(sigma_px=0.25, edge_sigma_px=0.5))
-    assert rows.residual.shape == (2 * len(m),) and rows.jacobian.shape == (2 * len(m), sk.num_dofs)
-    np.testing.assert_allclose(
-        rows.weight.max().item(), (0.5 / 0.25) ** 2 * (1 - (rows.residual.abs().min() / 40) ** 2) ** 2, rtol=1e-3
-    )
+    rows = cross_rows(cams, chain, m, sk.dof_mask())
     r, J = cross_residuals(cams, chain, m, sk.dof_mask())
+    assert rows.residual.shape == (2 * len(m),) and rows.jacobian.shape == (2 * len(m), sk.num_dofs)
     np.testing.assert_allclose(rows.residual.numpy(), r.reshape(-1).numpy())
     np.testing.assert_allclose(rows.jacobian.numpy(), J.reshape(-1, sk.num_dofs).numpy())
     np.testing.assert_array_equal(rows.group.numpy(), m.b.repeat_interleave(2).numpy())
+    np.testing.assert_allclose(rows.weight.numpy(), cross_weights(r, m, CrossRowConfig()).repeat_interleave(2).numpy())
 
 
 def test_weights():
-    cfg = CrossRowConfig(sigma_px=0.25, edge_sigma_px=0.3, reject_px=10.0)
+    cfg = CrossRowConfig(sigma_cross_px=0.15, sigma_tee_px=0.3, edge_sigma_px=0.3, reject_px=10.0)
     m = CrossMatches(
-        b=torch.tensor([0, 0, 1, 1]),
-        v=torch.zeros(4, dtype=torch.long),
-        seg=torch.zeros(4, dtype=torch.long),
-        local=torch.zeros(4, 3),
-        target=torch.zeros(4, 2),
-        confidence=torch.tensor([1.0, 1.0, 1.0, 0.0]),
+        b=torch.tensor([0, 0, 1, 1, 1]),
+        v=torch.zeros(5, dtype=torch.long),
+        seg=torch.zeros(5, dtype=torch.long),
+        local=torch.zeros(5, 3),
+        target=torch.zeros(5, 2),
+        arms=torch.tensor([4, 4, 4, 3, 4]),
+        confidence=torch.tensor([1.0, 1.0, 1.0, 1.0, 0.0]),
     )
-    r = torch.tensor([[0.0, 0.0], [6.0, 8.0], [0.0, 0.0], [0.0, 0.0]])
+    r = torch.tensor([[0.0, 0.0], [6.0, 8.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
     w = cross_weights(r, m, cfg)
-    np.testing.assert_allclose(w.numpy(), [(0.3 / 0.25) ** 2, 0.0, (0.3 / 0.25) ** 2, 0.0], rtol=1e-6)  # 10 px: cut
-    sigma = torch.tensor([0.5, 0.1])  # the edges' robust scale per item, floored at edge_sigma_px
-    w = cross_weights(r, m, cfg, sigma)
-    np.testing.assert_allclose(w[[0, 2]].numpy(), [(0.5 / 0.25) ** 2, (0.3 / 0.25) ** 2], rtol=1e-6)
+    # (edge noise / cross noise)^2; 0 at the 10 px cut; a T half as precise: a quarter; no confidence: 0
+    np.testing.assert_allclose(w.numpy(), [4.0, 0.0, 4.0, 1.0, 0.0], rtol=1e-6)
+    w = cross_weights(r, m, cfg, torch.tensor([0.6, 0.1]))  # the edges' robust scale per item, floored at 0.3 px
+    np.testing.assert_allclose(w[[0, 2]].numpy(), [16.0, 4.0], rtol=1e-6)
+
+
+def test_the_noise_figures_are_the_detectors(walk_crosses):
+    """``sigma_cross_px`` and ``sigma_tee_px`` are the detector's RMS error per axis on the rendered walk, within 30 %."""
+    from suittrack.track.cross_labels import label_frame, label_matches
+
+    w = walk_crosses
+    m = label_matches(label_frame(w.detections, w.true, w.table), w.detections, w.table)
+    F = w.frames[m.b, m.seg]
+    X = (F[:, :3, :3] @ m.local[:, :, None])[..., 0] + F[:, :3, 3]
+    err = w.cams.project_sites(X, m.v)[0] - m.target
+    inlier = err.norm(dim=-1) < 1.5
+    cfg = CrossRowConfig()
+    rmss = []
+    for arms, sigma in ((4, cfg.sigma_cross_px), (3, cfg.sigma_tee_px)):
+        e = err[inlier & (m.arms == arms)]
+        rms = float(e.square().mean().sqrt())
+        print(f"\n{arms} arms: {len(e)} labelled crosses, RMS error per axis {rms:.3f} px (config {sigma} px)")
+        rmss.append((rms, sigma))
+    assert all(abs(rms - sigma) <= 0.3 * sigma for rms, sigma in rmss)
 
 
 def test_bad_matches_are_one_error():
@@ -135,6 +154,7 @@ def test_bad_matches_are_one_error():
         torch.zeros(3, dtype=torch.long),
         torch.zeros(3, 2),
         torch.zeros(3, 2),
+        torch.full((3,), 4),
         torch.ones(3),
     )
     chain = body.skeleton.segment_transforms_and_twists(body.skeleton.rest_pose()[None])
