@@ -116,3 +116,35 @@ def test_labels_become_the_rows_matches(walk_crosses):
     err = (pix - m.target).norm(dim=-1)
     assert float(err.median()) < 0.3 and float((err < 1.5).double().mean()) > 0.98
     assert set(m.confidence.unique().tolist()) <= {0.0, 1.0}
+
+
+def test_the_whole_body_one_ring_up(walk_crosses):
+    """The root raised by one ring spacing: the torso's rings are predicted one ring up (offset +1), the legs', whose
+    rings count downwards from the hips, one ring back (offset -1)."""
+    w = walk_crosses
+    sk = w.body.skeleton
+    grid = w.body.suit.segments[0].grid.rings
+    pose = w.pose.clone()
+    pose[0, 2] += float(grid[1] - grid[0])
+    labels = label_frame(w.detections, predict_crosses(w.table, sk.segment_transforms(pose), w.cams, w.shapes), w.table)
+    got = dict(zip(sk.segment_names, labels.offset[0].tolist()))
+    print(f"\nroot +1 ring: offsets {got}")
+    assert got["torso"] == 1
+    assert all(got[s] == -1 for s in ("thigh_l", "thigh_r", "shank_l", "shank_r"))
+
+
+def test_empty_views_and_nothing_predicted(walk_crosses):
+    from suittrack.track.crosses import DetectedCrosses
+
+    w = walk_crosses
+    det = [list(w.detections[0])]
+    det[0][1] = DetectedCrosses.empty()
+    pred = predict_crosses(w.table, w.frames, w.cams, w.shapes)
+    pred.visible[0, 2] = False
+    labels = label_frame(det, pred, w.table)
+    count = [int((lab.cross >= 0).sum()) for lab in labels.views[0]]
+    assert count[1] == 0 and count[2] == 0 and min(count[0], count[3], count[4]) > 50
+    m = label_matches(
+        label_frame([[DetectedCrosses.empty()] * 5], pred, w.table), [[DetectedCrosses.empty()] * 5], w.table
+    )
+    assert len(m) == 0 and m.local.shape == (0, 3) and m.target.shape == (0, 2)
