@@ -14,8 +14,9 @@ steps, per view (:func:`label_view`), then per item (:func:`label_frame`):
    coordinates ``(r, m)`` relative to it, consistent along every kept link (a link that contradicts the walk is
    dropped and the patches are formed again).
 2. *The patch's labels, up to a ring offset.* Each cross within ``gate_fraction`` grid steps (in the predicted
-   lattice) of its nearest visible predicted cross votes for the patch's segment and base label (that cross's ring and meridian minus its
-   lattice coordinates); the majority wins. This is the labelling the prediction says, consistent along the links.
+   lattice) of its nearest visible predicted cross votes for the patch's segment and base label (that cross's ring
+   and meridian minus its lattice coordinates); the majority wins. This is the labelling the prediction says,
+   consistent along the links.
 3. *The ring offset, per segment.* Meridians run from a segment's first ring to its last, so crosses on those two
    rings are T-junctions whose stem points into the grid, and no cross lies beyond them. Each ring offset ``k`` in
    ``[-max_offset, max_offset]`` of a patch's labels is scored: a T whose stem runs along a meridian scores

@@ -13,8 +13,9 @@ scale, floored as the solver floors it) over the cross's noise. That noise depen
 cross sits at its blurred peak (0.10 px RMS per axis on the rendered, noise-free walk), a T-junction at the
 intersection of its lines (0.34 px); ``sigma_cross_px`` and ``sigma_tee_px`` are those figures, measured against the
 projected ground truth (tests/track/test_cross_rows.py measures them again). Image noise and blur make both larger:
-measure them on the capture's own conditions. A cross whose residual exceeds ``reject_px`` gets a Tukey weight of 0: a wrong label, not noise. The cut is
-wide on purpose: the point of crosses is a label that the edges cannot see, one grid period off the prediction.
+measure them on the capture's own conditions. A cross whose residual exceeds ``reject_px`` gets a Tukey weight of 0: a
+wrong label, not noise. The cut is wide on purpose: the point of crosses is a label that the edges cannot see, one grid
+period off the prediction.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """Cross rows: their Jacobian against central differences of the residuals through the skeleton's own update, a
-Gauss-Newton on cross rows alone back to the true pose, the rows beside the edge sites' in one solve, and the weights."""
+Gauss-Newton on cross rows alone back to the true pose, the rows against the solver's edge rows, the weights and the
+detector's noise figures behind them."""
 
 from __future__ import annotations
 
@@ -126,7 +127,7 @@ def test_weights():
 
 
 def test_the_noise_figures_are_the_detectors(walk_crosses):
-    """``sigma_cross_px`` and ``sigma_tee_px`` are the detector's RMS error per axis on the rendered walk, within 30 %."""
+    """``sigma_cross_px`` and ``sigma_tee_px`` are the detector's RMS error per axis on the rendered walk (30 %)."""
     from suittrack.track.cross_labels import label_frame, label_matches
 
     w = walk_crosses
