@@ -13,6 +13,7 @@ through the rig's volume, then lying on the floor, with the true calibration (:m
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +29,12 @@ from suittrack.hydra_app import hydra_entry
 from suittrack.io.output import check_output_folder
 from synth.board_motion import BoardMotionConfig, board_wave, floor_offset
 from synth.board_render import BoardRenderer
+from synth.calib_error import perturb_calibration
 from synth.calibration_capture import write_board_capture
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
+from synth.sensor import REALISM_NON_NEGATIVE
 from synth.writer import write_dataset
 
 __all__ = ["generate", "main"]
@@ -102,7 +105,10 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
         occluders=occluders,
     )
     try:
+        calibration, realism = realism_setup(renderer, poses, int(cfg.seed))
         meta = {"seed": int(cfg.seed), "config": OmegaConf.to_container(cfg, resolve=True)}
+        if realism:
+            meta["realism"] = realism
         delays = cfg.get("start_delays")
         return write_dataset(
             out,
@@ -118,12 +124,44 @@ def generate(cfg: DictConfig | dict[str, Any]) -> Path:
             out_format=str(cfg.get("out_format", "png")),
             video_crf=int(cfg.get("video_crf", 18)),
             start_delays=OmegaConf.to_container(delays) if delays is not None else None,
+            calibration=calibration,
         )
     finally:
         renderer.close()
 
 
 BOARD_WAVE = "synth.board_motion.board_wave"
+
+REALISM_DEFAULTS = {
+    f.name: f.default
+    for f in fields(RenderConfig)
+    if f.name in {*REALISM_NON_NEGATIVE, "codec", "quality", "light_motion_deg_s"}
+}
+
+
+def realism_setup(renderer: SuitRenderer, poses: np.ndarray, seed: int) -> tuple[Any, dict[str, Any]]:
+    """The calibration to write (perturbed with ``render.calib_error_px``, else ``None``: the true one) and the
+    ``meta.json`` ``realism`` entry: the realism options that are on, the camera gains, the calibration error reached
+    (:mod:`synth.calib_error`), the cloth slip's measured RMS. The timing entry is added by the writer.
+
+    Args:
+        renderer: the sequence's renderer; poses: ``(T, D)``; seed: the dataset's seed.
+    """
+    cfg, cams = renderer.config, renderer.cameras
+    realism: dict[str, Any] = {
+        "options": {k: getattr(cfg, k) for k, d in REALISM_DEFAULTS.items() if getattr(cfg, k) != d}
+    }
+    if cfg.gain_spread > 0:
+        realism["gains"] = dict(zip(cams.names, np.round(renderer.gains, 5).tolist()))
+    calibration = None
+    if cfg.calib_error_px > 0:
+        step = max(1, len(poses) // 20)
+        points = renderer.crosses(poses[::step]).reshape(-1, 3)
+        calibration, report = perturb_calibration(cams, points, float(cfg.calib_error_px), seed)
+        realism["calibration_error"] = report.summary(cams.names)
+    if not realism["options"]:
+        return None, {}
+    return calibration, realism
 
 
 def _board_capture(cfg: DictConfig, inputs: list[str]) -> Path:

@@ -38,6 +38,7 @@ from synth.occluders import (
     piece_pose,
     place_occluder,
 )
+from synth.sensor import REALISM_NON_NEGATIVE, camera_gains, check_realism, finish_image
 
 __all__ = [
     "RenderConfig",
@@ -83,6 +84,24 @@ class RenderConfig:
         dim_error_pct: model mismatch, each rendered segment's radii and ring heights scaled by 1 +/- this.
         texel_mm: texture resolution on the surface.
         fisheye_oversample: a fisheye camera's cube-map faces have this many times its focal length.
+        exposure_s: shutter open time, seconds: the frame is the mean of sub-frames rendered at poses interpolated
+            across ``[t - e/2, t + e/2]`` (:mod:`synth.shutter`; dataset writer only).
+        readout_s: rolling shutter: row ``r`` is exposed at ``t + r / H * readout_s`` (:mod:`synth.shutter`).
+        subframes: sub-frames per exposure and row bands per readout; 0: from the image motion (at most 1 px apart).
+        codec: ``none``, ``jpeg`` (each image through ``cv2.imencode``) or ``h264`` (each camera's frames through
+            libx264, dataset writer only): the frames are the decoded images (:mod:`synth.sensor`).
+        quality: jpeg: ``IMWRITE_JPEG_QUALITY`` 1..100; h264: constant rate factor ``round(51 (100 - quality) / 100)``.
+        gain_spread: each camera's gain drawn uniformly in ``[1 - g, 1 + g]`` (seeded).
+        vignetting: relative fall-off at the image corners, ``1 - v (r / r_corner)^2``.
+        light_motion_deg_s: lit shading: the key light's azimuth turns at this rate, degrees per second.
+        shot_sigma: shot noise, sigma in grey levels at full scale (255): the noise variance is
+            ``noise_sigma^2 + shot_sigma^2 g / 255`` at grey ``g``.
+        calib_error_px: the calibration written to the dataset is perturbed so that the true 3-D points reproject
+            with this RMS error (pixels) against it; the images use the true cameras (:mod:`synth.calib_error`).
+        sync_jitter_ms: per-camera time offsets, Gaussian sigma in milliseconds: camera ``v`` renders the motion at
+            ``t + offset_v`` (:mod:`synth.shutter`).
+        cloth_slip_mm: the printed grid slides and stretches over the body by a smooth field driven by the pose,
+            of this RMS over the crosses (mm); the ground-truth model stays the un-slipped one (:mod:`synth.cloth`).
     """
 
     shading: str = "flat"
@@ -96,6 +115,18 @@ class RenderConfig:
     dim_error_pct: float = 0.0
     texel_mm: float = 1.5
     fisheye_oversample: float = 1.5
+    exposure_s: float = 0.0
+    readout_s: float = 0.0
+    subframes: int = 0
+    codec: str = "none"
+    quality: int = 90
+    gain_spread: float = 0.0
+    vignetting: float = 0.0
+    light_motion_deg_s: float = 0.0
+    shot_sigma: float = 0.0
+    calib_error_px: float = 0.0
+    sync_jitter_ms: float = 0.0
+    cloth_slip_mm: float = 0.0
 
     def __post_init__(self) -> None:
         if self.shading not in ("flat", "lit"):
@@ -104,9 +135,10 @@ class RenderConfig:
             raise SuitTrackError(f"render.background: expected 'plain' or 'cluttered', got {self.background!r}")
         if not float(self.fisheye_oversample) > 0:
             raise SuitTrackError(f"render.fisheye_oversample: expected a number > 0, got {self.fisheye_oversample}")
-        for name in ("noise_sigma", "blur_px", "cross_jitter_mm", "dim_error_pct"):
+        for name in ("noise_sigma", "blur_px", "cross_jitter_mm", "dim_error_pct", *REALISM_NON_NEGATIVE):
             if not float(getattr(self, name)) >= 0:
                 raise SuitTrackError(f"render.{name}: expected a number >= 0, got {getattr(self, name)}")
+        check_realism(self)
 
 
 @dataclass
@@ -200,8 +232,10 @@ class SuitRenderer:
         self._cross_segment = np.concatenate([np.full(len(c), i) for i, c in enumerate(self._cross_local)])
         self._backgrounds = [self._background(i, np.random.default_rng([seed, 2, i])) for i in range(len(cameras))]
         self._set_lenses()
+        self.gains = camera_gains(float(self.config.gain_spread), len(cameras), seed)
         self._gl: dict | None = None
         self._pid: int | None = None
+        self._raw = False  # render_views(raw=True): images before the lens, sensor and codec
 
     # ------------------------------------------------------------------ set-up
     def _perturbed_suit(self, rng: np.random.Generator) -> tuple[Suit, list[CrossJitter]]:
@@ -267,9 +301,10 @@ class SuitRenderer:
             )
             mesh = pyrender.Mesh.from_trimesh(segment_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
             nodes.append(scene.add(mesh))
+        light_node = None
         if cfg.shading == "lit":
             light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
-            scene.add(light, pose=_look_down_pose())
+            light_node = scene.add(light, pose=_look_down_pose())
         occluder_nodes = {}
         for v, pieces in self._occ_pieces.items():
             occluder_nodes[v] = []
@@ -284,7 +319,14 @@ class SuitRenderer:
                 )
                 mesh = pyrender.Mesh([pyrender.Primitive(**piece_mesh(piece), material=material)], is_visible=False)
                 occluder_nodes[v].append((scene.add(mesh), piece))
-        gl = {"scene": scene, "nodes": nodes, "cams": [], "renderer": None, "occluders": occluder_nodes}
+        gl = {
+            "scene": scene,
+            "nodes": nodes,
+            "cams": [],
+            "renderer": None,
+            "occluders": occluder_nodes,
+            "light": light_node,
+        }
         self._add_cameras(gl, pyrender)
         flags = pyrender.RenderFlags.RGBA | (
             pyrender.RenderFlags.FLAT if cfg.shading == "flat" else pyrender.RenderFlags.NONE
@@ -328,6 +370,7 @@ class SuitRenderer:
             self.occluders.check_views(len(cameras))
         same_sizes = len(cameras) == len(self.cameras) and bool((cameras.sizes == self.cameras.sizes).all())
         self.cameras = cameras
+        self.gains = camera_gains(float(self.config.gain_spread), len(cameras), self.seed)
         if not same_sizes:
             self._backgrounds = [
                 self._background(i, np.random.default_rng([self.seed, 2, i])) for i in range(len(cameras))
@@ -369,13 +412,23 @@ class SuitRenderer:
         out = self.render_views(pose, frame_index, views)
         return out.images, out.depths
 
-    def render_views(self, pose: np.ndarray, frame_index: int = 0, views: list[int] | None = None) -> RenderedViews:
+    def render_views(
+        self,
+        pose: np.ndarray,
+        frame_index: int = 0,
+        views: list[int] | None = None,
+        raw: bool = False,
+        time_s: float = 0.0,
+    ) -> RenderedViews:
         """Render one pose in every view, with the occluders of :attr:`occluders` in their views.
 
         Args:
             pose: ``(D,)`` pose vector.
             frame_index: seeds this frame's image noise.
             views: camera indices to render (default all).
+            raw: give the irradiance ``(H, W)`` float32 (0..255) before the lens, sensor and codec
+                (:func:`synth.sensor.finish_image`, which the caller applies after averaging sub-frames).
+            time_s: the scene's time, seconds (moves the light of ``light_motion_deg_s``).
 
         Returns:
             Images, depths, the suit's own depths and the measured occluded fractions ``(V,)``.
@@ -383,6 +436,11 @@ class SuitRenderer:
         if self._gl is None or self._pid != os.getpid():
             self._gl, self._pid = self._setup_gl(), os.getpid()
         gl = self._gl
+        if gl["light"] is not None and self.config.light_motion_deg_s != 0:
+            gl["scene"].set_pose(
+                gl["light"], _turned(_look_down_pose(), np.radians(self.config.light_motion_deg_s) * time_s)
+            )
+        self._raw = raw
         frames = self.model.skeleton.segment_transforms(
             torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)
         ).numpy()
@@ -442,16 +500,19 @@ class SuitRenderer:
         depths: list,
         body_depths: list,
     ) -> None:
-        """Blur, noise and 8-bit rounding of view ``i``'s image, appended with its depths to the lists."""
-        cfg = self.config
-        if cfg.blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), cfg.blur_px)
-        if cfg.noise_sigma > 0:
-            rng = np.random.default_rng([self.seed, 3, frame_index, i])
-            img = img + rng.normal(0.0, cfg.noise_sigma, img.shape).astype(np.float32)
-        images.append(np.clip(np.rint(img), 0, 255).astype(np.uint8))
+        """Lens, sensor and codec (:func:`synth.sensor.finish_image`) of view ``i``'s image, unless rendering raw,
+        appended with its depths to the lists."""
+        if self._raw:
+            images.append(img.astype(np.float32))
+        else:
+            images.append(self.finish(img, frame_index, i))
         depths.append(depth.astype(np.float32))
         body_depths.append(depths[-1] if body_depth is depth else body_depth.astype(np.float32))
+
+    def finish(self, img: np.ndarray, frame_index: int, i: int) -> np.ndarray:
+        """View ``i``'s irradiance ``(H, W)`` float32 (0..255) through its lens, sensor and the JPEG codec: ``(H, W)``
+        uint8 (:func:`synth.sensor.finish_image`, the noise seeded by the frame and view)."""
+        return finish_image(img, self.config, float(self.gains[i]), (self.seed, 3, frame_index, i))
 
     def _render_fisheye(self, gl: dict, i: int, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fisheye view ``i``: the cube-map faces that see the posed meshes' ``vertices (P, 3)``, remapped
@@ -663,6 +724,14 @@ def _sharp_texture_class(pyrender):
             GL.glBindTexture(self.tex_type, 0)
 
     return SharpTexture
+
+
+def _turned(pose: np.ndarray, angle: float) -> np.ndarray:
+    """``pose (4, 4)`` turned by ``angle`` radians about the world's vertical axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = pose.copy()
+    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose[:3, :3]
+    return out
 
 
 def _look_down_pose() -> np.ndarray:

@@ -33,6 +33,8 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
 from suittrack.io.output import write_folder
 from synth.render import SuitRenderer
+from synth.sensor import h264_crf
+from synth.shutter import ShutterSampler, uses_time
 
 __all__ = ["write_dataset", "occlusion_summary", "FrameSink", "PngWriter", "VideoWriter"]
 
@@ -188,6 +190,7 @@ def write_dataset(
     out_format: str = "png",
     video_crf: int = 18,
     start_delays: dict[str, int] | None = None,
+    calibration: Cameras | None = None,
 ) -> Path:
     """Render ``poses`` in every view and write the dataset folder.
 
@@ -206,16 +209,23 @@ def write_dataset(
         inputs: files the config reads (motion, rig, body files), which ``out`` must not be or contain.
         out_format: ``png`` or ``video`` (module docstring); video_crf: H.264 constant rate factor.
         start_delays: camera name -> frames left out at its start (module docstring).
+        calibration: the cameras written to ``calibration.toml`` when they differ from the rendered ones
+            (``render.calib_error_px``, :mod:`synth.calib_error`); default ``cameras``.
 
     Returns:
         The folder.
     """
     poses = np.asarray(poses, float)
     with write_folder(out, "synth", inputs, overwrite) as tmp:
-        save_calibration(cameras, tmp / "calibration.toml", metadata={"generator": "suittrack-synth"})
+        written = cameras if calibration is None else calibration
+        save_calibration(written, tmp / "calibration.toml", metadata={"generator": "suittrack-synth"})
         save_body(model, tmp / "body.json")
         delays = _check_delays(dict(start_delays or {}), cameras.names, len(poses))
-        occluded = _write_frames(tmp, Path(out), cameras, renderer, poses, fps, out_format, video_crf, delays, progress)
+        occluded, timing = _write_frames(
+            tmp, Path(out), cameras, renderer, poses, fps, out_format, video_crf, delays, progress
+        )
+        if timing is not None:
+            meta = {**meta, "realism": {**meta.get("realism", {}), "timing": timing}}
         joints = model.skeleton.point_positions(torch.as_tensor(poses)).numpy()
         crosses = model.suit.crosses()
         np.savez_compressed(
@@ -261,11 +271,25 @@ class FrameSink:
     """Where a capture's frames go: ``videos/<cam>.mp4`` (``out_format=video``) or ``frames/<cam>/NNNNNN.png``
     under ``tmp``; a context manager, ``put(view, frame, image)`` writes one view's image."""
 
-    def __init__(self, tmp: Path, cameras: Cameras, out_format: str, fps: float, crf: int) -> None:
+    def __init__(
+        self, tmp: Path, cameras: Cameras, out_format: str, fps: float, crf: int, h264_png_crf: int | None = None
+    ) -> None:
         if out_format not in ("png", "video"):
             raise SuitTrackError(f"out_format={out_format}: expected png or video")
         self.video = out_format == "video"
-        if self.video:
+        self.h264_png: tuple[Path, list[Path], list[Path]] | None = None
+        if h264_png_crf is not None and not self.video:  # render.codec=h264: PNGs of the decoded H.264 videos
+            staging = tmp / ".h264"
+            staging.mkdir()
+            videos = [staging / f"{n}.mp4" for n in cameras.names]
+            sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
+            self.dirs = [tmp / "frames" / name for name in cameras.names]
+            for d in self.dirs:
+                d.mkdir(parents=True)
+            self.h264_png = (staging, videos, self.dirs)
+            self.video = True
+            self.writer = VideoWriter(videos, sizes, fps, h264_png_crf)
+        elif self.video:
             (tmp / "videos").mkdir()
             sizes = [(int(w), int(h)) for w, h in cameras.sizes.tolist()]
             self.writer: Any = VideoWriter([tmp / "videos" / f"{n}.mp4" for n in cameras.names], sizes, fps, crf)
@@ -287,7 +311,24 @@ class FrameSink:
         return self
 
     def __exit__(self, *exc: Any) -> Any:
-        return self.writer.__exit__(*exc)
+        result = self.writer.__exit__(*exc)
+        if self.h264_png is not None and exc[0] is None:
+            _decode_to_pngs(*self.h264_png)
+        return result
+
+
+def _decode_to_pngs(staging: Path, videos: list[Path], dirs: list[Path]) -> None:
+    """Decode each H.264 video into its folder's ``NNNNNN.png`` (8-bit grey), then remove the videos."""
+    import shutil
+
+    import av
+
+    with PngWriter() as png:
+        for video, folder in zip(videos, dirs):
+            with av.open(str(video)) as container:
+                for k, frame in enumerate(container.decode(video=0)):
+                    png.write(folder / f"{k:06d}.png", frame.to_ndarray(format="gray"))
+    shutil.rmtree(staging)
 
 
 def _write_frames(
@@ -301,16 +342,28 @@ def _write_frames(
     crf: int,
     delays: list[int],
     progress: bool,
-) -> np.ndarray:
-    """Render ``poses (T, D)`` and write every frame (PNGs or videos, each camera from its start delay);
-    returns ``occluded (T, V)``."""
+) -> tuple[np.ndarray, dict | None]:
+    """Render ``poses (T, D)`` and write every frame (PNGs or videos, each camera from its start delay; through
+    H.264 with ``render.codec=h264``); returns ``occluded (T, V)`` and the timing summary of
+    :class:`~synth.shutter.ShutterSampler` (``None`` without exposure, readout or sync jitter)."""
     T = len(poses)
+    cfg = renderer.config
+    if cfg.codec == "h264" and out_format == "video":
+        raise SuitTrackError(
+            "render.codec=h264 with out_format=video: the videos are H.264 already (set video_crf), "
+            "or write out_format=png"
+        )
     occluded = np.zeros((T, len(cameras)))
-    with FrameSink(tmp, cameras, out_format, fps, crf) as sink:
+    sampler = ShutterSampler(renderer, poses, fps) if uses_time(cfg) else None
+    h264 = h264_crf(cfg.quality) if cfg.codec == "h264" else None
+    with FrameSink(tmp, cameras, out_format, fps, crf, h264) as sink:
         for t in tqdm(range(T), desc=f"rendering {Path(out).name}", unit="frame", disable=not progress, leave=False):
-            views = renderer.render_views(poses[t], frame_index=t)
+            if sampler is not None:
+                views = sampler.render_frame(t)
+            else:
+                views = renderer.render_views(poses[t], frame_index=t, time_s=t / fps)
             occluded[t] = views.occluded
             for v, img in enumerate(views.images):
                 if t >= delays[v]:
                     sink.put(v, t - delays[v], img)
-    return occluded
+    return occluded, None if sampler is None else sampler.summary()
