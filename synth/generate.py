@@ -31,6 +31,7 @@ from synth.board_motion import BoardMotionConfig, board_wave, floor_offset
 from synth.board_render import BoardRenderer
 from synth.calib_error import perturb_calibration
 from synth.calibration_capture import write_board_capture
+from synth.mesh import CrossJitter, jittered_crosses
 from synth.occluders import OccluderConfig
 from synth.render import RenderConfig, SuitRenderer
 from synth.rigs import make_rig
@@ -159,6 +160,8 @@ def realism_setup(renderer: SuitRenderer, poses: np.ndarray, seed: int) -> tuple
         points = renderer.crosses(poses[::step]).reshape(-1, 3)
         calibration, report = perturb_calibration(cams, points, float(cfg.calib_error_px), seed)
         realism["calibration_error"] = report.summary(cams.names)
+    if renderer.cloth is not None:
+        realism["cloth_slip"] = cloth_summary(renderer, poses)
     if not realism["options"]:
         return None, {}
     return calibration, realism
@@ -197,6 +200,15 @@ def _board_capture(cfg: DictConfig, inputs: list[str]) -> Path:
         )
     finally:
         renderer.close()
+
+
+def cloth_summary(renderer: SuitRenderer, poses: np.ndarray) -> dict[str, float]:
+    """The cloth slip's measured size over the sequence ``poses (T, D)``: the RMS and largest 3-D distance (mm)
+    between the slipped and the un-slipped crosses (:mod:`synth.cloth`)."""
+    jitter_free = np.concatenate([jittered_crosses(s, CrossJitter.none(s.grid)) for s in renderer.suit.segments])
+    d = np.stack([renderer.cloth.slipped_crosses(p) - jitter_free for p in poses])  # (T, C, 3), local = world lengths
+    dist = np.linalg.norm(d, axis=-1)
+    return {"rms_mm": round(1000 * float(np.sqrt((dist**2).mean())), 3), "max_mm": round(1000 * float(dist.max()), 3)}
 
 
 @hydra_entry("synth")

@@ -22,12 +22,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import torch
+import trimesh
 
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from synth.cloth import ClothSlip
 from synth.fisheye import FisheyeView
 from synth.mesh import CrossJitter, grid_texture, jittered_crosses, segment_mesh
 from synth.occluders import (
@@ -233,6 +235,8 @@ class SuitRenderer:
         self._backgrounds = [self._background(i, np.random.default_rng([seed, 2, i])) for i in range(len(cameras))]
         self._set_lenses()
         self.gains = camera_gains(float(self.config.gain_spread), len(cameras), seed)
+        slip = float(self.config.cloth_slip_mm)
+        self.cloth = ClothSlip(self.suit, model.skeleton, slip, seed) if slip > 0 else None
         self._gl: dict | None = None
         self._pid: int | None = None
         self._raw = False  # render_views(raw=True): images before the lens, sensor and codec
@@ -292,15 +296,16 @@ class SuitRenderer:
         scene = pyrender.Scene(
             bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[1.0, 1.0, 1.0] if cfg.shading == "flat" else [0.35] * 3
         )
-        nodes = []
+        nodes, seg_meshes = [], []
         for seg, jit in zip(self.suit.segments, self.jitter):
             tex = grid_texture(seg, jit, texel_m=cfg.texel_mm / 1000, base=cfg.suit_level, line=cfg.line_level)
             texture = _sharp_texture_class(pyrender)(source=np.repeat(tex[..., None], 3, -1), source_channels="RGB")
             material = pyrender.MetallicRoughnessMaterial(
                 baseColorTexture=texture, baseColorFactor=[1.0, 1.0, 1.0, 1.0], metallicFactor=0.0, roughnessFactor=1.0
             )
-            mesh = pyrender.Mesh.from_trimesh(segment_mesh(seg.shape), material=material, smooth=cfg.shading == "lit")
-            nodes.append(scene.add(mesh))
+            tri = segment_mesh(seg.shape)
+            nodes.append(scene.add(pyrender.Mesh.from_trimesh(tri, material=material, smooth=cfg.shading == "lit")))
+            seg_meshes.append((tri, material))
         light_node = None
         if cfg.shading == "lit":
             light = pyrender.DirectionalLight(color=np.ones(3), intensity=3.0)
@@ -326,6 +331,7 @@ class SuitRenderer:
             "renderer": None,
             "occluders": occluder_nodes,
             "light": light_node,
+            "segments": seg_meshes,  # (trimesh, material) per segment, for the cloth slip's per-pose meshes
         }
         self._add_cameras(gl, pyrender)
         flags = pyrender.RenderFlags.RGBA | (
@@ -444,6 +450,8 @@ class SuitRenderer:
         frames = self.model.skeleton.segment_transforms(
             torch.as_tensor(np.asarray(pose, float), dtype=torch.float64)
         ).numpy()
+        if self.cloth is not None:
+            self._slip(gl, pose)
         for node, T in zip(gl["nodes"], frames):
             gl["scene"].set_pose(node, T)
         views = list(range(len(self.cameras))) if views is None else list(views)
@@ -508,6 +516,18 @@ class SuitRenderer:
             images.append(self.finish(img, frame_index, i))
         depths.append(depth.astype(np.float32))
         body_depths.append(depths[-1] if body_depth is depth else body_depth.astype(np.float32))
+
+    def _slip(self, gl: dict, pose: np.ndarray) -> None:
+        """Replace each segment's mesh by one whose texture coordinates follow the cloth slip at ``pose``
+        (:mod:`synth.cloth`; the same materials, so the textures stay uploaded)."""
+        pyrender = import_pyrender()
+        uvs = self.cloth.texture_coords(pose, [np.asarray(tri.visual.uv) for tri, _ in gl["segments"]])
+        for k, ((tri, material), uv) in enumerate(zip(gl["segments"], uvs)):
+            moved = trimesh.Trimesh(tri.vertices, tri.faces, process=False)
+            moved.visual = trimesh.visual.TextureVisuals(uv=uv)
+            gl["scene"].remove_node(gl["nodes"][k])
+            mesh = pyrender.Mesh.from_trimesh(moved, material=material, smooth=self.config.shading == "lit")
+            gl["nodes"][k] = gl["scene"].add(mesh)
 
     def finish(self, img: np.ndarray, frame_index: int, i: int) -> np.ndarray:
         """View ``i``'s irradiance ``(H, W)`` float32 (0..255) through its lens, sensor and the JPEG codec: ``(H, W)``
