@@ -5,7 +5,8 @@ to paper_acquire (the model acquired from the capture, then the walk tracked wit
 
 Each row is one ``suittrack-run`` (:func:`experiments.run.run_experiment`) of ``experiment=paper_walk`` (or
 ``paper_acquire`` with ``--acquire``) with the row's overrides, ``--frames`` frames (30 by default: the sweeps' length),
-no video. Prints one line per row and writes ``table.md`` and ``table.json`` under ``--out`` (default
+no video; ``--no-recover`` leaves lost frames lost (``recover=false``: each re-initialisation from the images costs
+about 25 s on 2 cores, up to 20 per run). Prints one line per row and writes ``table.md`` and ``table.json`` under ``--out`` (default
 ``experiments/results/realism_table``; the runs under ``runs/<row>`` there). A row that fails is reported with its
 one-line error and the others go on.
 """
@@ -102,8 +103,9 @@ class RowResult:
     error: str | None = None
 
 
-def run_row(row: Row, experiment: str, frames: int, out: Path) -> RowResult:
-    """Run ``row`` on ``experiment`` (``paper_walk`` or ``paper_acquire``) into ``out / runs / <experiment>-<row>``."""
+def run_row(row: Row, experiment: str, frames: int, out: Path, recover: bool = True) -> RowResult:
+    """Run ``row`` on ``experiment`` (``paper_walk`` or ``paper_acquire``) into ``out / runs / <experiment>-<row>``;
+    ``recover=False`` does not re-initialise lost frames from their images (``suittrack-run recover=false``)."""
     overrides = [
         f"experiment={experiment}",
         f"frames={frames}",
@@ -112,6 +114,7 @@ def run_row(row: Row, experiment: str, frames: int, out: Path) -> RowResult:
         "overwrite=true",
         f"out={out / 'runs' / f'{experiment}-{row.name}'}",
         *row.overrides,
+        *([] if recover else ["recover=false"]),
     ]
     start = time.perf_counter()
     try:
@@ -153,6 +156,12 @@ def main() -> None:
     ap.add_argument("--rows", nargs="+", default=[r.name for r in ROWS], choices=[r.name for r in ROWS])
     ap.add_argument("--acquire", action="store_true", help="the acquisition rows (paper_acquire) too")
     ap.add_argument("--walk", action=argparse.BooleanOptionalAction, default=True, help="the tracking rows")
+    ap.add_argument(
+        "--recover",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="re-initialise lost frames from their images (suittrack-run's default); --no-recover: faster on lost tracks",
+    )
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "realism_table"))
     args = ap.parse_args()
     out = Path(args.out)
@@ -167,7 +176,7 @@ def main() -> None:
     jobs += [(r, "paper_acquire") for r in ROWS if r.name in args.rows and r.acquisition and args.acquire]
     print("\n".join(header), flush=True)
     for row, experiment in jobs:
-        results.append(run_row(row, experiment, args.frames, out))
+        results.append(run_row(row, experiment, args.frames, out, args.recover))
         print(_line(results[-1], labels[row.name]), flush=True)
         (out / "table.json").write_text(json.dumps([asdict(r) for r in results], indent=1))
         lines = [_line(r, labels[r.row]) for r in results]
