@@ -5,7 +5,7 @@ to paper_acquire (the model acquired from the capture, then the walk tracked wit
 
 Each row is one ``suittrack-run`` (:func:`experiments.run.run_experiment`) of ``experiment=paper_walk`` (or
 ``paper_acquire`` with ``--acquire``) with the row's overrides, ``--frames`` frames (30 by default: the sweeps' length),
-no video; ``--no-recover`` leaves lost frames lost (``recover=false``: each re-initialisation from the images costs
+no video; rows already in ``table.json`` stay unless run again; ``--no-recover`` leaves lost frames lost (``recover=false``: each re-initialisation from the images costs
 about 25 s on 2 cores, up to 20 per run). Prints one line per row and writes ``table.md`` and ``table.json`` under ``--out`` (default
 ``experiments/results/realism_table``; the runs under ``runs/<row>`` there). A row that fails is reported with its
 one-line error and the others go on.
@@ -121,7 +121,7 @@ def run_row(row: Row, experiment: str, frames: int, out: Path, recover: bool = T
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
             cfg = compose(config_name="run", overrides=overrides)
         m = run_experiment(cfg)
-    except Exception as exc:  # a failed row is a result of the table, not the end of it
+    except Exception as exc:  # noqa: BLE001 - a failed row is a result of the table, not the end of it
         return RowResult(row.name, experiment, "failed", error=error_line(exc), seconds=time.perf_counter() - start)
     return RowResult(
         row.name,
@@ -171,16 +171,21 @@ def main() -> None:
         "| condition | experiment | MPJPE mm | max mm | lost | acquired joints max mm | s |",
         "|---|---|---|---|---|---|---|",
     ]
-    results: list[RowResult] = []
+    table = out / "table.json"
+    kept = [RowResult(**r) for r in json.loads(table.read_text())] if table.exists() else []  # earlier rows stay
     jobs = [(r, "paper_walk") for r in ROWS if r.name in args.rows and r.tracking and args.walk]
     jobs += [(r, "paper_acquire") for r in ROWS if r.name in args.rows and r.acquisition and args.acquire]
     print("\n".join(header), flush=True)
     for row, experiment in jobs:
-        results.append(run_row(row, experiment, args.frames, out, args.recover))
-        print(_line(results[-1], labels[row.name]), flush=True)
-        (out / "table.json").write_text(json.dumps([asdict(r) for r in results], indent=1))
-        lines = [_line(r, labels[r.row]) for r in results]
-        (out / "table.md").write_text("\n".join([*header, *lines]) + "\n")
+        result = run_row(row, experiment, args.frames, out, args.recover)
+        print(_line(result, labels[row.name]), flush=True)
+        kept = [r for r in kept if (r.row, r.experiment) != (row.name, experiment)] + [result]
+        order = {
+            (r.name, e): k for k, (r, e) in enumerate((r, e) for e in ("paper_walk", "paper_acquire") for r in ROWS)
+        }
+        kept.sort(key=lambda r: order.get((r.row, r.experiment), len(order)))
+        table.write_text(json.dumps([asdict(r) for r in kept], indent=1))
+        (out / "table.md").write_text("\n".join([*header, *(_line(r, labels[r.row]) for r in kept)]) + "\n")
 
 
 if __name__ == "__main__":

@@ -94,13 +94,16 @@ def jpeg_roundtrip(image: np.ndarray, quality: int) -> np.ndarray:
     ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     if not ok:
         raise SuitTrackError(f"render.codec=jpeg: cannot encode an image of shape {list(image.shape)}")
-    return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    decoded = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    if decoded is None:
+        raise SuitTrackError("render.codec=jpeg: cannot decode the encoded image")
+    return decoded
 
 
 def h264_crf(quality: int) -> int:
     """The libx264 constant rate factor of ``render.quality``: ``round(51 (100 - quality) / 100)`` (55 -> 23,
     x264's default)."""
-    return int(round(51 * (100 - int(quality)) / 100))
+    return round(51 * (100 - int(quality)) / 100)
 
 
 def finish_image(img: np.ndarray, cfg: Any, gain: float, rng_key: tuple[int, ...], codec: bool = True) -> np.ndarray:

@@ -135,19 +135,18 @@ class ShutterSampler:
             plan = self.schedule(t, v)
             self.counts.append((plan.bands, plan.subframes))
             poses = poses_at(self.poses, self.fps, plan.times.ravel(), self.root_dof).reshape(*plan.times.shape, -1)
+            w, h = (int(x) for x in self.renderer.cameras.sizes[v].tolist())
             rows = []
             for b in range(plan.bands):
-                acc, keep = None, None
+                acc = np.zeros((h, w))
                 for k in range(plan.subframes):
                     out = self.renderer.render_views(poses[b, k], t, [v], raw=True, time_s=float(plan.times[b, k]))
-                    acc = out.images[0].astype(np.float64) if acc is None else acc + out.images[0]
+                    acc += out.images[0]
                     if b == 0 and k == plan.subframes // 2:
-                        keep = out
+                        depths.append(out.depths[0])
+                        body_depths.append(out.body_depths[0])
+                        occluded.append(float(out.occluded[0]))
                 rows.append(acc / plan.subframes)
-                if keep is not None:
-                    depths.append(keep.depths[0])
-                    body_depths.append(keep.body_depths[0])
-                    occluded.append(float(keep.occluded[0]))
             img = _take_rows(rows)
             images.append(self.renderer.finish(img.astype(np.float32), t, v))
         return RenderedViews(images, depths, body_depths, np.asarray(occluded))

@@ -61,7 +61,7 @@ def _front_line(cams, pose, t_offset=0.0, h=0.3):
 
 def _row_profiles(img, x0, rows, half=9):
     """Centroid and variance of the line's bright profile (suit grey removed) in each row of ``rows``."""
-    xs = np.arange(int(round(x0)) - half, int(round(x0)) + half + 1)
+    xs = np.arange(round(x0) - half, round(x0) + half + 1)
     prof = np.clip(img[np.asarray(rows)][:, xs].astype(float) - 15.0, 0, None)  # (R, X)
     c = (prof * xs).sum(1) / prof.sum(1)
     var = (prof * (xs[None] - c[:, None]) ** 2).sum(1) / prof.sum(1)
