@@ -73,7 +73,8 @@ ROWS = (
     ),
     Row("subject2", "body=subject2", ("body=subject2",), False, True),
     Row("all", "all of the above at once", _ALL),
-    # not in the table: the other effects of item 1
+    # not in the table: a control for the shutter row, and the other effects of item 1
+    Row("speed2x", "2x walking speed, no exposure (the shutter row's control)", ("motion.time_scale=2",), True, False),
     Row("rolling", "rolling shutter 20 ms readout", ("render.readout_s=0.02",), True, False),
     Row("sync3", "sync jitter 3 ms", ("render.sync_jitter_ms=3",), True, False),
     Row(

@@ -129,3 +129,29 @@ def test_render_options(suit_model, option):
         assert diff[body].mean() > 5
     plain.close()
     other.close()
+
+
+def test_lit_shading_light_moves_with_time():
+    """``render.light_motion_deg_s``: the key light turns about the vertical, so the cylinder's side that was lit from
+    +y at time 0 is the darker one after half a turn (and nothing changes with a still light)."""
+    from tests.conftest import rigid_cylinder
+
+    model = rigid_cylinder()
+    cams = Cameras.ring(1, 2.0, 1.0, target=(0, 0, 1.0), image_size=(320, 240), hfov_deg=40).to(dtype=torch.float64)
+    pose = np.array([0.0, 0.0, 0.7, 0.0, 0.0, 0.0])
+    sides = torch.tensor([[0.15 * np.cos(a), 0.15 * np.sin(a), 1.0] for a in (np.pi / 3, -np.pi / 3)])
+    pix = np.rint(cams.project(sides.double())[0][0].numpy()).astype(int)
+
+    def contrast(rate, time_s):
+        renderer = SuitRenderer(model, cams, RenderConfig(shading="lit", light_motion_deg_s=rate))
+        try:
+            img = renderer.render_views(pose, time_s=time_s).images[0].astype(float)
+        finally:
+            renderer.close()
+        plus, minus = (img[v - 6 : v + 7, u - 3 : u + 4].mean() for u, v in pix)
+        return plus - minus  # the +y side minus the -y side
+
+    at0, turned, still = contrast(90.0, 0.0), contrast(90.0, 2.0), contrast(0.0, 2.0)
+    print(f"+y minus -y side: {at0:.1f} at t=0, {turned:.1f} after 180 degrees, {still:.1f} with a still light")
+    assert at0 > 10 and turned < -3
+    assert still == pytest.approx(at0, abs=0.5)
