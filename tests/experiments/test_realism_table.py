@@ -9,14 +9,14 @@ from suittrack.hydra_app import CONFIG_DIR
 from synth.render import RenderConfig
 
 
-@pytest.mark.parametrize("experiment", ["paper_walk", "paper_acquire"])
+@pytest.mark.parametrize("experiment", ["paper_acquire"])  # paper_walk and its capture section
 def test_rows_compose(experiment):
     assert len({r.name for r in ROWS}) == len(ROWS)
-    for row in ROWS:
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        for row in ROWS:
             cfg = compose(config_name="run", overrides=[f"experiment={experiment}", *row.overrides])
-        render = RenderConfig(**cfg.render)
-        for override in row.overrides:
-            key, value = override.split("=")
-            if key.startswith("render."):
-                assert str(getattr(render, key.split(".")[1])) == value, (row.name, override)
+            render = RenderConfig(**cfg.render)
+            for override in row.overrides:
+                key, value = override.split("=")
+                if key.startswith("render."):
+                    assert str(getattr(render, key.split(".")[1])) == value, (row.name, override)

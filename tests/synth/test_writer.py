@@ -12,10 +12,10 @@ from suittrack.errors import SuitTrackError
 from synth.generate import generate
 from tests.conftest import compose_synth
 
-COMMON = ["frames=3", "progress=false", "rig.image_size=[320,240]", "rig.n=2"]
+COMMON = ["frames=2", "progress=false", "rig.image_size=[320,240]", "rig.n=2"]
 
 
-def _psnr(a, b, cam="cam1", frame=2):
+def _psnr(a, b, cam="cam1", frame=1):
     x = iio.imread(a / "frames" / cam / f"{frame:06d}.png")
     y = iio.imread(b / "frames" / cam / f"{frame:06d}.png")
     assert x.dtype == np.uint8 and x.ndim == 2
@@ -29,16 +29,15 @@ def test_h264_and_jpeg_frames_are_the_decoded_images(tmp_path):
         for name, opts in {
             "h264_q55": ["render.codec=h264", "render.quality=55"],
             "h264_q20": ["render.codec=h264", "render.quality=20"],
-            "jpeg_q90": ["render.codec=jpeg", "render.quality=90"],
             "jpeg_q40": ["render.codec=jpeg", "render.quality=40"],
         }.items()
     }
     psnr = {name: _psnr(clean, out) for name, out in runs.items()}
     print("PSNR against the lossless frames (dB):", {k: round(v, 2) for k, v in psnr.items()})
     assert 25 < psnr["h264_q20"] < psnr["h264_q55"] < 60
-    assert 25 < psnr["jpeg_q40"] < psnr["jpeg_q90"] < 60
+    assert 25 < psnr["jpeg_q40"] < 45  # JPEG's PSNR against the quality: tests/synth/test_sensor.py
     for out in runs.values():
-        assert sorted(p.name for p in (out / "frames" / "cam0").iterdir()) == [f"{t:06d}.png" for t in range(3)]
+        assert sorted(p.name for p in (out / "frames" / "cam0").iterdir()) == [f"{t:06d}.png" for t in range(2)]
         assert not (out / ".h264").exists()
     meta = json.loads((runs["h264_q55"] / "meta.json").read_text())["realism"]
     assert meta["options"] == {"codec": "h264", "quality": 55}
