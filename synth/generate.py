@@ -178,9 +178,14 @@ def _board_capture(cfg: DictConfig, inputs: list[str]) -> Path:
     except TypeError as exc:
         raise SuitTrackError(f"motion=board_wave: {exc}") from None
     poses = board_wave(board, int(cfg.frames), float(cfg.fps), motion)
-    renderer = BoardRenderer(
-        board, cameras, RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True)), seed=int(cfg.seed)
-    )
+    render = RenderConfig(**OmegaConf.to_container(cfg.render, resolve=True))
+    unsupported = [k for k, d in REALISM_DEFAULTS.items() if getattr(render, k) != d]
+    if unsupported:
+        raise SuitTrackError(
+            f"render.{unsupported[0]}: the camera realism options apply to suit sequences, not to a board capture "
+            f"(board=...; it renders render.blur_px and render.noise_sigma)"
+        )
+    renderer = BoardRenderer(board, cameras, render, seed=int(cfg.seed))
     try:
         return write_board_capture(
             out,

@@ -66,3 +66,11 @@ def test_meta_records_the_timing(tmp_path):
     assert timing["exposure_s"] == 0.01 and timing["subframes_max"] == 3 and timing["bands_max"] == 1
     assert set(timing["sync_offsets_ms"]) == {"cam0", "cam1"}
     assert all(abs(v) > 0 for v in timing["sync_offsets_ms"].values())
+
+
+def test_board_capture_refuses_realism_options(tmp_path):
+    cfg = compose_synth(
+        ["board=charuco", "motion=board_wave", "frames=2", f"out={tmp_path / 'b'}", "render.codec=jpeg"]
+    )
+    with pytest.raises(SuitTrackError, match="render.codec: the camera realism options apply to suit sequences"):
+        generate(cfg)
