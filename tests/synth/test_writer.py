@@ -70,7 +70,7 @@ def test_meta_records_the_timing(tmp_path):
 
 def test_board_capture_refuses_realism_options(tmp_path):
     cfg = compose_synth(
-        ["board=charuco", "motion=board_wave", "frames=2", f"out={tmp_path / 'b'}", "render.codec=jpeg"]
+        ["board=charuco", "motion=board_wave", "frames=8", f"out={tmp_path / 'b'}", "render.codec=jpeg"]
     )
     with pytest.raises(SuitTrackError, match="render.codec: the camera realism options apply to suit sequences"):
         generate(cfg)
