@@ -7,7 +7,8 @@ Each row is one ``suittrack-run`` (:func:`experiments.run.run_experiment`) of ``
 ``paper_acquire`` with ``--acquire``) with the row's overrides, ``--frames`` frames (30 by default: the sweeps' length),
 no video; rows already in ``table.json`` stay unless run again; ``--no-recover`` leaves lost frames lost (``recover=false``: each re-initialisation from the images costs
 about 25 s on 2 cores, up to 20 per run). Prints one line per row and writes ``table.md`` and ``table.json`` under ``--out`` (default
-``experiments/results/realism_table``; the runs under ``runs/<row>`` there). A row that fails is reported with its
+``experiments/results/realism_table``; the runs under ``runs/<row>`` there) and ``table_issue.md`` (the issue's layout;
+``--report --rows`` with no run left to do, e.g. ``--no-walk --rows clean``, only prints it). A row that fails is reported with its
 one-line error and the others go on.
 """
 
@@ -151,6 +152,30 @@ def _line(r: RowResult, label: str) -> str:
     )
 
 
+def issue_table(results: list[RowResult]) -> str:
+    """The issue's layout: one line per condition, the tracking cell (MPJPE mean, max, lost frames) and the acquisition
+    cell (acquired joints' largest error; the walk tracked with the acquired model)."""
+    by = {(r.row, r.experiment): r for r in results}
+
+    def cell(r: RowResult | None, acquired: bool) -> str:
+        if r is None:
+            return "-"
+        if r.status != "ok":
+            return f"failed: {(r.error or '')[:90]}"
+        walk = f"{_fmt(r.mpjpe_mm)} mm (max {_fmt(r.mpjpe_max_mm, '.0f')}, {r.frames_lost}/{r.frames} lost)"
+        return f"{_fmt(r.acquire_joint_error_max_mm, '.1f')} mm; {walk}" if acquired else walk
+
+    lines = [
+        "| condition | paper_walk: MPJPE (max, lost) | paper_acquire: joints max; walk with the acquired model |",
+        "|---|---|---|",
+    ]
+    for row in ROWS:
+        walk, acq = by.get((row.name, "paper_walk")), by.get((row.name, "paper_acquire"))
+        if walk is not None or acq is not None:
+            lines.append(f"| {row.label} | {cell(walk, False)} | {cell(acq, True)} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=30)
@@ -163,6 +188,7 @@ def main() -> None:
         default=True,
         help="re-initialise lost frames from their images (suittrack-run's default); --no-recover: faster on lost tracks",
     )
+    ap.add_argument("--report", action="store_true", help="at the end, print the table in the issue's layout")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "realism_table"))
     args = ap.parse_args()
     out = Path(args.out)
@@ -187,6 +213,9 @@ def main() -> None:
         kept.sort(key=lambda r: order.get((r.row, r.experiment), len(order)))
         table.write_text(json.dumps([asdict(r) for r in kept], indent=1))
         (out / "table.md").write_text("\n".join([*header, *(_line(r, labels[r.row]) for r in kept)]) + "\n")
+        (out / "table_issue.md").write_text(issue_table(kept))
+    if args.report:
+        print(issue_table(kept), end="")
 
 
 if __name__ == "__main__":
