@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from suittrack.acquire.crosses import detect_crosses
-from suittrack.acquire.matching import silhouette
+from suittrack.geometry.hull import silhouette
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import point_jacobian, transform_local_points
 from suittrack.body.visibility import visible_points
@@ -183,7 +183,7 @@ def visual_hull(
     Args:
         cameras: the rig (``V`` views); images: ``V`` grey ``(H, W)`` uint8.
         voxel_m: voxel size, metres; volume: ``(xmin, xmax, ymin, ymax, zmin, zmax)`` metres.
-        delta: silhouette threshold (:func:`suittrack.acquire.matching.silhouette`).
+        delta: silhouette threshold (:func:`suittrack.geometry.hull.silhouette`).
         valid: ``(V,)`` bool, views to use (default all); a voxel outside a view's image is not carved by it.
 
     Returns:

@@ -34,15 +34,12 @@ import torch
 from suittrack.acquire.crosses import ViewCrosses
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.hull import hull_entry_points, silhouette
+from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
 
 __all__ = [
     "MatchConfig",
     "Reconstruction",
-    "silhouette",
-    "hull_entry_points",
-    "undistort_normalized",
-    "triangulate_dlt",
-    "refine_points",
     "clean_tracks",
     "gather_observations",
     "reconstruct",
@@ -117,123 +114,6 @@ class Reconstruction:
         return (self.obs >= 0).sum(axis=1)
 
 
-def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.ndarray:
-    """The suit's silhouette on a plain background: pixels far from the background level, closed and filled.
-
-    Args:
-        image: ``(H, W)`` uint8.
-        delta: grey levels from the background level (the image median) that count as suit.
-        close_px: morphological closing radius, pixels.
-
-    Returns:
-        ``(H, W)`` bool.
-    """
-    bg = float(np.median(image))
-    fg = (np.abs(image.astype(np.float32) - bg) > delta).astype(np.uint8)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
-    # fill holes: what the background flood from the border does not reach
-    h, w = fg.shape
-    flood = np.pad(fg, 1) * 255
-    cv2.floodFill(flood, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 128)
-    return flood[1:-1, 1:-1] != 128
-
-
-def _rays(cameras: Cameras, view: int, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Camera centre ``(3,)`` and unit world directions ``(N, 3)`` of the rays through pixels ``xy (N, 2)``."""
-    n = undistort_normalized(cameras, view, xy)
-    R = cameras.R[view].double().numpy()
-    d = np.concatenate([n, np.ones((len(n), 1))], axis=1) @ R  # R^T @ [x, y, 1]
-    return cameras.centers[view].double().numpy(), d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def undistort_normalized(cameras: Cameras, view: int, xy: np.ndarray) -> np.ndarray:
-    """Pixels of one view to undistorted normalised image coordinates (pinhole or fisheye lens; a fisheye ray at
-    90 degrees or more from the axis has no such coordinates).
-
-    Args:
-        cameras: the rig; view: camera index; xy: ``(N, 2)`` pixels.
-
-    Returns:
-        ``(N, 2)`` ``(x/z, y/z)`` in the camera frame.
-    """
-    if len(xy) == 0:
-        return np.zeros((0, 2))
-    if bool(cameras.fisheye[view]):  # OpenCV's fisheye model: the rays of Cameras.rays
-        cam = cameras.select([view]).to(dtype=torch.float64)
-        ray = cam.rays(torch.as_tensor(np.asarray(xy, np.float64)).reshape(1, -1, 2))[0].numpy()
-        return ray[:, :2] / ray[:, 2:]
-    K = cameras.K[view].double().numpy()
-    dist = cameras.dist[view].double().numpy()
-    out = cv2.undistortPoints(
-        np.asarray(xy, np.float64).reshape(-1, 1, 2),
-        K,
-        dist,
-        None,
-        None,
-        None,
-        (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12),
-    )
-    return out.reshape(-1, 2)
-
-
-def hull_entry_points(
-    cameras: Cameras,
-    masks: list[np.ndarray],
-    view: int,
-    xy: np.ndarray,
-    depth_range: tuple[float, float] = (0.3, 12.0),
-    step: float = 0.02,
-) -> np.ndarray:
-    """Where the viewing rays of one view's pixels enter the visual hull of the silhouettes.
-
-    A point is inside the hull when it falls in the images of at least ``max(2, ceil(V / 2))`` views and
-    inside the silhouette in every one of them (views it falls outside of do not carve, so a camera whose
-    field of view cuts the person off does not remove them). The first inside sample along the ray,
-    refined by a second pass ten times finer, is returned.
-
-    Args:
-        cameras: the rig (``V`` views); masks: ``V`` silhouettes ``(H_v, W_v)`` bool (already dilated by the
-            tolerance); view: the camera of the pixels; xy: ``(N, 2)`` pixels.
-        depth_range: ``(near, far)`` metres along the ray; step: coarse depth step, metres.
-
-    Returns:
-        ``(N, 3)`` world points, NaN where the ray never enters the hull.
-    """
-    centre, dirs = _rays(cameras, view, xy)
-    out = np.full((len(xy), 3), np.nan)
-    if len(xy) == 0:
-        return out
-    cams = cameras.to(dtype=torch.float64)
-    min_seen = max(2, -(-len(masks) // 2))
-
-    def inside(points: np.ndarray) -> np.ndarray:  # (N, S, 3) -> (N, S) bool
-        pix, z = cams.project(torch.from_numpy(points.reshape(-1, 3)))
-        ok = np.ones(points.shape[0] * points.shape[1], bool)
-        count = np.zeros(len(ok), np.int64)
-        for v, mask in enumerate(masks):
-            h, w = mask.shape
-            u = np.rint(pix[v].numpy()).astype(np.int64)
-            seen = (z[v].numpy() > 0) & (u[:, 0] >= 0) & (u[:, 0] < w) & (u[:, 1] >= 0) & (u[:, 1] < h)
-            hit = np.zeros_like(ok)
-            hit[seen] = mask[u[seen, 1], u[seen, 0]]
-            ok &= hit | ~seen
-            count += seen
-        return (ok & (count >= min_seen)).reshape(points.shape[:2])
-
-    near, far = depth_range
-    depths = np.arange(near, far, step)
-    coarse = inside(centre + dirs[:, None, :] * depths[None, :, None])
-    found = coarse.any(axis=1)
-    first = coarse.argmax(axis=1)
-    fine = (depths[first] - step)[:, None] + np.arange(11)[None, :] * (step / 10)
-    fine_in = inside(centre + dirs[:, None, :] * fine[:, :, None])
-    # a ray grazing the hull may only touch it at the coarse sample: fall back to it
-    depth = np.where(fine_in.any(axis=1), fine[np.arange(len(xy)), fine_in.argmax(axis=1)], depths[first])
-    out[found] = centre + dirs[found] * depth[found, None]
-    return out
-
-
 def _essential(cameras: Cameras, i: int, j: int) -> np.ndarray:
     """``E`` with ``x_j^T E x_i = 0`` for normalised coordinates of views ``i`` and ``j``."""
     Ri, Rj = cameras.R[i].double().numpy(), cameras.R[j].double().numpy()
@@ -257,68 +137,6 @@ def _epipolar_px(cameras: Cameras, i: int, j: int, ni: np.ndarray, nj: np.ndarra
     dj = np.abs(alg) / np.linalg.norm(lj[:, :2], axis=1, keepdims=True) * fj
     di = np.abs(alg) / np.linalg.norm(li[:, :2], axis=1)[None, :] * fi
     return 0.5 * (di + dj)
-
-
-def _projection_matrices(cameras: Cameras) -> np.ndarray:
-    """``(V, 3, 4)`` ``[R | t]`` of every camera (for normalised coordinates)."""
-    R = cameras.R.double().numpy()
-    t = cameras.t.double().numpy()
-    return np.concatenate([R, t[:, :, None]], axis=2)
-
-
-def triangulate_dlt(cameras: Cameras, normalized: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """N-view linear triangulation (DLT), batched over points.
-
-    Args:
-        cameras: the rig (``V`` views).
-        normalized: ``(P, V, 2)`` undistorted normalised coordinates (:func:`undistort_normalized`).
-        mask: ``(P, V)`` bool, observations to use (at least two per point).
-
-    Returns:
-        ``(P, 3)`` world points (NaN for points with fewer than two observations).
-    """
-    Pm = _projection_matrices(cameras)  # (V, 3, 4)
-    x = np.nan_to_num(normalized)
-    rows_u = x[..., 0:1] * Pm[None, :, 2] - Pm[None, :, 0]  # (P, V, 4)
-    rows_v = x[..., 1:2] * Pm[None, :, 2] - Pm[None, :, 1]
-    w = mask.astype(float)[..., None]
-    A = np.concatenate([rows_u * w, rows_v * w], axis=1)  # (P, 2V, 4)
-    _, _, vt = np.linalg.svd(A)
-    X = vt[:, -1]
-    out = X[:, :3] / X[:, 3:4]
-    out[mask.sum(axis=1) < 2] = np.nan
-    return out
-
-
-def refine_points(
-    cameras: Cameras, points: np.ndarray, xy: np.ndarray, mask: np.ndarray, iters: int = 5
-) -> tuple[np.ndarray, np.ndarray]:
-    """Minimise each point's reprojection error over the views that see it (Gauss-Newton, distortion included).
-
-    Args:
-        cameras: the rig; points: ``(P, 3)`` initial world points; xy: ``(P, V, 2)`` observed pixels;
-        mask: ``(P, V)`` bool observations; iters: Gauss-Newton iterations.
-
-    Returns:
-        Refined points ``(P, 3)`` and reprojection errors ``(P, V)`` in pixels (NaN where not observed).
-    """
-    cams = cameras.to(dtype=torch.float64)
-    X = torch.from_numpy(np.nan_to_num(points)).double()
-    obs = torch.from_numpy(np.nan_to_num(xy)).double()
-    m = torch.from_numpy(mask).double()
-    for _ in range(iters):
-        pix, _, J = cams.project_with_jacobian(X)  # (V, P, 2), (V, P, 2, 3)
-        r = (pix.transpose(0, 1) - obs) * m[..., None]  # (P, V, 2)
-        J = J.transpose(0, 1) * m[..., None, None]  # (P, V, 2, 3)
-        H = torch.einsum("pvki,pvkj->pij", J, J) + 1e-9 * torch.eye(3, dtype=X.dtype)
-        g = torch.einsum("pvki,pvk->pi", J, r)
-        X = X - torch.linalg.solve(H, g[..., None])[..., 0]
-    pix, _ = cams.project(X)
-    err = (pix.transpose(0, 1) - obs).norm(dim=-1).numpy()
-    err[~mask] = np.nan
-    out = X.numpy()
-    out[mask.sum(axis=1) < 2] = np.nan
-    return out, err
 
 
 def _pair_candidates(

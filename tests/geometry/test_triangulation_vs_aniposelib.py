@@ -18,9 +18,9 @@ pytest.importorskip("aniposelib")
 from aniposelib.cameras import CameraGroup  # noqa: E402
 
 from experiments.bench_triangulation import DISTORTION, numpy_jax  # noqa: E402
-from suittrack.acquire.matching import refine_points, triangulate_dlt, undistort_normalized  # noqa: E402
 from suittrack.geometry.calibration import load_calibration, save_calibration  # noqa: E402
 from suittrack.geometry.camera import Cameras  # noqa: E402
+from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized  # noqa: E402
 
 TARGET = (0.0, 0.0, 1.0)
 

@@ -1,0 +1,95 @@
+"""Silhouettes on a plain background and the visual hull they carve: where a viewing ray enters it.
+
+Conventions: OpenCV cameras (:class:`~suittrack.geometry.camera.Cameras`); images ``(H, W)`` uint8, masks
+``(H, W)`` bool; points in world metres, float64 NumPy.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from suittrack.geometry.camera import Cameras
+from suittrack.geometry.triangulate import viewing_rays
+
+__all__ = ["hull_entry_points", "silhouette"]
+
+
+def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.ndarray:
+    """The suit's silhouette on a plain background: pixels far from the background level, closed and filled.
+
+    Args:
+        image: ``(H, W)`` uint8.
+        delta: grey levels from the background level (the image median) that count as suit.
+        close_px: morphological closing radius, pixels.
+
+    Returns:
+        ``(H, W)`` bool.
+    """
+    bg = float(np.median(image))
+    fg = (np.abs(image.astype(np.float32) - bg) > delta).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
+    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
+    # fill holes: what the background flood from the border does not reach
+    h, w = fg.shape
+    flood = np.pad(fg, 1) * 255
+    cv2.floodFill(flood, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 128)
+    return flood[1:-1, 1:-1] != 128
+
+
+def hull_entry_points(
+    cameras: Cameras,
+    masks: list[np.ndarray],
+    view: int,
+    xy: np.ndarray,
+    depth_range: tuple[float, float] = (0.3, 12.0),
+    step: float = 0.02,
+) -> np.ndarray:
+    """Where the viewing rays of one view's pixels enter the visual hull of the silhouettes.
+
+    A point is inside the hull when it falls in the images of at least ``max(2, ceil(V / 2))`` views and
+    inside the silhouette in every one of them (views it falls outside of do not carve, so a camera whose
+    field of view cuts the person off does not remove them). The first inside sample along the ray,
+    refined by a second pass ten times finer, is returned.
+
+    Args:
+        cameras: the rig (``V`` views); masks: ``V`` silhouettes ``(H_v, W_v)`` bool (already dilated by the
+            tolerance); view: the camera of the pixels; xy: ``(N, 2)`` pixels.
+        depth_range: ``(near, far)`` metres along the ray; step: coarse depth step, metres.
+
+    Returns:
+        ``(N, 3)`` world points, NaN where the ray never enters the hull.
+    """
+    centre, dirs = viewing_rays(cameras, view, xy)
+    out = np.full((len(xy), 3), np.nan)
+    if len(xy) == 0:
+        return out
+    cams = cameras.to(dtype=torch.float64)
+    min_seen = max(2, -(-len(masks) // 2))
+
+    def inside(points: np.ndarray) -> np.ndarray:  # (N, S, 3) -> (N, S) bool
+        pix, z = cams.project(torch.from_numpy(points.reshape(-1, 3)))
+        ok = np.ones(points.shape[0] * points.shape[1], bool)
+        count = np.zeros(len(ok), np.int64)
+        for v, mask in enumerate(masks):
+            h, w = mask.shape
+            u = np.rint(pix[v].numpy()).astype(np.int64)
+            seen = (z[v].numpy() > 0) & (u[:, 0] >= 0) & (u[:, 0] < w) & (u[:, 1] >= 0) & (u[:, 1] < h)
+            hit = np.zeros_like(ok)
+            hit[seen] = mask[u[seen, 1], u[seen, 0]]
+            ok &= hit | ~seen
+            count += seen
+        return (ok & (count >= min_seen)).reshape(points.shape[:2])
+
+    near, far = depth_range
+    depths = np.arange(near, far, step)
+    coarse = inside(centre + dirs[:, None, :] * depths[None, :, None])
+    found = coarse.any(axis=1)
+    first = coarse.argmax(axis=1)
+    fine = (depths[first] - step)[:, None] + np.arange(11)[None, :] * (step / 10)
+    fine_in = inside(centre + dirs[:, None, :] * fine[:, :, None])
+    # a ray grazing the hull may only touch it at the coarse sample: fall back to it
+    depth = np.where(fine_in.any(axis=1), fine[np.arange(len(xy)), fine_in.argmax(axis=1)], depths[first])
+    out[found] = centre + dirs[found] * depth[found, None]
+    return out
