@@ -4,7 +4,7 @@
 2. :func:`suittrack.acquire.matching.reconstruct`: matched, triangulated, linked crosses (the *bootstrap*:
    conservative, so it misses crosses seen at grazing angles and parts of the arms, but few of its points are
    wrong).
-3. :func:`suittrack.acquire.model.build_model` on the bootstrap.
+3. :func:`suittrack.acquire.bootstrap.build_bootstrap_model` on the bootstrap.
 4. ``passes`` times: the model's crosses at its calibration pose are projected into every view that sees them
    (analytic self-occlusion, :func:`suittrack.body.visibility.visible_points`) and each takes the mutually
    nearest detection within ``assoc_px``; every cross with two or more detections is triangulated (DLT, then
@@ -33,23 +33,18 @@ from typing import Any
 import numpy as np
 import torch
 
+from suittrack.acquire.bootstrap import build_bootstrap_model
 from suittrack.acquire.crosses import CrossConfig, ViewCrosses, detect_crosses
-from suittrack.acquire.matching import (
-    MatchConfig,
-    Reconstruction,
-    gather_observations,
-    reconstruct,
-    refine_points,
-    triangulate_dlt,
-    undistort_normalized,
-)
-from suittrack.acquire.model import AcquiredModel, ModelConfig, build_model
+from suittrack.acquire.labelled import build_labelled_model
+from suittrack.acquire.matching import MatchConfig, Reconstruction, gather_observations, reconstruct
+from suittrack.acquire.model_config import AcquiredModel, CrossLabels, ModelConfig
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import hat
+from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
 
 __all__ = [
     "AcquireConfig",
@@ -59,8 +54,8 @@ __all__ = [
     "align_segments",
     "associate",
     "debias",
-    "measure",
     "grid_links",
+    "measure",
     "model_crosses",
     "with_end_rings",
 ]
@@ -106,7 +101,7 @@ class AcquireConfig:
     debias_renderer: str = "synth.render.capture_renderer"
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any] | None) -> "AcquireConfig":
+    def from_dict(cls, doc: dict[str, Any] | None) -> AcquireConfig:
         """From a nested dict (a Hydra ``acquire`` group); unknown keys raise :class:`SuitTrackError`."""
         doc = dict(doc or {})
         parts = {"crosses": CrossConfig, "matching": MatchConfig, "model": ModelConfig}
@@ -473,12 +468,7 @@ def _rebuild(
     """The model rebuilt from crosses ``X (P, 3)`` labelled in ``model``'s numbering."""
     counts = {sg.name: len(sg.grid.rings) for sg in model.suit.segments}
     mcounts = {sg.name: len(sg.grid.meridians) for sg in model.suit.segments}
-    return build_model(
-        X,
-        np.zeros((0, 2), np.int64),
-        cfg,
-        {"segment": seg, "ring": ring, "meridian": mer, "ring_count": counts, "meridian_count": mcounts},
-    )
+    return build_labelled_model(X, CrossLabels(seg, ring, mer, counts, mcounts), cfg)
 
 
 def measure(
@@ -570,7 +560,7 @@ def acquire(
     say(f"crosses per view: {counts}")
     boot = reconstruct(cameras, images, detections, cfg.matching)
     say(f"bootstrap: {len(boot.points)} crosses, {len(boot.links)} links")
-    am: AcquiredModel = build_model(boot.points, boot.links, cfg.model)
+    am: AcquiredModel = build_bootstrap_model(boot.points, boot.links, cfg.model)
     info = {"bootstrap": am.info}
 
     if len(cfg.assoc_px) != len(cfg.assoc_mm) or not cfg.assoc_px:

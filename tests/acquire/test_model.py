@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from suittrack.acquire.model import ModelConfig, build_model, calibration_pose, fit_pose
+from suittrack.acquire.model import CrossLabels, ModelConfig, build_model, calibration_pose, fit_pose
 from suittrack.acquire.pipeline import grid_links, model_crosses
 from suittrack.body.humanoid import build_humanoid
 from suittrack.body.visibility import visible_points
@@ -76,7 +76,7 @@ def _capture(body, heading_deg=0.0, min_cos=0.2):
 def test_model_from_exact_crosses_of_another_person(labelled):
     body = _subject()
     points, links, pose, labels = _capture(body)
-    am = build_model(points, links, ModelConfig(), labels if labelled else None)
+    am = build_model(points, links, ModelConfig(), CrossLabels(**labels) if labelled else None)
     assert am.info["forward_from"] == "elbows" and not am.info["weak_segments"]
     J = am.model.skeleton.point_positions(torch.as_tensor(am.pose)).numpy()
     Jt = body.skeleton.point_positions(torch.as_tensor(pose)).numpy()
@@ -136,8 +136,8 @@ def test_too_few_crosses_is_one_clear_error():
 def test_fill_gaps_takes_the_smallest_spacing_that_fits():
     """Three meridians seen 45 degrees apart are three of eight (a far thigh seen from one side), and a missed
     ring is put back at the rings' spacing."""
-    from suittrack.acquire.model import _fill_gaps
+    from suittrack.acquire.clusters import fill_gaps
 
     seen = np.radians([10.0, 55.0, 100.0])
-    assert np.allclose(_fill_gaps(seen, 2 * np.pi), np.radians(10.0 + 45.0 * np.arange(8)))
-    assert np.allclose(_fill_gaps(np.array([0.0, 0.08, 0.24, 0.32]), None), [0.0, 0.08, 0.16, 0.24, 0.32])
+    assert np.allclose(fill_gaps(seen, 2 * np.pi), np.radians(10.0 + 45.0 * np.arange(8)))
+    assert np.allclose(fill_gaps(np.array([0.0, 0.08, 0.24, 0.32]), None), [0.0, 0.08, 0.16, 0.24, 0.32])
