@@ -12,28 +12,18 @@ import numpy as np
 import pytest
 import torch
 
-from suittrack.cli import track_folder
 from suittrack.acquire.crosses import detect_crosses
-from suittrack.initialize import (
-    InitConfig,
-    _angle_grid,
-    _ChamferFit,
-    _explained_crosses,
-    _limb_search,
-    _limbs,
-    _refine,
-    _search_dofs,
-    _surface_samples,
-    _turned,
-    auto_init,
-    fit_chain_to_points,
-    visual_hull,
-)
+from suittrack.cli import track_folder
+from suittrack.initialize import InitConfig, auto_init, fit_chain_to_points, visual_hull
+from suittrack.initialize.chamfer import ChamferFit, surface_samples
+from suittrack.initialize.grid_score import explained_crosses, refine_on_grid, turned
+from suittrack.initialize.limb_search import limb_hypotheses, limb_search
+from suittrack.initialize.limbs import angle_grid, limbs, search_dofs
 from suittrack.io.dataset import load_sequence
 from suittrack.track.config import SolveConfig, TrackerConfig
 
 FAST = {"solve": {"rounds": 2, "gn_iters": 2}}
-CONFIGS = Path(__file__).resolve().parents[1] / "suittrack" / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "suittrack" / "configs"
 
 
 def _mpjpe_mm(model, pose, joints) -> float:
@@ -42,7 +32,7 @@ def _mpjpe_mm(model, pose, joints) -> float:
 
 
 def _surface_world(model, pose: np.ndarray, step: float) -> np.ndarray:
-    seg, local = _surface_samples(model, step)
+    seg, local = surface_samples(model, step)
     frames = model.skeleton.segment_transforms(torch.as_tensor(pose, dtype=torch.float64)).numpy()
     return np.einsum("nij,nj->ni", frames[seg, :3, :3], local) + frames[seg, :3, 3]
 
@@ -90,7 +80,7 @@ def test_chamfer_fit_finds_a_posed_body_at_any_heading(suit_model, heading_deg):
     fits, cost = fit_chain_to_points(suit_model, np.concatenate([pts, outliers]), InitConfig())
     assert torch.all(cost[:-1] <= cost[1:])
     joints = sk.point_positions(torch.as_tensor(pose)).numpy()
-    errors = [_mpjpe_mm(suit_model, q, joints) for q in (fits[0], _turned(suit_model, fits[0]))]
+    errors = [_mpjpe_mm(suit_model, q, joints) for q in (fits[0], turned(suit_model, fits[0]))]
     assert min(errors) < 30.0, errors
 
 
@@ -107,9 +97,9 @@ def test_cost_of_one_limb_moving_equals_the_full_cost(suit_model):
     pose = suit_model.skeleton.rest_pose(torch.float64)
     pose[2] = 0.95
     cloud = _surface_world(suit_model, pose.numpy(), 0.05) + rng.normal(0, 0.03, (1, 3))
-    fitter = _ChamferFit(suit_model, cloud[rng.choice(len(cloud), 300, replace=False)], 0.05)
-    for segments, dofs in _limbs(suit_model):
-        hyps = _angle_grid(suit_model, pose, dofs[:2], 40.0)
+    fitter = ChamferFit(suit_model, cloud[rng.choice(len(cloud), 300, replace=False)], 0.05)
+    for segments, dofs in limbs(suit_model):
+        hyps = angle_grid(suit_model, pose, dofs[:2], 40.0)
         np.testing.assert_allclose(
             fitter.cost_moving(hyps, segments, 0.04, chunk=7), fitter.cost(hyps, 0.04), rtol=1e-12
         )
@@ -121,8 +111,8 @@ def test_limb_search_grids_swing_the_upper_and_the_lower_limb(suit_model):
     pose = sk.rest_pose(torch.float64)
     pose[[idx["elbow_r_flex"], idx["knee_l_flex"]]] = 0.8
     names = {}
-    for segments, dofs in _limbs(suit_model):
-        sets = _search_dofs(suit_model, pose, segments, dofs)
+    for segments, dofs in limbs(suit_model):
+        sets = search_dofs(suit_model, pose, segments, dofs)
         names[sk.segments[segments[0]].name] = [sorted(sk.dof_names[d] for d in g) for g in sets]
     assert len(names) == 4 and all(len(sets) == 2 and len(sets[0]) == 3 for sets in names.values())
     lower = sorted(sets[1] for sets in names.values())
@@ -146,7 +136,7 @@ def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
     wrong[idx["shoulder_r_flex"]] += 1.4
     wrong[idx["elbow_r_flex"]] += 1.0
     base = TrackerConfig(solve=SolveConfig(prior="none", prior_weight=cfg.prior_weight))
-    cand, out = _refine(seq.body, seq.cameras, images, valid, wrong[None], base, cfg, 0)
+    cand, out = refine_on_grid(seq.body, seq.cameras, images, valid, wrong[None], base, cfg, 0)
     arm = [sk.point_names.index(n) for n in ("elbow_r", "wrist_r")]
     truth = seq.gt["joints"][2][arm]
 
@@ -155,15 +145,15 @@ def test_limb_search_puts_a_wrong_arm_right(tiny_dataset):
 
     assert arm_error(cand[0]).max() > 0.1, "the tracker alone must not fix this arm"
     detections = [detect_crosses(im).xy for im in images]
-    score = int(_explained_crosses(seq.body, seq.cameras, detections, valid, cand.double(), cfg)[0])
+    score = int(explained_crosses(seq.body, seq.cameras, detections, valid, cand.double(), cfg)[0])
     surface, _ = visual_hull(seq.cameras, images, cfg.voxel_m, cfg.volume)
     stats = {key: float(getattr(out, key)[0]) for key in ("status", "good_fraction", "residual")}
-    found = _limb_search(
+    found = limb_search(
         seq.body, seq.cameras, images, valid, detections, surface[::2], cand[0], score, stats, base, cfg
     )
-    assert found["score"] > score and len(found["explained"]) > 0
-    assert arm_error(found["pose"]).max() < 0.03, arm_error(found["pose"])
-    assert found["stats"]["status"] == 0
+    assert found.score > score and len(found.explained) > 0
+    assert arm_error(found.pose).max() < 0.03, arm_error(found.pose)
+    assert found.stats["status"] == 0
 
 
 def test_auto_init_on_noise_fails_cleanly(tiny_dataset):
@@ -222,14 +212,13 @@ def test_limb_search_has_nothing_to_do_on_a_rigid_body():
     import yaml
 
     from suittrack.body.build import build_body
-    from suittrack.initialize import _limb_hypotheses
 
     body = build_body(yaml.safe_load((CONFIGS / "body" / "rigid_cylinder.yaml").read_text()))
     pose = body.skeleton.rest_pose(torch.float64)
-    fitter = _ChamferFit(body, np.random.default_rng(0).normal(size=(50, 3)) * 0.1, 0.05)
-    assert _limbs(body) == [] and _limb_hypotheses(body, fitter, pose, InitConfig()).shape == (0, 6)
-    found = _limb_search(body, None, None, None, [], fitter.points.numpy(), pose, 7, {"status": 0.0}, {}, InitConfig())
-    assert found["pose"] is pose and found["score"] == 7 and found["explained"] == []
+    fitter = ChamferFit(body, np.random.default_rng(0).normal(size=(50, 3)) * 0.1, 0.05)
+    assert limbs(body) == [] and limb_hypotheses(body, fitter, pose, InitConfig()).shape == (0, 6)
+    found = limb_search(body, None, None, None, [], fitter.points.numpy(), pose, 7, {"status": 0.0}, {}, InitConfig())
+    assert found.pose is pose and found.score == 7 and found.explained == []
 
 
 def test_surface_samples_cover_a_box_all_round():
@@ -238,7 +227,7 @@ def test_surface_samples_cover_a_box_all_round():
     from suittrack.body.build import build_body
 
     body = build_body({"type": "rigid_box"})
-    seg, local = _surface_samples(body, 0.02)
+    seg, local = surface_samples(body, 0.02)
     shape = body.suit.segments[0].shape
     ax, ay, _, _ = shape.radii(local[:, 2])
     assert (seg == 0).all() and np.allclose(np.maximum(np.abs(local[:, 0]) / ax, np.abs(local[:, 1]) / ay), 1.0)
