@@ -1,6 +1,6 @@
 """From measured bones to the suit model: what the bootstrap and the labelled step share (paper section 5.1).
 
-Input: :class:`Bones`, each segment's bone line through its ring centres and its grid's end rings, measured by
+Input: :class:`~suittrack.acquire.bones.Bones`, each segment's bone line through its ring centres and its grid's end rings, measured by
 :mod:`suittrack.acquire.bootstrap` (unlabelled crosses) or :mod:`suittrack.acquire.labelled` (crosses labelled in a
 model's numbering). Steps (world metres):
 
@@ -8,28 +8,28 @@ model's numbering). Steps (world metres):
    joints, and the margin is measured as half the gap between the rings at the knees and elbows. The tops of the
    thighs hide under the torso's lower edge, so the hips are where the thighs' bones meet the pelvis plane,
    placed with the template's proportion above the torso's first ring.
-2. **Front and back.** The grid is symmetric; the calibration pose bends the elbows a few degrees forward, so the
-   side to which the forearms bend is the front (or ``forward`` is given).
+2. **Front and back** (:mod:`suittrack.acquire.front`): the side to which the forearms bend (the calibration
+   pose bends the elbows a few degrees forward), or ``forward`` as given.
 3. **Chain and pose.** The 24-DOF chain is assembled with the measured joint centres and lengths
    (:func:`suittrack.body.humanoid.assemble_humanoid`) and its calibration pose is fitted to the measured joint
    centres (Gauss-Newton; the twists about the bones are not observable in one static pose and are taken as zero,
    as in any static calibration trial).
-4. **Grid.** In each segment's local frame at that pose, the step's :data:`GridStep` measures the segment's shape
+4. **Grid.** In each segment's local frame at that pose, the step's :data:`~suittrack.acquire.bones.GridStep` measures the segment's shape
    and grid (:func:`suittrack.acquire.segment_grid.grid_of_segment`); a segment it cannot measure keeps the
    template's, scaled to its length.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
 import numpy as np
 import torch
 
-from suittrack.acquire.bone_fit import fit_axis, fit_cylinder, major_axis
+from suittrack.acquire.bone_fit import major_axis
+from suittrack.acquire.bones import Bone, Bones, GridStep, SegmentFrame
+from suittrack.acquire.front import elbow_bends, facing_away, flip_sides
 from suittrack.acquire.model_config import AcquiredModel, ModelConfig
 from suittrack.acquire.pose_fit import TWISTS, calibration_pose, fit_pose
 from suittrack.acquire.segments import LIMBS
@@ -39,93 +39,7 @@ from suittrack.body.suit import CylinderShape, SegmentGrid, SegmentShape
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotmat_to_rotvec
 
-__all__ = ["Bone", "Bones", "GridStep", "SegmentFrame", "assemble_model", "initial_bone"]
-
-
-@dataclass
-class Bone:
-    """One segment's measured bone line and grid ends (world metres).
-
-    Attributes:
-        origin, axis: ``(3,)`` the line ``origin + h axis``, ``axis`` unit and pointing away from the torso.
-        rings: ``(N_s,)`` ring id of each of the segment's crosses (in the order of ``segment == s``).
-        start, end: ``(3,)`` the centres of the first and last rings seen, on the line.
-        fitted: labelled step only: the segment's fitted grid ``(K, 5)``, rows ``(x, y, z, ring, meridian)``.
-        first_ring_missing: labelled step only: the segment's first ring has no cross.
-        last_ring_missing: labelled step with the ring counts only: its last ring has no cross.
-    """
-
-    origin: np.ndarray
-    axis: np.ndarray
-    rings: np.ndarray
-    start: np.ndarray
-    end: np.ndarray
-    fitted: np.ndarray | None = None
-    first_ring_missing: bool | None = None
-    last_ring_missing: bool | None = None
-
-
-@dataclass
-class Bones:
-    """What a step measured before the chain is assembled.
-
-    Attributes:
-        segment: ``(P,)`` segment index of every cross (``-1``: none).
-        bones: ``{segment name: Bone}`` of the segments measured.
-        scale: the torso's grid span over the template's (scales the template's proportions).
-        sparse: segments measured from a few crosses (their rings and meridians may have one).
-        heading: the template's heading of the bootstrap's segment assignment, radians (``None``: labelled).
-        implausible: the bootstrap's distal segments placed from their parent instead (``info``).
-    """
-
-    segment: np.ndarray
-    bones: dict[str, Bone]
-    scale: float
-    sparse: set[str] = field(default_factory=set)
-    heading: float | None = None
-    implausible: dict[str, dict[str, float]] = field(default_factory=dict)
-
-
-@dataclass
-class SegmentFrame:
-    """A segment to measure in :data:`GridStep`: its index and name, the indices of its crosses ``(N_s,)``, its
-    frame ``(4, 4)`` at the fitted pose, its length range ``span(local (N, 3)) -> (lo, hi)`` from its local crosses
-    and the template's meridian count."""
-
-    index: int
-    name: str
-    crosses: np.ndarray
-    frame: np.ndarray
-    span: Callable[[np.ndarray], tuple[float, float]]
-    meridians: int
-    margin: float | None
-    extend_start: bool
-
-
-GridStep = Callable[[SegmentFrame], tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]]
-"""A step's grid measurement of one segment: shape, grid and the ring and meridian index of its crosses ``(N_s,)``
-(``-1``: dropped); raises :class:`~suittrack.errors.SuitTrackError` when the segment cannot be measured."""
-
-
-def initial_bone(
-    points: np.ndarray, name: str, index: int, centre: np.ndarray, template: BodyModel, scale: float, cfg: ModelConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """A segment's bone line through its crosses ``points (N, 3)`` (a limb's: a tapered cylinder fitted to all).
-
-    Args:
-        points: the segment's crosses; name, index: the segment; centre: ``(3,)`` the torso's crosses' mean
-            (limbs point away from it); template: the default suit, whose radii (times ``scale``) are the priors.
-
-    Returns:
-        ``origin (3,)``, ``axis (3,)``, ring ids ``(N,)`` and the prior radius, metres.
-    """
-    distal = np.array([0, 0, 1.0]) if name == "torso" else points.mean(axis=0) - centre
-    prof = template.suit.segments[index].shape.profile
-    radius = float(prof[:, 1:].mean()) * scale
-    o, a, rings = fit_axis(points, distal, cfg, radius)
-    if name != "torso":  # limbs are seen from some sides only: fit all their rings at once
-        o, a, rings = fit_cylinder(points, o, a, radius, cfg)
-    return o, a, rings, radius
+__all__ = ["assemble_model"]
 
 
 def _margin(bones: dict[str, Bone], cfg: ModelConfig) -> tuple[float, list[Any]]:
@@ -222,46 +136,6 @@ def _limb_joints(
                 joints[c_] = joints[b] + tj[c_] - tj[b]
                 derived.add(c_)
     return derived
-
-
-def _facing_away(bends: list[float], forward: np.ndarray, cfg: ModelConfig, info: dict[str, Any]) -> bool:
-    """Whether the person faces ``-forward (3,)``: from ``cfg.forward`` or the elbows' ``bends`` (degrees; the
-    calibration pose flexes them forward); records ``forward_from`` in ``info`` (``provisional``: neither tells)."""
-    if cfg.forward is not None:
-        info["forward_from"] = "config"
-        return float(np.asarray(cfg.forward, float) @ forward) < 0
-    if (len(bends) == 2 and (min(bends) > cfg.min_bend_deg or max(bends) < -cfg.min_bend_deg)) or (
-        len(bends) == 1 and abs(bends[0]) > 2 * cfg.min_bend_deg
-    ):  # one forearm: a clearer bend
-        info["forward_from"] = "elbows"
-        return max(bends) < -cfg.min_bend_deg
-    info["forward_from"] = "provisional"  # the template's heading or the labels' sides; see AcquiredModel
-    return False
-
-
-def _elbow_bends(bones: dict[str, Bone], forward: np.ndarray) -> list[float]:
-    """Each measured elbow's bend towards ``forward (3,)``, degrees."""
-    bends = []
-    for s in ("l", "r"):
-        if f"forearm_{s}" in bones and f"upperarm_{s}" in bones:
-            upper, fore = bones[f"upperarm_{s}"].axis, bones[f"forearm_{s}"].axis
-            bends.append(float(np.degrees(np.arcsin(np.clip((fore - (fore @ upper) * upper) @ forward, -1, 1)))))
-    return bends
-
-
-def _swap_sides(name: str) -> str:
-    """``thigh_l`` <-> ``thigh_r``; names without a side as they are."""
-    return (name[:-1] + ("r" if name.endswith("l") else "l")) if name[-2:] in ("_l", "_r") else name
-
-
-def _flip(m: Bones, weak: set[str], joints: dict[str, np.ndarray]) -> tuple[set[str], dict[str, np.ndarray]]:
-    """Left and right swapped in ``m`` (segments, bones, sparse, in place), the weak segments and the joints."""
-    swap = {n: n[:-1] + ("r" if n.endswith("l") else "l") for n in SEGMENTS[1:]}
-    remap = np.array([SEGMENTS.index(swap.get(n, n)) for n in SEGMENTS])
-    m.segment = np.where(m.segment >= 0, remap[np.clip(m.segment, 0, None)], -1)
-    m.sparse = {swap.get(n, n) for n in m.sparse}
-    m.bones = {swap.get(n, n): v for n, v in m.bones.items()}
-    return {swap.get(n, n) for n in weak}, {_swap_sides(k): v for k, v in joints.items()}
 
 
 def _lengths(
@@ -374,7 +248,7 @@ def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: Gr
     margin, gaps = _margin(m.bones, cfg)
     joints, derived, left, up = _joints(points, m, margin, cfg)
     forward = np.cross(left, up)
-    bends = _elbow_bends(m.bones, forward)  # front from the elbows' bend (the calibration pose flexes them forward)
+    bends = elbow_bends(m.bones, forward)  # front from the elbows' bend (the calibration pose flexes them forward)
     info: dict[str, Any] = {
         "implausible_segments": m.implausible,
         "elbow_bend_deg": bends,
@@ -382,8 +256,8 @@ def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: Gr
         "sparse_segments": sorted(m.sparse),
         "margin_gaps_mm": [g * 1e3 for g in gaps],
     }
-    if _facing_away(bends, forward, cfg, info):  # the person faces the other way: left and right swap
-        weak, joints = _flip(m, weak, joints)
+    if facing_away(bends, forward, cfg, info):  # the person faces the other way: left and right swap
+        weak, joints = flip_sides(m, weak, joints)
         left, forward = -left, -forward
     R_torso = np.stack([forward, left, up], axis=1)  # columns: torso x, y, z in the world
     lengths, hips, shoulders = _lengths(joints, R_torso)

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from suittrack.acquire.assemble import Bone, Bones, SegmentFrame, assemble_model, initial_bone
+from suittrack.acquire.assemble import assemble_model
+from suittrack.acquire.bones import Bone, Bones, SegmentFrame, initial_bone
 from suittrack.acquire.model_config import AcquiredModel, ModelConfig
 from suittrack.acquire.segment_grid import grid_of_segment
 from suittrack.acquire.segments import LIMBS, assign_segments

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from suittrack.acquire.assemble import Bone, Bones, SegmentFrame, assemble_model, initial_bone
+from suittrack.acquire.assemble import assemble_model
 from suittrack.acquire.bone_fit import major_axis
+from suittrack.acquire.bones import Bone, Bones, SegmentFrame, initial_bone
 from suittrack.acquire.labelled_fit import fit_labelled_segment, fit_regular_segment
 from suittrack.acquire.model_config import AcquiredModel, CrossLabels, ModelConfig
 from suittrack.acquire.segment_grid import grid_of_segment

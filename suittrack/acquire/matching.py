@@ -276,11 +276,11 @@ def _confirm_by_topology(
         keep = []
         for k, tr in enumerate(tracks):
             views = sorted(tr)
-            support = set()
+            support: set[int] = set()
             for a, v in enumerate(views):
-                left = {owner.get((v, x)) for x in nbrs[v][tr[v]]} - {None}
+                left = {q for x in nbrs[v][tr[v]] if (q := owner.get((v, x))) is not None}
                 for u in views[a + 1 :]:
-                    right = {owner.get((u, x)) for x in nbrs[u][tr[u]]} - {None}
+                    right = {q for x in nbrs[u][tr[u]] if (q := owner.get((u, x))) is not None}
                     support |= {q for q in left & right if np.linalg.norm(points[q] - points[k]) < cfg.max_link_length}
             if len(support) >= (cfg.min_link_support if len(tr) == 2 else 1):
                 keep.append(k)

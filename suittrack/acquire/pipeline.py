@@ -26,7 +26,7 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -212,8 +212,8 @@ def align_segments(
     for s in np.unique(segment):
         idx = np.nonzero(segment == s)[0]
         for _ in range(iters):
-            pix, _, J = cams.project_with_jacobian(torch.from_numpy(X[idx]))
-            pix, J = pix.numpy(), J.numpy()  # (V, n, 2), (V, n, 2, 3)
+            pix_t, _, J_t = cams.project_with_jacobian(torch.from_numpy(X[idx]))
+            pix, J = pix_t.numpy(), J_t.numpy()  # (V, n, 2), (V, n, 2, 3)
             c = X[idx].mean(axis=0)
             rows, res = [], []
             for v, det in enumerate(detections):
@@ -300,7 +300,7 @@ FREE_ENDS = {
 }
 
 
-def with_end_rings(model: BodyModel, skip: list[str] = ()) -> BodyModel:
+def with_end_rings(model: BodyModel, skip: Sequence[str] = ()) -> BodyModel:
     """A copy with one more ring beyond the free ends of the segments in :data:`FREE_ENDS` (the torso's lower
     edge, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
 
@@ -600,6 +600,7 @@ def acquire(
     bias = np.full(obs.shape + (2,), np.nan)
     passes = cfg.debias_passes if renderer is not None else 0
     for k in range(passes):
+        assert renderer is not None
         keep, X, obs, err, bias = debias(
             am.model, am.pose, cameras, detections, X, obs, (seg, ring, mer), renderer, cfg
         )
