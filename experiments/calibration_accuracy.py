@@ -119,7 +119,8 @@ def _track(rig: str, root: Path, recovered: dict[str, Cameras], frames: int) -> 
     from omegaconf import OmegaConf
 
     from experiments.run import run_experiment
-    from suittrack.cli import track_folder
+    from suittrack.apps.track import TrackApp, track_folder
+    from suittrack.track import TrackerConfig
 
     run = root / "paper_walk"
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
@@ -143,12 +144,9 @@ def _track(rig: str, root: Path, recovered: dict[str, Cameras], frames: int) -> 
         shutil.copytree(run / "data", data)
         save_calibration(cams, data / "calibration.toml", metadata={"generator": "experiments.calibration_accuracy"})
         shutil.rmtree(root / f"paper_walk_{name}_track", ignore_errors=True)
+        tracker = TrackerConfig.from_dict(OmegaConf.to_container(cfg.tracker, resolve=True))  # type: ignore[arg-type]
         rec = track_folder(
-            data,
-            root / f"paper_walk_{name}_track",
-            OmegaConf.to_container(cfg.tracker, resolve=True),
-            video=False,
-            progress=False,
+            TrackApp(data, root / f"paper_walk_{name}_track", tracker=tracker, video=False, progress=False)
         )
         out[name] = {k: rec.get(k) for k in keys}
     return out

@@ -196,7 +196,7 @@ def report(work: Path, venv: Path, frames: int) -> None:
     for line in check_extra_errors(venv, work, capture):
         print(line)
     results = {}
-    here = [sys.executable, "-c", "from suittrack.cli import main; main()"]  # this checkout, as PYTHONPATH has it
+    here = [sys.executable, "-c", "from suittrack.apps.track import main; main()"]  # this checkout, as PYTHONPATH has it
     for name, app in (("tracking install", [venv / "bin" / "suittrack-track"]), ("this environment", here)):
         summary, joints = track(
             app, work, capture, model, init, work / f"track_{len(results)}", isolated=name != "this environment"

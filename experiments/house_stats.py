@@ -14,7 +14,7 @@ import ast
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["FunctionLength", "function_lengths", "file_lengths", "main"]
+__all__ = ["FunctionLength", "file_lengths", "function_lengths", "main"]
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from suittrack.cli import track_folder
+from suittrack.apps.track import TrackApp, track_folder
 
 
 def main() -> None:
@@ -42,7 +42,7 @@ def main() -> None:
         for png in pngs:
             h, w = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).shape
             cv2.imwrite(str(png), rng.integers(0, 256, (h, w), dtype=np.uint8))
-    m = track_folder(data, out / "track", init=args.init, video=False, progress=False)
+    m = track_folder(TrackApp(data, out / "track", init=args.init, video=False, progress=False))
     err, status = np.array(m["mpjpe_per_frame_mm"]), np.array(m["status"])
     lines = [
         f"# A frame of pure noise in every view: {data}",

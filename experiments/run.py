@@ -36,16 +36,27 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from suittrack.cli import acquire_folder, track_folder
+from suittrack.acquire.pipeline import AcquireConfig
+from suittrack.apps.acquire import AcquireApp, acquire_folder
+from suittrack.apps.track import TrackApp, track_folder
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry, task_checks
+from suittrack.initialize import InitConfig
 from suittrack.io.output import MARKER, check_output_folder, is_output_of, mark_complete
+from suittrack.track import TrackerConfig
 from synth.generate import generate
 
 __all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main", "SEGMENT_KEYS"]
 
 SEGMENT_KEYS = ("seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg", "seg_rot_max_deg")
 """Per-segment pose error over all segments and frames (:func:`suittrack.eval.metrics.evaluate`), recorded and printed."""
+
+
+def _plain(node: Any) -> dict[str, Any]:
+    """A config section as a plain, resolved dict."""
+    doc = OmegaConf.to_container(node, resolve=True)
+    assert isinstance(doc, dict)
+    return doc  # type: ignore[return-value]
 
 
 def run_experiment(cfg: DictConfig) -> dict:
@@ -66,7 +77,8 @@ def run_experiment(cfg: DictConfig) -> dict:
         cap_cfg.frames, cap_cfg.out, cap_cfg.overwrite = int(capture.frames), str(out / "capture"), True
         cap = generate(cap_cfg)
         model = str(out / "acquire" / "model.json")
-        acq = acquire_folder(cap, model, OmegaConf.to_container(cfg.acquire, resolve=True), 0, True, bool(cfg.progress))
+        acquire = AcquireConfig.from_dict(_plain(cfg.acquire))
+        acq = acquire_folder(AcquireApp(cap, model, acquire, overwrite=True, progress=bool(cfg.progress)))
         record["acquisition"] = {
             k: acq.get(k)
             for k in (
@@ -83,19 +95,20 @@ def run_experiment(cfg: DictConfig) -> dict:
         }
     synth_cfg = OmegaConf.merge(cfg, {"out": str(out / "data"), "overwrite": True})
     data = generate(synth_cfg)
-    metrics = track_folder(
+    app = TrackApp(
         data,
         out / "track",
-        OmegaConf.to_container(cfg.tracker, resolve=True),
-        model,
-        str(cfg.init),
-        str(cfg.device),
-        bool(cfg.video),
-        True,
-        bool(cfg.progress),
-        bool(cfg.recover),
-        OmegaConf.to_container(cfg.auto, resolve=True),
+        tracker=TrackerConfig.from_dict(_plain(cfg.tracker)),
+        model=model,
+        init=str(cfg.init),
+        device=str(cfg.device),
+        video=bool(cfg.video),
+        overwrite=True,
+        progress=bool(cfg.progress),
+        recover=bool(cfg.recover),
+        auto=InitConfig.from_dict(_plain(cfg.auto)),
     )
+    metrics = track_folder(app)
     record["metrics"] = {
         k: metrics.get(k)
         for k in (

@@ -71,8 +71,8 @@ def test_acquire_without_the_synth_extra_is_one_error_line(tiny_dataset, tmp_pat
     r = run_hidden(
         f"""
         sys.argv = ["suittrack-acquire", "data={tiny_dataset}", "out={out}", "progress=false"]
-        from suittrack.cli import main_acquire
-        main_acquire()
+        from suittrack.apps.acquire import main
+        main()
     """,
         tmp_path,
     )

@@ -74,7 +74,7 @@ def synth_main():
 
 @pytest.fixture()
 def track_main():
-    from suittrack.cli import main
+    from suittrack.apps.track import main
 
     return main
 

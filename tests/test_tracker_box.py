@@ -62,7 +62,7 @@ def test_sites_keep_off_the_vertical_edges(box):
 
 
 def test_outlines_and_acquisition_refuse_a_box(box):
-    from suittrack.cli import acquire_folder
+    from suittrack.apps.acquire import AcquireApp, acquire_folder
     from suittrack.eval.acquisition import evaluate_acquisition
 
     seq, _, cfg = box
@@ -71,7 +71,7 @@ def test_outlines_and_acquisition_refuse_a_box(box):
     with pytest.raises(
         SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"
     ):
-        acquire_folder(seq.path, seq.path.parent / "model.json", progress=False)
+        acquire_folder(AcquireApp(seq.path, seq.path.parent / "model.json", progress=False))
     with pytest.raises(
         SuitTrackError, match=r"evaluate_acquisition: the acquisition fits tapered cylinders.*\['box'\]"
     ):

@@ -7,11 +7,10 @@ import pytest
 
 from suittrack.acquire.crosses import detect_crosses
 from suittrack.acquire.pipeline import AcquireConfig, debias, measure
-from suittrack.cli import acquire_folder
+from suittrack.apps.acquire import AcquireApp, acquire_folder
 from suittrack.errors import SuitTrackError
 from suittrack.io.dataset import load_sequence
 from synth.render import RenderConfig, appearance_levels, capture_renderer
-
 from tests.conftest import compose_synth
 
 
@@ -86,7 +85,7 @@ def test_acquisition_must_show(capture, tmp_path):
     """Issue 4's figures on the noise-free capture: >= 95 % of the crosses seen by two views recovered, RMSE
     <= 2 mm, <= 1 % wrong links, joints within 15 mm."""
     path, _, _ = capture
-    m = acquire_folder(path, tmp_path / "model.json", None, 0, True, False)
+    m = acquire_folder(AcquireApp(path, tmp_path / "model.json", overwrite=True, progress=False))
     print(
         {
             k: m[k]
@@ -150,7 +149,7 @@ def test_acquisition_of_a_person_turned_on_the_spot(heading_deg, tmp_path):
             ]
         )
     )
-    m = acquire_folder(path, tmp_path / "model.json", None, 0, True, False)
+    m = acquire_folder(AcquireApp(path, tmp_path / "model.json", overwrite=True, progress=False))
     print({k: m[k] for k in ("recovered_fraction", "rmse_mm", "wrong_link_fraction", "joint_error_max_mm", "seconds")})
     assert m["recovered_fraction"] >= 0.88 and m["rmse_mm"] <= 2.5
     assert m["wrong_link_fraction"] <= 0.01 and m["joint_error_max_mm"] <= 15.0

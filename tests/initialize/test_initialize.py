@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from suittrack.acquire.crosses import detect_crosses
-from suittrack.cli import track_folder
+from suittrack.apps.track import TrackApp, track_folder
 from suittrack.initialize import InitConfig, auto_init, fit_chain_to_points, visual_hull
 from suittrack.initialize.chamfer import ChamferFit, surface_samples
 from suittrack.initialize.grid_score import explained_crosses, refine_on_grid, turned
@@ -22,7 +22,7 @@ from suittrack.initialize.limbs import angle_grid, limbs, search_dofs
 from suittrack.io.dataset import load_sequence
 from suittrack.track.config import SolveConfig, TrackerConfig
 
-FAST = {"solve": {"rounds": 2, "gn_iters": 2}}
+FAST = TrackerConfig.from_dict({"solve": {"rounds": 2, "gn_iters": 2}})
 CONFIGS = Path(__file__).resolve().parents[2] / "suittrack" / "configs"
 
 
@@ -177,9 +177,9 @@ def test_init_config_rejects_unknown_options():
 
 @pytest.mark.slow  # 70-100 s on 2 cores: the default run stays under 10 minutes (-m slow runs it)
 def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset):
-    one_round = {"limb_rounds": 1}
+    one_round = InitConfig(limb_rounds=1)
     metrics = track_folder(
-        tiny_dataset, tmp_path / "auto", tracker=FAST, init="auto", video=False, progress=False, auto=one_round
+        TrackApp(tiny_dataset, tmp_path / "auto", FAST, init="auto", video=False, progress=False, auto=one_round)
     )
     assert metrics["init"] == "auto" and metrics["initialisations"][0]["ok"]
     assert metrics["initialisations"][0]["mpjpe_mm"] < 30.0
@@ -188,7 +188,7 @@ def test_track_init_auto_and_default_without_ground_truth(tmp_path, tiny_dataset
     data = tmp_path / "nogt"
     shutil.copytree(tiny_dataset, data)
     (data / "gt.npz").unlink()
-    track_folder(data, tmp_path / "nogt_out", tracker=FAST, video=False, progress=False, auto=one_round)
+    track_folder(TrackApp(data, tmp_path / "nogt_out", FAST, video=False, progress=False, auto=one_round))
     saved = json.loads((tmp_path / "nogt_out" / "metrics.json").read_text())
     assert saved["init"] == "auto" and saved["initialisations"][0]["ok"]
 
@@ -200,7 +200,7 @@ def test_a_frame_of_pure_noise_is_lost_and_tracking_recovers(tmp_path, tiny_data
     for png in sorted(data.glob("frames/*/000001.png")):
         h, w = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).shape
         cv2.imwrite(str(png), rng.integers(0, 256, (h, w), dtype=np.uint8))
-    metrics = track_folder(data, tmp_path / "out", tracker=FAST, video=False, progress=False)
+    metrics = track_folder(TrackApp(data, tmp_path / "out", FAST, video=False, progress=False))
     per_frame = metrics["mpjpe_per_frame_mm"]
     assert metrics["status"][1] == 1, "the noise frame must be reported lost"
     assert [e["frame"] for e in metrics["initialisations"]][:1] == [1] and not metrics["initialisations"][0]["ok"]

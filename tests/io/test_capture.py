@@ -125,7 +125,7 @@ def test_bad_videos_are_one_line_naming_the_file(pair, tmp_path):
 
 
 def test_track_app_errors_and_capture_without_body(pair, tmp_path, monkeypatch, capsys):
-    from suittrack.cli import main as track_main
+    from suittrack.apps.track import main as track_main
 
     _, vid = pair
     garbage = _capture(vid, tmp_path, "garbage")
@@ -156,7 +156,7 @@ def test_track_app_errors_and_capture_without_body(pair, tmp_path, monkeypatch, 
 def test_track_capture_with_model_and_estimated_sync(pair, tmp_path, monkeypatch, capsys):
     import json
 
-    from suittrack.cli import main as track_main
+    from suittrack.apps.track import main as track_main
 
     _, vid = pair
     capture = _capture(vid, tmp_path, "capture")  # calibration.toml and videos/ only

@@ -184,14 +184,14 @@ def test_failed_export_writes_nothing(tmp_path, suit):
 # ---------------------------------------------------------------------------------------------------- the app
 def run_export(*args: str) -> subprocess.CompletedProcess:
     """``suittrack-export`` (the console script's target, so it runs without reinstalling the package)."""
-    code = "from suittrack.cli import main_export; main_export()"
+    code = "from suittrack.apps.export import main; main()"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300, env=env)
 
 
 def test_console_script_is_registered():
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert scripts["suittrack-export"] == "suittrack.cli:main_export"
+    assert scripts["suittrack-export"] == "suittrack.apps.export:main"
 
 
 def test_app_writes_every_format_fills_filters_and_reports(lossy_run, tmp_path):

@@ -171,9 +171,9 @@ def test_a_note_is_written_after_each_camera_name(sequence):
 
 
 def test_verdict_notes(sequence):
-    from suittrack.cli import _verdict_notes
+    from suittrack.apps.track_report import verdict_notes
 
     status = np.array([0, 1, 0])
     seg = np.zeros((3, 9), int)
     seg[2, [3, 8]] = 1
-    assert _verdict_notes(sequence.body, status, seg) == ["", "LOST", "lost: shank_l forearm_r"]
+    assert verdict_notes(sequence.body, status, seg) == ["", "LOST", "lost: shank_l forearm_r"]

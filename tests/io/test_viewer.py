@@ -28,10 +28,10 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def tracked(tmp_path_factory, tiny_dataset):
     """The tiny dataset (4 frames, 5 views) tracked by suittrack-track's function: (run folder, dataset folder)."""
-    from suittrack.cli import track_folder
+    from suittrack.apps.track import TrackApp, track_folder
 
     out = tmp_path_factory.mktemp("view") / "track"
-    track_folder(tiny_dataset, out, video=False, progress=False)
+    track_folder(TrackApp(tiny_dataset, out, video=False, progress=False))
     return out, Path(tiny_dataset)
 
 
@@ -235,7 +235,7 @@ def _compose(overrides):
     ],
 )
 def test_bad_input_is_one_error(tracked, overrides, needle):
-    from suittrack.cli import main_view
+    from suittrack.apps.view import main as main_view
 
     run, _ = tracked
     cfg = _compose([f"run={run}", "spawn=false", "progress=false", *overrides])
@@ -244,7 +244,7 @@ def test_bad_input_is_one_error(tracked, overrides, needle):
 
 
 def _cli(args: list[str], prelude: str = "", **env: str) -> subprocess.CompletedProcess:
-    code = f"import sys; {prelude}from suittrack.cli import main_view; sys.argv = ['suittrack-view', *sys.argv[1:]]; main_view()"
+    code = f"import sys; {prelude}from suittrack.apps.view import main; sys.argv = ['suittrack-view', *sys.argv[1:]]; main()"
     environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     environ.update(PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), **env)
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120, env=environ)

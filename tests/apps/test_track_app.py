@@ -206,17 +206,18 @@ def test_corrupt_pngs_are_skipped_counted_and_reported(damaged_run):
 
 
 def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_dataset, capsys):
-    from suittrack.cli import track_folder
+    from suittrack.apps.track import TrackApp, track_folder
     from suittrack.track import pose_difference
 
     data = _copy(tiny_dataset, tmp_path / "data")
     _damage(data, {(f"cam{v}", 2): "delete" if v % 2 else "garbage" for v in range(5)})
-    m = track_folder(data, tmp_path / "out", video=False, progress=False)
+    m = track_folder(TrackApp(data, tmp_path / "out", video=False, progress=False))
     poses = np.load(tmp_path / "out" / "poses.npz")
     assert m["frames_without_views"] == [2] and m["lost_frames"] == [2]
     assert poses["status"].tolist() == [0, 0, 1, 0] and poses["views_used"].sum(1).tolist() == [5, 5, 0, 5]
     # frame 2 is the constant-velocity prediction from frames 0 and 1; frame 3 is tracked again
     import torch
+
     from suittrack.body.model import load_body
 
     sk = load_body(data / "body.json").skeleton
@@ -230,8 +231,8 @@ def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_
 @pytest.mark.parametrize("where", ["tracking", "writing"])
 def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, where):
     import suittrack.eval.plots
-    from suittrack.cli import track_folder
-    from suittrack.track import Tracker
+    from suittrack.apps.track import TrackApp, track_folder
+    from suittrack.track import Tracker, TrackerConfig
 
     calls = []
 
@@ -248,10 +249,10 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
         monkeypatch.setattr(Tracker, "step", step_then_boom)
     else:  # after poses.npz and the first plots are written into the temporary folder
         monkeypatch.setattr(suittrack.eval.plots, "plot_angle_errors", lambda *a, **k: calls.append(1) or boom())
-    fast = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 1}}
+    fast = TrackerConfig.from_dict({"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 1}})
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
-        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False)
+        track_folder(TrackApp(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False))
     assert calls and not out.exists() and list(tmp_path.iterdir()) == []
     # a previous result is left as it was, never half replaced
     from suittrack.io.output import mark_complete
@@ -261,5 +262,7 @@ def test_interrupted_run_leaves_no_output(tmp_path, tiny_dataset, monkeypatch, w
     mark_complete(out, "track")
     calls.clear()
     with pytest.raises(KeyboardInterrupt):
-        track_folder(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False, overwrite=True)
+        track_folder(
+            TrackApp(tiny_dataset, out, tracker=fast, video=False, progress=False, recover=False, overwrite=True)
+        )
     assert calls and [p.name for p in tmp_path.iterdir()] == ["out"] and (out / "poses.npz").read_bytes() == b"old"
