@@ -108,9 +108,12 @@ def main() -> None:
         rec["success"] = bool(rec.get("mpjpe_mm", np.inf) < args.threshold)
         rows.append(rec)
         print(
-            f"{i:2d} {clip:6s} heading {heading:5.1f} frame {frame:2d}: init {rec.get('init_mpjpe_mm', np.nan):6.1f} mm, "
-            f"after the first step {rec.get('mpjpe_mm', np.nan):6.1f} mm (max joint {rec.get('max_joint_mm', np.nan):6.1f}), "
-            f"{'ok' if rec['success'] else 'FAIL'} [{time.perf_counter() - start:.0f} s, init {rec['init_seconds']} s] {rec['reason']}",
+            f"{i:2d} {clip:6s} heading {heading:5.1f} frame {frame:2d}: "
+            f"init {rec.get('init_mpjpe_mm', np.nan):6.1f} mm, "
+            f"after the first step {rec.get('mpjpe_mm', np.nan):6.1f} mm "
+            f"(max joint {rec.get('max_joint_mm', np.nan):6.1f}), "
+            f"{'ok' if rec['success'] else 'FAIL'} [{time.perf_counter() - start:.0f} s, init {rec['init_seconds']} s] "
+            f"{rec['reason']}",
             flush=True,
         )
     ok = sum(r["success"] for r in rows)
@@ -123,7 +126,8 @@ def main() -> None:
     for i, r in enumerate(rows):
         lines.append(
             f"| {i} | {r['clip']} | {r['heading_deg']} | {r['frame']} | {r.get('init_mpjpe_mm', float('nan')):.1f} | "
-            f"{r.get('mpjpe_mm', float('nan')):.1f} | {r.get('max_joint_mm', float('nan')):.1f} | {r['init_seconds']} | "
+            f"{r.get('mpjpe_mm', float('nan')):.1f} | {r.get('max_joint_mm', float('nan')):.1f} | "
+            f"{r['init_seconds']} | "
             f"{'yes' if r['success'] else 'no'} |"
         )
     secs = [r["init_seconds"] for r in rows]

@@ -54,7 +54,7 @@ def main() -> None:
             for e in m["initialisations"]
         ),
         "",
-        "| noise frame | marked lost | frames until error < %.0f mm | errors from t-1 to t+5 (mm) |" % args.threshold,
+        f"| noise frame | marked lost | frames until error < {args.threshold:.0f} mm | errors from t-1 to t+5 (mm) |",
         "|---|---|---|---|",
     ]
     for t in args.frames:

@@ -10,8 +10,9 @@ aside), in the order of the sweep's ``multirun.yaml`` ``hydra.sweeper.params`` w
 
 * ``report.md``: one row per run (its folder, the swept parameters, its status: ``ok`` or ``failed: <the one-line
   error>`` for a run whose ``experiment.json`` says ``"status": "failed"``, MPJPE mean and max in mm, joint-angle RMSE
-  in degrees, the segments' pose error (translation mean and max in mm, rotation mean and max in degrees), PCK@50 mm, frames lost, tracker frames/s; ``n/a`` where a failed run has none), sorted by the
-  parameters; a ``runs/*`` folder without results is listed as incomplete;
+  in degrees, the segments' pose error (translation mean and max in mm, rotation mean and max in degrees), PCK@50 mm,
+  frames lost, tracker frames/s; ``n/a`` where a failed run has none), sorted by the parameters; a
+  ``runs/*`` folder without results is listed as incomplete;
 * ``report.json``: the same rows (``status`` ``ok`` or ``failed``, and ``error``);
 * ``mpjpe.png``: MPJPE mean (solid) and max (dashed) against the first swept parameter, one line per value of
   the second where there are two; against the run's folder where there is none or more than two.

@@ -17,9 +17,9 @@ over the occluded views and frames).
 not bad input (a bug), its ``traceback``: a run that raises records its failure in ``out/experiment.json`` (where
 ``out`` can be resolved). A single run then exits with the one ``error: ...`` line and status 1 as before; inside a
 multirun (``suittrack-run sweep=NAME``) the failure is one ``error: ...`` line on stderr and the sweep goes on with
-its other runs. At the end of a sweep :class:`SweepSummary` (a Hydra callback of ``suittrack/configs/sweep/_common.yaml``)
-prints how many of its runs failed, naming them, and exits with status 1 if any did; ``suittrack-report`` lists the
-failed runs with their reason.
+its other runs. At the end of a sweep :class:`SweepSummary` (a Hydra callback of
+``suittrack/configs/sweep/_common.yaml``) prints how many of its runs failed, naming them, and exits with status 1
+if any did; ``suittrack-report`` lists the failed runs with their reason.
 """
 
 from __future__ import annotations
@@ -45,7 +45,8 @@ from synth.generate import generate
 __all__ = ["run_experiment", "record_failure", "error_line", "SweepSummary", "main", "SEGMENT_KEYS"]
 
 SEGMENT_KEYS = ("seg_trans_mean_mm", "seg_trans_max_mm", "seg_rot_mean_deg", "seg_rot_max_deg")
-"""Per-segment pose error over all segments and frames (:func:`suittrack.eval.metrics.evaluate`), recorded and printed."""
+"""Per-segment pose error over all segments and frames (:func:`suittrack.eval.metrics.evaluate`), recorded and
+    printed."""
 
 
 def run_experiment(cfg: DictConfig) -> dict:

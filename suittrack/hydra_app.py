@@ -16,8 +16,9 @@ import functools
 import os
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from suittrack.errors import SuitTrackError
 
@@ -62,7 +63,10 @@ def _hydra_error_line(exc: BaseException, command: str) -> str:
     if unknown and former_option(unknown.group(1)):
         return former_option(unknown.group(1))  # type: ignore[return-value]
     if unknown:
-        return f"{unknown.group(1)}: unknown option of {command} (check the spelling; {command} --cfg job lists every option)"
+        return (
+            f"{unknown.group(1)}: unknown option of {command} "
+            f"(check the spelling; {command} --cfg job lists every option)"
+        )
     append = _APPEND_EXISTING.search(text)
     if append:
         return f"+{append.group(1)}=...: {append.group(1)} is already an option; set it without the +"

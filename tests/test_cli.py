@@ -48,7 +48,7 @@ def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     assert poses["pose"].shape == (4, 24) and poses["joints"].shape == (4, 14, 3) and poses["status"].shape == (4,)
     assert poses["views_used"].shape == (4, 5) and poses["views_used"].all()
     assert poses["segment_status"].shape == (4, 9) and (poses["segment_status"] == 0).all()
-    assert poses["segment_good_fraction"].shape == (4, 9) and list(poses["segment_names"])[0] == "torso"
+    assert poses["segment_good_fraction"].shape == (4, 9) and poses["segment_names"][0] == "torso"
     m = json.loads((out / "metrics.json").read_text())
     assert m["segment_status"]["shank_l"] == {"ok": 4, "lost": 0, "unseen": 0, "lost_frames": []}
     for key in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"):
@@ -217,6 +217,7 @@ def test_frame_without_any_view_keeps_the_prediction_and_is_lost(tmp_path, tiny_
     assert poses["status"].tolist() == [0, 0, 1, 0] and poses["views_used"].sum(1).tolist() == [5, 5, 0, 5]
     # frame 2 is the constant-velocity prediction from frames 0 and 1; frame 3 is tracked again
     import torch
+
     from suittrack.body.model import load_body
 
     sk = load_body(data / "body.json").skeleton

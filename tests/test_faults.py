@@ -451,14 +451,13 @@ def test_a_swallowed_interrupt_never_commits(tmp_path):
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         install_unwinding()
-        with pytest.raises(Interrupted) as info:
-            with write_folder(tmp_path / "run", "track") as tmp:
-                (tmp / "a.txt").write_text("a")
-                try:  # library code with a bare except (or a __del__) swallows the KeyboardInterrupt
-                    os.kill(os.getpid(), signal.SIGTERM)
-                    time.sleep(1)
-                except BaseException:
-                    pass
+        with pytest.raises(Interrupted) as info, write_folder(tmp_path / "run", "track") as tmp:
+            (tmp / "a.txt").write_text("a")
+            try:  # library code with a bare except (or a __del__) swallows the KeyboardInterrupt
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(1)
+            except BaseException:
+                pass
         assert info.value.code == 143
     finally:
         for s, h in saved.items():

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import torch
 
-from suittrack.cli import track_folder
 from suittrack.acquire.crosses import detect_crosses
+from suittrack.cli import track_folder
 from suittrack.initialize import (
     InitConfig,
     _angle_grid,

@@ -1,4 +1,5 @@
-"""The tracker on rendered frames: it stays on the truth, pulls a perturbed pose back, batches, and rejects bad input."""
+"""The tracker on rendered frames: it stays on the truth, pulls a perturbed pose back, batches, and rejects bad
+input."""
 
 import numpy as np
 import pytest

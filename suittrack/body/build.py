@@ -229,10 +229,10 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
         points: {tip: {segment: arm, local: [0, 0, 0.4]}}   # evaluation points (default: every segment's origin)
 
     A box's meridians given as a count are evenly spaced in its perimeter length (its ``phi``,
-    :class:`~suittrack.body.suit.BoxShape`). Joint axes are unit vectors in rest-root coordinates (one revolute DOF each, applied in order); ``center``
-    defaults to the segment's ``origin``; ``limits_deg`` defaults to +-180 degrees. Rings given as a count are
-    spaced ``ring_spacing`` apart and centred on the shape's height range; meridians as a count are equally
-    spaced from ``meridian_offset_deg``.
+    :class:`~suittrack.body.suit.BoxShape`). Joint axes are unit vectors in rest-root coordinates (one revolute DOF
+    each, applied in order); ``center`` defaults to the segment's ``origin``; ``limits_deg`` defaults to +-180
+    degrees. Rings given as a count are spaced ``ring_spacing`` apart and centred on the shape's height range;
+    meridians as a count are equally spaced from ``meridian_offset_deg``.
 
     Returns:
         The body model.

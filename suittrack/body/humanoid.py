@@ -14,7 +14,8 @@ Each three-axis joint has its middle axis near 0 in both walking and the arms-ou
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 

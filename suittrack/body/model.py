@@ -99,7 +99,7 @@ class BodyModel:
         }
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any], source: str = "body.json") -> "BodyModel":
+    def from_dict(cls, doc: dict[str, Any], source: str = "body.json") -> BodyModel:
         """Parse and validate a ``body.json`` document; errors name ``source`` and the field."""
 
         def need(d: Any, key: str, where: str) -> Any:

@@ -175,7 +175,7 @@ class Skeleton:
     def dof_segments(self) -> list[list[int]]:
         """For each pose entry, the indices of the segments it moves (root entries move all)."""
         moved: list[list[int]] = [list(range(len(self.segments))) for _ in range(self.root_dof)]
-        for i, s in enumerate(self.segments):
+        for i in range(len(self.segments)):
             for _ in self._dofs[i]:
                 subtree = [j for j in range(len(self.segments)) if self._is_descendant(j, i)]
                 moved.append(subtree)

@@ -116,7 +116,7 @@ class SegmentShape:
         h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
         return np.full(h.shape, np.inf)
 
-    def scaled(self, radial: float, axial: float = 1.0) -> "SegmentShape":
+    def scaled(self, radial: float, axial: float = 1.0) -> SegmentShape:
         """A copy with the sizes (radii, half-widths) times ``radial`` and heights times ``axial``."""
         return type(self)(self.profile * np.array([axial, radial, radial]))
 
@@ -155,7 +155,8 @@ class CylinderShape(SegmentShape):
         return pts, n, t_phi, t_h
 
     def perimeter(self, h: np.ndarray) -> np.ndarray:
-        """RMS-radius approximation of the ellipse's perimeter, ``2 pi sqrt((rx^2 + ry^2) / 2)``: ``(*)`` for ``h (*)``."""
+        """RMS-radius approximation of the ellipse's perimeter, ``2 pi sqrt((rx^2 + ry^2) / 2)``: ``(*)`` for
+        ``h (*)``."""
         rx, ry, _, _ = self.radii(h)
         return 2 * np.pi * np.sqrt((rx**2 + ry**2) / 2)
 

@@ -42,6 +42,7 @@ dtype follow ``frames``. Results carry no gradient.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,7 +103,7 @@ class ShapeTable:
         dtype: torch.dtype = torch.float32,
         device: torch.device | str | None = None,
         max_aspect_step: float = 0.1,
-    ) -> "ShapeTable":
+    ) -> ShapeTable:
         """Tabulate the shapes of ``suit.segments`` (in the skeleton's segment order).
 
         Args:
@@ -125,7 +126,7 @@ class ShapeTable:
         seg, hh, coef, sphere, box = [], [], [], [], []
         for i, (p, dress) in enumerate(zip(profiles, suit.segments)):
             is_box = dress.shape.kind == "box"
-            for a, b in zip(p[:-1], p[1:]):
+            for a, b in itertools.pairwise(p):
                 bx, by = (b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0])
                 ax, ay = a[1] - bx * a[0], a[2] - by * a[0]
                 cuts = (
@@ -134,7 +135,7 @@ class ShapeTable:
                     else int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
                 )
                 hs = np.linspace(a[0], b[0], max(cuts, 1) + 1)
-                for lo, hi in zip(hs[:-1], hs[1:]):
+                for lo, hi in itertools.pairwise(hs):
                     seg.append(i)
                     hh.append([lo, hi])
                     coef.append([ax, bx, ay, by])
@@ -162,7 +163,7 @@ class ShapeTable:
     def num_segments(self) -> int:
         return int(self.h0.shape[0])
 
-    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "ShapeTable":
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> ShapeTable:
         """A copy on ``device`` with floating tables in ``dtype`` (index and mask tensors keep theirs)."""
         f = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
         return ShapeTable(
@@ -178,7 +179,7 @@ class ShapeTable:
             self.has_box,
         )
 
-    def like(self, x: torch.Tensor) -> "ShapeTable":
+    def like(self, x: torch.Tensor) -> ShapeTable:
         """This table with the dtype and device of ``x`` (itself when they already match)."""
         if self.h0.dtype == x.dtype and self.h0.device == x.device:
             return self
@@ -227,7 +228,7 @@ def _occlusion(
     """
     F, G, N = rays.shape[1:]
     Gt = targets.shape[2]
-    S, P = shapes.num_segments, shapes.piece_segment.shape[0]
+    P = shapes.piece_segment.shape[0]
     dtype, device = frames.dtype, frames.device
     ps = shapes.piece_segment
     rot, trans = frames[..., :3, :3], frames[..., :3, 3]  # (F, S, 3, 3), (F, S, 3)

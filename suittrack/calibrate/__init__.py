@@ -1,1 +1,2 @@
-"""Camera calibration from board videos (``suittrack-calibrate``): detection, intrinsics, extrinsics by bundle adjustment, world origin."""
+"""Camera calibration from board videos (``suittrack-calibrate``): detection, intrinsics, extrinsics by bundle
+adjustment, world origin."""

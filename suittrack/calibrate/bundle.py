@@ -10,8 +10,9 @@ on this badly conditioned problem once the intrinsics are free (measured: 9.5 s 
 frames of 5 cameras; more than 10 minutes with them free), the Schur solver takes seconds.
 
 Parameters: per camera ``rvec (3), t (3)`` (world = the common frame to camera), then per camera the intrinsics
-the per-camera calibration left free, of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` (``BundleConfig.intrinsics``), then per frame the board's ``rvec (3), t (3)`` (board to common frame). Two passes: the second leaves out
-the corners whose residual exceeded ``outlier_px`` in the first.
+the per-camera calibration left free, of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` (``BundleConfig.intrinsics``), then
+per frame the board's ``rvec (3), t (3)`` (board to common frame). Two passes: the second leaves out the corners
+whose residual exceeded ``outlier_px`` in the first.
 """
 
 from __future__ import annotations

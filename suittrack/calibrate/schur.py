@@ -147,7 +147,7 @@ def lm_schur(
     cost = robust_cost((r**2).sum(1), loss, f_scale)
     lam, it = 1e-3, 0
     free_c = ~fixed[cam_idx]
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (`it`, the iterations done, is returned after the loop)
         w = robust_weights((r**2).sum(1), loss, f_scale)
         Jc, Jf = _jacobian(fun, x, cam_idx, cam), _jacobian(fun, x, frame_idx, frame)
         nfev += 4 * (cam_idx.shape[1] + 6)

@@ -45,9 +45,9 @@ def evaluate_acquisition(
     Returns:
         A JSON-ready dict: ``crosses_seen_2plus``, ``crosses_recovered``, ``recovered_fraction``, ``false_points``,
         ``rmse_mm``, ``max_error_mm`` (triangulated crosses), ``model_rmse_mm`` (the acquired model's crosses at its
-        pose against the true crosses seen by two views), ``links``, ``wrong_links``, ``wrong_link_fraction``, ``joint_errors_mm``,
-        ``joint_error_max_mm``, ``joint_error_mean_mm``, ``segments`` (per segment: length, radius, ring and
-        meridian errors and counts) and ``pose_errors_deg`` of the calibration pose.
+        pose against the true crosses seen by two views), ``links``, ``wrong_links``, ``wrong_link_fraction``,
+        ``joint_errors_mm``, ``joint_error_max_mm``, ``joint_error_mean_mm``, ``segments`` (per segment: length,
+        radius, ring and meridian errors and counts) and ``pose_errors_deg`` of the calibration pose.
 
     Raises:
         SuitTrackError: when the true body has box segments (the acquisition fits tapered cylinders only).
@@ -194,12 +194,16 @@ def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -
     lines = [
         f"# {title}",
         "",
-        f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): {m['crosses_seen_2plus']} of {m['crosses_total']}",
-        f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
-        f"- 3-D RMSE of the triangulated crosses: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm); of the fitted "
-        f"model's crosses: {m['model_rmse_mm']:.2f} mm ({100 * m['model_crosses_within_match']:.1f} % of the seen crosses within 10 mm)",
+        f"- crosses seen by two or more views (facing cos >= {m['seen_min_cos']}): "
+        f"{m['crosses_seen_2plus']} of {m['crosses_total']}",
+        f"- recovered: {m['crosses_recovered']} ({100 * m['recovered_fraction']:.1f} %); "
+        f"points not within 10 mm of any cross: {m['false_points']} of {m['points']}",
+        f"- 3-D RMSE of the triangulated crosses: {m['rmse_mm']:.2f} mm (max {m['max_error_mm']:.2f} mm); "
+        f"of the fitted model's crosses: {m['model_rmse_mm']:.2f} mm "
+        f"({100 * m['model_crosses_within_match']:.1f} % of the seen crosses within 10 mm)",
         f"- links: {m['links']}, wrong: {m['wrong_links']} ({100 * m['wrong_link_fraction']:.2f} %)",
-        f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; root {m['root_error_mm']:.1f} mm",
+        f"- joint centres: mean {m['joint_error_mean_mm']:.1f} mm, max {m['joint_error_max_mm']:.1f} mm; "
+        f"root {m['root_error_mm']:.1f} mm",
         "",
         "| joint | error (mm) |",
         "|---|---|",
@@ -207,13 +211,15 @@ def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -
     lines += [f"| {k} | {v:.1f} |" for k, v in m["joint_errors_mm"].items()]
     lines += [
         "",
-        "| segment | length (mm) | rx (mm) | ry (mm) | rings (ours/true) | ring heights (mm) | meridians (ours/true) | meridian angles (deg) |",
+        "| segment | length (mm) | rx (mm) | ry (mm) | rings (ours/true) | ring heights (mm) | meridians (ours/true) "
+        "| meridian angles (deg) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, s in m["segments"].items():
         rh = f"{s['ring_height_error_mm']:.2f}" if "ring_height_error_mm" in s else "-"
         lines.append(
             f"| {name} | {s['length_error_mm']:+.1f} | {s['radius_x_error_mm']:.2f} | {s['radius_y_error_mm']:.2f} | "
-            f"{s['rings'][0]}/{s['rings'][1]} | {rh} | {s['meridians'][0]}/{s['meridians'][1]} | {s['meridian_angle_error_deg']:.2f} |"
+            f"{s['rings'][0]}/{s['rings'][1]} | {rh} | {s['meridians'][0]}/{s['meridians'][1]} | "
+            f"{s['meridian_angle_error_deg']:.2f} |"
         )
     return "\n".join(lines) + "\n"

@@ -7,17 +7,18 @@ returns its path. Units are those of the metrics dict: millimetres and degrees.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-from suittrack.errors import SuitTrackError  # noqa: E402
+from suittrack.errors import SuitTrackError
 
 __all__ = ["plot_error_per_frame", "plot_error_per_joint", "plot_angle_errors", "lost_mask"]
 

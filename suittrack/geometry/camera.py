@@ -11,8 +11,8 @@ Rodrigues vector.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -27,7 +27,7 @@ from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 __all__ = ["Cameras", "distort", "look_at_rotation", "project_packed", "project_with_jacobian"]
 
 
-def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """World-to-camera rotation of an OpenCV camera at ``eye`` looking at ``target``.
 
     The camera's z axis points at the target, its y axis points down in the image (towards ``-up``).
@@ -35,11 +35,12 @@ def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.ar
     Args:
         eye: ``(3,)`` camera centre, world metres.
         target: ``(3,)`` point to look at.
-        up: ``(3,)`` world up direction.
+        up: ``(3,)`` world up direction; ``None`` for ``+Z``.
 
     Returns:
         ``(3, 3)`` rotation ``R`` with rows the camera axes in world coordinates.
     """
+    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float)
     z = np.asarray(target, float) - np.asarray(eye, float)
     z /= np.linalg.norm(z)
     x = np.cross(z, up)
@@ -100,7 +101,7 @@ class Cameras:
         sizes: np.ndarray,
         dtype: torch.dtype = torch.float32,
         fisheye: np.ndarray | Sequence[bool] | None = None,
-    ) -> "Cameras":
+    ) -> Cameras:
         """Build from arrays with Rodrigues rotation vectors ``rotvec: (V, 3)`` (``fisheye: (V,)`` bool, default
         none; a fisheye camera's ``dist`` row is ``(k1, k2, k3, k4, 0)``)."""
         rv = torch.as_tensor(np.asarray(rotvec, float), dtype=torch.float64)
@@ -127,7 +128,7 @@ class Cameras:
         """``(V, 3)`` camera centres in world coordinates, ``-R^T t``."""
         return -(self.R.transpose(-1, -2) @ self.t[..., None])[..., 0]
 
-    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "Cameras":
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> Cameras:
         """Copy to a device and/or floating dtype (sizes stay int64)."""
         conv = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
         return Cameras(
@@ -141,7 +142,7 @@ class Cameras:
             self.fisheye.to(device=device),
         )
 
-    def select(self, index: Sequence[int]) -> "Cameras":
+    def select(self, index: Sequence[int]) -> Cameras:
         """The sub-rig of the cameras at ``index``."""
         idx = torch.as_tensor(list(index), dtype=torch.long)
         return Cameras(
@@ -155,7 +156,7 @@ class Cameras:
             self.fisheye[idx.to(self.fisheye.device)],
         )
 
-    def rescaled(self, image_size: Sequence[int]) -> "Cameras":
+    def rescaled(self, image_size: Sequence[int]) -> Cameras:
         """The same rig at another image size ``(width, height)``: ``K`` is scaled about pixel centres.
 
         A pixel centre ``u`` maps to ``(u + 0.5) * s - 0.5``, so the principal point moves accordingly.
@@ -319,7 +320,7 @@ class Cameras:
         fy: float | None = None,
         lens: str = "pinhole",
         distortion: Sequence[float] | None = None,
-    ) -> "Cameras":
+    ) -> Cameras:
         """``n`` cameras equally spaced on a horizontal circle, all aimed at ``target``.
 
         Args:

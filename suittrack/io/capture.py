@@ -302,8 +302,8 @@ def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
 def check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) -> None:
     """A camera all of whose readable frames have a size other than the calibration's is an error (a wrong
     calibration or a wrong folder), and so is a folder without a single usable frame; single bad frames are left to
-    :meth:`suittrack.io.dataset.Sequence.read_frame_masked`. Image folders: from the PNG headers (other formats: the first readable
-    image); videos: the first decoded frame."""
+    :meth:`suittrack.io.dataset.Sequence.read_frame_masked`. Image folders: from the PNG headers (other formats: the
+    first readable image); videos: the first decoded frame."""
     usable = 0
     for v, (cam, src) in enumerate(zip(cameras.names, sources)):
         w, h = (int(s) for s in cameras.sizes[v].tolist())

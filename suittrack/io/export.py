@@ -35,7 +35,7 @@ from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text, filled_frames_json, sidec
 from suittrack.io.c3d import C3D_UNITS, write_c3d
 from suittrack.io.markerset import markerset_xml
 from suittrack.io.output import os_error_line, tmp_sibling, write_text_atomic
-from suittrack.io.postprocess import PostprocessConfig, PostprocessReport, Postprocessed, fill_everywhere, postprocess
+from suittrack.io.postprocess import PostprocessConfig, Postprocessed, PostprocessReport, fill_everywhere, postprocess
 from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration
 from suittrack.io.table import csv_text
 from suittrack.io.trc import TRC_FROM_WORLD, trc_text
@@ -158,7 +158,7 @@ def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units
     except (OSError, ValueError) as exc:
         print(f"warning: {file}: not updated with the export's record ({exc})", file=sys.stderr)
         return
-    when = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    when = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     exports = info.setdefault("exports", {})
     for f, path in result.files.items():
         entry: dict[str, Any] = {"format": f, "written": when}

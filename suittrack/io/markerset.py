@@ -17,8 +17,8 @@ The file is an ``OpenSimDocument`` holding one ``MarkerSet`` (OpenSim 4 format: 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 from xml.sax.saxutils import quoteattr
 
 from suittrack.errors import SuitTrackError

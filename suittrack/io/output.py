@@ -87,7 +87,7 @@ def mark_complete(folder: str | os.PathLike, command: str) -> Path:
     info = {
         "command": command,
         "version": __version__,
-        "completed": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "completed": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
     path = Path(folder) / MARKER
     path.write_text(json.dumps(info))

@@ -86,7 +86,7 @@ class PostprocessConfig:
     filter: FilterConfig = field(default_factory=FilterConfig)
 
     @classmethod
-    def from_dict(cls, options: Mapping[str, Any] | None) -> "PostprocessConfig":
+    def from_dict(cls, options: Mapping[str, Any] | None) -> PostprocessConfig:
         """Build and check a config from ``{fill_gaps_max_frames, fill_method, filter: {cutoff_hz, order}}``.
 
         Raises:

@@ -20,10 +20,10 @@ paper_walk (ring5, 40 frames) it puts one camera a frame off and finds the 4-fra
 normalised correlation: the energy's trend and its gait modulation depend on the viewpoint (a person walking
 towards a camera grows in it), and two of the views correlate negatively with the first at every lag. The
 tangents are exact geometry, use the calibration and need motion only of some part of the silhouette's outline
-(measured: 0.1-0.4 px at the true lag, 0.6-3 px one frame off). What they need: silhouettes (a static background, ``background:
-temporal``, the per-pixel median of frames spread over the clip, or a plain one, ``image``: each frame's median
-grey), the whole body inside the image (frames where it touches the border are not used) and motion during the
-estimation window.
+(measured: 0.1-0.4 px at the true lag, 0.6-3 px one frame off). What they need: silhouettes (a static background,
+``background: temporal``, the per-pixel median of frames spread over the clip, or a plain one, ``image``: each
+frame's median grey), the whole body inside the image (frames where it touches the border are not used) and motion
+during the estimation window.
 """
 
 from __future__ import annotations
@@ -262,7 +262,10 @@ def solve_offsets(
         best other offset's mean cost minus that).
     """
     M = max_offset
-    C = lambda v, w, lag: costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M]
+
+    def C(v: int, w: int, lag: np.ndarray | int) -> np.ndarray:
+        return costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M]
+
     cand = np.arange(-M, M + 1)
 
     def camera_cost(v: int, o: np.ndarray) -> np.ndarray:

@@ -8,8 +8,8 @@ pandas, numpy and spreadsheets read as missing) and ``lost`` in its status colum
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

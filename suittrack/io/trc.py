@@ -17,8 +17,8 @@ as do Pose2Sim's readers (pandas). OpenSim's inverse kinematics leaves a NaN mar
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

@@ -12,8 +12,9 @@ Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-le
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import cv2
 import numpy as np

@@ -30,20 +30,21 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
-from suittrack.track.types import STATUS_LOST
 from suittrack.geometry.camera import Cameras
 from suittrack.io.dataset import ImageReadError, load_sequence
 from suittrack.io.export import load_run, run_body, run_calibration
 from suittrack.io.video import WireframeProjector, default_bones, segment_color, visible_polylines
+from suittrack.track.types import STATUS_LOST
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -212,7 +213,7 @@ def _bone_strips(joints: np.ndarray, bones: list[tuple[int, int]]) -> np.ndarray
 def log_run(
     run_dir: str | os.PathLike,
     data_dir: str | os.PathLike | None = None,
-    recording: "rr.RecordingStream | None" = None,
+    recording: rr.RecordingStream | None = None,
     frames: int | Sequence[int] | None = None,
     stride: int = 1,
     images: bool = True,

@@ -13,7 +13,6 @@ from suittrack.acquire.pipeline import acquire
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration, save_calibration
 
-
 APP = str(Path(sys.executable).with_name("suittrack-acquire"))
 
 
@@ -42,7 +41,7 @@ def test_one_camera_is_one_clear_error(tiny_dataset, tmp_path):
     out = tmp_path / "model.json"
     r = _run(f"data={data}", f"out={out}", "progress=false")
     assert r.returncode != 0 and "Traceback" not in r.stderr
-    lines = [l for l in (r.stdout + r.stderr).splitlines() if l.strip()]
+    lines = [line for line in (r.stdout + r.stderr).splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "at least two calibrated cameras" in lines[0], lines
     assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
 
@@ -52,7 +51,7 @@ def test_no_crosses_is_one_clear_error(tiny_dataset, tmp_path):
     out = tmp_path / "model.json"
     r = _run(f"data={data}", f"out={out}", "progress=false")
     assert r.returncode != 0 and "Traceback" not in r.stderr
-    lines = [l for l in (r.stdout + r.stderr).splitlines() if l.strip()]
+    lines = [line for line in (r.stdout + r.stderr).splitlines() if line.strip()]
     assert len(lines) == 1 and "no grid crosses were found" in lines[0], lines
     assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
 

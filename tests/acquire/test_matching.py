@@ -38,7 +38,7 @@ def test_dlt_and_refinement_are_exact_and_reduce_noise():
     noisy = pix + rng.normal(0, 0.3, pix.shape)
     nn = np.stack([undistort_normalized(cams, v, noisy[:, v]) for v in range(6)], axis=1)
     X0 = triangulate_dlt(cams, nn, mask)
-    X1, err = refine_points(cams, X0, noisy, mask)
+    _, err = refine_points(cams, X0, noisy, mask)
     assert np.nanmean(err) < 0.5 and np.isnan(err[~mask]).all()
     # Gauss-Newton minimises the reprojection error: it never ends above the DLT's
     e0 = np.linalg.norm(cams.project(torch.from_numpy(X0))[0].numpy().transpose(1, 0, 2) - noisy, axis=-1)[mask]

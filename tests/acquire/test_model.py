@@ -82,7 +82,8 @@ def test_model_from_exact_crosses_of_another_person(labelled):
     Jt = body.skeleton.point_positions(torch.as_tensor(pose)).numpy()
     err = np.linalg.norm(J - Jt, axis=1) * 1e3
     print(
-        f"labelled={labelled}: joint errors mm max {err.max():.2f}, mean {err.mean():.2f}; margin {am.margin * 1e3:.2f} mm"
+        f"labelled={labelled}: joint errors mm max {err.max():.2f}, mean {err.mean():.2f}; "
+        f"margin {am.margin * 1e3:.2f} mm"
     )
     assert err.max() < 5.0, dict(zip(body.skeleton.point_names, err.round(1)))
     for a, t in zip(am.model.suit.segments, body.suit.segments):
@@ -128,7 +129,7 @@ def test_fit_pose_recovers_the_calibration_pose():
 
 def test_too_few_crosses_is_one_clear_error():
     body = build_humanoid()
-    points, links, _, _ = _capture(body)
+    points, _, _, _ = _capture(body)
     with pytest.raises(SuitTrackError, match="too few crosses|no connected piece"):
         build_model(points[:5], np.zeros((0, 2), np.int64), ModelConfig())
 

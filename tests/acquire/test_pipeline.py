@@ -11,7 +11,6 @@ from suittrack.cli import acquire_folder
 from suittrack.errors import SuitTrackError
 from suittrack.io.dataset import load_sequence
 from synth.render import RenderConfig, appearance_levels, capture_renderer
-
 from tests.conftest import compose_synth
 
 

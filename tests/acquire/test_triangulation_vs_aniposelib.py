@@ -15,12 +15,12 @@ import pytest
 import torch
 
 pytest.importorskip("aniposelib")
-from aniposelib.cameras import CameraGroup  # noqa: E402
+from aniposelib.cameras import CameraGroup
 
-from experiments.bench_triangulation import DISTORTION, numpy_jax  # noqa: E402
-from suittrack.acquire.matching import refine_points, triangulate_dlt, undistort_normalized  # noqa: E402
-from suittrack.geometry.calibration import load_calibration, save_calibration  # noqa: E402
-from suittrack.geometry.camera import Cameras  # noqa: E402
+from experiments.bench_triangulation import DISTORTION, numpy_jax
+from suittrack.acquire.matching import refine_points, triangulate_dlt, undistort_normalized
+from suittrack.geometry.calibration import load_calibration, save_calibration
+from suittrack.geometry.camera import Cameras
 
 TARGET = (0.0, 0.0, 1.0)
 

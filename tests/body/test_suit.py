@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from suittrack.body.model import BodyModel, load_body, save_body
+from suittrack.body.model import load_body, save_body
 from suittrack.errors import SuitTrackError
 from tests.conftest import rigid_cylinder
 

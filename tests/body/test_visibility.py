@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import torch
 
+from suittrack.body.build import build_body
 from suittrack.body.humanoid import build_humanoid
 from suittrack.body.skeleton import transform_local_points
-from suittrack.body.build import build_body
 from suittrack.body.suit import BoxShape, CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.body.visibility import ShapeTable, ray_hits, site_visibility, visible_points
 from suittrack.errors import SuitTrackError
@@ -331,7 +331,7 @@ def test_box_and_cylinder_against_marching():
     rng = np.random.default_rng(4)
     R = 3000
     worst, bad_total = 0.0, 0
-    for k in range(3):
+    for _ in range(3):
         pose = torch.as_tensor(np.r_[rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.5, 0.5, 3), rng.uniform(-2, 2, 1)])
         frames = model.skeleton.segment_transforms(pose)
         o = rng.normal(size=(R, 3))
@@ -408,7 +408,7 @@ def test_other_thigh_hides_the_inner_thigh(model):
     pose = _rest(model)
     assert not _seen(model, pose, inner, cam)
     assert not _seen(model, pose, inner, cam, min_cos=-2.0)
-    seg, p, n = inner
+    seg, _, n = inner
     frames = model.skeleton.segment_transforms(pose)
     assert (frames[seg[0], :3, :3] @ n[0])[1] < -0.9  # it does face the camera: the right thigh is in the way
     assert _seen(model, pose, _site(model, "thigh_r", 0.20, math.pi / 2), cam)  # the right thigh's outer side is seen

@@ -5,12 +5,10 @@ import numpy as np
 import pytest
 import torch
 
-from tests.conftest import rigid_cylinder
-
-from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import evaluate, geodesic_angle, mpjpe
 from suittrack.geometry.se3 import rotvec_to_rotmat
+from tests.conftest import rigid_cylinder
 
 
 def _poses(model, T=5, seed=0):

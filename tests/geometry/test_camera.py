@@ -126,9 +126,10 @@ def test_ring_with_alternating_heights_aims_every_camera_at_the_target():
 
 
 def test_ring_with_focal_lengths_is_the_mono_rig():
-    from synth.rigs import make_rig
     from omegaconf import OmegaConf
+
     from suittrack.hydra_app import CONFIG_DIR
+    from synth.rigs import make_rig
 
     cams = make_rig(OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "rig" / "mono.yaml"))).to(dtype=torch.float64)
     assert len(cams) == 1 and cams.sizes.tolist() == [[640, 480]]

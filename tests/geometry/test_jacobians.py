@@ -29,7 +29,7 @@ def _rel(a, b):
 def test_projection_jacobian_eq3_finite_differences():
     cams = _rig()
     X = torch.randn(40, 3, dtype=torch.float64) * 0.4
-    pix, z, J = cams.project_with_jacobian(X)
+    pix, _, J = cams.project_with_jacobian(X)
     ref, _ = cams.project(X)
     assert torch.allclose(pix, ref, atol=1e-12)
     h = 1e-6
@@ -47,7 +47,7 @@ def test_projection_jacobian_eq3_finite_differences():
 
 def test_twist_jacobian_of_a_rigid_body_eq3():
     """A left twist of the root moves X to exp(xi^) X: d pixel / d xi = dpix/dX [I, -X^]."""
-    from suittrack.geometry.se3 import se3_exp, hat
+    from suittrack.geometry.se3 import hat, se3_exp
 
     cams = _rig()
     X = torch.randn(30, 3, dtype=torch.float64) * 0.4
@@ -57,7 +57,10 @@ def test_twist_jacobian_of_a_rigid_body_eq3():
     h = 1e-6
     cols = []
     for e in torch.eye(6, dtype=torch.float64):
-        move = lambda s: (se3_exp(s * h * e)[:3, :3] @ X.T).T + se3_exp(s * h * e)[:3, 3]  # noqa: E731
+
+        def move(s: float, e: torch.Tensor = e) -> torch.Tensor:
+            return (se3_exp(s * h * e)[:3, :3] @ X.T).T + se3_exp(s * h * e)[:3, 3]
+
         cols.append((cams.project(move(1))[0] - cams.project(move(-1))[0]) / (2 * h))
     assert _rel(Jxi, torch.stack(cols, -1)) < 1e-4
 
@@ -78,7 +81,7 @@ def test_chain_jacobian_eq4_finite_differences(suit_model):
         X = transform_local_points(sk.segment_transforms(p), seg, local)
         return cams.project(X)[0]  # (V, N, 2)
 
-    chains, twists = sk.chain_and_twists(pose)
+    _, twists = sk.chain_and_twists(pose)
     X = transform_local_points(sk.segment_transforms(pose), seg, local)
     JX = point_jacobian(twists, X, sk.dof_mask()[seg])  # (N, 3, D)
     _, _, Jp = cams.project_with_jacobian(X)  # (V, N, 2, 3)

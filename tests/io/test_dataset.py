@@ -26,7 +26,7 @@ def test_torch_dataset_with_workers(tiny_dataset):
     assert len(batches) == 2
     b = batches[1]
     assert b["images"].shape == (2, 5, 480, 640) and b["images"].dtype == torch.float32
-    assert 0.0 <= b["images"].min() and b["images"].max() <= 1.0
+    assert b["images"].min() >= 0.0 and b["images"].max() <= 1.0
     assert b["cameras"]["K"].shape == (2, 5, 3, 3) and b["cameras"]["R"].shape == (2, 5, 3, 3)
     assert b["pose"].shape == (2, 24) and b["joints"].shape == (2, 14, 3)
     assert b["frame"].tolist() == [2, 3]

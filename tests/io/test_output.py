@@ -92,20 +92,18 @@ def test_out_a_file_or_under_a_file_or_read_only(tmp_path):
 
 def test_a_failure_inside_leaves_nothing(tmp_path):
     out = _written(tmp_path / "run")
-    with pytest.raises(RuntimeError):
-        with write_folder(out, "track", overwrite=True) as tmp:
-            (tmp / "file.txt").write_text("half")
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), write_folder(out, "track", overwrite=True) as tmp:
+        (tmp / "file.txt").write_text("half")
+        raise RuntimeError("boom")
     assert (out / "file.txt").read_text() == "a"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_a_concurrent_writer_loses_cleanly(tmp_path):
     out = tmp_path / "run"
-    with pytest.raises(SuitTrackError, match="already exists"):
-        with write_folder(out, "synth") as tmp:
-            (tmp / "file.txt").write_text("first")
-            _written(out, "synth", text="second")  # another process finishes meanwhile
+    with pytest.raises(SuitTrackError, match="already exists"), write_folder(out, "synth") as tmp:
+        (tmp / "file.txt").write_text("first")
+        _written(out, "synth", text="second")  # another process finishes meanwhile
     assert (out / "file.txt").read_text() == "second"
 
 
@@ -113,10 +111,12 @@ def test_os_errors_are_one_line(tmp_path, monkeypatch):
     def full(*args, **kwargs):
         raise OSError(28, "No space left on device", str(tmp_path / "x"))
 
-    with pytest.raises(SuitTrackError, match="no space left on device; nothing was written"):
-        with write_folder(tmp_path / "run", "track") as tmp:
-            monkeypatch.setattr(Path, "write_text", full)
-            (tmp / "file.txt").write_text("x")
+    with (
+        pytest.raises(SuitTrackError, match="no space left on device; nothing was written"),
+        write_folder(tmp_path / "run", "track") as tmp,
+    ):
+        monkeypatch.setattr(Path, "write_text", full)
+        (tmp / "file.txt").write_text("x")
     monkeypatch.undo()
     assert not (tmp_path / "run").exists() and list(tmp_path.iterdir()) == []
 

@@ -15,7 +15,8 @@ def test_trc_follows_pose2sims_writer(run_dir):
     # Pose2Sim/triangulation.py, make_trc:
     #   header_trc = ['PathFileType\t4\t(X/Y/Z)\t' + trc_f,
     #       'DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames',
-    #       '\t'.join(map(str,[DataRate, CameraRate, NumFrames, NumMarkers, 'm', OrigDataRate, f_range[0], f_range[1]])),
+    #       '\t'.join(map(str,[DataRate, CameraRate, NumFrames, NumMarkers, 'm', OrigDataRate,
+    #                           f_range[0], f_range[1]])),
     #       'Frame#\tTime\t' + '\t\t\t'.join(keypoints_names) + '\t\t\t',
     #       '\t\t'+'\t'.join([f'X{i+1}\tY{i+1}\tZ{i+1}' for i in range(len(keypoints_names))]) + '\t']
     #   Q = zup2yup(Q)   # common.py: "X->Y, Y->Z, Z->X", columns (y, z, x)

@@ -103,7 +103,7 @@ def test_timeline_joints_and_scalars(logged):
 def test_cameras_are_our_calibration(logged):
     from suittrack.geometry.calibration import load_calibration
 
-    rows, _, run, data = logged
+    rows, _, _, data = logged
     cams = load_calibration(data / "calibration.toml", dtype=torch.float64)
     for v, name in enumerate(cams.names):
         ent = rows[f"/world/cameras/{name}"]
@@ -244,7 +244,10 @@ def test_bad_input_is_one_error(tracked, overrides, needle):
 
 
 def _cli(args: list[str], prelude: str = "", **env: str) -> subprocess.CompletedProcess:
-    code = f"import sys; {prelude}from suittrack.cli import main_view; sys.argv = ['suittrack-view', *sys.argv[1:]]; main_view()"
+    code = (
+        f"import sys; {prelude}from suittrack.cli import main_view; "
+        "sys.argv = ['suittrack-view', *sys.argv[1:]]; main_view()"
+    )
     environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     environ.update(PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), **env)
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120, env=environ)

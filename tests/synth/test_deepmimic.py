@@ -11,9 +11,9 @@ import torch
 
 pytest.importorskip("pybullet_data")
 
-from suittrack.body.humanoid import build_humanoid  # noqa: E402
-from suittrack.errors import SuitTrackError  # noqa: E402
-from synth.deepmimic import (  # noqa: E402
+from suittrack.body.humanoid import build_humanoid
+from suittrack.errors import SuitTrackError
+from synth.deepmimic import (
     DM_LEG_LENGTH,
     DM_STANDING_ROOT_HEIGHT,
     clip_to_poses,

@@ -118,7 +118,6 @@ def test_default_out_names_motion_rig_and_seed(tmp_path):
 def test_a_camera_that_sees_nothing_is_refused(tmp_path):
     from suittrack.errors import SuitTrackError
     from synth.generate import generate
-
     from tests.conftest import compose_synth
 
     cfg = compose_synth(["frames=2", f"out={tmp_path / 'x'}", "progress=false", "rig.target=[0.0,0.0,60.0]"])

@@ -16,7 +16,7 @@ def test_walk_is_a_realistic_gait(suit_model):
     poses = walk(suit_model, T, fps, speed=0.9, cycle_s=1.1)
     names = suit_model.skeleton.dof_names
     deg = lambda n: np.degrees(poses[:, names.index(n)])  # noqa: E731
-    assert 30 < np.ptp(deg("hip_l_flex")) < 50 and -15 < deg("hip_l_flex").min() and deg("hip_l_flex").max() < 35
+    assert 30 < np.ptp(deg("hip_l_flex")) < 50 and deg("hip_l_flex").min() > -15 and deg("hip_l_flex").max() < 35
     assert 50 < deg("knee_l_flex").max() < 70 and deg("knee_l_flex").min() < 8
     # legs half a cycle apart, arms opposite to the legs
     lag = int(round(0.55 * fps))

@@ -37,7 +37,7 @@ def test_occluder_only_in_its_views_and_hides_the_requested_fraction(suit_model,
         assert abs(b.occluded[1] - 0.2) < 0.02, (t, b.occluded[1])
         # the occluder is near its camera: fronto-parallel pieces 1.0 to 1.15 m away along the optical axis
         near = (b.depths[1] > 0) & (b.depths[1] < 1.5)
-        assert near.sum() >= hidden.sum() and 0.99 < b.depths[1][near].min() and b.depths[1][near].max() < 1.2
+        assert near.sum() >= hidden.sum() and b.depths[1][near].min() > 0.99 and b.depths[1][near].max() < 1.2
         assert np.abs(b.images[1].astype(int) - a.images[1])[hidden].mean() > 30  # textured, not the suit
     plain.close()
     other.close()

@@ -1,4 +1,5 @@
 import torch
+
 from synth.dataset import RandomRenderDataset
 
 

@@ -76,7 +76,8 @@ def test_pixel_centre_convention_has_no_half_pixel_bias(suit_model):
     offsets = np.array(offsets)
     assert len(offsets) > 50
     print(
-        f"{len(offsets)} frontal crosses: mean offset {offsets.mean(axis=0)} px, median |offset| {np.median(np.abs(offsets)):.3f}"
+        f"{len(offsets)} frontal crosses: mean offset {offsets.mean(axis=0)} px, "
+        f"median |offset| {np.median(np.abs(offsets)):.3f}"
     )
     assert np.abs(offsets.mean(axis=0)).max() < 0.12, offsets.mean(axis=0)
     renderer.close()
@@ -113,7 +114,7 @@ def test_render_options(suit_model, option):
     plain = SuitRenderer(suit_model, cams, RenderConfig(), seed=3)
     other = SuitRenderer(suit_model, cams, RenderConfig(**option), seed=3)
     a, da = plain.render(pose)
-    b, db = other.render(pose)
+    b, _ = other.render(pose)
     diff = np.abs(a[0].astype(int) - b[0].astype(int))
     body = da[0] > 0
     if "noise_sigma" in option:
