@@ -17,12 +17,13 @@ import os
 import re
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from suittrack.errors import SuitTrackError
 
-__all__ = ["CONFIG_DIR", "SELF_CHECKED", "hydra_entry", "fail", "task_checks"]
+__all__ = ["CONFIG_DIR", "SELF_CHECKED", "HydraEntry", "hydra_entry", "fail", "task_checks"]
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 _GROUP_ARG = re.compile(r"^\+?([A-Za-z_][\w]*)=(.*)$")
@@ -60,8 +61,9 @@ def _hydra_error_line(exc: BaseException, command: str) -> str:
 
     text = str(exc)
     unknown = _UNKNOWN_KEY.match(text)
-    if unknown and former_option(unknown.group(1)):
-        return former_option(unknown.group(1))  # type: ignore[return-value]
+    former = former_option(unknown.group(1)) if unknown else None
+    if former:
+        return former
     if unknown:
         return (
             f"{unknown.group(1)}: unknown option of {command} "
@@ -80,7 +82,7 @@ def _hydra_error_line(exc: BaseException, command: str) -> str:
             )
         return f"{override}: cannot parse ({first}; see https://hydra.cc/docs/advanced/override_grammar/basic)"
     text = text.split("Config search path:")[0]
-    parts = []
+    parts: list[str] = []
     for line in text.splitlines():
         if line.strip():
             parts.append(("" if not parts or not line.startswith("\t") else ",") + " " + line.strip())
@@ -121,7 +123,24 @@ def task_checks(cfg: Any, config_name: str) -> None:
     check_values(cfg, config_name)
 
 
-def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], Callable[[], None]]:
+@dataclass(frozen=True)
+class HydraEntry:
+    """A console-script entry point made by :func:`hydra_entry`: calling it runs the app under Hydra.
+
+    Attributes:
+        main: the entry point (parses the command line, runs the task, turns failures into one line).
+        task: the undecorated task ``task(cfg)``, for tests that compose a config themselves.
+    """
+
+    main: Callable[[], None]
+    task: Callable[[Any], Any]
+
+    def __call__(self) -> None:
+        """Run the app on ``sys.argv``."""
+        self.main()
+
+
+def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], HydraEntry]:
     """Decorate a task ``fn(cfg)`` into a console-script entry point running it under Hydra.
 
     Every failure the user can cause ends in one ``error: ...`` line and a non-zero exit status, without a
@@ -131,7 +150,7 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], Callable[[
     :mod:`suittrack.interrupt`).
     """
 
-    def wrap(fn: Callable[[Any], Any]) -> Callable[[], None]:
+    def wrap(fn: Callable[[Any], Any]) -> HydraEntry:
         import hydra
         from hydra.errors import HydraException
         from omegaconf.errors import OmegaConfBaseException
@@ -185,7 +204,6 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], Callable[[
                 else:
                     os.environ["HYDRA_FULL_ERROR"] = full
 
-        main.task = fn  # type: ignore[attr-defined]
-        return main
+        return HydraEntry(main, fn)
 
     return wrap

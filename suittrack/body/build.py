@@ -366,7 +366,7 @@ def _shape(sd: Any, where: str) -> SegmentShape:
             f"{where}: {size_key}: a number or {pair}; height: a length or [h0, h1], got {radius!r}, "
             f"{sd.get('height')!r}"
         )
-    return SHAPE_KINDS[kind]([[h[0], r[0], r[1]], [h[1], r[0], r[1]]])
+    return SHAPE_KINDS[kind](np.array([[h[0], r[0], r[1]], [h[1], r[0], r[1]]], float))
 
 
 def _grid(gd: Any, shape: SegmentShape, where: str) -> SegmentGrid:

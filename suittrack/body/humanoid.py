@@ -212,9 +212,9 @@ def assemble_humanoid(
             Joint(
                 f"hip_{s}",
                 hips[s],
-                [-Y, m * X, -m * Z],
+                np.array([-Y, m * X, -m * Z]),
                 [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
-                [lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]],
+                np.array([lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
             ),
             _frame(_LIMB_FRAME, hips[s]),
         )
@@ -223,7 +223,7 @@ def assemble_humanoid(
         add(
             f"shank_{s}",
             f"thigh_{s}",
-            Joint(f"knee_{s}", knees[s], [Y], [f"knee_{s}_flex"], [lim["knee_flex"]]),
+            Joint(f"knee_{s}", knees[s], np.array([Y]), [f"knee_{s}_flex"], np.array([lim["knee_flex"]])),
             _frame(_LIMB_FRAME, knees[s]),
         )
     for s in ("l", "r"):
@@ -234,9 +234,9 @@ def assemble_humanoid(
             Joint(
                 f"shoulder_{s}",
                 shoulders[s],
-                [m * X, -Y, -m * Z],
+                np.array([m * X, -Y, -m * Z]),
                 [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
-                [lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]],
+                np.array([lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
             ),
             _frame(_LIMB_FRAME, shoulders[s]),
         )
@@ -249,9 +249,9 @@ def assemble_humanoid(
             Joint(
                 f"elbow_{s}",
                 elbows[s],
-                [-Y, -m * Z],
+                np.array([-Y, -m * Z]),
                 [f"elbow_{s}_flex", f"elbow_{s}_twist"],
-                [lim["elbow_flex"], lim["elbow_twist"]],
+                np.array([lim["elbow_flex"], lim["elbow_twist"]]),
             ),
             _frame(_LIMB_FRAME, elbows[s]),
         )

@@ -15,6 +15,7 @@ local frame in the world. ``G_root`` is ``[rotvec_to_rotmat(pose[3:6]), pose[0:3
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 import torch
@@ -127,9 +128,9 @@ class Skeleton:
         dof = self.root_dof
         self._dofs: list[list[int]] = []
         for s in self.segments:
-            k = 0 if s.joint is None else len(s.joint.axes)
-            self._dofs.append(list(range(dof, dof + k)))
-            dof += k
+            n_axes = 0 if s.joint is None else len(s.joint.axes)
+            self._dofs.append(list(range(dof, dof + n_axes)))
+            dof += n_axes
         self._num_dofs = dof
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
 
@@ -266,6 +267,12 @@ class Skeleton:
             return F.reshape(*pose.shape[:-1], *F.shape[1:]), tw.reshape(*pose.shape[:-1], *tw.shape[1:])
         chains, twists = self._chain(pose, with_twists=True)
         return chains @ self._tensors(pose.dtype, pose.device)["frames"], twists
+
+    @overload
+    def _chain(self, pose: torch.Tensor, with_twists: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+    @overload
+    def _chain(self, pose: torch.Tensor, with_twists: Literal[False]) -> tuple[torch.Tensor, None]: ...
 
     def _chain(self, pose: torch.Tensor, with_twists: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Chain transforms ``(*, S, 4, 4)`` and, with ``with_twists``, the spatial twists ``(*, D, 6)``.

@@ -43,7 +43,7 @@ dtype follow ``frames``. Results carry no gradient.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -77,7 +77,8 @@ class ShapeTable:
         piece_h: ``(P, 2)`` the piece's height slab ``[h_lo, h_hi]``.
         piece_coef: ``(P, 4)`` ``(ax, bx, ay, by)`` with ``rx(h) = ax + bx h`` and ``ry(h) = ay + by h``.
         piece_sphere: ``(P, 2)`` bounding sphere of the piece: centre height on the local z axis and radius.
-        piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``).
+        piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``);
+            default (or an empty tensor): no box.
         has_box: whether any piece is a box (a suit of cylinders never runs the box test).
     """
 
@@ -89,11 +90,11 @@ class ShapeTable:
     piece_h: torch.Tensor
     piece_coef: torch.Tensor
     piece_sphere: torch.Tensor
-    piece_box: torch.Tensor | None = None
+    piece_box: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.bool))
     has_box: bool = False
 
     def __post_init__(self) -> None:
-        if self.piece_box is None:
+        if self.piece_box.numel() == 0:
             self.piece_box = torch.zeros(self.piece_segment.shape, dtype=torch.bool, device=self.piece_segment.device)
 
     @classmethod
@@ -300,12 +301,14 @@ def _occlusion(
 
     # The exact solid at the candidate points: the two ends of the clipped range (entry through a cap or a
     # slab boundary) and the two deepest-point estimates. fmin skips the NaN of a degenerate quadratic.
-    deepest_val = None
-    for u in (lo, hi, u0, u1):
+    def solid(u: torch.Tensor) -> torch.Tensor:
         x, y, z = torch.addcmul(ox, u, dx), torch.addcmul(oy, u, dy), torch.addcmul(oz, u, dz)
         rx, ry = torch.addcmul(ax, bx, z), torch.addcmul(ay, by, z)
-        val = (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())  # < 0 strictly inside
-        deepest_val = val if deepest_val is None else torch.fmin(deepest_val, val)
+        return (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())  # < 0 strictly inside
+
+    deepest_val = solid(lo)
+    for u in (hi, u0, u1):
+        deepest_val = torch.fmin(deepest_val, solid(u))
     pair_hit = ok & (deepest_val < 0)
     if shapes.has_box:
         is_box = shapes.piece_box.index_select(0, fgp - _floordiv(fgp, P) * P)

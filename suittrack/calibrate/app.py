@@ -11,6 +11,7 @@ summary; bad input is one ``error:`` line and exit status 1 (:func:`suittrack.hy
 from __future__ import annotations
 
 import time
+from typing import Any, cast
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -55,7 +56,7 @@ def main(cfg: DictConfig) -> None:
         raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
     from pathlib import Path
 
-    options = OmegaConf.to_container(cfg, resolve=True)
+    options = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))  # a DictConfig gives a dict
     for key in ("data", "out", "overwrite", "progress"):
         options.pop(key)
     calib = CalibrateConfig.from_dict(options)

@@ -17,6 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from suittrack.calibrate.board import Board
+from suittrack.io.capture import FrameSource
 from suittrack.io.images import ImageReadError
 
 __all__ = ["CameraDetections", "Detection", "detect_board", "detect_source"]
@@ -94,8 +95,8 @@ def _checkerboard(board: Board, image: np.ndarray) -> Detection | None:
     )
     win = int(np.clip(spacing / 4, 2, 7))  # the window stays inside the squares around each corner
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
-    c = cv2.cornerSubPix(image, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), criteria)
-    c = c.reshape(-1, 2).astype(np.float64)
+    refined = cv2.cornerSubPix(image, c.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), criteria)
+    c = refined.reshape(-1, 2).astype(np.float64)
     grid = c.reshape(ny, nx, 2)
     # centre of square (0, 0): half a square before corner 0 along both grid directions; it is black on the board
     first = grid[0, 0] - 0.5 * (grid[0, 1] - grid[0, 0]) - 0.5 * (grid[1, 0] - grid[0, 0])
@@ -112,11 +113,13 @@ def _checkerboard(board: Board, image: np.ndarray) -> Detection | None:
 
 def make_detector(board: Board) -> cv2.aruco.CharucoDetector | None:
     """The OpenCV detector of a ChArUco board (markers refined against the board), ``None`` for a checkerboard."""
-    if board.cv_board is None:
-        return None
+    return None if board.cv_board is None else _charuco_detector(board.cv_board)
+
+
+def _charuco_detector(cv_board: cv2.aruco.CharucoBoard) -> cv2.aruco.CharucoDetector:
     charuco = cv2.aruco.CharucoParameters()
     charuco.tryRefineMarkers = True
-    return cv2.aruco.CharucoDetector(board.cv_board, charuco, cv2.aruco.DetectorParameters())
+    return cv2.aruco.CharucoDetector(cv_board, charuco, cv2.aruco.DetectorParameters())
 
 
 def detect_board(
@@ -133,7 +136,7 @@ def detect_board(
         line of the grid.
     """
     if board.cv_board is not None:
-        found = _charuco(board, detector or make_detector(board), image)
+        found = _charuco(board, detector or _charuco_detector(board.cv_board), image)
     else:
         found = _checkerboard(board, image)
     if found is None or len(found) < max(min_corners, 4) or not _spans_plane(board, found.ids):
@@ -143,7 +146,7 @@ def detect_board(
 
 def detect_source(
     board: Board,
-    source: object,
+    source: FrameSource,
     min_corners: int = 6,
     stride: int = 1,
     frames: list[int] | None = None,
@@ -163,18 +166,18 @@ def detect_source(
     """
     detector = make_detector(board)
     size: tuple[int, int] | None = getattr(source, "size", None)
-    out = CameraDetections(source.camera, str(source.path), size or (0, 0))  # type: ignore[attr-defined]
-    n = int(source.num_frames)  # type: ignore[attr-defined]
+    out = CameraDetections(source.camera, str(source.path), size or (0, 0))
+    n = int(source.num_frames)
     start, stop = (0, n) if frames is None else (frames[0], min(frames[1], n))
     for k in tqdm(
         range(start, stop, stride),
         desc=f"detecting {source.camera}",
-        unit="frame",  # type: ignore[attr-defined]
+        unit="frame",
         disable=not progress,
         leave=False,
     ):
         try:
-            image = source.read(k)  # type: ignore[attr-defined]
+            image = source.read(k)
         except ImageReadError:
             out.unreadable.append(k)
             continue

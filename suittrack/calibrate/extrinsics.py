@@ -179,12 +179,13 @@ def chain_poses(parent: list[int], pairs: dict[tuple[int, int], RelativePose]) -
     poses[0] = Pose(np.eye(3), np.zeros(3))
 
     def solve(k: int) -> Pose:
-        if poses[k] is None:
+        pose = poses[k]
+        if pose is None:
             p = parent[k]
             rel = pairs[(min(k, p), max(k, p))].pose  # camera max -> camera min
             k_from_p = invert(rel) if k > p else rel
-            poses[k] = compose(k_from_p, solve(p))
-        return poses[k]  # type: ignore[return-value]
+            pose = poses[k] = compose(k_from_p, solve(p))
+        return pose
 
     return [solve(k) for k in range(v)]
 

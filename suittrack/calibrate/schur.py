@@ -90,7 +90,7 @@ def _step(
     V = np.zeros((n_frame, 6, 6))
     np.add.at(V, frame, np.einsum("mri,mrj->mij", wJf, Jf))
     pair = cam * n_frame + frame
-    W = np.zeros((n_cam * n_frame, pc, 6))
+    W: np.ndarray = np.zeros((n_cam * n_frame, pc, 6))  # (V F, pc, 6), then (V, F, pc, 6)
     np.add.at(W, pair, np.einsum("mri,mrj->mij", wJc, Jf))
     gc = np.zeros((n_cam, pc))
     np.add.at(gc, cam, -np.einsum("mri,mr->mi", wJc, r))
@@ -101,7 +101,7 @@ def _step(
     Vinv = np.linalg.inv(V)
     W = W.reshape(n_cam, n_frame, pc, 6)
     WVi = np.einsum("cfij,fjk->cfik", W, Vinv)  # (V, F, pc, 6)
-    S = np.zeros((n_cam, pc, n_cam, pc))
+    S: np.ndarray = np.zeros((n_cam, pc, n_cam, pc))  # (V, pc, V, pc), then (V pc, V pc)
     for c in range(n_cam):
         S[c, :, c, :] += U[c]
         S[c] -= np.einsum("fij,dfkj->idk", WVi[c], W)

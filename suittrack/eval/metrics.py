@@ -31,7 +31,7 @@ def _as_tensor(x: Any, name: str) -> torch.Tensor:
     return t
 
 
-def mpjpe(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+def mpjpe(pred: torch.Tensor | np.ndarray, gt: torch.Tensor | np.ndarray) -> torch.Tensor:
     """Per-joint, per-frame Euclidean position error.
 
     Args:

@@ -106,7 +106,7 @@ def _barh(values: Mapping[str, float], path: str | os.PathLike, xlabel: str, tit
         ax.set_yticks(y, names, fontsize=8)
         ax.invert_yaxis()
         for yi, v in zip(y, vals):
-            ax.text(v, yi, f" {v:.1f}", va="center", fontsize=7)
+            ax.text(float(v), float(yi), f" {v:.1f}", va="center", fontsize=7)
         ax.set_xlim(0, max(float(vals.max()) * 1.15, 1e-3))
     else:
         ax.text(0.5, 0.5, "nothing to show", ha="center", va="center", transform=ax.transAxes)

@@ -133,9 +133,9 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
     if not tables:
         raise SuitTrackError(f"{path}: no camera tables (expected [cam_0], [cam_1], ...)")
 
-    def order(key: str) -> tuple[int, str]:
+    def order(key: str) -> tuple[float, str]:
         tail = key.rsplit("_", 1)[-1]
-        return (int(tail), key) if tail.isdigit() else (math.inf, key)  # type: ignore[return-value]
+        return (int(tail), key) if tail.isdigit() else (math.inf, key)
 
     names, Ks, dists, rvecs, ts, sizes, wide = [], [], [], [], [], [], []
     for key in sorted(tables, key=order):

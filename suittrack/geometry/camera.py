@@ -64,7 +64,7 @@ class Cameras:
         t: ``(V, 3)`` world-to-camera translations, metres.
         sizes: ``(V, 2)`` image sizes ``(width, height)`` in pixels (int64).
         metadata: the calibration file's ``[metadata]``.
-        fisheye: ``(V,)`` bool, the cameras with a fisheye lens (default: none).
+        fisheye: ``(V,)`` bool, the cameras with a fisheye lens (default, or an empty tensor: none).
     """
 
     names: list[str]
@@ -74,11 +74,11 @@ class Cameras:
     t: torch.Tensor
     sizes: torch.Tensor
     metadata: dict = field(default_factory=dict)
-    fisheye: torch.Tensor = None  # type: ignore[assignment]
+    fisheye: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.bool))
 
     def __post_init__(self) -> None:
         v = len(self.names)
-        if self.fisheye is None:
+        if self.fisheye.numel() == 0:
             self.fisheye = torch.zeros(v, dtype=torch.bool, device=self.K.device)
         self.fisheye = torch.as_tensor(self.fisheye, dtype=torch.bool, device=self.K.device)
         if tuple(self.fisheye.shape) != (v,):
@@ -112,7 +112,7 @@ class Cameras:
             R=rotvec_to_rotmat(rv).to(dtype),
             t=torch.as_tensor(np.asarray(t, float), dtype=dtype),
             sizes=torch.as_tensor(np.asarray(sizes), dtype=torch.int64),
-            fisheye=None if fisheye is None else torch.as_tensor(np.asarray(fisheye, bool)),
+            fisheye=torch.as_tensor(np.zeros(len(names), bool) if fisheye is None else np.asarray(fisheye, bool)),
         )
 
     def __len__(self) -> int:
@@ -261,7 +261,9 @@ class Cameras:
             Pixels ``(M, 2)``, depths ``(M,)``, ``d pixel / d X_world`` ``(M, 2, 3)``.
         """
         if points.dtype == self.R.dtype and compiled.active(points, self.R, self.K, self.dist, self.t):
-            return project_points(self._packed(), points, view)  # type: ignore[return-value]
+            pix, depth, jac = project_points(self._packed(), points, view)
+            assert jac is not None  # jacobian=True (the default) always returns it
+            return pix, depth, jac
         return project_packed(points, self._packed().index_select(0, view))  # one gather of every parameter
 
     def _packed(self) -> torch.Tensor:
@@ -288,11 +290,12 @@ class Cameras:
         xd = (pixels[..., 0] - K[..., 0, 2] - K[..., 0, 1] * yd) / K[..., 0, 0]
         xd = torch.stack([xd, yd], dim=-1)
         dist = self.dist[:, None].to(pixels.dtype)
-        ray = pinhole_rays(xd, dist) if not bool(self.fisheye.all()) else None
-        if bool(self.fisheye.any()):
-            wide = fisheye_rays(xd, dist[..., :4])
-            ray = wide if ray is None else torch.where(self.fisheye[:, None, None], wide, ray)
-        return ray  # type: ignore[return-value]
+        if not bool(self.fisheye.any()):
+            return pinhole_rays(xd, dist)
+        wide = fisheye_rays(xd, dist[..., :4])
+        if bool(self.fisheye.all()):
+            return wide
+        return torch.where(self.fisheye[:, None, None], wide, pinhole_rays(xd, dist))
 
     def in_image(self, pixels: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         """Whether pixels lie inside each view's image, ``margin`` pixels from the border.
@@ -357,17 +360,15 @@ class Cameras:
         if not (f > 0 and f_y > 0):
             raise SuitTrackError(f"rig: focal lengths must be > 0 pixels, got fx={f}, fy={f_y}")
         K = np.array([[f, 0, (w - 1) / 2], [0, f_y, (h - 1) / 2], [0, 0, 1]])
-        target = np.asarray(target, float)
+        aim = np.asarray(target, float)
         heights = np.atleast_1d(np.asarray(height, float))
         if heights.ndim != 1 or len(heights) == 0:
             raise SuitTrackError(f"rig.height: expected a number or a list of numbers, got {height!r}")
         rotvecs, ts = [], []
         for i in range(n):
             az = math.radians(azimuth0_deg) + 2 * math.pi * i / n
-            eye = np.array(
-                [target[0] + radius * math.cos(az), target[1] + radius * math.sin(az), heights[i % len(heights)]]
-            )
-            R = look_at_rotation(eye, target)
+            eye = np.array([aim[0] + radius * math.cos(az), aim[1] + radius * math.sin(az), heights[i % len(heights)]])
+            R = look_at_rotation(eye, aim)
             rv = rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float64)).numpy()
             rotvecs.append(rv)
             ts.append(-R @ eye)

@@ -147,7 +147,8 @@ def _fisheye_rows(
     """:func:`_pinhole_rows` for OpenCV's fisheye model (``dist[..., :4] = k1..k4``)."""
     xd, yd, dx, dy = fisheye_distort_jacobian(cam[0], cam[1], cam[2], dist[..., :4])
     pix = torch.stack([fx * xd + skew * yd + cx, fy * yd + cy], dim=-1)
-    return pix, [tuple(fx * a + skew * b for a, b in zip(dx, dy)), tuple(fy * b for b in dy)]  # type: ignore[list-item]
+    (dx0, dx1, dx2), (dy0, dy1, dy2) = dx, dy
+    return pix, [(fx * dx0 + skew * dy0, fx * dx1 + skew * dy1, fx * dx2 + skew * dy2), (fy * dy0, fy * dy1, fy * dy2)]
 
 
 def _project(
@@ -179,7 +180,10 @@ def _project(
         if not bool(fisheye.all()):
             pin, prows = _pinhole_rows(cam, fx, skew, cx, fy, cy, dist)
             pix = torch.where(fisheye[..., None], pix, pin)
-            crows = [tuple(torch.where(fisheye, a, b) for a, b in zip(fr, pr)) for fr, pr in zip(crows, prows)]  # type: ignore[misc]
+            crows = [
+                (torch.where(fisheye, f0, p0), torch.where(fisheye, f1, p1), torch.where(fisheye, f2, p2))
+                for (f0, f1, f2), (p0, p1, p2) in zip(crows, prows)
+            ]
     # d xyz_cam / d X = R
     rows = [
         torch.addcmul(torch.addcmul(cu[..., None] * r0, cw[..., None], r1), cz[..., None], r2) for cu, cw, cz in crows

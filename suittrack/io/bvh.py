@@ -38,7 +38,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -210,7 +210,9 @@ def bvh_text(skeleton: Skeleton, pose: np.ndarray, fps: float, units: str = "m")
     motion = np.concatenate(columns, axis=1)  # (T, channels)
 
     # micrometres and micro-degrees, without "-0.000000"
-    fmt = lambda v: " ".join(f"{x:.6f}" for x in np.round(v, 6) + 0.0)  # noqa: E731
+    def fmt(v: np.ndarray) -> str:
+        return " ".join(f"{x:.6f}" for x in np.round(v, 6) + 0.0)
+
     lines = ["HIERARCHY"]
 
     def emit(n: int, depth: int) -> None:
@@ -262,10 +264,10 @@ def sidecar_path(bvh: str | os.PathLike) -> Path:
 
 def filled_frames_json(
     bvh_name: str,
-    lost: Sequence[int],
-    gap_filled: Sequence[int],
-    interpolated: Sequence[int],
-    held: Sequence[int],
+    lost: Iterable[int],
+    gap_filled: Iterable[int],
+    interpolated: Iterable[int],
+    held: Iterable[int],
     method: str,
 ) -> str:
     """The sidecar's text: which frames of a BVH file carry no tracked pose, and how each was filled.

@@ -43,13 +43,35 @@ __all__ = ["CaptureInput", "FrameSource", "ImageFolderSource", "camera_frames", 
 
 
 class FrameSource(Protocol):
-    """One camera's frames: ``num_frames``, ``fps`` (``None`` for image sequences) and ``read(k, shape)``."""
+    """One camera's frames: ``num_frames``, ``fps`` (``None`` for image sequences) and ``read(k, shape)``.
 
-    kind: str
-    camera: str
-    path: Path
-    num_frames: int
-    fps: float | None
+    The attributes are read-only (properties here), so a dataclass field and a property both satisfy them.
+    """
+
+    @property
+    def kind(self) -> str:
+        """``frames`` or ``video``."""
+        ...
+
+    @property
+    def camera(self) -> str:
+        """The camera's name."""
+        ...
+
+    @property
+    def path(self) -> Path:
+        """The folder or video file."""
+        ...
+
+    @property
+    def num_frames(self) -> int:
+        """Frames ``0 .. num_frames - 1``."""
+        ...
+
+    @property
+    def fps(self) -> float | None:
+        """The frame rate; ``None`` for image sequences."""
+        ...
 
     def read(self, k: int, shape: tuple[int, int] | None = None) -> np.ndarray:
         """Frame ``k`` as ``(H, W)`` uint8; raises :class:`~suittrack.io.images.ImageReadError`."""
@@ -249,7 +271,8 @@ def _video_sources(path: Path, names: list[str] | None, origin: str) -> CaptureI
             f"{videos_dir}: the cameras have different frame rates ({text}); re-encode them to "
             f"one rate (resampling is not supported)"
         )
-    return CaptureInput("videos", sources, sources[0].fps)
+    frame_sources: list[FrameSource] = list(sources)
+    return CaptureInput("videos", frame_sources, sources[0].fps)
 
 
 def open_capture(
@@ -284,9 +307,9 @@ def open_capture(
     return _image_sources(path, names, origin)
 
 
-def _source_size(src: FrameSource, k: int) -> tuple[int, int] | None:
+def _source_size(src: ImageFolderSource, k: int) -> tuple[int, int] | None:
     """The size ``(W, H)`` of frame ``k`` of an image folder, or None where unreadable (PNG: its header only)."""
-    f = src.files[k]  # type: ignore[attr-defined]
+    f = src.files[k]
     if not is_regular(f):
         return None
     try:
@@ -307,12 +330,14 @@ def check_image_sizes(path: Path, cameras: Cameras, sources: list[FrameSource]) 
     usable = 0
     for v, (cam, src) in enumerate(zip(cameras.names, sources)):
         w, h = (int(s) for s in cameras.sizes[v].tolist())
-        if src.kind == "videos" or src.kind == "video":
-            if tuple(src.size) != (w, h):  # type: ignore[attr-defined]
-                fw, fh = src.size  # type: ignore[attr-defined]
+        if isinstance(src, VideoSource):
+            if tuple(src.size) != (w, h):
+                fw, fh = src.size
                 raise SuitTrackError(f"{src.path}: video is {fw}x{fh}, the calibration says {w}x{h} (camera {cam!r})")
             usable += 1
             continue
+        if not isinstance(src, ImageFolderSource):
+            raise TypeError(f"check_image_sizes: unknown frame source {type(src).__name__}")
         readable, wrong = 0, None
         for k in range(src.num_frames):
             size = _source_size(src, k)

@@ -242,7 +242,7 @@ def summarize_problems(problems: list[InputProblem], num_frames: int, num_views:
     for (v, reason), ts in sorted(groups.items()):
         ts = sorted(set(ts))
         runs, start = [], ts[0]
-        for a, b in zip(ts, ts[1:] + [None]):
+        for a, b in zip(ts, [*ts[1:], ts[-1] + 2]):  # the sentinel ends the last run
             if b != a + 1:
                 runs.append(f"{start}" if start == a else f"{start}-{a}")
                 start = b

@@ -19,6 +19,7 @@ report).
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import os
 import sys
@@ -115,7 +116,16 @@ def _bvh_writers(
     side = filled_frames_json(
         path.name, np.flatnonzero(proc.lost), np.flatnonzero(proc.filled), interpolated, held, method
     )
-    return {path: lambda p: p.write_text(text), sidecar_path(path): lambda p: p.write_text(side)}
+    return {path: _text_writer(text), sidecar_path(path): _text_writer(side)}
+
+
+def _text_writer(text: str) -> Writer:
+    """A :data:`Writer` of ``text`` to the path it is given."""
+
+    def write(path: Path) -> None:
+        path.write_text(text)
+
+    return write
 
 
 def _writers(
@@ -134,19 +144,19 @@ def _writers(
         if f == "bvh":
             writers.update(_bvh_writers(run, proc, path, cfg.fill_method, model, data, units))
         elif f == "trc":
-            text = trc_text(proc.joints, run.joint_names, run.fps, path.name)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(trc_text(proc.joints, run.joint_names, run.fps, path.name))
         elif f == "csv":
-            text = csv_text(proc.pose, run.dof_names, proc.joints, run.joint_names, run.status, run.fps, proc.filled)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(
+                csv_text(proc.pose, run.dof_names, proc.joints, run.joint_names, run.status, run.fps, proc.filled)
+            )
         elif f == "c3d":
-            writers[path] = lambda p: write_c3d(p, proc.joints, run.joint_names, run.fps, c3d_units)
+            writers[path] = functools.partial(
+                write_c3d, joints=proc.joints, names=run.joint_names, fps=run.fps, units=c3d_units
+            )
         elif f == "markerset":
-            text = markerset_xml(run.joint_names)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(markerset_xml(run.joint_names))
         else:
-            cameras = run_calibration(run, data)
-            writers[path] = lambda p, cameras=cameras: save_calibration(cameras, p)
+            writers[path] = functools.partial(save_calibration, run_calibration(run, data))
     return writers
 
 

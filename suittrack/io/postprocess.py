@@ -272,9 +272,11 @@ def _filter_stretch(x: np.ndarray, b: np.ndarray, a: np.ndarray, rotvec: slice |
     return out
 
 
-def _filter(pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cfg: FilterConfig, fps: float) -> FilterReport:
+def _filter(
+    pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cutoff_hz: float, order: int, fps: float
+) -> FilterReport:
     """Filter ``pose (T, D)`` and ``flat (T, 3J)`` in place over each valid stretch (module docstring)."""
-    b, a = butter(cfg.order, cfg.cutoff_hz, btype="low", fs=fps)
+    b, a = butter(order, cutoff_hz, btype="low", fs=fps)
     padlen = 3 * max(len(a), len(b))
     done, short = [], []
     for s, e in runs(valid):
@@ -284,7 +286,7 @@ def _filter(pose: np.ndarray, flat: np.ndarray, valid: np.ndarray, cfg: FilterCo
         pose[s:e] = _filter_stretch(pose[s:e], b, a, ROTVEC)
         flat[s:e] = _filter_stretch(flat[s:e], b, a, None)
         done.append([s, e - 1])
-    return FilterReport(float(cfg.cutoff_hz), cfg.order, float(fps), done, short)
+    return FilterReport(float(cutoff_hz), order, float(fps), done, short)
 
 
 def postprocess(
@@ -328,7 +330,7 @@ def postprocess(
     valid = ~lost | fill
     report = None
     if cfg.filter.cutoff_hz is not None:
-        report = _filter(pose, flat, valid, cfg.filter, fps)
+        report = _filter(pose, flat, valid, cfg.filter.cutoff_hz, cfg.filter.order, fps)
     filtered = np.zeros(T, bool)
     for s, e in report.filtered_stretches if report is not None else []:
         filtered[s : e + 1] = True

@@ -132,7 +132,7 @@ def silhouette_hull(image: np.ndarray, background: np.ndarray | float, threshold
     Returns:
         ``(N, 2)`` float64 pixel vertices, or ``None``: no silhouette (under 200 px) or one touching the border.
     """
-    fg = (np.abs(image.astype(np.float32) - background) > threshold).astype(np.uint8)
+    fg: np.ndarray = (np.abs(image.astype(np.float32) - background) > threshold).astype(np.uint8)
     fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(fg)
     if n < 2:
@@ -263,7 +263,7 @@ def solve_offsets(
     """
     M = max_offset
 
-    def C(v: int, w: int, lag: np.ndarray | int) -> np.ndarray:
+    def C(v: int, w: int, lag: int | np.integer | np.ndarray) -> np.ndarray:
         return costs[(v, w)][lag + 2 * M] if v < w else costs[(w, v)][-lag + 2 * M]
 
     cand = np.arange(-M, M + 1)

@@ -76,7 +76,9 @@ def _np(x: Any) -> np.ndarray:
     return np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)
 
 
-def _curve_arrays(caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any) -> tuple[np.ndarray, ...]:
+def _curve_arrays(
+    caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``pix (N, 2)`` float64, ``visible (N,)`` bool and ``segment, kind, line (N,)`` int64, checked; errors name
     ``caller``."""
     pix, visible = _np(pix).astype(np.float64), _np(visible).astype(bool)
@@ -133,7 +135,7 @@ def draw_overlay(
         cv2.polylines(out, [_fixed(poly).reshape(-1, 1, 2)], False, segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
     if joints_pix is not None:
         jp = _np(joints_pix).astype(np.float64).reshape(-1, 2)
-        jv = np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1)
+        jv = np.asarray(np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1))
         if joints_visible is not None:
             jv &= _np(joints_visible).astype(bool).reshape(-1)
         jf = _fixed(np.where(np.isfinite(jp), jp, 0.0))
@@ -578,7 +580,7 @@ def write_overlay_frames(
             columns,
             _projector=proj,
         )
-        if per_view:
+        if isinstance(result, list):  # per_view: one image per view
             for v, img in zip(vidx, result):
                 save(img, f"{prefix}_{t:06d}_{cameras.names[v]}.png")
         else:

@@ -129,17 +129,19 @@ class VideoSource:
             raise self._error("the container gives no frame rate")
         return float(rate), count, size
 
-    def _open(self) -> None:
+    def _open(self) -> Iterator[Any]:
+        """(Re)open the container at its first frame; returns the frame iterator (also kept in ``_frames``)."""
         av = import_av()
         self.close()
         try:
             self._container = av.open(str(self.path))
             stream = self._container.streams.video[0]
             stream.thread_type = "AUTO"
-            self._frames = self._container.decode(stream)
+            frames = self._frames = self._container.decode(stream)
         except (av.FFmpegError, OSError) as exc:
             raise ImageReadError(f"{self.path}: cannot decode video ({_reason(exc)})", "corrupt") from None
         self._next = 0
+        return frames
 
     def read(self, k: int, shape: tuple[int, int] | None = None) -> np.ndarray:
         """Frame ``k`` (0-based, in decoding order) as ``(H, W)`` uint8.
@@ -158,11 +160,10 @@ class VideoSource:
                 f"{self.path}: no frame {k} (the video has frames 0 to {self.num_frames - 1})", "missing"
             )
         av = import_av()
-        if self._frames is None or k < self._next:
-            self._open()
+        frames = self._open() if self._frames is None or k < self._next else self._frames
         try:
             while self._next <= k:
-                frame = next(self._frames, None)  # type: ignore[arg-type]
+                frame = next(frames, None)
                 if frame is None:
                     raise ImageReadError(
                         f"{self.path}: no frame {k} (the video ends after {self._next} frames)", "missing"

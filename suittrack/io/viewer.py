@@ -155,10 +155,10 @@ def frame_indices(num_frames: int, frames: int | Sequence[int] | None = None, st
         raise SuitTrackError(f"stride={stride}: expected a positive integer")
     if frames is None:
         start, stop = 0, num_frames
-    elif _is_int(frames):
-        start, stop = 0, min(int(frames), num_frames)
-        if frames < 1:
+    elif isinstance(frames, (int, np.integer)):
+        if not _is_int(frames) or frames < 1:  # a bool is no number of frames
             raise SuitTrackError(f"frames={frames}: expected a positive number of frames or [start, stop]")
+        start, stop = 0, min(int(frames), num_frames)
     else:
         sel = list(frames)
         if len(sel) != 2 or not all(_is_int(v) for v in sel):
@@ -331,7 +331,7 @@ def log_run(
             rr.Points3D(run.joints[t_], radii=0.02, colors=[rgb], labels=run.joint_names, show_labels=False),
         )
         rec.log("world/tracked/bones", rr.LineStrips3D(_bone_strips(run.joints[t_], bones), radii=0.008, colors=[rgb]))
-        if gt_joints is not None:
+        if gt_joints is not None and errors_mm is not None:
             rec.log(
                 "world/gt/joints",
                 rr.Points3D(gt_joints[t_], radii=0.015, colors=[_GT_RGB], labels=run.joint_names, show_labels=False),
@@ -438,7 +438,7 @@ def view_run(
         summary = log_run(run.path, data_dir, rec, **options)
         rec.flush()
         rec.disconnect()  # closes the file sink
-        if tmp is not None:
+        if tmp is not None and path is not None:
             os.replace(tmp, path)
     finally:
         if tmp is not None:

@@ -82,7 +82,7 @@ def damped_step(
         jac: ``(M, D)`` residual Jacobians; residuals: ``(M,)``; weights: ``(M,)``; group: ``(M,)`` long.
         damping: Marquardt's relative damping; ridge: absolute damping (keeps unobserved coordinates put).
         prior_weight: ``(D,)`` weights ``p_d`` (residual units squared per coordinate unit squared), or None.
-        prior_offset: ``(groups, D)`` offsets ``o`` of the current estimate from the prior's mean.
+        prior_offset: ``(groups, D)`` offsets ``o`` of the current estimate from the prior's mean (None: zero).
 
     Returns:
         ``delta (groups, D)`` (float64) and the number of weighted sites per group ``(groups,)``.
@@ -106,7 +106,8 @@ def damped_step(
     if prior_weight is not None:
         pw = prior_weight.double().to(J.device)
         A = A + torch.diag_embed(pw.expand(groups, D))
-        g = g + pw * prior_offset.double()
+        if prior_offset is not None:
+            g = g + pw * prior_offset.double()
     diag = torch.diagonal(A, dim1=-2, dim2=-1)
     A = A + torch.diag_embed(damping * diag + ridge)
     delta = -torch.linalg.solve(A, g)
