@@ -40,6 +40,7 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
 from suittrack.io.capture import open_capture
+from suittrack.io.output import check_output_file
 
 __all__ = ["CalibrationResult", "calibrate_capture", "check_output_toml", "save_result"]
 
@@ -79,29 +80,15 @@ def check_output_toml(out: str | os.PathLike, overwrite: bool, inputs: list[Path
     Raises:
         SuitTrackError: naming ``out`` and why.
     """
-    out = Path(out)
-    for p in inputs:
-        if out.resolve() == p.resolve() or p.resolve() in out.resolve().parents:
-            raise SuitTrackError(f"out={out}: is inside the input {p}; write the calibration elsewhere")
-    if out.is_dir():
-        raise SuitTrackError(f"out={out}: is a folder; expected a .toml file name")
-    parent = out.resolve().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise SuitTrackError(f"out={out}: {parent} is not a writable folder")
-    if out.exists():
-        if not overwrite:
-            raise SuitTrackError(
-                f"out={out}: already exists (pass overwrite=true to replace an earlier suittrack-calibrate output)"
-            )
-        try:
-            ours = tomllib.loads(out.read_text()).get("metadata", {}).get("generator") == GENERATOR
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
-            ours = False
-        if not ours:
-            raise SuitTrackError(f"out={out}: exists and is not a {GENERATOR} calibration; refusing to replace it")
-    return out
+    return check_output_file(out, GENERATOR, overwrite=overwrite, inputs=inputs, is_ours=_is_our_calibration)
+
+
+def _is_our_calibration(path: Path) -> bool:
+    """Whether ``path`` is a calibration TOML written by ``suittrack-calibrate`` (its ``[metadata] generator``)."""
+    try:
+        return tomllib.loads(path.read_text()).get("metadata", {}).get("generator") == GENERATOR
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, AttributeError):
+        return False
 
 
 def _detect(board: Board, data: Path, cfg: CalibrateConfig, progress: bool) -> list[CameraDetections]:

@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from suittrack.errors import SuitTrackError
+from suittrack.io.output import atomic_file
 
 __all__ = ["plot_error_per_frame", "plot_error_per_joint", "plot_angle_errors", "lost_mask"]
 
@@ -31,14 +32,11 @@ def _need(metrics: Mapping[str, Any], key: str) -> Any:
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        fig.savefig(tmp, format="png", dpi=120)
-        os.replace(tmp, path)
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=120)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -21,6 +21,7 @@ import torch
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.fisheye import fisheye_theta_d
+from suittrack.io.output import write_text_atomic
 
 __all__ = ["load_calibration", "save_calibration"]
 
@@ -196,6 +197,4 @@ def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict |
     meta.update(cameras.metadata)
     meta.update(metadata or {})
     doc["metadata"] = meta
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(tomli_w.dumps(doc))
-    os.replace(tmp, path)
+    write_text_atomic(path, tomli_w.dumps(doc))

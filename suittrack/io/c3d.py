@@ -33,7 +33,7 @@ import numpy as np
 
 from suittrack import __version__
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import tmp_sibling
+from suittrack.io.output import atomic_file
 from suittrack.io.trc import check_joints
 
 __all__ = ["C3D_UNITS", "write_c3d"]
@@ -92,12 +92,8 @@ def write_c3d(path: str | os.PathLike, joints: np.ndarray, names: Sequence[str],
     c3d["data"]["meta_points"]["camera_masks"] = np.zeros((7, J, T), dtype=bool)
 
     path = Path(path)
-    tmp = tmp_sibling(path)
-    if tmp.suffix != ".c3d":  # ezc3d appends .c3d to any other name
+    if path.suffix != ".c3d":  # ezc3d appends .c3d to any other name
         raise SuitTrackError(f"out={path}: a C3D file's name must end in .c3d")
-    try:
+    with atomic_file(path) as tmp:
         c3d.write(str(tmp))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

@@ -35,7 +35,7 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text, filled_frames_json, sidecar_path
 from suittrack.io.c3d import C3D_UNITS, write_c3d
 from suittrack.io.markerset import markerset_xml
-from suittrack.io.output import os_error_line, tmp_sibling, write_text_atomic
+from suittrack.io.output import atomic_files, os_error_line, write_text_atomic
 from suittrack.io.postprocess import PostprocessConfig, Postprocessed, PostprocessReport, fill_everywhere, postprocess
 from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration
 from suittrack.io.table import csv_text
@@ -241,16 +241,9 @@ def export(
         for p in writers:
             if p.exists():
                 raise SuitTrackError(f"{p}: already exists (pass overwrite=true to replace it)")
-    tmps = {p: tmp_sibling(p) for p in writers}
-    try:
+    with atomic_files(writers) as tmps:  # all or none
         for p, write in writers.items():
-            p.parent.mkdir(parents=True, exist_ok=True)
             write(tmps[p])
-        for p in writers:
-            os.replace(tmps[p], p)
-    finally:
-        for t in tmps.values():
-            t.unlink(missing_ok=True)
     result = ExportResult(targets, [p for p in writers if p not in targets.values()], proc.report)
     if record:
         _record(r, result, cfg, units, c3d_units)

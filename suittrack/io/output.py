@@ -14,6 +14,11 @@ Every command that writes a folder (``suittrack-synth``, ``suittrack-track``, ``
 * Hidden siblings ``.<name>.tmp-<pid>-*`` (and ``.<name>.old-<pid>-*``) left by a run that was killed (its process
   ``pid`` no longer runs on this machine) are removed, with a warning, before a new run writes ``out``
   (:func:`remove_stale_temporaries`).
+
+Single files (a calibration, a body model, a plot, an export) are written the same way, by :func:`atomic_file` or,
+for several files that stand or fall together, :func:`atomic_files`: under a hidden temporary sibling
+(:func:`tmp_sibling`, the extension kept), renamed into place only when every one is complete; no temporary is left
+behind, whatever happens. :func:`check_output_file` checks such a file's ``out=`` before any work.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import re
 import shutil
 import sys
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from suittrack import __version__, interrupt
@@ -35,6 +40,8 @@ from suittrack.errors import SuitTrackError
 
 __all__ = [
     "MARKER",
+    "atomic_file",
+    "atomic_files",
     "check_output_folder",
     "write_folder",
     "mark_complete",
@@ -153,12 +160,26 @@ def check_output_folder(
     return out
 
 
+def _json_format_is(path: Path, format_prefix: str) -> bool:
+    """Whether ``path`` is a JSON document whose ``format`` starts with ``format_prefix``."""
+    try:
+        return str(json.loads(path.read_text()).get("format", "")).startswith(format_prefix)
+    except (OSError, ValueError, AttributeError, UnicodeDecodeError):
+        return False
+
+
 def check_output_file(
-    out: str | os.PathLike, format_prefix: str, protected: Iterable[str | os.PathLike] = (), overwrite: bool = False
+    out: str | os.PathLike,
+    format_prefix: str,
+    protected: Iterable[str | os.PathLike] = (),
+    overwrite: bool = False,
+    inputs: Iterable[str | os.PathLike] = (),
+    is_ours: Callable[[Path], bool] | None = None,
 ) -> Path:
     """Validate an output file before any work: not a folder, under a writable folder, not one of ``protected``
-    (input files); an existing file is replaced only with ``overwrite`` and only when it is a JSON document whose
-    ``format`` starts with ``format_prefix`` (a previous output of the same kind).
+    (input files) nor inside one of ``inputs`` (input folders); an existing file is replaced only with ``overwrite``
+    and only when it is a previous output of the same kind: ``is_ours(out)``, by default a JSON document whose
+    ``format`` starts with ``format_prefix`` (which also names the kind in the messages).
 
     Returns:
         ``out`` as a path.
@@ -167,45 +188,66 @@ def check_output_file(
     resolved = out.resolve()
     if any(resolved == Path(p).resolve() for p in protected):
         raise SuitTrackError(f"out={out}: is an input of this command; writing there would replace it")
+    for source in inputs:
+        if _relation(resolved, Path(source).resolve()) is not None:
+            raise SuitTrackError(f"out={out}: is inside the input {source}; write it elsewhere")
     if out.is_dir():
         raise SuitTrackError(f"out={out}: is a folder; expected a file name")
     _check_parent(out, resolved)
     if out.exists():
+        kind = format_prefix.rstrip("/")
         if not overwrite:
-            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace it)")
-        try:
-            ours = str(json.loads(out.read_text()).get("format", "")).startswith(format_prefix)
-        except (OSError, ValueError, AttributeError, UnicodeDecodeError):
-            ours = False
-        if not ours:
-            raise SuitTrackError(
-                f"out={out}: exists and is not a {format_prefix.rstrip('/')} file; refusing to replace it"
-            )
+            raise SuitTrackError(f"out={out}: already exists (pass overwrite=true to replace an earlier {kind} output)")
+        if not (is_ours(out) if is_ours is not None else _json_format_is(out, format_prefix)):
+            raise SuitTrackError(f"out={out}: exists and is not a {kind} file; refusing to replace it")
     return out
 
 
-def tmp_sibling(path: str | os.PathLike) -> Path:
+def tmp_sibling(path: str | os.PathLike, suffix: str | None = None) -> Path:
     """The hidden temporary name a file is written under before it is renamed into place:
-    ``.<stem>.tmp-<pid><suffix>`` beside it (the extension kept, for writers that insist on theirs)."""
+    ``.<stem>.tmp-<pid><suffix>`` beside it (the extension kept, for writers that insist on theirs; ``suffix``
+    replaces it)."""
     path = Path(path)
-    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix if suffix is None else suffix}")
+
+
+@contextlib.contextmanager
+def atomic_files(paths: Iterable[str | os.PathLike], suffix: str | None = None) -> Iterator[dict[Path, Path]]:
+    """Write several files all or none: yields ``{path: temporary sibling}`` (:func:`tmp_sibling`) to write.
+
+    On normal exit every temporary is renamed to its path, in the order given (each must have been written); on an
+    exception none is. No temporary is left behind either way; missing parent folders are created first.
+    ``suffix`` replaces the temporaries' extension (see :func:`tmp_sibling`).
+    """
+    tmps = {Path(p): tmp_sibling(p, suffix) for p in paths}
+    try:
+        for path in tmps:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        yield tmps
+        for path, tmp in tmps.items():
+            os.replace(tmp, path)
+    finally:
+        for tmp in tmps.values():
+            tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Write one file atomically: yields its temporary sibling, renamed to ``path`` on normal exit
+    (:func:`atomic_files`); no partial file is ever left under either name."""
+    with atomic_files([path], suffix) as tmps:
+        yield tmps[Path(path)]
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to a temporary sibling (:func:`tmp_sibling`) and rename it to ``path``; no partial file is ever
-    left under either name.
+    """Write ``text`` to ``path`` atomically (:func:`atomic_file`).
 
     Returns:
         ``path``.
     """
-    path = Path(path)
-    tmp = tmp_sibling(path)
-    try:
+    with atomic_file(path) as tmp:
         tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return Path(path)
 
 
 def _pid_running(pid: int) -> bool:

@@ -25,6 +25,7 @@ from suittrack.body.skeleton import transform_local_points
 from suittrack.body.visibility import ShapeTable, site_visibility
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.io.output import atomic_file
 
 __all__ = [
     "PALETTE",
@@ -466,11 +467,9 @@ def write_overlay_video(
     if notes is not None and len(notes) != len(P):
         raise SuitTrackError(f"overlay video: {len(notes)} notes but {len(P)} poses")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.mp4'}")
     proj = WireframeProjector(model, cameras, step, visible_fn)
     count = 0
-    try:
+    with atomic_file(path, suffix=path.suffix or ".mp4") as tmp:  # ffmpeg picks the container by the extension
         writer = imageio.get_writer(
             tmp,
             format="FFMPEG",
@@ -507,9 +506,6 @@ def write_overlay_video(
             writer.close()
         if count != len(P):
             raise SuitTrackError(f"overlay video: {count} frames but {len(P)} poses")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
@@ -553,10 +549,9 @@ def write_overlay_frames(
 
     def save(img: np.ndarray, name: str) -> None:
         path = out_dir / name
-        tmp = out_dir / f".{name}.tmp.png"
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-            raise SuitTrackError(f"{path}: cannot write image")
-        os.replace(tmp, path)
+        with atomic_file(path, suffix=".png") as tmp:  # OpenCV picks the format by the extension
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+                raise SuitTrackError(f"{path}: cannot write image")
         written.append(path)
 
     if hasattr(sequence_frames, "read_frame"):

@@ -27,6 +27,7 @@ offset: the overlays sit on the images and on the 3-D frustums alike. With ``dow
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -42,7 +43,8 @@ from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
 from suittrack.geometry.camera import Cameras
 from suittrack.io.dataset import ImageReadError, load_sequence
-from suittrack.io.export import load_run, run_body, run_calibration
+from suittrack.io.output import atomic_file
+from suittrack.io.run_folder import load_run, run_body, run_calibration
 from suittrack.io.video import WireframeProjector, default_bones, segment_color, visible_polylines
 from suittrack.track.types import STATUS_LOST
 
@@ -422,10 +424,8 @@ def view_run(
     rec = rr.RecordingStream("suittrack")
     cameras = run_calibration(run, data_dir)
     blueprint = _blueprint(rr, list(cameras.names))
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}") if path is not None else None
-    try:
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    with contextlib.ExitStack() as stack:  # the .rrd under a temporary name, renamed when complete
+        tmp = stack.enter_context(atomic_file(path)) if path is not None else None
         if spawn:
             try:
                 rr.spawn(connect=False)
@@ -438,9 +438,4 @@ def view_run(
         summary = log_run(run.path, data_dir, rec, **options)
         rec.flush()
         rec.disconnect()  # closes the file sink
-        if tmp is not None and path is not None:
-            os.replace(tmp, path)
-    finally:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
     return path, summary

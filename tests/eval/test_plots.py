@@ -25,7 +25,7 @@ def _check_png(path):
     img = cv2.imread(str(path))
     assert img is not None and img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
     assert img.std() > 1.0  # something is drawn
-    assert not list(path.parent.glob(".*.tmp"))  # no temporary left behind
+    assert not list(path.parent.glob(".*tmp*"))  # no temporary left behind
 
 
 def test_plot_error_per_frame(metrics, tmp_path):
