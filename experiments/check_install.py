@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from suittrack.io.run_folder import load_run
+
 ROOT = Path(__file__).resolve().parents[1]
 GL_PACKAGES = ("pyopengl", "pyopengl-accelerate", "pyrender", "pyrender-maintained", "trimesh", "pybullet")
 """Distributions (normalised names) the tracking install must not pull."""
@@ -159,7 +161,7 @@ def track(
         "suittrack-track",
     )
     summary = (r.stdout.strip() or r.stderr.strip()).splitlines()[-1]
-    return summary, np.load(out / "poses.npz")["joints"]
+    return summary, load_run(out).joints
 
 
 def main() -> None:

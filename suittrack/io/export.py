@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import datetime
 import functools
-import json
 import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -35,9 +34,9 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text, filled_frames_json, sidecar_path
 from suittrack.io.c3d import C3D_UNITS, write_c3d
 from suittrack.io.markerset import markerset_xml
-from suittrack.io.output import atomic_files, os_error_line, write_text_atomic
+from suittrack.io.output import atomic_files, os_error_line
 from suittrack.io.postprocess import PostprocessConfig, Postprocessed, PostprocessReport, fill_everywhere, postprocess
-from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration
+from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration, update_run_info
 from suittrack.io.table import csv_text
 from suittrack.io.trc import TRC_FROM_WORLD, trc_text
 
@@ -163,13 +162,8 @@ def _writers(
 def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units: str, c3d_units: str) -> None:
     """Add each exported file's record to ``run.json``'s ``exports`` (a warning, not an error, where it cannot)."""
     file = run.path / "run.json"
-    try:
-        info = json.loads(file.read_text()) if file.is_file() else {}
-    except (OSError, ValueError) as exc:
-        print(f"warning: {file}: not updated with the export's record ({exc})", file=sys.stderr)
-        return
     when = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    exports = info.setdefault("exports", {})
+    exports: dict[str, Any] = {}
     for f, path in result.files.items():
         entry: dict[str, Any] = {"format": f, "written": when}
         if f in _PROCESSED and result.report is not None:
@@ -179,7 +173,9 @@ def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units
             entry["filled_frames_file"] = str(sidecar_path(path).resolve())
         exports[str(path.resolve())] = entry
     try:
-        write_text_atomic(file, json.dumps(info, indent=1))
+        update_run_info(run.path, "exports", exports)
+    except ValueError as exc:
+        print(f"warning: {file}: not updated with the export's record ({exc})", file=sys.stderr)
     except OSError as exc:
         print(
             f"warning: {os_error_line(exc.filename or file, exc)}: run.json not updated with the export's record",

@@ -1,4 +1,5 @@
-"""The tracker output folder ``suittrack-track`` writes, opened and validated for the exports and the viewer.
+"""The tracker output folder: written by :func:`save_run` (``suittrack-track``), opened and validated by
+:func:`load_run` (the exports, the viewer, the experiments), its ``run.json`` extended by :func:`update_run_info`.
 
 ``poses.npz``: ``pose (T, D)``, ``joints (T, J, 3)`` world metres, ``joint_names (J,)``, ``dof_names (D,)``,
 ``status (T,)`` (:data:`~suittrack.track.types.STATUS_OK` or ``STATUS_LOST``: a lost frame keeps the tracker's
@@ -23,9 +24,10 @@ from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.io.output import write_text_atomic
 from suittrack.track.types import STATUS_OK
 
-__all__ = ["TrackerRun", "load_run", "run_body", "run_calibration"]
+__all__ = ["RunDiagnostics", "TrackerRun", "load_run", "run_body", "run_calibration", "save_run", "update_run_info"]
 
 _NPZ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error)
 
@@ -92,6 +94,76 @@ def _names(file: Path, key: str, arr: np.ndarray, count: int, what: str) -> list
     if len(set(names)) != len(names) or not all(names):
         raise SuitTrackError(f"{file}: {key}: names must be unique and non-empty")
     return names
+
+
+@dataclass
+class RunDiagnostics:
+    """What the tracker records per frame beside the poses (``poses.npz``'s other arrays), for ``T`` frames, ``S``
+    segments and ``V`` cameras.
+
+    Attributes:
+        residual: ``(T,)`` the robust fit's residual; good_fraction: ``(T,)`` the share of sites that matched.
+        segment_status: ``(T, S)`` :data:`~suittrack.track.types.SEGMENT_OK` etc.; segment_good_fraction:
+            ``(T, S)``; segment_names: ``S`` names.
+        seconds: ``(T,)`` each frame's world time step; views_used: ``(T, V)`` bool; camera_names: ``V`` names.
+    """
+
+    residual: np.ndarray
+    good_fraction: np.ndarray
+    segment_status: np.ndarray
+    segment_good_fraction: np.ndarray
+    segment_names: list[str]
+    seconds: np.ndarray
+    views_used: np.ndarray
+    camera_names: list[str]
+
+
+def save_run(folder: str | os.PathLike, run: TrackerRun, diagnostics: RunDiagnostics | None = None) -> None:
+    """Write ``poses.npz`` (``run``'s arrays, then ``diagnostics``'s) and ``run.json`` (``run.info``) into
+    ``folder``, the one writer of the files :func:`load_run` reads (``run.path`` is not used: the folder is usually
+    the hidden temporary one of :func:`suittrack.io.output.write_folder`).
+
+    Args:
+        folder: an existing folder; run: ``pose (T, D)``, ``joints (T, J, 3)``, names, ``status (T,)``, ``fps``,
+            ``info``; diagnostics: the tracker's per-frame record, if any.
+    """
+    folder = Path(folder)
+    arrays: dict[str, np.ndarray] = {
+        "pose": np.asarray(run.pose),
+        "joints": np.asarray(run.joints),
+        "joint_names": np.array(run.joint_names),
+        "dof_names": np.array(run.dof_names),
+        "status": np.asarray(run.status),
+    }
+    if diagnostics is not None:
+        arrays.update(
+            residual=np.asarray(diagnostics.residual),
+            good_fraction=np.asarray(diagnostics.good_fraction),
+            segment_status=np.asarray(diagnostics.segment_status),
+            segment_good_fraction=np.asarray(diagnostics.segment_good_fraction),
+            segment_names=np.array(diagnostics.segment_names),
+            seconds=np.asarray(diagnostics.seconds),
+        )
+    arrays["fps"] = np.float64(run.fps)
+    if diagnostics is not None:
+        arrays.update(views_used=np.asarray(diagnostics.views_used), camera_names=np.array(diagnostics.camera_names))
+    np.savez(folder / "poses.npz", **arrays)
+    (folder / "run.json").write_text(json.dumps(run.info, indent=1))
+
+
+def update_run_info(folder: str | os.PathLike, section: str, entries: dict[str, Any]) -> None:
+    """Merge ``entries`` into ``run.json``'s ``section`` (created where missing), written atomically.
+
+    Raises:
+        OSError: ``run.json`` cannot be read or written; ValueError: it is not valid JSON (a caller that only
+            records, as the exports do, turns both into a warning).
+    """
+    file = Path(folder) / "run.json"
+    info = json.loads(file.read_text()) if file.is_file() else {}
+    if not isinstance(info, dict):
+        raise ValueError(f"{file}: expected a JSON object")
+    info.setdefault(section, {}).update(entries)
+    write_text_atomic(file, json.dumps(info, indent=1))
 
 
 _UNFINISHED = re.compile(r"^\..+\.(tmp|old)-\d+(-\w+)?$")

@@ -4,7 +4,6 @@ smooth walk-like motion), their forward kinematics as ``joints``, the dataset's 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from suittrack.body.humanoid import build_humanoid
 from suittrack.body.model import BodyModel, save_body
 from suittrack.geometry.calibration import save_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.io.run_folder import TrackerRun, save_run
 
 FPS = 25.0
 
@@ -58,31 +58,20 @@ def make_run(
     save_calibration(rig(), data / "calibration.toml")
     sk = body.skeleton
     T = len(pose)
-    np.savez(
-        run / "poses.npz",
-        pose=pose,
-        joints=sk.point_positions(torch.from_numpy(pose)).numpy(),
-        joint_names=np.array(sk.point_names),
-        dof_names=np.array(sk.dof_names),
-        status=np.zeros(T, np.int64) if status is None else status,
-        residual=np.zeros(T),
-        good_fraction=np.ones(T),
-        seconds=np.full(T, 0.1),
-        fps=np.float64(FPS),
+    info = {"format": "suittrack-run/1", "data": str(data), "model": "gt", "init": "gt", "device": "cpu"}
+    record = TrackerRun(
+        run,
+        pose,
+        sk.point_positions(torch.from_numpy(pose)).numpy(),
+        list(sk.point_names),
+        list(sk.dof_names),
+        np.zeros(T, np.int64) if status is None else status,
+        FPS,
+        {**info, "version": "0.1.0"},
     )
-    if run_json:
-        (run / "run.json").write_text(
-            json.dumps(
-                {
-                    "format": "suittrack-run/1",
-                    "data": str(data),
-                    "model": "gt",
-                    "init": "gt",
-                    "device": "cpu",
-                    "version": "0.1.0",
-                }
-            )
-        )
+    save_run(run, record)
+    if not run_json:
+        (run / "run.json").unlink()
     return run
 
 

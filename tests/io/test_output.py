@@ -10,7 +10,15 @@ from pathlib import Path
 import pytest
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import MARKER, check_output_file, check_output_folder, is_output_of, write_folder
+from suittrack.io.output import (
+    MARKER,
+    atomic_file,
+    atomic_files,
+    check_output_file,
+    check_output_folder,
+    is_output_of,
+    write_folder,
+)
 
 APP = str(Path(sys.executable).with_name("suittrack-track"))
 
@@ -135,6 +143,45 @@ def test_output_file(tmp_path):
         check_output_file(other, "suittrack-body/", [other], overwrite=True)
     with pytest.raises(SuitTrackError, match="is a folder"):
         check_output_file(tmp_path, "suittrack-body/")
+
+
+def test_output_file_inside_an_input_or_judged_by_its_own_test(tmp_path):
+    data = tmp_path / "capture"
+    data.mkdir()
+    with pytest.raises(SuitTrackError, match="is inside the input"):
+        check_output_file(data / "rig.toml", "suittrack-calibrate", inputs=[data])
+    toml = tmp_path / "rig.toml"
+    toml.write_text("[metadata]\n")
+    with pytest.raises(SuitTrackError, match="is not a suittrack-calibrate file"):
+        check_output_file(toml, "suittrack-calibrate", overwrite=True, is_ours=lambda p: "generator" in p.read_text())
+    toml.write_text('[metadata]\ngenerator = "suittrack-calibrate"\n')
+    assert check_output_file(toml, "x", overwrite=True, is_ours=lambda p: "generator" in p.read_text()) == toml
+
+
+def test_atomic_files_all_or_none(tmp_path):
+    old = tmp_path / "a.txt"
+    old.write_text("old")
+    with pytest.raises(RuntimeError), atomic_files([old, tmp_path / "sub" / "b.csv"]) as tmps:
+        assert all(t.parent == p.parent and t.suffix == p.suffix for p, t in tmps.items())  # siblings, same extension
+        for t in tmps.values():
+            t.write_text("new")
+        raise RuntimeError("a writer failed after writing both")
+    assert old.read_text() == "old" and not (tmp_path / "sub" / "b.csv").exists()
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["a.txt"]  # no temporary left
+    with atomic_files([old, tmp_path / "sub" / "b.csv"]) as tmps:
+        for p, t in tmps.items():
+            t.write_text(p.name)
+    assert old.read_text() == "a.txt" and (tmp_path / "sub" / "b.csv").read_text() == "b.csv"
+    with pytest.raises(FileNotFoundError), atomic_files([tmp_path / "c.txt"]):  # a writer that wrote nothing
+        pass
+    assert not (tmp_path / "c.txt").exists()
+
+
+def test_atomic_file_keeps_or_sets_the_extension(tmp_path):
+    with atomic_file(tmp_path / "video", suffix=".mp4") as tmp:
+        assert tmp.suffix == ".mp4" and tmp.name.startswith(".video.tmp-")
+        tmp.write_bytes(b"x")
+    assert (tmp_path / "video").read_bytes() == b"x" and len(list(tmp_path.iterdir())) == 1
 
 
 @pytest.mark.parametrize("where", ["same", "parent"])
