@@ -25,7 +25,15 @@ from suittrack.compiled.skeleton import apply_update_cpu, transforms_and_twists_
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import make_transform, matvec, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
 
-__all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points", "point_jacobian"]
+__all__ = [
+    "Joint",
+    "Segment",
+    "Skeleton",
+    "ROOT_DOF_NAMES",
+    "transform_local_points",
+    "transform_local_normals",
+    "point_jacobian",
+]
 
 ROOT_DOF_NAMES = ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
 
@@ -400,3 +408,17 @@ def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: t
     """
     T = frames[..., segment, :, :]  # (*, N, 4, 4)
     return matvec(T[..., :3, :3], local) + T[..., :3, 3]
+
+
+def transform_local_normals(frames: torch.Tensor, segment: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """Rotate directions (normals, tangents) given in their segments' local frames into the world.
+
+    Args:
+        frames: ``(*, S, 4, 4)`` world-from-local segment transforms.
+        segment: ``(N,)`` segment index of each direction (long).
+        local: ``(N, 3)`` local directions.
+
+    Returns:
+        ``(*, N, 3)``.
+    """
+    return (frames[..., segment, :3, :3] @ local[..., None])[..., 0]

@@ -50,7 +50,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import transform_local_points
+from suittrack.body.skeleton import transform_local_normals, transform_local_points
 from suittrack.body.suit import Suit
 from suittrack.compiled.visibility import occluded_cpu
 from suittrack.errors import SuitTrackError
@@ -505,6 +505,6 @@ def visible_points(
     with torch.no_grad():
         frames = model.skeleton.segment_transforms(pose)
         points = transform_local_points(frames, segment, local_points)
-        normals = (frames[..., segment, :3, :3] @ local_normals[..., None])[..., 0]
+        normals = transform_local_normals(frames, segment, local_normals)
         centers = torch.as_tensor(centers, dtype=pose.dtype, device=pose.device)
         return site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)

@@ -17,6 +17,7 @@ import torch
 
 from suittrack.acquire.pipeline import Acquisition
 from suittrack.body.model import BodyModel
+from suittrack.body.project import project_model
 from suittrack.body.visibility import visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
@@ -152,18 +153,8 @@ def draw_wireframe(
     model = acq.model
     q = torch.as_tensor(acq.pose, dtype=torch.float64)
     cur = model.suit.curves(step)
-    vis = visible_points(
-        model,
-        q,
-        torch.as_tensor(cur["segment"]),
-        torch.as_tensor(cur["local"]),
-        torch.as_tensor(cur["normal"]),
-        cams.centers[view : view + 1],
-        min_cos=0.0,
-    ).numpy()[0]
-    frames = model.skeleton.segment_transforms(q).numpy()
-    X = np.einsum("cij,cj->ci", frames[cur["segment"], :3, :3], cur["local"]) + frames[cur["segment"], :3, 3]
-    curve = cams.project(torch.from_numpy(X))[0][view].numpy()
+    proj = project_model(model, cams, q, cur["segment"], cur["local"], cur["normal"], min_cos=0.0)
+    vis, curve = proj.visible[view].numpy(), proj.pix[view].numpy()
     h, w = image.shape
     lo = np.clip(np.floor(curve.min(axis=0)) - 10, 0, [w - 1, h - 1]).astype(int)
     hi = np.clip(np.ceil(curve.max(axis=0)) + 10, 0, [w - 1, h - 1]).astype(int)

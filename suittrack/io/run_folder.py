@@ -128,7 +128,7 @@ def save_run(folder: str | os.PathLike, run: TrackerRun, diagnostics: RunDiagnos
             ``info``; diagnostics: the tracker's per-frame record, if any.
     """
     folder = Path(folder)
-    arrays: dict[str, np.ndarray] = {
+    arrays: dict[str, Any] = {  # np.savez keeps this order
         "pose": np.asarray(run.pose),
         "joints": np.asarray(run.joints),
         "joint_names": np.array(run.joint_names),

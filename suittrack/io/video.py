@@ -12,7 +12,7 @@ Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-le
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,8 +21,8 @@ import numpy as np
 import torch
 
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import transform_local_points
-from suittrack.body.visibility import ShapeTable, site_visibility
+from suittrack.body.project import VisibleFn, project_model
+from suittrack.body.visibility import ShapeTable
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.io.output import atomic_file
@@ -58,8 +58,6 @@ PALETTE: list[tuple[int, int, int]] = [
 
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 _BOUND = 1e5  # pixels further than this from the image are not drawn (int32 safety)
-
-VisibleFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def segment_color(i: int) -> tuple[int, int, int]:
@@ -279,19 +277,18 @@ class WireframeProjector:
 
     def __call__(self, pose: Any, skeleton: bool) -> dict[str, np.ndarray]:
         pose = torch.as_tensor(np.asarray(pose.detach().cpu() if isinstance(pose, torch.Tensor) else pose, float))
-        frames = self.model.skeleton.segment_transforms(pose)  # (S, 4, 4)
-        X = transform_local_points(frames, self.segment, self.local)  # (N, 3)
-        n = (frames[self.segment, :3, :3] @ self.normal[..., None])[..., 0]
-        pix, depth = self.cameras.project(X)  # (V, N, 2), (V, N)
-        if self.visible_fn is None:  # facing the camera and not hidden by any segment
-            vis = site_visibility(self.shapes, frames, X, n, self.segment, self.cameras.centers, min_cos=0.0)
-        else:
-            vis = torch.as_tensor(self.visible_fn(pose, X, n)).to(torch.bool)
-            if vis.shape != depth.shape:
-                raise SuitTrackError(
-                    f"visible_fn: expected a (V, N) = {tuple(depth.shape)} bool mask, got {tuple(vis.shape)}"
-                )
-        out = {"pix": pix.numpy(), "visible": (vis & (depth > 1e-6)).numpy()}
+        seen = project_model(
+            self.model,
+            self.cameras,
+            pose,
+            self.segment,
+            self.local,
+            self.normal,
+            min_cos=0.0,  # facing the camera at all, and not hidden by any segment
+            shapes=self.shapes,
+            visible_fn=self.visible_fn,
+        )
+        out = {"pix": seen.pix.numpy(), "visible": seen.seen.numpy()}
         if skeleton:
             J = self.model.skeleton.point_positions(pose)
             jpix, jdepth = self.cameras.project(J)
