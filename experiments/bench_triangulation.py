@@ -30,7 +30,8 @@ distortion (same observation pattern, sigma 0 and 0.5 px of pixel noise), so tha
 method puts within 10 mm of one (the same subset for all); reprojection errors are the mean over all
 observations of all points, pixels, with our projection. Times are medians over ``--repeats`` runs after one
 warm-up run; ``refine_points`` is torch: on a shared machine, torch's default of one thread per core can slow
-it several times when another process holds a core (``--threads 1`` then). The markdown tables are printed and written to ``experiments/results/triangulation/table.md``.
+it several times when another process holds a core (``--threads 1`` then). The markdown tables are printed and
+written to ``experiments/results/triangulation/table.md``.
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ import tempfile
 import time
 import types
 import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from suittrack.io.run_folder import load_run
+
 ROOT = Path(__file__).resolve().parents[1]
 GL_PACKAGES = ("pyopengl", "pyopengl-accelerate", "pyrender", "pyrender-maintained", "trimesh", "pybullet")
 """Distributions (normalised names) the tracking install must not pull."""
@@ -159,7 +161,7 @@ def track(
         "suittrack-track",
     )
     summary = (r.stdout.strip() or r.stderr.strip()).splitlines()[-1]
-    return summary, np.load(out / "poses.npz")["joints"]
+    return summary, load_run(out).joints
 
 
 def main() -> None:
@@ -196,7 +198,11 @@ def report(work: Path, venv: Path, frames: int) -> None:
     for line in check_extra_errors(venv, work, capture):
         print(line)
     results = {}
-    here = [sys.executable, "-c", "from suittrack.apps.track import main; main()"]  # this checkout, as PYTHONPATH has it
+    here = [
+        sys.executable,
+        "-c",
+        "from suittrack.apps.track import main; main()",
+    ]  # this checkout, as PYTHONPATH has it
     for name, app in (("tracking install", [venv / "bin" / "suittrack-track"]), ("this environment", here)):
         summary, joints = track(
             app, work, capture, model, init, work / f"track_{len(results)}", isolated=name != "this environment"

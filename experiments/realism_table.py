@@ -5,10 +5,13 @@ to paper_acquire (the model acquired from the capture, then the walk tracked wit
 
 Each row is one ``suittrack-run`` (:func:`experiments.run.run_experiment`) of ``experiment=paper_walk`` (or
 ``paper_acquire`` with ``--acquire``) with the row's overrides, ``--frames`` frames (30 by default: the sweeps' length),
-no video; rows already in ``table.json`` stay unless run again; ``--no-recover`` leaves lost frames lost (``recover=false``: each re-initialisation from the images costs
-about 25 s on 2 cores, up to 20 per run). Prints one line per row and writes ``table.md`` and ``table.json`` under ``--out`` (default
+no video; rows already in ``table.json`` stay unless run again; ``--no-recover`` leaves lost frames lost
+(``recover=false``: each re-initialisation from the images costs
+about 25 s on 2 cores, up to 20 per run). Prints one line per row and writes ``table.md`` and ``table.json`` under
+``--out`` (default
 ``experiments/results/realism_table``; the runs under ``runs/<row>`` there) and ``table_issue.md`` (the issue's layout;
-``--report --rows`` with no run left to do, e.g. ``--no-walk --rows clean``, only prints it). A row that fails is reported with its
+``--report --rows`` with no run left to do, e.g. ``--no-walk --rows clean``, only prints it). A row that fails is
+reported with its
 one-line error and the others go on.
 """
 
@@ -123,7 +126,7 @@ def run_row(row: Row, experiment: str, frames: int, out: Path, recover: bool = T
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
             cfg = compose(config_name="run", overrides=overrides)
         m = run_experiment(cfg)
-    except Exception as exc:  # noqa: BLE001 - a failed row is a result of the table, not the end of it
+    except Exception as exc:
         return RowResult(row.name, experiment, "failed", error=error_line(exc), seconds=time.perf_counter() - start)
     return RowResult(
         row.name,
@@ -186,7 +189,7 @@ def main() -> None:
         "--recover",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="re-initialise lost frames from their images (suittrack-run's default); --no-recover: faster on lost tracks",
+        help="re-initialise lost frames from their images (suittrack-run's default); --no-recover: faster when lost",
     )
     ap.add_argument("--report", action="store_true", help="at the end, print the table in the issue's layout")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "realism_table"))

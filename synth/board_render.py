@@ -9,6 +9,7 @@ black and white mapped to ``RenderConfig.suit_level`` and ``line_level``) facing
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import cv2
@@ -161,7 +162,5 @@ class BoardRenderer:
         self._gl = None
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # interpreter shutdown
             self.close()
-        except Exception:  # interpreter shutdown
-            pass

@@ -48,9 +48,9 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -267,7 +267,7 @@ def euler_from_matrix(rot: np.ndarray, axes: np.ndarray, limits: np.ndarray | No
 
 def _motions_dir() -> Path:
     try:
-        import pybullet_data  # noqa: PLC0415
+        import pybullet_data
     except ImportError as e:
         raise SuitTrackError(
             "DeepMimic clips need pybullet: install the motions extra (pip install -e .[motions])"
@@ -412,7 +412,8 @@ def repair_seams(
     Some shipped clips are stitched: ``humanoid3d_walk`` jumps between keys 18 and 19 (t = 0.6 s) by 29 degrees at
     the left shoulder and 7 degrees of root yaw, which no body does in 1/30 s. A key step is a seam when some
     joint's rotation between consecutive keys exceeds ``min_jump_deg`` and ``factor`` times both neighbouring
-    steps of that joint (a lone jump, not fast motion). The rotation of every quaternion joint and the angle of every hinge at the seam is then
+    steps of that joint (a lone jump, not fast motion). The rotation of every quaternion joint and the angle of every
+    hinge at the seam is then
     taken out of the following keys with a weight that falls smoothly from 1 to 0 over ``window_s`` seconds,
     so the motion after the ramp is the clip's own. Root positions are left as they are.
 
@@ -579,7 +580,7 @@ def clip_to_poses(
             "clip_to_poses: accumulate_heading and loop_blend exclude each other (the blend "
             "brings each cycle's end back to the first frame's heading)"
         )
-    index, joints = _dof_index(model)
+    _index, joints = _dof_index(model)
     D = model.skeleton.num_dofs
     pose = np.zeros((frames, D))
     if frames == 0:

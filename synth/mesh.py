@@ -35,12 +35,12 @@ class CrossJitter:
     dphi: np.ndarray
 
     @staticmethod
-    def none(grid: SegmentGrid) -> "CrossJitter":
+    def none(grid: SegmentGrid) -> CrossJitter:
         z = np.zeros((len(grid.rings), len(grid.meridians)))
         return CrossJitter(z, z.copy())
 
     @staticmethod
-    def random(segment: SuitSegment, sigma_m: float, rng: np.random.Generator) -> "CrossJitter":
+    def random(segment: SuitSegment, sigma_m: float, rng: np.random.Generator) -> CrossJitter:
         """Gaussian jitter of ``sigma_m`` metres in each tangential direction."""
         g = segment.grid
         hh, pp = np.meshgrid(g.rings, g.meridians, indexing="ij")
@@ -211,6 +211,6 @@ def grid_texture(
         phi_line = np.interp(H[:, 0], ring_h[:, m], mer_phi[:, m])[:, None]  # (ht, 1)
         dphi = np.angle(np.exp(1j * (P - phi_line)))
         d = np.abs(dphi) * m_per_rad
-        inside = (H >= ring_h[0, m] - half) & (H <= ring_h[-1, m] + half)
+        inside = (ring_h[0, m] - half <= H) & (ring_h[-1, m] + half >= H)
         cover = np.maximum(cover, np.where(inside, np.clip((half - d) / tex_phi + 0.5, 0, 1), 0))
     return np.round(255 * (base + (line - base) * cover)).astype(np.uint8)

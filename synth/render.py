@@ -15,6 +15,7 @@ measure what it hides, then the whole scene).
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -285,7 +286,7 @@ class SuitRenderer:
 
     def _setup_gl(self) -> dict:
         global _GL_PID
-        if _GL_PID is not None and _GL_PID != os.getpid():
+        if _GL_PID is not None and os.getpid() != _GL_PID:
             raise SuitTrackError(
                 "render: this process was forked from one that already rendered (OpenGL does not "
                 "survive fork); use DataLoader(..., multiprocessing_context='spawn')"
@@ -577,10 +578,8 @@ class SuitRenderer:
         self._gl = None
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # interpreter shutdown
             self.close()
-        except Exception:  # interpreter shutdown
-            pass
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)

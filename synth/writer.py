@@ -16,9 +16,10 @@ from __future__ import annotations
 import datetime
 import json
 import os
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -68,7 +69,7 @@ class PngWriter:
         if len(self._pending) > 64:
             self._pending.pop(0).result()
 
-    def __enter__(self) -> "PngWriter":
+    def __enter__(self) -> PngWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -118,7 +119,7 @@ class VideoWriter:
         for packet in self._streams[view].encode(frame):
             self._outs[view].mux(packet)
 
-    def __enter__(self) -> "VideoWriter":
+    def __enter__(self) -> VideoWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -258,7 +259,7 @@ def write_dataset(
             "package": "suittrack",
             "version": suittrack.__version__,
             "out_format": out_format,
-            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "frames": int(len(poses)),
             "cameras": cameras.names,
             **meta,
@@ -306,7 +307,7 @@ class FrameSink:
         else:
             self.writer.write(self.dirs[view] / f"{frame:06d}.png", image)
 
-    def __enter__(self) -> "FrameSink":
+    def __enter__(self) -> FrameSink:
         self.writer.__enter__()
         return self
 

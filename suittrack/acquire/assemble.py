@@ -1,6 +1,7 @@
 """From measured bones to the suit model: what the bootstrap and the labelled step share (paper section 5.1).
 
-Input: :class:`~suittrack.acquire.bones.Bones`, each segment's bone line through its ring centres and its grid's end rings, measured by
+Input: :class:`~suittrack.acquire.bones.Bones`, each segment's bone line through its ring centres and its grid's end
+rings, measured by
 :mod:`suittrack.acquire.bootstrap` (unlabelled crosses) or :mod:`suittrack.acquire.labelled` (crosses labelled in a
 model's numbering). Steps (world metres):
 
@@ -14,7 +15,8 @@ model's numbering). Steps (world metres):
    (:func:`suittrack.body.humanoid.assemble_humanoid`) and its calibration pose is fitted to the measured joint
    centres (Gauss-Newton; the twists about the bones are not observable in one static pose and are taken as zero,
    as in any static calibration trial).
-4. **Grid.** In each segment's local frame at that pose, the step's :data:`~suittrack.acquire.bones.GridStep` measures the segment's shape
+4. **Grid.** In each segment's local frame at that pose, the step's :data:`~suittrack.acquire.bones.GridStep`
+   measures the segment's shape
    and grid (:func:`suittrack.acquire.segment_grid.grid_of_segment`); a segment it cannot measure keeps the
    template's, scaled to its length.
 """

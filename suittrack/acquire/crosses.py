@@ -89,7 +89,6 @@ from scipy.spatial import cKDTree
 
 from suittrack.errors import SuitTrackError
 
-
 __all__ = ["CrossConfig", "ViewCrosses", "detect_crosses"]
 
 # samples within this fraction of a ridge profile's range from its maximum are its flat top
@@ -235,7 +234,7 @@ def _sample(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
         return np.zeros(pts.shape[:-1])
     width = min(len(flat), 4096)
     rows = -(-len(flat) // width)
-    grid = np.zeros((rows * width, 2), np.float32)
+    grid: np.ndarray = np.zeros((rows * width, 2), np.float32)
     grid[: len(flat)] = flat
     grid = grid.reshape(rows, width, 2)
     out = cv2.remap(blur, grid, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
@@ -322,8 +321,8 @@ def _arcs(
     angle = np.where(valid, np.arctan2(sy, cx), np.nan)
     # ``flat`` never decreases: each (profile, arc) group is one run, its bright samples before its gap's
     up, vals = above.ravel(), prof.ravel()
-    peak = np.full(n * (cap + 1), -np.inf)
-    gap = np.full(n * (cap + 1), np.inf)
+    peak: np.ndarray = np.full(n * (cap + 1), -np.inf)
+    gap: np.ndarray = np.full(n * (cap + 1), np.inf)
     if len(flat):
         begin = np.flatnonzero(np.diff(flat, prepend=-1))
         group = flat[begin]
@@ -641,7 +640,7 @@ def _ell_crossings(
 
 def _refine(
     blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arm-based refinement passes at one circle radius, then the final arms.
 
     Args:
@@ -703,8 +702,8 @@ def _refine_radii(
             config,
             arm_radius=radius,
             tee_distance=config.tee_distance * f,
-            stem_distances=tuple(d * f for d in config.stem_distances),
-            ell_distances=tuple(d * f for d in config.ell_distances),
+            stem_distances=(config.stem_distances[0] * f, config.stem_distances[1] * f),
+            ell_distances=(config.ell_distances[0] * f, config.ell_distances[1] * f),
         )
         res = _refine(blur, peaks, start[todo], cfg)
         ok = _accepted(*res[1:4], config)
@@ -734,7 +733,7 @@ def _merged(xy: np.ndarray, score: np.ndarray, good: np.ndarray, distance: float
     pairs = cKDTree(xy[idx]).query_pairs(distance, output_type="ndarray")
     if not len(pairs):
         return target
-    near = [[] for _ in idx]
+    near: list[list[int]] = [[] for _ in idx]
     for a, b in pairs:
         near[a].append(b)
         near[b].append(a)
@@ -799,7 +798,7 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     start_img = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.start_sigma)
     start = _quadratic_peaks(start_img, np.rint(start).astype(np.int64), cfg)
     start[region[anchor[:, 1], anchor[:, 0]] - 1] = vertex  # rounded-off corners start at their vertex
-    xy, arms, score, corner, good = _refine_radii(blur, peaks, start, cfg)
+    xy, arms, score, _corner, good = _refine_radii(blur, peaks, start, cfg)
     target = _merged(xy, score, good, cfg.merge_distance)
     good &= target == np.arange(len(xy))
     links = np.sort(target[links], axis=1)

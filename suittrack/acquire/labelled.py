@@ -7,7 +7,8 @@ and meridian of the model that predicted it, so the grid's periodicity no longer
    segment's crosses) and is dropped.
 2. **Bones and grid.** Each segment's bone line is fitted as in the bootstrap, then its grid model is fitted to
    the labelled crosses (:func:`suittrack.acquire.labelled_fit.fit_labelled_segment`: every ring and meridian
-   free; a segment of a few crosses with the grid's design, :func:`~suittrack.acquire.labelled_fit.fit_regular_segment`).
+   free; a segment of a few crosses with the grid's design,
+   :func:`~suittrack.acquire.labelled_fit.fit_regular_segment`).
    The fitted grid, complete and exactly on its ellipses, gives the segment's shape and grid.
 3. Joints, front, chain and pose: :func:`suittrack.acquire.assemble.assemble_model`; a joint next to a segment
    whose end ring has no cross is placed from the other segment.

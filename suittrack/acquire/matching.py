@@ -333,7 +333,7 @@ def _grow(
                         c = table.get((d, e))
                         if c is not None and (v, d) not in owner and (u, e) not in owner:
                             options.append((c, v, d, u, e))
-        for c, v, d, u, e in sorted(options):
+        for _c, v, d, u, e in sorted(options):
             if (v, d) in owner or (u, e) in owner:
                 continue
             new = {v: d, u: e}

@@ -35,7 +35,8 @@ class ModelConfig:
         max_torso_aspect: the torso's lateral direction comes from its cross-section's long axis when its depth
             over width is under this, else from the hips.
         max_sparse_bend_deg, max_sparse_offset: in the bootstrap (unlabelled crosses), a shank or forearm with
-            fewer than ``min_free_fit_points`` crosses counts as measured only when its axis is within this angle (degrees) of its parent's and its first
+            fewer than ``min_free_fit_points`` crosses counts as measured only when its axis is within this angle
+            (degrees) of its parent's and its first
             ring's centre within this distance (metres) of the parent's bone line (the calibration pose: straight
             knees, elbows bent a few degrees); else it is placed from its parent (``info["implausible_segments"]``).
         forward: ``None`` (from the elbows' bend) or a world direction ``[x, y, z]`` the person faces.

@@ -115,7 +115,7 @@ def _labelled_passes(
         )
     for k in range(len(cfg.assoc_px)):
         probe = with_end_rings(am.model, am.info["weak_segments"])
-        X, obs, err, seg, ring, mer = measure(
+        X, _obs, _err, seg, ring, mer = measure(
             probe, am.pose, cameras, detections, cfg, am.info["weak_segments"], k, added_rings(am.model, probe)
         )
         am = _rebuild(am.model, X, seg, ring, mer, cfg.model)

@@ -15,6 +15,7 @@ local frame in the world. ``G_root`` is ``[rotvec_to_rotmat(pose[3:6]), pose[0:3
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 import torch
@@ -24,7 +25,15 @@ from suittrack.compiled.skeleton import apply_update_cpu, transforms_and_twists_
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import make_transform, matvec, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
 
-__all__ = ["Joint", "Segment", "Skeleton", "ROOT_DOF_NAMES", "transform_local_points", "point_jacobian"]
+__all__ = [
+    "Joint",
+    "Segment",
+    "Skeleton",
+    "ROOT_DOF_NAMES",
+    "transform_local_points",
+    "transform_local_normals",
+    "point_jacobian",
+]
 
 ROOT_DOF_NAMES = ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
 
@@ -127,9 +136,9 @@ class Skeleton:
         dof = self.root_dof
         self._dofs: list[list[int]] = []
         for s in self.segments:
-            k = 0 if s.joint is None else len(s.joint.axes)
-            self._dofs.append(list(range(dof, dof + k)))
-            dof += k
+            n_axes = 0 if s.joint is None else len(s.joint.axes)
+            self._dofs.append(list(range(dof, dof + n_axes)))
+            dof += n_axes
         self._num_dofs = dof
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
 
@@ -175,7 +184,7 @@ class Skeleton:
     def dof_segments(self) -> list[list[int]]:
         """For each pose entry, the indices of the segments it moves (root entries move all)."""
         moved: list[list[int]] = [list(range(len(self.segments))) for _ in range(self.root_dof)]
-        for i, s in enumerate(self.segments):
+        for i in range(len(self.segments)):
             for _ in self._dofs[i]:
                 subtree = [j for j in range(len(self.segments)) if self._is_descendant(j, i)]
                 moved.append(subtree)
@@ -266,6 +275,12 @@ class Skeleton:
             return F.reshape(*pose.shape[:-1], *F.shape[1:]), tw.reshape(*pose.shape[:-1], *tw.shape[1:])
         chains, twists = self._chain(pose, with_twists=True)
         return chains @ self._tensors(pose.dtype, pose.device)["frames"], twists
+
+    @overload
+    def _chain(self, pose: torch.Tensor, with_twists: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+    @overload
+    def _chain(self, pose: torch.Tensor, with_twists: Literal[False]) -> tuple[torch.Tensor, None]: ...
 
     def _chain(self, pose: torch.Tensor, with_twists: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Chain transforms ``(*, S, 4, 4)`` and, with ``with_twists``, the spatial twists ``(*, D, 6)``.
@@ -393,3 +408,17 @@ def transform_local_points(frames: torch.Tensor, segment: torch.Tensor, local: t
     """
     T = frames[..., segment, :, :]  # (*, N, 4, 4)
     return matvec(T[..., :3, :3], local) + T[..., :3, 3]
+
+
+def transform_local_normals(frames: torch.Tensor, segment: torch.Tensor, local: torch.Tensor) -> torch.Tensor:
+    """Rotate directions (normals, tangents) given in their segments' local frames into the world.
+
+    Args:
+        frames: ``(*, S, 4, 4)`` world-from-local segment transforms.
+        segment: ``(N,)`` segment index of each direction (long).
+        local: ``(N, 3)`` local directions.
+
+    Returns:
+        ``(*, N, 3)``.
+    """
+    return (frames[..., segment, :3, :3] @ local[..., None])[..., 0]

@@ -42,14 +42,15 @@ dtype follow ``frames``. Results carry no gradient.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import transform_local_points
+from suittrack.body.skeleton import transform_local_normals, transform_local_points
 from suittrack.body.suit import Suit
 from suittrack.compiled.visibility import occluded_cpu
 from suittrack.errors import SuitTrackError
@@ -76,7 +77,8 @@ class ShapeTable:
         piece_h: ``(P, 2)`` the piece's height slab ``[h_lo, h_hi]``.
         piece_coef: ``(P, 4)`` ``(ax, bx, ay, by)`` with ``rx(h) = ax + bx h`` and ``ry(h) = ay + by h``.
         piece_sphere: ``(P, 2)`` bounding sphere of the piece: centre height on the local z axis and radius.
-        piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``).
+        piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``);
+            default (or an empty tensor): no box.
         has_box: whether any piece is a box (a suit of cylinders never runs the box test).
     """
 
@@ -88,11 +90,11 @@ class ShapeTable:
     piece_h: torch.Tensor
     piece_coef: torch.Tensor
     piece_sphere: torch.Tensor
-    piece_box: torch.Tensor | None = None
+    piece_box: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.bool))
     has_box: bool = False
 
     def __post_init__(self) -> None:
-        if self.piece_box is None:
+        if self.piece_box.numel() == 0:
             self.piece_box = torch.zeros(self.piece_segment.shape, dtype=torch.bool, device=self.piece_segment.device)
 
     @classmethod
@@ -102,7 +104,7 @@ class ShapeTable:
         dtype: torch.dtype = torch.float32,
         device: torch.device | str | None = None,
         max_aspect_step: float = 0.1,
-    ) -> "ShapeTable":
+    ) -> ShapeTable:
         """Tabulate the shapes of ``suit.segments`` (in the skeleton's segment order).
 
         Args:
@@ -125,7 +127,7 @@ class ShapeTable:
         seg, hh, coef, sphere, box = [], [], [], [], []
         for i, (p, dress) in enumerate(zip(profiles, suit.segments)):
             is_box = dress.shape.kind == "box"
-            for a, b in zip(p[:-1], p[1:]):
+            for a, b in itertools.pairwise(p):
                 bx, by = (b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0])
                 ax, ay = a[1] - bx * a[0], a[2] - by * a[0]
                 cuts = (
@@ -134,7 +136,7 @@ class ShapeTable:
                     else int(np.ceil(abs(np.log(b[2] / b[1]) - np.log(a[2] / a[1])) / max_aspect_step - 1e-9))
                 )
                 hs = np.linspace(a[0], b[0], max(cuts, 1) + 1)
-                for lo, hi in zip(hs[:-1], hs[1:]):
+                for lo, hi in itertools.pairwise(hs):
                     seg.append(i)
                     hh.append([lo, hi])
                     coef.append([ax, bx, ay, by])
@@ -162,7 +164,7 @@ class ShapeTable:
     def num_segments(self) -> int:
         return int(self.h0.shape[0])
 
-    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "ShapeTable":
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> ShapeTable:
         """A copy on ``device`` with floating tables in ``dtype`` (index and mask tensors keep theirs)."""
         f = lambda x: x.to(device=device, dtype=dtype)  # noqa: E731
         return ShapeTable(
@@ -178,7 +180,7 @@ class ShapeTable:
             self.has_box,
         )
 
-    def like(self, x: torch.Tensor) -> "ShapeTable":
+    def like(self, x: torch.Tensor) -> ShapeTable:
         """This table with the dtype and device of ``x`` (itself when they already match)."""
         if self.h0.dtype == x.dtype and self.h0.device == x.device:
             return self
@@ -227,7 +229,7 @@ def _occlusion(
     """
     F, G, N = rays.shape[1:]
     Gt = targets.shape[2]
-    S, P = shapes.num_segments, shapes.piece_segment.shape[0]
+    P = shapes.piece_segment.shape[0]
     dtype, device = frames.dtype, frames.device
     ps = shapes.piece_segment
     rot, trans = frames[..., :3, :3], frames[..., :3, 3]  # (F, S, 3, 3), (F, S, 3)
@@ -299,12 +301,14 @@ def _occlusion(
 
     # The exact solid at the candidate points: the two ends of the clipped range (entry through a cap or a
     # slab boundary) and the two deepest-point estimates. fmin skips the NaN of a degenerate quadratic.
-    deepest_val = None
-    for u in (lo, hi, u0, u1):
+    def solid(u: torch.Tensor) -> torch.Tensor:
         x, y, z = torch.addcmul(ox, u, dx), torch.addcmul(oy, u, dy), torch.addcmul(oz, u, dz)
         rx, ry = torch.addcmul(ax, bx, z), torch.addcmul(ay, by, z)
-        val = (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())  # < 0 strictly inside
-        deepest_val = val if deepest_val is None else torch.fmin(deepest_val, val)
+        return (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())  # < 0 strictly inside
+
+    deepest_val = solid(lo)
+    for u in (hi, u0, u1):
+        deepest_val = torch.fmin(deepest_val, solid(u))
     pair_hit = ok & (deepest_val < 0)
     if shapes.has_box:
         is_box = shapes.piece_box.index_select(0, fgp - _floordiv(fgp, P) * P)
@@ -501,6 +505,6 @@ def visible_points(
     with torch.no_grad():
         frames = model.skeleton.segment_transforms(pose)
         points = transform_local_points(frames, segment, local_points)
-        normals = (frames[..., segment, :3, :3] @ local_normals[..., None])[..., 0]
+        normals = transform_local_normals(frames, segment, local_normals)
         centers = torch.as_tensor(centers, dtype=pose.dtype, device=pose.device)
         return site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)

@@ -12,8 +12,8 @@ import contextvars
 import hashlib
 import os
 import types
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 
 import torch
 
@@ -58,7 +58,7 @@ def available() -> bool:
     return numba is not None
 
 
-def njit(fn=None, *, parallel: bool = False):  # type: ignore[no-untyped-def]
+def njit(fn=None, *, parallel: bool = False):
     """``numba.njit`` with the package's options (cached on disk, no GIL; ``parallel``: its ``prange`` loops run on
     :func:`threads` threads); the plain function without numba. As ``@njit`` or ``@njit(parallel=True)``."""
     if fn is None:
@@ -66,7 +66,7 @@ def njit(fn=None, *, parallel: bool = False):  # type: ignore[no-untyped-def]
     return fn if numba is None else numba.njit(cache=True, nogil=True, parallel=parallel)(fn)
 
 
-def twins(fn):  # type: ignore[no-untyped-def]
+def twins(fn):
     """A kernel with ``prange`` loops compiled twice: ``(serial, threaded)``, the first without numba's parallel
     runtime, the second on :func:`threads` threads. On one thread the serial twin is the faster (the coarse search's
     scores: 9 against 11-15 ms on 2 cores), so callers pick it where :func:`one_thread` holds, a flag passed down into
@@ -74,7 +74,7 @@ def twins(fn):  # type: ignore[no-untyped-def]
     if numba is None:
         return fn, fn
 
-    def copy(suffix: str):  # type: ignore[no-untyped-def]
+    def copy(suffix: str):
         g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix, fn.__defaults__, fn.__closure__)
         g.__qualname__, g.__doc__, g.__module__ = fn.__qualname__ + suffix, fn.__doc__, fn.__module__
         return g

@@ -59,7 +59,7 @@ def _match_sites(ints, floats, segment, local, bank, maps, prev_maps, prev_frame
             u, w, _ = point(P, v, x[0], x[1], x[2])
             pbase = (b * V + v) * pdims[0] * pdims[1] + (pdims[2] - r) * pdims[1] + pdims[2] - r
             resp, inside = response_at(pflat, pbase, pdims[1], pdims[3], pdims[4], kernel, u, w)
-            prev = np.float32(resp) if inside else 0.0
+            prev = float(np.float32(resp)) if inside else 0.0  # rounded as the torch path's float32
             has_prev = prev > threshold
         base = (b * V + v) * hp * wp + (pad - r) * wp + pad - r
         C = 2 * J + 1

@@ -8,8 +8,6 @@ one beyond the range), which gives the same result."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 

@@ -7,17 +7,19 @@ returns its path. Units are those of the metrics dict: millimetres and degrees.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-from suittrack.errors import SuitTrackError  # noqa: E402
+from suittrack.errors import SuitTrackError
+from suittrack.io.output import atomic_file
 
 __all__ = ["plot_error_per_frame", "plot_error_per_joint", "plot_angle_errors", "lost_mask"]
 
@@ -30,14 +32,11 @@ def _need(metrics: Mapping[str, Any], key: str) -> Any:
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        fig.savefig(tmp, format="png", dpi=120)
-        os.replace(tmp, path)
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=120)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path
 
 
@@ -105,7 +104,7 @@ def _barh(values: Mapping[str, float], path: str | os.PathLike, xlabel: str, tit
         ax.set_yticks(y, names, fontsize=8)
         ax.invert_yaxis()
         for yi, v in zip(y, vals):
-            ax.text(v, yi, f" {v:.1f}", va="center", fontsize=7)
+            ax.text(float(v), float(yi), f" {v:.1f}", va="center", fontsize=7)
         ax.set_xlim(0, max(float(vals.max()) * 1.15, 1e-3))
     else:
         ax.text(0.5, 0.5, "nothing to show", ha="center", va="center", transform=ax.transAxes)

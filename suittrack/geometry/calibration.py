@@ -21,6 +21,7 @@ import torch
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.fisheye import fisheye_theta_d
+from suittrack.io.output import write_text_atomic
 
 __all__ = ["load_calibration", "save_calibration"]
 
@@ -133,9 +134,9 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
     if not tables:
         raise SuitTrackError(f"{path}: no camera tables (expected [cam_0], [cam_1], ...)")
 
-    def order(key: str) -> tuple[int, str]:
+    def order(key: str) -> tuple[float, str]:
         tail = key.rsplit("_", 1)[-1]
-        return (int(tail), key) if tail.isdigit() else (math.inf, key)  # type: ignore[return-value]
+        return (int(tail), key) if tail.isdigit() else (math.inf, key)
 
     names, Ks, dists, rvecs, ts, sizes, wide = [], [], [], [], [], [], []
     for key in sorted(tables, key=order):
@@ -196,6 +197,4 @@ def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict |
     meta.update(cameras.metadata)
     meta.update(metadata or {})
     doc["metadata"] = meta
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(tomli_w.dumps(doc))
-    os.replace(tmp, path)
+    write_text_atomic(path, tomli_w.dumps(doc))

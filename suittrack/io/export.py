@@ -19,7 +19,7 @@ report).
 from __future__ import annotations
 
 import datetime
-import json
+import functools
 import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
@@ -34,9 +34,9 @@ from suittrack.geometry.calibration import save_calibration
 from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text, filled_frames_json, sidecar_path
 from suittrack.io.c3d import C3D_UNITS, write_c3d
 from suittrack.io.markerset import markerset_xml
-from suittrack.io.output import os_error_line, tmp_sibling, write_text_atomic
-from suittrack.io.postprocess import PostprocessConfig, PostprocessReport, Postprocessed, fill_everywhere, postprocess
-from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration
+from suittrack.io.output import atomic_files, os_error_line
+from suittrack.io.postprocess import PostprocessConfig, Postprocessed, PostprocessReport, fill_everywhere, postprocess
+from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration, update_run_info
 from suittrack.io.table import csv_text
 from suittrack.io.trc import TRC_FROM_WORLD, trc_text
 
@@ -115,7 +115,16 @@ def _bvh_writers(
     side = filled_frames_json(
         path.name, np.flatnonzero(proc.lost), np.flatnonzero(proc.filled), interpolated, held, method
     )
-    return {path: lambda p: p.write_text(text), sidecar_path(path): lambda p: p.write_text(side)}
+    return {path: _text_writer(text), sidecar_path(path): _text_writer(side)}
+
+
+def _text_writer(text: str) -> Writer:
+    """A :data:`Writer` of ``text`` to the path it is given."""
+
+    def write(path: Path) -> None:
+        path.write_text(text)
+
+    return write
 
 
 def _writers(
@@ -134,32 +143,27 @@ def _writers(
         if f == "bvh":
             writers.update(_bvh_writers(run, proc, path, cfg.fill_method, model, data, units))
         elif f == "trc":
-            text = trc_text(proc.joints, run.joint_names, run.fps, path.name)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(trc_text(proc.joints, run.joint_names, run.fps, path.name))
         elif f == "csv":
-            text = csv_text(proc.pose, run.dof_names, proc.joints, run.joint_names, run.status, run.fps, proc.filled)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(
+                csv_text(proc.pose, run.dof_names, proc.joints, run.joint_names, run.status, run.fps, proc.filled)
+            )
         elif f == "c3d":
-            writers[path] = lambda p: write_c3d(p, proc.joints, run.joint_names, run.fps, c3d_units)
+            writers[path] = functools.partial(
+                write_c3d, joints=proc.joints, names=run.joint_names, fps=run.fps, units=c3d_units
+            )
         elif f == "markerset":
-            text = markerset_xml(run.joint_names)
-            writers[path] = lambda p, text=text: p.write_text(text)
+            writers[path] = _text_writer(markerset_xml(run.joint_names))
         else:
-            cameras = run_calibration(run, data)
-            writers[path] = lambda p, cameras=cameras: save_calibration(cameras, p)
+            writers[path] = functools.partial(save_calibration, run_calibration(run, data))
     return writers
 
 
 def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units: str, c3d_units: str) -> None:
     """Add each exported file's record to ``run.json``'s ``exports`` (a warning, not an error, where it cannot)."""
     file = run.path / "run.json"
-    try:
-        info = json.loads(file.read_text()) if file.is_file() else {}
-    except (OSError, ValueError) as exc:
-        print(f"warning: {file}: not updated with the export's record ({exc})", file=sys.stderr)
-        return
-    when = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    exports = info.setdefault("exports", {})
+    when = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    exports: dict[str, Any] = {}
     for f, path in result.files.items():
         entry: dict[str, Any] = {"format": f, "written": when}
         if f in _PROCESSED and result.report is not None:
@@ -169,7 +173,9 @@ def _record(run: TrackerRun, result: ExportResult, cfg: PostprocessConfig, units
             entry["filled_frames_file"] = str(sidecar_path(path).resolve())
         exports[str(path.resolve())] = entry
     try:
-        write_text_atomic(file, json.dumps(info, indent=1))
+        update_run_info(run.path, "exports", exports)
+    except ValueError as exc:
+        print(f"warning: {file}: not updated with the export's record ({exc})", file=sys.stderr)
     except OSError as exc:
         print(
             f"warning: {os_error_line(exc.filename or file, exc)}: run.json not updated with the export's record",
@@ -231,16 +237,9 @@ def export(
         for p in writers:
             if p.exists():
                 raise SuitTrackError(f"{p}: already exists (pass overwrite=true to replace it)")
-    tmps = {p: tmp_sibling(p) for p in writers}
-    try:
+    with atomic_files(writers) as tmps:  # all or none
         for p, write in writers.items():
-            p.parent.mkdir(parents=True, exist_ok=True)
             write(tmps[p])
-        for p in writers:
-            os.replace(tmps[p], p)
-    finally:
-        for t in tmps.values():
-            t.unlink(missing_ok=True)
     result = ExportResult(targets, [p for p in writers if p not in targets.values()], proc.report)
     if record:
         _record(r, result, cfg, units, c3d_units)

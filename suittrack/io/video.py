@@ -12,18 +12,20 @@ Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-le
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
 import torch
 
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import transform_local_points
-from suittrack.body.visibility import ShapeTable, site_visibility
+from suittrack.body.project import VisibleFn, project_model
+from suittrack.body.visibility import ShapeTable
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.io.output import atomic_file
 
 __all__ = [
     "PALETTE",
@@ -57,8 +59,6 @@ PALETTE: list[tuple[int, int, int]] = [
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 _BOUND = 1e5  # pixels further than this from the image are not drawn (int32 safety)
 
-VisibleFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
-
 
 def segment_color(i: int) -> tuple[int, int, int]:
     """The RGB colour of segment ``i`` (deterministic, cycles through :data:`PALETTE`)."""
@@ -75,7 +75,9 @@ def _np(x: Any) -> np.ndarray:
     return np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)
 
 
-def _curve_arrays(caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any) -> tuple[np.ndarray, ...]:
+def _curve_arrays(
+    caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``pix (N, 2)`` float64, ``visible (N,)`` bool and ``segment, kind, line (N,)`` int64, checked; errors name
     ``caller``."""
     pix, visible = _np(pix).astype(np.float64), _np(visible).astype(bool)
@@ -132,7 +134,7 @@ def draw_overlay(
         cv2.polylines(out, [_fixed(poly).reshape(-1, 1, 2)], False, segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
     if joints_pix is not None:
         jp = _np(joints_pix).astype(np.float64).reshape(-1, 2)
-        jv = np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1)
+        jv = np.asarray(np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1))
         if joints_visible is not None:
             jv &= _np(joints_visible).astype(bool).reshape(-1)
         jf = _fixed(np.where(np.isfinite(jp), jp, 0.0))
@@ -275,19 +277,18 @@ class WireframeProjector:
 
     def __call__(self, pose: Any, skeleton: bool) -> dict[str, np.ndarray]:
         pose = torch.as_tensor(np.asarray(pose.detach().cpu() if isinstance(pose, torch.Tensor) else pose, float))
-        frames = self.model.skeleton.segment_transforms(pose)  # (S, 4, 4)
-        X = transform_local_points(frames, self.segment, self.local)  # (N, 3)
-        n = (frames[self.segment, :3, :3] @ self.normal[..., None])[..., 0]
-        pix, depth = self.cameras.project(X)  # (V, N, 2), (V, N)
-        if self.visible_fn is None:  # facing the camera and not hidden by any segment
-            vis = site_visibility(self.shapes, frames, X, n, self.segment, self.cameras.centers, min_cos=0.0)
-        else:
-            vis = torch.as_tensor(self.visible_fn(pose, X, n)).to(torch.bool)
-            if vis.shape != depth.shape:
-                raise SuitTrackError(
-                    f"visible_fn: expected a (V, N) = {tuple(depth.shape)} bool mask, got {tuple(vis.shape)}"
-                )
-        out = {"pix": pix.numpy(), "visible": (vis & (depth > 1e-6)).numpy()}
+        seen = project_model(
+            self.model,
+            self.cameras,
+            pose,
+            self.segment,
+            self.local,
+            self.normal,
+            min_cos=0.0,  # facing the camera at all, and not hidden by any segment
+            shapes=self.shapes,
+            visible_fn=self.visible_fn,
+        )
+        out = {"pix": seen.pix.numpy(), "visible": seen.seen.numpy()}
         if skeleton:
             J = self.model.skeleton.point_positions(pose)
             jpix, jdepth = self.cameras.project(J)
@@ -463,11 +464,9 @@ def write_overlay_video(
     if notes is not None and len(notes) != len(P):
         raise SuitTrackError(f"overlay video: {len(notes)} notes but {len(P)} poses")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix or '.mp4'}")
     proj = WireframeProjector(model, cameras, step, visible_fn)
     count = 0
-    try:
+    with atomic_file(path, suffix=path.suffix or ".mp4") as tmp:  # ffmpeg picks the container by the extension
         writer = imageio.get_writer(
             tmp,
             format="FFMPEG",
@@ -504,9 +503,6 @@ def write_overlay_video(
             writer.close()
         if count != len(P):
             raise SuitTrackError(f"overlay video: {count} frames but {len(P)} poses")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
@@ -550,10 +546,9 @@ def write_overlay_frames(
 
     def save(img: np.ndarray, name: str) -> None:
         path = out_dir / name
-        tmp = out_dir / f".{name}.tmp.png"
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-            raise SuitTrackError(f"{path}: cannot write image")
-        os.replace(tmp, path)
+        with atomic_file(path, suffix=".png") as tmp:  # OpenCV picks the format by the extension
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+                raise SuitTrackError(f"{path}: cannot write image")
         written.append(path)
 
     if hasattr(sequence_frames, "read_frame"):
@@ -577,7 +572,7 @@ def write_overlay_frames(
             columns,
             _projector=proj,
         )
-        if per_view:
+        if isinstance(result, list):  # per_view: one image per view
             for v, img in zip(vidx, result):
                 save(img, f"{prefix}_{t:06d}_{cameras.names[v]}.png")
         else:

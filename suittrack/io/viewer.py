@@ -27,23 +27,26 @@ offset: the overlays sit on the images and on the 3-D frustums alike. With ``dow
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
-from suittrack.track.types import STATUS_LOST
 from suittrack.geometry.camera import Cameras
 from suittrack.io.dataset import ImageReadError, load_sequence
-from suittrack.io.export import load_run, run_body, run_calibration
+from suittrack.io.output import atomic_file
+from suittrack.io.run_folder import load_run, run_body, run_calibration
 from suittrack.io.video import WireframeProjector, default_bones, segment_color, visible_polylines
+from suittrack.track.types import STATUS_LOST
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -154,10 +157,10 @@ def frame_indices(num_frames: int, frames: int | Sequence[int] | None = None, st
         raise SuitTrackError(f"stride={stride}: expected a positive integer")
     if frames is None:
         start, stop = 0, num_frames
-    elif _is_int(frames):
-        start, stop = 0, min(int(frames), num_frames)
-        if frames < 1:
+    elif isinstance(frames, (int, np.integer)):
+        if not _is_int(frames) or frames < 1:  # a bool is no number of frames
             raise SuitTrackError(f"frames={frames}: expected a positive number of frames or [start, stop]")
+        start, stop = 0, min(int(frames), num_frames)
     else:
         sel = list(frames)
         if len(sel) != 2 or not all(_is_int(v) for v in sel):
@@ -212,7 +215,7 @@ def _bone_strips(joints: np.ndarray, bones: list[tuple[int, int]]) -> np.ndarray
 def log_run(
     run_dir: str | os.PathLike,
     data_dir: str | os.PathLike | None = None,
-    recording: "rr.RecordingStream | None" = None,
+    recording: rr.RecordingStream | None = None,
     frames: int | Sequence[int] | None = None,
     stride: int = 1,
     images: bool = True,
@@ -330,7 +333,7 @@ def log_run(
             rr.Points3D(run.joints[t_], radii=0.02, colors=[rgb], labels=run.joint_names, show_labels=False),
         )
         rec.log("world/tracked/bones", rr.LineStrips3D(_bone_strips(run.joints[t_], bones), radii=0.008, colors=[rgb]))
-        if gt_joints is not None:
+        if gt_joints is not None and errors_mm is not None:
             rec.log(
                 "world/gt/joints",
                 rr.Points3D(gt_joints[t_], radii=0.015, colors=[_GT_RGB], labels=run.joint_names, show_labels=False),
@@ -421,10 +424,8 @@ def view_run(
     rec = rr.RecordingStream("suittrack")
     cameras = run_calibration(run, data_dir)
     blueprint = _blueprint(rr, list(cameras.names))
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}") if path is not None else None
-    try:
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    with contextlib.ExitStack() as stack:  # the .rrd under a temporary name, renamed when complete
+        tmp = stack.enter_context(atomic_file(path)) if path is not None else None
         if spawn:
             try:
                 rr.spawn(connect=False)
@@ -437,9 +438,4 @@ def view_run(
         summary = log_run(run.path, data_dir, rec, **options)
         rec.flush()
         rec.disconnect()  # closes the file sink
-        if tmp is not None:
-            os.replace(tmp, path)
-    finally:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
     return path, summary

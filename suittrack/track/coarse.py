@@ -29,8 +29,8 @@ from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
 from suittrack.compiled.coarse import coarse_search_cpu
 from suittrack.edges.kernels import orientation_index
-from suittrack.errors import SuitTrackError
 from suittrack.edges.moving_edges import PaddedMaps, corner_kernels, mask_responses
+from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import project_packed
 from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig

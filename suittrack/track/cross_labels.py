@@ -251,7 +251,10 @@ def _end_tees(det: DetectedCrosses, near: np.ndarray, basis: np.ndarray, cfg: La
     if not len(tee):
         return out
     ang = det.angles[tee, :3]
-    opposite = lambda a, c: np.abs(np.angle(np.exp(1j * (c - a - np.pi))))
+
+    def opposite(a, c):
+        return np.abs(np.angle(np.exp(1j * (c - a - np.pi))))
+
     pairs = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
     bend = np.stack([opposite(ang[:, p], ang[:, q]) for p, q, _ in pairs], axis=1)
     stem = ang[np.arange(len(tee)), pairs[bend.argmin(axis=1), 2]]
@@ -416,7 +419,10 @@ def label_matches(
             parts.append((np.full(len(i), item), np.full(len(i), view), lab.cross[i], det.xy[i], conf, det.arms[i]))
     b, v, cross, xy, conf, arms = (np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(6))
     dev, dt = table.local.device, table.local.dtype
-    long = lambda a: torch.as_tensor(a, dtype=torch.long, device=dev)
+
+    def long(a):
+        return torch.as_tensor(a, dtype=torch.long, device=dev)
+
     cross_t = long(cross)
     return CrossMatches(
         b=long(b),

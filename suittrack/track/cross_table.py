@@ -48,7 +48,10 @@ class CrossTable:
         mers = np.array([len(s.grid.meridians) for s in suit.segments])
         first = np.concatenate([[0], np.cumsum(rings * mers)[:-1]])
         seg, ring, mer = c["segment"], c["ring"], c["meridian"]
-        at = lambda r, m: first[seg] + r * mers[seg] + m % mers[seg]
+
+        def at(r, m):
+            return first[seg] + r * mers[seg] + m % mers[seg]
+
         steps = np.stack(
             [
                 np.stack(
@@ -59,7 +62,10 @@ class CrossTable:
             ],
             axis=1,
         )
-        t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)
+
+        def t(a):
+            return torch.as_tensor(a, dtype=dtype, device=device)
+
         return CrossTable(t(c["local"]), t(c["normal"]), seg, ring, mer, rings, mers, first, steps)
 
     def index(self, segment: np.ndarray, ring: np.ndarray, meridian: np.ndarray) -> np.ndarray:

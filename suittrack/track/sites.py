@@ -18,8 +18,8 @@ from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import Suit
 from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS, ShapeTable, site_visibility
-from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
 from suittrack.compiled.sites import select_cpu
+from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import matvec
 from suittrack.track.config import TrackerConfig
@@ -52,12 +52,12 @@ class Sites:
     def __len__(self) -> int:
         return int(self.b.shape[0])
 
-    def subset(self, index: torch.Tensor | slice) -> "Sites":
+    def subset(self, index: torch.Tensor | slice) -> Sites:
         """The sites at ``index`` (a bool mask, long indices or a slice)."""
         return Sites(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
     @staticmethod
-    def cat(parts: list["Sites"]) -> "Sites":
+    def cat(parts: list[Sites]) -> Sites:
         """Sites of several records, in order."""
         return Sites(**{f.name: torch.cat([getattr(p, f.name) for p in parts]) for f in fields(Sites)})
 

@@ -133,6 +133,7 @@ def gauss_newton(
     for it in range(c.solve.gn_iters):
         chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
         r, Jr = _residuals(table, m, chain, mask, True)
+        assert Jr is not None  # asked for
         w, _ = _weights(r, m, c, B)
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()

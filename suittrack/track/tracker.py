@@ -30,17 +30,17 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
-from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
 from suittrack.body.skeleton import Skeleton, transform_local_points
+from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
 from suittrack.compiled.camera import projected_bounds
 from suittrack.compiled.rounds import rounds_cpu
 from suittrack.compiled.skeleton import pose_difference_cpu
@@ -321,7 +321,7 @@ class Tracker:
                 sites = reproject_sites(table, frames, sites, c, size)
             if sites is not None:
                 prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
-                if state.maps is not None:
+                if state.maps is not None and prev_frames is not None:
                     prev = _responses(table, state.maps, prev_frames, sites)
                 found.append(
                     (

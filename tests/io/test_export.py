@@ -86,7 +86,7 @@ def test_a_run_lost_in_every_frame(tmp_path, suit):
 # ---------------------------------------------------------------------------------------------------- TOML
 def test_calibration_toml_loads_in_aniposelib(run_dir, tmp_path):
     pytest.importorskip("aniposelib")
-    from tests.acquire.test_triangulation_vs_aniposelib import assert_aniposelib_reads
+    from tests.geometry.test_triangulation_vs_aniposelib import assert_aniposelib_reads
 
     (path,) = export_run(run_dir, "toml", out=tmp_path / "exports")
     assert path == tmp_path / "exports" / "calibration.toml"

@@ -53,7 +53,8 @@ def _scene(n_cams: int = 1):
 
 
 def _front_line(cams, pose, t_offset=0.0, h=0.3):
-    """Pixel of the frontal meridian (phi = 0, facing camera 0 on +x) at height ``h`` and time ``1 / FPS + t_offset``."""
+    """Pixel of the frontal meridian (phi = 0, facing camera 0 on +x) at height ``h`` and time ``1 / FPS +
+    t_offset``."""
     p = poses_at(pose, FPS, np.array([1 / FPS + t_offset]))[0]
     point = torch.tensor([[0.15 + p[0], p[1], p[2] + h]], dtype=torch.float64)
     return cams.project(point)[0][0, 0].numpy()

@@ -67,7 +67,10 @@ def test_a_one_ring_slip_is_found_and_undone(rigid_frame, rings):
     slipped[0, :3] += rings * float(grid[1] - grid[0]) * axis  # its ring r is predicted where ring r + rings is
     reference, _ = _solve(body, cams, table, shapes, det, true)
     pose, offsets = _solve(body, cams, table, shapes, det, slipped)
-    centre = lambda p: sk.point_positions(p)[0, 0]
+
+    def centre(p):
+        return sk.point_positions(p)[0, 0]
+
     start = float((centre(slipped) - centre(true)).norm())
     end = float((centre(pose) - centre(reference)).norm())
     truth = float((centre(pose) - centre(true)).norm())
