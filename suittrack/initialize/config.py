@@ -30,8 +30,9 @@ class InitConfig:
         keep: best global fits refined limb by limb; the best of them and its turn by 180 degrees go on to the
             grid.
         limb_grid_deg: spacing of the grid of each limb's two widest-ranging angles, degrees.
-        wide: tracker options of the first refinement passes (a wide exhaustive search), nested as the ``tracker``
-            section (``{coarse: {angle_deg: 24.0}}``); wide_passes: how many.
+        wide: tracker options of the first refinement passes (a wide exhaustive search: every translation of its
+            grid, ``translation_levels: 1``; coarse to fine, paper_turn's first frame ended turned by 180 degrees),
+            nested as the ``tracker`` section (``{coarse: {angle_deg: 24.0}}``); wide_passes: how many.
         passes: further passes with the tracker's own options.
         explain_px: a detected cross within this many pixels of a model cross is explained by the pose; the
             candidate that explains the most wins.
@@ -54,7 +55,13 @@ class InitConfig:
     limb_grid_deg: float = 20.0
     wide: dict[str, Any] = field(
         default_factory=lambda: {
-            "coarse": {"translation_m": 0.1, "translation_step_m": 0.01, "angle_deg": 24.0, "angle_step_deg": 3.0}
+            "coarse": {
+                "translation_m": 0.1,
+                "translation_step_m": 0.01,
+                "translation_levels": 1,
+                "angle_deg": 24.0,
+                "angle_step_deg": 3.0,
+            }
         }
     )
     wide_passes: int = 1

@@ -92,6 +92,24 @@ def test_auto_init_on_a_rendered_frame(tiny_dataset):
     assert res.good_fraction > 0.6 and res.candidates >= 2 and res.score == max(res.explained)
 
 
+@pytest.mark.slow
+def test_auto_init_tells_the_turning_body_from_its_back(tmp_path):
+    """paper_turn's first frame (the README's init=auto row): the refinement's wide pass searches the whole
+    translation grid. Searched coarse to fine (2 cm, then 1 cm) it sent the body's true heading astray and the turn
+    by 180 degrees won (326 mm)."""
+    from synth.generate import generate
+    from tests.conftest import compose_synth
+
+    cfg = compose_synth(
+        ["motion=turn", "motion.angle_deg=90", "frames=1", f"out={tmp_path / 'turn'}", "progress=false"]
+    )
+    seq = load_sequence(generate(cfg))
+    frame = seq.read_frame_masked(0)
+    res = auto_init(seq.body, seq.cameras, frame.images, InitConfig(), None, frame.valid)
+    assert res.ok, res.reason
+    assert _mpjpe_mm(seq.body, res.pose, seq.gt["joints"][0]) < 5.0
+
+
 def test_cost_of_one_limb_moving_equals_the_full_cost(suit_model):
     rng = np.random.default_rng(3)
     pose = suit_model.skeleton.rest_pose(torch.float64)
