@@ -17,6 +17,8 @@ motion:
 tracker:
   edges:
     mode: grey             # the grey ridge masks, as rigid_mono
+  sites:
+    reselect: false        # as rigid_mono
   search:
     choice: nearest        # the response peak nearest to the prediction
   coarse:

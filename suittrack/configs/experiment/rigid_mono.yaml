@@ -12,6 +12,9 @@ fps: 30
 tracker:
   edges:
     mode: grey             # the grey ridge masks: Zhang-Suen skeletons of these 2.4 px lines sit ~0.5 px off centre
+  sites:
+    reselect: false        # one rigid segment: the first round's sites, re-projected, serve the later rounds (1.24 mm
+                           # against 1.28 on rigid_mono, 0.91 against 0.95 on rigid_box_mono; 2026-12-24)
   search:
     choice: nearest        # the response peak nearest to the prediction: a search reaching the next ring stays on
                            # its own

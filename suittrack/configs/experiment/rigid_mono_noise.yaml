@@ -13,6 +13,8 @@ render:
 tracker:
   edges:
     mode: grey
+  sites:
+    reselect: false        # as rigid_mono
   search:
     choice: nearest
   coarse:
