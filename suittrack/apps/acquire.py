@@ -22,9 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from suittrack.acquire.pipeline import AcquireConfig, Acquisition
+from suittrack.apps.options import plain_config
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from suittrack.io.dataset import Sequence, load_sequence
@@ -66,11 +67,7 @@ class AcquireApp:
         Raises:
             SuitTrackError: a required key missing (``data``, ``out``), or an unknown acquisition option.
         """
-        doc = OmegaConf.create(dict(cfg)) if not OmegaConf.is_config(cfg) else cfg
-        missing = sorted(OmegaConf.missing_keys(doc))
-        if missing:
-            raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-        plain: dict[str, Any] = OmegaConf.to_container(doc, resolve=True)  # type: ignore[assignment]
+        plain = plain_config(cfg)
         return cls(
             data=str(plain["data"]),
             out=str(plain["out"]),

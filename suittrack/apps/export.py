@@ -8,26 +8,12 @@ filled and filtered on request (:func:`suittrack.io.export.export`; ``suittrack/
 
 from __future__ import annotations
 
-from typing import Any
-
 from omegaconf import DictConfig, OmegaConf
 
-from suittrack.errors import SuitTrackError
+from suittrack.apps.options import as_list, optional_str, require_values
 from suittrack.hydra_app import hydra_entry
 
 __all__ = ["main"]
-
-
-def _optional(value: object) -> str | None:
-    """A config value as a string, ``None`` as is."""
-    return None if value is None else str(value)
-
-
-def _as_list(node: object) -> list[Any]:
-    """A config list node as a plain list."""
-    items = OmegaConf.to_container(node) if OmegaConf.is_config(node) else node
-    assert isinstance(items, list)
-    return items
 
 
 @hydra_entry("export")
@@ -36,18 +22,16 @@ def main(cfg: DictConfig) -> None:
     the post-processing's summary."""
     from suittrack.io.export import export
 
-    missing = sorted(OmegaConf.missing_keys(cfg))
-    if missing:
-        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-    formats = cfg.format if isinstance(cfg.format, str) else _as_list(cfg.format)
+    require_values(cfg)
+    formats = cfg.format if isinstance(cfg.format, str) else as_list(cfg.format)
     options = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(options, dict)
     res = export(
         str(cfg.run),
         formats,
-        out=_optional(cfg.out),
-        data=_optional(cfg.data),
-        model=_optional(cfg.model),
+        out=optional_str(cfg.out),
+        data=optional_str(cfg.data),
+        model=optional_str(cfg.model),
         units=str(cfg.bvh_units),
         overwrite=bool(cfg.overwrite),
         post={k: options[k] for k in ("fill_gaps_max_frames", "fill_method", "filter")},

@@ -35,8 +35,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
+from suittrack.apps.options import plain_config
 from suittrack.apps.track_report import (
     run_record,
     segment_counts,
@@ -100,11 +101,7 @@ class TrackApp:
         Raises:
             SuitTrackError: a required key missing (``data``, ``out``), or an unknown tracker or init option.
         """
-        doc = OmegaConf.create(dict(cfg)) if not OmegaConf.is_config(cfg) else cfg
-        missing = sorted(OmegaConf.missing_keys(doc))
-        if missing:
-            raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-        plain: dict[str, Any] = OmegaConf.to_container(doc, resolve=True)  # type: ignore[assignment]
+        plain = plain_config(cfg)
         return cls(
             data=str(plain["data"]),
             out=str(plain["out"]),

@@ -8,26 +8,13 @@ needs ``suittrack[viewer]``; ``suittrack/configs/view.yaml``).
 from __future__ import annotations
 
 import sys
-from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from suittrack.errors import SuitTrackError
+from suittrack.apps.options import as_list, optional_str, require_values
 from suittrack.hydra_app import hydra_entry
 
 __all__ = ["main"]
-
-
-def _optional(value: object) -> str | None:
-    """A config value as a string, ``None`` as is."""
-    return None if value is None else str(value)
-
-
-def _as_list(node: object) -> list[Any]:
-    """A config list node as a plain list."""
-    items = OmegaConf.to_container(node) if OmegaConf.is_config(node) else node
-    assert isinstance(items, list)
-    return items
 
 
 @hydra_entry("view")
@@ -37,15 +24,13 @@ def main(cfg: DictConfig) -> None:
     from suittrack.io.viewer import import_rerun, view_run
 
     import_rerun()  # before anything else: without rerun-sdk, one line naming the extra
-    missing = sorted(OmegaConf.missing_keys(cfg))
-    if missing:
-        raise SuitTrackError(f"{missing[0]}: a value is required ({missing[0]}=...)")
-    frames = cfg.frames if cfg.frames is None or isinstance(cfg.frames, int) else _as_list(cfg.frames)
+    require_values(cfg)
+    frames = cfg.frames if cfg.frames is None or isinstance(cfg.frames, int) else as_list(cfg.frames)
     spawn = cfg.spawn if isinstance(cfg.spawn, bool) else str(cfg.spawn)
     path, summary = view_run(
         str(cfg.run),
-        data_dir=_optional(cfg.data),
-        save=_optional(cfg.save),
+        data_dir=optional_str(cfg.data),
+        save=optional_str(cfg.save),
         spawn=spawn,
         frames=frames,
         stride=cfg.stride,
