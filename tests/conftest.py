@@ -13,8 +13,9 @@ from suittrack.body.humanoid import build_humanoid
 from suittrack.hydra_app import CONFIG_DIR
 
 
-def rigid_cylinder():
-    """A one-segment body: a grid cylinder (radius 0.15 m, height 0.6 m, 12 rings, 16 meridians) with a 6-DOF root."""
+def rigid_cylinder(rings: list[float] | None = None, meridians: int = 16):
+    """A one-segment body: a grid cylinder (radius 0.15 m, height 0.6 m; ``rings`` heights, default 12 from 2.5 to
+    57.5 cm, ``meridians`` evenly spaced) with a 6-DOF root."""
     import numpy as np
 
     from suittrack.body.model import BodyModel
@@ -31,8 +32,8 @@ def rigid_cylinder():
                 "joint": None,
                 "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
                 "grid": {
-                    "rings": np.linspace(0.025, 0.575, 12).tolist(),
-                    "meridians": (np.arange(16) * np.pi / 8).tolist(),
+                    "rings": np.linspace(0.025, 0.575, 12).tolist() if rings is None else list(rings),
+                    "meridians": (np.arange(meridians) * 2 * np.pi / meridians).tolist(),
                     "line_width": 0.012,
                 },
             }

@@ -10,6 +10,7 @@ from suittrack.body.model import BodyModel
 from suittrack.geometry.camera import Cameras
 from synth.render import RenderConfig, SuitRenderer
 from synth.shutter import ShutterSampler, poses_at
+from tests.conftest import rigid_cylinder
 
 SPEED = 1.5  # m/s, sideways
 FPS = 30.0
@@ -18,28 +19,7 @@ FPS = 30.0
 def _cylinder() -> BodyModel:
     """A 6-DOF grid cylinder (radius 0.15 m, 0.6 m tall) with 6 meridians and rings only near its ends, so the middle
     rows show six vertical lines 157 mm apart."""
-    return BodyModel.from_dict(
-        {
-            "format": "suittrack-body/1",
-            "name": "cyl",
-            "root": {"dof": 6, "transform": None},
-            "segments": [
-                {
-                    "name": "body",
-                    "parent": None,
-                    "frame": np.eye(4).tolist(),
-                    "joint": None,
-                    "shape": {"type": "cylinder", "profile": [[0, 0.15, 0.15], [0.6, 0.15, 0.15]]},
-                    "grid": {
-                        "rings": [0.03, 0.57],
-                        "meridians": (np.arange(6) * np.pi / 3).tolist(),
-                        "line_width": 0.012,
-                    },
-                }
-            ],
-            "points": {"centre": {"segment": "body", "local": [0, 0, 0.3]}},
-        }
-    )
+    return rigid_cylinder(rings=[0.03, 0.57], meridians=6)
 
 
 def _scene(n_cams: int = 1):
