@@ -52,6 +52,7 @@ from suittrack.hydra_app import hydra_entry
 from suittrack.initialize import InitConfig, InitResult, auto_init
 from suittrack.io.dataset import FrameRead, InputProblem, Sequence, load_sequence
 from suittrack.io.output import check_output_folder, write_folder
+from suittrack.io.run_folder import RunDiagnostics, TrackerRun, save_run
 from suittrack.sequence import Recovery, SequenceResult, track_sequence
 from suittrack.track import Tracker, TrackerConfig
 
@@ -240,26 +241,33 @@ def _track(seq: Sequence, body: BodyModel, trk: Tracker, init: str, app: TrackAp
     return _Tracked(done, np.stack(used), problems, inits)
 
 
-def _write_poses(path: Path, seq: Sequence, body: BodyModel, run: _Tracked, pose: torch.Tensor) -> None:
-    """``poses.npz`` of a tracked sequence (module docstring), ``pose (T, D)`` float64."""
-    rows = run.done.result
-    np.savez(
-        path,
+def _save(
+    folder: Path, seq: Sequence, body: BodyModel, run: _Tracked, pose: torch.Tensor, info: dict[str, Any]
+) -> None:
+    """``poses.npz`` and ``run.json`` of a tracked sequence (:func:`suittrack.io.run_folder.save_run`), ``pose (T,
+    D)`` float64."""
+    rows, sk = run.done.result, body.skeleton
+    tracked = TrackerRun(
+        path=folder,
         pose=pose.numpy(),
-        joints=body.skeleton.point_positions(pose).numpy(),
-        joint_names=np.array(body.skeleton.point_names),
-        dof_names=np.array(body.skeleton.dof_names),
+        joints=sk.point_positions(pose).numpy(),
+        joint_names=list(sk.point_names),
+        dof_names=list(sk.dof_names),
         status=rows.status[0].cpu().numpy(),
+        fps=float(seq.fps),
+        info=info,
+    )
+    diagnostics = RunDiagnostics(
         residual=rows.residual[0].cpu().numpy(),
         good_fraction=rows.good_fraction[0].cpu().numpy(),
         segment_status=rows.segment_status[0].cpu().numpy(),
         segment_good_fraction=rows.segment_good_fraction[0].cpu().numpy(),
-        segment_names=np.array([sg.name for sg in body.skeleton.segments]),
+        segment_names=[sg.name for sg in sk.segments],
         seconds=rows.seconds.numpy(),
-        fps=np.float64(seq.fps),
         views_used=run.views_used,
-        camera_names=np.array(seq.cameras.names),
+        camera_names=list(seq.cameras.names),
     )
+    save_run(folder, tracked, diagnostics)
 
 
 def _metrics(
@@ -333,8 +341,7 @@ def track_folder(app: TrackApp) -> dict[str, Any]:
     warn_input_problems(run.problems, run.views_used)
     pose = run.done.result.pose[0].double().cpu()
     with write_folder(out, "track", inputs, app.overwrite) as tmp:
-        _write_poses(tmp / "poses.npz", seq, body, run, pose)
-        (tmp / "run.json").write_text(json.dumps(run_record(seq, app.model, init, app.device), indent=1))
+        _save(tmp, seq, body, run, pose, run_record(seq, app.model, init, app.device))
         metrics = _metrics(tmp, seq, body, trk, run, pose, init)
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1))
         if app.video:
