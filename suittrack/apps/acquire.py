@@ -29,7 +29,7 @@ from suittrack.apps.options import plain_config
 from suittrack.errors import SuitTrackError
 from suittrack.hydra_app import hydra_entry
 from suittrack.io.dataset import Sequence, load_sequence
-from suittrack.io.output import check_output_file, os_error_line
+from suittrack.io.output import atomic_files, check_output_file, os_error_line
 
 __all__ = ["AcquireApp", "acquire_folder", "main"]
 
@@ -108,10 +108,15 @@ def _renderer(cfg: AcquireConfig, seq: Sequence, images: list[np.ndarray]) -> An
     return factory(seq.cameras, images, cfg.debias_blur_px)
 
 
+def _has_report(seq: Sequence) -> bool:
+    """Whether the capture has the ground truth of the acquisition's report (the true crosses)."""
+    return seq.gt is not None and seq.body is not None and "crosses" in seq.gt
+
+
 def _write_side_files(
     tmp: dict[str, Path], acq: Acquisition, seq: Sequence, images: list[np.ndarray], frame: int, seconds: float
 ) -> dict[str, Any]:
-    """The acquisition's npz, wireframe and (with ground truth) report under their temporary names ``tmp``;
+    """The acquisition's npz, wireframe and (:func:`_has_report`) report under their temporary names ``tmp``;
     returns the report's metrics (``{}`` without ground truth)."""
     import cv2
 
@@ -133,7 +138,8 @@ def _write_side_files(
         )
     cv2.imwrite(str(tmp["png"]), draw_wireframe(images[0], acq, seq.cameras, 0))
     metrics: dict[str, Any] = {}
-    if seq.gt is not None and seq.body is not None and "crosses" in seq.gt:
+    if _has_report(seq):
+        assert seq.gt is not None and seq.body is not None
         metrics = evaluate_acquisition(
             acq, seq.body, seq.gt["pose"][frame], seq.gt["crosses"][frame], seq.gt["joints"][frame], seq.cameras
         )
@@ -170,21 +176,14 @@ def acquire_folder(app: AcquireApp) -> dict[str, Any]:
         "md": Path(f"{stem}_report.md"),
         "json": Path(f"{stem}_report.json"),
     }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = {k: p.with_name(f".tmp-{os.getpid()}-{p.name}") for k, p in files.items()}  # keeps the extension
-    tmp_model = out.with_name(f".tmp-{os.getpid()}-{out.name}")
+    if not _has_report(seq):
+        del files["md"], files["json"]
     try:
-        metrics = _write_side_files(tmp, acq, seq, images, app.frame, seconds)
-        save_body(acq.model, tmp_model)
-        os.replace(tmp_model, out)  # the model first: side files never stand without it
-        for k, p in tmp.items():
-            if p.exists():
-                os.replace(p, files[k])
+        with atomic_files([out, *files.values()]) as tmps:  # the model renamed first: side files never stand alone
+            metrics = _write_side_files({k: tmps[p] for k, p in files.items()}, acq, seq, images, app.frame, seconds)
+            save_body(acq.model, tmps[out])
     except OSError as exc:
         raise SuitTrackError(f"out={out}: {os_error_line(exc.filename or out, exc)}") from None
-    finally:
-        for p in [*tmp.values(), tmp_model]:
-            p.unlink(missing_ok=True)
     metrics.setdefault("seconds", seconds)
     return metrics
 
