@@ -22,6 +22,7 @@ __all__ = [
     "CoarseConfig",
     "OutlineConfig",
     "LossConfig",
+    "CrossesConfig",
     "TrackerConfig",
     "SECTIONS",
     "RENAMED",
@@ -214,6 +215,41 @@ class LossConfig:
     segment_min_sites: int = 12
 
 
+@dataclass(frozen=True)
+class CrossesConfig:
+    """Joint tracking of crosses and edges (``tracker.crosses``, issue 15): the grid's crosses detected in every view's
+    body region (:mod:`~suittrack.track.crosses`, on the thinned binary map the ``binary`` edge mode already computes),
+    labelled at the pose after the coarse search (:mod:`~suittrack.track.cross_labels`: a ring offset per segment that
+    does not repeat with the grid's period), and added as 2-D reprojection rows to every Gauss-Newton step of the
+    rounds (:mod:`~suittrack.track.cross_rows`). Glue: :mod:`~suittrack.track.cross_step`.
+
+    Attributes:
+        enabled: track the crosses too (the fine rounds then run step by step, not in the one compiled call).
+        correct_offsets: a segment whose labels say it is one ring off (a confident offset) is moved back before the
+            rounds, by ``correct_iters`` Gauss-Newton steps on the crosses alone, so the edges are searched from the
+            right period.
+        correct_iters: those steps.
+        min_support: an offset is confident with at least this many crosses preferring it ...
+        min_margin: ... and a score margin over the next best offset of at least this (label units); the crosses of a
+            segment with a nonzero offset that is not confident are not used in that frame.
+        max_offset: ring offsets searched per segment, ``[-max_offset, max_offset]``.
+        sigma_cross_px: position noise of a four-armed cross per pixel axis: its rows weigh
+            ``(sigma_edge / sigma_cross_px)^2`` against an edge row.
+        sigma_tee_px: the same for a T-junction.
+        reject_px: a cross whose reprojection residual reaches this gets weight 0 (Tukey).
+    """
+
+    enabled: bool = False
+    correct_offsets: bool = True
+    correct_iters: int = 4
+    min_support: int = 5
+    min_margin: float = 2.0
+    max_offset: int = 1
+    sigma_cross_px: float = 0.1
+    sigma_tee_px: float = 0.35
+    reject_px: float = 40.0
+
+
 SECTIONS: dict[str, type] = {
     "edges": EdgeConfig,
     "sites": SiteConfig,
@@ -222,6 +258,7 @@ SECTIONS: dict[str, type] = {
     "coarse": CoarseConfig,
     "outlines": OutlineConfig,
     "loss": LossConfig,
+    "crosses": CrossesConfig,
 }
 """``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
 
@@ -294,6 +331,7 @@ class TrackerConfig:
         coarse: :class:`CoarseConfig`, the exhaustive search before the fine rounds.
         outlines: :class:`OutlineConfig`, the segments' outlines.
         loss: :class:`LossConfig`, the failure tests.
+        crosses: :class:`CrossesConfig`, joint tracking of the grid's crosses.
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
@@ -311,6 +349,7 @@ class TrackerConfig:
     coarse: CoarseConfig = field(default_factory=CoarseConfig)
     outlines: OutlineConfig = field(default_factory=OutlineConfig)
     loss: LossConfig = field(default_factory=LossConfig)
+    crosses: CrossesConfig = field(default_factory=CrossesConfig)
     threads: int = 1
     kernel_threads: int = 0
     kernels: str = "auto"
@@ -390,3 +429,8 @@ def _validate(cfg: TrackerConfig) -> None:
             raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
+    x = cfg.crosses
+    if x.max_offset < 0 or x.correct_iters < 0 or min(x.sigma_cross_px, x.sigma_tee_px, x.reject_px) <= 0:
+        raise SuitTrackError(
+            "tracker.crosses: max_offset and correct_iters must be >= 0, sigma_cross_px, sigma_tee_px and reject_px > 0"
+        )

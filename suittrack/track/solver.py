@@ -4,6 +4,7 @@ the joint angles towards their prediction, steps clipped per joint angle and the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -17,7 +18,13 @@ from suittrack.solve.irls import damped_step, tukey_weights
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import SiteTable, site_points
 
-__all__ = ["Matches", "RoundStats", "residual_jacobian", "gauss_newton", "measure"]
+__all__ = ["ExtraRows", "Matches", "RoundStats", "residual_jacobian", "gauss_newton", "measure"]
+
+ExtraRows = Callable[
+    [tuple[torch.Tensor, torch.Tensor], torch.Tensor], tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+]
+"""More rows for :func:`gauss_newton`'s steps (the crosses'): ``(chain, edge_sigma (B,)) -> (J (R, D), r (R,),
+w (R,), item (R,))``, at the chain of the step, given the edge residuals' robust scale per item."""
 
 
 @dataclass
@@ -113,18 +120,20 @@ def gauss_newton(
     predicted: torch.Tensor,
     cfg: TrackerConfig,
     chain: tuple[torch.Tensor, torch.Tensor] | None = None,
+    extra: ExtraRows | None = None,
 ) -> torch.Tensor:
     """``solve.gn_iters`` robust steps on the normal residuals ``n . (u(pose) - target)`` with the matches fixed.
 
     Args:
         pose: ``(B, D)``; predicted: ``(B, D)`` the prediction the joint angles are pulled towards.
         chain: :meth:`Skeleton.segment_transforms_and_twists` at ``pose`` where already computed.
+        extra: rows stacked under the edge rows in every step (:data:`ExtraRows`); the steps then run in torch.
 
     Returns:
         The new pose ``(B, D)``.
     """
     sk, c = skeleton, cfg
-    if compiled.active(pose, m.local):  # the whole round in one compiled call
+    if extra is None and compiled.active(pose, m.local):  # the whole round in one compiled call
         return gauss_newton_cpu(sk, table, pose, m, predicted, c)
     B, D, root = pose.shape[0], sk.num_dofs, sk.root_dof
     mask = table.dof_mask[m.seg]  # (M, D)
@@ -134,11 +143,15 @@ def gauss_newton(
         chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
         r, Jr = _residuals(table, m, chain, mask, True)
         assert Jr is not None  # asked for
-        w, _ = _weights(r, m, c, B)
+        w, sigma = _weights(r, m, c, B)
+        group = m.b
+        if extra is not None:
+            Je, re, we, ge = extra(chain, sigma)
+            Jr, r, w, group = (torch.cat([a, e.to(a)]) for a, e in ((Jr, Je), (r, re), (w, we), (group, ge)))
         offset = torch.zeros(B, D, dtype=torch.float64, device=pose.device)
         offset[:, root:] = (pose - predicted)[:, root:].double()
         delta, _ = damped_step(
-            Jr, r, w, m.b, B, damping=c.solve.damping, ridge=c.solve.ridge, prior_weight=prior_w, prior_offset=offset
+            Jr, r, w, group, B, damping=c.solve.damping, ridge=c.solve.ridge, prior_weight=prior_w, prior_offset=offset
         )
         delta[:, root:] = delta[:, root:].clamp(-c.solve.max_step_rad, c.solve.max_step_rad)
         pose = sk.apply_update(pose, delta.to(pose.dtype))

@@ -51,6 +51,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
+from suittrack.track.cross_step import CrossEvidence, CrossStage, frame_crosses
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_sites, site_points
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
@@ -71,11 +72,13 @@ __all__ = ["Tracker", "pose_difference"]
 
 @dataclass
 class _FrameMaps:
-    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines)."""
+    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines), and their
+    boxes."""
 
     fine: PaddedMaps
     score: PaddedMaps | None
     grey: PaddedMaps | None
+    rois: np.ndarray  # (B, V, 4) the maps' boxes
 
 
 class Tracker:
@@ -110,6 +113,7 @@ class Tracker:
                 f"box segment(s) {boxes} (set tracker.outlines.enabled=false)"
             )
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
+        self._cross_stages: dict[tuple, CrossStage] = {}
 
     def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
         """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
@@ -208,10 +212,19 @@ class Tracker:
                     down,
                     waves,
                 )
-        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid)
+        previous, crosses = state.pose, None
+        if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
+            key = (pose.dtype, str(pose.device))
+            stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
+            self._cross_stages[key] = stage
+            args = (table.cams, table.shapes, table.dof_mask)
+            crosses, moved, jumped = frame_crosses(stage, sk, pose, images, maps.rois, maps.fine, *args)
+            if jumped:  # the next prediction's velocity must not carry the jump
+                previous, pose = sk.apply_update(state.pose, pose_difference(sk, pose, moved)), moved
+        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
-        state.previous, state.pose, state.maps = state.pose, result.pose, maps.fine
+        state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         return result
 
     # ------------------------------------------------------------------ stages
@@ -273,7 +286,7 @@ class Tracker:
             score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad, out=buf.score))
         if c.outlines.enabled:
             grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad, out=buf.grey))
-        return _FrameMaps(fine, score, grey)
+        return _FrameMaps(fine, score, grey, rois)
 
     def _rounds(
         self,
@@ -283,13 +296,15 @@ class Tracker:
         maps: _FrameMaps,
         state: TrackState,
         valid: torch.Tensor | None,
+        crosses: CrossEvidence | None = None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps. Returns the pose,
-        the last round's statistics and its candidate sites per item and segment ``(B, S)``."""
+        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps (with the
+        ``crosses``' rows where given). Returns the pose, the last round's statistics and its candidate sites per item
+        and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
         B = pose.shape[0]
         size = (self.width, self.height)
-        if maps.grey is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
+        if maps.grey is None and crosses is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
             pose, stats, candidates = rounds_cpu(
                 sk,
                 table,
@@ -379,7 +394,7 @@ class Tracker:
                 normal=kept.normal,
                 target=kept.pix + offset[:, None] * kept.normal,
             )
-            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain)
+            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain, None if crosses is None else crosses.rows)
         return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
 
     def _verdict(

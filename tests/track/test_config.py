@@ -72,7 +72,9 @@ def test_former_option_only_for_former_tracker_keys():
     assert set(RENAMED.values()) == nested - ADDED_SINCE_NESTING  # every former flat option has its new place
 
 
-ADDED_SINCE_NESTING = {"coarse.translation_levels", "sites.reselect"}  # options that never had a flat name
+ADDED_SINCE_NESTING = {"coarse.translation_levels", "sites.reselect"} | {
+    f"crosses.{f.name}" for f in fields(SECTIONS["crosses"])
+}  # options that never had a flat name
 
 
 def test_a_section_given_a_value_is_an_error():

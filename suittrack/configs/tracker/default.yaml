@@ -52,6 +52,16 @@ loss:
   residual_px: 2.5
   sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise)
   segment_min_sites: 12    # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
+crosses:
+  enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows; the rounds run step by step)
+  correct_offsets: true    # a segment labelled one ring off is moved back before the rounds (crosses-only steps)
+  correct_iters: 4
+  min_support: 5           # a confident offset: this many crosses prefer it ...
+  min_margin: 2.0          # ... and its score beats the next best by this
+  max_offset: 1
+  sigma_cross_px: 0.1      # cross rows weigh (sigma_edge / sigma)^2: four-armed crosses ...
+  sigma_tee_px: 0.35       # ... and T-junctions
+  reject_px: 40.0
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores)
 kernels: auto              # the hot loops: numba (compiled CPU kernels), torch (eager, any device) or auto
