@@ -198,6 +198,7 @@ def rounds_cpu(
     threshold: float,
     eps: float,
     cull: float,
+    rounds: int | None = None,
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...] | None, torch.Tensor]:
     """The fine rounds of a frame (module docstring).
 
@@ -206,7 +207,8 @@ def rounds_cpu(
         start, the prediction the joint angles are pulled towards, and the previous frame's pose; valid: ``(B, V)``
         usable views or None; bank: ``(K, k, k)`` the masks; maps, prev_maps: the new frame's and the previous
         frame's :class:`~suittrack.edges.moving_edges.PaddedMaps` (None: no previous frame); threshold: the
-        matches' minimum response; eps, cull: the visibility test's margins.
+        matches' minimum response; eps, cull: the visibility test's margins; rounds: how many (None:
+        ``cfg.solve.rounds``).
 
     Returns:
         The pose ``(B, D)``; the last round's statistics ``(good, residual, sigma (B,), seg_good, seg_residual (B,
@@ -221,7 +223,7 @@ def rounds_cpu(
     prior_w[: skeleton.root_dof] = 0.0
     s = cfg.solve
     gn = (
-        int(s.rounds),
+        int(s.rounds if rounds is None else rounds),
         int(s.gn_iters),
         prior_w,
         float(s.damping),

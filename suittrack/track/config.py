@@ -224,7 +224,9 @@ class CrossesConfig:
     rounds (:mod:`~suittrack.track.cross_rows`). Glue: :mod:`~suittrack.track.cross_step`.
 
     Attributes:
-        enabled: track the crosses too (the fine rounds then run step by step, not in the one compiled call).
+        enabled: track the crosses too.
+        rounds: the last this many of the frame's ``solve.rounds`` carry the cross rows (0: all); the rounds before
+            them run without, in the one compiled call where it applies; those with run step by step in torch.
         correct_offsets: a segment whose labels say it is one ring off (a confident offset) is moved back before the
             rounds, by ``correct_iters`` Gauss-Newton steps on the crosses alone, so the edges are searched from the
             right period.
@@ -240,6 +242,7 @@ class CrossesConfig:
     """
 
     enabled: bool = False
+    rounds: int = 1
     correct_offsets: bool = True
     correct_iters: int = 4
     min_support: int = 5
@@ -430,7 +433,7 @@ def _validate(cfg: TrackerConfig) -> None:
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
     x = cfg.crosses
-    if x.max_offset < 0 or x.correct_iters < 0 or min(x.sigma_cross_px, x.sigma_tee_px, x.reject_px) <= 0:
+    if x.rounds < 0 or x.max_offset < 0 or x.correct_iters < 0 or min(x.sigma_cross_px, x.sigma_tee_px, x.reject_px) <= 0:
         raise SuitTrackError(
-            "tracker.crosses: max_offset and correct_iters must be >= 0, sigma_cross_px, sigma_tee_px and reject_px > 0"
+            "tracker.crosses: rounds, max_offset and correct_iters must be >= 0, sigma_cross_px, sigma_tee_px and reject_px > 0"
         )

@@ -302,9 +302,11 @@ class Tracker:
         ``crosses``' rows where given). Returns the pose, the last round's statistics and its candidate sites per item
         and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
-        B = pose.shape[0]
+        B, R = pose.shape[0], c.solve.rounds
         size = (self.width, self.height)
-        if maps.grey is None and crosses is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
+        joint = 0 if crosses is None else (R if c.crosses.rounds <= 0 else min(c.crosses.rounds, R))
+        first = 0  # the first round of the loop below
+        if maps.grey is None and joint < R and compiled.active(pose, maps.fine.flat):  # the rounds before the crosses'
             pose, stats, candidates = rounds_cpu(
                 sk,
                 table,
@@ -320,17 +322,20 @@ class Tracker:
                 self.mask_threshold,
                 VISIBILITY_EPS,
                 CULL_MARGIN,
+                R - joint,
             )
-            return pose, None if stats is None else RoundStats(*stats), candidates
+            if joint == 0:  # every round in one compiled call
+                return pose, None if stats is None else RoundStats(*stats), candidates
+            first = R - joint
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
         sites: Sites | None = None
-        for rnd in range(c.solve.rounds):
+        for rnd in range(first, R):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
             found: list[tuple[Sites, Any]] = []
-            if rnd == 0 or c.sites.reselect or sites is None:
+            if rnd == first or c.sites.reselect or sites is None:
                 sites = select_sites(table, frames, c, size, valid)
             else:  # the first round's sites, at the new pose
                 sites = reproject_sites(table, frames, sites, c, size)
@@ -394,7 +399,8 @@ class Tracker:
                 normal=kept.normal,
                 target=kept.pix + offset[:, None] * kept.normal,
             )
-            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain, None if crosses is None else crosses.rows)
+            extra = crosses.rows if crosses is not None and rnd >= R - joint else None
+            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain, extra)
         return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
 
     def _verdict(

@@ -53,7 +53,8 @@ loss:
   sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise)
   segment_min_sites: 12    # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
 crosses:
-  enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows; the rounds run step by step)
+  enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows in the Gauss-Newton steps)
+  rounds: 1                # the last rounds that carry the cross rows, step by step in torch (0: all)
   correct_offsets: true    # a segment labelled one ring off is moved back before the rounds (crosses-only steps)
   correct_iters: 4
   min_support: 5           # a confident offset: this many crosses prefer it ...
