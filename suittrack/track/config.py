@@ -227,13 +227,16 @@ class CrossesConfig:
         enabled: track the crosses too.
         rounds: the last this many of the frame's ``solve.rounds`` carry the cross rows (0: all); the rounds before
             them run without, in the one compiled call where it applies; those with run step by step in torch.
-        correct_offsets: a segment whose labels say it is one ring off (a confident offset) is moved back before the
-            rounds, by ``correct_iters`` Gauss-Newton steps on the crosses alone, so the edges are searched from the
-            right period.
-        correct_iters: those steps.
+        correct_offsets: an item with a segment whose labels say it is a ring off (a confident offset) is moved back
+            before the rounds: from the prediction, by ``correct_iters`` Gauss-Newton steps on the crosses alone, the
+            coarse search again, and as many steps on the crosses labelled there, so the edges are searched from the
+            right period (:func:`~suittrack.track.cross_step.frame_crosses`).
+        correct_iters: those steps, each time.
         min_support: an offset is confident with at least this many crosses preferring it ...
         min_margin: ... and a score margin over the next best offset of at least this (label units); the crosses of a
             segment with a nonzero offset that is not confident are not used in that frame.
+        keep_margin: nor those of a segment whose best offset (zero included) beats the next best by less than this:
+            a tie says the prediction may be a ring off (offset 0 alone wins by ``prior_cost`` 1.5 without evidence).
         max_offset: ring offsets searched per segment, ``[-max_offset, max_offset]``.
         sigma_cross_px: position noise of a four-armed cross per pixel axis: its rows weigh
             ``(sigma_edge / sigma_cross_px)^2`` against an edge row.
@@ -247,6 +250,7 @@ class CrossesConfig:
     correct_iters: int = 4
     min_support: int = 5
     min_margin: float = 2.0
+    keep_margin: float = 1.0
     max_offset: int = 1
     sigma_cross_px: float = 0.1
     sigma_tee_px: float = 0.35

@@ -9,15 +9,20 @@ Per frame, at the pose after the coarse search:
 2. predict the model's crosses at that pose and label the detections (:func:`~suittrack.track.cross_labels.label_frame`):
    each segment's ring offset, the true ring minus the one the pose gives;
 3. keep an offset where it is confident (``min_support`` crosses prefer it and its margin is at least ``min_margin``);
-   a segment with a nonzero offset that is not confident gives no cross rows this frame;
-4. with ``correct_offsets``, an item with a confident nonzero offset is moved by ``correct_iters`` Gauss-Newton steps on
-   its crosses alone (:func:`correct_pose`), so that the rounds search the edges from the right grid period;
+   a segment with a nonzero offset that is not confident, or whose best offset wins by less than ``keep_margin``, gives
+   no cross rows this frame;
+4. with ``correct_offsets``, an item with a confident nonzero offset is moved back (:func:`frame_crosses`): its labels
+   are taken again at the prediction (the coarse search from a slipped pose bends the limbs towards the wrong grid
+   period, which the ring offsets do not describe), ``correct_iters`` Gauss-Newton steps on its crosses alone move it
+   (:func:`correct_pose`), the coarse search runs again from there, and the crosses are labelled again (every segment,
+   those left out at first too) for as many steps more, so that the rounds search the edges from the right period;
 5. the labelled crosses become rows of every Gauss-Newton step of the rounds (:meth:`CrossEvidence.rows`, the
    solver's :data:`~suittrack.track.solver.ExtraRows`), weighted ``(sigma_edge / sigma_cross)^2``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +38,7 @@ from suittrack.track.config import TrackerConfig
 from suittrack.track.cross_labels import FrameLabels, LabelConfig, label_frame, label_matches
 from suittrack.track.cross_rows import CrossMatches, CrossRowConfig, cross_rows
 from suittrack.track.cross_table import CrossTable, predict_crosses
-from suittrack.track.crosses import DetectConfig, detect_frame_crosses
+from suittrack.track.crosses import DetectConfig, DetectedCrosses, detect_frame_crosses
 
 __all__ = ["CrossStage", "CrossEvidence", "confident_offsets", "observe_crosses", "correct_pose", "frame_crosses"]
 
@@ -70,7 +75,8 @@ class CrossEvidence:
         matches: the labelled crosses kept for the rows (``M`` of them).
         offset: ``(B, S)`` int64 the confident ring offsets (0 elsewhere).
         labels: the labelling (:class:`~suittrack.track.cross_labels.FrameLabels`).
-        cameras: the rig in the tracker's dtype and device; dof_mask: ``(S, D)`` bool; config: the rows' weights.
+        cameras: the rig in the tracker's dtype and device; dof_mask: ``(S, D)`` bool; config: the rows' weights;
+        detections: the frame's crosses, ``B`` lists of ``V``.
     """
 
     matches: CrossMatches
@@ -79,6 +85,7 @@ class CrossEvidence:
     cameras: Cameras
     dof_mask: torch.Tensor
     config: CrossRowConfig
+    detections: list[list[DetectedCrosses]]
 
     def rows(
         self, chain: tuple[torch.Tensor, torch.Tensor], edge_sigma: torch.Tensor | None
@@ -110,6 +117,7 @@ def observe_crosses(
     cameras: Cameras,
     shapes: ShapeTable,
     dof_mask: torch.Tensor,
+    detections: list[list[DetectedCrosses]] | None = None,
 ) -> CrossEvidence:
     """Detect and label one frame's crosses at the segment transforms ``frames (B, S, 4, 4)`` (module docstring,
     steps 1 to 3).
@@ -117,37 +125,45 @@ def observe_crosses(
     Args:
         images: ``(B, V, H, W)`` uint8; rois: ``(B, V, 4)`` the fine maps' boxes (empty for an unusable view);
         fine: ``(B, V, H + 2 pad, W + 2 pad)`` the fine edge maps (thinned binary, or None to thin here); pad: their
-        border; cameras: the rig in the dtype of ``frames``; shapes: the suit's solids; dof_mask: ``(S, D)``.
+        border; cameras: the rig in the dtype of ``frames``; shapes: the suit's solids; dof_mask: ``(S, D)``;
+        detections: the frame's crosses where already detected (``B`` lists of ``V``; the images are then unused).
 
     Returns:
         :class:`CrossEvidence`.
     """
-    detections = detect_frame_crosses(images, rois, fine if stage.binary else None, pad, stage.detect)
+    if detections is None:
+        detections = detect_frame_crosses(images, rois, fine if stage.binary else None, pad, stage.detect)
     pred = predict_crosses(stage.table, frames, cameras, shapes)
     labels = label_frame(detections, pred, stage.table, stage.label)
     sure = confident_offsets(labels, stage.cfg.min_support, stage.cfg.min_margin)
     offset = np.where(sure, labels.offset, 0)
     m = label_matches(labels, detections, stage.table, stage.label)
-    usable = torch.as_tensor((labels.offset == 0) | sure, device=m.b.device)
+    usable = torch.as_tensor(((labels.offset == 0) | sure) & (labels.margin >= stage.cfg.keep_margin), device=m.b.device)
     if len(m):
         m = _keep(m, usable[m.b, m.seg])
-    return CrossEvidence(m, offset, labels, cameras, dof_mask, stage.rows)
+    return CrossEvidence(m, offset, labels, cameras, dof_mask, stage.rows, detections)
 
 
 def correct_pose(
-    skeleton: Skeleton, pose: torch.Tensor, evidence: CrossEvidence, iters: int, max_step_rad: float
+    skeleton: Skeleton,
+    pose: torch.Tensor,
+    evidence: CrossEvidence,
+    iters: int,
+    max_step_rad: float,
+    items: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Move the items with a confident nonzero ring offset onto their labelled crosses: ``iters`` robust Gauss-Newton
-    steps on the cross rows alone (joint-angle steps clipped to ``max_step_rad``); the other items are unchanged.
+    """Move items onto their labelled crosses: ``iters`` robust Gauss-Newton steps on the cross rows alone (joint-angle
+    steps clipped to ``max_step_rad``); the other items are unchanged.
 
     Args:
-        pose: ``(B, D)``; evidence: :func:`observe_crosses`' result at ``pose``.
+        pose: ``(B, D)``; evidence: :func:`observe_crosses`' result at ``pose``; items: ``(B,)`` bool the items to
+            move (None: those with a confident nonzero ring offset).
 
     Returns:
         ``(B, D)``.
     """
     B, root = pose.shape[0], skeleton.root_dof
-    moved = torch.as_tensor(evidence.offset != 0, device=pose.device).any(1)
+    moved = torch.as_tensor(evidence.offset != 0, device=pose.device).any(1) if items is None else items
     if iters <= 0 or not bool(moved.any()) or len(evidence.matches) == 0:
         return pose
     for _ in range(iters):
@@ -169,18 +185,38 @@ def frame_crosses(
     cameras: Cameras,
     shapes: ShapeTable,
     dof_mask: torch.Tensor,
-) -> tuple[CrossEvidence, torch.Tensor, bool]:
+    coarse: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    predicted: torch.Tensor | None = None,
+) -> tuple[CrossEvidence, torch.Tensor, torch.Tensor | None]:
     """The tracker's cross stage for one frame (module docstring): the labelled crosses at ``pose (B, D)``, the pose
-    moved by their confident ring offsets (``correct_offsets``) and whether it moved.
+    moved by their confident ring offsets (``correct_offsets``) and the pose ``(B, D)`` the move started from (None:
+    not moved).
 
     Args:
         images: ``(B, V, H, W)`` uint8; rois: ``(B, V, 4)`` the fine maps' boxes; fine: the fine edge maps;
-        cameras, shapes, dof_mask: the site table's (in the dtype and on the device of ``pose``).
+        cameras, shapes, dof_mask: the site table's (in the dtype and on the device of ``pose``);
+        coarse: the tracker's coarse search ``(B, D) -> (B, D)``, run again from a moved pose (the search from the
+        slipped pose bent the limbs towards the wrong grid period), or None.
     """
     B, V, H, W = images.shape
     maps = fine.flat.view(B, V, H + 2 * fine.pad, W + 2 * fine.pad).cpu().numpy()
-    frames = skeleton.segment_transforms(pose)
-    ev = observe_crosses(stage, images.cpu().numpy(), rois, maps, fine.pad, frames, cameras, shapes, dof_mask)
+    frame = images.cpu().numpy()
+
+    def observe(at: torch.Tensor, found: list[list[DetectedCrosses]] | None) -> CrossEvidence:
+        frames = skeleton.segment_transforms(at)
+        return observe_crosses(stage, frame, rois, maps, fine.pad, frames, cameras, shapes, dof_mask, found)
+
+    ev = observe(pose, None)
     if not stage.cfg.correct_offsets or not (ev.offset != 0).any():
-        return ev, pose, False
-    return ev, correct_pose(skeleton, pose, ev, stage.cfg.correct_iters, stage.max_step_rad), True
+        return ev, pose, None
+    slipped = torch.as_tensor(ev.offset != 0, device=pose.device).any(1)
+    x = stage.cfg
+    if predicted is not None:
+        pose = torch.where(slipped[:, None], predicted, pose)
+        ev = observe(pose, ev.detections)
+    start = pose
+    pose = correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped)
+    if coarse is not None:
+        pose = torch.where(slipped[:, None], coarse(pose), pose)
+    ev = observe(pose, ev.detections)  # every segment's crosses, labelled at the moved pose
+    return ev, correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped), start

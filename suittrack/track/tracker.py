@@ -196,31 +196,18 @@ class Tracker:
         sk = self.model.skeleton
         predicted = self._predict(state)
         maps = self._edge_maps(table, predicted, images, valid, state.buffers)
-        pose = predicted
-        if maps.score is not None:  # the coarse search
-            sites = select_sites(table, sk.segment_transforms(pose), self.cfg, (self.width, self.height), valid)
-            if sites is not None:
-                last_height = state.pose[:, 2] if state.previous is not None else None
-                pose = coarse_search(
-                    sk,
-                    table,
-                    maps.score,
-                    sites.subset(slice(None, None, max(1, self.cfg.coarse.site_stride))),
-                    pose,
-                    self.cfg,
-                    last_height,
-                    down,
-                    waves,
-                )
+        last_height = state.pose[:, 2] if state.previous is not None else None
+        pose = self._coarse(table, predicted, maps, valid, last_height, down, waves)
         previous, crosses = state.pose, None
         if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
             key = (pose.dtype, str(pose.device))
             stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
             self._cross_stages[key] = stage
             args = (table.cams, table.shapes, table.dof_mask)
-            crosses, moved, jumped = frame_crosses(stage, sk, pose, images, maps.rois, maps.fine, *args)
-            if jumped:  # the next prediction's velocity must not carry the jump
-                previous, pose = sk.apply_update(state.pose, pose_difference(sk, pose, moved)), moved
+            coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)  # noqa: E731
+            crosses, moved, start = frame_crosses(stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted)
+            if start is not None:  # the next prediction's velocity must not carry the jump
+                previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
         pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
@@ -228,6 +215,26 @@ class Tracker:
         return result
 
     # ------------------------------------------------------------------ stages
+    def _coarse(
+        self,
+        table: SiteTable,
+        pose: torch.Tensor,
+        maps: _FrameMaps,
+        valid: torch.Tensor | None,
+        last_height: torch.Tensor | None,
+        down: torch.Tensor,
+        waves: list[torch.Tensor],
+    ) -> torch.Tensor:
+        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None)."""
+        if maps.score is None:
+            return pose
+        sk, c = self.model.skeleton, self.cfg
+        sites = select_sites(table, sk.segment_transforms(pose), c, (self.width, self.height), valid)
+        if sites is None:
+            return pose
+        stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
+        return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves)
+
     def _check_inputs(
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
     ) -> tuple[torch.Tensor, torch.Tensor | None]:

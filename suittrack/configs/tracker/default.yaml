@@ -59,6 +59,7 @@ crosses:
   correct_iters: 4
   min_support: 5           # a confident offset: this many crosses prefer it ...
   min_margin: 2.0          # ... and its score beats the next best by this
+  keep_margin: 1.0         # a segment whose best offset (0 too) wins by less gives no cross rows that frame
   max_offset: 1
   sigma_cross_px: 0.1      # cross rows weigh (sigma_edge / sigma)^2: four-armed crosses ...
   sigma_tee_px: 0.35       # ... and T-junctions
