@@ -1,13 +1,14 @@
 """One timed tracking run for :mod:`experiments.bench_tracker`, in its own process so that another checkout of
 the package (``PYTHONPATH``) can be timed the same way.
 
-    python experiments/bench_worker.py FRAMES.npz B DEVICE THREADS [STAGES [KERNEL_THREADS]]
+    python experiments/bench_worker.py FRAMES.npz B DEVICE THREADS [STAGES [KERNEL_THREADS [SETTINGS]]]
 
 Reads ``frames (T, V, H, W)`` and ``poses (T, D)`` (the rig is the benchmark's ring5), tracks B copies from the
 true pose of frame 0 and prints one JSON line: ``seconds`` per step, ``pose`` of item 0 per frame, ``stages`` (ms per
 frame of each stage, with STAGES=1 and the new package only). Uses only the tracker's public API, which the old
 ``suittrack.tracker`` module shares (its step returned a dict). THREADS sets torch's threads and the tracker's
-``threads`` option, KERNEL_THREADS its ``kernel_threads`` (0: all cores), where the package has them.
+``threads`` option, KERNEL_THREADS its ``kernel_threads`` (0: all cores), where the package has them; SETTINGS is a
+JSON object of further nested tracker options (``{"crosses": {"enabled": true}}``).
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ def _stage_timers() -> dict[str, float]:
     for name in ("coarse_search", "select_sites", "gauss_newton", "search_along_normals", "_responses"):
         if hasattr(T, name):
             wrap(T, name)
+    for name in ("frame_crosses",):
+        if hasattr(T, name):
+            wrap(T, name)
     for name in ("_edge_maps", "_predict", "_rounds", "_verdict"):
         wrap(T.Tracker, name)
     return acc
@@ -59,6 +63,7 @@ def main() -> None:
     path, B, device, threads = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
     stages = len(sys.argv) > 5 and sys.argv[5] == "1"
     kernel_threads = int(sys.argv[6]) if len(sys.argv) > 6 else 0
+    settings = json.loads(sys.argv[7]) if len(sys.argv) > 7 else {}
     torch.set_num_threads(threads)
     from suittrack.body.humanoid import build_humanoid
     from suittrack.geometry.camera import Cameras
@@ -74,7 +79,7 @@ def main() -> None:
     frames, poses = torch.from_numpy(data["frames"]), data["poses"]
     model = build_humanoid()
     cams = Cameras.ring(5, 5.0, 1.3, target=(0, 0, 1.0), image_size=(640, 480), hfov_deg=40.0)
-    trk = Tracker(model, cams, _options(Tracker, threads, kernel_threads))
+    trk = Tracker(model, cams, {**_options(Tracker, threads, kernel_threads), **settings})
     state = trk.init_state(torch.as_tensor(poses[0], dtype=torch.float32, device=device)[None].repeat(B, 1))
     seconds, track = [], []
     for t in range(len(frames)):

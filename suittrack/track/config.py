@@ -437,7 +437,13 @@ def _validate(cfg: TrackerConfig) -> None:
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
     x = cfg.crosses
-    if x.rounds < 0 or x.max_offset < 0 or x.correct_iters < 0 or min(x.sigma_cross_px, x.sigma_tee_px, x.reject_px) <= 0:
+    if (
+        x.rounds < 0
+        or x.max_offset < 0
+        or x.correct_iters < 0
+        or min(x.sigma_cross_px, x.sigma_tee_px, x.reject_px) <= 0
+    ):
         raise SuitTrackError(
-            "tracker.crosses: rounds, max_offset and correct_iters must be >= 0, sigma_cross_px, sigma_tee_px and reject_px > 0"
+            "tracker.crosses: rounds, max_offset and correct_iters must be >= 0; sigma_cross_px, sigma_tee_px and "
+            "reject_px > 0"
         )

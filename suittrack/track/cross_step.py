@@ -6,8 +6,9 @@ Per frame, at the pose after the coarse search:
 1. detect the crosses in every usable view's region of interest (:func:`~suittrack.track.crosses.detect_frame_crosses`)
    on the frame's fine edge maps where they are the thinned binary grid (``edges.mode=binary``; with ``grey`` edges
    the detector thresholds and thins the region itself);
-2. predict the model's crosses at that pose and label the detections (:func:`~suittrack.track.cross_labels.label_frame`):
-   each segment's ring offset, the true ring minus the one the pose gives;
+2. predict the model's crosses at that pose and label the detections
+   (:func:`~suittrack.track.cross_labels.label_frame`): each segment's ring offset, the true ring minus the one the pose
+   gives;
 3. keep an offset where it is confident (``min_support`` crosses prefer it and its margin is at least ``min_margin``);
    a segment with a nonzero offset that is not confident, or whose best offset wins by less than ``keep_margin``, gives
    no cross rows this frame;
@@ -138,7 +139,9 @@ def observe_crosses(
     sure = confident_offsets(labels, stage.cfg.min_support, stage.cfg.min_margin)
     offset = np.where(sure, labels.offset, 0)
     m = label_matches(labels, detections, stage.table, stage.label)
-    usable = torch.as_tensor(((labels.offset == 0) | sure) & (labels.margin >= stage.cfg.keep_margin), device=m.b.device)
+    usable = torch.as_tensor(
+        ((labels.offset == 0) | sure) & (labels.margin >= stage.cfg.keep_margin), device=m.b.device
+    )
     if len(m):
         m = _keep(m, usable[m.b, m.seg])
     return CrossEvidence(m, offset, labels, cameras, dof_mask, stage.rows, detections)

@@ -205,7 +205,9 @@ class Tracker:
             self._cross_stages[key] = stage
             args = (table.cams, table.shapes, table.dof_mask)
             coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)  # noqa: E731
-            crosses, moved, start = frame_crosses(stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted)
+            crosses, moved, start = frame_crosses(
+                stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted
+            )
             if start is not None:  # the next prediction's velocity must not carry the jump
                 previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
         pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)

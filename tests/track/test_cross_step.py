@@ -66,7 +66,10 @@ def test_a_one_ring_slip_of_the_whole_body_is_undone_by_the_next_step(walk, ring
     # the coarse search's height window (+-3 cm) is under half the ring spacing: it cannot undo the slip by itself
     off = _slipped_steps(seq, images, gt, {}, rings)
     on = _slipped_steps(seq, images, gt, ON, rings)
-    print(f"\nwhole body {rings:+d} ring: joint error slipped, frames 2, 3: without crosses {off.round(1)} mm, with {on.round(2)}")
+    print(
+        f"\nwhole body {rings:+d} ring: joint error slipped, frames 2, 3: without crosses {off.round(1)} mm, "
+        f"with {on.round(2)}"
+    )
     assert on[0] > 60.0  # the injected slip: one torso ring (83 mm) up or down
     assert off[1:].min() > 30.0  # the edges alone keep it
     assert on[1] < 5.0 and on[2] < 5.0
