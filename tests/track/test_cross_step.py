@@ -42,6 +42,17 @@ def test_tracking_with_crosses_is_no_worse(walk, rounds):
     assert e_on.mean() <= e_off.mean() + 0.05 and e_on.max() < 3.0
 
 
+def test_grey_edges_thin_the_crosses_region_themselves(walk):
+    """With ``edges.mode=grey`` the fine maps are not a skeleton: the detector thresholds and thins its regions."""
+    seq, images, gt = walk
+    grey = {"edges": {"mode": "grey"}}
+    off = Tracker(seq.body, seq.cameras, grey).track(images, gt[:1])
+    on = Tracker(seq.body, seq.cameras, {**grey, **ON}).track(images, gt[:1])
+    e_off, e_on = _joint_error_mm(seq, off.pose[0], gt), _joint_error_mm(seq, on.pose[0], gt)
+    print(f"\ngrey edges: joint error per frame off {e_off.round(2)} mm, on {e_on.round(2)} mm")
+    assert (on.status == 0).all() and e_on.mean() <= e_off.mean() + 0.05
+
+
 def _slipped_steps(seq, images, gt, cfg, rings: int) -> np.ndarray:
     """Frames 0 and 1 tracked; the state (this pose and the last) then raised by ``rings`` torso ring spacings; frames 2
     and 3 tracked from it. Returns the mean joint errors (mm) of the slipped frame 1 and of frames 2 and 3."""
