@@ -42,6 +42,16 @@ def test_tracking_with_crosses_is_no_worse(walk, rounds):
     assert e_on.mean() <= e_off.mean() + 0.05 and e_on.max() < 3.0
 
 
+def test_a_batch_tracks_each_item_as_alone(walk):
+    """Two copies of the walk in one batch track as one alone, to the batch's own rounding (without crosses the two
+    items of such a batch differed by up to 9e-4 on the paper_walk render in 3 frames: batched sums run in another
+    order)."""
+    seq, images, gt = walk
+    one = Tracker(seq.body, seq.cameras, ON).track(images[:, :3], gt[:1])
+    two = Tracker(seq.body, seq.cameras, ON).track(images[:, :3].expand(2, -1, -1, -1, -1), gt[:1].expand(2, -1))
+    torch.testing.assert_close(two.pose, one.pose.expand(2, -1, -1), atol=2e-3, rtol=0)
+
+
 def test_grey_edges_thin_the_crosses_region_themselves(walk):
     """With ``edges.mode=grey`` the fine maps are not a skeleton: the detector thresholds and thins its regions."""
     seq, images, gt = walk
