@@ -1,5 +1,5 @@
 """The crosses in the tracker's frame step (``tracker.crosses``, issue 15): glue between the tracker and the cross
-modules, so that :mod:`~suittrack.track.tracker` only calls :func:`observe_crosses` and hands the rows on.
+modules, so that :mod:`~suittrack.track.tracker` only calls :func:`frame_crosses` and hands the rows on.
 
 Per frame, at the pose after the coarse search:
 
@@ -17,8 +17,9 @@ Per frame, at the pose after the coarse search:
    period, which the ring offsets do not describe), ``correct_iters`` Gauss-Newton steps on its crosses alone move it
    (:func:`correct_pose`), the coarse search runs again from there, and the crosses are labelled again (every segment,
    those left out at first too) for as many steps more, so that the rounds search the edges from the right period;
-5. the labelled crosses become rows of every Gauss-Newton step of the rounds (:meth:`CrossEvidence.rows`, the
-   solver's :data:`~suittrack.track.solver.ExtraRows`), weighted ``(sigma_edge / sigma_cross)^2``.
+5. the labelled crosses become rows of every Gauss-Newton step of the last ``crosses.rounds`` rounds
+   (:meth:`CrossEvidence.rows`, the solver's :data:`~suittrack.track.solver.ExtraRows`), weighted
+   ``(sigma_edge / sigma_cross)^2``.
 """
 
 from __future__ import annotations
