@@ -51,6 +51,7 @@ from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
+from suittrack.track.cross_step import CrossEvidence, CrossStage, frame_crosses
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_sites, site_points
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
@@ -71,11 +72,13 @@ __all__ = ["Tracker", "pose_difference"]
 
 @dataclass
 class _FrameMaps:
-    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines)."""
+    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines), and their
+    boxes."""
 
     fine: PaddedMaps
     score: PaddedMaps | None
     grey: PaddedMaps | None
+    rois: np.ndarray  # (B, V, 4) the maps' boxes
 
 
 class Tracker:
@@ -110,6 +113,7 @@ class Tracker:
                 f"box segment(s) {boxes} (set tracker.outlines.enabled=false)"
             )
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
+        self._cross_stages: dict[tuple, CrossStage] = {}
 
     def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
         """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
@@ -192,29 +196,47 @@ class Tracker:
         sk = self.model.skeleton
         predicted = self._predict(state)
         maps = self._edge_maps(table, predicted, images, valid, state.buffers)
-        pose = predicted
-        if maps.score is not None:  # the coarse search
-            sites = select_sites(table, sk.segment_transforms(pose), self.cfg, (self.width, self.height), valid)
-            if sites is not None:
-                last_height = state.pose[:, 2] if state.previous is not None else None
-                pose = coarse_search(
-                    sk,
-                    table,
-                    maps.score,
-                    sites.subset(slice(None, None, max(1, self.cfg.coarse.site_stride))),
-                    pose,
-                    self.cfg,
-                    last_height,
-                    down,
-                    waves,
-                )
-        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid)
+        last_height = state.pose[:, 2] if state.previous is not None else None
+        pose = self._coarse(table, predicted, maps, valid, last_height, down, waves)
+        previous, crosses = state.pose, None
+        if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
+            key = (pose.dtype, str(pose.device))
+            stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
+            self._cross_stages[key] = stage
+            args = (table.cams, table.shapes, table.dof_mask)
+            coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)  # noqa: E731
+            crosses, moved, start = frame_crosses(
+                stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted
+            )
+            if start is not None:  # the next prediction's velocity must not carry the jump
+                previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
+        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
-        state.previous, state.pose, state.maps = state.pose, result.pose, maps.fine
+        state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         return result
 
     # ------------------------------------------------------------------ stages
+    def _coarse(
+        self,
+        table: SiteTable,
+        pose: torch.Tensor,
+        maps: _FrameMaps,
+        valid: torch.Tensor | None,
+        last_height: torch.Tensor | None,
+        down: torch.Tensor,
+        waves: list[torch.Tensor],
+    ) -> torch.Tensor:
+        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None)."""
+        if maps.score is None:
+            return pose
+        sk, c = self.model.skeleton, self.cfg
+        sites = select_sites(table, sk.segment_transforms(pose), c, (self.width, self.height), valid)
+        if sites is None:
+            return pose
+        stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
+        return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves)
+
     def _check_inputs(
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -273,7 +295,7 @@ class Tracker:
             score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad, out=buf.score))
         if c.outlines.enabled:
             grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad, out=buf.grey))
-        return _FrameMaps(fine, score, grey)
+        return _FrameMaps(fine, score, grey, rois)
 
     def _rounds(
         self,
@@ -283,13 +305,17 @@ class Tracker:
         maps: _FrameMaps,
         state: TrackState,
         valid: torch.Tensor | None,
+        crosses: CrossEvidence | None = None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps. Returns the pose,
-        the last round's statistics and its candidate sites per item and segment ``(B, S)``."""
+        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps (with the
+        ``crosses``' rows where given). Returns the pose, the last round's statistics and its candidate sites per item
+        and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
-        B = pose.shape[0]
+        B, R = pose.shape[0], c.solve.rounds
         size = (self.width, self.height)
-        if maps.grey is None and compiled.active(pose, maps.fine.flat):  # every round in one compiled call
+        joint = 0 if crosses is None else (R if c.crosses.rounds <= 0 else min(c.crosses.rounds, R))
+        first = 0  # the first round of the loop below
+        if maps.grey is None and joint < R and compiled.active(pose, maps.fine.flat):  # the rounds before the crosses'
             pose, stats, candidates = rounds_cpu(
                 sk,
                 table,
@@ -305,17 +331,20 @@ class Tracker:
                 self.mask_threshold,
                 VISIBILITY_EPS,
                 CULL_MARGIN,
+                R - joint,
             )
-            return pose, None if stats is None else RoundStats(*stats), candidates
+            if joint == 0:  # every round in one compiled call
+                return pose, None if stats is None else RoundStats(*stats), candidates
+            first = R - joint
         prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
         S = len(sk.segments)
         matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
         sites: Sites | None = None
-        for rnd in range(c.solve.rounds):
+        for rnd in range(first, R):
             chain = sk.segment_transforms_and_twists(pose)
             frames = chain[0]
             found: list[tuple[Sites, Any]] = []
-            if rnd == 0 or c.sites.reselect or sites is None:
+            if rnd == first or c.sites.reselect or sites is None:
                 sites = select_sites(table, frames, c, size, valid)
             else:  # the first round's sites, at the new pose
                 sites = reproject_sites(table, frames, sites, c, size)
@@ -379,7 +408,8 @@ class Tracker:
                 normal=kept.normal,
                 target=kept.pix + offset[:, None] * kept.normal,
             )
-            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain)
+            extra = crosses.rows if crosses is not None and rnd >= R - joint else None
+            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain, extra)
         return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
 
     def _verdict(
