@@ -31,8 +31,10 @@ class InitConfig:
             grid.
         limb_grid_deg: spacing of the grid of each limb's two widest-ranging angles, degrees.
         wide: tracker options of the first refinement passes (a wide exhaustive search: every translation of its
-            grid, ``translation_levels: 1``; coarse to fine, paper_turn's first frame ended turned by 180 degrees),
-            nested as the ``tracker`` section (``{coarse: {angle_deg: 24.0}}``); wide_passes: how many.
+            grid, ``translation_levels: 1``; coarse to fine, paper_turn's first frame ended turned by 180 degrees;
+            on binary edge maps, whose thinned lines pull from further: with grey masks in these passes paper_walk's
+            first pose was found 7.2 mm off, a forearm turned about its axis, against 0.54 mm), nested as the
+            ``tracker`` section (``{coarse: {angle_deg: 24.0}}``); wide_passes: how many.
         passes: further passes with the tracker's own options.
         explain_px: a detected cross within this many pixels of a model cross is explained by the pose; the
             candidate that explains the most wins.
@@ -61,7 +63,8 @@ class InitConfig:
                 "translation_levels": 1,
                 "angle_deg": 24.0,
                 "angle_step_deg": 3.0,
-            }
+            },
+            "edges": {"mode": "binary"},
         }
     )
     wide_passes: int = 1

@@ -34,7 +34,7 @@ class EdgeConfig:
     """Edge maps and the oriented mask bank (``tracker.edges``).
 
     Attributes:
-        mode: ``binary`` (threshold + thinning, as the paper) or ``grey`` (ViSP's grey-level masks).
+        mode: ``grey`` (ViSP's grey-level masks) or ``binary`` (threshold + thinning, as the paper).
         threshold: grey level of the binary threshold.
         orientations: number of masks in the oriented bank (the paper's 72).
         mask_size: mask size (5).
@@ -42,7 +42,7 @@ class EdgeConfig:
         roi_margin_px: margin of the edge-map region around the projected body.
     """
 
-    mode: str = "binary"
+    mode: str = "grey"
     threshold: float = 150.0
     orientations: int = 72
     mask_size: int = 5

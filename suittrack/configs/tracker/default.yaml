@@ -1,7 +1,7 @@
 # The moving-edge tracker, one section per stage (suittrack/track/config.py: each section's dataclass documents its
 # fields; this file is tested equal to their defaults). Override as tracker.search.range=4, tracker.edges.mode=grey.
 edges:
-  mode: binary             # binary (threshold + thinning) or grey (grey-level ridge masks)
+  mode: grey               # grey (grey-level ridge masks, the default) or binary (threshold + thinning, the paper)
   threshold: 150.0
   orientations: 72
   mask_size: 5
