@@ -43,6 +43,19 @@ def rigid_cylinder(rings: list[float] | None = None, meridians: int = 16):
     return BodyModel.from_dict(doc)
 
 
+def six_view_rig(dist=None):
+    """Six float64 cameras on a ring (3.5 m, heights 0.6 and 2.2 m) aimed at (0, 0, 0.9); ``dist``: every camera's
+    ``(k1, k2, p1, p2, k3)``."""
+    import torch
+
+    from suittrack.geometry.camera import Cameras
+
+    cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0, 0, 0.9), hfov_deg=50).to(dtype=torch.float64)
+    if dist is not None:
+        cams.dist[:] = torch.as_tensor(dist, dtype=torch.float64)
+    return cams
+
+
 @pytest.fixture(scope="session")
 def suit_model():
     return build_humanoid()

@@ -8,19 +8,12 @@ import torch
 from suittrack.acquire.crosses import ViewCrosses
 from suittrack.acquire.matching import _epipolar_px, reconstruct
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.camera import Cameras
 from suittrack.geometry.triangulate import undistort_normalized
-
-
-def _rig(dist=None):
-    cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0, 0, 0.9), hfov_deg=50).to(dtype=torch.float64)
-    if dist is not None:
-        cams.dist[:] = torch.as_tensor(dist, dtype=torch.float64)
-    return cams
+from tests.conftest import six_view_rig
 
 
 def test_epipolar_distance_is_zero_for_true_pairs_only():
-    cams = _rig()
+    cams = six_view_rig()
     X = np.array([[0.0, 0.0, 1.0], [0.1, 0.05, 1.2]])
     pix = cams.project(torch.from_numpy(X))[0].numpy()
     n0, n1 = undistort_normalized(cams, 0, pix[0]), undistort_normalized(cams, 1, pix[1])
@@ -30,7 +23,7 @@ def test_epipolar_distance_is_zero_for_true_pairs_only():
 
 def test_reconstruct_matches_projected_grid_points():
     """A small 3-D grid of crosses on a cylinder, 'detected' exactly in the views that face it."""
-    cams = _rig()
+    cams = six_view_rig()
     h, phi = np.meshgrid(np.linspace(0.6, 1.2, 8), np.linspace(0, 2 * np.pi, 16, endpoint=False), indexing="ij")
     X = np.stack([0.12 * np.cos(phi), 0.12 * np.sin(phi), h], axis=-1).reshape(-1, 3)
     normals = np.stack([np.cos(phi), np.sin(phi), 0 * h], axis=-1).reshape(-1, 3)
@@ -81,7 +74,7 @@ def test_reconstruct_matches_projected_grid_points():
 
 
 def test_bad_input_is_one_clear_error():
-    cams = _rig()
+    cams = six_view_rig()
     empty = ViewCrosses(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
     with pytest.raises(SuitTrackError, match="at least two calibrated cameras"):
         reconstruct(cams.select([0]), [np.zeros((480, 640), np.uint8)], [empty])

@@ -4,20 +4,13 @@ import cv2
 import numpy as np
 import torch
 
-from suittrack.geometry.camera import Cameras
 from suittrack.geometry.hull import hull_entry_points, silhouette
-
-
-def _rig(dist=None):
-    cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0, 0, 0.9), hfov_deg=50).to(dtype=torch.float64)
-    if dist is not None:
-        cams.dist[:] = torch.as_tensor(dist, dtype=torch.float64)
-    return cams
+from tests.conftest import six_view_rig
 
 
 def test_silhouette_and_visual_hull_of_a_sphere():
     """Six views of a rendered ball: the rays through its outline's inside enter the hull near the sphere."""
-    cams = _rig()
+    cams = six_view_rig()
     centre, radius = np.array([0.0, 0.0, 0.9]), 0.25
     images = []
     for v in range(6):

@@ -3,19 +3,12 @@
 import numpy as np
 import torch
 
-from suittrack.geometry.camera import Cameras
 from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
-
-
-def _rig(dist=None):
-    cams = Cameras.ring(6, 3.5, [0.6, 2.2], target=(0, 0, 0.9), hfov_deg=50).to(dtype=torch.float64)
-    if dist is not None:
-        cams.dist[:] = torch.as_tensor(dist, dtype=torch.float64)
-    return cams
+from tests.conftest import six_view_rig
 
 
 def test_dlt_and_refinement_are_exact_and_reduce_noise():
-    cams = _rig([-0.2, 0.05, 0.001, -0.001, -0.01])
+    cams = six_view_rig([-0.2, 0.05, 0.001, -0.001, -0.01])
     rng = np.random.default_rng(0)
     X = rng.uniform([-0.3, -0.3, 0.3], [0.3, 0.3, 1.5], (50, 3))
     pix = cams.project(torch.from_numpy(X))[0].numpy().transpose(1, 0, 2)  # (P, V, 2)
