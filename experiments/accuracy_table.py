@@ -5,7 +5,7 @@
 Each row renders its sequence and tracks it from the true first pose (``init=auto`` rows from the images) with the
 experiment's config; ``--set`` adds Hydra overrides to every row (``tracker.sites.reselect=false``). Writes
 ``table.md`` and ``table.json`` under ``--out`` (the runs under ``<out>/<row>``) and prints each row as it ends. A row
-that fails is reported with its last line and the others go on. About 8 minutes for all rows on 2 idle cores.
+that fails is reported with its last line and the others go on. All rows: 12 minutes on 2 cores shared by two runs.
 """
 
 from __future__ import annotations
