@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from suittrack import compiled
 from suittrack.eval.metrics import evaluate
 from suittrack.track import Tracker, TrackerConfig
 from tests.conftest import rigid_mono_clip
@@ -48,3 +49,21 @@ def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
     ).track(frames, start)
     assert abs(float(slipped.pose[0, -1, 2]) - seq.gt["pose"][2, 2] - 0.05) < 0.005
     assert int(slipped.status[0].sum()) == 0  # not lost: a slip by one period leaves no residual
+
+
+@pytest.mark.parametrize(("serial_below", "batch", "one"), [(10000, 1, True), (10000, 4, False), (0, 1, False)])
+def test_a_small_frame_runs_its_kernels_on_one_thread(rigid, monkeypatch, serial_below, batch, one):
+    """2768 curve samples in one view: under ``kernel_serial_below`` the step's kernels run on one thread (the serial
+    twins); four items (11072 samples) or the rule off (0) keep all cores."""
+    numba = pytest.importorskip("numba")
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one core: every frame runs on one thread")
+    seq, images, cfg = rigid
+    trk = Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"kernel_serial_below": serial_below}))
+    seen = []
+    step = trk._step
+    monkeypatch.setattr(trk, "_step", lambda *a: (seen.append(compiled.backend.one_thread()), step(*a))[1])
+    state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1]).float().repeat(batch, 1))
+    trk.step(state, images[0, :1].expand(batch, -1, -1, -1))
+    assert seen == [one]
+    assert not compiled.backend.one_thread()  # restored after the step

@@ -343,7 +343,12 @@ class TrackerConfig:
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
         kernel_threads: threads of the compiled kernels' parallel loops (the coarse scores, the site selection, the
-            mask responses, the thinning; numba's work queue, which does not spin on a busy core); 0: all cores.
+            mask responses, the thinning; numba's work queue, which does not spin on a busy core); 0: all cores,
+            or one where the frame is small (``kernel_serial_below``).
+        kernel_serial_below: with ``kernel_threads=0``, a frame of fewer curve samples x views x items than this
+            runs its kernels on one thread: starting the parallel loops then costs more than they save (the rigid
+            cylinder, 2768 samples in one view: 3.1-3.2 ms a frame on one thread against 3.6-12.4 ms on two, 2 cores,
+            2026-12-24). 0: never.
         kernels: the hot loops' implementation: ``numba`` (the compiled CPU kernel of
             :mod:`suittrack.compiled`), ``torch`` (eager, any device) or ``auto`` (numba on the CPU where it
             imports, torch elsewhere). Both give the same results to float rounding.
@@ -359,6 +364,7 @@ class TrackerConfig:
     crosses: CrossesConfig = field(default_factory=CrossesConfig)
     threads: int = 1
     kernel_threads: int = 0
+    kernel_serial_below: int = 10000
     kernels: str = "auto"
 
     @classmethod
@@ -430,7 +436,7 @@ def _validate(cfg: TrackerConfig) -> None:
     if cfg.solve.prior not in ("constant_velocity", "none"):
         raise SuitTrackError(f"tracker.solve.prior: expected 'constant_velocity' or 'none', got {cfg.solve.prior!r}")
     compiled.backend.check(cfg.kernels)
-    for name in ("threads", "kernel_threads"):
+    for name in ("threads", "kernel_threads", "kernel_serial_below"):
         value = getattr(cfg, name)
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:
             raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")

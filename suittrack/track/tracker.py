@@ -184,7 +184,10 @@ class Tracker:
             The frame's :class:`~suittrack.track.types.FrameResult`.
         """
         c = self.cfg
-        with _threads(c.threads), compiled.backend.threads(c.kernel_threads), compiled.use(c.kernels):
+        kernel_threads, samples = c.kernel_threads, len(self._table(state.pose.dtype, state.pose.device)[0].local)
+        if kernel_threads == 0 and state.pose.shape[0] * len(self.cameras) * samples < c.kernel_serial_below:
+            kernel_threads = 1  # a small frame: the parallel loops' start costs more than it saves
+        with _threads(c.threads), compiled.backend.threads(kernel_threads), compiled.use(c.kernels):
             return self._step(state, images, valid)
 
     def _step(

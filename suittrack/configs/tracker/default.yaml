@@ -65,5 +65,6 @@ crosses:
   sigma_tee_px: 0.35       # ... and T-junctions
   reject_px: 40.0
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
-kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores)
+kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores, or one for a small frame)
+kernel_serial_below: 10000 # with kernel_threads 0: one thread below this many curve samples x views x items
 kernels: auto              # the hot loops: numba (compiled CPU kernels), torch (eager, any device) or auto
