@@ -67,3 +67,20 @@ def test_a_small_frame_runs_its_kernels_on_one_thread(rigid, monkeypatch, serial
     trk.step(state, images[0, :1].expand(batch, -1, -1, -1))
     assert seen == [one]
     assert not compiled.backend.one_thread()  # restored after the step
+
+
+def test_a_blurred_clip_tracks_on_the_lines_own_contrast(rigid):
+    """Blurred by 3 px, the lines' ridge responses fall under the fixed grey threshold (0.08) and every frame is
+    lost; the threshold relative to the frame's own median response (``search.relative_threshold``) tracks it."""
+    import cv2
+
+    seq, images, cfg = rigid
+    blurred = images.clone()
+    for t in range(images.shape[1]):
+        blurred[0, t, 0] = torch.from_numpy(cv2.GaussianBlur(images[0, t, 0].numpy(), (0, 0), 3.0))
+    start = torch.as_tensor(seq.gt["pose"][:1]).float()
+    res = Tracker(seq.body, seq.cameras, cfg).track(blurred, start)
+    m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
+    assert m["frames_lost"] == 0 and m["seg_trans_mean_mm"] < 6.0, m["seg_trans_mean_mm"]  # 4.9 mm (47 fixed)
+    fixed = TrackerConfig.from_dict(cfg).updated({"search": {"relative_threshold": 0.0}})
+    assert int(Tracker(seq.body, seq.cameras, fixed).track(blurred, start).status[0].sum()) >= 5

@@ -91,12 +91,20 @@ class SearchConfig:
             periodic grid ``strongest`` picks any line in reach; ``nearest`` keeps the line the prediction is on
             as long as the prediction is off by less than half the spacing, however far the search reaches.
         mask_threshold: minimum mask response of a match; ``None``: 0.3 (binary edges) or 0.08 (grey).
+        relative_threshold: with grey edges, the frame's threshold is at most this fraction of the median response
+            of the coarse search's sites at its pose (the lines' own contrast in this frame), never under
+            ``min_threshold``: blur flattens the ridges the 5 x 5 masks see (paper_walk's sites at the true pose:
+            median 0.58 sharp, 0.084 at blur 2 px, 0.022 at 3 px, where 0.08 keeps none and the walk is lost).
+            0: the fixed ``mask_threshold``.
+        min_threshold: the floor of the relative threshold.
         mu: ViSP's contrast bounds ``(mu1, mu2)`` on the ratio of new to previous response.
     """
 
     range: int = 6
     choice: str = "strongest"
     mask_threshold: float | None = None
+    relative_threshold: float = 0.35
+    min_threshold: float = 0.004
     mu: tuple[float, float] = (0.5, 0.5)
 
 

@@ -200,20 +200,21 @@ class Tracker:
         predicted = self._predict(state)
         maps = self._edge_maps(table, predicted, images, valid, state.buffers)
         last_height = state.pose[:, 2] if state.previous is not None else None
-        pose = self._coarse(table, predicted, maps, valid, last_height, down, waves)
+        pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves)
+        threshold = self._threshold(table, maps, pose, coarse_sites)
         previous, crosses = state.pose, None
         if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
             key = (pose.dtype, str(pose.device))
             stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
             self._cross_stages[key] = stage
             args = (table.cams, table.shapes, table.dof_mask)
-            coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)  # noqa: E731
+            coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)[0]  # noqa: E731
             crosses, moved, start = frame_crosses(
                 stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted
             )
             if start is not None:  # the next prediction's velocity must not carry the jump
                 previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
-        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)
+        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, threshold, crosses)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
@@ -229,16 +230,29 @@ class Tracker:
         last_height: torch.Tensor | None,
         down: torch.Tensor,
         waves: list[torch.Tensor],
-    ) -> torch.Tensor:
-        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None)."""
+    ) -> tuple[torch.Tensor, Sites | None]:
+        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None):
+        the corrected pose and the sites it scored (None where it did not run)."""
         if maps.score is None:
-            return pose
+            return pose, None
         sk, c = self.model.skeleton, self.cfg
         sites = select_sites(table, sk.segment_transforms(pose), c, (self.width, self.height), valid)
         if sites is None:
-            return pose
+            return pose, None
         stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
-        return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves)
+        return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves), stride
+
+    def _threshold(self, table: SiteTable, maps: _FrameMaps, pose: torch.Tensor, sites: Sites | None) -> float:
+        """The frame's mask threshold: the fixed one, or with grey edges at most ``search.relative_threshold`` of the
+        median response of ``sites`` on the fine maps at ``pose (B, D)`` (the smallest of the items'), floored."""
+        s = self.cfg.search
+        if s.relative_threshold <= 0 or self.cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
+            return self.mask_threshold
+        resp = _responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites)
+        B = pose.shape[0]
+        medians = [resp[sites.b == b] for b in range(B)]
+        level = min((float(r.median()) for r in medians if len(r)), default=self.mask_threshold / s.relative_threshold)
+        return max(s.min_threshold, min(self.mask_threshold, s.relative_threshold * level))
 
     def _check_inputs(
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
@@ -308,11 +322,12 @@ class Tracker:
         maps: _FrameMaps,
         state: TrackState,
         valid: torch.Tensor | None,
+        threshold: float,
         crosses: CrossEvidence | None = None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps (with the
-        ``crosses``' rows where given). Returns the pose, the last round's statistics and its candidate sites per item
-        and segment ``(B, S)``."""
+        """``solve.rounds`` times: select the sites, search their edges (matches of at least ``threshold``), take the
+        Gauss-Newton steps (with the ``crosses``' rows where given). Returns the pose, the last round's statistics
+        and its candidate sites per item and segment ``(B, S)``."""
         c, sk = self.cfg, self.model.skeleton
         B, R = pose.shape[0], c.solve.rounds
         size = (self.width, self.height)
@@ -331,7 +346,7 @@ class Tracker:
                 table.bank,
                 maps.fine,
                 state.maps,
-                self.mask_threshold,
+                threshold,
                 VISIBILITY_EPS,
                 CULL_MARGIN,
                 R - joint,
@@ -367,7 +382,7 @@ class Tracker:
                             sites.range,
                             c.search.range,
                             prev,
-                            self.mask_threshold,
+                            threshold,
                             c.search.mu,
                             nearest=c.search.choice == "nearest",
                         ),

@@ -49,7 +49,8 @@ def test_unknown_key_names_it_and_the_section_keys():
     with pytest.raises(SuitTrackError) as exc:
         TrackerConfig.from_dict({"search": {"rnage": 4}})
     assert str(exc.value) == (
-        "tracker.search: unknown option(s) ['rnage']; expected some of ['choice', 'mask_threshold', 'mu', 'range']"
+        "tracker.search: unknown option(s) ['rnage']; expected some of ['choice', 'mask_threshold', 'min_threshold', "
+        "'mu', 'range', 'relative_threshold']"
     )
     with pytest.raises(SuitTrackError, match=r"tracker: unknown option 'serch'; expected some of \['coarse', "):
         TrackerConfig.from_dict({"serch": {"range": 4}})
@@ -72,9 +73,12 @@ def test_former_option_only_for_former_tracker_keys():
     assert set(RENAMED.values()) == nested - ADDED_SINCE_NESTING  # every former flat option has its new place
 
 
-ADDED_SINCE_NESTING = {"coarse.translation_levels", "sites.reselect"} | {
-    f"crosses.{f.name}" for f in fields(SECTIONS["crosses"])
-}  # options that never had a flat name
+ADDED_SINCE_NESTING = {
+    "coarse.translation_levels",
+    "sites.reselect",
+    "search.relative_threshold",
+    "search.min_threshold",
+} | {f"crosses.{f.name}" for f in fields(SECTIONS["crosses"])}  # options that never had a flat name
 
 
 def test_a_section_given_a_value_is_an_error():

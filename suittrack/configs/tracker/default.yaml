@@ -20,6 +20,8 @@ search:
   range: 6
   choice: strongest        # or nearest: the response maximum nearest to the prediction
   mask_threshold: null     # null: 0.3 (binary) or 0.08 (grey)
+  relative_threshold: 0.35 # grey: at most this fraction of the lines' median response in the frame (blur); 0: fixed
+  min_threshold: 0.004     # its floor
   mu: [0.5, 0.5]
 solve:
   rounds: 3
