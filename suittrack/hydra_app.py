@@ -155,8 +155,8 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], HydraEntry
         from hydra.errors import HydraException
         from omegaconf.errors import OmegaConfBaseException
 
+        from suittrack.files import os_error_line
         from suittrack.interrupt import MESSAGE, exit_code, install_done, install_startup, install_unwinding
-        from suittrack.io.output import os_error_line
 
         @functools.wraps(fn)
         def task(cfg: Any) -> Any:

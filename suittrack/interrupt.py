@@ -7,7 +7,7 @@ Two phases:
   ``suittrack/__init__.py`` as soon as a ``suittrack-*`` console script imports the package, so even a Ctrl-C during
   the imports of torch prints no traceback);
 * **work** (the task): a signal raises :class:`Interrupted` (a :class:`KeyboardInterrupt`) in the main thread, so
-  that ``with`` blocks unwind and :func:`suittrack.io.output.write_folder` removes its temporary folder; the app's
+  that ``with`` blocks unwind and :func:`suittrack.files.atomic_folder` removes its temporary folder; the app's
   wrapper then prints the line and exits with :attr:`Interrupted.code` (:func:`install_unwinding`). The signal is
   also remembered: library code that swallows the exception (a bare ``except:``) cannot make the run carry on and
   commit, because writers call :func:`check` before they rename into place; and clean-up inside :func:`deferred`
@@ -82,7 +82,7 @@ def _raise(signum: int, frame: FrameType | None) -> None:
 def check() -> None:
     """Raise :class:`Interrupted` if a signal came while the task works (an exception that library code swallowed,
     e.g. in a bare ``except:`` or a ``__del__``, or one received during :func:`deferred`). Writers call this before
-    they commit (:func:`suittrack.io.output.write_folder`, before its rename) and between frames. Outside the work
+    they commit (:func:`suittrack.files.atomic_folder`, before its rename) and between frames. Outside the work
     phase (no handler of :func:`install_unwinding` installed) it does nothing."""
     if _pending is not None and any(signal.getsignal(sig) is _raise for sig in _SIGNALS):
         raise Interrupted(_pending)

@@ -24,12 +24,13 @@ import pytest
 import tomli_w
 
 from suittrack.errors import SuitTrackError
+from suittrack.files import remove_stale_temporaries
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
 from suittrack.hydra_app import hydra_entry
 from suittrack.interrupt import MESSAGE
 from suittrack.io.dataset import load_sequence
-from suittrack.io.output import remove_stale_temporaries, write_folder
+from suittrack.io.output import write_folder
 
 BIN = Path(sys.executable).parent
 SYNTH_FAST = ["frames=1", "rig=mono", "progress=false"]

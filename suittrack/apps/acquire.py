@@ -27,9 +27,10 @@ from omegaconf import DictConfig
 from suittrack.acquire.pipeline import AcquireConfig, Acquisition
 from suittrack.apps.options import plain_config
 from suittrack.errors import SuitTrackError
+from suittrack.files import atomic_files, os_error_line
 from suittrack.hydra_app import hydra_entry
 from suittrack.io.dataset import Sequence, load_sequence
-from suittrack.io.output import atomic_files, check_output_file, os_error_line
+from suittrack.io.output import check_output_file
 
 __all__ = ["AcquireApp", "acquire_folder", "main"]
 

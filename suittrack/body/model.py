@@ -30,7 +30,7 @@ import numpy as np
 from suittrack.body.skeleton import Joint, Segment, Skeleton
 from suittrack.body.suit import SegmentGrid, Suit, SuitSegment, shape_from_dict
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import write_text_atomic
+from suittrack.files import write_text_atomic
 
 __all__ = ["BodyModel", "load_body", "save_body", "FORMAT"]
 
@@ -163,7 +163,7 @@ class BodyModel:
 
 
 def save_body(model: BodyModel, path: str | os.PathLike) -> None:
-    """Write ``body.json`` (temporary name, then rename: :func:`suittrack.io.output.write_text_atomic`)."""
+    """Write ``body.json`` (temporary name, then rename: :func:`suittrack.files.write_text_atomic`)."""
     write_text_atomic(path, json.dumps(model.to_dict(), indent=1))
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import atomic_file
+from suittrack.files import atomic_file
 
 __all__ = ["plot_error_per_frame", "plot_error_per_joint", "plot_angle_errors", "lost_mask"]
 

@@ -19,9 +19,9 @@ import tomli_w
 import torch
 
 from suittrack.errors import SuitTrackError
+from suittrack.files import write_text_atomic
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.fisheye import fisheye_theta_d
-from suittrack.io.output import write_text_atomic
 
 __all__ = ["load_calibration", "save_calibration"]
 

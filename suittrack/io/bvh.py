@@ -47,7 +47,7 @@ import torch
 
 from suittrack.body.skeleton import Skeleton
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import write_text_atomic
+from suittrack.files import write_text_atomic
 
 __all__ = ["BVH_FROM_WORLD", "bvh_text", "write_bvh", "sidecar_path", "filled_frames_json"]
 

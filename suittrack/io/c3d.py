@@ -33,7 +33,7 @@ import numpy as np
 
 from suittrack import __version__
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import atomic_file
+from suittrack.files import atomic_file
 from suittrack.io.trc import check_joints
 
 __all__ = ["C3D_UNITS", "write_c3d"]

@@ -30,11 +30,11 @@ from typing import Any
 import numpy as np
 
 from suittrack.errors import SuitTrackError
+from suittrack.files import atomic_files, os_error_line
 from suittrack.geometry.calibration import save_calibration
 from suittrack.io.bvh import BVH_FROM_WORLD, bvh_text, filled_frames_json, sidecar_path
 from suittrack.io.c3d import C3D_UNITS, write_c3d
 from suittrack.io.markerset import markerset_xml
-from suittrack.io.output import atomic_files, os_error_line
 from suittrack.io.postprocess import PostprocessConfig, Postprocessed, PostprocessReport, fill_everywhere, postprocess
 from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration, update_run_info
 from suittrack.io.table import csv_text

@@ -22,7 +22,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import write_text_atomic
+from suittrack.files import write_text_atomic
 
 __all__ = ["MODEL", "MARKERS", "markerset_xml", "write_markerset"]
 

@@ -13,57 +13,33 @@ Every command that writes a folder (``suittrack-synth``, ``suittrack-track``, ``
   concurrent writer loses cleanly instead of silently replacing the other's output.
 * Hidden siblings ``.<name>.tmp-<pid>-*`` (and ``.<name>.old-<pid>-*``) left by a run that was killed (its process
   ``pid`` no longer runs on this machine) are removed, with a warning, before a new run writes ``out``
-  (:func:`remove_stale_temporaries`).
+  (:func:`suittrack.files.remove_stale_temporaries`).
 
-Single files (a calibration, a body model, a plot, an export) are written the same way, by :func:`atomic_file` or,
-for several files that stand or fall together, :func:`atomic_files`: under a hidden temporary sibling
-(:func:`tmp_sibling`, the extension kept), renamed into place only when every one is complete; no temporary is left
-behind, whatever happens. :func:`check_output_file` checks such a file's ``out=`` before any work.
+The writing aside and renaming is :mod:`suittrack.files` (:func:`~suittrack.files.atomic_folder`, and
+:func:`~suittrack.files.atomic_file` for single files: a calibration, a body model, a plot, an export); this module
+adds the policy: the checks, the marker. :func:`check_output_file` checks a single file's ``out=`` before any work.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime
-import errno
 import json
 import os
-import re
-import shutil
-import sys
-import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from suittrack import __version__, interrupt
+from suittrack import __version__
 from suittrack.errors import SuitTrackError
+from suittrack.files import atomic_folder
 
-__all__ = [
-    "MARKER",
-    "atomic_file",
-    "atomic_files",
-    "check_output_folder",
-    "write_folder",
-    "mark_complete",
-    "check_output_file",
-    "is_output_of",
-    "os_error_line",
-    "remove_stale_temporaries",
-    "tmp_sibling",
-    "write_text_atomic",
-]
+__all__ = ["MARKER", "check_output_file", "check_output_folder", "is_output_of", "mark_complete", "write_folder"]
 
 MARKER = ".suittrack-output.json"
 """The completion marker of an output folder: ``{"command", "version", "completed"}``, written last."""
 
 _LEGACY = {"track": ("run.json", "suittrack-run/1"), "run": ("experiment.json", None), "synth": ("meta.json", None)}
 """Outputs written before the marker existed, recognised by a file of theirs (and its ``format``)."""
-
-
-def os_error_line(path: str | os.PathLike, exc: OSError) -> str:
-    """One line naming ``path`` and the reason of ``exc`` (``errno``'s words: no space left, read-only, ...)."""
-    reason = os.strerror(exc.errno) if exc.errno else str(exc)
-    return f"{path}: {reason.lower()}"
 
 
 def is_output_of(folder: str | os.PathLike, command: str) -> bool:
@@ -203,173 +179,23 @@ def check_output_file(
     return out
 
 
-def tmp_sibling(path: str | os.PathLike, suffix: str | None = None) -> Path:
-    """The hidden temporary name a file is written under before it is renamed into place:
-    ``.<stem>.tmp-<pid><suffix>`` beside it (the extension kept, for writers that insist on theirs; ``suffix``
-    replaces it)."""
-    path = Path(path)
-    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix if suffix is None else suffix}")
-
-
-@contextlib.contextmanager
-def atomic_files(paths: Iterable[str | os.PathLike], suffix: str | None = None) -> Iterator[dict[Path, Path]]:
-    """Write several files all or none: yields ``{path: temporary sibling}`` (:func:`tmp_sibling`) to write.
-
-    On normal exit every temporary is renamed to its path, in the order given (each must have been written); on an
-    exception none is. No temporary is left behind either way; missing parent folders are created first.
-    ``suffix`` replaces the temporaries' extension (see :func:`tmp_sibling`).
-    """
-    tmps = {Path(p): tmp_sibling(p, suffix) for p in paths}
-    try:
-        for path in tmps:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        yield tmps
-        for path, tmp in tmps.items():
-            os.replace(tmp, path)
-    finally:
-        for tmp in tmps.values():
-            tmp.unlink(missing_ok=True)
-
-
-@contextlib.contextmanager
-def atomic_file(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
-    """Write one file atomically: yields its temporary sibling, renamed to ``path`` on normal exit
-    (:func:`atomic_files`); no partial file is ever left under either name."""
-    with atomic_files([path], suffix) as tmps:
-        yield tmps[Path(path)]
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (:func:`atomic_file`).
-
-    Returns:
-        ``path``.
-    """
-    with atomic_file(path) as tmp:
-        tmp.write_text(text)
-    return Path(path)
-
-
-def _pid_running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # EPERM: someone else's live process
-        return True
-    return True
-
-
-def remove_stale_temporaries(out: str | os.PathLike) -> list[Path]:
-    """Remove the hidden temporary siblings of ``out`` whose writing process no longer runs (a killed run's).
-
-    Only folders named ``.<name>.tmp-<pid>-*`` or ``.<name>.old-<pid>-*`` next to ``out`` are considered; those of a
-    live process (another run writing now) are left alone. Each removal is reported on stderr; one that cannot be
-    removed (read-only) is reported and left.
-
-    Returns:
-        The folders removed.
-    """
-    out = Path(out)
-    pattern = re.compile(rf"^\.{re.escape(out.name)}\.(?:tmp|old)-(\d+)-")
-    removed: list[Path] = []
-    try:
-        siblings = list(out.parent.iterdir())
-    except OSError:
-        return removed
-    for path in siblings:
-        m = pattern.match(path.name)
-        if not m or not path.is_dir() or path.is_symlink() or _pid_running(int(m.group(1))):
-            continue
-        try:
-            shutil.rmtree(path)
-        except OSError as exc:
-            print(
-                f"warning: {path}: a temporary folder left by an interrupted run (process {m.group(1)}); cannot "
-                f"remove it ({os_error_line(exc.filename or path, exc)})",
-                file=sys.stderr,
-            )
-            continue
-        print(
-            f"warning: removed {path}, a temporary folder left by an interrupted run (process {m.group(1)})",
-            file=sys.stderr,
-        )
-        removed.append(path)
-    return removed
-
-
-def _shown(path: str | os.PathLike | None, tmp: Path, out: Path) -> str:
-    """A path inside the temporary folder as the user will know it: under ``out``."""
-    if path is None:
-        return str(out)
-    try:
-        return str(out / Path(path).relative_to(tmp))
-    except ValueError:
-        return str(path)
-
-
-def _remove(path: Path) -> None:
-    """Remove a temporary tree, never raising (a read-only or vanished tree is left as it is)."""
-    with contextlib.suppress(OSError):
-        shutil.rmtree(path)
-
-
 @contextlib.contextmanager
 def write_folder(
     out: str | os.PathLike, command: str, inputs: Iterable[str | os.PathLike] = (), overwrite: bool = False
 ) -> Iterator[Path]:
-    """Write an output folder atomically: yields an empty hidden temporary folder to fill.
+    """Write an output folder of ``command`` atomically: yields an empty hidden temporary folder to fill.
 
-    On normal exit the marker is written into it, the checks of :func:`check_output_folder` are repeated, and it is
-    renamed to ``out`` (a previous output of the same command is moved aside first and removed after). On an
-    exception the temporary folder is removed and ``out`` is untouched; stale temporary siblings of killed runs are
-    removed first (:func:`remove_stale_temporaries`). An ``OSError`` while writing becomes one
-    :class:`SuitTrackError` line naming the path and the reason.
+    :func:`check_output_folder` runs first; on normal exit the marker is written into the folder, the checks are
+    repeated (another process may have written ``out`` meanwhile), and it is renamed to ``out``
+    (:func:`suittrack.files.atomic_folder`: a previous output is moved aside first and removed after; on an
+    exception nothing is written and ``out`` is untouched; an ``OSError`` becomes one :class:`SuitTrackError` line).
     """
     inputs = list(inputs)
     out = check_output_folder(out, command, inputs, overwrite)
-    remove_stale_temporaries(out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
-    except OSError as exc:
-        raise SuitTrackError(f"out={out}: cannot create it ({os_error_line(exc.filename or out, exc)})") from None
-    try:
-        yield tmp
-        interrupt.check()  # a Ctrl-C / SIGTERM that library code swallowed: never commit an interrupted run
+
+    def commit(tmp: Path) -> None:
         mark_complete(tmp, command)
-        check_output_folder(out, command, inputs, overwrite)  # again: another process may have written it meanwhile
-        _rename_into_place(tmp, out)
-    except OSError as exc:
-        with interrupt.deferred():
-            _remove(tmp)
-        shown = _shown(exc.filename, tmp, out)
-        line = os_error_line(shown, exc) if shown != str(out) else os_error_line(out, exc).split(": ", 1)[1]
-        raise SuitTrackError(f"out={out}: {line}; nothing was written") from None
-    except BaseException:
-        with interrupt.deferred():
-            _remove(tmp)
-        raise
+        check_output_folder(out, command, inputs, overwrite)
 
-
-def _rename_into_place(tmp: Path, out: Path) -> None:
-    """``tmp`` becomes ``out``; an existing ``out`` (already checked) is moved aside first and removed after."""
-    if out.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
-        os.rmdir(trash)
-        os.rename(out, trash)
-        try:
-            os.rename(tmp, out)
-        except OSError:
-            os.rename(trash, out)
-            raise
-        _remove(trash)
-        return
-    try:
-        os.rename(tmp, out)  # onto a folder that appeared meanwhile: fails unless it is empty
-    except OSError as exc:
-        if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
-            raise SuitTrackError(
-                f"out={out}: was written by another process meanwhile; this run's output was discarded"
-            ) from None
-        raise
+    with atomic_folder(out, commit) as tmp:
+        yield tmp

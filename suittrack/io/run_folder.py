@@ -22,9 +22,9 @@ import torch
 
 from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
+from suittrack.files import write_text_atomic
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
-from suittrack.io.output import write_text_atomic
 from suittrack.track.types import STATUS_OK
 
 __all__ = ["RunDiagnostics", "TrackerRun", "load_run", "run_body", "run_calibration", "save_run", "update_run_info"]

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import write_text_atomic
+from suittrack.files import write_text_atomic
 from suittrack.io.trc import check_joints
 from suittrack.track.types import STATUS_LOST, STATUS_OK
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import write_text_atomic
+from suittrack.files import write_text_atomic
 
 __all__ = ["TRC_FROM_WORLD", "check_joints", "trc_text", "write_trc"]
 

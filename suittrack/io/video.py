@@ -24,8 +24,8 @@ from suittrack.body.model import BodyModel
 from suittrack.body.project import VisibleFn, project_model
 from suittrack.body.visibility import ShapeTable
 from suittrack.errors import SuitTrackError
+from suittrack.files import atomic_file
 from suittrack.geometry.camera import Cameras
-from suittrack.io.output import atomic_file
 
 __all__ = [
     "PALETTE",

@@ -41,9 +41,9 @@ import numpy as np
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
+from suittrack.files import atomic_file
 from suittrack.geometry.camera import Cameras
 from suittrack.io.dataset import ImageReadError, load_sequence
-from suittrack.io.output import atomic_file
 from suittrack.io.run_folder import load_run, run_body, run_calibration
 from suittrack.io.video import WireframeProjector, default_bones, segment_color, visible_polylines
 from suittrack.track.types import STATUS_LOST

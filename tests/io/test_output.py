@@ -10,15 +10,8 @@ from pathlib import Path
 import pytest
 
 from suittrack.errors import SuitTrackError
-from suittrack.io.output import (
-    MARKER,
-    atomic_file,
-    atomic_files,
-    check_output_file,
-    check_output_folder,
-    is_output_of,
-    write_folder,
-)
+from suittrack.files import atomic_file, atomic_files
+from suittrack.io.output import MARKER, check_output_file, check_output_folder, is_output_of, write_folder
 
 APP = str(Path(sys.executable).with_name("suittrack-track"))
 
