@@ -14,7 +14,7 @@ drops the costly search for the crosses that thinning loses (per-pixel circle pr
    predicted lattice, so a link that passes a missed cross is dropped there).
 3. *Position and arms.* A candidate starts at the quadratic peak of the grey image blurred by ``peak_sigma`` near
    its seeds' centroid. Its arms are counted on a circle of radius ``arm_radius`` (bright arcs whose ray from the
-   centre stays bright: :func:`suittrack.acquire.crosses`'s circle profile); four arms make a cross (kept at the
+   centre stays bright: :func:`suittrack.edges.crosses.circle_profile`); four arms make a cross (kept at the
    blurred peak, the most precise position of a four-way cross), three a T-junction, moved to the intersection of
    its through line and its stem (the peak of a T is pulled along the stem). Candidates with other arm counts, or
    under ``min_score`` contrast, are dropped with their links.
@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from suittrack.acquire.crosses import CrossConfig, _profile, _quadratic_peaks, _tee_crossings
+from suittrack.edges.crosses import CrossConfig, circle_profile, quadratic_peaks, tee_crossings
 from suittrack.errors import SuitTrackError
 
 __all__ = ["DetectConfig", "DetectedCrosses", "detect_frame_crosses", "detect_view_crosses"]
@@ -237,11 +237,11 @@ def _detect(grey: np.ndarray, skel: np.ndarray, cfg: DetectConfig, origin: tuple
     centroid, links = _clusters_and_links(skel, ys, xs, junction, cfg.cluster_radius)
     peaks = cv2.GaussianBlur(grey, (0, 0), cfg.peak_sigma)
     blur = cv2.GaussianBlur(grey, (0, 0), cfg.arm_sigma)
-    xy = _quadratic_peaks(peaks, np.rint(centroid).astype(np.int64), acq)
-    arms, angle, score = _profile(blur, xy, acq)
+    xy = quadratic_peaks(peaks, np.rint(centroid).astype(np.int64), acq)
+    arms, angle, score = circle_profile(blur, xy, acq)
     tee = np.flatnonzero(arms == 3)
     if len(tee):
-        hit, ok = _tee_crossings(blur, xy[tee], angle[tee, :3], acq)
+        hit, ok = tee_crossings(blur, xy[tee], angle[tee, :3], acq)
         xy[tee[ok]] = hit[ok]
     good = ((arms == 3) | (arms == 4)) & (score >= cfg.min_score)
     links = links[good[links[:, 0]] & good[links[:, 1]]]
