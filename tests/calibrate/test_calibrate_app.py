@@ -12,7 +12,7 @@ import pytest
 
 from synth.writer import VideoWriter
 
-APP = [sys.executable, "-m", "suittrack.calibrate.app"]
+APP = [sys.executable, "-m", "suittrack.apps.calibrate"]
 
 
 def run_app(*args: str) -> subprocess.CompletedProcess:

@@ -72,5 +72,5 @@ def main(cfg: DictConfig) -> None:
     print(f"wrote {out} in {time.perf_counter() - start:.1f} s")
 
 
-if __name__ == "__main__":  # python -m suittrack.calibrate.app (the console script runs main too)
+if __name__ == "__main__":  # python -m suittrack.apps.calibrate (the console script runs main too)
     main()
