@@ -50,7 +50,7 @@ class ModelConfig:
     meridian_gap_deg: float = 8.0
     min_ring_points: int = 3
     min_meridian_points: int = 2
-    min_component: int = 4
+    min_component: int = 1
     majority: float = 0.8
     min_segment_points: int = 6
     min_bend_deg: float = 1.0
