@@ -36,17 +36,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import cv2
 import numpy as np
 
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
 from suittrack.files import atomic_file
 from suittrack.geometry.camera import Cameras
-from suittrack.io.dataset import ImageReadError, load_sequence
-from suittrack.io.run_folder import load_run, run_body, run_calibration
-from suittrack.io.video import WireframeProjector, default_bones, segment_color, visible_polylines
-from suittrack.track.types import STATUS_LOST
+from suittrack.io.dataset import Sequence as DataSequence
+from suittrack.io.dataset import load_sequence
+from suittrack.io.rerun_scene import RERUN_PIXEL_OFFSET, Scene, log_frame, log_static, rerun_intrinsics
+from suittrack.io.run_folder import TrackerRun, load_run, run_body, run_calibration
+from suittrack.io.video import WireframeProjector, default_bones
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -64,13 +64,6 @@ __all__ = [
 
 RERUN_MISSING = "rerun-sdk is not installed: pip install 'suittrack[viewer]'"
 """The one line of the error when rerun-sdk cannot be imported."""
-
-RERUN_PIXEL_OFFSET = 0.5
-"""Added to our (OpenCV) pixel coordinates to get rerun's: the centre of the top-left pixel is rerun's (0.5, 0.5)."""
-
-_TRACKED_RGB = (255, 140, 0)
-_LOST_RGB = (230, 25, 75)
-_GT_RGB = (60, 200, 90)
 
 
 def import_rerun() -> Any:
@@ -110,21 +103,6 @@ class ViewSummary:
     ground_truth: bool = False
     notes: list[str] = field(default_factory=list)
     seconds: float = 0.0
-
-
-def rerun_intrinsics(cameras: Cameras) -> np.ndarray:
-    """The cameras' ``K`` in rerun's pixel convention (principal point plus :data:`RERUN_PIXEL_OFFSET`).
-
-    Args:
-        cameras: the rig (``V`` cameras).
-
-    Returns:
-        ``(V, 3, 3)`` float64.
-    """
-    K = cameras.K.detach().cpu().double().numpy().copy()
-    K[:, 0, 2] += RERUN_PIXEL_OFFSET
-    K[:, 1, 2] += RERUN_PIXEL_OFFSET
-    return K
 
 
 def _is_int(value: Any) -> bool:
@@ -192,26 +170,6 @@ def _load_gt_joints(data: Path, num_frames: int, joint_names: list[str]) -> tupl
     return joints, None
 
 
-def _encode(image: np.ndarray, size: tuple[int, int], jpeg_quality: int | None) -> tuple[bytes, str]:
-    """A grey ``(H, W)`` uint8 frame resized to ``size = (w, h)`` and encoded: ``(bytes, media type)``."""
-    if (image.shape[1], image.shape[0]) != size:
-        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-    if jpeg_quality is None:
-        ok, buf = cv2.imencode(".png", image)
-        media = "image/png"
-    else:
-        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
-        media = "image/jpeg"
-    if not ok:
-        raise SuitTrackError("viewer: cannot encode an image")
-    return buf.tobytes(), media
-
-
-def _bone_strips(joints: np.ndarray, bones: list[tuple[int, int]]) -> np.ndarray:
-    """``(B, 2, 3)`` bone segments of ``joints (J, 3)``."""
-    return joints[np.asarray(bones, np.int64).reshape(-1, 2)]
-
-
 def log_run(
     run_dir: str | os.PathLike,
     data_dir: str | os.PathLike | None = None,
@@ -249,13 +207,7 @@ def log_run(
     """
     rr = import_rerun()
     start = time.perf_counter()
-    downscale, curve_step = _number("downscale", downscale), _number("curve_step", curve_step)
-    if not downscale >= 1.0:
-        raise SuitTrackError(f"downscale={downscale}: expected a number >= 1")
-    if jpeg_quality is not None and not (_is_int(jpeg_quality) and 1 <= jpeg_quality <= 100):
-        raise SuitTrackError(f"jpeg_quality={jpeg_quality}: expected an integer from 1 to 100, or null for PNG")
-    if not curve_step > 0:
-        raise SuitTrackError(f"curve_step={curve_step}: expected > 0 metres")
+    downscale, curve_step = _checked_options(downscale, jpeg_quality, curve_step)
     rec = recording if recording is not None else rr.get_data_recording()
     if rec is None:
         raise SuitTrackError("log_run: no rerun recording; call rr.init(...) first or pass recording=")
@@ -263,113 +215,80 @@ def log_run(
     cameras = run_calibration(run, data_dir)  # float64; raises where there is no dataset folder to be found
     data = Path(data_dir) if data_dir is not None else Path(run.info["data"])
     body = run_body(run, None, data)
-    selected = frame_indices(run.num_frames, frames, stride)
-    summary = ViewSummary(frames=selected, views=list(cameras.names))
-
-    sizes = cameras.sizes.numpy()
-    if downscale != 1.0:
-        new = (max(1, round(int(sizes[0, 0]) / downscale)), max(1, round(int(sizes[0, 1]) / downscale)))
-        if any(tuple(s) != tuple(sizes[0]) for s in sizes):
-            raise SuitTrackError("downscale: the views have different image sizes; pass downscale=1")
-        cams = cameras.rescaled(new)
-    else:
-        cams = cameras
-    out_sizes = [(int(w), int(h)) for w, h in cams.sizes.numpy()]
-
-    seq = None
-    if images:
-        if (data / "frames").is_dir():
-            try:
-                seq = load_sequence(data, require_body=False)
-            except SuitTrackError as exc:
-                summary.notes.append(f"{exc}; no images logged")
-            else:
-                if seq.num_frames < run.num_frames or seq.cameras.names != cameras.names:
-                    summary.notes.append(f"{data}: its frames or cameras do not match the run; no images logged")
-                    seq = None
-        else:
-            summary.notes.append(f"{data}: no frames folder; no images logged")
+    summary = ViewSummary(frames=frame_indices(run.num_frames, frames, stride), views=list(cameras.names))
+    logged = _logged_cameras(cameras, downscale)
     gt_joints, why = _load_gt_joints(data, run.num_frames, run.joint_names)
     if why:
         summary.notes.append(why)
     summary.ground_truth = gt_joints is not None
-    errors_mm = (mpjpe(run.joints, gt_joints).mean(-1).numpy() * 1e3) if gt_joints is not None else None
-
-    bones = default_bones(body)
-    names = [rr.escape_entity_path_part(n) for n in cameras.names]
-    K_rr = rerun_intrinsics(cams)
-    R, t = cameras.R.numpy(), cameras.t.numpy()
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    for v, name in enumerate(names):
-        rec.log(
-            f"world/cameras/{name}",
-            rr.Transform3D(translation=t[v], mat3x3=R[v], relation=rr.TransformRelation.ChildFromParent),
-            static=True,
-        )
-        rec.log(
-            f"world/cameras/{name}",
-            rr.Pinhole(
-                image_from_camera=K_rr[v],
-                resolution=list(out_sizes[v]),
-                camera_xyz=rr.ViewCoordinates.RDF,
-                image_plane_distance=1.0,
-            ),
-            static=True,
-        )
-    rec.log("metrics/mpjpe_mm", rr.SeriesLines(names="MPJPE (mm)", colors=[_TRACKED_RGB]), static=True)
-    rec.log("metrics/lost", rr.SeriesLines(names="lost", colors=[_LOST_RGB]), static=True)
-
-    projector = WireframeProjector(body, cams, curve_step, None)
-    segment = projector.segment.numpy()
+    scene = Scene(
+        run=run,
+        cameras=cameras,
+        names=[rr.escape_entity_path_part(n) for n in cameras.names],
+        logged=logged,
+        sizes=[(int(w), int(h)) for w, h in logged.sizes.numpy()],
+        bones=default_bones(body),
+        projector=WireframeProjector(body, logged, curve_step, None),
+        gt_joints=gt_joints,
+        errors_mm=(mpjpe(run.joints, gt_joints).mean(-1).numpy() * 1e3) if gt_joints is not None else None,
+        images=_image_frames(data, run, cameras, summary) if images else None,
+        jpeg_quality=jpeg_quality,
+    )
+    log_static(rr, rec, scene)
     from tqdm import tqdm
 
-    for t_ in tqdm(selected, desc="logging to rerun", unit="frame", disable=not progress, leave=False):
-        rec.set_time("frame", sequence=int(t_))
-        rec.set_time("time", duration=float(t_) / run.fps)
-        lost = bool(run.status[t_] == STATUS_LOST)
-        rgb = _LOST_RGB if lost else _TRACKED_RGB
-        rec.log(
-            "world/tracked/joints",
-            rr.Points3D(run.joints[t_], radii=0.02, colors=[rgb], labels=run.joint_names, show_labels=False),
-        )
-        rec.log("world/tracked/bones", rr.LineStrips3D(_bone_strips(run.joints[t_], bones), radii=0.008, colors=[rgb]))
-        if gt_joints is not None and errors_mm is not None:
-            rec.log(
-                "world/gt/joints",
-                rr.Points3D(gt_joints[t_], radii=0.015, colors=[_GT_RGB], labels=run.joint_names, show_labels=False),
-            )
-            rec.log(
-                "world/gt/bones", rr.LineStrips3D(_bone_strips(gt_joints[t_], bones), radii=0.005, colors=[_GT_RGB])
-            )
-            rec.log("metrics/mpjpe_mm", rr.Scalars(float(errors_mm[t_])))
-        rec.log("metrics/lost", rr.Scalars(float(lost)))
-        proj = projector(run.pose[t_], skeleton=False)
-        for v, name in enumerate(names):
-            if seq is not None:
-                try:
-                    blob, media = _encode(seq.read_view(v, t_), out_sizes[v], jpeg_quality)
-                except ImageReadError:
-                    rec.log(f"world/cameras/{name}/image", rr.Clear(recursive=False))
-                    summary.missing_images += 1
-                else:
-                    rec.log(f"world/cameras/{name}/image", rr.EncodedImage(contents=blob, media_type=media))
-                    summary.images += 1
-            w, h = out_sizes[v]
-            polys = visible_polylines(
-                proj["pix"][v], proj["visible"][v], segment, projector.kind, projector.line, (h, w)
-            )
-            rec.log(
-                f"world/cameras/{name}/image/wireframe",
-                rr.LineStrips2D(
-                    [p + RERUN_PIXEL_OFFSET for _, p in polys], radii=0.5, colors=[segment_color(s) for s, _ in polys]
-                ),
-            )
+    for t in tqdm(summary.frames, desc="logging to rerun", unit="frame", disable=not progress, leave=False):
+        ok, missing = log_frame(rr, rec, scene, t)
+        summary.images, summary.missing_images = summary.images + ok, summary.missing_images + missing
     if summary.missing_images:
         summary.notes.append(
             f"{summary.missing_images} (frame, view) image(s) missing or unreadable; their views are blank"
         )
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _checked_options(downscale: Any, jpeg_quality: Any, curve_step: Any) -> tuple[float, float]:
+    """``downscale`` and ``curve_step`` as numbers, each option checked.
+
+    Raises:
+        SuitTrackError: ``downscale < 1``, ``jpeg_quality`` not None nor 1-100, ``curve_step <= 0``.
+    """
+    downscale, curve_step = _number("downscale", downscale), _number("curve_step", curve_step)
+    if not downscale >= 1.0:
+        raise SuitTrackError(f"downscale={downscale}: expected a number >= 1")
+    if jpeg_quality is not None and not (_is_int(jpeg_quality) and 1 <= jpeg_quality <= 100):
+        raise SuitTrackError(f"jpeg_quality={jpeg_quality}: expected an integer from 1 to 100, or null for PNG")
+    if not curve_step > 0:
+        raise SuitTrackError(f"curve_step={curve_step}: expected > 0 metres")
+    return downscale, curve_step
+
+
+def _logged_cameras(cameras: Cameras, downscale: float) -> Cameras:
+    """The rig at ``1 / downscale`` of its image size (the views must share one size to be downscaled)."""
+    if downscale == 1.0:
+        return cameras
+    sizes = cameras.sizes.numpy()
+    new = (max(1, round(int(sizes[0, 0]) / downscale)), max(1, round(int(sizes[0, 1]) / downscale)))
+    if any(tuple(s) != tuple(sizes[0]) for s in sizes):
+        raise SuitTrackError("downscale: the views have different image sizes; pass downscale=1")
+    return cameras.rescaled(new)
+
+
+def _image_frames(data: Path, run: TrackerRun, cameras: Cameras, summary: ViewSummary) -> DataSequence | None:
+    """The dataset whose frames are logged, or None (and a note in ``summary``) where it has none that match."""
+    if not (data / "frames").is_dir():
+        summary.notes.append(f"{data}: no frames folder; no images logged")
+        return None
+    try:
+        seq = load_sequence(data, require_body=False)
+    except SuitTrackError as exc:
+        summary.notes.append(f"{exc}; no images logged")
+        return None
+    if seq.num_frames < run.num_frames or seq.cameras.names != cameras.names:
+        summary.notes.append(f"{data}: its frames or cameras do not match the run; no images logged")
+        return None
+    return seq
 
 
 def _has_display() -> bool:
