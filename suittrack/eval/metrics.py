@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import Skeleton
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotvec_to_rotmat
 from suittrack.track.types import STATUS_LOST, STATUS_OK
@@ -116,10 +117,27 @@ def evaluate(
     Raises:
         SuitTrackError: poses of different lengths, the wrong ``D``, non-finite values, or a bad ``status``.
     """
+    pred, gt, st = _checked(pred_pose, gt_pose, model, status)
+    if not pck_threshold > 0:
+        raise SuitTrackError(f"evaluate: pck_threshold: expected > 0 metres, got {pck_threshold}")
+    sk = model.skeleton
+    out: dict[str, Any] = {"frames": int(pred.shape[0])}
+    out.update(_joint_metrics(sk, pred, gt, pck_threshold))
+    out.update(_angle_metrics(sk, pred, gt))
+    out.update(_root_metrics(sk, pred, gt))
+    out.update(_segment_metrics(sk, pred, gt))
+    lost = [int(i) for i in np.flatnonzero(st != STATUS_OK)]
+    out.update(status=[int(s) for s in st], lost_frames=lost, frames_lost=len(lost))
+    return out
+
+
+def _checked(
+    pred_pose: Any, gt_pose: Any, model: BodyModel, status: Any | None
+) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """:func:`evaluate`'s inputs checked: ``pred (T, D)``, ``gt (T, D)`` float64 and ``status (T,)`` int64."""
     pred = _as_tensor(pred_pose, "pred_pose")
     gt = _as_tensor(gt_pose, "gt_pose")
-    sk = model.skeleton
-    D = sk.num_dofs
+    D = model.skeleton.num_dofs
     for name, p in (("pred_pose", pred), ("gt_pose", gt)):
         if p.ndim != 2 or p.shape[1] != D:
             raise SuitTrackError(
@@ -133,20 +151,17 @@ def evaluate(
     if T == 0:
         raise SuitTrackError("evaluate: expected at least one frame, got 0")
     if status is None:
-        st = np.zeros(T, dtype=np.int64)
-    else:
-        st = np.asarray(status.detach().cpu() if isinstance(status, torch.Tensor) else status)
-        if st.shape != (T,):
-            raise SuitTrackError(f"evaluate: status: expected shape ({T},), got {tuple(st.shape)}")
-        st = st.astype(np.int64)
-    if not pck_threshold > 0:
-        raise SuitTrackError(f"evaluate: pck_threshold: expected > 0 metres, got {pck_threshold}")
+        return pred, gt, np.zeros(T, dtype=np.int64)
+    st = np.asarray(status.detach().cpu() if isinstance(status, torch.Tensor) else status)
+    if st.shape != (T,):
+        raise SuitTrackError(f"evaluate: status: expected shape ({T},), got {tuple(st.shape)}")
+    return pred, gt, st.astype(np.int64)
 
-    out: dict[str, Any] = {"frames": int(T)}
 
-    # ---- joints
+def _joint_metrics(sk: Skeleton, pred: torch.Tensor, gt: torch.Tensor, pck_threshold: float) -> dict[str, Any]:
+    """MPJPE (mean, max, per joint, per frame) and PCK of the evaluation joints, mm; ``pred, gt (T, D)``."""
     names = sk.point_names
-    out["joint_names"] = list(names)
+    out: dict[str, Any] = {"joint_names": list(names)}
     if names:
         err = mpjpe(sk.point_positions(pred), sk.point_positions(gt))  # (T, J)
         out["mpjpe_mm"], out["mpjpe_max_mm"] = (v * 1e3 for v in _stats(err))
@@ -154,49 +169,58 @@ def evaluate(
         out["mpjpe_per_frame_mm"] = (err.mean(dim=1) * 1e3).tolist()
         out["pck50"] = float((err < pck_threshold).double().mean())
     else:
+        T = pred.shape[0]
         out.update(mpjpe_mm=0.0, mpjpe_max_mm=0.0, mpjpe_per_joint_mm={}, mpjpe_per_frame_mm=[0.0] * T, pck50=1.0)
     out["pck_threshold_mm"] = float(pck_threshold) * 1e3
+    return out
 
-    # ---- joint angles (wrapped differences)
+
+def _angle_metrics(sk: Skeleton, pred: torch.Tensor, gt: torch.Tensor) -> dict[str, Any]:
+    """RMSE of the non-root joint angles (wrapped differences), degrees, overall and per DOF; ``(T, D)`` poses."""
     dof_names = sk.dof_names
     idx = [i for i, n in enumerate(dof_names) if not n.startswith("root_")]
-    if idx:
-        d = pred[:, idx] - gt[:, idx]
-        d = torch.atan2(torch.sin(d), torch.cos(d))
-        per_dof = torch.sqrt((d**2).mean(dim=0))
-        out["angle_rmse_deg"] = math.degrees(float(torch.sqrt((d**2).mean())))
-        out["angle_rmse_per_dof_deg"] = {dof_names[i]: math.degrees(float(r)) for i, r in zip(idx, per_dof)}
-    else:
-        out["angle_rmse_deg"], out["angle_rmse_per_dof_deg"] = 0.0, {}
+    if not idx:
+        return {"angle_rmse_deg": 0.0, "angle_rmse_per_dof_deg": {}}
+    d = pred[:, idx] - gt[:, idx]
+    d = torch.atan2(torch.sin(d), torch.cos(d))
+    per_dof = torch.sqrt((d**2).mean(dim=0))
+    return {
+        "angle_rmse_deg": math.degrees(float(torch.sqrt((d**2).mean()))),
+        "angle_rmse_per_dof_deg": {dof_names[i]: math.degrees(float(r)) for i, r in zip(idx, per_dof)},
+    }
 
-    # ---- root
+
+def _root_metrics(sk: Skeleton, pred: torch.Tensor, gt: torch.Tensor) -> dict[str, Any]:
+    """The root's rotation (degrees: mean, max, per frame) and translation (mm: mean, max) errors; 0 when fixed."""
+    T = pred.shape[0]
     if sk.root_dof == 6:
         rot = geodesic_angle(rotvec_to_rotmat(pred[:, 3:6]), rotvec_to_rotmat(gt[:, 3:6]))
         trans = torch.linalg.vector_norm(pred[:, 0:3] - gt[:, 0:3], dim=-1)
     else:
         rot = trans = torch.zeros(T, dtype=torch.float64)
+    out: dict[str, Any] = {}
     mean, mx = _stats(rot)
     out["root_rot_error_deg"], out["root_rot_error_max_deg"] = math.degrees(mean), math.degrees(mx)
     out["root_rot_error_per_frame_deg"] = torch.rad2deg(rot).tolist()
     mean, mx = _stats(trans)
     out["root_trans_error_mm"], out["root_trans_error_max_mm"] = mean * 1e3, mx * 1e3
+    return out
 
-    # ---- segments
+
+def _segment_metrics(sk: Skeleton, pred: torch.Tensor, gt: torch.Tensor) -> dict[str, Any]:
+    """Each segment frame's origin (mm) and orientation (degrees) errors, mean and max over the frames."""
     Fp, Fg = sk.segment_transforms(pred), sk.segment_transforms(gt)  # (T, S, 4, 4)
     seg_t = torch.linalg.vector_norm(Fp[..., :3, 3] - Fg[..., :3, 3], dim=-1)  # (T, S)
     seg_r = geodesic_angle(Fp[..., :3, :3], Fg[..., :3, :3])  # (T, S)
     segs = sk.segment_names
-    out["segment_trans_error_mm"] = {s: float(e) * 1e3 for s, e in zip(segs, seg_t.mean(dim=0))}
-    out["segment_rot_error_deg"] = {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.mean(dim=0))}
-    out["segment_trans_error_max_mm"] = {s: float(e) * 1e3 for s, e in zip(segs, seg_t.amax(dim=0))}
-    out["segment_rot_error_max_deg"] = {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.amax(dim=0))}
+    out: dict[str, Any] = {
+        "segment_trans_error_mm": {s: float(e) * 1e3 for s, e in zip(segs, seg_t.mean(dim=0))},
+        "segment_rot_error_deg": {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.mean(dim=0))},
+        "segment_trans_error_max_mm": {s: float(e) * 1e3 for s, e in zip(segs, seg_t.amax(dim=0))},
+        "segment_rot_error_max_deg": {s: math.degrees(float(e)) for s, e in zip(segs, seg_r.amax(dim=0))},
+    }
     mean, mx = _stats(seg_t)
     out["seg_trans_mean_mm"], out["seg_trans_max_mm"] = mean * 1e3, mx * 1e3
     mean, mx = _stats(seg_r)
     out["seg_rot_mean_deg"], out["seg_rot_max_deg"] = math.degrees(mean), math.degrees(mx)
-
-    # ---- tracker status
-    out["status"] = [int(s) for s in st]
-    out["lost_frames"] = [int(i) for i in np.flatnonzero(st != STATUS_OK)]
-    out["frames_lost"] = len(out["lost_frames"])
     return out
