@@ -13,7 +13,25 @@ import torch
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.triangulate import viewing_rays
 
-__all__ = ["hull_entry_points", "silhouette"]
+__all__ = ["foreground", "hull_entry_points", "silhouette"]
+
+
+def foreground(image: np.ndarray, background: np.ndarray | float, threshold: float, kernel: np.ndarray) -> np.ndarray:
+    """The body against a known background: pixels over ``threshold`` grey levels from it, morphologically closed.
+
+    The one thresholding of the silhouette code: :func:`silhouette` (acquisition, initialisation: the image's
+    median as background, holes filled) and :func:`suittrack.io.sync.silhouette_hull` (synchronisation: a
+    per-pixel background, its components' convex hull) build on it.
+
+    Args:
+        image: ``(H, W)`` uint8; background: ``(H, W)`` or one grey level; threshold: grey levels.
+        kernel: the closing's structuring element (``cv2.getStructuringElement``), uint8.
+
+    Returns:
+        ``(H, W)`` uint8, 1 on the body.
+    """
+    fg = (np.abs(image.astype(np.float32) - background) > threshold).astype(np.uint8)
+    return cv2.morphologyEx(fg, cv2.MORPH_CLOSE, kernel)
 
 
 def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.ndarray:
@@ -27,10 +45,8 @@ def silhouette(image: np.ndarray, delta: float = 40.0, close_px: int = 4) -> np.
     Returns:
         ``(H, W)`` bool.
     """
-    bg = float(np.median(image))
-    fg = (np.abs(image.astype(np.float32) - bg) > delta).astype(np.uint8)
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k)
+    fg = foreground(image, float(np.median(image)), delta, k)
     # fill holes: what the background flood from the border does not reach
     h, w = fg.shape
     flood = np.pad(fg, 1) * 255

@@ -39,6 +39,7 @@ import torch
 
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.hull import foreground
 
 __all__ = ["SyncConfig", "SyncEstimate", "estimate_offsets", "pair_costs", "silhouette_hull", "solve_offsets"]
 
@@ -123,8 +124,8 @@ class SyncEstimate:
 
 
 def silhouette_hull(image: np.ndarray, background: np.ndarray | float, threshold: float) -> np.ndarray | None:
-    """The convex hull of the body's silhouette: pixels ``threshold`` grey levels from the background, closed,
-    components of at least 2 % of the largest.
+    """The convex hull of the body's silhouette: pixels ``threshold`` grey levels from the background, closed
+    (:func:`suittrack.geometry.hull.foreground`), components of at least 2 % of the largest.
 
     Args:
         image: ``(H, W)`` uint8; background: ``(H, W)`` or a grey level; threshold: grey levels.
@@ -132,8 +133,7 @@ def silhouette_hull(image: np.ndarray, background: np.ndarray | float, threshold
     Returns:
         ``(N, 2)`` float64 pixel vertices, or ``None``: no silhouette (under 200 px) or one touching the border.
     """
-    fg: np.ndarray = (np.abs(image.astype(np.float32) - background) > threshold).astype(np.uint8)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    fg = foreground(image, background, threshold, np.ones((5, 5), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(fg)
     if n < 2:
         return None
