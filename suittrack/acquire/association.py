@@ -12,6 +12,7 @@ import torch
 from suittrack.acquire.config import AcquireConfig
 from suittrack.acquire.crosses import ViewCrosses
 from suittrack.acquire.matching import MatchConfig, gather_observations
+from suittrack.body.humanoid import FREE_ENDS
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.body.visibility import visible_points
@@ -20,7 +21,6 @@ from suittrack.geometry.se3 import hat
 from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
 
 __all__ = [
-    "FREE_ENDS",
     "added_rings",
     "align_segments",
     "associate",
@@ -149,18 +149,9 @@ def associate(
     return obs, X
 
 
-FREE_ENDS = {
-    "torso": ("first",),
-    "shank_l": ("last",),
-    "shank_r": ("last",),
-    "forearm_l": ("last",),
-    "forearm_r": ("last",),
-}
-
-
 def with_end_rings(model: BodyModel, skip: Sequence[str] = ()) -> BodyModel:
-    """A copy with one more ring beyond the free ends of the segments in :data:`FREE_ENDS` (the torso's lower
-    edge, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
+    """A copy with one more ring beyond the free ends of the segments in :data:`suittrack.body.humanoid.FREE_ENDS`
+    (the torso's lower edge, the ankles, the wrists; not those in ``skip``), at the segment's median ring spacing.
 
     Association with this model finds the crosses of an end ring the previous step missed (a model measured
     from such rings is too short, and every joint placed from it is off by a ring); a ring that gets too few

@@ -24,7 +24,16 @@ from suittrack.body.skeleton import Joint, Segment, Skeleton
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
 from suittrack.errors import SuitTrackError
 
-__all__ = ["build_humanoid", "assemble_humanoid", "DEFAULTS", "JOINT_NAMES", "SEGMENTS"]
+__all__ = [
+    "BONES",
+    "DEFAULTS",
+    "FREE_ENDS",
+    "JOINT_NAMES",
+    "SEGMENTS",
+    "START_POSES",
+    "assemble_humanoid",
+    "build_humanoid",
+]
 
 SEGMENTS = ["torso", "thigh_l", "thigh_r", "shank_l", "shank_r", "upperarm_l", "upperarm_r", "forearm_l", "forearm_r"]
 JOINT_NAMES = [
@@ -43,6 +52,51 @@ JOINT_NAMES = [
     "wrist_l",
     "wrist_r",
 ]
+
+BONES = [
+    ("pelvis", "neck"),
+    ("pelvis", "hip_l"),
+    ("pelvis", "hip_r"),
+    ("hip_l", "knee_l"),
+    ("hip_r", "knee_r"),
+    ("knee_l", "ankle_l"),
+    ("knee_r", "ankle_r"),
+    ("neck", "shoulder_l"),
+    ("neck", "shoulder_r"),
+    ("shoulder_l", "elbow_l"),
+    ("shoulder_r", "elbow_r"),
+    ("elbow_l", "wrist_l"),
+    ("elbow_r", "wrist_r"),
+]
+"""The stick figure between the :data:`JOINT_NAMES` that the overlays and the viewer draw."""
+
+FREE_ENDS = {
+    "torso": ("first",),
+    "shank_l": ("last",),
+    "shank_r": ("last",),
+    "forearm_l": ("last",),
+    "forearm_r": ("last",),
+}
+"""The segments' ends next to no other segment (the torso's lower edge, the ankles, the wrists): ``first`` or
+``last`` ring; the acquisition looks for one more ring there (:func:`suittrack.acquire.association.with_end_rings`)."""
+
+
+def _start_angles(leg: float) -> dict[str, float]:
+    """One start pose's joint angles (radians): the left leg ``leg`` forward, the right as far back, arms out."""
+    out: dict[str, float] = {}
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        out[f"hip_{side}_flex"] = sign * leg
+        out[f"knee_{side}_flex"] = 0.3 if sign * leg < 0 else 0.1
+        out[f"shoulder_{side}_abd"] = 0.15
+        out[f"elbow_{side}_flex"] = 0.3
+    return out
+
+
+START_POSES = tuple(_start_angles(leg) for leg in (0.0, 0.35, -0.35))
+"""The automatic initialisation's start poses (:func:`suittrack.initialize.chamfer.start_poses`), DOF name ->
+angle: legs together, then either leg forward (the knee behind bent more), arms slightly out, elbows bent; a body
+without a DOF keeps its rest value there."""
+
 
 # Dimensions at ``ref_height`` (metres). Profiles are knots ``[h / length, rx, ry]``: rx front-back, ry lateral.
 DEFAULTS: dict[str, Any] = {

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import torch
 
+from suittrack.body.humanoid import START_POSES
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import point_jacobian, transform_local_points
 from suittrack.errors import SuitTrackError
@@ -107,23 +108,18 @@ class ChamferFit:
 
 
 def start_poses(model: BodyModel, centroid: np.ndarray, yaw_steps: int, centre_local: torch.Tensor) -> torch.Tensor:
-    """``(H, D)`` start poses: ``yaw_steps`` headings x (legs together, either leg forward), arms slightly out,
-    the model's centroid ``centre_local (3,)`` (rest pose, world) on ``centroid (3,)``."""
+    """``(H, D)`` start poses: ``yaw_steps`` headings x :data:`suittrack.body.humanoid.START_POSES` (legs together,
+    either leg forward, arms slightly out), the model's centroid ``centre_local (3,)`` (rest pose, world) on
+    ``centroid (3,)``."""
     sk = model.skeleton
     idx = {n: i for i, n in enumerate(sk.dof_names)}
     rest = sk.rest_pose(torch.float64)
     configs = []
-    for leg in (0.0, 0.35, -0.35):
+    for angles in START_POSES:
         q = rest.clone()
-        for side, sign in (("l", 1.0), ("r", -1.0)):
-            if f"hip_{side}_flex" in idx:
-                q[idx[f"hip_{side}_flex"]] = sign * leg
-            if f"knee_{side}_flex" in idx:
-                q[idx[f"knee_{side}_flex"]] = 0.3 if sign * leg < 0 else 0.1
-            if f"shoulder_{side}_abd" in idx:
-                q[idx[f"shoulder_{side}_abd"]] = 0.15
-            if f"elbow_{side}_flex" in idx:
-                q[idx[f"elbow_{side}_flex"]] = 0.3
+        for name, value in angles.items():
+            if name in idx:
+                q[idx[name]] = value
         configs.append(q)
     out = []
     for k in range(yaw_steps):

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 import torch
 
+from suittrack.body.humanoid import BONES
 from suittrack.body.model import BodyModel
 from suittrack.body.project import VisibleFn, project_model
 from suittrack.body.visibility import ShapeTable
@@ -224,29 +225,12 @@ def _polylines(
     return out
 
 
-_HUMANOID_BONES = [
-    ("pelvis", "neck"),
-    ("pelvis", "hip_l"),
-    ("pelvis", "hip_r"),
-    ("hip_l", "knee_l"),
-    ("hip_r", "knee_r"),
-    ("knee_l", "ankle_l"),
-    ("knee_r", "ankle_r"),
-    ("neck", "shoulder_l"),
-    ("neck", "shoulder_r"),
-    ("shoulder_l", "elbow_l"),
-    ("shoulder_r", "elbow_r"),
-    ("elbow_l", "wrist_l"),
-    ("elbow_r", "wrist_r"),
-]
-
-
 def default_bones(model: BodyModel) -> list[tuple[int, int]]:
     """Bones between the model's evaluation points: the humanoid's stick figure where its joint names
     exist, else consecutive points attached to the same segment."""
     names = model.skeleton.point_names
     idx = {n: i for i, n in enumerate(names)}
-    bones = [(idx[a], idx[b]) for a, b in _HUMANOID_BONES if a in idx and b in idx]
+    bones = [(idx[a], idx[b]) for a, b in BONES if a in idx and b in idx]
     if bones:
         return bones
     by_seg: dict[str, list[int]] = {}
