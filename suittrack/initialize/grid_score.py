@@ -9,8 +9,7 @@ import numpy as np
 import torch
 
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import transform_local_points
-from suittrack.body.visibility import visible_points
+from suittrack.body.project import project_model
 from suittrack.geometry.camera import Cameras
 from suittrack.initialize.config import InitConfig
 from suittrack.track import FrameResult, Tracker, TrackerConfig
@@ -61,18 +60,8 @@ def explained_crosses(
     (the tracker's own statistics are over each hypothesis's own sites)."""
     c = model.suit.crosses()
     cams = cameras.to(dtype=torch.float64)
-    vis = visible_points(
-        model,
-        poses,
-        torch.as_tensor(c["segment"]),
-        torch.as_tensor(c["local"]),
-        torch.as_tensor(c["normal"]),
-        cams.centers,
-        min_cos=0.1,
-    )  # (H, V, C)
-    frames = model.skeleton.segment_transforms(poses)
-    X = transform_local_points(frames, torch.as_tensor(c["segment"]), torch.as_tensor(c["local"], dtype=torch.float64))
-    pix = cams.project(X)[0]  # (H, V, C, 2)
+    proj = project_model(model, cams, poses, c["segment"], c["local"], c["normal"], min_cos=0.1)
+    vis, pix = proj.visible, proj.pix  # (H, V, C), (H, V, C, 2)
     count = torch.zeros(len(poses), dtype=torch.long)
     for v in np.flatnonzero(valid):
         xy = torch.as_tensor(detections[v], dtype=torch.float64)
