@@ -69,9 +69,7 @@ def evaluate_acquisition(
         min_cos=min_cos,
     ).numpy()
     seen2 = vis.sum(axis=0) >= 2
-    d = np.linalg.norm(acq.points[:, None] - crosses[None], axis=-1) if len(acq.points) else np.zeros((0, len(crosses)))
-    nearest = d.argmin(axis=1) if len(d) else np.zeros(0, np.int64)
-    dist = d[np.arange(len(d)), nearest] if len(d) else np.zeros(0)
+    nearest, dist = _nearest_crosses(acq.points, crosses)
     good = dist < match_mm * 1e-3
     recovered = np.zeros(len(crosses), bool)
     recovered[nearest[good]] = True
@@ -88,22 +86,7 @@ def evaluate_acquisition(
     J = acq.model.skeleton.point_positions(torch.as_tensor(acq.pose, dtype=torch.float64)).numpy()
     names = body.skeleton.point_names
     jerr = np.linalg.norm(J[[acq.model.skeleton.point_names.index(n) for n in names]] - joints, axis=1) * 1e3
-    segments = {}
-    for a, g in zip(acq.model.suit.segments, body.suit.segments):
-        h = g.grid.rings
-        ra, rg = a.shape.radii(h), g.shape.radii(h)
-        entry = {
-            "length_error_mm": (a.shape.h_range[1] - g.shape.h_range[1]) * 1e3,
-            "radius_x_error_mm": float(np.mean(np.abs(ra[0] - rg[0])) * 1e3),
-            "radius_y_error_mm": float(np.mean(np.abs(ra[1] - rg[1])) * 1e3),
-            "rings": [len(a.grid.rings), len(g.grid.rings)],
-            "meridians": [len(a.grid.meridians), len(g.grid.meridians)],
-        }
-        if len(a.grid.rings) == len(g.grid.rings):
-            entry["ring_height_error_mm"] = float(np.mean(np.abs(a.grid.rings - g.grid.rings)) * 1e3)
-        diff = np.angle(np.exp(1j * (a.grid.meridians[:, None] - g.grid.meridians[None])))
-        entry["meridian_angle_error_deg"] = float(np.degrees(np.abs(diff).min(axis=1).mean()))
-        segments[a.name] = entry
+    segments = _segment_errors(acq.model, body)
     return {
         "crosses_total": int(len(crosses)),
         "crosses_seen_2plus": int(seen2.sum()),
@@ -214,3 +197,35 @@ def report_markdown(metrics: dict[str, Any], title: str = "Model acquisition") -
             f"{s['meridian_angle_error_deg']:.2f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _nearest_crosses(points: np.ndarray, crosses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each triangulated ``points (P, 3)``, its nearest true cross of ``crosses (C, 3)``: ``(P,)`` index and
+    ``(P,)`` distance, metres."""
+    if not len(points):
+        return np.zeros(0, np.int64), np.zeros(0)
+    d = np.linalg.norm(points[:, None] - crosses[None], axis=-1)
+    nearest = d.argmin(axis=1)
+    return nearest, d[np.arange(len(d)), nearest]
+
+
+def _segment_errors(model: BodyModel, body: BodyModel) -> dict[str, dict[str, Any]]:
+    """Per segment, the acquired ``model``'s shape and grid against the true ``body``'s: length and radius errors
+    (mm, at the true rings), ring and meridian counts ``[acquired, true]``, ring height and meridian angle errors."""
+    segments = {}
+    for a, g in zip(model.suit.segments, body.suit.segments):
+        h = g.grid.rings
+        ra, rg = a.shape.radii(h), g.shape.radii(h)
+        entry = {
+            "length_error_mm": (a.shape.h_range[1] - g.shape.h_range[1]) * 1e3,
+            "radius_x_error_mm": float(np.mean(np.abs(ra[0] - rg[0])) * 1e3),
+            "radius_y_error_mm": float(np.mean(np.abs(ra[1] - rg[1])) * 1e3),
+            "rings": [len(a.grid.rings), len(g.grid.rings)],
+            "meridians": [len(a.grid.meridians), len(g.grid.meridians)],
+        }
+        if len(a.grid.rings) == len(g.grid.rings):
+            entry["ring_height_error_mm"] = float(np.mean(np.abs(a.grid.rings - g.grid.rings)) * 1e3)
+        diff = np.angle(np.exp(1j * (a.grid.meridians[:, None] - g.grid.meridians[None])))
+        entry["meridian_angle_error_deg"] = float(np.degrees(np.abs(diff).min(axis=1).mean()))
+        segments[a.name] = entry
+    return segments
