@@ -109,8 +109,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 modules and its subpackages."""
 
 PENDING: dict[tuple[str, str], str] = {
-    ("compiled", "edges"): "compiled/coarse.py imports edges.kernels.orientation_index (compiled/ is the lead's to "
-    "edit): fix by moving orientation_index, a pure index function, into compiled/ and importing it from there",
     ("track", "sequence"): "track/tracker.py's Tracker.track lazily imports sequence.track_sequence, which imports "
     "the tracker (tracker.py is issue #8's to edit): fix by making suittrack.sequence.track_sequence the one entry "
     "and Tracker.track a caller-side helper, or the loop a track/ module that sequence re-exports",

@@ -15,7 +15,6 @@ from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.camera import point
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.skeleton import _chain, _rotation, _update, chain_arrays
-from suittrack.edges.kernels import orientation_index
 
 __all__ = ["coarse_search_cpu"]
 
@@ -259,6 +258,7 @@ def coarse_search_cpu(
     table,
     maps,
     sites,
+    kernels: torch.Tensor,
     pose: torch.Tensor,
     cfg,
     last_height: torch.Tensor | None,
@@ -267,15 +267,14 @@ def coarse_search_cpu(
     grids: list[torch.Tensor],
 ) -> torch.Tensor:
     """:func:`suittrack.track.coarse.coarse_search` from ``pose (B, D)`` with ``sites`` (arguments as there;
-    ``grids``: its :func:`~suittrack.track.coarse.translation_grids`).
+    ``kernels (M, k, k)``: each site's grey mask; ``grids``: its :func:`~suittrack.track.coarse.translation_grids`).
 
     Returns:
         ``(B, D)`` the corrected pose in ``pose``'s dtype.
     """
     f = lambda t: np.ascontiguousarray(t.detach().double().numpy())  # noqa: E731
     i = lambda t: np.ascontiguousarray(t.detach().numpy())  # noqa: E731
-    tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
-    kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])].to(maps.flat.dtype)
+    kernels = kernels.to(maps.flat.dtype)
     dims = (maps.height + 2 * maps.pad, maps.width + 2 * maps.pad, maps.pad, maps.width, maps.height)
     flat = maps.flat.detach().numpy()
     scoring = (i(sites.v), i(sites.image), i(kernels), f(table.cams._packed()), flat, dims, one_thread())

@@ -101,6 +101,12 @@ def _rodrigues(omega: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return torch.eye(3, dtype=omega.dtype, device=omega.device) + s * K + (1 - c) * (K @ K)
 
 
+def grey_kernels(table: SiteTable, sites: Sites) -> torch.Tensor:
+    """``(M, k, k)`` the grey mask of each site's orientation, the scores' masks."""
+    tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
+    return table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
+
+
 class _Search:
     """The state of one coarse search: the sites' world points, their cameras and masks, the pose and the twists."""
 
@@ -111,8 +117,7 @@ class _Search:
         frames, self.twists = skeleton.segment_transforms_and_twists(pose)  # (B, S, 4, 4), (B, D, 6)
         self.X = site_points(frames, sites.b, sites.seg, sites.local)  # (M, 3)
         cams = table.cams
-        tangent = torch.stack([sites.normal[:, 1], -sites.normal[:, 0]], -1)
-        self.kernels = table.grey_bank[orientation_index(tangent, table.grey_bank.shape[0])]
+        self.kernels = grey_kernels(table, sites)
         self.corners = corner_kernels(self.kernels)
         self.packed = cams._packed()
         self.moves = table.dof_mask[sites.seg]  # (M, D)
@@ -245,7 +250,8 @@ def coarse_search(
     c = cfg.coarse
     grids = translation_grids(c.translation_m, c.translation_step_m, c.translation_levels)
     if compiled.active(pose, maps.flat):  # the whole search in one compiled call
-        return coarse_search_cpu(sk, table, maps, sites, pose, cfg, last_height, down, waves, grids)
+        kernels = grey_kernels(table, sites)
+        return coarse_search_cpu(sk, table, maps, sites, kernels, pose, cfg, last_height, down, waves, grids)
     search = _Search(sk, table, maps, sites, pose)
     dtype, device = pose.dtype, pose.device
     joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
