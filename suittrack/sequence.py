@@ -4,6 +4,11 @@ frame by frame and, where a frame is lost, recover.
 Recovery (single sequences, ``B = 1``): a lost frame is handed to ``recover`` (e.g. ``init=auto``'s machinery on that
 frame's images); where it finds a pose, the frame is tracked again from it and kept if no longer lost. A frame that
 stays lost does not poison the next one: the next frame starts from the last pose that was not lost.
+
+Lost limbs (``tracker.refind``, any batch): where a frame holds but some segment is lost, the limb below it is
+re-found on that frame's images with the rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`);
+where that explains more of the detected crosses and the limb holds there, the frame takes the re-found pose and
+result, and the next frame's prediction gives the re-found angles no velocity (:func:`refind_step`).
 """
 
 from __future__ import annotations
@@ -15,10 +20,12 @@ import torch
 from tqdm import tqdm
 
 from suittrack.errors import SuitTrackError
+from suittrack.initialize.config import InitConfig
+from suittrack.initialize.refind import lost_subtrees, refind_limbs
 from suittrack.track.tracker import Tracker
-from suittrack.track.types import STATUS_LOST, FrameResult, TrackResult
+from suittrack.track.types import SEGMENT_LOST, STATUS_LOST, FrameResult, TrackResult, TrackState
 
-__all__ = ["Recovery", "SequenceResult", "track_sequence"]
+__all__ = ["Recovery", "SequenceResult", "refind_step", "track_sequence"]
 
 
 @dataclass
@@ -35,6 +42,72 @@ class SequenceResult:
 
     result: TrackResult
     recovered: list[int] = field(default_factory=list)
+    refound: list[tuple[int, int, list[int]]] = field(default_factory=list)
+    """``(frame, item, segments)`` for every frame and item whose lost limbs (the tops of their subtrees) were
+    re-found."""
+
+
+_ROW_FIELDS = (
+    "pose",
+    "status",
+    "residual",
+    "good_fraction",
+    "sites",
+    "views",
+    "segment_status",
+    "segment_good_fraction",
+)
+
+
+def refind_step(
+    tracker: Tracker,
+    state: TrackState,
+    images: torch.Tensor,
+    valid: torch.Tensor | None,
+    row: FrameResult,
+    auto: InitConfig | None = None,
+) -> list[tuple[int, list[int]]]:
+    """Re-find the lost limbs of a tracked frame (module docstring), updating ``row`` and ``state`` in place.
+
+    Args:
+        tracker: the tracker (its ``cfg.refind``); state: after :meth:`Tracker.step` on the frame.
+        images: ``(B, V, H, W)`` uint8; valid: ``(B, V)`` bool or None; row: the step's result.
+        auto: the initialisation's options used (the hull's volume and threshold; default :class:`InitConfig`).
+
+    Returns:
+        ``(item, segments)`` for every item whose pose changed.
+    """
+    r, model = tracker.cfg.refind, tracker.model
+    changed: list[tuple[int, list[int]]] = []
+    for b in range(row.pose.shape[0]):
+        segments = lost_subtrees(model, row.segment_status[b]) if int(row.status[b]) != STATUS_LOST else []
+        if not segments:
+            continue
+        views = torch.ones(images.shape[1], dtype=torch.bool) if valid is None else valid[b].cpu()
+        found = refind_limbs(
+            model,
+            tracker.cameras,
+            images[b].cpu().numpy(),
+            views.numpy(),
+            row.pose[b].double().cpu(),
+            segments,
+            tracker.cfg,
+            r.grid_deg,
+            r.hypotheses,
+            auto,
+        )
+        row.seconds += found.seconds
+        if found.result is None:
+            continue
+        for name in _ROW_FIELDS:
+            getattr(row, name)[b] = getattr(found.result, name)[0].to(getattr(row, name))
+        state.pose = state.pose.clone()
+        state.pose[b] = row.pose[b]
+        if state.previous is not None:  # the re-found angles carry no velocity into the next prediction
+            state.previous = state.previous.clone()
+            state.previous[b, found.dofs] = row.pose[b, found.dofs]
+        changed.append((b, segments))
+    return changed
 
 
 def _stack(rows: list[FrameResult]) -> TrackResult:
@@ -60,6 +133,7 @@ def track_sequence(
     progress: bool = False,
     desc: str = "tracking",
     total: int | None = None,
+    auto: InitConfig | None = None,
 ) -> SequenceResult:
     """Track a sequence from ``init_pose`` (module docstring).
 
@@ -69,6 +143,7 @@ def track_sequence(
         init_pose: ``(B, D)`` the pose of frame 0 (its dtype and device are the tracker's).
         recover: called with a lost frame's index (``B = 1`` only); at most ``max_recoveries`` calls.
         progress: a tqdm bar named ``desc`` over ``total`` frames.
+        auto: the initialisation's options of the lost-limb re-find (``tracker.refind``; default :class:`InitConfig`).
 
     Returns:
         The frames' results and the recovered frame indices.
@@ -81,11 +156,16 @@ def track_sequence(
     last_good = state.pose
     rows: list[FrameResult] = []
     recovered: list[int] = []
-    calls = 0
+    refound: list[tuple[int, int, list[int]]] = []
+    calls = refinds = 0
     for t, (images, valid) in enumerate(
         tqdm(frames, desc=desc, unit="frame", total=total, disable=not progress, leave=False)
     ):
         row = tracker.step(state, images, valid)
+        limb_lost = (row.segment_status == SEGMENT_LOST).any(1) & (row.status != STATUS_LOST)
+        if tracker.cfg.refind.enabled and refinds < tracker.cfg.refind.max_calls and bool(limb_lost.any()):
+            refinds += 1
+            refound += [(t, b, segs) for b, segs in refind_step(tracker, state, images, valid, row, auto)]
         if recover is not None and bool(row.status[0] == STATUS_LOST) and calls < max_recoveries:
             calls += 1
             found = recover(t)
@@ -103,4 +183,4 @@ def track_sequence(
         rows.append(row)
     if not rows:
         raise SuitTrackError("track_sequence: the sequence has no frames")
-    return SequenceResult(_stack(rows), recovered)
+    return SequenceResult(_stack(rows), recovered, refound)

@@ -46,3 +46,78 @@ def test_a_lost_frame_is_recovered_from_what_recovery_finds(tiny_dataset):
     assert torch.allclose(both.result.pose[0], both.result.pose[1], atol=1e-5)
     with pytest.raises(SuitTrackError, match="one sequence at a time"):
         track_sequence(trk, _frames(seq), gt[:1].repeat(2, 1), recover)
+
+
+@pytest.fixture(scope="module")
+def walk6(tmp_path_factory):
+    """A 6-frame walk (ring5, 640x480), its frames ``(T, V, H, W)`` and the tracked poses without any throw."""
+    from synth.generate import generate
+    from tests.conftest import compose_synth
+
+    out = tmp_path_factory.mktemp("walk6") / "walk"
+    seq = load_sequence(generate(compose_synth(["frames=6", f"out={out}", "progress=false"])))
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))
+    return seq, images, _thrown(seq, images, None, 0)[0]
+
+
+def _segment_errors_mm(seq, pose):
+    """``(T, S)`` mean distance of each segment's grid curve samples from the truth, mm (``pose (T, D)``)."""
+    from experiments.segment_flags import segment_errors_mm
+
+    return segment_errors_mm(seq, pose)
+
+
+def _thrown(seq, images, dof, k):
+    """Track ``images`` from the true first pose with the state's ``dof`` (and its velocity's) thrown 90 degrees at
+    frame ``k`` (None: no throw), the lost limb re-found by :func:`refind_step`: poses ``(T, D)`` and per frame the
+    lost segments' names and the re-found ones."""
+    import math
+
+    from suittrack.sequence import refind_step
+    from suittrack.track.types import SEGMENT_LOST
+
+    sk = seq.body.skeleton
+    trk = Tracker(seq.body, seq.cameras)
+    state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32))
+    poses, lost, refound = [], [], []
+    for t in range(len(images)):
+        if t == k and dof is not None:
+            d = sk.dof_names.index(dof)
+            state.pose, state.previous = state.pose.clone(), state.previous.clone()  # the results keep theirs
+            state.pose[0, d] += math.pi / 2
+            state.previous[0, d] += math.pi / 2  # the prediction is the throw plus the true velocity
+        row = trk.step(state, images[t][None])
+        lost.append({sk.segments[i].name for i, s in enumerate(row.segment_status[0].tolist()) if s == SEGMENT_LOST})
+        refound.append(refind_step(trk, state, images[t][None], None, row))
+        poses.append(row.pose[0].clone())
+    return torch.stack(poses), lost, refound
+
+
+@pytest.mark.parametrize(("dof", "segment"), [("elbow_l_flex", "forearm_l"), ("knee_r_flex", "shank_r")])
+def test_a_limb_thrown_90_degrees_off_is_flagged_and_refound(walk6, dof, segment):
+    seq, images, reference = walk6
+    k = 2
+    pose, lost, refound = _thrown(seq, images, dof, k)
+    s = seq.body.skeleton.segment_index(segment)
+    err, ref = _segment_errors_mm(seq, pose), _segment_errors_mm(seq, reference)
+    print(f"\n{segment} thrown at frame {k}: its error per frame {np.round(err[:, s], 1).tolist()} mm; lost {lost}")
+    assert lost[k] == {segment} and refound[k] == [(0, [s])]  # flagged that frame, alone, and re-found there
+    assert err[k + 3, s] < 5.0 and err[k:, s].max() < 10.0
+    others = [i for i in range(len(seq.body.skeleton.segments)) if i != s]
+    assert (err[:, others] - ref[:, others]).max() < 1.0  # the rest of the body unaffected
+    assert ref.max() < 2.0 and not any(r for t, r in enumerate(refound) if t != k)
+    assert err[:k, s].max() < 2.0  # tracked before the throw
+
+
+def test_no_lost_segment_no_refind(walk6):
+    seq, images, _ = walk6
+    trk = Tracker(seq.body, seq.cameras)
+    out = track_sequence(
+        trk, ((images[t][None], None) for t in range(len(images))), torch.as_tensor(seq.gt["pose"][:1]).float()
+    )
+    assert out.refound == [] and bool((out.result.segment_status != 1).all())
+    off = Tracker(seq.body, seq.cameras, {"refind": {"enabled": False}})
+    same = track_sequence(
+        off, ((images[t][None], None) for t in range(len(images))), torch.as_tensor(seq.gt["pose"][:1]).float()
+    )
+    assert torch.equal(same.result.pose, out.result.pose)

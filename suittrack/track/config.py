@@ -23,6 +23,7 @@ __all__ = [
     "OutlineConfig",
     "LossConfig",
     "CrossesConfig",
+    "RefindConfig",
     "TrackerConfig",
     "SECTIONS",
     "RENAMED",
@@ -257,6 +258,28 @@ class CrossesConfig:
     reject_px: float = 40.0
 
 
+@dataclass(frozen=True)
+class RefindConfig:
+    """A lost limb re-found on its own (``tracker.refind``, issue 15 item 3; the sequence loop's
+    :func:`~suittrack.sequence.track_sequence` runs it, :mod:`~suittrack.initialize.refind` has the method): where a
+    segment is lost while the frame holds, the angles that move only its subtree are searched on grids from the frame's
+    images (the visual hull ranks them, the tracker refines the best, the detected crosses decide), the rest of the pose
+    kept, and the frame takes the result where it explains more crosses and the subtree is no longer lost. Frames
+    without a lost segment cost nothing.
+
+    Attributes:
+        enabled: re-find lost limbs.
+        grid_deg: spacing of the subtree's angle grids, degrees.
+        hypotheses: the best hull fits of each grid refined by the tracker (at least 10 cm apart).
+        max_calls: most re-finds in one sequence.
+    """
+
+    enabled: bool = True
+    grid_deg: float = 20.0
+    hypotheses: int = 4
+    max_calls: int = 50
+
+
 SECTIONS: dict[str, type] = {
     "edges": EdgeConfig,
     "sites": SiteConfig,
@@ -266,6 +289,7 @@ SECTIONS: dict[str, type] = {
     "outlines": OutlineConfig,
     "loss": LossConfig,
     "crosses": CrossesConfig,
+    "refind": RefindConfig,
 }
 """``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
 
@@ -339,6 +363,7 @@ class TrackerConfig:
         outlines: :class:`OutlineConfig`, the segments' outlines.
         loss: :class:`LossConfig`, the failure tests.
         crosses: :class:`CrossesConfig`, joint tracking of the grid's crosses.
+        refind: :class:`RefindConfig`, a lost limb re-found by the sequence loop.
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
@@ -357,6 +382,7 @@ class TrackerConfig:
     outlines: OutlineConfig = field(default_factory=OutlineConfig)
     loss: LossConfig = field(default_factory=LossConfig)
     crosses: CrossesConfig = field(default_factory=CrossesConfig)
+    refind: RefindConfig = field(default_factory=RefindConfig)
     threads: int = 1
     kernel_threads: int = 0
     kernels: str = "auto"
@@ -436,6 +462,9 @@ def _validate(cfg: TrackerConfig) -> None:
             raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
+    r = cfg.refind
+    if r.grid_deg <= 0 or r.hypotheses < 1 or r.max_calls < 0:
+        raise SuitTrackError("tracker.refind: grid_deg must be > 0, hypotheses >= 1 and max_calls >= 0")
     x = cfg.crosses
     if (
         x.rounds < 0

@@ -73,7 +73,7 @@ def test_former_option_only_for_former_tracker_keys():
 
 
 ADDED_SINCE_NESTING = {"coarse.translation_levels", "sites.reselect"} | {
-    f"crosses.{f.name}" for f in fields(SECTIONS["crosses"])
+    f"{section}.{f.name}" for section in ("crosses", "refind") for f in fields(SECTIONS[section])
 }  # options that never had a flat name
 
 
@@ -91,6 +91,8 @@ def test_values_validated():
         TrackerConfig.from_dict({"solve": {"prior": "linear"}})
     with pytest.raises(SuitTrackError, match="search.range, edges.orientations, solve.rounds and solve.gn_iters"):
         TrackerConfig.from_dict({"solve": {"gn_iters": 0}})
+    with pytest.raises(SuitTrackError, match="tracker.refind: grid_deg must be > 0"):
+        TrackerConfig.from_dict({"refind": {"hypotheses": 0}})
 
 
 def test_every_experiment_tracker_block_is_accepted():

@@ -64,6 +64,11 @@ crosses:
   sigma_cross_px: 0.1      # cross rows weigh (sigma_edge / sigma)^2: four-armed crosses ...
   sigma_tee_px: 0.35       # ... and T-junctions
   reject_px: 40.0
+refind:
+  enabled: true            # a lost limb (the frame holding) searched again from the images, the rest of the pose kept
+  grid_deg: 20.0           # its angle grids' spacing
+  hypotheses: 4            # best hull fits per grid refined by the tracker
+  max_calls: 50            # most re-finds per sequence
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores)
 kernels: auto              # the hot loops: numba (compiled CPU kernels), torch (eager, any device) or auto
