@@ -95,7 +95,8 @@ def auto_init(
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
     detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
     trk_cfg = tracker if isinstance(tracker, TrackerConfig) else TrackerConfig.from_dict(tracker)
-    base = trk_cfg.updated({"solve": {"prior": "none", "prior_weight": cfg.prior_weight}})
+    # one frame, no sequence: the tracker's own ranges (not tracker.start's, which are for a moving start)
+    base = trk_cfg.updated({"solve": {"prior": "none", "prior_weight": cfg.prior_weight}, "start": {"frames": 0}})
     cand, out = refine_on_grid(
         model, cameras, images, valid, torch.stack([best, turned(model, best)]), base, cfg, cfg.wide_passes
     )

@@ -157,6 +157,7 @@ def refind_limbs(
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     fitter = ChamferFit(model, cloud, cfg.surface_step_m)
     hyps = _hypotheses(model, fitter, pose.double(), segments, cfg, grid_deg, hypotheses)
+    tracker = tracker.updated({"start": {"frames": 0}})  # one frame: the tracker's own ranges
     base = tracker.updated({"solve": {"prior": "none"}})
     cand, out = refine_on_grid(model, cameras, images, valid, torch.cat([pose.double()[None], hyps]), base, cfg, 0)
     V = len(cameras)

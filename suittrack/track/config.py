@@ -24,6 +24,7 @@ __all__ = [
     "LossConfig",
     "CrossesConfig",
     "RefindConfig",
+    "StartConfig",
     "TrackerConfig",
     "SECTIONS",
     "RENAMED",
@@ -159,6 +160,13 @@ class CoarseConfig:
         blur_px: blur of the grey image the scores are computed in: 3 px tolerates a model that departs from the
             suit (10 mm cross jitter and 3 % dimension error: MPJPE 17.5 mm, against 137 mm at 1 px) and costs
             nothing on the exact model (2.46 against 2.43 mm).
+        fast_velocity_deg: a frame whose prediction moves some joint angle by more than this (degrees, the velocity of
+            the last two frames; paper_walk: at most 10) is searched over ``fast_gain`` times that change (at least
+            ``angle_deg``, at most ``fast_max_deg``; in 10 steps each way) and with ``start.vertical_m``: at three
+            times the walking speed the angles depart from a constant velocity by up to 33 degrees a frame.
+            0: off.
+        fast_gain: that range over the largest predicted change.
+        fast_max_deg: its largest half-range, degrees.
     """
 
     enabled: bool = True
@@ -170,6 +178,9 @@ class CoarseConfig:
     site_stride: int = 2
     vertical_m: float = 0.03
     blur_px: float = 3.0
+    fast_velocity_deg: float = 14.0
+    fast_gain: float = 1.2
+    fast_max_deg: float = 45.0
 
 
 @dataclass(frozen=True)
@@ -259,6 +270,38 @@ class CrossesConfig:
 
 
 @dataclass(frozen=True)
+class StartConfig:
+    """The first frames of a sequence, whose velocity is not known yet (``tracker.start``, issue 15 item 5).
+
+    A sequence started from one pose (``init=gt``, ``init=npz`` with one frame, ``init=auto``, or a recovered frame)
+    has no velocity: the first frame's prediction is the start pose, the second's the first frame's pose with the
+    velocity of the first frame's refinement (about zero). The first ``frames`` frames after
+    :meth:`~suittrack.track.tracker.Tracker.init_state` run the coarse search with these wider ranges (and their edge
+    maps with a margin wide enough for them), so a person who moves a ring or more a frame is found at frame 1, and
+    from frame 2 on the velocity is that of two solved frames.
+
+    Attributes:
+        frames: frames searched wide after a start (0: off).
+        translation_m: half-width of the root translation's horizontal grid, metres (``coarse.translation_m``).
+        angle_deg: half-range of the other coordinates, degrees; angle_step_deg: its step.
+        vertical_m: the root height's margin (``coarse.vertical_m``).
+        roi_margin_px: margin of the edge-map region (``edges.roi_margin_px``).
+        prior_weight: the pull towards the prediction (``solve.prior_weight``): a prediction without velocity is
+            no better than the search's start.
+        passes: coarse search and rounds per frame, each from the last one's pose.
+    """
+
+    frames: int = 2
+    translation_m: float = 0.16
+    angle_deg: float = 30.0
+    angle_step_deg: float = 3.0
+    vertical_m: float = 0.05
+    roi_margin_px: int = 48
+    prior_weight: float = 5.0
+    passes: int = 2
+
+
+@dataclass(frozen=True)
 class RefindConfig:
     """A lost limb re-found on its own (``tracker.refind``, issue 15 item 3; the sequence loop's
     :func:`~suittrack.sequence.track_sequence` runs it, :mod:`~suittrack.initialize.refind` has the method): where a
@@ -290,6 +333,7 @@ SECTIONS: dict[str, type] = {
     "loss": LossConfig,
     "crosses": CrossesConfig,
     "refind": RefindConfig,
+    "start": StartConfig,
 }
 """``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
 
@@ -364,6 +408,7 @@ class TrackerConfig:
         loss: :class:`LossConfig`, the failure tests.
         crosses: :class:`CrossesConfig`, joint tracking of the grid's crosses.
         refind: :class:`RefindConfig`, a lost limb re-found by the sequence loop.
+        start: :class:`StartConfig`, the wider search of a sequence's first frames.
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
@@ -383,6 +428,7 @@ class TrackerConfig:
     loss: LossConfig = field(default_factory=LossConfig)
     crosses: CrossesConfig = field(default_factory=CrossesConfig)
     refind: RefindConfig = field(default_factory=RefindConfig)
+    start: StartConfig = field(default_factory=StartConfig)
     threads: int = 1
     kernel_threads: int = 0
     kernels: str = "auto"
@@ -425,6 +471,19 @@ class TrackerConfig:
         doc["search"]["mu"] = list(doc["search"]["mu"])
         return doc
 
+    def started(self) -> TrackerConfig:
+        """This config with ``start``'s ranges in the coarse search and the edge maps' margin."""
+        s = self.start
+        coarse = {
+            "translation_m": max(s.translation_m, self.coarse.translation_m),
+            "angle_deg": max(s.angle_deg, self.coarse.angle_deg),
+            "angle_step_deg": max(s.angle_step_deg, self.coarse.angle_step_deg),
+            "vertical_m": max(s.vertical_m, self.coarse.vertical_m),
+        }
+        return self.updated(
+            {"coarse": coarse, "edges": {"roi_margin_px": max(s.roi_margin_px, self.edges.roi_margin_px)}}
+        )
+
     def updated(self, changes: Mapping[str, Any] | None) -> TrackerConfig:
         """This config with the nested ``changes`` applied (``{"solve": {"prior": "none"}}``), checked as
         :meth:`from_dict` checks its mapping."""
@@ -462,6 +521,8 @@ def _validate(cfg: TrackerConfig) -> None:
             raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
+    if cfg.start.frames < 0 or cfg.start.passes < 1 or cfg.start.angle_step_deg <= 0:
+        raise SuitTrackError("tracker.start: frames must be >= 0, passes >= 1 and angle_step_deg > 0")
     r = cfg.refind
     if r.grid_deg <= 0 or r.hypotheses < 1 or r.max_calls < 0:
         raise SuitTrackError("tracker.refind: grid_deg must be > 0, hypotheses >= 1 and max_calls >= 0")

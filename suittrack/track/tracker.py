@@ -29,6 +29,7 @@ The stages, one module each: :mod:`~suittrack.track.sites` (the site table and t
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -112,6 +113,8 @@ class Tracker:
                 f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
                 f"box segment(s) {boxes} (set tracker.outlines.enabled=false)"
             )
+        self._started = self.cfg.started() if self.cfg.start.frames > 0 else self.cfg
+        self._fast_cfgs: dict[float, TrackerConfig] = {}
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
         self._cross_stages: dict[tuple, CrossStage] = {}
 
@@ -195,9 +198,10 @@ class Tracker:
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
         predicted = self._predict(state)
-        maps = self._edge_maps(table, predicted, images, valid, state.buffers)
+        wide = self._started if state.frames < self.cfg.start.frames else self._fast(state, predicted)
+        maps = self._edge_maps(table, predicted, images, valid, state.buffers, wide)
         last_height = state.pose[:, 2] if state.previous is not None else None
-        pose = self._coarse(table, predicted, maps, valid, last_height, down, waves)
+        pose = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide)
         previous, crosses = state.pose, None
         if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
             key = (pose.dtype, str(pose.device))
@@ -210,11 +214,43 @@ class Tracker:
             )
             if start is not None:  # the next prediction's velocity must not carry the jump
                 previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
-        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses)
+        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, crosses, wide)
+        for _ in range(1, self.cfg.start.passes if wide is not self.cfg else 1):  # from the last pass's pose
+            pose = self._coarse(table, pose, maps, valid, last_height, down, waves, wide)
+            pose, stats, candidates = self._rounds(table, pose, pose, maps, state, valid, crosses, wide)
         result = self._verdict(pose, predicted, stats, candidates, valid)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
+        state.frames += 1
         return result
+
+    def _fast(self, state: TrackState, predicted: torch.Tensor) -> TrackerConfig:
+        """The options of a frame predicted from ``state`` to ``predicted (B, D)``: the tracker's, or with the coarse
+        angle range widened where some joint angle is predicted to move fast (``coarse.fast_velocity_deg``)."""
+        c = self.cfg.coarse
+        if c.fast_velocity_deg <= 0 or not c.enabled:
+            return self.cfg
+        change = math.degrees(
+            float(
+                (predicted[:, self.model.skeleton.root_dof :] - state.pose[:, self.model.skeleton.root_dof :])
+                .abs()
+                .max()
+            )
+        )
+        if change <= c.fast_velocity_deg:
+            return self.cfg
+        half = 3.0 * math.ceil(min(c.fast_max_deg, max(c.angle_deg, c.fast_gain * change)) / 3.0)
+        if half not in self._fast_cfgs:
+            self._fast_cfgs[half] = self.cfg.updated(
+                {
+                    "coarse": {
+                        "angle_deg": half,
+                        "angle_step_deg": max(c.angle_step_deg, half / 10),
+                        "vertical_m": max(c.vertical_m, self.cfg.start.vertical_m),
+                    }
+                }
+            )
+        return self._fast_cfgs[half]
 
     # ------------------------------------------------------------------ stages
     def _coarse(
@@ -226,11 +262,13 @@ class Tracker:
         last_height: torch.Tensor | None,
         down: torch.Tensor,
         waves: list[torch.Tensor],
+        cfg: TrackerConfig | None = None,
     ) -> torch.Tensor:
-        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None)."""
+        """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None) with
+        the ranges of ``cfg`` (default the tracker's)."""
         if maps.score is None:
             return pose
-        sk, c = self.model.skeleton, self.cfg
+        sk, c = self.model.skeleton, cfg or self.cfg
         sites = select_sites(table, sk.segment_transforms(pose), c, (self.width, self.height), valid)
         if sites is None:
             return pose
@@ -270,10 +308,12 @@ class Tracker:
         images: torch.Tensor,
         valid: torch.Tensor | None,
         buffers: MapBuffers,
+        cfg: TrackerConfig | None = None,
     ) -> _FrameMaps:
         """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass into
-        the sequence's ``buffers`` (on a GPU the device copies are new; the host arrays are reused)."""
-        c = self.cfg
+        the sequence's ``buffers`` (on a GPU the device copies are new; the host arrays are reused), with the margin
+        of ``cfg`` (default the tracker's)."""
+        c = cfg or self.cfg
         frames = self.model.skeleton.segment_transforms(pose)
         margin = c.edges.roi_margin_px + max(c.search.range, c.outlines.range)
         if compiled.active(pose):  # the bounds in one pass, without the (B, V, N, 2) pixels
@@ -306,11 +346,12 @@ class Tracker:
         state: TrackState,
         valid: torch.Tensor | None,
         crosses: CrossEvidence | None = None,
+        cfg: TrackerConfig | None = None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
         """``solve.rounds`` times: select the sites, search their edges, take the Gauss-Newton steps (with the
-        ``crosses``' rows where given). Returns the pose, the last round's statistics and its candidate sites per item
-        and segment ``(B, S)``."""
-        c, sk = self.cfg, self.model.skeleton
+        ``crosses``' rows where given) with the options ``cfg`` (default the tracker's). Returns the pose, the last
+        round's statistics and its candidate sites per item and segment ``(B, S)``."""
+        c, sk = cfg or self.cfg, self.model.skeleton
         B, R = pose.shape[0], c.solve.rounds
         size = (self.width, self.height)
         joint = 0 if crosses is None else (R if c.crosses.rounds <= 0 else min(c.crosses.rounds, R))

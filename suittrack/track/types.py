@@ -54,12 +54,14 @@ class TrackState:
         pose: ``(B, D)`` last estimate; previous: ``(B, D)`` the one before (for the motion prior) or None.
         maps: padded edge maps of the last frame (``None`` before the first frame).
         buffers: the arrays the edge maps are written into (the last frame's ``maps`` is one of them).
+        frames: frames stepped since the start (``tracker.start``: the first ones are searched wider).
     """
 
     pose: torch.Tensor
     previous: torch.Tensor | None = None
     maps: PaddedMaps | None = None
     buffers: MapBuffers = field(default_factory=MapBuffers)
+    frames: int = 0
 
 
 @dataclass

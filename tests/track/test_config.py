@@ -72,9 +72,11 @@ def test_former_option_only_for_former_tracker_keys():
     assert set(RENAMED.values()) == nested - ADDED_SINCE_NESTING  # every former flat option has its new place
 
 
-ADDED_SINCE_NESTING = {"coarse.translation_levels", "sites.reselect"} | {
-    f"{section}.{f.name}" for section in ("crosses", "refind") for f in fields(SECTIONS[section])
-}  # options that never had a flat name
+ADDED_SINCE_NESTING = (
+    {"coarse.translation_levels", "sites.reselect"}
+    | {f"coarse.fast_{name}" for name in ("velocity_deg", "gain", "max_deg")}
+    | {f"{section}.{f.name}" for section in ("crosses", "refind", "start") for f in fields(SECTIONS[section])}
+)  # options that never had a flat name
 
 
 def test_a_section_given_a_value_is_an_error():

@@ -41,6 +41,9 @@ coarse:
   site_stride: 2
   vertical_m: 0.03         # search the root's height +- this first (under half the ring spacing); 0: off
   blur_px: 3.0
+  fast_velocity_deg: 14.0  # a predicted joint change above this (deg/frame): the angles searched over 1.2x it ...
+  fast_gain: 1.2
+  fast_max_deg: 45.0       # ... up to this, in 10 steps each way
 outlines:
   enabled: false
   range: 10
@@ -69,6 +72,15 @@ refind:
   grid_deg: 20.0           # its angle grids' spacing
   hypotheses: 4            # best hull fits per grid refined by the tracker
   max_calls: 50            # most re-finds per sequence
+start:                     # the first frames after a start (no velocity yet): a wider coarse search
+  frames: 2
+  translation_m: 0.16
+  angle_deg: 30.0
+  angle_step_deg: 3.0
+  vertical_m: 0.05
+  roi_margin_px: 48
+  prior_weight: 5.0        # a prediction without velocity is no better than the search's start
+  passes: 2                # coarse search and rounds, each from the last pass's pose
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores)
 kernels: auto              # the hot loops: numba (compiled CPU kernels), torch (eager, any device) or auto
