@@ -121,3 +121,30 @@ def test_no_lost_segment_no_refind(walk6):
         off, ((images[t][None], None) for t in range(len(images))), torch.as_tensor(seq.gt["pose"][:1]).float()
     )
     assert torch.equal(same.result.pose, out.result.pose)
+
+
+def _slipped(seq, images, cfg, k):
+    """Track ``images`` from the true first pose with the whole body (state and velocity) moved up by one torso
+    ring spacing at frame ``k``: the segments' errors ``(T, S)`` mm."""
+    rings = seq.body.suit.segments[0].grid.rings
+    trk = Tracker(seq.body, seq.cameras, cfg)
+    state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32))
+    poses = []
+    for t in range(len(images)):
+        if t == k:
+            state.pose, state.previous = state.pose.clone(), state.previous.clone()
+            state.pose[0, 2] += float(rings[1] - rings[0])
+            state.previous[0, 2] += float(rings[1] - rings[0])
+        poses.append(trk.step(state, images[t][None]).pose[0].clone())
+    return _segment_errors_mm(seq, torch.stack(poses))
+
+
+def test_a_whole_body_one_ring_slip_is_undone_by_the_crosses(walk6):
+    """Item 3 of issue 15 in part: the correction (not yet a slip flag: the frame and its segments stay ok)."""
+    seq, images, _ = walk6
+    k = 2
+    on = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
+    off = _slipped(seq, images, {}, k)
+    print(f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, off {np.round(off.max(1), 1)}")
+    assert on[k + 2 :].max() < 3.0
+    assert off[k + 2 :].min() > 50.0  # the edges alone keep the slip
