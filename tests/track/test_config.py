@@ -73,12 +73,11 @@ def test_former_option_only_for_former_tracker_keys():
     assert set(RENAMED.values()) == nested - ADDED_SINCE_NESTING  # every former flat option has its new place
 
 
-ADDED_SINCE_NESTING = {
-    "coarse.translation_levels",
-    "sites.reselect",
-    "search.relative_threshold",
-    "search.min_threshold",
-} | {f"crosses.{f.name}" for f in fields(SECTIONS["crosses"])}  # options that never had a flat name
+ADDED_SINCE_NESTING = (
+    {"coarse.translation_levels", "sites.reselect", "search.relative_threshold", "search.min_threshold"}
+    | {f"coarse.fast_{name}" for name in ("velocity_deg", "gain", "max_deg")}
+    | {f"{section}.{f.name}" for section in ("crosses", "refind", "start") for f in fields(SECTIONS[section])}
+)  # options that never had a flat name
 
 
 def test_a_section_given_a_value_is_an_error():
@@ -95,6 +94,8 @@ def test_values_validated():
         TrackerConfig.from_dict({"solve": {"prior": "linear"}})
     with pytest.raises(SuitTrackError, match="search.range, edges.orientations, solve.rounds and solve.gn_iters"):
         TrackerConfig.from_dict({"solve": {"gn_iters": 0}})
+    with pytest.raises(SuitTrackError, match="tracker.refind: grid_deg must be > 0"):
+        TrackerConfig.from_dict({"refind": {"hypotheses": 0}})
 
 
 def test_every_experiment_tracker_block_is_accepted():
