@@ -6,7 +6,9 @@ Tracks each dataset folder from its true first pose (no recovery) and, per segme
 with the segment's error: the mean distance of its grid points (the tracker's curve samples) from where the true pose
 puts them. A segment-frame is *off* at 30 mm or more and *on* under 10 mm. Prints, per folder, how many off
 segment-frames the segment status flags lost (and how many the frame status alone would), and how many on
-segment-frames it flags (false alarms), in total and per segment.
+segment-frames it flags (false alarms), in total and per segment; then the frames (issue 15's loss detection): of
+those whose MPJPE is over 50 mm, how many are flagged (the frame lost or a segment lost), and of those under 10 mm,
+how many are (false alarms); with several folders, the totals.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from suittrack.track.sites import curve_samples
 from suittrack.track.types import SEGMENT_LOST, STATUS_LOST
 
 OFF_MM, ON_MM = 30.0, 10.0
+FRAME_OFF_MM, FRAME_ON_MM = 50.0, 10.0
 
 
 def segment_errors_mm(seq: Sequence, pose: torch.Tensor) -> np.ndarray:
@@ -44,6 +47,7 @@ def main() -> None:
     ap.add_argument("data", nargs="+")
     ap.add_argument("--tracker", default="{}", help="tracker options as JSON (default: the defaults)")
     args = ap.parse_args()
+    totals = np.zeros(4, np.int64)  # frames off, off flagged, on, on flagged
     for path in args.data:
         seq = load_sequence(path)
         images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
@@ -59,11 +63,33 @@ def main() -> None:
             f"on {on.sum()}; off flagged {(off & flagged).sum()} (frame status alone {(off & frame_lost).sum()}); "
             f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}"
         )
+        counts = frame_counts(seq, result.pose[0], flagged.any(1) | frame_lost[:, 0])
+        totals += counts
+        print(f"  frames: {_frames_line(counts)}")
         for i, s in enumerate(seq.body.skeleton.segments):
             print(
                 f"  {s.name:11s} off {off[:, i].sum():3d}  flagged off {(off & flagged)[:, i].sum():3d}  "
                 f"flagged on {(on & flagged)[:, i].sum():3d}"
             )
+    if len(args.data) > 1:
+        print(f"all {len(args.data)} folders: {_frames_line(totals)}")
+
+
+def frame_counts(seq: Sequence, pose: torch.Tensor, flagged: np.ndarray) -> np.ndarray:
+    """Frames over :data:`FRAME_OFF_MM` MPJPE, those of them ``flagged (T,)``, frames under :data:`FRAME_ON_MM`, those
+    of them flagged: ``(4,)`` (``pose (T, D)``)."""
+    joints = seq.body.skeleton.point_positions(pose.double()).numpy()
+    mpjpe = np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(-1) * 1000
+    off, on = mpjpe > FRAME_OFF_MM, mpjpe < FRAME_ON_MM
+    return np.array([off.sum(), (off & flagged).sum(), on.sum(), (on & flagged).sum()])
+
+
+def _frames_line(c: np.ndarray) -> str:
+    pct = lambda k, n: f"{100 * k / n:.1f} %" if n else "-"  # noqa: E731
+    return (
+        f"over {FRAME_OFF_MM:.0f} mm {c[0]}, flagged {c[1]} ({pct(c[1], c[0])}); under {FRAME_ON_MM:.0f} mm {c[2]}, "
+        f"flagged {c[3]} ({pct(c[3], c[2])})"
+    )
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ judged on its own sites), ``segment_good_fraction (T, S)``, ``segment_names (S,)
 ``suittrack-export`` needs to find the calibration and the body model again; ``input`` (``frames`` or ``video``),
 ``frames`` (``[start, stop]``, world times), ``fps`` and ``sync``: the ``offsets`` used, whether ``estimated``, and
 the ``estimate``), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``, ``tracker_config``,
-``segment_status`` (per segment: frames ``ok``, ``lost``, ``unseen``, ``lost_frames``), ``input_problems``: one
+``segment_status`` (per segment: frames ``ok``, ``lost``, ``unseen``, ``lost_frames``), ``refound_segments`` (one
+``{frame, segments}`` per lost limb re-found on its own, ``tracker.refind``), ``input_problems``: one
 ``{frame, view, camera, reason, detail}`` per unusable view, and ``frames_without_views``), the plots
 ``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the overlay video ``overlay.mp4``
 (unusable views black).
@@ -234,6 +235,7 @@ def _track(seq: Sequence, body: BodyModel, trk: Tracker, init: str, app: TrackAp
         app.progress,
         f"tracking {seq.path.name}",
         seq.num_frames,
+        app.auto,
     )
     for entry in inits[int(init == "auto") :]:
         if entry["ok"]:
@@ -297,6 +299,10 @@ def _metrics(
     metrics["init"] = init
     metrics["initialisations"] = run.inits
     metrics["recovered_frames"] = run.done.recovered
+    names = body.skeleton.segment_names
+    metrics["refound_segments"] = [
+        {"frame": int(t), "segments": [names[s] for s in segs]} for t, _, segs in run.done.refound
+    ]
     metrics["frames"] = [seq.start, seq.start + seq.num_frames]
     metrics["sync"] = sync_record(seq)
     return metrics
