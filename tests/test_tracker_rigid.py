@@ -36,8 +36,8 @@ def test_tracks_the_cylinder_within_tolerance(rigid):
 
 def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
     """Started one ring (5 cm) up the axis, every ring but the last lies on a ring: the height search of the
-    experiment (+-6 cm) moves the grid's end back onto the cylinder; the suit's +-3 cm cannot reach it and the pose
-    stays one ring off, with nothing in the residuals to show it."""
+    experiment (+-6 cm) moves the grid's end back onto the cylinder; the suit's +-3 cm without the wide start
+    (``start.frames=0``) cannot reach it and the pose stays one ring off, with nothing in the residuals to show it."""
     seq, images, cfg = rigid
     start = torch.as_tensor(seq.gt["pose"][:1]).float().clone()
     start[0, 2] += 0.05
@@ -45,7 +45,9 @@ def test_the_grid_ends_tell_one_ring_from_the_next(rigid):
     res = Tracker(seq.body, seq.cameras, cfg).track(frames, start)
     assert abs(float(res.pose[0, -1, 2]) - seq.gt["pose"][2, 2]) < 0.003
     slipped = Tracker(
-        seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"coarse": {"vertical_m": 0.03}})
+        seq.body,
+        seq.cameras,
+        TrackerConfig.from_dict(cfg).updated({"coarse": {"vertical_m": 0.03}, "start": {"frames": 0}}),
     ).track(frames, start)
     assert abs(float(slipped.pose[0, -1, 2]) - seq.gt["pose"][2, 2] - 0.05) < 0.005
     assert int(slipped.status[0].sum()) == 0  # not lost: a slip by one period leaves no residual

@@ -46,13 +46,28 @@ def _scores(X, sel, group, view, image, kernels, P, R, c, flat, dims, out):  # p
                 out[g, h] += resp
 
 
+@njit
+def _chunks(group):  # pragma: no cover - compiled
+    """Chunk bounds ``(T + 1,)`` over the sites: at most :data:`CHUNK` each, and a new one where the group changes,
+    so that a group's sum does not depend on the sites of other groups (two equal items score alike)."""
+    starts = np.empty(group.shape[0] + 1, np.int64)
+    T, last = 0, 0
+    for i in range(group.shape[0]):
+        if i == 0 or i - last == CHUNK or group[i] != group[i - 1]:
+            starts[T], last = i, i
+            T += 1
+    starts[T] = group.shape[0]
+    return starts[: T + 1]
+
+
 def _scores_chunks(X, sel, group, groups, view, image, kernels, P, R, c, flat, dims):  # pragma: no cover
-    """:func:`_scores` into a new ``(groups, H)`` array, over chunks of :data:`CHUNK` sites (each chunk's
-    sums apart, added in chunk order: the result does not depend on the threads or their scheduling)."""
-    T = (sel.shape[0] + CHUNK - 1) // CHUNK
+    """:func:`_scores` into a new ``(groups, H)`` array, over chunks of :func:`_chunks` (each chunk's sums apart,
+    added in chunk order: the result does not depend on the threads or their scheduling)."""
+    starts = _chunks(group)
+    T = starts.shape[0] - 1
     parts = np.zeros((T, groups, c.shape[1]))
     for t in prange(T):
-        lo, hi = t * CHUNK, min((t + 1) * CHUNK, sel.shape[0])
+        lo, hi = starts[t], starts[t + 1]
         _scores(X, sel[lo:hi], group[lo:hi], view, image, kernels, P, R, c, flat, dims, parts[t])
     return parts.sum(axis=0)
 

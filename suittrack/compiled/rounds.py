@@ -60,7 +60,7 @@ def _match_sites(ints, floats, segment, local, bank, maps, prev_maps, prev_frame
             pbase = (b * V + v) * pdims[0] * pdims[1] + (pdims[2] - r) * pdims[1] + pdims[2] - r
             resp, inside = response_at(pflat, pbase, pdims[1], pdims[3], pdims[4], kernel, u, w)
             prev = float(np.float32(resp)) if inside else 0.0  # rounded as the torch path's float32
-            has_prev = prev > threshold
+            has_prev = prev > threshold[b]
         base = (b * V + v) * hp * wp + (pad - r) * wp + pad - r
         C = 2 * J + 1
         offset[m], valid[m], _ = _site(
@@ -76,7 +76,7 @@ def _match_sites(ints, floats, segment, local, bank, maps, prev_maps, prev_frame
             J,
             prev,
             has_prev,
-            threshold,
+            threshold[b],
             mu0,
             mu1,
             False,
@@ -195,7 +195,7 @@ def rounds_cpu(
     bank: torch.Tensor,
     maps,
     prev_maps,
-    threshold: float,
+    threshold: float | torch.Tensor,
     eps: float,
     cull: float,
     rounds: int | None = None,
@@ -207,8 +207,8 @@ def rounds_cpu(
         start, the prediction the joint angles are pulled towards, and the previous frame's pose; valid: ``(B, V)``
         usable views or None; bank: ``(K, k, k)`` the masks; maps, prev_maps: the new frame's and the previous
         frame's :class:`~suittrack.edges.moving_edges.PaddedMaps` (None: no previous frame); threshold: the
-        matches' minimum response; eps, cull: the visibility test's margins; rounds: how many (None:
-        ``cfg.solve.rounds``).
+        matches' minimum response, one or ``(B,)`` per item; eps, cull: the visibility test's margins; rounds: how
+        many (None: ``cfg.solve.rounds``).
 
     Returns:
         The pose ``(B, D)``; the last round's statistics ``(good, residual, sigma (B,), seg_good, seg_residual (B,
@@ -249,7 +249,7 @@ def rounds_cpu(
         prev,
         (
             int(cfg.search.range),
-            float(threshold),
+            np.ascontiguousarray(np.broadcast_to(np.asarray(threshold, np.float64), (B,))),
             float(cfg.search.mu[0]),
             float(cfg.search.mu[1]),
             cfg.search.choice == "nearest",

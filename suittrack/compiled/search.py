@@ -125,8 +125,8 @@ def _search(
             ranges[m],
             J,
             prev,
-            use_prev and prev > threshold,
-            threshold,
+            use_prev and prev > threshold[m],
+            threshold[m],
             mu0,
             mu1,
             absolute,
@@ -149,12 +149,13 @@ def search_cpu(
     ranges: torch.Tensor,
     max_range: int,
     previous: torch.Tensor | None,
-    threshold: float,
+    threshold: float | torch.Tensor,
     mu: tuple[float, float],
     absolute: bool,
     nearest: bool,
 ) -> tuple[torch.Tensor, ...]:
-    """The searches of :func:`~suittrack.edges.moving_edges.search_along_normals` (arguments as there).
+    """The searches of :func:`~suittrack.edges.moving_edges.search_along_normals` (arguments as there;
+    ``threshold``: one for all sites or ``(M,)``).
 
     Returns:
         ``offset (M,)`` in ``centres``' dtype, ``valid (M,)`` bool and ``response (M,)`` in the maps' dtype.
@@ -177,7 +178,7 @@ def search_cpu(
             int(max_range),
             prev,
             previous is not None,
-            float(threshold),
+            np.ascontiguousarray(np.broadcast_to(np.asarray(threshold, np.float64), (M,))),
             float(mu[0]),
             float(mu[1]),
             bool(absolute),

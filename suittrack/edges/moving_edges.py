@@ -149,7 +149,7 @@ def search_along_normals(
     ranges: torch.Tensor,
     max_range: int,
     previous: torch.Tensor | None = None,
-    threshold: float = 0.2,
+    threshold: float | torch.Tensor = 0.2,
     mu: tuple[float, float] = (0.5, 0.5),
     absolute: bool = False,
     nearest: bool = False,
@@ -165,7 +165,7 @@ def search_along_normals(
         ranges: ``(M,)`` long per-site search range ``J_i <= max_range``.
         max_range: ``J``.
         previous: ``(M,)`` ``zeta_prev`` (response of the site in the previous image), or None.
-        threshold: minimum new response.
+        threshold: minimum new response, one or ``(M,)`` per site.
         mu: ViSP's contrast bounds ``(mu1, mu2)``.
         absolute: use ``|response|`` (step masks of unknown polarity).
         nearest: keep the local maximum of the response nearest to the prediction instead of the largest
@@ -185,11 +185,13 @@ def search_along_normals(
     resp, inside = mask_responses(maps, image, cand, kernels)
     if absolute:
         resp = resp.abs()
-    ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > threshold)
+    thr = torch.as_tensor(threshold, dtype=resp.dtype, device=resp.device)
+    thr = thr[:, None] if thr.ndim == 1 else thr
+    ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > thr)
     score = resp
     if previous is not None:
         prev = previous[:, None]
-        has_prev = prev > threshold
+        has_prev = prev > thr
         ratio = resp / prev.clamp(min=1e-6)
         ok = ok & (~has_prev | ((ratio > 1 - mu[0]) & (ratio < 1 + mu[1])))
         score = resp + torch.where(has_prev, prev, torch.zeros_like(prev))

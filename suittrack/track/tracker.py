@@ -231,8 +231,8 @@ class Tracker:
     def _fast(self, state: TrackState, predicted: torch.Tensor) -> TrackerConfig:
         """The options of a frame predicted from ``state`` to ``predicted (B, D)``: the tracker's, or with the coarse
         angle range widened where some joint angle is predicted to move fast (``coarse.fast_velocity_deg``)."""
-        c = self.cfg.coarse
-        if c.fast_velocity_deg <= 0 or not c.enabled:
+        c, sk = self.cfg.coarse, self.model.skeleton
+        if c.fast_velocity_deg <= 0 or not c.enabled or sk.num_dofs == sk.root_dof:  # no joint angle to move fast
             return self.cfg
         change = math.degrees(
             float(
@@ -280,17 +280,22 @@ class Tracker:
         stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
         return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves), stride
 
-    def _threshold(self, table: SiteTable, maps: _FrameMaps, pose: torch.Tensor, sites: Sites | None) -> float:
-        """The frame's mask threshold: the fixed one, or with grey edges at most ``search.relative_threshold`` of the
-        median response of ``sites`` on the fine maps at ``pose (B, D)`` (the smallest of the items'), floored."""
-        s = self.cfg.search
+    def _threshold(self, table: SiteTable, maps: _FrameMaps, pose: torch.Tensor, sites: Sites | None) -> torch.Tensor:
+        """``(B,)`` each item's mask threshold in this frame: the fixed one, or with grey edges at most
+        ``search.relative_threshold`` of the median response of its ``sites`` on the fine maps at ``pose (B, D)``,
+        floored at ``search.min_threshold``."""
+        s, B = self.cfg.search, pose.shape[0]
+        fixed = torch.full((B,), self.mask_threshold, dtype=torch.float64, device=pose.device)
         if s.relative_threshold <= 0 or self.cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
-            return self.mask_threshold
-        resp = _responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites)
-        B = pose.shape[0]
-        medians = [resp[sites.b == b] for b in range(B)]
-        level = min((float(r.median()) for r in medians if len(r)), default=self.mask_threshold / s.relative_threshold)
-        return max(s.min_threshold, min(self.mask_threshold, s.relative_threshold * level))
+            return fixed
+        resp = _responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites).double()
+        level = torch.stack(
+            [
+                resp[sites.b == b].median() if bool((sites.b == b).any()) else fixed[b] / s.relative_threshold
+                for b in range(B)
+            ]
+        )
+        return (s.relative_threshold * level).clamp(min=s.min_threshold).minimum(fixed)
 
     def _check_inputs(
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
@@ -362,13 +367,14 @@ class Tracker:
         maps: _FrameMaps,
         state: TrackState,
         valid: torch.Tensor | None,
-        threshold: float,
+        threshold: torch.Tensor,
         crosses: CrossEvidence | None = None,
         cfg: TrackerConfig | None = None,
     ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``solve.rounds`` times: select the sites, search their edges (matches of at least ``threshold``), take the
-        Gauss-Newton steps (with the ``crosses``' rows where given) with the options ``cfg`` (default the tracker's).
-        Returns the pose, the last round's statistics and its candidate sites per item and segment ``(B, S)``."""
+        """``solve.rounds`` times: select the sites, search their edges (matches of at least ``threshold (B,)``, per
+        item), take the Gauss-Newton steps (with the ``crosses``' rows where given) with the options ``cfg`` (default
+        the tracker's). Returns the pose, the last round's statistics and its candidate sites per item and segment
+        ``(B, S)``."""
         c, sk = cfg or self.cfg, self.model.skeleton
         B, R = pose.shape[0], c.solve.rounds
         size = (self.width, self.height)
@@ -423,7 +429,7 @@ class Tracker:
                             sites.range,
                             c.search.range,
                             prev,
-                            threshold,
+                            threshold[sites.b].to(maps.fine.flat.dtype),
                             c.search.mu,
                             nearest=c.search.choice == "nearest",
                         ),
