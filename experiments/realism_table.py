@@ -76,6 +76,7 @@ ROWS = (
         False,
     ),
     Row("subject2", "body=subject2", ("body=subject2",), False, True),
+    Row("tall_broad", "body=tall_broad (1.95 m, broad)", ("body=tall_broad",), False, True),
     Row("all", "all of the above at once", _ALL),
     # not in the table: a control for the shutter row, and the other effects of item 1
     Row("speed2x", "2x walking speed, no exposure (the shutter row's control)", ("motion.time_scale=2",), True, False),
@@ -86,6 +87,20 @@ ROWS = (
         "lit, moving light 30 deg/s, gain +-20 %, vignetting 0.3",
         ("render=lit", "render.light_motion_deg_s=30", "render.gain_spread=0.2", "render.vignetting=0.3"),
         True,
+        False,
+    ),
+    # acquisition conditions no fix was tuned on
+    Row(
+        "shot6_jpeg80",
+        "shot noise sigma 6 + read noise 2, then JPEG q 80",
+        ("render.shot_sigma=6", "render.noise_sigma=2", "render.codec=jpeg", "render.quality=80"),
+        False,
+        True,
+    ),
+    Row(
+        "subject2_jpeg70",
+        "body=subject2, JPEG q 70",
+        ("body=subject2", "render.codec=jpeg", "render.quality=70"),
         False,
     ),
 )

@@ -35,13 +35,13 @@ from suittrack.acquire.front import elbow_bends, facing_away, flip_sides
 from suittrack.acquire.model_config import AcquiredModel, ModelConfig
 from suittrack.acquire.pose_fit import TWISTS, calibration_pose, fit_pose
 from suittrack.acquire.segments import LIMBS
-from suittrack.body.humanoid import SEGMENTS, assemble_humanoid, build_humanoid
+from suittrack.body.humanoid import DEFAULTS, SEGMENTS, assemble_humanoid, build_humanoid
 from suittrack.body.model import BodyModel
 from suittrack.body.suit import CylinderShape, SegmentGrid, SegmentShape
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import rotmat_to_rotvec
 
-__all__ = ["assemble_model"]
+__all__ = ["assemble_model", "scaled_template"]
 
 
 def _margin(bones: dict[str, Bone], cfg: ModelConfig) -> tuple[float, list[Any]]:
@@ -62,8 +62,29 @@ def _margin(bones: dict[str, Bone], cfg: ModelConfig) -> tuple[float, list[Any]]
     )
 
 
+def scaled_template(scale: float, arm_scale: tuple[float, float] = (1.0, 1.0)) -> BodyModel:
+    """The default suit scaled to ``1.75 scale`` m, its upper arms and forearms then lengthened by ``arm_scale``
+    (its arms' rings laid out along those lengths at the grid's spacing, so a longer arm has more rings)."""
+    lengths = DEFAULTS["lengths"]
+    return build_humanoid(
+        {
+            "height": 1.75 * scale,
+            "lengths": {
+                "upperarm": float(lengths["upperarm"]) * arm_scale[0],
+                "forearm": float(lengths["forearm"]) * arm_scale[1],
+            },
+        }
+    )
+
+
 def _torso_joints(
-    points: np.ndarray, seg: np.ndarray, bones: dict[str, Bone], margin: float, scale: float, cfg: ModelConfig
+    points: np.ndarray,
+    seg: np.ndarray,
+    bones: dict[str, Bone],
+    margin: float,
+    scale: float,
+    cfg: ModelConfig,
+    arm_scale: tuple[float, float] = (1.0, 1.0),
 ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, BodyModel]:
     """Hips, pelvis and neck ``{name: (3,)}``, the lateral (left) and up directions ``(3,)`` and the template scaled
     by the torso's rings.
@@ -73,7 +94,7 @@ def _torso_joints(
     proportion a static capture cannot measure).
     """
     up = bones["torso"].axis
-    template = build_humanoid({"height": 1.75 * scale})
+    template = scaled_template(scale, arm_scale)
     plane = bones["torso"].start - up * float(template.suit.segments[0].grid.rings[0])
     joints: dict[str, np.ndarray] = {}
     for s in ("l", "r"):
@@ -165,7 +186,7 @@ def _joints(
 ) -> tuple[dict[str, np.ndarray], set[str], np.ndarray, np.ndarray]:
     """Every joint centre ``{name: (3,)}``, the joints placed from the template (not measured), and the torso's
     left and up directions ``(3,)``."""
-    joints, left, up, template = _torso_joints(points, m.segment, m.bones, margin, m.scale, cfg)
+    joints, left, up, template = _torso_joints(points, m.segment, m.bones, margin, m.scale, cfg, m.arm_scale)
     forward = np.cross(left, up)
     # a segment with too few crosses (an arm seen edge-on) keeps the template's proportions and calibration
     # pose; a later pass (labels from this model) measures it
@@ -198,10 +219,12 @@ def _segment_grids(
     margin: float,
     template: BodyModel,
     grid_step: GridStep,
+    arms: BodyModel | None = None,
 ) -> tuple[dict[str, CylinderShape], dict[str, SegmentGrid], np.ndarray, np.ndarray]:
     """Every segment's shape and grid (``grid_step``'s, or the ``template``'s scaled to its length for a weak
     segment, which is added to ``weak`` and whose crosses to no segment), and the ring and meridian of every cross
-    ``(P,)``; ``frames (S, 4, 4)`` the segments' frames at the fitted pose."""
+    ``(P,)``; ``frames (S, 4, 4)`` the segments' frames at the fitted pose; ``arms``: the template a weak arm's
+    grid comes from (its ring count follows the arm's length), ``template`` by default."""
     shapes: dict[str, CylinderShape] = {}
     grids: dict[str, SegmentGrid] = {}
     seg = m.segment
@@ -220,9 +243,10 @@ def _segment_grids(
             except SuitTrackError:  # too few rings or meridians in its own frame: the template's, to be measured
                 weak.add(name)
         seg[idx] = -1
-        k = lengths[name] / template.suit.segments[s].shape.h_range[1]
-        shapes[name] = _cylinder(template.suit.segments[s].shape.scaled(k, k))
-        g = template.suit.segments[s].grid
+        src = arms if arms is not None and name.startswith(("upperarm", "forearm")) else template
+        k = lengths[name] / src.suit.segments[s].shape.h_range[1]
+        shapes[name] = _cylinder(src.suit.segments[s].shape.scaled(k, k))
+        g = src.suit.segments[s].grid
         grids[name] = SegmentGrid(g.rings * k, g.meridians, g.line_width)
     return shapes, grids, ring, meridian
 
@@ -281,7 +305,8 @@ def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: Gr
     )
     info["pose_fit_rms_mm"] = rms * 1e3
     frames = bare.skeleton.segment_transforms(torch.as_tensor(pose)).numpy()
-    shapes, grids, ring, meridian = _segment_grids(m, weak, frames, lengths, margin, template, grid_step)
+    arms = scaled_template(m.scale, m.arm_scale) if m.arm_scale != (1.0, 1.0) else None
+    shapes, grids, ring, meridian = _segment_grids(m, weak, frames, lengths, margin, template, grid_step, arms)
     seg = m.segment
     model = assemble_humanoid(cfg.name, hips, shoulders, lengths, shapes, grids)
     info["heading_template"] = m.heading

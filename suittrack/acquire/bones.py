@@ -52,6 +52,8 @@ class Bones:
         sparse: segments measured from a few crosses (their rings and meridians may have one).
         heading: the template's heading of the bootstrap's segment assignment, radians (``None``: labelled).
         implausible: the bootstrap's distal segments placed from their parent instead (``info``).
+        arm_scale: ``(upper arm, forearm)`` lengths of the template's arms over its own proportions, for the arms
+            placed from the template (chosen by their support in the images, :mod:`suittrack.acquire.arm_scale`).
     """
 
     segment: np.ndarray
@@ -60,6 +62,7 @@ class Bones:
     sparse: set[str] = field(default_factory=set)
     heading: float | None = None
     implausible: dict[str, dict[str, float]] = field(default_factory=dict)
+    arm_scale: tuple[float, float] = (1.0, 1.0)
 
 
 @dataclass

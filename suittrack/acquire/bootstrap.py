@@ -60,7 +60,10 @@ def _bones(points: np.ndarray, seg: np.ndarray, cfg: ModelConfig) -> tuple[dict[
     sparse: set[str] = set()
     for i, name in enumerate(SEGMENTS):  # the torso first: it scales the template's radii for the limbs
         pts = points[seg == i]
-        if len(pts) < cfg.min_segment_points:
+        # a few unlabelled crosses on an arm (seen edge-on; some of them another line's) mislead its axis: such an arm
+        # is placed from the template, for the labelled passes to measure
+        arm = name.startswith(("upperarm", "forearm"))
+        if len(pts) < (cfg.min_bootstrap_arm_points if arm else cfg.min_segment_points):
             continue
         o, a, rings, _ = initial_bone(pts, name, i, centre, template, scale, cfg)
         hs = _ring_span((pts - o) @ a, rings, name, cfg, sparse)
@@ -101,13 +104,19 @@ def _implausible(
     return implausible
 
 
-def build_bootstrap_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfig | None = None) -> AcquiredModel:
+def build_bootstrap_model(
+    points: np.ndarray,
+    links: np.ndarray,
+    cfg: ModelConfig | None = None,
+    arm_scale: tuple[float, float] = (1.0, 1.0),
+) -> AcquiredModel:
     """The suit model from unlabelled crosses of a capture in the calibration pose (module docstring).
 
     Args:
         points: ``(P, 3)`` world crosses.
         links: ``(L, 2)`` grid links between them (they split the grid into segments and join the meridians).
         cfg: :class:`~suittrack.acquire.model_config.ModelConfig`.
+        arm_scale: ``(upper arm, forearm)`` length factors of the template for the arms it places (not measured).
 
     Returns:
         The :class:`~suittrack.acquire.model_config.AcquiredModel`.
@@ -121,7 +130,7 @@ def build_bootstrap_model(points: np.ndarray, links: np.ndarray, cfg: ModelConfi
     seg, heading = assign_segments(points, links, cfg)
     bones, scale, sparse = _bones(points, seg, cfg)
     implausible = _implausible(seg, bones, sparse, cfg)
-    measured = Bones(seg, bones, scale, sparse, heading, implausible)
+    measured = Bones(seg, bones, scale, sparse, heading, implausible, tuple(arm_scale))  # type: ignore[arg-type]
 
     def grid_step(todo: SegmentFrame) -> tuple[CylinderShape, SegmentGrid, np.ndarray, np.ndarray]:
         idx, F = todo.crosses, todo.frame

@@ -28,6 +28,13 @@ class ModelConfig:
             nearest one segment of the template is all that segment's; other crosses go to their nearest.
         min_segment_points: crosses a segment needs to be measured (a shank or forearm with fewer is placed in
             line with its parent, with the template's proportions, until a labelled pass measures it).
+        min_bootstrap_arm_points: unlabelled crosses an upper arm or forearm needs to be measured by the bootstrap
+            (a few, on an arm seen edge-on and some of them another line's, mislead its axis; with fewer the arm is
+            placed from the template for the labelled passes to measure).
+        arm_scales: the template's arm length factors tried for the arms the bootstrap places (upper arm, then
+            forearm; :mod:`suittrack.acquire.arm_scale`); empty: the template's own.
+        arm_support_px: sigma (px) of a candidate arm cross's support by its nearest detection.
+        arm_min_cos: facing threshold of the arm crosses that count in that support.
         min_bend_deg: elbow bend that tells the front, degrees (both forearms must bend that way; one measured
             forearm must bend twice as much).
         min_free_fit_points: labelled crosses a segment needs for a free fit of its rings, meridians and radii;
@@ -53,6 +60,10 @@ class ModelConfig:
     min_component: int = 4
     majority: float = 0.8
     min_segment_points: int = 6
+    min_bootstrap_arm_points: int = 20
+    arm_scales: tuple[float, ...] = (0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25)
+    arm_support_px: float = 1.5
+    arm_min_cos: float = 0.3
     min_bend_deg: float = 1.0
     min_free_fit_points: int = 20
     max_torso_aspect: float = 0.9

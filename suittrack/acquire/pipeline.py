@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from suittrack.acquire.arm_scale import bootstrap_with_arm_scale
 from suittrack.acquire.association import (
     added_rings,
     align_segments,
@@ -41,7 +42,6 @@ from suittrack.acquire.association import (
     model_crosses,
     with_end_rings,
 )
-from suittrack.acquire.bootstrap import build_bootstrap_model
 from suittrack.acquire.config import AcquireConfig, Acquisition, Renderer
 from suittrack.acquire.crosses import ViewCrosses, detect_crosses
 from suittrack.acquire.debias import debias
@@ -212,7 +212,9 @@ def acquire(
     say(f"crosses per view: {[len(d) for d in detections]}")
     boot = reconstruct(cameras, images, detections, cfg.matching)
     say(f"bootstrap: {len(boot.points)} crosses, {len(boot.links)} links")
-    am = build_bootstrap_model(boot.points, boot.links, cfg.model)
+    am = bootstrap_with_arm_scale(boot.points, boot.links, cameras, detections, cfg.model)
+    if "arm_scale" in am.info:
+        say(f"bootstrap: arms placed with the template's lengths times {am.info['arm_scale']}")
     info: dict[str, Any] = {"bootstrap": am.info}
     am = _labelled_passes(am, cameras, detections, cfg, info, say)
     if am.info["weak_segments"]:  # kept with the template's proportions, and said so
