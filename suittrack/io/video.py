@@ -4,7 +4,9 @@ The model is drawn as in the paper's figures: every grid line's centre curve (``
 transformed by the pose, projected into each view and drawn as a thin anti-aliased polyline, one colour per
 segment, only between consecutive visible samples. Visibility is the tracker's analytic self-occlusion
 (:func:`~suittrack.body.visibility.site_visibility`: facing the camera and hidden by no segment) unless a
-``visible_fn`` is given. Views are tiled in a grid (3 columns by default) into one frame.
+``visible_fn`` is given. Views are tiled in a grid (3 columns by default) into one frame. The drawing on one
+image is :mod:`suittrack.io.overlay_draw` (its public names are re-exported here); this module poses and projects
+the model, and loops over frames into PNGs or an MP4.
 Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-left pixel (as
 :class:`~suittrack.geometry.camera.Cameras`).
 """
@@ -12,21 +14,29 @@ Images are RGB ``(H, W, 3)`` uint8; pixel ``(0, 0)`` is the centre of the top-le
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
 import torch
 
-from suittrack.body.humanoid import BONES
 from suittrack.body.model import BodyModel
 from suittrack.body.project import VisibleFn, project_model
 from suittrack.body.visibility import ShapeTable
 from suittrack.errors import SuitTrackError
 from suittrack.files import atomic_file
 from suittrack.geometry.camera import Cameras
+from suittrack.io.overlay_draw import (
+    PALETTE,
+    _label,
+    default_bones,
+    draw_overlay,
+    segment_color,
+    tile_views,
+    visible_polylines,
+)
 
 __all__ = [
     "PALETTE",
@@ -40,203 +50,6 @@ __all__ = [
     "write_overlay_video",
     "write_overlay_frames",
 ]
-
-# Distinct saturated RGB colours (no greys, so they stand out on the black-and-white suit).
-PALETTE: list[tuple[int, int, int]] = [
-    (230, 25, 75),
-    (60, 180, 75),
-    (255, 225, 25),
-    (0, 130, 200),
-    (245, 130, 48),
-    (145, 30, 180),
-    (70, 240, 240),
-    (240, 50, 230),
-    (210, 245, 60),
-    (250, 190, 212),
-    (0, 128, 128),
-    (170, 110, 40),
-]
-
-_SHIFT = 4  # sub-pixel bits for cv2 drawing
-_BOUND = 1e5  # pixels further than this from the image are not drawn (int32 safety)
-
-
-def segment_color(i: int) -> tuple[int, int, int]:
-    """The RGB colour of segment ``i`` (deterministic, cycles through :data:`PALETTE`)."""
-    return PALETTE[int(i) % len(PALETTE)]
-
-
-def _fixed(p: np.ndarray) -> np.ndarray:
-    """Pixel coordinates (centre of top-left pixel at 0) as cv2 fixed-point int32."""
-    return np.round(p * (1 << _SHIFT)).astype(np.int32)
-
-
-def _np(x: Any) -> np.ndarray:
-    """A tensor (any device) or array-like as a numpy array."""
-    return np.asarray(x.detach().cpu() if isinstance(x, torch.Tensor) else x)
-
-
-def _curve_arrays(
-    caller: str, pix: Any, visible: Any, segment: Any, kind: Any, line: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``pix (N, 2)`` float64, ``visible (N,)`` bool and ``segment, kind, line (N,)`` int64, checked; errors name
-    ``caller``."""
-    pix, visible = _np(pix).astype(np.float64), _np(visible).astype(bool)
-    segment, kind, line = (_np(a).astype(np.int64) for a in (segment, kind, line))
-    N = len(pix)
-    if pix.shape != (N, 2) or any(a.shape != (N,) for a in (visible, segment, kind, line)):
-        raise SuitTrackError(
-            f"{caller}: expected pix (N, 2) and visible, segment, kind, line (N,), got "
-            f"{pix.shape}, {visible.shape}, {segment.shape}, {kind.shape}, {line.shape}"
-        )
-    return pix, visible, segment, kind, line
-
-
-def draw_overlay(
-    image: np.ndarray,
-    pix: Any,
-    visible: Any,
-    segment: Any,
-    kind: Any,
-    line: Any,
-    joints_pix: Any | None = None,
-    bones: Sequence[tuple[int, int]] | None = None,
-    joints_visible: Any | None = None,
-    thickness: int = 1,
-) -> np.ndarray:
-    """Draw a projected wireframe (and optionally a skeleton) on one frame.
-
-    Consecutive samples of one curve (same ``segment``, ``kind`` and ``line``, in order) are joined when both
-    are visible; rings (``kind == 0``) are closed curves, so their last sample also joins their first.
-
-    Args:
-        image: ``(H, W)`` uint8 grey frame, or ``(H, W, 3)`` uint8 RGB (drawn on a copy).
-        pix: ``(N, 2)`` pixel coordinates of the curve samples.
-        visible: ``(N,)`` bool.
-        segment: ``(N,)`` segment index of each sample (selects the colour).
-        kind: ``(N,)`` 0 ring, 1 meridian.
-        line: ``(N,)`` ring or meridian index.
-        joints_pix: ``(J, 2)`` joint pixels, drawn as white-rimmed dots.
-        bones: pairs of joint indices drawn as white lines.
-        joints_visible: ``(J,)`` bool; joints (and bones touching them) that are not visible are skipped.
-        thickness: line thickness, pixels.
-
-    Returns:
-        ``(H, W, 3)`` uint8 RGB.
-    """
-    image = np.asarray(image)
-    if image.dtype != np.uint8 or not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
-        raise SuitTrackError(
-            f"draw_overlay: image: expected (H, W) or (H, W, 3) uint8, got {image.shape} {image.dtype}"
-        )
-    out = np.ascontiguousarray(np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image.copy())
-    curves = _curve_arrays("draw_overlay", pix, visible, segment, kind, line)
-    for s, poly in _polylines(*curves, out.shape[:2]):
-        cv2.polylines(out, [_fixed(poly).reshape(-1, 1, 2)], False, segment_color(s), thickness, cv2.LINE_AA, _SHIFT)
-    if joints_pix is not None:
-        jp = _np(joints_pix).astype(np.float64).reshape(-1, 2)
-        jv = np.asarray(np.isfinite(jp).all(axis=1) & (np.abs(jp) < _BOUND).all(axis=1))
-        if joints_visible is not None:
-            jv &= _np(joints_visible).astype(bool).reshape(-1)
-        jf = _fixed(np.where(np.isfinite(jp), jp, 0.0))
-        for i, j in bones or []:
-            if not (0 <= i < len(jp) and 0 <= j < len(jp)):
-                raise SuitTrackError(f"draw_overlay: bone ({i}, {j}) refers to a joint outside [0, {len(jp)})")
-            if jv[i] and jv[j]:
-                cv2.line(
-                    out, tuple(jf[i].tolist()), tuple(jf[j].tolist()), (255, 255, 255), thickness, cv2.LINE_AA, _SHIFT
-                )
-        for k in np.flatnonzero(jv):
-            c = tuple(jf[k].tolist())
-            cv2.circle(out, c, 3 << _SHIFT, (255, 255, 255), -1, cv2.LINE_AA, _SHIFT)
-            cv2.circle(out, c, 2 << _SHIFT, (255, 0, 0), -1, cv2.LINE_AA, _SHIFT)
-    return out
-
-
-def visible_polylines(
-    pix: Any,
-    visible: Any,
-    segment: Any,
-    kind: Any,
-    line: Any,
-    image_shape: tuple[int, int] | None = None,
-) -> list[tuple[int, np.ndarray]]:
-    """The visible pieces of projected wireframe curves, as polylines (what :func:`draw_overlay` draws).
-
-    Consecutive samples of one curve (same ``segment``, ``kind`` and ``line``, in order) are joined when both are
-    visible and finite; rings (``kind == 0``) are closed curves, so their last sample also joins their first.
-    Chained edges are merged into one polyline; a ring's closing edge is a polyline of its own.
-
-    Args:
-        pix: ``(N, 2)`` pixel coordinates of the curve samples.
-        visible: ``(N,)`` bool.
-        segment: ``(N,)`` segment index of each sample; kind: ``(N,)`` 0 ring, 1 meridian; line: ``(N,)`` ring or
-            meridian index.
-        image_shape: ``(H, W)``: samples further than ``1e5`` pixels outside the image are dropped (int32 safety of
-            cv2's fixed-point drawing); default no bound.
-
-    Returns:
-        ``[(segment index, (K, 2) float64 pixels with K >= 2), ...]``, grouped by segment in increasing order.
-    """
-    return _polylines(*_curve_arrays("visible_polylines", pix, visible, segment, kind, line), image_shape)
-
-
-def _polylines(
-    pix: np.ndarray,
-    visible: np.ndarray,
-    segment: np.ndarray,
-    kind: np.ndarray,
-    line: np.ndarray,
-    image_shape: tuple[int, int] | None,
-) -> list[tuple[int, np.ndarray]]:
-    """:func:`visible_polylines` on arrays already checked by :func:`_curve_arrays`."""
-    N = len(pix)
-    if N == 0:
-        return []
-    ok = visible & np.isfinite(pix).all(axis=1)
-    if image_shape is not None:
-        H, W = image_shape
-        ok &= (pix[:, 0] > -_BOUND) & (pix[:, 0] < W + _BOUND) & (pix[:, 1] > -_BOUND) & (pix[:, 1] < H + _BOUND)
-    key = np.stack([segment, kind, line], axis=1)
-    new_curve = np.ones(N, bool)
-    new_curve[1:] = (key[1:] != key[:-1]).any(axis=1)
-    starts = np.flatnonzero(new_curve)
-    stops = np.append(starts[1:], N)
-    # edges (a, b) between consecutive samples of one curve, plus the closing edge of each ring
-    a = np.arange(N - 1)[~new_curve[1:]]
-    b = a + 1
-    ring = (kind[starts] == 0) & (stops - starts >= 3)
-    a = np.concatenate([a, stops[ring] - 1])
-    b = np.concatenate([b, starts[ring]])
-    keep = ok[a] & ok[b]
-    a, b = a[keep], b[keep]
-    out: list[tuple[int, np.ndarray]] = []
-    for s in np.unique(segment[a]):
-        sel = segment[a] == s
-        merged: list[list[int]] = []  # chained edges joined into longer polylines (fewer overlapping line ends)
-        prev = -2
-        for i, j in zip(a[sel], b[sel]):
-            if i == prev and merged:
-                merged[-1].append(int(j))
-            else:
-                merged.append([int(i), int(j)])
-            prev = j
-        out += [(int(s), pix[m]) for m in merged]
-    return out
-
-
-def default_bones(model: BodyModel) -> list[tuple[int, int]]:
-    """Bones between the model's evaluation points: the humanoid's stick figure where its joint names
-    exist, else consecutive points attached to the same segment."""
-    names = model.skeleton.point_names
-    idx = {n: i for i, n in enumerate(names)}
-    bones = [(idx[a], idx[b]) for a, b in BONES if a in idx and b in idx]
-    if bones:
-        return bones
-    by_seg: dict[str, list[int]] = {}
-    for i, (seg, _) in enumerate(model.skeleton.points.values()):
-        by_seg.setdefault(seg, []).append(i)
-    return [(p[k], p[k + 1]) for p in by_seg.values() for k in range(len(p) - 1)]
 
 
 class WireframeProjector:
@@ -280,32 +93,6 @@ class WireframeProjector:
         return out
 
 
-def tile_views(images: Sequence[np.ndarray], columns: int = 3, even: bool = True) -> np.ndarray:
-    """Tile ``V`` RGB images row-major into a grid of ``columns`` columns (black padding).
-
-    Args:
-        images: ``V`` arrays ``(H_v, W_v, 3)`` uint8; each cell is the largest size.
-        columns: number of columns (fewer if ``V`` is smaller).
-        even: pad the result to even width and height (for yuv420p video).
-
-    Returns:
-        ``(rows * H, cols * W, 3)`` uint8 (plus at most one pixel of padding per axis).
-    """
-    if not len(images):
-        raise SuitTrackError("tile_views: expected at least one image")
-    cols = max(1, min(int(columns), len(images)))
-    rows = -(-len(images) // cols)
-    h = max(im.shape[0] for im in images)
-    w = max(im.shape[1] for im in images)
-    H, W = rows * h, cols * w
-    H, W = (H + H % 2, W + W % 2) if even else (H, W)
-    out = np.zeros((H, W, 3), np.uint8)
-    for k, im in enumerate(images):
-        r, c = divmod(k, cols)
-        out[r * h : r * h + im.shape[0], c * w : c * w + im.shape[1]] = im
-    return out
-
-
 def _view_indices(cameras: Cameras, views: Sequence[int | str] | None) -> list[int]:
     if views is None:
         return list(range(len(cameras)))
@@ -322,11 +109,6 @@ def _view_indices(cameras: Cameras, views: Sequence[int | str] | None) -> list[i
     if not idx:
         raise SuitTrackError("views: expected at least one view")
     return idx
-
-
-def _label(img: np.ndarray, text: str) -> None:
-    cv2.putText(img, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
 
 
 def overlay_frame(
@@ -436,9 +218,6 @@ def write_overlay_video(
     Returns:
         ``path``.
     """
-    import imageio.v2 as imageio
-    from tqdm import tqdm
-
     P = _poses_of(poses, model)
     if not float(fps) > 0:
         raise SuitTrackError(f"overlay video: fps: expected > 0, got {fps}")
@@ -449,45 +228,47 @@ def write_overlay_video(
         raise SuitTrackError(f"overlay video: {len(notes)} notes but {len(P)} poses")
     path = Path(path)
     proj = WireframeProjector(model, cameras, step, visible_fn)
-    count = 0
+
+    def render(images: Any, t: int) -> np.ndarray:
+        note = "" if notes is None else notes[t]
+        args = (step, views, visible_fn, skeleton, labels, True, columns)
+        return cast(np.ndarray, overlay_frame(images, model, cameras, P[t], *args, _projector=proj, note=note))
+
     with atomic_file(path, suffix=path.suffix or ".mp4") as tmp:  # ffmpeg picks the container by the extension
-        writer = imageio.get_writer(
-            tmp,
-            format="FFMPEG",
-            mode="I",
-            fps=float(fps),
-            codec="libx264",
-            pixelformat="yuv420p",
-            macro_block_size=1,
-            output_params=["-movflags", "+faststart"],
-        )
-        try:
-            for images in tqdm(frames, total=len(P), disable=not progress, desc="overlay", unit="frame"):
-                if count >= len(P):
-                    raise SuitTrackError(f"overlay video: more frames than the {len(P)} poses")
-                writer.append_data(
-                    overlay_frame(
-                        images,
-                        model,
-                        cameras,
-                        P[count],
-                        step,
-                        views,
-                        visible_fn,
-                        skeleton,
-                        labels,
-                        True,
-                        columns,
-                        _projector=proj,
-                        note="" if notes is None else notes[count],
-                    )
-                )
-                count += 1
-        finally:
-            writer.close()
+        count = _encode_mp4(tmp, float(fps), frames, len(P), render, progress)
         if count != len(P):
             raise SuitTrackError(f"overlay video: {count} frames but {len(P)} poses")
     return path
+
+
+def _encode_mp4(
+    tmp: Path, fps: float, frames: Iterable[Any], total: int, render: Callable[[Any, int], np.ndarray], progress: bool
+) -> int:
+    """Encode ``render(images, t)`` of each of the (at most ``total``) ``frames`` into the MP4 ``tmp`` (H.264,
+    yuv420p, ``+faststart``), with a tqdm bar when ``progress``; returns the number of frames written."""
+    import imageio.v2 as imageio
+    from tqdm import tqdm
+
+    writer = imageio.get_writer(
+        tmp,
+        format="FFMPEG",
+        mode="I",
+        fps=fps,
+        codec="libx264",
+        pixelformat="yuv420p",
+        macro_block_size=1,
+        output_params=["-movflags", "+faststart"],
+    )
+    count = 0
+    try:
+        for images in tqdm(frames, total=total, disable=not progress, desc="overlay", unit="frame"):
+            if count >= total:
+                raise SuitTrackError(f"overlay video: more frames than the {total} poses")
+            writer.append_data(render(images, count))
+            count += 1
+    finally:
+        writer.close()
+    return count
 
 
 def write_overlay_frames(
@@ -527,43 +308,38 @@ def write_overlay_frames(
     proj = WireframeProjector(model, cameras, step, visible_fn)
     vidx = _view_indices(cameras, views)
     written: list[Path] = []
+    for t, images in _wanted_frames(sequence_frames, wanted):
+        args = (step, views, visible_fn, skeleton, labels, not per_view, columns)
+        result = overlay_frame(images, model, cameras, P[t], *args, _projector=proj)
+        if isinstance(result, list):  # per_view: one image per view
+            for v, img in zip(vidx, result):
+                written.append(_save_png(img, out_dir / f"{prefix}_{t:06d}_{cameras.names[v]}.png"))
+        else:
+            written.append(_save_png(result, out_dir / f"{prefix}_{t:06d}.png"))
+    missing = len(wanted) * (len(vidx) if per_view else 1) - len(written)
+    if missing:
+        raise SuitTrackError(f"overlay frames: the frame source ended before frame {wanted[-1]}")
+    return written
 
-    def save(img: np.ndarray, name: str) -> None:
-        path = out_dir / name
-        with atomic_file(path, suffix=".png") as tmp:  # OpenCV picks the format by the extension
-            if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-                raise SuitTrackError(f"{path}: cannot write image")
-        written.append(path)
 
+def _wanted_frames(sequence_frames: Any, wanted: list[int]) -> Iterator[tuple[int, Any]]:
+    """``(t, (V, H, W) frame)`` for the sorted frame indices ``wanted``: read directly from a dataset ``Sequence``,
+    else picked from the iterable (which is not read past the last one)."""
     if hasattr(sequence_frames, "read_frame"):
-        items = ((t, sequence_frames.read_frame(t)) for t in wanted)
+        items: Iterable[tuple[int, Any]] = ((t, sequence_frames.read_frame(t)) for t in wanted)
     else:
         todo = set(wanted)
         items = ((t, im) for t, im in enumerate(sequence_frames) if t in todo)
     last = wanted[-1] if wanted else -1
     for t, images in items:
-        result = overlay_frame(
-            images,
-            model,
-            cameras,
-            P[t],
-            step,
-            views,
-            visible_fn,
-            skeleton,
-            labels,
-            not per_view,
-            columns,
-            _projector=proj,
-        )
-        if isinstance(result, list):  # per_view: one image per view
-            for v, img in zip(vidx, result):
-                save(img, f"{prefix}_{t:06d}_{cameras.names[v]}.png")
-        else:
-            save(result, f"{prefix}_{t:06d}.png")
+        yield t, images
         if t >= last:
             break
-    missing = len(wanted) * (len(vidx) if per_view else 1) - len(written)
-    if missing:
-        raise SuitTrackError(f"overlay frames: the frame source ended before frame {wanted[-1]}")
-    return written
+
+
+def _save_png(img: np.ndarray, path: Path) -> Path:
+    """Write the RGB ``img`` ``(H, W, 3)`` uint8 to ``path`` (a PNG, atomically); returns ``path``."""
+    with atomic_file(path, suffix=".png") as tmp:  # OpenCV picks the format by the extension
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+            raise SuitTrackError(f"{path}: cannot write image")
+    return path
