@@ -239,52 +239,66 @@ def build_segments(config: Mapping[str, Any]) -> BodyModel:
     """
     cfg = dict(config)
     _check_keys(cfg, {"name", "root", "segments", "points"}, "body")
-    root = dict(cfg.get("root") or {"dof": 6})
+    root_dof, root_T = _root(cfg.get("root"))
+    specs = cfg.get("segments")
+    if not isinstance(specs, Sequence) or isinstance(specs, str) or not specs:
+        raise SuitTrackError("body.segments: expected a non-empty list of segments")
+    segments, dresses = [], []
+    for i, sd in enumerate(specs):
+        segment, dress = _segment(sd, f"body.segments[{i}]")
+        segments.append(segment)
+        dresses.append(dress)
+    points = _points(cfg.get("points"), [s.name for s in segments])
+    try:
+        skeleton = Skeleton(segments, root_dof, root_T, points)
+        return BodyModel(str(cfg.get("name", "body")), skeleton, Suit(dresses))
+    except SuitTrackError as exc:
+        raise SuitTrackError(f"body: {exc}") from None
+
+
+def _root(rd: Any) -> tuple[int, np.ndarray]:
+    """``body.root`` of a ``segments`` config: its DOF count (6 free, 0 fixed) and its ``(4, 4)`` transform."""
+    root = dict(rd or {"dof": 6})
     _check_keys(root, {"dof", "position", "rotation_deg"}, "body.root")
     root_dof = int(root.get("dof", 6))
     if root_dof not in (0, 6):
         raise SuitTrackError(f"body.root.dof: expected 6 (free) or 0 (fixed), got {root_dof}")
     if root_dof == 6 and ("position" in root or "rotation_deg" in root):
         raise SuitTrackError("body.root: position and rotation_deg are for a fixed root (dof: 0)")
-    root_T = _transform(root.get("position"), root.get("rotation_deg"), "body.root", "position")
-    specs = cfg.get("segments")
-    if not isinstance(specs, Sequence) or isinstance(specs, str) or not specs:
-        raise SuitTrackError("body.segments: expected a non-empty list of segments")
-    segments, dresses = [], []
-    for i, sd in enumerate(specs):
-        where = f"body.segments[{i}]"
-        if not isinstance(sd, Mapping):
-            raise SuitTrackError(f"{where}: expected a mapping with name, shape and grid")
-        _check_keys(sd, _SEGMENT_KEYS, where)
-        name = str(_need(sd, "name", where))
-        frame = _transform(sd.get("origin"), sd.get("rotation_deg"), where, "origin")
-        joint = None
-        if sd.get("joint") is not None:
-            joint = _joint(sd["joint"], frame[:3, 3], f"{where}.joint")
-        try:
-            segments.append(Segment(name, sd.get("parent"), joint, frame))
-            shape = _shape(_need(sd, "shape", where), f"{where}.shape")
-            dresses.append(SuitSegment(name, shape, _grid(_need(sd, "grid", where), shape, f"{where}.grid")))
-        except SuitTrackError as exc:
-            msg = str(exc)
-            raise SuitTrackError(msg if msg.startswith("body") else f"{where}: {msg}") from None
-    names = [s.name for s in segments]
-    points_cfg = cfg.get("points")
-    if points_cfg is None:
-        points = {n: (n, np.zeros(3)) for n in names}
-    else:
-        points = {}
-        for k, p in dict(points_cfg).items():
-            _check_keys(p, {"segment", "local"}, f"body.points.{k}")
-            points[str(k)] = (
-                str(_need(p, "segment", f"body.points.{k}")),
-                _vector(_need(p, "local", f"body.points.{k}"), 3, f"body.points.{k}.local"),
-            )
+    return root_dof, _transform(root.get("position"), root.get("rotation_deg"), "body.root", "position")
+
+
+def _segment(sd: Any, where: str) -> tuple[Segment, SuitSegment]:
+    """One entry of ``body.segments``: its kinematic segment and its dressed shape and grid; errors name ``where``."""
+    if not isinstance(sd, Mapping):
+        raise SuitTrackError(f"{where}: expected a mapping with name, shape and grid")
+    _check_keys(sd, _SEGMENT_KEYS, where)
+    name = str(_need(sd, "name", where))
+    frame = _transform(sd.get("origin"), sd.get("rotation_deg"), where, "origin")
+    joint = None
+    if sd.get("joint") is not None:
+        joint = _joint(sd["joint"], frame[:3, 3], f"{where}.joint")
     try:
-        skeleton = Skeleton(segments, root_dof, root_T, points)
-        return BodyModel(str(cfg.get("name", "body")), skeleton, Suit(dresses))
+        segment = Segment(name, sd.get("parent"), joint, frame)
+        shape = _shape(_need(sd, "shape", where), f"{where}.shape")
+        return segment, SuitSegment(name, shape, _grid(_need(sd, "grid", where), shape, f"{where}.grid"))
     except SuitTrackError as exc:
-        raise SuitTrackError(f"body: {exc}") from None
+        msg = str(exc)
+        raise SuitTrackError(msg if msg.startswith("body") else f"{where}: {msg}") from None
+
+
+def _points(points_cfg: Any, names: list[str]) -> dict[str, tuple[str, np.ndarray]]:
+    """``body.points`` as ``name -> (segment, local (3,))``; default every segment's origin, named after it."""
+    if points_cfg is None:
+        return {n: (n, np.zeros(3)) for n in names}
+    points = {}
+    for k, p in dict(points_cfg).items():
+        _check_keys(p, {"segment", "local"}, f"body.points.{k}")
+        points[str(k)] = (
+            str(_need(p, "segment", f"body.points.{k}")),
+            _vector(_need(p, "local", f"body.points.{k}"), 3, f"body.points.{k}.local"),
+        )
+    return points
 
 
 # ---------------------------------------------------------------------- helpers

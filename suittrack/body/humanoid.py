@@ -246,70 +246,76 @@ def assemble_humanoid(
     missing = [n for n in SEGMENTS if n not in shapes or n not in grids or n not in lengths]
     if missing:
         raise SuitTrackError(f"humanoid parts: no shape, grid or length for segments {missing}")
-    X, Y, Z = np.eye(3)
-    segments: list[Segment] = []
-    dresses: list[SuitSegment] = []
-
-    def add(seg: str, parent: str | None, joint: Joint | None, frame: np.ndarray) -> None:
-        segments.append(Segment(seg, parent, joint, frame))
-        dresses.append(SuitSegment(seg, shapes[seg], grids[seg]))
-
     hips = {s: np.asarray(hips[s], float) for s in ("l", "r")}
     shoulders = {s: np.asarray(shoulders[s], float) for s in ("l", "r")}
-    add("torso", None, None, np.eye(4))
-    mirror = {"l": 1.0, "r": -1.0}
+    segments = [Segment("torso", None, None, np.eye(4)), *_leg_segments(hips, lengths, lim)]
+    segments += _arm_segments(shoulders, lengths, lim)
+    dresses = [SuitSegment(seg.name, shapes[seg.name], grids[seg.name]) for seg in segments]
+    return BodyModel(name, Skeleton(segments, 6, np.eye(4), _evaluation_points(lengths)), Suit(dresses))
+
+
+_MIRROR = {"l": 1.0, "r": -1.0}  # the sign of y (and of the axes that flip with it) on each side
+
+
+def _leg_segments(
+    hips: Mapping[str, np.ndarray], lengths: Mapping[str, float], lim: Mapping[str, np.ndarray]
+) -> list[Segment]:
+    """The thighs (3-DOF hips) then the shanks (1-DOF knees), left before right, hanging straight down from the
+    hip centres ``(3,)`` (arguments as :func:`assemble_humanoid`, limits in radians)."""
+    X, Y, Z = np.eye(3)
+    out: list[Segment] = []
     for s in ("l", "r"):
-        m = mirror[s]
-        add(
-            f"thigh_{s}",
-            "torso",
-            Joint(
-                f"hip_{s}",
-                hips[s],
-                np.array([-Y, m * X, -m * Z]),
-                [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
-                np.array([lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
-            ),
-            _frame(_LIMB_FRAME, hips[s]),
+        m = _MIRROR[s]
+        hip = Joint(
+            f"hip_{s}",
+            hips[s],
+            np.array([-Y, m * X, -m * Z]),
+            [f"hip_{s}_flex", f"hip_{s}_abd", f"hip_{s}_rot"],
+            np.array([lim["hip_flex"], lim["hip_abd"], lim["hip_rot"]]),
         )
+        out.append(Segment(f"thigh_{s}", "torso", hip, _frame(_LIMB_FRAME, hips[s])))
     knees = {s: hips[s] - lengths[f"thigh_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
-        add(
-            f"shank_{s}",
-            f"thigh_{s}",
-            Joint(f"knee_{s}", knees[s], np.array([Y]), [f"knee_{s}_flex"], np.array([lim["knee_flex"]])),
-            _frame(_LIMB_FRAME, knees[s]),
-        )
+        knee = Joint(f"knee_{s}", knees[s], np.array([Y]), [f"knee_{s}_flex"], np.array([lim["knee_flex"]]))
+        out.append(Segment(f"shank_{s}", f"thigh_{s}", knee, _frame(_LIMB_FRAME, knees[s])))
+    return out
+
+
+def _arm_segments(
+    shoulders: Mapping[str, np.ndarray], lengths: Mapping[str, float], lim: Mapping[str, np.ndarray]
+) -> list[Segment]:
+    """The upper arms (3-DOF shoulders) then the forearms (2-DOF elbows: flexion and twist), left before right,
+    hanging straight down from the shoulder centres ``(3,)`` (arguments as :func:`assemble_humanoid`)."""
+    X, Y, Z = np.eye(3)
+    out: list[Segment] = []
     for s in ("l", "r"):
-        m = mirror[s]
-        add(
-            f"upperarm_{s}",
-            "torso",
-            Joint(
-                f"shoulder_{s}",
-                shoulders[s],
-                np.array([m * X, -Y, -m * Z]),
-                [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
-                np.array([lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
-            ),
-            _frame(_LIMB_FRAME, shoulders[s]),
+        m = _MIRROR[s]
+        shoulder = Joint(
+            f"shoulder_{s}",
+            shoulders[s],
+            np.array([m * X, -Y, -m * Z]),
+            [f"shoulder_{s}_abd", f"shoulder_{s}_flex", f"shoulder_{s}_twist"],
+            np.array([lim["shoulder_abd"], lim["shoulder_flex"], lim["shoulder_twist"]]),
         )
+        out.append(Segment(f"upperarm_{s}", "torso", shoulder, _frame(_LIMB_FRAME, shoulders[s])))
     elbows = {s: shoulders[s] - lengths[f"upperarm_{s}"] * Z for s in ("l", "r")}
     for s in ("l", "r"):
-        m = mirror[s]
-        add(
-            f"forearm_{s}",
-            f"upperarm_{s}",
-            Joint(
-                f"elbow_{s}",
-                elbows[s],
-                np.array([-Y, -m * Z]),
-                [f"elbow_{s}_flex", f"elbow_{s}_twist"],
-                np.array([lim["elbow_flex"], lim["elbow_twist"]]),
-            ),
-            _frame(_LIMB_FRAME, elbows[s]),
+        m = _MIRROR[s]
+        elbow = Joint(
+            f"elbow_{s}",
+            elbows[s],
+            np.array([-Y, -m * Z]),
+            [f"elbow_{s}_flex", f"elbow_{s}_twist"],
+            np.array([lim["elbow_flex"], lim["elbow_twist"]]),
         )
+        out.append(Segment(f"forearm_{s}", f"upperarm_{s}", elbow, _frame(_LIMB_FRAME, elbows[s])))
+    return out
 
+
+def _evaluation_points(lengths: Mapping[str, float]) -> dict[str, tuple[str, np.ndarray]]:
+    """The 14 evaluation points :data:`JOINT_NAMES` as ``name -> (segment, local position (3,))``: every joint
+    centre at its child segment's origin, the ankles and wrists at the far ends of the shanks and forearms."""
+    Z = np.eye(3)[2]
     points = {"pelvis": ("torso", np.zeros(3)), "neck": ("torso", lengths["torso"] * Z)}
     for joint, seg, end in (
         ("hip", "thigh", False),
@@ -321,5 +327,4 @@ def assemble_humanoid(
     ):
         for s in ("l", "r"):
             points[f"{joint}_{s}"] = (f"{seg}_{s}", (lengths[f"{seg}_{s}"] if end else 0.0) * Z)
-    points = {n: points[n] for n in JOINT_NAMES}
-    return BodyModel(name, Skeleton(segments, 6, np.eye(4), points), Suit(dresses))
+    return {n: points[n] for n in JOINT_NAMES}
