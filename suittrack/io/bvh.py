@@ -182,8 +182,21 @@ def bvh_text(skeleton: Skeleton, pose: np.ndarray, fps: float, units: str = "m")
     if pose.ndim != 2:
         raise SuitTrackError(f"pose: expected shape (T, {skeleton.num_dofs}), got {list(pose.shape)}")
     scale = 1.0 if units == "m" else 100.0
-    A = BVH_FROM_WORLD
     nodes = _bvh_joints(skeleton)
+    motion, channels = _motion(skeleton, nodes, pose, scale)
+    lines = ["HIERARCHY"]
+    _emit(nodes, channels, scale, 0, 0, lines)
+    lines += ["MOTION", f"Frames: {len(pose)}", f"Frame Time: {1.0 / fps:.8f}"]
+    lines += [_fmt(row) for row in motion]
+    return "\n".join(lines) + "\n"
+
+
+def _motion(
+    skeleton: Skeleton, nodes: list[_BvhJoint], pose: np.ndarray, scale: float
+) -> tuple[np.ndarray, list[list[str]]]:
+    """The ``MOTION`` block as numbers: ``(T, C)`` channel values (the root's position in ``scale`` units, then
+    every joint's Euler angles in degrees, in its chosen order) and each joint's channel names."""
+    A = BVH_FROM_WORLD
     chains = skeleton.chain_transforms(torch.from_numpy(pose)).numpy()  # (T, S, 4, 4)
     T = len(pose)
     columns: list[np.ndarray] = []
@@ -207,38 +220,38 @@ def bvh_text(skeleton: Skeleton, pose: np.ndarray, fps: float, units: str = "m")
             cols = [pos] + cols
         channels.append(names)
         columns.append(np.concatenate(cols, axis=1))
-    motion = np.concatenate(columns, axis=1)  # (T, channels)
+    return np.concatenate(columns, axis=1), channels
 
-    # micrometres and micro-degrees, without "-0.000000"
-    def fmt(v: np.ndarray) -> str:
-        return " ".join(f"{x:.6f}" for x in np.round(v, 6) + 0.0)
 
-    lines = ["HIERARCHY"]
+def _fmt(v: np.ndarray) -> str:
+    """Numbers to micrometres and micro-degrees, space-separated, without "-0.000000"."""
+    return " ".join(f"{x:.6f}" for x in np.round(v, 6) + 0.0)
 
-    def emit(n: int, depth: int) -> None:
-        nd, tab = nodes[n], "\t" * depth
-        offset = np.zeros(3) if nd.parent < 0 else A @ (nd.rest - nodes[nd.parent].rest) * scale
-        lines.extend(
-            [
-                f"{tab}{'ROOT' if nd.parent < 0 else 'JOINT'} {nd.name}",
-                f"{tab}{{",
-                f"{tab}\tOFFSET {fmt(offset)}",
-                f"{tab}\tCHANNELS {len(channels[n])} {' '.join(channels[n])}",
-            ]
-        )
-        for c in nd.children:
-            emit(c, depth + 1)
-        if not nd.children:
-            stub = 0.25 * offset
-            if np.linalg.norm(stub) < 1e-6 * scale:
-                stub = np.array([0.0, 0.1 * scale, 0.0])
-            lines.extend([f"{tab}\tEnd Site", f"{tab}\t{{", f"{tab}\t\tOFFSET {fmt(stub)}", f"{tab}\t}}"])
-        lines.append(f"{tab}}}")
 
-    emit(0, 0)
-    lines += ["MOTION", f"Frames: {T}", f"Frame Time: {1.0 / fps:.8f}"]
-    lines += [fmt(row) for row in motion]
-    return "\n".join(lines) + "\n"
+def _emit(
+    nodes: list[_BvhJoint], channels: list[list[str]], scale: float, n: int, depth: int, lines: list[str]
+) -> None:
+    """Append the ``HIERARCHY`` entry of joint ``n`` and, recursively, its children's to ``lines`` (a leaf gets an
+    ``End Site`` a quarter of its own offset further on, or 0.1 m along y if that offset is 0)."""
+    A = BVH_FROM_WORLD
+    nd, tab = nodes[n], "\t" * depth
+    offset = np.zeros(3) if nd.parent < 0 else A @ (nd.rest - nodes[nd.parent].rest) * scale
+    lines.extend(
+        [
+            f"{tab}{'ROOT' if nd.parent < 0 else 'JOINT'} {nd.name}",
+            f"{tab}{{",
+            f"{tab}\tOFFSET {_fmt(offset)}",
+            f"{tab}\tCHANNELS {len(channels[n])} {' '.join(channels[n])}",
+        ]
+    )
+    for c in nd.children:
+        _emit(nodes, channels, scale, c, depth + 1, lines)
+    if not nd.children:
+        stub = 0.25 * offset
+        if np.linalg.norm(stub) < 1e-6 * scale:
+            stub = np.array([0.0, 0.1 * scale, 0.0])
+        lines.extend([f"{tab}\tEnd Site", f"{tab}\t{{", f"{tab}\t\tOFFSET {_fmt(stub)}", f"{tab}\t}}"])
+    lines.append(f"{tab}}}")
 
 
 def write_bvh(path: str | os.PathLike, skeleton: Skeleton, pose: np.ndarray, fps: float, units: str = "m") -> Path:
