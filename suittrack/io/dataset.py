@@ -44,8 +44,9 @@ from suittrack.body.model import BodyModel, load_body
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
-from suittrack.io.capture import FrameSource, check_image_sizes, open_capture
+from suittrack.io.capture import CaptureInput, FrameSource, check_image_sizes, open_capture
 from suittrack.io.images import ImageReadError, png_size, read_image
+from suittrack.io.input_problems import FrameRead, InputProblem, summarize_problems
 from suittrack.io.sync import SyncConfig, SyncEstimate, estimate_offsets
 
 __all__ = [
@@ -60,48 +61,6 @@ __all__ = [
     "FrameDataset",
     "camera_tensors",
 ]
-
-
-@dataclass(frozen=True)
-class InputProblem:
-    """One unusable view of one frame.
-
-    Attributes:
-        frame: frame index ``t``; view: view index ``v``; camera: the camera's name.
-        reason: ``missing``, ``corrupt`` or ``wrong_size``.
-        detail: what was wrong, for a human (names the file).
-    """
-
-    frame: int
-    view: int
-    camera: str
-    reason: str
-    detail: str
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready ``{"frame", "view", "camera", "reason", "detail"}``."""
-        return {
-            "frame": self.frame,
-            "view": self.view,
-            "camera": self.camera,
-            "reason": self.reason,
-            "detail": self.detail,
-        }
-
-
-@dataclass
-class FrameRead:
-    """A frame read with :meth:`Sequence.read_frame_masked`.
-
-    Attributes:
-        images: ``(V, H, W)`` uint8, zeros in the views that are not usable.
-        valid: ``(V,)`` bool, the usable views.
-        problems: one :class:`InputProblem` per unusable view, in view order.
-    """
-
-    images: np.ndarray
-    valid: np.ndarray
-    problems: list[InputProblem] = field(default_factory=list)
 
 
 @dataclass
@@ -214,45 +173,6 @@ class Sequence:
         return FrameRead(images, valid, problems)
 
 
-def summarize_problems(problems: list[InputProblem], num_frames: int, num_views: int) -> list[str]:
-    """Human lines for a list of input problems, one per camera and reason with its frames as ranges.
-
-    Args:
-        problems: from :meth:`Sequence.read_frame_masked` over a sequence.
-        num_frames, num_views: the sequence's ``T`` and ``V`` (for the totals).
-
-    Returns:
-        ``[]`` without problems; else a first line with the totals (``"3 of 20 views unusable in 2 of 4 frames:
-        missing 2, corrupt 1"``), then lines like ``"cam1: missing in frames 2-3 (2 frames)"``.
-    """
-    if not problems:
-        return []
-    groups: dict[tuple[int, str], list[int]] = {}
-    for p in problems:
-        groups.setdefault((p.view, p.reason), []).append(p.frame)
-    names = {p.view: p.camera for p in problems}
-    counts: dict[str, int] = {}
-    for p in problems:
-        counts[p.reason] = counts.get(p.reason, 0) + 1
-    frames = {p.frame for p in problems}
-    lines = [
-        f"{len(problems)} of {num_frames * num_views} views unusable in {len(frames)} of {num_frames} frames: "
-        + ", ".join(f"{k} {n}" for k, n in sorted(counts.items()))
-    ]
-    for (v, reason), ts in sorted(groups.items()):
-        ts = sorted(set(ts))
-        runs, start = [], ts[0]
-        for a, b in zip(ts, [*ts[1:], ts[-1] + 2]):  # the sentinel ends the last run
-            if b != a + 1:
-                runs.append(f"{start}" if start == a else f"{start}-{a}")
-                start = b
-        lines.append(
-            f"{names[v]}: {reason} in frame{'s' if len(ts) > 1 else ''} {', '.join(runs)}"
-            + (f" ({len(ts)} frames)" if len(ts) > 1 else "")
-        )
-    return lines
-
-
 def load_sequence(
     path: str | os.PathLike,
     require_body: bool = True,
@@ -283,24 +203,14 @@ def load_sequence(
             offset of an unknown camera, a frame range outside the sequence ...).
     """
     path = Path(path)
-    if not path.is_dir():
-        raise SuitTrackError(f"{path}: dataset folder not found")
-    calib = path / "calibration.toml"
-    if not calib.is_file():
-        raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
-    cameras = load_calibration(calib)
-    body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
-    capture = open_capture(path, cameras)
-    for line in capture.ignored:
-        print(f"warning: {line}", file=sys.stderr)
-    check_image_sizes(path, cameras, capture.sources)
+    cameras, body, capture = _open_folder(path, require_body)
     if fps is not None and (
         isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0
     ):
         raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
     meta = _read_meta(path)
     known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
-    rate = float(meta["config"]["fps"]) if known else 30.0
+    meta_rate = float(meta["config"]["fps"]) if known else None
     cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
     start = _window_start(frames)
     estimate = estimate_offsets(capture.sources, cameras, cfg, start) if cfg.estimate else None
@@ -309,14 +219,7 @@ def load_sequence(
     if total <= 0:
         raise SuitTrackError(f"sync.offsets={cfg.offsets}: no camera has a frame at world time 0 or later")
     gt = _read_gt(path, body, total, offsets)
-    if gt is not None and "fps" in gt:
-        rate, known = float(gt["fps"]), True
-    if capture.fps is not None:
-        if fps is not None and abs(fps - capture.fps) > 1e-3 * capture.fps:
-            raise SuitTrackError(f"fps={fps:g}: the videos of {path} run at {capture.fps:g} fps (their containers)")
-        rate, known = capture.fps, True  # the container's rate
-    elif fps is not None:
-        rate, known = float(fps), True
+    rate, known = _frame_rate(path, meta_rate, gt, capture.fps, fps)
     start, stop = _window(frames, total)
     if gt is not None:
         gt = {
@@ -338,6 +241,41 @@ def load_sequence(
         estimate,
         not known,
     )
+
+
+def _open_folder(path: Path, require_body: bool) -> tuple[Cameras, BodyModel | None, CaptureInput]:
+    """The folder's calibration, body (``None`` when absent and not required) and capture (its frame sources,
+    their sizes checked against the calibration; ignored files are warned about on stderr)."""
+    if not path.is_dir():
+        raise SuitTrackError(f"{path}: dataset folder not found")
+    calib = path / "calibration.toml"
+    if not calib.is_file():
+        raise SuitTrackError(f"{path}: no calibration.toml in the dataset folder")
+    cameras = load_calibration(calib)
+    body = load_body(path / "body.json") if (path / "body.json").is_file() or require_body else None
+    capture = open_capture(path, cameras)
+    for line in capture.ignored:
+        print(f"warning: {line}", file=sys.stderr)
+    check_image_sizes(path, cameras, capture.sources)
+    return cameras, body, capture
+
+
+def _frame_rate(
+    path: Path, meta_rate: float | None, gt: dict[str, np.ndarray] | None, container: float | None, fps: float | None
+) -> tuple[float, bool]:
+    """``(rate, known)``: the videos' container rate (which a given ``fps`` must match), else the given ``fps``,
+    else ``gt.npz``'s, else ``meta.json``'s (``meta_rate``); else 30 and not known."""
+    known = meta_rate is not None
+    rate = meta_rate if meta_rate is not None else 30.0
+    if gt is not None and "fps" in gt:
+        rate, known = float(gt["fps"]), True
+    if container is not None:
+        if fps is not None and abs(fps - container) > 1e-3 * container:
+            raise SuitTrackError(f"fps={fps:g}: the videos of {path} run at {container:g} fps (their containers)")
+        rate, known = container, True  # the container's rate
+    elif fps is not None:
+        rate, known = float(fps), True
+    return rate, known
 
 
 _PER_SEQUENCE = {"joint_names", "dof_names", "fps", "cross_segment", "cross_ring", "cross_meridian"}
