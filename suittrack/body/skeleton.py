@@ -2,7 +2,8 @@
 
 Matrix convention: every transform is ``(*, 4, 4)`` and maps local coordinates to world coordinates.
 All joint twists are defined once, in the *rest configuration* and in *rest-root coordinates* (the root
-segment's frame at the rest pose, with its origin at the root joint). For a segment ``s`` whose path from
+segment's frame at the rest pose, with its origin at the root joint); the tree's parts, :class:`Joint` and
+:class:`Segment`, are :mod:`suittrack.body.joint` (re-exported here). For a segment ``s`` whose path from
 the root crosses the revolute axes ``xi_1 .. xi_k`` (unit twists ``(-omega x q, omega)``), the chain transform
 
     C_s(pose) = G_root(pose) exp(theta_1 xi_1^) ... exp(theta_k xi_k^)
@@ -21,6 +22,7 @@ import numpy as np
 import torch
 
 from suittrack import compiled
+from suittrack.body.joint import Joint, Segment
 from suittrack.compiled.skeleton import apply_update_cpu, transforms_and_twists_cpu
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.se3 import make_transform, matvec, revolute_exp, rotmat_to_rotvec, rotvec_to_rotmat, se3_exp
@@ -36,60 +38,6 @@ __all__ = [
 ]
 
 ROOT_DOF_NAMES = ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
-
-
-@dataclass
-class Joint:
-    """A joint with ``k >= 0`` revolute axes through one centre, applied in order.
-
-    Attributes:
-        name: joint name (``hip_l``).
-        center: ``(3,)`` joint centre in rest-root coordinates, metres.
-        axes: ``(k, 3)`` unit axes in rest-root coordinates.
-        dof_names: ``k`` names of the angles, in pose order.
-        limits: ``(k, 2)`` lower and upper limits, radians.
-    """
-
-    name: str
-    center: np.ndarray
-    axes: np.ndarray
-    dof_names: list[str]
-    limits: np.ndarray
-
-    def __post_init__(self) -> None:
-        self.center = np.asarray(self.center, float).reshape(3)
-        self.axes = np.asarray(self.axes, float).reshape(-1, 3)
-        self.limits = np.asarray(self.limits, float).reshape(-1, 2)
-        k = len(self.axes)
-        if len(self.dof_names) != k or len(self.limits) != k:
-            raise SuitTrackError(
-                f"joint {self.name}: {k} axes but {len(self.dof_names)} dof names and {len(self.limits)} limits"
-            )
-        norms = np.linalg.norm(self.axes, axis=1)
-        if k and np.abs(norms - 1).max() > 1e-6:
-            raise SuitTrackError(f"joint {self.name}: axes must be unit vectors, got norms {norms.tolist()}")
-        if (self.limits[:, 0] > self.limits[:, 1]).any():
-            raise SuitTrackError(f"joint {self.name}: a lower limit exceeds its upper limit")
-
-
-@dataclass
-class Segment:
-    """A rigid segment.
-
-    Attributes:
-        name: segment name (``thigh_l``).
-        parent: name of the parent segment, ``None`` for the root.
-        joint: the joint to the parent (``None`` for the root).
-        frame: ``(4, 4)`` rest pose of the segment's local frame in rest-root coordinates.
-    """
-
-    name: str
-    parent: str | None
-    joint: Joint | None
-    frame: np.ndarray
-
-    def __post_init__(self) -> None:
-        self.frame = np.asarray(self.frame, float).reshape(4, 4)
 
 
 @dataclass
