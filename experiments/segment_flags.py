@@ -2,9 +2,9 @@
 
     python -m experiments.segment_flags DATA [DATA ...] [--tracker '{"coarse": {"angle_deg": 30}}']
 
-Tracks each dataset folder from its true first pose (no recovery) and, per segment and frame, compares the status
-with the segment's error: the mean distance of its grid points (the tracker's curve samples) from where the true pose
-puts them. A segment-frame is *off* at 30 mm or more and *on* under 10 mm. Prints, per folder, how many off
+Tracks each dataset folder from its true first pose (no recovery; with the lost-limb re-find) and, per segment and
+frame, compares the status with the segment's error: the mean distance of its grid points (the tracker's curve
+samples) from where the true pose puts them. A segment-frame is *off* at 30 mm or more and *on* under 10 mm. Prints, per folder, how many off
 segment-frames the segment status flags lost (and how many the frame status alone would), and how many on
 segment-frames it flags (false alarms), in total and per segment; then the frames (issue 15's loss detection): of
 those whose MPJPE is over 50 mm, how many are flagged (the frame lost or a segment lost), and of those under 10 mm,
@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from suittrack.io.dataset import Sequence, load_sequence
+from suittrack.sequence import track_sequence
 from suittrack.track import Tracker, TrackerConfig
 from suittrack.track.sites import curve_samples
 from suittrack.track.types import SEGMENT_LOST, STATUS_LOST
@@ -51,9 +52,9 @@ def main() -> None:
     for path in args.data:
         seq = load_sequence(path)
         images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
-        result = Tracker(seq.body, seq.cameras, json.loads(args.tracker)).track(
-            images, torch.as_tensor(seq.gt["pose"][:1]).float()
-        )
+        tracker = Tracker(seq.body, seq.cameras, json.loads(args.tracker))
+        frames = ((images[:, t], None) for t in range(seq.num_frames))  # with the lost-limb re-find
+        result = track_sequence(tracker, frames, torch.as_tensor(seq.gt["pose"][:1]).float()).result
         E = segment_errors_mm(seq, result.pose[0])
         flagged = result.segment_status[0].numpy() == SEGMENT_LOST
         frame_lost = np.repeat((result.status[0].numpy() == STATUS_LOST)[:, None], E.shape[1], 1)

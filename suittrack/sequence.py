@@ -1,9 +1,7 @@
-"""One sequence loop for every caller (``suittrack-track``, the experiments, :meth:`Tracker.track`): step the tracker
-frame by frame and, where a frame is lost, recover.
-
-Recovery (single sequences, ``B = 1``): a lost frame is handed to ``recover`` (e.g. ``init=auto``'s machinery on that
-frame's images); where it finds a pose, the frame is tracked again from it and kept if no longer lost. A frame that
-stays lost does not poison the next one: the next frame starts from the last pose that was not lost.
+"""The sequence loop with the lost-limb re-find: :func:`track_sequence` runs
+:func:`~suittrack.track.loop.run_sequence` (stepping, loss recovery) with :func:`refind_step` as its re-find, for the
+apps and the experiments; :meth:`Tracker.track` runs the same loop without the re-find (which needs
+:mod:`suittrack.initialize`, a layer above the tracker).
 
 Lost limbs (``tracker.refind``, any batch): where a frame holds but some segment is lost, the limb below it is
 re-found on that frame's images with the rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`);
@@ -14,37 +12,16 @@ result, and the next frame's prediction gives the re-found angles no velocity (:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
 
 import torch
-from tqdm import tqdm
 
-from suittrack.errors import SuitTrackError
 from suittrack.initialize.config import InitConfig
 from suittrack.initialize.refind import lost_subtrees, refind_limbs
+from suittrack.track.loop import Recovery, SequenceResult, run_sequence
 from suittrack.track.tracker import Tracker
-from suittrack.track.types import SEGMENT_LOST, STATUS_LOST, FrameResult, TrackResult, TrackState
+from suittrack.track.types import STATUS_LOST, FrameResult, TrackState
 
 __all__ = ["Recovery", "SequenceResult", "refind_step", "track_sequence"]
-
-
-@dataclass
-class Recovery:
-    """What a ``recover`` callback found for a lost frame: ``pose (D,)`` or None, and its time in seconds."""
-
-    pose: torch.Tensor | None
-    seconds: float = 0.0
-
-
-@dataclass
-class SequenceResult:
-    """A tracked sequence: the frames' :class:`TrackResult` (``(B, T, ...)``) and the frames recovered."""
-
-    result: TrackResult
-    recovered: list[int] = field(default_factory=list)
-    refound: list[tuple[int, int, list[int]]] = field(default_factory=list)
-    """``(frame, item, segments)`` for every frame and item whose lost limbs (the tops of their subtrees) were
-    re-found."""
 
 
 _ROW_FIELDS = (
@@ -110,20 +87,6 @@ def refind_step(
     return changed
 
 
-def _stack(rows: list[FrameResult]) -> TrackResult:
-    stack = lambda name: torch.stack([getattr(r, name) for r in rows], 1)  # noqa: E731
-    return TrackResult(
-        pose=stack("pose"),
-        status=stack("status"),
-        residual=stack("residual"),
-        good_fraction=stack("good_fraction"),
-        sites=stack("sites"),
-        seconds=torch.tensor([r.seconds for r in rows]),
-        segment_status=stack("segment_status"),
-        segment_good_fraction=stack("segment_good_fraction"),
-    )
-
-
 def track_sequence(
     tracker: Tracker,
     frames: Iterable[tuple[torch.Tensor, torch.Tensor | None]],
@@ -148,39 +111,8 @@ def track_sequence(
     Returns:
         The frames' results and the recovered frame indices.
     """
-    if recover is not None and init_pose.shape[0] != 1:
-        raise SuitTrackError(
-            f"track_sequence: recovery tracks one sequence at a time, got a batch of {init_pose.shape[0]}"
-        )
-    state = tracker.init_state(init_pose)
-    last_good = state.pose
-    rows: list[FrameResult] = []
-    recovered: list[int] = []
-    refound: list[tuple[int, int, list[int]]] = []
-    calls = refinds = 0
-    for t, (images, valid) in enumerate(
-        tqdm(frames, desc=desc, unit="frame", total=total, disable=not progress, leave=False)
-    ):
-        row = tracker.step(state, images, valid)
-        limb_lost = (row.segment_status == SEGMENT_LOST).any(1) & (row.status != STATUS_LOST)
-        if tracker.cfg.refind.enabled and refinds < tracker.cfg.refind.max_calls and bool(limb_lost.any()):
-            refinds += 1
-            refound += [(t, b, segs) for b, segs in refind_step(tracker, state, images, valid, row, auto)]
-        if recover is not None and bool(row.status[0] == STATUS_LOST) and calls < max_recoveries:
-            calls += 1
-            found = recover(t)
-            if found.pose is not None:
-                state = tracker.init_state(found.pose.to(init_pose).reshape(1, -1))
-                again = tracker.step(state, images, valid)
-                again.seconds += row.seconds + found.seconds
-                if bool(again.status[0] != STATUS_LOST):
-                    row = again
-                    recovered.append(t)
-            if bool(row.status[0] == STATUS_LOST):  # the next frame starts from the last pose that held
-                state = tracker.init_state(last_good)
-        if not bool((row.status == STATUS_LOST).any()):
-            last_good = row.pose
-        rows.append(row)
-    if not rows:
-        raise SuitTrackError("track_sequence: the sequence has no frames")
-    return SequenceResult(_stack(rows), recovered, refound)
+
+    def refind(state: TrackState, images: torch.Tensor, valid: torch.Tensor | None, row: FrameResult) -> list:
+        return refind_step(tracker, state, images, valid, row, auto)
+
+    return run_sequence(tracker, frames, init_pose, recover, max_recoveries, refind, progress, desc, total)

@@ -108,11 +108,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 """The units of ``suittrack/``, lowest layer first: the package's ``__init__`` (``suittrack``), its top-level
 modules and its subpackages."""
 
-PENDING: dict[tuple[str, str], str] = {
-    ("track", "sequence"): "track/tracker.py's Tracker.track lazily imports sequence.track_sequence, which imports "
-    "the tracker (tracker.py is issue #8's to edit): fix by making suittrack.sequence.track_sequence the one entry "
-    "and Tracker.track a caller-side helper, or the loop a track/ module that sequence re-exports",
-}
+PENDING: dict[tuple[str, str], str] = {}
 """Edges against :data:`LAYERS` not fixed yet: ``(from, to)`` and why."""
 
 

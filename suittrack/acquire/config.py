@@ -66,7 +66,8 @@ class AcquireConfig:
         for key, value in doc.items():
             if key in parts:
                 try:
-                    kwargs[key] = parts[key](**dict(value or {}))
+                    fields = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(value or {}).items()}
+                    kwargs[key] = parts[key](**fields)  # yaml lists as the dataclasses' tuples
                 except TypeError as exc:
                     raise SuitTrackError(f"acquire.{key}: {exc}") from None
             elif key in ("assoc_px", "assoc_mm"):

@@ -60,7 +60,7 @@ class ModelConfig:
     min_component: int = 1
     majority: float = 0.8
     min_segment_points: int = 6
-    min_bootstrap_arm_points: int = 20
+    min_bootstrap_arm_points: int = 12
     arm_scales: tuple[float, ...] = (0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25)
     arm_support_px: float = 1.5
     arm_min_cos: float = 0.3

@@ -53,6 +53,7 @@ from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.cross_step import CrossEvidence, CrossStage, frame_crosses
+from suittrack.track.loop import run_sequence
 from suittrack.track.outlines import select_outline_sites
 from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_sites, site_points
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
@@ -145,7 +146,8 @@ class Tracker:
         progress: bool = False,
         valid: torch.Tensor | np.ndarray | None = None,
     ) -> TrackResult:
-        """Track whole sequences.
+        """Track whole sequences: :func:`~suittrack.track.loop.run_sequence` without recovery or the lost-limb
+        re-find (:func:`suittrack.sequence.track_sequence` adds them).
 
         Args:
             images: ``(B, T, V, H, W)`` uint8 grey frames.
@@ -165,11 +167,9 @@ class Tracker:
                 raise SuitTrackError(
                     f"valid: expected shape {tuple(images.shape[:3])} (B, T, V), got {tuple(valid.shape)}"
                 )
-        from suittrack.sequence import track_sequence  # the one sequence loop (it imports this module)
-
         T = images.shape[1]
         frames = ((images[:, t], None if valid is None else valid[:, t]) for t in range(T))
-        return track_sequence(self, frames, init_pose, progress=progress, total=T).result
+        return run_sequence(self, frames, init_pose, progress=progress, total=T).result
 
     def step(
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None = None

@@ -11,7 +11,7 @@ model:                # ModelConfig
   margin: null        # null: measured at the knees and elbows
   forward: null       # null: from the elbows' bend; else the direction the person faces, e.g. [1, 0, 0]
   min_component: 1
-  min_bootstrap_arm_points: 20   # an arm of fewer unlabelled crosses is placed from the template, not measured
+  min_bootstrap_arm_points: 12   # an arm of fewer unlabelled crosses is placed from the template, not measured
   arm_scales: [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25]   # template arm lengths tried (upper arm, forearm)
   arm_support_px: 1.5 # sigma of an arm cross's support by its nearest detection, px
   arm_min_cos: 0.3    # facing threshold of the arm crosses that count in that support
