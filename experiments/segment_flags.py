@@ -5,10 +5,10 @@
 Tracks each dataset folder from its true first pose (no recovery; with the lost-limb re-find) and, per segment and
 frame, compares the status with the segment's error: the mean distance of its grid points (the tracker's curve
 samples) from where the true pose puts them. A segment-frame is *off* at 30 mm or more and *on* under 10 mm. Prints,
-per folder, how many off segment-frames the segment status flags lost (and how many the frame status alone
-would), and how many on segment-frames it flags (false alarms), in total and per segment; then the frames (issue 15's loss detection): of
-those whose MPJPE is over 50 mm, how many are flagged (the frame lost or a segment lost), and of those under 10 mm,
-how many are (false alarms); with several folders, the totals.
+per folder, how many off segment-frames the segment status flags lost (and how many the frame status alone would), and
+how many on segment-frames it flags (false alarms), in total and per segment; then the frames (issue 15's loss
+detection): of those whose MPJPE is over 50 mm, how many are flagged (the frame lost or a segment lost), and of those
+under 10 mm, how many are (false alarms); with several folders, the totals.
 """
 
 from __future__ import annotations
