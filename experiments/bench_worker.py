@@ -24,30 +24,38 @@ import torch
 
 
 def _stage_timers() -> dict[str, float]:
-    """Wrap the stages of :mod:`suittrack.track.tracker` with timers; returns the accumulator (seconds)."""
+    """Wrap the stages of :mod:`suittrack.track.tracker` (and of :mod:`suittrack.track.fine`, where they are looked
+    up) with timers; returns the accumulator (seconds)."""
+    import importlib
+
     import suittrack.track.tracker as T
 
     acc: dict[str, float] = collections.defaultdict(float)
 
-    def wrap(owner, name: str) -> None:
+    def wrap(owner, name: str, label: str) -> None:
         fn = getattr(owner, name)
 
         def timed(*args, **kwargs):
             t0 = time.perf_counter()
             out = fn(*args, **kwargs)
-            acc[name.lstrip("_")] += time.perf_counter() - t0
+            acc[label] += time.perf_counter() - t0
             return out
 
         setattr(owner, name, timed)
 
-    for name in ("coarse_search", "select_sites", "gauss_newton", "search_along_normals", "_responses"):
-        if hasattr(T, name):
-            wrap(T, name)
-    for name in ("frame_crosses",):
-        if hasattr(T, name):
-            wrap(T, name)
+    try:
+        modules = [T, importlib.import_module("suittrack.track.fine")]
+    except ImportError:  # before the fine rounds had their own module
+        modules = [T]
+    labels = {"frame_maps": "edge_maps", "fine_rounds": "rounds", "site_responses": "responses"}
+    for mod in modules:
+        for name in ("coarse_search", "select_sites", "gauss_newton", "search_along_normals", "_responses",
+                     "site_responses", "frame_crosses", "frame_maps", "fine_rounds", "verdict"):  # fmt: skip
+            if hasattr(mod, name):
+                wrap(mod, name, labels.get(name, name.lstrip("_")))
     for name in ("_edge_maps", "_predict", "_rounds", "_verdict"):
-        wrap(T.Tracker, name)
+        if hasattr(T.Tracker, name):
+            wrap(T.Tracker, name, name.lstrip("_"))
     return acc
 
 

@@ -32,7 +32,6 @@ import contextlib
 import math
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,47 +39,26 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import Skeleton, transform_local_points
-from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS
-from suittrack.compiled.camera import projected_bounds
-from suittrack.compiled.rounds import rounds_cpu
+from suittrack.body.skeleton import Skeleton
 from suittrack.compiled.skeleton import pose_difference_cpu
-from suittrack.edges.moving_edges import PaddedMaps, mask_responses, search_along_normals
-from suittrack.edges.preprocess import body_rois, bounds_rois, edge_maps
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
-from suittrack.track.cross_step import CrossEvidence, CrossStage, frame_crosses
+from suittrack.track.cross_step import CrossStage, frame_crosses
+from suittrack.track.fine import fine_rounds
 from suittrack.track.loop import run_sequence
-from suittrack.track.outlines import select_outline_sites
-from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_sites, site_points
-from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
+from suittrack.track.maps import FrameMaps, frame_maps, site_responses
+from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.types import (
-    SEGMENT_LOST,
-    SEGMENT_OK,
-    SEGMENT_UNSEEN,
-    STATUS_LOST,
-    STATUS_OK,
     FrameResult,
-    MapBuffers,
     TrackResult,
     TrackState,
 )
+from suittrack.track.verdict import verdict
 
 __all__ = ["Tracker", "pose_difference"]
-
-
-@dataclass
-class _FrameMaps:
-    """One frame's padded maps: ``fine`` (the edge mode's), ``score`` (coarse search), ``grey`` (outlines), and their
-    boxes."""
-
-    fine: PaddedMaps
-    score: PaddedMaps | None
-    grey: PaddedMaps | None
-    rois: np.ndarray  # (B, V, 4) the maps' boxes
 
 
 class Tracker:
@@ -202,7 +180,7 @@ class Tracker:
         sk = self.model.skeleton
         predicted = self._predict(state)
         wide = self._started if state.frames < self.cfg.start.frames else self._fast(state, predicted)
-        maps = self._edge_maps(table, predicted, images, valid, state.buffers, wide)
+        maps = frame_maps(table, self.cameras, wide, sk.segment_transforms(predicted), images, valid, state.buffers)
         last_height = state.pose[:, 2] if state.previous is not None else None
         pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide)
         threshold = self._threshold(table, maps, pose, coarse_sites)
@@ -218,11 +196,16 @@ class Tracker:
             )
             if start is not None:  # the next prediction's velocity must not carry the jump
                 previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
-        pose, stats, candidates = self._rounds(table, pose, predicted, maps, state, valid, threshold, crosses, wide)
+        size = (self.width, self.height)
+        pose, stats, candidates = fine_rounds(
+            sk, table, wide, size, pose, predicted, maps, state, valid, threshold, crosses
+        )
         for _ in range(1, self.cfg.start.passes if wide is not self.cfg else 1):  # from the last pass's pose
             pose = self._coarse(table, pose, maps, valid, last_height, down, waves, wide)[0]
-            pose, stats, candidates = self._rounds(table, pose, pose, maps, state, valid, threshold, crosses, wide)
-        result = self._verdict(pose, predicted, stats, candidates, valid)
+            pose, stats, candidates = fine_rounds(
+                sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
+            )
+        result = verdict(self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras))
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         state.frames += 1
@@ -261,7 +244,7 @@ class Tracker:
         self,
         table: SiteTable,
         pose: torch.Tensor,
-        maps: _FrameMaps,
+        maps: FrameMaps,
         valid: torch.Tensor | None,
         last_height: torch.Tensor | None,
         down: torch.Tensor,
@@ -280,7 +263,7 @@ class Tracker:
         stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
         return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves), stride
 
-    def _threshold(self, table: SiteTable, maps: _FrameMaps, pose: torch.Tensor, sites: Sites | None) -> torch.Tensor:
+    def _threshold(self, table: SiteTable, maps: FrameMaps, pose: torch.Tensor, sites: Sites | None) -> torch.Tensor:
         """``(B,)`` each item's mask threshold in this frame: the fixed one, or with grey edges at most
         ``search.relative_threshold`` of the median response of its ``sites`` on the fine maps at ``pose (B, D)``,
         floored at ``search.min_threshold``."""
@@ -288,7 +271,7 @@ class Tracker:
         fixed = torch.full((B,), self.mask_threshold, dtype=torch.float64, device=pose.device)
         if s.relative_threshold <= 0 or self.cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
             return fixed
-        resp = _responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites).double()
+        resp = site_responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites).double()
         level = torch.stack(
             [
                 resp[sites.b == b].median() if bool((sites.b == b).any()) else fixed[b] / s.relative_threshold
@@ -323,205 +306,6 @@ class Tracker:
             return sk.apply_update(state.pose, pose_difference(sk, state.previous, state.pose))
         return state.pose
 
-    def _edge_maps(
-        self,
-        table: SiteTable,
-        pose: torch.Tensor,
-        images: torch.Tensor,
-        valid: torch.Tensor | None,
-        buffers: MapBuffers,
-        cfg: TrackerConfig | None = None,
-    ) -> _FrameMaps:
-        """The frame's maps in the region of the projected body at ``pose``, computed on the host in one pass into
-        the sequence's ``buffers`` (on a GPU the device copies are new; the host arrays are reused), with the margin
-        of ``cfg`` (default the tracker's)."""
-        c = cfg or self.cfg
-        frames = self.model.skeleton.segment_transforms(pose)
-        margin = c.edges.roi_margin_px + max(c.search.range, c.outlines.range)
-        if compiled.active(pose):  # the bounds in one pass, without the (B, V, N, 2) pixels
-            lo, hi = projected_bounds(table.cams._packed(), frames, table.segment, table.local)
-            rois = bounds_rois(lo, hi, self.cameras.sizes, margin).numpy()
-        else:
-            pix, depth = table.cams.project(transform_local_points(frames, table.segment, table.local))
-            rois = body_rois(pix, depth > 0, self.cameras.sizes, margin).cpu().numpy()
-        if valid is not None:
-            rois[~valid.cpu().numpy()] = 0  # empty boxes: no edge map for an unusable view
-        frame = images.cpu().numpy()
-        pad = c.edges.mask_size // 2 + 2
-        padded = lambda a: PaddedMaps.from_padded(torch.from_numpy(a).to(pose.device), pad)  # noqa: E731
-        buf = buffers
-        fine = padded(edge_maps(frame, rois, c.edges.mode, c.edges.threshold, pad=pad, out=buf.fine[buf.frame % 2]))
-        buf.frame += 1
-        score = grey = None
-        if c.coarse.enabled:
-            score = padded(edge_maps(frame, rois, "grey", blur_px=c.coarse.blur_px, pad=pad, out=buf.score))
-        if c.outlines.enabled:
-            grey = padded(edge_maps(frame, rois, "grey", blur_px=c.outlines.blur_px, pad=pad, out=buf.grey))
-        return _FrameMaps(fine, score, grey, rois)
-
-    def _rounds(
-        self,
-        table: SiteTable,
-        pose: torch.Tensor,
-        predicted: torch.Tensor,
-        maps: _FrameMaps,
-        state: TrackState,
-        valid: torch.Tensor | None,
-        threshold: torch.Tensor,
-        crosses: CrossEvidence | None = None,
-        cfg: TrackerConfig | None = None,
-    ) -> tuple[torch.Tensor, RoundStats | None, torch.Tensor]:
-        """``solve.rounds`` times: select the sites, search their edges (matches of at least ``threshold (B,)``, per
-        item), take the Gauss-Newton steps (with the ``crosses``' rows where given) with the options ``cfg`` (default
-        the tracker's). Returns the pose, the last round's statistics and its candidate sites per item and segment
-        ``(B, S)``."""
-        c, sk = cfg or self.cfg, self.model.skeleton
-        B, R = pose.shape[0], c.solve.rounds
-        size = (self.width, self.height)
-        joint = 0 if crosses is None else (R if c.crosses.rounds <= 0 else min(c.crosses.rounds, R))
-        first = 0  # the first round of the loop below
-        if maps.grey is None and joint < R and compiled.active(pose, maps.fine.flat):  # the rounds before the crosses'
-            pose, stats, candidates = rounds_cpu(
-                sk,
-                table,
-                c,
-                size,
-                pose,
-                predicted,
-                state.pose,
-                valid,
-                table.bank,
-                maps.fine,
-                state.maps,
-                threshold,
-                VISIBILITY_EPS,
-                CULL_MARGIN,
-                R - joint,
-            )
-            if joint == 0:  # every round in one compiled call
-                return pose, None if stats is None else RoundStats(*stats), candidates
-            first = R - joint
-        prev_frames = sk.segment_transforms(state.pose) if state.maps is not None else None
-        S = len(sk.segments)
-        matches, candidates = None, torch.zeros(B, S, dtype=pose.dtype, device=pose.device)
-        sites: Sites | None = None
-        for rnd in range(first, R):
-            chain = sk.segment_transforms_and_twists(pose)
-            frames = chain[0]
-            found: list[tuple[Sites, Any]] = []
-            if rnd == first or c.sites.reselect or sites is None:
-                sites = select_sites(table, frames, c, size, valid)
-            else:  # the first round's sites, at the new pose
-                sites = reproject_sites(table, frames, sites, c, size)
-            if sites is not None:
-                prev = None  # zeta_prev: the site's response in the previous frame at the previous pose
-                if state.maps is not None and prev_frames is not None:
-                    prev = _responses(table, state.maps, prev_frames, sites)
-                found.append(
-                    (
-                        sites,
-                        search_along_normals(
-                            maps.fine,
-                            sites.image,
-                            sites.pix,
-                            sites.normal,
-                            sites.kernel,
-                            sites.range,
-                            c.search.range,
-                            prev,
-                            threshold[sites.b].to(maps.fine.flat.dtype),
-                            c.search.mu,
-                            nearest=c.search.choice == "nearest",
-                        ),
-                    )
-                )
-            if maps.grey is not None:
-                outline = select_outline_sites(table, frames, c, size, valid)
-                if outline is not None:
-                    found.append(
-                        (
-                            outline,
-                            search_along_normals(
-                                maps.grey,
-                                outline.image,
-                                outline.pix,
-                                outline.normal,
-                                outline.kernel,
-                                outline.range,
-                                c.outlines.range,
-                                None,
-                                c.outlines.threshold,
-                                c.search.mu,
-                                absolute=True,
-                                nearest=True,
-                            ),
-                        )
-                    )
-            if not found:
-                break
-            cells = [torch.bincount(s.b * S + s.seg, minlength=B * S) for s, _ in found]
-            candidates = sum(cells).view(B, S).to(pose.dtype)  # type: ignore[union-attr]
-            kept = Sites.cat([s.subset(res.valid) for s, res in found])
-            if len(kept) == 0:
-                break
-            offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
-            matches = Matches(
-                b=kept.b,
-                v=kept.v,
-                seg=kept.seg,
-                local=kept.local,
-                normal=kept.normal,
-                target=kept.pix + offset[:, None] * kept.normal,
-            )
-            extra = crosses.rows if crosses is not None and rnd >= R - joint else None
-            pose = gauss_newton(sk, table, pose, matches, predicted, c, chain, extra)
-        return pose, None if matches is None else measure(sk, table, pose, matches, c), candidates
-
-    def _verdict(
-        self,
-        pose: torch.Tensor,
-        predicted: torch.Tensor,
-        stats: RoundStats | None,
-        candidates: torch.Tensor,
-        valid: torch.Tensor | None,
-    ) -> FrameResult:
-        """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
-        Each segment is judged on its own sites (``candidates (B, S)``) by the same tests: lost, or unseen where it
-        has fewer than ``loss.segment_min_sites``; every segment of a lost frame is lost."""
-        c = self.cfg
-        B, V = pose.shape[0], len(self.cameras)
-        if stats is None:
-            zeros = candidates.new_zeros(candidates.shape)
-            inf = torch.full_like(zeros, torch.inf)
-            stats = RoundStats(good=zeros.sum(1), residual=inf[:, 0], sigma=inf[:, 0], seg_good=zeros, seg_residual=inf)
-        total = candidates.sum(1)
-        good_fraction = stats.good / total.clamp(min=1)
-        lost = (
-            (good_fraction < c.loss.good_fraction)
-            | (stats.residual > c.loss.residual_px)
-            | (stats.sigma.to(pose.dtype) > c.loss.sigma_px)
-        )
-        views = torch.full((B,), V, dtype=torch.int64, device=pose.device) if valid is None else valid.sum(1)
-        if valid is not None:  # nothing seen: keep the prediction
-            pose = torch.where((views > 0)[:, None], pose, predicted)
-            lost = lost | (views == 0)
-        seg_fraction = stats.seg_good / candidates.clamp(min=1)
-        seen = candidates >= c.loss.segment_min_sites
-        weak = (seg_fraction < c.loss.good_fraction) | (stats.seg_residual > c.loss.residual_px)
-        seg_lost = lost[:, None] | (seen & weak)
-        segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
-        return FrameResult(
-            pose=pose,
-            status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
-            residual=stats.residual,
-            good_fraction=good_fraction,
-            sites=total,
-            views=views,
-            seconds=0.0,
-            segment_status=segment_status.to(torch.int64),
-            segment_good_fraction=seg_fraction,
-        )
-
 
 @contextlib.contextmanager
 def _threads(count: int) -> Iterator[None]:
@@ -540,14 +324,6 @@ def _threads(count: int) -> Iterator[None]:
     finally:
         torch.set_num_threads(before[0])
         cv2.setNumThreads(before[1])
-
-
-def _responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sites: Sites) -> torch.Tensor:
-    """Mask responses ``(M,)`` of the sites at their projections under segment transforms ``frames (B, S, 4, 4)``."""
-    X = site_points(frames, sites.b, sites.seg, sites.local)
-    pix, _, _ = table.cams.project_sites(X, sites.v)
-    resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel)
-    return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
 
 
 def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

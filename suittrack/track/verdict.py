@@ -1,0 +1,63 @@
+"""A frame's verdict (:func:`verdict`): the frame and each of its segments ok or lost by the loss tests
+(``tracker.loss``), from the last round's statistics."""
+
+from __future__ import annotations
+
+import torch
+
+from suittrack.track.config import TrackerConfig
+from suittrack.track.solver import RoundStats
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN, STATUS_LOST, STATUS_OK, FrameResult
+
+__all__ = ["verdict"]
+
+
+def verdict(
+    cfg: TrackerConfig,
+    pose: torch.Tensor,
+    predicted: torch.Tensor,
+    stats: RoundStats | None,
+    candidates: torch.Tensor,
+    valid: torch.Tensor | None,
+    num_views: int,
+) -> FrameResult:
+    """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
+
+    Each segment is judged on its own sites by the same tests: lost, or unseen where it has fewer than
+    ``loss.segment_min_sites``; every segment of a lost frame is lost.
+
+    Args:
+        pose, predicted: ``(B, D)``; stats: the last round's (None: no match); candidates: ``(B, S)`` candidate sites
+        per item and segment; valid: ``(B, V)`` usable views or None (all ``num_views``).
+    """
+    c = cfg.loss
+    B = pose.shape[0]
+    if stats is None:
+        zeros = candidates.new_zeros(candidates.shape)
+        inf = torch.full_like(zeros, torch.inf)
+        stats = RoundStats(good=zeros.sum(1), residual=inf[:, 0], sigma=inf[:, 0], seg_good=zeros, seg_residual=inf)
+    total = candidates.sum(1)
+    good_fraction = stats.good / total.clamp(min=1)
+    lost = (
+        (good_fraction < c.good_fraction) | (stats.residual > c.residual_px) | (stats.sigma.to(pose.dtype) > c.sigma_px)
+    )
+    views = torch.full((B,), num_views, dtype=torch.int64, device=pose.device) if valid is None else valid.sum(1)
+    if valid is not None:  # nothing seen: keep the prediction
+        pose = torch.where((views > 0)[:, None], pose, predicted)
+        lost = lost | (views == 0)
+    seg_fraction = stats.seg_good / candidates.clamp(min=1)
+    seen = candidates >= c.segment_min_sites
+    weak = (seg_fraction < c.good_fraction) | (stats.seg_residual > c.residual_px)
+    seg_lost = lost[:, None] | (seen & weak)
+    segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
+    return FrameResult(
+        pose=pose,
+        status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),
+        residual=stats.residual,
+        good_fraction=good_fraction,
+        sites=total,
+        views=views,
+        seconds=0.0,
+        segment_status=segment_status.to(torch.int64),
+        segment_good_fraction=seg_fraction,
+    )
