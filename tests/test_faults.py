@@ -415,6 +415,9 @@ def _start_synth(out: Path) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        # a suite started in the background (``cmd &``) ignores SIGINT, and a child would inherit that; a terminal's
+        # child does not
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
