@@ -23,7 +23,7 @@ from suittrack.io.dataset import Sequence, load_sequence
 from suittrack.sequence import track_sequence
 from suittrack.track import Tracker, TrackerConfig
 from suittrack.track.sites import curve_samples
-from suittrack.track.types import SEGMENT_LOST, STATUS_LOST
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_SLIPPED, STATUS_LOST
 
 OFF_MM, ON_MM = 30.0, 10.0
 FRAME_OFF_MM, FRAME_ON_MM = 50.0, 10.0
@@ -56,7 +56,7 @@ def main() -> None:
         frames = ((images[:, t], None) for t in range(seq.num_frames))  # with the lost-limb re-find
         result = track_sequence(tracker, frames, torch.as_tensor(seq.gt["pose"][:1]).float()).result
         E = segment_errors_mm(seq, result.pose[0])
-        flagged = result.segment_status[0].numpy() == SEGMENT_LOST
+        flagged = np.isin(result.segment_status[0].numpy(), [SEGMENT_LOST, SEGMENT_SLIPPED])
         frame_lost = np.repeat((result.status[0].numpy() == STATUS_LOST)[:, None], E.shape[1], 1)
         off, on = E >= OFF_MM, E < ON_MM
         print(

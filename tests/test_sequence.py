@@ -9,6 +9,7 @@ from suittrack.errors import SuitTrackError
 from suittrack.io.dataset import load_sequence
 from suittrack.sequence import Recovery, track_sequence
 from suittrack.track import STATUS_LOST, STATUS_OK, Tracker
+from suittrack.track.types import SEGMENT_SLIPPED
 
 FAST = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 2}}
 
@@ -131,26 +132,31 @@ def test_no_lost_segment_no_refind(walk6):
 
 def _slipped(seq, images, cfg, k):
     """Track ``images`` from the true first pose with the whole body (state and velocity) moved up by one torso
-    ring spacing at frame ``k``: the segments' errors ``(T, S)`` mm."""
+    ring spacing at frame ``k``: the segments' errors ``(T, S)`` mm and their status ``(T, S)``."""
     rings = seq.body.suit.segments[0].grid.rings
     trk = Tracker(seq.body, seq.cameras, cfg)
     state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32))
-    poses = []
+    poses, status = [], []
     for t in range(len(images)):
         if t == k:
             state.pose, state.previous = state.pose.clone(), state.previous.clone()
             state.pose[0, 2] += float(rings[1] - rings[0])
             state.previous[0, 2] += float(rings[1] - rings[0])
-        poses.append(trk.step(state, images[t][None]).pose[0].clone())
-    return _segment_errors_mm(seq, torch.stack(poses))
+        row = trk.step(state, images[t][None])
+        poses.append(row.pose[0].clone())
+        status.append(row.segment_status[0].numpy())
+    return _segment_errors_mm(seq, torch.stack(poses)), np.stack(status)
 
 
-def test_a_whole_body_one_ring_slip_is_undone_by_the_crosses(walk6):
-    """Item 3 of issue 15 in part: the correction (not yet a slip flag: the frame and its segments stay ok)."""
+def test_a_whole_body_one_ring_slip_is_flagged_and_undone_by_the_crosses(walk6):
+    """Issue 15's induced slip: flagged at frame k (the segments the crosses found a ring off are ``slipped``, none
+    before), back within 3 mm by k + 2; the edges alone keep the slip and flag nothing."""
     seq, images, _ = walk6
     k = 2
-    on = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
-    off = _slipped(seq, images, {}, k)
+    on, status = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
+    off, off_status = _slipped(seq, images, {}, k)
     print(f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, off {np.round(off.max(1), 1)}")
+    print(f"slipped segments per frame: {(status == SEGMENT_SLIPPED).sum(1).tolist()}")
+    assert (status[k] == SEGMENT_SLIPPED).any() and not (status[:k] == SEGMENT_SLIPPED).any()
     assert on[k + 2 :].max() < 3.0
-    assert off[k + 2 :].min() > 50.0  # the edges alone keep the slip
+    assert off[k + 2 :].min() > 50.0 and not (off_status == SEGMENT_SLIPPED).any()  # the edges alone keep the slip

@@ -12,7 +12,7 @@ import numpy as np
 from suittrack import __version__
 from suittrack.body.model import BodyModel
 from suittrack.io.dataset import InputProblem, Sequence, summarize_problems
-from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN, STATUS_LOST
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_SLIPPED, SEGMENT_UNSEEN, STATUS_LOST
 
 __all__ = ["run_record", "segment_counts", "summary_line", "sync_record", "verdict_notes", "warn_input_problems"]
 
@@ -63,8 +63,8 @@ def run_record(seq: Sequence, model: str, init: str, device: str) -> dict[str, A
 
 
 def segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, Any]]:
-    """Per segment name: how many frames were ``ok``, ``lost`` and ``unseen`` and the ``lost_frames``
-    (``status (T, S)``, :data:`~suittrack.track.types.SEGMENT_OK` etc.)."""
+    """Per segment name: how many frames were ``ok``, ``lost``, ``unseen`` and ``slipped`` and the ``lost_frames`` and
+    ``slipped_frames`` (``status (T, S)``, :data:`~suittrack.track.types.SEGMENT_OK` etc.)."""
     out = {}
     for i, seg in enumerate(body.skeleton.segments):
         col = status[:, i]
@@ -72,19 +72,23 @@ def segment_counts(body: BodyModel, status: np.ndarray) -> dict[str, dict[str, A
             "ok": int((col == SEGMENT_OK).sum()),
             "lost": int((col == SEGMENT_LOST).sum()),
             "unseen": int((col == SEGMENT_UNSEEN).sum()),
+            "slipped": int((col == SEGMENT_SLIPPED).sum()),
             "lost_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_LOST)],
+            "slipped_frames": [int(t) for t in np.flatnonzero(col == SEGMENT_SLIPPED)],
         }
     return out
 
 
 def verdict_notes(body: BodyModel, status: np.ndarray, segment_status: np.ndarray) -> list[str]:
-    """Per frame, the tracker's verdict for the overlay: ``LOST``, the lost segments' names, or nothing
+    """Per frame, the tracker's verdict for the overlay: ``LOST``, the lost and the slipped segments' names, or nothing
     (``status (T,)``, ``segment_status (T, S)``)."""
     names = [s.name for s in body.skeleton.segments]
     notes = []
     for st, seg in zip(status, segment_status):
         lost = [n for n, v in zip(names, seg) if v == SEGMENT_LOST]
-        notes.append("LOST" if st == STATUS_LOST else ("lost: " + " ".join(lost) if lost else ""))
+        slipped = [n for n, v in zip(names, seg) if v == SEGMENT_SLIPPED]
+        parts = (["lost: " + " ".join(lost)] if lost else []) + (["slipped: " + " ".join(slipped)] if slipped else [])
+        notes.append("LOST" if st == STATUS_LOST else "; ".join(parts))
     return notes
 
 

@@ -191,10 +191,10 @@ def frame_crosses(
     dof_mask: torch.Tensor,
     coarse: Callable[[torch.Tensor], torch.Tensor] | None = None,
     predicted: torch.Tensor | None = None,
-) -> tuple[CrossEvidence, torch.Tensor, torch.Tensor | None]:
+) -> tuple[CrossEvidence, torch.Tensor, torch.Tensor | None, torch.Tensor]:
     """The tracker's cross stage for one frame (module docstring): the labelled crosses at ``pose (B, D)``, the pose
-    moved by their confident ring offsets (``correct_offsets``) and the pose ``(B, D)`` the move started from (None:
-    not moved).
+    moved by their confident ring offsets (``correct_offsets``), the pose ``(B, D)`` the move started from (None:
+    not moved) and the segments found a period off ``(B, S)`` bool.
 
     Args:
         images: ``(B, V, H, W)`` uint8; rois: ``(B, V, 4)`` the fine maps' boxes; fine: the fine edge maps;
@@ -211,9 +211,10 @@ def frame_crosses(
         return observe_crosses(stage, frame, rois, maps, fine.pad, frames, cameras, shapes, dof_mask, found)
 
     ev = observe(pose, None)
-    if not stage.cfg.correct_offsets or not (ev.offset != 0).any():
-        return ev, pose, None
-    slipped = torch.as_tensor(ev.offset != 0, device=pose.device).any(1)
+    segments = torch.as_tensor(ev.offset != 0, device=pose.device)  # (B, S)
+    if not stage.cfg.correct_offsets or not bool(segments.any()):
+        return ev, pose, None, torch.zeros_like(segments)
+    slipped = segments.any(1)
     x = stage.cfg
     if predicted is not None:
         pose = torch.where(slipped[:, None], predicted, pose)
@@ -223,4 +224,4 @@ def frame_crosses(
     if coarse is not None:
         pose = torch.where(slipped[:, None], coarse(pose), pose)
     ev = observe(pose, ev.detections)  # every segment's crosses, labelled at the moved pose
-    return ev, correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped), start
+    return ev, correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped), start, segments

@@ -184,14 +184,14 @@ class Tracker:
         last_height = state.pose[:, 2] if state.previous is not None else None
         pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide)
         threshold = self._threshold(table, maps, pose, coarse_sites)
-        previous, crosses = state.pose, None
+        previous, crosses, slips = state.pose, None, None
         if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
             key = (pose.dtype, str(pose.device))
             stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
             self._cross_stages[key] = stage
             args = (table.cams, table.shapes, table.dof_mask)
             coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)[0]  # noqa: E731
-            crosses, moved, start = frame_crosses(
+            crosses, moved, start, slips = frame_crosses(
                 stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted
             )
             if start is not None:  # the next prediction's velocity must not carry the jump
@@ -205,7 +205,7 @@ class Tracker:
             pose, stats, candidates = fine_rounds(
                 sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
             )
-        result = verdict(self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras))
+        result = verdict(self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras), slips)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         state.frames += 1

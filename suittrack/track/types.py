@@ -33,6 +33,9 @@ SEGMENT_LOST = 1
 of a lost frame."""
 SEGMENT_UNSEEN = 2
 """A segment with too few sites in view to judge (``tracker.loss.segment_min_sites``): hidden, or out of every image."""
+SEGMENT_SLIPPED = 3
+"""A segment whose labelled crosses (``tracker.crosses``) put it a whole grid period off at the coarse pose: the pose
+was moved back by that offset and the frame solved from there; not lost by its own sites after that."""
 
 
 @dataclass

@@ -7,7 +7,15 @@ import torch
 
 from suittrack.track.config import TrackerConfig
 from suittrack.track.solver import RoundStats
-from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK, SEGMENT_UNSEEN, STATUS_LOST, STATUS_OK, FrameResult
+from suittrack.track.types import (
+    SEGMENT_LOST,
+    SEGMENT_OK,
+    SEGMENT_SLIPPED,
+    SEGMENT_UNSEEN,
+    STATUS_LOST,
+    STATUS_OK,
+    FrameResult,
+)
 
 __all__ = ["verdict"]
 
@@ -20,11 +28,13 @@ def verdict(
     candidates: torch.Tensor,
     valid: torch.Tensor | None,
     num_views: int,
+    slips: torch.Tensor | None = None,
 ) -> FrameResult:
     """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
 
     Each segment is judged on its own sites by the same tests: lost, or unseen where it has fewer than
-    ``loss.segment_min_sites``; every segment of a lost frame is lost.
+    ``loss.segment_min_sites``; every segment of a lost frame is lost; a segment not lost that the crosses found a
+    grid period off (``slips (B, S)`` bool, or None) is slipped.
 
     Args:
         pose, predicted: ``(B, D)``; stats: the last round's (None: no match); candidates: ``(B, S)`` candidate sites
@@ -50,6 +60,8 @@ def verdict(
     weak = (seg_fraction < c.good_fraction) | (stats.seg_residual > c.residual_px)
     seg_lost = lost[:, None] | (seen & weak)
     segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
+    if slips is not None:
+        segment_status = torch.where(slips & ~seg_lost, SEGMENT_SLIPPED, segment_status)
     return FrameResult(
         pose=pose,
         status=torch.where(lost, STATUS_LOST, STATUS_OK).to(torch.int64),

@@ -50,7 +50,14 @@ def test_track_writes_poses_metrics_plots_and_video(full_run, tiny_dataset):
     assert poses["segment_status"].shape == (4, 9) and (poses["segment_status"] == 0).all()
     assert poses["segment_good_fraction"].shape == (4, 9) and poses["segment_names"][0] == "torso"
     m = json.loads((out / "metrics.json").read_text())
-    assert m["segment_status"]["shank_l"] == {"ok": 4, "lost": 0, "unseen": 0, "lost_frames": []}
+    assert m["segment_status"]["shank_l"] == {
+        "ok": 4,
+        "lost": 0,
+        "unseen": 0,
+        "slipped": 0,
+        "lost_frames": [],
+        "slipped_frames": [],
+    }
     for key in ("mpjpe_mm", "mpjpe_max_mm", "angle_rmse_deg", "pck50", "frames_lost", "tracker_fps"):
         assert key in m
     assert m["mpjpe_mm"] < 10 and m["frames_lost"] == 0
