@@ -5,17 +5,17 @@
                     [frames=N|[start,stop]] [fps=HZ] [+sync.offsets.<cam>=N ...] [sync.estimate=true]
 
 Outputs (written to a hidden temporary folder, renamed into ``out`` when complete): ``poses.npz`` (``pose (T, D)``,
-``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``,
-``views_used (T, V)`` bool, ``camera_names (V,)``, ``segment_status (T, S)`` (0 ok, 1 lost, 2 unseen: each segment
-judged on its own sites; 3 slipped: a grid period off by its crosses, and moved back), ``segment_good_fraction (T,
-S)``, ``segment_names (S,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and ``init`` as ``gt`` or an absolute path, ``device``, the package ``version``: what
-``suittrack-export`` needs to find the calibration and the body model again; ``input`` (``frames`` or ``video``),
-``frames`` (``[start, stop]``, world times), ``fps`` and ``sync``: the ``offsets`` used, whether ``estimated``, and
-the ``estimate``), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``, ``tracker_config``,
-``segment_status`` (per segment: frames ``ok``, ``lost``, ``unseen``, ``lost_frames``), ``refound_segments`` (one
-``{frame, segments}`` per lost limb re-found on its own, ``tracker.refind``), ``input_problems``: one
-``{frame, view, camera, reason, detail}`` per unusable view, and ``frames_without_views``), the plots
-``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the overlay video ``overlay.mp4``
+``joints (T, J, 3)``, ``joint_names``, ``status (T,)``, ``residual (T,)``, ``good_fraction (T,)``, ``fps``, ``views_used
+(T, V)`` bool, ``camera_names (V,)``, ``segment_status (T, S)`` (0 ok, 1 lost, 2 unseen: each segment judged on its own
+sites; 3 slipped: a grid period off by its crosses, and moved back), ``segment_good_fraction (T, S)``, ``segment_names
+(S,)``), ``run.json`` (the absolute ``data`` folder, ``model`` and ``init`` as ``gt`` or an absolute path, ``device``,
+the package ``version``: what ``suittrack-export`` needs to find the calibration and the body model again; ``input``
+(``frames`` or ``video``), ``frames`` (``[start, stop]``, world times), ``fps`` and ``sync``: the ``offsets`` used,
+whether ``estimated``, and the ``estimate``), ``metrics.json`` (with ground truth the metrics; always ``tracker_fps``,
+``tracker_config``, ``segment_status`` (per segment: frames ``ok``, ``lost``, ``unseen``, ``lost_frames``),
+``refound_segments`` (one ``{frame, segments}`` per lost limb re-found on its own, ``tracker.refind``),
+``input_problems``: one ``{frame, view, camera, reason, detail}`` per unusable view, and ``frames_without_views``), the
+plots ``error_per_frame.png``, ``error_per_joint.png``, ``angle_errors.png`` and the overlay video ``overlay.mp4``
 (unusable views black).
 
 Unusable input views (a PNG missing, corrupt, or of the wrong size in a single frame) are skipped for that frame,
