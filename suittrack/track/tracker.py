@@ -272,12 +272,12 @@ class Tracker:
         if s.relative_threshold <= 0 or self.cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
             return fixed
         resp = site_responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites).double()
-        level = torch.stack(
-            [
-                resp[sites.b == b].median() if bool((sites.b == b).any()) else fixed[b] / s.relative_threshold
-                for b in range(B)
-            ]
-        )
+        # each item's (lower) median at once: the responses sorted by item, then by value within it
+        by_value = torch.argsort(resp, stable=True)
+        ordered = resp[by_value][torch.argsort(sites.b[by_value], stable=True)]
+        counts = torch.bincount(sites.b, minlength=B)
+        middle = (torch.cumsum(counts, 0) - counts + (counts - 1).clamp(min=0) // 2).clamp(max=len(resp) - 1)
+        level = torch.where(counts > 0, ordered[middle], fixed / s.relative_threshold)
         return (s.relative_threshold * level).clamp(min=s.min_threshold).minimum(fixed)
 
     def _check_inputs(
