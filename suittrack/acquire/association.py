@@ -14,8 +14,8 @@ from suittrack.acquire.crosses import ViewCrosses
 from suittrack.acquire.matching import MatchConfig, gather_observations
 from suittrack.body.humanoid import FREE_ENDS
 from suittrack.body.model import BodyModel
+from suittrack.body.project import project_model
 from suittrack.body.suit import CylinderShape, SegmentGrid, Suit, SuitSegment
-from suittrack.body.visibility import visible_points
 from suittrack.geometry.camera import Cameras
 from suittrack.geometry.se3 import hat
 from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
@@ -122,15 +122,7 @@ def associate(
     c = model.suit.crosses()
     cams = cameras.to(dtype=torch.float64)
     q = torch.as_tensor(pose, dtype=torch.float64)
-    vis = visible_points(
-        model,
-        q,
-        torch.as_tensor(c["segment"]),
-        torch.as_tensor(c["local"]),
-        torch.as_tensor(c["normal"]),
-        cams.centers,
-        min_cos=min_cos,
-    ).numpy()
+    vis = project_model(model, cams, q, c["segment"], c["local"], c["normal"], min_cos=min_cos).visible.numpy()
     X = model_crosses(model, pose)
     if align_px is not None:
         X = align_segments(X, c["segment"], vis, cameras, detections, align_px)

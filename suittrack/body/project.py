@@ -18,11 +18,11 @@ import torch
 
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import transform_local_normals, transform_local_points
-from suittrack.body.visibility import VISIBILITY_EPS, ShapeTable, site_visibility
+from suittrack.body.visibility import VISIBILITY_EPS, ShapeTable, visible_sites
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
-__all__ = ["ModelProjection", "VisibleFn", "project_model"]
+__all__ = ["MIN_DEPTH", "ModelProjection", "VisibleFn", "project_frames", "project_model"]
 
 VisibleFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], Any]
 """A visibility other than :func:`site_visibility`: ``(pose (*, D), points (*, N, 3), normals (*, N, 3))`` to a
@@ -93,21 +93,59 @@ def project_model(
     Raises:
         SuitTrackError: ``visible_fn`` returned a mask of another shape.
     """
-    segment = torch.as_tensor(segment, dtype=torch.long, device=pose.device)
-    local_points = torch.as_tensor(local_points, dtype=pose.dtype, device=pose.device)
-    local_normals = torch.as_tensor(local_normals, dtype=pose.dtype, device=pose.device)
     with torch.no_grad():
         frames = model.skeleton.segment_transforms(pose)
-        points = transform_local_points(frames, segment, local_points)
-        normals = transform_local_normals(frames, segment, local_normals)
-        pix, depth = cameras.project(points)
         if visible_fn is None:
             if shapes is None:
                 shapes = ShapeTable.from_suit(model.suit, pose.dtype, pose.device)
-            centers = cameras.centers.to(dtype=pose.dtype, device=pose.device)
-            visible = site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)
+            return project_frames(frames, cameras, segment, local_points, local_normals, shapes, min_cos, eps)
+        fn = visible_fn
+        return project_frames(
+            frames, cameras, segment, local_points, local_normals, visible_fn=lambda x, n: fn(pose, x, n)
+        )
+
+
+def project_frames(
+    frames: torch.Tensor,
+    cameras: Cameras,
+    segment: Any,
+    local_points: Any,
+    local_normals: Any,
+    shapes: ShapeTable | None = None,
+    min_cos: float = 0.1,
+    eps: float = VISIBILITY_EPS,
+    visible_fn: Callable[[torch.Tensor, torch.Tensor], Any] | None = None,
+) -> ModelProjection:
+    """:func:`project_model` under segment transforms already computed (``frames (*, S, 4, 4)``, e.g. the tracker's
+    predicted pose), in the dtype and on the device of ``frames``.
+
+    Args:
+        frames: world-from-local segment transforms; cameras, segment, local_points, local_normals, min_cos, eps: as
+            for :func:`project_model`.
+        shapes: the suit's solids (needed unless ``visible_fn`` is given).
+        visible_fn: ``(points (*, N, 3), normals (*, N, 3))`` to a ``(*, V, N)`` bool mask, instead of
+            :func:`site_visibility`.
+
+    Raises:
+        SuitTrackError: neither ``shapes`` nor ``visible_fn`` given, or ``visible_fn`` returned a mask of another shape.
+    """
+    with torch.no_grad():
+        if visible_fn is None:
+            if shapes is None:
+                raise SuitTrackError("project_frames: give the suit's shapes or a visible_fn")
+            centers = cameras.centers.to(dtype=frames.dtype, device=frames.device)
+            points, normals, visible = visible_sites(
+                shapes, frames, segment, local_points, local_normals, centers, min_cos=min_cos, eps=eps
+            )
+            pix, depth = cameras.project(points)
         else:
-            visible = torch.as_tensor(visible_fn(pose, points, normals)).to(torch.bool)
+            segment = torch.as_tensor(segment, dtype=torch.long, device=frames.device)
+            local_points = torch.as_tensor(local_points, dtype=frames.dtype, device=frames.device)
+            local_normals = torch.as_tensor(local_normals, dtype=frames.dtype, device=frames.device)
+            points = transform_local_points(frames, segment, local_points)
+            normals = transform_local_normals(frames, segment, local_normals)
+            pix, depth = cameras.project(points)
+            visible = torch.as_tensor(visible_fn(points, normals)).to(torch.bool)
             if visible.shape != depth.shape:
                 raise SuitTrackError(
                     f"visible_fn: expected a (V, N) = {tuple(depth.shape)} bool mask, got {tuple(visible.shape)}"

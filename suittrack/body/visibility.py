@@ -31,7 +31,15 @@ from suittrack.body.skeleton import transform_local_normals, transform_local_poi
 from suittrack.compiled.visibility import occluded_cpu
 from suittrack.errors import SuitTrackError
 
-__all__ = ["CULL_MARGIN", "VISIBILITY_EPS", "ShapeTable", "ray_hits", "site_visibility", "visible_points"]
+__all__ = [
+    "CULL_MARGIN",
+    "VISIBILITY_EPS",
+    "ShapeTable",
+    "ray_hits",
+    "site_visibility",
+    "visible_points",
+    "visible_sites",
+]
 
 VISIBILITY_EPS = 0.004  # metres: an occluder must be met this far before a site (its own surface does not hide it)
 
@@ -186,14 +194,42 @@ def visible_points(
     Returns:
         ``(*, V, N)`` bool.
     """
-    segment = torch.as_tensor(segment, dtype=torch.long, device=pose.device)
-    local_points = torch.as_tensor(local_points, dtype=pose.dtype, device=pose.device)
-    local_normals = torch.as_tensor(local_normals, dtype=pose.dtype, device=pose.device)
     if shapes is None:
         shapes = ShapeTable.from_suit(model.suit, pose.dtype, pose.device)
     with torch.no_grad():
         frames = model.skeleton.segment_transforms(pose)
+        return visible_sites(shapes, frames, segment, local_points, local_normals, centers, min_cos=min_cos, eps=eps)[2]
+
+
+def visible_sites(
+    shapes: ShapeTable,
+    frames: torch.Tensor,
+    segment: torch.Tensor,
+    local_points: torch.Tensor,
+    local_normals: torch.Tensor,
+    centers: torch.Tensor,
+    min_cos: float = 0.1,
+    eps: float = VISIBILITY_EPS,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Sites given in segment-local coordinates posed by ``frames`` and their visibility: the one implementation
+    behind :func:`visible_points` and :func:`suittrack.body.project.project_model`.
+
+    Args:
+        shapes: the suit's solids; frames: ``(*, S, 4, 4)`` world-from-local segment transforms.
+        segment: ``(N,)`` segment of each site; local_points, local_normals: ``(N, 3)`` segment-local positions and
+            outward unit normals (tensors or arrays; used in the dtype and on the device of ``frames``).
+        centers: ``(*, V, 3)`` or ``(V, 3)`` world camera centres.
+        min_cos: facing threshold; eps: occlusion margin, metres (see :func:`site_visibility`).
+
+    Returns:
+        World points ``(*, N, 3)``, world normals ``(*, N, 3)`` and the ``(*, V, N)`` bool visibility.
+    """
+    segment = torch.as_tensor(segment, dtype=torch.long, device=frames.device)
+    local_points = torch.as_tensor(local_points, dtype=frames.dtype, device=frames.device)
+    local_normals = torch.as_tensor(local_normals, dtype=frames.dtype, device=frames.device)
+    with torch.no_grad():
         points = transform_local_points(frames, segment, local_points)
         normals = transform_local_normals(frames, segment, local_normals)
-        centers = torch.as_tensor(centers, dtype=pose.dtype, device=pose.device)
-        return site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)
+        centers = torch.as_tensor(centers, dtype=frames.dtype, device=frames.device)
+        visible = site_visibility(shapes, frames, points, normals, segment, centers, min_cos=min_cos, eps=eps)
+    return points, normals, visible

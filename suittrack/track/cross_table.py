@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from suittrack.body.project import project_frames
 from suittrack.body.suit import Suit
-from suittrack.body.visibility import ShapeTable, site_visibility
+from suittrack.body.visibility import ShapeTable
 from suittrack.geometry.camera import Cameras
-from suittrack.geometry.se3 import matvec
 
 __all__ = ["CrossTable", "PredictedCrosses", "predict_crosses"]
 
@@ -107,15 +107,10 @@ def predict_crosses(
     Returns:
         Projections, visibility and the local lattice steps, as float64 numpy.
     """
-    seg = torch.as_tensor(table.segment, device=frames.device)
-    local, normal = table.local.to(frames), table.normal.to(frames)
-    X = matvec(frames[:, seg, :3, :3], local) + frames[:, seg, :3, 3]  # (B, C, 3)
-    nrm = matvec(frames[:, seg, :3, :3], normal)
     cams = cameras.to(device=frames.device, dtype=frames.dtype)
-    pix, depth = cams.project(X)  # (B, V, C, 2), (B, V, C)
-    seen = site_visibility(shapes.like(frames), frames, X, nrm, seg, cams.centers, min_cos=min_cos)
-    pix_np = pix.detach().double().cpu().numpy()
-    visible = (seen & (depth > 0)).cpu().numpy()
+    proj = project_frames(frames, cams, table.segment, table.local, table.normal, shapes, min_cos=min_cos)
+    pix_np = proj.pix.detach().double().cpu().numpy()
+    visible = proj.seen.cpu().numpy()
     st = table.steps
     lattice = np.empty((*pix_np.shape[:-1], 2, 2))
     for a in range(2):
