@@ -77,6 +77,9 @@ def project_model(
 ) -> ModelProjection:
     """Pose the sites, project them into every camera and tell which each camera sees.
 
+    The segment transforms at ``pose`` followed by :func:`project_frames` (the one implementation, shared with the
+    tracker's predicted crosses and, for its posing and visibility, :func:`~suittrack.body.visibility.visible_points`).
+
     Args:
         model: the body model.
         cameras: the rig (``V`` cameras; use it in the dtype of ``pose``).

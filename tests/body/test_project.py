@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from suittrack.body.humanoid import build_humanoid
-from suittrack.body.project import project_model
-from suittrack.body.visibility import visible_points
+from suittrack.body.project import project_frames, project_model
+from suittrack.body.visibility import ShapeTable, visible_points
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
@@ -67,3 +67,15 @@ def test_a_visible_fn_of_the_wrong_shape_is_one_clear_error(scene):
     body, cams, pose, c = scene
     with pytest.raises(SuitTrackError, match="visible_fn: expected a"):
         project_model(body, cams, pose[0], c["segment"], c["local"], c["normal"], visible_fn=lambda p, x, n: x[..., 0])
+
+
+def test_project_frames_is_project_model_at_the_poses_transforms(scene):
+    body, cams, pose, c = scene
+    want = project_model(body, cams, pose, c["segment"], c["local"], c["normal"], min_cos=0.2)
+    shapes = ShapeTable.from_suit(body.suit, torch.float64)
+    frames = body.skeleton.segment_transforms(pose)
+    got = project_frames(frames, cams, c["segment"], c["local"], c["normal"], shapes, min_cos=0.2)
+    for name in ("frames", "points", "normals", "pix", "depth", "visible"):
+        assert torch.equal(getattr(got, name), getattr(want, name)), name
+    with pytest.raises(SuitTrackError, match="shapes or a visible_fn"):
+        project_frames(frames, cams, c["segment"], c["local"], c["normal"])
