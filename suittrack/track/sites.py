@@ -16,6 +16,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
+from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import Suit
 from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS, ShapeTable, site_visibility
 from suittrack.compiled.sites import select_cpu
@@ -196,7 +197,7 @@ def select_sites(
     width, height = size
     cams = table.cams
     seg = table.segment
-    X = matvec(frames[:, seg, :3, :3], table.local) + frames[:, seg, :3, 3]  # (B, N, 3)
+    X = transform_local_points(frames, seg, table.local)  # (B, N, 3)
     pix, depth = cams.project(X)  # (B, V, N, 2), (B, V, N)
     margin = cfg.search.range + cfg.edges.mask_size
     ok = (
