@@ -93,7 +93,9 @@ from suittrack.edges.crosses import (
     ell_crossings,
     four_crossings,
     is_corner,
+    line_levels,
     quadratic_peaks,
+    sample_bilinear,
     tee_crossings,
 )
 from suittrack.errors import SuitTrackError
@@ -163,7 +165,7 @@ def _junctions(skel: np.ndarray) -> np.ndarray:
 
 
 def _profile_seeds(
-    skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, config: CrossConfig
+    skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, floor: np.ndarray | None, config: CrossConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Seeds for the crosses the skeleton shows no junction at.
 
@@ -189,7 +191,7 @@ def _profile_seeds(
     if len(xs) == 0:
         return (seeds, *none)
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
-    arms, angle, score = circle_profile(blur, pts, config)
+    arms, angle, score = circle_profile(blur, pts, config, floor)
     corner, sep = is_corner(arms, angle, config)
     bright = score >= config.min_score
     strong = (corner | (arms == 3) | (arms == 4)) & bright
@@ -214,7 +216,7 @@ def _profile_seeds(
         return (seeds, *none)
     w = np.flatnonzero(wide)
     vertex, ok = ell_crossings(blur, pts[w], angle[w, :2], config)
-    a2, an2, s2 = circle_profile(blur, vertex, config)
+    a2, an2, s2 = circle_profile(blur, vertex, config, floor)
     c2, sep2 = is_corner(a2, an2, config)
     ok &= c2 & (s2 >= config.min_score)
     if not ok.any():
@@ -285,12 +287,13 @@ def _straight(branch: np.ndarray, link_branch: np.ndarray, ends: np.ndarray, max
 
 
 def _refine(
-    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
+    blur: np.ndarray, peaks: np.ndarray, floor: np.ndarray | None, xy: np.ndarray, config: CrossConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arm-based refinement passes at one circle radius, then the final arms.
 
     Args:
         blur: ``(H, W)`` float32 image blurred by ``arm_sigma``. peaks: the same blurred by ``peak_sigma``.
+        floor: ``(H, W)`` float32 :func:`~suittrack.edges.crosses.line_levels` of the image, or None: ``threshold``.
         xy: ``(N, 2)`` starting positions.
 
     Returns:
@@ -300,7 +303,7 @@ def _refine(
     xy = xy.copy()
     taken = np.zeros(len(xy), bool)
     for _ in range(config.refine_iterations):
-        arms, angle, _ = circle_profile(blur, xy, config)
+        arms, angle, _ = circle_profile(blur, xy, config, floor)
         four, tee, ell = arms == 4, arms == 3, is_corner(arms, angle, config)[0]
         taken[:] = False
         if four.any():
@@ -309,7 +312,7 @@ def _refine(
             xy[tee], taken[tee] = tee_crossings(blur, xy[tee], angle[tee, :3], config)
         if ell.any():
             xy[ell], taken[ell] = ell_crossings(blur, xy[ell], angle[ell, :2], config)
-    arms, angle, score = circle_profile(blur, xy, config)
+    arms, angle, score = circle_profile(blur, xy, config, floor)
     # the blurred peak of a four-way cross, once the intersection has found it, is the most precise position
     four = np.flatnonzero(arms == 4)
     peak = quadratic_peaks(peaks, np.rint(xy[four]).astype(np.int64), config, search=0)
@@ -318,14 +321,22 @@ def _refine(
     return xy, arms, score, is_corner(arms, angle, config)[0], taken
 
 
-def _accepted(arms: np.ndarray, score: np.ndarray, corner: np.ndarray, config: CrossConfig) -> np.ndarray:
-    """``(N,)`` bool: crosses (four arms), T-junctions and corners that score at least their minimum."""
+def _accepted(
+    arms: np.ndarray, score: np.ndarray, corner: np.ndarray, config: CrossConfig, scale: np.ndarray
+) -> np.ndarray:
+    """``(N,)`` bool: crosses (four arms), T-junctions and corners that score at least their minimum (times
+    ``scale (N,)``)."""
     partial = max(config.min_score, config.min_score_partial)
-    return ((arms == 4) & (score >= config.min_score)) | (((arms == 3) | corner) & (score >= partial))
+    return ((arms == 4) & (score >= config.min_score * scale)) | (((arms == 3) | corner) & (score >= partial * scale))
 
 
 def _refine_radii(
-    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
+    blur: np.ndarray,
+    peaks: np.ndarray,
+    floor: np.ndarray | None,
+    xy: np.ndarray,
+    config: CrossConfig,
+    scale: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_refine` at ``arm_radius``, then at each of ``fallback_radii`` for the candidates not yet settled.
 
@@ -337,8 +348,8 @@ def _refine_radii(
         bool accepted.
     """
     start = xy
-    xy, arms, score, corner, taken = _refine(blur, peaks, start, config)
-    good = _accepted(arms, score, corner, config)
+    xy, arms, score, corner, taken = _refine(blur, peaks, floor, start, config)
+    good = _accepted(arms, score, corner, config, scale)
     todo = np.flatnonzero(~(good & taken))
     for radius in tuple(config.fallback_radii):
         if not len(todo):
@@ -351,8 +362,8 @@ def _refine_radii(
             stem_distances=(config.stem_distances[0] * f, config.stem_distances[1] * f),
             ell_distances=(config.ell_distances[0] * f, config.ell_distances[1] * f),
         )
-        res = _refine(blur, peaks, start[todo], cfg)
-        ok = _accepted(*res[1:4], config)
+        res = _refine(blur, peaks, floor, start[todo], cfg)
+        ok = _accepted(*res[1:4], config, scale[todo])
         better = ok & (res[4] | ~good[todo])  # settled now, or accepted where it was not before
         sel = todo[better]
         for out, new in zip((xy, arms, score, corner), res):
@@ -362,7 +373,7 @@ def _refine_radii(
     # a T-junction whose refinement never took its lines' intersection is most often no cross at all
     unsettled = np.zeros(len(xy), bool)
     unsettled[todo] = True
-    good &= ~(unsettled & (arms == 3) & (score < config.min_score_unsettled))
+    good &= ~(unsettled & (arms == 3) & (score < config.min_score_unsettled * scale))
     return xy, arms, score, corner, good
 
 
@@ -410,7 +421,9 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     cfg = config or CrossConfig()
     grey = image.astype(np.float32)
     smooth = cv2.GaussianBlur(grey, (0, 0), cfg.presmooth_sigma) if cfg.presmooth_sigma > 0 else grey
-    n, lab, stats, _ = cv2.connectedComponentsWithStats((smooth > cfg.threshold).astype(np.uint8), connectivity=8)
+    level, contrast = line_levels(smooth, cfg) if cfg.local_threshold else (None, None)
+    white = smooth > (cfg.threshold if level is None else level)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(white.astype(np.uint8), connectivity=8)
     keep = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= cfg.min_blob_area)
     keep = keep[keep > 0]
     if len(keep) == 0:
@@ -431,8 +444,9 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     skel = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN)
     blur = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.arm_sigma)
     peaks = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.peak_sigma)
+    floor = None if level is None else level[y0:y1, x0:x1]
     junction = _junctions(skel)
-    more, anchor, vertex = _profile_seeds(skel, junction, blur, cfg)
+    more, anchor, vertex = _profile_seeds(skel, junction, blur, floor, cfg)
     seeds = junction | more
     if not seeds.any():
         return _empty()
@@ -444,7 +458,10 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     start_img = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.start_sigma)
     start = quadratic_peaks(start_img, np.rint(start).astype(np.int64), cfg)
     start[region[anchor[:, 1], anchor[:, 0]] - 1] = vertex  # rounded-off corners start at their vertex
-    xy, arms, score, _corner, good = _refine_radii(blur, peaks, start, cfg)
+    scale = np.ones(len(start))
+    if contrast is not None:  # the minimum scores in proportion to the lines' contrast, where blur has lowered it
+        scale = np.minimum(sample_bilinear(contrast[y0:y1, x0:x1], start) / cfg.sharp_contrast, 1.0)
+    xy, arms, score, _corner, good = _refine_radii(blur, peaks, floor, start, cfg, scale)
     target = _merged(xy, score, good, cfg.merge_distance)
     good &= target == np.arange(len(xy))
     links = np.sort(target[links], axis=1)

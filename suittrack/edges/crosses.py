@@ -27,6 +27,7 @@ __all__ = [
     "ell_crossings",
     "four_crossings",
     "is_corner",
+    "line_levels",
     "quadratic_peaks",
     "ridge_points",
     "sample_bilinear",
@@ -42,7 +43,18 @@ class CrossConfig:
     """Cross detector settings. Lengths are in pixels, grey levels in 0-255, angles in degrees.
 
     Attributes:
-        threshold: grey level separating the white lines from the black suit and the grey background.
+        threshold: grey level separating the white lines from the black suit and the grey background, where
+            ``local_threshold`` is off (and the tracker's fixed level).
+        local_threshold: binarise the grid, and floor the arms' level, at a level measured around each pixel
+            (:func:`line_levels`: the local mean grey, where the pixel is a ridge) instead of the fixed
+            ``threshold``; blur dims the lines and fills the black between them in, past any fixed level.
+        contrast_radius: half size (px) of the square the local mean grey is taken over, and radius of the disk
+            over which the lines' local contrast is the largest (about one grid spacing).
+        min_contrast: grey levels; a pixel brighter than its two sides by less than this (the background, flat or
+            beside the suit; noise) is not white.
+        sharp_contrast: the printed lines' contrast over the suit on a sharp capture (240 - 15): with
+            ``local_threshold``, the minimum scores below apply in proportion to the lines' local contrast over it
+            (at most 1), so that blur, which flattens the lines and their crosses alike, does not reject them.
         presmooth_sigma: Gaussian sigma (px) applied before thresholding, against image noise; 0 disables.
         min_blob_area: white 8-connected components of fewer pixels are dropped.
         max_line_width: white areas that contain a disk of this diameter (px, rounded to an odd integer) are not
@@ -82,6 +94,10 @@ class CrossConfig:
     """
 
     threshold: float = 128.0
+    local_threshold: bool = True
+    contrast_radius: int = 12
+    min_contrast: float = 20.0
+    sharp_contrast: float = 225.0
     presmooth_sigma: float = 0.8
     min_blob_area: int = 12
     max_line_width: float = 9.0
@@ -123,18 +139,56 @@ def sample_bilinear(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return out.reshape(-1)[: len(flat)].astype(np.float64).reshape(pts.shape[:-1])
 
 
-def circle_profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def line_levels(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per pixel, the grey level that separates the grid's white lines from what lies around them, and the lines'
+    local contrast.
+
+    A line is brighter than both its sides. A pixel's *ridge* contrast is, over four directions, the most by which
+    it exceeds the brighter of its two sides, each side's grey being its darkest within ``max_line_width / 2`` px
+    (so the black between foreshortened lines a few px apart counts); the grey background, flat or beside the suit,
+    has a side as bright as itself and no ridge contrast. Where the ridge contrast is at least ``min_contrast`` the
+    level is the mean grey over the ``(2 contrast_radius + 1)`` square around the pixel (a grid cell or two: between
+    the lines' and the black's levels whatever blur has made of them, where a fixed level falls above blurred lines
+    or into the black that blur fills in); elsewhere it is 256: nothing is white. The lines' local contrast is the
+    largest ridge contrast within ``contrast_radius``.
+
+    Args:
+        smooth: ``(H, W)`` float32 grey image (presmoothed by the caller).
+
+    Returns:
+        ``level (H, W)`` float32 and ``contrast (H, W)`` float32 grey levels.
+    """
+    reach = max(int(config.max_line_width) // 2, 1)
+    ridge = np.full(smooth.shape, -np.inf, np.float32)
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        sides = []
+        for sign in (1, -1):
+            kernel = np.zeros((2 * reach + 1, 2 * reach + 1), np.uint8)
+            for k in range(1, reach + 1):
+                kernel[reach + sign * k * dy, reach + sign * k * dx] = 1
+            sides.append(cv2.erode(smooth, kernel, borderType=cv2.BORDER_REPLICATE))
+        np.maximum(ridge, smooth - np.maximum(sides[0], sides[1]), out=ridge)
+    r = int(config.contrast_radius)
+    mean = cv2.blur(smooth, (2 * r + 1, 2 * r + 1), borderType=cv2.BORDER_REPLICATE)
+    contrast = cv2.dilate(np.maximum(ridge, 0), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return np.where(ridge >= config.min_contrast, mean, np.float32(256.0)).astype(np.float32), contrast
+
+
+def circle_profile(
+    blur: np.ndarray, xy: np.ndarray, config: CrossConfig, floor: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Bright arms on a circle of radius ``arm_radius`` around each point: their count, angles and contrast.
 
-    Samples brighter than both ``threshold`` and the midpoint of the circle's darkest and brightest sample (the
-    level) form arcs; an arc's angle is its mean direction weighted by brightness above the level. (The grey
-    background, ~115, is under ``threshold``: it is never an arm.) An arc is an arm when the blurred image stays
-    above the level all along the ray from the centre out to it (the brightest of three samples across the ray,
-    ``ray_width`` apart, every px); the samples of the other arcs count as gap.
+    Samples brighter than both ``threshold`` (or ``floor`` sampled at the point) and the midpoint of the circle's
+    darkest and brightest sample (the level) form arcs; an arc's angle is its mean direction weighted by brightness
+    above the level. (The grey background, ~115, is under ``threshold``: it is never an arm.) An arc is an arm when
+    the blurred image stays above the level all along the ray from the centre out to it (the brightest of three
+    samples across the ray, ``ray_width`` apart, every px); the samples of the other arcs count as gap.
 
     Args:
         blur: ``(H, W)`` float32 blurred grey image.
         xy: ``(N, 2)`` float64 circle centres.
+        floor: ``(H, W)`` float32 levels (:func:`line_levels`) to use at each centre instead of ``threshold``.
 
     Returns:
         ``arms (N,)`` int64 number of arms, ``angle (N, A)`` float64 arm angles (radians, image frame,
@@ -149,7 +203,8 @@ def circle_profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tup
     order = (prof.argmin(axis=1)[:, None] + np.arange(a_n)[None]) % a_n
     prof = np.take_along_axis(prof, order, axis=1)
     ang = theta[order]
-    level = np.maximum((prof.max(axis=1, keepdims=True) + prof.min(axis=1, keepdims=True)) / 2, config.threshold)
+    low = config.threshold if floor is None else sample_bilinear(floor, xy)[:, None]
+    level = np.maximum((prof.max(axis=1, keepdims=True) + prof.min(axis=1, keepdims=True)) / 2, low)
     above = prof > level
     arms, angle, score, arc = _arcs(prof, ang, above, level)
     if n == 0:

@@ -104,12 +104,12 @@ def _figures(truth: dict, detections: list[ViewCrosses]) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def captures(tmp_path_factory):
-    """The calibration pose seen by the 6-camera ring, noise-free and with image noise sigma 8."""
+    """The calibration pose seen by the 6-camera ring, noise-free, with image noise sigma 8 and blurred by 2 px."""
     from synth.generate import generate
 
     base = tmp_path_factory.mktemp("crosses")
     out = {}
-    for name, extra in (("clean", []), ("noise8", ["render.noise_sigma=8"])):
+    for name, extra in (("clean", []), ("noise8", ["render.noise_sigma=8"]), ("blur2", ["render.blur_px=2"])):
         path = generate(
             compose_synth(
                 ["motion=calibration", "rig=ring6", "frames=1", f"out={base / name}", "progress=false", *extra]
@@ -152,6 +152,21 @@ def test_noise_sigma8_capture(captures):
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
     assert fig["link_precision"] > 0.97 and fig["link_recall"] > 0.96
+
+
+def test_blurred_capture(captures):
+    """2 px of optical blur dims the lines and fills the black between them in: a fixed grey level (128) merged the
+    crossings into blobs or lost the lines, finding 5.7 % of the crosses; the local level finds them again."""
+    truth, detections, _ = captures["blur2"]
+    fig = _figures(truth, detections)
+    _report("blur 2 px", fig)
+    # measured: recall 0.271 (cos >= 0.5), 0.205 (cos >= 0.3), precision 0.930, median 0.150 px, p90 0.34 px, links
+    # 0.972 / 0.897; with CrossConfig(local_threshold=False) recall 0.057, 0.043
+    assert fig["recall"] > 0.2 and fig["recall_03"] > 0.15
+    assert fig["precision"] >= 0.9
+    assert fig["median_px"] < 0.2
+    fixed = _figures(truth, [detect_crosses(im, CrossConfig(local_threshold=False)) for im in truth["images"]])
+    assert fixed["recall"] < 0.1  # the fixed threshold's failure this test guards against
 
 
 def test_time_per_view(captures):
@@ -254,4 +269,5 @@ def test_bad_input_is_one_clear_error(bad):
 def test_config_is_used():
     image, _, _ = _drawn_grid(5, 12.0, 3.0, 10.0, centre=(75.0, 75.0))
     assert len(detect_crosses(image, CrossConfig(min_score=0.95))) == 0
-    assert len(detect_crosses(image, CrossConfig(threshold=250.0))) == 0
+    assert len(detect_crosses(image, CrossConfig(threshold=250.0, local_threshold=False))) == 0
+    assert len(detect_crosses(image, CrossConfig(min_contrast=250.0))) == 0
