@@ -2,12 +2,14 @@
 
 Method (Karlekar et al.: crosses are found in each view from the thresholded and thinned grid):
 
-1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and
-   thresholded at ``threshold``: white lines (~240) above it, the black suit (~15) and the grey background
-   (~115) below. White blobs smaller than ``min_blob_area`` (noise specks) are dropped. The threshold is a
-   fixed grey level, not Otsu: the suit covers a small part of the frame, so a global Otsu split is set by
-   the background, and the midway level 128 keeps the binary lines centred on the printed lines (black and
-   white are symmetric about it).
+1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and the lines
+   are the pixels brighter than both their sides (``local_threshold``, :func:`suittrack.edges.crosses.line_mask`):
+   by ``min_contrast`` and by ``line_fraction`` of the largest such ridge contrast within ``contrast_radius``.
+   The grey background (~115) is as bright as one of its sides, so it is no line even next to the suit, however
+   dim blur has made the lines. (A fixed grey level, the midway 128 between the black suit ~15 and the white
+   lines ~240, ``local_threshold=False``, centres the binary lines on sharp ones; blur of 1.5-2 px dims the lines
+   and fills the black between them in, so that the crossings merge into blobs above that level and the thinner
+   lines fall below it.) White blobs smaller than ``min_blob_area`` (noise specks) are dropped.
 2. *Skeleton and seeds.* ``cv2.ximgproc.thinning`` (Zhang-Suen) reduces the lines to 8-connected one-pixel
    curves. A skeleton pixel is a junction when its crossing number (the count of 0 -> 1 transitions around
    its 8-neighbourhood, in cyclic order) is at least 3; a 2 x 2 block the thinning left where lines cross
@@ -53,8 +55,10 @@ Method (Karlekar et al.: crosses are found in each view from the thresholded and
    ``peak_sigma`` when that is within 0.75 px: locally that peak is the most precise (on rendered data it
    beats the circle intersection, which curved or kinked lines bias). The *score* is the circle's worst
    contrast: the dimmest arm's peak minus the brightest gap's minimum, over 255 (about 0.25-0.8 for true
-   crosses, lower next to the grey background). A candidate needs ``min_score``, a T or a corner also
-   ``min_score_partial``; one or more than four arms, or two arms that are not a corner, are rejected.
+   crosses on a sharp capture, lower next to the grey background). A candidate needs ``min_score``, a T or a corner
+   also ``min_score_partial``, each times the lines' local contrast over ``sharp_contrast`` where that is lower
+   (blur lowers the score of true crosses with the lines' contrast); one or more than four arms, or two arms that
+   are not a corner, are rejected.
 
    One circle does not suit every cross: the grid on a forearm seen obliquely is 4-5 px apart, and a
    silhouette can cut an arm 3 px from the cross. A candidate that is not *settled* at ``arm_radius``
@@ -93,7 +97,7 @@ from suittrack.edges.crosses import (
     ell_crossings,
     four_crossings,
     is_corner,
-    line_levels,
+    line_mask,
     quadratic_peaks,
     sample_bilinear,
     tee_crossings,
@@ -165,7 +169,7 @@ def _junctions(skel: np.ndarray) -> np.ndarray:
 
 
 def _profile_seeds(
-    skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, floor: np.ndarray | None, config: CrossConfig
+    skel: np.ndarray, junction: np.ndarray, blur: np.ndarray, config: CrossConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Seeds for the crosses the skeleton shows no junction at.
 
@@ -191,7 +195,7 @@ def _profile_seeds(
     if len(xs) == 0:
         return (seeds, *none)
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
-    arms, angle, score = circle_profile(blur, pts, config, floor)
+    arms, angle, score = circle_profile(blur, pts, config)
     corner, sep = is_corner(arms, angle, config)
     bright = score >= config.min_score
     strong = (corner | (arms == 3) | (arms == 4)) & bright
@@ -216,7 +220,7 @@ def _profile_seeds(
         return (seeds, *none)
     w = np.flatnonzero(wide)
     vertex, ok = ell_crossings(blur, pts[w], angle[w, :2], config)
-    a2, an2, s2 = circle_profile(blur, vertex, config, floor)
+    a2, an2, s2 = circle_profile(blur, vertex, config)
     c2, sep2 = is_corner(a2, an2, config)
     ok &= c2 & (s2 >= config.min_score)
     if not ok.any():
@@ -287,13 +291,12 @@ def _straight(branch: np.ndarray, link_branch: np.ndarray, ends: np.ndarray, max
 
 
 def _refine(
-    blur: np.ndarray, peaks: np.ndarray, floor: np.ndarray | None, xy: np.ndarray, config: CrossConfig
+    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arm-based refinement passes at one circle radius, then the final arms.
 
     Args:
         blur: ``(H, W)`` float32 image blurred by ``arm_sigma``. peaks: the same blurred by ``peak_sigma``.
-        floor: ``(H, W)`` float32 :func:`~suittrack.edges.crosses.line_levels` of the image, or None: ``threshold``.
         xy: ``(N, 2)`` starting positions.
 
     Returns:
@@ -303,7 +306,7 @@ def _refine(
     xy = xy.copy()
     taken = np.zeros(len(xy), bool)
     for _ in range(config.refine_iterations):
-        arms, angle, _ = circle_profile(blur, xy, config, floor)
+        arms, angle, _ = circle_profile(blur, xy, config)
         four, tee, ell = arms == 4, arms == 3, is_corner(arms, angle, config)[0]
         taken[:] = False
         if four.any():
@@ -312,7 +315,7 @@ def _refine(
             xy[tee], taken[tee] = tee_crossings(blur, xy[tee], angle[tee, :3], config)
         if ell.any():
             xy[ell], taken[ell] = ell_crossings(blur, xy[ell], angle[ell, :2], config)
-    arms, angle, score = circle_profile(blur, xy, config, floor)
+    arms, angle, score = circle_profile(blur, xy, config)
     # the blurred peak of a four-way cross, once the intersection has found it, is the most precise position
     four = np.flatnonzero(arms == 4)
     peak = quadratic_peaks(peaks, np.rint(xy[four]).astype(np.int64), config, search=0)
@@ -331,24 +334,20 @@ def _accepted(
 
 
 def _refine_radii(
-    blur: np.ndarray,
-    peaks: np.ndarray,
-    floor: np.ndarray | None,
-    xy: np.ndarray,
-    config: CrossConfig,
-    scale: np.ndarray,
+    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig, scale: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_refine` at ``arm_radius``, then at each of ``fallback_radii`` for the candidates not yet settled.
 
     A candidate settles at the first radius where it is accepted and its last refinement pass took the arms'
-    intersection. One accepted at some radius but never settled keeps the first radius that accepted it.
+    intersection. One accepted at some radius but never settled keeps the first radius that accepted it. The
+    minimum scores are multiplied by ``scale (N,)``.
 
     Returns:
         ``xy (N, 2)``, ``arms (N,)``, ``score (N,)``, ``corner (N,)`` as in :func:`_refine` and ``good (N,)``
         bool accepted.
     """
     start = xy
-    xy, arms, score, corner, taken = _refine(blur, peaks, floor, start, config)
+    xy, arms, score, corner, taken = _refine(blur, peaks, start, config)
     good = _accepted(arms, score, corner, config, scale)
     todo = np.flatnonzero(~(good & taken))
     for radius in tuple(config.fallback_radii):
@@ -362,7 +361,7 @@ def _refine_radii(
             stem_distances=(config.stem_distances[0] * f, config.stem_distances[1] * f),
             ell_distances=(config.ell_distances[0] * f, config.ell_distances[1] * f),
         )
-        res = _refine(blur, peaks, floor, start[todo], cfg)
+        res = _refine(blur, peaks, start[todo], cfg)
         ok = _accepted(*res[1:4], config, scale[todo])
         better = ok & (res[4] | ~good[todo])  # settled now, or accepted where it was not before
         sel = todo[better]
@@ -421,8 +420,7 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     cfg = config or CrossConfig()
     grey = image.astype(np.float32)
     smooth = cv2.GaussianBlur(grey, (0, 0), cfg.presmooth_sigma) if cfg.presmooth_sigma > 0 else grey
-    level, contrast = line_levels(smooth, cfg) if cfg.local_threshold else (None, None)
-    white = smooth > (cfg.threshold if level is None else level)
+    white, contrast = line_mask(smooth, cfg) if cfg.local_threshold else (smooth > cfg.threshold, None)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(white.astype(np.uint8), connectivity=8)
     keep = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= cfg.min_blob_area)
     keep = keep[keep > 0]
@@ -444,9 +442,8 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     skel = cv2.ximgproc.thinning(binary, thinningType=cv2.ximgproc.THINNING_ZHANGSUEN)
     blur = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.arm_sigma)
     peaks = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.peak_sigma)
-    floor = None if level is None else level[y0:y1, x0:x1]
     junction = _junctions(skel)
-    more, anchor, vertex = _profile_seeds(skel, junction, blur, floor, cfg)
+    more, anchor, vertex = _profile_seeds(skel, junction, blur, cfg)
     seeds = junction | more
     if not seeds.any():
         return _empty()
@@ -461,7 +458,7 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     scale = np.ones(len(start))
     if contrast is not None:  # the minimum scores in proportion to the lines' contrast, where blur has lowered it
         scale = np.minimum(sample_bilinear(contrast[y0:y1, x0:x1], start) / cfg.sharp_contrast, 1.0)
-    xy, arms, score, _corner, good = _refine_radii(blur, peaks, floor, start, cfg, scale)
+    xy, arms, score, _corner, good = _refine_radii(blur, peaks, start, cfg, scale)
     target = _merged(xy, score, good, cfg.merge_distance)
     good &= target == np.arange(len(xy))
     links = np.sort(target[links], axis=1)

@@ -27,7 +27,7 @@ __all__ = [
     "ell_crossings",
     "four_crossings",
     "is_corner",
-    "line_levels",
+    "line_mask",
     "quadratic_peaks",
     "ridge_points",
     "sample_bilinear",
@@ -43,18 +43,23 @@ class CrossConfig:
     """Cross detector settings. Lengths are in pixels, grey levels in 0-255, angles in degrees.
 
     Attributes:
-        threshold: grey level separating the white lines from the black suit and the grey background, where
-            ``local_threshold`` is off (and the tracker's fixed level).
-        local_threshold: binarise the grid, and floor the arms' level, at a level measured around each pixel
-            (:func:`line_levels`: the local mean grey, where the pixel is a ridge) instead of the fixed
-            ``threshold``; blur dims the lines and fills the black between them in, past any fixed level.
-        contrast_radius: half size (px) of the square the local mean grey is taken over, and radius of the disk
-            over which the lines' local contrast is the largest (about one grid spacing).
+        threshold: grey level separating the white lines from the black suit and the grey background (the
+            binarisation's where ``local_threshold`` is off; the arms' floor on the circle profiles).
+        local_threshold: binarise the grid by the lines' ridge contrast (:func:`line_mask`: brighter than both
+            sides), measured around each pixel, instead of at the fixed ``threshold``: blur dims the lines and fills
+            the black between them in, so that a fixed level either loses the lines or merges the crossings into
+            blobs.
         min_contrast: grey levels; a pixel brighter than its two sides by less than this (the background, flat or
-            beside the suit; noise) is not white.
+            beside the suit; noise) is not a line.
+        line_fraction: nor is one whose ridge contrast is under this fraction of the largest within
+            ``contrast_radius`` (the lines' local contrast): the faint ridges of blur's and noise's tails.
+        ridge_reach: px: each side of a line pixel is its darkest grey within this distance (past half the widest
+            line, ``max_line_width``, blurred).
+        contrast_radius: radius (px) of the disk over which the lines' local contrast is the largest ridge contrast
+            (about one grid spacing).
         sharp_contrast: the printed lines' contrast over the suit on a sharp capture (240 - 15): with
-            ``local_threshold``, the minimum scores below apply in proportion to the lines' local contrast over it
-            (at most 1), so that blur, which flattens the lines and their crosses alike, does not reject them.
+            ``local_threshold``, the minimum scores apply in proportion to the lines' local contrast over it (at most
+            1), as blur lowers the contrast of the lines and their crosses alike.
         presmooth_sigma: Gaussian sigma (px) applied before thresholding, against image noise; 0 disables.
         min_blob_area: white 8-connected components of fewer pixels are dropped.
         max_line_width: white areas that contain a disk of this diameter (px, rounded to an odd integer) are not
@@ -71,8 +76,8 @@ class CrossConfig:
         arm_radius: radius (px) of the circle on which the arms are found, first try.
         fallback_radii: radii tried, in order, for candidates not settled at ``arm_radius`` (see
             :mod:`suittrack.acquire.crosses`, step 4): a larger circle past a bright blob, a smaller one where the
-            grid is foreshortened or a silhouette cuts the arms short; the ridge distances below scale with the
-            radius.
+            grid is foreshortened or a silhouette cuts the arms short, larger ones last where blur has filled the
+            gaps between the arms near the cross; the ridge distances below scale with the radius.
         arm_samples: samples on that circle.
         ray_width: an arm must be bright (above the circle's level) all along its ray from the centre to the
             circle, within this many px to either side; arcs that are not are another line passing by, not arms.
@@ -95,8 +100,10 @@ class CrossConfig:
 
     threshold: float = 128.0
     local_threshold: bool = True
-    contrast_radius: int = 12
     min_contrast: float = 20.0
+    line_fraction: float = 0.2
+    contrast_radius: int = 12
+    ridge_reach: int = 6
     sharp_contrast: float = 225.0
     presmooth_sigma: float = 0.8
     min_blob_area: int = 12
@@ -108,7 +115,7 @@ class CrossConfig:
     peak_search: int = 1
     peak_half: int = 1
     arm_radius: float = 3.5
-    fallback_radii: tuple[float, ...] = (4.0, 3.0)
+    fallback_radii: tuple[float, ...] = (4.0, 3.0, 5.0, 6.0)
     arm_samples: int = 32
     ray_width: float = 0.8
     max_bend_deg: float = 45.0
@@ -139,26 +146,23 @@ def sample_bilinear(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return out.reshape(-1)[: len(flat)].astype(np.float64).reshape(pts.shape[:-1])
 
 
-def line_levels(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Per pixel, the grey level that separates the grid's white lines from what lies around them, and the lines'
-    local contrast.
+def line_mask(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's white lines as the pixels brighter than both their sides, and the lines' local contrast.
 
-    A line is brighter than both its sides. A pixel's *ridge* contrast is, over four directions, the most by which
-    it exceeds the brighter of its two sides, each side's grey being its darkest within ``max_line_width / 2`` px
-    (so the black between foreshortened lines a few px apart counts); the grey background, flat or beside the suit,
-    has a side as bright as itself and no ridge contrast. Where the ridge contrast is at least ``min_contrast`` the
-    level is the mean grey over the ``(2 contrast_radius + 1)`` square around the pixel (a grid cell or two: between
-    the lines' and the black's levels whatever blur has made of them, where a fixed level falls above blurred lines
-    or into the black that blur fills in); elsewhere it is 256: nothing is white. The lines' local contrast is the
-    largest ridge contrast within ``contrast_radius``.
+    A pixel's *ridge contrast* is, over four directions (0, 45, 90, 135 degrees), the most by which it exceeds the
+    brighter of its two sides, each side's grey being its darkest within ``ridge_reach`` px (so that the
+    black between foreshortened lines a few px apart counts). The grey background, flat or beside the suit, has a
+    side as bright as itself and no ridge contrast, however dim blur has made the lines; the black between the lines
+    has a darker side. The lines' local contrast is the largest ridge contrast within ``contrast_radius``; a pixel
+    is white when its ridge contrast is at least ``min_contrast`` and ``line_fraction`` of that.
 
     Args:
         smooth: ``(H, W)`` float32 grey image (presmoothed by the caller).
 
     Returns:
-        ``level (H, W)`` float32 and ``contrast (H, W)`` float32 grey levels.
+        ``white (H, W)`` bool and ``contrast (H, W)`` float32 grey levels.
     """
-    reach = max(int(config.max_line_width) // 2, 1)
+    reach = max(int(config.ridge_reach), 1)
     ridge = np.full(smooth.shape, -np.inf, np.float32)
     for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
         sides = []
@@ -169,26 +173,23 @@ def line_levels(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np
             sides.append(cv2.erode(smooth, kernel, borderType=cv2.BORDER_REPLICATE))
         np.maximum(ridge, smooth - np.maximum(sides[0], sides[1]), out=ridge)
     r = int(config.contrast_radius)
-    mean = cv2.blur(smooth, (2 * r + 1, 2 * r + 1), borderType=cv2.BORDER_REPLICATE)
-    contrast = cv2.dilate(np.maximum(ridge, 0), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-    return np.where(ridge >= config.min_contrast, mean, np.float32(256.0)).astype(np.float32), contrast
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    contrast = cv2.dilate(np.maximum(ridge, 0), disk)
+    return ridge >= np.maximum(config.min_contrast, config.line_fraction * contrast), contrast
 
 
-def circle_profile(
-    blur: np.ndarray, xy: np.ndarray, config: CrossConfig, floor: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def circle_profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Bright arms on a circle of radius ``arm_radius`` around each point: their count, angles and contrast.
 
-    Samples brighter than both ``threshold`` (or ``floor`` sampled at the point) and the midpoint of the circle's
-    darkest and brightest sample (the level) form arcs; an arc's angle is its mean direction weighted by brightness
-    above the level. (The grey background, ~115, is under ``threshold``: it is never an arm.) An arc is an arm when
-    the blurred image stays above the level all along the ray from the centre out to it (the brightest of three
-    samples across the ray, ``ray_width`` apart, every px); the samples of the other arcs count as gap.
+    Samples brighter than both ``threshold`` and the midpoint of the circle's darkest and brightest sample (the
+    level) form arcs; an arc's angle is its mean direction weighted by brightness above the level. (The grey
+    background, ~115, is under ``threshold``: it is never an arm.) An arc is an arm when the blurred image stays
+    above the level all along the ray from the centre out to it (the brightest of three samples across the ray,
+    ``ray_width`` apart, every px); the samples of the other arcs count as gap.
 
     Args:
         blur: ``(H, W)`` float32 blurred grey image.
         xy: ``(N, 2)`` float64 circle centres.
-        floor: ``(H, W)`` float32 levels (:func:`line_levels`) to use at each centre instead of ``threshold``.
 
     Returns:
         ``arms (N,)`` int64 number of arms, ``angle (N, A)`` float64 arm angles (radians, image frame,
@@ -203,8 +204,7 @@ def circle_profile(
     order = (prof.argmin(axis=1)[:, None] + np.arange(a_n)[None]) % a_n
     prof = np.take_along_axis(prof, order, axis=1)
     ang = theta[order]
-    low = config.threshold if floor is None else sample_bilinear(floor, xy)[:, None]
-    level = np.maximum((prof.max(axis=1, keepdims=True) + prof.min(axis=1, keepdims=True)) / 2, low)
+    level = np.maximum((prof.max(axis=1, keepdims=True) + prof.min(axis=1, keepdims=True)) / 2, config.threshold)
     above = prof > level
     arms, angle, score, arc = _arcs(prof, ang, above, level)
     if n == 0:

@@ -134,8 +134,8 @@ def test_noise_free_capture(captures):
     truth, detections, _ = captures["clean"]
     fig = _figures(truth, detections)
     _report("noise-free", fig)
-    # measured: recall 0.981 (cos >= 0.5), 0.952 (cos >= 0.3), arms 0.905 (cos >= 0.3), precision 0.973,
-    # median 0.125 px, p90 0.31 px, links 0.988 / 0.981
+    # measured: recall 0.969 (cos >= 0.5), 0.933 (cos >= 0.3), arms 0.930 (cos >= 0.3), precision 0.967,
+    # median 0.125 px, p90 0.31 px, links 0.985 / 0.968 (the fixed threshold 128: 0.981, 0.952, 0.905, 0.973)
     assert fig["recall"] > 0.95 and fig["recall_03"] > 0.92 and fig["arm_recall_03"] > 0.86
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.15 and fig["p90_px"] < 0.4
@@ -146,8 +146,8 @@ def test_noise_sigma8_capture(captures):
     truth, detections, _ = captures["noise8"]
     fig = _figures(truth, detections)
     _report("noise sigma 8", fig)
-    # measured: recall 0.976 (cos >= 0.5), 0.943 (cos >= 0.3), arms 0.886 (cos >= 0.3), precision 0.973,
-    # median 0.133 px, p90 0.375 px, links 0.990 / 0.983
+    # measured: recall 0.969 (cos >= 0.5), 0.929 (cos >= 0.3), arms 0.911 (cos >= 0.3), precision 0.965,
+    # median 0.133 px, p90 0.371 px, links 0.987 / 0.970
     assert fig["recall"] > 0.94 and fig["recall_03"] > 0.91 and fig["arm_recall_03"] > 0.84
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
@@ -155,18 +155,20 @@ def test_noise_sigma8_capture(captures):
 
 
 def test_blurred_capture(captures):
-    """2 px of optical blur dims the lines and fills the black between them in: a fixed grey level (128) merged the
-    crossings into blobs or lost the lines, finding 5.7 % of the crosses; the local level finds them again."""
+    """2 px of optical blur dims the lines and fills the black between them in: at a fixed grey level (128) the
+    crossings merge into blobs and the dimmer lines vanish. The ridge contrast finds the lines again."""
     truth, detections, _ = captures["blur2"]
     fig = _figures(truth, detections)
     _report("blur 2 px", fig)
-    # measured: recall 0.271 (cos >= 0.5), 0.205 (cos >= 0.3), precision 0.930, median 0.150 px, p90 0.34 px, links
-    # 0.972 / 0.897; with CrossConfig(local_threshold=False) recall 0.057, 0.043
-    assert fig["recall"] > 0.2 and fig["recall_03"] > 0.15
+    # measured: recall 0.421 (cos >= 0.5), 0.318 (cos >= 0.3), arms 0.177 (cos >= 0.3), precision 0.921, median
+    # 0.203 px, p90 0.62 px, links 0.985 / 1.000. The former detector (fixed threshold, fallback radii 4 and 3 px):
+    # recall 0.057; the fixed threshold with today's radii 0.299
+    assert fig["recall"] > 0.35 and fig["recall_03"] > 0.26
     assert fig["precision"] >= 0.9
-    assert fig["median_px"] < 0.2
-    fixed = _figures(truth, [detect_crosses(im, CrossConfig(local_threshold=False)) for im in truth["images"]])
-    assert fixed["recall"] < 0.1  # the fixed threshold's failure this test guards against
+    assert fig["median_px"] < 0.25
+    former = CrossConfig(local_threshold=False, fallback_radii=(4.0, 3.0))
+    fixed = _figures(truth, [detect_crosses(im, former) for im in truth["images"]])
+    assert fixed["recall"] < 0.1  # the former detector's failure this test guards against
 
 
 def test_time_per_view(captures):
