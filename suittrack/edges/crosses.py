@@ -57,6 +57,8 @@ class CrossConfig:
             line, ``max_line_width``, blurred).
         contrast_radius: radius (px) of the disk over which the lines' local contrast is the largest ridge contrast
             (about one grid spacing).
+        sharp_fraction: where the lines' local contrast is at least this fraction of ``sharp_contrast`` they are
+            sharp, and binarised at the fixed ``threshold`` even with ``local_threshold``.
         sharp_contrast: the printed lines' contrast over the suit on a sharp capture (240 - 15): with
             ``local_threshold``, the minimum scores apply in proportion to the lines' local contrast over it (at most
             1), as blur lowers the contrast of the lines and their crosses alike.
@@ -105,6 +107,7 @@ class CrossConfig:
     contrast_radius: int = 12
     ridge_reach: int = 6
     sharp_contrast: float = 225.0
+    sharp_fraction: float = 0.75
     presmooth_sigma: float = 0.8
     min_blob_area: int = 12
     max_line_width: float = 9.0
@@ -154,7 +157,9 @@ def line_mask(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.n
     black between foreshortened lines a few px apart counts). The grey background, flat or beside the suit, has a
     side as bright as itself and no ridge contrast, however dim blur has made the lines; the black between the lines
     has a darker side. The lines' local contrast is the largest ridge contrast within ``contrast_radius``; a pixel
-    is white when its ridge contrast is at least ``min_contrast`` and ``line_fraction`` of that.
+    is white when its ridge contrast is at least ``min_contrast`` and ``line_fraction`` of that. Where the lines are
+    sharp (their local contrast at least ``sharp_fraction`` of ``sharp_contrast``), the fixed midway ``threshold``
+    is kept instead: it centres the binary lines on sharp ones, where the ridge mask is wider than the lines.
 
     Args:
         smooth: ``(H, W)`` float32 grey image (presmoothed by the caller).
@@ -175,7 +180,9 @@ def line_mask(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.n
     r = int(config.contrast_radius)
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
     contrast = cv2.dilate(np.maximum(ridge, 0), disk)
-    return ridge >= np.maximum(config.min_contrast, config.line_fraction * contrast), contrast
+    white = ridge >= np.maximum(config.min_contrast, config.line_fraction * contrast)
+    sharp = contrast >= config.sharp_fraction * config.sharp_contrast
+    return np.where(sharp, smooth > config.threshold, white), contrast
 
 
 def circle_profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

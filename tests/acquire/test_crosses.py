@@ -134,8 +134,8 @@ def test_noise_free_capture(captures):
     truth, detections, _ = captures["clean"]
     fig = _figures(truth, detections)
     _report("noise-free", fig)
-    # measured: recall 0.969 (cos >= 0.5), 0.933 (cos >= 0.3), arms 0.930 (cos >= 0.3), precision 0.967,
-    # median 0.125 px, p90 0.31 px, links 0.985 / 0.968 (the fixed threshold 128: 0.981, 0.952, 0.905, 0.973)
+    # measured: recall 0.983 (cos >= 0.5), 0.963 (cos >= 0.3), arms 0.943 (cos >= 0.3), precision 0.965,
+    # median 0.125 px, p90 0.31 px, links 0.988 / 0.977 (fallback radii 4 and 3 px only: 0.981, 0.952, 0.905, 0.973)
     assert fig["recall"] > 0.95 and fig["recall_03"] > 0.92 and fig["arm_recall_03"] > 0.86
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.15 and fig["p90_px"] < 0.4
@@ -146,8 +146,8 @@ def test_noise_sigma8_capture(captures):
     truth, detections, _ = captures["noise8"]
     fig = _figures(truth, detections)
     _report("noise sigma 8", fig)
-    # measured: recall 0.969 (cos >= 0.5), 0.929 (cos >= 0.3), arms 0.911 (cos >= 0.3), precision 0.965,
-    # median 0.133 px, p90 0.371 px, links 0.987 / 0.970
+    # measured: recall 0.978 (cos >= 0.5), 0.955 (cos >= 0.3), arms 0.930 (cos >= 0.3), precision 0.966,
+    # median 0.133 px, p90 0.375 px, links 0.989 / 0.980
     assert fig["recall"] > 0.94 and fig["recall_03"] > 0.91 and fig["arm_recall_03"] > 0.84
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
@@ -272,4 +272,4 @@ def test_config_is_used():
     image, _, _ = _drawn_grid(5, 12.0, 3.0, 10.0, centre=(75.0, 75.0))
     assert len(detect_crosses(image, CrossConfig(min_score=0.95))) == 0
     assert len(detect_crosses(image, CrossConfig(threshold=250.0, local_threshold=False))) == 0
-    assert len(detect_crosses(image, CrossConfig(min_contrast=250.0))) == 0
+    assert len(detect_crosses(image, CrossConfig(min_contrast=250.0, sharp_fraction=2.0))) == 0
