@@ -6,10 +6,12 @@ Method (Karlekar et al.: crosses are found in each view from the thresholded and
    are the pixels brighter than both their sides (``local_threshold``, :func:`suittrack.edges.crosses.line_mask`):
    by ``min_contrast`` and by ``line_fraction`` of the largest such ridge contrast within ``contrast_radius``.
    The grey background (~115) is as bright as one of its sides, so it is no line even next to the suit, however
-   dim blur has made the lines. (A fixed grey level, the midway 128 between the black suit ~15 and the white
-   lines ~240, ``local_threshold=False``, centres the binary lines on sharp ones; blur of 1.5-2 px dims the lines
-   and fills the black between them in, so that the crossings merge into blobs above that level and the thinner
-   lines fall below it.) White blobs smaller than ``min_blob_area`` (noise specks) are dropped.
+   dim blur has made the lines. Where the lines are sharp (their local contrast at least ``sharp_fraction`` of
+   ``sharp_contrast``) the fixed grey level ``threshold`` is kept: the midway 128 between the black suit ~15 and
+   the white lines ~240 centres the binary lines on sharp ones, where the ridge mask is wider than the lines (and
+   loses thigh crosses the acquisition needs). Blur of 1.5-2 px dims the lines and fills the black between them
+   in, so that the crossings merge into blobs above that level and the thinner lines fall below it: there the
+   ridge mask is used. White blobs smaller than ``min_blob_area`` (noise specks) are dropped.
 2. *Skeleton and seeds.* ``cv2.ximgproc.thinning`` (Zhang-Suen) reduces the lines to 8-connected one-pixel
    curves. A skeleton pixel is a junction when its crossing number (the count of 0 -> 1 transitions around
    its 8-neighbourhood, in cyclic order) is at least 3; a 2 x 2 block the thinning left where lines cross
