@@ -2,8 +2,10 @@
 
 Method (Karlekar et al.: crosses are found in each view from the thresholded and thinned grid):
 
-1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and the lines
-   are the pixels brighter than both their sides (``local_threshold``, :func:`suittrack.edges.crosses.line_mask`):
+1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and thresholded
+   at the fixed grey level ``threshold`` (128, midway between the black suit ~15 and the white lines ~240). With
+   ``local_threshold`` (off by default; for blurred captures, with larger ``fallback_radii``) the lines
+   are instead the pixels brighter than both their sides ( :func:`suittrack.edges.crosses.line_mask`):
    by ``min_contrast`` and by ``line_fraction`` of the largest such ridge contrast within ``contrast_radius``.
    The grey background (~115) is as bright as one of its sides, so it is no line even next to the suit, however
    dim blur has made the lines. Where the lines are sharp (their local contrast at least ``sharp_fraction`` of

@@ -48,7 +48,8 @@ class CrossConfig:
         local_threshold: binarise the grid by the lines' ridge contrast (:func:`line_mask`: brighter than both
             sides), measured around each pixel, instead of at the fixed ``threshold``: blur dims the lines and fills
             the black between them in, so that a fixed level either loses the lines or merges the crossings into
-            blobs.
+            blobs. Off by default: on sharp captures it costs the acquisition accuracy (clean joints max 1.7 -> 4.0
+            mm); for blurred ones, with ``fallback_radii`` (4, 3, 5, 6) (see ``tests/acquire/test_crosses.py``).
         min_contrast: grey levels; a pixel brighter than its two sides by less than this (the background, flat or
             beside the suit; noise) is not a line.
         line_fraction: nor is one whose ridge contrast is under this fraction of the largest within
@@ -78,8 +79,9 @@ class CrossConfig:
         arm_radius: radius (px) of the circle on which the arms are found, first try.
         fallback_radii: radii tried, in order, for candidates not settled at ``arm_radius`` (see
             :mod:`suittrack.acquire.crosses`, step 4): a larger circle past a bright blob, a smaller one where the
-            grid is foreshortened or a silhouette cuts the arms short, larger ones last where blur has filled the
-            gaps between the arms near the cross; the ridge distances below scale with the radius.
+            grid is foreshortened or a silhouette cuts the arms short (add larger ones, e.g. 5 and 6, on blurred
+            captures, where blur fills the gaps between the arms near the cross; on sharp ones they cost the
+            acquisition accuracy); the ridge distances below scale with the radius.
         arm_samples: samples on that circle.
         ray_width: an arm must be bright (above the circle's level) all along its ray from the centre to the
             circle, within this many px to either side; arcs that are not are another line passing by, not arms.
@@ -101,7 +103,7 @@ class CrossConfig:
     """
 
     threshold: float = 128.0
-    local_threshold: bool = True
+    local_threshold: bool = False
     min_contrast: float = 20.0
     line_fraction: float = 0.2
     contrast_radius: int = 12
@@ -118,7 +120,7 @@ class CrossConfig:
     peak_search: int = 1
     peak_half: int = 1
     arm_radius: float = 3.5
-    fallback_radii: tuple[float, ...] = (4.0, 3.0, 5.0, 6.0)
+    fallback_radii: tuple[float, ...] = (4.0, 3.0)
     arm_samples: int = 32
     ray_width: float = 0.8
     max_bend_deg: float = 45.0

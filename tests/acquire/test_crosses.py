@@ -134,8 +134,8 @@ def test_noise_free_capture(captures):
     truth, detections, _ = captures["clean"]
     fig = _figures(truth, detections)
     _report("noise-free", fig)
-    # measured: recall 0.983 (cos >= 0.5), 0.963 (cos >= 0.3), arms 0.943 (cos >= 0.3), precision 0.965,
-    # median 0.125 px, p90 0.31 px, links 0.988 / 0.977 (fallback radii 4 and 3 px only: 0.981, 0.952, 0.905, 0.973)
+    # measured: recall 0.981 (cos >= 0.5), 0.952 (cos >= 0.3), arms 0.905 (cos >= 0.3), precision 0.973,
+    # median 0.125 px, p90 0.31 px, links 0.988 / 0.981
     assert fig["recall"] > 0.95 and fig["recall_03"] > 0.92 and fig["arm_recall_03"] > 0.86
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.15 and fig["p90_px"] < 0.4
@@ -146,8 +146,8 @@ def test_noise_sigma8_capture(captures):
     truth, detections, _ = captures["noise8"]
     fig = _figures(truth, detections)
     _report("noise sigma 8", fig)
-    # measured: recall 0.978 (cos >= 0.5), 0.955 (cos >= 0.3), arms 0.930 (cos >= 0.3), precision 0.966,
-    # median 0.133 px, p90 0.375 px, links 0.989 / 0.980
+    # measured: recall 0.976 (cos >= 0.5), 0.943 (cos >= 0.3), arms 0.886 (cos >= 0.3), precision 0.973,
+    # median 0.133 px, p90 0.375 px, links 0.990 / 0.983
     assert fig["recall"] > 0.94 and fig["recall_03"] > 0.91 and fig["arm_recall_03"] > 0.84
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
@@ -157,18 +157,18 @@ def test_noise_sigma8_capture(captures):
 def test_blurred_capture(captures):
     """2 px of optical blur dims the lines and fills the black between them in: at a fixed grey level (128) the
     crossings merge into blobs and the dimmer lines vanish. The ridge contrast finds the lines again."""
-    truth, detections, _ = captures["blur2"]
-    fig = _figures(truth, detections)
+    truth, former_det, _ = captures["blur2"]
+    blurred = CrossConfig(local_threshold=True, fallback_radii=(4.0, 3.0, 5.0, 6.0))
+    fig = _figures(truth, [detect_crosses(im, blurred) for im in truth["images"]])
     _report("blur 2 px", fig)
     # measured: recall 0.421 (cos >= 0.5), 0.318 (cos >= 0.3), arms 0.177 (cos >= 0.3), precision 0.921, median
-    # 0.203 px, p90 0.62 px, links 0.985 / 1.000. The former detector (fixed threshold, fallback radii 4 and 3 px):
-    # recall 0.057; the fixed threshold with today's radii 0.299
+    # 0.203 px, p90 0.62 px, links 0.985 / 1.000. The default (fixed threshold, fallback radii 4 and 3 px): recall
+    # 0.057; the fixed threshold with radii 4, 3, 5, 6: 0.299
     assert fig["recall"] > 0.35 and fig["recall_03"] > 0.26
     assert fig["precision"] >= 0.9
     assert fig["median_px"] < 0.25
-    former = CrossConfig(local_threshold=False, fallback_radii=(4.0, 3.0))
-    fixed = _figures(truth, [detect_crosses(im, former) for im in truth["images"]])
-    assert fixed["recall"] < 0.1  # the former detector's failure this test guards against
+    fixed = _figures(truth, former_det)  # the default (fixed threshold, radii 4 and 3)
+    assert fixed["recall"] < 0.1  # the failure the local threshold addresses
 
 
 def test_time_per_view(captures):
@@ -271,5 +271,5 @@ def test_bad_input_is_one_clear_error(bad):
 def test_config_is_used():
     image, _, _ = _drawn_grid(5, 12.0, 3.0, 10.0, centre=(75.0, 75.0))
     assert len(detect_crosses(image, CrossConfig(min_score=0.95))) == 0
-    assert len(detect_crosses(image, CrossConfig(threshold=250.0, local_threshold=False))) == 0
-    assert len(detect_crosses(image, CrossConfig(min_contrast=250.0, sharp_fraction=2.0))) == 0
+    assert len(detect_crosses(image, CrossConfig(threshold=250.0))) == 0
+    assert len(detect_crosses(image, CrossConfig(local_threshold=True, min_contrast=250.0, sharp_fraction=2.0))) == 0
