@@ -2,12 +2,18 @@
 
 Method (Karlekar et al.: crosses are found in each view from the thresholded and thinned grid):
 
-1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and
-   thresholded at ``threshold``: white lines (~240) above it, the black suit (~15) and the grey background
-   (~115) below. White blobs smaller than ``min_blob_area`` (noise specks) are dropped. The threshold is a
-   fixed grey level, not Otsu: the suit covers a small part of the frame, so a global Otsu split is set by
-   the background, and the midway level 128 keeps the binary lines centred on the printed lines (black and
-   white are symmetric about it).
+1. *Binary grid.* The grey image is smoothed a little (``presmooth_sigma``, against image noise) and thresholded
+   at the fixed grey level ``threshold`` (128, midway between the black suit ~15 and the white lines ~240). With
+   ``local_threshold`` (off by default; for blurred captures, with larger ``fallback_radii``) the lines
+   are instead the pixels brighter than both their sides ( :func:`suittrack.edges.crosses.line_mask`):
+   by ``min_contrast`` and by ``line_fraction`` of the largest such ridge contrast within ``contrast_radius``.
+   The grey background (~115) is as bright as one of its sides, so it is no line even next to the suit, however
+   dim blur has made the lines. Where the lines are sharp (their local contrast at least ``sharp_fraction`` of
+   ``sharp_contrast``) the fixed grey level ``threshold`` is kept: the midway 128 between the black suit ~15 and
+   the white lines ~240 centres the binary lines on sharp ones, where the ridge mask is wider than the lines (and
+   loses thigh crosses the acquisition needs). Blur of 1.5-2 px dims the lines and fills the black between them
+   in, so that the crossings merge into blobs above that level and the thinner lines fall below it: there the
+   ridge mask is used. White blobs smaller than ``min_blob_area`` (noise specks) are dropped.
 2. *Skeleton and seeds.* ``cv2.ximgproc.thinning`` (Zhang-Suen) reduces the lines to 8-connected one-pixel
    curves. A skeleton pixel is a junction when its crossing number (the count of 0 -> 1 transitions around
    its 8-neighbourhood, in cyclic order) is at least 3; a 2 x 2 block the thinning left where lines cross
@@ -53,8 +59,10 @@ Method (Karlekar et al.: crosses are found in each view from the thresholded and
    ``peak_sigma`` when that is within 0.75 px: locally that peak is the most precise (on rendered data it
    beats the circle intersection, which curved or kinked lines bias). The *score* is the circle's worst
    contrast: the dimmest arm's peak minus the brightest gap's minimum, over 255 (about 0.25-0.8 for true
-   crosses, lower next to the grey background). A candidate needs ``min_score``, a T or a corner also
-   ``min_score_partial``; one or more than four arms, or two arms that are not a corner, are rejected.
+   crosses on a sharp capture, lower next to the grey background). A candidate needs ``min_score``, a T or a corner
+   also ``min_score_partial``, each times the lines' local contrast over ``sharp_contrast`` where that is lower
+   (blur lowers the score of true crosses with the lines' contrast); one or more than four arms, or two arms that
+   are not a corner, are rejected.
 
    One circle does not suit every cross: the grid on a forearm seen obliquely is 4-5 px apart, and a
    silhouette can cut an arm 3 px from the cross. A candidate that is not *settled* at ``arm_radius``
@@ -93,7 +101,9 @@ from suittrack.edges.crosses import (
     ell_crossings,
     four_crossings,
     is_corner,
+    line_mask,
     quadratic_peaks,
+    sample_bilinear,
     tee_crossings,
 )
 from suittrack.errors import SuitTrackError
@@ -318,19 +328,23 @@ def _refine(
     return xy, arms, score, is_corner(arms, angle, config)[0], taken
 
 
-def _accepted(arms: np.ndarray, score: np.ndarray, corner: np.ndarray, config: CrossConfig) -> np.ndarray:
-    """``(N,)`` bool: crosses (four arms), T-junctions and corners that score at least their minimum."""
+def _accepted(
+    arms: np.ndarray, score: np.ndarray, corner: np.ndarray, config: CrossConfig, scale: np.ndarray
+) -> np.ndarray:
+    """``(N,)`` bool: crosses (four arms), T-junctions and corners that score at least their minimum (times
+    ``scale (N,)``)."""
     partial = max(config.min_score, config.min_score_partial)
-    return ((arms == 4) & (score >= config.min_score)) | (((arms == 3) | corner) & (score >= partial))
+    return ((arms == 4) & (score >= config.min_score * scale)) | (((arms == 3) | corner) & (score >= partial * scale))
 
 
 def _refine_radii(
-    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig
+    blur: np.ndarray, peaks: np.ndarray, xy: np.ndarray, config: CrossConfig, scale: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_refine` at ``arm_radius``, then at each of ``fallback_radii`` for the candidates not yet settled.
 
     A candidate settles at the first radius where it is accepted and its last refinement pass took the arms'
-    intersection. One accepted at some radius but never settled keeps the first radius that accepted it.
+    intersection. One accepted at some radius but never settled keeps the first radius that accepted it. The
+    minimum scores are multiplied by ``scale (N,)``.
 
     Returns:
         ``xy (N, 2)``, ``arms (N,)``, ``score (N,)``, ``corner (N,)`` as in :func:`_refine` and ``good (N,)``
@@ -338,7 +352,7 @@ def _refine_radii(
     """
     start = xy
     xy, arms, score, corner, taken = _refine(blur, peaks, start, config)
-    good = _accepted(arms, score, corner, config)
+    good = _accepted(arms, score, corner, config, scale)
     todo = np.flatnonzero(~(good & taken))
     for radius in tuple(config.fallback_radii):
         if not len(todo):
@@ -352,7 +366,7 @@ def _refine_radii(
             ell_distances=(config.ell_distances[0] * f, config.ell_distances[1] * f),
         )
         res = _refine(blur, peaks, start[todo], cfg)
-        ok = _accepted(*res[1:4], config)
+        ok = _accepted(*res[1:4], config, scale[todo])
         better = ok & (res[4] | ~good[todo])  # settled now, or accepted where it was not before
         sel = todo[better]
         for out, new in zip((xy, arms, score, corner), res):
@@ -362,7 +376,7 @@ def _refine_radii(
     # a T-junction whose refinement never took its lines' intersection is most often no cross at all
     unsettled = np.zeros(len(xy), bool)
     unsettled[todo] = True
-    good &= ~(unsettled & (arms == 3) & (score < config.min_score_unsettled))
+    good &= ~(unsettled & (arms == 3) & (score < config.min_score_unsettled * scale))
     return xy, arms, score, corner, good
 
 
@@ -410,7 +424,8 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     cfg = config or CrossConfig()
     grey = image.astype(np.float32)
     smooth = cv2.GaussianBlur(grey, (0, 0), cfg.presmooth_sigma) if cfg.presmooth_sigma > 0 else grey
-    n, lab, stats, _ = cv2.connectedComponentsWithStats((smooth > cfg.threshold).astype(np.uint8), connectivity=8)
+    white, contrast = line_mask(smooth, cfg) if cfg.local_threshold else (smooth > cfg.threshold, None)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(white.astype(np.uint8), connectivity=8)
     keep = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= cfg.min_blob_area)
     keep = keep[keep > 0]
     if len(keep) == 0:
@@ -444,7 +459,10 @@ def detect_crosses(image: np.ndarray, config: CrossConfig | None = None) -> View
     start_img = cv2.GaussianBlur(grey[y0:y1, x0:x1], (0, 0), cfg.start_sigma)
     start = quadratic_peaks(start_img, np.rint(start).astype(np.int64), cfg)
     start[region[anchor[:, 1], anchor[:, 0]] - 1] = vertex  # rounded-off corners start at their vertex
-    xy, arms, score, _corner, good = _refine_radii(blur, peaks, start, cfg)
+    scale = np.ones(len(start))
+    if contrast is not None:  # the minimum scores in proportion to the lines' contrast, where blur has lowered it
+        scale = np.minimum(sample_bilinear(contrast[y0:y1, x0:x1], start) / cfg.sharp_contrast, 1.0)
+    xy, arms, score, _corner, good = _refine_radii(blur, peaks, start, cfg, scale)
     target = _merged(xy, score, good, cfg.merge_distance)
     good &= target == np.arange(len(xy))
     links = np.sort(target[links], axis=1)

@@ -27,6 +27,7 @@ __all__ = [
     "ell_crossings",
     "four_crossings",
     "is_corner",
+    "line_mask",
     "quadratic_peaks",
     "ridge_points",
     "sample_bilinear",
@@ -42,7 +43,26 @@ class CrossConfig:
     """Cross detector settings. Lengths are in pixels, grey levels in 0-255, angles in degrees.
 
     Attributes:
-        threshold: grey level separating the white lines from the black suit and the grey background.
+        threshold: grey level separating the white lines from the black suit and the grey background (the
+            binarisation's where ``local_threshold`` is off; the arms' floor on the circle profiles).
+        local_threshold: binarise the grid by the lines' ridge contrast (:func:`line_mask`: brighter than both
+            sides), measured around each pixel, instead of at the fixed ``threshold``: blur dims the lines and fills
+            the black between them in, so that a fixed level either loses the lines or merges the crossings into
+            blobs. Off by default: on sharp captures it costs the acquisition accuracy (clean joints max 1.7 -> 4.0
+            mm); for blurred ones, with ``fallback_radii`` (4, 3, 5, 6) (see ``tests/acquire/test_crosses.py``).
+        min_contrast: grey levels; a pixel brighter than its two sides by less than this (the background, flat or
+            beside the suit; noise) is not a line.
+        line_fraction: nor is one whose ridge contrast is under this fraction of the largest within
+            ``contrast_radius`` (the lines' local contrast): the faint ridges of blur's and noise's tails.
+        ridge_reach: px: each side of a line pixel is its darkest grey within this distance (past half the widest
+            line, ``max_line_width``, blurred).
+        contrast_radius: radius (px) of the disk over which the lines' local contrast is the largest ridge contrast
+            (about one grid spacing).
+        sharp_fraction: where the lines' local contrast is at least this fraction of ``sharp_contrast`` they are
+            sharp, and binarised at the fixed ``threshold`` even with ``local_threshold``.
+        sharp_contrast: the printed lines' contrast over the suit on a sharp capture (240 - 15): with
+            ``local_threshold``, the minimum scores apply in proportion to the lines' local contrast over it (at most
+            1), as blur lowers the contrast of the lines and their crosses alike.
         presmooth_sigma: Gaussian sigma (px) applied before thresholding, against image noise; 0 disables.
         min_blob_area: white 8-connected components of fewer pixels are dropped.
         max_line_width: white areas that contain a disk of this diameter (px, rounded to an odd integer) are not
@@ -59,8 +79,9 @@ class CrossConfig:
         arm_radius: radius (px) of the circle on which the arms are found, first try.
         fallback_radii: radii tried, in order, for candidates not settled at ``arm_radius`` (see
             :mod:`suittrack.acquire.crosses`, step 4): a larger circle past a bright blob, a smaller one where the
-            grid is foreshortened or a silhouette cuts the arms short; the ridge distances below scale with the
-            radius.
+            grid is foreshortened or a silhouette cuts the arms short (add larger ones, e.g. 5 and 6, on blurred
+            captures, where blur fills the gaps between the arms near the cross; on sharp ones they cost the
+            acquisition accuracy); the ridge distances below scale with the radius.
         arm_samples: samples on that circle.
         ray_width: an arm must be bright (above the circle's level) all along its ray from the centre to the
             circle, within this many px to either side; arcs that are not are another line passing by, not arms.
@@ -82,6 +103,13 @@ class CrossConfig:
     """
 
     threshold: float = 128.0
+    local_threshold: bool = False
+    min_contrast: float = 20.0
+    line_fraction: float = 0.2
+    contrast_radius: int = 12
+    ridge_reach: int = 6
+    sharp_contrast: float = 225.0
+    sharp_fraction: float = 0.75
     presmooth_sigma: float = 0.8
     min_blob_area: int = 12
     max_line_width: float = 9.0
@@ -121,6 +149,42 @@ def sample_bilinear(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
     grid = grid.reshape(rows, width, 2)
     out = cv2.remap(blur, grid, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     return out.reshape(-1)[: len(flat)].astype(np.float64).reshape(pts.shape[:-1])
+
+
+def line_mask(smooth: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's white lines as the pixels brighter than both their sides, and the lines' local contrast.
+
+    A pixel's *ridge contrast* is, over four directions (0, 45, 90, 135 degrees), the most by which it exceeds the
+    brighter of its two sides, each side's grey being its darkest within ``ridge_reach`` px (so that the
+    black between foreshortened lines a few px apart counts). The grey background, flat or beside the suit, has a
+    side as bright as itself and no ridge contrast, however dim blur has made the lines; the black between the lines
+    has a darker side. The lines' local contrast is the largest ridge contrast within ``contrast_radius``; a pixel
+    is white when its ridge contrast is at least ``min_contrast`` and ``line_fraction`` of that. Where the lines are
+    sharp (their local contrast at least ``sharp_fraction`` of ``sharp_contrast``), the fixed midway ``threshold``
+    is kept instead: it centres the binary lines on sharp ones, where the ridge mask is wider than the lines.
+
+    Args:
+        smooth: ``(H, W)`` float32 grey image (presmoothed by the caller).
+
+    Returns:
+        ``white (H, W)`` bool and ``contrast (H, W)`` float32 grey levels.
+    """
+    reach = max(int(config.ridge_reach), 1)
+    ridge = np.full(smooth.shape, -np.inf, np.float32)
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        sides = []
+        for sign in (1, -1):
+            kernel = np.zeros((2 * reach + 1, 2 * reach + 1), np.uint8)
+            for k in range(1, reach + 1):
+                kernel[reach + sign * k * dy, reach + sign * k * dx] = 1
+            sides.append(cv2.erode(smooth, kernel, borderType=cv2.BORDER_REPLICATE))
+        np.maximum(ridge, smooth - np.maximum(sides[0], sides[1]), out=ridge)
+    r = int(config.contrast_radius)
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    contrast = cv2.dilate(np.maximum(ridge, 0), disk)
+    white = ridge >= np.maximum(config.min_contrast, config.line_fraction * contrast)
+    sharp = contrast >= config.sharp_fraction * config.sharp_contrast
+    return np.where(sharp, smooth > config.threshold, white), contrast
 
 
 def circle_profile(blur: np.ndarray, xy: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -104,12 +104,12 @@ def _figures(truth: dict, detections: list[ViewCrosses]) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def captures(tmp_path_factory):
-    """The calibration pose seen by the 6-camera ring, noise-free and with image noise sigma 8."""
+    """The calibration pose seen by the 6-camera ring, noise-free, with image noise sigma 8 and blurred by 2 px."""
     from synth.generate import generate
 
     base = tmp_path_factory.mktemp("crosses")
     out = {}
-    for name, extra in (("clean", []), ("noise8", ["render.noise_sigma=8"])):
+    for name, extra in (("clean", []), ("noise8", ["render.noise_sigma=8"]), ("blur2", ["render.blur_px=2"])):
         path = generate(
             compose_synth(
                 ["motion=calibration", "rig=ring6", "frames=1", f"out={base / name}", "progress=false", *extra]
@@ -152,6 +152,23 @@ def test_noise_sigma8_capture(captures):
     assert fig["precision"] >= 0.95
     assert fig["median_px"] < 0.16 and fig["p90_px"] < 0.45
     assert fig["link_precision"] > 0.97 and fig["link_recall"] > 0.96
+
+
+def test_blurred_capture(captures):
+    """2 px of optical blur dims the lines and fills the black between them in: at a fixed grey level (128) the
+    crossings merge into blobs and the dimmer lines vanish. The ridge contrast finds the lines again."""
+    truth, former_det, _ = captures["blur2"]
+    blurred = CrossConfig(local_threshold=True, fallback_radii=(4.0, 3.0, 5.0, 6.0))
+    fig = _figures(truth, [detect_crosses(im, blurred) for im in truth["images"]])
+    _report("blur 2 px", fig)
+    # measured: recall 0.421 (cos >= 0.5), 0.318 (cos >= 0.3), arms 0.177 (cos >= 0.3), precision 0.921, median
+    # 0.203 px, p90 0.62 px, links 0.985 / 1.000. The default (fixed threshold, fallback radii 4 and 3 px): recall
+    # 0.057; the fixed threshold with radii 4, 3, 5, 6: 0.299
+    assert fig["recall"] > 0.35 and fig["recall_03"] > 0.26
+    assert fig["precision"] >= 0.9
+    assert fig["median_px"] < 0.25
+    fixed = _figures(truth, former_det)  # the default (fixed threshold, radii 4 and 3)
+    assert fixed["recall"] < 0.1  # the failure the local threshold addresses
 
 
 def test_time_per_view(captures):
@@ -255,3 +272,4 @@ def test_config_is_used():
     image, _, _ = _drawn_grid(5, 12.0, 3.0, 10.0, centre=(75.0, 75.0))
     assert len(detect_crosses(image, CrossConfig(min_score=0.95))) == 0
     assert len(detect_crosses(image, CrossConfig(threshold=250.0))) == 0
+    assert len(detect_crosses(image, CrossConfig(local_threshold=True, min_contrast=250.0, sharp_fraction=2.0))) == 0
