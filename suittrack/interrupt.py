@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from types import FrameType
@@ -117,10 +118,23 @@ def install_startup() -> bool:
     return _install(_exit_now)
 
 
+def _unraisable(unraisable: sys.UnraisableHookArgs) -> None:
+    """``sys.unraisablehook`` of the work phase: an :class:`Interrupted` raised where Python cannot propagate it (a
+    weakref callback, such as the import system's module-lock clean-up, or a ``__del__``) is dropped without the
+    ``Exception ignored in ...`` traceback: it is remembered, and :func:`check` raises it where the task can unwind.
+    Anything else goes to the default hook."""
+    if isinstance(unraisable.exc_value, Interrupted):
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def install_unwinding() -> bool:
     """While the task runs: a signal raises :class:`Interrupted` so that clean-up code runs, and is remembered for
     :func:`check`. Returns whether the handlers were installed (only from the main thread)."""
-    return _install(_raise)
+    installed = _install(_raise)
+    if installed:
+        sys.unraisablehook = _unraisable
+    return installed
 
 
 def install_done() -> bool:

@@ -467,3 +467,45 @@ def test_a_swallowed_interrupt_never_commits(tmp_path):
         for s, h in saved.items():
             signal.signal(s, h)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupt_in_a_weakref_callback_prints_nothing_and_is_raised_later(capfd, monkeypatch):
+    """A signal that lands in a weakref callback (the import system's module-lock clean-up: seen once in CI as an
+    ``Exception ignored in: <function _get_module_lock.<locals>.cb>`` traceback above the one line) is dropped
+    silently there and raised by ``check()``, where the task can unwind."""
+    import sys
+    import types
+    import weakref
+
+    from suittrack.interrupt import Interrupted, check, install_unwinding
+
+    class Target:
+        pass
+
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    hook = sys.unraisablehook
+    try:
+        install_unwinding()
+        target = Target()
+
+        def callback(_ref):
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler raises Interrupted inside the callback
+            time.sleep(0.5)
+
+        ref = weakref.ref(target, callback)
+        del target  # the callback runs: Python cannot propagate its exception
+        assert ref() is None
+        assert "Exception ignored" not in capfd.readouterr().err
+        with pytest.raises(Interrupted) as info:
+            check()
+        assert info.value.code == 143
+        # the work phase's hook: an unraisable Interrupted is dropped, anything else goes to the default hook
+        passed_on = []
+        monkeypatch.setattr(sys, "__unraisablehook__", passed_on.append)
+        for exc in (Interrupted(signal.SIGTERM), ValueError("other")):
+            sys.unraisablehook(types.SimpleNamespace(exc_type=type(exc), exc_value=exc, object=callback))
+        assert [type(u.exc_value) for u in passed_on] == [ValueError]
+    finally:
+        sys.unraisablehook = hook
+        for s, h in saved.items():
+            signal.signal(s, h)
