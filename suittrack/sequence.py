@@ -98,19 +98,8 @@ def track_sequence(
     total: int | None = None,
     auto: InitConfig | None = None,
 ) -> SequenceResult:
-    """Track a sequence from ``init_pose`` (module docstring).
-
-    Args:
-        tracker: the tracker.
-        frames: per frame, ``images (B, V, H, W)`` uint8 and ``valid (B, V)`` bool (or None: all views usable).
-        init_pose: ``(B, D)`` the pose of frame 0 (its dtype and device are the tracker's).
-        recover: called with a lost frame's index (``B = 1`` only); at most ``max_recoveries`` calls.
-        progress: a tqdm bar named ``desc`` over ``total`` frames.
-        auto: the initialisation's options of the lost-limb re-find (``tracker.refind``; default :class:`InitConfig`).
-
-    Returns:
-        The frames' results and the recovered frame indices.
-    """
+    """:func:`~suittrack.track.loop.run_sequence` (arguments as there) with :func:`refind_step` as its re-find;
+    ``auto``: the initialisation's options of the re-find (``tracker.refind``; default :class:`InitConfig`)."""
 
     def refind(state: TrackState, images: torch.Tensor, valid: torch.Tensor | None, row: FrameResult) -> list:
         return refind_step(tracker, state, images, valid, row, auto)
