@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from suittrack.io.dataset import Sequence, load_sequence
 from suittrack.sequence import track_sequence
-from suittrack.track import Tracker, TrackerConfig
+from suittrack.track import Tracker, TrackerConfig, TrackResult
 from suittrack.track.sites import curve_samples
 from suittrack.track.types import SEGMENT_LOST, SEGMENT_SLIPPED, STATUS_LOST
 
@@ -47,6 +48,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("data", nargs="+")
     ap.add_argument("--tracker", default="{}", help="tracker options as JSON (default: the defaults)")
+    ap.add_argument("--dump", help="write each folder's per-frame figures to DUMP/<folder name>.npz")
     args = ap.parse_args()
     totals = np.zeros(4, np.int64)  # frames off, off flagged, on, on flagged
     for path in args.data:
@@ -65,6 +67,8 @@ def main() -> None:
             f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}"
         )
         counts = frame_counts(seq, result.pose[0], flagged.any(1) | frame_lost[:, 0])
+        if args.dump:
+            _dump(Path(args.dump) / f"{Path(path).name}.npz", seq, result, E)
         totals += counts
         print(f"  frames: {_frames_line(counts)}")
         for i, s in enumerate(seq.body.skeleton.segments):
@@ -83,6 +87,23 @@ def frame_counts(seq: Sequence, pose: torch.Tensor, flagged: np.ndarray) -> np.n
     mpjpe = np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(-1) * 1000
     off, on = mpjpe > FRAME_OFF_MM, mpjpe < FRAME_ON_MM
     return np.array([off.sum(), (off & flagged).sum(), on.sum(), (on & flagged).sum()])
+
+
+def _dump(out: Path, seq: Sequence, result: TrackResult, seg_err: np.ndarray) -> None:
+    """The per-frame figures of one folder: MPJPE, the tracker's statistics and status, each segment's error."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pose = result.pose[0]
+    joints = seq.body.skeleton.point_positions(pose.double()).numpy()
+    np.savez(
+        out,
+        mpjpe=np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(-1) * 1000,
+        residual=result.residual[0].numpy(),
+        good_fraction=result.good_fraction[0].numpy(),
+        status=result.status[0].numpy(),
+        segment_status=result.segment_status[0].numpy(),
+        segment_good_fraction=result.segment_good_fraction[0].numpy(),
+        segment_error=seg_err,
+    )
 
 
 def _frames_line(c: np.ndarray) -> str:

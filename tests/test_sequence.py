@@ -11,7 +11,9 @@ from suittrack.sequence import Recovery, track_sequence
 from suittrack.track import STATUS_LOST, STATUS_OK, Tracker
 from suittrack.track.types import SEGMENT_SLIPPED
 
-FAST = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 2}}
+# one round, no coarse search: frame 1 (no velocity yet) tracks at 0.43 px against frame 0's 0.05, which the
+# residual-jump test (tracker.loss.jump_ratio) would call lost; this test is about the loop's recovery, so it is off
+FAST = {"coarse": {"enabled": False}, "solve": {"rounds": 1, "gn_iters": 2}, "loss": {"jump_ratio": 0.0}}
 
 
 def _frames(seq, noise_at=None):

@@ -112,6 +112,7 @@ def run_sequence(
             refound += [(t, b, segs) for b, segs in refind(state, images, valid, row)]
         if recover is not None and bool(row.status[0] == STATUS_LOST) and calls < max_recoveries:
             calls += 1
+            level = state.residual_level  # the lost frame left it as it was
             found = recover(t)
             if found.pose is not None:
                 state = tracker.init_state(found.pose.to(init_pose).reshape(1, -1))
@@ -122,6 +123,7 @@ def run_sequence(
                     recovered.append(t)
             if bool(row.status[0] == STATUS_LOST):  # the next frame starts from the last pose that held
                 state = tracker.init_state(last_good)
+                state.residual_level = level
         if not bool((row.status == STATUS_LOST).any()):
             last_good = row.pose
         rows.append(row)

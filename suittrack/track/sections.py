@@ -214,12 +214,27 @@ class LossConfig:
             search range (a tracked frame: 0.3 px, the floor).
         segment_min_sites: a segment with fewer candidate sites is ``unseen`` (not judged); one with more is lost
             by the good-fraction and residual tests on its own sites.
+        jump_ratio: ... or when its mean residual exceeds this many times the item's residual level (0: off), the
+            running mean of the residuals of its frames not lost: a pose that locked onto the neighbouring grid
+            lines keeps residuals far under ``residual_px`` but well above what the same images gave while it held
+            (the punch's lost frames: 0.8-1.2 px against 0.07 before), and the level follows slow changes of the
+            images (noise, blur, the model's mismatch) that raise the residual of every frame.
+        jump_floor_px: ... and this: residuals under it are never a jump.
+        level_rate: the level's update rate per frame not lost (an exponential moving average; the first frame
+            sets it).
+        min_seen_fraction: a frame is lost when fewer than this fraction of the segments are seen (have
+            ``segment_min_sites`` candidates): the unseen limbs' pose is not measured (a run at the edge of ring5,
+            where the shanks and arms leave the views, was 137-472 mm off with the torso's residuals at 0.1 px).
     """
 
     good_fraction: float = 0.4
     residual_px: float = 2.5
     sigma_px: float = 1.5
     segment_min_sites: int = 12
+    jump_ratio: float = 3.0
+    jump_floor_px: float = 0.3
+    level_rate: float = 0.2
+    min_seen_fraction: float = 0.4
 
 
 @dataclass(frozen=True)

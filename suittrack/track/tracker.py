@@ -56,7 +56,7 @@ from suittrack.track.types import (
     TrackResult,
     TrackState,
 )
-from suittrack.track.verdict import verdict
+from suittrack.track.verdict import residual_level, verdict
 
 __all__ = ["Tracker", "pose_difference"]
 
@@ -205,9 +205,12 @@ class Tracker:
             pose, stats, candidates = fine_rounds(
                 sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
             )
-        result = verdict(self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras), slips)
+        result = verdict(
+            self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras), slips, state.residual_level
+        )
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
+        state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1
         return result
 

@@ -58,6 +58,8 @@ class TrackState:
         maps: padded edge maps of the last frame (``None`` before the first frame).
         buffers: the arrays the edge maps are written into (the last frame's ``maps`` is one of them).
         frames: frames stepped since the start (``tracker.start``: the first ones are searched wider).
+        residual_level: ``(B,)`` running mean residual of the frames not lost (``tracker.loss.jump_ratio``), None
+            before the first frame.
     """
 
     pose: torch.Tensor
@@ -65,6 +67,7 @@ class TrackState:
     maps: PaddedMaps | None = None
     buffers: MapBuffers = field(default_factory=MapBuffers)
     frames: int = 0
+    residual_level: torch.Tensor | None = None
 
 
 @dataclass
@@ -76,7 +79,8 @@ class FrameResult:
         weighted mean |normal residual| (px); good_fraction: ``(B,)`` sites kept by the robust weights over the
         candidates; sites: ``(B,)`` candidate sites; views: ``(B,)`` usable views; seconds: this frame's time;
         segment_status: ``(B, S)`` int64 (:data:`SEGMENT_OK`, :data:`SEGMENT_LOST`, :data:`SEGMENT_UNSEEN`);
-        segment_good_fraction: ``(B, S)`` each segment's good fraction.
+        segment_good_fraction: ``(B, S)`` each segment's good fraction; held_residual: ``(B,)`` the mean residual
+        over the segments that hold by their own tests (the residual-jump test's, ``tracker.loss.jump_ratio``).
     """
 
     pose: torch.Tensor
@@ -88,6 +92,7 @@ class FrameResult:
     seconds: float
     segment_status: torch.Tensor
     segment_good_fraction: torch.Tensor
+    held_residual: torch.Tensor | None = None
 
 
 @dataclass

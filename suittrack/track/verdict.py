@@ -17,7 +17,7 @@ from suittrack.track.types import (
     FrameResult,
 )
 
-__all__ = ["verdict"]
+__all__ = ["residual_level", "verdict"]
 
 
 def verdict(
@@ -29,12 +29,15 @@ def verdict(
     valid: torch.Tensor | None,
     num_views: int,
     slips: torch.Tensor | None = None,
+    level: torch.Tensor | None = None,
 ) -> FrameResult:
     """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
 
     Each segment is judged on its own sites by the same tests: lost, or unseen where it has fewer than
     ``loss.segment_min_sites``; every segment of a lost frame is lost; a segment not lost that the crosses found a
-    grid period off (``slips (B, S)`` bool, or None) is slipped.
+    grid period off (``slips (B, S)`` bool, or None) is slipped. A frame whose residual jumps over
+    ``loss.jump_ratio`` times the item's residual ``level (B,)`` (None: no level yet) is lost, and so is one with
+    fewer than ``loss.min_seen_fraction`` of its segments seen.
 
     Args:
         pose, predicted: ``(B, D)``; stats: the last round's (None: no match); candidates: ``(B, S)`` candidate sites
@@ -57,7 +60,11 @@ def verdict(
         lost = lost | (views == 0)
     seg_fraction = stats.seg_good / candidates.clamp(min=1)
     seen = candidates >= c.segment_min_sites
+    lost = lost | (seen.to(pose.dtype).mean(1) < c.min_seen_fraction)
     weak = (seg_fraction < c.good_fraction) | (stats.seg_residual > c.residual_px)
+    held = _held_residual(stats, seen & ~weak)
+    if level is not None and c.jump_ratio > 0:  # a limb lost on its own is not a jump of the frame
+        lost = lost | (held > torch.clamp(c.jump_ratio * level, min=c.jump_floor_px))
     seg_lost = lost[:, None] | (seen & weak)
     segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
     if slips is not None:
@@ -72,4 +79,24 @@ def verdict(
         seconds=0.0,
         segment_status=segment_status.to(torch.int64),
         segment_good_fraction=seg_fraction,
+        held_residual=held,
     )
+
+
+def _held_residual(stats: RoundStats, held: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` the mean residual of the good sites of the ``held (B, S)`` segments (none: the frame's)."""
+    weight = torch.where(held, stats.seg_good, 0.0)
+    total = (torch.where(held, stats.seg_residual, 0.0) * weight).sum(1)
+    return torch.where(weight.sum(1) > 0, total / weight.sum(1).clamp(min=1e-12), stats.residual)
+
+
+def residual_level(cfg: TrackerConfig, level: torch.Tensor | None, result: FrameResult) -> torch.Tensor:
+    """The items' residual level after ``result``: the running mean (rate ``loss.level_rate``) of the residuals of
+    their frames not lost, the first such frame setting it (NaN before: no jump test). ``level (B,)`` or None;
+    returns ``(B,)``."""
+    residual = result.residual if result.held_residual is None else result.held_residual
+    if level is None:
+        level = torch.full_like(residual, torch.nan)
+    held = (result.status != STATUS_LOST) & torch.isfinite(residual)
+    moved = torch.where(torch.isnan(level), residual, level + cfg.loss.level_rate * (residual - level))
+    return torch.where(held, moved, level)

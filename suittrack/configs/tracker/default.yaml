@@ -57,6 +57,10 @@ loss:
   residual_px: 2.5
   sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise)
   segment_min_sites: 12    # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
+  jump_ratio: 3.0          # lost when the mean residual jumps over this many times the item's residual level (0: off)
+  jump_floor_px: 0.3       # ... and over this
+  level_rate: 0.2          # the level: running mean of the residuals of frames not lost
+  min_seen_fraction: 0.4   # lost when fewer of the segments than this are seen
 crosses:
   enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows in the Gauss-Newton steps)
   rounds: 1                # the last rounds that carry the cross rows, step by step in torch (0: all)
