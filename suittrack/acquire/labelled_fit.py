@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from suittrack.acquire.bone_fit import local_frame
+from suittrack.body.surface import elliptic_points
 
 __all__ = ["fit_labelled_segment", "fit_regular_segment", "moved_frame"]
 
@@ -71,8 +72,7 @@ def fit_labelled_segment(
 
     def model(x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
         o, R, h, phi, rx, ry = unpack(x)
-        q = np.stack([rx[r_idx] * np.cos(phi[m_idx]), ry[r_idx] * np.sin(phi[m_idx]), h[r_idx]], axis=1)
-        return o + q @ R.T
+        return o + elliptic_points(rx[r_idx], ry[r_idx], h[r_idx], phi[m_idx]) @ R.T
 
     order = np.argsort(h_init)
 
@@ -131,7 +131,7 @@ def fit_regular_segment(
         h = h0_ + step_ * r
         phi = phi0_ + 2 * np.pi * m / n_meridians
         rad = r0 + r1 * (h - h0_)
-        return o + np.stack([rad * np.cos(phi), rad * np.sin(phi), h], axis=1) @ R.T
+        return o + elliptic_points(rad, rad, h, phi) @ R.T
 
     def residual(x: np.ndarray) -> np.ndarray:
         return np.concatenate([(model(x, ring, meridian) - points).ravel(), [0.02 * (x[7] - radius), 0.05 * x[8]]])

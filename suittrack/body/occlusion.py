@@ -36,6 +36,7 @@ from typing import NamedTuple
 import torch
 
 from suittrack.body.shape_table import ShapeTable
+from suittrack.body.surface import inside_value
 
 __all__ = ["CULL_MARGIN"]
 
@@ -166,8 +167,7 @@ def _deepest(
 def _solid(u: torch.Tensor, q: _Pairs) -> torch.Tensor:
     """Step 4: the exact solid's inside function at ray parameter ``u`` (``(M,)``, < 0 strictly inside)."""
     x, y, z = torch.addcmul(q.ox, u, q.dx), torch.addcmul(q.oy, u, q.dy), torch.addcmul(q.oz, u, q.dz)
-    rx, ry = torch.addcmul(q.ax, q.bx, z), torch.addcmul(q.ay, q.by, z)
-    return (x.mul_(ry)).square_().addcmul_(y.mul_(rx), y).sub_(rx.mul_(ry).square_())
+    return inside_value(x, y, torch.addcmul(q.ax, q.bx, z), torch.addcmul(q.ay, q.by, z))
 
 
 def _pair_hits(shapes: ShapeTable, q: _Pairs) -> torch.Tensor:

@@ -1,7 +1,9 @@
 """The suit's segment solids as padded tensors and the flat table of their profile pieces.
 
 The solids, the pieces and their bounding spheres are described in :mod:`suittrack.body.visibility`, which tests
-rays against them; :class:`ShapeTable` is also the shape input of the tracker's sites, outlines and crosses.
+rays against them; :class:`ShapeTable` is also the shape input of the tracker's sites, outlines and crosses, and
+evaluates the segments' surfaces and contours by segment index (:meth:`ShapeTable.sizes`, :meth:`ShapeTable.surface`,
+:meth:`ShapeTable.contour`: the formulas of :mod:`suittrack.body.surface`).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from suittrack.body import surface as geom
 from suittrack.body.suit import Suit
 from suittrack.errors import SuitTrackError
 
@@ -37,6 +40,7 @@ class ShapeTable:
         piece_box: ``(P,)`` bool, true for a box piece (``piece_coef`` then gives the half-widths ``ax, ay``);
             default (or an empty tensor): no box.
         has_box: whether any piece is a box (a suit of cylinders never runs the box test).
+        segment_box: ``(S,)`` bool, true for a box segment; default (or an empty tensor): none.
     """
 
     h0: torch.Tensor
@@ -49,10 +53,13 @@ class ShapeTable:
     piece_sphere: torch.Tensor
     piece_box: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.bool))
     has_box: bool = False
+    segment_box: torch.Tensor = field(default_factory=lambda: torch.zeros(0, dtype=torch.bool))
 
     def __post_init__(self) -> None:
         if self.piece_box.numel() == 0:
             self.piece_box = torch.zeros(self.piece_segment.shape, dtype=torch.bool, device=self.piece_segment.device)
+        if self.segment_box.numel() == 0:
+            self.segment_box = torch.zeros(self.h0.shape, dtype=torch.bool, device=self.h0.device)
 
     @classmethod
     def from_suit(
@@ -84,9 +91,10 @@ class ShapeTable:
         seg, hh, coef, sphere, box = [], [], [], [], []
         for i, (p, dress) in enumerate(zip(profiles, suit.segments)):
             is_box = dress.shape.kind == "box"
-            for a, b in itertools.pairwise(p):
-                bx, by = (b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0])
-                ax, ay = a[1] - bx * a[0], a[2] - by * a[0]
+            rx, ry, slope_x, slope_y = geom.sizes(p, p[:-1, 0])  # at each interval's lower knot
+            for j, (a, b) in enumerate(itertools.pairwise(p)):
+                bx, by = slope_x[j], slope_y[j]
+                ax, ay = rx[j] - bx * a[0], ry[j] - by * a[0]
                 cuts = (
                     1
                     if is_box
@@ -115,6 +123,7 @@ class ShapeTable:
             piece_sphere=f(sphere),
             piece_box=torch.as_tensor(box, dtype=torch.bool, device=device),
             has_box=any(box),
+            segment_box=torch.as_tensor([s.shape.kind == "box" for s in suit.segments], device=device),
         )
 
     @property
@@ -135,6 +144,7 @@ class ShapeTable:
             f(self.piece_sphere),
             self.piece_box.to(device),
             self.has_box,
+            self.segment_box.to(device),
         )
 
     def like(self, x: torch.Tensor) -> ShapeTable:
@@ -142,3 +152,21 @@ class ShapeTable:
         if self.h0.dtype == x.dtype and self.h0.device == x.device:
             return self
         return self.to(x.device, x.dtype)
+
+    def sizes(self, seg: torch.Tensor, h: torch.Tensor) -> geom.Sizes:
+        """The sizes of segments ``seg (*)`` (long) at heights ``h (*)`` (:func:`suittrack.body.surface.sizes`),
+        each ``(*)``."""
+        seg, h = torch.broadcast_tensors(seg, h)
+        return geom.sizes(self.knots[seg], h, self.mask.sum(-1)[seg])
+
+    def surface(self, seg: torch.Tensor, h: torch.Tensor, phi: torch.Tensor) -> geom.SurfaceFrame:
+        """Surface points, outward unit normals and tangents of segments ``seg (*)`` at ``h, phi (*)`` (broadcast
+        together): :class:`~suittrack.body.surface.SurfaceFrame`, each ``(*, 3)``."""
+        seg, h, phi = torch.broadcast_tensors(seg, h, phi)
+        return geom.shape_frame(self.sizes(seg, h), self.segment_box[seg], h, phi)
+
+    def contour(self, seg: torch.Tensor, h: torch.Tensor, centre: torch.Tensor) -> geom.Contour:
+        """The occluding contours of segments ``seg (*)`` at heights ``h (*)`` seen from ``centre (*, 3)``
+        (segment-local): :class:`~suittrack.body.surface.Contour`, ``phi (*, 2)`` and ``seen (*)``."""
+        seg, h = torch.broadcast_tensors(seg, h)
+        return geom.contour(self.sizes(seg, h), self.segment_box[seg], h, centre)

@@ -13,6 +13,9 @@ bone) over a height range ``[h0, h1]`` and is parametrised by the height ``h`` a
   ``(ax, 0)``, the corners at ``2 pi (ay, ay + 2 ax, 3 ay + 2 ax, 3 ay + 4 ax) / L``. Meridians evenly spaced in
   ``phi`` are evenly spaced on the faces; ``|d/dphi| = L / (2 pi)``; normals are the face normals (tilted by
   the taper).
+
+The formulas are those of :mod:`suittrack.body.surface` (torch and numpy alike); this module is the model's
+definition (profiles, validation, ``body.json``).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from suittrack.body import surface
 from suittrack.errors import SuitTrackError
 
 __all__ = ["SegmentShape", "CylinderShape", "BoxShape", "SHAPE_KINDS", "shape_from_dict"]
@@ -51,7 +55,7 @@ class SegmentShape:
 
     def radii(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The two sizes (a cylinder's radii ``rx, ry``, a box's half-widths ``ax, ay``) and their derivatives
-        along ``h``.
+        along ``h`` (:func:`suittrack.body.surface.sizes`).
 
         Args:
             h: ``(*)`` heights (clamped to the profile's range).
@@ -59,28 +63,32 @@ class SegmentShape:
         Returns:
             ``rx, ry, drx/dh, dry/dh``, each ``(*)``.
         """
-        hs, rx, ry = self.profile.T
-        h = np.clip(np.asarray(h, float), hs[0], hs[-1])
-        seg = np.clip(np.searchsorted(hs, h, side="right") - 1, 0, len(hs) - 2)
-        slope_x = np.diff(rx) / np.diff(hs)
-        slope_y = np.diff(ry) / np.diff(hs)
-        dh = h - hs[seg]
-        return rx[seg] + slope_x[seg] * dh, ry[seg] + slope_y[seg] * dh, slope_x[seg], slope_y[seg]
+        return tuple(surface.sizes(self.profile, np.asarray(h, float)))
+
+    def _sizes(self, h: np.ndarray, phi: np.ndarray) -> tuple[surface.Sizes, np.ndarray, np.ndarray]:
+        """The sizes at ``h`` and ``h, phi`` broadcast together as float arrays."""
+        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
+        return surface.sizes(self.profile, h), h, phi
 
     def surface(self, h: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Surface points with outward unit normals and the two surface tangents.
+        """Surface points with outward unit normals and the two surface tangents
+        (:func:`suittrack.body.surface.shape_frame`).
 
         Args:
-            h: ``(*)`` heights; phi: ``(*)`` parametric angles (broadcast together).
+            h: ``(*)`` heights; phi: ``(*)`` parametric angles (broadcast together). A point exactly on a box's
+                vertical edge belongs to the face that starts there.
 
         Returns:
-            ``points, normals, d/dphi, d/dh``, each ``(*, 3)`` (tangents not normalised).
+            ``points, normals, d/dphi, d/dh``, each ``(*, 3)`` (tangents not normalised; a box's
+            ``|d/dphi| = L / 2 pi``).
         """
-        raise NotImplementedError
+        size, h, phi = self._sizes(h, phi)
+        frame = surface.box_frame if self.kind == "box" else surface.cylinder_frame
+        return tuple(frame(size, h, phi))
 
     def perimeter(self, h: np.ndarray) -> np.ndarray:
         """Length of the cross-section's boundary at height ``h``, metres (a cylinder's: the RMS-radius
-        approximation ``2 pi sqrt((rx^2 + ry^2) / 2)``; a box's: exact).
+        approximation ``2 pi sqrt((rx^2 + ry^2) / 2)``; a box's: exact ``4 (ax + ay)``).
 
         Args:
             h: ``(*)`` heights.
@@ -88,7 +96,7 @@ class SegmentShape:
         Returns:
             ``(*)``.
         """
-        raise NotImplementedError
+        return surface.perimeter(surface.sizes(self.profile, np.asarray(h, float)), np.asarray(self.kind == "box"))
 
     def crease_distance(self, h: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Distance along the cross-section's boundary from ``(h, phi)`` to the nearest crease (a box's vertical
@@ -100,8 +108,8 @@ class SegmentShape:
         Returns:
             ``(*)``.
         """
-        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
-        return np.full(h.shape, np.inf)
+        size, h, phi = self._sizes(h, phi)
+        return surface.crease_distance(size, np.asarray(self.kind == "box"), phi)
 
     def scaled(self, radial: float, axial: float = 1.0) -> SegmentShape:
         """A copy with the sizes (radii, half-widths) times ``radial`` and heights times ``axial``."""
@@ -121,36 +129,6 @@ class CylinderShape(SegmentShape):
     """
 
     kind: ClassVar[str] = "cylinder"
-
-    def surface(self, h: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Surface points with outward unit normals and the two surface tangents.
-
-        Args:
-            h: ``(*)`` heights; phi: ``(*)`` parametric angles (broadcast together).
-
-        Returns:
-            ``points, normals, d/dphi, d/dh``, each ``(*, 3)`` (tangents not normalised).
-        """
-        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
-        rx, ry, drx, dry = self.radii(h)
-        c, s = np.cos(phi), np.sin(phi)
-        pts = np.stack([rx * c, ry * s, h], axis=-1)
-        t_phi = np.stack([-rx * s, ry * c, np.zeros_like(h)], axis=-1)
-        t_h = np.stack([drx * c, dry * s, np.ones_like(h)], axis=-1)
-        n = np.cross(t_phi, t_h)
-        n /= np.linalg.norm(n, axis=-1, keepdims=True)
-        return pts, n, t_phi, t_h
-
-    def perimeter(self, h: np.ndarray) -> np.ndarray:
-        """RMS-radius approximation of the ellipse's perimeter, ``2 pi sqrt((rx^2 + ry^2) / 2)``: ``(*)`` for
-        ``h (*)``."""
-        rx, ry, _, _ = self.radii(h)
-        return 2 * np.pi * np.sqrt((rx**2 + ry**2) / 2)
-
-
-# a box's faces in perimeter order from the corner (ax, -ay): start corner (sign of ax, sign of ay), direction
-_BOX_START = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
-_BOX_DIR = np.array([[0.0, 1.0], [-1.0, 0.0], [0.0, -1.0], [1.0, 0.0]])
 
 
 @dataclass
@@ -172,64 +150,10 @@ class BoxShape(SegmentShape):
         if len(self.profile) != 2:
             raise SuitTrackError(f"shape.profile: a box has exactly 2 knots [h, ax, ay], got {len(self.profile)}")
 
-    def _perimeter_coordinate(self, h: np.ndarray, phi: np.ndarray) -> dict[str, np.ndarray]:
-        """Face index ``(*)``, the half-widths and the arc length from the face's start corner (with their
-        derivatives along ``h`` at constant ``phi``)."""
-        ax, ay, dax, day = self.radii(h)
-        L, dL = 4 * (ax + ay), 4 * (dax + day)
-        f = np.mod(phi / (2 * np.pi), 1.0)
-        s, ds = f * L + ay, f * dL + day  # from the corner (ax, -ay)
-        wrap = s >= L
-        s, ds = np.where(wrap, s - L, s), np.where(wrap, ds - dL, ds)
-        starts = np.stack([np.zeros_like(ax), 2 * ay, 2 * ay + 2 * ax, 4 * ay + 2 * ax], axis=-1)
-        d_starts = np.stack([np.zeros_like(ax), 2 * day, 2 * day + 2 * dax, 4 * day + 2 * dax], axis=-1)
-        face = np.clip((s[..., None] >= starts).sum(-1) - 1, 0, 3)
-        t = s - np.take_along_axis(starts, face[..., None], -1)[..., 0]
-        dt = ds - np.take_along_axis(d_starts, face[..., None], -1)[..., 0]
-        length = np.where(face % 2 == 0, 2 * ay, 2 * ax)
-        return {"face": face, "ax": ax, "ay": ay, "dax": dax, "day": day, "L": L, "t": t, "dt": dt, "length": length}
-
-    def surface(self, h: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Surface points with outward unit (face) normals and the two surface tangents.
-
-        Args:
-            h: ``(*)`` heights; phi: ``(*)`` parametric angles (broadcast together). A point exactly on a
-                vertical edge belongs to the face that starts there.
-
-        Returns:
-            ``points, normals, d/dphi, d/dh``, each ``(*, 3)`` (tangents not normalised; ``|d/dphi| = L / 2 pi``).
-        """
-        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
-        q = self._perimeter_coordinate(h, phi)
-        sign, e = _BOX_START[q["face"]], _BOX_DIR[q["face"]]  # (*, 2)
-        half = np.stack([q["ax"], q["ay"]], axis=-1)
-        d_half = np.stack([q["dax"], q["day"]], axis=-1)
-        xy = sign * half + q["t"][..., None] * e
-        d_xy = sign * d_half + q["dt"][..., None] * e
-        pts = np.concatenate([xy, h[..., None]], axis=-1)
-        t_phi = np.concatenate([e * (q["L"] / (2 * np.pi))[..., None], np.zeros_like(h)[..., None]], axis=-1)
-        t_h = np.concatenate([d_xy, np.ones_like(h)[..., None]], axis=-1)
-        n = np.cross(t_phi, t_h)
-        n /= np.linalg.norm(n, axis=-1, keepdims=True)
-        return pts, n, t_phi, t_h
-
-    def perimeter(self, h: np.ndarray) -> np.ndarray:
-        """``4 (ax + ay)``: ``(*)`` for ``h (*)``."""
-        ax, ay, _, _ = self.radii(h)
-        return 4 * (ax + ay)
-
     def corner_phi(self, h: np.ndarray) -> np.ndarray:
         """Parametric angles of the four vertical edges at height ``h``: ``(*, 4)`` for ``h (*)``, increasing in
         ``(0, 2 pi)``: corners ``(ax, ay)``, ``(-ax, ay)``, ``(-ax, -ay)``, ``(ax, -ay)``."""
-        ax, ay, _, _ = self.radii(h)
-        L = 4 * (ax + ay)
-        return 2 * np.pi * np.stack([ay, ay + 2 * ax, 3 * ay + 2 * ax, 3 * ay + 4 * ax], axis=-1) / L[..., None]
-
-    def crease_distance(self, h: np.ndarray, phi: np.ndarray) -> np.ndarray:
-        """Distance along the perimeter from ``(h, phi)`` to the nearest vertical edge, metres: ``(*)``."""
-        h, phi = np.broadcast_arrays(np.asarray(h, float), np.asarray(phi, float))
-        q = self._perimeter_coordinate(h, phi)
-        return np.minimum(q["t"], q["length"] - q["t"])
+        return surface.corner_phi(surface.sizes(self.profile, np.asarray(h, float)))
 
 
 SHAPE_KINDS: dict[str, type[SegmentShape]] = {"cylinder": CylinderShape, "box": BoxShape}

@@ -27,7 +27,8 @@ def _fmin(a, b):  # pragma: no cover - compiled
 
 @njit
 def _solid_value(u, ox, oy, oz, dx, dy, dz, ax, bx, ay, by):  # pragma: no cover - compiled
-    """Negative where the ray point at ``u`` lies strictly inside the elliptic frustum."""
+    """Negative where the ray point at ``u`` lies strictly inside the elliptic frustum: numba's copy of
+    :func:`suittrack.body.surface.inside_value` (a compiled kernel cannot call torch; a test holds them equal)."""
     x, y, z = ox + u * dx, oy + u * dy, oz + u * dz
     rx, ry = ax + bx * z, ay + by * z
     return (x * ry) ** 2 + (y * rx) ** 2 - (rx * ry) ** 2

@@ -18,6 +18,7 @@ from suittrack import compiled
 from suittrack.body.model import BodyModel
 from suittrack.body.skeleton import transform_local_points
 from suittrack.body.suit import Suit
+from suittrack.body.surface import Sizes
 from suittrack.body.visibility import CULL_MARGIN, VISIBILITY_EPS, ShapeTable, site_visibility
 from suittrack.compiled.sites import select_cpu
 from suittrack.edges.kernels import orientation_index, ridge_kernel_bank, step_kernel_bank
@@ -143,15 +144,18 @@ class SiteTable:
         self.step_bank = step_kernel_bank(
             cfg.edges.orientations, cfg.edges.mask_size, dtype=torch.float32, device=device
         )
-        hs, segs, rads = [], [], []  # outline samples: heights along every segment (angles depend on the camera)
+        hs, segs = [], []  # outline samples: heights along every segment (angles depend on the camera)
         for i, seg in enumerate(model.suit.segments):
             lo, hi = seg.grid.rings[0], seg.grid.rings[-1]
             h = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / cfg.outlines.step_m)) + 1))
             hs.append(h)
             segs.append(np.full(len(h), i))
-            rads.append(np.stack(seg.shape.radii(h), axis=-1))
         self.o_h, self.o_segment = t(np.concatenate(hs)), t(np.concatenate(segs), torch.long)
-        self.o_radii = t(np.concatenate(rads))
+        # their sizes, evaluated once in float64 (the model's precision) and kept in the tracker's dtype
+        h64 = t(np.concatenate(hs), torch.float64)
+        o_sizes = ShapeTable.from_suit(model.suit, torch.float64, device).sizes(self.o_segment, h64)
+        self.o_sizes = Sizes(*(x.to(dtype) for x in o_sizes))
+        self.o_box = self.shapes.segment_box[self.o_segment]
         self.compiled_arrays: dict[str, np.ndarray] | None = None  # the compiled selection's copies, on first use
 
 
