@@ -145,7 +145,7 @@ def cylinder_frame(size: Sizes, h: Array, phi: Array) -> SurfaceFrame:
     zero = xp.zeros_like(c)
     d_phi = (-size.a * s, size.b * c, zero)
     d_h = (size.da * c, size.db * s, zero + 1.0)
-    return _frame(xp, elliptic_points(size.a, size.b, h, phi), d_phi, d_h)
+    return _frame(xp, _ellipse(xp, size.a, size.b, h, c, s), d_phi, d_h)
 
 
 def elliptic_points(a: Array, b: Array, h: Array, phi: Array) -> Array:
@@ -153,7 +153,11 @@ def elliptic_points(a: Array, b: Array, h: Array, phi: Array) -> Array:
     for ``(*)`` arguments (broadcast; numpy or torch). :func:`cylinder_frame`'s points, and the acquisition's grid
     models (free radii per ring)."""
     xp = _xp(phi)
-    c, s = xp.cos(phi), xp.sin(phi)
+    return _ellipse(xp, a, b, h, xp.cos(phi), xp.sin(phi))
+
+
+def _ellipse(xp: ModuleType, a: Array, b: Array, h: Array, c: Array, s: Array) -> Array:
+    """``(a c, b s, h)``, ``(*, 3)``, for ``c, s`` the cosine and sine of the angle."""
     return _vec(xp, a * c, b * s, h + 0 * c)
 
 
