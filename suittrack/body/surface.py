@@ -90,12 +90,15 @@ def _vec(xp: ModuleType, x: Array, y: Array, z: Array) -> Array:
 def _frame(xp: ModuleType, point: Array, d_phi: tuple, d_h: tuple) -> SurfaceFrame:
     """The frame of ``point (*, 3)`` and the tangents' component triples: ``n = d_phi x d_h`` normalised (written
     as numpy's ``cross`` and ``norm``)."""
-    (u0, u1, u2), (v0, v1, v2) = d_phi, d_h
-    n0, n1, n2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+    n0, n1, n2 = _cross(d_phi, d_h)
     length = xp.sqrt((n0 * n0 + n1 * n1) + n2 * n2)
-    return SurfaceFrame(
-        point, _vec(xp, n0 / length, n1 / length, n2 / length), _vec(xp, u0, u1, u2), _vec(xp, v0, v1, v2)
-    )
+    return SurfaceFrame(point, _vec(xp, n0 / length, n1 / length, n2 / length), _vec(xp, *d_phi), _vec(xp, *d_h))
+
+
+def _cross(u: tuple, v: tuple) -> tuple:
+    """``u x v`` of component triples (numpy's ``cross``, term by term)."""
+    (u0, u1, u2), (v0, v1, v2) = u, v
+    return u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
 
 
 def sizes(knots: Array, h: Array, count: Array | int | None = None) -> Sizes:
@@ -272,7 +275,8 @@ def _cylinder_contour(size: Sizes, h: Array, centre: Array) -> Contour:
 
     def f(phi: Array) -> Array:
         fr = cylinder_frame(one, h2, phi)
-        n_raw = _raw_normal(fr)
+        parts = lambda x: (x[..., 0], x[..., 1], x[..., 2])  # noqa: E731
+        n_raw = xp.stack(_cross(parts(fr.d_phi), parts(fr.d_h)), -1)  # not normalised
         return (n_raw * (c2 - fr.point)).sum(-1)
 
     for _ in range(2):
@@ -280,20 +284,6 @@ def _cylinder_contour(size: Sizes, h: Array, centre: Array) -> Contour:
         slope = (f(phis + d) - f(phis - d)) / (2 * d)
         phis = phis - f(phis) / xp.where(abs(slope) > 1e-12, slope, 1.0)
     return Contour(phis, seen)
-
-
-def _raw_normal(fr: SurfaceFrame) -> Array:
-    """``d_phi x d_h``, not normalised, ``(*, 3)``."""
-    u, v = fr.d_phi, fr.d_h
-    xp = _xp(u)
-    return xp.stack(
-        [
-            u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
-            u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-            u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0],
-        ],
-        -1,
-    )
 
 
 def _box_contour(size: Sizes, h: Array, centre: Array) -> Contour:
