@@ -249,8 +249,11 @@ def _validate(cfg: TrackerConfig) -> None:
             raise SuitTrackError(f"tracker.{name}: expected an integer >= 0, got {value!r}")
     if cfg.search.range < 1 or cfg.edges.orientations < 1 or cfg.solve.rounds < 1 or cfg.solve.gn_iters < 1:
         raise SuitTrackError("tracker: search.range, edges.orientations, solve.rounds and solve.gn_iters must be >= 1")
-    if cfg.start.frames < 0 or cfg.start.passes < 1 or cfg.start.angle_step_deg <= 0:
-        raise SuitTrackError("tracker.start: frames must be >= 0, passes >= 1 and angle_step_deg > 0")
+    st = cfg.start
+    if st.frames < 0 or st.passes < 1 or min(st.angle_step_deg, st.position_step_m, st.height_step_m) <= 0:
+        raise SuitTrackError(
+            "tracker.start: frames must be >= 0, passes >= 1, angle_step_deg, position_step_m and height_step_m > 0"
+        )
     r = cfg.refind
     if r.grid_deg <= 0 or r.hypotheses < 1 or r.max_calls < 0:
         raise SuitTrackError("tracker.refind: grid_deg must be > 0, hypotheses >= 1 and max_calls >= 0")

@@ -284,6 +284,13 @@ class StartConfig:
         prior_weight: the pull towards the prediction (``solve.prior_weight``): a prediction without velocity is
             no better than the search's start.
         passes: coarse search and rounds per frame, each from the last one's pose.
+        position: before each pass's coarse search, search the root's position on one 3-D grid (height and
+            horizontal position together, :mod:`~suittrack.track.position_search`): +-``translation_m`` every
+            ``position_step_m`` horizontally, +-``vertical_m`` every ``height_step_m`` in height. The coarse search
+            settles the height first, at the predicted horizontal position: a prediction 5 cm off horizontally gives
+            a height a centimetre off and then the wrong grid period (a run at 60 fps from its true first pose: 24 mm
+            at frame 1 without, 0.7 mm with).
+        position_step_m: the joint grid's horizontal step, metres; height_step_m: its vertical step.
     """
 
     frames: int = 2
@@ -294,6 +301,9 @@ class StartConfig:
     roi_margin_px: int = 48
     prior_weight: float = 5.0
     passes: int = 2
+    position: bool = True
+    position_step_m: float = 0.02
+    height_step_m: float = 0.01
 
 
 @dataclass(frozen=True)

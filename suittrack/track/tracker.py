@@ -50,6 +50,7 @@ from suittrack.track.cross_step import CrossStage, frame_crosses
 from suittrack.track.fine import fine_rounds
 from suittrack.track.loop import run_sequence
 from suittrack.track.maps import FrameMaps, frame_maps, site_responses
+from suittrack.track.position_search import position_grid, position_search
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.types import (
     FrameResult,
@@ -179,10 +180,12 @@ class Tracker:
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
         predicted = self._predict(state)
-        wide = self._started if state.frames < self.cfg.start.frames else self._fast(state, predicted)
+        starting = state.frames < self.cfg.start.frames
+        wide = self._started if starting else self._fast(state, predicted)
         maps = frame_maps(table, self.cameras, wide, sk.segment_transforms(predicted), images, valid, state.buffers)
         last_height = state.pose[:, 2] if state.previous is not None else None
-        pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide)
+        position = starting and self.cfg.start.position
+        pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide, position)
         threshold = self._threshold(table, maps, pose, coarse_sites)
         previous, crosses, slips = state.pose, None, None
         if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
@@ -201,7 +204,7 @@ class Tracker:
             sk, table, wide, size, pose, predicted, maps, state, valid, threshold, crosses
         )
         for _ in range(1, self.cfg.start.passes if wide is not self.cfg else 1):  # from the last pass's pose
-            pose = self._coarse(table, pose, maps, valid, last_height, down, waves, wide)[0]
+            pose = self._coarse(table, pose, maps, valid, last_height, down, waves, wide, position)[0]
             pose, stats, candidates = fine_rounds(
                 sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
             )
@@ -250,17 +253,27 @@ class Tracker:
         down: torch.Tensor,
         waves: list[torch.Tensor],
         cfg: TrackerConfig | None = None,
+        position: bool = False,
     ) -> tuple[torch.Tensor, Sites | None]:
         """The coarse search from ``pose (B, D)`` (``last_height (B,)``: the last frame's root height, or None) with
         the ranges of ``cfg`` (default the tracker's): the corrected pose and the sites it scored (None where it did
-        not run)."""
+        not run). ``position``: the root's position first searched on one 3-D grid (``tracker.start.position``), the
+        height then searched around the position found."""
         if maps.score is None:
             return pose, None
         sk, c = self.model.skeleton, cfg or self.cfg
-        sites = select_sites(table, sk.segment_transforms(pose), c, (self.width, self.height), valid)
+        frames = sk.segment_transforms(pose)
+        sites = select_sites(table, frames, c, (self.width, self.height), valid)
         if sites is None:
             return pose, None
         stride = sites.subset(slice(None, None, max(1, c.coarse.site_stride)))
+        if position and sk.root_dof == 6:
+            s = self.cfg.start
+            grid = position_grid(
+                c.coarse.translation_m, s.position_step_m, c.coarse.vertical_m, s.height_step_m, pose.dtype, pose.device
+            )
+            pose = position_search(table, maps.score, stride, frames, pose, grid)
+            last_height = pose[:, 2]
         return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves), stride
 
     def _threshold(self, table: SiteTable, maps: FrameMaps, pose: torch.Tensor, sites: Sites | None) -> torch.Tensor:

@@ -34,3 +34,32 @@ def test_a_fast_start_is_found_at_frame_1(fast_walk):
     print(f"\nMPJPE per frame (mm): start searched wide {np.round(wide, 1)}, not {np.round(still, 1)}")
     assert wide.max() < 5.0
     assert still[1] > 30.0  # what the wide start fixes
+
+
+@pytest.fixture(scope="module")
+def fast_run(tmp_path_factory, suit_model):
+    """The first 3 frames of the DeepMimic run's 60 frames at 60 fps (``experiment=deepmimic_walk motion.clip=run
+    fps=60 frames=60``: 1.75 m from the rig's centre, 5 cm and up to 10 degrees a frame), ring5."""
+    pytest.importorskip("pybullet_data")
+    from synth.generate import generate
+    from synth.motion import deepmimic
+
+    folder = tmp_path_factory.mktemp("fast")
+    np.savez(folder / "run60.npz", pose=deepmimic(suit_model, 60, 60.0, clip="run")[:3], fps=60.0)
+    out = folder / "run60"
+    overrides = ["frames=3", "fps=60", "motion=file", f"motion.path={folder / 'run60.npz'}", f"out={out}"]
+    overrides.append("progress=false")
+    seq = load_sequence(generate(compose_synth(overrides)))
+    return seq, torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
+
+
+def test_the_start_searches_the_root_position_in_3d(fast_run):
+    """From its true first pose the run's frame 1 is predicted 4.8 cm and 0.6 cm off in position: the coarse search
+    alone settles the height at the predicted horizontal position (a centimetre off) and then the wrong grid period;
+    the joint 3-D grid (``start.position``) finds it."""
+    seq, images = fast_run
+    joint = _errors_mm(seq, {}, images)
+    alone = _errors_mm(seq, {"start": {"position": False}}, images)
+    print(f"\nMPJPE per frame (mm): position searched in 3-D {np.round(joint, 1)}, not {np.round(alone, 1)}")
+    assert joint.max() < 3.0
+    assert alone[1] > 10.0  # what the joint search fixes

@@ -83,6 +83,9 @@ start:                     # the first frames after a start (no velocity yet): a
   roi_margin_px: 48
   prior_weight: 5.0        # a prediction without velocity is no better than the search's start
   passes: 2                # coarse search and rounds, each from the last pass's pose
+  position: true           # each pass first searches the root's position on one 3-D grid (height with x, y) ...
+  position_step_m: 0.02    # ... every 2 cm over +-translation_m horizontally ...
+  height_step_m: 0.01      # ... and every 1 cm over +-vertical_m in height
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores, or one for a small frame)
 kernel_serial_below: 10000 # with kernel_threads 0: one thread below this many curve samples x views x items
