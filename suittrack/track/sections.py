@@ -211,14 +211,17 @@ class LossConfig:
         residual_px: ... or when its mean residual exceeds this.
         sigma_px: ... or when the robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of
             pure noise every site finds some "edge" and the weights keep most, but the residuals spread over the
-            search range (a tracked frame: 0.3 px, the floor).
+            search range (paper_walk's frames of uniform noise: 2.62-3.23 px, residual 1.96-2.35 px, good fraction
+            0.87). A tracked frame of the exact model sits at 0.3 px, the floor, but a model that departs from the
+            suit spreads them at the true pose already (3 % dimensions and 10 mm cross jitter: 1.47-1.81 px there,
+            1.07-1.62 px tracked, where 1.5 lost 3 of 30 well tracked frames).
         segment_min_sites: a segment with fewer candidate sites is ``unseen`` (not judged); one with more is lost
             by the good-fraction and residual tests on its own sites.
     """
 
     good_fraction: float = 0.4
     residual_px: float = 2.5
-    sigma_px: float = 1.5
+    sigma_px: float = 2.0
     segment_min_sites: int = 12
 
 
