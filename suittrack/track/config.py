@@ -21,6 +21,7 @@ from suittrack.track.sections import (
     LossConfig,
     OutlineConfig,
     RefindConfig,
+    RefitConfig,
     SearchConfig,
     SiteConfig,
     SolveConfig,
@@ -37,6 +38,7 @@ __all__ = [
     "LossConfig",
     "CrossesConfig",
     "RefindConfig",
+    "RefitConfig",
     "StartConfig",
     "TrackerConfig",
     "SECTIONS",
@@ -56,6 +58,7 @@ SECTIONS: dict[str, type] = {
     "crosses": CrossesConfig,
     "refind": RefindConfig,
     "start": StartConfig,
+    "refit": RefitConfig,
 }
 """``tracker.<section>``: the stage configs, in the order of :class:`TrackerConfig`."""
 
@@ -131,6 +134,7 @@ class TrackerConfig:
         crosses: :class:`CrossesConfig`, joint tracking of the grid's crosses.
         refind: :class:`RefindConfig`, a lost limb re-found by the sequence loop.
         start: :class:`StartConfig`, the wider search of a sequence's first frames.
+        refit: :class:`RefitConfig`, the suit's dimensions re-estimated online (off by default).
         threads: intra-op threads of torch and OpenCV during each frame step (restored after it); 0 leaves them
             as they are. 1 is the default by measurement on 2 cores: on an idle machine 2 threads gain ~5 % at B=1, on
             a busy one they lose ~20x (2.2 s against 0.25 s a frame: the intra-op workers spin on a shared core).
@@ -156,6 +160,7 @@ class TrackerConfig:
     crosses: CrossesConfig = field(default_factory=CrossesConfig)
     refind: RefindConfig = field(default_factory=RefindConfig)
     start: StartConfig = field(default_factory=StartConfig)
+    refit: RefitConfig = field(default_factory=RefitConfig)
     threads: int = 1
     kernel_threads: int = 0
     kernel_serial_below: int = 10000
@@ -254,6 +259,9 @@ def _validate(cfg: TrackerConfig) -> None:
     r = cfg.refind
     if r.grid_deg <= 0 or r.hypotheses < 1 or r.max_calls < 0:
         raise SuitTrackError("tracker.refind: grid_deg must be > 0, hypotheses >= 1 and max_calls >= 0")
+    f = cfg.refit
+    if f.every < 1 or f.prior <= 0 or not 0 < f.max_change < 1 or f.min_change < 0:
+        raise SuitTrackError("tracker.refit: every must be >= 1, prior > 0, max_change in (0, 1), min_change >= 0")
     x = cfg.crosses
     if (
         x.rounds < 0

@@ -21,7 +21,7 @@ from suittrack.track.sites import Sites, SiteTable, reproject_sites, select_site
 from suittrack.track.solver import Matches, RoundStats, gauss_newton, measure
 from suittrack.track.types import TrackState
 
-__all__ = ["fine_rounds"]
+__all__ = ["fine_rounds", "search_sites"]
 
 
 def fine_rounds(
@@ -67,7 +67,7 @@ def fine_rounds(
             sites = select_sites(table, chain[0], cfg, size, valid)
         else:  # the first round's sites, at the new pose
             sites = reproject_sites(table, chain[0], sites, cfg, size)
-        found = _searches(table, cfg, size, chain[0], sites, maps, state, prev_frames, valid, threshold)
+        found = search_sites(table, cfg, size, chain[0], sites, maps, state, prev_frames, valid, threshold)
         if not found:
             break
         cells = [torch.bincount(s.b * S + s.seg, minlength=B * S) for s, _ in found]
@@ -83,7 +83,7 @@ def fine_rounds(
     return pose, None if matches is None else measure(sk, table, pose, matches, cfg), candidates
 
 
-def _searches(
+def search_sites(
     table: SiteTable,
     cfg: TrackerConfig,
     size: tuple[int, int],

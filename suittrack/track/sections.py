@@ -16,6 +16,7 @@ __all__ = [
     "CrossesConfig",
     "StartConfig",
     "RefindConfig",
+    "RefitConfig",
 ]
 
 
@@ -319,3 +320,29 @@ class RefindConfig:
     grid_deg: float = 20.0
     hypotheses: int = 4
     max_calls: int = 50
+
+
+@dataclass(frozen=True)
+class RefitConfig:
+    """The suit's dimensions re-estimated online from the edges (``tracker.refit``, :mod:`~suittrack.track.refit`):
+    per segment a length scale (the rings' heights and the shape along the bone, from the segment's joint) and a radius
+    scale, fitted by least squares to the normal residuals of every tracked frame's sites at its solved pose, the
+    model's own dimensions a prior; the tracker's model is rebuilt with them every ``every`` frames where some scale
+    moved by ``min_change``. Off by default.
+
+    Attributes:
+        enabled: re-estimate the dimensions.
+        radial: the radii too (else the lengths only).
+        every: frames between two rebuilds of the model.
+        prior: information of the model's own dimensions, px^2 per (scale)^2: a segment whose sites give less stays
+            near its model.
+        max_change: a scale stays within ``1 +- max_change``.
+        min_change: a rebuild where some scale moved by at least this since the last.
+    """
+
+    enabled: bool = False
+    radial: bool = True
+    every: int = 5
+    prior: float = 20000.0
+    max_change: float = 0.1
+    min_change: float = 0.003

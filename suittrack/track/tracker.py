@@ -47,11 +47,14 @@ from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.cross_step import CrossStage, frame_crosses
-from suittrack.track.fine import fine_rounds
+from suittrack.track.fine import fine_rounds, search_sites
 from suittrack.track.loop import run_sequence
 from suittrack.track.maps import FrameMaps, frame_maps, site_responses
+from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
+from suittrack.track.solver import Matches
 from suittrack.track.types import (
+    STATUS_OK,
     FrameResult,
     TrackResult,
     TrackState,
@@ -96,6 +99,8 @@ class Tracker:
         self._fast_cfgs: dict[float, TrackerConfig] = {}
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
         self._cross_stages: dict[tuple, CrossStage] = {}
+        self.shape_fit = ShapeFit(model, self.cfg) if self.cfg.refit.enabled else None
+        """The online estimate of the suit's dimensions (``tracker.refit``), or None: ``self.model`` follows it."""
 
     def _table(self, dtype: torch.dtype, device: torch.device) -> tuple[SiteTable, torch.Tensor, list[torch.Tensor]]:
         """The site table and the coarse search's downstream table and coordinate waves on a device (built once)."""
@@ -206,6 +211,8 @@ class Tracker:
                 sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
             )
         result = verdict(self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras), slips)
+        if self.shape_fit is not None:
+            self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         state.frames += 1
@@ -238,6 +245,37 @@ class Tracker:
                 }
             )
         return self._fast_cfgs[half]
+
+    def _refit(
+        self,
+        table: SiteTable,
+        result: FrameResult,
+        maps: FrameMaps,
+        state: TrackState,
+        valid: torch.Tensor | None,
+        threshold: torch.Tensor,
+    ) -> None:
+        """``tracker.refit``: the frame's sites searched once more at its solved pose give their evidence on the
+        suit's dimensions (:class:`~suittrack.track.refit.ShapeFit`, from the items tracked), and the model is
+        rebuilt where the estimate says so (the site tables and cross stages then built anew)."""
+        assert self.shape_fit is not None
+        sk, size = self.model.skeleton, (self.width, self.height)
+        frames = sk.segment_transforms(result.pose)
+        sites = select_sites(table, frames, self.cfg, size, valid)
+        if sites is None:
+            return
+        prev = sk.segment_transforms(state.pose) if state.maps is not None else None
+        found, res = search_sites(table, self.cfg, size, frames, sites, maps, state, prev, valid, threshold)[0]
+        kept = found.subset(res.valid)
+        offset = res.offset[res.valid].to(kept.pix.dtype)
+        target = kept.pix + offset[:, None] * kept.normal
+        m = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal, target=target)
+        self.shape_fit.observe(table, frames, m, result.status == STATUS_OK)
+        model = self.shape_fit.refit()
+        if model is not None:
+            self.model = model
+            self._tables.clear()
+            self._cross_stages.clear()
 
     # ------------------------------------------------------------------ stages
     def _coarse(

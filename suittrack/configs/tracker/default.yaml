@@ -83,6 +83,13 @@ start:                     # the first frames after a start (no velocity yet): a
   roi_margin_px: 48
   prior_weight: 5.0        # a prediction without velocity is no better than the search's start
   passes: 2                # coarse search and rounds, each from the last pass's pose
+refit:                     # the suit's lengths and radii per segment re-estimated online from the edges (option)
+  enabled: false
+  radial: true             # the radii too
+  every: 5                 # frames between two rebuilds of the model ...
+  prior: 20000.0           # information of the model's own dimensions, px^2 per scale^2
+  max_change: 0.1          # each scale within 1 +- this
+  min_change: 0.003        # ... where some scale moved by this
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores, or one for a small frame)
 kernel_serial_below: 10000 # with kernel_threads 0: one thread below this many curve samples x views x items
