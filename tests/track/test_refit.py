@@ -10,7 +10,7 @@ import torch
 
 from suittrack.io.dataset import load_sequence
 from suittrack.track import Tracker, TrackerConfig
-from suittrack.track.refit import ShapeFit, scaled_model
+from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import SiteTable, select_sites, site_points
 from suittrack.track.solver import Matches
 
