@@ -12,7 +12,7 @@ from suittrack.compiled.backend import njit
 from suittrack.compiled.skeleton import _chain, _update, chain_arrays
 from suittrack.compiled.solver import _normal, _rows
 
-__all__ = ["gauss_newton_cpu", "tukey_cpu"]
+__all__ = ["gauss_newton_cpu", "tukey_cpu", "segment_scale_cpu"]
 
 TUKEY_C = 4.6851  # suittrack.solve.irls.TUKEY_C (imported there from here would point up)
 
@@ -55,6 +55,37 @@ def tukey_cpu(r, b, B, min_sigma, robust, w, sigma):  # pragma: no cover - compi
 
 
 @njit
+def segment_scale_cpu(r, b, seg, B, S, min_sigma, min_sites, sigma, w):  # pragma: no cover - compiled
+    """``solve.segment_scale``: the Tukey weights ``w (M,)`` of every (item, segment) with at least ``min_sites``
+    residuals taken anew from its own median and scale ``s``, times ``min(1, (sigma_item / s)^2)`` (``sigma (B,)``:
+    the items' scales): a segment whose residuals spread more than its item's weighs less."""
+    M = r.shape[0]
+    cell = np.empty(M, np.int64)
+    counts = np.zeros(B * S, np.int64)
+    for m in range(M):
+        cell[m] = b[m] * S + seg[m]
+        counts[cell[m]] += 1
+    for c in range(B * S):
+        if counts[c] < min_sites:
+            continue
+        idx = np.empty(counts[c], np.int64)
+        k = 0
+        for m in range(M):
+            if cell[m] == c:
+                idx[k] = m
+                k += 1
+        vals = r[idx]
+        med = _lower_median(vals)
+        s = max(1.4826 * _lower_median(np.abs(vals - med)), min_sigma)
+        ratio = sigma[c // S] / s
+        gain = min(1.0, ratio * ratio)
+        for m in idx:
+            u = (r[m] - med) / (TUKEY_C * s)
+            q = max(1.0 - u * u, 0.0)
+            w[m] = gain * q * q
+
+
+@njit
 def _solve_steps(A, g, pose, predicted, root, prior_w, damping, ridge, max_step, delta):  # pragma: no cover
     """The damped, prior-pulled step of every item (:func:`suittrack.solve.irls.damped_step`), clipped."""
     B, D = pose.shape
@@ -92,6 +123,7 @@ def _gauss_newton(
     max_step,
     min_sigma,
     robust,
+    seg_sites=0,
 ):  # pragma: no cover - compiled
     root6, root_T, axes, centers, parents, starts, counts, seg_frames = chain
     B, D, S, M = pose.shape[0], pose.shape[1], parents.shape[0], b.shape[0]
@@ -104,6 +136,8 @@ def _gauss_newton(
         _chain(cur, root6, root_T, axes, centers, parents, starts, counts, seg_frames, frames, twists, True)
         _rows(frames, twists, b, v, seg, local, normal, target, P, mask, True, r, J)
         tukey_cpu(r, b, B, min_sigma, robust, w, sigma)
+        if robust and seg_sites > 0:
+            segment_scale_cpu(r, b, seg, B, S, min_sigma, seg_sites, sigma, w)
         A, g = np.zeros((B, D, D)), np.zeros((B, D))
         _normal(J, r, w, b, A, g)
         _solve_steps(A, g, cur, predicted, root, prior_w, damping, ridge, max_step, delta)
@@ -149,5 +183,6 @@ def gauss_newton_cpu(skeleton, table, pose: torch.Tensor, m, predicted: torch.Te
         float(cfg.solve.max_step_rad),
         float(cfg.solve.min_sigma_px),
         bool(cfg.solve.robust),
+        int(cfg.solve.segment_sites),
     )
     return torch.from_numpy(out).to(pose.dtype)

@@ -116,7 +116,7 @@ def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma,
 def _rounds(
     pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask
 ):  # pragma: no cover - compiled
-    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect, serial = gn
+    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect, serial, seg_sites = gn
     out_i, out_f = buffers
     local, segment, P = sel[0], sel[4], sel[6]
     B, D, S, V, N = pose.shape[0], pose.shape[1], chain[4].shape[0], P.shape[0], local.shape[0]
@@ -177,6 +177,7 @@ def _rounds(
             max_step,
             min_sigma,
             robust,
+            seg_sites,
         )
     matched = mb.shape[0] > 0
     stats = _stats(pose, chain, mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, S, min_sigma, robust)
@@ -233,6 +234,7 @@ def rounds_cpu(
         bool(s.robust),
         bool(cfg.sites.reselect),
         one_thread(),
+        int(s.segment_sites),
     )
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())

@@ -113,6 +113,9 @@ class SolveConfig:
             few sites see.
         max_step_rad: largest change of a joint angle per Gauss-Newton step.
         min_sigma_px: floor of the robust scale.
+        segment_sites: with this many residuals or more, a segment's Tukey weights come from its own median and
+            scale ``s`` (not its item's ``sigma``), times ``min(1, (sigma / s)^2)``: a segment whose residuals spread
+            more than the rest weighs less (a model that departs from that segment's suit). 0: off (the item's).
     """
 
     rounds: int = 3
@@ -124,6 +127,7 @@ class SolveConfig:
     prior_weight: float = 200.0
     max_step_rad: float = 0.15
     min_sigma_px: float = 0.3
+    segment_sites: int = 0
 
 
 @dataclass(frozen=True)

@@ -106,9 +106,20 @@ def _residuals(
     return r, residual_jacobian(twists, m.b, X, (m.normal[:, :, None] * Jp).sum(1), mask)
 
 
-def _weights(r: torch.Tensor, m: Matches, cfg: TrackerConfig, B: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Robust weights ``(M,)`` (ones without ``solve.robust``) and scales ``(B,)`` of residuals ``r (M,)``."""
+def _weights(
+    r: torch.Tensor, m: Matches, cfg: TrackerConfig, B: int, segments: bool = False
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Robust weights ``(M,)`` (ones without ``solve.robust``) and scales ``(B,)`` of residuals ``r (M,)``; with
+    ``segments``, those of ``solve.segment_sites`` (:func:`~suittrack.compiled.gauss_newton.segment_scale_cpu`)."""
     w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.solve.min_sigma_px)
+    k = cfg.solve.segment_sites
+    if segments and cfg.solve.robust and k > 0 and len(r):
+        S = int(m.seg.max()) + 1
+        cell = m.b * S + m.seg
+        w_cell, s_cell = tukey_weights(r, cell, B * S, min_sigma=cfg.solve.min_sigma_px)
+        gain = ((sigma.view(B, 1) / s_cell.view(B, S)) ** 2).clamp(max=1.0).reshape(-1)[cell]
+        own = torch.bincount(cell, minlength=B * S)[cell] >= k
+        w = torch.where(own, w_cell * gain, w)
     return (w if cfg.solve.robust else torch.ones_like(r)), sigma
 
 
@@ -143,7 +154,7 @@ def gauss_newton(
         chain = chain if it == 0 and chain is not None else sk.segment_transforms_and_twists(pose)
         r, Jr = _residuals(table, m, chain, mask, True)
         assert Jr is not None  # asked for
-        w, sigma = _weights(r, m, c, B)
+        w, sigma = _weights(r, m, c, B, segments=True)
         group = m.b
         if extra is not None:
             Je, re, we, ge = extra(chain, sigma)

@@ -33,6 +33,7 @@ solve:
   prior_weight: 200.0
   max_step_rad: 0.15
   min_sigma_px: 0.3
+  segment_sites: 0          # >0: segments with this many residuals weighted by their own robust scale
 coarse:
   enabled: true
   translation_m: 0.06
