@@ -219,14 +219,16 @@ class LossConfig:
             search range (paper_walk's frames of uniform noise: 2.62-3.23 px, residual 1.96-2.35 px, good fraction
             0.87). A tracked frame of the exact model sits at 0.3 px, the floor, but a model that departs from the
             suit spreads them at the true pose already (3 % dimensions and 10 mm cross jitter: 1.47-1.81 px there,
-            1.07-1.62 px tracked, where 1.5 lost 3 of 30 well tracked frames).
+            1.07-1.62 px tracked: 3 of 30 frames lost, joints 4-10 mm off). A higher gate is no cure: a frame tracked
+            78 mm off (``tests/test_sequence.py``'s frame after noise, one round without the coarse search) measures
+            1.56 px, residual 1.14 px, good fraction 0.81, as the mismatched model's good frames do.
         segment_min_sites: a segment with fewer candidate sites is ``unseen`` (not judged); one with more is lost
             by the good-fraction and residual tests on its own sites.
     """
 
     good_fraction: float = 0.4
     residual_px: float = 2.5
-    sigma_px: float = 2.0
+    sigma_px: float = 1.5
     segment_min_sites: int = 12
 
 

@@ -56,7 +56,7 @@ outlines:
 loss:
   good_fraction: 0.4
   residual_px: 2.5
-  sigma_px: 2.0            # lost when the robust scale of the normal residuals exceeds this (pure noise: 2.6)
+  sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise: 2.6)
   segment_min_sites: 12    # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
 crosses:
   enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows in the Gauss-Newton steps)
