@@ -75,6 +75,7 @@ def test_former_option_only_for_former_tracker_keys():
 
 ADDED_SINCE_NESTING = (
     {"coarse.translation_levels", "sites.reselect", "search.relative_threshold", "search.min_threshold"}
+    | {"solve.segment_sites"}
     | {f"coarse.fast_{name}" for name in ("velocity_deg", "gain", "max_deg")}
     | {f"{section}.{f.name}" for section in ("crosses", "refind", "start", "refit") for f in fields(SECTIONS[section])}
 )  # options that never had a flat name
