@@ -16,6 +16,7 @@ __all__ = [
     "CrossesConfig",
     "StartConfig",
     "RefindConfig",
+    "RefitConfig",
 ]
 
 
@@ -112,6 +113,9 @@ class SolveConfig:
             few sites see.
         max_step_rad: largest change of a joint angle per Gauss-Newton step.
         min_sigma_px: floor of the robust scale.
+        segment_sites: with this many residuals or more, a segment's Tukey weights come from its own median and
+            scale ``s`` (not its item's ``sigma``), times ``min(1, (sigma / s)^2)``: a segment whose residuals spread
+            more than the rest weighs less (a model that departs from that segment's suit). 0: off (the item's).
     """
 
     rounds: int = 3
@@ -123,6 +127,7 @@ class SolveConfig:
     prior_weight: float = 200.0
     max_step_rad: float = 0.15
     min_sigma_px: float = 0.3
+    segment_sites: int = 0
 
 
 @dataclass(frozen=True)
@@ -211,7 +216,12 @@ class LossConfig:
         residual_px: ... or when its mean residual exceeds this.
         sigma_px: ... or when the robust scale (1.4826 MAD) of its normal residuals exceeds this: on an image of
             pure noise every site finds some "edge" and the weights keep most, but the residuals spread over the
-            search range (a tracked frame: 0.3 px, the floor).
+            search range (paper_walk's frames of uniform noise: 2.62-3.23 px, residual 1.96-2.35 px, good fraction
+            0.87). A tracked frame of the exact model sits at 0.3 px, the floor, but a model that departs from the
+            suit spreads them at the true pose already (3 % dimensions and 10 mm cross jitter: 1.47-1.81 px there,
+            1.07-1.62 px tracked: 3 of 30 frames lost, joints 4-10 mm off). A higher gate is no cure: a frame tracked
+            78 mm off (``tests/test_sequence.py``'s frame after noise, one round without the coarse search) measures
+            1.56 px, residual 1.14 px, good fraction 0.81, as the mismatched model's good frames do.
         segment_min_sites: a segment with fewer candidate sites is ``unseen`` (not judged); one with more is lost
             by the good-fraction and residual tests on its own sites.
         jump_ratio: ... or when its mean residual exceeds this many times the item's residual level (0: off), the
@@ -341,3 +351,29 @@ class RefindConfig:
     grid_deg: float = 20.0
     hypotheses: int = 4
     max_calls: int = 50
+
+
+@dataclass(frozen=True)
+class RefitConfig:
+    """The suit's dimensions re-estimated online from the edges (``tracker.refit``, :mod:`~suittrack.track.refit`):
+    per segment a length scale (the rings' heights and the shape along the bone, from the segment's joint) and a radius
+    scale, fitted by least squares to the normal residuals of every tracked frame's sites at its solved pose, the
+    model's own dimensions a prior; the tracker's model is rebuilt with them every ``every`` frames where some scale
+    moved by ``min_change``. Off by default.
+
+    Attributes:
+        enabled: re-estimate the dimensions.
+        radial: the radii too (else the lengths only).
+        every: frames between two rebuilds of the model.
+        prior: information of the model's own dimensions, px^2 per (scale)^2: a segment whose sites give less stays
+            near its model.
+        max_change: a scale stays within ``1 +- max_change``.
+        min_change: a rebuild where some scale moved by at least this since the last.
+    """
+
+    enabled: bool = False
+    radial: bool = True
+    every: int = 5
+    prior: float = 20000.0
+    max_change: float = 0.1
+    min_change: float = 0.003

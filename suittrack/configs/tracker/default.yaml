@@ -33,6 +33,7 @@ solve:
   prior_weight: 200.0
   max_step_rad: 0.15
   min_sigma_px: 0.3
+  segment_sites: 0          # >0: segments with this many residuals weighted by their own robust scale
 coarse:
   enabled: true
   translation_m: 0.06
@@ -55,7 +56,7 @@ outlines:
 loss:
   good_fraction: 0.4
   residual_px: 2.5
-  sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise)
+  sigma_px: 1.5            # lost when the robust scale of the normal residuals exceeds this (pure noise: 2.6)
   segment_min_sites: 12    # a segment with fewer candidate sites is unseen; one with more is judged on its own sites
   jump_ratio: 3.0          # lost when the mean residual jumps over this many times the item's residual level (0: off)
   jump_floor_px: 0.3       # ... and over this
@@ -90,6 +91,13 @@ start:                     # the first frames after a start (no velocity yet): a
   position: true           # each pass first searches the root's position on one 3-D grid (height with x, y) ...
   position_step_m: 0.02    # ... every 2 cm over +-translation_m horizontally ...
   height_step_m: 0.01      # ... and every 1 cm over +-vertical_m in height
+refit:                     # the suit's lengths and radii per segment re-estimated online from the edges (option)
+  enabled: false
+  radial: true             # the radii too
+  every: 5                 # frames between two rebuilds of the model ...
+  prior: 20000.0           # information of the model's own dimensions, px^2 per scale^2
+  max_change: 0.1          # each scale within 1 +- this
+  min_change: 0.003        # ... where some scale moved by this
 threads: 1                 # torch and OpenCV intra-op threads (0: leave them); 1 measured faster on 2 busy cores
 kernel_threads: 0          # threads of the compiled kernels' parallel loops (0: all cores, or one for a small frame)
 kernel_serial_below: 10000 # with kernel_threads 0: one thread below this many curve samples x views x items
