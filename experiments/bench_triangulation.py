@@ -54,9 +54,9 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import numpy as np
 import torch
 
-from suittrack.acquire.matching import refine_points, triangulate_dlt, undistort_normalized
 from suittrack.geometry.calibration import load_calibration, save_calibration
 from suittrack.geometry.camera import Cameras
+from suittrack.geometry.triangulate import refine_points, triangulate_dlt, undistort_normalized
 
 __all__ = [
     "numpy_jax",

@@ -11,7 +11,8 @@ import torch
 
 from suittrack.acquire.config import AcquireConfig
 from suittrack.acquire.crosses import ViewCrosses
-from suittrack.acquire.matching import MatchConfig, gather_observations
+from suittrack.acquire.match_config import MatchConfig
+from suittrack.acquire.matching import gather_observations
 from suittrack.body.humanoid import FREE_ENDS
 from suittrack.body.model import BodyModel
 from suittrack.body.project import project_model

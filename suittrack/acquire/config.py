@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from suittrack.acquire.crosses import CrossConfig, ViewCrosses
-from suittrack.acquire.matching import MatchConfig, Reconstruction
+from suittrack.acquire.match_config import MatchConfig, Reconstruction
 from suittrack.acquire.model_config import ModelConfig
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError

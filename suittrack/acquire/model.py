@@ -3,7 +3,7 @@
 Two steps, one module each, sharing :mod:`suittrack.acquire.assemble` (joints, front, chain, pose):
 
 - the **bootstrap** (:func:`suittrack.acquire.bootstrap.build_bootstrap_model`): unlabelled crosses and their grid
-  links (:class:`suittrack.acquire.matching.Reconstruction`); the segments come from a template registered to
+  links (:class:`suittrack.acquire.match_config.Reconstruction`); the segments come from a template registered to
   them, the rings and meridians from gaps and links;
 - the **labelled** step (:func:`suittrack.acquire.labelled.build_labelled_model`): crosses labelled in a model's
   numbering (:class:`~suittrack.acquire.model_config.CrossLabels`), each segment's grid fitted to its labels.

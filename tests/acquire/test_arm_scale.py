@@ -9,7 +9,8 @@ import pytest
 from suittrack.acquire.arm_scale import arm_support, bootstrap_with_arm_scale
 from suittrack.acquire.bootstrap import build_bootstrap_model
 from suittrack.acquire.crosses import detect_crosses
-from suittrack.acquire.matching import MatchConfig, reconstruct
+from suittrack.acquire.match_config import MatchConfig
+from suittrack.acquire.matching import reconstruct
 from suittrack.acquire.model_config import ModelConfig
 from suittrack.io.dataset import load_sequence
 from tests.conftest import compose_synth

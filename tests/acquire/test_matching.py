@@ -6,8 +6,9 @@ import pytest
 import torch
 
 from suittrack.acquire.crosses import ViewCrosses
-from suittrack.acquire.matching import _epipolar_px, reconstruct
+from suittrack.acquire.matching import reconstruct
 from suittrack.errors import SuitTrackError
+from suittrack.geometry.epipolar import epipolar_distance_px
 from suittrack.geometry.triangulate import undistort_normalized
 from tests.conftest import six_view_rig
 
@@ -17,7 +18,7 @@ def test_epipolar_distance_is_zero_for_true_pairs_only():
     X = np.array([[0.0, 0.0, 1.0], [0.1, 0.05, 1.2]])
     pix = cams.project(torch.from_numpy(X))[0].numpy()
     n0, n1 = undistort_normalized(cams, 0, pix[0]), undistort_normalized(cams, 1, pix[1])
-    d = _epipolar_px(cams, 0, 1, n0, n1)
+    d = epipolar_distance_px(cams, 0, 1, n0, n1)
     assert d[0, 0] < 1e-4 and d[1, 1] < 1e-4 and d[0, 1] > 1.0  # (the rig is built in float32)
 
 
