@@ -6,135 +6,24 @@ candidate cross on a thinned grid, then measure it on the blurred grey image wit
 * :func:`circle_profile`: the bright arms on a circle of radius ``arm_radius`` around a point (their count, angles
   and contrast, an arm's ray checked from the centre out);
 * :func:`quadratic_peaks`: the sub-pixel maximum of a quadratic fitted around the brightest pixel near a start;
-* :func:`ridge_points`: sub-pixel centres of an arm's line at given distances from the cross;
-* :func:`four_crossings`, :func:`tee_crossings`, :func:`ell_crossings`: a cross, a T-junction or a corner as the
-  intersection of its arms' lines; :func:`is_corner` tells two-armed corners.
+* :func:`~suittrack.edges.cross_lines.ridge_points`: sub-pixel centres of an arm's line at given distances from the
+  cross (:mod:`suittrack.edges.cross_lines`);
+* :func:`~suittrack.edges.cross_lines.four_crossings`, :func:`~suittrack.edges.cross_lines.tee_crossings`,
+  :func:`~suittrack.edges.cross_lines.ell_crossings`: a cross, a T-junction or a corner as the intersection of its
+  arms' lines; :func:`is_corner` tells two-armed corners.
 
 Images are ``(H, W)`` float32 grey (0-255) blurred by the caller; points are ``(x, y)`` float64 in OpenCV's
-convention (pixel centres at integers). All settings come from one :class:`CrossConfig`.
+convention (pixel centres at integers). All settings come from one :class:`~suittrack.edges.cross_config.CrossConfig`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 
-__all__ = [
-    "CrossConfig",
-    "circle_profile",
-    "ell_crossings",
-    "four_crossings",
-    "is_corner",
-    "line_mask",
-    "quadratic_peaks",
-    "ridge_points",
-    "sample_bilinear",
-    "tee_crossings",
-]
+from suittrack.edges.cross_config import CrossConfig
 
-# samples within this fraction of a ridge profile's range from its maximum are its flat top
-_FLAT_TOP = 0.03
-
-
-@dataclass
-class CrossConfig:
-    """Cross detector settings. Lengths are in pixels, grey levels in 0-255, angles in degrees.
-
-    Attributes:
-        threshold: grey level separating the white lines from the black suit and the grey background (the
-            binarisation's where ``local_threshold`` is off; the arms' floor on the circle profiles).
-        local_threshold: binarise the grid by the lines' ridge contrast (:func:`line_mask`: brighter than both
-            sides), measured around each pixel, instead of at the fixed ``threshold``: blur dims the lines and fills
-            the black between them in, so that a fixed level either loses the lines or merges the crossings into
-            blobs. Off by default: on sharp captures it costs the acquisition accuracy (clean joints max 1.7 -> 4.0
-            mm); for blurred ones, with ``fallback_radii`` (4, 3, 5, 6) (see ``tests/acquire/test_crosses.py``).
-        min_contrast: grey levels; a pixel brighter than its two sides by less than this (the background, flat or
-            beside the suit; noise) is not a line.
-        line_fraction: nor is one whose ridge contrast is under this fraction of the largest within
-            ``contrast_radius`` (the lines' local contrast): the faint ridges of blur's and noise's tails.
-        ridge_reach: px: each side of a line pixel is its darkest grey within this distance (past half the widest
-            line, ``max_line_width``, blurred).
-        contrast_radius: radius (px) of the disk over which the lines' local contrast is the largest ridge contrast
-            (about one grid spacing).
-        sharp_fraction: where the lines' local contrast is at least this fraction of ``sharp_contrast`` they are
-            sharp, and binarised at the fixed ``threshold`` even with ``local_threshold``.
-        sharp_contrast: the printed lines' contrast over the suit on a sharp capture (240 - 15): with
-            ``local_threshold``, the minimum scores apply in proportion to the lines' local contrast over it (at most
-            1), as blur lowers the contrast of the lines and their crosses alike.
-        presmooth_sigma: Gaussian sigma (px) applied before thresholding, against image noise; 0 disables.
-        min_blob_area: white 8-connected components of fewer pixels are dropped.
-        max_line_width: white areas that contain a disk of this diameter (px, rounded to an odd integer) are not
-            grid lines and are dropped before thinning.
-        cluster_radius: seed pixels within about ``2 * cluster_radius + 1`` px form one candidate cross.
-        arm_sigma: Gaussian sigma (px) of the blurred grey image the arms and ridge centres are sampled on (small:
-            lines 1-2 px wide, as on foreshortened limbs, stay above the threshold).
-        start_sigma: Gaussian sigma (px) of the blurred grey image whose brightest pixel near the seeds is where a
-            candidate's refinement starts (wider than ``arm_sigma``: image noise does not move it along a line).
-        peak_sigma: Gaussian sigma (px) of the blurred grey image whose quadratic peak gives the final position
-            of four-armed crosses (rounder than with ``arm_sigma``, so less biased where the cross is rotated).
-        peak_search: a candidate starts at the brightest ``start_sigma`` pixel within this many px of its seeds.
-        peak_half: half size (px) of the window the quadratic is fitted to (``2 peak_half + 1`` square).
-        arm_radius: radius (px) of the circle on which the arms are found, first try.
-        fallback_radii: radii tried, in order, for candidates not settled at ``arm_radius`` (see
-            :mod:`suittrack.acquire.crosses`, step 4): a larger circle past a bright blob, a smaller one where the
-            grid is foreshortened or a silhouette cuts the arms short (add larger ones, e.g. 5 and 6, on blurred
-            captures, where blur fills the gaps between the arms near the cross; on sharp ones they cost the
-            acquisition accuracy); the ridge distances below scale with the radius.
-        arm_samples: samples on that circle.
-        ray_width: an arm must be bright (above the circle's level) all along its ray from the centre to the
-            circle, within this many px to either side; arcs that are not are another line passing by, not arms.
-        max_bend_deg: opposite arms may deviate from a straight line by this much (four arms, T's through line).
-        corner_deg: ``(min, max)`` angle between the two arms of a corner.
-        corner_seed_max_deg: two-armed skeleton pixels whose arms are less than this far apart (and not a corner)
-            are tried as the inside of a rounded-off corner (see ``suittrack.acquire.crosses``).
-        tee_distance: distance (px) from a T at which the through line's ridge centres are measured.
-        stem_distances: distances (px) from a T at which its stem's ridge centres are measured.
-        ell_distances: distances (px) from a corner at which each arm's ridge centres are measured.
-        refine_iterations: arm-and-intersection refinement passes.
-        max_link_deviation: a link's skeleton path may stray this far (px) from the segment between its crosses.
-        min_score: candidates whose score is below this are rejected.
-        min_score_partial: T-junction and corner candidates whose score is below this are rejected too.
-        min_score_unsettled: T-junctions whose refinement took the lines' intersection at no radius (so their
-            position is the blurred peak's, off the true one) are rejected under this score.
-        merge_distance: of two accepted crosses closer than this (px), the lower-scored one is dropped (its links
-            go to the other).
-    """
-
-    threshold: float = 128.0
-    local_threshold: bool = False
-    min_contrast: float = 20.0
-    line_fraction: float = 0.2
-    contrast_radius: int = 12
-    ridge_reach: int = 6
-    sharp_contrast: float = 225.0
-    sharp_fraction: float = 0.75
-    presmooth_sigma: float = 0.8
-    min_blob_area: int = 12
-    max_line_width: float = 9.0
-    cluster_radius: int = 1
-    arm_sigma: float = 0.6
-    start_sigma: float = 1.0
-    peak_sigma: float = 1.7
-    peak_search: int = 1
-    peak_half: int = 1
-    arm_radius: float = 3.5
-    fallback_radii: tuple[float, ...] = (4.0, 3.0)
-    arm_samples: int = 32
-    ray_width: float = 0.8
-    max_bend_deg: float = 45.0
-    corner_deg: tuple[float, float] = (50.0, 130.0)
-    corner_seed_max_deg: float = 160.0
-    tee_distance: float = 3.0
-    stem_distances: tuple[float, float] = (2.0, 3.5)
-    ell_distances: tuple[float, float] = (1.5, 3.0)
-    refine_iterations: int = 2
-    max_link_deviation: float = 1.5
-    min_score: float = 0.1
-    min_score_partial: float = 0.15
-    min_score_unsettled: float = 0.3
-    merge_distance: float = 1.5
+__all__ = ["circle_profile", "is_corner", "line_mask", "quadratic_peaks", "sample_bilinear"]
 
 
 def sample_bilinear(blur: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -326,137 +215,3 @@ def quadratic_peaks(blur: np.ndarray, start: np.ndarray, config: CrossConfig, se
     ox, oy = (e * c - 2 * f * b) / safe, (e * b - 2 * dd * c) / safe
     ok &= (np.abs(ox) <= 1) & (np.abs(oy) <= 1)
     return centre + np.where(ok[:, None], np.stack([ox, oy], axis=1), 0.0)
-
-
-def ridge_points(blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, distance: float | np.ndarray) -> np.ndarray:
-    """Sub-pixel centres of arms' lines at ``distance`` px from their crosses.
-
-    The blurred image is sampled across each arm (``+-2`` px, steps of 0.5 px); a parabola through the
-    brightest sample and its two neighbours gives the ridge centre, or, where three or more samples around the
-    brightest are within ``_FLAT_TOP`` of the profile's range from it (a line wider than the blur), the middle
-    of that flat top (the parabola would sit at its edge).
-
-    Args:
-        blur: ``(H, W)`` float32. xy: ``(N, 2)`` crosses. angle: ``(N, A)`` arm angles, radians.
-        distance: a scalar or ``(A,)`` per arm.
-
-    Returns:
-        ``(N, A, 2)`` float64 ridge points.
-    """
-    step = 0.5
-    t = np.arange(-4, 5) * step
-    u = np.stack([np.cos(angle), np.sin(angle)], axis=-1)  # (N, A, 2)
-    nrm = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-    centre = xy[:, None, :] + np.asarray(distance, np.float64)[..., None] * u
-    prof = sample_bilinear(blur, centre[..., None, :] + t[:, None] * nrm[..., None, :]).reshape(-1, len(t))
-    best = prof.argmax(axis=1)
-    k = np.clip(best, 1, len(t) - 2)
-    r = np.arange(len(prof))
-    lo, mid, hi = prof[r, k - 1], prof[r, k], prof[r, k + 1]
-    curv = lo - 2 * mid + hi
-    frac = np.where(curv < 0, 0.5 * (lo - hi) / np.where(curv < 0, curv, -1.0), 0.0)
-    offset = t[k] + np.clip(frac, -1, 1) * step
-    top_level = prof[r, best] - _FLAT_TOP * (prof[r, best] - prof.min(axis=1))
-    idx = np.arange(len(t))[None]
-    low = prof < top_level[:, None]
-    left = np.where(low & (idx < best[:, None]), idx, -1).max(axis=1, keepdims=True)
-    right = np.where(low & (idx > best[:, None]), idx, len(t)).min(axis=1, keepdims=True)
-    run = (idx > left) & (idx < right)  # the flat top: samples near the maximum, contiguous with it
-    size = run.sum(axis=1)
-    offset = np.where(size >= 3, (run * t[None]).sum(axis=1) / np.maximum(size, 1), offset).reshape(centre.shape[:-1])
-    return centre + offset[..., None] * nrm
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
-
-
-def _intersect(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Intersections of lines ``p1 + s d1`` and ``p2 + t d2`` (all ``(N, 2)``, unit ``d``).
-
-    Returns:
-        ``(N, 2)`` points and ``(N,)`` ``|sin|`` of the angle between the lines.
-    """
-    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    dp = p2 - p1
-    s = (dp[:, 0] * d2[:, 1] - dp[:, 1] * d2[:, 0]) / np.where(np.abs(cross) > 1e-9, cross, 1.0)
-    return p1 + s[:, None] * d1, np.abs(cross)
-
-
-def _accept(
-    xy: np.ndarray, hit: np.ndarray, sin: np.ndarray, ok: np.ndarray, config: CrossConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(N, 2)``: ``hit`` where ``ok``, the lines cross at over ~12 degrees and ``hit`` is within ``arm_radius / 2``
-    of ``xy``; ``xy`` elsewhere. And ``(N,)`` bool: where ``hit`` was taken."""
-    ok = ok & (sin > 0.2) & (np.linalg.norm(hit - xy, axis=1) < config.arm_radius / 2)
-    return np.where(ok[:, None], hit, xy), ok
-
-
-def _bend(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """How far arm angles ``a`` and ``b`` are from opposite, radians."""
-    return np.abs(np.angle(np.exp(1j * (b - a - np.pi))))
-
-
-def four_crossings(xy: np.ndarray, angle: np.ndarray, config: CrossConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Four-armed crosses: the intersection of the lines through opposite arms' points on the circle.
-
-    Args:
-        xy: ``(N, 2)`` circle centres. angle: ``(N, 4)`` their arm angles, increasing.
-
-    Returns:
-        ``(N, 2)`` float64 positions (``xy`` where opposite arms bend by more than ``max_bend_deg``) and ``(N,)``
-        bool where the intersection was taken.
-    """
-    pt = xy[:, None, :] + config.arm_radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)  # (N, 4, 2)
-    bend = np.maximum(_bend(angle[:, 0], angle[:, 2]), _bend(angle[:, 1], angle[:, 3]))
-    hit, sin = _intersect(pt[:, 0], _unit(pt[:, 2] - pt[:, 0]), pt[:, 1], _unit(pt[:, 3] - pt[:, 1]))
-    return _accept(xy, hit, sin, bend < np.deg2rad(config.max_bend_deg), config)
-
-
-def tee_crossings(
-    blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, config: CrossConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """T-junctions: where the stem's line meets the through line.
-
-    The through line is the most nearly opposite pair of arms, through its ridge centres ``tee_distance`` px
-    out on either side; the stem's line goes through its ridge centres at ``stem_distances``.
-
-    Args:
-        blur: ``(H, W)`` float32. xy: ``(N, 2)`` positions. angle: ``(N, 3)`` arm angles.
-
-    Returns:
-        ``(N, 2)`` float64 positions (``xy`` where the through arms bend by more than ``max_bend_deg``) and ``(N,)``
-        bool where the intersection was taken.
-    """
-    pairs = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])  # through arms i, j; stem
-    bend = _bend(angle[:, pairs[:, 0]], angle[:, pairs[:, 1]])  # (N, 3)
-    choice = bend.argmin(axis=1)
-    i, j, stem = pairs[choice].T
-    r = np.arange(len(xy))
-    (d_near, d_far), d_tee = config.stem_distances, config.tee_distance
-    p, q, near, far = ridge_points(
-        blur,
-        xy,
-        np.stack([angle[r, i], angle[r, j], angle[r, stem], angle[r, stem]], 1),
-        np.array([d_tee, d_tee, d_near, d_far]),
-    ).transpose(1, 0, 2)
-    hit, sin = _intersect(p, _unit(q - p), near, _unit(far - near))
-    return _accept(xy, hit, sin, bend[r, choice] < np.deg2rad(config.max_bend_deg), config)
-
-
-def ell_crossings(
-    blur: np.ndarray, xy: np.ndarray, angle: np.ndarray, config: CrossConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Corners: the intersection of the two arms' lines, each through its ridge centres at ``ell_distances``.
-
-    Args:
-        blur: ``(H, W)`` float32. xy: ``(N, 2)`` positions. angle: ``(N, 2)`` arm angles.
-
-    Returns:
-        ``(N, 2)`` float64 positions and ``(N,)`` bool where the intersection was taken.
-    """
-    (d_near, d_far) = config.ell_distances
-    ridge = ridge_points(blur, xy, np.concatenate([angle, angle], axis=1), np.array([d_near, d_near, d_far, d_far]))
-    near, far = ridge[:, :2], ridge[:, 2:]  # (N, 2, 2) each
-    hit, sin = _intersect(near[:, 0], _unit(far[:, 0] - near[:, 0]), near[:, 1], _unit(far[:, 1] - near[:, 1]))
-    return _accept(xy, hit, sin, np.ones(len(xy), bool), config)

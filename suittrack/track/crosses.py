@@ -30,7 +30,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from suittrack.edges.crosses import CrossConfig, circle_profile, quadratic_peaks, tee_crossings
+from suittrack.edges.cross_config import CrossConfig
+from suittrack.edges.cross_lines import tee_crossings
+from suittrack.edges.crosses import circle_profile, quadratic_peaks
 from suittrack.errors import SuitTrackError
 
 __all__ = ["DetectConfig", "DetectedCrosses", "detect_frame_crosses", "detect_view_crosses"]
@@ -175,7 +177,7 @@ def _crossing_number(on: np.ndarray, ys: np.ndarray, xs: np.ndarray, ring: np.nd
 def _sparse_junctions(skel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Skeleton pixels ``(ys, xs)`` of the ``(h, w)`` map and ``(K,)`` bool: where three or more branches meet.
 
-    The acquisition's rule (:func:`suittrack.acquire.crosses._junctions`) evaluated on the skeleton's pixels only:
+    The acquisition's rule (:func:`suittrack.acquire.cross_skeleton.junctions`) evaluated on the skeleton's pixels only:
     a crossing number of at least 3, or a pixel of a 2 x 2 block with 3 transitions around its 12-pixel border.
     """
     on = np.pad(skel != 0, 2)
