@@ -28,22 +28,24 @@ steps, per view (:func:`label_view`), then per item (:func:`label_frame`):
 
 Meridians have no such anchor on a suit whose meridians are evenly spaced round a segment (every suit built here): a
 turn by one meridian maps the grid onto itself, so meridian labels are the prediction's.
+
+Step 1 lives in :mod:`suittrack.track.cross_lattice`, steps 2 and 3's votes and scores in
+:mod:`suittrack.track.ring_offsets`, the settings in :mod:`suittrack.track.label_config`.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
+from suittrack.track.cross_lattice import lattice_walk, link_steps, nearest_predicted
 from suittrack.track.cross_rows import CrossMatches
 from suittrack.track.cross_table import CrossTable, PredictedCrosses
 from suittrack.track.crosses import DetectedCrosses
+from suittrack.track.label_config import LabelConfig
+from suittrack.track.ring_offsets import end_tees, node_scores, patch_bases
 
 __all__ = [
     "FrameLabels",
@@ -53,38 +55,6 @@ __all__ = [
     "label_matches",
     "label_view",
 ]
-
-
-@dataclass(frozen=True)
-class LabelConfig:
-    """Settings of the labelling (module docstring). Fractions are of the local projected grid step.
-
-    Attributes:
-        gate_fraction: a cross votes for its patch's labels when this close to its nearest predicted cross, in
-            lattice coordinates (each of the ring and meridian components; 1: a grid step).
-        single_gate_fraction: the same for a cross without a kept link (a patch of one).
-        link_tolerance: a link is kept when its lattice coordinates are within this of one unit step.
-        max_arm_deg: ... and when it leaves both its crosses within this angle of one of their arms.
-        max_offset: ring offsets searched per segment, ``[-max_offset, max_offset]``.
-        tee_weight: score of a T-junction for or against an end ring.
-        four_end_weight: penalty of a four-armed cross on an end ring.
-        outside_weight: penalty of a cross labelled beyond the grid's rings.
-        prior_cost: cost per ring of an offset, in the same units (the prediction is right unless the grid says not).
-        stem_ratio: a T's stem runs along a meridian when its ring component is this many times its meridian one.
-        inconsistent_confidence: the confidence (row weight factor) of a label that a link contradicts.
-    """
-
-    gate_fraction: float = 0.75
-    single_gate_fraction: float = 0.35
-    link_tolerance: float = 0.3
-    max_arm_deg: float = 30.0
-    max_offset: int = 1
-    tee_weight: float = 1.0
-    four_end_weight: float = 0.5
-    outside_weight: float = 1.0
-    prior_cost: float = 1.5
-    stem_ratio: float = 2.0
-    inconsistent_confidence: float = 0.0
 
 
 @dataclass
@@ -110,191 +80,6 @@ class ViewLabels:
     consistent: np.ndarray
 
 
-def _nearest(xy: np.ndarray, pred: PredictedCrosses, b: int, v: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each detection's nearest visible predicted cross ``(N,)`` (-1: none visible) and how far it is in the local
-    lattice ``(N,)``: the larger of the ring and meridian coordinates of the difference (1: one grid step; inf
-    without a cross)."""
-    vis = np.flatnonzero(pred.visible[b, v])
-    n = len(xy)
-    if not len(vis) or not n:
-        return np.full(n, -1), np.full(n, np.inf)
-    _, j = cKDTree(pred.pix[b, v, vis]).query(xy)
-    near = vis[j]
-    coef = _in_lattice(pred.lattice[b, v, near], xy - pred.pix[b, v, near])
-    return near, np.nan_to_num(np.abs(coef).max(axis=1), nan=np.inf)
-
-
-def _in_lattice(basis: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Coordinates ``(E, 2)`` of vectors ``d (E, 2)`` in the bases ``(E, 2, 2)`` (rows: ring step, meridian step);
-    NaN where a basis is degenerate."""
-    a, c = basis[:, 0, 0], basis[:, 1, 0]
-    b, e = basis[:, 0, 1], basis[:, 1, 1]
-    det = a * e - b * c  # columns of [[a, c], [b, e]] are the two steps
-    ok = np.abs(det) > 1e-3 * np.linalg.norm(basis, axis=(1, 2)) ** 2
-    det = np.where(ok, det, 1.0)
-    r = (e * d[:, 0] - c * d[:, 1]) / det
-    m = (a * d[:, 1] - b * d[:, 0]) / det
-    return np.where(ok[:, None], np.stack([r, m], axis=1), np.nan)
-
-
-def _along_arm(angles: np.ndarray, direction: np.ndarray, max_deg: float) -> np.ndarray:
-    """``(E,)`` bool: ``direction (E,)`` (radians) is within ``max_deg`` of one of the arms ``angles (E, 4)`` (NaN: no
-    arm)."""
-    diff = np.abs(np.angle(np.exp(1j * (angles - direction[:, None]))))
-    return np.nan_to_num(diff, nan=np.pi).min(axis=1) < np.deg2rad(max_deg)
-
-
-def _link_steps(
-    det: DetectedCrosses,
-    near: np.ndarray,
-    rel: np.ndarray,
-    pred: PredictedCrosses,
-    table: CrossTable,
-    b: int,
-    v: int,
-    cfg: LabelConfig,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The links that are one lattice step: ``(E', 2)`` pairs and ``(E', 2)`` int64 steps from the first to the
-    second, in the predicted lattice at the end nearer to its prediction (lattice distance ``rel (N,)``)."""
-    links = det.links
-    if not len(links):
-        return links, np.zeros((0, 2), np.int64)
-    i, j = links[:, 0], links[:, 1]
-    ok = (near[i] >= 0) & (near[j] >= 0)
-    ok &= table.segment[np.maximum(near[i], 0)] == table.segment[np.maximum(near[j], 0)]
-    anchor = np.where(rel[i] <= rel[j], near[i], near[j])
-    coef = _in_lattice(pred.lattice[b, v, np.maximum(anchor, 0)], det.xy[j] - det.xy[i])
-    step = np.rint(np.nan_to_num(coef, nan=9.0)).astype(np.int64)
-    ok &= (np.abs(step).sum(axis=1) == 1) & (
-        np.abs(np.nan_to_num(coef, nan=9.0) - step).max(axis=1) < cfg.link_tolerance
-    )
-    d = det.xy[j] - det.xy[i]
-    ok &= _along_arm(det.angles[i], np.arctan2(d[:, 1], d[:, 0]), cfg.max_arm_deg)
-    ok &= _along_arm(det.angles[j], np.arctan2(-d[:, 1], -d[:, 0]), cfg.max_arm_deg)
-    return links[ok], step[ok]
-
-
-def _walk(n: int, links: np.ndarray, steps: np.ndarray, score: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Patches and lattice coordinates: the kept links' components, walked breadth-first from each one's best-scored
-    cross. A link that contradicts the walk is dropped and the walk done again (once).
-
-    Returns:
-        ``patch (N,)`` int64, ``lattice (N, 2)`` int64, ``consistent (N,)`` bool.
-    """
-    consistent = np.ones(n, bool)
-    for attempt in range(2):
-        graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
-        _, patch = connected_components(graph, directed=False)
-        adj: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
-        for (a, c), (dr, dm) in zip(links.tolist(), steps.tolist()):
-            adj[a].append((c, dr, dm))
-            adj[c].append((a, -dr, -dm))
-        lattice = np.zeros((n, 2), np.int64)
-        done = np.zeros(n, bool)
-        for root in np.argsort(-score, kind="stable"):
-            if done[root]:
-                continue
-            done[root] = True
-            queue = deque([int(root)])
-            while queue:
-                a = queue.popleft()
-                for c, dr, dm in adj[a]:
-                    if not done[c]:
-                        done[c] = True
-                        lattice[c] = lattice[a] + (dr, dm)
-                        queue.append(c)
-        bad = (lattice[links[:, 1]] - lattice[links[:, 0]] != steps).any(axis=1) if len(links) else np.zeros(0, bool)
-        if not bad.any() or attempt == 1:
-            break
-        consistent[links[bad].ravel()] = False
-        links, steps = links[~bad], steps[~bad]
-    if len(links):
-        bad = (lattice[links[:, 1]] - lattice[links[:, 0]] != steps).any(axis=1)
-        consistent[links[bad].ravel()] = False
-    return patch.astype(np.int64), lattice, consistent
-
-
-def _patch_bases(
-    patch: np.ndarray, lattice: np.ndarray, near: np.ndarray, voter: np.ndarray, table: CrossTable
-) -> np.ndarray:
-    """``(P, 3)`` int64 segment, base ring and base meridian of every patch by majority vote of its voters
-    (segment -1 where no cross voted)."""
-    count = int(patch.max()) + 1 if len(patch) else 0
-    base = np.full((count, 3), -1, np.int64)
-    idx = np.flatnonzero(voter)
-    if not len(idx):
-        return base
-    c = near[idx]
-    seg = table.segment[c]
-    vote = np.stack(
-        [
-            patch[idx],
-            seg,
-            table.ring[c] - lattice[idx, 0],
-            (table.meridian[c] - lattice[idx, 1]) % table.meridians[seg],
-        ],
-        1,
-    )
-    keys, freq = np.unique(vote, axis=0, return_counts=True)
-    order = np.lexsort((-freq, keys[:, 0]))  # per patch, the most frequent vote first
-    keys = keys[order]
-    first = np.unique(keys[:, 0], return_index=True)[1]
-    base[keys[first, 0]] = keys[first, 1:]
-    return base
-
-
-def _end_tees(det: DetectedCrosses, near: np.ndarray, basis: np.ndarray, cfg: LabelConfig) -> np.ndarray:
-    """``(N,)`` int64: +1 for a T whose stem runs along a meridian towards the next ring (it sits on the first ring),
-    -1 for one whose stem points to the previous ring (the last ring), 0 for any other detection."""
-    out = np.zeros(len(det), np.int64)
-    tee = np.flatnonzero((det.arms == 3) & (near >= 0))
-    if not len(tee):
-        return out
-    ang = det.angles[tee, :3]
-
-    def opposite(a, c):
-        return np.abs(np.angle(np.exp(1j * (c - a - np.pi))))
-
-    pairs = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
-    bend = np.stack([opposite(ang[:, p], ang[:, q]) for p, q, _ in pairs], axis=1)
-    stem = ang[np.arange(len(tee)), pairs[bend.argmin(axis=1), 2]]
-    coef = _in_lattice(basis[tee], np.stack([np.cos(stem), np.sin(stem)], axis=1))
-    size = np.linalg.norm(basis[tee], axis=-1)  # (T, 2): ring and meridian step lengths
-    along = np.abs(coef[:, 0]) * size[:, 0] > cfg.stem_ratio * np.abs(coef[:, 1]) * size[:, 1]
-    out[tee] = np.where(along, np.sign(np.nan_to_num(coef[:, 0])), 0).astype(np.int64)
-    return out
-
-
-def _node_scores(
-    det: DetectedCrosses,
-    patch: np.ndarray,
-    lattice: np.ndarray,
-    base: np.ndarray,
-    tees: np.ndarray,
-    table: CrossTable,
-    cfg: LabelConfig,
-) -> np.ndarray:
-    """``(N, 2 K + 1)`` each detection's score of the ring offsets ``-K .. K`` of its patch (0 outside patches)."""
-    K = cfg.max_offset
-    k = np.arange(-K, K + 1)
-    out = np.zeros((len(det), len(k)))
-    has = (patch >= 0) & (base[np.maximum(patch, 0), 0] >= 0)
-    i = np.flatnonzero(has)
-    if not len(i):
-        return out
-    seg, last = base[patch[i], 0], table.rings[base[patch[i], 0]] - 1
-    rho = (base[patch[i], 1] + lattice[i, 0])[:, None] + k[None]  # (n, 2K+1)
-    outside = (rho < 0) | (rho > last[:, None])
-    end = (rho == 0) | (rho == last[:, None])
-    expected = np.where(tees[i] > 0, 0, last)[:, None]
-    s = np.where(outside, -cfg.outside_weight, 0.0)
-    s += np.where(~outside & (tees[i] != 0)[:, None], np.where(rho == expected, cfg.tee_weight, -cfg.tee_weight), 0.0)
-    s += np.where(~outside & end & (det.arms[i] == 4)[:, None], -cfg.four_end_weight, 0.0)
-    del seg
-    out[i] = s
-    return out
-
-
 def label_view(
     det: DetectedCrosses, pred: PredictedCrosses, table: CrossTable, b: int, v: int, config: LabelConfig | None = None
 ) -> ViewLabels:
@@ -309,14 +94,14 @@ def label_view(
     """
     cfg = config or LabelConfig()
     n, K = len(det), cfg.max_offset
-    near, rel = _nearest(det.xy, pred, b, v)
-    links, steps = _link_steps(det, near, rel, pred, table, b, v, cfg)
-    patch, lattice, consistent = _walk(n, links, steps, det.score - rel)
+    near, rel = nearest_predicted(det.xy, pred, b, v)
+    links, steps = link_steps(det, near, rel, pred, table, b, v, cfg)
+    patch, lattice, consistent = lattice_walk(n, links, steps, det.score - rel)
     size = np.bincount(patch, minlength=int(patch.max(initial=-1)) + 1)[patch] if n else np.zeros(0, np.int64)
     voter = (near >= 0) & (rel < np.where(size > 1, cfg.gate_fraction, cfg.single_gate_fraction))
-    base = _patch_bases(patch, lattice, near, voter, table)
+    base = patch_bases(patch, lattice, near, voter, table)
     basis = pred.lattice[b, v, np.maximum(near, 0)] if n else np.zeros((0, 2, 2))
-    scores_n = _node_scores(det, patch, lattice, base, _end_tees(det, near, basis, cfg), table, cfg)
+    scores_n = node_scores(det, patch, lattice, base, end_tees(det, near, basis, cfg), table, cfg)
     varies = scores_n.max(axis=1) > scores_n.min(axis=1)
     node_best = np.where(varies, scores_n.argmax(axis=1) - K, K + 1)
     scores = np.zeros((len(base), 2 * K + 1))

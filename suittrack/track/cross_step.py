@@ -37,10 +37,11 @@ from suittrack.edges.moving_edges import PaddedMaps
 from suittrack.geometry.camera import Cameras
 from suittrack.solve.irls import damped_step
 from suittrack.track.config import TrackerConfig
-from suittrack.track.cross_labels import FrameLabels, LabelConfig, label_frame, label_matches
+from suittrack.track.cross_labels import FrameLabels, label_frame, label_matches
 from suittrack.track.cross_rows import CrossMatches, CrossRowConfig, cross_rows
 from suittrack.track.cross_table import CrossTable, predict_crosses
 from suittrack.track.crosses import DetectConfig, DetectedCrosses, detect_frame_crosses
+from suittrack.track.label_config import LabelConfig
 
 __all__ = ["CrossStage", "CrossEvidence", "confident_offsets", "observe_crosses", "correct_pose", "frame_crosses"]
 
