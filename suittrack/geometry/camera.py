@@ -10,7 +10,6 @@ Rodrigues vector.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -20,35 +19,12 @@ import torch
 from suittrack import compiled
 from suittrack.compiled.camera import project_points, project_views
 from suittrack.errors import SuitTrackError
-from suittrack.geometry.fisheye import fisheye_distort, fisheye_rays, fisheye_theta_d
+from suittrack.geometry.fisheye import fisheye_distort, fisheye_rays
 from suittrack.geometry.projection import distort, pinhole_rays, project_packed, project_with_jacobian
+from suittrack.geometry.ring import look_at_rotation, ring_distortion, ring_intrinsics, ring_poses
 from suittrack.geometry.se3 import rotmat_to_rotvec, rotvec_to_rotmat
 
 __all__ = ["Cameras", "distort", "look_at_rotation", "project_packed", "project_with_jacobian"]
-
-
-def look_at_rotation(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
-    """World-to-camera rotation of an OpenCV camera at ``eye`` looking at ``target``.
-
-    The camera's z axis points at the target, its y axis points down in the image (towards ``-up``).
-
-    Args:
-        eye: ``(3,)`` camera centre, world metres.
-        target: ``(3,)`` point to look at.
-        up: ``(3,)`` world up direction; ``None`` for ``+Z``.
-
-    Returns:
-        ``(3, 3)`` rotation ``R`` with rows the camera axes in world coordinates.
-    """
-    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float)
-    z = np.asarray(target, float) - np.asarray(eye, float)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        raise SuitTrackError("camera looks along the up direction: cannot define its image axes")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.stack([x, y, z])
 
 
 @dataclass
@@ -346,32 +322,9 @@ class Cameras:
         if n < 1 or radius <= 0:
             raise SuitTrackError(f"rig: expected n >= 1 cameras and radius > 0, got n={n}, radius={radius}")
         w, h = int(image_size[0]), int(image_size[1])
-        dist = _ring_distortion(lens, distortion)
-        if fx is not None:
-            f = float(fx)
-        elif lens == "fisheye":
-            theta_d = fisheye_theta_d(
-                torch.tensor(math.radians(hfov_deg) / 2, dtype=torch.float64), torch.as_tensor(dist[:4])
-            )[0].item()
-            f = 0.5 * w / theta_d if theta_d > 0 else 0.0
-        else:
-            f = 0.5 * w / math.tan(math.radians(hfov_deg) / 2)
-        f_y = f if fy is None else float(fy)
-        if not (f > 0 and f_y > 0):
-            raise SuitTrackError(f"rig: focal lengths must be > 0 pixels, got fx={f}, fy={f_y}")
-        K = np.array([[f, 0, (w - 1) / 2], [0, f_y, (h - 1) / 2], [0, 0, 1]])
-        aim = np.asarray(target, float)
-        heights = np.atleast_1d(np.asarray(height, float))
-        if heights.ndim != 1 or len(heights) == 0:
-            raise SuitTrackError(f"rig.height: expected a number or a list of numbers, got {height!r}")
-        rotvecs, ts = [], []
-        for i in range(n):
-            az = math.radians(azimuth0_deg) + 2 * math.pi * i / n
-            eye = np.array([aim[0] + radius * math.cos(az), aim[1] + radius * math.sin(az), heights[i % len(heights)]])
-            R = look_at_rotation(eye, aim)
-            rv = rotmat_to_rotvec(torch.as_tensor(R, dtype=torch.float64)).numpy()
-            rotvecs.append(rv)
-            ts.append(-R @ eye)
+        dist = ring_distortion(lens, distortion)
+        K = ring_intrinsics(lens, dist, (w, h), hfov_deg, fx, fy)
+        rotvecs, ts = ring_poses(n, radius, height, target, azimuth0_deg)
         names = list(names) if names is not None else [f"cam{i}" for i in range(n)]
         return Cameras.from_numpy(
             names,
@@ -382,17 +335,3 @@ class Cameras:
             np.tile([w, h], (n, 1)),
             fisheye=[lens == "fisheye"] * n,
         )
-
-
-def _ring_distortion(lens: str, distortion: Sequence[float] | None) -> np.ndarray:
-    """The ``(5,)`` dist row of :meth:`Cameras.ring`'s cameras (one error line for a wrong lens or count)."""
-    if lens not in ("pinhole", "fisheye"):
-        raise SuitTrackError(f"rig.lens: expected 'pinhole' or 'fisheye', got {lens!r}")
-    values = [] if distortion is None else [float(d) for d in distortion]
-    most = 4 if lens == "fisheye" else 5
-    if len(values) > most or (lens == "fisheye" and values and len(values) != 4):
-        raise SuitTrackError(
-            f"rig.distortion: a {lens} lens takes {'4' if lens == 'fisheye' else 'up to 5'} "
-            f"coefficients, got {len(values)}"
-        )
-    return np.pad(np.asarray(values, float), (0, 5 - len(values)))
