@@ -197,14 +197,26 @@ def search_along_normals(
         score = resp + torch.where(has_prev, prev, torch.zeros_like(prev))
     score = torch.where(ok, score, torch.full_like(score, -torch.inf))
     if nearest:
-        left = torch.cat([torch.full_like(score[:, :1], -torch.inf), score[:, :-1]], dim=1)
-        right = torch.cat([score[:, 1:], torch.full_like(score[:, :1], -torch.inf)], dim=1)
-        interior = j.abs() < ranges[:, None].to(j.dtype)  # a maximum at the window's end may lie beyond it
-        peak = ok & interior & (score >= left) & (score >= right)
-        score = torch.where(peak, -j.abs()[None, :].expand_as(score), torch.full_like(score, -torch.inf))
+        score = _nearest_peaks(score, ok, j, ranges)
     best = score.argmax(dim=1)
     valid = ok.gather(1, best[:, None])[:, 0]
-    # sub-pixel: a parabola through the responses of the neighbours (when inside the window)
+    offset, r0 = _subpixel(resp, best, j)
+    return SearchResult(offset, valid, r0)
+
+
+def _nearest_peaks(score: torch.Tensor, ok: torch.Tensor, j: torch.Tensor, ranges: torch.Tensor) -> torch.Tensor:
+    """``(M, C)`` scores that rank the local maxima of ``score (M, C)`` inside each site's window by their nearness
+    to the prediction (``-|j|``), ``-inf`` elsewhere."""
+    left = torch.cat([torch.full_like(score[:, :1], -torch.inf), score[:, :-1]], dim=1)
+    right = torch.cat([score[:, 1:], torch.full_like(score[:, :1], -torch.inf)], dim=1)
+    interior = j.abs() < ranges[:, None].to(j.dtype)  # a maximum at the window's end may lie beyond it
+    peak = ok & interior & (score >= left) & (score >= right)
+    return torch.where(peak, -j.abs()[None, :].expand_as(score), torch.full_like(score, -torch.inf))
+
+
+def _subpixel(resp: torch.Tensor, best: torch.Tensor, j: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The sub-pixel offsets ``(M,)`` of the chosen candidates ``best (M,)`` (a parabola through the responses of
+    their neighbours, when inside the window) and their responses ``(M,)``."""
     c = resp.shape[1]
     lo, hi = (best - 1).clamp(min=0), (best + 1).clamp(max=c - 1)
     r0, rm, rp = (
@@ -214,5 +226,4 @@ def search_along_normals(
     )
     denom = rm - 2 * r0 + rp
     delta = torch.where((best > 0) & (best < c - 1) & (denom < -1e-9), 0.5 * (rm - rp) / denom, torch.zeros_like(r0))
-    offset = j[best] + delta.clamp(-0.5, 0.5)
-    return SearchResult(offset, valid, r0)
+    return j[best] + delta.clamp(-0.5, 0.5), r0

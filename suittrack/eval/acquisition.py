@@ -58,35 +58,12 @@ def evaluate_acquisition(
         raise SuitTrackError(
             f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box segment(s) {boxes}"
         )
-    c = body.suit.crosses()
-    vis = visible_points(
-        body,
-        torch.as_tensor(pose, dtype=torch.float64),
-        torch.as_tensor(c["segment"]),
-        torch.as_tensor(c["local"]),
-        torch.as_tensor(c["normal"]),
-        cameras.centers.double(),
-        min_cos=min_cos,
-    ).numpy()
-    seen2 = vis.sum(axis=0) >= 2
+    seen2 = _seen_by_two(body, pose, cameras, min_cos)
     nearest, dist = _nearest_crosses(acq.points, crosses)
     good = dist < match_mm * 1e-3
     recovered = np.zeros(len(crosses), bool)
     recovered[nearest[good]] = True
-    gl = set(map(tuple, body.suit.cross_links().tolist()))
-    wrong = sum(
-        (min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
-        for a, b in acq.links
-    )
-    # the fitted wireframe itself: the acquired model's crosses at its calibration pose, nearest to each true cross
-    from suittrack.acquire.pipeline import model_crosses
-
-    M = model_crosses(acq.model, acq.pose)
-    dm = np.linalg.norm(crosses[seen2][:, None] - M[None], axis=-1).min(axis=1)
-    J = acq.model.skeleton.point_positions(torch.as_tensor(acq.pose, dtype=torch.float64)).numpy()
-    names = body.skeleton.point_names
-    jerr = np.linalg.norm(J[[acq.model.skeleton.point_names.index(n) for n in names]] - joints, axis=1) * 1e3
-    segments = _segment_errors(acq.model, body)
+    wrong = _wrong_links(acq, body, nearest, good)
     return {
         "crosses_total": int(len(crosses)),
         "crosses_seen_2plus": int(seen2.sum()),
@@ -97,22 +74,68 @@ def evaluate_acquisition(
         "false_points": int((~good).sum()),
         "rmse_mm": float(np.sqrt(np.mean(dist[good] ** 2)) * 1e3) if good.any() else float("nan"),
         "max_error_mm": float(dist[good].max() * 1e3) if good.any() else float("nan"),
-        "model_rmse_mm": float(np.sqrt(np.mean(dm[dm < match_mm * 1e-3] ** 2)) * 1e3)
-        if (dm < match_mm * 1e-3).any()
-        else float("nan"),
-        "model_crosses_within_match": float((dm < match_mm * 1e-3).mean()) if len(dm) else 0.0,
+        **_model_metrics(acq, crosses[seen2], match_mm),
         "links": int(len(acq.links)),
         "wrong_links": int(wrong),
         "wrong_link_fraction": float(wrong / max(len(acq.links), 1)),
-        "joint_errors_mm": dict(zip(names, np.round(jerr, 2).tolist())),
-        "joint_error_max_mm": float(jerr.max()),
-        "joint_error_mean_mm": float(jerr.mean()),
-        "segments": segments,
+        **_joint_metrics(acq, body, joints),
+        "segments": _segment_errors(acq.model, body),
         "pose_errors_deg": dict(
             zip(body.skeleton.dof_names[3:], np.round(np.degrees(acq.pose[3:] - pose[3:]), 3).tolist())
         ),
         "root_error_mm": float(np.linalg.norm(acq.pose[:3] - pose[:3]) * 1e3),
         "seen_min_cos": min_cos,
+    }
+
+
+def _seen_by_two(body: BodyModel, pose: np.ndarray, cameras: Cameras, min_cos: float) -> np.ndarray:
+    """``(C,)`` bool: the true crosses at ``pose`` that face two or more cameras by at least ``min_cos``."""
+    c = body.suit.crosses()
+    vis = visible_points(
+        body,
+        torch.as_tensor(pose, dtype=torch.float64),
+        torch.as_tensor(c["segment"]),
+        torch.as_tensor(c["local"]),
+        torch.as_tensor(c["normal"]),
+        cameras.centers.double(),
+        min_cos=min_cos,
+    ).numpy()
+    return vis.sum(axis=0) >= 2
+
+
+def _wrong_links(acq: Acquisition, body: BodyModel, nearest: np.ndarray, good: np.ndarray) -> int:
+    """The acquired links whose points are not both matched (``good``) to true crosses joined by a grid line."""
+    gl = set(map(tuple, body.suit.cross_links().tolist()))
+    return sum(
+        (min(nearest[a], nearest[b]), max(nearest[a], nearest[b])) not in gl or not (good[a] and good[b])
+        for a, b in acq.links
+    )
+
+
+def _model_metrics(acq: Acquisition, seen: np.ndarray, match_mm: float) -> dict[str, float]:
+    """The fitted wireframe itself: the acquired model's crosses at its calibration pose, nearest to each true cross
+    ``seen (C', 3)``: their RMSE within ``match_mm`` and the fraction within it."""
+    from suittrack.acquire.pipeline import model_crosses
+
+    M = model_crosses(acq.model, acq.pose)
+    dm = np.linalg.norm(seen[:, None] - M[None], axis=-1).min(axis=1)
+    return {
+        "model_rmse_mm": float(np.sqrt(np.mean(dm[dm < match_mm * 1e-3] ** 2)) * 1e3)
+        if (dm < match_mm * 1e-3).any()
+        else float("nan"),
+        "model_crosses_within_match": float((dm < match_mm * 1e-3).mean()) if len(dm) else 0.0,
+    }
+
+
+def _joint_metrics(acq: Acquisition, body: BodyModel, joints: np.ndarray) -> dict[str, Any]:
+    """The acquired model's joints at its pose against the true ``joints (J, 3)``: per joint, max and mean, mm."""
+    J = acq.model.skeleton.point_positions(torch.as_tensor(acq.pose, dtype=torch.float64)).numpy()
+    names = body.skeleton.point_names
+    jerr = np.linalg.norm(J[[acq.model.skeleton.point_names.index(n) for n in names]] - joints, axis=1) * 1e3
+    return {
+        "joint_errors_mm": dict(zip(names, np.round(jerr, 2).tolist())),
+        "joint_error_max_mm": float(jerr.max()),
+        "joint_error_mean_mm": float(jerr.mean()),
     }
 
 

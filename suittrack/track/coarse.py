@@ -253,9 +253,28 @@ def coarse_search(
         kernels = grey_kernels(table, sites)
         return coarse_search_cpu(sk, table, maps, sites, kernels, pose, cfg, last_height, down, waves, grids)
     search = _Search(sk, table, maps, sites, pose)
-    dtype, device = pose.dtype, pose.device
-    joints = torch.arange(sk.root_dof, sk.num_dofs, device=device)  # every joint axis moves with the root
-    if sk.root_dof == 6 and cfg.coarse.vertical_m > 0:
+    joints = torch.arange(sk.root_dof, sk.num_dofs, device=pose.device)  # every joint axis moves with the root
+    if sk.root_dof == 6:
+        _translations(search, cfg, last_height, grids, joints)
+    a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
+    deltas = torch.arange(-a, a + 1e-9, st, dtype=pose.dtype, device=pose.device)
+    if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body
+        _yaw(search, sk, deltas, joints, len(sites))
+    _joint_waves(search, sk, deltas, down, waves)
+    return search.pose
+
+
+def _translations(
+    search: _Search,
+    cfg: TrackerConfig,
+    last_height: torch.Tensor | None,
+    grids: list[torch.Tensor],
+    joints: torch.Tensor,
+) -> None:
+    """The root's translations of the coarse search (a free root): the vertical sweep from the last frame's height
+    (``vertical_m``) and the horizontal grids, each level in turn; ``search.pose`` is updated in place."""
+    dtype, device = search.pose.dtype, search.pose.device
+    if cfg.coarse.vertical_m > 0:
         z = search.pose[:, 2]
         last = z if last_height is None else last_height
         lo, hi = torch.minimum(z, last) - cfg.coarse.vertical_m, torch.maximum(z, last) + cfg.coarse.vertical_m
@@ -264,27 +283,36 @@ def coarse_search(
         shifts = torch.zeros(search.B, n, 3, dtype=dtype, device=device)
         shifts[..., 2] = lo[:, None] + (hi - lo)[:, None] * u - z[:, None]
         _translate(search, shifts, joints)
-    if sk.root_dof == 6:
-        for grid in grids:
-            shifts = torch.nn.functional.pad(grid.to(dtype=dtype, device=device), (0, 1))
-            _translate(search, shifts.expand(search.B, -1, -1), joints)
-    a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
-    deltas = torch.arange(-a, a + 1e-9, st, dtype=dtype, device=device)
-    everyone = torch.arange(len(sites), device=device)
-    if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body
-        up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 1, 3)
-        yaw = _rotate(
-            search,
-            up,
-            search.pose[:, None, 0:3].clone(),
-            deltas.expand(search.B, 1, -1),
-            everyone,
-            torch.zeros_like(everyone),
-            joints,
-            torch.zeros_like(joints),
-        )[:, 0]
-        search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
-    lim = torch.as_tensor(sk.limits, dtype=dtype, device=device)
+    for grid in grids:
+        shifts = torch.nn.functional.pad(grid.to(dtype=dtype, device=device), (0, 1))
+        _translate(search, shifts.expand(search.B, -1, -1), joints)
+
+
+def _yaw(search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tensor, num_sites: int) -> None:
+    """The coarse search's yaw (a free root): the whole body about the vertical through the root by the best of
+    ``deltas (A,)`` radians; ``search.pose`` is updated in place."""
+    dtype, device = search.pose.dtype, search.pose.device
+    everyone = torch.arange(num_sites, device=device)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 1, 3)
+    yaw = _rotate(
+        search,
+        up,
+        search.pose[:, None, 0:3].clone(),
+        deltas.expand(search.B, 1, -1),
+        everyone,
+        torch.zeros_like(everyone),
+        joints,
+        torch.zeros_like(joints),
+    )[:, 0]
+    search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
+
+
+def _joint_waves(
+    search: _Search, sk: Skeleton, deltas: torch.Tensor, down: torch.Tensor, waves: list[torch.Tensor]
+) -> None:
+    """The coarse search's joint angles, wave by wave (the coordinates of a wave move disjoint segments): each by the
+    best of ``deltas (A,)`` radians within its limits; ``search.pose`` is updated in place."""
+    lim = torch.as_tensor(sk.limits, dtype=search.pose.dtype, device=search.pose.device)
     for ds in waves:
         theta = search.pose[:, ds]  # (B, k)
         angles = (
@@ -299,4 +327,3 @@ def coarse_search(
         owner = down[ds].long()  # (k, D): the coordinates below each one
         dofs = torch.nonzero(owner.any(0))[:, 0]
         search.pose[:, ds] = theta + _rotate(search, w, centre, angles, sel, which, dofs, owner[:, dofs].argmax(0))
-    return search.pose
