@@ -7,6 +7,8 @@ which :func:`suittrack.acquire.segment_grid.grid_of_segment` builds the segment'
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from suittrack.acquire.bone_fit import local_frame
@@ -24,6 +26,43 @@ def moved_frame(
     xa = x0 - (x0 @ a) * a
     xa /= np.linalg.norm(xa)
     return origin + x[2] * x0 + x[3] * y0, np.stack([xa, np.cross(a, xa), a], axis=1)
+
+
+@dataclass(frozen=True)
+class _GridModel:
+    """The parameters of :func:`fit_labelled_segment`: ``x`` is 4 frame coordinates (:func:`moved_frame` from the
+    initial frame ``a0, x0, y0`` at ``origin``), ``rings`` heights, ``meridians`` angles and ``rings`` radii along
+    x and along y."""
+
+    origin: np.ndarray
+    a0: np.ndarray
+    x0: np.ndarray
+    y0: np.ndarray
+    rings: int
+    meridians: int
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``origin (3,)``, ``R (3, 3)``, ``h (R,)``, ``phi (M,)``, ``rx (R,)``, ``ry (R,)`` from ``x``."""
+        R_, M_ = self.rings, self.meridians
+        h, phi = x[4 : 4 + R_], x[4 + R_ : 4 + R_ + M_]
+        rx, ry = x[4 + R_ + M_ : 4 + 2 * R_ + M_], x[4 + 2 * R_ + M_ :]
+        return (*moved_frame(self.origin, self.a0, self.x0, self.y0, x[:4]), h, phi, rx, ry)
+
+    def model(self, x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` world crosses ``(ring r_idx, meridian m_idx)`` (``(N,)`` indices) of the grid ``x``."""
+        o, R, h, phi, rx, ry = self.unpack(x)
+        q = np.stack([rx[r_idx] * np.cos(phi[m_idx]), ry[r_idx] * np.sin(phi[m_idx]), h[r_idx]], axis=1)
+        return o + q @ R.T
+
+
+def _initial(loc: np.ndarray, ri: np.ndarray, mi: np.ndarray, R_: int, M_: int) -> tuple[np.ndarray, np.ndarray]:
+    """The initial ring heights ``(R,)`` and parameters of :class:`_GridModel` from the crosses ``loc (N, 3)`` in the
+    initial frame and their ring and meridian indices ``ri, mi (N,)``: the rings' mean heights, the meridians' mean
+    angles, one median radius."""
+    h_init = np.array([loc[ri == k, 2].mean() for k in range(R_)])
+    phi_init = np.array([np.angle(np.exp(1j * np.arctan2(loc[mi == k, 1], loc[mi == k, 0])).mean()) for k in range(M_)])
+    r_init = np.full(R_, float(np.median(np.linalg.norm(loc[:, :2], axis=1))))
+    return h_init, np.concatenate([[0, 0, 0, 0], h_init, phi_init, r_init, r_init])
 
 
 def fit_labelled_segment(
@@ -60,20 +99,9 @@ def fit_labelled_segment(
     ml, mi = np.unique(meridian, return_inverse=True)
     R_, M_ = len(rl), len(ml)
     a0, x0, y0, loc = local_frame(points, origin, axis, x_axis)
-    h_init = np.array([loc[ri == k, 2].mean() for k in range(R_)])
-    phi_init = np.array([np.angle(np.exp(1j * np.arctan2(loc[mi == k, 1], loc[mi == k, 0])).mean()) for k in range(M_)])
-    r_init = np.full(R_, float(np.median(np.linalg.norm(loc[:, :2], axis=1))))
-
-    def unpack(x: np.ndarray):
-        h, phi = x[4 : 4 + R_], x[4 + R_ : 4 + R_ + M_]
-        rx, ry = x[4 + R_ + M_ : 4 + 2 * R_ + M_], x[4 + 2 * R_ + M_ :]
-        return (*moved_frame(origin, a0, x0, y0, x[:4]), h, phi, rx, ry)
-
-    def model(x: np.ndarray, r_idx: np.ndarray, m_idx: np.ndarray) -> np.ndarray:
-        o, R, h, phi, rx, ry = unpack(x)
-        q = np.stack([rx[r_idx] * np.cos(phi[m_idx]), ry[r_idx] * np.sin(phi[m_idx]), h[r_idx]], axis=1)
-        return o + q @ R.T
-
+    h_init, x_init = _initial(loc, ri, mi, R_, M_)
+    grid_model = _GridModel(origin, a0, x0, y0, R_, M_)
+    unpack, model = grid_model.unpack, grid_model.model
     order = np.argsort(h_init)
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -88,7 +116,6 @@ def fit_labelled_segment(
             res.append(0.02 * (r - radius))
         return np.concatenate(res)
 
-    x_init = np.concatenate([[0, 0, 0, 0], h_init, phi_init, r_init, r_init])
     sol = least_squares(residual, x_init, loss="soft_l1", f_scale=0.003)
     o, R, h, _phi, _rx, _ry = unpack(sol.x)
     rr, mm = np.meshgrid(np.arange(R_), np.arange(M_), indexing="ij")

@@ -185,9 +185,28 @@ def search_along_normals(
     resp, inside = mask_responses(maps, image, cand, kernels)
     if absolute:
         resp = resp.abs()
+    ok, score = _scores(resp, inside & (j.abs()[None, :] <= ranges[:, None]), threshold, previous, mu)
+    if nearest:
+        score = _nearest_peaks(score, ok, j, ranges)
+    best = score.argmax(dim=1)
+    valid = ok.gather(1, best[:, None])[:, 0]
+    offset, r0 = _subpixel(resp, best, j)
+    return SearchResult(offset, valid, r0)
+
+
+def _scores(
+    resp: torch.Tensor,
+    ok: torch.Tensor,
+    threshold: float | torch.Tensor,
+    previous: torch.Tensor | None,
+    mu: tuple[float, float],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The candidates ``ok (M, C)`` whose response ``resp (M, C)`` is over ``threshold`` and, where the site had one
+    in the previous image, within ViSP's contrast bounds of it; and their scores (``-inf`` elsewhere): the response,
+    plus the previous one where there is one."""
     thr = torch.as_tensor(threshold, dtype=resp.dtype, device=resp.device)
     thr = thr[:, None] if thr.ndim == 1 else thr
-    ok = inside & (j.abs()[None, :] <= ranges[:, None]) & (resp > thr)
+    ok = ok & (resp > thr)
     score = resp
     if previous is not None:
         prev = previous[:, None]
@@ -195,13 +214,7 @@ def search_along_normals(
         ratio = resp / prev.clamp(min=1e-6)
         ok = ok & (~has_prev | ((ratio > 1 - mu[0]) & (ratio < 1 + mu[1])))
         score = resp + torch.where(has_prev, prev, torch.zeros_like(prev))
-    score = torch.where(ok, score, torch.full_like(score, -torch.inf))
-    if nearest:
-        score = _nearest_peaks(score, ok, j, ranges)
-    best = score.argmax(dim=1)
-    valid = ok.gather(1, best[:, None])[:, 0]
-    offset, r0 = _subpixel(resp, best, j)
-    return SearchResult(offset, valid, r0)
+    return ok, torch.where(ok, score, torch.full_like(score, -torch.inf))
 
 
 def _nearest_peaks(score: torch.Tensor, ok: torch.Tensor, j: torch.Tensor, ranges: torch.Tensor) -> torch.Tensor:

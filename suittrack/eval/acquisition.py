@@ -53,11 +53,7 @@ def evaluate_acquisition(
     Raises:
         SuitTrackError: when the true body has box segments (the acquisition fits tapered cylinders only).
     """
-    boxes = [s.name for s in body.suit.segments if s.shape.kind != "cylinder"]
-    if boxes:
-        raise SuitTrackError(
-            f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box segment(s) {boxes}"
-        )
+    _check_cylinders(body)
     seen2 = _seen_by_two(body, pose, cameras, min_cos)
     nearest, dist = _nearest_crosses(acq.points, crosses)
     good = dist < match_mm * 1e-3
@@ -86,6 +82,15 @@ def evaluate_acquisition(
         "root_error_mm": float(np.linalg.norm(acq.pose[:3] - pose[:3]) * 1e3),
         "seen_min_cos": min_cos,
     }
+
+
+def _check_cylinders(body: BodyModel) -> None:
+    """Raise where the true body has box segments (the acquisition fits tapered cylinders only)."""
+    boxes = [s.name for s in body.suit.segments if s.shape.kind != "cylinder"]
+    if boxes:
+        raise SuitTrackError(
+            f"evaluate_acquisition: the acquisition fits tapered cylinders; the true body has box segment(s) {boxes}"
+        )
 
 
 def _seen_by_two(body: BodyModel, pose: np.ndarray, cameras: Cameras, min_cos: float) -> np.ndarray:

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
 from suittrack.eval.metrics import mpjpe
 from suittrack.files import atomic_file
@@ -216,24 +217,7 @@ def log_run(
     data = Path(data_dir) if data_dir is not None else Path(run.info["data"])
     body = run_body(run, None, data)
     summary = ViewSummary(frames=frame_indices(run.num_frames, frames, stride), views=list(cameras.names))
-    logged = _logged_cameras(cameras, downscale)
-    gt_joints, why = _load_gt_joints(data, run.num_frames, run.joint_names)
-    if why:
-        summary.notes.append(why)
-    summary.ground_truth = gt_joints is not None
-    scene = Scene(
-        run=run,
-        cameras=cameras,
-        names=[rr.escape_entity_path_part(n) for n in cameras.names],
-        logged=logged,
-        sizes=[(int(w), int(h)) for w, h in logged.sizes.numpy()],
-        bones=default_bones(body),
-        projector=WireframeProjector(body, logged, curve_step, None),
-        gt_joints=gt_joints,
-        errors_mm=(mpjpe(run.joints, gt_joints).mean(-1).numpy() * 1e3) if gt_joints is not None else None,
-        images=_image_frames(data, run, cameras, summary) if images else None,
-        jpeg_quality=jpeg_quality,
-    )
+    scene = _scene(rr, run, cameras, body, data, summary, downscale, curve_step, images, jpeg_quality)
     log_static(rr, rec, scene)
     from tqdm import tqdm
 
@@ -246,6 +230,40 @@ def log_run(
         )
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _scene(
+    rr: Any,
+    run: TrackerRun,
+    cameras: Cameras,
+    body: BodyModel,
+    data: Path,
+    summary: ViewSummary,
+    downscale: float,
+    curve_step: float,
+    images: bool,
+    jpeg_quality: int | None,
+) -> Scene:
+    """What :func:`log_run` logs: the run, its cameras (logged at ``1 / downscale``), bones, wireframe projector, the
+    ground truth and its errors where ``data`` has it and the views' frames (``images``); notes go to ``summary``."""
+    logged = _logged_cameras(cameras, downscale)
+    gt_joints, why = _load_gt_joints(data, run.num_frames, run.joint_names)
+    if why:
+        summary.notes.append(why)
+    summary.ground_truth = gt_joints is not None
+    return Scene(
+        run=run,
+        cameras=cameras,
+        names=[rr.escape_entity_path_part(n) for n in cameras.names],
+        logged=logged,
+        sizes=[(int(w), int(h)) for w, h in logged.sizes.numpy()],
+        bones=default_bones(body),
+        projector=WireframeProjector(body, logged, curve_step, None),
+        gt_joints=gt_joints,
+        errors_mm=(mpjpe(run.joints, gt_joints).mean(-1).numpy() * 1e3) if gt_joints is not None else None,
+        images=_image_frames(data, run, cameras, summary) if images else None,
+        jpeg_quality=jpeg_quality,
+    )
 
 
 def _checked_options(downscale: Any, jpeg_quality: Any, curve_step: Any) -> tuple[float, float]:
