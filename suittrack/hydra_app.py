@@ -152,58 +152,67 @@ def hydra_entry(config_name: str) -> Callable[[Callable[[Any], Any]], HydraEntry
 
     def wrap(fn: Callable[[Any], Any]) -> HydraEntry:
         import hydra
-        from hydra.errors import HydraException
-        from omegaconf.errors import OmegaConfBaseException
 
-        from suittrack.files import os_error_line
-        from suittrack.interrupt import MESSAGE, exit_code, install_done, install_startup, install_unwinding
-
-        @functools.wraps(fn)
-        def task(cfg: Any) -> Any:
-            install_unwinding()
-            try:
-                if config_name not in SELF_CHECKED:
-                    task_checks(cfg, config_name)
-                result = fn(cfg)
-            except SuitTrackError as exc:
-                fail(str(exc))
-            except OmegaConfBaseException as exc:
-                fail(str(exc).splitlines()[0])
-            except OSError as exc:
-                fail(
-                    os_error_line(exc.filename, exc)
-                    if exc.filename
-                    else (exc.strerror or str(exc) or type(exc).__name__)
-                )
-            except KeyboardInterrupt as exc:
-                fail(MESSAGE, code=exit_code(exc))
-            finally:
-                install_startup()
-            install_done()
-            return result
-
+        task = _checked_task(fn, config_name)
         hydra_main = hydra.main(version_base="1.3", config_path=str(CONFIG_DIR), config_name=config_name)(task)
-        command = f"suittrack-{config_name}"
-
-        def main() -> None:
-            install_startup()
-            _check_group_choices(sys.argv[1:])
-            full = os.environ.get("HYDRA_FULL_ERROR")
-            os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises its errors instead of printing its report
-            try:
-                hydra_main()
-            except HydraException as exc:
-                if full == "1":
-                    raise
-                fail(_hydra_error_line(exc, command), code=2)
-            except KeyboardInterrupt as exc:
-                fail(MESSAGE, code=exit_code(exc))
-            finally:
-                if full is None:
-                    os.environ.pop("HYDRA_FULL_ERROR", None)
-                else:
-                    os.environ["HYDRA_FULL_ERROR"] = full
-
-        return HydraEntry(main, fn)
+        return HydraEntry(_entry_main(hydra_main, f"suittrack-{config_name}"), fn)
 
     return wrap
+
+
+def _checked_task(fn: Callable[[Any], Any], config_name: str) -> Callable[[Any], Any]:
+    """``fn(cfg)`` with the config's checks first (unless it checks itself) and every user error as one line."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    from suittrack.files import os_error_line
+    from suittrack.interrupt import MESSAGE, exit_code, install_done, install_startup, install_unwinding
+
+    @functools.wraps(fn)
+    def task(cfg: Any) -> Any:
+        install_unwinding()
+        try:
+            if config_name not in SELF_CHECKED:
+                task_checks(cfg, config_name)
+            result = fn(cfg)
+        except SuitTrackError as exc:
+            fail(str(exc))
+        except OmegaConfBaseException as exc:
+            fail(str(exc).splitlines()[0])
+        except OSError as exc:
+            fail(os_error_line(exc.filename, exc) if exc.filename else (exc.strerror or str(exc) or type(exc).__name__))
+        except KeyboardInterrupt as exc:
+            fail(MESSAGE, code=exit_code(exc))
+        finally:
+            install_startup()
+        install_done()
+        return result
+
+    return task
+
+
+def _entry_main(hydra_main: Callable[[], Any], command: str) -> Callable[[], None]:
+    """The console script: runs ``hydra_main`` with Hydra's errors as one line naming ``command`` (exit 2)."""
+    from hydra.errors import HydraException
+
+    from suittrack.interrupt import MESSAGE, exit_code, install_startup
+
+    def main() -> None:
+        install_startup()
+        _check_group_choices(sys.argv[1:])
+        full = os.environ.get("HYDRA_FULL_ERROR")
+        os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises its errors instead of printing its report
+        try:
+            hydra_main()
+        except HydraException as exc:
+            if full == "1":
+                raise
+            fail(_hydra_error_line(exc, command), code=2)
+        except KeyboardInterrupt as exc:
+            fail(MESSAGE, code=exit_code(exc))
+        finally:
+            if full is None:
+                os.environ.pop("HYDRA_FULL_ERROR", None)
+            else:
+                os.environ["HYDRA_FULL_ERROR"] = full
+
+    return main

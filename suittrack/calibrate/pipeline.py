@@ -171,20 +171,8 @@ def calibrate_capture(
     intr = [calibrate_intrinsics(board, d, cfg.intrinsics) for d in dets]
     seconds["intrinsics"] = time.perf_counter() - tick
     tick = time.perf_counter()
-    poses = [board_poses(board, d, k) for d, k in zip(dets, intr)]
-    check_connected(names, poses, [d.path for d in dets])
-    pairs = relative_poses(poses)
-    parent = spanning_tree(names, pairs)
-    cams = chain_poses(parent, pairs)
     origin = cfg.origin.frame
-    if origin is not None and not any(origin in p for p in poses):
-        raise SuitTrackError(
-            f"origin.frame={origin}: no camera found the board in frame {origin} (pass the frame "
-            f"in which the board lies on the floor, or origin.frame=null)"
-        )
-    frames = _bundle_frames(poses, cfg.bundle.max_frames, origin)
-    counts = [{f: len(det) for f, det in zip(d.frames, d.detections)} for d in dets]
-    boards = initial_board_poses(cams, poses, counts)
+    parent, cams, frames, boards = _initial_extrinsics(board, dets, intr, names, cfg)
     seconds["extrinsics"] = time.perf_counter() - tick
     obs = _observations(board, dets, frames)
     res = bundle_adjust(
@@ -214,6 +202,32 @@ def calibrate_capture(
     return CalibrationResult(
         cameras, errors, overall, np.array([len(d.frames) for d in dets]), intr, parent, res, world, seconds
     )
+
+
+def _initial_extrinsics(
+    board: Board, dets: list[CameraDetections], intr: list[Intrinsics], names: list[str], cfg: CalibrateConfig
+) -> tuple[list[int], list[Pose], list[int], dict[int, Pose]]:
+    """The cameras' poses before the bundle adjustment: chained along a spanning tree of the relative poses of the
+    cameras that saw the board together; the frames the bundle adjusts and the board's initial pose in each.
+
+    Returns:
+        the spanning tree's ``parent``, the cameras' poses, the bundle's frames and the board's poses by frame.
+    """
+    poses = [board_poses(board, d, k) for d, k in zip(dets, intr)]
+    check_connected(names, poses, [d.path for d in dets])
+    pairs = relative_poses(poses)
+    parent = spanning_tree(names, pairs)
+    cams = chain_poses(parent, pairs)
+    origin = cfg.origin.frame
+    if origin is not None and not any(origin in p for p in poses):
+        raise SuitTrackError(
+            f"origin.frame={origin}: no camera found the board in frame {origin} (pass the frame "
+            f"in which the board lies on the floor, or origin.frame=null)"
+        )
+    frames = _bundle_frames(poses, cfg.bundle.max_frames, origin)
+    counts = [{f: len(det) for f, det in zip(d.frames, d.detections)} for d in dets]
+    boards = initial_board_poses(cams, poses, counts)
+    return parent, cams, frames, boards
 
 
 def save_result(result: CalibrationResult, out: str | os.PathLike, board: Board) -> Path:

@@ -50,6 +50,20 @@ from suittrack.track import TrackerConfig
 __all__ = ["auto_init"]
 
 
+def _hull_cloud(
+    cameras: Cameras, images: np.ndarray, valid: np.ndarray, cfg: InitConfig
+) -> tuple[np.ndarray | None, str]:
+    """``(P, 3)`` points drawn (seeded) from the visual hull's surface, at most ``hull_points``; or ``None`` and why
+    (fewer than ``min_views`` usable views, no body in the silhouettes)."""
+    if valid.sum() < cfg.min_views:
+        return None, f"{int(valid.sum())} usable views, init.min_views={cfg.min_views}"
+    surface, occupied = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
+    if len(surface) < 50 or len(occupied) * cfg.voxel_m**3 > 1.0:  # a body is ~0.07 m^3
+        return None, f"no body in the silhouettes (hull of {len(occupied) * cfg.voxel_m**3:.3f} m^3)"
+    rng = np.random.default_rng(0)
+    return surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)], ""
+
+
 def auto_init(
     model: BodyModel,
     cameras: Cameras,
@@ -75,23 +89,9 @@ def auto_init(
     V = len(cameras)
     valid = np.ones(V, bool) if valid is None else np.asarray(valid, bool)
     images = np.asarray(images)
-    if valid.sum() < cfg.min_views:
-        return InitResult(
-            None,
-            False,
-            f"{int(valid.sum())} usable views, init.min_views={cfg.min_views}",
-            seconds=time.perf_counter() - start,
-        )
-    surface, occupied = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
-    if len(surface) < 50 or len(occupied) * cfg.voxel_m**3 > 1.0:  # a body is ~0.07 m^3
-        return InitResult(
-            None,
-            False,
-            f"no body in the silhouettes (hull of {len(occupied) * cfg.voxel_m**3:.3f} m^3)",
-            seconds=time.perf_counter() - start,
-        )
-    rng = np.random.default_rng(0)
-    cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
+    cloud, why = _hull_cloud(cameras, images, valid, cfg)
+    if cloud is None:
+        return InitResult(None, False, why, seconds=time.perf_counter() - start)
     best = fit_chain_to_points(model, cloud, cfg)[0][0]
     detections = [detect_crosses(np.asarray(images[v])).xy if valid[v] else np.zeros((0, 2)) for v in range(V)]
     trk_cfg = tracker if isinstance(tracker, TrackerConfig) else TrackerConfig.from_dict(tracker)

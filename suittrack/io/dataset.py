@@ -28,7 +28,6 @@ a per-view problem that the tracker works around:
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -45,6 +44,15 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.calibration import load_calibration
 from suittrack.geometry.camera import Cameras
 from suittrack.io.capture import CaptureInput, FrameSource, check_image_sizes, open_capture
+from suittrack.io.dataset_files import (
+    camera_offsets,
+    frame_rate,
+    frame_window,
+    gt_window,
+    read_gt,
+    read_meta,
+    window_start,
+)
 from suittrack.io.images import ImageReadError, png_size, read_image
 from suittrack.io.input_problems import FrameRead, InputProblem, summarize_problems
 from suittrack.io.sync import SyncConfig, SyncEstimate, estimate_offsets
@@ -208,24 +216,21 @@ def load_sequence(
         isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0
     ):
         raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
-    meta = _read_meta(path)
+    meta = read_meta(path)
     known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
     meta_rate = float(meta["config"]["fps"]) if known else None
     cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
-    start = _window_start(frames)
+    start = window_start(frames)
     estimate = estimate_offsets(capture.sources, cameras, cfg, start) if cfg.estimate else None
-    offsets = _offsets(cameras, cfg.offsets if estimate is None else estimate.offsets)
+    offsets = camera_offsets(cameras, cfg.offsets if estimate is None else estimate.offsets)
     total = max(src.num_frames - o for src, o in zip(capture.sources, offsets))
     if total <= 0:
         raise SuitTrackError(f"sync.offsets={cfg.offsets}: no camera has a frame at world time 0 or later")
-    gt = _read_gt(path, body, total, offsets)
-    rate, known = _frame_rate(path, meta_rate, gt, capture.fps, fps)
-    start, stop = _window(frames, total)
+    gt = read_gt(path, body, total, offsets)
+    rate, known = frame_rate(path, meta_rate, gt, capture.fps, fps)
+    start, stop = frame_window(frames, total)
     if gt is not None:
-        gt = {
-            k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in _PER_SEQUENCE else a)
-            for k, a in gt.items()
-        }
+        gt = gt_window(gt, total, start, stop)
     return Sequence(
         path,
         cameras,
@@ -258,93 +263,6 @@ def _open_folder(path: Path, require_body: bool) -> tuple[Cameras, BodyModel | N
         print(f"warning: {line}", file=sys.stderr)
     check_image_sizes(path, cameras, capture.sources)
     return cameras, body, capture
-
-
-def _frame_rate(
-    path: Path, meta_rate: float | None, gt: dict[str, np.ndarray] | None, container: float | None, fps: float | None
-) -> tuple[float, bool]:
-    """``(rate, known)``: the videos' container rate (which a given ``fps`` must match), else the given ``fps``,
-    else ``gt.npz``'s, else ``meta.json``'s (``meta_rate``); else 30 and not known."""
-    known = meta_rate is not None
-    rate = meta_rate if meta_rate is not None else 30.0
-    if gt is not None and "fps" in gt:
-        rate, known = float(gt["fps"]), True
-    if container is not None:
-        if fps is not None and abs(fps - container) > 1e-3 * container:
-            raise SuitTrackError(f"fps={fps:g}: the videos of {path} run at {container:g} fps (their containers)")
-        rate, known = container, True  # the container's rate
-    elif fps is not None:
-        rate, known = float(fps), True
-    return rate, known
-
-
-_PER_SEQUENCE = {"joint_names", "dof_names", "fps", "cross_segment", "cross_ring", "cross_meridian"}
-"""``gt.npz`` arrays that are not one row per frame (kept whole by a frame range)."""
-
-
-def _read_meta(path: Path) -> dict[str, Any]:
-    if not (path / "meta.json").is_file():
-        return {}
-    try:
-        return json.loads((path / "meta.json").read_text())
-    except json.JSONDecodeError as exc:
-        raise SuitTrackError(f"{path / 'meta.json'}: not valid JSON ({exc})") from None
-
-
-def _read_gt(path: Path, body: BodyModel | None, T: int, offsets: list[int]) -> dict[str, np.ndarray] | None:
-    """``gt.npz``, checked: one row per world time ``0 .. T-1``."""
-    if not (path / "gt.npz").is_file():
-        return None
-    try:
-        with np.load(path / "gt.npz", allow_pickle=False) as data:
-            gt = {k: data[k] for k in data.files}
-    except (ValueError, OSError) as exc:
-        raise SuitTrackError(f"{path / 'gt.npz'}: not readable ({exc})") from None
-    D = body.num_dofs if body is not None else gt.get("pose", np.empty((0, 0))).shape[-1]
-    note = f" (the frames of every camera after its sync offset {offsets})" if any(offsets) else ""
-    if "pose" not in gt or gt["pose"].shape != (T, D):
-        raise SuitTrackError(
-            f"{path / 'gt.npz'}: pose: expected shape ({T}, {D}){note}, got {list(gt.get('pose', np.empty(0)).shape)}"
-        )
-    if "joints" in gt and gt["joints"].shape[0] != T:
-        raise SuitTrackError(f"{path / 'gt.npz'}: joints: expected {T} frames{note}, got {gt['joints'].shape[0]}")
-    return gt
-
-
-def _offsets(cameras: Cameras, given: dict[str, int]) -> list[int]:
-    """``(V,)`` offsets from ``{camera name: offset}`` (unnamed cameras 0)."""
-    unknown = [c for c in given if c not in cameras.names]
-    if unknown:
-        raise SuitTrackError(
-            f"sync.offsets: {', '.join(map(repr, unknown))} not a camera of calibration.toml (its "
-            f"cameras: {', '.join(cameras.names)})"
-        )
-    return [int(given.get(c, 0)) for c in cameras.names]
-
-
-def _window_start(frames: Any) -> int:
-    return (
-        int(frames[0]) if isinstance(frames, (list, tuple)) and len(frames) == 2 and isinstance(frames[0], int) else 0
-    )
-
-
-def _window(frames: Any, total: int) -> tuple[int, int]:
-    """``(start, stop)`` of ``frames`` (``None``, ``N`` or ``[start, stop]``) in a sequence of ``total`` frames."""
-    if frames is None:
-        return 0, total
-    if isinstance(frames, int) and not isinstance(frames, bool):
-        if frames < 1:
-            raise SuitTrackError(f"frames={frames}: expected a positive number of frames or [start, stop]")
-        return 0, min(frames, total)
-    sel = list(frames) if isinstance(frames, (list, tuple)) else []
-    if len(sel) != 2 or not all(isinstance(x, int) and not isinstance(x, bool) for x in sel):
-        raise SuitTrackError(f"frames={frames}: expected [start, stop] (integers) or a number of frames")
-    start, stop = sel
-    if not 0 <= start < stop or start >= total:
-        raise SuitTrackError(
-            f"frames=[{start}, {stop}]: expected 0 <= start < stop; the sequence has frames 0 to {total - 1}"
-        )
-    return start, min(stop, total)
 
 
 def camera_tensors(cameras: Cameras) -> dict[str, torch.Tensor]:
