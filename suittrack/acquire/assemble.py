@@ -251,6 +251,37 @@ def _segment_grids(
     return shapes, grids, ring, meridian
 
 
+def _check_required(m: Bones, weak: set[str], cfg: ModelConfig) -> None:
+    """Raise where the torso or a thigh is among the ``weak`` (unmeasured) segments."""
+    required = sorted(n for n in weak if n.split("_")[0] in ("torso", "thigh"))
+    if required:
+        counts = np.bincount(m.segment[m.segment >= 0], minlength=len(SEGMENTS))
+        raise SuitTrackError(
+            f"acquisition: too few crosses were reconstructed on segments {required} "
+            f"({[int(counts[SEGMENTS.index(n)]) for n in required]} crosses, need two rings of "
+            f"{cfg.min_ring_points})"
+        )
+
+
+def _bare_chain(
+    cfg: ModelConfig,
+    hips: dict[str, np.ndarray],
+    shoulders: dict[str, np.ndarray],
+    lengths: dict[str, float],
+    template: BodyModel,
+) -> BodyModel:
+    """The measured chain (``hips``, ``shoulders``, ``lengths``) dressed in placeholders: the ``template``'s grids on
+    plain cylinders."""
+    return assemble_humanoid(
+        cfg.name,
+        hips,
+        shoulders,
+        lengths,
+        {n: _cylinder(template.suit.segments[i].shape) for i, n in enumerate(SEGMENTS)},
+        {n: template.suit.segments[i].grid for i, n in enumerate(SEGMENTS)},
+    )
+
+
 def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: GridStep) -> AcquiredModel:
     """The suit model from a step's measured bones (module docstring).
 
@@ -263,14 +294,7 @@ def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: Gr
         SuitTrackError: the torso or a thigh not measured, or no knee or elbow to measure the margin.
     """
     weak = {n for n in SEGMENTS if n not in m.bones}
-    required = sorted(n for n in weak if n.split("_")[0] in ("torso", "thigh"))
-    if required:
-        counts = np.bincount(m.segment[m.segment >= 0], minlength=len(SEGMENTS))
-        raise SuitTrackError(
-            f"acquisition: too few crosses were reconstructed on segments {required} "
-            f"({[int(counts[SEGMENTS.index(n)]) for n in required]} crosses, need two rings of "
-            f"{cfg.min_ring_points})"
-        )
+    _check_required(m, weak, cfg)
     margin, gaps = _margin(m.bones, cfg)
     joints, derived, left, up = _joints(points, m, margin, cfg)
     forward = np.cross(left, up)
@@ -289,14 +313,7 @@ def assemble_model(points: np.ndarray, m: Bones, cfg: ModelConfig, grid_step: Gr
     lengths, hips, shoulders = _lengths(joints, R_torso)
     # chain with placeholder dress, calibration pose fitted to the joint centres
     template = build_humanoid()
-    bare = assemble_humanoid(
-        cfg.name,
-        hips,
-        shoulders,
-        lengths,
-        {n: _cylinder(template.suit.segments[i].shape) for i, n in enumerate(SEGMENTS)},
-        {n: template.suit.segments[i].grid for i, n in enumerate(SEGMENTS)},
-    )
+    bare = _bare_chain(cfg, hips, shoulders, lengths, template)
     init = calibration_pose(bare, cfg, root=joints["pelvis"])
     init[3:6] = rotmat_to_rotvec(torch.as_tensor(R_torso)).numpy()
     # the torso's frame is measured (its axis and the hips); the limbs' angles are fitted to the joint centres

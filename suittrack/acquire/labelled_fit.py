@@ -54,6 +54,21 @@ class _GridModel:
         q = np.stack([rx[r_idx] * np.cos(phi[m_idx]), ry[r_idx] * np.sin(phi[m_idx]), h[r_idx]], axis=1)
         return o + q @ R.T
 
+    def fitted(
+        self, x: np.ndarray, rl: np.ndarray, ml: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, dict[int, float], np.ndarray]:
+        """:func:`fit_labelled_segment`'s result for the grid ``x`` of ring labels ``rl (R,)`` and meridian labels
+        ``ml (M,)``."""
+        o, R, h, _phi, _rx, _ry = self.unpack(x)
+        rr, mm = np.meshgrid(np.arange(self.rings), np.arange(self.meridians), indexing="ij")
+        grid = self.model(x, rr.ravel(), mm.ravel())
+        return (
+            o,
+            R[:, 2],
+            dict(zip(rl.tolist(), h.tolist())),
+            np.concatenate([grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1),
+        )
+
 
 def _initial(loc: np.ndarray, ri: np.ndarray, mi: np.ndarray, R_: int, M_: int) -> tuple[np.ndarray, np.ndarray]:
     """The initial ring heights ``(R,)`` and parameters of :class:`_GridModel` from the crosses ``loc (N, 3)`` in the
@@ -117,15 +132,7 @@ def fit_labelled_segment(
         return np.concatenate(res)
 
     sol = least_squares(residual, x_init, loss="soft_l1", f_scale=0.003)
-    o, R, h, _phi, _rx, _ry = unpack(sol.x)
-    rr, mm = np.meshgrid(np.arange(R_), np.arange(M_), indexing="ij")
-    grid = model(sol.x, rr.ravel(), mm.ravel())
-    return (
-        o,
-        R[:, 2],
-        dict(zip(rl.tolist(), h.tolist())),
-        np.concatenate([grid, rl[rr.ravel()][:, None], ml[mm.ravel()][:, None]], axis=1),
-    )
+    return grid_model.fitted(sol.x, rl, ml)
 
 
 def fit_regular_segment(

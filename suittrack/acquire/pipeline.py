@@ -183,6 +183,23 @@ def _quiet(*args: Any, **kwargs: Any) -> None:
     """A ``print`` that prints nothing."""
 
 
+def _check_labelled(am: AcquiredModel) -> None:
+    """Warn (attributed to :func:`acquire`'s caller) of segments kept with the template's proportions; raise where
+    the suit's front could not be told from its back."""
+    if am.info["weak_segments"]:  # kept with the template's proportions, and said so
+        warnings.warn(
+            f"acquisition: segments {am.info['weak_segments']} had too few crosses to be measured and keep "
+            f"the template's proportions (crosses per segment: {am.info['crosses']})",
+            stacklevel=3,
+        )
+    if am.info["forward_from"] == "provisional":
+        bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
+        raise SuitTrackError(
+            f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
+            "pass acquire.model.forward=[x, y, z], the direction the person faces"
+        )
+
+
 def acquire(
     cameras: Cameras,
     images: np.ndarray | list[np.ndarray],
@@ -217,18 +234,7 @@ def acquire(
         say(f"bootstrap: arms placed with the template's lengths times {am.info['arm_scale']}")
     info: dict[str, Any] = {"bootstrap": am.info}
     am = _labelled_passes(am, cameras, detections, cfg, info, say)
-    if am.info["weak_segments"]:  # kept with the template's proportions, and said so
-        warnings.warn(
-            f"acquisition: segments {am.info['weak_segments']} had too few crosses to be measured and keep "
-            f"the template's proportions (crosses per segment: {am.info['crosses']})",
-            stacklevel=2,
-        )
-    if am.info["forward_from"] == "provisional":
-        bends = ", ".join(f"{b:.1f}" for b in am.info["elbow_bend_deg"]) or "not measured"
-        raise SuitTrackError(
-            f"acquisition: cannot tell the suit's front from its back (elbow bends: {bends} deg); "
-            "pass acquire.model.forward=[x, y, z], the direction the person faces"
-        )
+    _check_labelled(am)
     m = _final_measurement(am, cameras, detections, cfg, renderer, info, say)
     links = grid_links(m.segment, m.ring, m.meridian, m.obs, m.am.model, detections)
     return Acquisition(

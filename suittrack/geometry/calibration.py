@@ -13,6 +13,7 @@ import math
 import os
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import tomli_w
@@ -134,33 +135,15 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
     if not tables:
         raise SuitTrackError(f"{path}: no camera tables (expected [cam_0], [cam_1], ...)")
 
-    def order(key: str) -> tuple[float, str]:
-        tail = key.rsplit("_", 1)[-1]
-        return (int(tail), key) if tail.isdigit() else (math.inf, key)
-
     names, Ks, dists, rvecs, ts, sizes, wide = [], [], [], [], [], [], []
-    for key in sorted(tables, key=order):
-        cam = data[key]
-        for field in ("size", "matrix", "distortions", "rotation", "translation"):
-            if field not in cam:
-                raise SuitTrackError(f"{path}: [{key}] has no '{field}'")
-        fisheye = cam.get("fisheye", False)
-        if not isinstance(fisheye, bool):
-            raise SuitTrackError(f"{path}: [{key}].fisheye: expected true or false, got {fisheye!r}")
-        size = _numbers(path, key, "size", cam["size"], (2,))
-        if (size <= 0).any() or (size != np.round(size)).any():
-            raise SuitTrackError(f"{path}: [{key}].size: expected [width, height] positive integers, got {cam['size']}")
-        K = _numbers(path, key, "matrix", cam["matrix"], (3, 3))
-        dist = _distortions(path, key, cam, fisheye)
-        _check_intrinsics(path, key, K, np.zeros(5) if fisheye else dist, size)
-        if fisheye:
-            _check_fisheye(path, key, K, dist[:4], size)
-        names.append(str(cam.get("name", key)))
+    for key in sorted(tables, key=_camera_order):
+        name, K, dist, rvec, tvec, size, fisheye = _read_camera(path, key, data[key])
+        names.append(name)
         Ks.append(K)
         dists.append(dist)
-        rvecs.append(_numbers(path, key, "rotation", cam["rotation"], (3,)))
-        ts.append(_numbers(path, key, "translation", cam["translation"], (3,)))
-        sizes.append(size.astype(np.int64))
+        rvecs.append(rvec)
+        ts.append(tvec)
+        sizes.append(size)
         wide.append(fisheye)
     if len(set(names)) != len(names):
         raise SuitTrackError(f"{path}: camera names must be unique, got {names}")
@@ -169,6 +152,36 @@ def load_calibration(path: str | os.PathLike, dtype: torch.dtype = torch.float32
     )
     cams.metadata = dict(data.get("metadata", {}))
     return cams
+
+
+def _camera_order(key: str) -> tuple[float, str]:
+    """Camera tables in the order of their number (``cam_2`` before ``cam_10``), unnumbered ones last."""
+    tail = key.rsplit("_", 1)[-1]
+    return (int(tail), key) if tail.isdigit() else (math.inf, key)
+
+
+def _read_camera(
+    path: Path, key: str, cam: dict[str, Any]
+) -> tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """One camera table ``[key]``, checked: its name, ``K (3, 3)``, ``dist (5,)``, rotation vector ``(3,)``,
+    translation ``(3,)``, ``size (2,)`` int64 and whether it is a fisheye camera."""
+    for field in ("size", "matrix", "distortions", "rotation", "translation"):
+        if field not in cam:
+            raise SuitTrackError(f"{path}: [{key}] has no '{field}'")
+    fisheye = cam.get("fisheye", False)
+    if not isinstance(fisheye, bool):
+        raise SuitTrackError(f"{path}: [{key}].fisheye: expected true or false, got {fisheye!r}")
+    size = _numbers(path, key, "size", cam["size"], (2,))
+    if (size <= 0).any() or (size != np.round(size)).any():
+        raise SuitTrackError(f"{path}: [{key}].size: expected [width, height] positive integers, got {cam['size']}")
+    K = _numbers(path, key, "matrix", cam["matrix"], (3, 3))
+    dist = _distortions(path, key, cam, fisheye)
+    _check_intrinsics(path, key, K, np.zeros(5) if fisheye else dist, size)
+    if fisheye:
+        _check_fisheye(path, key, K, dist[:4], size)
+    rvec = _numbers(path, key, "rotation", cam["rotation"], (3,))
+    tvec = _numbers(path, key, "translation", cam["translation"], (3,))
+    return str(cam.get("name", key)), K, dist, rvec, tvec, size.astype(np.int64), fisheye
 
 
 def save_calibration(cameras: Cameras, path: str | os.PathLike, metadata: dict | None = None) -> None:

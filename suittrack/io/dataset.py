@@ -28,7 +28,6 @@ a per-view problem that the tracker works around:
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -46,9 +45,11 @@ from suittrack.geometry.camera import Cameras
 from suittrack.io.capture import CaptureInput, FrameSource, check_image_sizes, open_capture
 from suittrack.io.dataset_files import (
     camera_offsets,
+    check_fps,
     frame_rate,
     frame_window,
     gt_window,
+    meta_fps,
     read_gt,
     read_meta,
     window_start,
@@ -212,13 +213,9 @@ def load_sequence(
     """
     path = Path(path)
     cameras, body, capture = _open_folder(path, require_body)
-    if fps is not None and (
-        isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0
-    ):
-        raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
+    check_fps(fps)
     meta = read_meta(path)
-    known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
-    meta_rate = float(meta["config"]["fps"]) if known else None
+    meta_rate = meta_fps(meta)
     cfg = sync if isinstance(sync, SyncConfig) else SyncConfig.from_dict(sync)
     start = window_start(frames)
     estimate = estimate_offsets(capture.sources, cameras, cfg, start) if cfg.estimate else None
@@ -229,8 +226,7 @@ def load_sequence(
     gt = read_gt(path, body, total, offsets)
     rate, known = frame_rate(path, meta_rate, gt, capture.fps, fps)
     start, stop = frame_window(frames, total)
-    if gt is not None:
-        gt = gt_window(gt, total, start, stop)
+    gt = gt_window(gt, total, start, stop)
     return Sequence(
         path,
         cameras,

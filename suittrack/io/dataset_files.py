@@ -7,6 +7,7 @@ Errors are :class:`~suittrack.errors.SuitTrackError` naming the file or option.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,8 @@ from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 
 __all__ = [
+    "check_fps",
+    "meta_fps",
     "PER_SEQUENCE",
     "camera_offsets",
     "frame_rate",
@@ -117,9 +120,25 @@ def frame_window(frames: Any, total: int) -> tuple[int, int]:
     return start, min(stop, total)
 
 
-def gt_window(gt: dict[str, np.ndarray], total: int, start: int, stop: int) -> dict[str, np.ndarray]:
+def gt_window(gt: dict[str, np.ndarray] | None, total: int, start: int, stop: int) -> dict[str, np.ndarray] | None:
     """The ground truth of world times ``start .. stop - 1``: the arrays of one row per frame (``total`` rows) cut,
-    the others (:data:`PER_SEQUENCE`) kept whole."""
+    the others (:data:`PER_SEQUENCE`) kept whole (``None`` without ground truth)."""
+    if gt is None:
+        return None
     return {
         k: (a[start:stop] if a.ndim and a.shape[0] == total and k not in PER_SEQUENCE else a) for k, a in gt.items()
     }
+
+
+def check_fps(fps: Any) -> None:
+    """Raise unless ``fps`` is ``None`` or a frame rate > 0."""
+    if fps is not None and (
+        isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0
+    ):
+        raise SuitTrackError(f"fps={fps}: expected a frame rate > 0 (frames per second)")
+
+
+def meta_fps(meta: dict[str, Any]) -> float | None:
+    """The frame rate ``meta.json`` states (its ``config.fps``), if any."""
+    known = isinstance(meta.get("config"), dict) and "fps" in meta["config"]
+    return float(meta["config"]["fps"]) if known else None
