@@ -17,7 +17,7 @@ from suittrack.initialize.grid_score import explained_crosses, refine_on_grid
 from suittrack.initialize.limbs import angle_grid, limbs, search_dofs
 from suittrack.track import TrackerConfig
 
-__all__ = ["LimbSearch", "limb_hypotheses", "limb_search"]
+__all__ = ["LimbSearch", "distinct_hypotheses", "limb_hypotheses", "limb_search"]
 
 
 @dataclass
@@ -35,6 +35,19 @@ class LimbSearch:
     explained: list[int] = field(default_factory=list)
 
 
+def distinct_hypotheses(model: BodyModel, hyps: torch.Tensor, count: int) -> list[int]:
+    """Indices of the first ``count`` poses of ``hyps (N, D)``, in order, whose named points each lie more than
+    10 cm from those of every pose kept before it (in one point at least)."""
+    points = model.skeleton.point_positions(hyps)
+    picked: list[int] = []
+    for n in range(len(hyps)):
+        if all(float((points[n] - points[m]).norm(dim=-1).max()) > 0.1 for m in picked):
+            picked.append(n)
+        if len(picked) == count:
+            break
+    return picked
+
+
 def limb_hypotheses(model: BodyModel, fitter: ChamferFit, pose: torch.Tensor, cfg: InitConfig) -> torch.Tensor:
     """``(N, D)`` float64 variants of ``pose (D,)``, one limb changed in each: for every grid of
     :func:`search_dofs`, the ``limb_hypotheses`` best fits to the hull that differ by more than 10 cm in a named
@@ -47,14 +60,7 @@ def limb_hypotheses(model: BodyModel, fitter: ChamferFit, pose: torch.Tensor, cf
             hyps = hyps[torch.argsort(fitter.cost_moving(hyps, segments, tau))[: 4 * cfg.limb_hypotheses]]
             hyps = fitter.fit(hyps, 6, (2 * tau, tau))
             hyps = hyps[torch.argsort(fitter.cost(hyps, tau))]
-            points = model.skeleton.point_positions(hyps)
-            picked: list[int] = []
-            for n in range(len(hyps)):
-                if all(float((points[n] - points[m]).norm(dim=-1).max()) > 0.1 for m in picked):
-                    picked.append(n)
-                if len(picked) == cfg.limb_hypotheses:
-                    break
-            out.append(hyps[picked])
+            out.append(hyps[distinct_hypotheses(model, hyps, cfg.limb_hypotheses)])
     return torch.cat(out) if out else pose.new_zeros((0, len(pose)))
 
 

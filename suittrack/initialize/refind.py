@@ -28,6 +28,7 @@ from suittrack.initialize.chamfer import ChamferFit
 from suittrack.initialize.config import InitConfig
 from suittrack.initialize.grid_score import explained_crosses, refine_on_grid
 from suittrack.initialize.hull import visual_hull
+from suittrack.initialize.limb_search import distinct_hypotheses
 from suittrack.initialize.limbs import angle_grid, search_dofs
 from suittrack.track import FrameResult, Tracker, TrackerConfig
 from suittrack.track.types import SEGMENT_LOST
@@ -88,14 +89,7 @@ def _hypotheses(
         for grid_dofs in search_dofs(model, pose, below, dofs):
             hyps = angle_grid(model, pose, grid_dofs, grid_deg)
             hyps = hyps[torch.argsort(fitter.cost_moving(hyps, below, tau))]
-            points = model.skeleton.point_positions(hyps)
-            picked: list[int] = []
-            for n in range(len(hyps)):
-                if all(float((points[n] - points[m]).norm(dim=-1).max()) > 0.1 for m in picked):
-                    picked.append(n)
-                if len(picked) == count:
-                    break
-            out.append(hyps[picked])
+            out.append(hyps[distinct_hypotheses(model, hyps, count)])
     return torch.cat(out) if out else pose.new_zeros((0, len(pose)))
 
 
