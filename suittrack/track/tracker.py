@@ -55,6 +55,7 @@ from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.solver import Matches
 from suittrack.track.types import (
+    SEGMENT_SLIPPED,
     STATUS_OK,
     FrameResult,
     TrackResult,
@@ -220,6 +221,7 @@ class Tracker:
             self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
+        state.previous_doubt, state.doubt = state.doubt, self._doubt(result.segment_status)
         state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1
         return result
@@ -354,11 +356,33 @@ class Tracker:
         return images, valid
 
     def _predict(self, state: TrackState) -> torch.Tensor:
-        """The motion prior: constant velocity (``solve.prior``) or the last pose."""
+        """The motion prior: constant velocity (``solve.prior``) or the last pose. The entries in ``state.doubt`` or
+        ``state.previous_doubt`` get no velocity: a segment that slipped in one of the two frames was a grid period
+        off, or was moved back by one, and the difference of the two poses would carry that jump into the next
+        frames (an induced whole-body slip, `tests/test_sequence.py`: one forearm, 20 mm off at the slip and right
+        in the frame after it, overshot to 28 and then 54 mm with that velocity; the velocity of the frame before the
+        slip, kept instead, held it 28-34 mm off)."""
         sk = self.model.skeleton
-        if self.cfg.solve.prior == "constant_velocity" and state.previous is not None:
-            return sk.apply_update(state.pose, pose_difference(sk, state.previous, state.pose))
-        return state.pose
+        if self.cfg.solve.prior != "constant_velocity" or state.previous is None:
+            return state.pose
+        velocity = pose_difference(sk, state.previous, state.pose)
+        for doubt in (state.doubt, state.previous_doubt):
+            if doubt is not None:
+                velocity = velocity.masked_fill(doubt.to(velocity.device), 0.0)
+        return sk.apply_update(state.pose, velocity)
+
+    def _doubt(self, segment_status: torch.Tensor) -> torch.Tensor | None:
+        """``(B, D)`` bool: the pose entries of the segments ``segment_status (B, S)`` flags slipped, each
+        segment's own (a joint's angles; the root's six for the root segment), or None where none slipped."""
+        slipped = segment_status == SEGMENT_SLIPPED
+        if not bool(slipped.any()):
+            return None
+        sk = self.model.skeleton
+        moves = sk.dof_mask(slipped.device)  # (S, D)
+        parents = torch.tensor([sk.parent_index(i) for i in range(len(sk.segments))], device=slipped.device)
+        above = torch.where((parents >= 0)[:, None], moves[parents.clamp(min=0)], torch.zeros_like(moves))
+        own = moves & ~above  # the entries each segment's own joint holds
+        return (slipped.to(torch.float32) @ own.to(torch.float32)) > 0
 
 
 @contextlib.contextmanager

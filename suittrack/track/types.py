@@ -60,6 +60,8 @@ class TrackState:
         frames: frames stepped since the start (``tracker.start``: the first ones are searched wider).
         residual_level: ``(B,)`` running mean residual of the frames not lost (``tracker.loss.jump_ratio``), None
             before the first frame.
+        doubt, previous_doubt: ``(B, D)`` bool, the pose entries of ``pose`` and of ``previous`` set by a segment
+            that slipped in that frame (None: none): the motion prior gives them no velocity.
     """
 
     pose: torch.Tensor
@@ -68,6 +70,8 @@ class TrackState:
     buffers: MapBuffers = field(default_factory=MapBuffers)
     frames: int = 0
     residual_level: torch.Tensor | None = None
+    doubt: torch.Tensor | None = None
+    previous_doubt: torch.Tensor | None = None
 
 
 @dataclass
