@@ -39,11 +39,8 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
-from suittrack.body.skeleton import Skeleton
-from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
-from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
 from suittrack.track.config import TrackerConfig
 from suittrack.track.cross_step import CrossStage, frame_crosses
@@ -51,11 +48,11 @@ from suittrack.track.fine import fine_rounds, search_sites
 from suittrack.track.loop import run_sequence
 from suittrack.track.maps import FrameMaps, frame_maps, site_responses
 from suittrack.track.position_search import position_grid, position_search
+from suittrack.track.prediction import pose_difference, predict, slipped_entries
 from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.solver import Matches
 from suittrack.track.types import (
-    SEGMENT_SLIPPED,
     STATUS_OK,
     FrameResult,
     TrackResult,
@@ -185,7 +182,7 @@ class Tracker:
         images, valid = self._check_inputs(state, images, valid)
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
-        predicted = self._predict(state)
+        predicted = predict(self.model.skeleton, state, self.cfg.solve.prior)
         starting = state.frames < self.cfg.start.frames
         wide = self._started if starting else self._fast(state, predicted)
         maps = frame_maps(table, self.cameras, wide, sk.segment_transforms(predicted), images, valid, state.buffers)
@@ -221,7 +218,7 @@ class Tracker:
             self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
-        state.previous_doubt, state.doubt = state.doubt, self._doubt(result.segment_status)
+        state.previous_doubt, state.doubt = state.doubt, slipped_entries(sk, result.segment_status)
         state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1
         return result
@@ -355,35 +352,6 @@ class Tracker:
             valid = valid.to(state.pose.device)
         return images, valid
 
-    def _predict(self, state: TrackState) -> torch.Tensor:
-        """The motion prior: constant velocity (``solve.prior``) or the last pose. The entries in ``state.doubt`` or
-        ``state.previous_doubt`` get no velocity: a segment that slipped in one of the two frames was a grid period
-        off, or was moved back by one, and the difference of the two poses would carry that jump into the next
-        frames (an induced whole-body slip, `tests/test_sequence.py`: one forearm, 20 mm off at the slip and right
-        in the frame after it, overshot to 28 and then 54 mm with that velocity; the velocity of the frame before the
-        slip, kept instead, held it 28-34 mm off)."""
-        sk = self.model.skeleton
-        if self.cfg.solve.prior != "constant_velocity" or state.previous is None:
-            return state.pose
-        velocity = pose_difference(sk, state.previous, state.pose)
-        for doubt in (state.doubt, state.previous_doubt):
-            if doubt is not None:
-                velocity = velocity.masked_fill(doubt.to(velocity.device), 0.0)
-        return sk.apply_update(state.pose, velocity)
-
-    def _doubt(self, segment_status: torch.Tensor) -> torch.Tensor | None:
-        """``(B, D)`` bool: the pose entries of the segments ``segment_status (B, S)`` flags slipped, each
-        segment's own (a joint's angles; the root's six for the root segment), or None where none slipped."""
-        slipped = segment_status == SEGMENT_SLIPPED
-        if not bool(slipped.any()):
-            return None
-        sk = self.model.skeleton
-        moves = sk.dof_mask(slipped.device)  # (S, D)
-        parents = torch.tensor([sk.parent_index(i) for i in range(len(sk.segments))], device=slipped.device)
-        above = torch.where((parents >= 0)[:, None], moves[parents.clamp(min=0)], torch.zeros_like(moves))
-        own = moves & ~above  # the entries each segment's own joint holds
-        return (slipped.to(torch.float32) @ own.to(torch.float32)) > 0
-
 
 @contextlib.contextmanager
 def _threads(count: int) -> Iterator[None]:
@@ -402,22 +370,3 @@ def _threads(count: int) -> Iterator[None]:
     finally:
         torch.set_num_threads(before[0])
         cv2.setNumThreads(before[1])
-
-
-def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Update coordinates ``delta`` with ``apply_update(a, delta) = b`` (root: left twist ``log(G_b G_a^-1)``).
-
-    Args:
-        a, b: ``(*, D)`` poses.
-
-    Returns:
-        ``(*, D)``.
-    """
-    if a.ndim == 2 and a.shape == b.shape and compiled.active(a, b):
-        return pose_difference_cpu(skeleton, a, b)
-    delta = b - a
-    if skeleton.root_dof == 6:
-        Ga = make_transform(rotvec_to_rotmat(a[..., 3:6]), a[..., 0:3])
-        Gb = make_transform(rotvec_to_rotmat(b[..., 3:6]), b[..., 0:3])
-        delta = torch.cat([se3_log(Gb @ torch.linalg.inv(Ga)), delta[..., 6:]], dim=-1)
-    return delta

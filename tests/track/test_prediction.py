@@ -1,34 +1,29 @@
-"""The motion prior after a slip: the entries of a segment that slipped get no velocity (``Tracker._predict``)."""
+"""The motion prior after a slip: the entries of a segment that slipped get no velocity (``track/prediction.py``)."""
 
 from __future__ import annotations
 
 import torch
 
-from suittrack.geometry.camera import Cameras
-from suittrack.track import Tracker
-from suittrack.track.tracker import pose_difference
+from suittrack.track.prediction import pose_difference, predict, slipped_entries
 from suittrack.track.types import SEGMENT_OK, SEGMENT_SLIPPED, TrackState
 
 
 def test_a_slipped_segment_gets_no_velocity_for_two_frames(suit_model):
-    trk = Tracker(suit_model, Cameras.ring(2, 4.0, 1.2))
     sk = suit_model.skeleton
     rest = sk.rest_pose(torch.float64)[None]
     previous = rest.clone()
     pose = rest + 0.01  # every entry moves
     status = torch.full((1, len(sk.segments)), SEGMENT_OK)
     status[0, sk.segment_index("forearm_r")] = SEGMENT_SLIPPED
-    doubt = trk._doubt(status)
+    doubt = slipped_entries(sk, status)
     own = [d for d, name in enumerate(sk.dof_names) if name.startswith("elbow_r")]
-    assert (
-        len(own) == 2 and doubt is not None and doubt[0].nonzero()[:, 0].tolist() == own
-    )  # the forearm's own joint only
-    assert trk._doubt(torch.full_like(status, SEGMENT_OK)) is None
+    assert len(own) == 2 and doubt is not None and doubt[0].nonzero()[:, 0].tolist() == own  # its own joint only
+    assert slipped_entries(sk, torch.full_like(status, SEGMENT_OK)) is None
     free = pose_difference(sk, previous, pose)
     for state in (TrackState(pose, previous, doubt=doubt), TrackState(pose, previous, previous_doubt=doubt)):
-        velocity = pose_difference(sk, pose, trk._predict(state))
+        velocity = pose_difference(sk, pose, predict(sk, state, "constant_velocity"))
         assert torch.allclose(velocity[0, own], torch.zeros(len(own), dtype=torch.float64), atol=1e-12)
         rest_of_body = [d for d in range(sk.num_dofs) if d not in own]
         assert torch.allclose(velocity[0, rest_of_body], free[0, rest_of_body], atol=1e-9)
-    root = trk._doubt(torch.where(torch.arange(len(sk.segments)) == 0, SEGMENT_SLIPPED, SEGMENT_OK)[None])
+    root = slipped_entries(sk, torch.where(torch.arange(len(sk.segments)) == 0, SEGMENT_SLIPPED, SEGMENT_OK)[None])
     assert root is not None and root[0].nonzero()[:, 0].tolist() == list(range(sk.root_dof))

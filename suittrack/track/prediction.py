@@ -1,0 +1,66 @@
+"""The motion prior: the pose a frame is predicted at, from the two last estimates.
+
+Constant velocity (``solve.prior = constant_velocity``) in the update coordinates of
+:meth:`~suittrack.body.skeleton.Skeleton.apply_update` (the root's left twist, the joint angles' differences), or the
+last pose. A segment that slipped (``SEGMENT_SLIPPED``: its labelled crosses put it a grid period off and the pose was
+moved back) makes the two poses' difference carry that jump into the next frames: the entries of its own joint get no
+velocity while it is in either of them (an induced whole-body slip, ``tests/test_sequence.py``: one forearm, 20 mm off
+at the slip and right in the frame after it, overshot to 28 and then 54 mm with that velocity; with the velocity of
+the frame before the slip kept instead it stayed 28-34 mm off).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from suittrack import compiled
+from suittrack.body.skeleton import Skeleton
+from suittrack.compiled.skeleton import pose_difference_cpu
+from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
+from suittrack.track.types import SEGMENT_SLIPPED, TrackState
+
+__all__ = ["pose_difference", "predict", "slipped_entries"]
+
+
+def predict(skeleton: Skeleton, state: TrackState, prior: str) -> torch.Tensor:
+    """``(B, D)`` the predicted pose from ``state`` (``pose``, ``previous``, ``doubt``, ``previous_doubt``) under the
+    prior ``prior`` (``constant_velocity`` or ``none``; module docstring)."""
+    if prior != "constant_velocity" or state.previous is None:
+        return state.pose
+    velocity = pose_difference(skeleton, state.previous, state.pose)
+    for doubt in (state.doubt, state.previous_doubt):
+        if doubt is not None:
+            velocity = velocity.masked_fill(doubt.to(velocity.device), 0.0)
+    return skeleton.apply_update(state.pose, velocity)
+
+
+def slipped_entries(skeleton: Skeleton, segment_status: torch.Tensor) -> torch.Tensor | None:
+    """``(B, D)`` bool: the pose entries of the segments that ``segment_status (B, S)`` flags slipped, each segment's
+    own (its joint's angles; the six of a 6-DOF root for the root segment), or None where none slipped."""
+    slipped = segment_status == SEGMENT_SLIPPED
+    if not bool(slipped.any()):
+        return None
+    moves = skeleton.dof_mask(slipped.device)  # (S, D)
+    parents = torch.tensor([skeleton.parent_index(i) for i in range(len(skeleton.segments))], device=slipped.device)
+    above = torch.where((parents >= 0)[:, None], moves[parents.clamp(min=0)], torch.zeros_like(moves))
+    own = moves & ~above  # what moves a segment but not its parent: its own joint
+    return (slipped.to(torch.float32) @ own.to(torch.float32)) > 0
+
+
+def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Update coordinates ``delta`` with ``apply_update(a, delta) = b`` (root: left twist ``log(G_b G_a^-1)``).
+
+    Args:
+        a, b: ``(*, D)`` poses.
+
+    Returns:
+        ``(*, D)``.
+    """
+    if a.ndim == 2 and a.shape == b.shape and compiled.active(a, b):
+        return pose_difference_cpu(skeleton, a, b)
+    delta = b - a
+    if skeleton.root_dof == 6:
+        Ga = make_transform(rotvec_to_rotmat(a[..., 3:6]), a[..., 0:3])
+        Gb = make_transform(rotvec_to_rotmat(b[..., 3:6]), b[..., 0:3])
+        delta = torch.cat([se3_log(Gb @ torch.linalg.inv(Ga)), delta[..., 6:]], dim=-1)
+    return delta
