@@ -1,7 +1,8 @@
 """The tracker: the frame step (:class:`Tracker`) built from one module per stage."""
 
 from suittrack.track.config import TrackerConfig
-from suittrack.track.tracker import Tracker, pose_difference
+from suittrack.track.prediction import pose_difference
+from suittrack.track.tracker import Tracker
 from suittrack.track.types import STATUS_LOST, STATUS_OK, FrameResult, TrackResult, TrackState
 
 __all__ = [

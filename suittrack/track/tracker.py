@@ -60,7 +60,7 @@ from suittrack.track.types import (
 )
 from suittrack.track.verdict import residual_level, verdict
 
-__all__ = ["Tracker", "pose_difference"]
+__all__ = ["Tracker"]
 
 
 class Tracker:
