@@ -3,10 +3,11 @@
 apps and the experiments; :meth:`Tracker.track` runs the same loop without the re-find (which needs
 :mod:`suittrack.initialize`, a layer above the tracker).
 
-Lost limbs (``tracker.refind``, any batch): where a frame holds but some segment is lost, the limb below it is
-re-found on that frame's images with the rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`);
-where that explains more of the detected crosses and the limb holds there, the frame takes the re-found pose and
-result, and the next frame's prediction gives the re-found angles no velocity (:func:`refind_step`).
+Lost limbs (``tracker.refind``, any batch): where some segment is lost in a frame that holds, or that only the
+residual-jump test lost (``tracker.loss.jump_ratio``), the limb below it is re-found on that frame's images with the
+rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`); where that explains more of the detected
+crosses and the limb holds there, the frame takes the re-found pose and result, judged again against the item's
+residual level, and the next frame's prediction gives the re-found angles no velocity (:func:`refind_step`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from suittrack.initialize.refind import lost_subtrees, refind_limbs
 from suittrack.track.loop import Recovery, SequenceResult, run_sequence
 from suittrack.track.tracker import Tracker
 from suittrack.track.types import STATUS_LOST, FrameResult, TrackState
+from suittrack.track.verdict import jumps, residual_level
 
 __all__ = ["Recovery", "SequenceResult", "refind_step", "track_sequence"]
 
@@ -33,6 +35,7 @@ _ROW_FIELDS = (
     "views",
     "segment_status",
     "segment_good_fraction",
+    "held_residual",
 )
 
 
@@ -56,8 +59,9 @@ def refind_step(
     """
     r, model = tracker.cfg.refind, tracker.model
     changed: list[tuple[int, list[int]]] = []
+    wanted = row.refind_wanted()
     for b in range(row.pose.shape[0]):
-        segments = lost_subtrees(model, row.segment_status[b]) if int(row.status[b]) != STATUS_LOST else []
+        segments = lost_subtrees(model, row.segment_status[b]) if bool(wanted[b]) else []
         if not segments:
             continue
         views = torch.ones(images.shape[1], dtype=torch.bool) if valid is None else valid[b].cpu()
@@ -76,8 +80,10 @@ def refind_step(
         row.seconds += found.seconds
         if found.result is None:
             continue
+        was_jumped = row.jumped is not None and bool(row.jumped[b])
         for name in _ROW_FIELDS:
             getattr(row, name)[b] = getattr(found.result, name)[0].to(getattr(row, name))
+        _judge_again(tracker, state, row, b, found.result, was_jumped)
         state.pose = state.pose.clone()
         state.pose[b] = row.pose[b]
         if state.previous is not None:  # the re-found angles carry no velocity into the next prediction
@@ -85,6 +91,24 @@ def refind_step(
             state.previous[b, found.dofs] = row.pose[b, found.dofs]
         changed.append((b, segments))
     return changed
+
+
+def _judge_again(
+    tracker: Tracker, state: TrackState, row: FrameResult, b: int, found: FrameResult, was_jumped: bool
+) -> None:
+    """Item ``b`` of ``row`` now holds the re-found ``found`` (``B = 1``, judged without a residual level): its
+    residual-jump test against the item's level, and the level moved by it where the frame was lost by that test
+    before and holds now (the step left the level as it was)."""
+    level = state.residual_level
+    if level is None or row.jumped is None or found.held_residual is None:
+        return
+    jump = bool(jumps(tracker.cfg, found.held_residual, level[b : b + 1])[0]) and int(found.status[0]) != STATUS_LOST
+    row.jumped[b] = jump
+    if jump:
+        row.status[b] = STATUS_LOST
+    elif was_jumped and int(row.status[b]) != STATUS_LOST:
+        state.residual_level = level.clone()
+        state.residual_level[b] = residual_level(tracker.cfg, level[b : b + 1], found)[0].to(level)
 
 
 def track_sequence(

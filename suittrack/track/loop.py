@@ -6,7 +6,8 @@ Recovery (single sequences, ``B = 1``): a lost frame is handed to ``recover`` (e
 frame's images); where it finds a pose, the frame is tracked again from it and kept if no longer lost. A frame that
 stays lost does not poison the next one: the next frame starts from the last pose that was not lost.
 
-Lost limbs (any batch): where a frame holds but some segment is lost, ``refind`` is called on it (at most
+Lost limbs (any batch): where some segment is lost in a frame that holds, or that only the residual-jump test lost
+(:meth:`~suittrack.track.types.FrameResult.refind_wanted`), ``refind`` is called on it (at most
 ``tracker.refind.max_calls`` times a sequence, where ``tracker.refind.enabled``); it may change the frame's result and
 the state in place and returns the ``(item, segments)`` it re-found.
 """
@@ -21,7 +22,7 @@ import torch
 from tqdm import tqdm
 
 from suittrack.errors import SuitTrackError
-from suittrack.track.types import SEGMENT_LOST, STATUS_LOST, FrameResult, TrackResult, TrackState
+from suittrack.track.types import STATUS_LOST, FrameResult, TrackResult, TrackState
 
 if TYPE_CHECKING:
     from suittrack.track.tracker import Tracker
@@ -106,8 +107,7 @@ def run_sequence(
         tqdm(frames, desc=desc, unit="frame", total=total, disable=not progress, leave=False)
     ):
         row = tracker.step(state, images, valid)
-        limb_lost = (row.segment_status == SEGMENT_LOST).any(1) & (row.status != STATUS_LOST)
-        if refind is not None and limits.enabled and refinds < limits.max_calls and bool(limb_lost.any()):
+        if refind is not None and limits.enabled and refinds < limits.max_calls and bool(row.refind_wanted().any()):
             refinds += 1
             refound += [(t, b, segs) for b, segs in refind(state, images, valid, row)]
         if recover is not None and bool(row.status[0] == STATUS_LOST) and calls < max_recoveries:

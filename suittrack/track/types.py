@@ -84,7 +84,8 @@ class FrameResult:
         candidates; sites: ``(B,)`` candidate sites; views: ``(B,)`` usable views; seconds: this frame's time;
         segment_status: ``(B, S)`` int64 (:data:`SEGMENT_OK`, :data:`SEGMENT_LOST`, :data:`SEGMENT_UNSEEN`);
         segment_good_fraction: ``(B, S)`` each segment's good fraction; held_residual: ``(B,)`` the mean residual
-        over the segments that hold by their own tests (the residual-jump test's, ``tracker.loss.jump_ratio``).
+        over the segments that hold by their own tests (the residual-jump test's, ``tracker.loss.jump_ratio``);
+        jumped: ``(B,)`` bool, lost by that test alone (its segments keep their own status; None: not judged).
     """
 
     pose: torch.Tensor
@@ -97,6 +98,15 @@ class FrameResult:
     segment_status: torch.Tensor
     segment_good_fraction: torch.Tensor
     held_residual: torch.Tensor | None = None
+    jumped: torch.Tensor | None = None
+
+    def refind_wanted(self) -> torch.Tensor:
+        """``(B,)`` bool: the items whose lost limbs the lost-limb re-find looks for: a segment lost, in a frame that
+        holds or was lost by the residual-jump test alone."""
+        judged = self.status != STATUS_LOST
+        if self.jumped is not None:
+            judged = judged | self.jumped
+        return (self.segment_status == SEGMENT_LOST).any(1) & judged
 
 
 @dataclass

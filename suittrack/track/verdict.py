@@ -17,7 +17,7 @@ from suittrack.track.types import (
     FrameResult,
 )
 
-__all__ = ["residual_level", "verdict"]
+__all__ = ["jumps", "residual_level", "verdict"]
 
 
 def verdict(
@@ -34,10 +34,12 @@ def verdict(
     """The frame's result: lost where the evidence is too weak; an item that saw nothing keeps the prediction.
 
     Each segment is judged on its own sites by the same tests: lost, or unseen where it has fewer than
-    ``loss.segment_min_sites``; every segment of a lost frame is lost; a segment not lost that the crosses found a
-    grid period off (``slips (B, S)`` bool, or None) is slipped. A frame whose residual jumps over
-    ``loss.jump_ratio`` times the item's residual ``level (B,)`` (None: no level yet) is lost, and so is one with
-    fewer than ``loss.min_seen_fraction`` of its segments seen.
+    ``loss.segment_min_sites``; every segment of a frame lost by those tests is lost; a segment not lost that the
+    crosses found a grid period off (``slips (B, S)`` bool, or None) is slipped. A frame with fewer than
+    ``loss.min_seen_fraction`` of its segments seen is lost, and so is one whose residual jumps over
+    ``loss.jump_ratio`` times the item's residual ``level (B,)`` (None: no level yet; :func:`jumps`): that one is
+    ``jumped``, and its segments keep their own tests' status, so that the lost-limb re-find can still run on the
+    limbs that failed them (the DeepMimic punch, ring6: 186 mm tracked without, 70.6 with jump_ratio 0).
 
     Args:
         pose, predicted: ``(B, D)``; stats: the last round's (None: no match); candidates: ``(B, S)`` candidate sites
@@ -62,10 +64,10 @@ def verdict(
     seen = candidates >= c.segment_min_sites
     lost = lost | (seen.to(pose.dtype).mean(1) < c.min_seen_fraction)
     weak = (seg_fraction < c.good_fraction) | (stats.seg_residual > c.residual_px)
-    held = _held_residual(stats, seen & ~weak)
-    if level is not None and c.jump_ratio > 0:  # a limb lost on its own is not a jump of the frame
-        lost = lost | (held > torch.clamp(c.jump_ratio * level, min=c.jump_floor_px))
+    held = _held_residual(stats, seen & ~weak)  # a limb lost on its own is not a jump of the frame
     seg_lost = lost[:, None] | (seen & weak)
+    jumped = ~lost & jumps(cfg, held, level)
+    lost = lost | jumped
     segment_status = torch.where(seg_lost, SEGMENT_LOST, torch.where(seen, SEGMENT_OK, SEGMENT_UNSEEN))
     if slips is not None:
         segment_status = torch.where(slips & ~seg_lost, SEGMENT_SLIPPED, segment_status)
@@ -80,7 +82,17 @@ def verdict(
         segment_status=segment_status.to(torch.int64),
         segment_good_fraction=seg_fraction,
         held_residual=held,
+        jumped=jumped,
     )
+
+
+def jumps(cfg: TrackerConfig, held: torch.Tensor, level: torch.Tensor | None) -> torch.Tensor:
+    """``(B,)`` bool: the held residual ``held (B,)`` over ``max(loss.jump_floor_px, loss.jump_ratio x level)``
+    (``level (B,)``; None, NaN or ``jump_ratio`` 0: never)."""
+    c = cfg.loss
+    if level is None or c.jump_ratio <= 0:
+        return torch.zeros(held.shape, dtype=torch.bool, device=held.device)
+    return held > torch.clamp(c.jump_ratio * level.to(held), min=c.jump_floor_px)
 
 
 def _held_residual(stats: RoundStats, held: torch.Tensor) -> torch.Tensor:

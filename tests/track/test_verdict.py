@@ -33,14 +33,15 @@ def _verdict(cfg: TrackerConfig, residual: list[float], level: torch.Tensor | No
     return verdict(cfg, pose, pose, stats, candidates, None, 5, None, level)
 
 
-def test_a_residual_that_jumps_over_its_level_loses_the_frame_and_every_segment():
+def test_a_residual_that_jumps_over_its_level_loses_the_frame_not_its_segments():
     cfg = TrackerConfig()
     level = torch.tensor([0.08, 0.08, 0.08, 0.5, math.nan], dtype=torch.float64)
     # 0.9 px: 11x the level, far under residual_px (2.5); 0.2: 2.5x, under the ratio; 0.29: over 3x, under the floor;
     # 1.2 against a level of 0.5 (a blurred or noisy view's frames): 2.4x; NaN level (no frame held yet): not tested
     row = _verdict(cfg, [0.9, 0.2, 0.29, 1.2, 0.9], level)
     assert row.status.tolist() == [STATUS_LOST, STATUS_OK, STATUS_OK, STATUS_OK, STATUS_OK]
-    assert (row.segment_status[0] == SEGMENT_LOST).all() and (row.segment_status[1:] == SEGMENT_OK).all()
+    assert row.jumped is not None and row.jumped.tolist() == [True, False, False, False, False]
+    assert (row.segment_status == SEGMENT_OK).all()  # each segment passes its own tests: the re-find may run
     assert _verdict(cfg, [0.9], None).status.tolist() == [STATUS_OK]  # the first frame has no level
     off = cfg.updated({"loss": {"jump_ratio": 0.0}})
     assert _verdict(off, [0.9], level[:1]).status.tolist() == [STATUS_OK]
@@ -89,3 +90,20 @@ def test_a_limb_lost_on_its_own_is_not_a_jump_of_the_frame():
     row = verdict(cfg, pose, pose, stats, candidates, None, 5, None, torch.tensor([0.08], dtype=torch.float64))
     assert row.status.tolist() == [STATUS_OK] and row.segment_status[0].tolist() == [SEGMENT_OK, SEGMENT_LOST]
     assert torch.allclose(row.held_residual, torch.tensor([0.08], dtype=torch.float64))
+
+
+def test_the_refind_looks_at_held_frames_and_at_jumped_ones_only():
+    """A frame lost by its own statistics loses every segment and is not searched limb by limb; one lost by the
+    residual jump alone keeps the limbs that failed their own tests, and the re-find looks for them."""
+    cfg = TrackerConfig()
+    stats, candidates = _stats([0.9, 0.9, 3.0])
+    stats.seg_good = torch.tensor([[48.0, 10.0], [48.0, 48.0], [48.0, 10.0]], dtype=torch.float64)
+    stats.seg_residual = torch.tensor([[0.9, 2.3], [0.9, 0.9], [3.0, 3.0]], dtype=torch.float64)
+    pose = torch.zeros(3, 24, dtype=torch.float64)
+    level = torch.full((3,), 0.08, dtype=torch.float64)
+    row = verdict(cfg, pose, pose, stats, candidates, None, 5, None, level)
+    assert row.status.tolist() == [STATUS_LOST, STATUS_LOST, STATUS_LOST]
+    assert row.jumped is not None and row.jumped.tolist() == [True, True, False]  # item 2: its residual (3 px)
+    assert row.segment_status[0].tolist() == [SEGMENT_OK, SEGMENT_LOST]
+    assert (row.segment_status[2] == SEGMENT_LOST).all()
+    assert row.refind_wanted().tolist() == [True, False, False]  # item 1 has no lost limb
