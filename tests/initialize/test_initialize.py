@@ -50,7 +50,9 @@ def test_visual_hull_contains_the_body_and_is_tight(tiny_dataset):
     assert len(surface) < len(occupied)
 
 
-@pytest.mark.parametrize("heading_deg", [0.0, 130.0, 250.0])
+@pytest.mark.parametrize(
+    "heading_deg", [pytest.param(0.0, marks=pytest.mark.slow), 130.0, pytest.param(250.0, marks=pytest.mark.slow)]
+)
 def test_chamfer_fit_finds_a_posed_body_at_any_heading(suit_model, heading_deg):
     """Points on the surface of a walking pose (noise, 20 % outliers): one of the best fit and its turn by 180
     degrees (the suit is nearly symmetric front to back; the tracker's refinement chooses) is within 30 mm."""
