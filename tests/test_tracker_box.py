@@ -1,5 +1,6 @@
 """The tracker on a rigid box: experiment=rigid_box_mono (one camera, one box segment), rendered and tracked; the
-sites keep off the box's vertical edges; outlines and model acquisition refuse a box with one clear error."""
+sites keep off the box's vertical edges; its outline sites lie on its silhouette and track it; model acquisition
+refuses a box with one clear error."""
 
 import numpy as np
 import pytest
@@ -61,13 +62,44 @@ def test_sites_keep_off_the_vertical_edges(box):
     assert len(wide["local"]) > len(s["local"])  # the rings' samples next to the corners are back
 
 
-def test_outlines_and_acquisition_refuse_a_box(box):
+def test_the_outline_sites_of_a_box_lie_on_its_silhouette_and_track_it(box):
+    """At the true pose the box's contour (its two silhouette edges, ``surface.contour``) projects onto the boundary
+    of the convex hull of the projected box (a box is convex): every outline site within 0.5 px of it; tracked with
+    outlines on, the box stays within the tolerances of tracking without them."""
+    import cv2
+
+    from suittrack.track.outlines import select_outline_sites
+
+    seq, images, cfg = box
+    on = TrackerConfig.from_dict(cfg).updated({"outlines": {"enabled": True}})
+    trk = Tracker(seq.body, seq.cameras, on)
+    pose = torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float64)
+    frames = seq.body.skeleton.segment_transforms(pose)
+    table = trk._table(torch.float64, torch.device("cpu"))[0]
+    sites = select_outline_sites(table, frames, on, (640, 480))
+    assert sites is not None and len(sites) >= 20
+    shape = seq.body.suit.segments[0].shape
+    h, phi = np.meshgrid(np.linspace(*shape.h_range, 60), np.linspace(0, 2 * np.pi, 721), indexing="ij")
+    pts = shape.surface(h.ravel(), phi.ravel())[0]  # (N, 3) segment-local, through surface.shape_frame
+    F = frames[0, 0].numpy()
+    world = pts @ F[:3, :3].T + F[:3, 3]
+    pix = seq.cameras.project(torch.as_tensor(world, dtype=torch.float32))[0][0].numpy().astype(np.float32)
+    hull = cv2.convexHull(pix)
+    dist = [cv2.pointPolygonTest(hull, (float(u), float(v)), True) for u, v in sites.pix.numpy()]
+    assert np.abs(dist).max() < 0.5, np.abs(dist).max()
+    res = trk.track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
+    m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
+    print(f"\nbox with outlines, 10 frames: {m['seg_trans_mean_mm']:.2f} mm / {m['seg_rot_mean_deg']:.3f} deg mean")
+    # measured 1.35 mm / 0.375 deg (without outlines, test_tracks_the_box_within_tolerance: 0.77 mm / 0.172 deg);
+    # the outlines cost a little on exact renders, as on the cylinder (rigid_mono, 40 frames: 1.49 -> 1.97 mm)
+    assert m["frames_lost"] == 0 and m["seg_trans_mean_mm"] < 3.0 and m["seg_rot_mean_deg"] < 0.5
+
+
+def test_acquisition_refuses_a_box(box):
     from suittrack.apps.acquire import AcquireApp, acquire_folder
     from suittrack.eval.acquisition import evaluate_acquisition
 
-    seq, _, cfg = box
-    with pytest.raises(SuitTrackError, match=r"tracker.outlines: .*cylinder segments only.*\['box'\]"):
-        Tracker(seq.body, seq.cameras, TrackerConfig.from_dict(cfg).updated({"outlines": {"enabled": True}}))
+    seq = box[0]
     with pytest.raises(
         SuitTrackError, match=r"model acquisition fits the humanoid suit of tapered cylinders.*\['box'\]"
     ):

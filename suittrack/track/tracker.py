@@ -88,12 +88,6 @@ class Tracker:
             if c.search.mask_threshold is not None
             else (0.3 if c.edges.mode == "binary" else 0.08)
         )
-        boxes = [s.name for s in model.suit.segments if s.shape.kind != "cylinder"]
-        if c.outlines.enabled and boxes:
-            raise SuitTrackError(
-                f"tracker.outlines: outline sites are implemented for cylinder segments only; the body has "
-                f"box segment(s) {boxes} (set tracker.outlines.enabled=false)"
-            )
         self._started = self.cfg.started() if self.cfg.start.frames > 0 else self.cfg
         self._fast_cfgs: dict[float, TrackerConfig] = {}
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
