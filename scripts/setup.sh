@@ -31,4 +31,7 @@ fi
 .venv/bin/python -c "import av, av.codec; av.codec.Codec('libx264', 'w')" || { echo "error: PyAV (av, with libx264) does not import after the install; videos cannot be read or written" >&2; exit 1; }
 .venv/bin/python -m pip install -q --no-deps aniposelib==0.8.0 && .venv/bin/python -m pip install -q numba toml pandas "numpy==$(.venv/bin/python -c 'import numpy; print(numpy.__version__)')" || echo "warning: aniposelib not installed; tests/acquire/test_triangulation_vs_aniposelib.py will be skipped" >&2  # dev only; --no-deps: it requires opencv-contrib-python (clashes with our -headless) and jax; numpy is kept as installed
 .venv/bin/python -m pip install -q "opensim>=4.6" || echo "warning: opensim not installed (no wheel for this Python or platform); the OpenSim checks of tests/io/test_trc.py and test_markerset.py will be skipped" >&2  # dev only
+# the tracker's numba kernels compiled into their cache once here, not in the first run (the test suite on a fresh
+# machine: 677 s without this, 543 s with it, 2 cores)
+PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-egl}" .venv/bin/python -m experiments.warm_kernels || echo "warning: the kernels were not compiled ahead (experiments.warm_kernels failed); the first run compiles them" >&2
 touch .venv/.installed
