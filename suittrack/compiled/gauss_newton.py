@@ -26,32 +26,44 @@ def _lower_median(x):  # pragma: no cover - compiled
 
 
 @njit
+def _members(group, g, count):  # pragma: no cover - compiled
+    """``(count,)`` the indices ``m`` with ``group[m] == g``, in order."""
+    idx = np.empty(count, np.int64)
+    k = 0
+    for m in range(group.shape[0]):
+        if group[m] == g:
+            idx[k] = m
+            k += 1
+    return idx
+
+
+@njit
+def _tukey_into(r, idx, med, s, gain, w):  # pragma: no cover - compiled
+    """``w[idx]``: ``gain`` times the Tukey weights of the residuals ``r[idx]`` about ``med`` at scale ``s``."""
+    for m in idx:
+        u = (r[m] - med) / (TUKEY_C * s)
+        q = max(1.0 - u * u, 0.0)
+        w[m] = gain * q * q
+
+
+@njit
 def tukey_cpu(r, b, B, min_sigma, robust, w, sigma):  # pragma: no cover - compiled
     """:func:`suittrack.solve.irls.tukey_weights` of residuals ``r (M,)`` of items ``b (M,)`` into ``w (M,)`` and
     ``sigma (B,)`` (ones where not ``robust``, the scales still computed)."""
-    M = r.shape[0]
     counts = np.zeros(B, np.int64)
-    for m in range(M):
+    for m in range(r.shape[0]):
         counts[b[m]] += 1
     for bi in range(B):
-        idx = np.empty(counts[bi], np.int64)
-        k = 0
-        for m in range(M):
-            if b[m] == bi:
-                idx[k] = m
-                k += 1
+        idx = _members(b, bi, counts[bi])
         vals = r[idx]
         med = _lower_median(vals)
         mad = _lower_median(np.abs(vals - med))
         s = min_sigma if np.isnan(mad) else max(1.4826 * mad, min_sigma)
         sigma[bi] = s
-        for m in idx:
-            if robust:
-                u = (r[m] - med) / (TUKEY_C * s)
-                q = max(1.0 - u * u, 0.0)
-                w[m] = q * q
-            else:
-                w[m] = 1.0
+        if robust:
+            _tukey_into(r, idx, med, s, 1.0, w)
+        else:
+            w[idx] = 1.0
 
 
 @njit
@@ -59,30 +71,19 @@ def segment_scale_cpu(r, b, seg, B, S, min_sigma, min_sites, sigma, w):  # pragm
     """``solve.segment_scale``: the Tukey weights ``w (M,)`` of every (item, segment) with at least ``min_sites``
     residuals taken anew from its own median and scale ``s``, times ``min(1, (sigma_item / s)^2)`` (``sigma (B,)``:
     the items' scales): a segment whose residuals spread more than its item's weighs less."""
-    M = r.shape[0]
-    cell = np.empty(M, np.int64)
+    cell = b * S + seg
     counts = np.zeros(B * S, np.int64)
-    for m in range(M):
-        cell[m] = b[m] * S + seg[m]
+    for m in range(r.shape[0]):
         counts[cell[m]] += 1
     for c in range(B * S):
         if counts[c] < min_sites:
             continue
-        idx = np.empty(counts[c], np.int64)
-        k = 0
-        for m in range(M):
-            if cell[m] == c:
-                idx[k] = m
-                k += 1
+        idx = _members(cell, c, counts[c])
         vals = r[idx]
         med = _lower_median(vals)
         s = max(1.4826 * _lower_median(np.abs(vals - med)), min_sigma)
         ratio = sigma[c // S] / s
-        gain = min(1.0, ratio * ratio)
-        for m in idx:
-            u = (r[m] - med) / (TUKEY_C * s)
-            q = max(1.0 - u * u, 0.0)
-            w[m] = gain * q * q
+        _tukey_into(r, idx, med, s, min(1.0, ratio * ratio), w)
 
 
 @njit
