@@ -76,6 +76,7 @@ def refind_step(
             r.grid_deg,
             r.hypotheses,
             auto,
+            r.twist_aliases,
         )
         row.seconds += found.seconds
         if found.result is None:

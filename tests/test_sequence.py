@@ -1,6 +1,8 @@
 """The one sequence loop: a lost frame handed to the recovery, tracked again from what it found, and the next frame
 started from the last pose that held; batches without recovery."""
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -70,25 +72,23 @@ def _segment_errors_mm(seq, pose):
     return segment_errors_mm(seq, pose)
 
 
-def _thrown(seq, images, dof, k):
-    """Track ``images`` from the true first pose with the state's ``dof`` (and its velocity's) thrown 90 degrees at
+def _thrown(seq, images, dof, k, angle=math.pi / 2, cfg=None):
+    """Track ``images`` from the true first pose with the state's ``dof`` (and its velocity's) thrown by ``angle`` at
     frame ``k`` (None: no throw), the lost limb re-found by :func:`refind_step`: poses ``(T, D)`` and per frame the
     lost segments' names and the re-found ones."""
-    import math
-
     from suittrack.sequence import refind_step
     from suittrack.track.types import SEGMENT_LOST
 
     sk = seq.body.skeleton
-    trk = Tracker(seq.body, seq.cameras)
+    trk = Tracker(seq.body, seq.cameras, cfg)
     state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32))
     poses, lost, refound = [], [], []
     for t in range(len(images)):
         if t == k and dof is not None:
             d = sk.dof_names.index(dof)
             state.pose, state.previous = state.pose.clone(), state.previous.clone()  # the results keep theirs
-            state.pose[0, d] += math.pi / 2
-            state.previous[0, d] += math.pi / 2  # the prediction is the throw plus the true velocity
+            state.pose[0, d] += angle
+            state.previous[0, d] += angle  # the prediction is the throw plus the true velocity
         row = trk.step(state, images[t][None])
         lost.append({sk.segments[i].name for i, s in enumerate(row.segment_status[0].tolist()) if s == SEGMENT_LOST})
         refound.append(refind_step(trk, state, images[t][None], None, row))
@@ -116,6 +116,30 @@ def test_a_limb_thrown_90_degrees_off_is_flagged_and_refound(walk6, dof, segment
     assert diff[:, others].max() < 1.0, np.round(diff[:, others], 2).tolist()  # the rest of the body unaffected
     assert ref.max() < 2.0 and not any(r for t, r in enumerate(refound) if t != k)
     assert err[:k, s].max() < 2.0  # tracked before the throw
+
+
+@pytest.mark.parametrize(("dof", "child"), [("hip_r_rot", "shank_r"), ("shoulder_l_twist", "forearm_l")])
+def test_a_limb_spun_by_one_meridian_is_refound_through_its_child(walk6, dof, child):
+    """A thigh (an upper arm) spun about its own axis by one grid period: its own grid fits as well there, its child's
+    hinge does not; the child is lost, and the re-find from the parent's twist aliases puts both back."""
+    seq, images, _ = walk6
+    sk, k = seq.body.skeleton, 2
+    d, s = sk.dof_names.index(dof), sk.segment_index(child)
+    parent = sk.parent_index(s)
+    period = 2 * math.pi / len(seq.body.suit.segments[parent].grid.meridians)
+    hi = sk.limits[d, 1]
+    angle = period if float(seq.gt["pose"][k, d]) + period <= hi else -period
+    pose, lost, refound = _thrown(seq, images, dof, k, angle)
+    err = _segment_errors_mm(seq, pose)
+    twist_err = np.degrees(np.abs(pose[:, d].numpy() - seq.gt["pose"][:, d]))
+    print(
+        f"\n{dof} spun {np.degrees(angle):.0f} deg at frame {k}: lost {lost}; {child} error "
+        f"{np.round(err[:, s], 1).tolist()} mm; twist error {np.round(twist_err, 1).tolist()} deg"
+    )
+    assert any(refound[k:])  # the child was lost and re-found
+    assert err[k + 3, [parent, s]].max() < 5.0 and twist_err[k + 3] < 3.0
+    stuck, _, _ = _thrown(seq, images, dof, k, angle, {"refind": {"twist_aliases": False}})
+    assert np.degrees(abs(float(stuck[k + 3, d]) - seq.gt["pose"][k + 3, d])) > period / 2 * 180 / math.pi  # alias kept
 
 
 def test_no_lost_segment_no_refind(walk6):

@@ -129,6 +129,10 @@ class Skeleton:
         p = self.segments[i].parent
         return -1 if p is None else self._index[p]
 
+    def joint_dofs(self, i: int) -> list[int]:
+        """The pose entries of segment ``i``'s joint, in its axes' order (none for the root segment)."""
+        return list(self._dofs[i])
+
     def dof_segments(self) -> list[list[int]]:
         """For each pose entry, the indices of the segments it moves (root entries move all)."""
         moved: list[list[int]] = [list(range(len(self.segments))) for _ in range(self.root_dof)]

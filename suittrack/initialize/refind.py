@@ -11,6 +11,11 @@ more than 10 cm apart go through the tracker on the frame together with the trac
 (:func:`~suittrack.initialize.grid_score.refine_on_grid`, no motion prior), and the candidate that explains the most
 crosses detected in the views wins (:func:`~suittrack.initialize.grid_score.explained_crosses`), provided that the
 tracker no longer calls the subtree lost there. The tracked pose wins ties, so a false flag changes nothing.
+
+Twist aliases (``refind.twist_aliases``): a thigh or an upper arm spun about its own axis by one meridian
+(:mod:`suittrack.body.symmetry`) fits its own edges as well as before, and a fast limb falls into that alias without
+any flag of its own; only its child's hinge, now turned, fails. So the grids are searched from the parent spun by one
+period either way as well (:func:`twist_variants`), and the parent's twist is re-found with the subtree.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import torch
 
 from suittrack.acquire.crosses import detect_crosses
 from suittrack.body.model import BodyModel
+from suittrack.body.symmetry import TwistAlias, twist_alias
 from suittrack.geometry.camera import Cameras
 from suittrack.initialize.chamfer import ChamferFit
 from suittrack.initialize.config import InitConfig
@@ -33,7 +39,7 @@ from suittrack.initialize.limbs import angle_grid, search_dofs
 from suittrack.track import FrameResult, Tracker, TrackerConfig
 from suittrack.track.types import SEGMENT_LOST
 
-__all__ = ["Refound", "lost_subtrees", "subtree", "refind_limbs"]
+__all__ = ["Refound", "lost_subtrees", "parent_alias", "refind_limbs", "subtree", "twist_variants"]
 
 
 @dataclass
@@ -79,18 +85,44 @@ def _hypotheses(
     cfg: InitConfig,
     grid_deg: float,
     count: int,
+    aliases: bool,
 ) -> torch.Tensor:
     """``(N, D)`` float64 variants of ``pose (D,)`` with the subtrees of ``segments`` on their angle grids, the
-    ``count`` best fits to the hull of each grid that differ by more than 10 cm in a named point."""
+    ``count`` best fits to the hull of each grid that differ by more than 10 cm in a named point; with ``aliases``,
+    the grids are searched from the parent's twist aliases too (:func:`twist_variants`)."""
     tau = cfg.truncation_m[1]
     out = []
     for seg in segments:
         below, dofs = subtree(model, seg)
-        for grid_dofs in search_dofs(model, pose, below, dofs):
-            hyps = angle_grid(model, pose, grid_dofs, grid_deg)
-            hyps = hyps[torch.argsort(fitter.cost_moving(hyps, below, tau))]
-            out.append(hyps[distinct_hypotheses(model, hyps, count)])
+        for base in twist_variants(model, pose, seg) if aliases else pose[None]:
+            for grid_dofs in search_dofs(model, base, below, dofs):
+                hyps = angle_grid(model, base, grid_dofs, grid_deg)
+                hyps = hyps[torch.argsort(fitter.cost_moving(hyps, below, tau))]
+                out.append(hyps[distinct_hypotheses(model, hyps, count)])
     return torch.cat(out) if out else pose.new_zeros((0, len(pose)))
+
+
+def parent_alias(model: BodyModel, segment: int) -> TwistAlias | None:
+    """The twist symmetry of segment ``segment``'s parent (:func:`~suittrack.body.symmetry.twist_alias`), if any."""
+    parent = model.skeleton.parent_index(segment)
+    return None if parent < 0 else twist_alias(model, parent)
+
+
+def twist_variants(model: BodyModel, pose: torch.Tensor, segment: int) -> torch.Tensor:
+    """``(N, D)``: ``pose (D,)`` first, then with the parent of ``segment`` spun by one grid period either way
+    (:func:`parent_alias`; the parent's grid looks the same there, its child's hinge does not), within the joint's
+    limits."""
+    alias = parent_alias(model, segment)
+    if alias is None:
+        return pose[None]
+    lo, hi = model.skeleton.limits[alias.dof]
+    out = [pose]
+    for sign in (-1.0, 1.0):
+        q = pose.clone()
+        q[alias.dof] += sign * alias.period
+        if lo <= float(q[alias.dof]) <= hi:
+            out.append(q)
+    return torch.stack(out)
 
 
 def _resolve(
@@ -126,6 +158,7 @@ def refind_limbs(
     grid_deg: float = 20.0,
     hypotheses: int = 4,
     cfg: InitConfig | None = None,
+    aliases: bool = True,
 ) -> Refound:
     """Re-find the subtrees of ``segments`` on one frame (module docstring).
 
@@ -135,13 +168,15 @@ def refind_limbs(
         tracker: the tracker's options (the refinement runs them without a motion prior).
         grid_deg: the angle grids' spacing, degrees; hypotheses: those kept per grid.
         cfg: the initialisation's options (the hull, the chamfer truncation, the refinement's passes, ``explain_px``).
+        aliases: search from the parents' twist aliases too (:func:`twist_variants`; their twists are then re-found).
 
     Returns:
         The :class:`Refound`.
     """
     start = time.perf_counter()
     cfg = cfg or InitConfig()
-    dofs = sorted({d for s in segments for d in subtree(model, s)[1]})
+    twists = [parent_alias(model, s) for s in segments] if aliases else []
+    dofs = sorted({d for s in segments for d in subtree(model, s)[1]} | {a.dof for a in twists if a is not None})
     keep = Refound(pose, None, segments, dofs, (0, 0), 0.0)
     surface, _ = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
     if len(surface) < 50:
@@ -150,7 +185,7 @@ def refind_limbs(
     rng = np.random.default_rng(0)
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     fitter = ChamferFit(model, cloud, cfg.surface_step_m)
-    hyps = _hypotheses(model, fitter, pose.double(), segments, cfg, grid_deg, hypotheses)
+    hyps = _hypotheses(model, fitter, pose.double(), segments, cfg, grid_deg, hypotheses, aliases)
     tracker = tracker.updated({"start": {"frames": 0}})  # one frame: the tracker's own ranges
     base = tracker.updated({"solve": {"prior": "none"}})
     cand, out = refine_on_grid(model, cameras, images, valid, torch.cat([pose.double()[None], hyps]), base, cfg, 0)

@@ -86,8 +86,8 @@ def downstream_dofs(skeleton: Skeleton, device: torch.device | str | None = None
     D, root = skeleton.num_dofs, skeleton.root_dof
     mask = skeleton.dof_mask(device)  # (S, D)
     owner = torch.zeros(D, dtype=torch.long, device=device)
-    for s, dofs in enumerate(skeleton._dofs):
-        owner[dofs] = s
+    for s in range(len(skeleton.segments)):
+        owner[skeleton.joint_dofs(s)] = s
     later = torch.arange(D, device=device)[None, :] > torch.arange(D, device=device)[:, None]
     down = later & mask[owner].T  # (d, e): e after d and e's segment moved by d
     down[:, :root] = False

@@ -345,12 +345,15 @@ class RefindConfig:
         grid_deg: spacing of the subtree's angle grids, degrees.
         hypotheses: the best hull fits of each grid refined by the tracker (at least 10 cm apart).
         max_calls: most re-finds in one sequence.
+        twist_aliases: search from the lost limb's parent spun by one grid period too (a thigh's or upper arm's
+            grid repeats with its meridians, :mod:`suittrack.body.symmetry`), the parent's twist re-found with it.
     """
 
     enabled: bool = True
     grid_deg: float = 20.0
     hypotheses: int = 4
     max_calls: int = 50
+    twist_aliases: bool = True
 
 
 @dataclass(frozen=True)

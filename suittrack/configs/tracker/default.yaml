@@ -79,6 +79,7 @@ refind:
   grid_deg: 20.0           # its angle grids' spacing
   hypotheses: 4            # best hull fits per grid refined by the tracker
   max_calls: 50            # most re-finds per sequence
+  twist_aliases: true      # also from its parent spun by one meridian (a thigh's or upper arm's grid repeats so)
 start:                     # the first frames after a start (no velocity yet): a wider coarse search
   frames: 2
   translation_m: 0.16
