@@ -118,10 +118,16 @@ def test_a_limb_thrown_90_degrees_off_is_flagged_and_refound(walk6, dof, segment
     assert err[:k, s].max() < 2.0  # tracked before the throw
 
 
-@pytest.mark.parametrize(("dof", "child"), [("hip_r_rot", "shank_r"), ("shoulder_l_twist", "forearm_l")])
-def test_a_limb_spun_by_one_meridian_is_refound_through_its_child(walk6, dof, child):
-    """A thigh (an upper arm) spun about its own axis by one grid period: its own grid fits as well there, its child's
-    hinge does not; the child is lost, and the re-find from the parent's twist aliases puts both back."""
+@pytest.mark.parametrize(
+    ("dof", "child", "flagged_by", "back_by", "back_mm"),
+    [("hip_r_rot", "shank_r", 0, 2, 3.0), ("shoulder_l_twist", "forearm_l", 2, 3, 5.0)],
+)
+def test_a_limb_spun_by_one_meridian_is_refound_through_its_child(walk6, dof, child, flagged_by, back_by, back_mm):
+    """A thigh (an upper arm) spun about its own axis by one grid period at frame k, an exact period of its own
+    grid: its child's hinge no longer fits, the child is flagged lost, and the re-find from the parent's twist aliases
+    puts both back. The thigh's slip is flagged at k and undone within 3 mm by k+2 (measured: 0.2 mm at k); the
+    walk's left elbow is nearly straight there, so the upper arm's is flagged at k+2 and undone by k+3 (measured
+    6.4 mm at k+2, 2.2 mm at k+3)."""
     seq, images, _ = walk6
     sk, k = seq.body.skeleton, 2
     d, s = sk.dof_names.index(dof), sk.segment_index(child)
@@ -136,10 +142,11 @@ def test_a_limb_spun_by_one_meridian_is_refound_through_its_child(walk6, dof, ch
         f"\n{dof} spun {np.degrees(angle):.0f} deg at frame {k}: lost {lost}; {child} error "
         f"{np.round(err[:, s], 1).tolist()} mm; twist error {np.round(twist_err, 1).tolist()} deg"
     )
-    assert any(refound[k:])  # the child was lost and re-found
-    assert err[k + 3, [parent, s]].max() < 5.0 and twist_err[k + 3] < 3.0
+    assert any(child in lost[t] for t in range(k, k + flagged_by + 1)) and any(refound[k : k + flagged_by + 1])
+    assert err[k + back_by, [parent, s]].max() < back_mm and twist_err[k + back_by] < 3.0
+    assert err[k + back_by :, [parent, s]].max() < back_mm
     stuck, _, _ = _thrown(seq, images, dof, k, angle, {"refind": {"twist_aliases": False}})
-    assert np.degrees(abs(float(stuck[k + 3, d]) - seq.gt["pose"][k + 3, d])) > period / 2 * 180 / math.pi  # alias kept
+    assert np.degrees(abs(float(stuck[k + 3, d]) - seq.gt["pose"][k + 3, d])) > np.degrees(period) / 2  # alias kept
 
 
 def test_no_lost_segment_no_refind(walk6):
