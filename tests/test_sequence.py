@@ -72,6 +72,11 @@ def _segment_errors_mm(seq, pose):
     return segment_errors_mm(seq, pose)
 
 
+def _owners(sk, d):
+    """The segments whose own joint pose entry ``d`` is (the root segment for the root's entries)."""
+    return [sk.segments[i].name for i in range(len(sk.segments)) if d in sk.joint_dofs(i)] or [sk.segments[0].name]
+
+
 def _thrown(seq, images, dof, k, angle=math.pi / 2, cfg=None):
     """Track ``images`` from the true first pose with the state's ``dof`` (and its velocity's) thrown by ``angle`` at
     frame ``k`` (None: no throw), the lost limb re-found by :func:`refind_step`: poses ``(T, D)`` and per frame the
@@ -91,6 +96,8 @@ def _thrown(seq, images, dof, k, angle=math.pi / 2, cfg=None):
             state.previous[0, d] += angle  # the prediction is the throw plus the true velocity
         row = trk.step(state, images[t][None])
         lost.append({sk.segments[i].name for i, s in enumerate(row.segment_status[0].tolist()) if s == SEGMENT_LOST})
+        held = set() if state.doubt is None else {sk.dof_names[d] for d in state.doubt[0].nonzero()[:, 0].tolist()}
+        assert held == {n for d, n in enumerate(sk.dof_names) if lost[-1] & set(_owners(sk, d))}  # solve.hold_lost
         refound.append(refind_step(trk, state, images[t][None], None, row))
         poses.append(row.pose[0].clone())
     return torch.stack(poses), lost, refound

@@ -6,7 +6,11 @@ last pose. A segment that slipped (``SEGMENT_SLIPPED``: its labelled crosses put
 moved back) makes the two poses' difference carry that jump into the next frames: the entries of its own joint get no
 velocity while it is in either of them (an induced whole-body slip, ``tests/test_sequence.py``: one forearm, 20 mm off
 at the slip and right in the frame after it, overshot to 28 and then 54 mm with that velocity; with the velocity of
-the frame before the slip kept instead it stayed 28-34 mm off).
+the frame before the slip kept instead it stayed 28-34 mm off). So does a lost one (``solve.hold_lost``): a lost
+limb's estimate, where the re-find did not take it back, would carry its wrong motion into the prediction of the limb
+and, through the solve, of the body it hangs on (2026-12-24, default config, true first pose: the DeepMimic spin 59.9
+-> 2.51 mm, dance_b 4.27 -> 2.40, the run at 30 fps on ring6 9.16 -> 4.62; worse: the run on ring5 1.69 -> 2.47 and
+dance_a 33.0 -> 44.6).
 """
 
 from __future__ import annotations
@@ -17,9 +21,9 @@ from suittrack import compiled
 from suittrack.body.skeleton import Skeleton
 from suittrack.compiled.skeleton import pose_difference_cpu
 from suittrack.geometry.se3 import make_transform, rotvec_to_rotmat, se3_log
-from suittrack.track.types import SEGMENT_SLIPPED, TrackState
+from suittrack.track.types import SEGMENT_LOST, SEGMENT_SLIPPED, TrackState
 
-__all__ = ["pose_difference", "predict", "slipped_entries"]
+__all__ = ["doubted_entries", "pose_difference", "predict"]
 
 
 def predict(skeleton: Skeleton, state: TrackState, prior: str) -> torch.Tensor:
@@ -34,10 +38,13 @@ def predict(skeleton: Skeleton, state: TrackState, prior: str) -> torch.Tensor:
     return skeleton.apply_update(state.pose, velocity)
 
 
-def slipped_entries(skeleton: Skeleton, segment_status: torch.Tensor) -> torch.Tensor | None:
-    """``(B, D)`` bool: the pose entries of the segments that ``segment_status (B, S)`` flags slipped, each segment's
-    own (its joint's angles; the six of a 6-DOF root for the root segment), or None where none slipped."""
+def doubted_entries(skeleton: Skeleton, segment_status: torch.Tensor, lost: bool = True) -> torch.Tensor | None:
+    """``(B, D)`` bool: the pose entries of the segments that ``segment_status (B, S)`` flags slipped (and, with
+    ``lost``, lost), each segment's own (its joint's angles; the six of a 6-DOF root for the root segment), or None
+    where there are none."""
     slipped = segment_status == SEGMENT_SLIPPED
+    if lost:
+        slipped = slipped | (segment_status == SEGMENT_LOST)
     if not bool(slipped.any()):
         return None
     moves = skeleton.dof_mask(slipped.device)  # (S, D)

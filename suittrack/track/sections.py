@@ -106,6 +106,9 @@ class SolveConfig:
         rounds: new-site rounds per frame.
         gn_iters: Gauss-Newton steps per round, matches held fixed.
         prior: ``constant_velocity`` or ``none`` (prediction between frames).
+        hold_lost: under ``constant_velocity``, a segment flagged lost gives its own joint's entries no velocity for
+            the next two frames, as a slipped one does (its estimate is no evidence of its motion; a lost frame's
+            segments are all lost).
         damping: Levenberg-Marquardt relative damping.
         ridge: absolute damping.
         robust: use Tukey weights (else least squares).
@@ -121,6 +124,7 @@ class SolveConfig:
     rounds: int = 3
     gn_iters: int = 3
     prior: str = "constant_velocity"
+    hold_lost: bool = True
     damping: float = 1e-3
     ridge: float = 1e-3
     robust: bool = True

@@ -48,7 +48,7 @@ from suittrack.track.fine import fine_rounds, search_sites
 from suittrack.track.loop import run_sequence
 from suittrack.track.maps import FrameMaps, frame_maps, site_responses
 from suittrack.track.position_search import position_grid, position_search
-from suittrack.track.prediction import pose_difference, predict, slipped_entries
+from suittrack.track.prediction import doubted_entries, pose_difference, predict
 from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.solver import Matches
@@ -212,7 +212,10 @@ class Tracker:
             self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
-        state.previous_doubt, state.doubt = state.doubt, slipped_entries(sk, result.segment_status)
+        state.previous_doubt, state.doubt = (
+            state.doubt,
+            doubted_entries(sk, result.segment_status, self.cfg.solve.hold_lost),
+        )
         state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1
         return result

@@ -61,7 +61,8 @@ class TrackState:
         residual_level: ``(B,)`` running mean residual of the frames not lost (``tracker.loss.jump_ratio``), None
             before the first frame.
         doubt, previous_doubt: ``(B, D)`` bool, the pose entries of ``pose`` and of ``previous`` set by a segment
-            that slipped in that frame (None: none): the motion prior gives them no velocity.
+            that slipped (or, with ``solve.hold_lost``, was lost) in that frame (None: none): the motion prior gives
+            them no velocity.
     """
 
     pose: torch.Tensor

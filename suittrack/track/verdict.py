@@ -47,10 +47,7 @@ def verdict(
     """
     c = cfg.loss
     B = pose.shape[0]
-    if stats is None:
-        zeros = candidates.new_zeros(candidates.shape)
-        inf = torch.full_like(zeros, torch.inf)
-        stats = RoundStats(good=zeros.sum(1), residual=inf[:, 0], sigma=inf[:, 0], seg_good=zeros, seg_residual=inf)
+    stats = _no_match(candidates) if stats is None else stats
     total = candidates.sum(1)
     good_fraction = stats.good / total.clamp(min=1)
     lost = (
@@ -93,6 +90,13 @@ def jumps(cfg: TrackerConfig, held: torch.Tensor, level: torch.Tensor | None) ->
     if level is None or c.jump_ratio <= 0:
         return torch.zeros(held.shape, dtype=torch.bool, device=held.device)
     return held > torch.clamp(c.jump_ratio * level.to(held), min=c.jump_floor_px)
+
+
+def _no_match(candidates: torch.Tensor) -> RoundStats:
+    """The statistics of a round that matched nothing, for ``candidates (B, S)``: no good site, infinite residuals."""
+    zeros = candidates.new_zeros(candidates.shape)
+    inf = torch.full_like(zeros, torch.inf)
+    return RoundStats(good=zeros.sum(1), residual=inf[:, 0], sigma=inf[:, 0], seg_good=zeros, seg_residual=inf)
 
 
 def _held_residual(stats: RoundStats, held: torch.Tensor) -> torch.Tensor:

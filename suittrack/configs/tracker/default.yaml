@@ -27,6 +27,7 @@ solve:
   rounds: 3
   gn_iters: 3
   prior: constant_velocity
+  hold_lost: true           # a lost segment's own joint: no velocity for two frames (as a slipped one's)
   damping: 0.001
   ridge: 0.001
   robust: true
