@@ -8,9 +8,9 @@ velocity while it is in either of them (an induced whole-body slip, ``tests/test
 at the slip and right in the frame after it, overshot to 28 and then 54 mm with that velocity; with the velocity of
 the frame before the slip kept instead it stayed 28-34 mm off). So does a lost one (``solve.hold_lost``): a lost
 limb's estimate, where the re-find did not take it back, would carry its wrong motion into the prediction of the limb
-and, through the solve, of the body it hangs on (2026-12-24, default config, true first pose: the DeepMimic spin 59.9
--> 2.51 mm, dance_b 4.27 -> 2.40, the run at 30 fps on ring6 9.16 -> 4.62; worse: the run on ring5 1.69 -> 2.47 and
-dance_a 33.0 -> 44.6).
+and, through the solve, of the body it hangs on (2026-12-24, default config, true first pose: the DeepMimic spin
+59.9 -> 2.51 mm, dance_b 4.27 -> 2.40, the run at 30 fps on ring6 9.16 -> 4.62, the mismatched model's walk
+24.6 -> 12.4; worse: the run on ring5 1.69 -> 2.47 and dance_a 33.0 -> 44.6).
 """
 
 from __future__ import annotations
@@ -42,16 +42,16 @@ def doubted_entries(skeleton: Skeleton, segment_status: torch.Tensor, lost: bool
     """``(B, D)`` bool: the pose entries of the segments that ``segment_status (B, S)`` flags slipped (and, with
     ``lost``, lost), each segment's own (its joint's angles; the six of a 6-DOF root for the root segment), or None
     where there are none."""
-    slipped = segment_status == SEGMENT_SLIPPED
+    doubted = segment_status == SEGMENT_SLIPPED
     if lost:
-        slipped = slipped | (segment_status == SEGMENT_LOST)
-    if not bool(slipped.any()):
+        doubted = doubted | (segment_status == SEGMENT_LOST)
+    if not bool(doubted.any()):
         return None
-    moves = skeleton.dof_mask(slipped.device)  # (S, D)
-    parents = torch.tensor([skeleton.parent_index(i) for i in range(len(skeleton.segments))], device=slipped.device)
+    moves = skeleton.dof_mask(doubted.device)  # (S, D)
+    parents = torch.tensor([skeleton.parent_index(i) for i in range(len(skeleton.segments))], device=doubted.device)
     above = torch.where((parents >= 0)[:, None], moves[parents.clamp(min=0)], torch.zeros_like(moves))
     own = moves & ~above  # what moves a segment but not its parent: its own joint
-    return (slipped.to(torch.float32) @ own.to(torch.float32)) > 0
+    return (doubted.to(torch.float32) @ own.to(torch.float32)) > 0
 
 
 def pose_difference(skeleton: Skeleton, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
