@@ -172,11 +172,11 @@ def test_no_lost_segment_no_refind(walk6):
 
 def _slipped(seq, images, cfg, k):
     """Track ``images`` from the true first pose with the whole body (state and velocity) moved up by one torso
-    ring spacing at frame ``k``: the segments' errors ``(T, S)`` mm and their status ``(T, S)``."""
+    ring spacing at frame ``k``: the segments' errors ``(T, S)`` mm, their status ``(T, S)``, the frames' ``(T,)``."""
     rings = seq.body.suit.segments[0].grid.rings
     trk = Tracker(seq.body, seq.cameras, cfg)
     state = trk.init_state(torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32))
-    poses, status = [], []
+    poses, status, frame = [], [], []
     for t in range(len(images)):
         if t == k:
             state.pose, state.previous = state.pose.clone(), state.previous.clone()
@@ -185,16 +185,20 @@ def _slipped(seq, images, cfg, k):
         row = trk.step(state, images[t][None])
         poses.append(row.pose[0].clone())
         status.append(row.segment_status[0].numpy())
-    return _segment_errors_mm(seq, torch.stack(poses)), np.stack(status)
+        frame.append(int(row.status[0]))
+    return _segment_errors_mm(seq, torch.stack(poses)), np.stack(status), np.array(frame)
 
 
 def test_a_whole_body_one_ring_slip_is_flagged_and_undone_by_the_crosses(walk6):
     """Issue 15's induced slip: flagged at frame k (the segments the crosses found a ring off are ``slipped``, none
-    before), back within 3 mm by k + 2; the edges alone keep the slip and flag nothing."""
+    before), back within 3 mm by k + 2. The edges alone (the default) keep the slip and flag no segment, but the
+    residual-jump test loses the frame from k on (in the apps, that frame's recovery then re-initialises it: measured
+    on the first 6 frames of the 100-frame walk, the worst segment 89 mm at k without, 4.7 mm with, as before it)."""
     seq, images, _ = walk6
     k = 2
-    on, status = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
-    off, off_status = _slipped(seq, images, {}, k)
+    on, status, _ = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
+    off, off_status, off_frames = _slipped(seq, images, {}, k)
+    assert not off_frames[:k].any() and (off_frames[k:] == STATUS_LOST).all()
     print(f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, off {np.round(off.max(1), 1)}")
     print(f"slipped segments per frame: {(status == SEGMENT_SLIPPED).sum(1).tolist()}")
     assert (status[k] == SEGMENT_SLIPPED).any() and not (status[:k] == SEGMENT_SLIPPED).any()
