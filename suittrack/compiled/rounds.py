@@ -220,22 +220,6 @@ def rounds_cpu(
     dims = lambda m: (m.height + 2 * m.pad, m.width + 2 * m.pad, m.pad, m.width, m.height)  # noqa: E731
     flat = maps.flat.detach().numpy()
     prev = (flat[:0], dims(maps)) if prev_maps is None else (prev_maps.flat.detach().numpy(), dims(prev_maps))
-    prior_w = np.full(skeleton.num_dofs, float(cfg.solve.prior_weight))
-    prior_w[: skeleton.root_dof] = 0.0
-    s = cfg.solve
-    gn = (
-        int(s.rounds if rounds is None else rounds),
-        int(s.gn_iters),
-        prior_w,
-        float(s.damping),
-        float(s.ridge),
-        float(s.max_step_rad),
-        float(s.min_sigma_px),
-        bool(s.robust),
-        bool(cfg.sites.reselect),
-        one_thread(),
-        int(s.segment_sites),
-    )
     lim = skeleton.limits
     ok = np.ones((B, V), np.bool_) if valid is None else np.ascontiguousarray(valid.cpu().numpy())
     out, matched, stats, candidates = _rounds(
@@ -249,17 +233,43 @@ def rounds_cpu(
         np.ascontiguousarray(bank.detach().numpy()),
         (flat, dims(maps)),
         prev,
-        (
-            int(cfg.search.range),
-            np.ascontiguousarray(np.broadcast_to(np.asarray(threshold, np.float64), (B,))),
-            float(cfg.search.mu[0]),
-            float(cfg.search.mu[1]),
-            cfg.search.choice == "nearest",
-        ),
-        gn,
+        _search_args(cfg, threshold, B),
+        _solve_args(skeleton, cfg, rounds),
         (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
         np.ascontiguousarray(table.dof_mask.cpu().numpy()),
     )
     dt = pose.dtype
     as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(dt)  # noqa: E731
     return as_t(out), (tuple(as_t(a) for a in stats) if matched else None), as_t(candidates)
+
+
+def _search_args(cfg, threshold: float | torch.Tensor, B: int) -> tuple:
+    """The kernel's search settings: range, the ``(B,)`` thresholds, the two mu's, nearest-or-strongest."""
+    return (
+        int(cfg.search.range),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(threshold, np.float64), (B,))),
+        float(cfg.search.mu[0]),
+        float(cfg.search.mu[1]),
+        cfg.search.choice == "nearest",
+    )
+
+
+def _solve_args(skeleton, cfg, rounds: int | None) -> tuple:
+    """The kernel's Gauss-Newton settings (``cfg.solve``, ``sites.reselect``, the thread mode); the prior's weight
+    is 0 on the root's entries."""
+    s = cfg.solve
+    prior_w = np.full(skeleton.num_dofs, float(s.prior_weight))
+    prior_w[: skeleton.root_dof] = 0.0
+    return (
+        int(s.rounds if rounds is None else rounds),
+        int(s.gn_iters),
+        prior_w,
+        float(s.damping),
+        float(s.ridge),
+        float(s.max_step_rad),
+        float(s.min_sigma_px),
+        bool(s.robust),
+        bool(cfg.sites.reselect),
+        one_thread(),
+        int(s.segment_sites),
+    )
