@@ -85,16 +85,16 @@ def _hypotheses(
     cfg: InitConfig,
     grid_deg: float,
     count: int,
-    aliases: bool,
+    twists: dict[int, TwistAlias | None],
 ) -> torch.Tensor:
     """``(N, D)`` float64 variants of ``pose (D,)`` with the subtrees of ``segments`` on their angle grids, the
-    ``count`` best fits to the hull of each grid that differ by more than 10 cm in a named point; with ``aliases``,
-    the grids are searched from the parent's twist aliases too (:func:`twist_variants`)."""
+    ``count`` best fits to the hull of each grid that differ by more than 10 cm in a named point; a segment's grids
+    are searched from its parent's alias in ``twists`` too (:func:`twist_variants`)."""
     tau = cfg.truncation_m[1]
     out = []
     for seg in segments:
         below, dofs = subtree(model, seg)
-        for base in twist_variants(model, pose, seg) if aliases else pose[None]:
+        for base in twist_variants(model, pose, twists.get(seg)):
             for grid_dofs in search_dofs(model, base, below, dofs):
                 hyps = angle_grid(model, base, grid_dofs, grid_deg)
                 hyps = hyps[torch.argsort(fitter.cost_moving(hyps, below, tau))]
@@ -108,11 +108,10 @@ def parent_alias(model: BodyModel, segment: int) -> TwistAlias | None:
     return None if parent < 0 else twist_alias(model, parent)
 
 
-def twist_variants(model: BodyModel, pose: torch.Tensor, segment: int) -> torch.Tensor:
-    """``(N, D)``: ``pose (D,)`` first, then with the parent of ``segment`` spun by one grid period either way
-    (:func:`parent_alias`; the parent's grid looks the same there, its child's hinge does not), within the joint's
-    limits."""
-    alias = parent_alias(model, segment)
+def twist_variants(model: BodyModel, pose: torch.Tensor, alias: TwistAlias | None) -> torch.Tensor:
+    """``(N, D)``: ``pose (D,)`` first, then with ``alias``'s coordinate moved by its period either way (a lost
+    segment's :func:`parent_alias`: the parent's grid looks the same there, its child's hinge does not), within the
+    joint's limits; ``pose`` alone where ``alias`` is None."""
     if alias is None:
         return pose[None]
     lo, hi = model.skeleton.limits[alias.dof]
@@ -175,8 +174,8 @@ def refind_limbs(
     """
     start = time.perf_counter()
     cfg = cfg or InitConfig()
-    twists = [parent_alias(model, s) for s in segments] if aliases else []
-    dofs = sorted({d for s in segments for d in subtree(model, s)[1]} | {a.dof for a in twists if a is not None})
+    twists = {s: parent_alias(model, s) for s in segments} if aliases else {}
+    dofs = sorted({d for s in segments for d in subtree(model, s)[1]} | {a.dof for a in twists.values() if a})
     keep = Refound(pose, None, segments, dofs, (0, 0), 0.0)
     surface, _ = visual_hull(cameras, images, cfg.voxel_m, cfg.volume, cfg.silhouette_delta, valid)
     if len(surface) < 50:
@@ -185,7 +184,7 @@ def refind_limbs(
     rng = np.random.default_rng(0)
     cloud = surface[rng.choice(len(surface), min(len(surface), cfg.hull_points), replace=False)]
     fitter = ChamferFit(model, cloud, cfg.surface_step_m)
-    hyps = _hypotheses(model, fitter, pose.double(), segments, cfg, grid_deg, hypotheses, aliases)
+    hyps = _hypotheses(model, fitter, pose.double(), segments, cfg, grid_deg, hypotheses, twists)
     tracker = tracker.updated({"start": {"frames": 0}})  # one frame: the tracker's own ranges
     base = tracker.updated({"solve": {"prior": "none"}})
     cand, out = refine_on_grid(model, cameras, images, valid, torch.cat([pose.double()[None], hyps]), base, cfg, 0)
