@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from suittrack.acquire.crosses import CrossConfig, ViewCrosses
+from suittrack.acquire.deblur import DeblurConfig
 from suittrack.acquire.match_config import MatchConfig, Reconstruction
 from suittrack.acquire.model_config import ModelConfig
 from suittrack.body.model import BodyModel
@@ -27,6 +28,8 @@ class AcquireConfig:
 
     Attributes:
         crosses, matching, model: :class:`CrossConfig`, :class:`MatchConfig`, :class:`ModelConfig`.
+        deblur: :class:`~suittrack.acquire.deblur.DeblurConfig`, the optical blur undone before the crosses are
+            detected.
         assoc_px: per refinement pass (step 4), the largest distance from a model cross's projection to its
             detection, pixels; the last value also serves the final measurement.
         assoc_mm: per pass, the smallest 3-D gate, millimetres: a triangulated cross farther from its model cross
@@ -46,6 +49,7 @@ class AcquireConfig:
     crosses: CrossConfig = field(default_factory=CrossConfig)
     matching: MatchConfig = field(default_factory=MatchConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    deblur: DeblurConfig = field(default_factory=DeblurConfig)
     assoc_px: tuple[float, ...] = (6.0, 4.0, 3.0, 3.0)
     assoc_mm: tuple[float, ...] = (25.0, 12.0, 8.0, 8.0)
     max_assoc_mm: float = 30.0
@@ -61,7 +65,7 @@ class AcquireConfig:
     def from_dict(cls, doc: dict[str, Any] | None) -> AcquireConfig:
         """From a nested dict (a Hydra ``acquire`` group); unknown keys raise :class:`SuitTrackError`."""
         doc = dict(doc or {})
-        parts = {"crosses": CrossConfig, "matching": MatchConfig, "model": ModelConfig}
+        parts = {"crosses": CrossConfig, "matching": MatchConfig, "model": ModelConfig, "deblur": DeblurConfig}
         kwargs: dict[str, Any] = {}
         for key, value in doc.items():
             if key in parts:
@@ -89,7 +93,7 @@ class AcquireConfig:
                 kwargs[key] = value
             else:
                 raise SuitTrackError(
-                    f"acquire.{key}: unknown option; expected crosses, matching, model, assoc_px, "
+                    f"acquire.{key}: unknown option; expected crosses, matching, model, deblur, assoc_px, "
                     "assoc_mm, max_assoc_mm, weak_assoc_px, weak_assoc_mm, assoc_min_cos, debias_passes, "
                     "debias_px, debias_blur_px or debias_renderer"
                 )

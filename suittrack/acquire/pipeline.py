@@ -1,6 +1,7 @@
 """Model acquisition end to end: crosses in every view -> 3-D grid -> suit model, refined by the model itself.
 
-1. :func:`suittrack.acquire.crosses.detect_crosses` in every view.
+1. :func:`suittrack.acquire.crosses.detect_crosses` in every view, its optical blur first estimated and undone
+   (:mod:`suittrack.acquire.deblur`; the bias correction's renders, step 5, go through the same deconvolution).
 2. :func:`suittrack.acquire.matching.reconstruct`: matched, triangulated, linked crosses (the *bootstrap*:
    conservative, so it misses crosses seen at grazing angles and parts of the arms, but few of its points are
    wrong).
@@ -30,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 
 from suittrack.acquire.arm_scale import bootstrap_with_arm_scale
@@ -45,6 +47,7 @@ from suittrack.acquire.association import (
 from suittrack.acquire.config import AcquireConfig, Acquisition, Renderer
 from suittrack.acquire.crosses import ViewCrosses, detect_crosses
 from suittrack.acquire.debias import debias
+from suittrack.acquire.deblur import ViewDeblur, view_deblur
 from suittrack.acquire.labelled import build_labelled_model
 from suittrack.acquire.matching import reconstruct
 from suittrack.acquire.model_config import AcquiredModel, CrossLabels, ModelConfig
@@ -76,8 +79,12 @@ def _rebuild(
     return build_labelled_model(X, CrossLabels(seg, ring, mer, counts, mcounts), cfg)
 
 
-def _detect(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig) -> list[ViewCrosses]:
-    """The crosses of every view (step 1), with the capture's inputs checked.
+def _detect(
+    cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig
+) -> tuple[list[ViewCrosses], list[np.ndarray], list[ViewDeblur]]:
+    """The crosses of every view (step 1), each view's blur undone first (:mod:`suittrack.acquire.deblur`; the
+    deblurred views are returned for the matching's silhouettes too: those of a blurred view lose the suit where
+    its lines and cells blur into the background's grey), with the capture's inputs checked.
 
     Raises:
         SuitTrackError: fewer than two cameras, as many images as cameras, crosses in fewer than two views.
@@ -87,7 +94,9 @@ def _detect(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         raise SuitTrackError(f"acquisition needs at least two calibrated cameras, got {V}")
     if len(images) != V:
         raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images")
-    detections = [detect_crosses(np.asarray(im), cfg.crosses) for im in images]
+    deblurs = [view_deblur(np.asarray(im), cfg.deblur) for im in images]
+    sharp = [d.apply(np.asarray(im)) for d, im in zip(deblurs, images)]
+    detections = [detect_crosses(im, cfg.crosses) for im in sharp]
     counts = [len(d) for d in detections]
     if sum(counts) == 0:
         raise SuitTrackError(
@@ -96,7 +105,21 @@ def _detect(cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: Acquir
         )
     if sum(1 for n in counts if n) < 2:
         raise SuitTrackError(f"acquisition: grid crosses were found in only one view ({counts}); two are needed")
-    return detections
+    return detections, sharp, deblurs
+
+
+def _as_captured(renderer: Renderer, deblurs: list[ViewDeblur], blurred: bool) -> Renderer:
+    """``renderer`` whose views are deconvolved as the capture's were (blurred by the capture's sigma first, unless
+    the renderer blurs them itself: ``blurred``), so that the bias correction measures the detector on what it saw."""
+
+    def render(model: BodyModel, pose: np.ndarray) -> list[np.ndarray]:
+        images = renderer(model, pose)
+        return [
+            d.apply(im if blurred or d.sigma == 0 else cv2.GaussianBlur(im, (0, 0), d.sigma))
+            for d, im in zip(deblurs, images)
+        ]
+
+    return render
 
 
 def _labelled_passes(
@@ -224,15 +247,19 @@ def acquire(
         SuitTrackError: fewer than two cameras, no crosses in any view, too little of the grid reconstructed.
     """
     cfg = cfg or AcquireConfig()
-    detections = _detect(cameras, images, cfg)
+    detections, sharp, deblurs = _detect(cameras, images, cfg)
     say = print if progress else _quiet
+    if any(d.sigma for d in deblurs):
+        say(f"blur undone per view (Gaussian sigma, px): {[round(d.sigma, 2) for d in deblurs]}")
+        if renderer is not None:
+            renderer = _as_captured(renderer, deblurs, cfg.debias_blur_px > 0)
     say(f"crosses per view: {[len(d) for d in detections]}")
-    boot = reconstruct(cameras, images, detections, cfg.matching)
+    boot = reconstruct(cameras, sharp, detections, cfg.matching)
     say(f"bootstrap: {len(boot.points)} crosses, {len(boot.links)} links")
     am = bootstrap_with_arm_scale(boot.points, boot.links, cameras, detections, cfg.model)
     if "arm_scale" in am.info:
         say(f"bootstrap: arms placed with the template's lengths times {am.info['arm_scale']}")
-    info: dict[str, Any] = {"bootstrap": am.info}
+    info: dict[str, Any] = {"bootstrap": am.info, "deblur_px": [d.sigma for d in deblurs]}
     am = _labelled_passes(am, cameras, detections, cfg, info, say)
     _check_labelled(am)
     m = _final_measurement(am, cameras, detections, cfg, renderer, info, say)

@@ -1,6 +1,9 @@
 # Model acquisition (suittrack.acquire.pipeline.AcquireConfig): cross detector, matching, model building.
 # Lengths in pixels or metres as named; see the dataclasses' docstrings.
 crosses: {}           # CrossConfig overrides, e.g. {threshold: 128}
+deblur:               # DeblurConfig: the optical blur undone before the crosses are detected
+  sigma_px: null      # null: estimated in every view (from the grid's edges); 0: off; else the blur's Gaussian sigma, px
+  min_px: 0.75        # a view whose blur is under this is left as it is
 matching:             # MatchConfig
   max_epipolar_px: 1.0
   max_reproj_px: 1.5
