@@ -84,9 +84,12 @@ def split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, c
 
     A wrong link at an occlusion boundary (a thigh's line touching the torso's lower edge in one view) joins two
     segments' grids by that one link; the grid within a segment is a mesh, where one link rarely holds two large
-    parts together. So a piece that is not mostly one segment's (``majority`` of its crosses ``nearest (P,)`` one
-    segment of the template) is cut at a link whose removal leaves two parts of at least ``min_component``
-    crosses that lie mostly nearest different segments, until no such link is left.
+    parts together. So a piece whose crosses lie nearest (``nearest (P,)``) more than one segment of the template
+    is cut at a link whose removal leaves two parts that lie mostly nearest different segments, of at least
+    ``min_component`` crosses each, or ``min_segment_points`` where the piece is mostly (``majority``) one
+    segment's, until no such link is left. (A piece is cut again after each cut: the torso with both thighs
+    hanging on it, once one thigh is cut off, is mostly the torso's, and its other thigh, 22 crosses of an H.264
+    capture, would otherwise go to the torso.)
     """
     comp = comp.copy()
     P = len(comp)
@@ -95,8 +98,9 @@ def split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, c
         k = todo.pop()
         members = np.nonzero(comp == k)[0]
         counts = np.bincount(nearest[members], minlength=len(SEGMENTS))
-        if len(members) < 2 * cfg.min_component or counts.max() >= cfg.majority * len(members):
+        if len(members) < 2 * cfg.min_component or (counts > 0).sum() < 2:
             continue
+        smallest = cfg.min_segment_points if counts.max() >= cfg.majority * len(members) else cfg.min_component
         inner = np.nonzero(np.isin(links[:, 0], members) & np.isin(links[:, 1], members))[0]
         for j in inner:
             rest = links[np.setdiff1d(inner, [j])]
@@ -107,7 +111,7 @@ def split_at_bridges(comp: np.ndarray, links: np.ndarray, nearest: np.ndarray, c
                 a.any()
                 and b.any()
                 and not (a & b).any()
-                and min(a.sum(), b.sum()) >= cfg.min_component
+                and min(a.sum(), b.sum()) >= smallest
                 and np.bincount(nearest[members[a]]).argmax() != np.bincount(nearest[members[b]]).argmax()
             ):
                 new = comp.max() + 1
