@@ -9,7 +9,7 @@ import torch
 
 from suittrack.acquire.association import model_crosses, refine_gated
 from suittrack.acquire.config import AcquireConfig, Renderer
-from suittrack.acquire.crosses import ViewCrosses, detect_crosses
+from suittrack.acquire.crosses import CrossConfig, ViewCrosses, detect_crosses
 from suittrack.acquire.matching import gather_observations
 from suittrack.body.model import BodyModel
 from suittrack.errors import SuitTrackError
@@ -28,6 +28,7 @@ def debias(
     labels: tuple[np.ndarray, np.ndarray, np.ndarray],
     renderer: Renderer,
     cfg: AcquireConfig,
+    crosses: list[CrossConfig] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Correct the detector's bias by synthesis and re-triangulate (step 5 of the module docstring).
 
@@ -38,6 +39,8 @@ def debias(
         labels: ``segment, ring, meridian``, each ``(P,)``, of the points in ``model``.
         renderer: renders ``model`` at ``pose`` in every camera.
         cfg: ``debias_px`` and the matching thresholds.
+        crosses: the cross detector's settings per view, as the capture's views were detected with (None:
+            ``cfg.crosses`` in every view).
 
     Returns:
         ``keep (P',)`` indices of the points left (``matching.min_views`` views within ``max_reproj_px``), their
@@ -47,7 +50,8 @@ def debias(
     images = renderer(model, pose)
     if len(images) != len(cameras):
         raise SuitTrackError(f"acquisition: the renderer gave {len(images)} images for {len(cameras)} cameras")
-    rendered = [detect_crosses(np.asarray(im), cfg.crosses) for im in images]
+    per_view = crosses or [cfg.crosses] * len(images)
+    rendered = [detect_crosses(np.asarray(im), c) for im, c in zip(images, per_view)]
     seg, ring, mer = labels
     sizes = [len(sg.grid.rings) * len(sg.grid.meridians) for sg in model.suit.segments]
     base = np.concatenate([[0], np.cumsum(sizes)])

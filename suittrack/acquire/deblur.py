@@ -22,11 +22,12 @@ of the flat background), at least ``min_k``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
+from suittrack.edges.cross_config import CrossConfig
 from suittrack.errors import SuitTrackError
 
 __all__ = ["DeblurConfig", "ViewDeblur", "blur_sigma", "deblur", "view_deblur"]
@@ -46,6 +47,9 @@ class DeblurConfig:
         width_gain: ``gain``: blur ``s`` widens the measured edges as ``sqrt(w0^2 + (s / gain)^2)``.
         min_k: the Wiener filter's smallest noise-to-signal power.
         noise_k: per grey level of image noise sigma squared, the noise-to-signal power added to ``min_k``.
+        local_threshold, fallback_radii: the cross detector's (:class:`~suittrack.edges.cross_config.CrossConfig`)
+            on the views deconvolved: their lines are sharp again but dimmer, and unevenly so (paper_acquire at
+            1.5 px of blur: joints 2.4 mm with them, the bootstrap fails without).
     """
 
     sigma_px: float | None = None
@@ -56,6 +60,8 @@ class DeblurConfig:
     width_gain: float = 1.7
     min_k: float = 0.001
     noise_k: float = 0.0005
+    local_threshold: bool = True
+    fallback_radii: tuple[float, ...] = (4.0, 3.0, 5.0, 6.0)
 
     def __post_init__(self) -> None:
         if self.sigma_px is not None and not self.sigma_px >= 0:
@@ -135,6 +141,12 @@ class ViewDeblur:
     def apply(self, image: np.ndarray) -> np.ndarray:
         """``image (H, W)`` uint8 deconvolved (itself where ``sigma`` is 0)."""
         return deblur(image, self.sigma, self.k) if self.sigma > 0 else image
+
+    def crosses(self, base: CrossConfig, config: DeblurConfig) -> CrossConfig:
+        """The cross detector's settings for this view: ``base``, with ``config``'s where it is deconvolved."""
+        if self.sigma == 0:
+            return base
+        return replace(base, local_threshold=config.local_threshold, fallback_radii=tuple(config.fallback_radii))
 
 
 def view_deblur(image: np.ndarray, config: DeblurConfig | None = None) -> ViewDeblur:

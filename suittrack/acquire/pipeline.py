@@ -96,7 +96,7 @@ def _detect(
         raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images")
     deblurs = [view_deblur(np.asarray(im), cfg.deblur) for im in images]
     sharp = [d.apply(np.asarray(im)) for d, im in zip(deblurs, images)]
-    detections = [detect_crosses(im, cfg.crosses) for im in sharp]
+    detections = [detect_crosses(im, d.crosses(cfg.crosses, cfg.deblur)) for d, im in zip(deblurs, sharp)]
     counts = [len(d) for d in detections]
     if sum(counts) == 0:
         raise SuitTrackError(
@@ -178,6 +178,7 @@ def _final_measurement(
     renderer: Renderer | None,
     info: dict[str, Any],
     say: Callable[[str], None],
+    deblurs: list[ViewDeblur],
 ) -> _Measured:
     """The model's crosses measured with the last pass's gates, then corrected by synthesis (step 5, with a
     ``renderer``): all but the last correction rebuild the model and measure again."""
@@ -188,7 +189,16 @@ def _final_measurement(
     for k in range(passes):
         assert renderer is not None
         keep, X, obs, err, bias = debias(
-            am.model, am.pose, cameras, detections, X, obs, (seg, ring, mer), renderer, cfg
+            am.model,
+            am.pose,
+            cameras,
+            detections,
+            X,
+            obs,
+            (seg, ring, mer),
+            renderer,
+            cfg,
+            [d.crosses(cfg.crosses, cfg.deblur) for d in deblurs],
         )
         seg, ring, mer = seg[keep], ring[keep], mer[keep]
         say(
@@ -262,7 +272,7 @@ def acquire(
     info: dict[str, Any] = {"bootstrap": am.info, "deblur_px": [d.sigma for d in deblurs]}
     am = _labelled_passes(am, cameras, detections, cfg, info, say)
     _check_labelled(am)
-    m = _final_measurement(am, cameras, detections, cfg, renderer, info, say)
+    m = _final_measurement(am, cameras, detections, cfg, renderer, info, say, deblurs)
     links = grid_links(m.segment, m.ring, m.meridian, m.obs, m.am.model, detections)
     return Acquisition(
         m.am.model,

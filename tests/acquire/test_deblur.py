@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from suittrack.acquire.config import AcquireConfig
-from suittrack.acquire.crosses import detect_crosses
-from suittrack.acquire.deblur import DeblurConfig, blur_sigma, deblur, view_deblur
+from suittrack.acquire.crosses import CrossConfig, detect_crosses
+from suittrack.acquire.deblur import DeblurConfig, ViewDeblur, blur_sigma, deblur, view_deblur
 from suittrack.errors import SuitTrackError
 from tests.acquire.test_crosses import _figures, _truth
 from tests.conftest import compose_synth
@@ -96,3 +96,11 @@ def test_options_are_checked():
         AcquireConfig.from_dict({"deblur": {"bogus": 1}})
     assert AcquireConfig.from_dict({"deblur": {"sigma_px": 2}}).deblur.sigma_px == 2
     assert view_deblur(np.full((40, 40), 115, np.uint8), DeblurConfig(sigma_px=2.0)).sigma == 2.0
+
+
+def test_deconvolved_views_get_the_blurred_captures_detector_settings():
+    base, cfg = CrossConfig(), DeblurConfig()
+    assert ViewDeblur(0.0, 0.0).crosses(base, cfg) is base
+    blurred = ViewDeblur(2.0, 0.001).crosses(base, cfg)
+    assert blurred.local_threshold and blurred.fallback_radii == (4.0, 3.0, 5.0, 6.0)
+    assert blurred.threshold == base.threshold and not base.local_threshold

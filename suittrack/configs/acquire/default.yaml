@@ -4,6 +4,8 @@ crosses: {}           # CrossConfig overrides, e.g. {threshold: 128}
 deblur:               # DeblurConfig: the optical blur undone before the crosses are detected
   sigma_px: null      # null: estimated in every view (from the grid's edges); 0: off; else the blur's Gaussian sigma, px
   min_px: 0.75        # a view whose blur is under this is left as it is
+  local_threshold: true            # the cross detector's on the views deconvolved (acquire.crosses on the others)
+  fallback_radii: [4.0, 3.0, 5.0, 6.0]
 matching:             # MatchConfig
   max_epipolar_px: 1.0
   max_reproj_px: 1.5
