@@ -97,6 +97,7 @@ def reconstruct(
     images: np.ndarray | list[np.ndarray],
     detections: list[ViewCrosses],
     cfg: MatchConfig | None = None,
+    blurred: list[bool] | None = None,
 ) -> Reconstruction:
     """Match the crosses of all views, triangulate them and link them into the 3-D grid graph.
 
@@ -105,6 +106,8 @@ def reconstruct(
         images: ``V`` grey images ``(H_v, W_v)`` uint8 (for the silhouettes).
         detections: ``V`` per-view crosses (:func:`suittrack.acquire.crosses.detect_crosses`).
         cfg: thresholds (:class:`MatchConfig`).
+        blurred: per view, whether its silhouette should take the grid's texture too
+            (:func:`suittrack.geometry.hull.silhouette`; None: no view).
 
     Returns:
         The :class:`Reconstruction`.
@@ -120,8 +123,8 @@ def reconstruct(
         raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images and {len(detections)} detection sets")
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cfg.hull_dilate_px + 1,) * 2)
     masks = [
-        cv2.dilate(silhouette(im, cfg.silhouette_delta, cfg.silhouette_close_px).astype(np.uint8), kernel) > 0
-        for im in images
+        cv2.dilate(silhouette(im, cfg.silhouette_delta, cfg.silhouette_close_px, t).astype(np.uint8), kernel) > 0
+        for im, t in zip(images, blurred or [False] * V)
     ]
     xy = [d.xy for d in detections]
     norm = [undistort_normalized(cameras, v, xy[v]) for v in range(V)]

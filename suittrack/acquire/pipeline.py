@@ -81,10 +81,9 @@ def _rebuild(
 
 def _detect(
     cameras: Cameras, images: np.ndarray | list[np.ndarray], cfg: AcquireConfig
-) -> tuple[list[ViewCrosses], list[np.ndarray], list[ViewDeblur]]:
-    """The crosses of every view (step 1), each view's blur undone first (:mod:`suittrack.acquire.deblur`; the
-    deblurred views are returned for the matching's silhouettes too: those of a blurred view lose the suit where
-    its lines and cells blur into the background's grey), with the capture's inputs checked.
+) -> tuple[list[ViewCrosses], list[ViewDeblur]]:
+    """The crosses of every view (step 1), each view's blur undone first (:mod:`suittrack.acquire.deblur`), with the
+    capture's inputs checked.
 
     Raises:
         SuitTrackError: fewer than two cameras, as many images as cameras, crosses in fewer than two views.
@@ -95,8 +94,9 @@ def _detect(
     if len(images) != V:
         raise SuitTrackError(f"acquisition: {V} cameras but {len(images)} images")
     deblurs = [view_deblur(np.asarray(im), cfg.deblur) for im in images]
-    sharp = [d.apply(np.asarray(im)) for d, im in zip(deblurs, images)]
-    detections = [detect_crosses(im, d.crosses(cfg.crosses, cfg.deblur)) for d, im in zip(deblurs, sharp)]
+    detections = [
+        detect_crosses(d.apply(np.asarray(im)), d.crosses(cfg.crosses, cfg.deblur)) for d, im in zip(deblurs, images)
+    ]
     counts = [len(d) for d in detections]
     if sum(counts) == 0:
         raise SuitTrackError(
@@ -105,7 +105,7 @@ def _detect(
         )
     if sum(1 for n in counts if n) < 2:
         raise SuitTrackError(f"acquisition: grid crosses were found in only one view ({counts}); two are needed")
-    return detections, sharp, deblurs
+    return detections, deblurs
 
 
 def _as_captured(renderer: Renderer, deblurs: list[ViewDeblur], blurred: bool) -> Renderer:
@@ -257,14 +257,14 @@ def acquire(
         SuitTrackError: fewer than two cameras, no crosses in any view, too little of the grid reconstructed.
     """
     cfg = cfg or AcquireConfig()
-    detections, sharp, deblurs = _detect(cameras, images, cfg)
+    detections, deblurs = _detect(cameras, images, cfg)
     say = print if progress else _quiet
     if any(d.sigma for d in deblurs):
         say(f"blur undone per view (Gaussian sigma, px): {[round(d.sigma, 2) for d in deblurs]}")
         if renderer is not None:
             renderer = _as_captured(renderer, deblurs, cfg.debias_blur_px > 0)
     say(f"crosses per view: {[len(d) for d in detections]}")
-    boot = reconstruct(cameras, sharp, detections, cfg.matching)
+    boot = reconstruct(cameras, images, detections, cfg.matching, [d.sigma > 0 for d in deblurs])
     say(f"bootstrap: {len(boot.points)} crosses, {len(boot.links)} links")
     am = bootstrap_with_arm_scale(boot.points, boot.links, cameras, detections, cfg.model)
     if "arm_scale" in am.info:
