@@ -149,10 +149,12 @@ class CoarseConfig:
         translation_m: half-width of the root translation's horizontal grid, metres.
         translation_step_m: its step, metres.
         translation_levels: the grid searched coarse to fine (:func:`~suittrack.track.coarse.translation_grids`):
-            1 scores every step of the grid; ``L > 1`` scores the grid at ``2^(L-1)`` steps, then ``L - 1`` times the
-            3 x 3 around the winner at half the last spacing, ending on the same step (169 hypotheses against
-            49 + 9 with the defaults). The scores are grey levels blurred by ``blur_px``, smooth on the scale of
-            the coarse spacing.
+            1 scores every step of the grid (169 hypotheses); ``L > 1`` scores the grid at ``2^(L-1)`` steps, then
+            ``L - 1`` times the 3 x 3 around the winner at half the last spacing, ending on the same step (49 + 9 for
+            ``L = 2``). Coarse to fine misses the true peak: the score's peak is about +-8 mm wide at two thirds
+            of its height, so a 2 cm grid can sample it at two thirds while an alias one period away (a torso
+            meridian, 52 mm) sits on a grid point (the 4x walk's last frame: 55 mm off and lost with 2 levels, 2 mm
+            with 1); the translations are a small part of the search (no difference measured in frame time).
         angle_deg: half-range of the other coordinates' search, degrees.
         angle_step_deg: its step, degrees.
         site_stride: use every k-th site for the scores.
@@ -176,7 +178,7 @@ class CoarseConfig:
     enabled: bool = True
     translation_m: float = 0.06
     translation_step_m: float = 0.01
-    translation_levels: int = 2
+    translation_levels: int = 1
     angle_deg: float = 12.0
     angle_step_deg: float = 2.0
     site_stride: int = 2

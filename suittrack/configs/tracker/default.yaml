@@ -39,7 +39,7 @@ coarse:
   enabled: true
   translation_m: 0.06
   translation_step_m: 0.01
-  translation_levels: 2      # coarse to fine: the grid at 2 cm, then the 3 x 3 at 1 cm around its winner
+  translation_levels: 1      # every 1 cm of the grid (2: the grid at 2 cm, then the 3 x 3 at 1 cm around its winner)
   angle_deg: 12.0
   angle_step_deg: 2.0
   site_stride: 2
