@@ -191,16 +191,24 @@ def _slipped(seq, images, cfg, k):
 
 def test_a_whole_body_one_ring_slip_is_flagged_and_undone_by_the_crosses(walk6):
     """Issue 15's induced slip: flagged at frame k (the segments the crosses found a ring off are ``slipped``, none
-    before), back within 3 mm by k + 2. The edges alone (the default) keep the slip and flag no segment, but the
-    residual-jump test loses the frame from k on (in the apps, that frame's recovery then re-initialises it: measured
-    on the first 6 frames of the 100-frame walk, the worst segment 89 mm at k without, 4.7 mm with, as before it)."""
+    before), back within 3 mm by k + 2, with the default config (``crosses.on_doubt``: the edges alone fit the slipped
+    body with small residuals, the residual-jump test loses the frame, and the frame is solved again with the
+    crosses) as with the crosses in every frame. The edges alone keep the slip, flag no segment and lose every frame
+    from k on."""
     seq, images, _ = walk6
     k = 2
     on, status, _ = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
-    off, off_status, off_frames = _slipped(seq, images, {}, k)
+    doubt, doubt_status, doubt_frames = _slipped(seq, images, {}, k)
+    off, off_status, off_frames = _slipped(seq, images, {"crosses": {"on_doubt": False}}, k)
     assert not off_frames[:k].any() and (off_frames[k:] == STATUS_LOST).all()
-    print(f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, off {np.round(off.max(1), 1)}")
-    print(f"slipped segments per frame: {(status == SEGMENT_SLIPPED).sum(1).tolist()}")
-    assert (status[k] == SEGMENT_SLIPPED).any() and not (status[:k] == SEGMENT_SLIPPED).any()
-    assert on[k + 2 :].max() < 3.0
+    print(
+        f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, on doubt {np.round(doubt.max(1), 1)}, "
+        f"off {np.round(off.max(1), 1)}"
+    )
+    on_count, doubt_count = ((s == SEGMENT_SLIPPED).sum(1).tolist() for s in (status, doubt_status))
+    print(f"slipped segments per frame: crosses on {on_count}, on doubt {doubt_count}")
+    for st, err in ((status, on), (doubt_status, doubt)):
+        assert (st[k] == SEGMENT_SLIPPED).any() and not (st[:k] == SEGMENT_SLIPPED).any()
+        assert err[k + 2 :].max() < 3.0
+    assert not doubt_frames.any()  # the slip is undone in frame k, no frame stays lost
     assert off[k + 2 :].min() > 50.0 and not (off_status == SEGMENT_SLIPPED).any()  # the edges alone keep the slip

@@ -156,13 +156,15 @@ def correct_pose(
     iters: int,
     max_step_rad: float,
     items: torch.Tensor | None = None,
+    root_only: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Move items onto their labelled crosses: ``iters`` robust Gauss-Newton steps on the cross rows alone (joint-angle
     steps clipped to ``max_step_rad``); the other items are unchanged.
 
     Args:
         pose: ``(B, D)``; evidence: :func:`observe_crosses`' result at ``pose``; items: ``(B,)`` bool the items to
-            move (None: those with a confident nonzero ring offset).
+            move (None: those with a confident nonzero ring offset); root_only: ``(B,)`` bool the items whose root
+            alone moves (None: none).
 
     Returns:
         ``(B, D)``.
@@ -176,6 +178,8 @@ def correct_pose(
         delta, _ = damped_step(J, r, w, group, B, damping=1e-3, ridge=1e-3)
         delta[:, root:] = delta[:, root:].clamp(-max_step_rad, max_step_rad)
         delta[~moved] = 0.0
+        if root_only is not None:
+            delta[root_only, root:] = 0.0
         pose = skeleton.apply_update(pose, delta.to(pose.dtype))
     return pose
 
@@ -221,7 +225,8 @@ def frame_crosses(
         pose = torch.where(slipped[:, None], predicted, pose)
         ev = observe(pose, ev.detections)
     start = pose
-    pose = correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped)
+    trunk = torch.as_tensor(ev.offset[:, 0] != 0, device=pose.device)  # the whole body is a ring off: move the root
+    pose = correct_pose(skeleton, pose, ev, x.correct_iters, stage.max_step_rad, slipped, trunk)
     if coarse is not None:
         pose = torch.where(slipped[:, None], coarse(pose), pose)
     ev = observe(pose, ev.detections)  # every segment's crosses, labelled at the moved pose

@@ -262,7 +262,12 @@ class CrossesConfig:
     rounds (:mod:`~suittrack.track.cross_rows`). Glue: :mod:`~suittrack.track.cross_step`.
 
     Attributes:
-        enabled: track the crosses too.
+        enabled: track the crosses too, in every frame.
+        on_doubt: where they are not enabled, a frame item that the edges alone leave lost, or with a segment lost
+            (:meth:`~suittrack.track.types.FrameResult.doubtful`), is solved again from the coarse pose with them, and
+            takes that solve where it holds better (:meth:`~suittrack.track.types.FrameResult.better_than`): a
+            whole-body slip by one ring, which the edges fit with small residuals but the residual-jump test loses,
+            is found and undone that frame; frames that hold cost nothing more.
         rounds: the last this many of the frame's ``solve.rounds`` carry the cross rows (0: all); the rounds before
             them run without, in the one compiled call where it applies; those with run step by step in torch.
         correct_offsets: an item with a segment whose labels say it is a ring off (a confident offset) is moved back
@@ -283,6 +288,7 @@ class CrossesConfig:
     """
 
     enabled: bool = False
+    on_doubt: bool = True
     rounds: int = 1
     correct_offsets: bool = True
     correct_iters: int = 4

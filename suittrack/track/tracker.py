@@ -32,6 +32,7 @@ import contextlib
 import math
 import time
 from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -184,30 +185,8 @@ class Tracker:
         position = starting and self.cfg.start.position
         pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide, position)
         threshold = self._threshold(table, maps, pose, coarse_sites)
-        previous, crosses, slips = state.pose, None, None
-        if self.cfg.crosses.enabled:  # labelled crosses at the coarse pose; a confident ring offset moves it back
-            key = (pose.dtype, str(pose.device))
-            stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
-            self._cross_stages[key] = stage
-            args = (table.cams, table.shapes, table.dof_mask)
-            coarse = lambda p: self._coarse(table, p, maps, valid, None, down, waves)[0]  # noqa: E731
-            crosses, moved, start, slips = frame_crosses(
-                stage, sk, pose, images, maps.rois, maps.fine, *args, coarse, predicted
-            )
-            if start is not None:  # the next prediction's velocity must not carry the jump
-                previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
-        size = (self.width, self.height)
-        pose, stats, candidates = fine_rounds(
-            sk, table, wide, size, pose, predicted, maps, state, valid, threshold, crosses
-        )
-        for _ in range(1, self.cfg.start.passes if wide is not self.cfg else 1):  # from the last pass's pose
-            pose = self._coarse(table, pose, maps, valid, last_height, down, waves, wide, position)[0]
-            pose, stats, candidates = fine_rounds(
-                sk, table, wide, size, pose, pose, maps, state, valid, threshold, crosses
-            )
-        result = verdict(
-            self.cfg, pose, predicted, stats, candidates, valid, len(self.cameras), slips, state.residual_level
-        )
+        frame = _Frame(table, maps, images, valid, predicted, wide, last_height, position, down, waves, threshold)
+        result, previous = self._with_crosses(frame, state, pose)
         if self.shape_fit is not None:
             self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
@@ -219,6 +198,54 @@ class Tracker:
         state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1
         return result
+
+    def _with_crosses(self, f: _Frame, state: TrackState, pose: torch.Tensor) -> tuple[FrameResult, torch.Tensor]:
+        """:meth:`_solve` with the crosses in every frame (``crosses.enabled``), or without them and, for the items
+        that it leaves in doubt, again with them, kept where that holds better (``crosses.on_doubt``)."""
+        x = self.cfg.crosses
+        result, previous = self._solve(f, state, pose, x.enabled)
+        if x.enabled or not x.on_doubt:
+            return result, previous
+        doubt = result.doubtful()
+        if bool(doubt.any()):
+            again, moved = self._solve(f, state, pose, True)
+            take = doubt & again.better_than(result)
+            result = result.where(take, again)
+            previous = torch.where(take.to(previous.device)[:, None], moved, previous)
+        return result, previous
+
+    def _solve(
+        self, f: _Frame, state: TrackState, pose: torch.Tensor, crosses_on: bool
+    ) -> tuple[FrameResult, torch.Tensor]:
+        """The frame's rounds (and start passes) from the coarse pose ``pose (B, D)``, with the labelled crosses
+        where ``crosses_on``: the judged result and the pose the next prediction's velocity starts from ``(B, D)``
+        (``state.pose``, or moved by the crosses' ring-offset correction)."""
+        sk, table = self.model.skeleton, f.table
+        previous, crosses, slips = state.pose, None, None
+        if crosses_on:  # labelled crosses at the coarse pose; a confident ring offset moves it back
+            key = (pose.dtype, str(pose.device))
+            stage = self._cross_stages.get(key) or CrossStage(self.model, self.cfg, pose.dtype, pose.device)
+            self._cross_stages[key] = stage
+            args = (table.cams, table.shapes, table.dof_mask)
+            coarse = lambda p: self._coarse(table, p, f.maps, f.valid, None, f.down, f.waves)[0]  # noqa: E731
+            crosses, moved, start, slips = frame_crosses(
+                stage, sk, pose, f.images, f.maps.rois, f.maps.fine, *args, coarse, f.predicted
+            )
+            if start is not None:  # the next prediction's velocity must not carry the jump
+                previous, pose = sk.apply_update(state.pose, pose_difference(sk, start, moved)), moved
+        size = (self.width, self.height)
+        pose, stats, candidates = fine_rounds(
+            sk, table, f.wide, size, pose, f.predicted, f.maps, state, f.valid, f.threshold, crosses
+        )
+        for _ in range(1, self.cfg.start.passes if f.wide is not self.cfg else 1):  # from the last pass's pose
+            pose = self._coarse(table, pose, f.maps, f.valid, f.last_height, f.down, f.waves, f.wide, f.position)[0]
+            pose, stats, candidates = fine_rounds(
+                sk, table, f.wide, size, pose, pose, f.maps, state, f.valid, f.threshold, crosses
+            )
+        result = verdict(
+            self.cfg, pose, f.predicted, stats, candidates, f.valid, len(self.cameras), slips, state.residual_level
+        )
+        return result, previous
 
     def _fast(self, state: TrackState, predicted: torch.Tensor) -> TrackerConfig:
         """The options of a frame predicted from ``state`` to ``predicted (B, D)``: the tracker's, or with the coarse
@@ -348,6 +375,24 @@ class Tracker:
                 )
             valid = valid.to(state.pose.device)
         return images, valid
+
+
+@dataclass
+class _Frame:
+    """What a frame's solves share: the site table, the edge maps, the inputs, the prediction, the options of the
+    frame (``wide``), the start's height and position search, the chain's tables and the mask threshold ``(B,)``."""
+
+    table: SiteTable
+    maps: FrameMaps
+    images: torch.Tensor
+    valid: torch.Tensor | None
+    predicted: torch.Tensor
+    wide: TrackerConfig
+    last_height: torch.Tensor | None
+    position: bool
+    down: torch.Tensor
+    waves: list[torch.Tensor]
+    threshold: torch.Tensor
 
 
 @contextlib.contextmanager

@@ -3,7 +3,8 @@ tracked sequence."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import torch
 
@@ -100,6 +101,34 @@ class FrameResult:
     segment_good_fraction: torch.Tensor
     held_residual: torch.Tensor | None = None
     jumped: torch.Tensor | None = None
+
+    def doubtful(self) -> torch.Tensor:
+        """``(B,)`` bool: the items lost, or with a segment lost (``tracker.crosses.on_doubt`` solves them again)."""
+        return (self.status == STATUS_LOST) | (self.segment_status == SEGMENT_LOST).any(1)
+
+    def better_than(self, other: FrameResult) -> torch.Tensor:
+        """``(B,)`` bool: the items this result holds better than ``other`` (the same frame solved another way):
+        not lost where ``other`` is, else fewer segments lost or slipped, else a smaller mean residual."""
+        lost, lost_other = self.status == STATUS_LOST, other.status == STATUS_LOST
+        count, count_other = (
+            ((r.segment_status == SEGMENT_LOST) | (r.segment_status == SEGMENT_SLIPPED)).sum(1) for r in (self, other)
+        )
+        tie = (lost == lost_other) & (count == count_other)
+        fewer = (lost == lost_other) & (count < count_other)
+        return (~lost & lost_other) | fewer | (tie & (self.residual < other.residual))
+
+    def where(self, take: torch.Tensor, other: FrameResult) -> FrameResult:
+        """A result with the items ``take (B,)`` bool from ``other``, the rest from this one (``seconds`` this
+        one's)."""
+
+        def pick(a: torch.Tensor | None, b: torch.Tensor | None) -> torch.Tensor | None:
+            if a is None or b is None:  # not judged by one of them: this one's
+                return a
+            return torch.where(take.reshape(-1, *([1] * (a.ndim - 1))).to(a.device), b.to(a), a)
+
+        names = [f.name for f in fields(self) if f.name != "seconds"]
+        picked: dict[str, Any] = {n: pick(getattr(self, n), getattr(other, n)) for n in names}
+        return replace(self, **picked)
 
     def refind_wanted(self) -> torch.Tensor:
         """``(B,)`` bool: the items whose lost limbs the lost-limb re-find looks for: a segment lost, in a frame that

@@ -56,10 +56,17 @@ def fast_run(tmp_path_factory, suit_model):
 def test_the_start_searches_the_root_position_in_3d(fast_run):
     """From its true first pose the run's frame 1 is predicted 4.8 cm and 0.6 cm off in position: the coarse search
     alone settles the height at the predicted horizontal position (a centimetre off) and then the wrong grid period;
-    the joint 3-D grid (``start.position``) finds it."""
+    the joint 3-D grid (``start.position``) finds it. (The coarse search's translation grid scored at every 1 cm,
+    ``coarse.translation_levels`` 1, finds it too; the figure without the joint grid is taken with the 2 cm
+    coarse-to-fine grid and without ``crosses.on_doubt``, as they were.)"""
     seq, images = fast_run
     joint = _errors_mm(seq, {}, images)
-    alone = _errors_mm(seq, {"start": {"position": False}}, images)
-    print(f"\nMPJPE per frame (mm): position searched in 3-D {np.round(joint, 1)}, not {np.round(alone, 1)}")
+    before = {"coarse": {"translation_levels": 2}, "crosses": {"on_doubt": False}}  # the searches of before
+    alone = _errors_mm(seq, {"start": {"position": False}, **before}, images)
+    grid = _errors_mm(seq, {"start": {"position": False}}, images)
+    print(
+        f"\nMPJPE per frame (mm): position searched in 3-D {np.round(joint, 1)}, not {np.round(alone, 1)} "
+        f"(and without it, every 1 cm of the translation grid: {np.round(grid, 1)})"
+    )
     assert joint.max() < 3.0
-    assert alone[1] > 10.0  # what the joint search fixes
+    assert alone[1] > 10.0  # what the joint search fixes (with the other searches as they were before)

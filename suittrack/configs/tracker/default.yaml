@@ -65,6 +65,7 @@ loss:
   min_seen_fraction: 0.4   # lost when fewer of the segments than this are seen
 crosses:
   enabled: false           # joint cross and edge tracking (labelled crosses as 2-D rows in the Gauss-Newton steps)
+  on_doubt: true           # ... or only in a frame the edges alone leave lost or with a segment lost, kept if better
   rounds: 1                # the last rounds that carry the cross rows, step by step in torch (0: all)
   correct_offsets: true    # a segment labelled one ring off is moved back before the rounds (crosses-only steps)
   correct_iters: 4
