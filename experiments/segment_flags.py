@@ -67,6 +67,12 @@ def main() -> None:
             f"on flagged {(on & flagged).sum()}; flagged in between {(flagged & ~off & ~on).sum()}"
         )
         counts = frame_counts(seq, result.pose[0], flagged.any(1) | frame_lost[:, 0])
+        J = joint_errors_mm(seq, result.pose[0])
+        worst = int(J.mean(0).argmax())
+        print(
+            f"  MPJPE {J.mean():.2f} mm (worst frame {J.mean(1).max():.1f}); worst joint "
+            f"{seq.gt['joint_names'][worst]} {J[:, worst].mean():.1f} mm on average"
+        )
         if args.dump:
             _dump(Path(args.dump) / f"{Path(path).name}.npz", seq, result, E)
         totals += counts
@@ -83,20 +89,26 @@ def main() -> None:
 def frame_counts(seq: Sequence, pose: torch.Tensor, flagged: np.ndarray) -> np.ndarray:
     """Frames over :data:`FRAME_OFF_MM` MPJPE, those of them ``flagged (T,)``, frames under :data:`FRAME_ON_MM`, those
     of them flagged: ``(4,)`` (``pose (T, D)``)."""
-    joints = seq.body.skeleton.point_positions(pose.double()).numpy()
-    mpjpe = np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(-1) * 1000
+    mpjpe = joint_errors_mm(seq, pose).mean(-1)
     off, on = mpjpe > FRAME_OFF_MM, mpjpe < FRAME_ON_MM
     return np.array([off.sum(), (off & flagged).sum(), on.sum(), (on & flagged).sum()])
 
 
-def _dump(out: Path, seq: Sequence, result: TrackResult, seg_err: np.ndarray) -> None:
-    """The per-frame figures of one folder: MPJPE, the tracker's statistics and status, each segment's error."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    pose = result.pose[0]
+def joint_errors_mm(seq: Sequence, pose: torch.Tensor) -> np.ndarray:
+    """``(T, J)`` each joint's distance from the truth, mm (``pose (T, D)``)."""
     joints = seq.body.skeleton.point_positions(pose.double()).numpy()
+    return np.linalg.norm(joints - seq.gt["joints"], axis=-1) * 1000
+
+
+def _dump(out: Path, seq: Sequence, result: TrackResult, seg_err: np.ndarray) -> None:
+    """The per-frame figures of one folder: MPJPE and each joint's error, the tracker's statistics and status, each
+    segment's error."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    joint_error = joint_errors_mm(seq, result.pose[0])
     np.savez(
         out,
-        mpjpe=np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(-1) * 1000,
+        mpjpe=joint_error.mean(-1),
+        joint_error=joint_error,
         residual=result.residual[0].numpy(),
         good_fraction=result.good_fraction[0].numpy(),
         status=result.status[0].numpy(),

@@ -12,10 +12,6 @@ fps: 30
 motion:
   time_scale: 3.0
 # At 3x the joint angles depart from a constant-velocity prediction by up to 33 degrees per frame and the pelvis's
-# height by up to 49 mm (heel strikes): the coarse search is widened to +-30 degrees (3-degree steps) and +-4 cm
-# (measured: 4.55 mm, 0 lost; with the default +-12 degrees / 3 cm, 184 mm from frame 1 on).
-tracker:
-  coarse:
-    angle_deg: 30.0
-    angle_step_deg: 3.0
-    vertical_m: 0.04
+# height by up to 49 mm (heel strikes). The default tracker follows it (issue 15: the coarse search widened where a
+# joint is predicted to move fast, coarse.fast_velocity_deg; the start searched wide; the full translation grid).
+# Before those, this experiment widened the coarse search by hand to +-30 degrees and +-4 cm.
