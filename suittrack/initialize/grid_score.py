@@ -36,7 +36,9 @@ def refine_on_grid(
 ) -> tuple[torch.Tensor, FrameResult]:
     """The tracker's passes on one frame from each of ``poses (H, D)``: ``wide_passes`` with ``cfg.wide``, then
     ``cfg.passes`` with ``base`` (at least one pass in all); returns the poses ``(H, D)`` float32 and the last step's
-    output."""
+    output. The hypotheses are judged by the crosses they explain, not solved again with them
+    (``crosses.on_doubt`` off)."""
+    base = base.updated({"crosses": {"on_doubt": False}})
     cand = poses.float()
     frame = torch.from_numpy(images)[None].expand(len(cand), -1, -1, -1)
     mask = torch.from_numpy(valid)[None].expand(len(cand), -1)
