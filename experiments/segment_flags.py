@@ -74,7 +74,7 @@ def main() -> None:
             f"{seq.gt['joint_names'][worst]} {J[:, worst].mean():.1f} mm on average"
         )
         if args.dump:
-            _dump(Path(args.dump) / f"{Path(path).name}.npz", seq, result, E)
+            _dump(Path(args.dump) / f"{_dump_name(path, args.data)}.npz", seq, result, E)
         totals += counts
         print(f"  frames: {_frames_line(counts)}")
         for i, s in enumerate(seq.body.skeleton.segments):
@@ -98,6 +98,17 @@ def joint_errors_mm(seq: Sequence, pose: torch.Tensor) -> np.ndarray:
     """``(T, J)`` each joint's distance from the truth, mm (``pose (T, D)``)."""
     joints = seq.body.skeleton.point_positions(pose.double()).numpy()
     return np.linalg.norm(joints - seq.gt["joints"], axis=-1) * 1000
+
+
+def _dump_name(path: str, paths: list[str]) -> str:
+    """The folder's name, or with its parents' where another folder of ``paths`` has the same name
+    (``runs/clean/data``, ``runs/blur2/data``: ``clean_data``, ``blur2_data``)."""
+    parts = Path(path).resolve().parts
+    others = [Path(p).resolve().parts for p in paths if Path(p).resolve().parts != parts]
+    k = 1
+    while k < len(parts) and any(o[-k:] == parts[-k:] for o in others):
+        k += 1
+    return "_".join(parts[-k:])
 
 
 def _dump(out: Path, seq: Sequence, result: TrackResult, seg_err: np.ndarray) -> None:
