@@ -103,8 +103,8 @@ def joint_errors_mm(seq: Sequence, pose: torch.Tensor) -> np.ndarray:
 def _dump_name(path: str, paths: list[str]) -> str:
     """The folder's name, or with its parents' where another folder of ``paths`` has the same name
     (``runs/clean/data``, ``runs/blur2/data``: ``clean_data``, ``blur2_data``)."""
-    parts = Path(path).resolve().parts
-    others = [Path(p).resolve().parts for p in paths if Path(p).resolve().parts != parts]
+    parts = Path(path).absolute().parts
+    others = [Path(p).absolute().parts for p in paths if Path(p).absolute().parts != parts]
     k = 1
     while k < len(parts) and any(o[-k:] == parts[-k:] for o in others):
         k += 1
