@@ -87,6 +87,16 @@ def segment_scale_cpu(r, b, seg, B, S, min_sigma, min_sites, sigma, w):  # pragm
 
 
 @njit
+def _outline_gain(b, outline, B, weight, sigma, w):  # pragma: no cover - compiled
+    """The outline sites' Tukey weights ``w (M,)`` (from their own scale) times ``weight`` and ``min(1, (sigma_edges /
+    sigma_outlines)^2)`` of their item (``sigma (2 B,)``: the items' edge scales, then their outline scales)."""
+    for m in range(b.shape[0]):
+        if outline[m]:
+            ratio = sigma[b[m]] / sigma[b[m] + B]
+            w[m] *= weight * min(1.0, ratio * ratio)
+
+
+@njit
 def _solve_steps(A, g, pose, predicted, root, prior_w, damping, ridge, max_step, delta):  # pragma: no cover
     """The damped, prior-pulled step of every item (:func:`suittrack.solve.irls.damped_step`), clipped."""
     B, D = pose.shape
@@ -124,21 +134,27 @@ def _gauss_newton(
     max_step,
     min_sigma,
     robust,
-    seg_sites=0,
+    seg_sites,
+    outline,
+    outline_weight,
 ):  # pragma: no cover - compiled
     root6, root_T, axes, centers, parents, starts, counts, seg_frames = chain
     B, D, S, M = pose.shape[0], pose.shape[1], parents.shape[0], b.shape[0]
     root = 6 if root6 else 0
     frames, twists = np.empty((B, S, 4, 4)), np.empty((B, D, 6))
-    r, J, w, sigma = np.empty(M), np.empty((M, D)), np.empty(M), np.empty(B)
+    r, J, w, sigma = np.empty(M), np.empty((M, D)), np.empty(M), np.empty(2 * B)
+    group = b + B * outline.astype(np.int64)  # the outline sites' own scale
+    groups = 2 * B if outline.any() else B
     delta, nxt = np.empty((B, D)), np.empty((B, D))
     cur = pose.copy()
     for _ in range(iters):
         _chain(cur, root6, root_T, axes, centers, parents, starts, counts, seg_frames, frames, twists, True)
         _rows(frames, twists, b, v, seg, local, normal, target, P, mask, True, r, J)
-        tukey_cpu(r, b, B, min_sigma, robust, w, sigma)
+        tukey_cpu(r, group, groups, min_sigma, robust, w, sigma)
         if robust and seg_sites > 0:
             segment_scale_cpu(r, b, seg, B, S, min_sigma, seg_sites, sigma, w)
+        if groups > B:
+            _outline_gain(b, outline, B, outline_weight, sigma, w)
         A, g = np.zeros((B, D, D)), np.zeros((B, D))
         _normal(J, r, w, b, A, g)
         _solve_steps(A, g, cur, predicted, root, prior_w, damping, ridge, max_step, delta)
@@ -185,5 +201,7 @@ def gauss_newton_cpu(skeleton, table, pose: torch.Tensor, m, predicted: torch.Te
         float(cfg.solve.min_sigma_px),
         bool(cfg.solve.robust),
         int(cfg.solve.segment_sites),
+        np.zeros(len(m.b), np.bool_) if m.outline is None else i(m.outline),
+        float(cfg.outlines.weight),
     )
     return torch.from_numpy(out).to(pose.dtype)

@@ -178,6 +178,8 @@ def _rounds(
             min_sigma,
             robust,
             seg_sites,
+            np.zeros(mb.shape[0], np.bool_),  # no outline sites here
+            1.0,
         )
     matched = mb.shape[0] > 0
     stats = _stats(pose, chain, mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, S, min_sigma, robust)

@@ -70,17 +70,19 @@ def fine_rounds(
         found = search_sites(table, cfg, size, chain[0], sites, maps, state, prev_frames, valid, threshold)
         if not found:
             break
-        cells = [torch.bincount(s.b * S + s.seg, minlength=B * S) for s, _ in found]
+        cells = [torch.bincount(s.b * S + s.seg, (s.sample >= 0).to(pose.dtype), B * S) for s, _ in found]
         candidates = sum(cells).view(B, S).to(pose.dtype)  # type: ignore[union-attr]
         kept = Sites.cat([s.subset(res.valid) for s, res in found])
         if len(kept) == 0:
             break
         offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
         target = kept.pix + offset[:, None] * kept.normal
-        matches = Matches(b=kept.b, v=kept.v, seg=kept.seg, local=kept.local, normal=kept.normal, target=target)
+        outline = kept.sample < 0
+        outline = outline if bool(outline.any()) else None
+        matches = Matches(kept.b, kept.v, kept.seg, kept.local, kept.normal, target, outline)
         extra = crosses.rows if crosses is not None and rnd >= R - joint else None
         pose = gauss_newton(sk, table, pose, matches, predicted, cfg, chain, extra)
-    return pose, None if matches is None else measure(sk, table, pose, matches, cfg), candidates
+    return pose, None if matches is None else measure(sk, table, pose, matches.grid(), cfg), candidates
 
 
 def search_sites(

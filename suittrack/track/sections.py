@@ -204,6 +204,8 @@ class OutlineConfig:
         step_m: their spacing along the bone, metres.
         threshold: minimum |response| of a match.
         blur_px: blur of the grey image they are matched in (it averages the grid away).
+        weight: their robust weights' factor in the solve, besides ``min(1, (sigma_edges / sigma_outlines)^2)``
+            (each kind's own robust scale); the loss tests judge the grid sites alone.
     """
 
     enabled: bool = False
@@ -211,6 +213,7 @@ class OutlineConfig:
     step_m: float = 0.02
     threshold: float = 0.02
     blur_px: float = 4.0
+    weight: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,8 @@ w (R,), item (R,))``, at the chain of the step, given the edge residuals' robust
 @dataclass
 class Matches:
     """Matched sites of a round, flattened: item ``b (M,)``, view ``v (M,)``, ``seg (M,)``, ``local (M, 3)``, the
-    image normal ``normal (M, 2)`` and the matched position ``target (M, 2)``."""
+    image normal ``normal (M, 2)``, the matched position ``target (M, 2)`` and, where some are outline sites, which
+    ``outline (M,)`` bool (None: none)."""
 
     b: torch.Tensor
     v: torch.Tensor
@@ -38,6 +39,14 @@ class Matches:
     local: torch.Tensor
     normal: torch.Tensor
     target: torch.Tensor
+    outline: torch.Tensor | None = None
+
+    def grid(self) -> Matches:
+        """The grid sites' matches alone (the loss tests judge the print, not the outlines)."""
+        if self.outline is None:
+            return self
+        keep = ~self.outline
+        return Matches(*(getattr(self, k)[keep] for k in ("b", "v", "seg", "local", "normal", "target")))
 
 
 @dataclass
@@ -111,7 +120,9 @@ def _weights(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Robust weights ``(M,)`` (ones without ``solve.robust``) and scales ``(B,)`` of residuals ``r (M,)``; with
     ``segments``, those of ``solve.segment_sites`` (:func:`~suittrack.compiled.gauss_newton.segment_scale_cpu`)."""
-    w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.solve.min_sigma_px)
+    outline = torch.zeros_like(m.b, dtype=torch.bool) if m.outline is None else m.outline
+    w, scales = tukey_weights(r, m.b + B * outline.long(), 2 * B, min_sigma=cfg.solve.min_sigma_px)
+    sigma = scales[:B]
     k = cfg.solve.segment_sites
     if segments and cfg.solve.robust and k > 0 and len(r):
         S = int(m.seg.max()) + 1
@@ -120,7 +131,11 @@ def _weights(
         gain = ((sigma.view(B, 1) / s_cell.view(B, S)) ** 2).clamp(max=1.0).reshape(-1)[cell]
         own = torch.bincount(cell, minlength=B * S)[cell] >= k
         w = torch.where(own, w_cell * gain, w)
-    return (w if cfg.solve.robust else torch.ones_like(r)), sigma
+    w = w if cfg.solve.robust else torch.ones_like(r)
+    if m.outline is not None:  # their own scale, weighed against the edges' (outlines.weight)
+        ratio = ((sigma / scales[B:]) ** 2).clamp(max=1.0)[m.b]
+        w = torch.where(outline, w * cfg.outlines.weight * ratio, w)
+    return w, sigma
 
 
 def gauss_newton(
