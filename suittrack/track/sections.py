@@ -107,8 +107,8 @@ class SolveConfig:
         gn_iters: Gauss-Newton steps per round, matches held fixed.
         prior: ``constant_velocity`` or ``none`` (prediction between frames).
         hold_lost: under ``constant_velocity``, a segment flagged lost gives its own joint's entries no velocity for
-            the next two frames, as a slipped one does (its estimate is no evidence of its motion; a lost frame's
-            segments are all lost).
+            the next two frames (its estimate is no evidence of its motion; a lost frame's segments are all lost); a
+            slipped one keeps its velocity (:mod:`~suittrack.track.prediction`).
         damping: Levenberg-Marquardt relative damping.
         ridge: absolute damping.
         robust: use Tukey weights (else least squares).

@@ -51,7 +51,7 @@ from suittrack.track.fine import fine_rounds, search_sites
 from suittrack.track.loop import run_sequence
 from suittrack.track.maps import FrameMaps, frame_maps, site_responses
 from suittrack.track.position_search import position_grid, position_search
-from suittrack.track.prediction import doubted_entries, pose_difference, predict
+from suittrack.track.prediction import lost_entries, pose_difference, predict
 from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.solver import Matches
@@ -195,7 +195,7 @@ class Tracker:
         state.previous, state.pose, state.maps = previous, result.pose, maps.fine
         state.previous_doubt, state.doubt = (
             state.doubt,
-            doubted_entries(sk, result.segment_status, self.cfg.solve.hold_lost),
+            lost_entries(sk, result.segment_status) if self.cfg.solve.hold_lost else None,
         )
         state.residual_level = residual_level(self.cfg, state.residual_level, result)
         state.frames += 1

@@ -61,9 +61,8 @@ class TrackState:
         frames: frames stepped since the start (``tracker.start``: the first ones are searched wider).
         residual_level: ``(B,)`` running mean residual of the frames not lost (``tracker.loss.jump_ratio``), None
             before the first frame.
-        doubt, previous_doubt: ``(B, D)`` bool, the pose entries of ``pose`` and of ``previous`` set by a segment
-            that slipped (or, with ``solve.hold_lost``, was lost) in that frame (None: none): the motion prior gives
-            them no velocity.
+        doubt, previous_doubt: ``(B, D)`` bool, the pose entries of ``pose`` and of ``previous`` of a segment lost in
+            that frame (with ``solve.hold_lost``; None: none): the motion prior gives them no velocity.
     """
 
     pose: torch.Tensor

@@ -27,7 +27,7 @@ solve:
   rounds: 3
   gn_iters: 3
   prior: constant_velocity
-  hold_lost: true           # a lost segment's own joint: no velocity for two frames (as a slipped one's)
+  hold_lost: true           # a lost segment's own joint: no velocity for two frames
   damping: 0.001
   ridge: 0.001
   robust: true
@@ -54,6 +54,7 @@ outlines:
   step_m: 0.02
   threshold: 0.02
   blur_px: 4.0
+  weight: 1.0              # their weights besides the (edges / outlines) scale ratio squared
 loss:
   good_fraction: 0.4
   residual_px: 2.5
