@@ -33,7 +33,7 @@ def test_the_edges_scale_is_the_grid_sites_alone():
     r, m = _residuals()
     w, sigma = _weights(r, m, _cfg(1.0), 1)
     alone, sigma_alone = tukey_weights(r[:200], torch.zeros(200, dtype=torch.long), 1, min_sigma=0.3)
-    pooled, sigma_pooled = tukey_weights(r, torch.zeros(len(r), dtype=torch.long), 1, min_sigma=0.3)
+    _, sigma_pooled = tukey_weights(r, torch.zeros(len(r), dtype=torch.long), 1, min_sigma=0.3)
     assert torch.equal(sigma, sigma_alone) and torch.equal(w[:200], alone)
     assert float(sigma_pooled[0]) > 1.2 * float(sigma[0])  # pooled, the outlines would widen the edges' scale
 
@@ -47,7 +47,7 @@ def test_outline_weights_are_their_own_tukey_weights_times_the_scale_ratio_and_t
     for weight in (1.0, 0.5, 3.0):
         w, _ = _weights(r, m, _cfg(weight), 1)
         torch.testing.assert_close(w[200:], own * weight * ratio, atol=1e-12, rtol=0)
-    # the scattered ones (|r| up to 5 px, inside 4.685 sigma_outline) are kept, but each weighs far less than a grid site
+    # the scattered ones (|r| to 5 px, inside 4.685 sigma_outline) are kept, each weighing far less than a grid site
     w, _ = _weights(r, m, _cfg(1.0), 1)
     assert float((w[290:] > 0).float().mean()) > 0.9 and float(w[200:].max()) <= ratio + 1e-12
     zero, _ = _weights(r, m, _cfg(0.0), 1)
