@@ -90,8 +90,9 @@ def test_the_outline_sites_of_a_box_lie_on_its_silhouette_and_track_it(box):
     res = trk.track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
     m = evaluate(res.pose[0].double(), seq.gt["pose"], seq.body, res.status[0])
     print(f"\nbox with outlines, 10 frames: {m['seg_trans_mean_mm']:.2f} mm / {m['seg_rot_mean_deg']:.3f} deg mean")
-    # measured 1.35 mm / 0.375 deg (without outlines, test_tracks_the_box_within_tolerance: 0.77 mm / 0.172 deg);
-    # the outlines cost a little on exact renders, as on the cylinder (rigid_mono, 40 frames: 1.49 -> 1.97 mm)
+    # measured 1.62 mm / 0.380 deg (without outlines, test_tracks_the_box_within_tolerance: 0.77 mm / 0.172 deg; with
+    # outlines.weight 0.5 3.14 mm, 1.0 5.56 mm: one view, their bias moves the depth); the outlines cost a little on
+    # exact renders, as on the cylinder (experiment=rigid_mono, 100 frames: 1.24 -> 1.31 mm)
     assert m["frames_lost"] == 0 and m["seg_trans_mean_mm"] < 3.0 and m["seg_rot_mean_deg"] < 0.5
 
 

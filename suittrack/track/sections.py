@@ -213,7 +213,7 @@ class OutlineConfig:
     step_m: float = 0.02
     threshold: float = 0.02
     blur_px: float = 4.0
-    weight: float = 1.0
+    weight: float = 0.3
 
 
 @dataclass(frozen=True)

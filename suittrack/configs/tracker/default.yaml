@@ -54,7 +54,7 @@ outlines:
   step_m: 0.02
   threshold: 0.02
   blur_px: 4.0
-  weight: 1.0              # their weights besides the (edges / outlines) scale ratio squared
+  weight: 0.3              # their weights besides the (edges / outlines) scale ratio squared
 loss:
   good_fraction: 0.4
   residual_px: 2.5
