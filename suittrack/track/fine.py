@@ -78,8 +78,8 @@ def fine_rounds(
         offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
         target = kept.pix + offset[:, None] * kept.normal
         outline = kept.sample < 0
-        outline = outline if bool(outline.any()) else None
-        matches = Matches(kept.b, kept.v, kept.seg, kept.local, kept.normal, target, outline)
+        flags = outline if bool(outline.any()) else None
+        matches = Matches(kept.b, kept.v, kept.seg, kept.local, kept.normal, target, flags)
         extra = crosses.rows if crosses is not None and rnd >= R - joint else None
         pose = gauss_newton(sk, table, pose, matches, predicted, cfg, chain, extra)
     return pose, None if matches is None else measure(sk, table, pose, matches.grid(), cfg), candidates
