@@ -120,9 +120,11 @@ def _weights(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Robust weights ``(M,)`` (ones without ``solve.robust``) and scales ``(B,)`` of residuals ``r (M,)``; with
     ``segments``, those of ``solve.segment_sites`` (:func:`~suittrack.compiled.gauss_newton.segment_scale_cpu`)."""
-    outline = torch.zeros_like(m.b, dtype=torch.bool) if m.outline is None else m.outline
-    w, scales = tukey_weights(r, m.b + B * outline.long(), 2 * B, min_sigma=cfg.solve.min_sigma_px)
-    sigma = scales[:B]
+    if m.outline is None:
+        w, sigma = tukey_weights(r, m.b, B, min_sigma=cfg.solve.min_sigma_px)
+    else:  # the outline sites' own scale: items B..2B-1
+        w, scales = tukey_weights(r, m.b + B * m.outline.long(), 2 * B, min_sigma=cfg.solve.min_sigma_px)
+        sigma = scales[:B]
     k = cfg.solve.segment_sites
     if segments and cfg.solve.robust and k > 0 and len(r):
         S = int(m.seg.max()) + 1
@@ -132,9 +134,9 @@ def _weights(
         own = torch.bincount(cell, minlength=B * S)[cell] >= k
         w = torch.where(own, w_cell * gain, w)
     w = w if cfg.solve.robust else torch.ones_like(r)
-    if m.outline is not None:  # their own scale, weighed against the edges' (outlines.weight)
+    if m.outline is not None:  # weighed against the edges' scale (and outlines.weight)
         ratio = ((sigma / scales[B:]) ** 2).clamp(max=1.0)[m.b]
-        w = torch.where(outline, w * cfg.outlines.weight * ratio, w)
+        w = torch.where(m.outline, w * cfg.outlines.weight * ratio, w)
     return w, sigma
 
 
