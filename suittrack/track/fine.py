@@ -70,15 +70,15 @@ def fine_rounds(
         found = search_sites(table, cfg, size, chain[0], sites, maps, state, prev_frames, valid, threshold)
         if not found:
             break
-        cells = [torch.bincount(s.b * S + s.seg, (s.sample >= 0).to(pose.dtype), B * S) for s, _ in found]
-        candidates = sum(cells).view(B, S).to(pose.dtype)  # type: ignore[union-attr]
+        grid = sites is not None and found[0][0] is sites  # the candidates are the grid sites' (not the outlines')
+        cells = torch.bincount(sites.b * S + sites.seg, minlength=B * S) if grid else pose.new_zeros(B * S)  # type: ignore[union-attr]
+        candidates = cells.view(B, S).to(pose.dtype)
         kept = Sites.cat([s.subset(res.valid) for s, res in found])
         if len(kept) == 0:
             break
         offset = torch.cat([res.offset[res.valid] for _, res in found]).to(pose.dtype)
         target = kept.pix + offset[:, None] * kept.normal
-        outline = kept.sample < 0
-        flags = outline if bool(outline.any()) else None
+        flags = kept.sample < 0 if maps.grey is not None else None  # the outline sites'
         matches = Matches(kept.b, kept.v, kept.seg, kept.local, kept.normal, target, flags)
         extra = crosses.rows if crosses is not None and rnd >= R - joint else None
         pose = gauss_newton(sk, table, pose, matches, predicted, cfg, chain, extra)
