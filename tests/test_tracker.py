@@ -147,6 +147,28 @@ def test_compiled_kernels_track_as_the_torch_code(seq):
             assert (J[0] - J[1]).norm(dim=-1).max() < 1e-6  # metres
 
 
+def test_compiled_rounds_with_outlines_track_as_the_torch_code(seq):
+    """With the outline sites on, the compiled fine rounds (grid and outline sites in one call) and the torch rounds
+    give the same two frames from a perturbed start, in float64 to 1e-6 m, and the same statistics."""
+    from suittrack import compiled
+
+    if not compiled.available():
+        pytest.skip("numba is not installed")
+    T = 2
+    images = torch.from_numpy(np.stack([seq.read_frame(t) for t in range(T)]))[None]
+    start = torch.as_tensor(seq.gt["pose"][0], dtype=torch.float64)[None]
+    start[0, 0] += 0.01
+    cfg = {"outlines": {"enabled": True}, "crosses": {"on_doubt": False}}
+    out = {k: Tracker(seq.body, seq.cameras, {"kernels": k, **cfg}).track(images, start) for k in ("torch", "numba")}
+    assert (out["torch"].status == 0).all() and torch.equal(out["torch"].status, out["numba"].status)
+    for t in range(T):
+        J = [seq.body.skeleton.point_positions(out[k].pose[0, t]) for k in ("torch", "numba")]
+        assert _mpjpe_mm(seq, out["torch"].pose[0, t], t) < 5.0 and (J[0] - J[1]).norm(dim=-1).max() < 1e-6
+    torch.testing.assert_close(out["numba"].good_fraction, out["torch"].good_fraction, atol=1e-6, rtol=0)
+    torch.testing.assert_close(out["numba"].residual, out["torch"].residual, atol=1e-6, rtol=0)
+    assert torch.equal(out["numba"].sites, out["torch"].sites)
+
+
 def test_a_limb_off_its_lines_is_flagged_on_its_own(seq):
     """Per-segment status: from the truth every segment is ok; with the left knee bent 50 degrees off (the shank
     far from its grid lines, the frame as a whole still tracked) the left shank alone is lost."""

@@ -1,7 +1,8 @@
-"""Compiled CPU kernel of a frame's fine rounds (:meth:`suittrack.track.tracker.Tracker._rounds`, without outline
-sites): ``rounds`` times the chain at the current pose, the site selection, the previous frame's responses, the 1-D
-searches and the Gauss-Newton steps, then the last round's statistics (:func:`suittrack.track.solver.measure`), in
-one call: the same stages as the torch code's, from the same kernels, without a return to Python between them."""
+"""Compiled CPU kernel of a frame's fine rounds (:func:`suittrack.track.fine.fine_rounds`): ``rounds`` times the
+chain at the current pose, the site selection (and the outline sites', where their grey maps are given), the previous
+frame's responses, the 1-D searches and the Gauss-Newton steps, then the last round's statistics of the grid sites
+(:func:`suittrack.track.solver.measure`), in one call: the same stages as the torch code's, from the same kernels,
+without a return to Python between them."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import torch
 from suittrack.compiled.backend import njit, one_thread, prange, twins
 from suittrack.compiled.camera import point
 from suittrack.compiled.gauss_newton import _gauss_newton, tukey_cpu
+from suittrack.compiled.outlines import match_serial, match_threaded, outline_args, select_outlines
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.search import _site
 from suittrack.compiled.sites import _reproject, _select_serial, _select_threaded, select_args, select_buffers
@@ -113,10 +115,26 @@ def _stats(pose, chain, b, v, seg, local, normal, target, P, mask, S, min_sigma,
 
 
 @njit
+def _matches(ints, floats, offset, o_ints, o_floats, o_offset, segment, local):  # pragma: no cover - compiled
+    """The matched grid sites' rows, then the outline sites': item, view, segment, local point, normal, target and
+    the outline flags."""
+    n = ints[:, 2]
+    mb, mv = np.concatenate((ints[:, 0], o_ints[:, 0])), np.concatenate((ints[:, 1], o_ints[:, 1]))
+    mseg, mlocal = np.concatenate((segment[n], o_ints[:, 2])), np.concatenate((local[n], o_floats[:, 4:7]))
+    mnormal = np.concatenate((floats[:, 2:4], o_floats[:, 2:4]))
+    target = (
+        np.concatenate((floats[:, 0:2], o_floats[:, 0:2])) + np.concatenate((offset, o_offset)).reshape(-1, 1) * mnormal
+    )
+    outline = np.zeros(mb.shape[0], np.bool_)
+    outline[ints.shape[0] :] = True
+    return mb, mv, mseg, mlocal, mnormal, target, outline
+
+
+@njit
 def _rounds(
-    pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask
+    pose, predicted, prev_pose, valid, chain, sel, buffers, bank, maps, prev_maps, search, gn, lim, mask, outl
 ):  # pragma: no cover - compiled
-    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect, serial, seg_sites = gn
+    rounds, iters, prior_w, damping, ridge, max_step, min_sigma, robust, reselect, serial, seg_sites, o_w = gn
     out_i, out_f = buffers
     local, segment, P = sel[0], sel[4], sel[6]
     B, D, S, V, N = pose.shape[0], pose.shape[1], chain[4].shape[0], P.shape[0], local.shape[0]
@@ -128,6 +146,7 @@ def _rounds(
     mlocal, mnormal, mtarget = np.empty((0, 3)), np.empty((0, 2)), np.empty((0, 2))
     counts = np.zeros(B * V, np.int64)
     ints, floats = np.empty((0, 5), np.int64), np.empty((0, 4))
+    grid = 0  # the last round's grid matches (the first rows; the outline sites' follow)
     for rnd in range(rounds):
         _chain(pose, *chain, frames, twists, False)
         if rnd == 0 or reselect:
@@ -135,54 +154,36 @@ def _rounds(
                 _select_serial(frames, valid, *sel, out_i, out_f, counts)
             else:
                 _select_threaded(frames, valid, *sel, out_i, out_f, counts)
-            if counts.sum() == 0:
-                break
             ints, floats = _gather(counts, N, V, out_i, out_f)
         else:  # the first round's sites, at the new pose
             ints, floats = _reproject(frames, ints, floats, sel)
-            if ints.shape[0] == 0:
-                break
+        o_ints, o_floats = select_outlines(frames, valid, serial, outl[0])
+        if ints.shape[0] + o_ints.shape[0] == 0:
+            break
         candidates[:, :] = 0.0
         for m in range(ints.shape[0]):
             candidates[ints[m, 0], segment[ints[m, 2]]] += 1.0
         if serial:
             offset, ok = _match_serial(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
+            o_offset, o_ok = match_serial(o_ints, o_floats, outl[1])
         else:
             offset, ok = _match_threaded(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
-        keep = np.nonzero(ok)[0]
-        if keep.shape[0] == 0:
+            o_offset, o_ok = match_threaded(o_ints, o_floats, outl[1])
+        keep, o_keep = np.nonzero(ok)[0], np.nonzero(o_ok)[0]
+        M = keep.shape[0] + o_keep.shape[0]
+        if M == 0:
             break
-        n = ints[keep, 2]
-        mb, mv, mseg, mlocal = ints[keep, 0], ints[keep, 1], segment[n], local[n]
-        mnormal = floats[keep, 2:4].copy()
-        mtarget = floats[keep, 0:2] + offset[keep].reshape(-1, 1) * mnormal
-        pose = _gauss_newton(
-            pose,
-            predicted,
-            iters,
-            chain,
-            lim[0],
-            lim[1],
-            mb,
-            mv,
-            mseg,
-            mlocal,
-            mnormal,
-            mtarget,
-            P,
-            mask,
-            prior_w,
-            damping,
-            ridge,
-            max_step,
-            min_sigma,
-            robust,
-            seg_sites,
-            np.zeros(mb.shape[0], np.bool_),  # no outline sites here
-            1.0,
+        grid = keep.shape[0]
+        mb, mv, mseg, mlocal, mnormal, mtarget, is_outline = _matches(
+            ints[keep], floats[keep], offset[keep], o_ints[o_keep], o_floats[o_keep], o_offset[o_keep], segment, local
         )
-    matched = mb.shape[0] > 0
-    stats = _stats(pose, chain, mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, S, min_sigma, robust)
+        pose = _gauss_newton(
+            pose, predicted, iters, chain, lim[0], lim[1], mb, mv, mseg, mlocal, mnormal, mtarget, P, mask, prior_w,
+            damping, ridge, max_step, min_sigma, robust, seg_sites, is_outline, o_w,
+        )  # fmt: skip
+    matched = grid > 0  # the statistics are the grid sites' alone
+    g = slice(0, grid)
+    stats = _stats(pose, chain, mb[g], mv[g], mseg[g], mlocal[g], mnormal[g], mtarget[g], P, mask, S, min_sigma, robust)
     return pose, matched, stats, candidates
 
 
@@ -202,6 +203,7 @@ def rounds_cpu(
     eps: float,
     cull: float,
     rounds: int | None = None,
+    grey=None,
 ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...] | None, torch.Tensor]:
     """The fine rounds of a frame (module docstring).
 
@@ -211,7 +213,8 @@ def rounds_cpu(
         usable views or None; bank: ``(K, k, k)`` the masks; maps, prev_maps: the new frame's and the previous
         frame's :class:`~suittrack.edges.moving_edges.PaddedMaps` (None: no previous frame); threshold: the
         matches' minimum response, one or ``(B,)`` per item; eps, cull: the visibility test's margins; rounds: how
-        many (None: ``cfg.solve.rounds``).
+        many (None: ``cfg.solve.rounds``); grey: the new frame's grey maps, where the outline sites are tracked
+        too (:mod:`suittrack.compiled.outlines`), else None.
 
     Returns:
         The pose ``(B, D)``; the last round's statistics ``(good, residual, sigma (B,), seg_good, seg_residual (B,
@@ -239,6 +242,7 @@ def rounds_cpu(
         _solve_args(skeleton, cfg, rounds),
         (np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])),
         np.ascontiguousarray(table.dof_mask.cpu().numpy()),
+        outline_args(table, cfg, size, grey, cull, B, flat.dtype),
     )
     dt = pose.dtype
     as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).to(dt)  # noqa: E731
@@ -274,4 +278,5 @@ def _solve_args(skeleton, cfg, rounds: int | None) -> tuple:
         bool(cfg.sites.reselect),
         one_thread(),
         int(s.segment_sites),
+        float(cfg.outlines.weight),
     )

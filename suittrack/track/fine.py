@@ -51,8 +51,8 @@ def fine_rounds(
     R = cfg.solve.rounds
     joint = 0 if crosses is None else (R if cfg.crosses.rounds <= 0 else min(cfg.crosses.rounds, R))
     first = 0  # the first round of the torch loop
-    if maps.grey is None and joint < R and compiled.active(pose, maps.fine.flat):  # the rounds before the crosses'
-        args = (table.bank, maps.fine, state.maps, threshold, VISIBILITY_EPS, CULL_MARGIN, R - joint)
+    if joint < R and compiled.active(pose, maps.fine.flat):  # the rounds before the crosses'
+        args = (table.bank, maps.fine, state.maps, threshold, VISIBILITY_EPS, CULL_MARGIN, R - joint, maps.grey)
         pose, stats, candidates = rounds_cpu(sk, table, cfg, size, pose, predicted, state.pose, valid, *args)
         if joint == 0:  # every round in one compiled call
             return pose, None if stats is None else RoundStats(*stats), candidates
