@@ -5,9 +5,11 @@ apps and the experiments; :meth:`Tracker.track` runs the same loop without the r
 
 Lost limbs (``tracker.refind``, any batch): where some segment is lost in a frame that holds, or that only the
 residual-jump test lost (``tracker.loss.jump_ratio``), the limb below it is re-found on that frame's images with the
-rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`); where that explains more of the detected
-crosses and the limb holds there, the frame takes the re-found pose and result, judged again against the item's
-residual level, and the next frame's prediction gives the re-found angles no velocity (:func:`refind_step`).
+rest of the pose kept (:func:`~suittrack.initialize.refind.refind_limbs`), and where nothing better is found there,
+with its parent (``tracker.refind.parents``: the upper arm above a lost forearm, the thigh above a lost shank); where
+that explains more of the detected crosses and the limb holds there, the frame takes the re-found pose and result,
+judged again against the item's residual level, and the next frame's prediction gives the re-found angles no velocity
+(:func:`refind_step`).
 """
 
 from __future__ import annotations
@@ -17,10 +19,10 @@ from collections.abc import Callable, Iterable
 import torch
 
 from suittrack.initialize.config import InitConfig
-from suittrack.initialize.refind import lost_subtrees, refind_limbs
+from suittrack.initialize.refind import lost_subtrees, parent_subtrees, refind_limbs
 from suittrack.track.loop import Recovery, SequenceResult, run_sequence
 from suittrack.track.tracker import Tracker
-from suittrack.track.types import STATUS_LOST, FrameResult, TrackState
+from suittrack.track.types import SEGMENT_LOST, STATUS_LOST, FrameResult, TrackState
 from suittrack.track.verdict import jumps, residual_level
 
 __all__ = ["Recovery", "SequenceResult", "refind_step", "track_sequence"]
@@ -65,21 +67,20 @@ def refind_step(
         if not segments:
             continue
         views = torch.ones(images.shape[1], dtype=torch.bool) if valid is None else valid[b].cpu()
-        found = refind_limbs(
-            model,
-            tracker.cameras,
-            images[b].cpu().numpy(),
-            views.numpy(),
-            row.pose[b].double().cpu(),
-            segments,
-            tracker.cfg,
-            r.grid_deg,
-            r.hypotheses,
-            auto,
-            r.twist_aliases,
-        )
-        row.seconds += found.seconds
-        if found.result is None:
+        args = (images[b].cpu().numpy(), views.numpy(), row.pose[b].double().cpu())
+        found, lost = None, 0  # the re-find with a result that leaves the fewest segments lost
+        for tops in (segments, parent_subtrees(model, segments) if r.parents else []):
+            if not tops or (found is not None and lost == 0):
+                break
+            attempt = refind_limbs(
+                model, tracker.cameras, *args, tops, tracker.cfg, r.grid_deg, r.hypotheses, auto, r.twist_aliases
+            )
+            row.seconds += attempt.seconds
+            if attempt.result is not None:
+                count = int((attempt.result.segment_status == SEGMENT_LOST).sum())
+                if found is None or count < lost:
+                    found, lost = attempt, count
+        if found is None or found.result is None:
             continue
         was_jumped = row.jumped is not None and bool(row.jumped[b])
         for name in _ROW_FIELDS:

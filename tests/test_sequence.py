@@ -212,3 +212,51 @@ def test_a_whole_body_one_ring_slip_is_flagged_and_undone_by_the_crosses(walk6):
         assert err[k + 2 :].max() < 3.0
     assert not doubt_frames.any()  # the slip is undone in frame k, no frame stays lost
     assert off[k + 2 :].min() > 50.0 and not (off_status == SEGMENT_SLIPPED).any()  # the edges alone keep the slip
+
+
+def test_parent_subtrees_move_one_level_up_below_the_root():
+    from suittrack.body.humanoid import build_humanoid
+    from suittrack.initialize.refind import parent_subtrees
+
+    model = build_humanoid()
+    i = model.skeleton.segment_index
+    assert parent_subtrees(model, [i("forearm_r")]) == [i("upperarm_r")]
+    assert parent_subtrees(model, [i("shank_l"), i("forearm_r")]) == sorted([i("thigh_l"), i("upperarm_r")])
+    assert parent_subtrees(model, [i("shank_l"), i("upperarm_r")]) == sorted([i("thigh_l"), i("upperarm_r")])
+    assert parent_subtrees(model, [i("thigh_l")]) == []  # the torso is the root's: nothing moves up
+
+
+@pytest.mark.parametrize(("dof", "lost", "parents"), [("shoulder_r_flex", "forearm_r", False),
+                                                       ("shoulder_r_flex", "forearm_r", True),
+                                                       ("hip_l_flex", "shank_l", True)])  # fmt: skip
+def test_a_lost_limb_below_a_wrong_unflagged_parent_is_refound_with_it(walk6, dof, lost, parents):
+    """A frame's result with a shoulder (a hip) flexed 30 degrees off, which says the forearm (the shank) alone is
+    lost, its parent wrong but unflagged (as on a neighbouring grid line): the limb's own re-find cannot put the
+    joint between them back (it explains more crosses with the forearm still lost: measured upper arm 75 -> 63 mm,
+    forearm 210 -> 257 mm); with ``tracker.refind.parents`` the second search, with the parent, puts both back
+    (measured 0.2 and 0.4 mm)."""
+    from suittrack.sequence import refind_step
+    from suittrack.track.types import SEGMENT_LOST, SEGMENT_OK
+
+    seq, images, _ = walk6
+    sk, k = seq.body.skeleton, 3
+    trk = Tracker(seq.body, seq.cameras, {"refind": {"parents": parents}})
+    state = trk.init_state(torch.as_tensor(seq.gt["pose"][k : k + 1], dtype=torch.float32))
+    row = trk.step(state, images[k][None])
+    child = sk.segment_index(lost)
+    parent = sk.parent_index(child)
+    row.pose[0, sk.dof_names.index(dof)] += math.radians(30)
+    row.status[0], row.segment_status[0] = STATUS_OK, SEGMENT_OK
+    row.segment_status[0, child] = SEGMENT_LOST
+    before = _segment_errors_mm(seq, row.pose.double().expand(seq.num_frames, -1))[k]
+    changed = refind_step(trk, state, images[k][None], None, row)
+    err = _segment_errors_mm(seq, row.pose.double().expand(seq.num_frames, -1))[k]
+    print(
+        f"\n{dof} 30 deg off, parents={parents}: parent {before[parent]:.1f} -> {err[parent]:.1f} mm, {lost} "
+        f"{before[child]:.1f} -> {err[child]:.1f} mm"
+    )
+    assert before[parent] > 40 and before[child] > 100 and changed == [(0, [child])]
+    if parents:
+        assert err[parent] < 2.0 and err[child] < 2.0 and (row.segment_status[0] == SEGMENT_OK).all()
+    else:
+        assert err[child] > 50 and row.segment_status[0, child] == SEGMENT_LOST

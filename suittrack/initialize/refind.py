@@ -77,6 +77,16 @@ def lost_subtrees(model: BodyModel, segment_status: torch.Tensor) -> list[int]:
     return [i for i in range(1, len(lost)) if lost[i] and not lost[sk.parent_index(i)] and subtree(model, i)[1]]
 
 
+def parent_subtrees(model: BodyModel, segments: list[int]) -> list[int]:
+    """The tops of the subtrees one level up from ``segments``: each segment's parent where that is not the root
+    segment (a forearm's upper arm, a shank's thigh), else the segment itself; ``[]`` where none moves up. A limb
+    lost below a parent that is wrong without a flag of its own (an elbow 10 cm off on a neighbouring grid line) is
+    re-found only with its parent."""
+    sk = model.skeleton
+    up = sorted({p if (p := sk.parent_index(s)) > 0 and subtree(model, p)[1] else s for s in segments})
+    return up if up != sorted(segments) else []
+
+
 def _hypotheses(
     model: BodyModel,
     fitter: ChamferFit,

@@ -362,6 +362,8 @@ class RefindConfig:
         max_calls: most re-finds in one sequence.
         twist_aliases: search from the lost limb's parent spun by one grid period too (a thigh's or upper arm's
             grid repeats with its meridians, :mod:`suittrack.body.symmetry`), the parent's twist re-found with it.
+        parents: where nothing better is found for a lost limb, search again with its parent (an upper arm with a
+            lost forearm, a thigh with a lost shank: the parent may sit wrong on a neighbouring grid line unflagged).
     """
 
     enabled: bool = True
@@ -369,6 +371,7 @@ class RefindConfig:
     hypotheses: int = 4
     max_calls: int = 50
     twist_aliases: bool = True
+    parents: bool = True
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,7 @@ refind:
   hypotheses: 4            # best hull fits per grid refined by the tracker
   max_calls: 50            # most re-finds per sequence
   twist_aliases: true      # also from its parent spun by one meridian (a thigh's or upper arm's grid repeats so)
+  parents: true            # where nothing better is found, again with its parent (a forearm's upper arm, a shank's thigh)
 start:                     # the first frames after a start (no velocity yet): a wider coarse search
   frames: 2
   translation_m: 0.16
