@@ -147,6 +147,7 @@ def _rounds(
     counts = np.zeros(B * V, np.int64)
     ints, floats = np.empty((0, 5), np.int64), np.empty((0, 4))
     grid = 0  # the last round's grid matches (the first rows; the outline sites' follow)
+    with_outlines = outl[0][0].shape[0] > 0
     for rnd in range(rounds):
         _chain(pose, *chain, frames, twists, False)
         if rnd == 0 or reselect:
@@ -157,7 +158,9 @@ def _rounds(
             ints, floats = _gather(counts, N, V, out_i, out_f)
         else:  # the first round's sites, at the new pose
             ints, floats = _reproject(frames, ints, floats, sel)
-        o_ints, o_floats = select_outlines(frames, valid, serial, outl[0])
+        o_ints, o_floats = ints[:0], np.empty((0, 7))
+        if with_outlines:
+            o_ints, o_floats = select_outlines(frames, valid, serial, outl[0])
         if ints.shape[0] + o_ints.shape[0] == 0:
             break
         candidates[:, :] = 0.0
@@ -165,9 +168,12 @@ def _rounds(
             candidates[ints[m, 0], segment[ints[m, 2]]] += 1.0
         if serial:
             offset, ok = _match_serial(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
-            o_offset, o_ok = match_serial(o_ints, o_floats, outl[1])
         else:
             offset, ok = _match_threaded(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search)
+        o_offset, o_ok = offset[:0], ok[:0]
+        if o_ints.shape[0] > 0 and serial:
+            o_offset, o_ok = match_serial(o_ints, o_floats, outl[1])
+        elif o_ints.shape[0] > 0:
             o_offset, o_ok = match_threaded(o_ints, o_floats, outl[1])
         keep, o_keep = np.nonzero(ok)[0], np.nonzero(o_ok)[0]
         M = keep.shape[0] + o_keep.shape[0]
