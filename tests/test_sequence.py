@@ -152,7 +152,9 @@ def test_a_limb_spun_by_one_meridian_is_refound_through_its_child(walk6, dof, ch
     assert any(child in lost[t] for t in range(k, k + flagged_by + 1)) and any(refound[k : k + flagged_by + 1])
     assert err[k + back_by, [parent, s]].max() < back_mm and twist_err[k + back_by] < 3.0
     assert err[k + back_by :, [parent, s]].max() < back_mm
-    stuck, _, _ = _thrown(seq, images, dof, k, angle, {"refind": {"twist_aliases": False}})
+    # without the aliases' search and the parents' (which searches the parent's twist too: with it alone the twist
+    # is back as well, measured 0.07 and 0.27 degrees off at k+3)
+    stuck, _, _ = _thrown(seq, images, dof, k, angle, {"refind": {"twist_aliases": False, "parents": False}})
     assert np.degrees(abs(float(stuck[k + 3, d]) - seq.gt["pose"][k + 3, d])) > np.degrees(period) / 2  # alias kept
 
 
