@@ -228,9 +228,14 @@ def test_parent_subtrees_move_one_level_up_below_the_root():
     assert parent_subtrees(model, [i("thigh_l")]) == []  # the torso is the root's: nothing moves up
 
 
-@pytest.mark.parametrize(("dof", "lost", "parents"), [("shoulder_r_flex", "forearm_r", False),
-                                                       ("shoulder_r_flex", "forearm_r", True),
-                                                       ("hip_l_flex", "shank_l", True)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("dof", "lost", "parents"),
+    [
+        ("shoulder_r_flex", "forearm_r", False),
+        ("shoulder_r_flex", "forearm_r", True),
+        pytest.param("hip_l_flex", "shank_l", True, marks=pytest.mark.slow),  # the same for a leg (4.6 s)
+    ],
+)
 def test_a_lost_limb_below_a_wrong_unflagged_parent_is_refound_with_it(walk6, dof, lost, parents):
     """A frame's result with a shoulder (a hip) flexed 30 degrees off, which says the forearm (the shank) alone is
     lost, its parent wrong but unflagged (as on a neighbouring grid line): the limb's own re-find cannot put the
