@@ -14,6 +14,7 @@ import numpy as np
 from suittrack.compiled.backend import njit, prange, twins
 from suittrack.compiled.camera import point_jacobian
 from suittrack.compiled.search import _site
+from suittrack.compiled.sites import gather_rows
 from suittrack.compiled.visibility import ray_hit
 
 __all__ = ["match_serial", "match_threaded", "outline_args", "select_outlines"]
@@ -193,16 +194,7 @@ def select_outlines(frames, valid, serial, outl):  # pragma: no cover - compiled
         _select_serial(frames, valid, o_h, o_seg, o_sizes, o_box, P, centers, pieces, opts, out_i, out_f, counts)
     else:
         _select_threaded(frames, valid, o_h, o_seg, o_sizes, o_box, P, centers, pieces, opts, out_i, out_f, counts)
-    M = counts.sum()
-    ints, floats = np.empty((M, 5), np.int64), np.empty((M, 7))
-    k = 0
-    for p in range(B * V):
-        for i in range(counts[p]):
-            ints[k] = out_i[p * N + i]
-            ints[k, 0] = p // V
-            floats[k] = out_f[p * N + i]
-            k += 1
-    return ints, floats
+    return gather_rows(counts, N, V, out_i, out_f)
 
 
 def _match_outlines(ints, floats, search):  # pragma: no cover - compiled

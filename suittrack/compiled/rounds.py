@@ -15,27 +15,18 @@ from suittrack.compiled.gauss_newton import _gauss_newton, tukey_cpu
 from suittrack.compiled.outlines import match_serial, match_threaded, outline_args, select_outlines
 from suittrack.compiled.responses import response_at
 from suittrack.compiled.search import _site
-from suittrack.compiled.sites import _reproject, _select_serial, _select_threaded, select_args, select_buffers
+from suittrack.compiled.sites import (
+    _reproject,
+    _select_serial,
+    _select_threaded,
+    gather_rows,
+    select_args,
+    select_buffers,
+)
 from suittrack.compiled.skeleton import _chain, chain_arrays
 from suittrack.compiled.solver import _rows
 
 __all__ = ["rounds_cpu"]
-
-
-@njit
-def _gather(counts, N, V, out_i, out_f):  # pragma: no cover - compiled
-    """The selected sites of every (item, view) pair, in order: ``(M, 5)`` ``(b, v, n, orientation, range)`` and
-    ``(M, 4)`` ``(u, v, normal_u, normal_v)``."""
-    M = counts.sum()
-    ints, floats = np.empty((M, 5), np.int64), np.empty((M, 4))
-    k = 0
-    for p in range(counts.shape[0]):
-        for i in range(counts[p]):
-            ints[k] = out_i[p * N + i]
-            ints[k, 0] = p // V
-            floats[k] = out_f[p * N + i]
-            k += 1
-    return ints, floats
 
 
 def _match_sites(ints, floats, segment, local, bank, maps, prev_maps, prev_frames, P, search):  # pragma: no cover
@@ -155,7 +146,7 @@ def _rounds(
                 _select_serial(frames, valid, *sel, out_i, out_f, counts)
             else:
                 _select_threaded(frames, valid, *sel, out_i, out_f, counts)
-            ints, floats = _gather(counts, N, V, out_i, out_f)
+            ints, floats = gather_rows(counts, N, V, out_i, out_f)
         else:  # the first round's sites, at the new pose
             ints, floats = _reproject(frames, ints, floats, sel)
         o_ints, o_floats = ints[:0], np.empty((0, 7))

@@ -212,6 +212,22 @@ def _select_view(
 
 
 @njit
+def gather_rows(counts, N, V, out_i, out_f):  # pragma: no cover - compiled
+    """The rows that a selection wrote for every (item, view) pair (``counts (B V,)`` of them from row ``pair * N``
+    of ``out_i (R, 5)``, ``out_f (R, F)``), in order, with the item in column 0: ``(M, 5)`` and ``(M, F)``."""
+    M = counts.sum()
+    ints, floats = np.empty((M, 5), np.int64), np.empty((M, out_f.shape[1]))
+    k = 0
+    for p in range(counts.shape[0]):
+        for i in range(counts[p]):
+            ints[k] = out_i[p * N + i]
+            ints[k, 0] = p // V
+            floats[k] = out_f[p * N + i]
+            k += 1
+    return ints, floats
+
+
+@njit
 def _reproject(frames, ints, floats, sel):  # pragma: no cover - compiled
     """The sites ``ints (M, 5)``, ``floats (M, 4)`` (as :func:`_select` writes them) at new segment transforms
     ``frames (B, S, 4, 4)``: pixel, normal, mask orientation and range recomputed, the sites that leave the image or
