@@ -259,6 +259,10 @@ def _validate(cfg: TrackerConfig) -> None:
         raise SuitTrackError(
             "tracker.start: frames must be >= 0, passes >= 1, angle_step_deg, position_step_m and height_step_m > 0"
         )
+    if st.on_loss not in ("off", "predicted", "last", "both"):
+        raise SuitTrackError(
+            f"tracker.start.on_loss: expected 'off', 'predicted', 'last' or 'both', got {st.on_loss!r}"
+        )
     r = cfg.refind
     if r.grid_deg <= 0 or r.hypotheses < 1 or r.max_calls < 0:
         raise SuitTrackError("tracker.refind: grid_deg must be > 0, hypotheses >= 1 and max_calls >= 0")

@@ -331,6 +331,11 @@ class StartConfig:
             a height a centimetre off and then the wrong grid period (a run at 60 fps from its true first pose: 24 mm
             at frame 1 without, 0.7 mm with).
         position_step_m: the joint grid's horizontal step, metres; height_step_m: its vertical step.
+        on_loss: a frame item that the tracker loses after the start is searched again as at a start (these
+            ranges, the maps' margin, the position grid, ``passes``) from its prediction (``"predicted"``), from the
+            last pose (``"last"``: no velocity) or from both in turn (``"both"``), and takes each solve where it holds
+            better than the best so far (:meth:`~suittrack.track.types.FrameResult.better_than`); ``"off"``: not.
+            A frame that holds costs nothing more; a lost one two more solves with ``"both"``.
     """
 
     frames: int = 2
@@ -344,6 +349,7 @@ class StartConfig:
     position: bool = True
     position_step_m: float = 0.02
     height_step_m: float = 0.01
+    on_loss: str = "both"
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import contextlib
 import math
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,7 @@ import torch
 
 from suittrack import compiled
 from suittrack.body.model import BodyModel
+from suittrack.edges.moving_edges import PaddedMaps
 from suittrack.errors import SuitTrackError
 from suittrack.geometry.camera import Cameras
 from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_dofs
@@ -56,8 +57,10 @@ from suittrack.track.refit import ShapeFit
 from suittrack.track.sites import Sites, SiteTable, select_sites
 from suittrack.track.solver import Matches
 from suittrack.track.types import (
+    STATUS_LOST,
     STATUS_OK,
     FrameResult,
+    MapBuffers,
     TrackResult,
     TrackState,
 )
@@ -91,7 +94,7 @@ class Tracker:
             if c.search.mask_threshold is not None
             else (0.3 if c.edges.mode == "binary" else 0.08)
         )
-        self._started = self.cfg.started() if self.cfg.start.frames > 0 else self.cfg
+        self._started = self.cfg.started()  # the first frames' options (``start``), and a lost frame's again
         self._fast_cfgs: dict[float, TrackerConfig] = {}
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
         self._cross_stages: dict[tuple, CrossStage] = {}
@@ -189,10 +192,13 @@ class Tracker:
         threshold = self._threshold(table, maps, pose, coarse_sites)
         frame = _Frame(table, maps, images, valid, predicted, wide, last_height, position, down, waves, threshold)
         result, previous = self._with_crosses(frame, state, pose)
+        fine = maps.fine
+        if not starting and self.cfg.start.on_loss != "off":
+            result, previous, fine = self._wide_again(frame, state, result, previous)
         if self.shape_fit is not None:
             self._refit(table, result, maps, state, valid, threshold)
         result.seconds = time.perf_counter() - t0
-        state.previous, state.pose, state.maps = previous, result.pose, maps.fine
+        state.previous, state.pose, state.maps = previous, result.pose, fine
         state.previous_doubt, state.doubt = (
             state.doubt,
             lost_entries(sk, result.segment_status) if self.cfg.solve.hold_lost else None,
@@ -215,6 +221,30 @@ class Tracker:
             result = result.where(take, again)
             previous = torch.where(take.to(previous.device)[:, None], moved, previous)
         return result, previous
+
+    def _wide_again(
+        self, f: _Frame, state: TrackState, result: FrameResult, previous: torch.Tensor
+    ) -> tuple[FrameResult, torch.Tensor, PaddedMaps]:
+        """``start.on_loss``: the items ``result`` leaves lost searched again as at a start (its ranges, maps' margin,
+        position grid and passes) from each base pose in turn (the prediction, the last pose), each solve kept where
+        it holds better than the best so far: the result, the pose the next velocity starts from ``(B, D)`` and the
+        fine maps the next frame reads."""
+        lost, fine = result.status == STATUS_LOST, f.maps.fine
+        if not bool(lost.any()):
+            return result, previous, fine
+        mode, wide, sk, position = self.cfg.start.on_loss, self._started, self.model.skeleton, self.cfg.start.position
+        bases = {"predicted": [f.predicted], "last": [state.pose], "both": [f.predicted, state.pose]}[mode]
+        for base in bases:
+            maps = frame_maps(f.table, self.cameras, wide, sk.segment_transforms(base), f.images, f.valid, MapBuffers())
+            pose, sites = self._coarse(f.table, base, maps, f.valid, f.last_height, f.down, f.waves, wide, position)
+            threshold = self._threshold(f.table, maps, pose, sites)
+            frame = replace(f, maps=maps, wide=wide, position=position, threshold=threshold, predicted=base)
+            again, moved = self._with_crosses(frame, state, pose)
+            take = lost & again.better_than(result)
+            if bool(take.any()):
+                result, fine = result.where(take, again), maps.fine
+                previous = torch.where(take.to(previous.device)[:, None], moved, previous)
+        return result, previous, fine
 
     def _solve(
         self, f: _Frame, state: TrackState, pose: torch.Tensor, crosses_on: bool

@@ -98,6 +98,8 @@ def test_values_validated():
         TrackerConfig.from_dict({"solve": {"gn_iters": 0}})
     with pytest.raises(SuitTrackError, match="tracker.refind: grid_deg must be > 0"):
         TrackerConfig.from_dict({"refind": {"hypotheses": 0}})
+    with pytest.raises(SuitTrackError, match="tracker.start.on_loss: expected 'off', 'predicted', 'last' or 'both'"):
+        TrackerConfig.from_dict({"start": {"on_loss": "wide"}})
 
 
 def test_every_experiment_tracker_block_is_accepted():

@@ -9,6 +9,7 @@ import torch
 
 from suittrack.io.dataset import load_sequence
 from suittrack.track import Tracker
+from suittrack.track.types import STATUS_LOST
 from tests.conftest import compose_synth
 
 
@@ -21,19 +22,37 @@ def fast_walk(tmp_path_factory):
     return seq, torch.from_numpy(np.stack([seq.read_frame(t) for t in range(seq.num_frames)]))[None]
 
 
-def _errors_mm(seq, cfg, images):
+def _tracked(seq, cfg, images):
+    """The sequence tracked from its true first pose: the result and its MPJPE per frame, mm."""
     result = Tracker(seq.body, seq.cameras, cfg).track(images, torch.as_tensor(seq.gt["pose"][:1]).float())
     joints = seq.body.skeleton.point_positions(result.pose[0].double()).numpy()
-    return np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(1) * 1000
+    return result, np.linalg.norm(joints - seq.gt["joints"], axis=-1).mean(1) * 1000
+
+
+def _errors_mm(seq, cfg, images):
+    return _tracked(seq, cfg, images)[1]
 
 
 def test_a_fast_start_is_found_at_frame_1(fast_walk):
     seq, images = fast_walk
     wide = _errors_mm(seq, {}, images)
-    still = _errors_mm(seq, {"start": {"frames": 0}}, images)  # zero velocity, the tracker's own ranges
+    still = _errors_mm(seq, {"start": {"frames": 0, "on_loss": "off"}}, images)  # zero velocity, own ranges
     print(f"\nMPJPE per frame (mm): start searched wide {np.round(wide, 1)}, not {np.round(still, 1)}")
     assert wide.max() < 5.0
     assert still[1] > 30.0  # what the wide start fixes
+
+
+@pytest.mark.parametrize("base", ["predicted", "last", "both"])
+def test_a_frame_lost_later_is_searched_again_as_at_a_start(fast_walk, base):
+    """Without the start's wide search (``start.frames=0``) the fast walk's frame 1 is lost, 42 mm off; with
+    ``start.on_loss`` the lost frame is searched again with the start's ranges and holds (0.3 mm, from the prediction,
+    from the last pose or from both)."""
+    seq, images = fast_walk
+    off, off_mm = _tracked(seq, {"start": {"frames": 0, "on_loss": "off"}}, images)
+    on, on_mm = _tracked(seq, {"start": {"frames": 0, "on_loss": base}}, images)
+    print(f"\nMPJPE per frame (mm): on_loss={base} {np.round(on_mm, 1)}, off {np.round(off_mm, 1)}")
+    assert off.status[0, 1] == STATUS_LOST and off_mm[1] > 30.0
+    assert (on.status[0] != STATUS_LOST).all() and on_mm.max() < 2.0
 
 
 @pytest.fixture(scope="module")
