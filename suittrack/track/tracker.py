@@ -227,8 +227,8 @@ class Tracker:
     ) -> tuple[FrameResult, torch.Tensor, PaddedMaps]:
         """``start.on_loss``: the items ``result`` leaves lost searched again as at a start (its ranges, maps' margin,
         position grid and passes) from each base pose in turn (the prediction, the last pose), each solve kept where
-        it holds better than the best so far: the result, the pose the next velocity starts from ``(B, D)`` and the
-        fine maps the next frame reads."""
+        it holds better than the best so far (a lost one over a lost one only with fewer segments lost or slipped):
+        the result, the pose the next velocity starts from ``(B, D)`` and the fine maps the next frame reads."""
         lost, fine = result.status == STATUS_LOST, f.maps.fine
         if not bool(lost.any()):
             return result, previous, fine
@@ -240,7 +240,7 @@ class Tracker:
             threshold = self._threshold(f.table, maps, pose, sites)
             frame = replace(f, maps=maps, wide=wide, position=position, threshold=threshold, predicted=base)
             again, moved = self._with_crosses(frame, state, pose)
-            take = lost & again.better_than(result)
+            take = lost & again.better_than(result, lost_ties=False)
             if bool(take.any()):
                 result, fine = result.where(take, again), maps.fine
                 previous = torch.where(take.to(previous.device)[:, None], moved, previous)

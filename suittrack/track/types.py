@@ -105,14 +105,17 @@ class FrameResult:
         """``(B,)`` bool: the items lost, or with a segment lost (``tracker.crosses.on_doubt`` solves them again)."""
         return (self.status == STATUS_LOST) | (self.segment_status == SEGMENT_LOST).any(1)
 
-    def better_than(self, other: FrameResult) -> torch.Tensor:
+    def better_than(self, other: FrameResult, lost_ties: bool = True) -> torch.Tensor:
         """``(B,)`` bool: the items this result holds better than ``other`` (the same frame solved another way):
-        not lost where ``other`` is, else fewer segments lost or slipped, else a smaller mean residual."""
+        not lost where ``other`` is, else fewer segments lost or slipped, else a smaller mean residual (between two
+        lost items only where ``lost_ties``)."""
         lost, lost_other = self.status == STATUS_LOST, other.status == STATUS_LOST
         count, count_other = (
             ((r.segment_status == SEGMENT_LOST) | (r.segment_status == SEGMENT_SLIPPED)).sum(1) for r in (self, other)
         )
         tie = (lost == lost_other) & (count == count_other)
+        if not lost_ties:
+            tie = tie & ~lost
         fewer = (lost == lost_other) & (count < count_other)
         return (~lost & lost_other) | fewer | (tie & (self.residual < other.residual))
 

@@ -50,3 +50,12 @@ def test_doubt_better_and_where():
     assert mixed.status.tolist() == [STATUS_OK] * 4 and mixed.jumped.tolist() == [False] * 4
     assert mixed.segment_status[0].tolist() == [SLIP] * 3 and mixed.segment_status[2].tolist() == [LOST, OK, OK]
     assert mixed.seconds == edges.seconds and torch.allclose(mixed.residual, torch.tensor([0.1, 0.3, 0.1, 0.1]))
+
+
+def test_two_lost_solves_are_not_told_apart_by_the_residual_alone():
+    """``lost_ties=False`` (``tracker.start.on_loss``): a lost solve beats a lost one only with fewer segments lost or
+    slipped; between held ones the residual still decides."""
+    first = _result([STATUS_LOST, STATUS_LOST, STATUS_OK], [[LOST, OK, OK], [LOST, LOST, OK], [OK, OK, OK]], [0.9] * 3)
+    again = _result([STATUS_LOST, STATUS_LOST, STATUS_OK], [[SLIP, OK, OK], [LOST, OK, OK], [OK, OK, OK]], [0.5] * 3)
+    assert again.better_than(first).tolist() == [True, True, True]
+    assert again.better_than(first, lost_ties=False).tolist() == [False, True, True]
