@@ -96,7 +96,7 @@ start:                     # the first frames after a start (no velocity yet): a
   position: true           # each pass first searches the root's position on one 3-D grid (height with x, y) ...
   position_step_m: 0.02    # ... every 2 cm over +-translation_m horizontally ...
   height_step_m: 0.01      # ... and every 1 cm over +-vertical_m in height
-  on_loss: both             # a frame lost later: searched again so, from its prediction and from the last pose
+  on_loss: both            # a frame lost later: searched again so, from its prediction and from the last pose
 refit:                     # the suit's lengths and radii per segment re-estimated online from the edges (option)
   enabled: false
   radial: true             # the radii too
