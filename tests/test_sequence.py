@@ -201,7 +201,8 @@ def test_a_whole_body_one_ring_slip_is_flagged_and_undone_by_the_crosses(walk6):
     k = 2
     on, status, _ = _slipped(seq, images, {"crosses": {"enabled": True}}, k)
     doubt, doubt_status, doubt_frames = _slipped(seq, images, {}, k)
-    off, off_status, off_frames = _slipped(seq, images, {"crosses": {"on_doubt": False}}, k)
+    edges_alone = {"crosses": {"on_doubt": False}, "start": {"on_loss": "off"}}  # no crosses, no re-search
+    off, off_status, off_frames = _slipped(seq, images, edges_alone, k)
     assert not off_frames[:k].any() and (off_frames[k:] == STATUS_LOST).all()
     print(
         f"\nworst segment per frame (mm): crosses on {np.round(on.max(1), 1)}, on doubt {np.round(doubt.max(1), 1)}, "

@@ -85,7 +85,7 @@ def _slipped_steps(seq, images, gt, cfg, rings: int) -> np.ndarray:
 def test_a_one_ring_slip_of_the_whole_body_is_undone_by_the_next_step(walk, rings):
     seq, images, gt = walk
     # the coarse search's height window (+-3 cm) is under half the ring spacing: it cannot undo the slip by itself
-    off = _slipped_steps(seq, images, gt, {"crosses": {"on_doubt": False}}, rings)
+    off = _slipped_steps(seq, images, gt, {"crosses": {"on_doubt": False}, "start": {"on_loss": "off"}}, rings)
     on = _slipped_steps(seq, images, gt, ON, rings)
     print(
         f"\nwhole body {rings:+d} ring: joint error slipped, frames 2, 3: without crosses {off.round(1)} mm, "
