@@ -427,7 +427,10 @@ def _interrupt(child: subprocess.Popen, sig: int) -> tuple[int, list[str]]:
     return child.returncode, err.splitlines()
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize(
+    "sig, status",
+    [(signal.SIGINT, 130), pytest.param(signal.SIGTERM, 143, marks=pytest.mark.slow)],  # the same path (5 s)
+)
 def test_signal_while_writing_cleans_up(tmp_path, sig, status):
     out = tmp_path / "data"
     child = _start_synth(out)

@@ -1,5 +1,5 @@
 """A frame's edge maps in the region of the projected body (:func:`frame_maps`) and the mask responses of sites on
-them (:func:`site_responses`)."""
+them (:func:`site_responses`), and each item's mask threshold in a frame (:func:`mask_thresholds`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from suittrack import compiled
-from suittrack.body.skeleton import transform_local_points
+from suittrack.body.skeleton import Skeleton, transform_local_points
 from suittrack.compiled.camera import projected_bounds
 from suittrack.edges.moving_edges import PaddedMaps, mask_responses
 from suittrack.edges.preprocess import body_rois, bounds_rois, edge_maps
@@ -18,7 +18,7 @@ from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 from suittrack.track.types import MapBuffers
 
-__all__ = ["FrameMaps", "frame_maps", "site_responses"]
+__all__ = ["FrameMaps", "frame_maps", "mask_thresholds", "site_responses"]
 
 
 @dataclass
@@ -77,3 +77,24 @@ def site_responses(table: SiteTable, maps: PaddedMaps, frames: torch.Tensor, sit
     pix, _, _ = table.cams.project_sites(X, sites.v)
     resp, inside = mask_responses(maps, sites.image, pix[:, None, :], sites.kernel)
     return torch.where(inside[:, 0], resp[:, 0], torch.zeros_like(resp[:, 0]))
+
+
+def mask_thresholds(
+    cfg: TrackerConfig, table: SiteTable, maps: FrameMaps, skeleton: Skeleton, pose: torch.Tensor, sites: Sites | None
+) -> torch.Tensor:
+    """``(B,)`` each item's mask threshold in a frame: the fixed one (``search.mask_threshold``; by default 0.3 with
+    binary edges, 0.08 with grey), or with grey edges at most ``search.relative_threshold`` of the median response of
+    its ``sites`` on the fine maps at ``pose (B, D)``, floored at ``search.min_threshold``."""
+    s, B = cfg.search, pose.shape[0]
+    value = s.mask_threshold if s.mask_threshold is not None else (0.3 if cfg.edges.mode == "binary" else 0.08)
+    fixed = torch.full((B,), value, dtype=torch.float64, device=pose.device)
+    if s.relative_threshold <= 0 or cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
+        return fixed
+    resp = site_responses(table, maps.fine, skeleton.segment_transforms(pose), sites).double()
+    # each item's (lower) median at once: the responses sorted by item, then by value within it
+    by_value = torch.argsort(resp, stable=True)
+    ordered = resp[by_value][torch.argsort(sites.b[by_value], stable=True)]
+    counts = torch.bincount(sites.b, minlength=B)
+    middle = (torch.cumsum(counts, 0) - counts + (counts - 1).clamp(min=0) // 2).clamp(max=len(resp) - 1)
+    level = torch.where(counts > 0, ordered[middle], fixed / s.relative_threshold)
+    return (s.relative_threshold * level).clamp(min=s.min_threshold).minimum(fixed)

@@ -51,8 +51,9 @@ from suittrack.track.coarse import coarse_search, coordinate_waves, downstream_d
 from suittrack.track.config import TrackerConfig
 from suittrack.track.cross_step import CrossStage, frame_crosses
 from suittrack.track.fine import fine_rounds, search_sites
+from suittrack.track.inputs import checked_frame
 from suittrack.track.loop import run_sequence
-from suittrack.track.maps import FrameMaps, frame_maps, site_responses
+from suittrack.track.maps import FrameMaps, frame_maps, mask_thresholds
 from suittrack.track.position_search import position_grid, position_search
 from suittrack.track.prediction import lost_entries, pose_difference, predict
 from suittrack.track.refit import ShapeFit
@@ -90,12 +91,6 @@ class Tracker:
         if len({tuple(s) for s in cameras.sizes.tolist()}) != 1:
             raise SuitTrackError("tracker: all cameras must share one image size")
         self.width, self.height = (int(v) for v in cameras.sizes[0].tolist())
-        c = self.cfg
-        self.mask_threshold = (
-            c.search.mask_threshold
-            if c.search.mask_threshold is not None
-            else (0.3 if c.edges.mode == "binary" else 0.08)
-        )
         self._started = self.cfg.started()  # the first frames' options (``start``), and a lost frame's again
         self._fast_cfgs: dict[float, TrackerConfig] = {}
         self._tables: dict[tuple, tuple[SiteTable, torch.Tensor, list[torch.Tensor]]] = {}
@@ -181,7 +176,7 @@ class Tracker:
         self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
     ) -> FrameResult:
         t0 = time.perf_counter()
-        images, valid = self._check_inputs(state, images, valid)
+        images, valid = checked_frame(state.pose, len(self.cameras), (self.height, self.width), images, valid)
         table, down, waves = self._table(state.pose.dtype, state.pose.device)
         sk = self.model.skeleton
         predicted = predict(self.model.skeleton, state, self.cfg.solve.prior)
@@ -191,7 +186,7 @@ class Tracker:
         last_height = state.pose[:, 2] if state.previous is not None else None
         position = starting and self.cfg.start.position
         pose, coarse_sites = self._coarse(table, predicted, maps, valid, last_height, down, waves, wide, position)
-        threshold = self._threshold(table, maps, pose, coarse_sites)
+        threshold = mask_thresholds(self.cfg, table, maps, sk, pose, coarse_sites)
         frame = _Frame(table, maps, images, valid, predicted, wide, last_height, position, down, waves, threshold)
         result, previous = self._with_crosses(frame, state, pose)
         fine = maps.fine
@@ -239,7 +234,7 @@ class Tracker:
         for base in bases:
             maps = frame_maps(f.table, self.cameras, wide, sk.segment_transforms(base), f.images, f.valid, MapBuffers())
             pose, sites = self._coarse(f.table, base, maps, f.valid, f.last_height, f.down, f.waves, wide, position)
-            threshold = self._threshold(f.table, maps, pose, sites)
+            threshold = mask_thresholds(self.cfg, f.table, maps, sk, pose, sites)
             frame = replace(f, maps=maps, wide=wide, position=position, threshold=threshold, predicted=base)
             again, moved = self._with_crosses(frame, state, pose)
             take = lost & again.better_than(result, lost_ties=False)
@@ -373,42 +368,6 @@ class Tracker:
             pose = position_search(table, maps.score, stride, frames, pose, grid)
             last_height = pose[:, 2]
         return coarse_search(sk, table, maps.score, stride, pose, c, last_height, down, waves), stride
-
-    def _threshold(self, table: SiteTable, maps: FrameMaps, pose: torch.Tensor, sites: Sites | None) -> torch.Tensor:
-        """``(B,)`` each item's mask threshold in this frame: the fixed one, or with grey edges at most
-        ``search.relative_threshold`` of the median response of its ``sites`` on the fine maps at ``pose (B, D)``,
-        floored at ``search.min_threshold``."""
-        s, B = self.cfg.search, pose.shape[0]
-        fixed = torch.full((B,), self.mask_threshold, dtype=torch.float64, device=pose.device)
-        if s.relative_threshold <= 0 or self.cfg.edges.mode != "grey" or sites is None or len(sites) == 0:
-            return fixed
-        resp = site_responses(table, maps.fine, self.model.skeleton.segment_transforms(pose), sites).double()
-        # each item's (lower) median at once: the responses sorted by item, then by value within it
-        by_value = torch.argsort(resp, stable=True)
-        ordered = resp[by_value][torch.argsort(sites.b[by_value], stable=True)]
-        counts = torch.bincount(sites.b, minlength=B)
-        middle = (torch.cumsum(counts, 0) - counts + (counts - 1).clamp(min=0) // 2).clamp(max=len(resp) - 1)
-        level = torch.where(counts > 0, ordered[middle], fixed / s.relative_threshold)
-        return (s.relative_threshold * level).clamp(min=s.min_threshold).minimum(fixed)
-
-    def _check_inputs(
-        self, state: TrackState, images: torch.Tensor | np.ndarray, valid: torch.Tensor | np.ndarray | None
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        images = torch.as_tensor(images)
-        B, V = state.pose.shape[0], len(self.cameras)
-        if images.shape != (B, V, self.height, self.width):
-            raise SuitTrackError(
-                f"images: expected shape ({B}, {V}, {self.height}, {self.width}), got {tuple(images.shape)}"
-            )
-        if valid is not None:
-            valid = torch.as_tensor(valid)
-            if valid.shape != (B, V) or valid.dtype != torch.bool:
-                raise SuitTrackError(
-                    f"valid: expected a ({B}, {V}) bool mask of the usable views, got "
-                    f"{tuple(valid.shape)} {valid.dtype}"
-                )
-            valid = valid.to(state.pose.device)
-        return images, valid
 
 
 @dataclass

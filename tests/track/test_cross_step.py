@@ -31,7 +31,7 @@ def _joint_error_mm(seq, pose: torch.Tensor, gt: torch.Tensor) -> np.ndarray:
     return 1000 * (sk.point_positions(pose) - sk.point_positions(gt)).norm(dim=-1).mean(-1).numpy()
 
 
-@pytest.mark.parametrize("rounds", [1, 0])
+@pytest.mark.parametrize("rounds", [1, pytest.param(0, marks=pytest.mark.slow)])  # 0: the crosses in every round (5 s)
 def test_tracking_with_crosses_is_no_worse(walk, rounds):
     seq, images, gt = walk
     off = Tracker(seq.body, seq.cameras).track(images, gt[:1])
@@ -81,7 +81,7 @@ def _slipped_steps(seq, images, gt, cfg, rings: int) -> np.ndarray:
     return np.concatenate(errors)
 
 
-@pytest.mark.parametrize("rings", [1, -1])
+@pytest.mark.parametrize("rings", [1, pytest.param(-1, marks=pytest.mark.slow)])  # -1: the same path downwards (5 s)
 def test_a_one_ring_slip_of_the_whole_body_is_undone_by_the_next_step(walk, rings):
     seq, images, gt = walk
     # the coarse search's height window (+-3 cm) is under half the ring spacing: it cannot undo the slip by itself
