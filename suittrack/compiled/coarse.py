@@ -1,5 +1,5 @@
 """Compiled CPU kernel of the whole coarse search (:func:`suittrack.track.coarse.coarse_search`): the root's height
-and horizontal grid, the yaw, then the joint angles wave by wave, each hypothesis a rigid motion of the sites' world
+and horizontal grid, the yaw (and with ``coarse.tilt`` the tilts), then the joint angles wave by wave, each hypothesis a rigid motion of the sites' world
 points scored in place (projected, its grey ridge-mask response read), the winner applied to the points and to the
 spatial twists below it. The same search as the torch code's, in one call instead of some four hundred tensor
 operations, and without the ``(m, H, 3)`` points, ``(m, H, 2)`` pixels and ``(m, H, 36)`` patches it builds."""
@@ -193,6 +193,33 @@ def _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave
 
 
 @njit
+def _turn(X, b, twists, pose, axis, deltas, joints, lo, hi, sites):  # pragma: no cover - compiled
+    """The whole body about the world's ``axis`` (0, 1, 2: x, y, z) through the root by the best of ``deltas``
+    (:func:`suittrack.track.coarse.turn_twist`): the new pose."""
+    B, D = pose.shape
+    omega = np.zeros((B, 1, 3))
+    omega[:, 0, axis] = 1.0
+    angles = np.empty((B, 1, deltas.shape[0]))
+    angles[:, 0] = deltas
+    everyone = np.arange(X.shape[0])
+    centre = pose[:, 0:3].copy().reshape(B, 1, 3)
+    zeros = np.zeros(X.shape[0], np.int64)
+    turn = _rotate(
+        X, b, twists, omega, centre, angles, everyone, zeros, joints, np.zeros(joints.shape[0], np.int64), sites
+    )
+    delta = np.zeros((B, D))  # a rotation about the axis through the root position: omega = angle e, v = -omega x p
+    for bi in range(B):
+        delta[bi, 3 + axis] = turn[bi, 0]
+        w, p = delta[bi, 3:6], pose[bi, 0:3]
+        delta[bi, 0] = -(w[1] * p[2] - w[2] * p[1])
+        delta[bi, 1] = -(w[2] * p[0] - w[0] * p[2])
+        delta[bi, 2] = -(w[0] * p[1] - w[1] * p[0])
+    out = np.empty((B, D))
+    _update(pose, delta, True, lo, hi, True, out)
+    return out
+
+
+@njit
 def _search(
     pose,
     last_height,
@@ -211,6 +238,7 @@ def _search(
     grid_start,
     step_m,
     deltas,
+    tilt,
     sites,
 ):  # pragma: no cover - compiled
     root6 = chain[0]
@@ -240,30 +268,8 @@ def _search(
             for bi in range(B):
                 shifts[bi, :, 0:2] = grid
             _translate(X, b, twists, pose, shifts, joints, sites)
-        up = np.zeros((B, 1, 3))
-        up[:, 0, 2] = 1.0
-        angles = np.empty((B, 1, deltas.shape[0]))
-        angles[:, 0] = deltas
-        everyone = np.arange(X.shape[0])
-        yaw = _rotate(
-            X,
-            b,
-            twists,
-            up,
-            pose[:, 0:3].copy().reshape(B, 1, 3),
-            angles,
-            everyone,
-            np.zeros(X.shape[0], np.int64),
-            joints,
-            np.zeros(joints.shape[0], np.int64),
-            sites,
-        )[:, 0]
-        delta = np.zeros((B, D))  # yaw_twist: a rotation about the vertical through the root position
-        delta[:, 5] = yaw
-        delta[:, 0], delta[:, 1] = yaw * pose[:, 1], -yaw * pose[:, 0]
-        out = np.empty((B, D))
-        _update(pose, delta, True, lo, hi, True, out)
-        pose = out
+        for axis in range(3 if tilt else 1):  # the vertical (yaw), then the world's x and y (the tilts)
+            pose = _turn(X, b, twists, pose, (2, 0, 1)[axis], deltas, joints, lo, hi, sites)
     _waves(X, b, twists, pose, deltas, lo, hi, moves, seg, down, wave_dofs, wave_start, sites)
     return pose
 
@@ -314,6 +320,7 @@ def coarse_search_cpu(
         np.cumsum([0] + [len(g) for g in grids]).astype(np.int64),
         float(cfg.coarse.translation_step_m),
         np.arange(-a, a + 1e-9, st),
+        bool(cfg.coarse.tilt),
         scoring,
     )
     return torch.from_numpy(out).to(pose.dtype)

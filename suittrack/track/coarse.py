@@ -36,11 +36,37 @@ from suittrack.geometry.se3 import hat, matvec
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
-__all__ = ["coarse_search", "yaw_twist", "downstream_dofs", "coordinate_waves", "translation_grids"]
+ROOT_AXES = torch.eye(3, dtype=torch.float64)[[2, 0, 1]]
+"""The axes of the coarse search's turns of the whole body about its root: the vertical (the yaw), then the world's x
+and y (the tilts, ``coarse.tilt``)."""
+
+__all__ = [
+    "ROOT_AXES",
+    "coarse_search",
+    "turn_twist",
+    "yaw_twist",
+    "downstream_dofs",
+    "coordinate_waves",
+    "translation_grids",
+]
 
 
 def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
-    """Update coordinates rotating the body by each of ``angles`` about the vertical through its root position.
+    """Update coordinates rotating the body by each of ``angles`` about the vertical through its root position
+    (:func:`turn_twist` about ``(0, 0, 1)``).
+
+    Args:
+        pose: ``(B, D)``; angles: ``(H,)`` shared by the items, or ``(B, H)`` per item.
+
+    Returns:
+        ``(B, H, D)``.
+    """
+    return turn_twist(pose, angles, torch.tensor([0.0, 0.0, 1.0]))
+
+
+def turn_twist(pose: torch.Tensor, angles: torch.Tensor, axis: torch.Tensor) -> torch.Tensor:
+    """Update coordinates rotating the body by each of ``angles`` about the world's unit ``axis (3,)`` through its root
+    position (a spatial twist of the root: ``omega = angle axis``, ``v = -omega x p``).
 
     Args:
         pose: ``(B, D)``; angles: ``(H,)`` shared by the items, or ``(B, H)`` per item.
@@ -50,7 +76,7 @@ def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
     """
     angles = angles.to(pose).expand(pose.shape[0], -1)  # (B, H)
     delta = pose.new_zeros(*angles.shape, pose.shape[1])
-    delta[..., 5] = angles
+    delta[..., 3:6] = angles[..., None] * axis.to(pose)
     delta[..., 0:3] = -torch.cross(delta[..., 3:6], pose[:, None, 0:3].expand_as(delta[..., 3:6]), dim=-1)
     return delta
 
@@ -258,8 +284,9 @@ def coarse_search(
         _translations(search, cfg, last_height, grids, joints)
     a, st = math.radians(cfg.coarse.angle_deg), math.radians(cfg.coarse.angle_step_deg)
     deltas = torch.arange(-a, a + 1e-9, st, dtype=pose.dtype, device=pose.device)
-    if sk.root_dof == 6:  # yaw about the vertical through the root: a left rotation of the whole body
-        _yaw(search, sk, deltas, joints, len(sites))
+    if sk.root_dof == 6:  # about the vertical through the root (a left rotation of the whole body), then the tilts
+        for axis in ROOT_AXES[: 3 if c.tilt else 1]:
+            _turn(search, sk, deltas, joints, len(sites), axis)
     _joint_waves(search, sk, deltas, down, waves)
     return search.pose
 
@@ -288,15 +315,16 @@ def _translations(
         _translate(search, shifts.expand(search.B, -1, -1), joints)
 
 
-def _yaw(search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tensor, num_sites: int) -> None:
-    """The coarse search's yaw (a free root): the whole body about the vertical through the root by the best of
-    ``deltas (A,)`` radians; ``search.pose`` is updated in place."""
+def _turn(
+    search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tensor, num_sites: int, axis: torch.Tensor
+) -> None:
+    """The whole body about the world's ``axis (3,)`` through the root by the best of ``deltas (A,)`` radians (a free
+    root: the yaw about the vertical, the tilts about the horizontal axes); ``search.pose`` is updated in place."""
     dtype, device = search.pose.dtype, search.pose.device
     everyone = torch.arange(num_sites, device=device)
-    up = torch.tensor([0.0, 0.0, 1.0], dtype=dtype, device=device).expand(search.B, 1, 3)
-    yaw = _rotate(
+    angle = _rotate(
         search,
-        up,
+        axis.to(dtype=dtype, device=device).expand(search.B, 1, 3),
         search.pose[:, None, 0:3].clone(),
         deltas.expand(search.B, 1, -1),
         everyone,
@@ -304,7 +332,7 @@ def _yaw(search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tens
         joints,
         torch.zeros_like(joints),
     )[:, 0]
-    search.pose = sk.apply_update(search.pose, yaw_twist(search.pose, yaw[:, None])[:, 0])
+    search.pose = sk.apply_update(search.pose, turn_twist(search.pose, angle[:, None], axis)[:, 0])
 
 
 def _joint_waves(

@@ -212,6 +212,7 @@ class TrackerConfig:
             "angle_deg": max(s.angle_deg, self.coarse.angle_deg),
             "angle_step_deg": max(s.angle_step_deg, self.coarse.angle_step_deg),
             "vertical_m": max(s.vertical_m, self.coarse.vertical_m),
+            "tilt": s.tilt or self.coarse.tilt,
         }
         return self.updated(
             {"coarse": coarse, "edges": {"roi_margin_px": max(s.roi_margin_px, self.edges.roi_margin_px)}}

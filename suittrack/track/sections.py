@@ -157,6 +157,9 @@ class CoarseConfig:
             with 1); the translations are a small part of the search (no difference measured in frame time).
         angle_deg: half-range of the other coordinates' search, degrees.
         angle_step_deg: its step, degrees.
+        tilt: after the yaw, the whole body also turned about the world's two horizontal axes through the root, over
+            the same angles (the torso's pitch and roll: a kick leans the trunk back 10 degrees a frame past its
+            velocity, and the fine rounds alone then settle the neck and the arms on neighbouring grid lines).
         site_stride: use every k-th site for the scores.
         vertical_m: before the horizontal grid, the root's height on a line from the last frame's height to the
             predicted one, +-this (steps of half ``translation_step_m``; 0: off). At twice the walking speed the
@@ -181,6 +184,7 @@ class CoarseConfig:
     translation_levels: int = 1
     angle_deg: float = 12.0
     angle_step_deg: float = 2.0
+    tilt: bool = False
     site_stride: int = 2
     vertical_m: float = 0.03
     blur_px: float = 3.0
@@ -320,6 +324,7 @@ class StartConfig:
         translation_m: half-width of the root translation's horizontal grid, metres (``coarse.translation_m``).
         angle_deg: half-range of the other coordinates, degrees; angle_step_deg: its step.
         vertical_m: the root height's margin (``coarse.vertical_m``).
+        tilt: the whole body's tilts searched too (``coarse.tilt``).
         roi_margin_px: margin of the edge-map region (``edges.roi_margin_px``).
         prior_weight: the pull towards the prediction (``solve.prior_weight``): a prediction without velocity is
             no better than the search's start.
@@ -343,6 +348,7 @@ class StartConfig:
     angle_deg: float = 30.0
     angle_step_deg: float = 3.0
     vertical_m: float = 0.05
+    tilt: bool = True
     roi_margin_px: int = 48
     prior_weight: float = 5.0
     passes: int = 2

@@ -14,11 +14,12 @@ from suittrack.track.sites import SiteTable, select_sites
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
 
 
-def test_coarse_search_numba_equals_torch():
+@pytest.mark.parametrize("tilt", [False, True])
+def test_coarse_search_numba_equals_torch(tilt):
     model = build_humanoid()
     sk = model.skeleton
     cams = Cameras.ring(3, 4.0, 1.3, target=(0, 0, 1.0), image_size=(320, 240), hfov_deg=50.0)
-    cfg = TrackerConfig()
+    cfg = TrackerConfig.from_dict({"coarse": {"tilt": tilt}})
     table = SiteTable(model, cams, cfg, torch.float64, "cpu")
     g = torch.Generator().manual_seed(5)
     pose = sk.rest_pose(torch.float64)[None].repeat(2, 1)

@@ -3,11 +3,20 @@ moves by the exponential of its spatial twist, and the carried twists stay those
 
 import math
 
+import pytest
 import torch
 
 from suittrack.body.humanoid import build_humanoid
 from suittrack.geometry.camera import Cameras
-from suittrack.track.coarse import _rodrigues, _Search, coordinate_waves, downstream_dofs, yaw_twist
+from suittrack.track.coarse import (
+    ROOT_AXES,
+    _rodrigues,
+    _Search,
+    coordinate_waves,
+    downstream_dofs,
+    turn_twist,
+    yaw_twist,
+)
 from suittrack.track.config import TrackerConfig
 from suittrack.track.sites import Sites, SiteTable, site_points
 
@@ -99,3 +108,30 @@ def test_waves_hold_independent_coordinates_in_chain_order():
                 assert i == j or not (mask[:, i] & mask[:, j]).any()  # disjoint segments within a wave
             for earlier in waves[:w]:  # every coordinate after the ones it depends on
                 assert all(e < i or not (mask[:, e] & mask[:, i]).any() for e in earlier.tolist())
+
+
+@pytest.mark.parametrize("axis, degrees, needed", [(1, 9.0, True), (2, 12.0, False)])  # about x, about y
+def test_a_start_pose_tilted_is_turned_back_by_the_tilt_search(tiny_dataset, axis, degrees, needed):
+    """The walk's frame 0 started from its true pose tilted about a horizontal axis through the root (a kick leans the
+    trunk 10 degrees a frame past its velocity): with ``start.tilt`` (the default) the start's search turns it back,
+    the torso within 1 degree and the joints within 5 mm; without it, 9 degrees about x leave the torso 8.5 degrees
+    and the joints 102 mm off (12 degrees about y the rounds undo alone: 0.06 degrees, 4.7 mm)."""
+    from suittrack.io.dataset import load_sequence
+    from suittrack.track import Tracker
+
+    seq = load_sequence(tiny_dataset)
+    sk, truth = seq.body.skeleton, torch.as_tensor(seq.gt["pose"][:1], dtype=torch.float32)
+    tilted = sk.apply_update(truth, turn_twist(truth, torch.tensor([math.radians(degrees)]), ROOT_AXES[axis])[:, 0])
+    images = torch.from_numpy(seq.read_frame(0))[None]
+    torso = lambda pose: sk.segment_transforms(pose.double())[0, 0, :3, :3]  # noqa: E731
+    found = {}
+    for tilt in (False, True):
+        trk = Tracker(seq.body, seq.cameras, {"start": {"tilt": tilt}})
+        pose = trk.step(trk.init_state(tilted), images).pose
+        cos = (torch.trace(torso(pose).T @ torso(truth)) - 1) / 2
+        off = 1000 * (sk.point_positions(pose.double()) - sk.point_positions(truth.double())).norm(dim=-1)[0]
+        trunk = [sk.point_names.index(n) for n in ("pelvis", "neck", "hip_l", "hip_r", "shoulder_l", "shoulder_r")]
+        found[tilt] = (math.degrees(math.acos(float(cos.clamp(-1, 1)))), float(off[trunk].max()))
+    print(f"torso off (deg), trunk joints off (mm, max): without the tilts {found[False]}, with {found[True]}")
+    assert found[True][0] < 1.0 and found[True][1] < 5.0, found
+    assert found[False][0] > 3.0 or not needed, found

@@ -74,7 +74,7 @@ def test_former_option_only_for_former_tracker_keys():
 
 
 ADDED_SINCE_NESTING = (
-    {"coarse.translation_levels", "sites.reselect", "search.relative_threshold", "search.min_threshold"}
+    {"coarse.translation_levels", "coarse.tilt", "sites.reselect", "search.relative_threshold", "search.min_threshold"}
     | {f"loss.{name}" for name in ("jump_ratio", "jump_floor_px", "level_rate", "min_seen_fraction")}
     | {"solve.segment_sites", "solve.hold_lost", "outlines.weight"}
     | {f"coarse.fast_{name}" for name in ("velocity_deg", "gain", "max_deg")}

@@ -42,6 +42,7 @@ coarse:
   translation_levels: 1      # every 1 cm of the grid (2: the grid at 2 cm, then the 3 x 3 at 1 cm around its winner)
   angle_deg: 12.0
   angle_step_deg: 2.0
+  tilt: false              # the whole body also tilted about the two horizontal axes through the root
   site_stride: 2
   vertical_m: 0.03         # search the root's height +- this first (under half the ring spacing); 0: off
   blur_px: 3.0
@@ -90,6 +91,7 @@ start:                     # the first frames after a start (no velocity yet): a
   angle_deg: 30.0
   angle_step_deg: 3.0
   vertical_m: 0.05
+  tilt: true               # the coarse search tilts the whole body too (coarse.tilt)
   roi_margin_px: 48
   prior_weight: 5.0        # a prediction without velocity is no better than the search's start
   passes: 2                # coarse search and rounds, each from the last pass's pose
