@@ -1,8 +1,9 @@
 """Compiled CPU kernel of the whole coarse search (:func:`suittrack.track.coarse.coarse_search`): the root's height
-and horizontal grid, the yaw (and with ``coarse.tilt`` the tilts), then the joint angles wave by wave, each hypothesis a rigid motion of the sites' world
-points scored in place (projected, its grey ridge-mask response read), the winner applied to the points and to the
-spatial twists below it. The same search as the torch code's, in one call instead of some four hundred tensor
-operations, and without the ``(m, H, 3)`` points, ``(m, H, 2)`` pixels and ``(m, H, 36)`` patches it builds."""
+and horizontal grid, the yaw (and with ``coarse.tilt`` the tilts), then the joint angles wave by wave, each
+hypothesis a rigid motion of the sites' world points scored in place (projected, its grey ridge-mask response read),
+the winner applied to the points and to the spatial twists below it. The same search as the torch code's, in one
+call instead of some four hundred tensor operations, and without the ``(m, H, 3)`` points, ``(m, H, 2)`` pixels and
+``(m, H, 36)`` patches it builds."""
 
 from __future__ import annotations
 
