@@ -1,11 +1,12 @@
 """The coarse search: exhaustive multi-view template search around the prediction, before the fine rounds.
 
 First the root's height (on a line from the last frame's height to the predicted one, ``+-tracker.coarse.vertical_m``),
-then
-the root translation on a horizontal grid, then the yaw about the vertical and every joint angle in chain order;
-each coordinate keeps the hypothesis whose summed grey ridge-mask response of the sites it moves, at their exact
-projections in all usable views, is largest. A shift of one grid period fits one view but not the others, so the
-multi-view score tells the periods apart where a local search cannot.
+then the root translation on a horizontal grid, then the yaw about the vertical (with ``coarse.tilt`` the turns about
+the world's two horizontal axes through the root too) and every joint angle in chain order; each coordinate keeps the
+hypothesis whose summed grey ridge-mask response of the sites it moves, at their exact projections in all usable views,
+is largest. A shift of one grid period fits one view but not the others, so the multi-view score tells the periods apart
+where a local search cannot.
+
 
 No forward kinematics per hypothesis: changing one coordinate by ``delta`` moves every point it moves by one rigid
 motion of the world, ``exp(delta xi')`` with ``xi'`` that coordinate's spatial twist (eq. 4), a translation for the

@@ -139,10 +139,10 @@ class CoarseConfig:
     """The exhaustive search that corrects the prediction before the fine rounds (``tracker.coarse``).
 
     The root translation on a horizontal grid (+-``translation_m``, step ``translation_step_m``), then every other
-    coordinate in chain order (+-``angle_deg``, step ``angle_step_deg``; the root rotation about the vertical
-    included), each hypothesis scored by the summed grey ridge-mask response of the sites it moves, at their exact
-    projections, in all views. A shift of one grid period fits one view but not the others, so the multi-view score
-    tells the periods apart where a local search cannot.
+    coordinate in chain order (+-``angle_deg``, step ``angle_step_deg``; the root rotation about the vertical included,
+    and with ``tilt`` about the horizontal axes), each hypothesis scored by the summed grey ridge-mask response of the
+    sites it moves, at their exact projections, in all views. A shift of one grid period fits one view but not the
+    others, so the multi-view score tells the periods apart where a local search cannot.
 
     Attributes:
         enabled: run the coarse search.
