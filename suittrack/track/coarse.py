@@ -7,7 +7,6 @@ hypothesis whose summed grey ridge-mask response of the sites it moves, at their
 is largest. A shift of one grid period fits one view but not the others, so the multi-view score tells the periods apart
 where a local search cannot.
 
-
 No forward kinematics per hypothesis: changing one coordinate by ``delta`` moves every point it moves by one rigid
 motion of the world, ``exp(delta xi')`` with ``xi'`` that coordinate's spatial twist (eq. 4), a translation for the
 root's position and a rotation about the vertical through the root for its yaw. The search therefore carries the
