@@ -18,8 +18,8 @@ A frame is *lost* when the fraction of good sites (matched and not rejected by t
 exceeds ``loss.sigma_px``. Items of the batch are independent; the device follows the inputs. An item that the edges
 alone leave lost, or with a segment lost, is solved again with the grid's labelled crosses and keeps that solve where
 it holds better (``crosses.on_doubt``; ``crosses.enabled``: the crosses in every frame). An item still lost after
-the start frames is searched again with the start's ranges, from its prediction and from the last pose, and keeps
-the solve that holds better (``start.on_loss``).
+the start frames is searched again with the start's ranges (the whole body's tilts included, ``start.tilt``), from its
+prediction and from the last pose, and keeps the solve that holds better (``start.on_loss``).
 
 Views that are not usable in a frame (a missing or corrupt image, ``valid`` false in :meth:`Tracker.step`) give no
 sites: their edge maps are not computed, and neither the coarse search nor Gauss-Newton sees them. An item with no
