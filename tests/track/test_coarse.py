@@ -114,8 +114,9 @@ def test_waves_hold_independent_coordinates_in_chain_order():
 def test_a_start_pose_tilted_is_turned_back_by_the_tilt_search(tiny_dataset, axis, degrees, needed):
     """The walk's frame 0 started from its true pose tilted about a horizontal axis through the root (a kick leans the
     trunk 10 degrees a frame past its velocity): with ``start.tilt`` (the default) the start's search turns it back,
-    the torso within 1 degree and the joints within 5 mm; without it, 9 degrees about x leave the torso 8.5 degrees
-    and the joints 102 mm off (12 degrees about y the rounds undo alone: 0.06 degrees, 4.7 mm)."""
+    the torso within 1 degree and the trunk's joints (pelvis, neck, hips, shoulders) within 5 mm; without it, 9
+    degrees about x leave the torso 8.5 degrees and the trunk's joints up to 120 mm off (12 degrees about y the rounds
+    undo alone). The left elbow stays 37 mm off in that frame with the tilts: a start frame's arm, not the trunk."""
     from suittrack.io.dataset import load_sequence
     from suittrack.track import Tracker
 
