@@ -61,7 +61,7 @@ def yaw_twist(pose: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(B, H, D)``.
     """
-    return turn_twist(pose, angles, torch.tensor([0.0, 0.0, 1.0]))
+    return turn_twist(pose, angles, ROOT_AXES[0])
 
 
 def turn_twist(pose: torch.Tensor, angles: torch.Tensor, axis: torch.Tensor) -> torch.Tensor:
@@ -286,7 +286,7 @@ def coarse_search(
     deltas = torch.arange(-a, a + 1e-9, st, dtype=pose.dtype, device=pose.device)
     if sk.root_dof == 6:  # about the vertical through the root (a left rotation of the whole body), then the tilts
         for axis in ROOT_AXES[: 3 if c.tilt else 1]:
-            _turn(search, sk, deltas, joints, len(sites), axis)
+            _turn(search, sk, deltas, joints, axis)
     _joint_waves(search, sk, deltas, down, waves)
     return search.pose
 
@@ -315,13 +315,11 @@ def _translations(
         _translate(search, shifts.expand(search.B, -1, -1), joints)
 
 
-def _turn(
-    search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tensor, num_sites: int, axis: torch.Tensor
-) -> None:
+def _turn(search: _Search, sk: Skeleton, deltas: torch.Tensor, joints: torch.Tensor, axis: torch.Tensor) -> None:
     """The whole body about the world's ``axis (3,)`` through the root by the best of ``deltas (A,)`` radians (a free
     root: the yaw about the vertical, the tilts about the horizontal axes); ``search.pose`` is updated in place."""
     dtype, device = search.pose.dtype, search.pose.device
-    everyone = torch.arange(num_sites, device=device)
+    everyone = torch.arange(len(search.sites), device=device)
     angle = _rotate(
         search,
         axis.to(dtype=dtype, device=device).expand(search.B, 1, 3),
